@@ -1,0 +1,1 @@
+//! The attacker: attack models and the tamper node (skeleton until the attacker issue).

@@ -1,0 +1,1 @@
+//! advswarm wire protocol.
