@@ -1,0 +1,179 @@
+//! Pinhole camera model and the frames it lives in (paper Fig. 3, eq. camera_model_pinhole_2).
+//!
+//! Frames (DESIGN.md "Conventions"): world W is FLU with z up, body B is FLU (x forward, y left,
+//! z up), camera C is the optical frame (x right, y down, z forward). `r_bc` maps camera
+//! coordinates into body coordinates; the camera→world rotation of a frame is `R_WB · R_BC`.
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// The reference configuration's camera pitch: 11° below the body's x axis.
+pub const REFERENCE_PITCH_DOWN_DEG: f64 = 11.0;
+
+/// Intrinsics and mounting of a calibrated pinhole camera.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Focal length along x, pixels.
+    pub fx: f64,
+    /// Focal length along y, pixels.
+    pub fy: f64,
+    /// Principal point x, pixels.
+    pub cx: f64,
+    /// Principal point y, pixels.
+    pub cy: f64,
+    /// Downward pitch of the optical axis relative to the body x axis, degrees (config boundary only).
+    pub pitch_down_deg: f64,
+}
+
+impl Default for CameraConfig {
+    /// The reference code's calibrated 640×480 Tello camera, pitched 11° down (DESIGN.md).
+    fn default() -> Self {
+        Self {
+            width: 640,
+            height: 480,
+            fx: 616.6350942,
+            fy: 616.51675477,
+            cx: 312.89515447,
+            cy: 238.21955117,
+            pitch_down_deg: REFERENCE_PITCH_DOWN_DEG,
+        }
+    }
+}
+
+/// Why a camera configuration cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CameraError {
+    /// A focal length or principal point is not a positive finite number, or the image is empty.
+    #[error("invalid camera intrinsics: {0}")]
+    Intrinsics(&'static str),
+}
+
+/// A validated pinhole camera: intrinsics plus the camera→body rotation `R_BC`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PinholeCamera {
+    /// Image width in pixels.
+    pub width: f64,
+    /// Image height in pixels.
+    pub height: f64,
+    /// Focal length along x, pixels.
+    pub fx: f64,
+    /// Focal length along y, pixels.
+    pub fy: f64,
+    /// Principal point x, pixels.
+    pub cx: f64,
+    /// Principal point y, pixels.
+    pub cy: f64,
+    /// Camera→body rotation (maps C coordinates into B coordinates).
+    pub r_bc: Rotation3<f64>,
+}
+
+/// The camera→body rotation of a forward-looking optical frame with no tilt:
+/// C's z (forward) is B's x, C's x (right) is B's −y, C's y (down) is B's −z.
+pub fn optical_to_body() -> Rotation3<f64> {
+    Rotation3::from_matrix_unchecked(Matrix3::new(
+        0.0, 0.0, 1.0, //
+        -1.0, 0.0, 0.0, //
+        0.0, -1.0, 0.0,
+    ))
+}
+
+impl PinholeCamera {
+    /// Builds a camera from its configuration, checking the intrinsics.
+    pub fn new(cfg: &CameraConfig) -> Result<Self, CameraError> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if cfg.width == 0 || cfg.height == 0 {
+            return Err(CameraError::Intrinsics("image size must be non-zero"));
+        }
+        if !positive(cfg.fx) || !positive(cfg.fy) {
+            return Err(CameraError::Intrinsics("focal lengths must be positive and finite"));
+        }
+        if !cfg.cx.is_finite() || !cfg.cy.is_finite() {
+            return Err(CameraError::Intrinsics("principal point must be finite"));
+        }
+        if !cfg.pitch_down_deg.is_finite() {
+            return Err(CameraError::Intrinsics("pitch must be finite"));
+        }
+        // Pitching the nose down is a positive rotation about the body's y (left) axis in FLU.
+        let pitch = Rotation3::from_axis_angle(&Vector3::y_axis(), cfg.pitch_down_deg.to_radians());
+        Ok(Self {
+            width: f64::from(cfg.width),
+            height: f64::from(cfg.height),
+            fx: cfg.fx,
+            fy: cfg.fy,
+            cx: cfg.cx,
+            cy: cfg.cy,
+            r_bc: pitch * optical_to_body(),
+        })
+    }
+
+    /// The reference camera (640×480, 11° down).
+    pub fn reference() -> Self {
+        // The default configuration is valid by construction.
+        match Self::new(&CameraConfig::default()) {
+            Ok(cam) => cam,
+            Err(_) => unreachable!("the reference camera configuration is valid"),
+        }
+    }
+
+    /// Camera→world rotation `R_WC = R_WB · R_BC` for a body attitude `R_WB` (from VIO).
+    pub fn r_wc(&self, attitude_wb: &UnitQuaternion<f64>) -> Rotation3<f64> {
+        attitude_wb.to_rotation_matrix() * self.r_bc
+    }
+
+    /// Normalised image coordinates (x̄, ȳ) of a pixel, eq. camera_model_pinhole_2.
+    pub fn normalise(&self, x_px: f64, y_px: f64) -> (f64, f64) {
+        ((x_px - self.cx) / self.fx, (y_px - self.cy) / self.fy)
+    }
+
+    /// Projects a point given in camera coordinates to pixels; `None` behind the camera.
+    pub fn project(&self, p_c: &Vector3<f64>) -> Option<(f64, f64)> {
+        (p_c.z > 0.0).then(|| (self.cx + self.fx * p_c.x / p_c.z, self.cy + self.fy * p_c.y / p_c.z))
+    }
+
+    /// Whether a pixel lies inside the image (borders included).
+    pub fn contains(&self, x_px: f64, y_px: f64) -> bool {
+        (0.0..=self.width).contains(&x_px) && (0.0..=self.height).contains(&y_px)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn optical_axis_points_forward_and_down_by_eleven_degrees() {
+        let cam = PinholeCamera::reference();
+        let axis_b = cam.r_bc * Vector3::z();
+        let down = (-axis_b.z).asin().to_degrees();
+        assert!((down - 11.0).abs() < 1e-12, "pitch {down}");
+        assert!(axis_b.x > 0.98 && axis_b.y.abs() < 1e-15);
+        // Image right is body right (−y), image down has a downward component.
+        assert!(((cam.r_bc * Vector3::x()) - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-15);
+        assert!((cam.r_bc * Vector3::y()).z < -0.98);
+    }
+
+    #[test]
+    fn bad_intrinsics_are_rejected() {
+        let mut cfg = CameraConfig { fx: 0.0, ..CameraConfig::default() };
+        assert!(PinholeCamera::new(&cfg).is_err());
+        cfg.fx = f64::NAN;
+        assert!(PinholeCamera::new(&cfg).is_err());
+        cfg = CameraConfig { width: 0, ..CameraConfig::default() };
+        assert!(PinholeCamera::new(&cfg).is_err());
+    }
+
+    #[test]
+    fn project_then_normalise_round_trips() {
+        let cam = PinholeCamera::reference();
+        let p = Vector3::new(0.3, -0.2, 2.5);
+        let (u, v) = cam.project(&p).unwrap();
+        let (xb, yb) = cam.normalise(u, v);
+        assert!((xb - 0.3 / 2.5).abs() < 1e-12 && (yb + 0.2 / 2.5).abs() < 1e-12);
+        assert!(cam.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());
+    }
+}

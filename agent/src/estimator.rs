@@ -1,0 +1,257 @@
+//! One robot's estimation pipeline per frame: screen and localize every box, gate and associate
+//! against the prediction, update the filter, track observability (paper Sec. II-C and II-D).
+//!
+//! `Estimator::step` never panics and never lets a NaN into the state: bad boxes are counted
+//! per reason, an update that would produce non-finite numbers is not applied, and loss of
+//! positive definiteness of P is reported in the output.
+
+use crate::camera::{CameraConfig, CameraError, PinholeCamera};
+use crate::filter::{
+    ConstantVelocity, FilterConfig, FilterError, GaussianState, JointUpdate, JosephSequential, Measurements,
+    Posterior, Predictor, SeparateUpdate, UpdateKind, Updater,
+};
+use crate::gating::{Associator, Gate, GateConfig, MahalanobisGate, NearestNeighbour};
+use crate::linalg::spectral_norm_sym6;
+use crate::localization::{BoxLocalizer, BoxObservation, Candidate, LocalizationConfig, LocalizationError, Localizer};
+use crate::observability::ObservabilityQuality;
+use crate::rejection::{Rejection, Rejections};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Everything the estimator needs; every default is the paper's (Sec. IV).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    /// The camera.
+    pub camera: CameraConfig,
+    /// Box → position.
+    pub localization: LocalizationConfig,
+    /// The Kalman filter.
+    pub filter: FilterConfig,
+    /// Gating.
+    pub gate: GateConfig,
+}
+
+/// Why an estimator cannot be built from a configuration.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// Camera section.
+    #[error("camera: {0}")]
+    Camera(#[from] CameraError),
+    /// Localization section.
+    #[error("localization: {0}")]
+    Localization(#[from] LocalizationError),
+    /// Filter section.
+    #[error("filter: {0}")]
+    Filter(#[from] FilterError),
+    /// Gate section.
+    #[error("gate: tau must be finite and ≥ 0 and max_candidates ≥ 1")]
+    Gate,
+}
+
+/// Why a step was refused (the estimator is left unchanged).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// The time stamp is NaN or infinite.
+    #[error("time stamp is not finite")]
+    NonFiniteTime,
+    /// The time stamp is earlier than the previous step's.
+    #[error("time went backwards: {now} s after {previous} s")]
+    TimeWentBackwards {
+        /// Previous step's time.
+        previous: f64,
+        /// This step's time.
+        now: f64,
+    },
+}
+
+/// The inputs of step k.
+#[derive(Debug, Clone, Copy)]
+pub struct StepInput<'a> {
+    /// t_k, seconds.
+    pub t: f64,
+    /// Camera→world rotation R_WC at the frame (from VIO attitude and the camera mount).
+    pub r_wc: Rotation3<f64>,
+    /// y_vel = v − v_ref in W, if VIO delivered one.
+    pub velocity: Option<Vector3<f64>>,
+    /// The frame's detections.
+    pub boxes: &'a [BoxObservation],
+}
+
+/// What step k produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutput {
+    /// Step index k (0 for the first frame).
+    pub k: u64,
+    /// T_s used in F (0 at k = 0, where there is no prediction).
+    pub dt: f64,
+    /// The belief after the update, (x̂_k, P_k).
+    pub state: GaussianState,
+    /// ‖P_k‖₂.
+    pub p_norm2: f64,
+    /// Index of the associated box, `None` for a missed measurement (β_k = 1).
+    pub accepted: Option<usize>,
+    /// Normalised innovation squared of the accepted position.
+    pub nis: Option<f64>,
+    /// Tr(W_AD[n]) / Tr(W_SD[n]) after this step.
+    pub obs_ratio: f64,
+    /// Whether P_k is positive definite.
+    pub positive_definite: bool,
+    /// Whether a velocity measurement was applied (false when missing or non-finite).
+    pub velocity_applied: bool,
+    /// Rejected boxes of this step, per reason.
+    pub rejections: Rejections,
+}
+
+/// The per-robot estimator (paper Fig. 2's perception module after the detector).
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    localizer: BoxLocalizer,
+    predictor: ConstantVelocity,
+    update: UpdateKind,
+    r_vel: Matrix3<f64>,
+    min_dt: f64,
+    tau: f64,
+    max_candidates: usize,
+    state: GaussianState,
+    last_t: Option<f64>,
+    k: u64,
+    observability: ObservabilityQuality,
+    totals: Rejections,
+    missed: u64,
+    not_positive_definite: u64,
+}
+
+impl Estimator {
+    /// Builds an estimator, validating the configuration.
+    pub fn new(cfg: &EstimatorConfig) -> Result<Self, ConfigError> {
+        let camera = PinholeCamera::new(&cfg.camera)?;
+        let localizer = BoxLocalizer::new(camera, &cfg.localization)?;
+        cfg.filter.validate()?;
+        if !(cfg.gate.tau.is_finite() && cfg.gate.tau >= 0.0) || cfg.gate.max_candidates == 0 {
+            return Err(ConfigError::Gate);
+        }
+        Ok(Self {
+            localizer,
+            predictor: ConstantVelocity {
+                q_pos: cfg.filter.q_pos,
+                q_vel: cfg.filter.q_vel,
+                scale_with_dt: cfg.filter.q_scale_with_dt,
+            },
+            update: cfg.filter.update,
+            r_vel: Matrix3::identity() * cfg.filter.r_vel,
+            min_dt: cfg.filter.min_dt,
+            tau: cfg.gate.tau,
+            max_candidates: cfg.gate.max_candidates,
+            state: cfg.filter.initial_state(),
+            last_t: None,
+            k: 0,
+            observability: ObservabilityQuality::new(),
+            totals: Rejections::default(),
+            missed: 0,
+            not_positive_definite: 0,
+        })
+    }
+
+    /// The current belief: (x̂_{0|−1}, P_{0|−1}) before the first step.
+    pub fn state(&self) -> &GaussianState {
+        &self.state
+    }
+
+    /// The localizer (camera and object model).
+    pub fn localizer(&self) -> &BoxLocalizer {
+        &self.localizer
+    }
+
+    /// Number of steps taken.
+    pub fn steps(&self) -> u64 {
+        self.k
+    }
+
+    /// Rejected boxes over all steps, per reason.
+    pub fn total_rejections(&self) -> &Rejections {
+        &self.totals
+    }
+
+    /// Steps without an associated position (β_k = 1).
+    pub fn missed_measurements(&self) -> u64 {
+        self.missed
+    }
+
+    /// Steps after which P was not positive definite.
+    pub fn not_positive_definite(&self) -> u64 {
+        self.not_positive_definite
+    }
+
+    /// Runs step k: predict (not before the first frame), gate and associate, update.
+    pub fn step(&mut self, input: &StepInput<'_>) -> Result<StepOutput, StepError> {
+        if !input.t.is_finite() {
+            return Err(StepError::NonFiniteTime);
+        }
+        let (prior, dt) = match self.last_t {
+            None => (self.state, 0.0),
+            Some(previous) if input.t < previous => {
+                return Err(StepError::TimeWentBackwards { previous, now: input.t });
+            }
+            Some(previous) => {
+                let dt = (input.t - previous).max(self.min_dt);
+                (self.predictor.predict(&self.state, dt), dt)
+            }
+        };
+
+        let mut rejections = Rejections::default();
+        let chosen = self.associate(&prior, input, &mut rejections);
+        let position = chosen.map(|(c, conf)| (c.position, self.localizer.r_pos(conf)));
+        let velocity = input.velocity.filter(|v| v.iter().all(|x| x.is_finite())).map(|v| (v, self.r_vel));
+        let measurements = Measurements { position, velocity };
+        let post: Posterior = match self.update {
+            UpdateKind::Separate => SeparateUpdate.update(&prior, &measurements),
+            UpdateKind::Joint => JointUpdate.update(&prior, &measurements),
+            UpdateKind::JosephSequential => JosephSequential.update(&prior, &measurements),
+        };
+
+        let obs_ratio = self.observability.step(dt, post.position_applied);
+        let positive_definite = post.state.is_positive_definite();
+        self.state = post.state;
+        self.last_t = Some(input.t);
+        self.totals.add(&rejections);
+        self.missed += u64::from(!post.position_applied);
+        self.not_positive_definite += u64::from(!positive_definite);
+        let out = StepOutput {
+            k: self.k,
+            dt,
+            state: post.state,
+            p_norm2: spectral_norm_sym6(&post.state.p),
+            accepted: if post.position_applied { chosen.map(|(c, _)| c.index) } else { None },
+            nis: post.nis,
+            obs_ratio,
+            positive_definite,
+            velocity_applied: post.velocity_applied,
+            rejections,
+        };
+        self.k += 1;
+        Ok(out)
+    }
+
+    /// Screens, localizes and gates every box against the prior; returns the associated
+    /// candidate and its confidence.
+    fn associate(
+        &self,
+        prior: &GaussianState,
+        input: &StepInput<'_>,
+        rejections: &mut Rejections,
+    ) -> Option<(Candidate, f64)> {
+        let gate = MahalanobisGate::new(prior, &self.localizer.r_const(), self.tau);
+        let mut nn = NearestNeighbour::default();
+        let examined = input.boxes.len().min(self.max_candidates);
+        for (index, b) in input.boxes[..examined].iter().enumerate() {
+            let Some(c) = self.localizer.candidate(index, b, &input.r_wc, rejections) else { continue };
+            match gate.distance2(&c) {
+                Some(d2) if gate.admits(d2) => nn.offer(c, d2),
+                _ => rejections.count(Rejection::GatedOut),
+            }
+        }
+        rejections.count_n(Rejection::OverCapacity, (input.boxes.len() - examined) as u64);
+        nn.chosen().map(|(c, _)| (c, input.boxes[c.index].conf))
+    }
+}

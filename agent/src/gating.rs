@@ -1,0 +1,95 @@
+//! Gating and data association (paper eq. mahalanobis_dist).
+//!
+//! Every candidate p_o gets its own innovation covariance S_o = C_pos P_{k|k−1} C_posᵀ + R_pos(pr_o);
+//! it is admitted when (p_o − p̂)ᵀ S_o⁻¹ (p_o − p̂) ≤ τ_p², and the admitted candidate with the
+//! smallest distance is associated. No admitted candidate is a missed measurement (β_k = 1).
+//! The reference code compares √d² with τ_p, which is the same test for τ_p ≥ 0.
+
+use crate::filter::GaussianState;
+use crate::linalg::ShiftedQuadratic;
+use crate::localization::Candidate;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Gate parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GateConfig {
+    /// τ_p of eq. mahalanobis_dist (2.4476 ≈ √χ²₂(0.95)).
+    pub tau: f64,
+    /// Boxes per frame beyond which the rest are counted as over capacity and not examined.
+    pub max_candidates: usize,
+}
+
+impl Default for GateConfig {
+    fn default() -> Self {
+        Self { tau: 2.4476, max_candidates: 65_536 }
+    }
+}
+
+/// Measures how far a candidate is from the predicted position and decides admission.
+pub trait Gate {
+    /// Squared Mahalanobis distance d² of a candidate, `None` when it cannot be computed
+    /// (S not positive definite, non-finite numbers).
+    fn distance2(&self, c: &Candidate) -> Option<f64>;
+    /// Whether a distance passes the gate.
+    fn admits(&self, d2: f64) -> bool;
+}
+
+/// The Mahalanobis gate for one step, built from the predicted belief. S_o differs between
+/// candidates only by the isotropic part of R_pos, so C P Cᵀ + R_const is decomposed once and
+/// each candidate costs a handful of flops (see [`ShiftedQuadratic`]).
+#[derive(Debug, Clone)]
+pub struct MahalanobisGate {
+    centre: Vector3<f64>,
+    quadratic: ShiftedQuadratic,
+    tau2: f64,
+}
+
+impl MahalanobisGate {
+    /// Builds the gate around x̂_{k|k−1} with P_{k|k−1}'s position block plus R_const.
+    pub fn new(prior: &GaussianState, r_const: &Matrix3<f64>, tau: f64) -> Self {
+        let b = prior.p.fixed_view::<3, 3>(0, 0) + r_const;
+        Self { centre: prior.x.fixed_rows::<3>(0).into_owned(), quadratic: ShiftedQuadratic::new(&b), tau2: tau * tau }
+    }
+}
+
+impl Gate for MahalanobisGate {
+    #[inline]
+    fn distance2(&self, c: &Candidate) -> Option<f64> {
+        self.quadratic.eval(&(c.position - self.centre), c.r_iso)
+    }
+
+    #[inline]
+    fn admits(&self, d2: f64) -> bool {
+        d2 <= self.tau2
+    }
+}
+
+/// Chooses one measurement among the admitted candidates, one offer at a time (no allocation).
+pub trait Associator {
+    /// Offers an admitted candidate with its distance.
+    fn offer(&mut self, c: Candidate, d2: f64);
+    /// The association made so far.
+    fn chosen(&self) -> Option<(Candidate, f64)>;
+}
+
+/// Global nearest neighbour: the smallest d² wins; ties go to the earlier box, so the choice
+/// does not depend on anything but the input order.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NearestNeighbour {
+    best: Option<(Candidate, f64)>,
+}
+
+impl Associator for NearestNeighbour {
+    #[inline]
+    fn offer(&mut self, c: Candidate, d2: f64) {
+        if self.best.is_none_or(|(_, b)| d2 < b) {
+            self.best = Some((c, d2));
+        }
+    }
+
+    fn chosen(&self) -> Option<(Candidate, f64)> {
+        self.best
+    }
+}
