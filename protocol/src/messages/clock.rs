@@ -1,0 +1,35 @@
+//! `clock`: the swarm's time base.
+
+use serde::{Deserialize, Serialize};
+
+use super::impl_message;
+use crate::{Header, Topic};
+
+/// How time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClockMode {
+    /// The world publishes tick k and waits for every command of k (`"lockstep"` on the wire).
+    Lockstep,
+    /// Wall clock, latest-value semantics (`"realtime"` on the wire).
+    Realtime,
+}
+
+/// A clock tick (key `advswarm/<swarm>/clock`), published by `sim` (lockstep) or the launcher.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    /// Common header; `robot` is the publishing process (e.g. `sim`).
+    pub header: Header,
+    /// Iteration k (same as `header.tick`).
+    pub tick: u64,
+    /// Time of tick k since the epoch, s.
+    pub t_s: f64,
+    /// Step T_s = t_k - t_{k-1}, s.
+    pub dt_s: f64,
+    /// Clock mode of the run.
+    pub mode: ClockMode,
+    /// Set on the last message of a run: every process stops.
+    pub stop: bool,
+}
+
+impl_message!(Clock, Topic::Clock);
