@@ -132,7 +132,8 @@ impl PinholeCamera {
 
     /// Projects a point given in camera coordinates to pixels; `None` behind the camera.
     pub fn project(&self, p_c: &Vector3<f64>) -> Option<(f64, f64)> {
-        (p_c.z > 0.0).then(|| (self.cx + self.fx * p_c.x / p_c.z, self.cy + self.fy * p_c.y / p_c.z))
+        (p_c.z > 0.0)
+            .then(|| (self.cx + self.fx * p_c.x / p_c.z, self.cy + self.fy * p_c.y / p_c.z))
     }
 
     /// Whether a pixel lies inside the image (borders included).

@@ -7,12 +7,14 @@
 
 use crate::camera::{CameraConfig, CameraError, PinholeCamera};
 use crate::filter::{
-    ConstantVelocity, FilterConfig, FilterError, GaussianState, JointUpdate, JosephSequential, Measurements,
-    Posterior, Predictor, SeparateUpdate, UpdateKind, Updater,
+    ConstantVelocity, FilterConfig, FilterError, GaussianState, JointUpdate, JosephSequential,
+    Measurements, Posterior, Predictor, SeparateUpdate, UpdateKind, Updater,
 };
 use crate::gating::{Associator, Gate, GateConfig, MahalanobisGate, NearestNeighbour};
 use crate::linalg::spectral_norm_sym6;
-use crate::localization::{BoxLocalizer, BoxObservation, Candidate, LocalizationConfig, LocalizationError, Localizer};
+use crate::localization::{
+    BoxLocalizer, BoxObservation, Candidate, LocalizationConfig, LocalizationError, Localizer,
+};
 use crate::observability::ObservabilityQuality;
 use crate::rejection::{Rejection, Rejections};
 use nalgebra::{Matrix3, Rotation3, Vector3};
@@ -202,7 +204,8 @@ impl Estimator {
         let mut rejections = Rejections::default();
         let chosen = self.associate(&prior, input, &mut rejections);
         let position = chosen.map(|(c, conf)| (c.position, self.localizer.r_pos(conf)));
-        let velocity = input.velocity.filter(|v| v.iter().all(|x| x.is_finite())).map(|v| (v, self.r_vel));
+        let velocity =
+            input.velocity.filter(|v| v.iter().all(|x| x.is_finite())).map(|v| (v, self.r_vel));
         let measurements = Measurements { position, velocity };
         let post: Posterior = match self.update {
             UpdateKind::Separate => SeparateUpdate.update(&prior, &measurements),
@@ -245,7 +248,9 @@ impl Estimator {
         let mut nn = NearestNeighbour::default();
         let examined = input.boxes.len().min(self.max_candidates);
         for (index, b) in input.boxes[..examined].iter().enumerate() {
-            let Some(c) = self.localizer.candidate(index, b, &input.r_wc, rejections) else { continue };
+            let Some(c) = self.localizer.candidate(index, b, &input.r_wc, rejections) else {
+                continue;
+            };
             match gate.distance2(&c) {
                 Some(d2) if gate.admits(d2) => nn.offer(c, d2),
                 _ => rejections.count(Rejection::GatedOut),

@@ -50,7 +50,11 @@ impl MahalanobisGate {
     /// Builds the gate around x̂_{k|k−1} with P_{k|k−1}'s position block plus R_const.
     pub fn new(prior: &GaussianState, r_const: &Matrix3<f64>, tau: f64) -> Self {
         let b = prior.p.fixed_view::<3, 3>(0, 0) + r_const;
-        Self { centre: prior.x.fixed_rows::<3>(0).into_owned(), quadratic: ShiftedQuadratic::new(&b), tau2: tau * tau }
+        Self {
+            centre: prior.x.fixed_rows::<3>(0).into_owned(),
+            quadratic: ShiftedQuadratic::new(&b),
+            tau2: tau * tau,
+        }
     }
 }
 

@@ -77,7 +77,8 @@ impl ShiftedQuadratic {
         let mut sum = 0.0;
         for i in 0..3 {
             let s = self.eigenvalues[i] + r;
-            if !(s > 0.0) {
+            // NaN fails this too: a non-finite eigenvalue means no distance.
+            if s.is_nan() || s <= 0.0 {
                 return None;
             }
             sum += z[i] * z[i] / s;

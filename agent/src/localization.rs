@@ -117,7 +117,12 @@ pub struct Candidate {
 pub trait Localizer {
     /// Localizes a box whose numbers are finite and whose class is the target; `None` when the
     /// geometry gives no finite position.
-    fn localize(&self, index: usize, b: &BoxObservation, r_wc: &Rotation3<f64>) -> Option<Candidate>;
+    fn localize(
+        &self,
+        index: usize,
+        b: &BoxObservation,
+        r_wc: &Rotation3<f64>,
+    ) -> Option<Candidate>;
 
     /// The pr-independent part R_const of R_pos.
     fn r_const(&self) -> Matrix3<f64>;
@@ -143,15 +148,23 @@ impl BoxLocalizer {
     /// Builds the localizer, checking the configuration.
     pub fn new(camera: PinholeCamera, cfg: &LocalizationConfig) -> Result<Self, LocalizationError> {
         if cfg.target_class >= cfg.classes {
-            return Err(LocalizationError::TargetOutsideClassMap { target: cfg.target_class, classes: cfg.classes });
+            return Err(LocalizationError::TargetOutsideClassMap {
+                target: cfg.target_class,
+                classes: cfg.classes,
+            });
         }
         let size = cfg
             .object_sizes
             .iter()
             .find(|s| s.class == cfg.target_class)
-            .filter(|s| s.width.is_finite() && s.width > 0.0 && s.height.is_finite() && s.height > 0.0)
+            .filter(|s| {
+                s.width.is_finite() && s.width > 0.0 && s.height.is_finite() && s.height > 0.0
+            })
             .ok_or(LocalizationError::MissingTargetSize(cfg.target_class))?;
-        let eps_ok = cfg.eps_bar.is_finite() && cfg.eps_bar >= 0.0 && cfg.eps_low.is_finite() && cfg.eps_low > 0.0;
+        let eps_ok = cfg.eps_bar.is_finite()
+            && cfg.eps_bar >= 0.0
+            && cfg.eps_low.is_finite()
+            && cfg.eps_low > 0.0;
         if !eps_ok {
             return Err(LocalizationError::Epsilon);
         }
@@ -239,7 +252,8 @@ impl BoxLocalizer {
                 // The landmark modelled as a W×W×H box upright in W; its axis-aligned extent in C
                 // is |R_CW| [W, W, H]ᵀ, whose x and y give the apparent width and height.
                 let r_cw = r_wc.matrix().transpose();
-                let ext = r_cw.abs() * Vector3::new(self.target_width, self.target_width, self.target_height);
+                let ext = r_cw.abs()
+                    * Vector3::new(self.target_width, self.target_width, self.target_height);
                 (self.camera.fx * ext.x / w).min(self.camera.fy * ext.y / h)
             }
         }
@@ -248,14 +262,23 @@ impl BoxLocalizer {
 
 impl Localizer for BoxLocalizer {
     #[inline]
-    fn localize(&self, index: usize, b: &BoxObservation, r_wc: &Rotation3<f64>) -> Option<Candidate> {
+    fn localize(
+        &self,
+        index: usize,
+        b: &BoxObservation,
+        r_wc: &Rotation3<f64>,
+    ) -> Option<Candidate> {
         let [x, y, w, h] = b.xywh;
         let (xb, yb) = self.camera.normalise(x, y);
         let z = self.depth(w, h, r_wc);
         // eq. unc_localization with the sign of eq. camera_model_pinhole_2.
         let position = -(r_wc * Vector3::new(xb, yb, 1.0)) * z;
         let r_iso = self.r_iso(b.conf);
-        (position.iter().all(|v| v.is_finite()) && z > 0.0).then_some(Candidate { index, position, r_iso })
+        (position.iter().all(|v| v.is_finite()) && z > 0.0).then_some(Candidate {
+            index,
+            position,
+            r_iso,
+        })
     }
 
     fn r_const(&self) -> Matrix3<f64> {

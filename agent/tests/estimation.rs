@@ -6,7 +6,9 @@ use advswarm_agent::estimator::{Estimator, EstimatorConfig, StepError, StepInput
 use advswarm_agent::filter::{
     GaussianState, JointUpdate, JosephSequential, Measurements, SeparateUpdate, UpdateKind, Updater,
 };
-use advswarm_agent::localization::{BoxLocalizer, BoxObservation, DepthModel, LocalizationConfig, Localizer};
+use advswarm_agent::localization::{
+    BoxLocalizer, BoxObservation, DepthModel, LocalizationConfig, Localizer,
+};
 use advswarm_agent::observability::ObservabilityQuality;
 use nalgebra::{Matrix3, Matrix6, Rotation3, UnitQuaternion, Vector3, Vector6};
 use proptest::prelude::*;
@@ -24,7 +26,12 @@ fn r_wc(cam: &PinholeCamera) -> Rotation3<f64> {
 
 /// The box a perfect detector would report for a robot at `p` (robot minus landmark, W):
 /// the inverse of eq. unc_localization (landmark in C = −R_CW p, w_I = f_x W / z_C).
-fn box_for(cam: &PinholeCamera, rwc: &Rotation3<f64>, p: &Vector3<f64>, conf: f64) -> BoxObservation {
+fn box_for(
+    cam: &PinholeCamera,
+    rwc: &Rotation3<f64>,
+    p: &Vector3<f64>,
+    conf: f64,
+) -> BoxObservation {
     let lc = -(rwc.inverse() * p);
     let (u, v) = cam.project(&lc).unwrap();
     let w = cam.fx * 0.47 / lc.z;
@@ -42,11 +49,16 @@ fn centred_box_gives_robot_behind_landmark_at_hand_depth() {
     let rwc = r_wc(&cam);
     // w_I = f_x · 0.47 / 2 → z_C = 2 m; centre at the principal point → straight ahead (+x in W),
     // so the robot is 2 m behind the landmark: p = (−2, 0, 0). The sign is eq. camera_model_pinhole_2's.
-    let b = BoxObservation { class: JACKAL, conf: 0.85, xywh: [cam.cx, cam.cy, cam.fx * 0.47 / 2.0, 50.0] };
+    let b = BoxObservation {
+        class: JACKAL,
+        conf: 0.85,
+        xywh: [cam.cx, cam.cy, cam.fx * 0.47 / 2.0, 50.0],
+    };
     let c = loc.localize(0, &b, &rwc).unwrap();
     assert!((c.position - Vector3::new(-2.0, 0.0, 0.0)).norm() < 1e-12, "{:?}", c.position);
     // x̄ = 0.25 → the landmark is 0.5 m to the camera's right (−y in W): robot at +0.5 in y.
-    let b = BoxObservation { xywh: [cam.cx + 0.25 * cam.fx, cam.cy, cam.fx * 0.47 / 2.0, 50.0], ..b };
+    let b =
+        BoxObservation { xywh: [cam.cx + 0.25 * cam.fx, cam.cy, cam.fx * 0.47 / 2.0, 50.0], ..b };
     let c = loc.localize(0, &b, &rwc).unwrap();
     assert!((c.position - Vector3::new(-2.0, 0.5, 0.0)).norm() < 1e-12, "{:?}", c.position);
     // R_pos = ((1 − 0.85) · 0.4 + 0.01) I3 = 0.07 I3.
@@ -57,7 +69,11 @@ fn centred_box_gives_robot_behind_landmark_at_hand_depth() {
 fn reference_camera_pitch_puts_robot_above_landmark() {
     let cam = PinholeCamera::reference();
     let loc = BoxLocalizer::new(cam.clone(), &LocalizationConfig::default()).unwrap();
-    let b = BoxObservation { class: JACKAL, conf: 0.9, xywh: [cam.cx, cam.cy, cam.fx * 0.47 / 3.0, 40.0] };
+    let b = BoxObservation {
+        class: JACKAL,
+        conf: 0.9,
+        xywh: [cam.cx, cam.cy, cam.fx * 0.47 / 3.0, 40.0],
+    };
     let c = loc.localize(0, &b, &r_wc(&cam)).unwrap();
     // On the optical axis at z_C = 3 m, pitched 11° down: p = −3 (cos 11°, 0, −sin 11°).
     let s = 11f64.to_radians();
@@ -70,16 +86,25 @@ fn reference_depth_model_takes_the_smaller_range_and_offdiagonal_r() {
     let cfg = LocalizationConfig { model: DepthModel::Reference, ..LocalizationConfig::default() };
     let loc = BoxLocalizer::new(cam.clone(), &cfg).unwrap();
     // Level camera: the W×W×H landmark appears W wide and H high. Width says 2 m, height says 3 m.
-    let b = BoxObservation { class: JACKAL, conf: 0.85, xywh: [cam.cx, cam.cy, cam.fx * 0.47 / 2.0, cam.fy * 0.28 / 3.0] };
+    let b = BoxObservation {
+        class: JACKAL,
+        conf: 0.85,
+        xywh: [cam.cx, cam.cy, cam.fx * 0.47 / 2.0, cam.fy * 0.28 / 3.0],
+    };
     let c = loc.localize(0, &b, &r_wc(&cam)).unwrap();
     assert!((c.position - Vector3::new(-2.0, 0.0, 0.0)).norm() < 1e-12, "{:?}", c.position);
     // Height says 1.5 m: the minimum wins.
-    let b = BoxObservation { xywh: [cam.cx, cam.cy, cam.fx * 0.47 / 2.0, cam.fy * 0.28 / 1.5], ..b };
+    let b =
+        BoxObservation { xywh: [cam.cx, cam.cy, cam.fx * 0.47 / 2.0, cam.fy * 0.28 / 1.5], ..b };
     let c = loc.localize(0, &b, &r_wc(&cam)).unwrap();
     assert!((c.position.x + 1.5).abs() < 1e-12);
     // eye·(1 − 0.85)·0.4 + 0.01 everywhere: diagonal 0.07, off-diagonal 0.01.
     let r = loc.r_pos(0.85);
-    assert!(close(r[(0, 0)], 0.07, 1e-15) && close(r[(0, 1)], 0.01, 1e-15) && close(r[(2, 1)], 0.01, 1e-15));
+    assert!(
+        close(r[(0, 0)], 0.07, 1e-15)
+            && close(r[(0, 1)], 0.01, 1e-15)
+            && close(r[(2, 1)], 0.01, 1e-15)
+    );
 }
 
 /// One prediction (T_s = 0.035) and the paper's separate update from P_0, by hand per axis:
@@ -94,7 +119,9 @@ fn separate_update_matches_hand_values() {
     let p_true = Vector3::new(-1.5, 0.2, 0.6);
     let b = box_for(&cam, &rwc, &p_true, 0.85);
     // k = 0: no prediction; gate and update straight from (0, P_0).
-    let out0 = est.step(&StepInput { t: 0.0, r_wc: rwc, velocity: Some(Vector3::zeros()), boxes: &[b] }).unwrap();
+    let out0 = est
+        .step(&StepInput { t: 0.0, r_wc: rwc, velocity: Some(Vector3::zeros()), boxes: &[b] })
+        .unwrap();
     assert_eq!(out0.accepted, Some(0));
     assert_eq!(out0.dt, 0.0);
     // Restart from P_0 to check one full predict+update against the hand values.
@@ -131,7 +158,10 @@ fn prediction_is_f_p_ft_plus_q() {
     for a in 0..3 {
         f[(a, a + 3)] = dt;
     }
-    let mut s = GaussianState { x: Vector6::new(1.0, 2.0, 3.0, 0.1, -0.2, 0.3), p: Matrix6::identity() * 0.3 };
+    let mut s = GaussianState {
+        x: Vector6::new(1.0, 2.0, 3.0, 0.1, -0.2, 0.3),
+        p: Matrix6::identity() * 0.3,
+    };
     s.p[(0, 4)] = 0.05;
     s.p[(4, 0)] = 0.05;
     use advswarm_agent::filter::{ConstantVelocity, Predictor};
@@ -182,7 +212,12 @@ fn steady_state_covariance_sum_is_in_the_papers_range() {
         let (mut sum, mut sup) = (0.0, 0.0f64);
         for k in 0..=1000u32 {
             let out = est
-                .step(&StepInput { t: f64::from(k) * 0.035, r_wc: rwc, velocity: Some(Vector3::zeros()), boxes: &[b] })
+                .step(&StepInput {
+                    t: f64::from(k) * 0.035,
+                    r_wc: rwc,
+                    velocity: Some(Vector3::zeros()),
+                    boxes: &[b],
+                })
                 .unwrap();
             assert_eq!(out.accepted, Some(0), "k = {k}, {update:?}");
             if k >= 1 {
@@ -209,7 +244,14 @@ fn missed_measurements_grow_p_and_lower_observability() {
     let mut last = 0.0;
     for k in 0..20u32 {
         let boxes: &[BoxObservation] = if k < 10 { &[b] } else { &[] };
-        let out = est.step(&StepInput { t: f64::from(k) * 0.035, r_wc: rwc, velocity: Some(Vector3::zeros()), boxes }).unwrap();
+        let out = est
+            .step(&StepInput {
+                t: f64::from(k) * 0.035,
+                r_wc: rwc,
+                velocity: Some(Vector3::zeros()),
+                boxes,
+            })
+            .unwrap();
         if k >= 11 {
             assert!(out.p_norm2 > last, "P must grow while positions are missed");
             assert_eq!(out.accepted, None);
@@ -242,20 +284,22 @@ fn bad_boxes_are_counted_never_fatal() {
         b
     };
     let boxes = vec![
-        with(|b| b.xywh[2] = 0.0),            // zero width
-        with(|b| b.xywh[3] = -4.0),           // negative height (x2 < x1 after an attack)
-        with(|b| b.xywh[0] = f64::NAN),       // NaN centre
-        with(|b| b.conf = f64::INFINITY),     // infinite confidence
-        with(|b| b.conf = 1.5),               // confidence out of range
-        with(|b| b.xywh[0] = 5000.0),         // centre outside the image
-        with(|b| b.class = 999),              // unknown class
-        with(|b| b.class = -1),               // corrupt class id
-        with(|b| b.class = 4),                // airplane: misclassified landmark
-        with(|b| b.xywh[2] = 1e-310),         // absurd depth → infinite position
-        with(|b| b.xywh[2] = 2.0),            // finite but far: gated out
+        with(|b| b.xywh[2] = 0.0),        // zero width
+        with(|b| b.xywh[3] = -4.0),       // negative height (x2 < x1 after an attack)
+        with(|b| b.xywh[0] = f64::NAN),   // NaN centre
+        with(|b| b.conf = f64::INFINITY), // infinite confidence
+        with(|b| b.conf = 1.5),           // confidence out of range
+        with(|b| b.xywh[0] = 5000.0),     // centre outside the image
+        with(|b| b.class = 999),          // unknown class
+        with(|b| b.class = -1),           // corrupt class id
+        with(|b| b.class = 4),            // airplane: misclassified landmark
+        with(|b| b.xywh[2] = 1e-310),     // absurd depth → infinite position
+        with(|b| b.xywh[2] = 2.0),        // finite but far: gated out
         good,
     ];
-    let out = est.step(&StepInput { t: 0.0, r_wc: rwc, velocity: Some(Vector3::zeros()), boxes: &boxes }).unwrap();
+    let out = est
+        .step(&StepInput { t: 0.0, r_wc: rwc, velocity: Some(Vector3::zeros()), boxes: &boxes })
+        .unwrap();
     let r = out.rejections;
     assert_eq!(out.accepted, Some(11));
     assert_eq!((r.non_positive_size, r.non_finite, r.confidence_out_of_range), (2, 3, 1));
@@ -264,14 +308,23 @@ fn bad_boxes_are_counted_never_fatal() {
     assert!(est.state().is_finite());
     // Non-finite velocity is skipped, not applied.
     let out = est
-        .step(&StepInput { t: 0.035, r_wc: rwc, velocity: Some(Vector3::new(f64::NAN, 0.0, 0.0)), boxes: &[good] })
+        .step(&StepInput {
+            t: 0.035,
+            r_wc: rwc,
+            velocity: Some(Vector3::new(f64::NAN, 0.0, 0.0)),
+            boxes: &[good],
+        })
         .unwrap();
     assert!(!out.velocity_applied && est.state().is_finite());
     // Time going backwards or NaN is refused and leaves the estimator unchanged.
     let before = *est.state();
-    let err = est.step(&StepInput { t: 0.01, r_wc: rwc, velocity: None, boxes: &[good] }).unwrap_err();
+    let err =
+        est.step(&StepInput { t: 0.01, r_wc: rwc, velocity: None, boxes: &[good] }).unwrap_err();
     assert!(matches!(err, StepError::TimeWentBackwards { .. }));
-    assert!(matches!(est.step(&StepInput { t: f64::NAN, r_wc: rwc, velocity: None, boxes: &[] }), Err(StepError::NonFiniteTime)));
+    assert!(matches!(
+        est.step(&StepInput { t: f64::NAN, r_wc: rwc, velocity: None, boxes: &[] }),
+        Err(StepError::NonFiniteTime)
+    ));
     assert_eq!(*est.state(), before);
 }
 
@@ -285,7 +338,13 @@ fn thousands_of_spurious_candidates_and_over_capacity() {
     let p_true = Vector3::new(-1.5, 0.0, 0.3);
     let good = box_for(&cam, &rwc, &p_true, 0.85);
     // 8 000 spurious boxes far from the truth (a tenth of the true width: 10× the depth), the true box last.
-    let mut boxes = vec![BoxObservation { xywh: [good.xywh[0], good.xywh[1], good.xywh[2] / 10.0, good.xywh[3]], ..good }; 8_000];
+    let mut boxes = vec![
+        BoxObservation {
+            xywh: [good.xywh[0], good.xywh[1], good.xywh[2] / 10.0, good.xywh[3]],
+            ..good
+        };
+        8_000
+    ];
     boxes.insert(100, good);
     let out = est.step(&StepInput { t: 0.0, r_wc: rwc, velocity: None, boxes: &boxes }).unwrap();
     assert_eq!(out.accepted, Some(100));
@@ -302,12 +361,24 @@ fn arb_box() -> impl Strategy<Value = BoxObservation> {
         1 => Just(1e-300),
         1 => Just(-1e300),
     ];
-    (prop_oneof![4 => Just(JACKAL), 1 => -3i64..100], num.clone(), num.clone(), num.clone(), num.clone(), num)
-        .prop_map(|(class, conf, x, y, w, h)| BoxObservation { class, conf: conf / 800.0, xywh: [x, y, w, h] })
+    (
+        prop_oneof![4 => Just(JACKAL), 1 => -3i64..100],
+        num.clone(),
+        num.clone(),
+        num.clone(),
+        num.clone(),
+        num,
+    )
+        .prop_map(|(class, conf, x, y, w, h)| BoxObservation {
+            class,
+            conf: conf / 800.0,
+            xywh: [x, y, w, h],
+        })
 }
 
 fn arb_rotation() -> impl Strategy<Value = Rotation3<f64>> {
-    (-3.2f64..3.2, -1.0f64..1.0, -1.0f64..1.0).prop_map(|(yaw, pitch, roll)| Rotation3::from_euler_angles(roll, pitch, yaw))
+    (-3.2f64..3.2, -1.0f64..1.0, -1.0f64..1.0)
+        .prop_map(|(yaw, pitch, roll)| Rotation3::from_euler_angles(roll, pitch, yaw))
 }
 
 proptest! {

@@ -9,7 +9,9 @@ mod predictor;
 mod updater;
 
 pub use predictor::{ConstantVelocity, Predictor};
-pub use updater::{JointUpdate, JosephSequential, Measurements, Posterior, SeparateUpdate, Updater};
+pub use updater::{
+    JointUpdate, JosephSequential, Measurements, Posterior, SeparateUpdate, Updater,
+};
 
 use nalgebra::{Matrix6, Vector6};
 use serde::{Deserialize, Serialize};
@@ -105,7 +107,11 @@ impl FilterConfig {
         if !self.p0_diag.iter().all(|v| pos(*v)) {
             return Err(FilterError::Parameter("p0_diag"));
         }
-        if !(self.q_pos.is_finite() && self.q_pos >= 0.0 && self.q_vel.is_finite() && self.q_vel >= 0.0) {
+        if !(self.q_pos.is_finite()
+            && self.q_pos >= 0.0
+            && self.q_vel.is_finite()
+            && self.q_vel >= 0.0)
+        {
             return Err(FilterError::Parameter("q_pos/q_vel"));
         }
         if !pos(self.r_vel) {
@@ -119,6 +125,9 @@ impl FilterConfig {
 
     /// The initial belief (x̂_{0|−1}, P_{0|−1}).
     pub fn initial_state(&self) -> GaussianState {
-        GaussianState { x: Vector6::from_row_slice(&self.x0), p: Matrix6::from_diagonal(&Vector6::from_row_slice(&self.p0_diag)) }
+        GaussianState {
+            x: Vector6::from_row_slice(&self.x0),
+            p: Matrix6::from_diagonal(&Vector6::from_row_slice(&self.p0_diag)),
+        }
     }
 }

@@ -34,7 +34,11 @@ pub trait Updater {
 
 /// The gain of a 3-dimensional block measurement y = C x + noise with C selecting rows
 /// `off..off+3`: K = P Cᵀ S⁻¹, S = C P Cᵀ + R. `None` when S is not positive definite.
-fn block_gain(p: &Matrix6<f64>, off: usize, r: &Matrix3<f64>) -> Option<(Matrix6x3<f64>, Matrix3<f64>)> {
+fn block_gain(
+    p: &Matrix6<f64>,
+    off: usize,
+    r: &Matrix3<f64>,
+) -> Option<(Matrix6x3<f64>, Matrix3<f64>)> {
     let s = p.fixed_view::<3, 3>(off, off) + r;
     let s_inv = s.cholesky()?.inverse();
     let pct: Matrix6x3<f64> = p.fixed_view::<6, 3>(0, off).into_owned();
@@ -61,7 +65,12 @@ pub struct SeparateUpdate;
 impl Updater for SeparateUpdate {
     fn update(&self, prior: &GaussianState, m: &Measurements) -> Posterior {
         let (x0, p0) = (prior.x, prior.p);
-        let mut post = Posterior { state: *prior, position_applied: false, velocity_applied: false, nis: None };
+        let mut post = Posterior {
+            state: *prior,
+            position_applied: false,
+            velocity_applied: false,
+            nis: None,
+        };
         for (off, meas) in [(0usize, m.position), (3usize, m.velocity)] {
             let Some((y, r)) = meas else { continue };
             let Some((k, s_inv)) = block_gain(&p0, off, &r) else { continue };
@@ -92,7 +101,8 @@ impl Updater for JointUpdate {
                 r.fixed_view_mut::<3, 3>(0, 0).copy_from(&rp);
                 r.fixed_view_mut::<3, 3>(3, 3).copy_from(&rv);
                 let Some(chol) = (prior.p + r).cholesky() else {
-                    return SeparateUpdate.update(prior, &Measurements { position: None, velocity: m.velocity });
+                    return SeparateUpdate
+                        .update(prior, &Measurements { position: None, velocity: m.velocity });
                 };
                 let s_inv = chol.inverse();
                 let k = prior.p * s_inv;
@@ -103,8 +113,12 @@ impl Updater for JointUpdate {
                 let state = GaussianState { x: prior.x + k * nu, p: prior.p - k * prior.p };
                 // NIS of the position part alone, comparable with the other updaters.
                 let nu_p = nu.fixed_rows::<3>(0);
-                let nis = block_gain(&prior.p, 0, &rp).map(|(_, si)| (nu_p.transpose() * si * nu_p)[0]);
-                finish(prior, Posterior { state, position_applied: true, velocity_applied: true, nis })
+                let nis =
+                    block_gain(&prior.p, 0, &rp).map(|(_, si)| (nu_p.transpose() * si * nu_p)[0]);
+                finish(
+                    prior,
+                    Posterior { state, position_applied: true, velocity_applied: true, nis },
+                )
             }
             // Without a velocity, the joint update degenerates to the separate one.
             _ => SeparateUpdate.update(prior, m),
@@ -120,7 +134,12 @@ pub struct JosephSequential;
 
 impl Updater for JosephSequential {
     fn update(&self, prior: &GaussianState, m: &Measurements) -> Posterior {
-        let mut post = Posterior { state: *prior, position_applied: false, velocity_applied: false, nis: None };
+        let mut post = Posterior {
+            state: *prior,
+            position_applied: false,
+            velocity_applied: false,
+            nis: None,
+        };
         for (off, meas) in [(0usize, m.position), (3usize, m.velocity)] {
             let Some((y, r)) = meas else { continue };
             let s = post.state;
