@@ -5,6 +5,10 @@
 //! unknown fields ignored. Output line: `{"k", "x": [6], "P": [36, row-major], "P_norm2",
 //! "accepted": index or null, "obs_ratio"}`, plus with `--extended` the NIS, the rejected boxes
 //! per reason, and whether P is positive definite and the velocity was applied.
+//!
+//! A line may also carry `"p_true": [3]`, the true robot-minus-landmark position (motion capture,
+//! a simulator): it does not reach the estimator, but the summary then reports the RMS position
+//! error over those lines.
 
 use crate::config::load_toml;
 use advswarm_agent::estimator::{Estimator, EstimatorConfig, StepInput, StepOutput};
@@ -50,6 +54,9 @@ struct TraceLine {
     y_vel: Option<[f64; 3]>,
     #[serde(default)]
     boxes: Vec<BoxObservation>,
+    /// Ground truth for the summary only, never seen by the estimator.
+    #[serde(default)]
+    p_true: Option<[f64; 3]>,
 }
 
 /// One output line.
@@ -131,6 +138,27 @@ fn output_line<'a>(out: &'a StepOutput, extended: bool) -> ReplayLine<'a> {
     }
 }
 
+/// RMS of ‖p̂ − p_true‖ over the lines that carry a finite truth.
+#[derive(Debug, Default)]
+struct TruthError {
+    sum_sq: f64,
+    lines: usize,
+}
+
+impl TruthError {
+    fn push(&mut self, estimate: &Vector3<f64>, truth: &Vector3<f64>) {
+        let e = (estimate - truth).norm_squared();
+        if e.is_finite() {
+            self.sum_sq += e;
+            self.lines += 1;
+        }
+    }
+
+    fn rms(&self) -> Option<f64> {
+        (self.lines > 0).then(|| (self.sum_sq / self.lines as f64).sqrt())
+    }
+}
+
 /// Runs `advswarm replay`.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     let cfg: EstimatorConfig = match &args.config {
@@ -156,6 +184,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     let mut sink = BufWriter::new(sink);
 
     let mut stats = CovarianceStats::new();
+    let mut truth = TruthError::default();
     let mut bad_lines = 0usize;
     for (index, text) in input.lines().enumerate() {
         let number = index + 1;
@@ -170,11 +199,14 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
                 velocity: line.y_vel.map(Vector3::from),
                 boxes: &line.boxes,
             };
-            Ok(estimator.step(&input)?)
+            Ok((estimator.step(&input)?, line.p_true))
         });
         match step {
-            Ok(out) => {
+            Ok((out, p_true)) => {
                 stats.push(out.k, out.p_norm2);
+                if let Some(p) = p_true {
+                    truth.push(&out.state.x.fixed_rows::<3>(0).into_owned(), &Vector3::from(p));
+                }
                 serde_json::to_writer(&mut sink, &output_line(&out, args.extended))?;
                 sink.write_all(b"\n")?;
             }
@@ -202,5 +234,8 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         stats.sum(),
         bad_lines
     );
+    if let Some(rms) = truth.rms() {
+        eprintln!("position error against p_true: RMS {rms:.4} m over {} lines", truth.lines);
+    }
     Ok(if bad_lines == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }

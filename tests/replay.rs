@@ -99,6 +99,11 @@ fn shipped_example_replays_and_tracks_the_truth() {
     assert!(errors[errors.len() / 2] < 0.05, "median error {}", errors[errors.len() / 2]);
     let gated: u64 = outs.iter().map(|o| o["rejected"]["gated_out"].as_u64().unwrap()).sum();
     assert!(gated > 100, "gated {gated}");
+    // The summary's truth comparison is the RMS of the same errors.
+    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let want = format!("position error against p_true: RMS {rms:.4} m over {} lines", errors.len());
+    assert!(stderr.contains(&want), "wanted {want:?} in {stderr}");
 }
 
 #[test]
