@@ -119,7 +119,7 @@ impl Coordination {
             v_ref,
         );
         let rate = self.reference.rate(k, dt).unwrap_or_default();
-        let out = self.controller.control(&own, &Vector2::zeros(), &self.neighbours, &rate);
+        let out = self.controller.control(&own, &Vector2::zeros(), self.neighbours, &rate);
         let u = out.map(|o| o.u).unwrap_or_default();
         let tilt = tilt_from_acceleration(&u, 0.0).unwrap_or_default();
         let (tilt, _) = self.saturation.apply(&tilt);
