@@ -4,6 +4,7 @@ use serde_json::Value;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use tempfile::TempDir;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -24,10 +25,9 @@ fn lines(out: &Output) -> Vec<Value> {
         .collect()
 }
 
-fn temp_file(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("advswarm-replay-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(name);
+/// Writes `text` to `name` inside `dir` (a per-test temporary directory, removed when dropped).
+fn temp_file(dir: &TempDir, name: &str, text: &str) -> PathBuf {
+    let path = dir.path().join(name);
     std::fs::File::create(&path).unwrap().write_all(text.as_bytes()).unwrap();
     path
 }
@@ -44,12 +44,13 @@ const LEVEL_R_WC: &str = "[0,0,1,-1,0,0,0,-1,0]";
 /// P_vv = 0.05 − 0.05²/(0.05 + 0.078), ‖P‖₂ = P_pp (the largest eigenvalue).
 #[test]
 fn first_line_matches_hand_derived_update() {
+    let dir = TempDir::new().unwrap();
     let w = 616.6350942 * 0.47 / 2.0;
     let trace = format!(
         "{{\"t\": 0.0, \"R_wc\": {LEVEL_R_WC}, \"y_vel\": [0,0,0], \"boxes\": [{{\"class\": 81, \"conf\": 0.85, \"xywh\": [312.89515447, 238.21955117, {w}, 40]}}]}}\n"
     );
-    let cfg = temp_file("level.toml", "[camera]\npitch_down_deg = 0.0\n");
-    let path = temp_file("one.jsonl", &trace);
+    let cfg = temp_file(&dir, "level.toml", "[camera]\npitch_down_deg = 0.0\n");
+    let path = temp_file(&dir, "one.jsonl", &trace);
     let out = replay(&["--trace", path.to_str().unwrap(), "--config", cfg.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let l = &lines(&out)[0];
@@ -122,6 +123,7 @@ fn good_line(t: f64) -> String {
 
 #[test]
 fn malformed_line_is_named_by_number() {
+    let dir = TempDir::new().unwrap();
     let bad = [
         ("{\"t\": 0.1, \"R_wc\": [1,0,0]}", "R_wc"), // wrong length
         ("{\"t\": 0.1, \"R_wc\": [2,0,0,0,2,0,0,0,2], \"boxes\": []}", "not a rotation"),
@@ -135,7 +137,7 @@ fn malformed_line_is_named_by_number() {
     ];
     for (line, why) in bad {
         let text = format!("{}\n{}\n{line}\n{}\n", good_line(0.0), good_line(0.05), good_line(0.2));
-        let path = temp_file("bad.jsonl", &text);
+        let path = temp_file(&dir, "bad.jsonl", &text);
         let out = replay(&["--trace", path.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{line}");
@@ -151,12 +153,13 @@ fn malformed_line_is_named_by_number() {
 
 #[test]
 fn bad_config_and_missing_files_are_clear_errors() {
-    let trace = temp_file("ok.jsonl", &format!("{}\n", good_line(0.0)));
-    let cfg = temp_file("typo.toml", "[filter]\nq_poss = 0.1\n");
+    let dir = TempDir::new().unwrap();
+    let trace = temp_file(&dir, "ok.jsonl", &format!("{}\n", good_line(0.0)));
+    let cfg = temp_file(&dir, "typo.toml", "[filter]\nq_poss = 0.1\n");
     let out = replay(&["--trace", trace.to_str().unwrap(), "--config", cfg.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("typo.toml") && err.contains("q_poss"), "{err}");
-    let cfg = temp_file("neg.toml", "[filter]\nr_vel = -1.0\n");
+    let cfg = temp_file(&dir, "neg.toml", "[filter]\nr_vel = -1.0\n");
     let out = replay(&["--trace", trace.to_str().unwrap(), "--config", cfg.to_str().unwrap()]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("r_vel"));
     let out = replay(&["--trace", Path::new("/nonexistent/trace.jsonl").to_str().unwrap()]);
