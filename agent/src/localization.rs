@@ -245,6 +245,7 @@ impl BoxLocalizer {
     }
 
     /// Depth z_C along the optical axis for a box of width w and height h (pixels).
+    #[inline]
     fn depth(&self, w: f64, h: f64, r_wc: &Rotation3<f64>) -> f64 {
         match self.model {
             DepthModel::Paper => self.camera.fx * self.target_width / w,
