@@ -16,6 +16,10 @@ pub struct Vio {
     pub attitude: Quaternion,
     /// Per-axis velocity variance in W, (m/s)², if the source reports one.
     pub velocity_var: Option<Vec3>,
+    /// Height above the ground, m (a Tello's time-of-flight sensor), if the source has one.
+    /// Absent on the wire when `None`, so messages without it keep their old bytes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height: Option<f64>,
 }
 
 impl_message!(Vio, Topic::Vio);

@@ -58,6 +58,7 @@ pub fn sample_vio() -> Vio {
         velocity: [0.1, -0.2, 0.0],
         attitude: [1.0, 0.0, 0.0, 0.0],
         velocity_var: Some([0.078, 0.078, 0.078]),
+        height: None,
     }
 }
 
@@ -213,12 +214,13 @@ pub fn detections() -> impl Strategy<Value = Detections> {
 }
 
 pub fn vio() -> impl Strategy<Value = Vio> {
-    (any_header(), f3(), f4(), prop::option::of(f3())).prop_map(
-        |(header, velocity, attitude, velocity_var)| Vio {
+    (any_header(), f3(), f4(), prop::option::of(f3()), prop::option::of(ff())).prop_map(
+        |(header, velocity, attitude, velocity_var, height)| Vio {
             header,
             velocity,
             attitude,
             velocity_var,
+            height,
         },
     )
 }
