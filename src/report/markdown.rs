@@ -1,0 +1,193 @@
+//! `report.md`: the headline numbers in the style of the paper's Tables I–III, the team and
+//! per-robot diagnostics, the figures and the run statistics.
+
+use super::ReportInput;
+use super::summary::{RobotSummary, Summary};
+use std::fmt::Write;
+
+/// A table cell or a one-line text: no line breaks, '|' escaped.
+fn cell(s: &str) -> String {
+    s.replace(['\r', '\n'], " ").replace('|', "\\|")
+}
+
+/// A number with `digits` decimals, or "—" without one.
+fn num(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "—".to_owned(), |v| format!("{v:.digits$}"))
+}
+
+fn offset(v: Option<[f64; 2]>) -> String {
+    v.map_or_else(|| "invalid".to_owned(), |[x, y]| format!("({x}, {y}) m"))
+}
+
+fn missed(r: &RobotSummary) -> String {
+    match r.missed_rate {
+        Some(rate) => format!("{} / {} ({:.1} %)", r.missed, r.ticks_logged, 100.0 * rate),
+        None => "—".to_owned(),
+    }
+}
+
+fn iteration(r: &RobotSummary) -> String {
+    r.iteration_us
+        .map_or_else(|| "—".to_owned(), |s| format!("{:.1} ({:.1}–{:.1})", s.mean, s.min, s.max))
+}
+
+/// The figures: file stem, title, the paper's panel.
+const FIGURE_TITLES: [(&str, &str); 5] = [
+    ("p_norm", "Peak-covariance stability ‖P_k‖₂ (cf. Fig. 5a)"),
+    ("observability", "Observability degradation Tr(W_AD)/Tr(W_SD) (cf. Fig. 5b)"),
+    ("positions", "Position trajectories x and y, truth and estimate (cf. Fig. 5c/5d)"),
+    ("formation_error", "Formation error against the reference robot"),
+    ("iteration_time", "Computation time per iteration"),
+];
+
+/// Renders the report. Writing to a `String` cannot fail, hence the ignored results.
+pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
+    let mut md = String::new();
+    let from = s.rms_from_s;
+    let reference = s.formation.reference.as_deref().unwrap_or("—");
+
+    let _ = writeln!(md, "# {}: {}\n", cell(&s.experiment), cell(&s.description));
+    let _ = writeln!(md, "| | |\n|---|---|");
+    let _ = writeln!(md, "| Config | `{}` |", cell(&s.config));
+    let _ = writeln!(md, "| Seed | {} |", s.seed);
+    let _ = writeln!(md, "| Clock | {} |", cell(&s.clock));
+    let robots: Vec<String> = input
+        .robots
+        .iter()
+        .zip(&s.per_robot)
+        .enumerate()
+        .map(|(i, (info, r))| {
+            let role = if i == 0 { ", reference" } else { "" };
+            format!("{} (p* = {}{role})", cell(&info.name), offset(r.offset_m))
+        })
+        .collect();
+    let robots = if robots.is_empty() { "none".to_owned() } else { robots.join(", ") };
+    let _ = writeln!(md, "| Robots | {robots} |");
+    let _ = writeln!(md, "| Ticks | {} (last t = {} s) |", s.ticks, num(s.duration_s, 3));
+    let _ = writeln!(md, "| RMS window | t ≥ {from} s |\n");
+    let _ = writeln!(
+        md,
+        "The exact command line is not recorded here; the run is reproduced from the config \
+         and seed above.\n"
+    );
+
+    let _ = writeln!(md, "## Headline metrics (cf. Tables I–III)\n");
+    let _ = writeln!(
+        md,
+        "| Robot | Missed measurements | sup_{{k≥1}} ‖P_k‖₂ | Σ_{{k≥1}} ‖P_k‖₂ | \
+         RMS formation error, estimate (m) | RMS formation error, truth (m) | \
+         Iteration time, µs: mean (min–max) |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
+    for (i, r) in s.per_robot.iter().enumerate() {
+        let (est, truth) = if i == 0 {
+            ("reference".to_owned(), "reference".to_owned())
+        } else {
+            let pair = s.formation.pairs.get(&format!("{}-{}", r.name, reference));
+            (
+                num(pair.and_then(|p| p.estimate.rms_m), 3),
+                num(pair.and_then(|p| p.truth.and_then(|t| t.rms_m)), 3),
+            )
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {est} | {truth} | {} |",
+            cell(&r.name),
+            missed(r),
+            num(r.p_norm.sup, 3),
+            num(r.p_norm.sum, 2),
+            iteration(r),
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nRMS formation error of robot i: RMS(p*_i1, p̂_i1) = sqrt(mean ‖(p̂_i − p̂_1) − \
+         (p*_i − p*_1)‖²) in the x-y plane over t ≥ {from} s, against the reference robot \
+         {} (the paper's RMS(p*_21, p̂_21) for i = 2); \"truth\" is the same on ground truth. \
+         sup and Σ of ‖P_k‖₂ run over ticks k ≥ 1. \"—\": no data.\n",
+        cell(reference)
+    );
+
+    let _ = writeln!(md, "## Team\n");
+    match &s.formation.consensus {
+        Some(c) => {
+            let _ = writeln!(
+                md,
+                "- Consensus error, RMS over robots and ticks (t ≥ {from} s) of \
+                 (p_i − p*_i) − mean_j (p_j − p*_j) in x-y: estimate {} m, truth {} m \
+                 ({} complete ticks, {} incomplete ticks skipped, {} without full truth).",
+                num(c.estimate.rms_m, 3),
+                num(c.truth.and_then(|t| t.rms_m), 3),
+                c.complete_ticks,
+                c.incomplete_ticks,
+                c.truth_missing,
+            );
+        }
+        None => {
+            let _ = writeln!(md, "- Consensus error: fewer than two robots.");
+        }
+    }
+    for r in s.per_robot.iter().skip(1) {
+        let key = format!("{}-{}", r.name, reference);
+        if let Some(p) = s.formation.pairs.get(&key) {
+            let _ = writeln!(
+                md,
+                "- Pair {}: p*_i − p*_1 = {}, {} paired ticks ({} in the RMS, {} before \
+                 t = {from} s, {} invalid), {} unpaired ticks skipped, {} without truth.",
+                cell(&key),
+                offset(p.desired_offset_m),
+                p.paired_ticks,
+                p.estimate.samples,
+                p.estimate.before_start,
+                p.estimate.invalid,
+                p.unpaired_ticks,
+                p.truth_missing,
+            );
+        }
+    }
+
+    let _ = writeln!(md, "\n## Per-robot diagnostics\n");
+    let _ = writeln!(
+        md,
+        "| Robot | Ticks | Mean NIS (accepted) | Obs. ratio final (min) | P not pos. def. | \
+         Stale neighbours | Iteration p50 / p99 (µs) | Position RMS vs truth 3-D / x-y (m) | \
+         Non-finite values |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for r in &s.per_robot {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} ({}) | {} | {} | {} | {} / {} | {} |",
+            cell(&r.name),
+            r.ticks_logged,
+            num(r.nis_mean, 2),
+            num(r.obs_ratio_final, 3),
+            num(r.obs_ratio_min, 3),
+            r.positive_definite_losses,
+            r.neighbours_stale_total,
+            r.iteration_us.map_or_else(|| "—".into(), |t| format!("{:.1} / {:.1}", t.p50, t.p99)),
+            num(r.position_error.rms_xyz_m, 3),
+            num(r.position_error.rms_xy_m, 3),
+            r.non_finite_values,
+        );
+    }
+    let d = &s.data;
+    let _ = writeln!(
+        md,
+        "\nData: {} rows; skipped: {} of unknown robots, {} repeated (robot, tick), {} \
+         non-finite values.\n",
+        d.rows, d.unknown_robot_rows, d.duplicate_rows, d.non_finite_values
+    );
+
+    let _ = writeln!(md, "## Figures\n");
+    for (name, title) in FIGURE_TITLES {
+        let _ = writeln!(md, "### {title}\n");
+        let _ = writeln!(md, "![{title}](plots/{name}.png)\n");
+        let _ = writeln!(md, "[SVG](plots/{name}.svg)\n");
+    }
+
+    let _ = writeln!(md, "## Run statistics\n");
+    let run = serde_json::to_string_pretty(&s.run).unwrap_or_else(|e| format!("\"{e}\""));
+    let _ = writeln!(md, "```json\n{run}\n```");
+    md
+}

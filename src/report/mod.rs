@@ -1,0 +1,110 @@
+//! The run report: `summary.json`, `report.md` and Fig. 5-style plots (PNG and SVG) of one run.
+//!
+//! After an experiment the launcher holds one [`LogRow`] per robot per tick (the merged
+//! `log.csv`, truth filled in). [`summarize`] turns them into a [`Summary`], the numbers of the
+//! paper's Tables I–III per robot and per pair plus data-quality counts; [`write_report`] writes
+//! that summary, a Markdown report and the figures into a run directory:
+//!
+//! ```text
+//! out_dir/summary.json          Summary (serde_json, pretty)
+//! out_dir/report.md             headline table, team metrics, figures, run statistics
+//! out_dir/plots/<name>.png      BitMapBackend
+//! out_dir/plots/<name>.svg      SVGBackend
+//! ```
+//!
+//! Figures ([`FIGURES`]): `p_norm` (Fig. 5a), `observability` (Fig. 5b), `positions` (Fig. 5c/d),
+//! `formation_error`, `iteration_time`.
+//!
+//! Robustness: rows are matched across robots by tick, never by position in the slice; rows of a
+//! robot that is not in [`ReportInput::robots`] and repeated (robot, tick) rows are skipped and
+//! counted; non-finite numbers are skipped and counted, so every number in the summary is finite
+//! or `null`. Degenerate inputs (no rows, one robot, one row) give `Ok`, with `null` statistics
+//! and figures whose caption says "no data"; the only errors are I/O and drawing errors, each
+//! naming its file.
+
+// until the launcher calls it
+#![allow(dead_code)]
+
+mod markdown;
+mod plot;
+mod summary;
+#[cfg(test)]
+mod tests;
+
+// Re-exported for the launcher (unused until it calls the report).
+#[allow(unused_imports)]
+pub use plot::FIGURES;
+#[allow(unused_imports)]
+pub use summary::{
+    ConsensusSummary, DataQuality, FormationReport, IterationSummary, PNormSummary, PairSummary,
+    PositionError, RobotSummary, Summary,
+};
+
+use crate::runlog::LogRow;
+use anyhow::Context;
+use std::path::Path;
+
+/// A robot of the run, in config order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotInfo {
+    /// Robot name, as in the log rows' `robot` column.
+    pub name: String,
+    /// Formation offset p*_i in world x-y, m.
+    pub offset: [f64; 2],
+}
+
+/// Everything the report is made from.
+#[derive(Debug, Clone)]
+pub struct ReportInput<'a> {
+    /// Experiment name, e.g. "exp01".
+    pub experiment: &'a str,
+    /// One line from the config.
+    pub description: &'a str,
+    /// Path of the config file the run was made from.
+    pub config_path: &'a str,
+    /// Seed of the run.
+    pub seed: u64,
+    /// "lockstep" or "realtime".
+    pub clock: &'a str,
+    /// The robots in config order; `robots[0]` is "robot 1" of the paper, the reference of the
+    /// pair metrics.
+    pub robots: &'a [RobotInfo],
+    /// One row per robot per tick, in any order.
+    pub rows: &'a [LogRow],
+    /// RMS metrics use only samples with t ≥ this (s); the paper's 10 s, "to exclude the effects
+    /// of initial conditions". A non-finite value is taken as 0 (all samples count).
+    pub rms_from_s: f64,
+    /// Run statistics from the launcher (wall time, dropped/late messages, per-process exit
+    /// status …), copied into `summary.json` under "run".
+    pub run: serde_json::Value,
+}
+
+/// Computes the summary of a run; never panics, every number in it is finite or `None`.
+pub fn summarize(input: &ReportInput) -> Summary {
+    summary::summarize(input)
+}
+
+/// Writes `out_dir/summary.json`, then `out_dir/plots/<name>.png` and `.svg` for every figure of
+/// [`FIGURES`], then `out_dir/report.md`, creating the directories as needed, and returns the
+/// summary. An error names the file that could not be written (a drawing error stops at that
+/// figure; `summary.json` is written first so that it survives a plotting failure).
+pub fn write_report(out_dir: &Path, input: &ReportInput) -> anyhow::Result<Summary> {
+    let summary = summarize(input);
+    let plots = out_dir.join("plots");
+    std::fs::create_dir_all(&plots)
+        .with_context(|| format!("cannot create {}", plots.display()))?;
+
+    let json_path = out_dir.join("summary.json");
+    let mut json = serde_json::to_string_pretty(&summary)
+        .with_context(|| format!("cannot serialise {}", json_path.display()))?;
+    json.push('\n');
+    std::fs::write(&json_path, json)
+        .with_context(|| format!("cannot write {}", json_path.display()))?;
+
+    plot::write_all(&plots, input)?;
+
+    let md_path = out_dir.join("report.md");
+    std::fs::write(&md_path, markdown::render(input, &summary))
+        .with_context(|| format!("cannot write {}", md_path.display()))?;
+    Ok(summary)
+}

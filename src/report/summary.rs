@@ -1,0 +1,551 @@
+//! `summary.json`: the [`Summary`] of a run and how it is computed from the log rows.
+//!
+//! Conventions: every float in a [`Summary`] is finite; a statistic over no sample, or over
+//! samples that are all invalid, is `None` (JSON `null`), never NaN (serde_json would write NaN
+//! as `null` into a field that then cannot be read back as a number). Time filters use t ≥
+//! `rms_from_s`. Pair and team metrics match rows by tick.
+
+use super::{ReportInput, RobotInfo};
+use crate::runlog::LogRow;
+use advswarm_agent::metrics::{
+    CovarianceStats, FormationRms, FormationRmsConfig, FormationSummary, IterationTimes,
+};
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+use std::collections::btree_map::Entry;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+
+/// The whole `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Experiment name, e.g. "exp01".
+    pub experiment: String,
+    /// One-line description from the config.
+    pub description: String,
+    /// Path of the config file.
+    pub config: String,
+    /// Seed of the run.
+    pub seed: u64,
+    /// Clock mode, "lockstep" or "realtime".
+    pub clock: String,
+    /// Robot names in config order; the first is the reference ("robot 1") of the pair metrics.
+    pub robots: Vec<String>,
+    /// Largest tick of any (kept) row + 1; 0 when there is no row.
+    pub ticks: u64,
+    /// Largest finite t of any (kept) row, s; `null` when there is none.
+    pub duration_s: Option<f64>,
+    /// The t ≥ threshold of every RMS metric, s (a non-finite input is written as 0).
+    pub rms_from_s: f64,
+    /// What was skipped while reading the rows.
+    pub data: DataQuality,
+    /// One entry per robot, in config order.
+    pub per_robot: Vec<RobotSummary>,
+    /// Formation metrics: each robot against the reference, and the team's consensus error.
+    pub formation: FormationReport,
+    /// The launcher's run statistics, copied unchanged.
+    pub run: serde_json::Value,
+}
+
+/// Rows and values that did not enter the metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DataQuality {
+    /// Rows given to the report, all robots together.
+    pub rows: usize,
+    /// Rows whose robot is not in the config's robot list (ignored).
+    pub unknown_robot_rows: usize,
+    /// Rows repeating a (robot, tick) already seen; the first row of a (robot, tick) is kept.
+    pub duplicate_rows: usize,
+    /// Non-finite (NaN or infinite) numbers in the kept rows, all robots and columns together;
+    /// each is left out of the statistics it would have entered.
+    pub non_finite_values: usize,
+}
+
+/// One robot's numbers (Tables I–III columns and diagnostics).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotSummary {
+    /// Robot name.
+    pub name: String,
+    /// Formation offset p*_i, world x-y, m; `null` if the config gave a non-finite one.
+    pub offset_m: Option<[f64; 2]>,
+    /// Ticks with a row of this robot.
+    pub ticks_logged: usize,
+    /// First and last logged tick; `null` without rows.
+    pub first_tick: Option<u64>,
+    /// See `first_tick`.
+    pub last_tick: Option<u64>,
+    /// Missed measurements: rows with `accepted` = false (β̄_k = 0).
+    pub missed: usize,
+    /// `missed / ticks_logged`; `null` without rows.
+    pub missed_rate: Option<f64>,
+    /// sup_{k≥1} ‖P_k‖₂ and Σ_{k≥1} ‖P_k‖₂ over the tick index k (the paper's Table columns).
+    pub p_norm: PNormSummary,
+    /// Observability ratio Tr(W_AD)/Tr(W_SD) at the last tick with a finite value.
+    pub obs_ratio_final: Option<f64>,
+    /// Smallest finite observability ratio.
+    pub obs_ratio_min: Option<f64>,
+    /// Mean normalised innovation squared over accepted rows with a finite NIS.
+    pub nis_mean: Option<f64>,
+    /// Number of NIS values in `nis_mean`.
+    pub nis_samples: usize,
+    /// Rows (ticks) at which P_k was not positive definite.
+    pub positive_definite_losses: usize,
+    /// Statistics of the agent's computation time per tick, µs; `null` without a valid value.
+    pub iteration_us: Option<IterationSummary>,
+    /// Iteration times skipped as NaN, infinite or negative.
+    pub iteration_invalid: usize,
+    /// Boxes received, all ticks together.
+    pub candidates_total: u64,
+    /// Boxes rejected, all ticks together.
+    pub rejected_total: u64,
+    /// Neighbours that the topology gave but whose data was missing or too old, all ticks.
+    pub neighbours_stale_total: u64,
+    /// Error of the position estimate against ground truth, t ≥ `rms_from_s`.
+    pub position_error: PositionError,
+    /// Non-finite numbers in this robot's rows (skipped).
+    pub non_finite_values: usize,
+}
+
+/// sup and Σ of ‖P_k‖₂ over ticks k ≥ 1 (k = 0, the initial P_0, is excluded), from
+/// [`CovarianceStats`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PNormSummary {
+    /// sup_{k≥1} ‖P_k‖₂; `null` when no tick k ≥ 1 had a valid norm.
+    pub sup: Option<f64>,
+    /// Σ_{k≥1} ‖P_k‖₂; `null` when no tick k ≥ 1 had a valid norm (or the sum overflowed).
+    pub sum: Option<f64>,
+    /// Ticks k ≥ 1 counted.
+    pub count: usize,
+    /// Norms skipped as NaN, infinite or negative.
+    pub invalid: usize,
+}
+
+/// Iteration-time statistics, µs (linear-interpolation quantiles, from [`IterationTimes`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct IterationSummary {
+    /// Number of valid times.
+    pub count: usize,
+    /// Mean, µs.
+    pub mean: f64,
+    /// Minimum, µs.
+    pub min: f64,
+    /// Maximum, µs.
+    pub max: f64,
+    /// Median, µs.
+    pub p50: f64,
+    /// 99th percentile, µs.
+    pub p99: f64,
+}
+
+/// RMS of p̂_i − p_i (estimate minus truth) over the rows with t ≥ `rms_from_s` and truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PositionError {
+    /// sqrt(mean ‖p̂ − p‖²) in 3-D, m; `null` without a sample (e.g. no truth).
+    pub rms_xyz_m: Option<f64>,
+    /// The same in the x-y plane, m.
+    pub rms_xy_m: Option<f64>,
+    /// Rows in `rms_xy_m`.
+    pub samples: usize,
+    /// Rows with truth skipped because t < `rms_from_s`.
+    pub before_start: usize,
+    /// Rows without truth (x or y missing).
+    pub truth_missing: usize,
+    /// Rows skipped because t, the estimate or the truth was non-finite.
+    pub invalid: usize,
+}
+
+/// Formation metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FormationReport {
+    /// Name of the reference robot (robots[0], "robot 1"); `null` without robots.
+    pub reference: Option<String>,
+    /// One entry per robot i ≠ reference, keyed "<robot i>-<reference>" (e.g. "r2-r1").
+    pub pairs: BTreeMap<String, PairSummary>,
+    /// The team's consensus error; `null` with fewer than two robots.
+    pub consensus: Option<ConsensusSummary>,
+}
+
+/// RMS(p*_i1, p̂_i1) of Tables I–III for one robot i against the reference robot 1: with
+/// e_k = (p̂_i − p̂_1) − (p*_i − p*_1) in the x-y plane, sqrt(mean ‖e_k‖²) over the ticks k
+/// with t_k ≥ `rms_from_s` at which both robots have a row (t_k: the reference's row).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairSummary {
+    /// Robot i.
+    pub robot: String,
+    /// The reference robot 1.
+    pub reference: String,
+    /// p*_i − p*_1, m; `null` if an offset was non-finite (then every sample is invalid).
+    pub desired_offset_m: Option<[f64; 2]>,
+    /// Ticks at which both robots have a row.
+    pub paired_ticks: usize,
+    /// Ticks at which only one of the two has a row (skipped).
+    pub unpaired_ticks: usize,
+    /// RMS on the estimates p̂ (`rms_m`, `samples`, `before_start`, `invalid`, as in the agent's
+    /// `FormationSummary`).
+    pub estimate: FormationSummary,
+    /// The same on ground truth; `null` when no paired tick has the truth of both robots.
+    pub truth: Option<FormationSummary>,
+    /// Paired ticks without the x-y truth of both robots (left out of `truth`).
+    pub truth_missing: usize,
+}
+
+/// Consensus (formation) error of the whole team: at each tick at which every robot has a row,
+/// d_i = p_i − p*_i (x-y) and e_i = d_i − mean_j d_j; RMS = sqrt(mean ‖e_i‖²) over robots and
+/// ticks with t ≥ `rms_from_s` (t: the reference's row). Samples are robot-ticks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConsensusSummary {
+    /// Ticks at which every robot has a row.
+    pub complete_ticks: usize,
+    /// Ticks at which some robot, not all, has a row (skipped).
+    pub incomplete_ticks: usize,
+    /// On the estimates p̂.
+    pub estimate: FormationSummary,
+    /// On ground truth; `null` when no complete tick has the truth of every robot.
+    pub truth: Option<FormationSummary>,
+    /// Complete ticks without the truth of every robot (left out of `truth`).
+    pub truth_missing: usize,
+}
+
+/// The rows of the configured robots, by robot (config order) and tick.
+pub(super) struct Indexed<'a> {
+    /// `per_robot[i]`: robot i's rows by tick.
+    pub per_robot: Vec<BTreeMap<u64, &'a LogRow>>,
+    /// Rows of robots not in the config.
+    pub unknown_robot_rows: usize,
+    /// Repeated (robot, tick) rows.
+    pub duplicate_rows: usize,
+}
+
+impl<'a> Indexed<'a> {
+    /// Indexes `rows`; a robot name given twice in `robots` gets its rows at its first entry.
+    pub fn new(robots: &[RobotInfo], rows: &'a [LogRow]) -> Self {
+        let mut by_name: HashMap<&str, usize> = HashMap::new();
+        for (i, r) in robots.iter().enumerate() {
+            by_name.entry(r.name.as_str()).or_insert(i);
+        }
+        let mut per_robot = vec![BTreeMap::new(); robots.len()];
+        let (mut unknown_robot_rows, mut duplicate_rows) = (0, 0);
+        for row in rows {
+            match by_name.get(row.robot.as_str()) {
+                None => unknown_robot_rows += 1,
+                Some(&i) => match per_robot[i].entry(row.tick) {
+                    Entry::Vacant(e) => {
+                        e.insert(row);
+                    }
+                    Entry::Occupied(_) => duplicate_rows += 1,
+                },
+            }
+        }
+        Self { per_robot, unknown_robot_rows, duplicate_rows }
+    }
+}
+
+/// x-y of the estimate.
+pub(super) fn est_xy(row: &LogRow) -> Vector2<f64> {
+    Vector2::new(row.est_x, row.est_y)
+}
+
+/// x-y of the truth, when both are present.
+pub(super) fn truth_xy(row: &LogRow) -> Option<Vector2<f64>> {
+    Some(Vector2::new(row.true_x?, row.true_y?))
+}
+
+/// One tick of a pair (robot i, reference).
+pub(super) struct PairSample {
+    /// t of the reference's row, s.
+    pub t: f64,
+    /// (p̂_i − p̂_1) − p*_i1.
+    pub est: Vector2<f64>,
+    /// (p_i − p_1) − p*_i1 on truth, when both truths are present.
+    pub truth: Option<Vector2<f64>>,
+}
+
+/// The per-tick formation errors of robot `other` against `reference`, in tick order, and the
+/// number of ticks at which only one of the two has a row.
+pub(super) fn pair_samples(
+    reference: &BTreeMap<u64, &LogRow>,
+    other: &BTreeMap<u64, &LogRow>,
+    desired: Vector2<f64>,
+) -> (Vec<PairSample>, usize) {
+    let mut samples = Vec::new();
+    for (tick, r1) in reference {
+        let Some(ri) = other.get(tick) else { continue };
+        let est = (est_xy(ri) - est_xy(r1)) - desired;
+        let truth = truth_xy(ri).zip(truth_xy(r1)).map(|(pi, p1)| (pi - p1) - desired);
+        samples.push(PairSample { t: r1.t, est, truth });
+    }
+    let unpaired = reference.len() + other.len() - 2 * samples.len();
+    (samples, unpaired)
+}
+
+/// The non-finite numbers of a row (each numeric column once; empty options do not count).
+pub(super) fn non_finite_values(row: &LogRow) -> usize {
+    let always = [
+        row.t,
+        row.est_x,
+        row.est_y,
+        row.est_z,
+        row.est_vx,
+        row.est_vy,
+        row.est_vz,
+        row.p_x,
+        row.p_y,
+        row.p_z,
+        row.p_vx,
+        row.p_vy,
+        row.p_vz,
+        row.p_norm2,
+        row.obs_ratio,
+        row.tilt_pitch,
+        row.tilt_roll,
+        row.vertical_speed,
+        row.iter_us,
+    ];
+    let optional =
+        [row.nis, row.true_x, row.true_y, row.true_z, row.true_vx, row.true_vy, row.true_vz];
+    always.iter().chain(optional.iter().flatten()).filter(|v| !v.is_finite()).count()
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+fn finite_pair(v: [f64; 2]) -> Option<[f64; 2]> {
+    v.iter().all(|c| c.is_finite()).then_some(v)
+}
+
+fn rms_config(t_start_s: f64) -> FormationRmsConfig {
+    FormationRmsConfig { t_start_s, desired_offset_21: [0.0, 0.0] }
+}
+
+fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64) -> RobotSummary {
+    let mut covariance = CovarianceStats::new();
+    let mut times = IterationTimes::new();
+    // Errors are formed here (p̂ − p), so the accumulators' own p* is zero.
+    let mut err_xy = FormationRms::new(rms_config(t_start_s));
+    // 3-D through the same accumulator: ‖(e_x, ‖(e_y, e_z)‖)‖ = ‖e‖.
+    let mut err_xyz = FormationRms::new(rms_config(t_start_s));
+    let (mut missed, mut pd_losses, mut truth_missing, mut non_finite) = (0, 0, 0, 0);
+    let (mut candidates, mut rejected, mut stale) = (0u64, 0u64, 0u64);
+    let (mut nis_sum, mut nis_samples) = (0.0, 0usize);
+    let (mut obs_final, mut obs_min) = (None, None::<f64>);
+    for (&tick, row) in rows {
+        non_finite += non_finite_values(row);
+        missed += usize::from(!row.accepted);
+        pd_losses += usize::from(!row.positive_definite);
+        candidates += u64::from(row.candidates);
+        rejected += u64::from(row.rejected);
+        stale += u64::from(row.neighbours_stale);
+        covariance.push(tick, row.p_norm2);
+        // µs go in as they are: the accumulator's statistics do not depend on the unit.
+        times.push(row.iter_us);
+        if row.accepted
+            && let Some(nis) = row.nis.filter(|v| v.is_finite())
+        {
+            nis_sum += nis;
+            nis_samples += 1;
+        }
+        if row.obs_ratio.is_finite() {
+            obs_final = Some(row.obs_ratio);
+            obs_min = Some(obs_min.map_or(row.obs_ratio, |m| m.min(row.obs_ratio)));
+        }
+        match truth_xy(row) {
+            None => truth_missing += 1,
+            Some(p) => {
+                let e = est_xy(row) - p;
+                err_xy.push_error(row.t, &e);
+                if let Some(z) = row.true_z {
+                    let ez = row.est_z - z;
+                    err_xyz.push_error(row.t, &Vector2::new(e.x, e.y.hypot(ez)));
+                }
+            }
+        }
+    }
+    let cov = covariance.summary();
+    let n = rows.len();
+    RobotSummary {
+        name: info.name.clone(),
+        offset_m: finite_pair(info.offset),
+        ticks_logged: n,
+        first_tick: rows.keys().next().copied(),
+        last_tick: rows.keys().next_back().copied(),
+        missed,
+        missed_rate: (n > 0).then(|| missed as f64 / n as f64),
+        p_norm: PNormSummary {
+            sup: cov.sup,
+            sum: (cov.count > 0).then_some(cov.sum).and_then(finite),
+            count: cov.count,
+            invalid: cov.invalid,
+        },
+        obs_ratio_final: obs_final,
+        obs_ratio_min: obs_min,
+        nis_mean: (nis_samples > 0).then(|| nis_sum / nis_samples as f64).and_then(finite),
+        nis_samples,
+        positive_definite_losses: pd_losses,
+        iteration_us: times
+            .summary()
+            .map(|s| IterationSummary {
+                count: s.count,
+                mean: s.mean_s,
+                min: s.min_s,
+                max: s.max_s,
+                p50: s.median_s,
+                p99: s.p99_s,
+            })
+            .filter(|s| [s.mean, s.min, s.max, s.p50, s.p99].iter().all(|v| v.is_finite())),
+        iteration_invalid: times.invalid(),
+        candidates_total: candidates,
+        rejected_total: rejected,
+        neighbours_stale_total: stale,
+        position_error: PositionError {
+            rms_xyz_m: err_xyz.rms(),
+            rms_xy_m: err_xy.rms(),
+            samples: err_xy.samples(),
+            before_start: err_xy.before_start(),
+            truth_missing,
+            invalid: err_xy.invalid(),
+        },
+        non_finite_values: non_finite,
+    }
+}
+
+fn pair_summary(
+    reference: (&RobotInfo, &BTreeMap<u64, &LogRow>),
+    other: (&RobotInfo, &BTreeMap<u64, &LogRow>),
+    t_start_s: f64,
+) -> PairSummary {
+    let desired = Vector2::from(other.0.offset) - Vector2::from(reference.0.offset);
+    let (samples, unpaired) = pair_samples(reference.1, other.1, desired);
+    let mut est = FormationRms::new(rms_config(t_start_s));
+    let mut truth = FormationRms::new(rms_config(t_start_s));
+    let mut truth_missing = 0;
+    for s in &samples {
+        est.push_error(s.t, &s.est);
+        match &s.truth {
+            Some(e) => {
+                truth.push_error(s.t, e);
+            }
+            None => truth_missing += 1,
+        }
+    }
+    let truth_seen = samples.len() - truth_missing;
+    PairSummary {
+        robot: other.0.name.clone(),
+        reference: reference.0.name.clone(),
+        desired_offset_m: finite_pair([desired.x, desired.y]),
+        paired_ticks: samples.len(),
+        unpaired_ticks: unpaired,
+        estimate: est.summary(),
+        truth: (truth_seen > 0).then(|| truth.summary()),
+        truth_missing,
+    }
+}
+
+/// The per-robot consensus errors e_i = d_i − mean_j d_j of one complete tick, in robot order.
+pub(super) fn consensus_errors(
+    positions: &[Vector2<f64>],
+    robots: &[RobotInfo],
+) -> Vec<Vector2<f64>> {
+    let d: Vec<Vector2<f64>> =
+        positions.iter().zip(robots).map(|(p, r)| p - Vector2::from(r.offset)).collect();
+    let mean = d.iter().sum::<Vector2<f64>>() / d.len().max(1) as f64;
+    d.iter().map(|di| di - mean).collect()
+}
+
+fn consensus_summary(
+    robots: &[RobotInfo],
+    index: &Indexed,
+    t_start_s: f64,
+) -> Option<ConsensusSummary> {
+    if robots.len() < 2 {
+        return None;
+    }
+    let all_ticks: BTreeSet<u64> = index.per_robot.iter().flat_map(|m| m.keys().copied()).collect();
+    let mut est = FormationRms::new(rms_config(t_start_s));
+    let mut truth = FormationRms::new(rms_config(t_start_s));
+    let (mut complete, mut truth_missing) = (0, 0);
+    for tick in &all_ticks {
+        let Some(rows) =
+            index.per_robot.iter().map(|m| m.get(tick).copied()).collect::<Option<Vec<_>>>()
+        else {
+            continue;
+        };
+        complete += 1;
+        let t = rows[0].t;
+        let est_p: Vec<_> = rows.iter().map(|r| est_xy(r)).collect();
+        for e in consensus_errors(&est_p, robots) {
+            est.push_error(t, &e);
+        }
+        match rows.iter().map(|r| truth_xy(r)).collect::<Option<Vec<_>>>() {
+            Some(true_p) => {
+                for e in consensus_errors(&true_p, robots) {
+                    truth.push_error(t, &e);
+                }
+            }
+            None => truth_missing += 1,
+        }
+    }
+    Some(ConsensusSummary {
+        complete_ticks: complete,
+        incomplete_ticks: all_ticks.len() - complete,
+        estimate: est.summary(),
+        truth: (complete > truth_missing).then(|| truth.summary()),
+        truth_missing,
+    })
+}
+
+/// The t ≥ threshold actually used: a non-finite `rms_from_s` counts every sample (as in
+/// [`FormationRms::new`]).
+pub(super) fn effective_rms_from(rms_from_s: f64) -> f64 {
+    if rms_from_s.is_finite() { rms_from_s } else { 0.0 }
+}
+
+pub(super) fn summarize(input: &ReportInput) -> Summary {
+    let t_start_s = effective_rms_from(input.rms_from_s);
+    let index = Indexed::new(input.robots, input.rows);
+    let per_robot: Vec<RobotSummary> = input
+        .robots
+        .iter()
+        .zip(&index.per_robot)
+        .map(|(info, rows)| robot_summary(info, rows, t_start_s))
+        .collect();
+    let kept = || index.per_robot.iter().flat_map(|m| m.values());
+    let ticks = kept().map(|r| r.tick.saturating_add(1)).max().unwrap_or(0);
+    let duration_s = kept().map(|r| r.t).filter(|t| t.is_finite()).reduce(f64::max);
+
+    let mut pairs = BTreeMap::new();
+    if let Some((first, rest)) = input.robots.split_first() {
+        for (i, info) in rest.iter().enumerate() {
+            let pair = pair_summary(
+                (first, &index.per_robot[0]),
+                (info, &index.per_robot[i + 1]),
+                t_start_s,
+            );
+            pairs.insert(format!("{}-{}", info.name, first.name), pair);
+        }
+    }
+
+    Summary {
+        experiment: input.experiment.to_owned(),
+        description: input.description.to_owned(),
+        config: input.config_path.to_owned(),
+        seed: input.seed,
+        clock: input.clock.to_owned(),
+        robots: input.robots.iter().map(|r| r.name.clone()).collect(),
+        ticks,
+        duration_s,
+        rms_from_s: t_start_s,
+        data: DataQuality {
+            rows: input.rows.len(),
+            unknown_robot_rows: index.unknown_robot_rows,
+            duplicate_rows: index.duplicate_rows,
+            non_finite_values: per_robot.iter().map(|r| r.non_finite_values).sum(),
+        },
+        formation: FormationReport {
+            reference: input.robots.first().map(|r| r.name.clone()),
+            pairs,
+            consensus: consensus_summary(input.robots, &index, t_start_s),
+        },
+        per_robot,
+        run: input.run.clone(),
+    }
+}
