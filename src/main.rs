@@ -1,9 +1,17 @@
 //! `advswarm`: the launcher and lab of the advswarm system.
 //!
-//! Subcommands: `replay` runs the estimator over a recorded trace (JSON lines).
+//! Subcommands: `run` runs an experiment end to end (launcher + Zenoh router, simulator and one
+//! agent process per robot); `sim` and `agent` are those processes; `replay` runs the estimator
+//! over a recorded trace (JSON lines).
 
+mod bus;
 mod config;
+mod experiment;
+mod node;
 mod replay;
+mod report;
+mod run;
+mod runlog;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -21,6 +29,33 @@ enum Command {
     /// Run localization + gating + Kalman filter + observability over a recorded trace and print
     /// one JSON object per input line (format: README, "Replay a trace").
     Replay(replay::ReplayArgs),
+    /// Run an experiment: the simulator and one agent process per robot over Zenoh, then the
+    /// report (log.csv, summary.json, report.md, plots/) in the output directory.
+    Run(run::RunArgs),
+    /// The simulator process of a run (started by `advswarm run`).
+    Sim(node::NodeArgs),
+    /// One robot's agent process of a run (started by `advswarm run`).
+    Agent {
+        /// The robot this agent flies (a name from the experiment's [[robots]]).
+        #[arg(long)]
+        robot: String,
+        #[command(flatten)]
+        node: node::NodeArgs,
+    },
+}
+
+/// Runs a node's async main on a small runtime and maps its result to an exit status.
+fn run_node(
+    what: &str,
+    fut: impl std::future::Future<Output = anyhow::Result<()>>,
+) -> anyhow::Result<ExitCode> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .map_err(|e| anyhow::anyhow!("{what}: cannot start the async runtime: {e}"))?;
+    runtime.block_on(fut)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn main() -> ExitCode {
@@ -33,6 +68,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Replay(args) => replay::run(&args),
+        Command::Run(args) => run::run(&args),
+        Command::Sim(args) => run_node("sim", node::sim::run(&args)),
+        Command::Agent { robot, node } => run_node("agent", node::agent::run(&node, &robot)),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,315 @@
+//! The experiment configuration: one TOML file read by the launcher, the simulator and every
+//! agent, so that all processes of a run agree on robots, topology, clock and parameters.
+//! Every section and field is documented in configs/paper/exp01.toml; unknown fields are errors.
+
+use advswarm_agent::coordination::{
+    AltitudePidConfig, ConsensusGains, ReferenceVelocity, TelloRcConfig, TiltSaturation,
+};
+use advswarm_agent::estimator::EstimatorConfig;
+use advswarm_protocol::{RobotId, SwarmName};
+use advswarm_sim::WorldConfig;
+use anyhow::{Context, bail, ensure};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// How time advances (DESIGN.md, "Clock modes").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClockKind {
+    /// Every stage processes tick k exactly once; bit-identical for a seed.
+    Lockstep,
+    /// Wall clock at `rate_hz`, latest-value semantics.
+    Realtime,
+}
+
+impl ClockKind {
+    /// The name used in configs and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ClockKind::Lockstep => "lockstep",
+            ClockKind::Realtime => "realtime",
+        }
+    }
+}
+
+/// `[experiment]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentSection {
+    /// Short name, used for the output directory and the report title.
+    pub name: String,
+    /// One line saying what the experiment is.
+    #[serde(default)]
+    pub description: String,
+    /// Zenoh key prefix segment: `advswarm/<swarm>/…`.
+    #[serde(default = "default_swarm")]
+    pub swarm: String,
+    /// Number of ticks K.
+    pub ticks: u64,
+    /// Seed of every random draw of the run (world noise, later the attacker).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// `lockstep` or `realtime`.
+    #[serde(default = "default_clock")]
+    pub clock: ClockKind,
+    /// Lockstep tick length T_s, s (the paper's loop averaged 35 ms).
+    #[serde(default = "default_dt")]
+    pub dt_s: f64,
+    /// Realtime tick rate, Hz.
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// Formation RMS only over t ≥ this, s (the paper: 10 s).
+    #[serde(default = "default_rms_from")]
+    pub rms_from_s: f64,
+}
+
+fn default_swarm() -> String {
+    "lab".into()
+}
+fn default_seed() -> u64 {
+    1
+}
+fn default_clock() -> ClockKind {
+    ClockKind::Lockstep
+}
+fn default_dt() -> f64 {
+    0.035
+}
+fn default_rate() -> f64 {
+    50.0
+}
+fn default_rms_from() -> f64 {
+    10.0
+}
+
+/// One `[[robots]]` entry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSection {
+    /// Robot name (a key segment: letters, digits, `-`, `_`).
+    pub name: String,
+    /// Initial position, robot minus landmark, world W, m.
+    pub position: [f64; 3],
+    /// Initial yaw, rad.
+    #[serde(default)]
+    pub yaw: f64,
+    /// Formation offset p*_i, world x-y, m.
+    pub offset: [f64; 2],
+}
+
+/// `[topology]`: the communication graph a_ij^σ(t).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopologySection {
+    /// Adjacency used from tick 0 (row i gives a_ij; the diagonal is ignored). Empty = complete.
+    #[serde(default)]
+    pub adjacency: Vec<Vec<f64>>,
+    /// Switches: from tick `from_tick` on, `adjacency` applies (sorted by tick).
+    #[serde(default)]
+    pub schedule: Vec<TopologySwitch>,
+}
+
+/// One entry of the topology schedule σ(t).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopologySwitch {
+    /// First tick at which this graph holds.
+    pub from_tick: u64,
+    /// Adjacency, as in `[topology].adjacency`.
+    pub adjacency: Vec<Vec<f64>>,
+}
+
+/// `[network]`: how each process reaches the others over Zenoh.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetworkSection {
+    /// Endpoint the launcher listens on as the Zenoh router; port 0 = a free port.
+    pub listen: String,
+    /// Endpoints the sim and agents connect to; empty = the launcher's listen endpoint.
+    pub connect: Vec<String>,
+    /// Zenoh mode of the sim and agent processes: `client` or `peer`.
+    pub mode: String,
+}
+
+impl Default for NetworkSection {
+    fn default() -> Self {
+        Self { listen: "tcp/127.0.0.1:0".into(), connect: Vec::new(), mode: "client".into() }
+    }
+}
+
+/// `[agent]`: the agent node's runtime parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentSection {
+    /// Topic the agent reads its boxes from (`detections`; an attacker republishes on another).
+    pub detections_topic: String,
+    /// Realtime: a neighbour state older than this is a broken link (a_ij = 0), s.
+    pub neighbour_timeout_s: f64,
+    /// Lockstep: give up when tick inputs do not arrive for this long, s.
+    pub stall_timeout_s: f64,
+}
+
+impl Default for AgentSection {
+    fn default() -> Self {
+        Self {
+            detections_topic: "detections".into(),
+            neighbour_timeout_s: 0.2,
+            stall_timeout_s: 20.0,
+        }
+    }
+}
+
+/// `[coordination]`: eq. ctrl_pr and the command path.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CoordinationSection {
+    /// α, γ of eq. ctrl_pr.
+    pub gains: ConsensusGains,
+    /// v_ref profile.
+    pub reference: ReferenceVelocity,
+    /// Tilt limit.
+    pub saturation: TiltSaturation,
+    /// Tilt → Tello rc percent.
+    pub rc: TelloRcConfig,
+    /// Altitude loop.
+    pub altitude: AltitudePidConfig,
+}
+
+/// The whole experiment file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Experiment {
+    /// `[experiment]`.
+    pub experiment: ExperimentSection,
+    /// `[[robots]]`, in order; the first is the paper's robot 1.
+    pub robots: Vec<RobotSection>,
+    /// `[topology]`.
+    #[serde(default)]
+    pub topology: TopologySection,
+    /// `[network]`.
+    #[serde(default)]
+    pub network: NetworkSection,
+    /// `[agent]`.
+    #[serde(default)]
+    pub agent: AgentSection,
+    /// `[estimator]`: the agent's estimator (camera, localization, filter, gate).
+    #[serde(default)]
+    pub estimator: EstimatorConfig,
+    /// `[coordination]`.
+    #[serde(default)]
+    pub coordination: CoordinationSection,
+    /// `[world]`: the simulator.
+    #[serde(default)]
+    pub world: WorldConfig,
+}
+
+impl Experiment {
+    /// Reads and validates an experiment file.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let exp: Experiment = crate::config::load_toml(path)?;
+        exp.validate().with_context(|| format!("invalid experiment {}", path.display()))?;
+        Ok(exp)
+    }
+
+    /// Checks what serde cannot: names, sizes, rates, the graph.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        let e = &self.experiment;
+        SwarmName::new(&e.swarm).map_err(|err| anyhow::anyhow!("experiment.swarm: {err}"))?;
+        ensure!(e.ticks > 0, "experiment.ticks must be positive");
+        ensure!(e.dt_s.is_finite() && e.dt_s > 0.0, "experiment.dt_s must be positive");
+        ensure!(e.rate_hz.is_finite() && e.rate_hz > 0.0, "experiment.rate_hz must be positive");
+        ensure!(e.rms_from_s.is_finite(), "experiment.rms_from_s must be finite");
+        ensure!(!self.robots.is_empty(), "at least one [[robots]] entry is needed");
+        for (i, r) in self.robots.iter().enumerate() {
+            RobotId::new(&r.name).map_err(|err| anyhow::anyhow!("robots[{i}].name: {err}"))?;
+            ensure!(
+                r.position.iter().chain(&r.offset).chain([&r.yaw]).all(|v| v.is_finite()),
+                "robots[{i}] ({}): non-finite number",
+                r.name
+            );
+            if self.robots[..i].iter().any(|o| o.name == r.name) {
+                bail!("robots[{i}]: duplicate name {:?}", r.name);
+            }
+        }
+        let n = self.robots.len();
+        let check = |what: &str, a: &Vec<Vec<f64>>| -> anyhow::Result<()> {
+            ensure!(a.len() == n, "{what}: {} rows for {n} robots", a.len());
+            for (i, row) in a.iter().enumerate() {
+                ensure!(row.len() == n, "{what}[{i}]: {} entries for {n} robots", row.len());
+                ensure!(
+                    row.iter().all(|v| v.is_finite() && *v >= 0.0),
+                    "{what}[{i}]: weights must be finite and >= 0"
+                );
+            }
+            Ok(())
+        };
+        if !self.topology.adjacency.is_empty() {
+            check("topology.adjacency", &self.topology.adjacency)?;
+        }
+        let mut last = None;
+        for (s, sw) in self.topology.schedule.iter().enumerate() {
+            check(&format!("topology.schedule[{s}].adjacency"), &sw.adjacency)?;
+            ensure!(
+                last.is_none_or(|t| sw.from_tick > t),
+                "topology.schedule must be sorted by from_tick"
+            );
+            last = Some(sw.from_tick);
+        }
+        ensure!(
+            matches!(self.network.mode.as_str(), "client" | "peer"),
+            "network.mode must be \"client\" or \"peer\""
+        );
+        ensure!(!self.agent.detections_topic.is_empty(), "agent.detections_topic is empty");
+        ensure!(
+            self.agent.neighbour_timeout_s.is_finite() && self.agent.neighbour_timeout_s > 0.0,
+            "agent.neighbour_timeout_s must be positive"
+        );
+        ensure!(
+            self.agent.stall_timeout_s.is_finite() && self.agent.stall_timeout_s > 0.0,
+            "agent.stall_timeout_s must be positive"
+        );
+        self.coordination.gains.validate().context("coordination.gains")?;
+        self.coordination.reference.validate().context("coordination.reference")?;
+        self.coordination.saturation.validate().context("coordination.saturation")?;
+        self.coordination.altitude.validate().context("coordination.altitude")?;
+        advswarm_agent::estimator::Estimator::new(&self.estimator)
+            .map_err(|err| anyhow::anyhow!("estimator: {err}"))?;
+        Ok(())
+    }
+
+    /// Index of a robot by name.
+    pub fn robot_index(&self, name: &str) -> Option<usize> {
+        self.robots.iter().position(|r| r.name == name)
+    }
+
+    /// a_ij at tick k: the last schedule entry with `from_tick` ≤ k, else the static adjacency,
+    /// else the complete graph. The diagonal is always 0.
+    pub fn weight(&self, k: u64, i: usize, j: usize) -> f64 {
+        if i == j {
+            return 0.0;
+        }
+        let a = self
+            .topology
+            .schedule
+            .iter()
+            .rev()
+            .find(|s| s.from_tick <= k)
+            .map(|s| &s.adjacency)
+            .or((!self.topology.adjacency.is_empty()).then_some(&self.topology.adjacency));
+        match a {
+            Some(a) => a.get(i).and_then(|row| row.get(j)).copied().unwrap_or(0.0),
+            None => 1.0,
+        }
+    }
+
+    /// The swarm name (validated).
+    pub fn swarm(&self) -> anyhow::Result<SwarmName> {
+        SwarmName::new(&self.experiment.swarm).map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// A robot's id (validated).
+    pub fn robot_id(&self, i: usize) -> anyhow::Result<RobotId> {
+        let r = self.robots.get(i).context("robot index out of range")?;
+        RobotId::new(&r.name).map_err(|e| anyhow::anyhow!("{e}"))
+    }
+}

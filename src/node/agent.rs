@@ -1,0 +1,385 @@
+//! `advswarm agent`: one robot's process. Reads its detections and VIO and its neighbours'
+//! states over Zenoh, runs [`AgentCore`] once per tick, publishes `state`, `telemetry` and `cmd`,
+//! and appends one log row per tick.
+//!
+//! Lockstep (DESIGN.md): tick k runs exactly once, when the detections and VIO of k and, from
+//! every neighbour the topology gives at k, its state of k − 1 have arrived — so the result does
+//! not depend on arrival order or scheduling. Realtime: each detections message runs a tick at
+//! once with the latest VIO and the neighbours' latest states; a state older than
+//! `agent.neighbour_timeout_s` is a broken link (a_ij = 0) and counted.
+//!
+//! Every input that cannot be used — undecodable, another schema version, an unknown robot, a
+//! header that does not match its key, a stale or duplicate tick — is dropped and counted, never
+//! fatal; the counts go to `agent-<robot>.stats.json` at exit.
+
+use super::agent_core::{AgentCore, NeighbourState, TickOutput};
+use super::{NodeArgs, shutdown_signal};
+use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
+use crate::experiment::{ClockKind, Experiment};
+use crate::runlog::RowWriter;
+use advswarm_protocol::{Clock, Detections, Key, RobotId, State, Topic, Vio};
+use anyhow::Context;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+
+/// Lockstep: inputs more than this many ticks ahead are dropped ("future_tick"), so that a
+/// sender of bogus ticks cannot make the buffers grow without bound.
+const FUTURE_WINDOW: u64 = 64;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Input {
+    Detections,
+    Vio,
+    State,
+    Clock,
+}
+
+/// What the agent keeps of one neighbour.
+#[derive(Default)]
+struct Neighbour {
+    /// Lockstep: states by tick (pruned behind the current tick).
+    by_tick: BTreeMap<u64, [f64; 2]>,
+    /// Realtime: the newest state, its tick and when it arrived.
+    latest: Option<(u64, [f64; 2], Instant)>,
+}
+
+struct Agent {
+    exp: Experiment,
+    index: usize,
+    me: RobotId,
+    core: AgentCore,
+    lockstep: bool,
+    next: u64,
+    detections: BTreeMap<u64, Detections>,
+    vio: BTreeMap<u64, Vio>,
+    latest_vio: Option<Vio>,
+    neighbours: Vec<Neighbour>,
+    drops: DropCounts,
+    log: RowWriter,
+    state_out: Outlet,
+    cmd_out: Outlet,
+    telemetry_out: Outlet,
+    /// Encoded state and cmd of the last tick, resent when the simulator repeats that tick.
+    last_sent: Option<(u64, Vec<u8>, Vec<u8>)>,
+    ticks_done: u64,
+    stale_total: u64,
+    stop: bool,
+}
+
+/// Runs the agent process until the simulator's stop tick, a signal, or an error.
+pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
+    let exp = Experiment::load(&args.config)?;
+    let index = exp
+        .robot_index(robot)
+        .with_context(|| format!("robot {robot:?} is not in {}", args.config.display()))?;
+    let me = exp.robot_id(index)?;
+    let swarm = exp.swarm()?;
+    let connect = args.connect_endpoints(&exp);
+    let session = bus::open_node(&exp.network.mode, &connect).await?;
+
+    let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<Input>>();
+    let base = format!("advswarm/{swarm}/{me}");
+    let det_key = bus::key(format!("{base}/{}", exp.agent.detections_topic))?;
+    let _subs = [
+        bus::subscribe(&session, det_key, Input::Detections, tx.clone()).await?,
+        bus::subscribe(&session, bus::key(format!("{base}/vio"))?, Input::Vio, tx.clone()).await?,
+        bus::subscribe(
+            &session,
+            bus::key(format!("advswarm/{swarm}/*/state"))?,
+            Input::State,
+            tx.clone(),
+        )
+        .await?,
+        bus::subscribe(&session, bus::key(format!("advswarm/{swarm}/clock"))?, Input::Clock, tx)
+            .await?,
+    ];
+    let outlet = |topic: Topic| {
+        Key::per_robot(swarm.clone(), me.clone(), topic)
+            .map(|k| k.to_key_expr())
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    };
+    let mut agent = Agent {
+        core: AgentCore::new(&exp, index)?,
+        lockstep: exp.experiment.clock == ClockKind::Lockstep,
+        next: 0,
+        detections: BTreeMap::new(),
+        vio: BTreeMap::new(),
+        latest_vio: None,
+        neighbours: (0..exp.robots.len()).map(|_| Neighbour::default()).collect(),
+        drops: DropCounts::default(),
+        log: RowWriter::create(&args.out.join(format!("agent-{me}.csv")))?,
+        state_out: Outlet::declare(&session, outlet(Topic::State)?).await?,
+        cmd_out: Outlet::declare(&session, outlet(Topic::Cmd)?).await?,
+        telemetry_out: Outlet::declare(&session, outlet(Topic::Telemetry)?).await?,
+        last_sent: None,
+        ticks_done: 0,
+        stale_total: 0,
+        stop: false,
+        index,
+        me: me.clone(),
+        exp,
+    };
+    // The token goes up after the subscriptions, so the simulator starts only when this agent
+    // can hear tick 0.
+    let token = session
+        .liveliness()
+        .declare_token(bus::key(format!("{base}/alive"))?)
+        .await
+        .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
+
+    let stall = Duration::from_secs_f64(agent.exp.agent.stall_timeout_s);
+    let mut last_progress = Instant::now();
+    let mut signal = std::pin::pin!(shutdown_signal());
+    let result = loop {
+        let inbound = tokio::select! {
+            msg = rx.recv() => msg,
+            _ = &mut signal => { tracing::info!("{me}: signal, stopping"); break Ok(()); }
+            _ = tokio::time::sleep(Duration::from_millis(500)) => None,
+        };
+        if let Some(inbound) = inbound {
+            let before = agent.ticks_done;
+            if let Err(e) = agent.handle(inbound).await {
+                break Err(e);
+            }
+            if agent.ticks_done != before {
+                last_progress = Instant::now();
+            }
+        }
+        if agent.stop {
+            break Ok(());
+        }
+        if agent.lockstep && last_progress.elapsed() > stall {
+            break Err(anyhow::anyhow!(
+                "{me}: no progress for {:.0} s at tick {} ({})",
+                stall.as_secs_f64(),
+                agent.next,
+                agent.waiting_for()
+            ));
+        }
+    };
+    drop(token);
+    agent.write_stats(&args.out)?;
+    if let Err(e) = session.close().await {
+        tracing::warn!("closing the Zenoh session: {e}");
+    }
+    result
+}
+
+impl Agent {
+    async fn handle(&mut self, inbound: Inbound<Input>) -> anyhow::Result<()> {
+        let Inbound { tag, key, payload } = inbound;
+        match tag {
+            Input::Detections => {
+                let Some(d) = decode_counted::<Detections>(&payload, &key, &mut self.drops) else {
+                    return Ok(());
+                };
+                if d.header.robot != self.me {
+                    self.drops.count("wrong_robot", &key);
+                    return Ok(());
+                }
+                let k = d.header.tick;
+                if self.lockstep {
+                    if k > self.next + FUTURE_WINDOW {
+                        self.drops.count("future_tick", &key);
+                    } else if k < self.next {
+                        self.drops.count("duplicate_tick", &key);
+                        self.resend(k).await?;
+                    } else if self.detections.insert(k, d).is_some() {
+                        self.drops.count("duplicate_tick", &key);
+                    }
+                    self.run_ready_ticks().await?;
+                } else if k < self.next {
+                    self.drops.count("late", &key);
+                } else {
+                    self.run_realtime_tick(d).await?;
+                }
+            }
+            Input::Vio => {
+                let Some(v) = decode_counted::<Vio>(&payload, &key, &mut self.drops) else {
+                    return Ok(());
+                };
+                if v.header.robot != self.me {
+                    self.drops.count("wrong_robot", &key);
+                    return Ok(());
+                }
+                if self.lockstep {
+                    let k = v.header.tick;
+                    if k > self.next + FUTURE_WINDOW {
+                        self.drops.count("future_tick", &key);
+                    } else if k < self.next || self.vio.insert(k, v).is_some() {
+                        self.drops.count("duplicate_tick", &key);
+                    }
+                    self.run_ready_ticks().await?;
+                } else if self.latest_vio.as_ref().is_some_and(|l| l.header.tick > v.header.tick) {
+                    self.drops.count("late", &key);
+                } else {
+                    self.latest_vio = Some(v);
+                }
+            }
+            Input::State => self.on_state(&key, &payload).await?,
+            Input::Clock => {
+                if let Some(c) = decode_counted::<Clock>(&payload, &key, &mut self.drops) {
+                    self.stop |= c.stop;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    async fn on_state(&mut self, key: &str, payload: &[u8]) -> anyhow::Result<()> {
+        let Some(s) = decode_counted::<State>(payload, key, &mut self.drops) else {
+            return Ok(());
+        };
+        let Some(j) = self.exp.robot_index(s.header.robot.as_str()) else {
+            self.drops.count("unknown_robot", key);
+            return Ok(());
+        };
+        // The header must name the robot the key names: otherwise one robot could speak for another.
+        if Key::parse(key).ok().and_then(|k| k.robot().cloned()) != Some(s.header.robot.clone()) {
+            self.drops.count("key_mismatch", key);
+            return Ok(());
+        }
+        if j == self.index {
+            return Ok(()); // our own state, echoed by the subscription
+        }
+        let position = [s.position[0], s.position[1]];
+        if !position.iter().all(|v| v.is_finite()) {
+            self.drops.count("non_finite", key);
+            return Ok(());
+        }
+        let k = s.header.tick;
+        let n = &mut self.neighbours[j];
+        if self.lockstep {
+            if k + 1 < self.next {
+                self.drops.count("stale_tick", key);
+            } else if k > self.next + FUTURE_WINDOW {
+                self.drops.count("future_tick", key);
+            } else if n.by_tick.insert(k, position).is_some() {
+                self.drops.count("duplicate_tick", key);
+            }
+            self.run_ready_ticks().await?;
+        } else if n.latest.is_some_and(|(t, _, _)| t >= k) {
+            self.drops.count("stale_tick", key);
+        } else {
+            n.latest = Some((k, position, Instant::now()));
+        }
+        Ok(())
+    }
+
+    /// Lockstep: runs every tick whose inputs are complete, in order.
+    async fn run_ready_ticks(&mut self) -> anyhow::Result<()> {
+        loop {
+            let k = self.next;
+            if !self.detections.contains_key(&k) || !self.vio.contains_key(&k) {
+                return Ok(());
+            }
+            let mut states = Vec::new();
+            for j in 0..self.exp.robots.len() {
+                let w = self.exp.weight(k, self.index, j);
+                if w <= 0.0 || k == 0 {
+                    continue;
+                }
+                match self.neighbours[j].by_tick.get(&(k - 1)) {
+                    Some(p) => states.push(NeighbourState { index: j, weight: w, position: *p }),
+                    None => return Ok(()),
+                }
+            }
+            let (Some(d), Some(v)) = (self.detections.remove(&k), self.vio.remove(&k)) else {
+                return Ok(());
+            };
+            let t = d.header.stamp_ns as f64 * 1e-9;
+            let out = self.core.tick(k, t, &d, &v, &states, 0)?;
+            self.publish(k, out).await?;
+            for n in &mut self.neighbours {
+                n.by_tick = n.by_tick.split_off(&k);
+            }
+        }
+    }
+
+    /// Realtime: one tick on the detections just received.
+    async fn run_realtime_tick(&mut self, d: Detections) -> anyhow::Result<()> {
+        let Some(v) = self.latest_vio.clone() else {
+            self.drops.count("no_vio_yet", "vio");
+            return Ok(());
+        };
+        let k = d.header.tick;
+        let timeout = Duration::from_secs_f64(self.exp.agent.neighbour_timeout_s);
+        let mut states = Vec::new();
+        let mut stale = 0;
+        for j in 0..self.exp.robots.len() {
+            let w = self.exp.weight(k, self.index, j);
+            if w <= 0.0 {
+                continue;
+            }
+            match self.neighbours[j].latest {
+                Some((_, p, at)) if at.elapsed() <= timeout => {
+                    states.push(NeighbourState { index: j, weight: w, position: p })
+                }
+                _ => stale += 1,
+            }
+        }
+        self.stale_total += u64::from(stale);
+        let t = d.header.stamp_ns as f64 * 1e-9;
+        let out = self.core.tick(k, t, &d, &v, &states, stale)?;
+        self.publish(k, out).await
+    }
+
+    async fn publish(&mut self, k: u64, out: TickOutput) -> anyhow::Result<()> {
+        // State before cmd: the simulator advances on the cmds, and by then every neighbour
+        // must be able to have this tick's state.
+        self.state_out.send(&out.state).await?;
+        self.telemetry_out.send(&out.telemetry).await?;
+        self.cmd_out.send(&out.command).await?;
+        self.last_sent =
+            Some((k, self.state_out.last_bytes().to_vec(), self.cmd_out.last_bytes().to_vec()));
+        self.log.append(&out.row)?;
+        self.next = k + 1;
+        self.ticks_done += 1;
+        Ok(())
+    }
+
+    /// The simulator repeated tick k (it has not heard our cmd): say it again.
+    async fn resend(&mut self, k: u64) -> anyhow::Result<()> {
+        if let Some((tick, state, cmd)) = &self.last_sent
+            && *tick == k
+        {
+            self.state_out.send_bytes(state.clone()).await?;
+            self.cmd_out.send_bytes(cmd.clone()).await?;
+        }
+        Ok(())
+    }
+
+    fn waiting_for(&self) -> String {
+        let k = self.next;
+        let mut missing = Vec::new();
+        if !self.detections.contains_key(&k) {
+            missing.push(format!("{} of tick {k}", self.exp.agent.detections_topic));
+        }
+        if !self.vio.contains_key(&k) {
+            missing.push(format!("vio of tick {k}"));
+        }
+        for j in 0..self.exp.robots.len() {
+            if k > 0
+                && self.exp.weight(k, self.index, j) > 0.0
+                && !self.neighbours[j].by_tick.contains_key(&(k - 1))
+            {
+                missing.push(format!("state of {} for tick {}", self.exp.robots[j].name, k - 1));
+            }
+        }
+        if missing.is_empty() { "nothing missing".into() } else { missing.join(", ") }
+    }
+
+    fn write_stats(&self, out: &std::path::Path) -> anyhow::Result<()> {
+        let stats = serde_json::json!({
+            "robot": self.me.as_str(),
+            "ticks": self.ticks_done,
+            "dropped": self.drops,
+            "dropped_total": self.drops.total(),
+            "neighbours_stale": self.stale_total,
+        });
+        let path = out.join(format!("agent-{}.stats.json", self.me));
+        std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
+            .with_context(|| format!("cannot write {}", path.display()))
+    }
+}

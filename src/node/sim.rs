@@ -1,0 +1,349 @@
+//! `advswarm sim`: the world process. Owns the [`World`], publishes every robot's detections,
+//! VIO and ground truth each tick, applies the robots' commands, and drives the clock.
+//!
+//! Lockstep: tick k's data go out once; the world advances only when every robot's `cmd` of k
+//! has arrived. If one is missing for a second, tick k is sent again byte for byte (agents drop
+//! the duplicate and repeat their answer), so a message lost while a subscription was still
+//! being set up cannot stall the run. Realtime: ticks at `rate_hz` on the wall clock; each robot's
+//! latest command is held, and one older than half a second is replaced by hover.
+
+use super::{NodeArgs, shutdown_signal};
+use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
+use crate::experiment::{ClockKind, Experiment};
+use crate::runlog::{RowWriter, TruthRow};
+use advswarm_protocol::{
+    Clock, ClockMode, Command, Detections, Header, Key, RobotId, SwarmName, Topic, Topology, Truth,
+    Vio,
+};
+use advswarm_sim::{DroneSpec, World};
+use anyhow::Context;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+
+/// How long the simulator waits for every agent to come up.
+const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
+/// Lockstep: resend tick k when a command is missing for this long.
+const RESEND_AFTER: Duration = Duration::from_secs(1);
+/// Realtime: a command older than this is replaced by hover.
+const COMMAND_TIMEOUT: Duration = Duration::from_millis(500);
+
+struct RobotOutlets {
+    detections: Outlet,
+    vio: Outlet,
+    truth: Outlet,
+}
+
+struct Sim {
+    exp: Experiment,
+    swarm: SwarmName,
+    ids: Vec<RobotId>,
+    world: World,
+    clock: Outlet,
+    topology: Outlet,
+    robots: Vec<RobotOutlets>,
+    truth_log: RowWriter,
+    drops: DropCounts,
+    resends: u64,
+    /// The encoded messages of the current tick, for resending.
+    sent: Vec<(usize, Vec<u8>)>,
+}
+
+/// Runs the simulator until the last tick, a signal, or an error.
+pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
+    let exp = Experiment::load(&args.config)?;
+    let swarm = exp.swarm()?;
+    let ids: Vec<RobotId> =
+        (0..exp.robots.len()).map(|i| exp.robot_id(i)).collect::<Result<_, _>>()?;
+    let drones: Vec<DroneSpec> = exp
+        .robots
+        .iter()
+        .map(|r| DroneSpec { name: r.name.clone(), position: r.position, yaw: r.yaw })
+        .collect();
+    let world = World::new(&exp.world, &drones, args.seed(&exp))
+        .map_err(|e| anyhow::anyhow!("world: {e}"))?;
+    let session = bus::open_node(&exp.network.mode, &args.connect_endpoints(&exp)).await?;
+    let key = |robot: &RobotId, topic: Topic| {
+        Key::per_robot(swarm.clone(), robot.clone(), topic)
+            .map(|k| k.to_key_expr())
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    };
+    let mut robots = Vec::new();
+    for id in &ids {
+        robots.push(RobotOutlets {
+            detections: Outlet::declare(&session, key(id, Topic::Detections)?).await?,
+            vio: Outlet::declare(&session, key(id, Topic::Vio)?).await?,
+            truth: Outlet::declare(&session, key(id, Topic::Truth)?).await?,
+        });
+    }
+    let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<()>>();
+    let _cmds =
+        bus::subscribe(&session, bus::key(format!("advswarm/{swarm}/*/cmd"))?, (), tx).await?;
+    let mut sim = Sim {
+        clock: Outlet::declare(&session, Key::clock(swarm.clone()).to_key_expr()).await?,
+        topology: Outlet::declare(&session, Key::topology(swarm.clone()).to_key_expr()).await?,
+        truth_log: RowWriter::create(&args.out.join("truth.csv"))?,
+        drops: DropCounts::default(),
+        resends: 0,
+        sent: Vec::new(),
+        robots,
+        world,
+        swarm: swarm.clone(),
+        ids,
+        exp,
+    };
+
+    let mut signal = std::pin::pin!(shutdown_signal());
+    let result = tokio::select! {
+        r = async {
+            wait_for_agents(&session, &sim.swarm, &sim.ids).await?;
+            match sim.exp.experiment.clock {
+                ClockKind::Lockstep => sim.lockstep(&mut rx).await,
+                ClockKind::Realtime => sim.realtime(&mut rx).await,
+            }
+        } => r,
+        _ = &mut signal => { tracing::info!("sim: signal, stopping"); Ok(()) }
+    };
+    // Tell the agents to stop, whatever happened; a few times, duplicates are harmless.
+    let k = sim.exp.experiment.ticks;
+    for _ in 0..3 {
+        let stop = sim.clock_msg(k, sim.world.time(), true);
+        if let Err(e) = sim.clock.send(&stop).await {
+            tracing::warn!("sim: cannot publish the stop tick: {e}");
+        }
+        tokio::time::sleep(Duration::from_millis(30)).await;
+    }
+    let stats = serde_json::json!({ "dropped": sim.drops, "resends": sim.resends });
+    let path = args.out.join("sim.stats.json");
+    std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    if let Err(e) = session.close().await {
+        tracing::warn!("closing the Zenoh session: {e}");
+    }
+    result
+}
+
+/// Waits until every robot's agent has declared its liveliness token.
+async fn wait_for_agents(
+    session: &zenoh::Session,
+    swarm: &SwarmName,
+    ids: &[RobotId],
+) -> anyhow::Result<()> {
+    let selector = bus::key(format!("advswarm/{swarm}/*/alive"))?;
+    let started = Instant::now();
+    loop {
+        let replies = session
+            .liveliness()
+            .get(selector.clone())
+            .await
+            .map_err(|e| anyhow::anyhow!("liveliness query: {e}"))?;
+        let mut alive = Vec::new();
+        while let Ok(reply) = replies.recv_async().await {
+            if let Ok(sample) = reply.result()
+                && let Ok(key) = Key::parse(sample.key_expr().as_str())
+                && let Some(robot) = key.robot()
+            {
+                alive.push(robot.clone());
+            }
+        }
+        let missing: Vec<&RobotId> = ids.iter().filter(|id| !alive.contains(id)).collect();
+        if missing.is_empty() {
+            return Ok(());
+        }
+        if started.elapsed() > STARTUP_TIMEOUT {
+            anyhow::bail!("agents never came up: {missing:?}");
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+impl Sim {
+    fn header(&self, i: usize, k: u64, t: f64) -> Header {
+        Header::new(self.swarm.clone(), self.ids[i].clone(), k, (t * 1e9).round() as u64)
+    }
+
+    fn clock_msg(&self, k: u64, t: f64, stop: bool) -> Clock {
+        let mode = match self.exp.experiment.clock {
+            ClockKind::Lockstep => ClockMode::Lockstep,
+            ClockKind::Realtime => ClockMode::Realtime,
+        };
+        let dt = match self.exp.experiment.clock {
+            ClockKind::Lockstep => self.exp.experiment.dt_s,
+            ClockKind::Realtime => 1.0 / self.exp.experiment.rate_hz,
+        };
+        let robot = self.ids[0].clone();
+        Clock {
+            header: Header::new(self.swarm.clone(), robot, k, (t * 1e9).round() as u64),
+            tick: k,
+            t_s: t,
+            dt_s: dt,
+            mode,
+            stop,
+        }
+    }
+
+    /// Publishes the clock, the topology (at tick 0 and at every switch) and every robot's sensor
+    /// data and truth for tick k, and logs the truth.
+    async fn publish_tick(&mut self, k: u64, t: f64) -> anyhow::Result<()> {
+        self.sent.clear();
+        let clock = self.clock_msg(k, t, false);
+        self.clock.send(&clock).await?;
+        if k == 0 || self.exp.topology.schedule.iter().any(|s| s.from_tick == k) {
+            let n = self.ids.len();
+            let adjacency = (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| self.exp.weight(k, i, j));
+            let msg = Topology {
+                header: self.header(0, k, t),
+                robots: self.ids.clone(),
+                adjacency: adjacency.collect(),
+            };
+            self.topology.send(&msg).await?;
+        }
+        for i in 0..self.ids.len() {
+            let sensed = self.world.sense(i).context("sense: robot index")?;
+            let truth = self.world.truth(i).context("truth: robot index")?;
+            let header = self.header(i, k, t);
+            let detections = Detections {
+                header: header.clone(),
+                image_width: sensed.image_width,
+                image_height: sensed.image_height,
+                boxes: sensed.detections,
+            };
+            let vio = Vio {
+                header: header.clone(),
+                velocity: sensed.velocity,
+                attitude: sensed.attitude,
+                velocity_var: Some(sensed.velocity_var),
+                height: Some(sensed.height),
+            };
+            let out = &mut self.robots[i];
+            out.detections.send(&detections).await?;
+            self.sent.push((3 * i, out.detections.last_bytes().to_vec()));
+            out.vio.send(&vio).await?;
+            self.sent.push((3 * i + 1, out.vio.last_bytes().to_vec()));
+            out.truth
+                .send(&Truth {
+                    header,
+                    position: truth.position,
+                    velocity: truth.velocity,
+                    attitude: truth.attitude,
+                })
+                .await?;
+            self.truth_log.append(&TruthRow {
+                robot: self.ids[i].as_str().to_owned(),
+                tick: k,
+                t,
+                x: truth.position[0],
+                y: truth.position[1],
+                z: truth.position[2],
+                vx: truth.velocity[0],
+                vy: truth.velocity[1],
+                vz: truth.velocity[2],
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Decodes a command; returns (robot index, tick, rc).
+    fn parse_cmd(&mut self, inbound: &Inbound<()>) -> Option<(usize, u64, [i8; 4])> {
+        let cmd = decode_counted::<Command>(&inbound.payload, &inbound.key, &mut self.drops)?;
+        let Some(i) = self.ids.iter().position(|id| *id == cmd.header.robot) else {
+            self.drops.count("unknown_robot", &inbound.key);
+            return None;
+        };
+        Some((i, cmd.header.tick, cmd.rc))
+    }
+
+    async fn lockstep(
+        &mut self,
+        rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
+    ) -> anyhow::Result<()> {
+        let dt = self.exp.experiment.dt_s;
+        let n = self.ids.len();
+        let stall = Duration::from_secs_f64(self.exp.agent.stall_timeout_s);
+        let mut rc = vec![[0i8; 4]; n];
+        for k in 0..self.exp.experiment.ticks {
+            if k > 0 {
+                self.world.step(dt, &rc).map_err(|e| anyhow::anyhow!("world step {k}: {e}"))?;
+            }
+            self.publish_tick(k, k as f64 * dt).await?;
+            let mut got = vec![false; n];
+            let waiting_since = Instant::now();
+            while got.iter().any(|g| !g) {
+                match tokio::time::timeout(RESEND_AFTER, rx.recv()).await {
+                    Ok(Some(inbound)) => match self.parse_cmd(&inbound) {
+                        Some((i, tick, command)) if tick == k => {
+                            if got[i] {
+                                self.drops.count("duplicate_tick", &inbound.key);
+                            }
+                            got[i] = true;
+                            rc[i] = command;
+                        }
+                        Some(_) => self.drops.count("stale_tick", &inbound.key),
+                        None => {}
+                    },
+                    Ok(None) => anyhow::bail!("command channel closed"),
+                    Err(_) => {
+                        if waiting_since.elapsed() > stall {
+                            let missing: Vec<&str> =
+                                (0..n).filter(|i| !got[*i]).map(|i| self.ids[i].as_str()).collect();
+                            anyhow::bail!("tick {k}: no command from {missing:?} for {stall:?}");
+                        }
+                        self.resend().await?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    async fn resend(&mut self) -> anyhow::Result<()> {
+        self.resends += 1;
+        for (slot, bytes) in &self.sent {
+            let out = &self.robots[slot / 3];
+            let outlet = if slot % 3 == 0 { &out.detections } else { &out.vio };
+            outlet.send_bytes(bytes.clone()).await?;
+        }
+        Ok(())
+    }
+
+    async fn realtime(
+        &mut self,
+        rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
+    ) -> anyhow::Result<()> {
+        let period = Duration::from_secs_f64(1.0 / self.exp.experiment.rate_hz);
+        let n = self.ids.len();
+        let mut latest: Vec<Option<([i8; 4], u64, Instant)>> = vec![None; n];
+        let mut interval = tokio::time::interval(period);
+        interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let start = Instant::now();
+        let mut last = start;
+        for k in 0..self.exp.experiment.ticks {
+            interval.tick().await;
+            while let Ok(inbound) = rx.try_recv() {
+                if let Some((i, tick, command)) = self.parse_cmd(&inbound) {
+                    if latest[i].is_some_and(|(_, t, _)| t > tick) {
+                        self.drops.count("late", &inbound.key);
+                    } else {
+                        latest[i] = Some((command, tick, Instant::now()));
+                    }
+                }
+            }
+            let now = Instant::now();
+            if k > 0 {
+                let rc: Vec<[i8; 4]> = latest
+                    .iter()
+                    .map(|l| match l {
+                        Some((c, _, at)) if at.elapsed() <= COMMAND_TIMEOUT => *c,
+                        _ => [0; 4],
+                    })
+                    .collect();
+                let dt = (now - last).as_secs_f64();
+                self.world.step(dt, &rc).map_err(|e| anyhow::anyhow!("world step {k}: {e}"))?;
+            }
+            last = now;
+            self.publish_tick(k, (now - start).as_secs_f64()).await?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,266 @@
+//! `advswarm run CONFIG`: one experiment end to end. The launcher is the Zenoh router (no daemon
+//! to start), spawns the simulator and one agent per robot as separate OS processes of this same
+//! binary, shows progress, and when they are done joins their logs into `log.csv` and writes
+//! `summary.json`, `report.md` and the plots.
+
+mod process;
+
+use crate::bus::{self, Inbound};
+use crate::experiment::{ClockKind, Experiment};
+use crate::report::{self, ReportInput, RobotInfo};
+use crate::runlog::{self, LogRow, RowWriter, TruthRow};
+use advswarm_protocol::Clock;
+use anyhow::Context;
+use process::{Child, Role};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+
+/// Arguments of `advswarm run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Experiment file (TOML), e.g. configs/paper/exp01.toml.
+    pub config: PathBuf,
+    /// Seed, overriding `experiment.seed`.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output directory (default: out/<experiment name>). Existing run files in it are replaced.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// After the simulator is done, how long agents get to see the stop tick and exit.
+const AGENT_EXIT_GRACE: Duration = Duration::from_secs(10);
+
+/// Runs `advswarm run`.
+pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    runtime.block_on(launch(args))
+}
+
+async fn launch(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let started = Instant::now();
+    let exp = Experiment::load(&args.config)?;
+    let seed = args.seed.unwrap_or(exp.experiment.seed);
+    let out = args.out.clone().unwrap_or_else(|| Path::new("out").join(&exp.experiment.name));
+    prepare_out_dir(&out, &exp)?;
+    let config = out.join("config.toml");
+    std::fs::copy(&args.config, &config)
+        .with_context(|| format!("cannot copy the config into {}", out.display()))?;
+
+    let listen = process::resolve_listen(&exp.network.listen)?;
+    let session = bus::open_router(&listen).await?;
+    let connect = if exp.network.connect.is_empty() {
+        vec![listen.clone()]
+    } else {
+        exp.network.connect.clone()
+    };
+    let (tx, mut clock_rx) = mpsc::unbounded_channel::<Inbound<()>>();
+    let swarm = exp.swarm()?;
+    let _clock =
+        bus::subscribe(&session, bus::key(format!("advswarm/{swarm}/clock"))?, (), tx).await?;
+
+    eprintln!(
+        "advswarm run {}: {} robots, {} ticks, {}, seed {seed}, router {listen}, output {}",
+        exp.experiment.name,
+        exp.robots.len(),
+        exp.experiment.ticks,
+        exp.experiment.clock.as_str(),
+        out.display()
+    );
+    let common = process::CommonArgs { config: config.clone(), seed, out: out.clone(), connect };
+    let mut children = Vec::new();
+    for robot in &exp.robots {
+        children.push(Child::spawn(Role::Agent(robot.name.clone()), &common)?);
+    }
+    children.push(Child::spawn(Role::Sim, &common)?);
+    // Which pid is which, for whoever watches the run (tests kill an agent by it).
+    let pids: Vec<_> = children.iter().map(Child::status_json).collect();
+    std::fs::write(out.join("processes.json"), serde_json::to_vec_pretty(&pids)?)
+        .with_context(|| format!("cannot write {}/processes.json", out.display()))?;
+
+    let outcome = supervise(&exp, &mut children, &mut clock_rx).await;
+    process::stop_all(&mut children).await;
+    if let Err(e) = session.close().await {
+        tracing::warn!("closing the router session: {e}");
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    let run_stats = serde_json::json!({
+        "wall_s": wall_s,
+        "outcome": outcome.as_ref().map(|_| "completed".to_owned()).unwrap_or_else(|e| format!("{e:#}")),
+        "processes": children.iter().map(Child::status_json).collect::<Vec<_>>(),
+        "stats": process::collect_stats(&out),
+    });
+    let summary = gather_and_report(&exp, &out, seed, &args.config, run_stats)?;
+    eprintln!("{summary}");
+    eprintln!("wrote {}/log.csv, summary.json, report.md, plots/ in {wall_s:.2} s", out.display());
+    match outcome {
+        Ok(()) => Ok(ExitCode::SUCCESS),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            Ok(ExitCode::FAILURE)
+        }
+    }
+}
+
+/// Removes the files an earlier run left in `out` (only ours), so no stale log is merged.
+fn prepare_out_dir(out: &Path, exp: &Experiment) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out.join("logs"))
+        .with_context(|| format!("cannot create {}", out.display()))?;
+    let mut stale = vec![
+        "truth.csv".to_owned(),
+        "log.csv".into(),
+        "summary.json".into(),
+        "report.md".into(),
+        "sim.stats.json".into(),
+    ];
+    for r in &exp.robots {
+        stale.push(format!("agent-{}.csv", r.name));
+        stale.push(format!("agent-{}.stats.json", r.name));
+    }
+    for name in stale {
+        let path = out.join(name);
+        if path.exists() {
+            std::fs::remove_file(&path)
+                .with_context(|| format!("cannot remove {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Waits for the run to finish, printing progress. Lockstep: any process that fails ends the run.
+/// Realtime: an agent that dies is reported and the others go on; the simulator ends the run.
+async fn supervise(
+    exp: &Experiment,
+    children: &mut [Child],
+    clock_rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
+) -> anyhow::Result<()> {
+    let ticks = exp.experiment.ticks;
+    let step = (ticks / 10).max(1);
+    let mut next_report = step;
+    let mut signal = std::pin::pin!(crate::node::shutdown_signal());
+    let mut sim_done_at: Option<Instant> = None;
+    loop {
+        tokio::select! {
+            msg = clock_rx.recv() => {
+                if let Some(m) = msg
+                    && let Ok(c) = advswarm_protocol::decode::<Clock>(&m.payload)
+                    && !c.stop
+                    && c.tick + 1 >= next_report
+                {
+                    eprintln!("  tick {}/{ticks} (t = {:.2} s)", c.tick + 1, c.t_s);
+                    next_report = (c.tick + 1) / step * step + step;
+                }
+            }
+            _ = &mut signal => anyhow::bail!("interrupted"),
+            _ = tokio::time::sleep(Duration::from_millis(100)) => {}
+        }
+        for child in children.iter_mut() {
+            if let Some(status) = child.poll()? {
+                let failed = !status.success();
+                match (&child.role, failed, exp.experiment.clock) {
+                    (Role::Sim, false, _) => {
+                        sim_done_at.get_or_insert_with(Instant::now);
+                    }
+                    (Role::Agent(_), false, _) => {}
+                    (Role::Agent(_), true, ClockKind::Realtime) if !child.reported => {
+                        eprintln!("{}", child.death_report(status));
+                        child.reported = true;
+                    }
+                    (Role::Agent(_), true, ClockKind::Realtime) => {}
+                    (_, true, _) => anyhow::bail!("{}", child.death_report(status)),
+                }
+            }
+        }
+        let running_agents =
+            children.iter().filter(|c| matches!(c.role, Role::Agent(_)) && c.running()).count();
+        if let Some(at) = sim_done_at {
+            if running_agents == 0 {
+                return Ok(());
+            }
+            if at.elapsed() > AGENT_EXIT_GRACE {
+                anyhow::bail!("{running_agents} agents did not stop after the simulator finished");
+            }
+        }
+    }
+}
+
+/// Joins the logs into `log.csv` and writes the report; returns a one-paragraph summary.
+fn gather_and_report(
+    exp: &Experiment,
+    out: &Path,
+    seed: u64,
+    config: &Path,
+    run: serde_json::Value,
+) -> anyhow::Result<String> {
+    let mut rows: Vec<LogRow> = Vec::new();
+    for r in &exp.robots {
+        let path = out.join(format!("agent-{}.csv", r.name));
+        if path.exists() {
+            rows.extend(runlog::read_rows::<LogRow>(&path)?);
+        } else {
+            tracing::warn!("no log from agent {}", r.name);
+        }
+    }
+    let truth_path = out.join("truth.csv");
+    let truth: Vec<TruthRow> =
+        if truth_path.exists() { runlog::read_rows(&truth_path)? } else { Vec::new() };
+    runlog::fill_truth(&mut rows, &truth);
+    rows.sort_by(|a, b| {
+        a.tick.cmp(&b.tick).then_with(|| {
+            let ia = exp.robot_index(&a.robot);
+            let ib = exp.robot_index(&b.robot);
+            ia.cmp(&ib)
+        })
+    });
+    let mut log = RowWriter::create(&out.join("log.csv"))?;
+    for row in &rows {
+        log.append(row)?;
+    }
+    let robots: Vec<RobotInfo> =
+        exp.robots.iter().map(|r| RobotInfo { name: r.name.clone(), offset: r.offset }).collect();
+    let input = ReportInput {
+        experiment: &exp.experiment.name,
+        description: &exp.experiment.description,
+        config_path: &config.display().to_string(),
+        seed,
+        clock: exp.experiment.clock.as_str(),
+        robots: &robots,
+        rows: &rows,
+        rms_from_s: exp.experiment.rms_from_s,
+        run,
+    };
+    let summary = report::write_report(out, &input)?;
+    Ok(headline(&summary))
+}
+
+/// A few lines for the terminal: per robot the paper's table columns, per pair the formation RMS.
+fn headline(summary: &report::Summary) -> String {
+    let v = serde_json::to_value(summary).unwrap_or_default();
+    let num = |x: &serde_json::Value| x.as_f64().map_or("-".to_owned(), |f| format!("{f:.4}"));
+    let mut lines = Vec::new();
+    for r in v["per_robot"].as_array().into_iter().flatten() {
+        lines.push(format!(
+            "  {}: missed {}, sup ||P||_2 {}, sum ||P||_2 {}, position RMS vs truth {} m",
+            r["name"].as_str().unwrap_or("?"),
+            r["missed"],
+            num(&r["p_norm"]["sup"]),
+            num(&r["p_norm"]["sum"]),
+            num(&r["position_error"]["rms_xy_m"]),
+        ));
+    }
+    for (pair, p) in v["formation"]["pairs"].as_object().into_iter().flatten() {
+        lines.push(format!(
+            "  formation RMS {pair} (t >= {} s): estimate {} m, truth {} m",
+            v["rms_from_s"],
+            num(&p["estimate"]["rms_m"]),
+            num(&p["truth"]["rms_m"]),
+        ));
+    }
+    lines.join("\n")
+}

@@ -1,0 +1,190 @@
+//! The launcher's child processes: spawning the simulator and the agents (this same binary with
+//! another subcommand), watching them, reporting a death with the last lines it logged, and
+//! stopping them with SIGTERM (then SIGKILL) so that none outlives the run.
+
+use anyhow::Context;
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// What a child process is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Role {
+    /// The world.
+    Sim,
+    /// One robot's agent.
+    Agent(String),
+}
+
+impl Role {
+    fn name(&self) -> String {
+        match self {
+            Role::Sim => "sim".into(),
+            Role::Agent(robot) => format!("agent-{robot}"),
+        }
+    }
+}
+
+/// Arguments every child gets.
+pub struct CommonArgs {
+    /// The run's copy of the experiment file.
+    pub config: PathBuf,
+    /// The run's seed.
+    pub seed: u64,
+    /// The run's output directory.
+    pub out: PathBuf,
+    /// Zenoh endpoints to connect to.
+    pub connect: Vec<String>,
+}
+
+/// A spawned child with its log file.
+pub struct Child {
+    /// What it is.
+    pub role: Role,
+    child: std::process::Child,
+    log: PathBuf,
+    status: Option<ExitStatus>,
+    /// Whether its death was already reported.
+    pub reported: bool,
+}
+
+impl Child {
+    /// Spawns `advswarm sim …` or `advswarm agent --robot R …`, stdout and stderr to
+    /// `<out>/logs/<name>.log`.
+    pub fn spawn(role: Role, common: &CommonArgs) -> anyhow::Result<Self> {
+        let exe = std::env::current_exe().context("cannot find the advswarm executable")?;
+        let log = common.out.join("logs").join(format!("{}.log", role.name()));
+        let file =
+            File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
+        let mut cmd = Command::new(exe);
+        match &role {
+            Role::Sim => {
+                cmd.arg("sim");
+            }
+            Role::Agent(robot) => {
+                cmd.args(["agent", "--robot", robot]);
+            }
+        }
+        cmd.arg("--config")
+            .arg(&common.config)
+            .arg("--seed")
+            .arg(common.seed.to_string())
+            .arg("--out")
+            .arg(&common.out);
+        for endpoint in &common.connect {
+            cmd.arg("--connect").arg(endpoint);
+        }
+        cmd.stdin(Stdio::null()).stdout(file.try_clone()?).stderr(file);
+        if std::env::var_os("RUST_LOG").is_none() {
+            cmd.env("RUST_LOG", "warn");
+        }
+        let child = cmd.spawn().with_context(|| format!("cannot start {}", role.name()))?;
+        Ok(Self { role, child, log, status: None, reported: false })
+    }
+
+    /// The exit status once the child has exited (non-blocking).
+    pub fn poll(&mut self) -> anyhow::Result<Option<ExitStatus>> {
+        if self.status.is_none() {
+            self.status = self
+                .child
+                .try_wait()
+                .with_context(|| format!("waiting for {}", self.role.name()))?;
+        }
+        Ok(self.status)
+    }
+
+    /// Whether it is still running.
+    pub fn running(&self) -> bool {
+        self.status.is_none()
+    }
+
+    /// "agent-r2 died (signal 9); its last log lines: …".
+    pub fn death_report(&self, status: ExitStatus) -> String {
+        let tail = last_lines(&self.log, 15);
+        format!(
+            "{} died ({status}); last lines of {}:\n{}",
+            self.role.name(),
+            self.log.display(),
+            if tail.is_empty() { "  (nothing logged)".into() } else { tail }
+        )
+    }
+
+    /// Name, pid and exit status for summary.json.
+    pub fn status_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "process": self.role.name(),
+            "pid": self.child.id(),
+            "exit": self.status.map(|s| s.to_string()),
+            "success": self.status.map(|s| s.success()),
+        })
+    }
+}
+
+/// The last `n` lines of a file, indented.
+fn last_lines(path: &Path, n: usize) -> String {
+    let Ok(file) = File::open(path) else { return String::new() };
+    let lines: Vec<String> = BufReader::new(file).lines().map_while(Result::ok).collect();
+    lines[lines.len().saturating_sub(n)..]
+        .iter()
+        .map(|l| format!("  {l}"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Sends SIGTERM to every child still running, waits up to 3 s, then SIGKILLs the rest.
+pub async fn stop_all(children: &mut [Child]) {
+    for c in children.iter_mut() {
+        if c.poll().ok().flatten().is_none()
+            && let Ok(pid) = i32::try_from(c.child.id())
+        {
+            // ESRCH (already gone) is fine.
+            let _ = kill(Pid::from_raw(pid), Signal::SIGTERM);
+        }
+    }
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < deadline
+        && children.iter_mut().any(|c| c.poll().ok().flatten().is_none())
+    {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    for c in children.iter_mut() {
+        if c.poll().ok().flatten().is_none() {
+            tracing::warn!("{} ignored SIGTERM; killing it", c.role.name());
+            let _ = c.child.kill();
+            let _ = c.child.wait().map(|s| c.status = Some(s));
+        }
+    }
+}
+
+/// Replaces port 0 of a `tcp/<ip>:0` endpoint with a free port on that address.
+pub fn resolve_listen(listen: &str) -> anyhow::Result<String> {
+    let Some(addr) = listen.strip_prefix("tcp/") else { return Ok(listen.to_owned()) };
+    let Some((ip, "0")) = addr.rsplit_once(':') else { return Ok(listen.to_owned()) };
+    let probe = std::net::TcpListener::bind((ip, 0))
+        .with_context(|| format!("cannot bind {ip} to find a free port"))?;
+    let port = probe.local_addr()?.port();
+    Ok(format!("tcp/{ip}:{port}"))
+}
+
+/// Every `*.stats.json` the processes wrote, keyed by file stem.
+pub fn collect_stats(out: &Path) -> serde_json::Value {
+    let mut map = serde_json::Map::new();
+    if let Ok(entries) = std::fs::read_dir(out) {
+        let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        paths.sort();
+        for path in paths {
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_owned();
+            if let Some(stem) = name.strip_suffix(".stats.json")
+                && let Ok(text) = std::fs::read_to_string(&path)
+                && let Ok(value) = serde_json::from_str(&text)
+            {
+                map.insert(stem.to_owned(), value);
+            }
+        }
+    }
+    serde_json::Value::Object(map)
+}
