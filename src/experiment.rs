@@ -302,6 +302,14 @@ impl Experiment {
         }
     }
 
+    /// Robots j that are robot i's neighbours (a_ij > 0) at some tick of the run.
+    pub fn ever_neighbours(&self, i: usize) -> Vec<usize> {
+        let n = self.robots.len();
+        let mut starts: Vec<u64> = vec![0];
+        starts.extend(self.topology.schedule.iter().map(|s| s.from_tick));
+        (0..n).filter(|&j| starts.iter().any(|&k| self.weight(k, i, j) > 0.0)).collect()
+    }
+
     /// The swarm name (validated).
     pub fn swarm(&self) -> anyhow::Result<SwarmName> {
         SwarmName::new(&self.experiment.swarm).map_err(|e| anyhow::anyhow!("{e}"))

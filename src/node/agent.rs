@@ -65,6 +65,8 @@ struct Agent {
     ticks_done: u64,
     stale_total: u64,
     stop: bool,
+    /// Realtime: neighbour state latency, publish to receipt, µs.
+    latency_us: Vec<f64>,
 }
 
 /// Runs the agent process until the simulator's stop tick, a signal, or an error.
@@ -86,14 +88,20 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         bus::subscribe(&session, bus::key(format!("{base}/vio"))?, Input::Vio, tx.clone()).await?,
         bus::subscribe(
             &session,
-            bus::key(format!("advswarm/{swarm}/*/state"))?,
-            Input::State,
+            bus::key(format!("advswarm/{swarm}/clock"))?,
+            Input::Clock,
             tx.clone(),
         )
         .await?,
-        bus::subscribe(&session, bus::key(format!("advswarm/{swarm}/clock"))?, Input::Clock, tx)
-            .await?,
     ];
+    // Only the robots the topology ever makes neighbours: with N robots on a sparse graph, a
+    // wildcard on every state would cost N² deliveries per tick instead of N·degree.
+    let mut _state_subs = Vec::new();
+    for j in exp.ever_neighbours(index) {
+        let key = bus::key(format!("advswarm/{swarm}/{}/state", exp.robots[j].name))?;
+        _state_subs.push(bus::subscribe(&session, key, Input::State, tx.clone()).await?);
+    }
+    drop(tx);
     let outlet = |topic: Topic| {
         Key::per_robot(swarm.clone(), me.clone(), topic)
             .map(|k| k.to_key_expr())
@@ -116,6 +124,7 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         ticks_done: 0,
         stale_total: 0,
         stop: false,
+        latency_us: Vec::new(),
         index,
         me: me.clone(),
         exp,
@@ -263,6 +272,10 @@ impl Agent {
             self.drops.count("stale_tick", key);
         } else {
             n.latest = Some((k, position, Instant::now()));
+            let now = super::unix_ns();
+            if s.header.stamp_ns <= now && self.latency_us.len() < 1_000_000 {
+                self.latency_us.push((now - s.header.stamp_ns) as f64 * 1e-3);
+            }
         }
         Ok(())
     }
@@ -325,7 +338,11 @@ impl Agent {
         self.publish(k, out).await
     }
 
-    async fn publish(&mut self, k: u64, out: TickOutput) -> anyhow::Result<()> {
+    async fn publish(&mut self, k: u64, mut out: TickOutput) -> anyhow::Result<()> {
+        if !self.lockstep {
+            // Realtime: the state carries its publish time so neighbours can measure latency.
+            out.state.header.stamp_ns = super::unix_ns();
+        }
         // State before cmd: the simulator advances on the cmds, and by then every neighbour
         // must be able to have this tick's state.
         self.state_out.send(&out.state).await?;
@@ -370,8 +387,12 @@ impl Agent {
         if missing.is_empty() { "nothing missing".into() } else { missing.join(", ") }
     }
 
-    fn write_stats(&self, out: &std::path::Path) -> anyhow::Result<()> {
+    fn write_stats(&mut self, out: &std::path::Path) -> anyhow::Result<()> {
+        let latency = super::percentiles(&mut self.latency_us);
         let stats = serde_json::json!({
+            "peak_rss_mib": super::peak_rss_mib(),
+            "neighbour_latency_us": latency.map(|(p50, p99)| serde_json::json!({
+                "p50": p50, "p99": p99, "samples": self.latency_us.len() })),
             "robot": self.me.as_str(),
             "ticks": self.ticks_done,
             "dropped": self.drops,

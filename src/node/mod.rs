@@ -51,3 +51,27 @@ pub async fn shutdown_signal() {
         _ => std::future::pending::<()>().await,
     }
 }
+
+/// Peak resident set size of this process so far, MiB (getrusage; Linux reports KiB).
+pub fn peak_rss_mib() -> Option<f64> {
+    use nix::sys::resource::{UsageWho, getrusage};
+    getrusage(UsageWho::RUSAGE_SELF).ok().map(|u| u.max_rss() as f64 / 1024.0)
+}
+
+/// Wall-clock time since the UNIX epoch, ns: realtime states carry their publish time in it so
+/// that a receiver on another process (same host) can measure the latency.
+pub fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+/// p50 and p99 of samples (sorted in place), or None when empty.
+pub fn percentiles(samples: &mut [f64]) -> Option<(f64, f64)> {
+    if samples.is_empty() {
+        return None;
+    }
+    samples.sort_by(f64::total_cmp);
+    let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+    Some((at(0.5), at(0.99)))
+}

@@ -46,6 +46,10 @@ struct Sim {
     resends: u64,
     /// The encoded messages of the current tick, for resending.
     sent: Vec<(usize, Vec<u8>)>,
+    /// Wall time of the tick loop, s.
+    loop_s: f64,
+    /// Realtime: how late each tick started against its schedule, µs.
+    lateness_us: Vec<f64>,
 }
 
 /// Runs the simulator until the last tick, a signal, or an error.
@@ -85,6 +89,8 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         drops: DropCounts::default(),
         resends: 0,
         sent: Vec::new(),
+        loop_s: 0.0,
+        lateness_us: Vec::new(),
         robots,
         world,
         swarm: swarm.clone(),
@@ -96,10 +102,13 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let result = tokio::select! {
         r = async {
             wait_for_agents(&session, &sim.swarm, &sim.ids).await?;
-            match sim.exp.experiment.clock {
+            let started = Instant::now();
+            let r = match sim.exp.experiment.clock {
                 ClockKind::Lockstep => sim.lockstep(&mut rx).await,
                 ClockKind::Realtime => sim.realtime(&mut rx).await,
-            }
+            };
+            sim.loop_s = started.elapsed().as_secs_f64();
+            r
         } => r,
         _ = &mut signal => { tracing::info!("sim: signal, stopping"); Ok(()) }
     };
@@ -112,7 +121,16 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         }
         tokio::time::sleep(Duration::from_millis(30)).await;
     }
-    let stats = serde_json::json!({ "dropped": sim.drops, "resends": sim.resends });
+    let ticks = sim.exp.experiment.ticks as f64;
+    let lateness = super::percentiles(&mut sim.lateness_us);
+    let stats = serde_json::json!({
+        "dropped": sim.drops,
+        "resends": sim.resends,
+        "loop_s": sim.loop_s,
+        "ticks_per_s": if sim.loop_s > 0.0 { ticks / sim.loop_s } else { 0.0 },
+        "tick_lateness_us": lateness.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })),
+        "peak_rss_mib": super::peak_rss_mib(),
+    });
     let path = args.out.join("sim.stats.json");
     std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
@@ -216,11 +234,13 @@ impl Sim {
                 velocity_var: Some(sensed.velocity_var),
                 height: Some(sensed.height),
             };
+            // VIO first: in realtime the detections trigger the agent's tick, which then has
+            // this tick's VIO already.
             let out = &mut self.robots[i];
-            out.detections.send(&detections).await?;
-            self.sent.push((3 * i, out.detections.last_bytes().to_vec()));
             out.vio.send(&vio).await?;
             self.sent.push((3 * i + 1, out.vio.last_bytes().to_vec()));
+            out.detections.send(&detections).await?;
+            self.sent.push((3 * i, out.detections.last_bytes().to_vec()));
             out.truth
                 .send(&Truth {
                     header,
@@ -314,12 +334,16 @@ impl Sim {
         let period = Duration::from_secs_f64(1.0 / self.exp.experiment.rate_hz);
         let n = self.ids.len();
         let mut latest: Vec<Option<([i8; 4], u64, Instant)>> = vec![None; n];
-        let mut interval = tokio::time::interval(period);
-        interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let start = Instant::now();
+        let mut interval = tokio::time::interval_at(start.into(), period);
+        interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut last = start;
         for k in 0..self.exp.experiment.ticks {
             interval.tick().await;
+            // Tick k is due at start + k·period: how late did it start?
+            let due = start + period.mul_f64(k as f64);
+            self.lateness_us
+                .push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6);
             while let Ok(inbound) = rx.try_recv() {
                 if let Some((i, tick, command)) = self.parse_cmd(&inbound) {
                     if latest[i].is_some_and(|(_, t, _)| t > tick) {
