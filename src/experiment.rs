@@ -147,6 +147,9 @@ pub struct AgentSection {
     pub neighbour_timeout_s: f64,
     /// Lockstep: give up when tick inputs do not arrive for this long, s.
     pub stall_timeout_s: f64,
+    /// Hover (no consensus command) until the first position is associated, instead of flying
+    /// on x̂_0 = 0.
+    pub hold_until_fix: bool,
 }
 
 impl Default for AgentSection {
@@ -155,6 +158,7 @@ impl Default for AgentSection {
             detections_topic: "detections".into(),
             neighbour_timeout_s: 0.2,
             stall_timeout_s: 20.0,
+            hold_until_fix: true,
         }
     }
 }

@@ -59,6 +59,9 @@ pub struct AgentCore {
     altitude: AltitudePid,
     last_t: Option<f64>,
     boxes: Vec<BoxObservation>,
+    hold_until_fix: bool,
+    /// Whether a position has ever been associated: before that x̂ is still x̂_0 = 0.
+    fixed: bool,
 }
 
 impl AgentCore {
@@ -86,6 +89,8 @@ impl AgentCore {
                 .map_err(|e| anyhow::anyhow!("coordination.altitude: {e}"))?,
             last_t: None,
             boxes: Vec::new(),
+            hold_until_fix: exp.agent.hold_until_fix,
+            fixed: false,
         })
     }
 
@@ -135,11 +140,17 @@ impl AgentCore {
             .collect();
         let rate = self.reference.rate(k, if dt > 0.0 { dt } else { self.nominal_dt });
         let own_offset = self.offsets[self.index];
-        let u = rate
-            .and_then(|rate| self.consensus.control(&own, &own_offset, &used, &rate))
-            .map(|o| o.u)
-            // Hover rather than fly on a non-finite estimate; the row records the tick.
-            .unwrap_or_default();
+        self.fixed |= step.accepted.is_some();
+        let u = if self.hold_until_fix && !self.fixed {
+            // x̂ is still x̂_0 = 0, metres from the truth: flying on it would throw the whole
+            // formation off. Hover until the first box is associated.
+            Vector2::zeros()
+        } else {
+            rate.and_then(|rate| self.consensus.control(&own, &own_offset, &used, &rate))
+                .map(|o| o.u)
+                // Hover rather than fly on a non-finite estimate; the row records the tick.
+                .unwrap_or_default()
+        };
         let tilt = tilt_from_acceleration(&u, yaw).unwrap_or_default();
         let (tilt, _) = self.saturation.apply(&tilt);
         let height = vio.height.unwrap_or(x[2]);

@@ -1,0 +1,329 @@
+//! Helpers for the tests that spawn `advswarm run`: configs, processes, logs, signals.
+#![allow(dead_code)]
+
+use advswarm_protocol::{Clock, Detections, Header, RobotId, State, SwarmName, encode};
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+use tempfile::TempDir;
+
+/// Longest any single run may take in these tests (debug build, busy CI machine).
+const RUN_TIMEOUT: Duration = Duration::from_secs(240);
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// configs/paper/exp01.toml with textual replacements (each must match exactly once).
+pub fn exp01_with(replacements: &[(&str, &str)]) -> String {
+    let mut text = std::fs::read_to_string(root().join("configs/paper/exp01.toml")).unwrap();
+    for (from, to) in replacements {
+        assert_eq!(text.matches(from).count(), 1, "{from:?} must occur once in exp01.toml");
+        text = text.replace(from, to);
+    }
+    text
+}
+
+/// Five robots on the reference Laplacian L1 (adjacency A = D − L1) with the offsets
+/// x* = [−1, −0.5, 0, 0.5, 1], y* = [1.4, 0.7, 0, 0.7, 1.4], facing the landmark along +y, each
+/// started 0.2–0.35 m off its place; no reference sweep, so every drone keeps the landmark in view.
+pub fn five_robot_config() -> String {
+    let offsets = [(-1.0, 1.4), (-0.5, 0.7), (0.0, 0.0), (0.5, 0.7), (1.0, 1.4)];
+    let start = [(0.25, -0.2), (-0.3, 0.1), (0.2, 0.25), (0.0, -0.3), (-0.2, 0.2)];
+    let mut robots = String::new();
+    for (i, ((x, y), (dx, dy))) in offsets.iter().zip(start).enumerate() {
+        robots += &format!(
+            "[[robots]]\nname = \"r{}\"\nposition = [{}, {}, 0.7]\nyaw = 1.5707963267948966\noffset = [{x}, {y}]\n\n",
+            i + 1,
+            x + dx,
+            y - 4.5 + dy,
+        );
+    }
+    let start = exp01_with(&[]).find("[[robots]]").unwrap();
+    let topo = exp01_with(&[]).find("[topology]").unwrap();
+    let text = exp01_with(&[
+        ("name = \"exp01\"", "name = \"five-l1\""),
+        (
+            "adjacency = [[0, 1], [1, 0]]",
+            "adjacency = [[0,0,1,1,1],[0,0,1,0,1],[1,1,0,0,1],[1,0,0,0,1],[1,1,1,1,0]]",
+        ),
+        ("reference = { frequency = 0.1,", "reference = { frequency = 0.0,"),
+    ]);
+    let base = exp01_with(&[]);
+    let old_robots = &base[start..topo];
+    text.replace(old_robots, &robots)
+}
+
+/// A run's temporary directory with its config.
+pub struct Run {
+    pub dir: TempDir,
+    pub config: PathBuf,
+    extra: Vec<String>,
+}
+
+/// What a finished run left (it owns the temporary directory when made by [`Run::finish`]).
+pub struct Finished {
+    pub status: ExitStatus,
+    pub stderr: String,
+    pub out: PathBuf,
+    _dir: Option<TempDir>,
+}
+
+impl Run {
+    pub fn new(config: &str) -> Self {
+        let dir = TempDir::new().unwrap();
+        let path = dir.path().join("experiment.toml");
+        std::fs::write(&path, config).unwrap();
+        Run { dir, config: path, extra: Vec::new() }
+    }
+
+    pub fn args(mut self, args: &[&str]) -> Self {
+        self.extra.extend(args.iter().map(|s| s.to_string()));
+        self
+    }
+
+    pub fn out(&self) -> PathBuf {
+        self.dir.path().join("out")
+    }
+
+    /// Runs to completion.
+    pub fn finish(self) -> Finished {
+        let mut child = spawn_run(&self);
+        let mut finished = self.wait(&mut child);
+        finished._dir = Some(self.dir);
+        finished
+    }
+
+    /// Waits for a spawned run (bounded), killing it on timeout.
+    pub fn wait(&self, child: &mut Child) -> Finished {
+        let started = Instant::now();
+        let status = loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                break status;
+            }
+            if started.elapsed() > RUN_TIMEOUT {
+                let _ = child.kill();
+                panic!("advswarm run did not finish in {RUN_TIMEOUT:?}");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let stderr =
+            std::fs::read_to_string(self.dir.path().join("launcher.log")).unwrap_or_default();
+        Finished { status, stderr, out: self.out(), _dir: None }
+    }
+
+    pub fn wait_status(&self, mut child: Child) -> Finished {
+        self.wait(&mut child)
+    }
+}
+
+/// `advswarm run CONFIG --out DIR`, stderr to DIR/../launcher.log.
+pub fn spawn_run(run: &Run) -> Child {
+    let log = std::fs::File::create(run.dir.path().join("launcher.log")).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .arg("run")
+        .arg(&run.config)
+        .arg("--out")
+        .arg(run.out())
+        .args(&run.extra)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .expect("spawn advswarm run")
+}
+
+pub trait HasOut {
+    fn out_dir(&self) -> PathBuf;
+}
+impl HasOut for Run {
+    fn out_dir(&self) -> PathBuf {
+        self.out()
+    }
+}
+impl HasOut for Finished {
+    fn out_dir(&self) -> PathBuf {
+        self.out.clone()
+    }
+}
+
+/// The run's summary.json.
+pub fn summary(run: &impl HasOut) -> Value {
+    let path = run.out_dir().join("summary.json");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// A dotted path into a JSON value.
+pub fn field<'a>(v: &'a Value, path: &str) -> &'a Value {
+    path.split('.').fold(v, |v, k| &v[k])
+}
+
+/// Header and rows of a CSV file (split on commas; our logs have no quoted fields).
+pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default().split(',').map(str::to_owned).collect();
+    let rows = lines.map(|l| l.split(',').map(str::to_owned).collect()).collect();
+    (header, rows)
+}
+
+/// Waits until a CSV log has at least `rows` data rows.
+pub fn wait_rows(path: &Path, rows: usize, timeout: Duration) -> bool {
+    let started = Instant::now();
+    while started.elapsed() < timeout {
+        if let Ok(text) = std::fs::read_to_string(path)
+            && text.lines().count() > rows
+        {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+/// The pid of one of the run's processes ("sim", "agent-r1", …) from processes.json.
+pub fn pid_of(run: &Run, process: &str) -> u32 {
+    let path = run.out().join("processes.json");
+    let procs: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    procs.as_array().unwrap().iter().find(|p| p["process"] == process).unwrap()["pid"]
+        .as_u64()
+        .unwrap() as u32
+}
+
+pub fn kill_pid(pid: u32, signal: Signal) {
+    kill(Pid::from_raw(pid as i32), signal).unwrap();
+}
+
+/// Whether a process exists (and is not a zombie of ours).
+pub fn alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat.split(' ').nth(2).is_some_and(|state| state == "Z"),
+        Err(_) => false,
+    }
+}
+
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// Busy threads, stopped on drop.
+pub struct CpuHog {
+    stop: Arc<AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl CpuHog {
+    pub fn start(n: usize) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let threads = (0..n)
+            .map(|_| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = 0u64;
+                    while !stop.load(Ordering::Relaxed) {
+                        x = std::hint::black_box(
+                            x.wrapping_mul(6364136223846793005).wrapping_add(1),
+                        );
+                    }
+                })
+            })
+            .collect();
+        CpuHog { stop, threads }
+    }
+}
+
+impl Drop for CpuHog {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Publishes garbage on every key robot r1's agent reads until the run exits; returns how many
+/// messages went out. Undecodable bytes, another schema version, another robot's detections, a
+/// state from a robot the config does not know, a state whose header names another robot than
+/// its key, and old ticks.
+pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
+    let rt =
+        tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut cfg = zenoh::Config::default();
+        cfg.insert_json5("mode", "\"client\"").unwrap();
+        cfg.insert_json5("scouting/multicast/enabled", "false").unwrap();
+        cfg.insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]")).unwrap();
+        // The launcher's router may take a moment to listen.
+        let started = Instant::now();
+        let session = loop {
+            match zenoh::open(cfg.clone()).await {
+                Ok(s) => break s,
+                Err(_) if started.elapsed() < Duration::from_secs(30) => {
+                    tokio::time::sleep(Duration::from_millis(50)).await
+                }
+                Err(e) => panic!("cannot reach the run's router: {e}"),
+            }
+        };
+        let swarm = SwarmName::new("paper").unwrap();
+        let id = |s: &str| RobotId::new(s).unwrap();
+        let header = |robot: &str, tick| Header::new(swarm.clone(), id(robot), tick, 0);
+        let dets = |h: Header| Detections {
+            header: h,
+            image_width: 640,
+            image_height: 480,
+            boxes: vec![],
+        };
+        let mut wrong_schema = dets(header("r1", 1));
+        wrong_schema.header.schema = 99;
+        let state = |h: Header| State {
+            header: h,
+            position: [9.0, 9.0, 9.0],
+            velocity: [0.0; 3],
+            covariance: advswarm_protocol::Covariance6::ZERO,
+            position_measured: true,
+            obs_ratio: 1.0,
+        };
+        let clock = Clock {
+            header: header("r1", 0),
+            tick: 0,
+            t_s: 0.0,
+            dt_s: 0.035,
+            mode: advswarm_protocol::ClockMode::Lockstep,
+            stop: false,
+        };
+        let mut messages: Vec<(&str, Vec<u8>)> = vec![
+            ("advswarm/paper/r1/detections", b"\xff\x00 not cbor".to_vec()),
+            ("advswarm/paper/r1/detections", encode(&wrong_schema)),
+            ("advswarm/paper/r1/detections", encode(&dets(header("r2", 1)))),
+            ("advswarm/paper/r1/vio", b"\x00garbage".to_vec()),
+            ("advswarm/paper/r2/state", encode(&state(header("zz", 1)))),
+            ("advswarm/paper/r2/state", encode(&state(header("r1", 1)))),
+            ("advswarm/paper/r2/state", b"\xa1\x61".to_vec()),
+            ("advswarm/paper/clock", encode(&clock)[..7].to_vec()),
+        ];
+        let mut sent = 0;
+        let mut rounds = 0u64;
+        while child.try_wait().unwrap().is_none() && rounds < 20_000 {
+            rounds += 1;
+            // Old ticks once the run is under way (tick 1 of r1 and r2 is long past by round 100).
+            if rounds == 100 {
+                messages.push(("advswarm/paper/r1/detections", encode(&dets(header("r1", 1)))));
+                messages.push(("advswarm/paper/r2/state", encode(&state(header("r2", 0)))));
+            }
+            for (key, bytes) in &messages {
+                if session.put(*key, bytes.clone()).await.is_ok() {
+                    sent += 1;
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        let _ = session.close().await;
+        sent
+    })
+}

@@ -1,0 +1,159 @@
+//! `advswarm run` end to end: spawns the real launcher, which spawns the real sim and agent
+//! processes over Zenoh on loopback, and checks what the run wrote.
+
+mod common;
+
+use common::{
+    Finished, Run, exp01_with, field, five_robot_config, kill_pid, read_csv, spawn_run, summary,
+    wait_rows,
+};
+use nix::sys::signal::Signal;
+use serde_json::Value;
+use std::time::Duration;
+
+/// The pair metric of robot `pair` ("r2-r1") on "estimate" or "truth".
+fn pair_rms(s: &Value, pair: &str, on: &str) -> f64 {
+    s["formation"]["pairs"][pair][on]["rms_m"].as_f64().unwrap_or(f64::NAN)
+}
+
+/// log.csv without the iteration-time column, the one thing that depends on the machine.
+fn deterministic_log(run: &Finished) -> Vec<Vec<String>> {
+    let (header, rows) = read_csv(&run.out.join("log.csv"));
+    let drop = header.iter().position(|h| h == "iter_us").expect("iter_us column");
+    rows.into_iter()
+        .map(|mut r| {
+            r.remove(drop);
+            r
+        })
+        .collect()
+}
+
+/// summary.json without the run statistics and iteration times (wall-clock measurements).
+fn deterministic_summary(run: &Finished) -> Value {
+    let mut s = summary(run);
+    s.as_object_mut().unwrap().remove("run");
+    s.as_object_mut().unwrap().remove("config");
+    for r in s["per_robot"].as_array_mut().unwrap() {
+        r.as_object_mut().unwrap().remove("iteration_us");
+    }
+    s
+}
+
+#[test]
+fn exp01_lockstep_converges_and_is_bit_identical_under_load() {
+    let first = Run::new(&exp01_with(&[])).finish();
+    assert!(first.status.success(), "{}", first.stderr);
+    let s = summary(&first);
+    let truth = pair_rms(&s, "r2-r1", "truth");
+    let estimate = pair_rms(&s, "r2-r1", "estimate");
+    assert!(truth <= 0.1, "ground-truth RMS of p21 - p*21 = {truth} m");
+    assert!(estimate <= 0.1, "estimated RMS of p21 - p*21 = {estimate} m");
+    assert_eq!(s["per_robot"][0]["ticks_logged"], 1000);
+    assert_eq!(s["per_robot"][1]["ticks_logged"], 1000);
+    // Nothing was dropped in a clean run.
+    for p in ["agent-r1", "agent-r2"] {
+        assert_eq!(s["run"]["stats"][p]["dropped_total"], 0, "{p}");
+    }
+
+    // The same config and seed again, with both cores busy beside it: identical results.
+    let hog = common::CpuHog::start(2);
+    let second = Run::new(&exp01_with(&[])).finish();
+    drop(hog);
+    assert!(second.status.success(), "{}", second.stderr);
+    assert_eq!(deterministic_log(&first), deterministic_log(&second));
+    assert_eq!(deterministic_summary(&first), deterministic_summary(&second));
+
+    // Another seed gives another run (the noise is really seeded).
+    let third = Run::new(&exp01_with(&[])).args(&["--seed", "2"]).finish();
+    assert!(third.status.success(), "{}", third.stderr);
+    assert_ne!(deterministic_log(&first), deterministic_log(&third));
+}
+
+#[test]
+fn five_robots_on_the_reference_laplacian_reach_formation() {
+    let run = Run::new(&five_robot_config()).finish();
+    assert!(run.status.success(), "{}", run.stderr);
+    let s = summary(&run);
+    let consensus = s["formation"]["consensus"]["truth"]["rms_m"].as_f64().unwrap();
+    assert!(consensus <= 0.1, "team consensus error on truth {consensus} m");
+    for i in 2..=5 {
+        let pair = format!("r{i}-r1");
+        let truth = pair_rms(&s, &pair, "truth");
+        assert!(truth <= 0.15, "{pair}: {truth} m");
+    }
+}
+
+#[test]
+fn realtime_sigkill_of_one_agent_leaves_the_others_flying() {
+    let config = exp01_with(&[
+        ("clock = \"lockstep\"", "clock = \"realtime\""),
+        ("ticks = 1000", "ticks = 300"),
+    ]);
+    let run = Run::new(&config);
+    let mut child = spawn_run(&run);
+    let r2_log = run.out().join("agent-r2.csv");
+    assert!(wait_rows(&r2_log, 60, Duration::from_secs(30)), "agent r2 never logged 60 ticks");
+    let pid = common::pid_of(&run, "agent-r2");
+    kill_pid(pid, Signal::SIGKILL);
+    let finished = run.wait(&mut child);
+    assert!(finished.status.success(), "the run goes on without r2: {}", finished.stderr);
+    assert!(finished.stderr.contains("agent-r2 died"), "{}", finished.stderr);
+
+    let (header, r1) = read_csv(&run.out().join("agent-r1.csv"));
+    assert!(r1.len() >= 250, "r1 kept flying: {} ticks", r1.len());
+    // r2's own log is intact up to its death: every row whole and parseable.
+    let (_, r2) = read_csv(&r2_log);
+    assert!(r2.len() >= 60 && r2.len() < 300, "r2 rows {}", r2.len());
+    assert!(r2.iter().all(|row| row.len() == header.len()));
+    let s = summary(&finished);
+    let stale = s["per_robot"][0]["neighbours_stale_total"].as_u64().unwrap();
+    assert!(stale > 0, "r1 counted r2 as a broken link");
+    let procs = s["run"]["processes"].as_array().unwrap();
+    let r2p = procs.iter().find(|p| p["process"] == "agent-r2").unwrap();
+    assert_eq!(r2p["success"], false);
+}
+
+#[test]
+fn sigterm_to_the_launcher_stops_every_process_and_keeps_the_logs() {
+    let run = Run::new(&exp01_with(&[("ticks = 1000", "ticks = 1000000")]));
+    let mut child = spawn_run(&run);
+    assert!(wait_rows(&run.out().join("agent-r1.csv"), 200, Duration::from_secs(30)));
+    let pids: Vec<u32> =
+        ["sim", "agent-r1", "agent-r2"].iter().map(|p| common::pid_of(&run, p)).collect();
+    kill_pid(child.id(), Signal::SIGTERM);
+    let finished = run.wait(&mut child);
+    assert!(!finished.status.success(), "an interrupted run is not a success");
+    for pid in pids {
+        assert!(!common::alive(pid), "process {pid} outlived the launcher");
+    }
+    let (_, rows) = read_csv(&run.out().join("log.csv"));
+    assert!(rows.len() >= 400, "log.csv keeps what was flown: {} rows", rows.len());
+    let s = summary(&finished);
+    assert!(field(&s, "run.outcome").as_str().unwrap().contains("interrupted"));
+}
+
+#[test]
+fn garbage_on_every_input_key_is_counted_and_ignored() {
+    let port = common::free_port();
+    let config = exp01_with(&[(
+        "listen = \"tcp/127.0.0.1:0\"",
+        &format!("listen = \"tcp/127.0.0.1:{port}\""),
+    )]);
+    let run = Run::new(&config);
+    let mut child = spawn_run(&run);
+    let sent = common::spam_garbage(port, &mut child);
+    assert!(sent > 50, "the spammer got {sent} messages out");
+    let finished = run.wait_status(child);
+    assert!(finished.status.success(), "{}", finished.stderr);
+    let s = summary(&finished);
+    let drops = &s["run"]["stats"]["agent-r1"]["dropped"]["counts"];
+    for reason in ["undecodable", "wrong_schema", "wrong_robot", "unknown_robot", "key_mismatch"] {
+        assert!(drops[reason].as_u64().unwrap_or(0) > 0, "{reason} not counted: {drops}");
+    }
+    let stale =
+        drops["stale_tick"].as_u64().unwrap_or(0) + drops["duplicate_tick"].as_u64().unwrap_or(0);
+    assert!(stale > 0, "stale or duplicate ticks not counted: {drops}");
+    // …and the run is as good as a clean one.
+    let truth = pair_rms(&s, "r2-r1", "truth");
+    assert!(truth <= 0.1, "{truth}");
+}
