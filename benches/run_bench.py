@@ -3,18 +3,21 @@
 
     cargo build --release && python3 benches/run_bench.py [--quick] [--only wall,scale,realtime,rss]
 
-Standard library only. Runs the real binary (launcher + sim + one agent process per robot over
+Standard library only. Every figure is the median over runs (min and max are printed too), and
+each measurement records how many CPU cores the rest of the (shared) machine kept busy meanwhile.
+Runs the real binary (launcher + sim + one agent process per robot over
 Zenoh), each run with its own --out under a temporary directory that is removed afterwards, and
 reads the run's summary.json (and log.csv for the agent compute time). Prints one JSON line per
 measurement on stdout, then a Markdown table. Progress goes to stderr.
 
 Groups (--only, comma-separated; default all):
   wall      configs/paper/exp01.toml (2 robots, lockstep, 1000 ticks): wall time of the whole
-            command (process start to exit, report included), median and min of --runs runs;
-            run.stats.sim.loop_s; median of log.csv iter_us (agent compute per tick).
-  scale     lockstep ring graphs, N = 2, 5, 10, 20, 50: run.stats.sim.ticks_per_s and the
-            real-time factor ticks/s * dt_s (dt_s = 0.035).
-  realtime  N = 10 ring, clock = "realtime", 50 Hz, 500 ticks: sim tick lateness p50/p99,
+            command (process start to exit, report included), median and min of 5 runs (2 with
+            --quick); run.stats.sim.loop_s; median of log.csv iter_us (agent compute per tick).
+  scale     lockstep ring graphs, N = 2, 5, 10, 20, 50, 300 ticks, 3 runs each (fewer ticks and
+            1 run with --quick): run.stats.sim.ticks_per_s and the real-time factor
+            ticks/s * dt_s (dt_s = 0.035).
+  realtime  N = 10 ring, clock = "realtime", 50 Hz, 500 ticks, 3 runs: sim tick lateness p50/p99,
             agent-to-neighbour state latency (median of the agents' p50, max of their p99),
             ticks logged per agent.
   rss       peak RSS of the sim and of the agents (max, median) for N = 2 and N = 10 (lockstep
@@ -162,9 +165,11 @@ def ring_config(n, ticks, clock="lockstep", rate_hz=50.0, name=None):
 def plan(quick):
     """Run parameters for full and --quick mode."""
     if quick:
-        return {"wall_runs": 2, "scale": [(2, 150), (5, 150), (10, 150), (20, 100), (50, 60)],
+        return {"wall_runs": 2, "reps": 1,
+                "scale": [(2, 150), (5, 150), (10, 150), (20, 100), (50, 60)],
                 "rt_n": 10, "rt_ticks": 150}
-    return {"wall_runs": 5, "scale": [(2, 300), (5, 300), (10, 300), (20, 300), (50, 300)],
+    return {"wall_runs": 5, "reps": 3,
+            "scale": [(2, 300), (5, 300), (10, 300), (20, 300), (50, 300)],
             "rt_n": 10, "rt_ticks": 500}
 
 
@@ -189,20 +194,41 @@ def write_configs(directory):
 # Running
 # --------------------------------------------------------------------------------------------
 
+def cpu_jiffies():
+    """(busy, total) jiffies of all CPUs from /proc/stat, or None off Linux."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)  # idle + iowait
+    return sum(fields) - idle, sum(fields)
+
+
+def children_cpu_s():
+    import resource
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 class Runner:
     def __init__(self, tmp):
         self.tmp = tmp
         self.count = 0
+        self.hz = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
     def run(self, config, label, timeout_s):
-        """Runs `advswarm run CONFIG --out DIR --seed S`. Returns (wall_s, summary, out_dir) or
-        (wall_s, None, error text) on failure. The out dir is kept until cleanup()."""
+        """Runs `advswarm run CONFIG --out DIR --seed S`. Returns a dict with wall_s, the
+        summary (None on failure), out (the run directory), error (text on failure) and
+        foreign_cores: the CPU the rest of the shared machine used meanwhile (busy cores from
+        /proc/stat minus this run's own processes)."""
         self.count += 1
         out = os.path.join(self.tmp, f"run{self.count:02d}-{label}")
         log_path = os.path.join(self.tmp, f"run{self.count:02d}-{label}.console")
         cmd = [BINARY, "run", config, "--out", out, "--seed", str(SEED)]
-        print(f"[run_bench] {label}: {' '.join(os.path.relpath(c, ROOT) if c.startswith(ROOT) else c for c in cmd)}",
-              file=sys.stderr, flush=True)
+        shown = " ".join(os.path.relpath(c, ROOT) if c.startswith(ROOT) else c for c in cmd)
+        print(f"[run_bench] {label}: {shown}", file=sys.stderr, flush=True)
+        j0, c0 = cpu_jiffies(), children_cpu_s()
         with open(log_path, "wb") as console:
             t0 = time.perf_counter()
             try:
@@ -212,15 +238,19 @@ class Runner:
             except subprocess.TimeoutExpired:
                 rc = "timeout"
             wall = time.perf_counter() - t0
-        summary_path = os.path.join(out, "summary.json")
+        j1, c1 = cpu_jiffies(), children_cpu_s()
+        foreign = None
+        if j0 and j1 and wall > 0:
+            foreign = max(0.0, ((j1[0] - j0[0]) / self.hz - (c1 - c0)) / wall)
+        r = {"wall_s": wall, "summary": None, "out": out, "error": None, "foreign_cores": foreign}
         if rc != 0:
             with open(log_path, "rb") as f:
                 tail = f.read()[-3000:].decode("utf-8", "replace")
-            msg = f"exit {rc} after {wall:.1f} s (timeout {timeout_s} s)" if rc == "timeout" \
-                else f"exit status {rc} after {wall:.1f} s"
-            print(f"[run_bench] {label} FAILED: {msg}; output tail:\n{tail}", file=sys.stderr,
-                  flush=True)
-            # Keep the per-process logs' tails too: they usually name the failing process.
+            r["error"] = (f"timed out after {wall:.1f} s" if rc == "timeout"
+                          else f"exit status {rc} after {wall:.1f} s")
+            print(f"[run_bench] {label} FAILED: {r['error']}; output tail:\n{tail}",
+                  file=sys.stderr, flush=True)
+            # The per-process logs' tails usually name the failing process.
             logs = os.path.join(out, "logs")
             if os.path.isdir(logs):
                 for name in sorted(os.listdir(logs)):
@@ -228,14 +258,18 @@ class Runner:
                         t = f.read()[-600:].decode("utf-8", "replace").strip()
                     if t:
                         print(f"[run_bench]   {name}: ...{t}", file=sys.stderr, flush=True)
-            return wall, None, msg
+            self.discard(out)
+            return r
         try:
-            with open(summary_path) as f:
-                summary = json.load(f)
+            with open(os.path.join(out, "summary.json")) as f:
+                r["summary"] = json.load(f)
         except (OSError, ValueError) as e:
-            return wall, None, f"summary.json unreadable: {e}"
-        print(f"[run_bench] {label}: {wall:.2f} s", file=sys.stderr, flush=True)
-        return wall, summary, out
+            r["error"] = f"summary.json unreadable: {e}"
+            self.discard(out)
+            return r
+        load = "" if foreign is None else f", rest of machine {foreign:.2f} cores busy"
+        print(f"[run_bench] {label}: {wall:.2f} s{load}", file=sys.stderr, flush=True)
+        return r
 
     def discard(self, out):
         shutil.rmtree(out, ignore_errors=True)
@@ -266,23 +300,39 @@ def median_iter_us(out):
 # Measurements
 # --------------------------------------------------------------------------------------------
 
+def fmt(v):
+    if v is None:
+        return "n/a"
+    if v == int(v) and abs(v) >= 1:
+        return f"{int(v)}"
+    return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+
+
 class Results:
     def __init__(self, quiet=False):
         self.rows = []
         self.quiet = quiet
 
-    def add(self, bench, metric, value, unit, target_key=None, note=""):
-        target, ok = "", None
-        if target_key and target_key in TARGETS:
-            target, pred = TARGETS[target_key]
-            ok = bool(pred(value)) if value is not None else False
-        rec = {"bench": bench, "metric": metric,
-               "value": None if value is None else round(value, 4), "unit": unit}
-        if target:
-            rec["target"] = target
-            rec["met"] = ok
-        if note:
-            rec["note"] = note
+    def add(self, bench, metric, values, unit, target_key=None, runs=None, foreign=None,
+            failed=0):
+        """values: one value per successful run (None entries are skipped); the median is the
+        figure, min and max its spread."""
+        vals = [v for v in values if v is not None]
+        rec = {"bench": bench, "metric": metric, "unit": unit}
+        if not vals:
+            rec.update({"value": None, "failed": True,
+                        "error": "no successful run" if failed else "field missing"})
+        else:
+            rec.update({"value": round(statistics.median(vals), 4), "min": round(min(vals), 4),
+                        "max": round(max(vals), 4), "runs": len(vals)})
+        if failed:
+            rec["failed_runs"] = failed
+        if target_key in TARGETS:
+            rec["target"], pred = TARGETS[target_key]
+            rec["met"] = rec["value"] is not None and bool(pred(rec["value"]))
+        fl = [f for f in (foreign or []) if f is not None]
+        if fl:
+            rec["other_load_cores"] = round(statistics.median(fl), 2)
         self.rows.append(rec)
         if not self.quiet:
             print(json.dumps(rec, ensure_ascii=False), flush=True)
@@ -290,138 +340,147 @@ class Results:
     def failed(self, bench, metric, error):
         rec = {"bench": bench, "metric": metric, "value": None, "failed": True, "error": error}
         self.rows.append(rec)
-        print(json.dumps(rec, ensure_ascii=False), flush=True)
+        if not self.quiet:
+            print(json.dumps(rec, ensure_ascii=False), flush=True)
 
     def table(self):
-        out = ["| bench | metric | value | target |", "|---|---|---:|---|"]
+        out = ["| run | measurement | median | min – max | runs | target | other load |",
+               "|---|---|---:|---:|---:|---|---:|"]
+        last = None
         for r in self.rows:
-            if r.get("failed"):
-                out.append(f"| {r['bench']} | {r['metric']} | **failed** ({r['error']}) | |")
+            bench = r["bench"] if r["bench"] != last else ""
+            last = r["bench"]
+            if r.get("failed") and r.get("value") is None:
+                out.append(f"| {bench} | {r['metric']} | **failed**: {r.get('error', '')} | | | | |")
                 continue
-            v = r["value"]
-            s = "n/a" if v is None else (f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}")
+            u = f" {r['unit']}" if r["unit"] else ""
+            spread = "" if r["runs"] < 2 else f"{fmt(r['min'])} – {fmt(r['max'])}"
             tgt = r.get("target", "")
             if tgt:
                 tgt += " ✓" if r.get("met") else " ✗"
-            note = f" ({r['note']})" if r.get("note") else ""
-            out.append(f"| {r['bench']} | {r['metric']}{note} | {s} {r['unit']} | {tgt} |")
+            runs = f"{r['runs']}" + (f" (+{r['failed_runs']} failed)" if r.get("failed_runs") else "")
+            load = f"{r['other_load_cores']:.2f} cores" if "other_load_cores" in r else ""
+            out.append(f"| {bench} | {r['metric']} | {fmt(r['value'])}{u} | {spread} | {runs} | "
+                       f"{tgt} | {load} |")
         return "\n".join(out)
 
 
+def repeat(runner, config, label, reps, timeout_s):
+    """Runs a config reps times; returns (successful results, failure count, last error)."""
+    ok, failed, err = [], 0, None
+    for k in range(reps):
+        r = runner.run(config, f"{label}-{k + 1}" if reps > 1 else label, timeout_s)
+        if r["summary"] is None:
+            failed += 1
+            err = r["error"]
+        else:
+            ok.append(r)
+    return ok, failed, err
+
+
 def bench_wall(runner, res, runs):
-    walls, loops, tps, iters = [], [], [], []
-    err = None
-    for k in range(runs):
-        wall, summary, out = runner.run(EXP01, f"exp01-{k + 1}", timeout_s=120)
-        if summary is None:
-            err = out
-            continue
-        walls.append(wall)
-        loops.append(sim_stats(summary)["loop_s"])
-        tps.append(sim_stats(summary)["ticks_per_s"])
-        it = median_iter_us(out)
-        if it is not None:
-            iters.append(it)
-        runner.discard(out)
-    bench = "exp01 (N=2, lockstep, 1000 ticks)"
-    if not walls:
+    bench = "exp01: N=2, lockstep, 1000 ticks"
+    ok, failed, err = repeat(runner, EXP01, "exp01", runs, timeout_s=120)
+    if not ok:
         res.failed(bench, "wall time", err)
         return
-    note = f"median of {len(walls)}" + (f", {runs - len(walls)} failed: {err}" if err else "")
-    res.add(bench, "wall time, whole command", statistics.median(walls), "s", "wall_s", note)
-    res.add(bench, "wall time, min", min(walls), "s")
-    res.add(bench, "sim loop_s (tick loop)", statistics.median(loops), "s")
-    res.add(bench, "sim ticks/s", statistics.median(tps), "ticks/s")
-    if iters:
-        res.add(bench, "agent compute per tick (median iter_us)", statistics.median(iters), "µs")
+    fl = [r["foreign_cores"] for r in ok]
+    sims = [sim_stats(r["summary"]) for r in ok]
+    res.add(bench, "wall time, whole command", [r["wall_s"] for r in ok], "s", "wall_s",
+            foreign=fl, failed=failed)
+    res.add(bench, "sim loop_s (tick loop alone)", [s["loop_s"] for s in sims], "s", foreign=fl)
+    res.add(bench, "sim ticks/s", [s["ticks_per_s"] for s in sims], "ticks/s", foreign=fl)
+    res.add(bench, "agent compute per tick (median of log.csv iter_us)",
+            [median_iter_us(r["out"]) for r in ok], "µs", foreign=fl)
+    for r in ok:
+        runner.discard(r["out"])
 
 
-def bench_scale(runner, res, tmp, sizes, keep_rss, rss_sizes):
-    """Lockstep ring runs; returns {n: summary} for the sizes in rss_sizes when keep_rss."""
+def bench_scale(runner, res, tmp, sizes, reps, keep_for_rss=()):
+    """Lockstep ring runs; returns {n: [summaries]} for the sizes in keep_for_rss."""
     kept = {}
     for n, ticks in sizes:
         cfg = os.path.join(tmp, f"ring{n}-lockstep.toml")
         with open(cfg, "w") as f:
             f.write(ring_config(n, ticks))
-        wall, summary, out = runner.run(cfg, f"ring{n}", timeout_s=150)
-        bench = f"lockstep ring N={n} ({ticks} ticks)"
-        if summary is None:
-            res.failed(bench, "ticks/s", out)
+        ok, failed, err = repeat(runner, cfg, f"ring{n}", reps, timeout_s=150)
+        bench = f"lockstep ring N={n}, {ticks} ticks"
+        if not ok:
+            res.failed(bench, "sim ticks/s", err)
             continue
-        s = sim_stats(summary)
-        tps = s["ticks_per_s"]
-        res.add(bench, "sim ticks/s", tps, "ticks/s", "ticks_per_s@50" if n == 50 else None)
-        res.add(bench, "real-time factor (ticks/s × 0.035 s)", tps * DT_S, "×")
-        res.add(bench, "wall time, whole command", wall, "s")
-        dropped = sum(a.get("dropped_total") or 0 for a in agent_stats(summary).values())
-        if dropped:
+        fl = [r["foreign_cores"] for r in ok]
+        tps = [sim_stats(r["summary"])["ticks_per_s"] for r in ok]
+        res.add(bench, "sim ticks/s", tps, "ticks/s", "ticks_per_s@50" if n == 50 else None,
+                foreign=fl, failed=failed)
+        res.add(bench, "real-time factor (ticks/s × 0.035 s)", [t * DT_S for t in tps], "×",
+                foreign=fl)
+        res.add(bench, "wall time, whole command", [r["wall_s"] for r in ok], "s", foreign=fl)
+        dropped = [sum(a.get("dropped_total") or 0 for a in agent_stats(r["summary"]).values())
+                   for r in ok]
+        if any(dropped):
             res.add(bench, "dropped messages, all agents", dropped, "")
-        if keep_rss and n in rss_sizes:
-            kept[n] = summary
-        runner.discard(out)
+        if n in keep_for_rss:
+            kept[n] = [r["summary"] for r in ok]
+        for r in ok:
+            runner.discard(r["out"])
     return kept
 
 
-def bench_rss(res, n, summary, label):
+def bench_rss(res, n, summaries, label):
     bench = f"peak RSS, N={n} ({label})"
-    agents = [a["peak_rss_mib"] for a in agent_stats(summary).values()
-              if a.get("peak_rss_mib") is not None]
-    sim = sim_stats(summary).get("peak_rss_mib")
-    if agents:
-        res.add(bench, "agent, max", max(agents), "MiB")
-        res.add(bench, "agent, median", statistics.median(agents), "MiB")
-    if sim is not None:
-        res.add(bench, "sim", sim, "MiB")
+    agents = [[a["peak_rss_mib"] for a in agent_stats(s).values() if a.get("peak_rss_mib")]
+              for s in summaries]
+    res.add(bench, "agent, max over agents", [max(a) if a else None for a in agents], "MiB")
+    res.add(bench, "agent, median over agents",
+            [statistics.median(a) if a else None for a in agents], "MiB")
+    res.add(bench, "sim", [sim_stats(s).get("peak_rss_mib") for s in summaries], "MiB")
 
 
-def bench_realtime(runner, res, tmp, n, ticks, rss):
+def bench_realtime(runner, res, tmp, n, ticks, reps, rss):
     cfg = os.path.join(tmp, f"ring{n}-realtime.toml")
     with open(cfg, "w") as f:
         f.write(ring_config(n, ticks, clock="realtime", rate_hz=50.0))
-    wall, summary, out = runner.run(cfg, f"ring{n}-realtime", timeout_s=ticks / 50.0 + 90)
-    bench = f"realtime 50 Hz ring N={n} ({ticks} ticks)"
-    if summary is None:
-        res.failed(bench, "latency", out)
+    ok, failed, err = repeat(runner, cfg, f"ring{n}-realtime", reps, timeout_s=ticks / 50.0 + 90)
+    bench = f"realtime 50 Hz ring N={n}, {ticks} ticks"
+    if not ok:
+        res.failed(bench, "latency", err)
         return
-    s = sim_stats(summary)
-    lat = s.get("tick_lateness_us") or {}
-    if lat:
-        res.add(bench, "sim tick lateness p50", lat.get("p50"), "µs")
-        res.add(bench, "sim tick lateness p99", lat.get("p99"), "µs", "tick_lateness_p99_us")
-    else:
-        res.failed(bench, "sim tick lateness", "tick_lateness_us missing in summary.json")
-    agents = agent_stats(summary)
-    nl = [a["neighbour_latency_us"] for a in agents.values() if a.get("neighbour_latency_us")]
-    if nl:
-        res.add(bench, "neighbour state latency p50 (median over agents)",
-                statistics.median(x["p50"] for x in nl), "µs")
-        res.add(bench, "neighbour state latency p99 (max over agents)",
-                max(x["p99"] for x in nl), "µs", "neighbour_latency_p99_us")
-        res.add(bench, "neighbour state latency p99 (median over agents)",
-                statistics.median(x["p99"] for x in nl), "µs")
-        res.add(bench, "latency samples per agent (median)",
-                statistics.median(x.get("samples", 0) for x in nl), "")
-    else:
-        res.failed(bench, "neighbour latency", "neighbour_latency_us missing in summary.json")
-    logged = [r.get("ticks_logged", 0) for r in summary.get("per_robot", [])]
-    if logged:
-        res.add(bench, "ticks logged per agent, min", min(logged), f"of {ticks}")
-        res.add(bench, "ticks logged per agent, median", statistics.median(logged), f"of {ticks}")
-    stale = sum(a.get("neighbours_stale") or 0 for a in agents.values())
-    dropped = sum(a.get("dropped_total") or 0 for a in agents.values())
-    res.add(bench, "stale neighbour states, all agents", stale, "")
-    res.add(bench, "dropped messages, all agents", dropped, "")
-    res.add(bench, "wall time, whole command", wall, "s")
+    fl = [r["foreign_cores"] for r in ok]
+    sums = [r["summary"] for r in ok]
+    lat = [sim_stats(s).get("tick_lateness_us") or {} for s in sums]
+    res.add(bench, "sim tick lateness p50", [x.get("p50") for x in lat], "µs", foreign=fl,
+            failed=failed)
+    res.add(bench, "sim tick lateness p99", [x.get("p99") for x in lat], "µs",
+            "tick_lateness_p99_us", foreign=fl)
+    nl = [[a["neighbour_latency_us"] for a in agent_stats(s).values()
+           if a.get("neighbour_latency_us")] for s in sums]
+    res.add(bench, "neighbour state latency p50 (median over agents)",
+            [statistics.median(x["p50"] for x in a) if a else None for a in nl], "µs", foreign=fl)
+    res.add(bench, "neighbour state latency p99 (max over agents)",
+            [max(x["p99"] for x in a) if a else None for a in nl], "µs",
+            "neighbour_latency_p99_us", foreign=fl)
+    res.add(bench, "neighbour state latency p99 (median over agents)",
+            [statistics.median(x["p99"] for x in a) if a else None for a in nl], "µs", foreign=fl)
+    logged = [[p.get("ticks_logged", 0) for p in s.get("per_robot", [])] for s in sums]
+    res.add(bench, "ticks logged per agent, min over agents",
+            [min(x) if x else None for x in logged], f"of {ticks}")
+    res.add(bench, "stale neighbour states, all agents",
+            [sum(a.get("neighbours_stale") or 0 for a in agent_stats(s).values()) for s in sums],
+            "")
+    res.add(bench, "dropped messages, all agents",
+            [sum(a.get("dropped_total") or 0 for a in agent_stats(s).values()) for s in sums], "")
+    res.add(bench, "wall time, whole command", [r["wall_s"] for r in ok], "s", foreign=fl)
     if rss:
-        bench_rss(res, n, summary, "realtime")
-    runner.discard(out)
+        bench_rss(res, n, sums, "realtime")
+    for r in ok:
+        runner.discard(r["out"])
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions and ticks")
     ap.add_argument("--only", default="wall,scale,realtime,rss",
-                    help="comma-separated groups: wall, scale, realtime, rss")
+                    help="comma-separated groups: wall, scale, realtime, rss (default: all)")
     ap.add_argument("--write-configs", metavar="DIR",
                     help="write the full-mode generated configs to DIR and exit")
     args = ap.parse_args()
@@ -438,40 +497,45 @@ def main():
     p = plan(args.quick)
     res = Results()
     t_start = time.perf_counter()
-    load0 = os.getloadavg()
+    j0 = cpu_jiffies()
     tmp = tempfile.mkdtemp(prefix="advswarm-run-bench-")
+    rss_sizes = (2, 10)
     try:
         runner = Runner(tmp)
         if "wall" in groups:
             bench_wall(runner, res, p["wall_runs"])
         kept = {}
-        rss_sizes = (2, 10)
         if "scale" in groups:
-            kept = bench_scale(runner, res, tmp, p["scale"], "rss" in groups, rss_sizes)
+            kept = bench_scale(runner, res, tmp, p["scale"], p["reps"],
+                               rss_sizes if "rss" in groups else ())
         if "rss" in groups:
             missing = [(n, t) for n, t in p["scale"] if n in rss_sizes and n not in kept]
             if missing and "scale" not in groups:
-                # Run the lockstep ring configs for RSS alone (no throughput lines).
-                sub = Results(quiet=True)
-                kept.update(bench_scale(runner, sub, tmp, missing, True, rss_sizes))
+                # The lockstep ring runs for RSS alone (no throughput lines).
+                kept.update(bench_scale(runner, Results(quiet=True), tmp, missing, 1, rss_sizes))
             for n in rss_sizes:
                 if n in kept:
                     bench_rss(res, n, kept[n], "lockstep")
                 else:
                     res.failed(f"peak RSS, N={n} (lockstep)", "peak_rss_mib", "run failed")
         if "realtime" in groups:
-            bench_realtime(runner, res, tmp, p["rt_n"], p["rt_ticks"], "rss" in groups)
+            bench_realtime(runner, res, tmp, p["rt_n"], p["rt_ticks"], p["reps"],
+                           "rss" in groups)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     total = time.perf_counter() - t_start
-    # The machine is shared: record how busy it was (1-min load average before and after).
-    print(json.dumps({"bench": "environment", "cpus": os.cpu_count(),
-                      "loadavg_1min_before": round(load0[0], 2),
-                      "loadavg_1min_after": round(os.getloadavg()[0], 2),
-                      "total_s": round(total, 1), "quick": args.quick}), flush=True)
+    j1 = cpu_jiffies()
+    env = {"bench": "environment", "cpus": os.cpu_count(), "total_s": round(total, 1),
+           "quick": args.quick}
+    if j0 and j1:
+        env["machine_busy_cores_mean"] = round((j1[0] - j0[0]) / (j1[1] - j0[1]) * os.cpu_count(), 2)
+    print(json.dumps(env), flush=True)
     print(f"[run_bench] total {total:.0f} s", file=sys.stderr)
     print()
     print(res.table())
+    print()
+    print("median over runs; other load = CPU cores the rest of the shared machine kept busy "
+          "meanwhile (/proc/stat minus this run's processes)")
     if any(r.get("failed") for r in res.rows):
         sys.exit(1)
 

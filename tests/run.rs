@@ -157,3 +157,18 @@ fn garbage_on_every_input_key_is_counted_and_ignored() {
     let truth = pair_rms(&s, "r2-r1", "truth");
     assert!(truth <= 0.1, "{truth}");
 }
+
+#[test]
+fn bad_experiment_files_are_clear_errors() {
+    for (from, to, says) in [
+        ("rms_from_s = 10.0", "rms_from_s = 10.0\nrms_from = 3", "rms_from"),
+        ("ticks = 1000", "ticks = 0", "ticks"),
+        ("adjacency = [[0, 1], [1, 0]]", "adjacency = [[0, 1]]", "topology.adjacency"),
+        ("attitude_tau = 0.1", "attitude_tau = -0.1", "attitude_tau"),
+        ("mode = \"client\"", "mode = \"router\"", "network.mode"),
+    ] {
+        let run = Run::new(&exp01_with(&[(from, to)])).finish();
+        assert!(!run.status.success(), "{to}");
+        assert!(run.stderr.contains(says), "{to}: {}", run.stderr);
+    }
+}
