@@ -203,7 +203,7 @@ pub fn kill_pid(pid: u32, signal: Signal) {
 /// Whether a process exists (and is not a zombie of ours).
 pub fn alive(pid: u32) -> bool {
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(stat) => !stat.split(' ').nth(2).is_some_and(|state| state == "Z"),
+        Ok(stat) => stat.split(' ').nth(2).is_none_or(|state| state != "Z"),
         Err(_) => false,
     }
 }
