@@ -127,7 +127,7 @@ pub struct NetworkSection {
     pub listen: String,
     /// Endpoints the sim and agents connect to; empty = the launcher's listen endpoint.
     pub connect: Vec<String>,
-    /// Zenoh mode of the sim and agent processes: `client` or `peer`.
+    /// Zenoh mode of the sim and agent processes: `client` (the only one supported so far).
     pub mode: String,
 }
 
@@ -259,9 +259,11 @@ impl Experiment {
             );
             last = Some(sw.from_tick);
         }
+        // Peer mode opens but never exchanges data with scouting off (seen: lockstep stalls at
+        // tick 0); until the multi-host work makes it work, refuse it rather than hang.
         ensure!(
-            matches!(self.network.mode.as_str(), "client" | "peer"),
-            "network.mode must be \"client\" or \"peer\""
+            self.network.mode == "client",
+            "network.mode must be \"client\" (\"peer\" is not supported yet)"
         );
         ensure!(!self.agent.detections_topic.is_empty(), "agent.detections_topic is empty");
         ensure!(

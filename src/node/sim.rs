@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
 
 /// How long the simulator waits for every agent to come up.
-const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
+const STARTUP_TIMEOUT: Duration = Duration::from_secs(30);
 /// Lockstep: resend tick k when a command is missing for this long.
 const RESEND_AFTER: Duration = Duration::from_secs(1);
 /// Realtime: a command older than this is replaced by hover.
