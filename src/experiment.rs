@@ -6,6 +6,7 @@ use advswarm_agent::coordination::{
     AltitudePidConfig, ConsensusGains, ReferenceVelocity, TelloRcConfig, TiltSaturation,
 };
 use advswarm_agent::estimator::EstimatorConfig;
+use advswarm_attacker::AttackConfig;
 use advswarm_protocol::{RobotId, SwarmName};
 use advswarm_sim::WorldConfig;
 use anyhow::{Context, bail, ensure};
@@ -150,6 +151,9 @@ pub struct AgentSection {
     /// Hover (no consensus command) until the first position is associated, instead of flying
     /// on x̂_0 = 0.
     pub hold_until_fix: bool,
+    /// Realtime: a tick whose detections have not arrived this long after its VIO runs without
+    /// boxes (a missed measurement), s.
+    pub detections_grace_s: f64,
 }
 
 impl Default for AgentSection {
@@ -159,6 +163,7 @@ impl Default for AgentSection {
             neighbour_timeout_s: 0.2,
             stall_timeout_s: 20.0,
             hold_until_fix: true,
+            detections_grace_s: 0.015,
         }
     }
 }
@@ -205,7 +210,14 @@ pub struct Experiment {
     /// `[world]`: the simulator.
     #[serde(default)]
     pub world: WorldConfig,
+    /// `[attack]`: the attacker process on the targets' perception; absent = no attacker.
+    #[serde(default)]
+    pub attack: Option<AttackConfig>,
 }
+
+/// The topic an attacked robot's agent reads: the attacker republishes its tampered detections
+/// there (`advswarm/<swarm>/<robot>/detections_attacked`), between the sim and the agent.
+pub const ATTACKED_TOPIC: &str = "detections_attacked";
 
 impl Experiment {
     /// Reads and validates an experiment file.
@@ -271,6 +283,10 @@ impl Experiment {
             "agent.neighbour_timeout_s must be positive"
         );
         ensure!(
+            self.agent.detections_grace_s.is_finite() && self.agent.detections_grace_s > 0.0,
+            "agent.detections_grace_s must be positive"
+        );
+        ensure!(
             self.agent.stall_timeout_s.is_finite() && self.agent.stall_timeout_s > 0.0,
             "agent.stall_timeout_s must be positive"
         );
@@ -280,7 +296,35 @@ impl Experiment {
         self.coordination.altitude.validate().context("coordination.altitude")?;
         advswarm_agent::estimator::Estimator::new(&self.estimator)
             .map_err(|err| anyhow::anyhow!("estimator: {err}"))?;
+        if let Some(a) = &self.attack {
+            for t in &a.targets {
+                ensure!(self.robot_index(t).is_some(), "attack.targets: no robot named {t:?}");
+            }
+            ensure!(
+                self.robot_index(crate::node::attacker::ATTACKER_NAME).is_none(),
+                "a robot may not be named \"attacker\" when [attack] is configured"
+            );
+            for (i, _) in a.targets.iter().enumerate() {
+                advswarm_attacker::Tamper::new(a, e.ticks, e.seed, i as u64)
+                    .map_err(|err| anyhow::anyhow!("{err}"))?;
+            }
+        }
         Ok(())
+    }
+
+    /// Robots whose perception the attacker tampers with (indices), empty without `[attack]`.
+    pub fn attack_targets(&self) -> Vec<usize> {
+        let Some(a) = &self.attack else { return Vec::new() };
+        a.targets.iter().filter_map(|t| self.robot_index(t)).collect()
+    }
+
+    /// The detections topic robot i's agent reads: the attacker's output for a target.
+    pub fn detections_topic(&self, i: usize) -> &str {
+        if self.attack_targets().contains(&i) {
+            ATTACKED_TOPIC
+        } else {
+            &self.agent.detections_topic
+        }
     }
 
     /// Index of a robot by name.

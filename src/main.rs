@@ -1,6 +1,6 @@
 //! `advswarm`: the launcher and lab of the advswarm system.
 //!
-//! Subcommands: `run` runs an experiment end to end (launcher + Zenoh router, simulator and one
+//! Subcommands: `reproduce` regenerates the paper's tables; `run` runs an experiment end to end (launcher + Zenoh router, simulator and one
 //! agent process per robot); `sim` and `agent` are those processes; `replay` runs the estimator
 //! over a recorded trace (JSON lines).
 
@@ -10,6 +10,7 @@ mod experiment;
 mod node;
 mod replay;
 mod report;
+mod reproduce;
 mod run;
 mod runlog;
 
@@ -32,8 +33,13 @@ enum Command {
     /// Run an experiment: the simulator and one agent process per robot over Zenoh, then the
     /// report (log.csv, summary.json, report.md, plots/) in the output directory.
     Run(run::RunArgs),
+    /// Regenerate the paper's Tables I-III: every configs/paper/expNN.toml for several seeds,
+    /// then tables.md, tables.csv and a Fig. 5a/5b-style figure.
+    Reproduce(reproduce::ReproduceArgs),
     /// The simulator process of a run (started by `advswarm run`).
     Sim(node::NodeArgs),
+    /// The attacker process of a run with an [attack] section (started by `advswarm run`).
+    Attacker(node::NodeArgs),
     /// One robot's agent process of a run (started by `advswarm run`).
     Agent {
         /// The robot this agent flies (a name from the experiment's [[robots]]).
@@ -69,7 +75,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Replay(args) => replay::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Reproduce(args) => reproduce::run(&args),
         Command::Sim(args) => run_node("sim", node::sim::run(&args)),
+        Command::Attacker(args) => run_node("attacker", node::attacker::run(&args)),
         Command::Agent { robot, node } => run_node("agent", node::agent::run(&node, &robot)),
     };
     match result {

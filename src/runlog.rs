@@ -51,6 +51,9 @@ pub struct LogRow {
     pub p_norm2: f64,
     /// Whether a position was associated this tick (β̄_k = 1).
     pub accepted: bool,
+    /// Index in the frame's boxes of the associated one (the attacker appends its spurious
+    /// boxes after the real ones, so an index past them means a spurious box got through).
+    pub accepted_box: Option<u32>,
     /// Boxes received this tick.
     pub candidates: u32,
     /// Boxes rejected this tick, all reasons together.
@@ -182,4 +185,29 @@ pub fn fill_truth(rows: &mut [LogRow], truth: &[TruthRow]) {
         row.true_vy = t.map(|t| t.vy);
         row.true_vz = t.map(|t| t.vz);
     }
+}
+
+/// What the attacker did to one target at one tick (`attack-<robot>.csv`), from its attack log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AttackRow {
+    /// The attacked robot.
+    pub robot: String,
+    /// Tick k of the tampered frame.
+    pub tick: u64,
+    /// β_k: misclassification active this tick.
+    pub misclassification_active: bool,
+    /// Target-class boxes relabelled.
+    pub relabelled: u32,
+    /// Target-class boxes removed.
+    pub removed: u32,
+    /// Spurious boxes appended (after the real ones).
+    pub spurious_added: u32,
+    /// Boxes received from the simulator.
+    pub boxes_in: u32,
+    /// Boxes published to the agent.
+    pub boxes_out: u32,
+    /// The message was lost (realtime: not sent; lockstep: sent empty).
+    pub lost: bool,
+    /// Delay drawn for the message, s (realtime: applied; lockstep: logged only).
+    pub delay_s: f64,
 }

@@ -54,6 +54,10 @@ struct Agent {
     detections: BTreeMap<u64, Detections>,
     vio: BTreeMap<u64, Vio>,
     latest_vio: Option<Vio>,
+    /// Realtime: when the newest VIO arrived; a tick whose detections have not come within
+    /// `agent.detections_grace_s` of it runs without boxes (a missed measurement), so a robot
+    /// whose detector (or attacker) went silent keeps estimating on VIO alone.
+    vio_arrived: Option<Instant>,
     neighbours: Vec<Neighbour>,
     drops: DropCounts,
     log: RowWriter,
@@ -82,7 +86,7 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
 
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<Input>>();
     let base = format!("advswarm/{swarm}/{me}");
-    let det_key = bus::key(format!("{base}/{}", exp.agent.detections_topic))?;
+    let det_key = bus::key(format!("{base}/{}", exp.detections_topic(index)))?;
     let _subs = [
         bus::subscribe(&session, det_key, Input::Detections, tx.clone()).await?,
         bus::subscribe(&session, bus::key(format!("{base}/vio"))?, Input::Vio, tx.clone()).await?,
@@ -114,6 +118,7 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         detections: BTreeMap::new(),
         vio: BTreeMap::new(),
         latest_vio: None,
+        vio_arrived: None,
         neighbours: (0..exp.robots.len()).map(|_| Neighbour::default()).collect(),
         drops: DropCounts::default(),
         log: RowWriter::create(&args.out.join(format!("agent-{me}.csv")))?,
@@ -144,8 +149,11 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         let inbound = tokio::select! {
             msg = rx.recv() => msg,
             _ = &mut signal => { tracing::info!("{me}: signal, stopping"); break Ok(()); }
-            _ = tokio::time::sleep(Duration::from_millis(500)) => None,
+            _ = tokio::time::sleep(agent.wake_in()) => None,
         };
+        if let Err(e) = agent.run_overdue_tick().await {
+            break Err(e);
+        }
         if let Some(inbound) = inbound {
             let before = agent.ticks_done;
             if let Err(e) = agent.handle(inbound).await {
@@ -201,6 +209,9 @@ impl Agent {
                 } else if k < self.next {
                     self.drops.count("late", &key);
                 } else {
+                    if self.latest_vio.as_ref().is_some_and(|v| v.header.tick == k) {
+                        self.vio_arrived = None; // this tick's VIO is served
+                    }
                     self.run_realtime_tick(d).await?;
                 }
             }
@@ -223,7 +234,10 @@ impl Agent {
                 } else if self.latest_vio.as_ref().is_some_and(|l| l.header.tick > v.header.tick) {
                     self.drops.count("late", &key);
                 } else {
+                    // A previous VIO tick still waiting for its detections runs now, boxless.
+                    self.run_overdue_tick_now().await?;
                     self.latest_vio = Some(v);
+                    self.vio_arrived = Some(Instant::now());
                 }
             }
             Input::State => self.on_state(&key, &payload).await?,
@@ -310,6 +324,43 @@ impl Agent {
         }
     }
 
+    /// How long the loop may sleep: until a pending VIO tick is overdue (realtime), else 0.5 s.
+    fn wake_in(&self) -> Duration {
+        let idle = Duration::from_millis(500);
+        match (self.lockstep, self.vio_arrived) {
+            (false, Some(at)) => {
+                let grace = Duration::from_secs_f64(self.exp.agent.detections_grace_s);
+                (at + grace).saturating_duration_since(Instant::now()).min(idle)
+            }
+            _ => idle,
+        }
+    }
+
+    /// Realtime: runs the pending VIO tick without boxes if its detections are overdue.
+    async fn run_overdue_tick(&mut self) -> anyhow::Result<()> {
+        let grace = Duration::from_secs_f64(self.exp.agent.detections_grace_s);
+        if !self.lockstep && self.vio_arrived.is_some_and(|at| at.elapsed() >= grace) {
+            self.run_overdue_tick_now().await?;
+        }
+        Ok(())
+    }
+
+    /// Realtime: runs the pending VIO tick (if its detections never came) without boxes.
+    async fn run_overdue_tick_now(&mut self) -> anyhow::Result<()> {
+        let Some(v) = self.latest_vio.clone() else { return Ok(()) };
+        if self.vio_arrived.take().is_none() || v.header.tick < self.next {
+            return Ok(());
+        }
+        self.drops.count("detections_missing", "detections");
+        let d = Detections {
+            header: v.header.clone(),
+            image_width: 0,
+            image_height: 0,
+            boxes: Vec::new(),
+        };
+        self.run_realtime_tick(d).await
+    }
+
     /// Realtime: one tick on the detections just received.
     async fn run_realtime_tick(&mut self, d: Detections) -> anyhow::Result<()> {
         let Some(v) = self.latest_vio.clone() else {
@@ -371,7 +422,7 @@ impl Agent {
         let k = self.next;
         let mut missing = Vec::new();
         if !self.detections.contains_key(&k) {
-            missing.push(format!("{} of tick {k}", self.exp.agent.detections_topic));
+            missing.push(format!("{} of tick {k}", self.exp.detections_topic(self.index)));
         }
         if !self.vio.contains_key(&k) {
             missing.push(format!("vio of tick {k}"));

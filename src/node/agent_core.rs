@@ -199,6 +199,7 @@ impl AgentCore {
             p_vz: p[(5, 5)],
             p_norm2: step.p_norm2,
             accepted,
+            accepted_box: step.accepted.map(|a| sat(a as u64)),
             candidates: sat(detections.boxes.len() as u64),
             rejected: rejected.total(),
             nis: step.nis,

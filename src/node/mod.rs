@@ -1,8 +1,9 @@
-//! The processes of a run besides the launcher: `advswarm sim` (the world) and `advswarm agent`
-//! (one robot). Each talks to the others only over Zenoh.
+//! The processes of a run besides the launcher: `advswarm sim` (the world), `advswarm agent` (one
+//! robot) and `advswarm attacker` (the tamper node). Each talks to the others only over Zenoh.
 
 pub mod agent;
 pub mod agent_core;
+pub mod attacker;
 pub mod sim;
 
 use crate::experiment::Experiment;

@@ -101,7 +101,11 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let mut signal = std::pin::pin!(shutdown_signal());
     let result = tokio::select! {
         r = async {
-            wait_for_agents(&session, &sim.swarm, &sim.ids).await?;
+            let mut waiting: Vec<RobotId> = sim.ids.clone();
+            if !sim.exp.attack_targets().is_empty() {
+                waiting.push(RobotId::new(super::attacker::ATTACKER_NAME).map_err(|e| anyhow::anyhow!("{e}"))?);
+            }
+            wait_for_agents(&session, &sim.swarm, &waiting).await?;
             let started = Instant::now();
             let r = match sim.exp.experiment.clock {
                 ClockKind::Lockstep => sim.lockstep(&mut rx).await,

@@ -33,7 +33,7 @@ mod tests;
 
 // Re-exported for the launcher (unused until it calls the report).
 #[allow(unused_imports)]
-pub use plot::FIGURES;
+pub use plot::{FIGURES, SeriesPanel, write_series_figure};
 #[allow(unused_imports)]
 pub use summary::{
     ConsensusSummary, DataQuality, FormationReport, IterationSummary, PNormSummary, PairSummary,

@@ -11,7 +11,7 @@
 use super::ReportInput;
 use super::summary::{Indexed, consensus_errors, effective_rms_from, pair_samples};
 use crate::runlog::LogRow;
-use anyhow::{anyhow, bail};
+use anyhow::{Context, anyhow, bail};
 use nalgebra::Vector2;
 use plotters::chart::SeriesAnno;
 use plotters::coord::Shift;
@@ -420,4 +420,46 @@ pub(super) fn write_all(dir: &Path, input: &ReportInput) -> anyhow::Result<()> {
         write_figure(dir, &figure)?;
     }
     Ok(())
+}
+
+/// One panel of a [`write_series_figure`] figure: caption, y-axis label and named (t, y) series.
+pub struct SeriesPanel {
+    /// Panel title.
+    pub caption: String,
+    /// Y-axis label with its unit.
+    pub y_desc: String,
+    /// (legend label, points); non-finite points are left out as gaps.
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+/// Writes `<dir>/<name>.png` and `.svg`: stacked panels of line series against time, in the
+/// report's style (used by `advswarm reproduce` for its Fig. 5a/5b-style comparison).
+pub fn write_series_figure(
+    dir: &Path,
+    name: &'static str,
+    panels: Vec<SeriesPanel>,
+) -> anyhow::Result<()> {
+    ensure_font()?;
+    let height = 80 + 370 * panels.len() as u32;
+    let panels = panels
+        .into_iter()
+        .map(|p| Panel {
+            caption: p.caption,
+            y_desc: p.y_desc,
+            markers: Vec::new(),
+            lines: p
+                .series
+                .into_iter()
+                .enumerate()
+                .map(|(i, (label, points))| Line {
+                    label,
+                    colour: colour(i),
+                    dashed: false,
+                    segments: segments(points.into_iter().map(|(t, y)| (t, Some(y)))),
+                })
+                .collect(),
+        })
+        .collect();
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    write_figure(dir, &Figure { name, size: (1000, height), panels })
 }

@@ -29,6 +29,7 @@ fn row(robot: &str, tick: u64) -> LogRow {
         p_vz: 0.01,
         p_norm2: 0.01,
         accepted: true,
+        accepted_box: Some(0),
         candidates: 1,
         rejected: 0,
         nis: Some(1.0),

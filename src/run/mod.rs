@@ -40,17 +40,33 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         .enable_all()
         .build()
         .context("cannot start the async runtime")?;
-    runtime.block_on(launch(args))
+    let done = runtime.block_on(execute(&args.config, args.seed, args.out.clone(), true))?;
+    Ok(if done.completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
-async fn launch(args: &RunArgs) -> anyhow::Result<ExitCode> {
+/// How a run ended.
+pub struct Executed {
+    /// Whether every process did its part (false: a failure or an interrupt, reported).
+    pub completed: bool,
+    /// Wall time of the whole run, s.
+    pub wall_s: f64,
+}
+
+/// Runs one experiment: the launcher's whole job. `verbose` prints the banner, progress and
+/// headline; otherwise only failures are printed (for `advswarm reproduce`).
+pub async fn execute(
+    config_path: &Path,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    verbose: bool,
+) -> anyhow::Result<Executed> {
     let started = Instant::now();
-    let exp = Experiment::load(&args.config)?;
-    let seed = args.seed.unwrap_or(exp.experiment.seed);
-    let out = args.out.clone().unwrap_or_else(|| Path::new("out").join(&exp.experiment.name));
+    let exp = Experiment::load(config_path)?;
+    let seed = seed.unwrap_or(exp.experiment.seed);
+    let out = out.unwrap_or_else(|| Path::new("out").join(&exp.experiment.name));
     prepare_out_dir(&out, &exp)?;
     let config = out.join("config.toml");
-    std::fs::copy(&args.config, &config)
+    std::fs::copy(config_path, &config)
         .with_context(|| format!("cannot copy the config into {}", out.display()))?;
 
     let listen = process::resolve_listen(&exp.network.listen)?;
@@ -65,18 +81,23 @@ async fn launch(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let _clock =
         bus::subscribe(&session, bus::key(format!("advswarm/{swarm}/clock"))?, (), tx).await?;
 
-    eprintln!(
-        "advswarm run {}: {} robots, {} ticks, {}, seed {seed}, router {listen}, output {}",
-        exp.experiment.name,
-        exp.robots.len(),
-        exp.experiment.ticks,
-        exp.experiment.clock.as_str(),
-        out.display()
-    );
+    if verbose {
+        eprintln!(
+            "advswarm run {}: {} robots, {} ticks, {}, seed {seed}, router {listen}, output {}",
+            exp.experiment.name,
+            exp.robots.len(),
+            exp.experiment.ticks,
+            exp.experiment.clock.as_str(),
+            out.display()
+        );
+    }
     let common = process::CommonArgs { config: config.clone(), seed, out: out.clone(), connect };
     let mut children = Vec::new();
     for robot in &exp.robots {
         children.push(Child::spawn(Role::Agent(robot.name.clone()), &common)?);
+    }
+    if !exp.attack_targets().is_empty() {
+        children.push(Child::spawn(Role::Attacker, &common)?);
     }
     children.push(Child::spawn(Role::Sim, &common)?);
     // Which pid is which, for whoever watches the run (tests kill an agent by it).
@@ -84,7 +105,7 @@ async fn launch(args: &RunArgs) -> anyhow::Result<ExitCode> {
     std::fs::write(out.join("processes.json"), serde_json::to_vec_pretty(&pids)?)
         .with_context(|| format!("cannot write {}/processes.json", out.display()))?;
 
-    let outcome = supervise(&exp, &mut children, &mut clock_rx).await;
+    let outcome = supervise(&exp, &mut children, &mut clock_rx, verbose).await;
     process::stop_all(&mut children).await;
     if let Err(e) = session.close().await {
         tracing::warn!("closing the router session: {e}");
@@ -96,16 +117,18 @@ async fn launch(args: &RunArgs) -> anyhow::Result<ExitCode> {
         "processes": children.iter().map(Child::status_json).collect::<Vec<_>>(),
         "stats": process::collect_stats(&out),
     });
-    let summary = gather_and_report(&exp, &out, seed, &args.config, run_stats)?;
-    eprintln!("{summary}");
-    eprintln!("wrote {}/log.csv, summary.json, report.md, plots/ in {wall_s:.2} s", out.display());
-    match outcome {
-        Ok(()) => Ok(ExitCode::SUCCESS),
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            Ok(ExitCode::FAILURE)
-        }
+    let summary = gather_and_report(&exp, &out, seed, config_path, run_stats)?;
+    if verbose {
+        eprintln!("{summary}");
+        eprintln!(
+            "wrote {}/log.csv, summary.json, report.md, plots/ in {wall_s:.2} s",
+            out.display()
+        );
     }
+    if let Err(e) = &outcome {
+        eprintln!("error: {}: {e:#}", out.display());
+    }
+    Ok(Executed { completed: outcome.is_ok(), wall_s })
 }
 
 /// Removes the files an earlier run left in `out` (only ours), so no stale log is merged.
@@ -118,10 +141,12 @@ fn prepare_out_dir(out: &Path, exp: &Experiment) -> anyhow::Result<()> {
         "summary.json".into(),
         "report.md".into(),
         "sim.stats.json".into(),
+        "attacker.stats.json".into(),
     ];
     for r in &exp.robots {
         stale.push(format!("agent-{}.csv", r.name));
         stale.push(format!("agent-{}.stats.json", r.name));
+        stale.push(format!("attack-{}.csv", r.name));
     }
     for name in stale {
         let path = out.join(name);
@@ -139,6 +164,7 @@ async fn supervise(
     exp: &Experiment,
     children: &mut [Child],
     clock_rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
+    verbose: bool,
 ) -> anyhow::Result<()> {
     let ticks = exp.experiment.ticks;
     let step = (ticks / 10).max(1);
@@ -152,6 +178,7 @@ async fn supervise(
                     && let Ok(c) = advswarm_protocol::decode::<Clock>(&m.payload)
                     && !c.stop
                     && c.tick + 1 >= next_report
+                    && verbose
                 {
                     eprintln!("  tick {}/{ticks} (t = {:.2} s)", c.tick + 1, c.t_s);
                     next_report = (c.tick + 1) / step * step + step;
@@ -167,7 +194,12 @@ async fn supervise(
                     (Role::Sim, false, _) => {
                         sim_done_at.get_or_insert_with(Instant::now);
                     }
-                    (Role::Agent(_), false, _) => {}
+                    (Role::Agent(_) | Role::Attacker, false, _) => {}
+                    (Role::Attacker, true, ClockKind::Realtime) if !child.reported => {
+                        eprintln!("{}", child.death_report(status));
+                        child.reported = true;
+                    }
+                    (Role::Attacker, true, ClockKind::Realtime) => {}
                     (Role::Agent(_), true, ClockKind::Realtime) if !child.reported => {
                         eprintln!("{}", child.death_report(status));
                         child.reported = true;

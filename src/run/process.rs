@@ -18,6 +18,8 @@ pub enum Role {
     Sim,
     /// One robot's agent.
     Agent(String),
+    /// The tamper node.
+    Attacker,
 }
 
 impl Role {
@@ -25,6 +27,7 @@ impl Role {
         match self {
             Role::Sim => "sim".into(),
             Role::Agent(robot) => format!("agent-{robot}"),
+            Role::Attacker => "attacker".into(),
         }
     }
 }
@@ -67,6 +70,9 @@ impl Child {
             }
             Role::Agent(robot) => {
                 cmd.args(["agent", "--robot", robot]);
+            }
+            Role::Attacker => {
+                cmd.arg("attacker");
             }
         }
         cmd.arg("--config")
