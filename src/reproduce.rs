@@ -1,0 +1,374 @@
+//! `advswarm reproduce`: the paper's Tables I–III regenerated. Runs configs/paper/expNN.toml for
+//! several seeds each (every run a full `advswarm run`: sim, agents and attacker processes over
+//! Zenoh), then writes `tables.md` and `tables.csv` with our mean ± std beside the paper's value,
+//! what only a simulator can add (the same RMS on ground truth, the attack as done against the
+//! attack as seen), and a Fig. 5a/5b-style figure for Exp. 1, 3 and 8.
+
+use crate::report::{SeriesPanel, write_series_figure};
+use crate::run::execute;
+use crate::runlog::{AttackRow, LogRow, read_rows};
+use anyhow::Context;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Arguments of `advswarm reproduce`.
+#[derive(Debug, clap::Args)]
+pub struct ReproduceArgs {
+    /// Seeds per experiment (1, 2, …, S).
+    #[arg(long, default_value_t = 10)]
+    seeds: u64,
+    /// Only these experiments, e.g. `1,3,8` (default: all 16).
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<u32>,
+    /// Output directory: tables.md, tables.csv, plots/ and runs/expNN/seed-S/.
+    #[arg(long, default_value = "out/reproduce")]
+    out: PathBuf,
+    /// Where expNN.toml and paper-tables.csv are.
+    #[arg(long, default_value = "configs/paper")]
+    configs: PathBuf,
+}
+
+/// One row of the paper's tables (configs/paper/paper-tables.csv).
+#[derive(Debug, Clone, serde::Deserialize)]
+struct PaperRow {
+    exp: u32,
+    set: String,
+    attack: String,
+    mis_n: u32,
+    mis_p: f64,
+    spur_b: u32,
+    spur_q: f64,
+    rms_p21: f64,
+    #[serde(rename = "sup_P")]
+    sup_p: f64,
+    #[serde(rename = "sum_P")]
+    sum_p: f64,
+}
+
+/// What one run gave, for robot 2 (the target) and the pair r2–r1.
+#[derive(Debug, Clone, Default)]
+struct RunMetrics {
+    rms_p21: Option<f64>,
+    rms_p21_truth: Option<f64>,
+    sup_p: Option<f64>,
+    sum_p: Option<f64>,
+    missed: u64,
+    /// Ticks with β_k = 1 in the attack log.
+    induced: u64,
+    ticks: u64,
+    spurious_sent: u64,
+    spurious_accepted: u64,
+}
+
+/// Mean and sample standard deviation.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct Stat {
+    mean: f64,
+    std: f64,
+    n: usize,
+}
+
+fn stat(values: impl IntoIterator<Item = f64>) -> Option<Stat> {
+    let v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    let n = v.len();
+    let mean = v.iter().sum::<f64>() / n as f64;
+    let var = if n > 1 {
+        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
+    } else {
+        0.0
+    };
+    Some(Stat { mean, std: var.sqrt(), n })
+}
+
+fn fmt_stat(s: Option<Stat>, digits: usize) -> String {
+    match s {
+        Some(s) => format!("{:.*} ± {:.*}", digits, s.mean, digits, s.std),
+        None => "–".into(),
+    }
+}
+
+/// Runs `advswarm reproduce`.
+pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
+    let paper: Vec<PaperRow> = read_rows(&args.configs.join("paper-tables.csv"))?;
+    let chosen: Vec<&PaperRow> =
+        paper.iter().filter(|r| args.only.is_empty() || args.only.contains(&r.exp)).collect();
+    anyhow::ensure!(!chosen.is_empty(), "no experiment matches --only {:?}", args.only);
+    anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    let total = chosen.len() as u64 * args.seeds;
+    let started = Instant::now();
+    let mut results: BTreeMap<u32, Vec<RunMetrics>> = BTreeMap::new();
+    let mut failures = 0;
+    let mut done = 0;
+    for row in &chosen {
+        let config = args.configs.join(format!("exp{:02}.toml", row.exp));
+        for seed in 1..=args.seeds {
+            let out = args
+                .out
+                .join("runs")
+                .join(format!("exp{:02}", row.exp))
+                .join(format!("seed-{seed}"));
+            let run = runtime.block_on(execute(&config, Some(seed), Some(out.clone()), false));
+            done += 1;
+            match run {
+                Ok(r) if r.completed => {
+                    results.entry(row.exp).or_default().push(metrics(&out)?);
+                    eprintln!(
+                        "[{done:>3}/{total}] exp{:02} seed {seed}: {:.2} s  (elapsed {:.0} s)",
+                        row.exp,
+                        r.wall_s,
+                        started.elapsed().as_secs_f64()
+                    );
+                }
+                Ok(_) => {
+                    failures += 1;
+                    eprintln!(
+                        "[{done:>3}/{total}] exp{:02} seed {seed}: FAILED, see {}",
+                        row.exp,
+                        out.display()
+                    );
+                }
+                Err(e) => {
+                    failures += 1;
+                    eprintln!("[{done:>3}/{total}] exp{:02} seed {seed}: {e:#}", row.exp);
+                }
+            }
+        }
+    }
+    write_tables(&args.out, &chosen, &results, args.seeds)?;
+    figure(&args.out, &chosen)?;
+    eprintln!(
+        "wrote {}/tables.md, tables.csv and plots/ ({} runs in {:.1} s, {failures} failed)",
+        args.out.display(),
+        total,
+        started.elapsed().as_secs_f64()
+    );
+    Ok(if failures == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+/// Reads one run's summary, log and attack log.
+fn metrics(out: &Path) -> anyhow::Result<RunMetrics> {
+    let text = std::fs::read_to_string(out.join("summary.json"))
+        .with_context(|| format!("{}/summary.json", out.display()))?;
+    let s: serde_json::Value = serde_json::from_str(&text)?;
+    let r2 = &s["per_robot"][1];
+    let pair = &s["formation"]["pairs"]["r2-r1"];
+    let mut m = RunMetrics {
+        rms_p21: pair["estimate"]["rms_m"].as_f64(),
+        rms_p21_truth: pair["truth"]["rms_m"].as_f64(),
+        sup_p: r2["p_norm"]["sup"].as_f64(),
+        sum_p: r2["p_norm"]["sum"].as_f64(),
+        missed: r2["missed"].as_u64().unwrap_or(0),
+        ticks: r2["ticks_logged"].as_u64().unwrap_or(0),
+        ..RunMetrics::default()
+    };
+    let attack = out.join("attack-r2.csv");
+    if attack.exists() {
+        let rows: Vec<AttackRow> = read_rows(&attack)?;
+        let log: Vec<LogRow> = read_rows(&out.join("agent-r2.csv"))?;
+        let by_tick: BTreeMap<u64, &AttackRow> = rows.iter().map(|r| (r.tick, r)).collect();
+        m.induced = rows.iter().filter(|r| r.misclassification_active).count() as u64;
+        m.spurious_sent = rows.iter().map(|r| u64::from(r.spurious_added)).sum();
+        // Spurious boxes are appended after the real ones: an accepted index past those is one.
+        m.spurious_accepted = log
+            .iter()
+            .filter(|l| match (l.accepted_box, by_tick.get(&l.tick)) {
+                (Some(i), Some(a)) => {
+                    a.spurious_added > 0
+                        && !a.lost
+                        && i >= a.boxes_out.saturating_sub(a.spurious_added)
+                }
+                _ => false,
+            })
+            .count() as u64;
+    }
+    Ok(m)
+}
+
+fn write_tables(
+    out: &Path,
+    chosen: &[&PaperRow],
+    results: &BTreeMap<u32, Vec<RunMetrics>>,
+    seeds: u64,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out)?;
+    let mut csv = csv::Writer::from_path(out.join("tables.csv"))?;
+    csv.write_record([
+        "exp",
+        "set",
+        "attack",
+        "mis_n",
+        "mis_p",
+        "spur_b",
+        "spur_q",
+        "runs",
+        "rms_p21_mean",
+        "rms_p21_std",
+        "rms_p21_paper",
+        "sup_P_mean",
+        "sup_P_std",
+        "sup_P_paper",
+        "sum_P_mean",
+        "sum_P_std",
+        "sum_P_paper",
+        "rms_p21_truth_mean",
+        "rms_p21_truth_std",
+        "misclassified_rate_mean",
+        "missed_by_estimator_mean",
+        "induced_by_attacker_mean",
+        "spurious_sent_mean",
+        "spurious_accepted_mean",
+    ])?;
+    let mut md = String::new();
+    writeln!(md, "# The paper's Tables I–III, reproduced\n")?;
+    writeln!(
+        md,
+        "Each row: mean ± std over {seeds} seeds of our run (lockstep, simulator with the oracle \
+         camera; robot 2 attacked) beside the paper's value (real Tellos, one run). RMS of \
+         (p̂₂ − p̂₁) − p*₂₁ in x-y for t ≥ 10 s; sup and Σ of ‖P_k‖₂ over k ≥ 1 for robot 2. \
+         Truth RMS: the same on ground truth. β rate: fraction of ticks the attacker \
+         misclassified; missed: ticks without an associated position, as the estimator counted \
+         them, against those the attacker induced; spurious: boxes sent, and accepted by the gate.\n"
+    )?;
+    for set in ["I", "II", "III"] {
+        let rows: Vec<&&PaperRow> = chosen.iter().filter(|r| r.set == set).collect();
+        if rows.is_empty() {
+            continue;
+        }
+        writeln!(md, "## Table {set}\n")?;
+        writeln!(
+            md,
+            "| Exp. | attack | RMS p21 (m) | paper | sup ‖P‖₂ | paper | Σ ‖P‖₂ | paper | truth RMS (m) | β rate | missed / induced | spurious sent / accepted |"
+        )?;
+        writeln!(md, "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
+        for r in rows {
+            let runs = results.get(&r.exp).map(Vec::as_slice).unwrap_or_default();
+            let f = |g: fn(&RunMetrics) -> Option<f64>| stat(runs.iter().filter_map(g));
+            let rms = f(|m| m.rms_p21);
+            let sup = f(|m| m.sup_p);
+            let sum = f(|m| m.sum_p);
+            let truth = f(|m| m.rms_p21_truth);
+            let rate = f(|m| (m.ticks > 0).then(|| m.induced as f64 / m.ticks as f64));
+            let missed = f(|m| Some(m.missed as f64));
+            let induced = f(|m| Some(m.induced as f64));
+            let sent = f(|m| Some(m.spurious_sent as f64));
+            let accepted = f(|m| Some(m.spurious_accepted as f64));
+            let what = match r.attack.as_str() {
+                "none" => "none".to_owned(),
+                "misclassification" => format!("Bin({}, {})", r.mis_n, r.mis_p),
+                "spurious" => format!("b = {}, q = {:.0} %", r.spur_b, r.spur_q * 100.0),
+                _ => format!(
+                    "Bin({}, {}) + b = {}, q = {:.0} %",
+                    r.mis_n,
+                    r.mis_p,
+                    r.spur_b,
+                    r.spur_q * 100.0
+                ),
+            };
+            let mean = |s: Option<Stat>| s.map_or("–".into(), |s| format!("{:.0}", s.mean));
+            writeln!(
+                md,
+                "| {} | {what} | {} | {:.2} | {} | {:.2} | {} | {:.2} | {} | {} | {} / {} | {} / {} |",
+                r.exp,
+                fmt_stat(rms, 3),
+                r.rms_p21,
+                fmt_stat(sup, 2),
+                r.sup_p,
+                fmt_stat(sum, 1),
+                r.sum_p,
+                fmt_stat(truth, 3),
+                rate.map_or("–".into(), |s| format!("{:.3}", s.mean)),
+                mean(missed),
+                mean(induced),
+                mean(sent),
+                mean(accepted),
+            )?;
+            let num = |s: Option<Stat>, std: bool| {
+                s.map_or(String::new(), |s| format!("{}", if std { s.std } else { s.mean }))
+            };
+            csv.write_record([
+                r.exp.to_string(),
+                r.set.clone(),
+                r.attack.clone(),
+                r.mis_n.to_string(),
+                r.mis_p.to_string(),
+                r.spur_b.to_string(),
+                r.spur_q.to_string(),
+                runs.len().to_string(),
+                num(rms, false),
+                num(rms, true),
+                r.rms_p21.to_string(),
+                num(sup, false),
+                num(sup, true),
+                r.sup_p.to_string(),
+                num(sum, false),
+                num(sum, true),
+                r.sum_p.to_string(),
+                num(truth, false),
+                num(truth, true),
+                num(rate, false),
+                num(missed, false),
+                num(induced, false),
+                num(sent, false),
+                num(accepted, false),
+            ])?;
+        }
+        writeln!(md)?;
+    }
+    writeln!(
+        md,
+        "![‖P_k‖₂ and observability ratio, Exp. 1, 3, 8](plots/fig5ab.png) ([SVG](plots/fig5ab.svg))"
+    )?;
+    csv.flush()?;
+    std::fs::write(out.join("tables.md"), md)
+        .with_context(|| format!("{}/tables.md", out.display()))?;
+    Ok(())
+}
+
+/// ‖P_k‖₂ and the observability ratio of robot 2 against time for Exp. 1, 3 and 8 (seed 1),
+/// like the paper's Fig. 5a/5b.
+fn figure(out: &Path, chosen: &[&PaperRow]) -> anyhow::Result<()> {
+    let mut p_norm = Vec::new();
+    let mut obs = Vec::new();
+    for exp in [1, 3, 8] {
+        if !chosen.iter().any(|r| r.exp == exp) {
+            continue;
+        }
+        let path =
+            out.join("runs").join(format!("exp{exp:02}")).join("seed-1").join("agent-r2.csv");
+        let Ok(rows) = read_rows::<LogRow>(&path) else { continue };
+        p_norm
+            .push((format!("Exp. {exp}"), rows.iter().skip(1).map(|r| (r.t, r.p_norm2)).collect()));
+        obs.push((format!("Exp. {exp}"), rows.iter().map(|r| (r.t, r.obs_ratio)).collect()));
+    }
+    if p_norm.is_empty() {
+        return Ok(());
+    }
+    write_series_figure(
+        &out.join("plots"),
+        "fig5ab",
+        vec![
+            SeriesPanel {
+                caption: "‖P_k‖₂ of robot 2 (Fig. 5a)".into(),
+                y_desc: "‖P_k‖₂".into(),
+                series: p_norm,
+            },
+            SeriesPanel {
+                caption: "observability ratio of robot 2 (Fig. 5b)".into(),
+                y_desc: "Tr(W_AD)/Tr(W_SD)".into(),
+                series: obs,
+            },
+        ],
+    )
+}
