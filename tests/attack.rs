@@ -1,0 +1,122 @@
+//! The attacker in the loop: spawns `advswarm run` with configs/paper/expNN.toml (sim, agents and
+//! the attacker process over Zenoh) and `advswarm reproduce`, and checks the attack as done
+//! against the attack as the estimator saw it.
+
+mod common;
+
+use common::{Run, kill_pid, read_csv, spawn_run, summary, wait_rows};
+use nix::sys::signal::Signal;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+fn paper(exp: u32) -> String {
+    std::fs::read_to_string(common::root().join(format!("configs/paper/exp{exp:02}.toml"))).unwrap()
+}
+
+/// Ticks of the attack log with β_k = 1.
+fn induced(out: &Path) -> usize {
+    let (header, rows) = read_csv(&out.join("attack-r2.csv"));
+    let col = header.iter().position(|h| h == "misclassification_active").unwrap();
+    rows.iter().filter(|r| r[col] == "true").count()
+}
+
+#[test]
+fn at_p_095_every_missed_measurement_is_one_the_attacker_induced() {
+    let run = Run::new(&paper(6)).finish();
+    assert!(run.status.success(), "{}", run.stderr);
+    let s = summary(&run);
+    let missed = s["per_robot"][1]["missed"].as_u64().unwrap() as usize;
+    let beta = induced(&run.out);
+    assert!(beta > 900, "Bin(1000, 0.95) gave only {beta} active ticks");
+    assert_eq!(missed, beta, "estimator's missed measurements vs the attack log's beta_k = 1");
+    // The untouched robot sees the landmark nearly always.
+    assert!(s["per_robot"][0]["missed"].as_u64().unwrap() < 50);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_attack_and_the_same_flight() {
+    let a = Run::new(&paper(16)).finish();
+    let b = Run::new(&paper(16)).finish();
+    assert!(a.status.success() && b.status.success(), "{}{}", a.stderr, b.stderr);
+    let read = |out: &Path, f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+    assert_eq!(read(&a.out, "attack-r2.csv"), read(&b.out, "attack-r2.csv"));
+    let (h, ra) = read_csv(&a.out.join("log.csv"));
+    let (_, rb) = read_csv(&b.out.join("log.csv"));
+    let skip = h.iter().position(|c| c == "iter_us").unwrap();
+    let strip = |rows: Vec<Vec<String>>| {
+        rows.into_iter()
+            .map(|mut r| {
+                r.remove(skip);
+                r
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(strip(ra), strip(rb));
+    // Exp. 16: misclassification blocks and spurious boxes both happened.
+    let (header, rows) = read_csv(&a.out.join("attack-r2.csv"));
+    let added = header.iter().position(|c| c == "spurious_added").unwrap();
+    assert!(rows.iter().any(|r| r[added] == "5"));
+    assert!(induced(&a.out) > 100);
+}
+
+#[test]
+fn reproduce_shows_table_one_trends() {
+    let dir = tempfile::TempDir::new().unwrap();
+    let out = dir.path().join("repro");
+    let status = Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .args(["reproduce", "--seeds", "1", "--only", "2,3,4,7,8,9", "--out"])
+        .arg(&out)
+        .arg("--configs")
+        .arg(common::root().join("configs/paper"))
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (header, rows) = read_csv(&out.join("tables.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let sum = |exp: &str| -> f64 {
+        rows.iter().find(|r| r[0] == exp).unwrap()[col("sum_P_mean")].parse().unwrap()
+    };
+    // Σ‖P_k‖₂ rises with p, for n = 1000 and for n = 200 …
+    assert!(
+        sum("2") < sum("3") && sum("3") < sum("4"),
+        "n = 1000: {} {} {}",
+        sum("2"),
+        sum("3"),
+        sum("4")
+    );
+    assert!(
+        sum("7") < sum("8") && sum("8") < sum("9"),
+        "n = 200: {} {} {}",
+        sum("7"),
+        sum("8"),
+        sum("9")
+    );
+    // … and longer blocks hurt more at the same p.
+    for (n200, n1000) in [("7", "2"), ("8", "3"), ("9", "4")] {
+        assert!(sum(n200) >= sum(n1000), "exp {n200} vs {n1000}");
+    }
+    let md = std::fs::read_to_string(out.join("tables.md")).unwrap();
+    assert!(md.contains("## Table I") && md.contains("| 8 | Bin(200, 0.4)"));
+    assert!(out.join("plots/fig5ab.png").exists() && out.join("plots/fig5ab.svg").exists());
+}
+
+#[test]
+fn a_killed_attacker_leaves_the_target_on_missed_measurements() {
+    let config = paper(2)
+        .replace("clock = \"lockstep\"", "clock = \"realtime\"")
+        .replace("ticks = 1000", "ticks = 300")
+        .replace("n = 1000\n", "n = 300\n");
+    let run = Run::new(&config);
+    let mut child = spawn_run(&run);
+    assert!(wait_rows(&run.out().join("attack-r2.csv"), 60, Duration::from_secs(30)));
+    kill_pid(common::pid_of(&run, "attacker"), Signal::SIGKILL);
+    let finished = run.wait(&mut child);
+    assert!(finished.status.success(), "{}", finished.stderr);
+    assert!(finished.stderr.contains("attacker died"), "{}", finished.stderr);
+    let (header, rows) = read_csv(&finished.out.join("agent-r2.csv"));
+    let acc = header.iter().position(|h| h == "accepted").unwrap();
+    assert!(rows.len() >= 250, "r2 kept running: {} ticks", rows.len());
+    let tail = &rows[rows.len() - 50..];
+    assert!(tail.iter().all(|r| r[acc] == "false"), "after the attacker died r2 gets no boxes");
+}
