@@ -120,3 +120,26 @@ fn a_killed_attacker_leaves_the_target_on_missed_measurements() {
     let tail = &rows[rows.len() - 50..];
     assert!(tail.iter().all(|r| r[acc] == "false"), "after the attacker died r2 gets no boxes");
 }
+
+#[test]
+fn garbage_on_the_attackers_input_is_counted_and_never_fatal() {
+    let port = common::free_port();
+    let config = paper(16)
+        .replace("listen = \"tcp/127.0.0.1:0\"", &format!("listen = \"tcp/127.0.0.1:{port}\""));
+    let run = Run::new(&config);
+    let mut child = spawn_run(&run);
+    let sent = common::spam_garbage(port, &mut child);
+    assert!(sent > 50);
+    let finished = run.wait(&mut child);
+    assert!(finished.status.success(), "{}", finished.stderr);
+    let stats: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(finished.out.join("attacker.stats.json")).unwrap(),
+    )
+    .unwrap();
+    let drops = &stats["dropped"]["counts"];
+    assert!(drops["undecodable"].as_u64().unwrap_or(0) > 0, "{drops}");
+    assert!(drops["wrong_robot"].as_u64().unwrap_or(0) > 0, "{drops}");
+    // Every tick still got exactly one tampered frame.
+    let (_, rows) = read_csv(&finished.out.join("attack-r2.csv"));
+    assert_eq!(rows.len(), 1000);
+}

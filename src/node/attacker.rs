@@ -81,11 +81,14 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
 
     let mut drops = DropCounts::default();
+    // Decode → tamper → encode → publish, per message, µs (the pass-through cost).
+    let mut cost_us: Vec<f64> = Vec::new();
     let mut signal = std::pin::pin!(shutdown_signal());
     let result: anyhow::Result<()> = loop {
         tokio::select! {
             msg = rx.recv() => {
                 let Some(Inbound { tag, key, payload }) = msg else { break Ok(()) };
+                let started = std::time::Instant::now();
                 let Some(d) = decode_counted::<Detections>(&payload, &key, &mut drops) else { continue };
                 let target = &mut targets[tag];
                 if d.header.robot != target.robot {
@@ -94,6 +97,9 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                 }
                 if let Err(e) = tamper_one(target, d, lockstep, &session, &me, &mut drops).await {
                     break Err(e);
+                }
+                if cost_us.len() < 1_000_000 {
+                    cost_us.push(started.elapsed().as_secs_f64() * 1e6);
                 }
             }
             msg = clock_rx.recv() => {
@@ -108,7 +114,13 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         }
     };
     drop(token);
-    let stats = serde_json::json!({ "dropped": drops, "peak_rss_mib": super::peak_rss_mib() });
+    let cost = super::percentiles(&mut cost_us);
+    let stats = serde_json::json!({
+        "dropped": drops,
+        "messages": cost_us.len(),
+        "per_message_us": cost.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })),
+        "peak_rss_mib": super::peak_rss_mib(),
+    });
     let path = args.out.join("attacker.stats.json");
     std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
         .with_context(|| format!("cannot write {}", path.display()))?;

@@ -306,6 +306,9 @@ pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
             ("advswarm/paper/r2/state", encode(&state(header("r1", 1)))),
             ("advswarm/paper/r2/state", b"\xa1\x61".to_vec()),
             ("advswarm/paper/clock", encode(&clock)[..7].to_vec()),
+            // r2's raw detections: the attacker's input when r2 is attacked, else r2's agent's.
+            ("advswarm/paper/r2/detections", b"\x81\x82 torn".to_vec()),
+            ("advswarm/paper/r2/detections", encode(&dets(header("r1", 1)))),
         ];
         let mut sent = 0;
         let mut rounds = 0u64;
