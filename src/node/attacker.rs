@@ -17,7 +17,7 @@ use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
 use crate::experiment::{ATTACKED_TOPIC, ClockKind, Experiment};
 use crate::runlog::{AttackRow, RowWriter};
 use advswarm_attacker::Tamper;
-use advswarm_protocol::{AttackLog, Detections, Header, Key, RobotId, encode};
+use advswarm_protocol::{Detections, Header, Key, RobotId, encode};
 use anyhow::Context;
 use std::time::Duration;
 use tokio::sync::mpsc;
@@ -152,6 +152,22 @@ async fn tamper_one(
     }
     let o = t.tamper.apply(k, &d.boxes, d.image_width, d.image_height);
     let boxes_in = d.boxes.len();
+    let log = o.to_log(
+        Header::new(d.header.swarm.clone(), me.clone(), k, d.header.stamp_ns),
+        t.robot.clone(),
+    );
+    let row = AttackRow {
+        robot: t.robot.as_str().to_owned(),
+        tick: k,
+        misclassification_active: o.misclassification_active,
+        relabelled: o.relabelled,
+        removed: o.removed,
+        spurious_added: o.spurious_added,
+        boxes_in: u32::try_from(boxes_in).unwrap_or(u32::MAX),
+        boxes_out: if o.lost { 0 } else { u32::try_from(o.boxes.len()).unwrap_or(u32::MAX) },
+        lost: o.lost,
+        delay_s: o.delay_s,
+    };
     let out = Detections {
         header: d.header.clone(),
         image_width: d.image_width,
@@ -177,27 +193,6 @@ async fn tamper_one(
             t.out.send_bytes(bytes).await?;
         }
     }
-    let log = AttackLog {
-        header: Header::new(d.header.swarm.clone(), me.clone(), k, d.header.stamp_ns),
-        target: t.robot.clone(),
-        misclassification_active: o.misclassification_active,
-        relabelled: o.relabelled,
-        dropped: o.removed,
-        spurious_added: o.spurious_added,
-        delay_s: o.delay_s,
-        bias_xywh: o.bias_xywh,
-    };
     t.log.send(&log).await?;
-    t.rows.append(&AttackRow {
-        robot: t.robot.as_str().to_owned(),
-        tick: k,
-        misclassification_active: o.misclassification_active,
-        relabelled: o.relabelled,
-        removed: o.removed,
-        spurious_added: o.spurious_added,
-        boxes_in: u32::try_from(boxes_in).unwrap_or(u32::MAX),
-        boxes_out: u32::try_from(out.boxes.len()).unwrap_or(u32::MAX),
-        lost: o.lost,
-        delay_s: o.delay_s,
-    })
+    t.rows.append(&row)
 }
