@@ -26,6 +26,10 @@ fn base_config(mode: &str) -> anyhow::Result<zenoh::Config> {
 /// Opens the launcher's session as a Zenoh router listening on `listen`.
 pub async fn open_router(listen: &str) -> anyhow::Result<Session> {
     let mut cfg = base_config("router")?;
+    // Gossip over the existing links (not multicast): peers learn each other's locators and
+    // connect directly, and the router brokers for those that cannot. Clients ignore it.
+    cfg.insert_json5("scouting/gossip/enabled", "true")
+        .map_err(|e| anyhow::anyhow!("zenoh gossip: {e}"))?;
     cfg.insert_json5("listen/endpoints", &serde_json::to_string(&[listen])?)
         .map_err(|e| anyhow::anyhow!("zenoh listen endpoint {listen}: {e}"))?;
     zenoh::open(cfg)
@@ -39,9 +43,12 @@ pub async fn open_node(mode: &str, connect: &[String]) -> anyhow::Result<Session
     cfg.insert_json5("connect/endpoints", &serde_json::to_string(connect)?)
         .map_err(|e| anyhow::anyhow!("zenoh connect endpoints {connect:?}: {e}"))?;
     if mode == "peer" {
-        // A peer must not listen on a default multicast/any-address endpoint in a sandbox.
-        cfg.insert_json5("listen/endpoints", "[]")
+        // Peers talk to each other directly: each listens on an ephemeral loopback port (not the
+        // default any-address) and learns the others' locators by gossip through the router.
+        cfg.insert_json5("listen/endpoints", "[\"tcp/127.0.0.1:0\"]")
             .map_err(|e| anyhow::anyhow!("zenoh listen endpoints: {e}"))?;
+        cfg.insert_json5("scouting/gossip/enabled", "true")
+            .map_err(|e| anyhow::anyhow!("zenoh gossip: {e}"))?;
     }
     zenoh::open(cfg)
         .await

@@ -128,7 +128,9 @@ pub struct NetworkSection {
     pub listen: String,
     /// Endpoints the sim and agents connect to; empty = the launcher's listen endpoint.
     pub connect: Vec<String>,
-    /// Zenoh mode of the sim and agent processes: `client` (the only one supported so far).
+    /// Zenoh mode of the sim, agent and attacker processes: `client` (every message through the
+    /// launcher's router) or `peer` (direct links between processes, found by gossip through the
+    /// router: one hop instead of two).
     pub mode: String,
 }
 
@@ -271,11 +273,9 @@ impl Experiment {
             );
             last = Some(sw.from_tick);
         }
-        // Peer mode opens but never exchanges data with scouting off (seen: lockstep stalls at
-        // tick 0); until the multi-host work makes it work, refuse it rather than hang.
         ensure!(
-            self.network.mode == "client",
-            "network.mode must be \"client\" (\"peer\" is not supported yet)"
+            matches!(self.network.mode.as_str(), "client" | "peer"),
+            "network.mode must be \"client\" or \"peer\""
         );
         ensure!(!self.agent.detections_topic.is_empty(), "agent.detections_topic is empty");
         ensure!(

@@ -165,10 +165,24 @@ fn bad_experiment_files_are_clear_errors() {
         ("ticks = 1000", "ticks = 0", "ticks"),
         ("adjacency = [[0, 1], [1, 0]]", "adjacency = [[0, 1]]", "topology.adjacency"),
         ("attitude_tau = 0.1", "attitude_tau = -0.1", "attitude_tau"),
-        ("mode = \"client\"", "mode = \"router\"", "network.mode"),
+        ("mode = \"client\" ", "mode = \"router\" ", "network.mode"),
     ] {
         let run = Run::new(&exp01_with(&[(from, to)])).finish();
         assert!(!run.status.success(), "{to}");
         assert!(run.stderr.contains(says), "{to}: {}", run.stderr);
     }
+}
+
+#[test]
+fn peer_mode_flies_the_same_lockstep_run_as_client_mode() {
+    let client = Run::new(&exp01_with(&[("ticks = 1000", "ticks = 300")])).finish();
+    let peer = Run::new(&exp01_with(&[
+        ("ticks = 1000", "ticks = 300"),
+        ("mode = \"client\" ", "mode = \"peer\" "),
+    ]))
+    .finish();
+    assert!(client.status.success(), "{}", client.stderr);
+    assert!(peer.status.success(), "{}", peer.stderr);
+    // Direct peer links instead of the router: other paths, the same ticks, bit for bit.
+    assert_eq!(deterministic_log(&client), deterministic_log(&peer));
 }
