@@ -24,6 +24,8 @@ use tokio::sync::mpsc;
 const STARTUP_TIMEOUT: Duration = Duration::from_secs(30);
 /// Lockstep: resend tick k when a command is missing for this long.
 const RESEND_AFTER: Duration = Duration::from_secs(1);
+/// Realtime: how long before a tick's due time the timer sleep ends and the spin begins.
+const SPIN_MARGIN: Duration = Duration::from_micros(1500);
 /// Realtime: a command older than this is replaced by hover.
 const COMMAND_TIMEOUT: Duration = Duration::from_millis(500);
 
@@ -50,6 +52,8 @@ struct Sim {
     loop_s: f64,
     /// Realtime: how late each tick started against its schedule, µs.
     lateness_us: Vec<f64>,
+    /// Realtime: ticks that started more than a period late (the schedule was re-anchored).
+    skipped_ticks: u64,
 }
 
 /// Runs the simulator until the last tick, a signal, or an error.
@@ -91,6 +95,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         sent: Vec::new(),
         loop_s: 0.0,
         lateness_us: Vec::new(),
+        skipped_ticks: 0,
         robots,
         world,
         swarm: swarm.clone(),
@@ -133,6 +138,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         "loop_s": sim.loop_s,
         "ticks_per_s": if sim.loop_s > 0.0 { ticks / sim.loop_s } else { 0.0 },
         "tick_lateness_us": lateness.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })),
+        "late_ticks_reanchored": sim.skipped_ticks,
         "peak_rss_mib": super::peak_rss_mib(),
     });
     let path = args.out.join("sim.stats.json");
@@ -338,16 +344,27 @@ impl Sim {
         let period = Duration::from_secs_f64(1.0 / self.exp.experiment.rate_hz);
         let n = self.ids.len();
         let mut latest: Vec<Option<([i8; 4], u64, Instant)>> = vec![None; n];
-        let start = Instant::now();
-        let mut interval = tokio::time::interval_at(start.into(), period);
-        interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut start = Instant::now();
         let mut last = start;
         for k in 0..self.exp.experiment.ticks {
-            interval.tick().await;
-            // Tick k is due at start + k·period: how late did it start?
+            // Tick k is due at start + k·period. tokio's timer has millisecond grain, so sleep
+            // to within SPIN_MARGIN of it and spin the rest (≤ 1.5 ms of one core per tick).
             let due = start + period.mul_f64(k as f64);
-            self.lateness_us
-                .push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6);
+            if let Some(early) = due.checked_sub(SPIN_MARGIN)
+                && early > Instant::now()
+            {
+                tokio::time::sleep_until(early.into()).await;
+            }
+            while Instant::now() < due {
+                std::hint::spin_loop();
+            }
+            let late = Instant::now().saturating_duration_since(due);
+            self.lateness_us.push(late.as_secs_f64() * 1e6);
+            if late > period {
+                // More than a tick behind (the machine stalled): re-anchor instead of bursting.
+                self.skipped_ticks += 1;
+                start += late;
+            }
             while let Ok(inbound) = rx.try_recv() {
                 if let Some((i, tick, command)) = self.parse_cmd(&inbound) {
                     if latest[i].is_some_and(|(_, t, _)| t > tick) {
