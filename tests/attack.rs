@@ -119,6 +119,11 @@ fn a_killed_attacker_leaves_the_target_on_missed_measurements() {
     assert!(rows.len() >= 250, "r2 kept running: {} ticks", rows.len());
     let tail = &rows[rows.len() - 50..];
     assert!(tail.iter().all(|r| r[acc] == "false"), "after the attacker died r2 gets no boxes");
+    let stats: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(finished.out.join("agent-r2.stats.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(stats["ticks_without_detections"].as_u64().unwrap() >= 50, "{stats}");
 }
 
 #[test]

@@ -71,6 +71,8 @@ struct Agent {
     stop: bool,
     /// Realtime: neighbour state latency, publish to receipt, µs.
     latency_us: Vec<f64>,
+    /// Realtime: ticks run on VIO alone because the detections did not come in time.
+    boxless_ticks: u64,
 }
 
 /// Runs the agent process until the simulator's stop tick, a signal, or an error.
@@ -130,6 +132,7 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         stale_total: 0,
         stop: false,
         latency_us: Vec::new(),
+        boxless_ticks: 0,
         index,
         me: me.clone(),
         exp,
@@ -351,7 +354,7 @@ impl Agent {
         if self.vio_arrived.take().is_none() || v.header.tick < self.next {
             return Ok(());
         }
-        self.drops.count("detections_missing", "detections");
+        self.boxless_ticks += 1;
         let d = Detections {
             header: v.header.clone(),
             image_width: 0,
@@ -449,6 +452,7 @@ impl Agent {
             "dropped": self.drops,
             "dropped_total": self.drops.total(),
             "neighbours_stale": self.stale_total,
+            "ticks_without_detections": self.boxless_ticks,
         });
         let path = out.join(format!("agent-{}.stats.json", self.me));
         std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
