@@ -4,55 +4,91 @@
 
 use advswarm_protocol::{DecodeError, Message, decode, encode_into};
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 use tokio::sync::mpsc;
 use zenoh::Session;
 use zenoh::key_expr::KeyExpr;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 
-/// Multicast and gossip scouting off: processes find each other only through explicit
-/// endpoints, which works in sandboxes and CI and across hosts alike (DESIGN.md).
-fn base_config(mode: &str) -> anyhow::Result<zenoh::Config> {
-    let mut cfg = zenoh::Config::default();
-    let set = |cfg: &mut zenoh::Config, key: &str, value: &str| {
-        cfg.insert_json5(key, value).map_err(|e| anyhow::anyhow!("zenoh config {key}: {e}"))
+/// How to open one Zenoh session: a Zenoh JSON5 file, or our defaults, with overrides.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SessionSpec {
+    /// A Zenoh JSON5 configuration file (Zenoh's own format); None = our defaults.
+    pub zenoh_config: Option<PathBuf>,
+    /// `client`, `peer` or `router`; None = the file's (or `client`).
+    pub mode: Option<String>,
+    /// Endpoints to connect to; empty = the file's.
+    pub connect: Vec<String>,
+    /// Endpoints to listen on; empty = the file's (or, for a peer, an ephemeral loopback port).
+    pub listen: Vec<String>,
+    /// Link lease, ms (None = the file's or Zenoh's 10 s).
+    pub lease_ms: Option<u64>,
+}
+
+fn set(cfg: &mut zenoh::Config, key: &str, value: &str) -> anyhow::Result<()> {
+    cfg.insert_json5(key, value).map_err(|e| anyhow::anyhow!("zenoh config {key} = {value}: {e}"))
+}
+
+/// The Zenoh configuration of a spec. Without a file: multicast scouting off (processes find
+/// each other only through explicit endpoints, which works in sandboxes, CI and across hosts
+/// alike, DESIGN.md), and gossip over the existing links on for routers and peers, so that peers
+/// learn each other's locators and connect directly; clients ignore it.
+pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
+    let mut cfg = match &spec.zenoh_config {
+        Some(path) => zenoh::Config::from_file(path)
+            .map_err(|e| anyhow::anyhow!("cannot read the Zenoh config {}: {e}", path.display()))?,
+        None => {
+            let mut cfg = zenoh::Config::default();
+            let mode = spec.mode.as_deref().unwrap_or("client");
+            set(&mut cfg, "scouting/multicast/enabled", "false")?;
+            set(&mut cfg, "scouting/gossip/enabled", if mode == "client" { "false" } else { "true" })?;
+            if mode == "peer" && spec.listen.is_empty() {
+                // Peers talk to each other directly: each listens on an ephemeral loopback port
+                // (not the default any-address).
+                set(&mut cfg, "listen/endpoints", "[\"tcp/127.0.0.1:0\"]")?;
+            }
+            cfg
+        }
     };
-    set(&mut cfg, "mode", &format!("{mode:?}"))?;
-    set(&mut cfg, "scouting/multicast/enabled", "false")?;
-    set(&mut cfg, "scouting/gossip/enabled", "false")?;
+    if let Some(mode) = &spec.mode {
+        set(&mut cfg, "mode", &format!("{mode:?}"))?;
+    }
+    if !spec.connect.is_empty() {
+        set(&mut cfg, "connect/endpoints", &serde_json::to_string(&spec.connect)?)?;
+    }
+    if !spec.listen.is_empty() {
+        set(&mut cfg, "listen/endpoints", &serde_json::to_string(&spec.listen)?)?;
+    }
+    if let Some(lease) = spec.lease_ms {
+        set(&mut cfg, "transport/link/tx/lease", &lease.to_string())?;
+    }
     Ok(cfg)
 }
 
-/// Opens the launcher's session as a Zenoh router listening on `listen`.
-pub async fn open_router(listen: &str) -> anyhow::Result<Session> {
-    let mut cfg = base_config("router")?;
-    // Gossip over the existing links (not multicast): peers learn each other's locators and
-    // connect directly, and the router brokers for those that cannot. Clients ignore it.
-    cfg.insert_json5("scouting/gossip/enabled", "true")
-        .map_err(|e| anyhow::anyhow!("zenoh gossip: {e}"))?;
-    cfg.insert_json5("listen/endpoints", &serde_json::to_string(&[listen])?)
-        .map_err(|e| anyhow::anyhow!("zenoh listen endpoint {listen}: {e}"))?;
-    zenoh::open(cfg)
-        .await
-        .map_err(|e| anyhow::anyhow!("cannot start the Zenoh router on {listen}: {e}"))
+/// Opens a session from a spec.
+pub async fn open(spec: &SessionSpec) -> anyhow::Result<Session> {
+    let cfg = zenoh_config(spec)?;
+    zenoh::open(cfg).await.map_err(|e| {
+        anyhow::anyhow!(
+            "cannot open a Zenoh session (mode {}, connect {:?}, listen {:?}{}): {e}",
+            spec.mode.as_deref().unwrap_or("from the config file"),
+            spec.connect,
+            spec.listen,
+            spec.zenoh_config.as_ref().map(|p| format!(", file {}", p.display())).unwrap_or_default()
+        )
+    })
 }
 
-/// Opens a node's session in `mode` (client or peer) connected to `connect`.
-pub async fn open_node(mode: &str, connect: &[String]) -> anyhow::Result<Session> {
-    let mut cfg = base_config(mode)?;
-    cfg.insert_json5("connect/endpoints", &serde_json::to_string(connect)?)
-        .map_err(|e| anyhow::anyhow!("zenoh connect endpoints {connect:?}: {e}"))?;
-    if mode == "peer" {
-        // Peers talk to each other directly: each listens on an ephemeral loopback port (not the
-        // default any-address) and learns the others' locators by gossip through the router.
-        cfg.insert_json5("listen/endpoints", "[\"tcp/127.0.0.1:0\"]")
-            .map_err(|e| anyhow::anyhow!("zenoh listen endpoints: {e}"))?;
-        cfg.insert_json5("scouting/gossip/enabled", "true")
-            .map_err(|e| anyhow::anyhow!("zenoh gossip: {e}"))?;
-    }
-    zenoh::open(cfg)
-        .await
-        .map_err(|e| anyhow::anyhow!("cannot connect to Zenoh at {connect:?}: {e}"))
+/// Opens the launcher's session as a Zenoh router listening on `listen`.
+pub async fn open_router(listen: &str, lease_ms: Option<u64>) -> anyhow::Result<Session> {
+    let spec = SessionSpec {
+        mode: Some("router".into()),
+        listen: vec![listen.to_owned()],
+        lease_ms,
+        ..SessionSpec::default()
+    };
+    open(&spec).await.map_err(|e| anyhow::anyhow!("cannot start the Zenoh router on {listen}: {e}"))
 }
 
 /// A publisher that encodes messages with the protocol's CBOR codec into a reused buffer.
@@ -124,6 +160,30 @@ pub async fn subscribe<T: Clone + Send + Sync + 'static>(
         })
         .await
         .map_err(|e| anyhow::anyhow!("cannot subscribe to {key}: {e}"))
+}
+
+/// Subscribes to the liveliness tokens under `key` (those already declared first) and forwards
+/// each change, tagged, into `tx`: payload `[1]` when a token appears, `[0]` when it goes.
+pub async fn subscribe_liveliness<T: Clone + Send + Sync + 'static>(
+    session: &Session,
+    key: KeyExpr<'static>,
+    tag: T,
+    tx: mpsc::UnboundedSender<Inbound<T>>,
+) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
+    session
+        .liveliness()
+        .declare_subscriber(key.clone())
+        .history(true)
+        .callback(move |sample| {
+            let up = sample.kind() == zenoh::sample::SampleKind::Put;
+            let _ = tx.send(Inbound {
+                tag: tag.clone(),
+                key: sample.key_expr().as_str().to_owned(),
+                payload: vec![u8::from(up)],
+            });
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot subscribe to the liveliness of {key}: {e}"))
 }
 
 /// Parses a key expression built from validated names.

@@ -8,6 +8,7 @@ use advswarm_agent::coordination::{
 use advswarm_agent::estimator::EstimatorConfig;
 use advswarm_attacker::AttackConfig;
 use advswarm_protocol::{RobotId, SwarmName};
+use crate::topology::{Generator, Graph, Schedule, Segment};
 use advswarm_sim::WorldConfig;
 use anyhow::{Context, bail, ensure};
 use serde::{Deserialize, Serialize};
@@ -98,16 +99,33 @@ pub struct RobotSection {
     pub offset: [f64; 2],
 }
 
-/// `[topology]`: the communication graph a_ij^σ(t).
+/// `[topology]`: the communication graph a_ij^σ(t) — one graph from tick 0 (`adjacency` or a
+/// `generator`; neither = complete), then either a `schedule` of switches or `random` switching.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TopologySection {
-    /// Adjacency used from tick 0 (row i gives a_ij; the diagonal is ignored). Empty = complete.
+    /// Adjacency from tick 0 (row i gives a_ij; the diagonal is ignored).
     #[serde(default)]
     pub adjacency: Vec<Vec<f64>>,
-    /// Switches: from tick `from_tick` on, `adjacency` applies (sorted by tick).
+    /// A generated graph from tick 0 instead of `adjacency`.
+    #[serde(default)]
+    pub generator: Option<Generator>,
+    /// The star generator's centre (robot index).
+    #[serde(default)]
+    pub hub: usize,
+    /// Edge weight of generated graphs.
+    #[serde(default = "default_weight")]
+    pub weight: f64,
+    /// Switches σ(t): from `from_tick` (or `from_s`) on, the entry's graph applies (sorted).
     #[serde(default)]
     pub schedule: Vec<TopologySwitch>,
+    /// Random connected switching instead of a schedule.
+    #[serde(default)]
+    pub random: Option<RandomSwitching>,
+}
+
+fn default_weight() -> f64 {
+    1.0
 }
 
 /// One entry of the topology schedule σ(t).
@@ -115,9 +133,47 @@ pub struct TopologySection {
 #[serde(deny_unknown_fields)]
 pub struct TopologySwitch {
     /// First tick at which this graph holds.
-    pub from_tick: u64,
+    #[serde(default)]
+    pub from_tick: Option<u64>,
+    /// First time at which this graph holds, s (rounded to the nearest tick; exclusive with
+    /// `from_tick`).
+    #[serde(default)]
+    pub from_s: Option<f64>,
     /// Adjacency, as in `[topology].adjacency`.
+    #[serde(default)]
     pub adjacency: Vec<Vec<f64>>,
+    /// A generated graph instead of `adjacency`.
+    #[serde(default)]
+    pub generator: Option<Generator>,
+    /// The star generator's centre (robot index).
+    #[serde(default)]
+    pub hub: usize,
+    /// Edge weight of generated graphs.
+    #[serde(default = "default_weight")]
+    pub weight: f64,
+}
+
+/// `[topology.random]`: a fresh random connected graph (a random spanning tree plus each other
+/// pair with `edge_probability`) every dwell, from its own seed so that the graph sequence stays
+/// the same when the run's seed changes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomSwitching {
+    /// Ticks each graph holds.
+    #[serde(default)]
+    pub dwell_ticks: Option<u64>,
+    /// Seconds each graph holds (exclusive with `dwell_ticks`).
+    #[serde(default)]
+    pub dwell_s: Option<f64>,
+    /// Probability of each edge beyond the spanning tree.
+    #[serde(default)]
+    pub edge_probability: f64,
+    /// Edge weight.
+    #[serde(default = "default_weight")]
+    pub weight: f64,
+    /// Seed of the graph sequence.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
 }
 
 /// `[network]`: how each process reaches the others over Zenoh.
@@ -132,12 +188,44 @@ pub struct NetworkSection {
     /// launcher's router) or `peer` (direct links between processes, found by gossip through the
     /// router: one hop instead of two).
     pub mode: String,
+    /// A Zenoh JSON5 configuration file (Zenoh's own format) for the sim, agent and attacker
+    /// sessions, used instead of the settings above (`connect` and `mode` still override it when
+    /// given); a relative path is relative to the working directory.
+    pub zenoh_config: Option<String>,
+    /// Zenoh link lease, ms: how soon a silently lost link (and with it a neighbour's liveliness
+    /// token) is noticed. Zenoh's default is 10 000.
+    pub lease_ms: Option<u64>,
+    /// The robots' communication network, when it is not the one above: the agents publish
+    /// and receive `state` and liveliness there, while sensor data, commands and the clock stay
+    /// on the main session (they stand in for a robot's onboard links).
+    pub comm: Option<CommSection>,
 }
 
 impl Default for NetworkSection {
     fn default() -> Self {
-        Self { listen: "tcp/127.0.0.1:0".into(), connect: Vec::new(), mode: "client".into() }
+        Self {
+            listen: "tcp/127.0.0.1:0".into(),
+            connect: Vec::new(),
+            mode: "client".into(),
+            zenoh_config: None,
+            lease_ms: None,
+            comm: None,
+        }
     }
+}
+
+/// `[network.comm]`: the agents' second Zenoh session, for robot-to-robot traffic.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommSection {
+    /// `client` or `peer` (default client).
+    pub mode: Option<String>,
+    /// Endpoints (a router of the communication network).
+    pub connect: Vec<String>,
+    /// Endpoints to listen on (peer mode).
+    pub listen: Vec<String>,
+    /// A Zenoh JSON5 configuration file for this session instead of the settings above.
+    pub zenoh_config: Option<String>,
 }
 
 /// `[agent]`: the agent node's runtime parameters.
@@ -215,6 +303,9 @@ pub struct Experiment {
     /// `[attack]`: the attacker process on the targets' perception; absent = no attacker.
     #[serde(default)]
     pub attack: Option<AttackConfig>,
+    /// σ(t) resolved from `[topology]` (filled by [`Experiment::validate`]).
+    #[serde(skip)]
+    schedule: std::sync::OnceLock<Schedule>,
 }
 
 /// The topic an attacked robot's agent reads: the attacker republishes its tampered detections
@@ -249,34 +340,21 @@ impl Experiment {
                 bail!("robots[{i}]: duplicate name {:?}", r.name);
             }
         }
-        let n = self.robots.len();
-        let check = |what: &str, a: &Vec<Vec<f64>>| -> anyhow::Result<()> {
-            ensure!(a.len() == n, "{what}: {} rows for {n} robots", a.len());
-            for (i, row) in a.iter().enumerate() {
-                ensure!(row.len() == n, "{what}[{i}]: {} entries for {n} robots", row.len());
-                ensure!(
-                    row.iter().all(|v| v.is_finite() && *v >= 0.0),
-                    "{what}[{i}]: weights must be finite and >= 0"
-                );
-            }
-            Ok(())
-        };
-        if !self.topology.adjacency.is_empty() {
-            check("topology.adjacency", &self.topology.adjacency)?;
-        }
-        let mut last = None;
-        for (s, sw) in self.topology.schedule.iter().enumerate() {
-            check(&format!("topology.schedule[{s}].adjacency"), &sw.adjacency)?;
-            ensure!(
-                last.is_none_or(|t| sw.from_tick > t),
-                "topology.schedule must be sorted by from_tick"
-            );
-            last = Some(sw.from_tick);
-        }
+        let schedule = self.resolve_schedule()?;
+        let _ = self.schedule.set(schedule);
         ensure!(
             matches!(self.network.mode.as_str(), "client" | "peer"),
             "network.mode must be \"client\" or \"peer\""
         );
+        if let Some(c) = &self.network.comm {
+            ensure!(
+                c.mode.as_deref().is_none_or(|m| matches!(m, "client" | "peer")),
+                "network.comm.mode must be \"client\" or \"peer\""
+            );
+        }
+        if let Some(l) = self.network.lease_ms {
+            ensure!(l >= 100, "network.lease_ms must be at least 100");
+        }
         ensure!(!self.agent.detections_topic.is_empty(), "agent.detections_topic is empty");
         ensure!(
             self.agent.neighbour_timeout_s.is_finite() && self.agent.neighbour_timeout_s > 0.0,
@@ -332,32 +410,86 @@ impl Experiment {
         self.robots.iter().position(|r| r.name == name)
     }
 
-    /// a_ij at tick k: the last schedule entry with `from_tick` ≤ k, else the static adjacency,
-    /// else the complete graph. The diagonal is always 0.
-    pub fn weight(&self, k: u64, i: usize, j: usize) -> f64 {
-        if i == j {
-            return 0.0;
+    /// The length of one tick, s: `dt_s` in lockstep, 1 / `rate_hz` in realtime.
+    pub fn tick_s(&self) -> f64 {
+        match self.experiment.clock {
+            ClockKind::Lockstep => self.experiment.dt_s,
+            ClockKind::Realtime => 1.0 / self.experiment.rate_hz,
         }
-        let a = self
-            .topology
-            .schedule
-            .iter()
-            .rev()
-            .find(|s| s.from_tick <= k)
-            .map(|s| &s.adjacency)
-            .or((!self.topology.adjacency.is_empty()).then_some(&self.topology.adjacency));
-        match a {
-            Some(a) => a.get(i).and_then(|row| row.get(j)).copied().unwrap_or(0.0),
-            None => 1.0,
+    }
+
+    /// σ(t), resolved from `[topology]`: generators and adjacencies become graphs, times become
+    /// ticks, random switching becomes its graph sequence.
+    pub fn resolve_schedule(&self) -> anyhow::Result<Schedule> {
+        let n = self.robots.len();
+        let graph = |adjacency: &Vec<Vec<f64>>, generator: Option<Generator>, hub, weight| {
+            match (adjacency.is_empty(), generator) {
+                (false, Some(_)) => bail!("give either adjacency or generator, not both"),
+                (false, None) => {
+                    ensure!(adjacency.len() == n, "{} adjacency rows for {n} robots", adjacency.len());
+                    Graph::from_rows(adjacency)
+                }
+                (true, Some(g)) => Graph::generate(g, n, hub, weight),
+                (true, None) => Ok(Graph::complete(n)),
+            }
+        };
+        let t = &self.topology;
+        let tick_s = self.tick_s();
+        let to_tick = |s: f64| -> anyhow::Result<u64> {
+            ensure!(s.is_finite() && s >= 0.0, "times must be finite and >= 0 ({s})");
+            Ok((s / tick_s).round() as u64)
+        };
+        let first = graph(&t.adjacency, t.generator, t.hub, t.weight).context(
+            if t.adjacency.is_empty() { "topology.generator" } else { "topology.adjacency" },
+        )?;
+        if let Some(r) = &t.random {
+            ensure!(t.schedule.is_empty(), "topology: give either schedule or random, not both");
+            let dwell = match (r.dwell_ticks, r.dwell_s) {
+                (Some(d), None) => d,
+                (None, Some(s)) => to_tick(s)?.max(1),
+                _ => bail!("topology.random: give exactly one of dwell_ticks and dwell_s"),
+            };
+            return crate::topology::random_switching(
+                n,
+                self.experiment.ticks,
+                dwell,
+                r.edge_probability,
+                r.weight,
+                r.seed,
+            )
+            .context("topology.random");
         }
+        let mut segments = vec![Segment { from_tick: 0, graph: first }];
+        for (s, sw) in t.schedule.iter().enumerate() {
+            let from_tick = match (sw.from_tick, sw.from_s) {
+                (Some(k), None) => k,
+                (None, Some(s)) => to_tick(s)?,
+                _ => bail!("topology.schedule[{s}]: give exactly one of from_tick and from_s"),
+            };
+            let graph = graph(&sw.adjacency, sw.generator, sw.hub, sw.weight)
+                .with_context(|| format!("topology.schedule[{s}]"))?;
+            if from_tick == 0 {
+                segments[0].graph = graph; // an entry at tick 0 replaces the initial graph
+            } else {
+                segments.push(Segment { from_tick, graph });
+            }
+        }
+        Schedule::new(segments).context("topology.schedule (must be sorted by time)")
+    }
+
+    /// σ(t) (resolved by [`Experiment::validate`]; the complete graph if it never ran).
+    pub fn schedule(&self) -> &Schedule {
+        self.schedule.get_or_init(|| {
+            self.resolve_schedule()
+                .unwrap_or_else(|_| Schedule::constant(Graph::complete(self.robots.len())))
+        })
     }
 
     /// Robots j that are robot i's neighbours (a_ij > 0) at some tick of the run.
     pub fn ever_neighbours(&self, i: usize) -> Vec<usize> {
         let n = self.robots.len();
-        let mut starts: Vec<u64> = vec![0];
-        starts.extend(self.topology.schedule.iter().map(|s| s.from_tick));
-        (0..n).filter(|&j| starts.iter().any(|&k| self.weight(k, i, j) > 0.0)).collect()
+        let segments = self.schedule().segments();
+        (0..n).filter(|&j| segments.iter().any(|s| s.graph.weight(i, j) > 0.0)).collect()
     }
 
     /// The swarm name (validated).

@@ -11,8 +11,10 @@ mod node;
 mod replay;
 mod report;
 mod reproduce;
+mod router;
 mod run;
 mod runlog;
+mod topology;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -36,6 +38,8 @@ enum Command {
     /// Regenerate the paper's Tables I-III: every configs/paper/expNN.toml for several seeds,
     /// then tables.md, tables.csv and a Fig. 5a/5b-style figure.
     Reproduce(reproduce::ReproduceArgs),
+    /// A Zenoh router for deployments across hosts (docs/deploy.md).
+    Router(router::RouterArgs),
     /// The simulator process of a run (started by `advswarm run`).
     Sim(node::NodeArgs),
     /// The attacker process of a run with an [attack] section (started by `advswarm run`).
@@ -76,6 +80,7 @@ fn main() -> ExitCode {
         Command::Replay(args) => replay::run(&args),
         Command::Run(args) => run::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
+        Command::Router(args) => router::run(&args),
         Command::Sim(args) => run_node("sim", node::sim::run(&args)),
         Command::Attacker(args) => run_node("attacker", node::attacker::run(&args)),
         Command::Agent { robot, node } => run_node("agent", node::agent::run(&node, &robot)),

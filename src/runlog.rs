@@ -82,6 +82,10 @@ pub struct LogRow {
     pub neighbours_used: u32,
     /// Neighbours the topology gave but whose data was missing or too old (a_ij set to 0).
     pub neighbours_stale: u32,
+    /// First tick of the graph of σ(t) this tick used (the `topology` message's tick); empty
+    /// when none was published.
+    #[serde(default)]
+    pub topology_tick: Option<u64>,
     /// Time of the agent's computation for this tick (estimation and coordination), µs.
     pub iter_us: f64,
     /// True position, robot minus landmark, W, m: filled in by the launcher from `truth.csv`,

@@ -12,12 +12,13 @@
 //! header that does not match its key, a stale or duplicate tick — is dropped and counted, never
 //! fatal; the counts go to `agent-<robot>.stats.json` at exit.
 
-use super::agent_core::{AgentCore, NeighbourState, TickOutput};
+use super::agent_core::{AgentCore, TickOutput};
+use super::links::Links;
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
 use crate::experiment::{ClockKind, Experiment};
 use crate::runlog::RowWriter;
-use advswarm_protocol::{Clock, Detections, Key, RobotId, State, Topic, Vio};
+use advswarm_protocol::{Clock, Detections, Key, RobotId, State, Topic, Topology, Vio};
 use anyhow::Context;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -33,15 +34,9 @@ enum Input {
     Vio,
     State,
     Clock,
-}
-
-/// What the agent keeps of one neighbour.
-#[derive(Default)]
-struct Neighbour {
-    /// Lockstep: states by tick (pruned behind the current tick).
-    by_tick: BTreeMap<u64, [f64; 2]>,
-    /// Realtime: the newest state, its tick and when it arrived.
-    latest: Option<(u64, [f64; 2], Instant)>,
+    Topology,
+    /// A liveliness token appeared (payload `[1]`) or disappeared (`[0]`).
+    Alive,
 }
 
 struct Agent {
@@ -58,7 +53,11 @@ struct Agent {
     /// `agent.detections_grace_s` of it runs without boxes (a missed measurement), so a robot
     /// whose detector (or attacker) went silent keeps estimating on VIO alone.
     vio_arrived: Option<Instant>,
-    neighbours: Vec<Neighbour>,
+    links: Links,
+    /// For subscribing to a neighbour's state when a published graph first names it.
+    comm: zenoh::Session,
+    tx: mpsc::UnboundedSender<Inbound<Input>>,
+    state_subs: Vec<zenoh::pubsub::Subscriber<()>>,
     drops: DropCounts,
     log: RowWriter,
     state_out: Outlet,
@@ -67,7 +66,6 @@ struct Agent {
     /// Encoded state and cmd of the last tick, resent when the simulator repeats that tick.
     last_sent: Option<(u64, Vec<u8>, Vec<u8>)>,
     ticks_done: u64,
-    stale_total: u64,
     stop: bool,
     /// Realtime: neighbour state latency, publish to receipt, µs.
     latency_us: Vec<f64>,
@@ -83,8 +81,13 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         .with_context(|| format!("robot {robot:?} is not in {}", args.config.display()))?;
     let me = exp.robot_id(index)?;
     let swarm = exp.swarm()?;
-    let connect = args.connect_endpoints(&exp);
-    let session = bus::open_node(&exp.network.mode, &connect).await?;
+    let session = bus::open(&args.session_spec(&exp)).await?;
+    // Robot-to-robot traffic (states, liveliness) on the communication network when it is a
+    // separate one; otherwise on the same session.
+    let comm = match args.comm_spec(&exp) {
+        Some(spec) => bus::open(&spec).await?,
+        None => session.clone(),
+    };
 
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<Input>>();
     let base = format!("advswarm/{swarm}/{me}");
@@ -100,14 +103,20 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         )
         .await?,
     ];
-    // Only the robots the topology ever makes neighbours: with N robots on a sparse graph, a
-    // wildcard on every state would cost N² deliveries per tick instead of N·degree.
-    let mut _state_subs = Vec::new();
-    for j in exp.ever_neighbours(index) {
-        let key = bus::key(format!("advswarm/{swarm}/{}/state", exp.robots[j].name))?;
-        _state_subs.push(bus::subscribe(&session, key, Input::State, tx.clone()).await?);
-    }
-    drop(tx);
+    let _topology = bus::subscribe(
+        &session,
+        bus::key(format!("advswarm/{swarm}/topology"))?,
+        Input::Topology,
+        tx.clone(),
+    )
+    .await?;
+    let _alive = bus::subscribe_liveliness(
+        &comm,
+        bus::key(format!("advswarm/{swarm}/*/alive"))?,
+        Input::Alive,
+        tx.clone(),
+    )
+    .await?;
     let outlet = |topic: Topic| {
         Key::per_robot(swarm.clone(), me.clone(), topic)
             .map(|k| k.to_key_expr())
@@ -121,15 +130,17 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         vio: BTreeMap::new(),
         latest_vio: None,
         vio_arrived: None,
-        neighbours: (0..exp.robots.len()).map(|_| Neighbour::default()).collect(),
+        links: Links::new(&exp, index),
+        comm: comm.clone(),
+        tx,
+        state_subs: Vec::new(),
         drops: DropCounts::default(),
         log: RowWriter::create(&args.out.join(format!("agent-{me}.csv")))?,
-        state_out: Outlet::declare(&session, outlet(Topic::State)?).await?,
+        state_out: Outlet::declare(&comm, outlet(Topic::State)?).await?,
         cmd_out: Outlet::declare(&session, outlet(Topic::Cmd)?).await?,
         telemetry_out: Outlet::declare(&session, outlet(Topic::Telemetry)?).await?,
         last_sent: None,
         ticks_done: 0,
-        stale_total: 0,
         stop: false,
         latency_us: Vec::new(),
         boxless_ticks: 0,
@@ -137,13 +148,30 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         me: me.clone(),
         exp,
     };
+    // Only the robots σ(t) ever makes neighbours: with N robots on a sparse graph, a wildcard on
+    // every state would cost N² deliveries per tick instead of N·degree. A published graph that
+    // names another robot subscribes to it then (lockstep recovers through the resend).
+    for j in agent.exp.ever_neighbours(index) {
+        agent.subscribe_state(j).await?;
+    }
     // The token goes up after the subscriptions, so the simulator starts only when this agent
     // can hear tick 0.
+    let alive = bus::key(format!("{base}/alive"))?;
     let token = session
         .liveliness()
-        .declare_token(bus::key(format!("{base}/alive"))?)
+        .declare_token(alive.clone())
         .await
         .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
+    // The neighbours watch the token on the communication network.
+    let comm_token = match args.comm_spec(&agent.exp) {
+        Some(_) => Some(
+            comm.liveliness()
+                .declare_token(alive)
+                .await
+                .map_err(|e| anyhow::anyhow!("liveliness token (comm): {e}"))?,
+        ),
+        None => None,
+    };
 
     let stall = Duration::from_secs_f64(agent.exp.agent.stall_timeout_s);
     let mut last_progress = Instant::now();
@@ -179,9 +207,15 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         }
     };
     drop(token);
+    drop(comm_token);
     agent.write_stats(&args.out)?;
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
+    }
+    if args.comm_spec(&agent.exp).is_some()
+        && let Err(e) = comm.close().await
+    {
+        tracing::warn!("closing the communication-network session: {e}");
     }
     result
 }
@@ -247,9 +281,51 @@ impl Agent {
             Input::Clock => {
                 if let Some(c) = decode_counted::<Clock>(&payload, &key, &mut self.drops) {
                     self.stop |= c.stop;
+                    if self.lockstep && !c.stop {
+                        if c.tick > self.next + FUTURE_WINDOW {
+                            self.drops.count("future_tick", &key);
+                        } else if c.tick >= self.next {
+                            self.links.on_clock(c.tick, c.topology_tick);
+                            self.run_ready_ticks().await?;
+                        }
+                    }
+                }
+            }
+            Input::Topology => {
+                let Some(t) = decode_counted::<Topology>(&payload, &key, &mut self.drops) else {
+                    return Ok(());
+                };
+                match self.links.on_topology(&t) {
+                    Ok(new) => {
+                        for j in new {
+                            self.subscribe_state(j).await?;
+                        }
+                    }
+                    Err(reason) => self.drops.count(reason, &key),
+                }
+                if self.lockstep {
+                    self.run_ready_ticks().await?;
+                }
+            }
+            Input::Alive => {
+                let robot = Key::parse(&key).ok().and_then(|k| k.robot().cloned());
+                if let Some(j) = robot.and_then(|r| self.exp.robot_index(r.as_str())) {
+                    self.links.on_alive(j, payload.first() == Some(&1));
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Subscribes to robot j's state (once).
+    async fn subscribe_state(&mut self, j: usize) -> anyhow::Result<()> {
+        if j == self.index || self.links.subscribed[j] {
+            return Ok(());
+        }
+        let swarm = self.exp.swarm()?;
+        let key = bus::key(format!("advswarm/{swarm}/{}/state", self.exp.robots[j].name))?;
+        self.state_subs.push(bus::subscribe(&self.comm, key, Input::State, self.tx.clone()).await?);
+        self.links.subscribed[j] = true;
         Ok(())
     }
 
@@ -275,24 +351,18 @@ impl Agent {
             return Ok(());
         }
         let k = s.header.tick;
-        let n = &mut self.neighbours[j];
+        match self.links.on_state(j, k, position, self.lockstep, self.next, FUTURE_WINDOW) {
+            Err(reason) => self.drops.count(reason, key),
+            Ok(()) if !self.lockstep => {
+                let now = super::unix_ns();
+                if s.header.stamp_ns <= now && self.latency_us.len() < 1_000_000 {
+                    self.latency_us.push((now - s.header.stamp_ns) as f64 * 1e-3);
+                }
+            }
+            Ok(()) => {}
+        }
         if self.lockstep {
-            if k + 1 < self.next {
-                self.drops.count("stale_tick", key);
-            } else if k > self.next + FUTURE_WINDOW {
-                self.drops.count("future_tick", key);
-            } else if n.by_tick.insert(k, position).is_some() {
-                self.drops.count("duplicate_tick", key);
-            }
             self.run_ready_ticks().await?;
-        } else if n.latest.is_some_and(|(t, _, _)| t >= k) {
-            self.drops.count("stale_tick", key);
-        } else {
-            n.latest = Some((k, position, Instant::now()));
-            let now = super::unix_ns();
-            if s.header.stamp_ns <= now && self.latency_us.len() < 1_000_000 {
-                self.latency_us.push((now - s.header.stamp_ns) as f64 * 1e-3);
-            }
         }
         Ok(())
     }
@@ -304,26 +374,18 @@ impl Agent {
             if !self.detections.contains_key(&k) || !self.vio.contains_key(&k) {
                 return Ok(());
             }
-            let mut states = Vec::new();
-            for j in 0..self.exp.robots.len() {
-                let w = self.exp.weight(k, self.index, j);
-                if w <= 0.0 || k == 0 {
-                    continue;
-                }
-                match self.neighbours[j].by_tick.get(&(k - 1)) {
-                    Some(p) => states.push(NeighbourState { index: j, weight: w, position: *p }),
-                    None => return Ok(()),
-                }
-            }
+            let Some((topology_tick, graph)) = self.links.lockstep_graph(k, &self.exp) else {
+                return Ok(());
+            };
+            let Ok(states) = self.links.lockstep_states(k, graph) else { return Ok(()) };
             let (Some(d), Some(v)) = (self.detections.remove(&k), self.vio.remove(&k)) else {
                 return Ok(());
             };
             let t = d.header.stamp_ns as f64 * 1e-9;
-            let out = self.core.tick(k, t, &d, &v, &states, 0)?;
+            let mut out = self.core.tick(k, t, &d, &v, &states, 0)?;
+            out.row.topology_tick = topology_tick;
             self.publish(k, out).await?;
-            for n in &mut self.neighbours {
-                n.by_tick = n.by_tick.split_off(&k);
-            }
+            self.links.prune(k);
         }
     }
 
@@ -371,24 +433,14 @@ impl Agent {
             return Ok(());
         };
         let k = d.header.tick;
-        let timeout = Duration::from_secs_f64(self.exp.agent.neighbour_timeout_s);
-        let mut states = Vec::new();
-        let mut stale = 0;
-        for j in 0..self.exp.robots.len() {
-            let w = self.exp.weight(k, self.index, j);
-            if w <= 0.0 {
-                continue;
-            }
-            match self.neighbours[j].latest {
-                Some((_, p, at)) if at.elapsed() <= timeout => {
-                    states.push(NeighbourState { index: j, weight: w, position: p })
-                }
-                _ => stale += 1,
-            }
-        }
-        self.stale_total += u64::from(stale);
         let t = d.header.stamp_ns as f64 * 1e-9;
-        let out = self.core.tick(k, t, &d, &v, &states, stale)?;
+        let (topology_tick, graph) = match self.links.realtime_graph() {
+            Some((from, g)) => (Some(from), Some(g.clone())),
+            None => (None, None),
+        };
+        let (states, unusable) = self.links.realtime_states(graph.as_ref(), t);
+        let mut out = self.core.tick(k, t, &d, &v, &states, unusable)?;
+        out.row.topology_tick = topology_tick;
         self.publish(k, out).await
     }
 
@@ -430,13 +482,12 @@ impl Agent {
         if !self.vio.contains_key(&k) {
             missing.push(format!("vio of tick {k}"));
         }
-        for j in 0..self.exp.robots.len() {
-            if k > 0
-                && self.exp.weight(k, self.index, j) > 0.0
-                && !self.neighbours[j].by_tick.contains_key(&(k - 1))
-            {
-                missing.push(format!("state of {} for tick {}", self.exp.robots[j].name, k - 1));
-            }
+        if let Some(m) = self.links.describe_missing(k) {
+            missing.push(m);
+        } else if let Some((_, graph)) = self.links.lockstep_graph(k, &self.exp)
+            && let Err(j) = self.links.lockstep_states(k, graph)
+        {
+            missing.push(format!("state of {} for tick {}", self.exp.robots[j].name, k - 1));
         }
         if missing.is_empty() { "nothing missing".into() } else { missing.join(", ") }
     }
@@ -451,7 +502,8 @@ impl Agent {
             "ticks": self.ticks_done,
             "dropped": self.drops,
             "dropped_total": self.drops.total(),
-            "neighbours_stale": self.stale_total,
+            "neighbours_stale": self.links.stats.slow + self.links.stats.gone,
+            "links": self.links.stats,
             "ticks_without_detections": self.boxless_ticks,
         });
         let path = out.join(format!("agent-{}.stats.json", self.me));

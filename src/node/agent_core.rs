@@ -214,6 +214,7 @@ impl AgentCore {
             rc_yaw: rc.yaw,
             neighbours_used: sat(used.iter().filter(|n| n.weight > 0.0).count() as u64),
             neighbours_stale: stale,
+            topology_tick: None,
             iter_us: us(total),
             true_x: None,
             true_y: None,

@@ -43,7 +43,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let swarm = exp.swarm()?;
     let seed = args.seed(&exp);
     let lockstep = exp.experiment.clock == ClockKind::Lockstep;
-    let session = bus::open_node(&exp.network.mode, &args.connect_endpoints(&exp)).await?;
+    let session = bus::open(&args.session_spec(&exp)).await?;
     let me = RobotId::new(ATTACKER_NAME).map_err(|e| anyhow::anyhow!("{e}"))?;
 
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<usize>>();

@@ -4,8 +4,10 @@
 pub mod agent;
 pub mod agent_core;
 pub mod attacker;
+pub mod links;
 pub mod sim;
 
+use crate::bus::SessionSpec;
 use crate::experiment::Experiment;
 use std::path::PathBuf;
 
@@ -24,12 +26,55 @@ pub struct NodeArgs {
     /// Zenoh endpoint to connect to (repeatable), overriding `network.connect`.
     #[arg(long)]
     pub connect: Vec<String>,
+    /// Zenoh endpoint to listen on (repeatable; peer mode).
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// Zenoh mode (client or peer), overriding `network.mode`.
+    #[arg(long)]
+    pub mode: Option<String>,
+    /// A Zenoh JSON5 configuration file for this process's session, overriding
+    /// `network.zenoh_config` (`--mode`, `--connect` and `--listen` still override it).
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
+    /// Agents: endpoint of the robots' communication network (repeatable), overriding
+    /// `network.comm.connect`; given, states and liveliness go over a second session.
+    #[arg(long)]
+    pub comm_connect: Vec<String>,
+    /// Agents: a Zenoh JSON5 file for the communication-network session.
+    #[arg(long)]
+    pub comm_zenoh_config: Option<PathBuf>,
 }
 
 impl NodeArgs {
-    /// The endpoints to connect to: the flags, else the config's.
-    pub fn connect_endpoints(&self, exp: &Experiment) -> Vec<String> {
-        if self.connect.is_empty() { exp.network.connect.clone() } else { self.connect.clone() }
+    /// The main session: flags over `[network]`.
+    pub fn session_spec(&self, exp: &Experiment) -> SessionSpec {
+        let n = &exp.network;
+        let file = self.zenoh_config.clone().or_else(|| n.zenoh_config.as_ref().map(PathBuf::from));
+        let mode = self.mode.clone().or_else(|| file.is_none().then(|| n.mode.clone()));
+        SessionSpec {
+            connect: if self.connect.is_empty() { n.connect.clone() } else { self.connect.clone() },
+            listen: self.listen.clone(),
+            lease_ms: n.lease_ms,
+            mode,
+            zenoh_config: file,
+        }
+    }
+
+    /// The robots' communication-network session, when it is a separate one.
+    pub fn comm_spec(&self, exp: &Experiment) -> Option<SessionSpec> {
+        let c = exp.network.comm.clone().unwrap_or_default();
+        let file = self.comm_zenoh_config.clone().or_else(|| c.zenoh_config.as_ref().map(PathBuf::from));
+        let connect = if self.comm_connect.is_empty() { c.connect } else { self.comm_connect.clone() };
+        if exp.network.comm.is_none() && file.is_none() && connect.is_empty() {
+            return None;
+        }
+        Some(SessionSpec {
+            mode: c.mode.or_else(|| file.is_none().then(|| "client".to_owned())),
+            connect,
+            listen: c.listen,
+            lease_ms: exp.network.lease_ms,
+            zenoh_config: file,
+        })
     }
 
     /// The run's seed: the flag, else the config's.

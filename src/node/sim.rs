@@ -29,6 +29,18 @@ const SPIN_MARGIN: Duration = Duration::from_micros(1500);
 /// Realtime: a command older than this is replaced by hover.
 const COMMAND_TIMEOUT: Duration = Duration::from_millis(500);
 
+/// Realtime: the graph in force is published again this often.
+const TOPOLOGY_REPEAT: Duration = Duration::from_secs(1);
+
+/// Which outlet a message of the current tick went out on (for resending it).
+#[derive(Debug, Clone, Copy)]
+enum Slot {
+    Clock,
+    Topology,
+    Detections(usize),
+    Vio(usize),
+}
+
 struct RobotOutlets {
     detections: Outlet,
     vio: Outlet,
@@ -47,7 +59,10 @@ struct Sim {
     drops: DropCounts,
     resends: u64,
     /// The encoded messages of the current tick, for resending.
-    sent: Vec<(usize, Vec<u8>)>,
+    sent: Vec<(Slot, Vec<u8>)>,
+    /// Realtime: when the topology was last published (it is repeated every
+    /// [`TOPOLOGY_REPEAT`] for processes that join or reconnect late).
+    topology_sent: Option<Instant>,
     /// Wall time of the tick loop, s.
     loop_s: f64,
     /// Realtime: how late each tick started against its schedule, µs.
@@ -69,7 +84,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         .collect();
     let world = World::new(&exp.world, &drones, args.seed(&exp))
         .map_err(|e| anyhow::anyhow!("world: {e}"))?;
-    let session = bus::open_node(&exp.network.mode, &args.connect_endpoints(&exp)).await?;
+    let session = bus::open(&args.session_spec(&exp)).await?;
     let key = |robot: &RobotId, topic: Topic| {
         Key::per_robot(swarm.clone(), robot.clone(), topic)
             .map(|k| k.to_key_expr())
@@ -93,6 +108,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         drops: DropCounts::default(),
         resends: 0,
         sent: Vec::new(),
+        topology_sent: None,
         loop_s: 0.0,
         lateness_us: Vec::new(),
         skipped_ticks: 0,
@@ -206,6 +222,7 @@ impl Sim {
             dt_s: dt,
             mode,
             stop,
+            topology_tick: self.exp.schedule().at(k).map(|s| s.from_tick),
         }
     }
 
@@ -215,17 +232,10 @@ impl Sim {
         self.sent.clear();
         let clock = self.clock_msg(k, t, false);
         self.clock.send(&clock).await?;
-        if k == 0 || self.exp.topology.schedule.iter().any(|s| s.from_tick == k) {
-            let n = self.ids.len();
-            let adjacency = (0..n)
-                .flat_map(|i| (0..n).map(move |j| (i, j)))
-                .map(|(i, j)| self.exp.weight(k, i, j));
-            let msg = Topology {
-                header: self.header(0, k, t),
-                robots: self.ids.clone(),
-                adjacency: adjacency.collect(),
-            };
-            self.topology.send(&msg).await?;
+        self.sent.push((Slot::Clock, self.clock.last_bytes().to_vec()));
+        let repeat = !self.is_lockstep() && self.topology_sent.is_none_or(|at| at.elapsed() >= TOPOLOGY_REPEAT);
+        if k == 0 || self.exp.schedule().switches_at(k) || repeat {
+            self.publish_topology(k, t).await?;
         }
         for i in 0..self.ids.len() {
             let sensed = self.world.sense(i).context("sense: robot index")?;
@@ -248,9 +258,9 @@ impl Sim {
             // this tick's VIO already.
             let out = &mut self.robots[i];
             out.vio.send(&vio).await?;
-            self.sent.push((3 * i + 1, out.vio.last_bytes().to_vec()));
+            self.sent.push((Slot::Vio(i), out.vio.last_bytes().to_vec()));
             out.detections.send(&detections).await?;
-            self.sent.push((3 * i, out.detections.last_bytes().to_vec()));
+            self.sent.push((Slot::Detections(i), out.detections.last_bytes().to_vec()));
             out.truth
                 .send(&Truth {
                     header,
@@ -271,6 +281,23 @@ impl Sim {
                 vz: truth.velocity[2],
             })?;
         }
+        Ok(())
+    }
+
+    fn is_lockstep(&self) -> bool {
+        self.exp.experiment.clock == ClockKind::Lockstep
+    }
+
+    /// Publishes the graph of σ(t) in force at tick k; its header carries the graph's first
+    /// tick, which the clock's `topology_tick` names.
+    async fn publish_topology(&mut self, k: u64, t: f64) -> anyhow::Result<()> {
+        let Some(segment) = self.exp.schedule().at(k) else { return Ok(()) };
+        let header = self.header(0, segment.from_tick, t);
+        let msg = Topology::new(header, self.ids.clone(), segment.graph.flat().to_vec())
+            .map_err(|e| anyhow::anyhow!("topology at tick {k}: {e}"))?;
+        self.topology.send(&msg).await?;
+        self.sent.push((Slot::Topology, self.topology.last_bytes().to_vec()));
+        self.topology_sent = Some(Instant::now());
         Ok(())
     }
 
@@ -330,8 +357,12 @@ impl Sim {
     async fn resend(&mut self) -> anyhow::Result<()> {
         self.resends += 1;
         for (slot, bytes) in &self.sent {
-            let out = &self.robots[slot / 3];
-            let outlet = if slot % 3 == 0 { &out.detections } else { &out.vio };
+            let outlet = match *slot {
+                Slot::Clock => &self.clock,
+                Slot::Topology => &self.topology,
+                Slot::Detections(i) => &self.robots[i].detections,
+                Slot::Vio(i) => &self.robots[i].vio,
+            };
             outlet.send_bytes(bytes.clone()).await?;
         }
         Ok(())

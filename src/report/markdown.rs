@@ -32,13 +32,69 @@ fn iteration(r: &RobotSummary) -> String {
 }
 
 /// The figures: file stem, title, the paper's panel.
-const FIGURE_TITLES: [(&str, &str); 5] = [
+const FIGURE_TITLES: [(&str, &str); 6] = [
     ("p_norm", "Peak-covariance stability ‖P_k‖₂ (cf. Fig. 5a)"),
     ("observability", "Observability degradation Tr(W_AD)/Tr(W_SD) (cf. Fig. 5b)"),
     ("positions", "Position trajectories x and y, truth and estimate (cf. Fig. 5c/5d)"),
     ("formation_error", "Formation error against the reference robot"),
     ("iteration_time", "Computation time per iteration"),
+    ("topology", "Communication graph σ(t): agreement inside components, λ₂, edges"),
 ];
+
+/// The communication-graph section: σ(t) segment by segment, whether each agent followed it,
+/// and the network gaps and departures its links saw (from the agents' stats).
+fn topology_section(md: &mut String, s: &Summary) {
+    let Some(t) = &s.topology else { return };
+    let _ = writeln!(md, "\n## Communication graph\n");
+    let _ = writeln!(
+        md,
+        "| From tick | From t (s) | Edges | Components | λ₂ | Consensus inside components at segment end (m) |"
+    );
+    let _ = writeln!(md, "|---:|---:|---:|---:|---:|---:|");
+    for seg in &t.segments {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {:.3} | {} |",
+            seg.from_tick,
+            num(seg.from_t_s, 2),
+            seg.edges,
+            seg.components,
+            seg.lambda2,
+            num(seg.component_consensus_end_m, 3)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n| Robot | Ticks on σ(t) | On another graph | Without a graph | Max switch lag (ticks) | \
+         Neighbour-ticks slow / gone | Left / returned | Gaps > timeout (longest, s) |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
+    for f in &t.per_robot {
+        let links = &s.run["stats"][format!("agent-{}", f.name)]["links"];
+        let count = |v: &serde_json::Value| {
+            v.as_object().map_or(0, |m| m.values().filter_map(serde_json::Value::as_u64).sum::<u64>())
+        };
+        let gaps = links["gaps"].as_array().cloned().unwrap_or_default();
+        let longest = gaps.iter().filter_map(|g| g["duration_s"].as_f64()).fold(None, |m: Option<f64>, d| {
+            Some(m.map_or(d, |m| m.max(d)))
+        });
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} / {} | {} / {} | {} ({}) |",
+            cell(&f.name),
+            f.on_schedule,
+            f.off_schedule,
+            f.without_graph,
+            f.max_switch_lag_ticks.map_or_else(|| "—".into(), |v| v.to_string()),
+            links["slow"].as_u64().unwrap_or(0),
+            links["gone"].as_u64().unwrap_or(0),
+            count(&links["left"]),
+            count(&links["returned"]),
+            gaps.len(),
+            num(longest, 2),
+        );
+    }
+}
 
 /// Renders the report. Writing to a `String` cannot fail, hence the ignored results.
 pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
@@ -178,6 +234,8 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
          non-finite values.\n",
         d.rows, d.unknown_robot_rows, d.duplicate_rows, d.non_finite_values
     );
+
+    topology_section(&mut md, s);
 
     let _ = writeln!(md, "## Figures\n");
     for (name, title) in FIGURE_TITLES {

@@ -13,7 +13,8 @@
 //! ```
 //!
 //! Figures ([`FIGURES`]): `p_norm` (Fig. 5a), `observability` (Fig. 5b), `positions` (Fig. 5c/d),
-//! `formation_error`, `iteration_time`.
+//! `formation_error`, `iteration_time`, `topology` (agreement inside components, λ₂ and the
+//! graph sequence).
 //!
 //! Robustness: rows are matched across robots by tick, never by position in the slice; rows of a
 //! robot that is not in [`ReportInput::robots`] and repeated (robot, tick) rows are skipped and
@@ -28,6 +29,7 @@
 mod markdown;
 mod plot;
 mod summary;
+mod topology;
 #[cfg(test)]
 mod tests;
 
@@ -39,6 +41,8 @@ pub use summary::{
     ConsensusSummary, DataQuality, FormationReport, IterationSummary, PNormSummary, PairSummary,
     PositionError, RobotSummary, Summary,
 };
+#[allow(unused_imports)]
+pub use topology::{FollowSummary, SegmentSummary, TopologySummary};
 
 use crate::runlog::LogRow;
 use anyhow::Context;
@@ -74,6 +78,8 @@ pub struct ReportInput<'a> {
     /// RMS metrics use only samples with t ≥ this (s); the paper's 10 s, "to exclude the effects
     /// of initial conditions". A non-finite value is taken as 0 (all samples count).
     pub rms_from_s: f64,
+    /// σ(t) of the run, when known (the topology figure and summary section need it).
+    pub schedule: Option<&'a crate::topology::Schedule>,
     /// Run statistics from the launcher (wall time, dropped/late messages, per-process exit
     /// status …), copied into `summary.json` under "run".
     pub run: serde_json::Value,

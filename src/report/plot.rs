@@ -24,8 +24,8 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 /// The figures, in report order; each is written as plots/<name>.png and plots/<name>.svg.
-pub const FIGURES: [&str; 5] =
-    ["p_norm", "observability", "positions", "formation_error", "iteration_time"];
+pub const FIGURES: [&str; 6] =
+    ["p_norm", "observability", "positions", "formation_error", "iteration_time", "topology"];
 
 /// Values beyond this magnitude are not drawn (they would only flatten everything else).
 pub const PLOT_LIMIT: f64 = 1e12;
@@ -173,12 +173,12 @@ fn draw_panel<DB: DrawingBackend>(
             } else {
                 chart.draw_series(LineSeries::new(seg.iter().copied(), style))?
             };
-            if !labelled {
+            if !labelled && !line.label.is_empty() {
                 legend(anno, line, style);
                 labelled = true;
             }
         }
-        if !labelled {
+        if !labelled && !line.label.is_empty() {
             // Keep the legend entry of a curve without any point.
             let anno = chart.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?;
             legend(anno, line, style);
@@ -191,7 +191,7 @@ fn draw_panel<DB: DrawingBackend>(
             .label(marker.label.as_str())
             .legend(move |(x, y)| DashedPathElement::new([(x, y), (x + 24, y)], 4, 4, style));
     }
-    if !panel.lines.is_empty() || !panel.markers.is_empty() {
+    if panel.lines.iter().any(|l| !l.label.is_empty()) || !panel.markers.is_empty() {
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
@@ -411,11 +411,89 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
     ]
 }
 
+/// The graph sequence: team agreement inside the components of σ(t), λ₂(t), and one row per
+/// edge drawn where the edge is present.
+fn topology_figure(input: &ReportInput, index: &Indexed) -> Figure {
+    let ticks: Vec<(u64, f64)> =
+        index.per_robot.first().map(|m| m.iter().map(|(k, r)| (*k, r.t)).collect()).unwrap_or_default();
+    let mut agreement = Vec::new();
+    let mut lambda2 = Vec::new();
+    let mut edges: BTreeMap<(usize, usize), Vec<(f64, Option<f64>)>> = BTreeMap::new();
+    if let Some(schedule) = input.schedule {
+        for seg in schedule.segments() {
+            for e in seg.graph.edges() {
+                edges.entry(e).or_default();
+            }
+        }
+        let rows: Vec<usize> = (0..edges.len()).collect();
+        let keys: Vec<(usize, usize)> = edges.keys().copied().collect();
+        for &(k, t) in &ticks {
+            let Some(seg) = schedule.at(k) else { continue };
+            lambda2.push((t, Some(seg.graph.lambda2())));
+            let value = super::topology::rows_at(index, k)
+                .and_then(|rows| super::topology::component_consensus(&seg.graph, input.robots, &rows));
+            agreement.push((t, value));
+            for (row, key) in rows.iter().zip(&keys) {
+                let present = seg.graph.weight(key.0, key.1) > 0.0 || seg.graph.weight(key.1, key.0) > 0.0;
+                if let Some(points) = edges.get_mut(key) {
+                    points.push((t, present.then_some(*row as f64)));
+                }
+            }
+        }
+    }
+    let edge_lines = edges
+        .into_iter()
+        .enumerate()
+        .map(|(i, (_, points))| Line {
+            label: String::new(),
+            colour: colour(i),
+            dashed: false,
+            segments: segments(points),
+        })
+        .collect();
+    let n_edges = index.per_robot.len();
+    Figure {
+        name: "topology",
+        size: (1000, 1100),
+        panels: vec![
+            Panel {
+                caption: "Agreement under σ(t): truth consensus error inside each component (RMS over robots)"
+                    .into(),
+                y_desc: "consensus error (m)".into(),
+                lines: vec![Line {
+                    label: "within components".into(),
+                    colour: RGBColor(0, 0, 0),
+                    dashed: false,
+                    segments: segments(agreement),
+                }],
+                markers: vec![],
+            },
+            Panel {
+                caption: "Algebraic connectivity λ₂ of the graph in force (0: disconnected)".into(),
+                y_desc: "λ₂".into(),
+                lines: vec![Line {
+                    label: "λ₂(σ(t))".into(),
+                    colour: colour(0),
+                    dashed: false,
+                    segments: segments(lambda2),
+                }],
+                markers: vec![],
+            },
+            Panel {
+                caption: format!("Graph sequence: one row per edge that ever appears ({n_edges} robots)"),
+                y_desc: "edge".into(),
+                lines: edge_lines,
+                markers: vec![],
+            },
+        ],
+    }
+}
+
 /// Writes every figure of [`FIGURES`] into `dir` (which must exist), PNG then SVG.
 pub(super) fn write_all(dir: &Path, input: &ReportInput) -> anyhow::Result<()> {
     ensure_font()?;
     let index = Indexed::new(input.robots, input.rows);
-    for figure in figures(input, &index) {
+    for figure in figures(input, &index).into_iter().chain([topology_figure(input, &index)]) {
         debug_assert!(FIGURES.contains(&figure.name));
         write_figure(dir, &figure)?;
     }

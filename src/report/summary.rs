@@ -42,6 +42,9 @@ pub struct Summary {
     pub per_robot: Vec<RobotSummary>,
     /// Formation metrics: each robot against the reference, and the team's consensus error.
     pub formation: FormationReport,
+    /// The communication graph σ(t) and whether the agents followed it; null without one.
+    #[serde(default)]
+    pub topology: Option<super::topology::TopologySummary>,
     /// The launcher's run statistics, copied unchanged.
     pub run: serde_json::Value,
 }
@@ -546,6 +549,7 @@ pub(super) fn summarize(input: &ReportInput) -> Summary {
             consensus: consensus_summary(input.robots, &index, t_start_s),
         },
         per_robot,
+        topology: super::topology::summarize(input.schedule, input.robots, &index),
         run: input.run.clone(),
     }
 }

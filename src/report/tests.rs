@@ -44,6 +44,7 @@ fn row(robot: &str, tick: u64) -> LogRow {
         rc_yaw: 0,
         neighbours_used: 1,
         neighbours_stale: 0,
+        topology_tick: None,
         iter_us: 20.0,
         true_x: None,
         true_y: None,
@@ -124,6 +125,7 @@ fn input<'a>(robots: &'a [RobotInfo], rows: &'a [LogRow]) -> ReportInput<'a> {
         robots,
         rows,
         rms_from_s: 10.0,
+        schedule: None,
         run: json!({"wall_s": 12.5, "dropped_messages": 0, "exit": {"sim": 0, "r1": 0}}),
     }
 }

@@ -70,7 +70,7 @@ pub async fn execute(
         .with_context(|| format!("cannot copy the config into {}", out.display()))?;
 
     let listen = process::resolve_listen(&exp.network.listen)?;
-    let session = bus::open_router(&listen).await?;
+    let session = bus::open_router(&listen, exp.network.lease_ms).await?;
     let connect = if exp.network.connect.is_empty() {
         vec![listen.clone()]
     } else {
@@ -265,6 +265,7 @@ fn gather_and_report(
         robots: &robots,
         rows: &rows,
         rms_from_s: exp.experiment.rms_from_s,
+        schedule: Some(exp.schedule()),
         run,
     };
     let summary = report::write_report(out, &input)?;

@@ -296,6 +296,7 @@ pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
             dt_s: 0.035,
             mode: advswarm_protocol::ClockMode::Lockstep,
             stop: false,
+            topology_tick: None,
         };
         let mut messages: Vec<(&str, Vec<u8>)> = vec![
             ("advswarm/paper/r1/detections", b"\xff\x00 not cbor".to_vec()),

@@ -30,6 +30,11 @@ pub struct Clock {
     pub mode: ClockMode,
     /// Set on the last message of a run: every process stops.
     pub stop: bool,
+    /// The `header.tick` of the `topology` message in force at this tick (the first tick of the
+    /// current graph of σ(t)), so that a lockstep agent knows which graph tick k uses without
+    /// waiting for a message at every tick. Absent: no topology is published.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub topology_tick: Option<u64>,
 }
 
 impl_message!(Clock, Topic::Clock);

@@ -122,6 +122,7 @@ pub fn sample_clock() -> Clock {
         dt_s: 0.02,
         mode: ClockMode::Lockstep,
         stop: false,
+        topology_tick: None,
     }
 }
 
@@ -319,14 +320,16 @@ pub fn clock() -> impl Strategy<Value = Clock> {
         ff(),
         prop_oneof![Just(ClockMode::Lockstep), Just(ClockMode::Realtime)],
         any::<bool>(),
+        proptest::option::of(any::<u64>()),
     )
-        .prop_map(|(header, tick, t_s, dt_s, mode, stop)| Clock {
+        .prop_map(|(header, tick, t_s, dt_s, mode, stop, topology_tick)| Clock {
             header,
             tick,
             t_s,
             dt_s,
             mode,
             stop,
+            topology_tick,
         })
 }
 

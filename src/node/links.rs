@@ -1,0 +1,271 @@
+//! An agent's view of its communication links: the graph of σ(t) in force (as published on
+//! `topology`), its neighbours' states, and their liveliness.
+//!
+//! Link semantics (eq. ctrl_pr's a_ij^σ(t)):
+//! - a neighbour the graph in force does not give (a_ij = 0) is ignored, whatever arrives from it;
+//! - lockstep: tick k waits for the clock of k (which names the graph's first tick), that graph,
+//!   and the state of k − 1 of every neighbour it gives — so the result is bit-identical;
+//! - realtime: the newest graph received holds; a neighbour whose newest state is older than the
+//!   timeout is treated as a_ij = 0 and counted as *slow*; one whose liveliness token is gone is
+//!   a_ij = 0 at once and counted as *gone* (it left, or the network between us failed for
+//!   longer than the Zenoh lease); a neighbour whose data come back is used again, and the
+//!   silence is recorded as a gap.
+
+use super::agent_core::NeighbourState;
+use crate::experiment::Experiment;
+use crate::topology::Graph;
+use advswarm_protocol::Topology;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// A silence in one neighbour's states longer than the timeout.
+#[derive(Debug, Clone, Serialize)]
+pub struct Gap {
+    /// The neighbour.
+    pub robot: String,
+    /// Run time of the tick at which its data came back, s.
+    pub resumed_at_s: f64,
+    /// How long no state arrived, s.
+    pub duration_s: f64,
+}
+
+/// What the links did over the run (in `agent-<robot>.stats.json`).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct LinkStats {
+    /// Realtime: neighbour-ticks with a_ij > 0 whose data were too old (slow or cut link).
+    pub slow: u64,
+    /// Realtime: neighbour-ticks with a_ij > 0 whose liveliness token was gone.
+    pub gone: u64,
+    /// Realtime: ticks run before any topology arrived (no neighbours used).
+    pub ticks_without_topology: u64,
+    /// Graphs received (distinct first ticks).
+    pub graphs_received: u64,
+    /// Per neighbour: how often its token disappeared.
+    pub left: BTreeMap<String, u64>,
+    /// Per neighbour: how often its token came back after disappearing.
+    pub returned: BTreeMap<String, u64>,
+    /// Silences longer than the timeout, in order.
+    pub gaps: Vec<Gap>,
+}
+
+#[derive(Default)]
+struct Neighbour {
+    /// Lockstep: states by tick (pruned behind the current tick).
+    by_tick: BTreeMap<u64, [f64; 2]>,
+    /// Realtime: the newest state, its tick and when it arrived.
+    latest: Option<(u64, [f64; 2], Instant)>,
+    /// Liveliness: None until its token was seen or lost.
+    alive: Option<bool>,
+}
+
+/// Why an input was not used (a [`crate::bus::DropCounts`] reason).
+pub type Reject = &'static str;
+
+/// One agent's links.
+pub struct Links {
+    me: usize,
+    names: Vec<String>,
+    /// Graphs received on `topology`, in config robot order, by first tick.
+    graphs: BTreeMap<u64, Graph>,
+    /// Lockstep: per tick, the first tick of the graph in force (None: no topology published,
+    /// the configured σ(t) applies).
+    clock_topology: BTreeMap<u64, Option<u64>>,
+    neighbours: Vec<Neighbour>,
+    timeout: Duration,
+    /// Whether each robot's state is subscribed to.
+    pub subscribed: Vec<bool>,
+    /// What happened, for the stats file.
+    pub stats: LinkStats,
+}
+
+impl Links {
+    /// Links of robot `me` of `exp`.
+    pub fn new(exp: &Experiment, me: usize) -> Links {
+        let n = exp.robots.len();
+        Links {
+            me,
+            names: exp.robots.iter().map(|r| r.name.clone()).collect(),
+            graphs: BTreeMap::new(),
+            clock_topology: BTreeMap::new(),
+            neighbours: (0..n).map(|_| Neighbour::default()).collect(),
+            timeout: Duration::from_secs_f64(exp.agent.neighbour_timeout_s),
+            subscribed: vec![false; n],
+            stats: LinkStats::default(),
+        }
+    }
+
+    /// A `topology` message: stored in config order. Returns the robots it makes neighbours that
+    /// are not subscribed to yet.
+    pub fn on_topology(&mut self, msg: &Topology) -> Result<Vec<usize>, Reject> {
+        let n = self.names.len();
+        if msg.robots.len() != n {
+            return Err("topology_mismatch");
+        }
+        let mut order = Vec::with_capacity(n);
+        for r in &msg.robots {
+            order.push(self.names.iter().position(|name| name == r.as_str()).ok_or("topology_mismatch")?);
+        }
+        let mut rows = vec![vec![0.0; n]; n];
+        for (a, &i) in order.iter().enumerate() {
+            for (b, &j) in order.iter().enumerate() {
+                rows[i][j] = msg.adjacency[a * n + b];
+            }
+        }
+        let graph = Graph::from_rows(&rows).map_err(|_| "bad_weights")?;
+        let from = msg.header.tick;
+        if self.graphs.get(&from) == Some(&graph) {
+            return Ok(Vec::new()); // the periodic repeat of a graph we have
+        }
+        let new = (0..n).filter(|&j| graph.weight(self.me, j) > 0.0 && !self.subscribed[j]).collect();
+        self.graphs.insert(from, graph);
+        self.stats.graphs_received += 1;
+        Ok(new)
+    }
+
+    /// Lockstep: the clock of tick k names the graph in force.
+    pub fn on_clock(&mut self, k: u64, topology_tick: Option<u64>) {
+        self.clock_topology.insert(k, topology_tick);
+    }
+
+    /// Liveliness of robot j changed.
+    pub fn on_alive(&mut self, j: usize, up: bool) {
+        let Some(n) = self.neighbours.get_mut(j) else { return };
+        let name = &self.names[j];
+        match (n.alive, up) {
+            (Some(true), false) => {
+                tracing::info!("neighbour {name} left (liveliness token gone)");
+                *self.stats.left.entry(name.clone()).or_default() += 1;
+            }
+            (Some(false), true) => {
+                tracing::info!("neighbour {name} is back");
+                *self.stats.returned.entry(name.clone()).or_default() += 1;
+            }
+            _ => {}
+        }
+        n.alive = Some(up);
+    }
+
+    /// Lockstep: the graph tick k uses and its first tick, or None while the clock of k (or the
+    /// graph it names) has not arrived. Without a published topology, the configured σ(t).
+    pub fn lockstep_graph<'a>(&'a self, k: u64, exp: &'a Experiment) -> Option<(Option<u64>, &'a Graph)> {
+        match self.clock_topology.get(&k)? {
+            Some(from) => self.graphs.get(from).map(|g| (Some(*from), g)),
+            None => exp.schedule().at(k).map(|s| (None, &s.graph)),
+        }
+    }
+
+    /// Realtime: the newest graph received and its first tick.
+    pub fn realtime_graph(&self) -> Option<(u64, &Graph)> {
+        self.graphs.iter().next_back().map(|(k, g)| (*k, g))
+    }
+
+    /// A neighbour's state of tick k. `next` is the agent's next tick.
+    pub fn on_state(&mut self, j: usize, k: u64, position: [f64; 2], lockstep: bool, next: u64, window: u64) -> Result<(), Reject> {
+        let n = &mut self.neighbours[j];
+        if lockstep {
+            if k + 1 < next {
+                return Err("stale_tick");
+            }
+            if k > next + window {
+                return Err("future_tick");
+            }
+            if n.by_tick.insert(k, position).is_some() {
+                return Err("duplicate_tick");
+            }
+            return Ok(());
+        }
+        if n.latest.is_some_and(|(t, _, _)| t >= k) {
+            return Err("stale_tick");
+        }
+        let now = Instant::now();
+        if let Some((_, _, at)) = n.latest {
+            let silence = now - at;
+            if silence > self.timeout {
+                self.stats.gaps.push(Gap {
+                    robot: self.names[j].clone(),
+                    resumed_at_s: f64::NAN, // filled by the next tick (see `stamp_gaps`)
+                    duration_s: silence.as_secs_f64(),
+                });
+            }
+        }
+        n.latest = Some((k, position, now));
+        Ok(())
+    }
+
+    /// Lockstep: the neighbour states tick k needs under `graph`, or the first neighbour missing.
+    pub fn lockstep_states(&self, k: u64, graph: &Graph) -> Result<Vec<NeighbourState>, usize> {
+        let mut states = Vec::new();
+        if k == 0 {
+            return Ok(states);
+        }
+        for j in 0..self.names.len() {
+            let w = graph.weight(self.me, j);
+            if w <= 0.0 {
+                continue;
+            }
+            match self.neighbours[j].by_tick.get(&(k - 1)) {
+                Some(p) => states.push(NeighbourState { index: j, weight: w, position: *p }),
+                None => return Err(j),
+            }
+        }
+        Ok(states)
+    }
+
+    /// Realtime: the usable neighbour states under `graph` and how many neighbours were not
+    /// usable (slow + gone); `t` is the tick's run time, which dates the gaps that just ended.
+    pub fn realtime_states(&mut self, graph: Option<&Graph>, t: f64) -> (Vec<NeighbourState>, u32) {
+        for g in self.stats.gaps.iter_mut().rev().take_while(|g| g.resumed_at_s.is_nan()) {
+            g.resumed_at_s = t;
+        }
+        let Some(graph) = graph else {
+            self.stats.ticks_without_topology += 1;
+            return (Vec::new(), 0);
+        };
+        let mut states = Vec::new();
+        let mut unusable = 0;
+        for j in 0..self.names.len() {
+            let w = graph.weight(self.me, j);
+            if w <= 0.0 {
+                continue;
+            }
+            let n = &self.neighbours[j];
+            if n.alive == Some(false) {
+                self.stats.gone += 1;
+                unusable += 1;
+                continue;
+            }
+            match n.latest {
+                Some((_, p, at)) if at.elapsed() <= self.timeout => {
+                    states.push(NeighbourState { index: j, weight: w, position: p })
+                }
+                _ => {
+                    self.stats.slow += 1;
+                    unusable += 1;
+                }
+            }
+        }
+        (states, unusable)
+    }
+
+    /// Lockstep: forgets what tick k no longer needs.
+    pub fn prune(&mut self, k: u64) {
+        for n in &mut self.neighbours {
+            n.by_tick = n.by_tick.split_off(&k);
+        }
+        self.clock_topology = self.clock_topology.split_off(&(k + 1));
+        // Keep the graph in force at k + 1 and every later one.
+        if let Some(Some(from)) = self.clock_topology.get(&(k + 1)) {
+            self.graphs = self.graphs.split_off(from);
+        }
+    }
+
+    /// Lockstep: whether the clock of tick k has arrived, and if it names a graph, whether that has.
+    pub fn describe_missing(&self, k: u64) -> Option<String> {
+        match self.clock_topology.get(&k) {
+            None => Some(format!("clock of tick {k}")),
+            Some(Some(from)) if !self.graphs.contains_key(from) => Some(format!("topology of tick {from}")),
+            _ => None,
+        }
+    }
+}

@@ -1,0 +1,141 @@
+//! The communication graph in the report: what σ(t) was, how connected (λ₂, components), whether
+//! each agent used the graph in force, and how far the team was from agreement inside each
+//! connected component — the measure that matters when the graph splits.
+
+use super::RobotInfo;
+use super::summary::{Indexed, consensus_errors};
+use crate::runlog::LogRow;
+use crate::topology::{Graph, Schedule};
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+/// One segment of σ(t) in `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SegmentSummary {
+    /// First tick of the graph.
+    pub from_tick: u64,
+    /// Run time of that tick (robot 1's row), s.
+    pub from_t_s: Option<f64>,
+    /// Undirected edges.
+    pub edges: usize,
+    /// Connected components.
+    pub components: usize,
+    /// Algebraic connectivity of (A + Aᵀ)/2.
+    pub lambda2: f64,
+    /// At the segment's last tick: RMS over robots of the truth consensus error measured inside
+    /// each robot's component (‖(p_i − p*_i) − mean over its component‖), m.
+    pub component_consensus_end_m: Option<f64>,
+}
+
+/// Whether one agent used the graph σ(t) gave it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FollowSummary {
+    /// Robot name.
+    pub name: String,
+    /// Ticks run on the graph in force.
+    pub on_schedule: u64,
+    /// Ticks run on another graph (realtime: a switch not received yet).
+    pub off_schedule: u64,
+    /// Ticks run with no graph at all (nothing published or received yet).
+    pub without_graph: u64,
+    /// Over the switches: the most ticks between a switch and this agent's first tick on it.
+    pub max_switch_lag_ticks: Option<u64>,
+}
+
+/// `summary.json` → `topology`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TopologySummary {
+    /// σ(t), segment by segment.
+    pub segments: Vec<SegmentSummary>,
+    /// Smallest λ₂ over the segments.
+    pub min_lambda2: f64,
+    /// Per robot, in config order.
+    pub per_robot: Vec<FollowSummary>,
+}
+
+/// Run time of each tick, from robot 1's rows.
+fn tick_time(index: &Indexed, k: u64) -> Option<f64> {
+    let rows = index.per_robot.first()?;
+    rows.range(k..).next().map(|(_, r)| r.t).filter(|t| t.is_finite())
+}
+
+/// Truth consensus errors inside the components of `graph` at one tick: one value per robot
+/// (None where a truth is missing).
+pub(super) fn component_consensus(graph: &Graph, robots: &[RobotInfo], rows: &[&LogRow]) -> Option<f64> {
+    let labels = graph.components();
+    let truth: Option<Vec<Vector2<f64>>> =
+        rows.iter().map(|r| Some(Vector2::new(r.true_x?, r.true_y?))).collect();
+    let truth = truth?;
+    let mut sum = 0.0;
+    for c in 0..=labels.iter().copied().max()? {
+        let members: Vec<usize> = (0..robots.len()).filter(|&i| labels.get(i) == Some(&c)).collect();
+        let p: Vec<Vector2<f64>> = members.iter().map(|&i| truth[i]).collect();
+        let info: Vec<RobotInfo> = members.iter().map(|&i| robots[i].clone()).collect();
+        sum += consensus_errors(&p, &info).iter().map(|e| e.norm_squared()).sum::<f64>();
+    }
+    Some((sum / robots.len().max(1) as f64).sqrt())
+}
+
+/// The rows of every robot at tick k, or None if one is missing.
+pub(super) fn rows_at<'a>(index: &Indexed<'a>, k: u64) -> Option<Vec<&'a LogRow>> {
+    index.per_robot.iter().map(|m| m.get(&k).copied()).collect()
+}
+
+/// The topology part of the summary; None without a schedule.
+pub(super) fn summarize(schedule: Option<&Schedule>, robots: &[RobotInfo], index: &Indexed) -> Option<TopologySummary> {
+    let schedule = schedule?;
+    let segs = schedule.segments();
+    let last_tick = index.per_robot.iter().filter_map(|m| m.keys().next_back()).max().copied().unwrap_or(0);
+    let mut segments = Vec::new();
+    for (s, seg) in segs.iter().enumerate() {
+        let end = segs.get(s + 1).map_or(last_tick, |n| n.from_tick.saturating_sub(1)).min(last_tick);
+        let consensus = (seg.from_tick..=end)
+            .rev()
+            .take(50)
+            .find_map(|k| rows_at(index, k).and_then(|rows| component_consensus(&seg.graph, robots, &rows)));
+        segments.push(SegmentSummary {
+            from_tick: seg.from_tick,
+            from_t_s: tick_time(index, seg.from_tick),
+            edges: seg.graph.edges().len(),
+            components: seg.graph.component_count(),
+            lambda2: seg.graph.lambda2(),
+            component_consensus_end_m: consensus.filter(|v| v.is_finite()),
+        });
+    }
+    let per_robot = robots
+        .iter()
+        .zip(&index.per_robot)
+        .map(|(info, rows)| {
+            let (mut on, mut off, mut none) = (0, 0, 0);
+            for (k, row) in rows {
+                match (row.topology_tick, schedule.at(*k)) {
+                    (None, _) => none += 1,
+                    (Some(t), Some(seg)) if t == seg.from_tick => on += 1,
+                    _ => off += 1,
+                }
+            }
+            let lag = segs
+                .iter()
+                .skip(1)
+                .filter_map(|seg| {
+                    rows.range(seg.from_tick..)
+                        .find(|(_, r)| r.topology_tick.is_some_and(|t| t >= seg.from_tick))
+                        .map(|(k, _)| k - seg.from_tick)
+                })
+                .max();
+            FollowSummary {
+                name: info.name.clone(),
+                on_schedule: on,
+                off_schedule: off,
+                without_graph: none,
+                max_switch_lag_ticks: lag,
+            }
+        })
+        .collect();
+    let min_lambda2 = segments.iter().map(|s| s.lambda2).fold(f64::INFINITY, f64::min);
+    Some(TopologySummary {
+        segments,
+        min_lambda2: if min_lambda2.is_finite() { min_lambda2 } else { 0.0 },
+        per_robot,
+    })
+}
