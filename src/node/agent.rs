@@ -351,7 +351,9 @@ impl Agent {
             return Ok(());
         }
         let k = s.header.tick;
-        match self.links.on_state(j, k, position, self.lockstep, self.next, FUTURE_WINDOW) {
+        // A neighbour still on its prior x̂_0 = 0 would pull the team toward the landmark.
+        let usable = (s.localized != Some(false)).then_some(position);
+        match self.links.on_state(j, k, usable, self.lockstep, self.next, FUTURE_WINDOW) {
             Err(reason) => self.drops.count(reason, key),
             Ok(()) if !self.lockstep => {
                 let now = super::unix_ns();
@@ -377,7 +379,10 @@ impl Agent {
             let Some((topology_tick, graph)) = self.links.lockstep_graph(k, &self.exp) else {
                 return Ok(());
             };
-            let Ok(states) = self.links.lockstep_states(k, graph) else { return Ok(()) };
+            let Ok((states, unlocalized)) = self.links.lockstep_states(k, graph) else {
+                return Ok(());
+            };
+            self.links.stats.unlocalized += unlocalized;
             let (Some(d), Some(v)) = (self.detections.remove(&k), self.vio.remove(&k)) else {
                 return Ok(());
             };

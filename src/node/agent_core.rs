@@ -231,6 +231,7 @@ impl AgentCore {
                 covariance: Covariance6(cov),
                 position_measured: accepted,
                 obs_ratio: step.obs_ratio,
+                localized: self.hold_until_fix.then_some(self.fixed),
             },
             command: Command {
                 header: header.clone(),

@@ -37,6 +37,8 @@ pub struct LinkStats {
     pub slow: u64,
     /// Realtime: neighbour-ticks with a_ij > 0 whose liveliness token was gone.
     pub gone: u64,
+    /// Neighbour-ticks with a_ij > 0 left out because the neighbour was not localized yet.
+    pub unlocalized: u64,
     /// Realtime: ticks run before any topology arrived (no neighbours used).
     pub ticks_without_topology: u64,
     /// Graphs received (distinct first ticks).
@@ -51,10 +53,11 @@ pub struct LinkStats {
 
 #[derive(Default)]
 struct Neighbour {
-    /// Lockstep: states by tick (pruned behind the current tick).
-    by_tick: BTreeMap<u64, [f64; 2]>,
+    /// Lockstep: states by tick (pruned behind the current tick); None = the neighbour is not
+    /// localized yet (its state is the prior, not used).
+    by_tick: BTreeMap<u64, Option<[f64; 2]>>,
     /// Realtime: the newest state, its tick and when it arrived.
-    latest: Option<(u64, [f64; 2], Instant)>,
+    latest: Option<(u64, Option<[f64; 2]>, Instant)>,
     /// Liveliness: None until its token was seen or lost.
     alive: Option<bool>,
 }
@@ -161,7 +164,15 @@ impl Links {
     }
 
     /// A neighbour's state of tick k. `next` is the agent's next tick.
-    pub fn on_state(&mut self, j: usize, k: u64, position: [f64; 2], lockstep: bool, next: u64, window: u64) -> Result<(), Reject> {
+    pub fn on_state(
+        &mut self,
+        j: usize,
+        k: u64,
+        position: Option<[f64; 2]>,
+        lockstep: bool,
+        next: u64,
+        window: u64,
+    ) -> Result<(), Reject> {
         let n = &mut self.neighbours[j];
         if lockstep {
             if k + 1 < next {
@@ -194,10 +205,12 @@ impl Links {
     }
 
     /// Lockstep: the neighbour states tick k needs under `graph`, or the first neighbour missing.
-    pub fn lockstep_states(&self, k: u64, graph: &Graph) -> Result<Vec<NeighbourState>, usize> {
+    /// Also returns how many were left out as not localized.
+    pub fn lockstep_states(&self, k: u64, graph: &Graph) -> Result<(Vec<NeighbourState>, u64), usize> {
         let mut states = Vec::new();
+        let mut unlocalized = 0;
         if k == 0 {
-            return Ok(states);
+            return Ok((states, 0));
         }
         for j in 0..self.names.len() {
             let w = graph.weight(self.me, j);
@@ -205,11 +218,12 @@ impl Links {
                 continue;
             }
             match self.neighbours[j].by_tick.get(&(k - 1)) {
-                Some(p) => states.push(NeighbourState { index: j, weight: w, position: *p }),
+                Some(Some(p)) => states.push(NeighbourState { index: j, weight: w, position: *p }),
+                Some(None) => unlocalized += 1,
                 None => return Err(j),
             }
         }
-        Ok(states)
+        Ok((states, unlocalized))
     }
 
     /// Realtime: the usable neighbour states under `graph` and how many neighbours were not
@@ -236,9 +250,10 @@ impl Links {
                 continue;
             }
             match n.latest {
-                Some((_, p, at)) if at.elapsed() <= self.timeout => {
+                Some((_, Some(p), at)) if at.elapsed() <= self.timeout => {
                     states.push(NeighbourState { index: j, weight: w, position: p })
                 }
+                Some((_, None, at)) if at.elapsed() <= self.timeout => self.stats.unlocalized += 1,
                 _ => {
                     self.stats.slow += 1;
                     unusable += 1;

@@ -288,6 +288,7 @@ pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
             covariance: advswarm_protocol::Covariance6::ZERO,
             position_measured: true,
             obs_ratio: 1.0,
+            localized: None,
         };
         let clock = Clock {
             header: header("r1", 0),

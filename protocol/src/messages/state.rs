@@ -96,6 +96,11 @@ pub struct State {
     pub position_measured: bool,
     /// Observability quality ratio Tr(W_AD)/Tr(W_SD) (eq:obs_quality).
     pub obs_ratio: f64,
+    /// Whether the estimate has been fixed by at least one accepted measurement: `false` while
+    /// it is still the prior x̂_0 (neighbours then leave it out of eq. ctrl_pr rather than take
+    /// the landmark for the robot's position). Absent: unknown, used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub localized: Option<bool>,
 }
 
 impl_message!(State, Topic::State);

@@ -70,6 +70,7 @@ pub fn sample_state() -> State {
         covariance: Covariance6::diagonal([1.0, 1.0, 1.0, 0.05, 0.05, 0.05]),
         position_measured: true,
         obs_ratio: 0.75,
+        localized: None,
     }
 }
 
@@ -229,6 +230,7 @@ pub fn vio() -> impl Strategy<Value = Vio> {
 pub fn state() -> impl Strategy<Value = State> {
     (any_header(), f3(), f3(), prop::collection::vec(ff(), 36), any::<bool>(), ff()).prop_map(
         |(header, position, velocity, cov, position_measured, obs_ratio)| State {
+            localized: None,
             header,
             position,
             velocity,
