@@ -81,14 +81,14 @@ pub async fn open(spec: &SessionSpec) -> anyhow::Result<Session> {
 }
 
 /// Opens the launcher's session as a Zenoh router listening on `listen`.
-pub async fn open_router(listen: &str, lease_ms: Option<u64>) -> anyhow::Result<Session> {
+pub async fn open_router(listen: &[String], lease_ms: Option<u64>) -> anyhow::Result<Session> {
     let spec = SessionSpec {
         mode: Some("router".into()),
-        listen: vec![listen.to_owned()],
+        listen: listen.to_vec(),
         lease_ms,
         ..SessionSpec::default()
     };
-    open(&spec).await.map_err(|e| anyhow::anyhow!("cannot start the Zenoh router on {listen}: {e}"))
+    open(&spec).await.map_err(|e| anyhow::anyhow!("cannot start the Zenoh router on {listen:?}: {e}"))
 }
 
 /// A publisher that encodes messages with the protocol's CBOR codec into a reused buffer.

@@ -303,6 +303,10 @@ pub struct Experiment {
     /// `[attack]`: the attacker process on the targets' perception; absent = no attacker.
     #[serde(default)]
     pub attack: Option<AttackConfig>,
+    /// `[netlab]`: run each robot's agent in its own network namespace, with the lab's routers
+    /// and real, impaired links (needs root); absent = every process on this host's loopback.
+    #[serde(default)]
+    pub netlab: Option<crate::netlab::LabSpec>,
     /// σ(t) resolved from `[topology]` (filled by [`Experiment::validate`]).
     #[serde(skip)]
     schedule: std::sync::OnceLock<Schedule>,
@@ -351,6 +355,20 @@ impl Experiment {
                 c.mode.as_deref().is_none_or(|m| matches!(m, "client" | "peer")),
                 "network.comm.mode must be \"client\" or \"peer\""
             );
+        }
+        if let Some(lab) = &self.netlab {
+            lab.validate().context("netlab")?;
+            for r in &self.robots {
+                ensure!(
+                    lab.hosts.iter().any(|h| h.name == r.name),
+                    "netlab.hosts: robot {:?} has no host",
+                    r.name
+                );
+            }
+            for h in &lab.hosts {
+                ensure!(self.robot_index(&h.name).is_some(), "netlab.hosts: no robot named {:?}", h.name);
+            }
+            ensure!(self.network.comm.is_none(), "with [netlab], leave out [network.comm]: the lab wires it");
         }
         if let Some(l) = self.network.lease_ms {
             ensure!(l >= 100, "network.lease_ms must be at least 100");

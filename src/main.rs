@@ -2,11 +2,13 @@
 //!
 //! Subcommands: `reproduce` regenerates the paper's tables; `run` runs an experiment end to end (launcher + Zenoh router, simulator and one
 //! agent process per robot); `sim` and `agent` are those processes; `replay` runs the estimator
-//! over a recorded trace (JSON lines).
+//! over a recorded trace (JSON lines); `router` is a Zenoh router for deployments across hosts;
+//! `netlab` and `delay-proxy` build network-namespace labs (src/netlab/).
 
 mod bus;
 mod config;
 mod experiment;
+mod netlab;
 mod node;
 mod replay;
 mod report;
@@ -44,6 +46,11 @@ enum Command {
     Sim(node::NodeArgs),
     /// The attacker process of a run with an [attack] section (started by `advswarm run`).
     Attacker(node::NodeArgs),
+    /// Forward TCP connections with a fixed delay plus jitter (the network lab's links).
+    DelayProxy(netlab::cli::DelayProxyArgs),
+    /// Network lab (root): `up SPEC.toml` builds namespaces for routers and robots, `down`
+    /// removes one, `cleanup` removes those whose owner died.
+    Netlab(netlab::cli::NetlabArgs),
     /// One robot's agent process of a run (started by `advswarm run`).
     Agent {
         /// The robot this agent flies (a name from the experiment's [[robots]]).
@@ -84,6 +91,8 @@ fn main() -> ExitCode {
         Command::Sim(args) => run_node("sim", node::sim::run(&args)),
         Command::Attacker(args) => run_node("attacker", node::attacker::run(&args)),
         Command::Agent { robot, node } => run_node("agent", node::agent::run(&node, &robot)),
+        Command::DelayProxy(args) => netlab::cli::delay_proxy(&args),
+        Command::Netlab(args) => netlab::cli::netlab(&args),
     };
     match result {
         Ok(code) => code,

@@ -3,6 +3,7 @@
 //! binary, shows progress, and when they are done joins their logs into `log.csv` and writes
 //! `summary.json`, `report.md` and the plots.
 
+mod lab;
 mod process;
 
 use crate::bus::{self, Inbound};
@@ -70,7 +71,25 @@ pub async fn execute(
         .with_context(|| format!("cannot copy the config into {}", out.display()))?;
 
     let listen = process::resolve_listen(&exp.network.listen)?;
-    let session = bus::open_router(&listen, exp.network.lease_ms).await?;
+    // With [netlab]: namespaces, veths and the lab's routers first; the agents reach this
+    // router over a Unix socket, which crosses namespaces.
+    let mut lab = match &exp.netlab {
+        Some(spec) => Some(lab::LabRun::start(spec, &exp, &out)?),
+        None => None,
+    };
+    let mut endpoints = vec![listen.clone()];
+    if let Some(l) = &lab {
+        endpoints.push(format!("unixsock-stream/{}", l.world_socket.display()));
+    }
+    let session = match bus::open_router(&endpoints, exp.network.lease_ms).await {
+        Ok(s) => s,
+        Err(e) => {
+            if let Some(l) = lab.take() {
+                l.stop().await;
+            }
+            return Err(e);
+        }
+    };
     let connect = if exp.network.connect.is_empty() {
         vec![listen.clone()]
     } else {
@@ -93,20 +112,16 @@ pub async fn execute(
     }
     let common = process::CommonArgs { config: config.clone(), seed, out: out.clone(), connect };
     let mut children = Vec::new();
-    for robot in &exp.robots {
-        children.push(Child::spawn(Role::Agent(robot.name.clone()), &common)?);
-    }
-    if !exp.attack_targets().is_empty() {
-        children.push(Child::spawn(Role::Attacker, &common)?);
-    }
-    children.push(Child::spawn(Role::Sim, &common)?);
-    // Which pid is which, for whoever watches the run (tests kill an agent by it).
-    let pids: Vec<_> = children.iter().map(Child::status_json).collect();
-    std::fs::write(out.join("processes.json"), serde_json::to_vec_pretty(&pids)?)
-        .with_context(|| format!("cannot write {}/processes.json", out.display()))?;
-
-    let outcome = supervise(&exp, &mut children, &mut clock_rx, verbose).await;
+    let spawned = spawn_children(&exp, &common, lab.as_mut(), &mut children, &out);
+    let outcome = match spawned {
+        Ok(()) => supervise(&exp, &mut children, &mut clock_rx, lab.as_mut(), verbose).await,
+        Err(e) => Err(e),
+    };
     process::stop_all(&mut children).await;
+    let netlab = match lab {
+        Some(l) => l.stop().await,
+        None => serde_json::Value::Null,
+    };
     if let Err(e) = session.close().await {
         tracing::warn!("closing the router session: {e}");
     }
@@ -116,6 +131,7 @@ pub async fn execute(
         "outcome": outcome.as_ref().map(|_| "completed".to_owned()).unwrap_or_else(|e| format!("{e:#}")),
         "processes": children.iter().map(Child::status_json).collect::<Vec<_>>(),
         "stats": process::collect_stats(&out),
+        "netlab": netlab,
     });
     let summary = gather_and_report(&exp, &out, seed, config_path, run_stats)?;
     if verbose {
@@ -131,10 +147,52 @@ pub async fn execute(
     Ok(Executed { completed: outcome.is_ok(), wall_s })
 }
 
+/// Spawns the agents (in their lab namespaces with [netlab]), the attacker and the simulator,
+/// and writes `processes.json` (which pid is which, for whoever watches the run).
+fn spawn_children(
+    exp: &Experiment,
+    common: &process::CommonArgs,
+    mut lab: Option<&mut lab::LabRun>,
+    children: &mut Vec<Child>,
+    out: &Path,
+) -> anyhow::Result<()> {
+    if let Some(l) = lab.as_deref_mut() {
+        l.follow(exp, 0, 0.0)?; // the links of the graph at tick 0
+    }
+    for robot in &exp.robots {
+        let role = Role::Agent(robot.name.clone());
+        children.push(match lab.as_deref() {
+            Some(l) => {
+                let ns = l.netns(&robot.name);
+                Child::spawn_in(role, common, ns.as_deref(), &l.agent_args(&robot.name)?)?
+            }
+            None => Child::spawn(role, common)?,
+        });
+    }
+    if !exp.attack_targets().is_empty() {
+        children.push(Child::spawn(Role::Attacker, common)?);
+    }
+    children.push(Child::spawn(Role::Sim, common)?);
+    let mut pids: Vec<_> = children.iter().map(Child::status_json).collect();
+    if let Some(l) = lab.as_deref() {
+        pids.extend(l.children.iter().map(Child::status_json));
+    }
+    std::fs::write(out.join("processes.json"), serde_json::to_vec_pretty(&pids)?)
+        .with_context(|| format!("cannot write {}/processes.json", out.display()))
+}
+
 /// Removes the files an earlier run left in `out` (only ours), so no stale log is merged.
 fn prepare_out_dir(out: &Path, exp: &Experiment) -> anyhow::Result<()> {
     std::fs::create_dir_all(out.join("logs"))
         .with_context(|| format!("cannot create {}", out.display()))?;
+    // Process logs are appended to (a restarted lab router keeps its history): start empty.
+    if let Ok(entries) = std::fs::read_dir(out.join("logs")) {
+        for e in entries.flatten() {
+            if e.path().extension().is_some_and(|x| x == "log") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
     let mut stale = vec![
         "truth.csv".to_owned(),
         "log.csv".into(),
@@ -164,6 +222,7 @@ async fn supervise(
     exp: &Experiment,
     children: &mut [Child],
     clock_rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
+    mut lab: Option<&mut lab::LabRun>,
     verbose: bool,
 ) -> anyhow::Result<()> {
     let ticks = exp.experiment.ticks;
@@ -177,11 +236,16 @@ async fn supervise(
                 if let Some(m) = msg
                     && let Ok(c) = advswarm_protocol::decode::<Clock>(&m.payload)
                     && !c.stop
-                    && c.tick + 1 >= next_report
-                    && verbose
                 {
-                    eprintln!("  tick {}/{ticks} (t = {:.2} s)", c.tick + 1, c.t_s);
-                    next_report = (c.tick + 1) / step * step + step;
+                    if let Some(l) = lab.as_deref_mut() {
+                        // The real links follow σ(t); faults are injected on the run's clock.
+                        l.follow(exp, c.tick, c.t_s)?;
+                        l.faults(c.t_s)?;
+                    }
+                    if c.tick + 1 >= next_report && verbose {
+                        eprintln!("  tick {}/{ticks} (t = {:.2} s)", c.tick + 1, c.t_s);
+                        next_report = (c.tick + 1) / step * step + step;
+                    }
                 }
             }
             _ = &mut signal => anyhow::bail!("interrupted"),
@@ -194,7 +258,7 @@ async fn supervise(
                     (Role::Sim, false, _) => {
                         sim_done_at.get_or_insert_with(Instant::now);
                     }
-                    (Role::Agent(_) | Role::Attacker, false, _) => {}
+                    (Role::Agent(_) | Role::Attacker | Role::Router(_) | Role::Proxy(_), false, _) => {}
                     (Role::Attacker, true, ClockKind::Realtime) if !child.reported => {
                         eprintln!("{}", child.death_report(status));
                         child.reported = true;
@@ -207,6 +271,14 @@ async fn supervise(
                     (Role::Agent(_), true, ClockKind::Realtime) => {}
                     (_, true, _) => anyhow::bail!("{}", child.death_report(status)),
                 }
+            }
+        }
+        if let Some(l) = lab.as_deref_mut()
+            && let Some(report) = l.unexpected_death()
+        {
+            match exp.experiment.clock {
+                ClockKind::Lockstep => anyhow::bail!("{report}"),
+                ClockKind::Realtime => eprintln!("{report}"),
             }
         }
         let running_agents =

@@ -20,6 +20,10 @@ pub enum Role {
     Agent(String),
     /// The tamper node.
     Attacker,
+    /// A Zenoh router of the network lab (`advswarm router` in a router namespace).
+    Router(String),
+    /// A delaying proxy in front of a lab router.
+    Proxy(String),
 }
 
 impl Role {
@@ -28,6 +32,8 @@ impl Role {
             Role::Sim => "sim".into(),
             Role::Agent(robot) => format!("agent-{robot}"),
             Role::Attacker => "attacker".into(),
+            Role::Router(name) => format!("router-{name}"),
+            Role::Proxy(name) => format!("proxy-{name}"),
         }
     }
 }
@@ -53,17 +59,35 @@ pub struct Child {
     status: Option<ExitStatus>,
     /// Whether its death was already reported.
     pub reported: bool,
+    /// Killed by [`Child::kill_now`] (an injected fault), not dead on its own.
+    killed: bool,
 }
 
 impl Child {
     /// Spawns `advswarm sim …` or `advswarm agent --robot R …`, stdout and stderr to
     /// `<out>/logs/<name>.log`.
     pub fn spawn(role: Role, common: &CommonArgs) -> anyhow::Result<Self> {
+        Self::spawn_in(role, common, None, &[])
+    }
+
+    /// As [`Child::spawn`], inside the network namespace `netns` when given, with `extra`
+    /// arguments after the common ones.
+    pub fn spawn_in(
+        role: Role,
+        common: &CommonArgs,
+        netns: Option<&str>,
+        extra: &[String],
+    ) -> anyhow::Result<Self> {
         let exe = std::env::current_exe().context("cannot find the advswarm executable")?;
-        let log = common.out.join("logs").join(format!("{}.log", role.name()));
-        let file =
-            File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
-        let mut cmd = Command::new(exe);
+        let mut cmd = match netns {
+            Some(ns) => {
+                // `ip netns exec` execs the program: the pid we hold is the agent's own.
+                let mut c = Command::new("ip");
+                c.args(["netns", "exec", ns]).arg(exe);
+                c
+            }
+            None => Command::new(exe),
+        };
         match &role {
             Role::Sim => {
                 cmd.arg("sim");
@@ -74,6 +98,7 @@ impl Child {
             Role::Attacker => {
                 cmd.arg("attacker");
             }
+            Role::Router(_) | Role::Proxy(_) => anyhow::bail!("use Child::spawn_command for {}", role.name()),
         }
         cmd.arg("--config")
             .arg(&common.config)
@@ -84,12 +109,22 @@ impl Child {
         for endpoint in &common.connect {
             cmd.arg("--connect").arg(endpoint);
         }
+        cmd.args(extra);
+        Self::spawn_command(role, cmd, &common.out)
+    }
+
+    /// Spawns a prepared command as `role`, stdout and stderr to `<out>/logs/<name>.log`.
+    pub fn spawn_command(role: Role, mut cmd: Command, out: &Path) -> anyhow::Result<Self> {
+        let log = out.join("logs").join(format!("{}.log", role.name()));
+        let file =
+            File::options().create(true).append(true).open(&log)
+                .with_context(|| format!("cannot create {}", log.display()))?;
         cmd.stdin(Stdio::null()).stdout(file.try_clone()?).stderr(file);
         if std::env::var_os("RUST_LOG").is_none() {
             cmd.env("RUST_LOG", "warn");
         }
         let child = cmd.spawn().with_context(|| format!("cannot start {}", role.name()))?;
-        Ok(Self { role, child, log, status: None, reported: false })
+        Ok(Self { role, child, log, status: None, reported: false, killed: false })
     }
 
     /// The exit status once the child has exited (non-blocking).
@@ -101,6 +136,20 @@ impl Child {
                 .with_context(|| format!("waiting for {}", self.role.name()))?;
         }
         Ok(self.status)
+    }
+
+    /// SIGKILL now (an injected fault) and reap it.
+    pub fn kill_now(&mut self) {
+        self.killed = true;
+        let _ = self.child.kill();
+        if let Ok(s) = self.child.wait() {
+            self.status = Some(s);
+        }
+    }
+
+    /// Whether [`Child::kill_now`] ended it.
+    pub fn killed_on_purpose(&self) -> bool {
+        self.killed
     }
 
     /// Whether it is still running.
