@@ -42,7 +42,11 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
             let mut cfg = zenoh::Config::default();
             let mode = spec.mode.as_deref().unwrap_or("client");
             set(&mut cfg, "scouting/multicast/enabled", "false")?;
-            set(&mut cfg, "scouting/gossip/enabled", if mode == "client" { "false" } else { "true" })?;
+            set(
+                &mut cfg,
+                "scouting/gossip/enabled",
+                if mode == "client" { "false" } else { "true" },
+            )?;
             if mode == "peer" && spec.listen.is_empty() {
                 // Peers talk to each other directly: each listens on an ephemeral loopback port
                 // (not the default any-address).
@@ -75,7 +79,10 @@ pub async fn open(spec: &SessionSpec) -> anyhow::Result<Session> {
             spec.mode.as_deref().unwrap_or("from the config file"),
             spec.connect,
             spec.listen,
-            spec.zenoh_config.as_ref().map(|p| format!(", file {}", p.display())).unwrap_or_default()
+            spec.zenoh_config
+                .as_ref()
+                .map(|p| format!(", file {}", p.display()))
+                .unwrap_or_default()
         )
     })
 }
@@ -88,7 +95,9 @@ pub async fn open_router(listen: &[String], lease_ms: Option<u64>) -> anyhow::Re
         lease_ms,
         ..SessionSpec::default()
     };
-    open(&spec).await.map_err(|e| anyhow::anyhow!("cannot start the Zenoh router on {listen:?}: {e}"))
+    open(&spec)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot start the Zenoh router on {listen:?}: {e}"))
 }
 
 /// A publisher that encodes messages with the protocol's CBOR codec into a reused buffer.

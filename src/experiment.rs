@@ -2,13 +2,13 @@
 //! agent, so that all processes of a run agree on robots, topology, clock and parameters.
 //! Every section and field is documented in configs/paper/exp01.toml; unknown fields are errors.
 
+use crate::topology::{Generator, Graph, Schedule, Segment};
 use advswarm_agent::coordination::{
     AltitudePidConfig, ConsensusGains, ReferenceVelocity, TelloRcConfig, TiltSaturation,
 };
 use advswarm_agent::estimator::EstimatorConfig;
 use advswarm_attacker::AttackConfig;
 use advswarm_protocol::{RobotId, SwarmName};
-use crate::topology::{Generator, Graph, Schedule, Segment};
 use advswarm_sim::WorldConfig;
 use anyhow::{Context, bail, ensure};
 use serde::{Deserialize, Serialize};
@@ -366,9 +366,16 @@ impl Experiment {
                 );
             }
             for h in &lab.hosts {
-                ensure!(self.robot_index(&h.name).is_some(), "netlab.hosts: no robot named {:?}", h.name);
+                ensure!(
+                    self.robot_index(&h.name).is_some(),
+                    "netlab.hosts: no robot named {:?}",
+                    h.name
+                );
             }
-            ensure!(self.network.comm.is_none(), "with [netlab], leave out [network.comm]: the lab wires it");
+            ensure!(
+                self.network.comm.is_none(),
+                "with [netlab], leave out [network.comm]: the lab wires it"
+            );
         }
         if let Some(l) = self.network.lease_ms {
             ensure!(l >= 100, "network.lease_ms must be at least 100");
@@ -440,16 +447,17 @@ impl Experiment {
     /// ticks, random switching becomes its graph sequence.
     pub fn resolve_schedule(&self) -> anyhow::Result<Schedule> {
         let n = self.robots.len();
-        let graph = |adjacency: &Vec<Vec<f64>>, generator: Option<Generator>, hub, weight| {
-            match (adjacency.is_empty(), generator) {
-                (false, Some(_)) => bail!("give either adjacency or generator, not both"),
-                (false, None) => {
-                    ensure!(adjacency.len() == n, "{} adjacency rows for {n} robots", adjacency.len());
-                    Graph::from_rows(adjacency)
-                }
-                (true, Some(g)) => Graph::generate(g, n, hub, weight),
-                (true, None) => Ok(Graph::complete(n)),
+        let graph = |adjacency: &Vec<Vec<f64>>, generator: Option<Generator>, hub, weight| match (
+            adjacency.is_empty(),
+            generator,
+        ) {
+            (false, Some(_)) => bail!("give either adjacency or generator, not both"),
+            (false, None) => {
+                ensure!(adjacency.len() == n, "{} adjacency rows for {n} robots", adjacency.len());
+                Graph::from_rows(adjacency)
             }
+            (true, Some(g)) => Graph::generate(g, n, hub, weight),
+            (true, None) => Ok(Graph::complete(n)),
         };
         let t = &self.topology;
         let tick_s = self.tick_s();

@@ -43,7 +43,10 @@ impl Graph {
         for (i, row) in rows.iter().enumerate() {
             ensure!(row.len() == n, "row {i} has {} entries for {n} robots", row.len());
             for (j, &w) in row.iter().enumerate() {
-                ensure!(w.is_finite() && w >= 0.0, "a[{i}][{j}] = {w}: weights must be finite and >= 0");
+                ensure!(
+                    w.is_finite() && w >= 0.0,
+                    "a[{i}][{j}] = {w}: weights must be finite and >= 0"
+                );
                 a.push(if i == j { 0.0 } else { w });
             }
         }
@@ -150,7 +153,9 @@ impl Graph {
             label[start] = next;
             while let Some(i) = stack.pop() {
                 for j in 0..self.n {
-                    if label[j] == usize::MAX && (self.weight(i, j) > 0.0 || self.weight(j, i) > 0.0) {
+                    if label[j] == usize::MAX
+                        && (self.weight(i, j) > 0.0 || self.weight(j, i) > 0.0)
+                    {
                         label[j] = next;
                         stack.push(j);
                     }

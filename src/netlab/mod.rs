@@ -539,7 +539,8 @@ pub fn cleanup_stale() -> anyhow::Result<Vec<String>> {
 /// Removes a lab by tag, whoever owns it (`advswarm netlab down`). Returns the namespaces
 /// removed; an unknown tag is an error.
 pub fn remove(tag: &str) -> anyhow::Result<Vec<String>> {
-    let marker = ns::read_marker(tag)?
-        .with_context(|| format!("no lab with tag {tag:?} (no {})", ns::marker_path(tag).display()))?;
+    let marker = ns::read_marker(tag)?.with_context(|| {
+        format!("no lab with tag {tag:?} (no {})", ns::marker_path(tag).display())
+    })?;
     ns::remove_lab(tag, &marker)
 }

@@ -56,8 +56,9 @@ pub async fn run_delay_proxy(
     seed: u64,
     stop: impl Future<Output = ()>,
 ) -> anyhow::Result<Arc<ProxyStats>> {
-    let listener =
-        TcpListener::bind(listen).await.with_context(|| format!("delay proxy: cannot bind {listen}"))?;
+    let listener = TcpListener::bind(listen)
+        .await
+        .with_context(|| format!("delay proxy: cannot bind {listen}"))?;
     let stats = Arc::new(ProxyStats::default());
     serve(listener, upstream, DelayConfig { delay, jitter, seed }, stats.clone(), stop).await;
     Ok(stats)

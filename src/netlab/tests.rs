@@ -33,20 +33,22 @@ fn spec(routers: &[(&str, &[&str])], hosts: &[(&str, &str)]) -> LabSpec {
         delay_ms: 0.0,
         jitter_ms: 0.0,
         follow_topology: true,
+        faults: Vec::new(),
     }
 }
 
 /// Two sites: r1 with a1, a2 and r2 with b1, b2. Links: 0 r1-r2, 1 a1, 2 a2, 3 b1, 4 b2.
 fn two_sites() -> LabSpec {
-    spec(
-        &[("r1", &["r2"]), ("r2", &[])],
-        &[("a1", "r1"), ("a2", "r1"), ("b1", "r2"), ("b2", "r2")],
-    )
+    spec(&[("r1", &["r2"]), ("r2", &[])], &[("a1", "r1"), ("a2", "r1"), ("b1", "r2"), ("b2", "r2")])
 }
 
 fn lab_namespaces(tag: &str) -> Vec<String> {
     let prefix = format!("{tag}-");
-    ns::list_netns().expect("ip netns list").into_iter().filter(|n| n.starts_with(&prefix)).collect()
+    ns::list_netns()
+        .expect("ip netns list")
+        .into_iter()
+        .filter(|n| n.starts_with(&prefix))
+        .collect()
 }
 
 #[test]
@@ -180,9 +182,12 @@ fn echo_across_routers_and_partitions() {
     echo_from(&a1, b1).expect("a1 -> b1 through r1 and r2");
     echo_from(&a1, a2).expect("a1 -> a2 through r1");
     // Routers are reachable too (a host's summary route, a router's per-link routes).
-    let r2 = lab.router_ip("r2", "b2").expect("r2");
-    let ping = lab.command("a1", Path::new("ping")).args(["-c1", "-W2", &r2.to_string()]).output();
-    assert!(ping.expect("ping runs").status.success(), "a1 pings r2 at {r2}");
+    // Nothing listens there: a refusal (RST) proves the path, a timeout or unreachable not.
+    let r2 = SocketAddr::from((lab.router_ip("r2", "b2").expect("r2"), 7999));
+    let refused = ns::in_netns(&a1, || TcpStream::connect_timeout(&r2, Duration::from_secs(1)))
+        .expect("netns")
+        .expect_err("nothing listens on r2");
+    assert_eq!(refused.kind(), std::io::ErrorKind::ConnectionRefused, "a1 -> r2 at {r2}");
 
     lab.set_link(0, false).expect("r1-r2 down");
     lab.set_link(0, false).expect("down twice is fine");
@@ -239,6 +244,7 @@ fn loss_drops_about_the_set_share() {
     }
     reader.join().expect("reader");
     let share = *received.lock().expect("counter") as f64 / N as f64;
+    eprintln!("loss 30 %: delivered {share:.3} of {N} datagrams");
     // One link crossed, 70 % expected; binomial sd ≈ 1 %.
     assert!((0.62..0.78).contains(&share), "delivered {share:.3}, expected about 0.70");
     drop(lab);
@@ -317,13 +323,22 @@ fn cleanup_stale_removes_labs_of_dead_owners_only() {
     let kept_tag = Lab::new_tag();
     let kept = Lab::build(&spec(&[("r", &[])], &[]), &kept_tag).expect("build");
     let names = |t: &str| vec![format!("{t}-r"), format!("{t}-h")];
-    let orphan = |t: &str, keep| ns::Marker { pid: dead, start_time: 1, keep, namespaces: names(t) };
+    let orphan =
+        |t: &str, keep| ns::Marker { pid: dead, start_time: 1, keep, namespaces: names(t) };
     ns::write_marker(&tag, &orphan(&tag, false)).expect("marker");
     ns::write_marker(&kept_tag, &orphan(&kept_tag, true)).expect("marker");
+    // Other tests' labs are owned by this live process and must survive. (Labs of other
+    // processes on this machine may go too, if their owner is dead: that is cleanup's job.)
+    let live: Vec<String> = ns::marker_tags()
+        .into_iter()
+        .filter(|t| ns::read_marker(t).ok().flatten().is_some_and(|m| m.pid == std::process::id()))
+        .collect();
     let removed = cleanup_stale().expect("cleanup");
-    // Other tests' labs are owned by this live process and must survive.
-    assert!(removed.iter().all(|n| n.starts_with(&format!("{tag}-"))), "{removed:?}");
-    assert_eq!(removed.len(), 2, "{removed:?}");
+    let mine: Vec<&String> = removed.iter().filter(|n| n.starts_with(&format!("{tag}-"))).collect();
+    assert_eq!(mine, names(&tag).iter().collect::<Vec<_>>(), "{removed:?}");
+    for t in live {
+        assert!(!removed.iter().any(|n| n.starts_with(&format!("{t}-"))), "{t}: {removed:?}");
+    }
     assert!(lab_namespaces(&tag).is_empty());
     assert!(!ns::marker_path(&tag).exists());
     assert_eq!(lab_namespaces(&kept_tag).len(), 1, "a kept lab stays");
@@ -442,4 +457,31 @@ async fn proxy_survives_a_dead_upstream() {
     }
     assert_eq!(stats.failed_connects.load(Ordering::Relaxed), 2);
     let _ = stop.send(());
+}
+
+#[test]
+fn an_experiment_file_takes_a_netlab_section() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper/exp01.toml");
+    let base = std::fs::read_to_string(&path).expect("exp01.toml");
+    let exp: crate::experiment::Experiment = toml::from_str(&base).expect("parses");
+    let hosts: Vec<String> = exp
+        .robots
+        .iter()
+        .map(|r| format!("{{ name = \"{}\", router = \"hub\" }}", r.name))
+        .collect();
+    let with = |hosts: &str| {
+        let text =
+            format!("{base}\n[netlab]\nrouters = [{{ name = \"hub\" }}]\nhosts = [{hosts}]\n");
+        let exp: crate::experiment::Experiment = toml::from_str(&text).expect("parses");
+        exp.validate().map(|()| exp)
+    };
+    let exp = with(&hosts.join(", ")).expect("valid");
+    assert_eq!(exp.netlab.map(|l| l.hosts.len()), Some(hosts.len()));
+    let stranger = with(&format!("{}, {{ name = \"zz\", router = \"hub\" }}", hosts.join(", ")))
+        .expect_err("zz is no robot");
+    // And every robot needs a host.
+    let missing = with("{ name = \"r1\", router = \"hub\" }").expect_err("r2 has no host");
+    assert!(format!("{missing:#}").contains("\"r2\" has no host"), "{missing:#}");
+    assert!(format!("{stranger:#}").contains("\"zz\""));
+    assert!(LabSpec::from_toml(&base).is_err(), "no [netlab] in exp01");
 }

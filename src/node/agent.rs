@@ -65,6 +65,8 @@ struct Agent {
     telemetry_out: Outlet,
     /// Encoded state and cmd of the last tick, resent when the simulator repeats that tick.
     last_sent: Option<(u64, Vec<u8>, Vec<u8>)>,
+    /// The state before that: a neighbour stuck one tick behind needs it, not the last one.
+    prev_state: Option<Vec<u8>>,
     ticks_done: u64,
     stop: bool,
     /// Realtime: neighbour state latency, publish to receipt, µs.
@@ -140,6 +142,7 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         cmd_out: Outlet::declare(&session, outlet(Topic::Cmd)?).await?,
         telemetry_out: Outlet::declare(&session, outlet(Topic::Telemetry)?).await?,
         last_sent: None,
+        prev_state: None,
         ticks_done: 0,
         stop: false,
         latency_us: Vec::new(),
@@ -157,21 +160,34 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
     // The token goes up after the subscriptions, so the simulator starts only when this agent
     // can hear tick 0.
     let alive = bus::key(format!("{base}/alive"))?;
-    let token = session
-        .liveliness()
-        .declare_token(alive.clone())
-        .await
-        .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
-    // The neighbours watch the token on the communication network.
+    // On a separate communication network the neighbours watch the token there. Our state
+    // subscriptions went out before it, so a neighbour that sees it has them too (Zenoh keeps
+    // declarations in order along a route); once we see every neighbour's, the paths both ways
+    // are set up, and only then does the main token tell the simulator to start — otherwise
+    // tick 0's states could cross two routers before the subscriptions did and be lost.
     let comm_token = match args.comm_spec(&agent.exp) {
-        Some(_) => Some(
-            comm.liveliness()
-                .declare_token(alive)
+        Some(_) => {
+            let token = comm
+                .liveliness()
+                .declare_token(alive.clone())
                 .await
-                .map_err(|e| anyhow::anyhow!("liveliness token (comm): {e}"))?,
-        ),
+                .map_err(|e| anyhow::anyhow!("liveliness token (comm): {e}"))?;
+            let neighbours: Vec<String> = agent
+                .exp
+                .ever_neighbours(index)
+                .into_iter()
+                .map(|j| agent.exp.robots[j].name.clone())
+                .collect();
+            super::wait_for_tokens(&comm, &swarm, &neighbours, Duration::from_secs(30)).await;
+            Some(token)
+        }
         None => None,
     };
+    let token = session
+        .liveliness()
+        .declare_token(alive)
+        .await
+        .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
 
     let stall = Duration::from_secs_f64(agent.exp.agent.stall_timeout_s);
     let mut last_progress = Instant::now();
@@ -459,6 +475,7 @@ impl Agent {
         self.state_out.send(&out.state).await?;
         self.telemetry_out.send(&out.telemetry).await?;
         self.cmd_out.send(&out.command).await?;
+        self.prev_state = self.last_sent.take().map(|(_, state, _)| state);
         self.last_sent =
             Some((k, self.state_out.last_bytes().to_vec(), self.cmd_out.last_bytes().to_vec()));
         self.log.append(&out.row)?;
@@ -472,6 +489,9 @@ impl Agent {
         if let Some((tick, state, cmd)) = &self.last_sent
             && *tick == k
         {
+            if let Some(prev) = &self.prev_state {
+                self.state_out.send_bytes(prev.clone()).await?;
+            }
             self.state_out.send_bytes(state.clone()).await?;
             self.cmd_out.send_bytes(cmd.clone()).await?;
         }

@@ -107,7 +107,9 @@ impl Links {
         }
         let mut order = Vec::with_capacity(n);
         for r in &msg.robots {
-            order.push(self.names.iter().position(|name| name == r.as_str()).ok_or("topology_mismatch")?);
+            order.push(
+                self.names.iter().position(|name| name == r.as_str()).ok_or("topology_mismatch")?,
+            );
         }
         let mut rows = vec![vec![0.0; n]; n];
         for (a, &i) in order.iter().enumerate() {
@@ -120,7 +122,8 @@ impl Links {
         if self.graphs.get(&from) == Some(&graph) {
             return Ok(Vec::new()); // the periodic repeat of a graph we have
         }
-        let new = (0..n).filter(|&j| graph.weight(self.me, j) > 0.0 && !self.subscribed[j]).collect();
+        let new =
+            (0..n).filter(|&j| graph.weight(self.me, j) > 0.0 && !self.subscribed[j]).collect();
         self.graphs.insert(from, graph);
         self.stats.graphs_received += 1;
         Ok(new)
@@ -151,7 +154,11 @@ impl Links {
 
     /// Lockstep: the graph tick k uses and its first tick, or None while the clock of k (or the
     /// graph it names) has not arrived. Without a published topology, the configured σ(t).
-    pub fn lockstep_graph<'a>(&'a self, k: u64, exp: &'a Experiment) -> Option<(Option<u64>, &'a Graph)> {
+    pub fn lockstep_graph<'a>(
+        &'a self,
+        k: u64,
+        exp: &'a Experiment,
+    ) -> Option<(Option<u64>, &'a Graph)> {
         match self.clock_topology.get(&k)? {
             Some(from) => self.graphs.get(from).map(|g| (Some(*from), g)),
             None => exp.schedule().at(k).map(|s| (None, &s.graph)),
@@ -206,7 +213,11 @@ impl Links {
 
     /// Lockstep: the neighbour states tick k needs under `graph`, or the first neighbour missing.
     /// Also returns how many were left out as not localized.
-    pub fn lockstep_states(&self, k: u64, graph: &Graph) -> Result<(Vec<NeighbourState>, u64), usize> {
+    pub fn lockstep_states(
+        &self,
+        k: u64,
+        graph: &Graph,
+    ) -> Result<(Vec<NeighbourState>, u64), usize> {
         let mut states = Vec::new();
         let mut unlocalized = 0;
         if k == 0 {
@@ -279,7 +290,9 @@ impl Links {
     pub fn describe_missing(&self, k: u64) -> Option<String> {
         match self.clock_topology.get(&k) {
             None => Some(format!("clock of tick {k}")),
-            Some(Some(from)) if !self.graphs.contains_key(from) => Some(format!("topology of tick {from}")),
+            Some(Some(from)) if !self.graphs.contains_key(from) => {
+                Some(format!("topology of tick {from}"))
+            }
             _ => None,
         }
     }

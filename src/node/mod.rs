@@ -63,8 +63,10 @@ impl NodeArgs {
     /// The robots' communication-network session, when it is a separate one.
     pub fn comm_spec(&self, exp: &Experiment) -> Option<SessionSpec> {
         let c = exp.network.comm.clone().unwrap_or_default();
-        let file = self.comm_zenoh_config.clone().or_else(|| c.zenoh_config.as_ref().map(PathBuf::from));
-        let connect = if self.comm_connect.is_empty() { c.connect } else { self.comm_connect.clone() };
+        let file =
+            self.comm_zenoh_config.clone().or_else(|| c.zenoh_config.as_ref().map(PathBuf::from));
+        let connect =
+            if self.comm_connect.is_empty() { c.connect } else { self.comm_connect.clone() };
         if exp.network.comm.is_none() && file.is_none() && connect.is_empty() {
             return None;
         }
@@ -95,6 +97,40 @@ pub async fn shutdown_signal() {
         }
         // Without signal handlers the process still stops on its own; wait forever.
         _ => std::future::pending::<()>().await,
+    }
+}
+
+/// Waits (at most `timeout`) until the liveliness tokens of every robot in `names` are visible
+/// on `session`; logs a warning naming the missing ones if they never come.
+pub async fn wait_for_tokens(
+    session: &zenoh::Session,
+    swarm: &advswarm_protocol::SwarmName,
+    names: &[String],
+    timeout: std::time::Duration,
+) {
+    let started = std::time::Instant::now();
+    let Ok(selector) = crate::bus::key(format!("advswarm/{swarm}/*/alive")) else { return };
+    loop {
+        let mut seen = Vec::new();
+        if let Ok(replies) = session.liveliness().get(selector.clone()).await {
+            while let Ok(reply) = replies.recv_async().await {
+                if let Ok(sample) = reply.result()
+                    && let Ok(key) = advswarm_protocol::Key::parse(sample.key_expr().as_str())
+                    && let Some(robot) = key.robot()
+                {
+                    seen.push(robot.as_str().to_owned());
+                }
+            }
+        }
+        let missing: Vec<&String> = names.iter().filter(|n| !seen.contains(n)).collect();
+        if missing.is_empty() {
+            return;
+        }
+        if started.elapsed() > timeout {
+            tracing::warn!("neighbours not visible on the communication network: {missing:?}");
+            return;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
     }
 }
 

@@ -233,7 +233,8 @@ impl Sim {
         let clock = self.clock_msg(k, t, false);
         self.clock.send(&clock).await?;
         self.sent.push((Slot::Clock, self.clock.last_bytes().to_vec()));
-        let repeat = !self.is_lockstep() && self.topology_sent.is_none_or(|at| at.elapsed() >= TOPOLOGY_REPEAT);
+        let repeat = !self.is_lockstep()
+            && self.topology_sent.is_none_or(|at| at.elapsed() >= TOPOLOGY_REPEAT);
         if k == 0 || self.exp.schedule().switches_at(k) || repeat {
             self.publish_topology(k, t).await?;
         }

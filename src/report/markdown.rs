@@ -72,12 +72,14 @@ fn topology_section(md: &mut String, s: &Summary) {
     for f in &t.per_robot {
         let links = &s.run["stats"][format!("agent-{}", f.name)]["links"];
         let count = |v: &serde_json::Value| {
-            v.as_object().map_or(0, |m| m.values().filter_map(serde_json::Value::as_u64).sum::<u64>())
+            v.as_object()
+                .map_or(0, |m| m.values().filter_map(serde_json::Value::as_u64).sum::<u64>())
         };
         let gaps = links["gaps"].as_array().cloned().unwrap_or_default();
-        let longest = gaps.iter().filter_map(|g| g["duration_s"].as_f64()).fold(None, |m: Option<f64>, d| {
-            Some(m.map_or(d, |m| m.max(d)))
-        });
+        let longest = gaps
+            .iter()
+            .filter_map(|g| g["duration_s"].as_f64())
+            .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.max(d))));
         let _ = writeln!(
             md,
             "| {} | {} | {} | {} | {} | {} / {} | {} / {} | {} ({}) |",

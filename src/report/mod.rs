@@ -29,9 +29,9 @@
 mod markdown;
 mod plot;
 mod summary;
-mod topology;
 #[cfg(test)]
 mod tests;
+mod topology;
 
 // Re-exported for the launcher (unused until it calls the report).
 #[allow(unused_imports)]

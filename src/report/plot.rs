@@ -414,8 +414,11 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
 /// The graph sequence: team agreement inside the components of σ(t), λ₂(t), and one row per
 /// edge drawn where the edge is present.
 fn topology_figure(input: &ReportInput, index: &Indexed) -> Figure {
-    let ticks: Vec<(u64, f64)> =
-        index.per_robot.first().map(|m| m.iter().map(|(k, r)| (*k, r.t)).collect()).unwrap_or_default();
+    let ticks: Vec<(u64, f64)> = index
+        .per_robot
+        .first()
+        .map(|m| m.iter().map(|(k, r)| (*k, r.t)).collect())
+        .unwrap_or_default();
     let mut agreement = Vec::new();
     let mut lambda2 = Vec::new();
     let mut edges: BTreeMap<(usize, usize), Vec<(f64, Option<f64>)>> = BTreeMap::new();
@@ -430,11 +433,13 @@ fn topology_figure(input: &ReportInput, index: &Indexed) -> Figure {
         for &(k, t) in &ticks {
             let Some(seg) = schedule.at(k) else { continue };
             lambda2.push((t, Some(seg.graph.lambda2())));
-            let value = super::topology::rows_at(index, k)
-                .and_then(|rows| super::topology::component_consensus(&seg.graph, input.robots, &rows));
+            let value = super::topology::rows_at(index, k).and_then(|rows| {
+                super::topology::component_consensus(&seg.graph, input.robots, &rows)
+            });
             agreement.push((t, value));
             for (row, key) in rows.iter().zip(&keys) {
-                let present = seg.graph.weight(key.0, key.1) > 0.0 || seg.graph.weight(key.1, key.0) > 0.0;
+                let present =
+                    seg.graph.weight(key.0, key.1) > 0.0 || seg.graph.weight(key.1, key.0) > 0.0;
                 if let Some(points) = edges.get_mut(key) {
                     points.push((t, present.then_some(*row as f64)));
                 }

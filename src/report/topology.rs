@@ -61,14 +61,19 @@ fn tick_time(index: &Indexed, k: u64) -> Option<f64> {
 
 /// Truth consensus errors inside the components of `graph` at one tick: one value per robot
 /// (None where a truth is missing).
-pub(super) fn component_consensus(graph: &Graph, robots: &[RobotInfo], rows: &[&LogRow]) -> Option<f64> {
+pub(super) fn component_consensus(
+    graph: &Graph,
+    robots: &[RobotInfo],
+    rows: &[&LogRow],
+) -> Option<f64> {
     let labels = graph.components();
     let truth: Option<Vec<Vector2<f64>>> =
         rows.iter().map(|r| Some(Vector2::new(r.true_x?, r.true_y?))).collect();
     let truth = truth?;
     let mut sum = 0.0;
     for c in 0..=labels.iter().copied().max()? {
-        let members: Vec<usize> = (0..robots.len()).filter(|&i| labels.get(i) == Some(&c)).collect();
+        let members: Vec<usize> =
+            (0..robots.len()).filter(|&i| labels.get(i) == Some(&c)).collect();
         let p: Vec<Vector2<f64>> = members.iter().map(|&i| truth[i]).collect();
         let info: Vec<RobotInfo> = members.iter().map(|&i| robots[i].clone()).collect();
         sum += consensus_errors(&p, &info).iter().map(|e| e.norm_squared()).sum::<f64>();
@@ -82,17 +87,22 @@ pub(super) fn rows_at<'a>(index: &Indexed<'a>, k: u64) -> Option<Vec<&'a LogRow>
 }
 
 /// The topology part of the summary; None without a schedule.
-pub(super) fn summarize(schedule: Option<&Schedule>, robots: &[RobotInfo], index: &Indexed) -> Option<TopologySummary> {
+pub(super) fn summarize(
+    schedule: Option<&Schedule>,
+    robots: &[RobotInfo],
+    index: &Indexed,
+) -> Option<TopologySummary> {
     let schedule = schedule?;
     let segs = schedule.segments();
-    let last_tick = index.per_robot.iter().filter_map(|m| m.keys().next_back()).max().copied().unwrap_or(0);
+    let last_tick =
+        index.per_robot.iter().filter_map(|m| m.keys().next_back()).max().copied().unwrap_or(0);
     let mut segments = Vec::new();
     for (s, seg) in segs.iter().enumerate() {
-        let end = segs.get(s + 1).map_or(last_tick, |n| n.from_tick.saturating_sub(1)).min(last_tick);
-        let consensus = (seg.from_tick..=end)
-            .rev()
-            .take(50)
-            .find_map(|k| rows_at(index, k).and_then(|rows| component_consensus(&seg.graph, robots, &rows)));
+        let end =
+            segs.get(s + 1).map_or(last_tick, |n| n.from_tick.saturating_sub(1)).min(last_tick);
+        let consensus = (seg.from_tick..=end).rev().take(50).find_map(|k| {
+            rows_at(index, k).and_then(|rows| component_consensus(&seg.graph, robots, &rows))
+        });
         segments.push(SegmentSummary {
             from_tick: seg.from_tick,
             from_t_s: tick_time(index, seg.from_tick),

@@ -57,7 +57,9 @@ impl LabRun {
         Lab::preflight()?;
         match crate::netlab::cleanup_stale() {
             Ok(removed) if !removed.is_empty() => {
-                tracing::warn!("removed namespaces of earlier labs whose owner is gone: {removed:?}")
+                tracing::warn!(
+                    "removed namespaces of earlier labs whose owner is gone: {removed:?}"
+                )
             }
             Ok(_) => {}
             Err(e) => tracing::warn!("cleaning up stale labs: {e:#}"),
@@ -106,7 +108,10 @@ impl LabRun {
         let spec = self.lab.spec().clone();
         let me = spec.routers.iter().find(|r| r.name == name).context("unknown router")?;
         for other in &me.links {
-            let ip = self.lab.router_ip(other, name).with_context(|| format!("no link {name}–{other}"))?;
+            let ip = self
+                .lab
+                .router_ip(other, name)
+                .with_context(|| format!("no link {name}–{other}"))?;
             cmd.args(["--connect", &format!("tcp/{ip}:{ROUTER_PORT}")]);
         }
         if let Some(l) = self.lease_ms {
@@ -133,11 +138,19 @@ impl LabRun {
             })
             .collect();
         for (i, peer) in peers.iter().enumerate() {
-            let ip = self.lab.router_ip(router, peer).with_context(|| format!("no link {router}–{peer}"))?;
+            let ip = self
+                .lab
+                .router_ip(router, peer)
+                .with_context(|| format!("no link {router}–{peer}"))?;
             let listen = SocketAddr::from((ip, ROUTER_PORT));
             let upstream = SocketAddr::from((Ipv4Addr::LOCALHOST, UPSTREAM_PORT));
-            let cmd: Command = self.lab.delay_proxy_command(router, &self.exe, listen, upstream, seed + i as u64);
-            self.children.push(Child::spawn_command(Role::Proxy(format!("{router}-{peer}")), cmd, &self.out)?);
+            let cmd: Command =
+                self.lab.delay_proxy_command(router, &self.exe, listen, upstream, seed + i as u64);
+            self.children.push(Child::spawn_command(
+                Role::Proxy(format!("{router}-{peer}")),
+                cmd,
+                &self.out,
+            )?);
         }
         Ok(())
     }
@@ -157,7 +170,10 @@ impl LabRun {
             .find(|h| h.name == robot)
             .with_context(|| format!("robot {robot} has no [netlab] host"))?
             .router;
-        let ip = self.lab.router_ip(router, robot).with_context(|| format!("no link {router}–{robot}"))?;
+        let ip = self
+            .lab
+            .router_ip(router, robot)
+            .with_context(|| format!("no link {router}–{robot}"))?;
         Ok(vec![
             "--connect".into(),
             format!("unixsock-stream/{}", self.world_socket.display()),
@@ -210,8 +226,12 @@ impl LabRun {
                 .find(|c| c.role == Role::Router(f.router.clone()) && c.running())
             {
                 c.kill_now();
-                eprintln!("  t = {t_s:.2} s: killed router {} (restart in {} s)", f.router, f.down_s);
-                self.events.push(serde_json::json!({ "t_s": t_s, "router": f.router, "killed": true }));
+                eprintln!(
+                    "  t = {t_s:.2} s: killed router {} (restart in {} s)",
+                    f.router, f.down_s
+                );
+                self.events
+                    .push(serde_json::json!({ "t_s": t_s, "router": f.router, "killed": true }));
             }
             self.outages.push(Outage {
                 router: f.router.clone(),
@@ -229,7 +249,8 @@ impl LabRun {
             self.children.retain(|c| !(c.role == Role::Router(router.clone()) && !c.running()));
             self.start_router(&router)?;
             eprintln!("  t = {t_s:.2} s: restarted router {router}");
-            self.events.push(serde_json::json!({ "t_s": t_s, "router": router, "restarted": true }));
+            self.events
+                .push(serde_json::json!({ "t_s": t_s, "router": router, "restarted": true }));
         }
         Ok(())
     }

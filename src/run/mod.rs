@@ -258,7 +258,11 @@ async fn supervise(
                     (Role::Sim, false, _) => {
                         sim_done_at.get_or_insert_with(Instant::now);
                     }
-                    (Role::Agent(_) | Role::Attacker | Role::Router(_) | Role::Proxy(_), false, _) => {}
+                    (
+                        Role::Agent(_) | Role::Attacker | Role::Router(_) | Role::Proxy(_),
+                        false,
+                        _,
+                    ) => {}
                     (Role::Attacker, true, ClockKind::Realtime) if !child.reported => {
                         eprintln!("{}", child.death_report(status));
                         child.reported = true;

@@ -98,7 +98,9 @@ impl Child {
             Role::Attacker => {
                 cmd.arg("attacker");
             }
-            Role::Router(_) | Role::Proxy(_) => anyhow::bail!("use Child::spawn_command for {}", role.name()),
+            Role::Router(_) | Role::Proxy(_) => {
+                anyhow::bail!("use Child::spawn_command for {}", role.name())
+            }
         }
         cmd.arg("--config")
             .arg(&common.config)
@@ -106,8 +108,12 @@ impl Child {
             .arg(common.seed.to_string())
             .arg("--out")
             .arg(&common.out);
-        for endpoint in &common.connect {
-            cmd.arg("--connect").arg(endpoint);
+        // In a lab namespace the launcher's loopback endpoints are out of reach: `extra` names
+        // the ones that are.
+        if netns.is_none() {
+            for endpoint in &common.connect {
+                cmd.arg("--connect").arg(endpoint);
+            }
         }
         cmd.args(extra);
         Self::spawn_command(role, cmd, &common.out)
@@ -116,9 +122,11 @@ impl Child {
     /// Spawns a prepared command as `role`, stdout and stderr to `<out>/logs/<name>.log`.
     pub fn spawn_command(role: Role, mut cmd: Command, out: &Path) -> anyhow::Result<Self> {
         let log = out.join("logs").join(format!("{}.log", role.name()));
-        let file =
-            File::options().create(true).append(true).open(&log)
-                .with_context(|| format!("cannot create {}", log.display()))?;
+        let file = File::options()
+            .create(true)
+            .append(true)
+            .open(&log)
+            .with_context(|| format!("cannot create {}", log.display()))?;
         cmd.stdin(Stdio::null()).stdout(file.try_clone()?).stderr(file);
         if std::env::var_os("RUST_LOG").is_none() {
             cmd.env("RUST_LOG", "warn");

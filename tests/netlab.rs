@@ -1,0 +1,258 @@
+//! Multi-host runs in network namespaces: `advswarm run` with a `[netlab]` section puts each
+//! robot's agent in its own namespace and the lab's Zenoh routers in theirs. These tests need
+//! root and `ip netns`; without them they fail with the launcher's "network namespaces
+//! unavailable" message rather than pass.
+//!
+//! They run one at a time (a lock): the realtime ones measure formation error on the wall clock,
+//! and two of them at once on two cores would measure the machine instead.
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+use std::sync::Mutex;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// A scenario of configs/scenarios with textual replacements (each must match exactly once).
+fn scenario_with(name: &str, replacements: &[(&str, &str)]) -> String {
+    let mut text = std::fs::read_to_string(root().join("configs/scenarios").join(name)).unwrap();
+    for (from, to) in replacements {
+        assert_eq!(text.matches(from).count(), 1, "{from:?} must occur once in {name}");
+        text = text.replace(from, to);
+    }
+    text
+}
+
+fn run_ok(config: &str) -> Finished {
+    let run = Run::new(config).finish();
+    assert!(run.status.success(), "{}", run.stderr);
+    run
+}
+
+fn num(v: &Value, path: &str) -> f64 {
+    field(v, path).as_f64().unwrap_or_else(|| panic!("{path} is not a number: {}", field(v, path)))
+}
+
+/// No namespace of the run's lab is left (the tag is in the summary's lab description).
+fn assert_lab_removed(s: &Value) {
+    assert!(field(s, "run.netlab.teardown_error").is_null(), "{}", field(s, "run.netlab"));
+    let tag = field(s, "run.netlab.lab.tag").as_str().expect("lab tag").to_owned();
+    let list = std::process::Command::new("ip").args(["netns", "list"]).output().unwrap();
+    let list = String::from_utf8_lossy(&list.stdout);
+    assert!(!list.contains(&tag), "namespaces of lab {tag} left behind:\n{list}");
+}
+
+/// The agents' link statistics of one robot.
+fn links<'a>(s: &'a Value, robot: &str) -> &'a Value {
+    &s["run"]["stats"][format!("agent-{robot}")]["links"]
+}
+
+const THREE_ROBOTS: &str = "[[robots]]\nname = \"r3\"\nposition = [1.3, -3.2, 0.7]\nyaw = 1.5707963267948966\noffset = [0.9, 0.0]\n\n[topology]";
+
+/// Three robots, complete graph, then a path from 10 s: exp01 with one more robot.
+fn three_robot_lockstep() -> String {
+    exp01_with(&[
+        ("ticks = 1000", "ticks = 500"),
+        ("[topology]", THREE_ROBOTS),
+        (
+            "adjacency = [[0, 1], [1, 0]]",
+            "adjacency = [[0, 1, 1], [1, 0, 1], [1, 1, 0]]\nschedule = [{ from_s = 10.0, generator = \"path\" }]",
+        ),
+    ])
+}
+
+const THREE_HOSTS: &str = r#"
+[netlab]
+routers = [{ name = "site-a" }, { name = "site-b", links = ["site-a"] }]
+hosts = [{ name = "r1", router = "site-a" }, { name = "r2", router = "site-a" }, { name = "r3", router = "site-b" }]
+"#;
+
+#[test]
+fn three_robot_lockstep_across_hosts_gives_the_one_host_summary() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let one = run_ok(&three_robot_lockstep());
+    let lab = run_ok(&(three_robot_lockstep() + THREE_HOSTS));
+    let strip = |run: &Finished| {
+        let mut s = summary(run);
+        let o = s.as_object_mut().unwrap();
+        o.remove("run");
+        o.remove("config");
+        for r in o["per_robot"].as_array_mut().unwrap() {
+            r.as_object_mut().unwrap().remove("iteration_us");
+        }
+        s
+    };
+    assert_eq!(strip(&one), strip(&lab));
+    // And it really crossed hosts: three agent namespaces, two routers, the site link.
+    let s = summary(&lab);
+    assert_eq!(
+        field(&s, "run.netlab.lab.hosts").as_array().map(Vec::len),
+        Some(3),
+        "{}",
+        field(&s, "run.netlab.lab")
+    );
+    assert_eq!(field(&s, "run.netlab.lab.routers").as_array().map(Vec::len), Some(2));
+    assert_eq!(
+        field(&s, "topology.segments")[1]["from_tick"].as_f64(),
+        Some((10.0f64 / 0.035).round())
+    );
+    assert_lab_removed(&s);
+}
+
+#[test]
+fn five_robots_in_realtime_follow_a_switching_schedule_across_hosts() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let config = scenario_with(
+        "five-drone-switching.toml",
+        &[("ticks = 1200", "ticks = 1000"), ("clock = \"lockstep\"", "clock = \"realtime\"")],
+    ) + r#"
+[netlab]
+routers = [{ name = "site-a" }, { name = "site-b", links = ["site-a"] }]
+hosts = [
+  { name = "r1", router = "site-a" }, { name = "r2", router = "site-a" }, { name = "r3", router = "site-a" },
+  { name = "r4", router = "site-b" }, { name = "r5", router = "site-b" },
+]
+"#;
+    let run = run_ok(&config);
+    let s = summary(&run);
+    // 20 s at 50 Hz: L1, the ring from 8 s, the star from 16 s.
+    let segments = field(&s, "topology.segments").as_array().unwrap();
+    assert_eq!(segments.len(), 5);
+    for robot in field(&s, "topology.per_robot").as_array().unwrap() {
+        // Each agent switched within a few ticks of the simulator publishing the new graph.
+        let lag = robot["max_switch_lag_ticks"].as_u64().expect("switches seen");
+        assert!(lag <= 5, "{robot}");
+        assert!(robot["on_schedule"].as_u64().unwrap() >= 990, "{robot}");
+    }
+    // Agreement before each switch (truth, inside the one component).
+    for seg in &segments[..3] {
+        let end = seg["component_consensus_end_m"].as_f64().expect("consensus");
+        assert!(end < 0.1, "{seg}");
+    }
+    assert_lab_removed(&s);
+}
+
+#[test]
+fn a_partition_splits_the_team_into_two_agreeing_halves_and_heals() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let run = run_ok(&scenario_with("two-sites-partition-netlab.toml", &[]));
+    let s = summary(&run);
+    // The real link between the sites went down with the split and came back with the heal.
+    let events = field(&s, "run.netlab.events").as_array().unwrap();
+    let link: Vec<(f64, bool)> = events
+        .iter()
+        .filter(|e| e["link"].is_string())
+        .map(|e| (e["t_s"].as_f64().unwrap(), e["up"].as_bool().unwrap()))
+        .collect();
+    assert_eq!(link.len(), 2, "{events:?}");
+    assert!(!link[0].1 && (link[0].0 - 8.0).abs() < 0.5, "{link:?}");
+    assert!(link[1].1 && (link[1].0 - 20.0).abs() < 0.5, "{link:?}");
+    let seg = field(&s, "topology.segments").as_array().unwrap();
+    assert_eq!(seg[1]["components"], 2);
+    // Inside each half, agreement during the split; the whole team after the heal.
+    assert!(seg[1]["component_consensus_end_m"].as_f64().unwrap() < 0.08, "{}", seg[1]);
+    assert!(seg[2]["component_consensus_end_m"].as_f64().unwrap() < 0.08, "{}", seg[2]);
+    // The other site's tokens went with the link and came back; the silence is reported.
+    for (robot, across) in [("r1", "r4"), ("r3", "r2")] {
+        let l = links(&s, robot);
+        assert_eq!(l["left"][across], 1, "{robot}: {l}");
+        assert_eq!(l["returned"][across], 1, "{robot}: {l}");
+        let gap = l["gaps"].as_array().unwrap().iter().find(|g| g["robot"] == across).expect("gap");
+        assert!(gap["duration_s"].as_f64().unwrap() > 10.0, "{gap}");
+    }
+    // At the end both ring neighbours are used again.
+    let (header, rows) = read_csv(&run.out.join("log.csv"));
+    let used = header.iter().position(|h| h == "neighbours_used").unwrap();
+    let robot = header.iter().position(|h| h == "robot").unwrap();
+    let last_r1 = rows.iter().rev().find(|r| r[robot] == "r1").unwrap();
+    assert_eq!(last_r1[used], "2");
+    assert_lab_removed(&s);
+}
+
+#[test]
+fn agents_reconnect_after_a_router_restart_and_the_gap_is_reported() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let config = scenario_with(
+        "two-sites-partition-netlab.toml",
+        &[
+            ("ticks = 1400", "ticks = 750"),
+            (
+                "  { from_s = 8.0, adjacency = [[0,1,0,0],[1,0,0,0],[0,0,0,1],[0,0,1,0]] },\n  { from_s = 20.0, generator = \"ring\" },\n",
+                "",
+            ),
+            (
+                "follow_topology = true",
+                "follow_topology = true\nfaults = [{ at_s = 5.0, router = \"site-a\", down_s = 2.0 }]",
+            ),
+        ],
+    );
+    let run = run_ok(&config);
+    let s = summary(&run);
+    let events = field(&s, "run.netlab.events").as_array().unwrap();
+    assert!(events.iter().any(|e| e["killed"] == true), "{events:?}");
+    assert!(events.iter().any(|e| e["restarted"] == true), "{events:?}");
+    for robot in ["r1", "r2", "r3", "r4"] {
+        // Flying on through the outage: every tick logged.
+        let r = field(&s, "per_robot")
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == robot)
+            .unwrap()
+            .clone();
+        assert!(r["ticks_logged"].as_u64().unwrap() >= 745, "{r}");
+        // The outage shows as a gap of about the down time in the neighbours' states.
+        let gaps = links(&s, robot)["gaps"].as_array().cloned().unwrap_or_default();
+        let longest = gaps.iter().filter_map(|g| g["duration_s"].as_f64()).fold(0.0, f64::max);
+        assert!(longest > 1.5, "{robot}: {gaps:?}");
+    }
+    // Reconnected: at the end every agent uses both neighbours again.
+    let (header, rows) = read_csv(&run.out.join("log.csv"));
+    let [used, robot, tick] =
+        ["neighbours_used", "robot", "tick"].map(|c| header.iter().position(|h| h == c).unwrap());
+    for name in ["r1", "r2", "r3", "r4"] {
+        let last: Vec<&Vec<String>> = rows
+            .iter()
+            .filter(|r| r[robot] == name && r[tick].parse::<u64>().unwrap() > 700)
+            .collect();
+        assert!(
+            last.iter().all(|r| r[used] == "2"),
+            "{name} after the restart: {:?}",
+            last.iter().map(|r| &r[used]).collect::<Vec<_>>()
+        );
+    }
+    let md = std::fs::read_to_string(run.out.join("report.md")).unwrap();
+    assert!(md.contains("Gaps > timeout"), "the report shows the gaps");
+    assert_lab_removed(&s);
+}
+
+#[test]
+fn ten_percent_loss_and_twenty_ms_delay_on_every_link_keep_the_formation_bounded() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let config = scenario_with(
+        "two-sites-partition-netlab.toml",
+        &[
+            ("ticks = 1400", "ticks = 750"),
+            (
+                "  { from_s = 8.0, adjacency = [[0,1,0,0],[1,0,0,0],[0,0,0,1],[0,0,1,0]] },\n  { from_s = 20.0, generator = \"ring\" },\n",
+                "",
+            ),
+            ("loss_percent = 0.0", "loss_percent = 10.0"),
+            ("delay_ms = 0.0", "delay_ms = 20.0"),
+        ],
+    );
+    let run = run_ok(&config);
+    let s = summary(&run);
+    // The delay is real: a state crosses at least two proxied hops (host → router → host).
+    for robot in ["r1", "r2", "r3", "r4"] {
+        let p50 = num(&s, &format!("run.stats.agent-{robot}.neighbour_latency_us.p50"));
+        assert!(p50 > 40_000.0, "{robot}: p50 {p50} µs");
+    }
+    // Bounded and reported: the team's truth consensus RMS over t ≥ 10 s.
+    let rms = num(&s, "formation.consensus.truth.rms_m");
+    assert!(rms < 0.15, "consensus RMS {rms}");
+    let md = std::fs::read_to_string(run.out.join("report.md")).unwrap();
+    assert!(md.contains("Communication graph"));
+    assert_lab_removed(&s);
+}
