@@ -40,6 +40,8 @@ enum Command {
     /// Regenerate the paper's Tables I-III: every configs/paper/expNN.toml for several seeds,
     /// then tables.md, tables.csv and a Fig. 5a/5b-style figure.
     Reproduce(reproduce::ReproduceArgs),
+    /// Join the logs of a run started by hand (across hosts) and write its report.
+    Report(run::ReportArgs),
     /// A Zenoh router for deployments across hosts (docs/deploy.md).
     Router(router::RouterArgs),
     /// The simulator process of a run (started by `advswarm run`).
@@ -88,6 +90,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
         Command::Router(args) => router::run(&args),
+        Command::Report(args) => run::report(&args),
         Command::Sim(args) => run_node("sim", node::sim::run(&args)),
         Command::Attacker(args) => run_node("attacker", node::attacker::run(&args)),
         Command::Agent { robot, node } => run_node("agent", node::agent::run(&node, &robot)),

@@ -31,6 +31,35 @@ pub struct RunArgs {
     pub out: Option<PathBuf>,
 }
 
+/// Arguments of `advswarm report`.
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// The experiment file the processes ran with.
+    #[arg(long)]
+    pub config: PathBuf,
+    /// The directory holding the processes' files (truth.csv, agent-<robot>.csv, *.stats.json),
+    /// gathered from every host; log.csv, summary.json, report.md and plots/ are written there.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The seed the run used (for the report), overriding `experiment.seed`.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+/// Runs `advswarm report`: the launcher's last step, for runs started by hand across hosts.
+pub fn report(args: &ReportArgs) -> anyhow::Result<ExitCode> {
+    let exp = Experiment::load(&args.config)?;
+    let seed = args.seed.unwrap_or(exp.experiment.seed);
+    let run_stats = serde_json::json!({
+        "outcome": "processes started by hand (advswarm report)",
+        "stats": process::collect_stats(&args.out),
+    });
+    let summary = gather_and_report(&exp, &args.out, seed, &args.config, run_stats)?;
+    eprintln!("{summary}");
+    eprintln!("wrote {}/log.csv, summary.json, report.md, plots/", args.out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
 /// After the simulator is done, how long agents get to see the stop tick and exit.
 const AGENT_EXIT_GRACE: Duration = Duration::from_secs(10);
 

@@ -1,0 +1,110 @@
+//! The deployment examples of docs/deploy.md: every Zenoh JSON5 file in configs/deploy/ is a
+//! valid Zenoh configuration, and the one-host deployment started by hand — `advswarm router`,
+//! then the sim and each agent with `--zenoh-config`, then `advswarm report` — flies Exp. 1 to
+//! the same log as `advswarm run`.
+
+mod common;
+
+use common::*;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[test]
+fn every_deploy_file_is_a_zenoh_config() {
+    let dir = root().join("configs/deploy");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "json5") {
+            zenoh::Config::from_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 8, "{n} files");
+}
+
+fn exe() -> &'static str {
+    env!("CARGO_BIN_EXE_advswarm")
+}
+
+/// Waits for a process (bounded), killing it on timeout.
+fn wait(child: &mut std::process::Child, what: &str) -> std::process::ExitStatus {
+    let started = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        if started.elapsed() > Duration::from_secs(120) {
+            let _ = child.kill();
+            panic!("{what} did not finish");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn the_one_host_deployment_by_hand_matches_advswarm_run() {
+    let config_text = exp01_with(&[("ticks = 1000", "ticks = 300")]);
+    let reference = Run::new(&config_text).finish();
+    assert!(reference.status.success(), "{}", reference.stderr);
+
+    let dir = tempfile::TempDir::new().unwrap();
+    let config = dir.path().join("exp.toml");
+    std::fs::write(&config, &config_text).unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let deploy = root().join("configs/deploy");
+    // The file's fixed port is overridden here so that the test cannot collide with a router
+    // already on 7447.
+    let mut router = Command::new(exe())
+        .args(["router", "--config"])
+        .arg(deploy.join("one-host.json5"))
+        .args(["--listen", &endpoint])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let node = |role: &[&str]| {
+        Command::new(exe())
+            .args(role)
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(&out)
+            .arg("--zenoh-config")
+            .arg(deploy.join("one-host-client.json5"))
+            .args(["--connect", &endpoint])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let mut agents = [node(&["agent", "--robot", "r1"]), node(&["agent", "--robot", "r2"])];
+    let mut sim = node(&["sim"]);
+    let sim_status = wait(&mut sim, "sim");
+    let agent_status: Vec<_> = agents.iter_mut().map(|a| wait(a, "agent")).collect();
+    let _ = router.kill();
+    let _ = router.wait();
+    assert!(sim_status.success() && agent_status.iter().all(|s| s.success()));
+
+    let report = Command::new(exe())
+        .args(["report", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    let strip = |path: &std::path::Path| {
+        let (header, rows) = read_csv(path);
+        let drop = header.iter().position(|h| h == "iter_us").unwrap();
+        rows.into_iter().map(|mut r| {
+            r.remove(drop);
+            r
+        }).collect::<Vec<_>>()
+    };
+    assert_eq!(strip(&reference.out.join("log.csv")), strip(&out.join("log.csv")));
+    assert!(out.join("report.md").exists() && out.join("plots/topology.png").exists());
+}
