@@ -24,6 +24,7 @@ fn state() -> State {
         covariance: Covariance6::diagonal([0.0391, 0.0391, 0.0391, 0.0213, 0.0213, 0.0213]),
         position_measured: true,
         obs_ratio: 0.8123,
+        localized: Some(true),
     }
 }
 
