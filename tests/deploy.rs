@@ -100,10 +100,12 @@ fn the_one_host_deployment_by_hand_matches_advswarm_run() {
     let strip = |path: &std::path::Path| {
         let (header, rows) = read_csv(path);
         let drop = header.iter().position(|h| h == "iter_us").unwrap();
-        rows.into_iter().map(|mut r| {
-            r.remove(drop);
-            r
-        }).collect::<Vec<_>>()
+        rows.into_iter()
+            .map(|mut r| {
+                r.remove(drop);
+                r
+            })
+            .collect::<Vec<_>>()
     };
     assert_eq!(strip(&reference.out.join("log.csv")), strip(&out.join("log.csv")));
     assert!(out.join("report.md").exists() && out.join("plots/topology.png").exists());
