@@ -178,7 +178,11 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
                 .into_iter()
                 .map(|j| agent.exp.robots[j].name.clone())
                 .collect();
-            super::wait_for_tokens(&comm, &swarm, &neighbours, Duration::from_secs(30)).await;
+            if let Err(missing) =
+                super::wait_for_tokens(&comm, &swarm, &neighbours, Duration::from_secs(30)).await
+            {
+                tracing::warn!("neighbours not visible on the communication network: {missing:?}");
+            }
             Some(token)
         }
         None => None,

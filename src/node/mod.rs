@@ -100,16 +100,16 @@ pub async fn shutdown_signal() {
     }
 }
 
-/// Waits (at most `timeout`) until the liveliness tokens of every robot in `names` are visible
-/// on `session`; logs a warning naming the missing ones if they never come.
+/// Waits (at most `timeout`) until the liveliness tokens of every robot (or process) named in
+/// `names` are visible on `session`; on timeout, the names still missing.
 pub async fn wait_for_tokens(
     session: &zenoh::Session,
     swarm: &advswarm_protocol::SwarmName,
     names: &[String],
     timeout: std::time::Duration,
-) {
+) -> Result<(), Vec<String>> {
     let started = std::time::Instant::now();
-    let Ok(selector) = crate::bus::key(format!("advswarm/{swarm}/*/alive")) else { return };
+    let selector = crate::bus::key(format!("advswarm/{swarm}/*/alive")).map_err(|_| names.to_vec())?;
     loop {
         let mut seen = Vec::new();
         if let Ok(replies) = session.liveliness().get(selector.clone()).await {
@@ -122,13 +122,12 @@ pub async fn wait_for_tokens(
                 }
             }
         }
-        let missing: Vec<&String> = names.iter().filter(|n| !seen.contains(n)).collect();
+        let missing: Vec<String> = names.iter().filter(|n| !seen.contains(n)).cloned().collect();
         if missing.is_empty() {
-            return;
+            return Ok(());
         }
         if started.elapsed() > timeout {
-            tracing::warn!("neighbours not visible on the communication network: {missing:?}");
-            return;
+            return Err(missing);
         }
         tokio::time::sleep(std::time::Duration::from_millis(50)).await;
     }

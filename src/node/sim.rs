@@ -122,11 +122,14 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let mut signal = std::pin::pin!(shutdown_signal());
     let result = tokio::select! {
         r = async {
-            let mut waiting: Vec<RobotId> = sim.ids.clone();
+            // Every agent (and the attacker) declares its token once it can hear tick 0.
+            let mut waiting: Vec<String> = sim.ids.iter().map(|id| id.as_str().to_owned()).collect();
             if !sim.exp.attack_targets().is_empty() {
-                waiting.push(RobotId::new(super::attacker::ATTACKER_NAME).map_err(|e| anyhow::anyhow!("{e}"))?);
+                waiting.push(super::attacker::ATTACKER_NAME.to_owned());
             }
-            wait_for_agents(&session, &sim.swarm, &waiting).await?;
+            super::wait_for_tokens(&session, &sim.swarm, &waiting, STARTUP_TIMEOUT)
+                .await
+                .map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
             let started = Instant::now();
             let r = match sim.exp.experiment.clock {
                 ClockKind::Lockstep => sim.lockstep(&mut rx).await,
@@ -166,40 +169,6 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     result
 }
 
-/// Waits until every robot's agent has declared its liveliness token.
-async fn wait_for_agents(
-    session: &zenoh::Session,
-    swarm: &SwarmName,
-    ids: &[RobotId],
-) -> anyhow::Result<()> {
-    let selector = bus::key(format!("advswarm/{swarm}/*/alive"))?;
-    let started = Instant::now();
-    loop {
-        let replies = session
-            .liveliness()
-            .get(selector.clone())
-            .await
-            .map_err(|e| anyhow::anyhow!("liveliness query: {e}"))?;
-        let mut alive = Vec::new();
-        while let Ok(reply) = replies.recv_async().await {
-            if let Ok(sample) = reply.result()
-                && let Ok(key) = Key::parse(sample.key_expr().as_str())
-                && let Some(robot) = key.robot()
-            {
-                alive.push(robot.clone());
-            }
-        }
-        let missing: Vec<&RobotId> = ids.iter().filter(|id| !alive.contains(id)).collect();
-        if missing.is_empty() {
-            return Ok(());
-        }
-        if started.elapsed() > STARTUP_TIMEOUT {
-            anyhow::bail!("agents never came up: {missing:?}");
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-}
-
 impl Sim {
     fn header(&self, i: usize, k: u64, t: f64) -> Header {
         Header::new(self.swarm.clone(), self.ids[i].clone(), k, (t * 1e9).round() as u64)
@@ -210,10 +179,7 @@ impl Sim {
             ClockKind::Lockstep => ClockMode::Lockstep,
             ClockKind::Realtime => ClockMode::Realtime,
         };
-        let dt = match self.exp.experiment.clock {
-            ClockKind::Lockstep => self.exp.experiment.dt_s,
-            ClockKind::Realtime => 1.0 / self.exp.experiment.rate_hz,
-        };
+        let dt = self.exp.tick_s();
         let robot = self.ids[0].clone();
         Clock {
             header: Header::new(self.swarm.clone(), robot, k, (t * 1e9).round() as u64),
