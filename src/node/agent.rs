@@ -315,6 +315,11 @@ impl Agent {
                 let Some(t) = decode_counted::<Topology>(&payload, &key, &mut self.drops) else {
                     return Ok(());
                 };
+                if self.lockstep && t.header.tick > self.next + FUTURE_WINDOW {
+                    // Bounded memory: no graph is published that far ahead of the clock.
+                    self.drops.count("future_tick", &key);
+                    return Ok(());
+                }
                 match self.links.on_topology(&t) {
                     Ok(new) => {
                         for j in new {
@@ -459,11 +464,7 @@ impl Agent {
         };
         let k = d.header.tick;
         let t = d.header.stamp_ns as f64 * 1e-9;
-        let (topology_tick, graph) = match self.links.realtime_graph() {
-            Some((from, g)) => (Some(from), Some(g.clone())),
-            None => (None, None),
-        };
-        let (states, unusable) = self.links.realtime_states(graph.as_ref(), t);
+        let (topology_tick, states, unusable) = self.links.realtime_states(t);
         let mut out = self.core.tick(k, t, &d, &v, &states, unusable)?;
         out.row.topology_tick = topology_tick;
         self.publish(k, out).await

@@ -165,11 +165,6 @@ impl Links {
         }
     }
 
-    /// Realtime: the newest graph received and its first tick.
-    pub fn realtime_graph(&self) -> Option<(u64, &Graph)> {
-        self.graphs.iter().next_back().map(|(k, g)| (*k, g))
-    }
-
     /// A neighbour's state of tick k. `next` is the agent's next tick.
     pub fn on_state(
         &mut self,
@@ -237,15 +232,19 @@ impl Links {
         Ok((states, unlocalized))
     }
 
-    /// Realtime: the usable neighbour states under `graph` and how many neighbours were not
-    /// usable (slow + gone); `t` is the tick's run time, which dates the gaps that just ended.
-    pub fn realtime_states(&mut self, graph: Option<&Graph>, t: f64) -> (Vec<NeighbourState>, u32) {
+    /// Realtime: under the newest graph received, the first tick of that graph, the usable
+    /// neighbour states and how many neighbours were not usable (slow + gone); `t` is the
+    /// tick's run time, which dates the gaps that just ended. Older graphs are forgotten.
+    pub fn realtime_states(&mut self, t: f64) -> (Option<u64>, Vec<NeighbourState>, u32) {
         for g in self.stats.gaps.iter_mut().rev().take_while(|g| g.resumed_at_s.is_nan()) {
             g.resumed_at_s = t;
         }
-        let Some(graph) = graph else {
+        if let Some(&newest) = self.graphs.keys().next_back() {
+            self.graphs = self.graphs.split_off(&newest);
+        }
+        let Some((&from, graph)) = self.graphs.iter().next_back() else {
             self.stats.ticks_without_topology += 1;
-            return (Vec::new(), 0);
+            return (None, Vec::new(), 0);
         };
         let mut states = Vec::new();
         let mut unusable = 0;
@@ -271,7 +270,7 @@ impl Links {
                 }
             }
         }
-        (states, unusable)
+        (Some(from), states, unusable)
     }
 
     /// Lockstep: forgets what tick k no longer needs.

@@ -109,7 +109,8 @@ pub async fn wait_for_tokens(
     timeout: std::time::Duration,
 ) -> Result<(), Vec<String>> {
     let started = std::time::Instant::now();
-    let selector = crate::bus::key(format!("advswarm/{swarm}/*/alive")).map_err(|_| names.to_vec())?;
+    let selector =
+        crate::bus::key(format!("advswarm/{swarm}/*/alive")).map_err(|_| names.to_vec())?;
     loop {
         let mut seen = Vec::new();
         if let Ok(replies) = session.liveliness().get(selector.clone()).await {

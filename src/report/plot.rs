@@ -430,12 +430,18 @@ fn topology_figure(input: &ReportInput, index: &Indexed) -> Figure {
         }
         let rows: Vec<usize> = (0..edges.len()).collect();
         let keys: Vec<(usize, usize)> = edges.keys().copied().collect();
+        // λ₂ and the components once per graph, not once per tick.
+        let measures: BTreeMap<u64, (f64, Vec<usize>)> = schedule
+            .segments()
+            .iter()
+            .map(|s| (s.from_tick, (s.graph.lambda2(), s.graph.components())))
+            .collect();
         for &(k, t) in &ticks {
             let Some(seg) = schedule.at(k) else { continue };
-            lambda2.push((t, Some(seg.graph.lambda2())));
-            let value = super::topology::rows_at(index, k).and_then(|rows| {
-                super::topology::component_consensus(&seg.graph, input.robots, &rows)
-            });
+            let Some((l2, labels)) = measures.get(&seg.from_tick) else { continue };
+            lambda2.push((t, Some(*l2)));
+            let value = super::topology::rows_at(index, k)
+                .and_then(|rows| super::topology::component_consensus(labels, input.robots, &rows));
             agreement.push((t, value));
             for (row, key) in rows.iter().zip(&keys) {
                 let present =

@@ -5,7 +5,7 @@
 use super::RobotInfo;
 use super::summary::{Indexed, consensus_errors};
 use crate::runlog::LogRow;
-use crate::topology::{Graph, Schedule};
+use crate::topology::Schedule;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
@@ -59,14 +59,13 @@ fn tick_time(index: &Indexed, k: u64) -> Option<f64> {
     rows.range(k..).next().map(|(_, r)| r.t).filter(|t| t.is_finite())
 }
 
-/// Truth consensus errors inside the components of `graph` at one tick: one value per robot
-/// (None where a truth is missing).
+/// RMS over robots of the truth consensus error inside each component (`labels`, as from
+/// [`crate::topology::Graph::components`]) at one tick; None where a truth is missing.
 pub(super) fn component_consensus(
-    graph: &Graph,
+    labels: &[usize],
     robots: &[RobotInfo],
     rows: &[&LogRow],
 ) -> Option<f64> {
-    let labels = graph.components();
     let truth: Option<Vec<Vector2<f64>>> =
         rows.iter().map(|r| Some(Vector2::new(r.true_x?, r.true_y?))).collect();
     let truth = truth?;
@@ -100,8 +99,9 @@ pub(super) fn summarize(
     for (s, seg) in segs.iter().enumerate() {
         let end =
             segs.get(s + 1).map_or(last_tick, |n| n.from_tick.saturating_sub(1)).min(last_tick);
+        let labels = seg.graph.components();
         let consensus = (seg.from_tick..=end).rev().take(50).find_map(|k| {
-            rows_at(index, k).and_then(|rows| component_consensus(&seg.graph, robots, &rows))
+            rows_at(index, k).and_then(|rows| component_consensus(&labels, robots, &rows))
         });
         segments.push(SegmentSummary {
             from_tick: seg.from_tick,
