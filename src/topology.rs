@@ -152,11 +152,9 @@ impl Graph {
             let mut stack = vec![start];
             label[start] = next;
             while let Some(i) = stack.pop() {
-                for j in 0..self.n {
-                    if label[j] == usize::MAX
-                        && (self.weight(i, j) > 0.0 || self.weight(j, i) > 0.0)
-                    {
-                        label[j] = next;
+                for (j, l) in label.iter_mut().enumerate() {
+                    if *l == usize::MAX && (self.weight(i, j) > 0.0 || self.weight(j, i) > 0.0) {
+                        *l = next;
                         stack.push(j);
                     }
                 }

@@ -86,7 +86,9 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
     let session = bus::open(&args.session_spec(&exp)).await?;
     // Robot-to-robot traffic (states, liveliness) on the communication network when it is a
     // separate one; otherwise on the same session.
-    let comm = match args.comm_spec(&exp) {
+    let comm_spec = args.comm_spec(&exp);
+    let separate_comm = comm_spec.is_some();
+    let comm = match comm_spec {
         Some(spec) => bus::open(&spec).await?,
         None => session.clone(),
     };
@@ -165,27 +167,26 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
     // declarations in order along a route); once we see every neighbour's, the paths both ways
     // are set up, and only then does the main token tell the simulator to start — otherwise
     // tick 0's states could cross two routers before the subscriptions did and be lost.
-    let comm_token = match args.comm_spec(&agent.exp) {
-        Some(_) => {
-            let token = comm
-                .liveliness()
-                .declare_token(alive.clone())
-                .await
-                .map_err(|e| anyhow::anyhow!("liveliness token (comm): {e}"))?;
-            let neighbours: Vec<String> = agent
-                .exp
-                .ever_neighbours(index)
-                .into_iter()
-                .map(|j| agent.exp.robots[j].name.clone())
-                .collect();
-            if let Err(missing) =
-                super::wait_for_tokens(&comm, &swarm, &neighbours, Duration::from_secs(30)).await
-            {
-                tracing::warn!("neighbours not visible on the communication network: {missing:?}");
-            }
-            Some(token)
+    let comm_token = if separate_comm {
+        let token = comm
+            .liveliness()
+            .declare_token(alive.clone())
+            .await
+            .map_err(|e| anyhow::anyhow!("liveliness token (comm): {e}"))?;
+        let neighbours: Vec<String> = agent
+            .exp
+            .ever_neighbours(index)
+            .into_iter()
+            .map(|j| agent.exp.robots[j].name.clone())
+            .collect();
+        if let Err(missing) =
+            super::wait_for_tokens(&comm, &swarm, &neighbours, Duration::from_secs(30)).await
+        {
+            tracing::warn!("neighbours not visible on the communication network: {missing:?}");
         }
-        None => None,
+        Some(token)
+    } else {
+        None
     };
     let token = session
         .liveliness()
@@ -232,9 +233,7 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }
-    if args.comm_spec(&agent.exp).is_some()
-        && let Err(e) = comm.close().await
-    {
+    if separate_comm && let Err(e) = comm.close().await {
         tracing::warn!("closing the communication-network session: {e}");
     }
     result

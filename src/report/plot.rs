@@ -421,7 +421,9 @@ fn topology_figure(input: &ReportInput, index: &Indexed) -> Figure {
         .unwrap_or_default();
     let mut agreement = Vec::new();
     let mut lambda2 = Vec::new();
-    let mut edges: BTreeMap<(usize, usize), Vec<(f64, Option<f64>)>> = BTreeMap::new();
+    // Per undirected edge, (t, row index where present).
+    type EdgeRows = BTreeMap<(usize, usize), Vec<(f64, Option<f64>)>>;
+    let mut edges = EdgeRows::new();
     if let Some(schedule) = input.schedule {
         for seg in schedule.segments() {
             for e in seg.graph.edges() {

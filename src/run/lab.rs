@@ -160,7 +160,13 @@ impl LabRun {
         self.lab.netns(robot).map(str::to_owned)
     }
 
-    /// The agent's extra arguments: its communication-network router and the world socket.
+    /// The endpoint the agents reach the world through (the launcher's loopback is out of
+    /// reach from a namespace; the Unix socket is not).
+    pub fn world_endpoint(&self) -> String {
+        format!("unixsock-stream/{}", self.world_socket.display())
+    }
+
+    /// The agent's extra arguments: its communication-network router.
     pub fn agent_args(&self, robot: &str) -> anyhow::Result<Vec<String>> {
         let router = &self
             .lab
@@ -174,12 +180,7 @@ impl LabRun {
             .lab
             .router_ip(router, robot)
             .with_context(|| format!("no link {router}–{robot}"))?;
-        Ok(vec![
-            "--connect".into(),
-            format!("unixsock-stream/{}", self.world_socket.display()),
-            "--comm-connect".into(),
-            format!("tcp/{ip}:{ROUTER_PORT}"),
-        ])
+        Ok(vec!["--comm-connect".into(), format!("tcp/{ip}:{ROUTER_PORT}")])
     }
 
     /// Sets every link for the graph in force at tick k (once per graph).
@@ -246,7 +247,7 @@ impl LabRun {
             .collect();
         self.outages.retain(|o| o.restart_at > Instant::now());
         for router in due {
-            self.children.retain(|c| !(c.role == Role::Router(router.clone()) && !c.running()));
+            self.children.retain(|c| c.role != Role::Router(router.clone()) || c.running());
             self.start_router(&router)?;
             eprintln!("  t = {t_s:.2} s: restarted router {router}");
             self.events

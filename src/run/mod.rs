@@ -108,7 +108,7 @@ pub async fn execute(
     };
     let mut endpoints = vec![listen.clone()];
     if let Some(l) = &lab {
-        endpoints.push(format!("unixsock-stream/{}", l.world_socket.display()));
+        endpoints.push(l.world_endpoint());
     }
     let session = match bus::open_router(&endpoints, exp.network.lease_ms).await {
         Ok(s) => s,
@@ -193,7 +193,9 @@ fn spawn_children(
         children.push(match lab.as_deref() {
             Some(l) => {
                 let ns = l.netns(&robot.name);
-                Child::spawn_in(role, common, ns.as_deref(), &l.agent_args(&robot.name)?)?
+                let common =
+                    process::CommonArgs { connect: vec![l.world_endpoint()], ..common.clone() };
+                Child::spawn_in(role, &common, ns.as_deref(), &l.agent_args(&robot.name)?)?
             }
             None => Child::spawn(role, common)?,
         });

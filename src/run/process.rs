@@ -39,6 +39,7 @@ impl Role {
 }
 
 /// Arguments every child gets.
+#[derive(Debug, Clone)]
 pub struct CommonArgs {
     /// The run's copy of the experiment file.
     pub config: PathBuf,
@@ -108,12 +109,8 @@ impl Child {
             .arg(common.seed.to_string())
             .arg("--out")
             .arg(&common.out);
-        // In a lab namespace the launcher's loopback endpoints are out of reach: `extra` names
-        // the ones that are.
-        if netns.is_none() {
-            for endpoint in &common.connect {
-                cmd.arg("--connect").arg(endpoint);
-            }
+        for endpoint in &common.connect {
+            cmd.arg("--connect").arg(endpoint);
         }
         cmd.args(extra);
         Self::spawn_command(role, cmd, &common.out)
