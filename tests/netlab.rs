@@ -24,6 +24,19 @@ fn scenario_with(name: &str, replacements: &[(&str, &str)]) -> String {
     text
 }
 
+/// The two-site scenario without its partition (a steady ring) for 15 s, with more edits.
+fn steady_two_sites(more: &[(&str, &str)]) -> String {
+    let mut edits = vec![
+        ("ticks = 1400", "ticks = 750"),
+        (
+            "  { from_s = 8.0, adjacency = [[0,1,0,0],[1,0,0,0],[0,0,0,1],[0,0,1,0]] },\n  { from_s = 20.0, generator = \"ring\" },\n",
+            "",
+        ),
+    ];
+    edits.extend_from_slice(more);
+    scenario_with("two-sites-partition-netlab.toml", &edits)
+}
+
 fn run_ok(config: &str) -> Finished {
     let run = Run::new(config).finish();
     assert!(run.status.success(), "{}", run.stderr);
@@ -173,20 +186,10 @@ fn a_partition_splits_the_team_into_two_agreeing_halves_and_heals() {
 #[test]
 fn agents_reconnect_after_a_router_restart_and_the_gap_is_reported() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let config = scenario_with(
-        "two-sites-partition-netlab.toml",
-        &[
-            ("ticks = 1400", "ticks = 750"),
-            (
-                "  { from_s = 8.0, adjacency = [[0,1,0,0],[1,0,0,0],[0,0,0,1],[0,0,1,0]] },\n  { from_s = 20.0, generator = \"ring\" },\n",
-                "",
-            ),
-            (
-                "follow_topology = true",
-                "follow_topology = true\nfaults = [{ at_s = 5.0, router = \"site-a\", down_s = 2.0 }]",
-            ),
-        ],
-    );
+    let config = steady_two_sites(&[(
+        "follow_topology = true",
+        "follow_topology = true\nfaults = [{ at_s = 5.0, router = \"site-a\", down_s = 2.0 }]",
+    )]);
     let run = run_ok(&config);
     let s = summary(&run);
     let events = field(&s, "run.netlab.events").as_array().unwrap();
@@ -230,18 +233,10 @@ fn agents_reconnect_after_a_router_restart_and_the_gap_is_reported() {
 #[test]
 fn ten_percent_loss_and_twenty_ms_delay_on_every_link_keep_the_formation_bounded() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let config = scenario_with(
-        "two-sites-partition-netlab.toml",
-        &[
-            ("ticks = 1400", "ticks = 750"),
-            (
-                "  { from_s = 8.0, adjacency = [[0,1,0,0],[1,0,0,0],[0,0,0,1],[0,0,1,0]] },\n  { from_s = 20.0, generator = \"ring\" },\n",
-                "",
-            ),
-            ("loss_percent = 0.0", "loss_percent = 10.0"),
-            ("delay_ms = 0.0", "delay_ms = 20.0"),
-        ],
-    );
+    let config = steady_two_sites(&[
+        ("loss_percent = 0.0", "loss_percent = 10.0"),
+        ("delay_ms = 0.0", "delay_ms = 20.0"),
+    ]);
     let run = run_ok(&config);
     let s = summary(&run);
     // The delay is real: a state crosses at least two proxied hops (host → router → host).

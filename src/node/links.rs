@@ -296,3 +296,171 @@ impl Links {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use advswarm_protocol::{Header, RobotId, SwarmName};
+
+    /// configs/scenarios/five-drone-switching.toml: r1…r5, L1 then switches.
+    fn five() -> Experiment {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("configs/scenarios/five-drone-switching.toml");
+        Experiment::load(&path).expect("scenario loads")
+    }
+
+    fn topology(robots: &[&str], adjacency: Vec<f64>, tick: u64) -> Topology {
+        let swarm = SwarmName::new("t").unwrap();
+        let ids = robots.iter().map(|r| RobotId::new(*r).unwrap()).collect();
+        Topology::new(Header::new(swarm, RobotId::new("r1").unwrap(), tick, 0), ids, adjacency)
+            .unwrap()
+    }
+
+    fn ring5() -> Vec<f64> {
+        let g = crate::topology::Graph::generate(crate::topology::Generator::Ring, 5, 0, 1.0);
+        g.unwrap().flat().to_vec()
+    }
+
+    #[test]
+    fn topologies_that_do_not_fit_the_experiment_are_rejected() {
+        let exp = five();
+        let mut links = Links::new(&exp, 0);
+        // Four robots for five; a robot the experiment does not know; a negative weight.
+        assert_eq!(
+            links.on_topology(&topology(&["r1", "r2", "r3", "r4"], vec![0.0; 16], 0)),
+            Err("topology_mismatch")
+        );
+        assert_eq!(
+            links.on_topology(&topology(&["r1", "r2", "r3", "r4", "zz"], ring5(), 0)),
+            Err("topology_mismatch")
+        );
+        let mut negative = ring5();
+        negative[1] = -1.0;
+        assert_eq!(
+            links.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], negative, 0)),
+            Err("bad_weights")
+        );
+        assert_eq!(links.stats.graphs_received, 0);
+    }
+
+    #[test]
+    fn a_topology_in_another_robot_order_is_mapped_to_the_config_order() {
+        let exp = five();
+        let mut links = Links::new(&exp, 0);
+        links.subscribed = vec![true; 5];
+        // Listed r5…r1: row 0 of the message is r5. Give r5 → r1 weight 2 only.
+        let mut a = vec![0.0; 25];
+        a[4] = 2.0; // message (r5, r1)
+        a[4 * 5] = 3.0; // message (r1, r5)
+        links.on_topology(&topology(&["r5", "r4", "r3", "r2", "r1"], a, 7)).unwrap();
+        links.on_clock(7, Some(7));
+        let (from, graph) = links.lockstep_graph(7, &exp).expect("graph of tick 7");
+        assert_eq!(from, Some(7));
+        assert_eq!(graph.weight(4, 0), 2.0);
+        assert_eq!(graph.weight(0, 4), 3.0);
+        assert_eq!(graph.weight(0, 1), 0.0);
+        // A repeat of the same graph is not counted again; a new robot to listen to is reported.
+        assert_eq!(
+            links.on_topology(&topology(
+                &["r5", "r4", "r3", "r2", "r1"],
+                {
+                    let mut a = vec![0.0; 25];
+                    a[4] = 2.0;
+                    a[20] = 3.0;
+                    a
+                },
+                7
+            )),
+            Ok(vec![])
+        );
+        assert_eq!(links.stats.graphs_received, 1);
+        let mut fresh = Links::new(&exp, 0);
+        assert_eq!(
+            fresh.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], ring5(), 0)),
+            Ok(vec![1, 4])
+        );
+    }
+
+    #[test]
+    fn lockstep_waits_for_the_clock_and_the_graph_it_names() {
+        let exp = five();
+        let mut links = Links::new(&exp, 0);
+        assert!(links.lockstep_graph(3, &exp).is_none(), "no clock of tick 3 yet");
+        assert_eq!(links.describe_missing(3).as_deref(), Some("clock of tick 3"));
+        links.on_clock(3, Some(0));
+        assert!(links.lockstep_graph(3, &exp).is_none(), "the graph of tick 0 has not come");
+        assert_eq!(links.describe_missing(3).as_deref(), Some("topology of tick 0"));
+        links.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], ring5(), 0)).unwrap();
+        let (_, graph) = links.lockstep_graph(3, &exp).unwrap();
+        // Ring neighbours of r1: r2 and r5. Their states of tick 2 are needed.
+        assert_eq!(links.lockstep_states(3, graph).unwrap_err(), 1);
+        // A clock without topology_tick: the configured σ(t) (L1: r1 listens to r3, r4, r5).
+        links.on_clock(4, None);
+        let (from, graph) = links.lockstep_graph(4, &exp).unwrap();
+        assert_eq!(from, None);
+        assert_eq!(graph.weight(0, 2), 1.0);
+    }
+
+    #[test]
+    fn lockstep_states_reject_stale_future_and_duplicate_ticks() {
+        let exp = five();
+        let mut links = Links::new(&exp, 0);
+        let p = Some([1.0, 2.0]);
+        assert_eq!(links.on_state(1, 5, p, true, 10, 64), Err("stale_tick"));
+        assert_eq!(links.on_state(1, 75, p, true, 10, 64), Err("future_tick"));
+        assert_eq!(links.on_state(1, 9, p, true, 10, 64), Ok(()));
+        assert_eq!(links.on_state(1, 9, p, true, 10, 64), Err("duplicate_tick"));
+        // Not localized: present (the tick need not wait) but not used.
+        assert_eq!(links.on_state(4, 9, None, true, 10, 64), Ok(()));
+        let ring =
+            crate::topology::Graph::generate(crate::topology::Generator::Ring, 5, 0, 1.0).unwrap();
+        let (states, unlocalized) = links.lockstep_states(10, &ring).unwrap();
+        assert_eq!(states.len(), 1);
+        assert_eq!((states[0].index, states[0].position), (1, [1.0, 2.0]));
+        assert_eq!(unlocalized, 1);
+    }
+
+    #[test]
+    fn realtime_tells_gone_from_slow_and_records_the_gap_when_data_resume() {
+        let exp = five(); // neighbour_timeout_s = 0.2
+        let mut links = Links::new(&exp, 0);
+        let (_, states, unusable) = links.realtime_states(0.0);
+        assert!(states.is_empty() && unusable == 0);
+        assert_eq!(links.stats.ticks_without_topology, 1);
+        links.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], ring5(), 0)).unwrap();
+        links
+            .on_topology(&topology(
+                &["r1", "r2", "r3", "r4", "r5"],
+                ring5().iter().map(|w| w * 2.0).collect(),
+                40,
+            ))
+            .unwrap();
+        links.on_alive(1, true);
+        links.on_alive(4, true);
+        links.on_state(1, 1, Some([0.5, 0.5]), false, 0, 64).unwrap();
+        links.on_state(4, 1, Some([0.1, 0.1]), false, 0, 64).unwrap();
+        assert_eq!(links.on_state(4, 1, Some([0.1, 0.1]), false, 0, 64), Err("stale_tick"));
+        let (from, states, unusable) = links.realtime_states(1.0);
+        assert_eq!(from, Some(40), "the newest graph holds");
+        assert_eq!((states.len(), unusable), (2, 0));
+        assert_eq!(states[0].weight, 2.0);
+        // r5's token goes: gone at once; r2 goes silent: slow after the timeout.
+        links.on_alive(4, false);
+        std::thread::sleep(Duration::from_millis(250));
+        let (_, states, unusable) = links.realtime_states(1.3);
+        assert_eq!((states.len(), unusable), (0, 2));
+        assert_eq!((links.stats.gone, links.stats.slow), (1, 1));
+        assert_eq!(links.stats.left.get("r5"), Some(&1));
+        // Both come back: used again, the silence is a gap dated by the next tick.
+        links.on_alive(4, true);
+        links.on_state(1, 20, Some([0.5, 0.5]), false, 0, 64).unwrap();
+        links.on_state(4, 20, Some([0.1, 0.1]), false, 0, 64).unwrap();
+        let (_, states, _) = links.realtime_states(1.5);
+        assert_eq!(states.len(), 2);
+        assert_eq!(links.stats.returned.get("r5"), Some(&1));
+        assert_eq!(links.stats.gaps.len(), 2);
+        assert!(links.stats.gaps.iter().all(|g| g.duration_s > 0.2 && g.resumed_at_s == 1.5));
+        // The older graph is forgotten.
+        assert_eq!(links.graphs.len(), 1);
+    }
+}
