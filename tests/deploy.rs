@@ -110,3 +110,43 @@ fn the_one_host_deployment_by_hand_matches_advswarm_run() {
     assert_eq!(strip(&reference.out.join("log.csv")), strip(&out.join("log.csv")));
     assert!(out.join("report.md").exists() && out.join("plots/topology.png").exists());
 }
+
+#[test]
+fn bad_zenoh_files_and_flags_are_clear_errors() {
+    let dir = tempfile::TempDir::new().unwrap();
+    let broken = dir.path().join("broken.json5");
+    std::fs::write(&broken, "{ mode: \"router\", listen: { endpoints: [ }").unwrap();
+    let missing = dir.path().join("missing.json5");
+    let run = |args: &[&std::ffi::OsStr]| {
+        let out = Command::new(exe()).args(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let os = |s: &str| std::ffi::OsString::from(s);
+    // A router with neither a file nor an endpoint, a broken file, a file that is not there.
+    let err = run(&[&os("router")]);
+    assert!(err.contains("give --listen ENDPOINT or --config FILE.json5"), "{err}");
+    for file in [&broken, &missing] {
+        let err = run(&[&os("router"), &os("--config"), file.as_os_str()]);
+        assert!(
+            err.contains("cannot read the Zenoh config") && err.contains(&*file.to_string_lossy()),
+            "{err}"
+        );
+    }
+    // A node with a broken file names it too.
+    let config = dir.path().join("exp.toml");
+    std::fs::write(&config, exp01_with(&[])).unwrap();
+    let err = run(&[
+        &os("sim"),
+        &os("--config"),
+        config.as_os_str(),
+        &os("--out"),
+        dir.path().as_os_str(),
+        &os("--zenoh-config"),
+        broken.as_os_str(),
+    ]);
+    assert!(err.contains("cannot read the Zenoh config") && err.contains("broken.json5"), "{err}");
+    // An endpoint Zenoh cannot parse.
+    let err = run(&[&os("router"), &os("--listen"), &os("carrier-pigeon/nowhere")]);
+    assert!(err.contains("carrier-pigeon"), "{err}");
+}

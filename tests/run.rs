@@ -147,7 +147,15 @@ fn garbage_on_every_input_key_is_counted_and_ignored() {
     assert!(finished.status.success(), "{}", finished.stderr);
     let s = summary(&finished);
     let drops = &s["run"]["stats"]["agent-r1"]["dropped"]["counts"];
-    for reason in ["undecodable", "wrong_schema", "wrong_robot", "unknown_robot", "key_mismatch"] {
+    for reason in [
+        "undecodable",
+        "wrong_schema",
+        "wrong_robot",
+        "unknown_robot",
+        "key_mismatch",
+        "topology_mismatch",
+        "bad_weights",
+    ] {
         assert!(drops[reason].as_u64().unwrap_or(0) > 0, "{reason} not counted: {drops}");
     }
     let stale =
@@ -158,6 +166,9 @@ fn garbage_on_every_input_key_is_counted_and_ignored() {
     assert!(truth <= 0.1, "{truth}");
 }
 
+/// exp01's adjacency line, the anchor of the topology cases.
+const TWO_BY_TWO: &str = "adjacency = [[0, 1], [1, 0]]";
+
 #[test]
 fn bad_experiment_files_are_clear_errors() {
     for (from, to, says) in [
@@ -166,6 +177,58 @@ fn bad_experiment_files_are_clear_errors() {
         ("adjacency = [[0, 1], [1, 0]]", "adjacency = [[0, 1]]", "topology.adjacency"),
         ("attitude_tau = 0.1", "attitude_tau = -0.1", "attitude_tau"),
         ("mode = \"client\" ", "mode = \"router\" ", "network.mode"),
+        // σ(t): contradictory or impossible graphs and switches, each named.
+        (
+            TWO_BY_TWO,
+            "adjacency = [[0, 1], [1, 0]]\ngenerator = \"ring\"",
+            "either adjacency or generator",
+        ),
+        (TWO_BY_TWO, "generator = \"star\"\nhub = 5", "star hub 5"),
+        (TWO_BY_TWO, "generator = \"hexagon\"", "unknown variant"),
+        (
+            TWO_BY_TWO,
+            "schedule = [{ from_tick = 5, from_s = 1.0, generator = \"ring\" }]",
+            "exactly one of from_tick and from_s",
+        ),
+        (
+            TWO_BY_TWO,
+            "schedule = [{ from_tick = 9, generator = \"ring\" }, { from_tick = 5, generator = \"path\" }]",
+            "sorted",
+        ),
+        (
+            TWO_BY_TWO,
+            "schedule = [{ from_tick = 9, adjacency = [[0, 1]] }]",
+            "topology.schedule[0]",
+        ),
+        (
+            TWO_BY_TWO,
+            "schedule = [{ from_tick = 9, generator = \"ring\" }]\nrandom = { dwell_ticks = 10 }",
+            "either schedule or random",
+        ),
+        (
+            TWO_BY_TWO,
+            "random = { dwell_ticks = 10, dwell_s = 1.0 }",
+            "exactly one of dwell_ticks and dwell_s",
+        ),
+        (TWO_BY_TWO, "random = { dwell_ticks = 10, edge_probability = 1.5 }", "edge_probability"),
+        // [network] and [netlab].
+        ("[agent]", "lease_ms = 5\n\n[agent]", "lease_ms"),
+        ("[agent]", "[network.comm]\nmode = \"router\"\n\n[agent]", "network.comm.mode"),
+        (
+            "[agent]",
+            "[netlab]\nrouters = [{ name = \"a\" }]\nhosts = [{ name = \"r1\", router = \"a\" }]\n\n[agent]",
+            "\"r2\" has no host",
+        ),
+        (
+            "[agent]",
+            "[netlab]\nrouters = [{ name = \"a\" }]\nhosts = [{ name = \"r1\", router = \"a\" }, { name = \"r2\", router = \"b\" }]\n\n[agent]",
+            "\"b\"",
+        ),
+        (
+            "[agent]",
+            "[netlab]\nrouters = [{ name = \"a\" }]\nhosts = [{ name = \"r1\", router = \"a\" }, { name = \"r2\", router = \"a\" }]\nfaults = [{ at_s = 1.0, router = \"zz\", down_s = 1.0 }]\n\n[agent]",
+            "no router named \"zz\"",
+        ),
     ] {
         let run = Run::new(&exp01_with(&[(from, to)])).finish();
         assert!(!run.status.success(), "{to}");

@@ -1,7 +1,7 @@
 //! Helpers for the tests that spawn `advswarm run`: configs, processes, logs, signals.
 #![allow(dead_code)]
 
-use advswarm_protocol::{Clock, Detections, Header, RobotId, State, SwarmName, encode};
+use advswarm_protocol::{Clock, Detections, Header, RobotId, State, SwarmName, Topology, encode};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use serde_json::Value;
@@ -250,7 +250,7 @@ impl Drop for CpuHog {
 /// Publishes garbage on every key robot r1's agent reads until the run exits; returns how many
 /// messages went out. Undecodable bytes, another schema version, another robot's detections, a
 /// state from a robot the config does not know, a state whose header names another robot than
-/// its key, and old ticks.
+/// its key, old ticks, and topologies that do not fit the experiment.
 pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
     let rt =
         tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
@@ -290,6 +290,10 @@ pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
             obs_ratio: 1.0,
             localized: None,
         };
+        let topology = |robots: &[&str], a: Vec<f64>| {
+            let ids = robots.iter().map(|r| id(r)).collect();
+            Topology::new(header("r1", 30), ids, a).unwrap()
+        };
         let clock = Clock {
             header: header("r1", 0),
             tick: 0,
@@ -308,6 +312,14 @@ pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
             ("advswarm/paper/r2/state", encode(&state(header("r1", 1)))),
             ("advswarm/paper/r2/state", b"\xa1\x61".to_vec()),
             ("advswarm/paper/clock", encode(&clock)[..7].to_vec()),
+            // Graphs that do not fit the experiment: undecodable, robots it does not have, a
+            // negative weight (all at a far tick, so that none could be the graph in force).
+            ("advswarm/paper/topology", b"\xbf\x01 torn".to_vec()),
+            ("advswarm/paper/topology", encode(&topology(&["r1", "zz"], vec![0.0, 1.0, 1.0, 0.0]))),
+            (
+                "advswarm/paper/topology",
+                encode(&topology(&["r1", "r2"], vec![0.0, -1.0, 1.0, 0.0])),
+            ),
             // r2's raw detections: the attacker's input when r2 is attacked, else r2's agent's.
             ("advswarm/paper/r2/detections", b"\x81\x82 torn".to_vec()),
             ("advswarm/paper/r2/detections", encode(&dets(header("r1", 1)))),
