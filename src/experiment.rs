@@ -529,3 +529,42 @@ impl Experiment {
         RobotId::new(&r.name).map_err(|e| anyhow::anyhow!("{e}"))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every experiment file we ship loads and validates, and its σ(t) resolves.
+    #[test]
+    fn every_shipped_experiment_loads() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+        let mut n = 0;
+        for dir in ["paper", "scenarios", "bench"] {
+            for entry in std::fs::read_dir(root.join(dir)).expect("configs dir") {
+                let path = entry.expect("entry").path();
+                if path.extension().is_some_and(|e| e == "toml") {
+                    let exp = Experiment::load(&path).unwrap_or_else(|e| panic!("{e:#}"));
+                    assert!(!exp.schedule().segments().is_empty(), "{}", path.display());
+                    n += 1;
+                }
+            }
+        }
+        assert!(n >= 16 + 4 + 6, "{n} files");
+    }
+
+    #[test]
+    fn switch_times_become_ticks_of_the_clock_mode() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("configs/scenarios/five-drone-switching.toml");
+        let mut exp = Experiment::load(&path).expect("loads");
+        // Lockstep T_s = 0.035 s: 8 s is tick 229 (228.57 rounded).
+        let ticks: Vec<u64> =
+            exp.resolve_schedule().unwrap().segments().iter().map(|s| s.from_tick).collect();
+        assert_eq!(ticks, vec![0, 229, 457, 686, 914]);
+        // Realtime at 50 Hz: 8 s is tick 400.
+        exp.experiment.clock = ClockKind::Realtime;
+        let ticks: Vec<u64> =
+            exp.resolve_schedule().unwrap().segments().iter().map(|s| s.from_tick).collect();
+        assert_eq!(ticks, vec![0, 400, 800, 1200, 1600]);
+    }
+}
