@@ -47,6 +47,16 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
                 "scouting/gossip/enabled",
                 if mode == "client" { "false" } else { "true" },
             )?;
+            if mode == "client" {
+                // Wait up to 30 s for the router instead of failing at once (Zenoh's client
+                // default), so processes started by hand or on other hosts need no order.
+                set(&mut cfg, "connect/timeout_ms", "30000")?;
+                set(
+                    &mut cfg,
+                    "connect/retry",
+                    "{ period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2 }",
+                )?;
+            }
             if mode == "peer" && spec.listen.is_empty() {
                 // Peers talk to each other directly: each listens on an ephemeral loopback port
                 // (not the default any-address).

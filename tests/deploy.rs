@@ -56,17 +56,10 @@ fn the_one_host_deployment_by_hand_matches_advswarm_run() {
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let deploy = root().join("configs/deploy");
-    // The file's fixed port is overridden here so that the test cannot collide with a router
-    // already on 7447.
-    let mut router = Command::new(exe())
-        .args(["router", "--config"])
-        .arg(deploy.join("one-host.json5"))
-        .args(["--listen", &endpoint])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let logs = dir.path().join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
     let node = |role: &[&str]| {
+        let log = std::fs::File::create(logs.join(format!("{}.log", role.join("-")))).unwrap();
         Command::new(exe())
             .args(role)
             .arg("--config")
@@ -77,17 +70,40 @@ fn the_one_host_deployment_by_hand_matches_advswarm_run() {
             .arg(deploy.join("one-host-client.json5"))
             .args(["--connect", &endpoint])
             .stdout(Stdio::null())
-            .stderr(Stdio::null())
+            .stderr(log)
             .spawn()
             .unwrap()
     };
     let mut agents = [node(&["agent", "--robot", "r1"]), node(&["agent", "--robot", "r2"])];
     let mut sim = node(&["sim"]);
+    // The router last: the hosts need no start order (the clients wait for it).
+    std::thread::sleep(Duration::from_millis(1500));
+    // The file's fixed port is overridden here so that the test cannot collide with a router
+    // already on 7447.
+    let mut router = Command::new(exe())
+        .args(["router", "--config"])
+        .arg(deploy.join("one-host.json5"))
+        .args(["--listen", &endpoint])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
     let sim_status = wait(&mut sim, "sim");
     let agent_status: Vec<_> = agents.iter_mut().map(|a| wait(a, "agent")).collect();
     let _ = router.kill();
     let _ = router.wait();
-    assert!(sim_status.success() && agent_status.iter().all(|s| s.success()));
+    let all_logs = || {
+        let mut text = String::new();
+        for e in std::fs::read_dir(&logs).unwrap().flatten() {
+            text += &format!(
+                "--- {}\n{}",
+                e.path().display(),
+                std::fs::read_to_string(e.path()).unwrap_or_default()
+            );
+        }
+        text
+    };
+    assert!(sim_status.success() && agent_status.iter().all(|s| s.success()), "{}", all_logs());
 
     let report = Command::new(exe())
         .args(["report", "--config"])
