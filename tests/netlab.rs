@@ -136,7 +136,13 @@ hosts = [
         // Each agent switched within a few ticks of the simulator publishing the new graph.
         let lag = robot["max_switch_lag_ticks"].as_u64().expect("switches seen");
         assert!(lag <= 5, "{robot}");
-        assert!(robot["on_schedule"].as_u64().unwrap() >= 990, "{robot}");
+        // Every tick it ran used the graph in force, but for a switch's first ticks. (How many
+        // ticks ran depends on the machine's load in realtime: at least half, or this test
+        // measures nothing.)
+        let on = robot["on_schedule"].as_u64().unwrap();
+        let off =
+            robot["off_schedule"].as_u64().unwrap() + robot["without_graph"].as_u64().unwrap();
+        assert!(on >= 500 && off <= 10, "{robot}");
     }
     // Agreement before each switch (truth, inside the one component).
     for seg in &segments[..3] {
