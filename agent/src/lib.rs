@@ -21,3 +21,4 @@ pub mod localization;
 pub mod metrics;
 pub mod observability;
 pub mod rejection;
+pub mod tello;

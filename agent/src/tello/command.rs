@@ -1,0 +1,664 @@
+//! Tello SDK commands as typed values: their text both ways ([`std::fmt::Display`] writes what
+//! goes in the datagram, [`std::str::FromStr`] reads it back, which the virtual Tello uses), the
+//! SDK's ranges checked on both sides, and the drone's replies.
+
+use std::fmt;
+use std::str::FromStr;
+use thiserror::Error;
+
+/// The read commands (`battery?` …); the reply is the value as text.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Query {
+    /// `speed?`: the speed set with `speed`, cm/s.
+    Speed,
+    /// `battery?`: percent.
+    Battery,
+    /// `time?`: motor time, s.
+    Time,
+    /// `wifi?`: Wi-Fi SNR.
+    Wifi,
+    /// `sdk?`: SDK version.
+    Sdk,
+    /// `sn?`: serial number.
+    Serial,
+    /// `hardware?` (SDK 3.0).
+    Hardware,
+    /// `wifiversion?` (SDK 3.0).
+    WifiVersion,
+    /// `ap?` (SDK 3.0): the access point it joins.
+    Ap,
+    /// `ssid?` (SDK 3.0).
+    Ssid,
+}
+
+const QUERIES: [(Query, &str); 10] = [
+    (Query::Speed, "speed?"),
+    (Query::Battery, "battery?"),
+    (Query::Time, "time?"),
+    (Query::Wifi, "wifi?"),
+    (Query::Sdk, "sdk?"),
+    (Query::Serial, "sn?"),
+    (Query::Hardware, "hardware?"),
+    (Query::WifiVersion, "wifiversion?"),
+    (Query::Ap, "ap?"),
+    (Query::Ssid, "ssid?"),
+];
+
+/// A direction of the `up`/`down`/… move commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[allow(missing_docs)]
+pub enum Direction {
+    Up,
+    Down,
+    Left,
+    Right,
+    Forward,
+    Back,
+}
+
+const DIRECTIONS: [(Direction, &str); 6] = [
+    (Direction::Up, "up"),
+    (Direction::Down, "down"),
+    (Direction::Left, "left"),
+    (Direction::Right, "right"),
+    (Direction::Forward, "forward"),
+    (Direction::Back, "back"),
+];
+
+/// `setfps` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[allow(missing_docs)]
+pub enum Fps {
+    Low,
+    Middle,
+    High,
+}
+
+/// One SDK command. Build it, [`Command::validate`] it (the driver does), send its text.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum Command {
+    /// `command`: enter SDK mode; must come first.
+    Sdk,
+    /// `takeoff`.
+    Takeoff,
+    /// `land`.
+    Land,
+    /// `emergency`: motors off at once.
+    Emergency,
+    /// `stop`: hover where it is.
+    Stop,
+    /// `streamon`.
+    StreamOn,
+    /// `streamoff`.
+    StreamOff,
+    /// `motoron` (SDK 3.0).
+    MotorOn,
+    /// `motoroff` (SDK 3.0).
+    MotorOff,
+    /// `up|down|left|right|forward|back <20..500 cm>`.
+    Move(Direction, u16),
+    /// `cw <1..360>` (clockwise seen from above) or `ccw`, degrees.
+    Rotate {
+        /// Clockwise seen from above (`cw`).
+        clockwise: bool,
+        /// Degrees, 1..=360.
+        degrees: u16,
+    },
+    /// `flip <l|r|f|b>`.
+    Flip(char),
+    /// `go x y z speed`: cm in −500..500 (not all within ±20), speed 10..100 cm/s.
+    Go([i16; 3], u8),
+    /// `speed <10..100>` cm/s.
+    Speed(u8),
+    /// `rc roll pitch throttle yaw`, each −100..100; no reply.
+    Rc([i8; 4]),
+    /// `wifi <ssid> <pwd>`: the drone's own network.
+    Wifi(String, String),
+    /// `ap <ssid> <pwd>` (EDU): join an access point, then reboot.
+    Ap(String, String),
+    /// `port <state port> <video port>` (SDK 3.0).
+    Port(u16, u16),
+    /// `setfps <low|middle|high>` (SDK 3.0).
+    SetFps(Fps),
+    /// `setbitrate <0..5>` (SDK 3.0; 0 = auto, 1..5 Mbit/s).
+    SetBitrate(u8),
+    /// `setresolution <low|high>` (SDK 3.0; high = 720p).
+    SetResolution {
+        /// `high`.
+        high: bool,
+    },
+    /// A read command.
+    Read(Query),
+}
+
+/// A command that is not valid SDK text or whose values are out of the SDK's range.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum CommandError {
+    /// Empty datagram.
+    #[error("empty command")]
+    Empty,
+    /// Not a command the SDK has.
+    #[error("unknown command {0:?}")]
+    Unknown(String),
+    /// Wrong number of arguments.
+    #[error("{command}: expected {expected} argument(s), got {got}")]
+    Arity {
+        /// The command word.
+        command: String,
+        /// How many it takes.
+        expected: usize,
+        /// How many came.
+        got: usize,
+    },
+    /// An argument that does not parse or is out of range.
+    #[error("{command}: {what} {value:?} is not {range}")]
+    Argument {
+        /// The command word.
+        command: String,
+        /// Which argument.
+        what: &'static str,
+        /// What was given.
+        value: String,
+        /// What is allowed.
+        range: &'static str,
+    },
+}
+
+/// How a command is answered: its reply kind, whether resending it is harmless, how long the
+/// drone may take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Answer {
+    /// No reply (`rc`).
+    None,
+    /// `ok` or `error …`.
+    OkOrError,
+    /// A value (read commands).
+    Value,
+}
+
+impl Command {
+    /// The reply this command gets.
+    pub fn answer(&self) -> Answer {
+        match self {
+            Command::Rc(_) => Answer::None,
+            Command::Read(_) => Answer::Value,
+            _ => Answer::OkOrError,
+        }
+    }
+
+    /// Whether sending it again after a lost reply cannot make the drone do more than once
+    /// what was asked: reads, settings, `command`, `land`, `emergency`, `stop`, `takeoff` (a
+    /// flying Tello refuses it). Moves, rotations, flips and `go` are not: a lost reply may
+    /// be a move already made.
+    pub fn idempotent(&self) -> bool {
+        !matches!(
+            self,
+            Command::Move(..) | Command::Rotate { .. } | Command::Flip(_) | Command::Go(..)
+        )
+    }
+
+    /// Whether the reply comes only once the manoeuvre is over (seconds, not milliseconds).
+    pub fn is_manoeuvre(&self) -> bool {
+        matches!(
+            self,
+            Command::Takeoff
+                | Command::Land
+                | Command::Move(..)
+                | Command::Rotate { .. }
+                | Command::Flip(_)
+                | Command::Go(..)
+        )
+    }
+
+    /// Checks every value against the SDK's range.
+    ///
+    /// # Errors
+    /// [`CommandError::Argument`] naming the command and the value.
+    pub fn validate(&self) -> Result<(), CommandError> {
+        let bad = |what, value: String, range| {
+            Err(CommandError::Argument { command: self.word().to_owned(), what, value, range })
+        };
+        match self {
+            Command::Move(_, cm) if !(20..=500).contains(cm) => {
+                bad("distance", cm.to_string(), "20..=500 cm")
+            }
+            Command::Rotate { degrees, .. } if !(1..=360).contains(degrees) => {
+                bad("angle", degrees.to_string(), "1..=360 degrees")
+            }
+            Command::Flip(c) if !"lrfb".contains(*c) => {
+                bad("direction", c.to_string(), "one of l, r, f, b")
+            }
+            Command::Go(xyz, speed) => {
+                if let Some(v) = xyz.iter().find(|v| !(-500..=500).contains(*v)) {
+                    bad("coordinate", v.to_string(), "-500..=500 cm")
+                } else if xyz.iter().all(|v| (-20..=20).contains(v)) {
+                    bad("target", format!("{xyz:?}"), "outside ±20 cm on some axis")
+                } else if !(10..=100).contains(speed) {
+                    bad("speed", speed.to_string(), "10..=100 cm/s")
+                } else {
+                    Ok(())
+                }
+            }
+            Command::Speed(s) if !(10..=100).contains(s) => {
+                bad("speed", s.to_string(), "10..=100 cm/s")
+            }
+            Command::Rc(rc) if rc.iter().any(|c| !(-100..=100).contains(c)) => {
+                bad("channel", format!("{rc:?}"), "-100..=100 percent")
+            }
+            Command::Wifi(ssid, pwd) | Command::Ap(ssid, pwd) => {
+                if ssid.is_empty() || ssid.contains(char::is_whitespace) {
+                    bad("ssid", ssid.clone(), "a non-empty word without spaces")
+                } else if pwd.contains(char::is_whitespace) {
+                    bad("password", "…".to_owned(), "a word without spaces")
+                } else {
+                    Ok(())
+                }
+            }
+            Command::Port(s, v) if *s == 0 || *v == 0 => {
+                bad("port", format!("{s} {v}"), "1..=65535")
+            }
+            Command::SetBitrate(b) if *b > 5 => bad("bitrate", b.to_string(), "0..=5"),
+            _ => Ok(()),
+        }
+    }
+
+    /// The command word (`takeoff`, `rc`, `battery?` …).
+    pub fn word(&self) -> &'static str {
+        match self {
+            Command::Sdk => "command",
+            Command::Takeoff => "takeoff",
+            Command::Land => "land",
+            Command::Emergency => "emergency",
+            Command::Stop => "stop",
+            Command::StreamOn => "streamon",
+            Command::StreamOff => "streamoff",
+            Command::MotorOn => "motoron",
+            Command::MotorOff => "motoroff",
+            Command::Move(d, _) => {
+                DIRECTIONS.iter().find(|(x, _)| x == d).map_or("move", |(_, w)| w)
+            }
+            Command::Rotate { clockwise: true, .. } => "cw",
+            Command::Rotate { clockwise: false, .. } => "ccw",
+            Command::Flip(_) => "flip",
+            Command::Go(..) => "go",
+            Command::Speed(_) => "speed",
+            Command::Rc(_) => "rc",
+            Command::Wifi(..) => "wifi",
+            Command::Ap(..) => "ap",
+            Command::Port(..) => "port",
+            Command::SetFps(_) => "setfps",
+            Command::SetBitrate(_) => "setbitrate",
+            Command::SetResolution { .. } => "setresolution",
+            Command::Read(q) => QUERIES.iter().find(|(x, _)| x == q).map_or("?", |(_, w)| w),
+        }
+    }
+}
+
+impl fmt::Display for Command {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let w = self.word();
+        match self {
+            Command::Move(_, cm) => write!(f, "{w} {cm}"),
+            Command::Rotate { degrees, .. } => write!(f, "{w} {degrees}"),
+            Command::Flip(c) => write!(f, "{w} {c}"),
+            Command::Go([x, y, z], s) => write!(f, "{w} {x} {y} {z} {s}"),
+            Command::Speed(s) => write!(f, "{w} {s}"),
+            Command::Rc([a, b, c, d]) => write!(f, "{w} {a} {b} {c} {d}"),
+            Command::Wifi(s, p) | Command::Ap(s, p) => write!(f, "{w} {s} {p}"),
+            Command::Port(s, v) => write!(f, "{w} {s} {v}"),
+            Command::SetFps(fps) => {
+                let v = match fps {
+                    Fps::Low => "low",
+                    Fps::Middle => "middle",
+                    Fps::High => "high",
+                };
+                write!(f, "{w} {v}")
+            }
+            Command::SetBitrate(b) => write!(f, "{w} {b}"),
+            Command::SetResolution { high } => {
+                write!(f, "{w} {}", if *high { "high" } else { "low" })
+            }
+            _ => f.write_str(w),
+        }
+    }
+}
+
+fn number<T: FromStr>(
+    command: &str,
+    what: &'static str,
+    s: &str,
+    range: &'static str,
+) -> Result<T, CommandError> {
+    s.parse().map_err(|_| CommandError::Argument {
+        command: command.to_owned(),
+        what,
+        value: s.to_owned(),
+        range,
+    })
+}
+
+impl FromStr for Command {
+    type Err = CommandError;
+
+    /// Reads SDK text (surrounding whitespace and a trailing `\r\n` allowed) and checks the
+    /// ranges, as a Tello does before it answers `ok` or `error`.
+    fn from_str(text: &str) -> Result<Self, CommandError> {
+        let mut words = text.split_whitespace();
+        let word = words.next().ok_or(CommandError::Empty)?;
+        let args: Vec<&str> = words.collect();
+        let arity = |n: usize| {
+            if args.len() == n {
+                Ok(())
+            } else {
+                Err(CommandError::Arity { command: word.to_owned(), expected: n, got: args.len() })
+            }
+        };
+        let int = |i: usize, what| number::<i64>(word, what, args[i], "an integer");
+        let small = |v: i64, what, range| {
+            u16::try_from(v).map_err(|_| CommandError::Argument {
+                command: word.to_owned(),
+                what,
+                value: v.to_string(),
+                range,
+            })
+        };
+        let plain = |c: Command| arity(0).map(|()| c);
+        let cmd = match word {
+            "command" => plain(Command::Sdk)?,
+            "takeoff" => plain(Command::Takeoff)?,
+            "land" => plain(Command::Land)?,
+            "emergency" => plain(Command::Emergency)?,
+            "stop" => plain(Command::Stop)?,
+            "streamon" => plain(Command::StreamOn)?,
+            "streamoff" => plain(Command::StreamOff)?,
+            "motoron" => plain(Command::MotorOn)?,
+            "motoroff" => plain(Command::MotorOff)?,
+            "cw" | "ccw" => {
+                arity(1)?;
+                let degrees = small(int(0, "angle")?, "angle", "1..=360 degrees")?;
+                Command::Rotate { clockwise: word == "cw", degrees }
+            }
+            "flip" => {
+                arity(1)?;
+                let mut chars = args[0].chars();
+                match (chars.next(), chars.next()) {
+                    (Some(c), None) => Command::Flip(c),
+                    _ => Command::Flip('?'),
+                }
+            }
+            "go" => {
+                arity(4)?;
+                let c = |i| {
+                    let v = int(i, "coordinate")?;
+                    i16::try_from(v).map_err(|_| CommandError::Argument {
+                        command: word.to_owned(),
+                        what: "coordinate",
+                        value: v.to_string(),
+                        range: "-500..=500 cm",
+                    })
+                };
+                let speed = small(int(3, "speed")?, "speed", "10..=100 cm/s")?;
+                Command::Go([c(0)?, c(1)?, c(2)?], u8::try_from(speed).unwrap_or(u8::MAX))
+            }
+            "speed" => {
+                arity(1)?;
+                let s = small(int(0, "speed")?, "speed", "10..=100 cm/s")?;
+                Command::Speed(u8::try_from(s).unwrap_or(u8::MAX))
+            }
+            "rc" => {
+                arity(4)?;
+                let mut rc = [0i8; 4];
+                for (i, c) in rc.iter_mut().enumerate() {
+                    let v = int(i, "channel")?;
+                    *c = i8::try_from(v.clamp(-128, 127)).unwrap_or(0);
+                    if !(-100..=100).contains(&v) {
+                        return Err(CommandError::Argument {
+                            command: word.to_owned(),
+                            what: "channel",
+                            value: v.to_string(),
+                            range: "-100..=100 percent",
+                        });
+                    }
+                }
+                Command::Rc(rc)
+            }
+            "wifi" | "ap" => {
+                arity(2)?;
+                let (s, p) = (args[0].to_owned(), args[1].to_owned());
+                if word == "ap" { Command::Ap(s, p) } else { Command::Wifi(s, p) }
+            }
+            "port" => {
+                arity(2)?;
+                let p = |i| small(int(i, "port")?, "port", "1..=65535");
+                Command::Port(p(0)?, p(1)?)
+            }
+            "setfps" => {
+                arity(1)?;
+                Command::SetFps(match args[0] {
+                    "low" => Fps::Low,
+                    "middle" => Fps::Middle,
+                    "high" => Fps::High,
+                    other => {
+                        return Err(CommandError::Argument {
+                            command: word.to_owned(),
+                            what: "rate",
+                            value: other.to_owned(),
+                            range: "low, middle or high",
+                        });
+                    }
+                })
+            }
+            "setbitrate" => {
+                arity(1)?;
+                let b = small(int(0, "bitrate")?, "bitrate", "0..=5")?;
+                Command::SetBitrate(u8::try_from(b).unwrap_or(u8::MAX))
+            }
+            "setresolution" => {
+                arity(1)?;
+                match args[0] {
+                    "low" => Command::SetResolution { high: false },
+                    "high" => Command::SetResolution { high: true },
+                    other => {
+                        return Err(CommandError::Argument {
+                            command: word.to_owned(),
+                            what: "resolution",
+                            value: other.to_owned(),
+                            range: "low or high",
+                        });
+                    }
+                }
+            }
+            _ => {
+                if let Some((q, _)) = QUERIES.iter().find(|(_, w)| *w == word) {
+                    arity(0)?;
+                    Command::Read(*q)
+                } else if let Some((d, _)) = DIRECTIONS.iter().find(|(_, w)| *w == word) {
+                    arity(1)?;
+                    Command::Move(*d, small(int(0, "distance")?, "distance", "20..=500 cm")?)
+                } else {
+                    return Err(CommandError::Unknown(word.to_owned()));
+                }
+            }
+        };
+        cmd.validate()?;
+        Ok(cmd)
+    }
+}
+
+/// A drone's reply to a command.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Reply {
+    /// `ok`.
+    Ok,
+    /// `error` or `error <reason>` (the reason, possibly empty). Older firmware also answers
+    /// `out of range` and `unknown command: …`; those are errors too.
+    Error(String),
+    /// Anything else: the value of a read command (`87`, `SDK 3.0`, …).
+    Value(String),
+}
+
+/// Longest reply accepted (a serial number or an SSID is a few dozen bytes).
+pub const MAX_REPLY_LEN: usize = 256;
+
+impl Reply {
+    /// Reads a reply datagram: UTF-8 text, surrounding whitespace removed.
+    ///
+    /// # Errors
+    /// A description when it is empty, not UTF-8, too long or holds control characters.
+    pub fn parse(datagram: &[u8]) -> Result<Reply, &'static str> {
+        if datagram.len() > MAX_REPLY_LEN {
+            return Err("oversized");
+        }
+        let text = std::str::from_utf8(datagram).map_err(|_| "not_utf8")?.trim();
+        if text.is_empty() {
+            return Err("empty");
+        }
+        if text.chars().any(char::is_control) {
+            return Err("control_characters");
+        }
+        let lower = text.to_ascii_lowercase();
+        Ok(if lower == "ok" {
+            Reply::Ok
+        } else if let Some(reason) = lower.strip_prefix("error") {
+            Reply::Error(text[text.len() - reason.len()..].trim().to_owned())
+        } else if lower == "out of range" || lower.starts_with("unknown command") {
+            Reply::Error(text.to_owned())
+        } else {
+            Reply::Value(text.to_owned())
+        })
+    }
+
+    /// Whether this reply is the kind `answer` expects (a value to a read, ok/error to the rest).
+    pub fn fits(&self, answer: Answer) -> bool {
+        match (self, answer) {
+            (_, Answer::None) => false,
+            (Reply::Error(_), _) => true,
+            (Reply::Ok, Answer::OkOrError) => true,
+            (Reply::Value(_), Answer::Value) => true,
+            _ => false,
+        }
+    }
+}
+
+impl fmt::Display for Reply {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Reply::Ok => f.write_str("ok"),
+            Reply::Error(r) if r.is_empty() => f.write_str("error"),
+            Reply::Error(r) => write!(f, "error {r}"),
+            Reply::Value(v) => f.write_str(v),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_round_trips() {
+        let all = [
+            Command::Sdk,
+            Command::Takeoff,
+            Command::Land,
+            Command::Emergency,
+            Command::Stop,
+            Command::StreamOn,
+            Command::StreamOff,
+            Command::MotorOn,
+            Command::MotorOff,
+            Command::Move(Direction::Forward, 50),
+            Command::Move(Direction::Up, 500),
+            Command::Rotate { clockwise: true, degrees: 90 },
+            Command::Rotate { clockwise: false, degrees: 1 },
+            Command::Flip('b'),
+            Command::Go([100, -20, 0], 50),
+            Command::Speed(10),
+            Command::Rc([-100, 0, 37, 100]),
+            Command::Wifi("tello".into(), "secret".into()),
+            Command::Ap("lab".into(), "pw123".into()),
+            Command::Port(8890, 11111),
+            Command::SetFps(Fps::Middle),
+            Command::SetBitrate(0),
+            Command::SetResolution { high: true },
+            Command::Read(Query::Battery),
+            Command::Read(Query::Serial),
+        ];
+        for c in all {
+            let text = c.to_string();
+            assert_eq!(text.parse::<Command>(), Ok(c.clone()), "{text}");
+            assert_eq!(format!("{text}\r\n").parse::<Command>(), Ok(c), "{text} with CRLF");
+        }
+        assert_eq!(Command::Rc([1, -2, 3, -4]).to_string(), "rc 1 -2 3 -4");
+        assert_eq!(Command::Read(Query::Battery).to_string(), "battery?");
+    }
+
+    #[test]
+    fn out_of_range_is_refused_with_the_value() {
+        for bad in [
+            "forward 19",
+            "forward 501",
+            "cw 0",
+            "ccw 361",
+            "flip x",
+            "go 10 10 10 50",
+            "go 600 0 0 50",
+            "go 100 0 0 5",
+            "speed 101",
+            "rc 0 0 0 101",
+            "rc 0 -128 0 0",
+            "port 0 11111",
+            "setbitrate 6",
+            "setfps fast",
+            "setresolution 4k",
+        ] {
+            match bad.parse::<Command>() {
+                Err(CommandError::Argument { command, .. }) => {
+                    assert_eq!(command, bad.split(' ').next().unwrap_or(""), "{bad}")
+                }
+                other => panic!("{bad}: {other:?}"),
+            }
+        }
+        assert_eq!("".parse::<Command>(), Err(CommandError::Empty));
+        assert_eq!("jump".parse::<Command>(), Err(CommandError::Unknown("jump".into())));
+        assert!(matches!(
+            "rc 1 2 3".parse::<Command>(),
+            Err(CommandError::Arity { expected: 4, got: 3, .. })
+        ));
+        assert!(matches!("takeoff now".parse::<Command>(), Err(CommandError::Arity { .. })));
+        assert!(matches!("forward ten".parse::<Command>(), Err(CommandError::Argument { .. })));
+        assert!(matches!(
+            "forward 99999999999".parse::<Command>(),
+            Err(CommandError::Argument { .. })
+        ));
+        assert!(Command::Rc([0, 0, 0, -101]).validate().is_err());
+        assert!(Command::Ap("my lab".into(), "x".into()).validate().is_err());
+    }
+
+    #[test]
+    fn replies() {
+        assert_eq!(Reply::parse(b"ok"), Ok(Reply::Ok));
+        assert_eq!(Reply::parse(b"ok\r\n"), Ok(Reply::Ok));
+        assert_eq!(Reply::parse(b"error"), Ok(Reply::Error(String::new())));
+        assert_eq!(Reply::parse(b"error Not joystick"), Ok(Reply::Error("Not joystick".into())));
+        assert_eq!(Reply::parse(b"out of range"), Ok(Reply::Error("out of range".into())));
+        assert_eq!(Reply::parse(b"87\r\n"), Ok(Reply::Value("87".into())));
+        assert_eq!(Reply::parse(b""), Err("empty"));
+        assert_eq!(Reply::parse(b"\xff\xfe"), Err("not_utf8"));
+        assert_eq!(Reply::parse(&[b'a'; 300]), Err("oversized"));
+        assert_eq!(Reply::parse(b"o\x00k"), Err("control_characters"));
+        assert!(Reply::Ok.fits(Answer::OkOrError));
+        assert!(!Reply::Ok.fits(Answer::Value), "ok is not a battery level");
+        assert!(!Reply::Value("87".into()).fits(Answer::OkOrError));
+        assert!(Reply::Error("x".into()).fits(Answer::Value));
+        assert_eq!(Reply::Error("Motor stop".into()).to_string(), "error Motor stop");
+    }
+
+    #[test]
+    fn retry_and_timing_classes() {
+        assert!(Command::Land.idempotent() && Command::Read(Query::Sdk).idempotent());
+        assert!(!Command::Move(Direction::Left, 30).idempotent());
+        assert!(Command::Takeoff.is_manoeuvre() && !Command::Sdk.is_manoeuvre());
+        assert_eq!(Command::Rc([0; 4]).answer(), Answer::None);
+    }
+}
