@@ -13,6 +13,7 @@
 //! - [`oracle`]: projected landmark and drone boxes (eq. camera_model_pinhole_2), noise,
 //!   field of view, misses and occlusion;
 //! - `vio`: velocity, attitude and height readings; `noise`: the seeded random streams;
+//! - [`tello`]: a virtual Tello EDU, the SDK answered as a state machine over the world;
 //! - `world`: [`World`] itself; `error`: [`WorldError`].
 //!
 //! Frames and units (DESIGN.md "Conventions"): W is FLU with z up and the landmark at the
@@ -31,6 +32,7 @@ mod error;
 mod noise;
 pub mod oracle;
 pub mod rc;
+pub mod tello;
 mod vio;
 mod world;
 

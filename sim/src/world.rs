@@ -74,6 +74,9 @@ struct Body {
     ground_contacts: u64,
     /// Whether the ground clamp acted in the last step.
     on_ground: bool,
+    /// Motors running (the default). With them off the drone sits on the ground, level and
+    /// still: a virtual Tello before takeoff, after landing or after `emergency`.
+    motors: bool,
 }
 
 /// The simulated world. See the crate documentation for the model.
@@ -148,6 +151,7 @@ impl World {
                     rng,
                     ground_contacts: 0,
                     on_ground: false,
+                    motors: true,
                 }
             })
             .collect();
@@ -202,6 +206,26 @@ impl World {
     /// The full exact state of drone `i` (tilt and yaw included), for metrics and tests.
     pub fn state(&self, i: usize) -> Option<&DroneState> {
         self.bodies.get(i).map(|b| &b.state)
+    }
+
+    /// Switches drone `i`'s motors. Off, the drone drops to the ground (z = 0) and stays there,
+    /// level and at rest, until they are on again; its random streams are not drawn meanwhile.
+    /// Returns false if there is no drone `i`.
+    pub fn set_motors(&mut self, i: usize, on: bool) -> bool {
+        let Some(body) = self.bodies.get_mut(i) else { return false };
+        body.motors = on;
+        if !on {
+            body.state.position.z = 0.0;
+            body.state.velocity = Vector3::zeros();
+            body.state.tilt = Default::default();
+            body.on_ground = true;
+        }
+        true
+    }
+
+    /// Whether drone `i`'s motors are running.
+    pub fn motors(&self, i: usize) -> Option<bool> {
+        self.bodies.get(i).map(|b| b.motors)
     }
 
     /// In how many steps the ground clamp (z = 0) has acted on drone `i`.
@@ -262,6 +286,9 @@ impl World {
         h: f64,
         n: usize,
     ) -> Result<(), WorldError> {
+        if !body.motors {
+            return Ok(());
+        }
         let (dy, wind) = (&self.cfg.dynamics, &self.cfg.wind);
         let mut cmd = FlightCommand::from_rc(*rc, &dy.rc);
         cmd.tilt = self.dynamics.saturate(&cmd.tilt);
