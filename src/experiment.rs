@@ -97,6 +97,10 @@ pub struct RobotSection {
     pub yaw: f64,
     /// Formation offset p*_i, world x-y, m.
     pub offset: [f64; 2],
+    /// With `[tello] virtual = false`: the drone's address, HOST[:PORT] (port 8889 when left
+    /// out), e.g. "192.168.10.11" on an access point (docs/hardware.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tello: Option<String>,
 }
 
 /// `[topology]`: the communication graph a_ij^σ(t) — one graph from tick 0 (`adjacency` or a
@@ -307,6 +311,10 @@ pub struct Experiment {
     /// and real, impaired links (needs root); absent = every process on this host's loopback.
     #[serde(default)]
     pub netlab: Option<crate::netlab::LabSpec>,
+    /// `[tello]`: fly through the Tello SDK over UDP (virtual or real drones) instead of the
+    /// simulator's command key; realtime only. Absent = the simulator takes `cmd` over Zenoh.
+    #[serde(default)]
+    pub tello: Option<crate::tello::TelloSection>,
     /// σ(t) resolved from `[topology]` (filled by [`Experiment::validate`]).
     #[serde(skip)]
     schedule: std::sync::OnceLock<Schedule>,
@@ -376,6 +384,27 @@ impl Experiment {
                 self.network.comm.is_none(),
                 "with [netlab], leave out [network.comm]: the lab wires it"
             );
+        }
+        if let Some(t) = &self.tello {
+            t.validate()?;
+            ensure!(
+                e.clock == ClockKind::Realtime,
+                "[tello] flies on the wall clock: set experiment.clock = \"realtime\""
+            );
+            ensure!(self.netlab.is_none(), "[tello] with [netlab] is not supported yet");
+            for (i, r) in self.robots.iter().enumerate() {
+                match &r.tello {
+                    Some(a) => {
+                        crate::tello::config::parse_address(a)
+                            .with_context(|| format!("robots[{i}].tello"))?;
+                    }
+                    None => ensure!(
+                        t.virtual_drones,
+                        "robots[{i}] ({}): a real Tello needs its address, robots[{i}].tello",
+                        r.name
+                    ),
+                }
+            }
         }
         if let Some(l) = self.network.lease_ms {
             ensure!(l >= 100, "network.lease_ms must be at least 100");

@@ -3,7 +3,8 @@
 //! Subcommands: `reproduce` regenerates the paper's tables; `run` runs an experiment end to end (launcher + Zenoh router, simulator and one
 //! agent process per robot); `sim` and `agent` are those processes; `replay` runs the estimator
 //! over a recorded trace (JSON lines); `router` is a Zenoh router for deployments across hosts;
-//! `netlab` and `delay-proxy` build network-namespace labs (src/netlab/).
+//! `netlab` and `delay-proxy` build network-namespace labs (src/netlab/); `virtual-tello` answers
+//! the Tello SDK over UDP as one or several simulated drones (src/tello/).
 
 mod bus;
 mod config;
@@ -16,6 +17,7 @@ mod reproduce;
 mod router;
 mod run;
 mod runlog;
+mod tello;
 mod topology;
 
 use clap::{Parser, Subcommand};
@@ -53,6 +55,9 @@ enum Command {
     /// Network lab (root): `up SPEC.toml` builds namespaces for routers and robots, `down`
     /// removes one, `cleanup` removes those whose owner died.
     Netlab(netlab::cli::NetlabArgs),
+    /// One or several virtual Tello EDUs answering the SDK over UDP, in a world of their own,
+    /// for any Tello client.
+    VirtualTello(tello::cli::VirtualTelloArgs),
     /// One robot's agent process of a run (started by `advswarm run`).
     Agent {
         /// The robot this agent flies (a name from the experiment's [[robots]]).
@@ -96,6 +101,7 @@ fn main() -> ExitCode {
         Command::Agent { robot, node } => run_node("agent", node::agent::run(&node, &robot)),
         Command::DelayProxy(args) => netlab::cli::delay_proxy(&args),
         Command::Netlab(args) => netlab::cli::netlab(&args),
+        Command::VirtualTello(args) => tello::cli::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -43,6 +43,10 @@ pub struct NodeArgs {
     /// Agents: a Zenoh JSON5 file for the communication-network session.
     #[arg(long)]
     pub comm_zenoh_config: Option<PathBuf>,
+    /// With `[tello]`: a robot's Tello address, ROBOT=HOST[:PORT] (repeatable), overriding
+    /// `robots[i].tello`; the simulator binds its virtual Tellos there, the agent flies it.
+    #[arg(long)]
+    pub tello: Vec<String>,
 }
 
 impl NodeArgs {
@@ -77,6 +81,21 @@ impl NodeArgs {
             lease_ms: exp.network.lease_ms,
             zenoh_config: file,
         })
+    }
+
+    /// Robot i's Tello address: `--tello`, else `robots[i].tello`.
+    pub fn tello_address(&self, exp: &Experiment, i: usize) -> anyhow::Result<std::net::SocketAddr> {
+        let name = &exp.robots[i].name;
+        let flags = crate::tello::config::parse_assignments(&self.tello)?;
+        if let Some((_, a)) = flags.iter().find(|(n, _)| n == name) {
+            return Ok(*a);
+        }
+        match &exp.robots[i].tello {
+            Some(a) => crate::tello::config::parse_address(a),
+            None => anyhow::bail!(
+                "robot {name:?} has no Tello address: give --tello {name}=HOST[:PORT] or robots[{i}].tello (advswarm run assigns virtual ones)"
+            ),
+        }
     }
 
     /// The run's seed: the flag, else the config's.

@@ -15,6 +15,8 @@ use advswarm_protocol::{
     Clock, ClockMode, Command, Detections, Header, Key, RobotId, SwarmName, Topic, Topology, Truth,
     Vio,
 };
+use crate::tello::fleet::VirtualFleet;
+use advswarm_sim::tello::VirtualTelloConfig;
 use advswarm_sim::{DroneSpec, World};
 use anyhow::Context;
 use std::time::{Duration, Instant};
@@ -28,6 +30,9 @@ const RESEND_AFTER: Duration = Duration::from_secs(1);
 const SPIN_MARGIN: Duration = Duration::from_micros(1500);
 /// Realtime: a command older than this is replaced by hover.
 const COMMAND_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// Virtual Tellos: after the stop tick, how long the world keeps flying for the agents to land.
+const LANDING_GRACE: Duration = Duration::from_secs(15);
 
 /// Realtime: the graph in force is published again this often.
 const TOPOLOGY_REPEAT: Duration = Duration::from_secs(1);
@@ -69,6 +74,9 @@ struct Sim {
     lateness_us: Vec<f64>,
     /// Realtime: ticks that started more than a period late (the schedule was re-anchored).
     skipped_ticks: u64,
+    /// `[tello] virtual = true`: the drones answer the SDK over UDP; their rc replaces `cmd`
+    /// and their state strings replace the `vio` key.
+    fleet: Option<VirtualFleet>,
 }
 
 /// Runs the simulator until the last tick, a signal, or an error.
@@ -77,13 +85,35 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let swarm = exp.swarm()?;
     let ids: Vec<RobotId> =
         (0..exp.robots.len()).map(|i| exp.robot_id(i)).collect::<Result<_, _>>()?;
+    let virtual_tellos = exp.tello.as_ref().filter(|t| t.virtual_drones).cloned();
+    // Virtual Tellos start on the ground with their motors off, as real ones do.
+    let ground = |mut p: [f64; 3]| {
+        if virtual_tellos.is_some() {
+            p[2] = 0.0;
+        }
+        p
+    };
     let drones: Vec<DroneSpec> = exp
         .robots
         .iter()
-        .map(|r| DroneSpec { name: r.name.clone(), position: r.position, yaw: r.yaw })
+        .map(|r| DroneSpec { name: r.name.clone(), position: ground(r.position), yaw: r.yaw })
         .collect();
-    let world = World::new(&exp.world, &drones, args.seed(&exp))
+    let mut world = World::new(&exp.world, &drones, args.seed(&exp))
         .map_err(|e| anyhow::anyhow!("world: {e}"))?;
+    let fleet = match &virtual_tellos {
+        Some(t) => {
+            let addresses = (0..exp.robots.len())
+                .map(|i| args.tello_address(&exp, i))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            for i in 0..drones.len() {
+                world.set_motors(i, false);
+            }
+            let cfg = VirtualTelloConfig { rc: exp.world.dynamics.rc.clone(), ..Default::default() };
+            let yaws: Vec<f64> = exp.robots.iter().map(|r| r.yaw).collect();
+            Some(VirtualFleet::bind(&addresses, &yaws, &cfg, t.state_hz).await?)
+        }
+        None => None,
+    };
     let session = bus::open(&args.session_spec(&exp)).await?;
     let key = |robot: &RobotId, topic: Topic| {
         Key::per_robot(swarm.clone(), robot.clone(), topic)
@@ -112,6 +142,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         loop_s: 0.0,
         lateness_us: Vec::new(),
         skipped_ticks: 0,
+        fleet,
         robots,
         world,
         swarm: swarm.clone(),
@@ -127,9 +158,14 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             if !sim.exp.attack_targets().is_empty() {
                 waiting.push(super::attacker::ATTACKER_NAME.to_owned());
             }
-            super::wait_for_tokens(&session, &sim.swarm, &waiting, STARTUP_TIMEOUT)
-                .await
-                .map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
+            // Agents flying virtual Tellos take off before they declare their tokens: the world
+            // must fly meanwhile.
+            let swarm = sim.swarm.clone();
+            let waited = tokio::select! {
+                r = super::wait_for_tokens(&session, &swarm, &waiting, STARTUP_TIMEOUT) => r,
+                r = sim.fly_untimed() => r.map(|()| Ok(()))?,
+            };
+            waited.map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
             let started = Instant::now();
             let r = match sim.exp.experiment.clock {
                 ClockKind::Lockstep => sim.lockstep(&mut rx).await,
@@ -149,6 +185,20 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         }
         tokio::time::sleep(Duration::from_millis(30)).await;
     }
+    // The agents land their drones on the stop tick: keep the world flying until they are down.
+    if sim.fleet.is_some() {
+        let landing = async {
+            while !sim.fleet.as_ref().is_none_or(VirtualFleet::all_grounded) {
+                if let Err(e) = sim.fly_step().await {
+                    tracing::warn!("sim: while landing: {e}");
+                    return;
+                }
+            }
+        };
+        if tokio::time::timeout(LANDING_GRACE, landing).await.is_err() {
+            tracing::warn!("sim: drones still flying {LANDING_GRACE:?} after the stop tick");
+        }
+    }
     let ticks = sim.exp.experiment.ticks as f64;
     let lateness = super::percentiles(&mut sim.lateness_us);
     let stats = serde_json::json!({
@@ -158,6 +208,11 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         "ticks_per_s": if sim.loop_s > 0.0 { ticks / sim.loop_s } else { 0.0 },
         "tick_lateness_us": lateness.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })),
         "late_ticks_reanchored": sim.skipped_ticks,
+        "virtual_tellos": sim.fleet.as_ref().map(|f| serde_json::json!({
+            "stats": f.stats,
+            "addresses": f.addresses().iter().map(ToString::to_string).collect::<Vec<_>>(),
+            "grounded_at_exit": f.all_grounded(),
+        })),
         "peak_rss_mib": super::peak_rss_mib(),
     });
     let path = args.out.join("sim.stats.json");
@@ -204,6 +259,7 @@ impl Sim {
         if k == 0 || self.exp.schedule().switches_at(k) || repeat {
             self.publish_topology(k, t).await?;
         }
+        let state_due = self.fleet.as_ref().is_some_and(|f| f.state_due(self.world.time()));
         for i in 0..self.ids.len() {
             let sensed = self.world.sense(i).context("sense: robot index")?;
             let truth = self.world.truth(i).context("truth: robot index")?;
@@ -224,8 +280,20 @@ impl Sim {
             // VIO first: in realtime the detections trigger the agent's tick, which then has
             // this tick's VIO already.
             let out = &mut self.robots[i];
-            out.vio.send(&vio).await?;
-            self.sent.push((Slot::Vio(i), out.vio.last_bytes().to_vec()));
+            match &mut self.fleet {
+                // Each agent's driver publishes VIO from its drone's state strings.
+                Some(fleet) => {
+                    if state_due {
+                        let [w, x, y, z] = sensed.attitude;
+                        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+                        fleet.send_state(&self.world, i, nalgebra::Vector3::from(sensed.velocity), q);
+                    }
+                }
+                None => {
+                    out.vio.send(&vio).await?;
+                    self.sent.push((Slot::Vio(i), out.vio.last_bytes().to_vec()));
+                }
+            }
             out.detections.send(&detections).await?;
             self.sent.push((Slot::Detections(i), out.detections.last_bytes().to_vec()));
             out.truth
@@ -248,7 +316,35 @@ impl Sim {
                 vz: truth.velocity[2],
             })?;
         }
+        if state_due && let Some(fleet) = &mut self.fleet {
+            fleet.state_sent(self.world.time());
+        }
         Ok(())
+    }
+
+    /// Virtual Tellos: one world step at the realtime rate outside the experiment's ticks
+    /// (before the agents are up, and while they land): commands answered, state sent, nothing
+    /// published on Zenoh.
+    async fn fly_step(&mut self) -> anyhow::Result<()> {
+        let period = Duration::from_secs_f64(1.0 / self.exp.experiment.rate_hz);
+        tokio::time::sleep(period).await;
+        let Some(fleet) = &mut self.fleet else { return Ok(()) };
+        let rc = fleet.control(&mut self.world);
+        self.world
+            .step(period.as_secs_f64(), &rc)
+            .map_err(|e| anyhow::anyhow!("world step: {e}"))?;
+        fleet.send_states_sensed(&mut self.world);
+        Ok(())
+    }
+
+    /// [`Self::fly_step`] until cancelled (or an error); never returns without a fleet.
+    async fn fly_untimed(&mut self) -> anyhow::Result<()> {
+        if self.fleet.is_none() {
+            return std::future::pending().await;
+        }
+        loop {
+            self.fly_step().await?;
+        }
     }
 
     fn is_lockstep(&self) -> bool {
@@ -374,13 +470,16 @@ impl Sim {
             }
             let now = Instant::now();
             if k > 0 {
-                let rc: Vec<[i8; 4]> = latest
-                    .iter()
-                    .map(|l| match l {
-                        Some((c, _, at)) if at.elapsed() <= COMMAND_TIMEOUT => *c,
-                        _ => [0; 4],
-                    })
-                    .collect();
+                let rc: Vec<[i8; 4]> = match &mut self.fleet {
+                    Some(fleet) => fleet.control(&mut self.world),
+                    None => latest
+                        .iter()
+                        .map(|l| match l {
+                            Some((c, _, at)) if at.elapsed() <= COMMAND_TIMEOUT => *c,
+                            _ => [0; 4],
+                        })
+                        .collect(),
+                };
                 let dt = (now - last).as_secs_f64();
                 self.world.step(dt, &rc).map_err(|e| anyhow::anyhow!("world step {k}: {e}"))?;
             }

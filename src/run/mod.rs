@@ -139,7 +139,8 @@ pub async fn execute(
             out.display()
         );
     }
-    let common = process::CommonArgs { config: config.clone(), seed, out: out.clone(), connect };
+    let tello = process::virtual_tello_addresses(&exp)?;
+    let common = process::CommonArgs { config: config.clone(), seed, out: out.clone(), connect, tello };
     let mut children = Vec::new();
     let spawned = spawn_children(&exp, &common, lab.as_mut(), &mut children, &out);
     let outcome = match spawned {

@@ -49,6 +49,9 @@ pub struct CommonArgs {
     pub out: PathBuf,
     /// Zenoh endpoints to connect to.
     pub connect: Vec<String>,
+    /// `ROBOT=HOST:PORT` Tello addresses (`--tello`), for the simulator's virtual Tellos and
+    /// the agents that fly them.
+    pub tello: Vec<String>,
 }
 
 /// A spawned child with its log file.
@@ -111,6 +114,11 @@ impl Child {
             .arg(&common.out);
         for endpoint in &common.connect {
             cmd.arg("--connect").arg(endpoint);
+        }
+        if matches!(role, Role::Sim | Role::Agent(_)) {
+            for t in &common.tello {
+                cmd.arg("--tello").arg(t);
+            }
         }
         cmd.args(extra);
         Self::spawn_command(role, cmd, &common.out)
@@ -228,6 +236,24 @@ pub fn resolve_listen(listen: &str) -> anyhow::Result<String> {
         .with_context(|| format!("cannot bind {ip} to find a free port"))?;
     let port = probe.local_addr()?.port();
     Ok(format!("tcp/{ip}:{port}"))
+}
+
+/// Loopback addresses for the virtual Tellos of robots that have none configured: a free UDP
+/// port on 127.0.0.1 each, as `ROBOT=127.0.0.1:PORT`.
+pub fn virtual_tello_addresses(exp: &crate::experiment::Experiment) -> anyhow::Result<Vec<String>> {
+    if !exp.tello.as_ref().is_some_and(|t| t.virtual_drones) {
+        return Ok(Vec::new());
+    }
+    // Hold every probe until all are chosen, so no two robots get the same port.
+    let mut probes = Vec::new();
+    let mut out = Vec::new();
+    for r in exp.robots.iter().filter(|r| r.tello.is_none()) {
+        let probe = std::net::UdpSocket::bind(("127.0.0.1", 0))
+            .context("cannot bind 127.0.0.1 to find a free UDP port")?;
+        out.push(format!("{}={}", r.name, probe.local_addr()?));
+        probes.push(probe);
+    }
+    Ok(out)
 }
 
 /// Every `*.stats.json` the processes wrote, keyed by file stem.

@@ -1,0 +1,245 @@
+//! Virtual Tellos on UDP: one socket per simulated drone, answering the SDK as
+//! [`VirtualTello`] says, and sending each drone's state string to its controller. Used by the
+//! simulator in a run with `[tello] virtual = true` and by `advswarm virtual-tello`.
+//!
+//! The datagrams are read by one task per socket and handled once per world step, so a reply
+//! takes at most one step (20 ms at 50 Hz); replies and state go out with `try_send_to`, which
+//! never waits (a full socket buffer drops the datagram, as UDP may anyway, and is counted).
+
+use advswarm_sim::World;
+use advswarm_sim::tello::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
+use anyhow::Context;
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::Serialize;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use tokio::net::UdpSocket;
+use tokio::sync::mpsc;
+
+/// The longest datagram read; a longer one is cut by the kernel and refused.
+const MAX_DATAGRAM: usize = 2048;
+
+/// Counters of one fleet, written to the simulator's stats.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct FleetStats {
+    /// Datagrams received.
+    pub datagrams: u64,
+    /// Of those, refused with an `error` or `unknown command` reply.
+    pub refused: u64,
+    /// Longer than the longest command.
+    pub oversized: u64,
+    /// Replies sent.
+    pub replies: u64,
+    /// State datagrams sent.
+    pub states: u64,
+    /// Sends that failed (buffer full, no route).
+    pub send_errors: u64,
+    /// Landings the drones made by themselves (15 s without a command, battery).
+    pub auto_landings: u64,
+}
+
+struct Datagram {
+    drone: usize,
+    from: SocketAddr,
+    bytes: Vec<u8>,
+}
+
+/// The virtual Tellos of a world, drone i on `sockets[i]`.
+pub struct VirtualFleet {
+    sockets: Vec<Arc<UdpSocket>>,
+    inbox: mpsc::UnboundedReceiver<Datagram>,
+    readers: Vec<tokio::task::JoinHandle<()>>,
+    tellos: Vec<VirtualTello>,
+    /// Who sent each drone `command` last: replies to manoeuvres and the state go there.
+    controllers: Vec<Option<SocketAddr>>,
+    state_period: f64,
+    last_state: f64,
+    /// The counters.
+    pub stats: FleetStats,
+}
+
+impl VirtualFleet {
+    /// Binds one socket per drone at `addresses` (drone i at `addresses[i]`, facing
+    /// `start_yaws[i]` at power-on).
+    ///
+    /// # Errors
+    /// An address that cannot be bound (in use, not local).
+    pub async fn bind(
+        addresses: &[SocketAddr],
+        start_yaws: &[f64],
+        cfg: &VirtualTelloConfig,
+        state_hz: f64,
+    ) -> anyhow::Result<Self> {
+        let (tx, inbox) = mpsc::unbounded_channel();
+        let mut sockets = Vec::new();
+        let mut readers = Vec::new();
+        let mut tellos = Vec::new();
+        for (i, addr) in addresses.iter().enumerate() {
+            let socket = Arc::new(
+                UdpSocket::bind(addr)
+                    .await
+                    .with_context(|| format!("virtual Tello {i}: cannot bind {addr}"))?,
+            );
+            let (reader, tx) = (socket.clone(), tx.clone());
+            readers.push(tokio::spawn(async move {
+                let mut buf = vec![0u8; MAX_DATAGRAM];
+                loop {
+                    match reader.recv_from(&mut buf).await {
+                        Ok((n, from)) => {
+                            let d = Datagram { drone: i, from, bytes: buf[..n].to_vec() };
+                            if tx.send(d).is_err() {
+                                return;
+                            }
+                        }
+                        // ICMP "port unreachable" from an earlier send shows up here on Linux.
+                        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
+                        Err(e) => {
+                            tracing::warn!("virtual Tello {i}: receive: {e}");
+                            tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+                        }
+                    }
+                }
+            }));
+            let serial = format!("0TQVIRTUAL{i:03}");
+            tellos.push(VirtualTello::new(cfg.clone(), serial, start_yaws.get(i).copied().unwrap_or(0.0)));
+            sockets.push(socket);
+        }
+        Ok(Self {
+            controllers: vec![None; sockets.len()],
+            sockets,
+            inbox,
+            readers,
+            tellos,
+            state_period: 1.0 / state_hz,
+            last_state: f64::NEG_INFINITY,
+            stats: FleetStats::default(),
+        })
+    }
+
+    /// The bound addresses, drone i first.
+    pub fn addresses(&self) -> Vec<SocketAddr> {
+        self.sockets.iter().filter_map(|s| s.local_addr().ok()).collect()
+    }
+
+    /// The virtual drones.
+    pub fn tellos(&self) -> &[VirtualTello] {
+        &self.tellos
+    }
+
+    /// Whether every drone is on the ground with its motors off.
+    pub fn all_grounded(&self) -> bool {
+        self.tellos.iter().all(|t| matches!(t.phase(), advswarm_sim::tello::Phase::Grounded))
+    }
+
+    fn send(&mut self, drone: usize, text: &str, to: SocketAddr) {
+        match self.sockets[drone].try_send_to(text.as_bytes(), to) {
+            Ok(_) => {}
+            Err(e) => {
+                self.stats.send_errors += 1;
+                tracing::debug!("virtual Tello {drone}: send to {to}: {e}");
+            }
+        }
+    }
+
+    /// Handles the datagrams received since the last call, advances every drone's phase to the
+    /// world's time, switches motors, and returns the rc each drone flies the next step on.
+    pub fn control(&mut self, world: &mut World) -> Vec<[i8; 4]> {
+        let now = world.time();
+        while let Ok(d) = self.inbox.try_recv() {
+            self.stats.datagrams += 1;
+            let Some(view) = view(world, d.drone) else { continue };
+            let handled = if d.bytes.len() >= MAX_DATAGRAM {
+                self.stats.oversized += 1;
+                Handled::Reply("error Command too long".into())
+            } else {
+                self.tellos[d.drone].handle(&d.bytes, now, &view)
+            };
+            if self.tellos[d.drone].sdk_mode() && !matches!(&handled, Handled::Reply(r) if r.starts_with("error Not in SDK"))
+            {
+                self.controllers[d.drone] = Some(d.from);
+            }
+            if let Handled::Reply(text) = handled {
+                if text.starts_with("error") || text.starts_with("unknown command") {
+                    self.stats.refused += 1;
+                }
+                self.stats.replies += 1;
+                self.send(d.drone, &text, d.from);
+            }
+        }
+        let mut rc = Vec::with_capacity(self.tellos.len());
+        for i in 0..self.tellos.len() {
+            let Some(view) = view(world, i) else {
+                rc.push([0; 4]);
+                continue;
+            };
+            let before = self.tellos[i].auto_landings;
+            let c = self.tellos[i].control(now, &view);
+            self.stats.auto_landings += self.tellos[i].auto_landings - before;
+            world.set_motors(i, c.motors);
+            if let (Some(reply), Some(to)) = (c.reply, self.controllers[i]) {
+                self.stats.replies += 1;
+                self.send(i, &reply, to);
+            }
+            rc.push(c.rc);
+        }
+        rc
+    }
+
+    /// Whether the state datagrams are due at world time `t` (then call [`Self::send_state`]
+    /// for every drone and [`Self::state_sent`]).
+    pub fn state_due(&self, t: f64) -> bool {
+        t - self.last_state >= self.state_period - 1e-9
+    }
+
+    /// Marks the state of time `t` sent.
+    pub fn state_sent(&mut self, t: f64) {
+        // Keep the cadence even when a step comes a little late.
+        self.last_state = if t - self.last_state < 2.0 * self.state_period {
+            self.last_state + self.state_period
+        } else {
+            t
+        };
+    }
+
+    /// Sends drone i's state string, its VIO reading `velocity` and `attitude`, to its
+    /// controller's state port (nothing before `command`).
+    pub fn send_state(&mut self, world: &World, i: usize, velocity: Vector3<f64>, attitude: UnitQuaternion<f64>) {
+        let (Some(tello), Some(Some(controller)), Some(view)) =
+            (self.tellos.get(i), self.controllers.get(i), view(world, i))
+        else {
+            return;
+        };
+        let to = SocketAddr::new(controller.ip(), tello.ports().0);
+        let text = tello.state_string(&view, velocity, attitude);
+        self.stats.states += 1;
+        self.send(i, &text, to);
+    }
+
+    /// Sends every drone's state from a fresh sensor reading of the world, if due.
+    pub fn send_states_sensed(&mut self, world: &mut World) {
+        let t = world.time();
+        if !self.state_due(t) {
+            return;
+        }
+        for i in 0..self.tellos.len() {
+            if let Some(s) = world.sense(i) {
+                let [w, x, y, z] = s.attitude;
+                let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+                self.send_state(world, i, Vector3::from(s.velocity), q);
+            }
+        }
+        self.state_sent(t);
+    }
+}
+
+impl Drop for VirtualFleet {
+    fn drop(&mut self) {
+        for r in &self.readers {
+            r.abort();
+        }
+    }
+}
+
+fn view(world: &World, i: usize) -> Option<DroneView> {
+    world.state(i).map(|s| DroneView { position: s.position, velocity: s.velocity, yaw: s.yaw })
+}

@@ -1,0 +1,10 @@
+//! Flying through the Tello SDK: the `[tello]` section, the virtual Tellos' UDP side (in the
+//! simulator and as `advswarm virtual-tello`), and the agent's link to its drone (driver, state,
+//! VIO, watchdog). The SDK codec and driver are `advswarm_agent::tello`; the virtual drone's
+//! behaviour is `advswarm_sim::tello`.
+
+pub mod cli;
+pub mod config;
+pub mod fleet;
+
+pub use config::TelloSection;
