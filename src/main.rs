@@ -58,6 +58,9 @@ enum Command {
     /// One or several virtual Tello EDUs answering the SDK over UDP, in a world of their own,
     /// for any Tello client.
     VirtualTello(tello::cli::VirtualTelloArgs),
+    /// Send SDK commands to one Tello through the driver (acknowledged, with typed errors) and
+    /// print its replies and state: `advswarm tello --drone 192.168.10.1 battery? takeoff land`.
+    Tello(tello::cli::TelloArgs),
     /// One robot's agent process of a run (started by `advswarm run`).
     Agent {
         /// The robot this agent flies (a name from the experiment's [[robots]]).
@@ -102,6 +105,7 @@ fn main() -> ExitCode {
         Command::DelayProxy(args) => netlab::cli::delay_proxy(&args),
         Command::Netlab(args) => netlab::cli::netlab(&args),
         Command::VirtualTello(args) => tello::cli::run(&args),
+        Command::Tello(args) => tello::cli::tello(&args),
     };
     match result {
         Ok(code) => code,

@@ -18,6 +18,7 @@ use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
 use crate::experiment::{ClockKind, Experiment};
 use crate::runlog::RowWriter;
+use crate::tello::link::{LinkOutlets, TelloLink};
 use advswarm_protocol::{Clock, Detections, Key, RobotId, State, Topic, Topology, Vio};
 use anyhow::Context;
 use std::collections::BTreeMap;
@@ -73,6 +74,11 @@ struct Agent {
     latency_us: Vec<f64>,
     /// Realtime: ticks run on VIO alone because the detections did not come in time.
     boxless_ticks: u64,
+    /// `[tello]`: the drone this agent flies over the SDK (its state is our VIO, our rc its
+    /// command); `None` when the simulator takes `cmd`.
+    tello: Option<TelloLink>,
+    /// Why the watchdog ended the flight, if it did.
+    landed_because: Option<String>,
 }
 
 /// Runs the agent process until the simulator's stop tick, a signal, or an error.
@@ -149,6 +155,8 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         stop: false,
         latency_us: Vec::new(),
         boxless_ticks: 0,
+        tello: None,
+        landed_because: None,
         index,
         me: me.clone(),
         exp,
@@ -158,6 +166,25 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
     // names another robot subscribes to it then (lockstep recovers through the resend).
     for j in agent.exp.ever_neighbours(index) {
         agent.subscribe_state(j).await?;
+    }
+    // A Tello takes off before the token goes up: the run starts with every drone in the air.
+    if let Some(cfg) = agent.exp.tello.clone() {
+        let drone = args.tello_address(&agent.exp, index)?;
+        let outlets = LinkOutlets {
+            vio: Outlet::declare(&session, outlet(Topic::Vio)?).await?,
+            camera: Outlet::declare(&session, outlet(Topic::Camera)?).await?,
+        };
+        let yaw = agent.exp.robots[index].yaw;
+        let link =
+            TelloLink::start(&cfg, drone, index, yaw, swarm.clone(), me.clone(), outlets).await?;
+        // A panic anywhere in this process lands the drone before the process dies.
+        let tello = link.tello().clone();
+        let default_hook = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            tello.land_now();
+            default_hook(info);
+        }));
+        agent.tello = Some(link);
     }
     // The token goes up after the subscriptions, so the simulator starts only when this agent
     // can hear tick 0.
@@ -229,6 +256,19 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
     };
     drop(token);
     drop(comm_token);
+    if let Some(link) = &mut agent.tello {
+        let why = match (&agent.landed_because, &result) {
+            (Some(w), _) => w.clone(),
+            (None, Ok(())) => "the run is over".to_owned(),
+            (None, Err(e)) => format!("{e:#}"),
+        };
+        // A second signal while landing cuts the motors.
+        link.land(&why, shutdown_signal()).await;
+    }
+    let result = match (result, agent.landed_because.clone()) {
+        (Ok(()), Some(why)) => Err(anyhow::anyhow!("{me}: landed by the watchdog: {why}")),
+        (r, _) => r,
+    };
     agent.write_stats(&args.out)?;
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
@@ -289,6 +329,10 @@ impl Agent {
                     self.run_ready_ticks().await?;
                 } else if self.latest_vio.as_ref().is_some_and(|l| l.header.tick > v.header.tick) {
                     self.drops.count("late", &key);
+                } else if self.tello.is_some() {
+                    // A Tello's state comes at its own rate, not per camera frame: it is the
+                    // latest VIO for the next frame's tick, never a tick of its own.
+                    self.latest_vio = Some(v);
                 } else {
                     // A previous VIO tick still waiting for its detections runs now, boxless.
                     self.run_overdue_tick_now().await?;
@@ -479,6 +523,16 @@ impl Agent {
         self.state_out.send(&out.state).await?;
         self.telemetry_out.send(&out.telemetry).await?;
         self.cmd_out.send(&out.command).await?;
+        if let Some(link) = &mut self.tello {
+            link.set_rc(out.command.rc);
+            let p = &out.state.covariance.0;
+            let std = p[0].max(p[7]).max(0.0).sqrt();
+            if let Some(why) = link.check(std, out.state.position_measured) {
+                tracing::warn!("{}: {why}: landing", self.me);
+                self.landed_because = Some(why);
+                self.stop = true;
+            }
+        }
         self.prev_state = self.last_sent.take().map(|(_, state, _)| state);
         self.last_sent =
             Some((k, self.state_out.last_bytes().to_vec(), self.cmd_out.last_bytes().to_vec()));
@@ -534,6 +588,8 @@ impl Agent {
             "neighbours_stale": self.links.stats.slow + self.links.stats.gone,
             "links": self.links.stats,
             "ticks_without_detections": self.boxless_ticks,
+            "tello": self.tello.as_ref().map(TelloLink::stats_json),
+            "landed_because": self.landed_because,
         });
         let path = out.join(format!("agent-{}.stats.json", self.me));
         std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)

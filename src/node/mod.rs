@@ -84,7 +84,11 @@ impl NodeArgs {
     }
 
     /// Robot i's Tello address: `--tello`, else `robots[i].tello`.
-    pub fn tello_address(&self, exp: &Experiment, i: usize) -> anyhow::Result<std::net::SocketAddr> {
+    pub fn tello_address(
+        &self,
+        exp: &Experiment,
+        i: usize,
+    ) -> anyhow::Result<std::net::SocketAddr> {
         let name = &exp.robots[i].name;
         let flags = crate::tello::config::parse_assignments(&self.tello)?;
         if let Some((_, a)) = flags.iter().find(|(n, _)| n == name) {

@@ -11,11 +11,11 @@ use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
 use crate::experiment::{ClockKind, Experiment};
 use crate::runlog::{RowWriter, TruthRow};
+use crate::tello::fleet::VirtualFleet;
 use advswarm_protocol::{
     Clock, ClockMode, Command, Detections, Header, Key, RobotId, SwarmName, Topic, Topology, Truth,
     Vio,
 };
-use crate::tello::fleet::VirtualFleet;
 use advswarm_sim::tello::VirtualTelloConfig;
 use advswarm_sim::{DroneSpec, World};
 use anyhow::Context;
@@ -108,7 +108,8 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             for i in 0..drones.len() {
                 world.set_motors(i, false);
             }
-            let cfg = VirtualTelloConfig { rc: exp.world.dynamics.rc.clone(), ..Default::default() };
+            let cfg =
+                VirtualTelloConfig { rc: exp.world.dynamics.rc.clone(), ..Default::default() };
             let yaws: Vec<f64> = exp.robots.iter().map(|r| r.yaw).collect();
             Some(VirtualFleet::bind(&addresses, &yaws, &cfg, t.state_hz).await?)
         }
@@ -212,6 +213,8 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             "stats": f.stats,
             "addresses": f.addresses().iter().map(ToString::to_string).collect::<Vec<_>>(),
             "grounded_at_exit": f.all_grounded(),
+            "phases_at_exit": f.tellos().iter().map(|t| format!("{:?}", t.phase())).collect::<Vec<_>>(),
+            "battery_at_exit": f.tellos().iter().map(|t| t.battery()).collect::<Vec<_>>(),
         })),
         "peak_rss_mib": super::peak_rss_mib(),
     });
@@ -285,8 +288,15 @@ impl Sim {
                 Some(fleet) => {
                     if state_due {
                         let [w, x, y, z] = sensed.attitude;
-                        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-                        fleet.send_state(&self.world, i, nalgebra::Vector3::from(sensed.velocity), q);
+                        let q = nalgebra::UnitQuaternion::from_quaternion(
+                            nalgebra::Quaternion::new(w, x, y, z),
+                        );
+                        fleet.send_state(
+                            &self.world,
+                            i,
+                            nalgebra::Vector3::from(sensed.velocity),
+                            q,
+                        );
                     }
                 }
                 None => {

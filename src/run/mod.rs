@@ -92,6 +92,13 @@ pub async fn execute(
 ) -> anyhow::Result<Executed> {
     let started = Instant::now();
     let exp = Experiment::load(config_path)?;
+    // The simulator's oracle camera sees its own world, not the room a real drone flies in.
+    anyhow::ensure!(
+        exp.tello.as_ref().is_none_or(|t| t.virtual_drones),
+        "{}: [tello] virtual = false flies real drones; advswarm run would steer them on the simulator's \
+         oracle camera. Start an agent per drone instead (docs/hardware.md)",
+        config_path.display()
+    );
     let seed = seed.unwrap_or(exp.experiment.seed);
     let out = out.unwrap_or_else(|| Path::new("out").join(&exp.experiment.name));
     prepare_out_dir(&out, &exp)?;
@@ -140,7 +147,8 @@ pub async fn execute(
         );
     }
     let tello = process::virtual_tello_addresses(&exp)?;
-    let common = process::CommonArgs { config: config.clone(), seed, out: out.clone(), connect, tello };
+    let common =
+        process::CommonArgs { config: config.clone(), seed, out: out.clone(), connect, tello };
     let mut children = Vec::new();
     let spawned = spawn_children(&exp, &common, lab.as_mut(), &mut children, &out);
     let outcome = match spawned {

@@ -238,8 +238,9 @@ pub fn resolve_listen(listen: &str) -> anyhow::Result<String> {
     Ok(format!("tcp/{ip}:{port}"))
 }
 
-/// Loopback addresses for the virtual Tellos of robots that have none configured: a free UDP
-/// port on 127.0.0.1 each, as `ROBOT=127.0.0.1:PORT`.
+/// Loopback addresses for the virtual Tellos: a free UDP port on 127.0.0.1 for every robot, as
+/// `ROBOT=127.0.0.1:PORT` (they override `robots[i].tello`, which names the real drones, so
+/// one config flies virtual first and real after).
 pub fn virtual_tello_addresses(exp: &crate::experiment::Experiment) -> anyhow::Result<Vec<String>> {
     if !exp.tello.as_ref().is_some_and(|t| t.virtual_drones) {
         return Ok(Vec::new());
@@ -247,7 +248,7 @@ pub fn virtual_tello_addresses(exp: &crate::experiment::Experiment) -> anyhow::R
     // Hold every probe until all are chosen, so no two robots get the same port.
     let mut probes = Vec::new();
     let mut out = Vec::new();
-    for r in exp.robots.iter().filter(|r| r.tello.is_none()) {
+    for r in &exp.robots {
         let probe = std::net::UdpSocket::bind(("127.0.0.1", 0))
             .context("cannot bind 127.0.0.1 to find a free UDP port")?;
         out.push(format!("{}={}", r.name, probe.local_addr()?));

@@ -39,10 +39,20 @@ pub struct VirtualTelloArgs {
 
 /// Runs `advswarm virtual-tello` to the end.
 pub fn run(args: &VirtualTelloArgs) -> anyhow::Result<std::process::ExitCode> {
-    anyhow::ensure!(args.state_hz.is_finite() && (1.0..=200.0).contains(&args.state_hz), "--state-hz must be in 1..=200");
-    anyhow::ensure!(args.rate_hz.is_finite() && (5.0..=1000.0).contains(&args.rate_hz), "--rate-hz must be in 5..=1000");
-    anyhow::ensure!(args.battery.is_finite() && (0.0..=100.0).contains(&args.battery), "--battery must be in 0..=100");
-    let addresses = args.drones.iter().map(|d| parse_address(d)).collect::<anyhow::Result<Vec<_>>>()?;
+    anyhow::ensure!(
+        args.state_hz.is_finite() && (1.0..=200.0).contains(&args.state_hz),
+        "--state-hz must be in 1..=200"
+    );
+    anyhow::ensure!(
+        args.rate_hz.is_finite() && (5.0..=1000.0).contains(&args.rate_hz),
+        "--rate-hz must be in 5..=1000"
+    );
+    anyhow::ensure!(
+        args.battery.is_finite() && (0.0..=100.0).contains(&args.battery),
+        "--battery must be in 0..=100"
+    );
+    let addresses =
+        args.drones.iter().map(|d| parse_address(d)).collect::<anyhow::Result<Vec<_>>>()?;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -62,11 +72,16 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     let drones: Vec<DroneSpec> = (0..addresses.len())
         .map(|i| DroneSpec { name: format!("tello{i}"), position: [i as f64, 0.0, 0.0], yaw: 0.0 })
         .collect();
-    let mut world = World::new(&cfg, &drones, args.seed).map_err(|e| anyhow::anyhow!("world: {e}"))?;
+    let mut world =
+        World::new(&cfg, &drones, args.seed).map_err(|e| anyhow::anyhow!("world: {e}"))?;
     for i in 0..drones.len() {
         world.set_motors(i, false);
     }
-    let tello_cfg = VirtualTelloConfig { battery_pct: args.battery, rc: cfg.dynamics.rc.clone(), ..Default::default() };
+    let tello_cfg = VirtualTelloConfig {
+        battery_pct: args.battery,
+        rc: cfg.dynamics.rc.clone(),
+        ..Default::default()
+    };
     let yaws = vec![0.0; addresses.len()];
     let mut fleet = VirtualFleet::bind(addresses, &yaws, &tello_cfg, args.state_hz).await?;
     {
@@ -95,4 +110,99 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     }
     eprintln!("virtual-tello: {}", serde_json::to_string(&fleet.stats)?);
     Ok(())
+}
+
+/// Arguments of `advswarm tello`: talk to one drone, real or virtual, through the driver.
+#[derive(Debug, clap::Args)]
+pub struct TelloArgs {
+    /// The drone's address, HOST[:PORT] (the SDK's 192.168.10.1:8889 in its own Wi-Fi).
+    #[arg(long, default_value = "192.168.10.1")]
+    pub drone: String,
+    /// How long a reply may take, s (takeoff, land and moves get 20 s).
+    #[arg(long, default_value_t = 1.0)]
+    pub reply_timeout_s: f64,
+    /// After the commands, print this many state samples (SI units, W = the start heading) as
+    /// JSON lines; 0 = none.
+    #[arg(long, default_value_t = 0)]
+    pub state: u32,
+    /// Where to receive state (the SDK's 8890; another port is told to the drone with `port`).
+    #[arg(long, default_value_t = 8890)]
+    pub state_port: u16,
+    /// SDK commands, sent in order, each acknowledged before the next: e.g. `battery?`,
+    /// `takeoff`, `"rc 0 20 0 0"`, `land`, `"ap MYNET secret"`. `command` is always sent first.
+    pub commands: Vec<String>,
+}
+
+/// Runs `advswarm tello`.
+pub fn tello(args: &TelloArgs) -> anyhow::Result<std::process::ExitCode> {
+    use advswarm_agent::tello::Command as Sdk;
+    let drone = parse_address(&args.drone)?;
+    let commands = args
+        .commands
+        .iter()
+        .map(|c| c.parse::<Sdk>().map_err(|e| anyhow::anyhow!("{c:?}: {e}")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let timeout = Duration::try_from_secs_f64(args.reply_timeout_s)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .context("--reply-timeout-s must be positive")?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    runtime.block_on(async {
+        use advswarm_agent::tello::driver::{DriverConfig, Tello};
+        use advswarm_agent::tello::listener::StateListener;
+        let mut cfg = DriverConfig::new(drone);
+        cfg.reply_timeout = timeout;
+        let listener = if args.state > 0 {
+            Some(
+                StateListener::bind(std::net::SocketAddr::new(
+                    [0, 0, 0, 0].into(),
+                    args.state_port,
+                ))
+                .await
+                .with_context(|| format!("cannot bind the state port {}", args.state_port))?,
+            )
+        } else {
+            None
+        };
+        let tello = Tello::connect(cfg).await?;
+        println!("command: ok");
+        let mut state = listener.as_ref().map(|l| l.register(drone.ip(), 0.0));
+        if let Some(l) = &listener {
+            let port = l.local_addr().port();
+            if port != 8890 {
+                tello.send(Sdk::Port(port, 11111)).await?;
+            }
+        }
+        for c in commands {
+            let reply = tello.send(c.clone()).await?;
+            println!("{c}: {reply}");
+        }
+        if let Some(rx) = &mut state {
+            for _ in 0..args.state {
+                tokio::time::timeout(Duration::from_secs(3), rx.changed())
+                    .await
+                    .context("no state datagram within 3 s")?
+                    .context("the state listener stopped")?;
+                let Some(s) = rx.borrow_and_update().clone() else { continue };
+                let (roll, pitch, yaw) = s.si.attitude.euler_angles();
+                println!(
+                    "{}",
+                    serde_json::json!({
+                        "seq": s.seq,
+                        "velocity_m_s": [s.si.velocity.x, s.si.velocity.y, s.si.velocity.z],
+                        "roll_pitch_yaw_rad": [roll, pitch, yaw],
+                        "height_m": s.si.height(),
+                        "battery_pct": s.si.battery_pct,
+                        "temperature_c": s.si.temperature_c,
+                    })
+                );
+            }
+        }
+        eprintln!("driver: {}", serde_json::to_string(&tello.stats())?);
+        anyhow::Ok(())
+    })?;
+    Ok(std::process::ExitCode::SUCCESS)
 }

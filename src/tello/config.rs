@@ -22,8 +22,8 @@ pub struct TelloSection {
     /// Where agents receive state, the SDK's 8890; 0 = a free port, which `port` tells the drone
     /// (needed for several agents on one host).
     pub state_port: u16,
-    /// Video port announced with `port`, the SDK's 11111 (`video = true` only; several
-    /// drones on one host need one each: `video_port + robot index`).
+    /// Video port of robot 0, the SDK's 11111; robot i gets `video_port + i`, told with `port`,
+    /// so that several streams can reach one host (`video = true` only).
     pub video_port: u16,
     /// `streamon` and decode the H.264 stream to `<robot>/camera`.
     pub video: bool,
@@ -76,14 +76,23 @@ impl Default for TelloSection {
 }
 
 fn secs(what: &str, v: f64) -> anyhow::Result<Duration> {
-    Duration::try_from_secs_f64(v).ok().filter(|d| !d.is_zero()).with_context(|| format!("tello.{what} must be positive"))
+    Duration::try_from_secs_f64(v)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .with_context(|| format!("tello.{what} must be positive"))
 }
 
 impl TelloSection {
     /// Checks the ranges; the error names the field.
     pub fn validate(&self) -> anyhow::Result<()> {
-        ensure!(self.state_hz.is_finite() && (1.0..=200.0).contains(&self.state_hz), "tello.state_hz must be in 1..=200");
-        ensure!(self.rc_hz.is_finite() && (1.0..=100.0).contains(&self.rc_hz), "tello.rc_hz must be in 1..=100");
+        ensure!(
+            self.state_hz.is_finite() && (1.0..=200.0).contains(&self.state_hz),
+            "tello.state_hz must be in 1..=200"
+        );
+        ensure!(
+            self.rc_hz.is_finite() && (1.0..=100.0).contains(&self.rc_hz),
+            "tello.rc_hz must be in 1..=100"
+        );
         ensure!(self.video_port != 0, "tello.video_port must not be 0");
         for (what, v) in [
             ("reply_timeout_s", self.reply_timeout_s),
@@ -94,12 +103,20 @@ impl TelloSection {
         ] {
             secs(what, v)?;
         }
-        for (what, v) in [("battery_warn_pct", self.battery_warn_pct), ("battery_land_pct", self.battery_land_pct)] {
+        for (what, v) in [
+            ("battery_warn_pct", self.battery_warn_pct),
+            ("battery_land_pct", self.battery_land_pct),
+        ] {
             ensure!(v.is_finite() && (0.0..=100.0).contains(&v), "tello.{what} must be in 0..=100");
         }
-        ensure!(self.battery_land_pct <= self.battery_warn_pct, "tello.battery_land_pct must not exceed battery_warn_pct");
         ensure!(
-            self.temperature_warn_c.is_finite() && self.temperature_land_c.is_finite() && self.temperature_warn_c <= self.temperature_land_c,
+            self.battery_land_pct <= self.battery_warn_pct,
+            "tello.battery_land_pct must not exceed battery_warn_pct"
+        );
+        ensure!(
+            self.temperature_warn_c.is_finite()
+                && self.temperature_land_c.is_finite()
+                && self.temperature_warn_c <= self.temperature_land_c,
             "tello.temperature_warn_c must be finite and not above temperature_land_c"
         );
         Ok(())
@@ -141,7 +158,9 @@ pub fn parse_assignments(pairs: &[String]) -> anyhow::Result<Vec<(String, Socket
     pairs
         .iter()
         .map(|p| {
-            let (name, addr) = p.split_once('=').with_context(|| format!("--tello {p:?}: expected ROBOT=HOST[:PORT]"))?;
+            let (name, addr) = p
+                .split_once('=')
+                .with_context(|| format!("--tello {p:?}: expected ROBOT=HOST[:PORT]"))?;
             Ok((name.to_owned(), parse_address(addr)?))
         })
         .collect()

@@ -101,7 +101,11 @@ impl VirtualFleet {
                 }
             }));
             let serial = format!("0TQVIRTUAL{i:03}");
-            tellos.push(VirtualTello::new(cfg.clone(), serial, start_yaws.get(i).copied().unwrap_or(0.0)));
+            tellos.push(VirtualTello::new(
+                cfg.clone(),
+                serial,
+                start_yaws.get(i).copied().unwrap_or(0.0),
+            ));
             sockets.push(socket);
         }
         Ok(Self {
@@ -154,7 +158,8 @@ impl VirtualFleet {
             } else {
                 self.tellos[d.drone].handle(&d.bytes, now, &view)
             };
-            if self.tellos[d.drone].sdk_mode() && !matches!(&handled, Handled::Reply(r) if r.starts_with("error Not in SDK"))
+            if self.tellos[d.drone].sdk_mode()
+                && !matches!(&handled, Handled::Reply(r) if r.starts_with("error Not in SDK"))
             {
                 self.controllers[d.drone] = Some(d.from);
             }
@@ -203,7 +208,13 @@ impl VirtualFleet {
 
     /// Sends drone i's state string, its VIO reading `velocity` and `attitude`, to its
     /// controller's state port (nothing before `command`).
-    pub fn send_state(&mut self, world: &World, i: usize, velocity: Vector3<f64>, attitude: UnitQuaternion<f64>) {
+    pub fn send_state(
+        &mut self,
+        world: &World,
+        i: usize,
+        velocity: Vector3<f64>,
+        attitude: UnitQuaternion<f64>,
+    ) {
         let (Some(tello), Some(Some(controller)), Some(view)) =
             (self.tellos.get(i), self.controllers.get(i), view(world, i))
         else {

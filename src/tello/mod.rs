@@ -6,5 +6,6 @@
 pub mod cli;
 pub mod config;
 pub mod fleet;
+pub mod link;
 
 pub use config::TelloSection;

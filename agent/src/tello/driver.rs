@@ -1,0 +1,926 @@
+//! One drone's command channel over UDP (tokio): one acknowledged command in flight, its reply
+//! matched to it, a timeout per command class, retries only where resending is harmless, typed
+//! errors, and a rate-limited `rc` that never blocks its caller.
+//!
+//! Tasks. [`Tello::connect`] spawns two tasks on one socket: the command task (the only reader of
+//! the socket; it sends queued commands one at a time and sends the keepalive) and the rc task
+//! (it sends `rc`, which gets no reply and so cannot disturb the matching). Both stop when the
+//! last [`Tello`] handle is dropped.
+//!
+//! Matching. The SDK has no sequence numbers, so a reply is taken for the command in flight only
+//! if it comes from the drone's address and fits the command's [`Answer`] kind. Before each
+//! command, whatever is already waiting on the socket (a reply that came after its command timed
+//! out, or an answer to [`Tello::land_now`]) is drained and counted, never taken for the new one.
+//! What cannot be told apart: a late reply of the right kind that arrives *after* the next
+//! command went out. Retries of one command accept the reply to any of its attempts.
+//!
+//! Keepalive. A Tello lands by itself 15 s after its last command. When nothing was sent or
+//! received for [`DriverConfig::keepalive`], the command task sends `command` through the
+//! ordinary acknowledged queue: it never overlaps a manoeuvre in flight (whose wait counts as
+//! activity), its `ok` is matched like any reply, and it changes nothing on the drone, whereas an
+//! `rc 0 0 0 0` would stop a drift the caller may want. While an rc is active its datagrams are
+//! the keepalive.
+
+use super::command::{Answer, Command, CommandError, Query, Reply};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::io;
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, UdpSocket as StdSocket};
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use thiserror::Error;
+use tokio::net::UdpSocket;
+use tokio::sync::{mpsc, oneshot, watch};
+
+/// Datagrams sent by [`Tello::land_now`] and [`Tello::emergency_now`]: UDP may drop one.
+const URGENT_REPEATS: usize = 3;
+/// Receive buffer: larger than any reply ([`super::command::MAX_REPLY_LEN`]) so that an
+/// oversized datagram is seen as such.
+const BUF_LEN: usize = 2048;
+/// Commands waiting for the command task; a caller beyond that waits to enqueue.
+const QUEUE: usize = 64;
+
+/// How to reach one drone and how patient to be with it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriverConfig {
+    /// The drone's command port, e.g. `192.168.10.1:8889`.
+    pub drone: SocketAddr,
+    /// The local command socket (default `0.0.0.0:0`, `[::]:0` for an IPv6 drone).
+    pub bind: SocketAddr,
+    /// Wait for the reply to a quick command (default 1 s).
+    pub reply_timeout: Duration,
+    /// Wait for the reply to a manoeuvre ([`Command::is_manoeuvre`]: takeoff, land, moves;
+    /// default 20 s): a Tello answers once it is over.
+    pub manoeuvre_timeout: Duration,
+    /// Resends after a timeout, only for [`Command::idempotent`] commands (default 3).
+    pub retries: u32,
+    /// Shortest gap between two `rc` datagrams, and their resend period (default 50 ms).
+    pub rc_interval: Duration,
+    /// Idle time after which `command` is sent so that the drone does not land by itself
+    /// (default 5 s; zero turns it off).
+    pub keepalive: Duration,
+}
+
+impl DriverConfig {
+    /// The defaults for a drone at `drone`.
+    pub fn new(drone: SocketAddr) -> DriverConfig {
+        let any: IpAddr = if drone.is_ipv6() {
+            Ipv6Addr::UNSPECIFIED.into()
+        } else {
+            Ipv4Addr::UNSPECIFIED.into()
+        };
+        DriverConfig {
+            drone,
+            bind: SocketAddr::new(any, 0),
+            reply_timeout: Duration::from_secs(1),
+            manoeuvre_timeout: Duration::from_secs(20),
+            retries: 3,
+            rc_interval: Duration::from_millis(50),
+            keepalive: Duration::from_secs(5),
+        }
+    }
+
+    fn timeout_for(&self, cmd: &Command) -> Duration {
+        if cmd.is_manoeuvre() { self.manoeuvre_timeout } else { self.reply_timeout }
+    }
+}
+
+/// Why a command did not get its `ok` or value.
+#[derive(Debug, Error)]
+pub enum TelloError {
+    /// No fitting reply from the drone in time, after every attempt.
+    #[error("tello {drone}: no reply to {command:?} within {} s{}", secs(after), tries(attempts))]
+    Timeout {
+        /// The drone.
+        drone: SocketAddr,
+        /// The command's text (passwords masked).
+        command: String,
+        /// The wait for each attempt.
+        after: Duration,
+        /// How many times it was sent.
+        attempts: u32,
+    },
+    /// The drone answered `error …`.
+    #[error("tello {drone}: {command:?} refused: {}", reason_or_none(reason))]
+    Refused {
+        /// The drone.
+        drone: SocketAddr,
+        /// The command's text (passwords masked).
+        command: String,
+        /// What followed `error` (may be empty).
+        reason: String,
+    },
+    /// [`Tello::connect`] got no `ok` to `command`.
+    #[error("tello {drone}: not connected: {reason}")]
+    NotConnected {
+        /// The drone.
+        drone: SocketAddr,
+        /// Why.
+        reason: String,
+    },
+    /// The command is out of the SDK's ranges; nothing was sent.
+    #[error("invalid tello command: {0}")]
+    Invalid(#[from] CommandError),
+    /// The socket failed.
+    #[error("tello socket: {0}")]
+    Io(#[from] io::Error),
+    /// The driver's command task stopped (its runtime is shutting down).
+    #[error("tello driver stopped")]
+    Closed,
+}
+
+fn secs(d: &Duration) -> f64 {
+    d.as_secs_f64()
+}
+
+fn tries(n: &u32) -> String {
+    if *n > 1 { format!(" ({n} attempts)") } else { String::new() }
+}
+
+fn reason_or_none(r: &str) -> &str {
+    if r.is_empty() { "no reason given" } else { r }
+}
+
+/// The text of a command for errors and logs: `wifi`/`ap` passwords masked.
+fn shown(cmd: &Command) -> String {
+    match cmd {
+        Command::Wifi(ssid, _) | Command::Ap(ssid, _) => format!("{} {ssid} ***", cmd.word()),
+        _ => cmd.to_string(),
+    }
+}
+
+/// What the driver saw, since [`Tello::connect`].
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct DriverStats {
+    /// Command datagrams sent (every attempt, keepalives included; not rc, not urgent).
+    pub sent: u64,
+    /// Commands answered `ok` or with a value.
+    pub acked: u64,
+    /// Commands answered `error …`.
+    pub refused: u64,
+    /// Commands that got no fitting reply after all their attempts.
+    pub timeouts: u64,
+    /// Resends after a timeout.
+    pub retries: u64,
+    /// Replies found waiting before a command was sent (after a timeout, or to `land_now`).
+    pub late_reply: u64,
+    /// Replies of the wrong kind while waiting (`ok` to `battery?`), ignored.
+    pub mismatched_reply: u64,
+    /// Datagrams from another address than the drone's, ignored.
+    pub wrong_source: u64,
+    /// Datagrams that are no reply at all, ignored; by [`Reply::parse`]'s reason in
+    /// `garbage_reasons`.
+    pub garbage: u64,
+    /// `garbage` by reason (`not_utf8`, `oversized`, …).
+    pub garbage_reasons: BTreeMap<&'static str, u64>,
+    /// `rc` datagrams sent.
+    pub rc_sent: u64,
+    /// rc values replaced by a newer one before they were sent.
+    pub rc_coalesced: u64,
+    /// Keepalive `command`s sent.
+    pub keepalives: u64,
+    /// Commands whose caller stopped waiting (not sent if still queued).
+    pub cancelled: u64,
+    /// `land_now`/`emergency_now` datagrams sent.
+    pub urgent_sent: u64,
+}
+
+#[derive(Default)]
+struct Counters {
+    sent: AtomicU64,
+    acked: AtomicU64,
+    refused: AtomicU64,
+    timeouts: AtomicU64,
+    retries: AtomicU64,
+    late_reply: AtomicU64,
+    mismatched_reply: AtomicU64,
+    wrong_source: AtomicU64,
+    rc_sent: AtomicU64,
+    rc_coalesced: AtomicU64,
+    keepalives: AtomicU64,
+    cancelled: AtomicU64,
+    urgent_sent: AtomicU64,
+}
+
+fn bump(c: &AtomicU64) {
+    c.fetch_add(1, Relaxed);
+}
+
+/// What the handles and the tasks share. Holds no channel end, so the tasks keeping it alive do
+/// not keep themselves running.
+struct Shared {
+    drone: SocketAddr,
+    sock: UdpSocket,
+    /// A clone of `sock` (same file, non-blocking): synchronous sends and the drain.
+    raw: StdSocket,
+    counters: Counters,
+    garbage: Mutex<BTreeMap<&'static str, u64>>,
+    epoch: Instant,
+    /// Milliseconds after `epoch` of the last datagram sent or reply received.
+    activity_ms: AtomicU64,
+}
+
+impl Shared {
+    fn touch(&self) {
+        let ms = u64::try_from(self.epoch.elapsed().as_millis()).unwrap_or(u64::MAX);
+        self.activity_ms.store(ms, Relaxed);
+    }
+
+    fn last_activity(&self) -> Instant {
+        self.epoch + Duration::from_millis(self.activity_ms.load(Relaxed))
+    }
+
+    /// A reply from the drone, or `None` (counted) for anything else.
+    fn classify(&self, datagram: &[u8], from: SocketAddr) -> Option<Reply> {
+        if from.ip().to_canonical() != self.drone.ip().to_canonical()
+            || from.port() != self.drone.port()
+        {
+            bump(&self.counters.wrong_source);
+            tracing::debug!(drone = %self.drone, %from, "datagram from another address ignored");
+            return None;
+        }
+        match Reply::parse(datagram) {
+            Ok(reply) => Some(reply),
+            Err(reason) => {
+                let mut g = self.garbage.lock().unwrap_or_else(|e| e.into_inner());
+                *g.entry(reason).or_default() += 1;
+                tracing::debug!(drone = %self.drone, reason, len = datagram.len(), "garbage reply");
+                None
+            }
+        }
+    }
+
+    /// Takes everything already waiting on the socket, so it is never taken for the next reply.
+    fn drain(&self, buf: &mut [u8]) {
+        // Bounded: a flood must not keep the next command from going out.
+        for _ in 0..1024 {
+            match self.raw.recv_from(buf) {
+                Ok((n, from)) => {
+                    if let Some(reply) = self.classify(&buf[..n], from) {
+                        bump(&self.counters.late_reply);
+                        tracing::debug!(drone = %self.drone, %reply, "late reply dropped");
+                    }
+                }
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return,
+                Err(e) => {
+                    tracing::debug!(drone = %self.drone, error = %e, "drain");
+                    return;
+                }
+            }
+        }
+    }
+
+    fn send_urgent(&self, cmd: &Command) {
+        let text = cmd.to_string();
+        for _ in 0..URGENT_REPEATS {
+            match self.raw.send_to(text.as_bytes(), self.drone) {
+                Ok(_) => bump(&self.counters.urgent_sent),
+                Err(e) => tracing::warn!(drone = %self.drone, error = %e, "{text} not sent"),
+            }
+        }
+        self.touch();
+    }
+}
+
+/// The rc the rc task sends. `generation` counts [`Tello::set_rc`] calls.
+#[derive(Debug, Clone, Copy, Default)]
+struct RcState {
+    value: [i8; 4],
+    active: bool,
+    /// Stopped by land/emergency: no closing `rc 0 0 0 0` after them.
+    quiet: bool,
+    generation: u64,
+}
+
+struct Request {
+    cmd: Command,
+    done: oneshot::Sender<Result<Reply, TelloError>>,
+}
+
+struct Inner {
+    shared: Arc<Shared>,
+    cfg: DriverConfig,
+    requests: mpsc::Sender<Request>,
+    rc: watch::Sender<RcState>,
+}
+
+/// A handle on one drone's command channel; clones share the channel (one command in flight).
+#[derive(Clone)]
+pub struct Tello(Arc<Inner>);
+
+impl std::fmt::Debug for Tello {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Tello").field("drone", &self.0.cfg.drone).finish_non_exhaustive()
+    }
+}
+
+impl Tello {
+    /// Binds the command socket, starts the tasks and sends `command` (with retries).
+    ///
+    /// # Errors
+    /// [`TelloError::NotConnected`] when the drone never answers `ok`, [`TelloError::Io`] when
+    /// the socket cannot be bound.
+    pub async fn connect(cfg: DriverConfig) -> Result<Tello, TelloError> {
+        let raw = StdSocket::bind(cfg.bind)?;
+        raw.set_nonblocking(true)?;
+        let sock = UdpSocket::from_std(raw.try_clone()?)?;
+        let shared = Arc::new(Shared {
+            drone: cfg.drone,
+            sock,
+            raw,
+            counters: Counters::default(),
+            garbage: Mutex::default(),
+            epoch: Instant::now(),
+            activity_ms: AtomicU64::new(0),
+        });
+        let (requests, queue) = mpsc::channel(QUEUE);
+        let (rc, rc_rx) = watch::channel(RcState::default());
+        tokio::spawn(command_task(shared.clone(), cfg.clone(), queue));
+        tokio::spawn(rc_task(shared.clone(), cfg.rc_interval, rc_rx));
+        let tello = Tello(Arc::new(Inner { shared, cfg, requests, rc }));
+        let drone = tello.0.cfg.drone;
+        match tello.send(Command::Sdk).await {
+            Ok(_) => Ok(tello),
+            Err(TelloError::Timeout { after, attempts, .. }) => Err(TelloError::NotConnected {
+                drone,
+                reason: format!(
+                    "no reply to \"command\" within {} s{}",
+                    secs(&after),
+                    tries(&attempts)
+                ),
+            }),
+            Err(TelloError::Refused { reason, .. }) => Err(TelloError::NotConnected {
+                drone,
+                reason: format!("\"command\" refused: {}", reason_or_none(&reason)),
+            }),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Sends one command and waits for its reply: `Ok(Reply::Ok)` or `Ok(Reply::Value)`.
+    /// Commands from all clones queue in order; dropping the future before the command left the
+    /// queue means it is never sent. A command without reply (`rc`) is sent once and returns
+    /// `Ok(Reply::Ok)` as soon as it is out; [`Tello::set_rc`] is the way to fly with rc.
+    ///
+    /// # Errors
+    /// [`TelloError::Invalid`] (nothing sent), [`TelloError::Refused`] for `error …`,
+    /// [`TelloError::Timeout`], [`TelloError::Io`], [`TelloError::Closed`].
+    pub async fn send(&self, cmd: Command) -> Result<Reply, TelloError> {
+        cmd.validate()?;
+        let (done, reply) = oneshot::channel();
+        self.0.requests.send(Request { cmd, done }).await.map_err(|_| TelloError::Closed)?;
+        reply.await.map_err(|_| TelloError::Closed)?
+    }
+
+    /// Sends a read command and returns its value.
+    ///
+    /// # Errors
+    /// As [`Tello::send`].
+    pub async fn query(&self, q: Query) -> Result<String, TelloError> {
+        Ok(match self.send(Command::Read(q)).await? {
+            Reply::Value(v) => v,
+            other => other.to_string(),
+        })
+    }
+
+    /// Stops the rc (without a closing `rc 0 0 0 0`) and sends `land`, acknowledged.
+    ///
+    /// # Errors
+    /// As [`Tello::send`].
+    pub async fn land(&self) -> Result<(), TelloError> {
+        self.stop_rc_quietly();
+        self.send(Command::Land).await.map(drop)
+    }
+
+    /// Sends `land` now, synchronously (a panic hook, a `Drop`), a few times since UDP may drop
+    /// one; bypasses the queue and stops the rc. The replies are drained before the next command.
+    pub fn land_now(&self) {
+        self.stop_rc_quietly();
+        self.0.shared.send_urgent(&Command::Land);
+    }
+
+    /// Sends `emergency` (motors off at once) now, synchronously, like [`Tello::land_now`].
+    pub fn emergency_now(&self) {
+        self.stop_rc_quietly();
+        self.0.shared.send_urgent(&Command::Emergency);
+    }
+
+    /// Sets the rc (roll, pitch, throttle, yaw; percent, clamped to ±100) and makes it active:
+    /// the rc task sends the newest value at most once per [`DriverConfig::rc_interval`], and
+    /// resends it every interval while active. Never blocks: values set faster than that are
+    /// replaced (counted as `rc_coalesced`).
+    pub fn set_rc(&self, rc: [i8; 4]) {
+        let value = rc.map(|c| c.clamp(-100, 100));
+        self.0.rc.send_modify(|s| {
+            s.value = value;
+            s.active = true;
+            s.quiet = false;
+            s.generation += 1;
+        });
+    }
+
+    /// Stops sending rc; sends one `rc 0 0 0 0` (hover) if one was active.
+    pub fn clear_rc(&self) {
+        self.0.rc.send_if_modified(|s| std::mem::replace(&mut s.active, false));
+    }
+
+    fn stop_rc_quietly(&self) {
+        self.0.rc.send_modify(|s| {
+            s.active = false;
+            s.quiet = true;
+        });
+    }
+
+    /// The counters so far.
+    pub fn stats(&self) -> DriverStats {
+        let c = &self.0.shared.counters;
+        let g = self.0.shared.garbage.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        DriverStats {
+            sent: c.sent.load(Relaxed),
+            acked: c.acked.load(Relaxed),
+            refused: c.refused.load(Relaxed),
+            timeouts: c.timeouts.load(Relaxed),
+            retries: c.retries.load(Relaxed),
+            late_reply: c.late_reply.load(Relaxed),
+            mismatched_reply: c.mismatched_reply.load(Relaxed),
+            wrong_source: c.wrong_source.load(Relaxed),
+            garbage: g.values().sum(),
+            garbage_reasons: g,
+            rc_sent: c.rc_sent.load(Relaxed),
+            rc_coalesced: c.rc_coalesced.load(Relaxed),
+            keepalives: c.keepalives.load(Relaxed),
+            cancelled: c.cancelled.load(Relaxed),
+            urgent_sent: c.urgent_sent.load(Relaxed),
+        }
+    }
+
+    /// The drone's address.
+    pub fn drone(&self) -> SocketAddr {
+        self.0.cfg.drone
+    }
+
+    /// The local command socket's address.
+    ///
+    /// # Errors
+    /// From the socket.
+    pub fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.0.shared.sock.local_addr()
+    }
+
+    /// The configuration it was connected with.
+    pub fn config(&self) -> &DriverConfig {
+        &self.0.cfg
+    }
+}
+
+/// Sends queued commands one at a time, and the keepalive when idle; ends with the last handle.
+async fn command_task(shared: Arc<Shared>, cfg: DriverConfig, mut queue: mpsc::Receiver<Request>) {
+    let mut buf = vec![0u8; BUF_LEN];
+    loop {
+        let idle = async {
+            if cfg.keepalive.is_zero() {
+                std::future::pending::<()>().await;
+            }
+            let due = shared.last_activity() + cfg.keepalive;
+            tokio::time::sleep_until(due.into()).await;
+        };
+        let request = tokio::select! {
+            biased;
+            r = queue.recv() => r,
+            () = idle => {
+                // The rc task may have sent meanwhile: only an idle link needs it.
+                if shared.last_activity() + cfg.keepalive <= Instant::now() {
+                    bump(&shared.counters.keepalives);
+                    if let Err(e) = exchange(&shared, &cfg, &Command::Sdk, 1, None, &mut buf).await {
+                        tracing::warn!("keepalive: {e}");
+                    }
+                }
+                continue;
+            }
+        };
+        let Some(Request { cmd, mut done }) = request else { break };
+        if done.is_closed() {
+            bump(&shared.counters.cancelled);
+            continue;
+        }
+        let attempts = if cmd.idempotent() { cfg.retries.saturating_add(1) } else { 1 };
+        let result = exchange(&shared, &cfg, &cmd, attempts, Some(&mut done), &mut buf).await;
+        // The caller may have given up meanwhile; nothing to do then.
+        let _ = done.send(result);
+    }
+    tracing::debug!(drone = %shared.drone, "command task stopped");
+}
+
+/// One command: drain, send, wait for a fitting reply, resend up to `attempts` times.
+async fn exchange(
+    shared: &Shared,
+    cfg: &DriverConfig,
+    cmd: &Command,
+    attempts: u32,
+    mut done: Option<&mut oneshot::Sender<Result<Reply, TelloError>>>,
+    buf: &mut [u8],
+) -> Result<Reply, TelloError> {
+    shared.drain(buf);
+    let text = cmd.to_string();
+    let answer = cmd.answer();
+    let after = cfg.timeout_for(cmd);
+    let c = &shared.counters;
+    for attempt in 0..attempts.max(1) {
+        if attempt > 0 {
+            bump(&c.retries);
+            tracing::debug!(drone = %shared.drone, command = %shown(cmd), attempt, "resending");
+        }
+        shared.sock.send_to(text.as_bytes(), shared.drone).await?;
+        shared.touch();
+        if answer == Answer::None {
+            bump(&c.rc_sent);
+            return Ok(Reply::Ok);
+        }
+        bump(&c.sent);
+        let deadline = tokio::time::Instant::now() + after;
+        loop {
+            let caller_gone = async {
+                match done.as_mut() {
+                    Some(d) => d.closed().await,
+                    None => std::future::pending().await,
+                }
+            };
+            let received = tokio::select! {
+                r = tokio::time::timeout_at(deadline, shared.sock.recv_from(buf)) => r,
+                () = caller_gone => {
+                    // Its reply, if any, is drained before the next command.
+                    bump(&c.cancelled);
+                    return Err(TelloError::Closed);
+                }
+            };
+            let (n, from) = match received {
+                Err(_elapsed) => break,
+                Ok(Ok(got)) => got,
+                Ok(Err(e)) => {
+                    // E.g. an ICMP error surfacing on some platforms; do not spin on it.
+                    tracing::debug!(drone = %shared.drone, error = %e, "recv");
+                    tokio::time::sleep(Duration::from_millis(10)).await;
+                    continue;
+                }
+            };
+            let Some(reply) = shared.classify(&buf[..n], from) else { continue };
+            if !reply.fits(answer) {
+                bump(&c.mismatched_reply);
+                tracing::debug!(drone = %shared.drone, command = %shown(cmd), %reply, "reply of the wrong kind ignored");
+                continue;
+            }
+            shared.touch();
+            return match reply {
+                Reply::Error(reason) => {
+                    bump(&c.refused);
+                    Err(TelloError::Refused { drone: shared.drone, command: shown(cmd), reason })
+                }
+                reply => {
+                    bump(&c.acked);
+                    Ok(reply)
+                }
+            };
+        }
+    }
+    bump(&c.timeouts);
+    Err(TelloError::Timeout { drone: shared.drone, command: shown(cmd), after, attempts })
+}
+
+/// Sends the newest active rc at most once per `interval` and resends it every `interval`;
+/// sends `rc 0 0 0 0` when an active rc is cleared or the last handle is dropped.
+async fn rc_task(shared: Arc<Shared>, interval: Duration, mut rx: watch::Receiver<RcState>) {
+    let mut last_send: Option<tokio::time::Instant> = None;
+    let mut sent_generation = 0u64;
+    let mut was_active = false;
+    let send = |value: [i8; 4]| {
+        let shared = &shared;
+        async move {
+            let text = Command::Rc(value).to_string();
+            match shared.sock.send_to(text.as_bytes(), shared.drone).await {
+                Ok(_) => {
+                    bump(&shared.counters.rc_sent);
+                    shared.touch();
+                }
+                Err(e) => tracing::warn!(drone = %shared.drone, error = %e, "rc not sent"),
+            }
+        }
+    };
+    loop {
+        let state = *rx.borrow_and_update();
+        if !state.active {
+            if was_active && !state.quiet {
+                send([0; 4]).await;
+            }
+            was_active = false;
+            if rx.changed().await.is_err() {
+                return;
+            }
+            continue;
+        }
+        if let Some(t) = last_send {
+            tokio::time::sleep_until(t + interval).await;
+        }
+        // The newest value after the gap: those set meanwhile are coalesced.
+        let state = *rx.borrow_and_update();
+        if !state.active {
+            continue;
+        }
+        if state.generation > sent_generation {
+            let skipped = state.generation - sent_generation - 1;
+            shared.counters.rc_coalesced.fetch_add(skipped, Relaxed);
+            sent_generation = state.generation;
+        }
+        send(state.value).await;
+        was_active = true;
+        let now = tokio::time::Instant::now();
+        last_send = Some(now);
+        tokio::select! {
+            r = rx.changed() => if r.is_err() { break },
+            () = tokio::time::sleep_until(now + interval) => {}
+        }
+    }
+    // The last handle is gone while an rc was active: leave the drone hovering.
+    if was_active {
+        send([0; 4]).await;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tello::command::Direction;
+    use tokio::time::timeout;
+
+    const WAIT: Duration = Duration::from_secs(3);
+
+    async fn fake() -> (UdpSocket, DriverConfig) {
+        let sock = UdpSocket::bind("127.0.0.1:0").await.expect("bind fake");
+        let mut cfg = DriverConfig::new(sock.local_addr().expect("addr"));
+        cfg.bind = "127.0.0.1:0".parse().expect("addr");
+        cfg.reply_timeout = Duration::from_millis(150);
+        cfg.manoeuvre_timeout = Duration::from_millis(300);
+        cfg.retries = 2;
+        cfg.rc_interval = Duration::from_millis(20);
+        cfg.keepalive = Duration::ZERO;
+        (sock, cfg)
+    }
+
+    /// The next datagram the fake drone gets, as text, and its sender.
+    async fn recv(sock: &UdpSocket) -> (String, SocketAddr) {
+        let mut buf = [0u8; 512];
+        let (n, from) =
+            timeout(WAIT, sock.recv_from(&mut buf)).await.expect("fake waited").expect("recv");
+        (String::from_utf8_lossy(&buf[..n]).into_owned(), from)
+    }
+
+    /// Whether a datagram arrives within `d`.
+    async fn quiet_for(sock: &UdpSocket, d: Duration) -> bool {
+        let mut buf = [0u8; 512];
+        timeout(d, sock.recv_from(&mut buf)).await.is_err()
+    }
+
+    async fn answer(sock: &UdpSocket, expect: &str, reply: &[u8]) {
+        let (text, from) = recv(sock).await;
+        assert_eq!(text, expect);
+        sock.send_to(reply, from).await.expect("reply");
+    }
+
+    async fn connected(sock: &UdpSocket, cfg: DriverConfig) -> Tello {
+        let (t, ()) = tokio::join!(Tello::connect(cfg), answer(sock, "command", b"ok"));
+        t.expect("connects")
+    }
+
+    #[tokio::test]
+    async fn ok_value_and_refusal() {
+        let (sock, cfg) = fake().await;
+        let t = connected(&sock, cfg).await;
+        let (r, ()) = tokio::join!(t.send(Command::Takeoff), answer(&sock, "takeoff", b"ok\r\n"));
+        assert_eq!(r.expect("ok"), Reply::Ok);
+        let (r, ()) = tokio::join!(t.query(Query::Battery), answer(&sock, "battery?", b"87\r\n"));
+        assert_eq!(r.expect("value"), "87");
+        let fwd = Command::Move(Direction::Forward, 50);
+        let (r, ()) = tokio::join!(t.send(fwd), answer(&sock, "forward 50", b"error Not joystick"));
+        match r {
+            Err(TelloError::Refused { reason, command, .. }) => {
+                assert_eq!((reason.as_str(), command.as_str()), ("Not joystick", "forward 50"))
+            }
+            other => panic!("{other:?}"),
+        }
+        let s = t.stats();
+        assert_eq!((s.sent, s.acked, s.refused, s.timeouts), (4, 3, 1, 0));
+    }
+
+    #[tokio::test]
+    async fn silent_drone_is_not_connected() {
+        let (sock, cfg) = fake().await;
+        let err = Tello::connect(cfg).await.expect_err("nobody answers");
+        assert!(matches!(err, TelloError::NotConnected { .. }), "{err}");
+        assert!(
+            err.to_string().contains("no reply to \"command\" within 0.15 s (3 attempts)"),
+            "{err}"
+        );
+        for _ in 0..3 {
+            assert_eq!(recv(&sock).await.0, "command");
+        }
+        assert!(quiet_for(&sock, Duration::from_millis(100)).await);
+    }
+
+    #[tokio::test]
+    async fn timeouts_retry_only_idempotent_commands() {
+        let (sock, cfg) = fake().await;
+        let t = connected(&sock, cfg).await;
+        let err = t.query(Query::Sdk).await.expect_err("no reply");
+        assert!(matches!(err, TelloError::Timeout { attempts: 3, .. }), "{err}");
+        for _ in 0..3 {
+            assert_eq!(recv(&sock).await.0, "sdk?");
+        }
+        let err = t.send(Command::Move(Direction::Forward, 50)).await.expect_err("no reply");
+        assert_eq!(
+            err.to_string(),
+            format!("tello {}: no reply to \"forward 50\" within 0.3 s", t.drone())
+        );
+        assert_eq!(recv(&sock).await.0, "forward 50");
+        assert!(quiet_for(&sock, Duration::from_millis(200)).await, "a move is never resent");
+        let s = t.stats();
+        assert_eq!((s.timeouts, s.retries, s.sent), (2, 2, 5));
+    }
+
+    #[tokio::test]
+    async fn a_late_reply_is_not_taken_for_the_next_command() {
+        let (sock, mut cfg) = fake().await;
+        cfg.retries = 0;
+        let t = connected(&sock, cfg).await;
+        let late = async {
+            let (text, from) = recv(&sock).await;
+            assert_eq!(text, "sdk?");
+            tokio::time::sleep(Duration::from_millis(250)).await;
+            sock.send_to(b"SDK 3.0", from).await.expect("late reply");
+        };
+        let (r, ()) = tokio::join!(t.query(Query::Sdk), late);
+        assert!(matches!(r, Err(TelloError::Timeout { .. })), "{r:?}");
+        let (r, ()) = tokio::join!(t.query(Query::Battery), answer(&sock, "battery?", b"64"));
+        assert_eq!(r.expect("its own reply"), "64");
+        assert_eq!(t.stats().late_reply, 1);
+    }
+
+    #[tokio::test]
+    async fn wrong_source_mismatched_kind_and_garbage_are_ignored() {
+        let (sock, cfg) = fake().await;
+        let t = connected(&sock, cfg).await;
+        let local = t.local_addr().expect("local");
+        let other = UdpSocket::bind("127.0.0.1:0").await.expect("bind");
+        let script = async {
+            let (text, from) = recv(&sock).await;
+            assert_eq!(text, "battery?");
+            other.send_to(b"99", local).await.expect("wrong source");
+            sock.send_to(b"ok", from).await.expect("wrong kind");
+            sock.send_to(b"\xff\xfe", from).await.expect("garbage");
+            sock.send_to(&[b'7'; 300], from).await.expect("oversized");
+            sock.send_to(b"42", from).await.expect("the reply");
+        };
+        let (r, ()) = tokio::join!(t.query(Query::Battery), script);
+        assert_eq!(r.expect("value"), "42");
+        let s = t.stats();
+        assert_eq!((s.wrong_source, s.mismatched_reply, s.garbage), (1, 1, 2));
+        assert_eq!(s.garbage_reasons.get("not_utf8"), Some(&1));
+        assert_eq!(s.garbage_reasons.get("oversized"), Some(&1));
+    }
+
+    #[tokio::test]
+    async fn invalid_commands_are_not_sent() {
+        let (sock, cfg) = fake().await;
+        let t = connected(&sock, cfg).await;
+        let r = t.send(Command::Move(Direction::Up, 5)).await;
+        assert!(matches!(r, Err(TelloError::Invalid(_))), "{r:?}");
+        assert!(quiet_for(&sock, Duration::from_millis(100)).await);
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn concurrent_sends_are_serialised() {
+        let (sock, cfg) = fake().await;
+        let t = connected(&sock, cfg).await;
+        let drone = tokio::spawn(async move {
+            let mut seen = Vec::new();
+            for _ in 0..8 {
+                let (text, from) = recv(&sock).await;
+                // Nothing else may arrive while this one is unanswered.
+                assert!(quiet_for(&sock, Duration::from_millis(30)).await, "two in flight");
+                sock.send_to(b"ok", from).await.expect("reply");
+                seen.push(text);
+            }
+            seen
+        });
+        let task = |base: u8| {
+            let t = t.clone();
+            tokio::spawn(async move {
+                for i in 0..4 {
+                    t.send(Command::Speed(base + i)).await.expect("ok");
+                }
+            })
+        };
+        let (a, b) = (task(10), task(20));
+        a.await.expect("task a");
+        b.await.expect("task b");
+        let mut seen = drone.await.expect("fake");
+        seen.sort();
+        let want: Vec<String> = (10..14).chain(20..24).map(|v| format!("speed {v}")).collect();
+        assert_eq!(seen, want);
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn set_rc_never_blocks_and_is_rate_limited() {
+        let (sock, cfg) = fake().await;
+        let t = connected(&sock, cfg).await;
+        let start = Instant::now();
+        for i in 0..1000i32 {
+            let v = (i % 101) as i8;
+            t.set_rc([v, -v, 0, 0]);
+        }
+        assert!(start.elapsed() < Duration::from_millis(100), "{:?}", start.elapsed());
+        let window = Instant::now();
+        let mut got = Vec::new();
+        while window.elapsed() < Duration::from_millis(300) {
+            got.push(recv(&sock).await.0);
+        }
+        // 20 ms interval over ~300 ms: about 15 datagrams, never 1000.
+        assert!((5..=25).contains(&got.len()), "{} rc datagrams", got.len());
+        assert_eq!(got.last().map(String::as_str), Some("rc 90 -90 0 0"));
+        assert!(t.stats().rc_coalesced >= 900, "{:?}", t.stats());
+        t.set_rc([127, -128, 5, 0]);
+        tokio::time::sleep(Duration::from_millis(60)).await;
+        t.clear_rc();
+        let tail = until_quiet(&sock, Duration::from_millis(100)).await;
+        assert!(tail.contains(&"rc 100 -100 5 0".to_owned()), "clamped: {tail:?}");
+        assert_eq!(tail.last().map(String::as_str), Some("rc 0 0 0 0"), "{tail:?}");
+        // Dropping the last handle while an rc is active leaves the drone hovering.
+        t.set_rc([0, 30, 0, 0]);
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        drop(t);
+        let tail = until_quiet(&sock, Duration::from_millis(150)).await;
+        assert_eq!(tail.last().map(String::as_str), Some("rc 0 0 0 0"), "{tail:?}");
+    }
+
+    /// Datagrams until none came for `d`.
+    async fn until_quiet(sock: &UdpSocket, d: Duration) -> Vec<String> {
+        let mut got = Vec::new();
+        let mut buf = [0u8; 512];
+        while let Ok(Ok((n, _))) = timeout(d, sock.recv_from(&mut buf)).await {
+            got.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+        }
+        got
+    }
+
+    #[tokio::test]
+    async fn land_now_is_synchronous_and_its_replies_are_drained() {
+        let (sock, cfg) = fake().await;
+        let t = connected(&sock, cfg).await;
+        t.set_rc([10, 0, 0, 0]);
+        let t2 = t.clone();
+        std::thread::spawn(move || t2.land_now()).join().expect("no runtime needed");
+        let got = until_quiet(&sock, Duration::from_millis(100)).await;
+        let lands: Vec<_> = got.iter().filter(|d| *d == "land").collect();
+        assert_eq!(lands.len(), URGENT_REPEATS, "{got:?}");
+        assert!(!got[got.len() - 1].starts_with("rc"), "rc stopped quietly: {got:?}");
+        let me = t.local_addr().expect("local");
+        for _ in 0..URGENT_REPEATS {
+            sock.send_to(b"ok", me).await.expect("ok to land");
+        }
+        let (r, ()) = tokio::join!(t.query(Query::Battery), answer(&sock, "battery?", b"50"));
+        assert_eq!(r.expect("value"), "50");
+        let s = t.stats();
+        assert_eq!((s.urgent_sent, s.late_reply), (3, 3));
+    }
+
+    #[tokio::test]
+    async fn keepalive_sends_command_when_idle() {
+        let (sock, mut cfg) = fake().await;
+        cfg.keepalive = Duration::from_millis(100);
+        let t = connected(&sock, cfg).await;
+        for _ in 0..3 {
+            answer(&sock, "command", b"ok").await;
+        }
+        assert!(t.stats().keepalives >= 3);
+        // While an rc is active its datagrams keep the link alive.
+        t.set_rc([0, 0, 10, 0]);
+        let got = until_quiet(&sock, Duration::from_millis(5)).await;
+        let got = [got, until_quiet(&sock, Duration::from_millis(300)).await].concat();
+        assert!(got.iter().all(|d| d.starts_with("rc")), "{got:?}");
+    }
+
+    #[test]
+    fn messages_name_the_drone_and_the_command() {
+        let drone: SocketAddr = "192.168.10.11:8889".parse().expect("addr");
+        let e = TelloError::Timeout {
+            drone,
+            command: "takeoff".into(),
+            after: Duration::from_secs(20),
+            attempts: 1,
+        };
+        assert_eq!(e.to_string(), "tello 192.168.10.11:8889: no reply to \"takeoff\" within 20 s");
+        let e = TelloError::Refused { drone, command: "land".into(), reason: String::new() };
+        assert_eq!(e.to_string(), "tello 192.168.10.11:8889: \"land\" refused: no reason given");
+        assert_eq!(shown(&Command::Ap("lab".into(), "secret".into())), "ap lab ***");
+        assert_eq!(DriverConfig::new(drone).bind, "0.0.0.0:0".parse().expect("addr"));
+    }
+}

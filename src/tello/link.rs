@@ -1,0 +1,303 @@
+//! An agent's link to its Tello: connects the driver, takes off, turns the state strings into
+//! `<robot>/vio` (and, with `video = true`, the H.264 stream into `<robot>/camera`), flies the
+//! rc the controller computes, and watches for what must end the flight.
+//!
+//! The watchdog (DESIGN.md's safety behaviour, docs/hardware.md):
+//! - the agent ends (stop tick, error, first SIGINT/SIGTERM): `land`, acknowledged;
+//! - a second SIGINT/SIGTERM while landing: `emergency` (motors off at once);
+//! - a panic anywhere in the process, or the link dropped without landing: `land` sent
+//!   synchronously from the panic hook or `Drop`;
+//! - the estimate lost (no position accepted and its standard deviation above `lost_std_m` for
+//!   `lost_land_s`), no state datagram for `state_timeout_s`, the battery at
+//!   `battery_land_pct` or the temperature at `temperature_land_c`: `land`, and the agent stops
+//!   with the reason; warnings first at `battery_warn_pct` and `temperature_warn_c`.
+
+use super::TelloSection;
+use crate::bus::Outlet;
+use advswarm_agent::tello::driver::{DriverConfig, Tello};
+use advswarm_agent::tello::listener::{StateListener, StateSample};
+use advswarm_agent::tello::video::{self, VideoReceiver};
+use advswarm_agent::tello::{Command, Query};
+use advswarm_protocol::{CameraFrame, Header, Image, ImageEncoding, RobotId, SwarmName, Vio};
+use anyhow::Context;
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+use tokio::sync::watch;
+
+/// The SDK's state and video ports.
+const SDK_STATE_PORT: u16 = 8890;
+const SDK_VIDEO_PORT: u16 = 11111;
+
+/// One robot's live link to its drone.
+pub struct TelloLink {
+    tello: Tello,
+    listener: StateListener,
+    state: watch::Receiver<Option<StateSample>>,
+    video: Option<VideoReceiver>,
+    tasks: Vec<tokio::task::JoinHandle<()>>,
+    cfg: TelloSection,
+    landed: bool,
+    battery_warned: bool,
+    temperature_warned: bool,
+    lost_since: Option<Instant>,
+    started: Instant,
+    /// What happened worth reporting (warnings, landing reasons), in order.
+    pub events: Vec<String>,
+}
+
+/// Where the link publishes.
+pub struct LinkOutlets {
+    /// `<robot>/vio`.
+    pub vio: Outlet,
+    /// `<robot>/camera`.
+    pub camera: Outlet,
+}
+
+impl TelloLink {
+    /// Connects to the drone at `drone`, moves its state (and video) port to ours when they are
+    /// not the SDK's, takes off, and starts publishing its VIO on `outlets.vio`.
+    ///
+    /// # Errors
+    /// The drone does not answer, refuses `takeoff`, reports a battery below
+    /// `battery_land_pct`, or sends no state.
+    pub async fn start(
+        cfg: &TelloSection,
+        drone: SocketAddr,
+        index: usize,
+        start_yaw: f64,
+        swarm: SwarmName,
+        robot: RobotId,
+        outlets: LinkOutlets,
+    ) -> anyhow::Result<TelloLink> {
+        // Several agents on one host cannot all have 8890: virtual drones get a free port each
+        // and are told it with `port`.
+        let state_port = if cfg.virtual_drones { 0 } else { cfg.state_port };
+        let listener = StateListener::bind(SocketAddr::new([0, 0, 0, 0].into(), state_port))
+            .await
+            .with_context(|| format!("{robot}: cannot bind the Tello state port {state_port}"))?;
+        let state_port = listener.local_addr().port();
+        let mut driver = DriverConfig::new(drone);
+        driver.reply_timeout = cfg.reply_timeout();
+        driver.manoeuvre_timeout = cfg.manoeuvre_timeout();
+        driver.retries = cfg.retries;
+        driver.rc_interval = Duration::from_secs_f64(1.0 / cfg.rc_hz);
+        let tello =
+            Tello::connect(driver).await.with_context(|| format!("{robot}: Tello at {drone}"))?;
+        // The drone's state stream is told apart by its source address.
+        let state = listener.register(drone.ip(), start_yaw);
+        // One video port per drone, so that several streams can reach one host.
+        let video_port = cfg.video_port.saturating_add(u16::try_from(index).unwrap_or(u16::MAX));
+        if state_port != SDK_STATE_PORT || (cfg.video && video_port != SDK_VIDEO_PORT) {
+            tello
+                .send(Command::Port(state_port, video_port))
+                .await
+                .with_context(|| format!("{robot}: moving the state port to {state_port}"))?;
+        }
+        let mut link = TelloLink {
+            tello,
+            listener,
+            state,
+            video: None,
+            tasks: Vec::new(),
+            cfg: cfg.clone(),
+            landed: true,
+            battery_warned: false,
+            temperature_warned: false,
+            lost_since: None,
+            started: Instant::now(),
+            events: Vec::new(),
+        };
+        let battery =
+            link.tello.query(Query::Battery).await.with_context(|| format!("{robot}: battery?"))?;
+        let battery: f64 = battery.trim().parse().unwrap_or(f64::NAN);
+        anyhow::ensure!(
+            battery.is_nan() || battery > cfg.battery_land_pct,
+            "{robot}: battery at {battery} % (tello.battery_land_pct {}): not taking off",
+            cfg.battery_land_pct
+        );
+        if cfg.video {
+            let socket =
+                tokio::net::UdpSocket::bind(SocketAddr::new([0, 0, 0, 0].into(), video_port))
+                    .await
+                    .with_context(|| format!("{robot}: cannot bind the video port {video_port}"))?;
+            let receiver = video::spawn_receiver(socket, Some(drone.ip()));
+            link.tasks.push(tokio::spawn(publish_frames(
+                receiver.frames(),
+                outlets.camera,
+                swarm.clone(),
+                robot.clone(),
+            )));
+            link.video = Some(receiver);
+            link.tello
+                .send(Command::StreamOn)
+                .await
+                .with_context(|| format!("{robot}: streamon"))?;
+        }
+        link.landed = false; // from here on, every way out lands
+        link.tello.send(Command::Takeoff).await.with_context(|| format!("{robot}: takeoff"))?;
+        // The first state after takeoff, so the first tick has VIO.
+        let wait = Duration::from_secs_f64(cfg.state_timeout_s);
+        let mut first = link.state.clone();
+        tokio::time::timeout(wait, first.wait_for(Option::is_some))
+            .await
+            .map_err(|_| {
+                anyhow::anyhow!("{robot}: no state datagram from {drone} within {wait:?}")
+            })?
+            .map_err(|_| anyhow::anyhow!("{robot}: the state listener stopped"))?;
+        link.tasks.push(tokio::spawn(publish_vio(link.state.clone(), outlets.vio, swarm, robot)));
+        Ok(link)
+    }
+
+    /// The driver (for the panic hook: [`Tello::land_now`]).
+    pub fn tello(&self) -> &Tello {
+        &self.tello
+    }
+
+    /// Flies `rc` (roll, pitch, throttle, yaw percent) until the next call; never blocks.
+    pub fn set_rc(&self, rc: [i8; 4]) {
+        self.tello.set_rc(rc);
+    }
+
+    /// The watchdog, once per tick: the estimate's position standard deviation (m) and whether
+    /// a position was accepted. Returns why the flight must end, if it must.
+    pub fn check(&mut self, position_std_m: f64, measured: bool) -> Option<String> {
+        let now = Instant::now();
+        let sample = self.state.borrow().clone();
+        let last = sample.as_ref().map(|s| s.received);
+        if last.is_none_or(|t| now.duration_since(t).as_secs_f64() > self.cfg.state_timeout_s) {
+            return Some(format!("no state datagram for {} s", self.cfg.state_timeout_s));
+        }
+        if let Some(s) = &sample {
+            let (bat, temp) = (s.si.battery_pct, s.si.temperature_c[1]);
+            if bat <= self.cfg.battery_land_pct {
+                return Some(format!("battery at {bat} %"));
+            }
+            if temp >= self.cfg.temperature_land_c {
+                return Some(format!("temperature at {temp} °C"));
+            }
+            if bat <= self.cfg.battery_warn_pct && !self.battery_warned {
+                self.battery_warned = true;
+                self.warn(format!("battery low: {bat} %"));
+            }
+            if temp >= self.cfg.temperature_warn_c && !self.temperature_warned {
+                self.temperature_warned = true;
+                self.warn(format!("temperature high: {temp} °C"));
+            }
+        }
+        let lost = !measured && !(position_std_m <= self.cfg.lost_std_m);
+        match (lost, self.lost_since) {
+            (false, _) => self.lost_since = None,
+            (true, None) => self.lost_since = Some(now),
+            (true, Some(since))
+                if now.duration_since(since).as_secs_f64() >= self.cfg.lost_land_s =>
+            {
+                return Some(format!(
+                    "estimate lost for {} s (position std {position_std_m:.2} m)",
+                    self.cfg.lost_land_s
+                ));
+            }
+            (true, Some(_)) => {}
+        }
+        None
+    }
+
+    fn warn(&mut self, what: String) {
+        tracing::warn!("{}: {what}", self.tello.drone());
+        self.events.push(format!("{:.1} s: {what}", self.started.elapsed().as_secs_f64()));
+    }
+
+    /// Lands, acknowledged; `emergency` instead if `interrupt` resolves first (a second
+    /// signal). Records why.
+    pub async fn land(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>) {
+        if self.landed {
+            return;
+        }
+        self.warn(format!("landing: {why}"));
+        tokio::select! {
+            r = self.tello.land() => match r {
+                Ok(()) => self.landed = true,
+                Err(e) => {
+                    // Not acknowledged: say it again without waiting, then leave it to the
+                    // drone (it lands by itself 15 s after the last command).
+                    self.warn(format!("land not acknowledged: {e:#}"));
+                    self.tello.land_now();
+                }
+            },
+            () = interrupt => {
+                self.warn("second interrupt: emergency".to_owned());
+                self.tello.emergency_now();
+                self.landed = true;
+            }
+        }
+    }
+
+    /// Driver, state and video counters and the events, for the agent's stats file.
+    pub fn stats_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "drone": self.tello.drone().to_string(),
+            "driver": self.tello.stats(),
+            "state": self.listener.stats(),
+            "video": self.video.as_ref().map(VideoReceiver::stats),
+            "events": self.events,
+            "landed": self.landed,
+        })
+    }
+}
+
+impl Drop for TelloLink {
+    fn drop(&mut self) {
+        if !self.landed {
+            self.tello.land_now();
+        }
+        for t in &self.tasks {
+            t.abort();
+        }
+    }
+}
+
+/// Publishes every new state sample as VIO: velocity and attitude in W, the range finder's
+/// height; the tick is the sample's sequence number.
+async fn publish_vio(
+    mut state: watch::Receiver<Option<StateSample>>,
+    mut out: Outlet,
+    swarm: SwarmName,
+    robot: RobotId,
+) {
+    while state.changed().await.is_ok() {
+        let Some(s) = state.borrow_and_update().clone() else { continue };
+        let q = s.si.attitude;
+        let vio = Vio {
+            header: Header::new(swarm.clone(), robot.clone(), s.seq, crate::node::unix_ns()),
+            velocity: s.si.velocity.into(),
+            attitude: [q.w, q.i, q.j, q.k],
+            velocity_var: None,
+            height: Some(s.si.height()),
+        };
+        if let Err(e) = out.send(&vio).await {
+            tracing::warn!("{robot}: publishing VIO: {e}");
+        }
+    }
+}
+
+/// Publishes the newest decoded frame as raw RGB; frames decoded while one was being sent are
+/// skipped (latest wins).
+async fn publish_frames(
+    mut frames: watch::Receiver<Option<std::sync::Arc<video::Frame>>>,
+    mut out: Outlet,
+    swarm: SwarmName,
+    robot: RobotId,
+) {
+    while frames.changed().await.is_ok() {
+        let Some(f) = frames.borrow_and_update().clone() else { continue };
+        let frame = CameraFrame {
+            header: Header::new(swarm.clone(), robot.clone(), f.index, crate::node::unix_ns()),
+            width: f.width,
+            height: f.height,
+            image: Some(Image { encoding: ImageEncoding::Rgb8, data: f.rgb.clone() }),
+            oracle_boxes: Vec::new(),
+        };
+        if let Err(e) = out.send(&frame).await {
+            tracing::warn!("{robot}: publishing a camera frame: {e}");
+        }
+    }
+}
