@@ -266,3 +266,20 @@ fn state_goes_to_the_controller_and_follows_port() {
     let _ = child.kill();
     let _ = child.wait();
 }
+
+#[test]
+fn a_refusal_is_an_error_with_the_drones_reason() {
+    // An empty battery: the virtual Tello answers "error No valid battery" to takeoff.
+    let (mut child, drone) = virtual_tello(&["--duration-s", "30", "--battery", "5"]);
+    let out = Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .args(["tello", "--drone", &drone.to_string(), "battery?", "takeoff"])
+        .output()
+        .unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stdout.contains("battery?: 5"), "{stdout}");
+    assert!(stderr.contains("takeoff") && stderr.contains("No valid battery"), "{stderr}");
+}
