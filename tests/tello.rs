@@ -283,3 +283,25 @@ fn a_refusal_is_an_error_with_the_drones_reason() {
     assert!(stdout.contains("battery?: 5"), "{stdout}");
     assert!(stderr.contains("takeoff") && stderr.contains("No valid battery"), "{stderr}");
 }
+
+#[test]
+fn video_flows_from_the_virtual_tello_through_the_decoder() {
+    let run = Run::new(&tello_config(&[
+        ("video = false ", "video = true  "),
+        ("ticks = 1000 ", "ticks = 300  "),
+    ]))
+    .finish();
+    assert!(run.status.success(), "{}", run.stderr);
+    let sim = json(&run.out.join("sim.stats.json"));
+    for (i, r) in ["r1", "r2"].iter().enumerate() {
+        let sent = sim["virtual_tellos"]["video"][i]["frames"].as_u64().unwrap();
+        let a = json(&run.out.join(format!("agent-{r}.stats.json")));
+        let v = &a["tello"]["video"];
+        let decoded = v["frames_decoded"].as_u64().unwrap();
+        // 10 frames/s for 6 s and the takeoff. The agent's count is taken when it has landed,
+        // while the last frames may still be in its decoder (it runs a frame behind anyway).
+        assert!(sent >= 50 && decoded * 10 >= sent * 9, "{r}: sent {sent}, decoded {decoded}: {v}");
+        assert_eq!(v["decode_errors"], 0, "{r}: {v}");
+        assert_eq!(v["wrong_source"], 0, "{r}: {v}");
+    }
+}

@@ -215,6 +215,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             "grounded_at_exit": f.all_grounded(),
             "phases_at_exit": f.tellos().iter().map(|t| format!("{:?}", t.phase())).collect::<Vec<_>>(),
             "battery_at_exit": f.tellos().iter().map(|t| t.battery()).collect::<Vec<_>>(),
+            "video": f.video_stats(),
         })),
         "peak_rss_mib": super::peak_rss_mib(),
     });
@@ -263,6 +264,7 @@ impl Sim {
             self.publish_topology(k, t).await?;
         }
         let state_due = self.fleet.as_ref().is_some_and(|f| f.state_due(self.world.time()));
+        let video_due = self.fleet.as_ref().is_some_and(|f| f.video_due(self.world.time()));
         for i in 0..self.ids.len() {
             let sensed = self.world.sense(i).context("sense: robot index")?;
             let truth = self.world.truth(i).context("truth: robot index")?;
@@ -286,6 +288,14 @@ impl Sim {
             match &mut self.fleet {
                 // Each agent's driver publishes VIO from its drone's state strings.
                 Some(fleet) => {
+                    if video_due {
+                        fleet.send_video(
+                            i,
+                            &detections.boxes,
+                            sensed.image_width,
+                            sensed.image_height,
+                        );
+                    }
                     if state_due {
                         let [w, x, y, z] = sensed.attitude;
                         let q = nalgebra::UnitQuaternion::from_quaternion(
@@ -326,8 +336,13 @@ impl Sim {
                 vz: truth.velocity[2],
             })?;
         }
-        if state_due && let Some(fleet) = &mut self.fleet {
-            fleet.state_sent(self.world.time());
+        if let Some(fleet) = &mut self.fleet {
+            if state_due {
+                fleet.state_sent(self.world.time());
+            }
+            if video_due {
+                fleet.video_sent(self.world.time());
+            }
         }
         Ok(())
     }

@@ -6,6 +6,8 @@
 //! takes at most one step (20 ms at 50 Hz); replies and state go out with `try_send_to`, which
 //! never waits (a full socket buffer drops the datagram, as UDP may anyway, and is counted).
 
+use super::video_out::{Picture, VideoOut};
+use advswarm_protocol::Detection;
 use advswarm_sim::World;
 use advswarm_sim::tello::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
 use anyhow::Context;
@@ -15,6 +17,9 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use tokio::net::UdpSocket;
 use tokio::sync::mpsc;
+
+/// Video frames per second after `streamon` (a Tello sends 30; the stand-in picture needs less).
+const VIDEO_FPS: f64 = 10.0;
 
 /// The longest datagram read; a longer one is cut by the kernel and refused.
 const MAX_DATAGRAM: usize = 2048;
@@ -36,6 +41,8 @@ pub struct FleetStats {
     pub send_errors: u64,
     /// Landings the drones made by themselves (15 s without a command, battery).
     pub auto_landings: u64,
+    /// Video frames queued to the encoders (after `streamon`).
+    pub video_frames: u64,
 }
 
 struct Datagram {
@@ -54,6 +61,10 @@ pub struct VirtualFleet {
     controllers: Vec<Option<SocketAddr>>,
     state_period: f64,
     last_state: f64,
+    /// Each drone's H.264 encoder, started by its first frame after `streamon`.
+    videos: Vec<Option<VideoOut>>,
+    video_period: f64,
+    last_video: f64,
     /// The counters.
     pub stats: FleetStats,
 }
@@ -110,6 +121,9 @@ impl VirtualFleet {
         }
         Ok(Self {
             controllers: vec![None; sockets.len()],
+            videos: (0..sockets.len()).map(|_| None).collect(),
+            video_period: 1.0 / VIDEO_FPS,
+            last_video: f64::NEG_INFINITY,
             sockets,
             inbox,
             readers,
@@ -226,20 +240,84 @@ impl VirtualFleet {
         self.send(i, &text, to);
     }
 
+    /// Whether a video frame is due at world time `t` (then [`Self::send_video`] for every
+    /// drone, and [`Self::video_sent`]).
+    pub fn video_due(&self, t: f64) -> bool {
+        t - self.last_video >= self.video_period - 1e-9
+            && self.tellos.iter().any(VirtualTello::streaming)
+    }
+
+    /// Marks the video frame of time `t` sent.
+    pub fn video_sent(&mut self, t: f64) {
+        self.last_video = t;
+    }
+
+    /// Queues drone i's camera frame (the oracle's boxes in a `width` × `height` image) for its
+    /// encoder, if it is streaming; the frame goes to the controller's video port.
+    pub fn send_video(&mut self, i: usize, boxes: &[Detection], width: u32, height: u32) {
+        let (Some(tello), Some(Some(controller))) = (self.tellos.get(i), self.controllers.get(i))
+        else {
+            return;
+        };
+        if !tello.streaming() {
+            return;
+        }
+        let to = SocketAddr::new(controller.ip(), tello.ports().1);
+        if self.videos[i].is_none() {
+            let from = self.sockets[i].local_addr().map_or([0, 0, 0, 0].into(), |a| a.ip());
+            match VideoOut::start(from) {
+                Ok(v) => self.videos[i] = Some(v),
+                Err(e) => {
+                    tracing::warn!("virtual Tello {i}: cannot start its video: {e}");
+                    self.stats.send_errors += 1;
+                    return;
+                }
+            }
+        }
+        if let Some(v) = &self.videos[i] {
+            self.stats.video_frames += 1;
+            v.send(Picture { to, width: width & !1, height: height & !1, boxes: boxes.to_vec() });
+        }
+    }
+
+    /// Per drone: video frames encoded, dropped (encoder busy) and datagrams sent.
+    pub fn video_stats(&self) -> Vec<serde_json::Value> {
+        use std::sync::atomic::Ordering::Relaxed;
+        self.videos
+            .iter()
+            .map(|v| match v {
+                Some(v) => serde_json::json!({
+                    "frames": v.stats.frames.load(Relaxed),
+                    "dropped": v.stats.dropped.load(Relaxed),
+                    "datagrams": v.stats.datagrams.load(Relaxed),
+                    "errors": v.stats.errors.load(Relaxed),
+                }),
+                None => serde_json::Value::Null,
+            })
+            .collect()
+    }
+
     /// Sends every drone's state from a fresh sensor reading of the world, if due.
     pub fn send_states_sensed(&mut self, world: &mut World) {
         let t = world.time();
         if !self.state_due(t) {
             return;
         }
+        let video = self.video_due(t);
         for i in 0..self.tellos.len() {
             if let Some(s) = world.sense(i) {
                 let [w, x, y, z] = s.attitude;
                 let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
                 self.send_state(world, i, Vector3::from(s.velocity), q);
+                if video {
+                    self.send_video(i, &s.detections, s.image_width, s.image_height);
+                }
             }
         }
         self.state_sent(t);
+        if video {
+            self.video_sent(t);
+        }
     }
 }
 

@@ -7,5 +7,6 @@ pub mod cli;
 pub mod config;
 pub mod fleet;
 pub mod link;
+pub mod video_out;
 
 pub use config::TelloSection;
