@@ -305,3 +305,25 @@ fn video_flows_from_the_virtual_tello_through_the_decoder() {
         assert_eq!(v["wrong_source"], 0, "{r}: {v}");
     }
 }
+
+#[test]
+fn a_drone_that_cannot_see_the_landmark_is_landed_by_the_watchdog() {
+    // No boxes ever: the estimate stays on its prior and its covariance grows.
+    let text = tello_config(&[
+        ("p_detect = 1.0 ", "p_detect = 0.0 "),
+        ("lost_land_s = 5.0 ", "lost_land_s = 1.0 "),
+        ("ticks = 1000 ", "ticks = 400  "),
+    ]);
+    let run = Run::new(&text).finish();
+    for r in ["r1", "r2"] {
+        let a = json(&run.out.join(format!("agent-{r}.stats.json")));
+        let why = a["landed_because"].as_str().unwrap_or_default();
+        assert!(why.contains("estimate lost for 1 s"), "{r}: {a}");
+        assert_eq!(a["tello"]["landed"], true, "{r}");
+        let log = std::fs::read_to_string(run.out.join(format!("logs/agent-{r}.log")))
+            .unwrap_or_default();
+        assert!(log.contains("landed by the watchdog"), "{r}: {log}");
+    }
+    let sim = json(&run.out.join("sim.stats.json"));
+    assert_eq!(sim["virtual_tellos"]["grounded_at_exit"], true, "{sim}");
+}

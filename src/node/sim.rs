@@ -108,8 +108,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             for i in 0..drones.len() {
                 world.set_motors(i, false);
             }
-            let cfg =
-                VirtualTelloConfig { rc: exp.world.dynamics.rc.clone(), ..Default::default() };
+            let cfg = VirtualTelloConfig { rc: exp.world.dynamics.rc, ..Default::default() };
             let yaws: Vec<f64> = exp.robots.iter().map(|r| r.yaw).collect();
             Some(VirtualFleet::bind(&addresses, &yaws, &cfg, t.state_hz).await?)
         }

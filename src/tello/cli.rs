@@ -77,11 +77,8 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     for i in 0..drones.len() {
         world.set_motors(i, false);
     }
-    let tello_cfg = VirtualTelloConfig {
-        battery_pct: args.battery,
-        rc: cfg.dynamics.rc.clone(),
-        ..Default::default()
-    };
+    let tello_cfg =
+        VirtualTelloConfig { battery_pct: args.battery, rc: cfg.dynamics.rc, ..Default::default() };
     let yaws = vec![0.0; addresses.len()];
     let mut fleet = VirtualFleet::bind(addresses, &yaws, &tello_cfg, args.state_hz).await?;
     {

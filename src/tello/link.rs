@@ -2,7 +2,7 @@
 //! `<robot>/vio` (and, with `video = true`, the H.264 stream into `<robot>/camera`), flies the
 //! rc the controller computes, and watches for what must end the flight.
 //!
-//! The watchdog (DESIGN.md's safety behaviour, docs/hardware.md):
+//! The rules (docs/hardware.md, "Safety behaviour"; the per-tick ones in [`super::watchdog`]):
 //! - the agent ends (stop tick, error, first SIGINT/SIGTERM): `land`, acknowledged;
 //! - a second SIGINT/SIGTERM while landing: `emergency` (motors off at once);
 //! - a panic anywhere in the process, or the link dropped without landing: `land` sent
@@ -13,6 +13,7 @@
 //!   with the reason; warnings first at `battery_warn_pct` and `temperature_warn_c`.
 
 use super::TelloSection;
+use super::watchdog::{Health, Verdict, Watchdog};
 use crate::bus::Outlet;
 use advswarm_agent::tello::driver::{DriverConfig, Tello};
 use advswarm_agent::tello::listener::{StateListener, StateSample};
@@ -35,11 +36,8 @@ pub struct TelloLink {
     state: watch::Receiver<Option<StateSample>>,
     video: Option<VideoReceiver>,
     tasks: Vec<tokio::task::JoinHandle<()>>,
-    cfg: TelloSection,
     landed: bool,
-    battery_warned: bool,
-    temperature_warned: bool,
-    lost_since: Option<Instant>,
+    watchdog: Watchdog,
     started: Instant,
     /// What happened worth reporting (warnings, landing reasons), in order.
     pub events: Vec<String>,
@@ -99,11 +97,8 @@ impl TelloLink {
             state,
             video: None,
             tasks: Vec::new(),
-            cfg: cfg.clone(),
             landed: true,
-            battery_warned: false,
-            temperature_warned: false,
-            lost_since: None,
+            watchdog: Watchdog::new(cfg, Instant::now()),
             started: Instant::now(),
             events: Vec::new(),
         };
@@ -161,44 +156,19 @@ impl TelloLink {
     /// The watchdog, once per tick: the estimate's position standard deviation (m) and whether
     /// a position was accepted. Returns why the flight must end, if it must.
     pub fn check(&mut self, position_std_m: f64, measured: bool) -> Option<String> {
-        let now = Instant::now();
-        let sample = self.state.borrow().clone();
-        let last = sample.as_ref().map(|s| s.received);
-        if last.is_none_or(|t| now.duration_since(t).as_secs_f64() > self.cfg.state_timeout_s) {
-            return Some(format!("no state datagram for {} s", self.cfg.state_timeout_s));
+        let health = self.state.borrow().as_ref().map(|s| Health {
+            received: s.received,
+            battery_pct: s.si.battery_pct,
+            temperature_c: s.si.temperature_c[1],
+        });
+        match self.watchdog.check(Instant::now(), health.as_ref(), position_std_m, measured) {
+            Verdict::Fly => None,
+            Verdict::Warn(what) => {
+                self.warn(what);
+                None
+            }
+            Verdict::Land(why) => Some(why),
         }
-        if let Some(s) = &sample {
-            let (bat, temp) = (s.si.battery_pct, s.si.temperature_c[1]);
-            if bat <= self.cfg.battery_land_pct {
-                return Some(format!("battery at {bat} %"));
-            }
-            if temp >= self.cfg.temperature_land_c {
-                return Some(format!("temperature at {temp} °C"));
-            }
-            if bat <= self.cfg.battery_warn_pct && !self.battery_warned {
-                self.battery_warned = true;
-                self.warn(format!("battery low: {bat} %"));
-            }
-            if temp >= self.cfg.temperature_warn_c && !self.temperature_warned {
-                self.temperature_warned = true;
-                self.warn(format!("temperature high: {temp} °C"));
-            }
-        }
-        let lost = !measured && !(position_std_m <= self.cfg.lost_std_m);
-        match (lost, self.lost_since) {
-            (false, _) => self.lost_since = None,
-            (true, None) => self.lost_since = Some(now),
-            (true, Some(since))
-                if now.duration_since(since).as_secs_f64() >= self.cfg.lost_land_s =>
-            {
-                return Some(format!(
-                    "estimate lost for {} s (position std {position_std_m:.2} m)",
-                    self.cfg.lost_land_s
-                ));
-            }
-            (true, Some(_)) => {}
-        }
-        None
     }
 
     fn warn(&mut self, what: String) {

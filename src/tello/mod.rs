@@ -8,5 +8,6 @@ pub mod config;
 pub mod fleet;
 pub mod link;
 pub mod video_out;
+pub mod watchdog;
 
 pub use config::TelloSection;
