@@ -11,6 +11,13 @@ use std::net::UdpSocket;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// Realtime runs one at a time: several at once on a 2-core machine would measure the machine.
+static REALTIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
+    REALTIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn tello_config(replacements: &[(&str, &str)]) -> String {
     let mut text =
         std::fs::read_to_string(root().join("configs/scenarios/tello-virtual.toml")).unwrap();
@@ -32,6 +39,7 @@ fn pair_truth_rms(s: &Value) -> f64 {
 
 #[test]
 fn virtual_tellos_fly_exp01_in_realtime_and_converge_as_in_lockstep() {
+    let _slot = realtime_slot();
     let lockstep = Run::new(&exp01_with(&[])).finish();
     assert!(lockstep.status.success(), "{}", lockstep.stderr);
     let reference = pair_truth_rms(&common::summary(&lockstep));
@@ -90,6 +98,7 @@ fn virtual_tellos_fly_exp01_in_realtime_and_converge_as_in_lockstep() {
 
 #[test]
 fn a_signal_lands_the_drone_and_a_second_one_cuts_the_motors() {
+    let _slot = realtime_slot();
     let run = Run::new(&tello_config(&[("ticks = 1000 ", "ticks = 1500 ")]));
     let mut child = common::spawn_run(&run);
     // Wait until the drones are flying the run, then interrupt r2's agent once: it lands.
@@ -286,6 +295,7 @@ fn a_refusal_is_an_error_with_the_drones_reason() {
 
 #[test]
 fn video_flows_from_the_virtual_tello_through_the_decoder() {
+    let _slot = realtime_slot();
     let run = Run::new(&tello_config(&[
         ("video = false ", "video = true  "),
         ("ticks = 1000 ", "ticks = 300  "),
@@ -308,6 +318,7 @@ fn video_flows_from_the_virtual_tello_through_the_decoder() {
 
 #[test]
 fn a_drone_that_cannot_see_the_landmark_is_landed_by_the_watchdog() {
+    let _slot = realtime_slot();
     // No boxes ever: the estimate stays on its prior and its covariance grows.
     let text = tello_config(&[
         ("p_detect = 1.0 ", "p_detect = 0.0 "),
