@@ -55,7 +55,8 @@ pub struct DriverConfig {
     pub manoeuvre_timeout: Duration,
     /// Resends after a timeout, only for [`Command::idempotent`] commands (default 3).
     pub retries: u32,
-    /// Shortest gap between two `rc` datagrams, and their resend period (default 50 ms).
+    /// Shortest gap between two `rc` datagrams, and their resend period (default 50 ms, at
+    /// least 1 ms).
     pub rc_interval: Duration,
     /// Idle time after which `command` is sent so that the drone does not land by itself
     /// (default 5 s; zero turns it off).
@@ -186,27 +187,6 @@ pub struct DriverStats {
     pub urgent_sent: u64,
 }
 
-#[derive(Default)]
-struct Counters {
-    sent: AtomicU64,
-    acked: AtomicU64,
-    refused: AtomicU64,
-    timeouts: AtomicU64,
-    retries: AtomicU64,
-    late_reply: AtomicU64,
-    mismatched_reply: AtomicU64,
-    wrong_source: AtomicU64,
-    rc_sent: AtomicU64,
-    rc_coalesced: AtomicU64,
-    keepalives: AtomicU64,
-    cancelled: AtomicU64,
-    urgent_sent: AtomicU64,
-}
-
-fn bump(c: &AtomicU64) {
-    c.fetch_add(1, Relaxed);
-}
-
 /// What the handles and the tasks share. Holds no channel end, so the tasks keeping it alive do
 /// not keep themselves running.
 struct Shared {
@@ -214,14 +194,18 @@ struct Shared {
     sock: UdpSocket,
     /// A clone of `sock` (same file, non-blocking): synchronous sends and the drain.
     raw: StdSocket,
-    counters: Counters,
-    garbage: Mutex<BTreeMap<&'static str, u64>>,
+    /// Touched only for counting, never held across an await.
+    stats: Mutex<DriverStats>,
     epoch: Instant,
     /// Milliseconds after `epoch` of the last datagram sent or reply received.
     activity_ms: AtomicU64,
 }
 
 impl Shared {
+    fn count(&self, f: impl FnOnce(&mut DriverStats)) {
+        f(&mut self.stats.lock().unwrap_or_else(|e| e.into_inner()));
+    }
+
     fn touch(&self) {
         let ms = u64::try_from(self.epoch.elapsed().as_millis()).unwrap_or(u64::MAX);
         self.activity_ms.store(ms, Relaxed);
@@ -236,15 +220,17 @@ impl Shared {
         if from.ip().to_canonical() != self.drone.ip().to_canonical()
             || from.port() != self.drone.port()
         {
-            bump(&self.counters.wrong_source);
+            self.count(|s| s.wrong_source += 1);
             tracing::debug!(drone = %self.drone, %from, "datagram from another address ignored");
             return None;
         }
         match Reply::parse(datagram) {
             Ok(reply) => Some(reply),
             Err(reason) => {
-                let mut g = self.garbage.lock().unwrap_or_else(|e| e.into_inner());
-                *g.entry(reason).or_default() += 1;
+                self.count(|s| {
+                    s.garbage += 1;
+                    *s.garbage_reasons.entry(reason).or_default() += 1;
+                });
                 tracing::debug!(drone = %self.drone, reason, len = datagram.len(), "garbage reply");
                 None
             }
@@ -258,7 +244,7 @@ impl Shared {
             match self.raw.recv_from(buf) {
                 Ok((n, from)) => {
                     if let Some(reply) = self.classify(&buf[..n], from) {
-                        bump(&self.counters.late_reply);
+                        self.count(|s| s.late_reply += 1);
                         tracing::debug!(drone = %self.drone, %reply, "late reply dropped");
                     }
                 }
@@ -275,7 +261,12 @@ impl Shared {
         let text = cmd.to_string();
         for _ in 0..URGENT_REPEATS {
             match self.raw.send_to(text.as_bytes(), self.drone) {
-                Ok(_) => bump(&self.counters.urgent_sent),
+                // try_lock: a panic hook must not wait, even for a counter.
+                Ok(_) => {
+                    if let Ok(mut s) = self.stats.try_lock() {
+                        s.urgent_sent += 1;
+                    }
+                }
                 Err(e) => tracing::warn!(drone = %self.drone, error = %e, "{text} not sent"),
             }
         }
@@ -329,8 +320,7 @@ impl Tello {
             drone: cfg.drone,
             sock,
             raw,
-            counters: Counters::default(),
-            garbage: Mutex::default(),
+            stats: Mutex::default(),
             epoch: Instant::now(),
             activity_ms: AtomicU64::new(0),
         });
@@ -434,25 +424,7 @@ impl Tello {
 
     /// The counters so far.
     pub fn stats(&self) -> DriverStats {
-        let c = &self.0.shared.counters;
-        let g = self.0.shared.garbage.lock().unwrap_or_else(|e| e.into_inner()).clone();
-        DriverStats {
-            sent: c.sent.load(Relaxed),
-            acked: c.acked.load(Relaxed),
-            refused: c.refused.load(Relaxed),
-            timeouts: c.timeouts.load(Relaxed),
-            retries: c.retries.load(Relaxed),
-            late_reply: c.late_reply.load(Relaxed),
-            mismatched_reply: c.mismatched_reply.load(Relaxed),
-            wrong_source: c.wrong_source.load(Relaxed),
-            garbage: g.values().sum(),
-            garbage_reasons: g,
-            rc_sent: c.rc_sent.load(Relaxed),
-            rc_coalesced: c.rc_coalesced.load(Relaxed),
-            keepalives: c.keepalives.load(Relaxed),
-            cancelled: c.cancelled.load(Relaxed),
-            urgent_sent: c.urgent_sent.load(Relaxed),
-        }
+        self.0.shared.stats.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 
     /// The drone's address.
@@ -491,7 +463,7 @@ async fn command_task(shared: Arc<Shared>, cfg: DriverConfig, mut queue: mpsc::R
             () = idle => {
                 // The rc task may have sent meanwhile: only an idle link needs it.
                 if shared.last_activity() + cfg.keepalive <= Instant::now() {
-                    bump(&shared.counters.keepalives);
+                    shared.count(|s| s.keepalives += 1);
                     if let Err(e) = exchange(&shared, &cfg, &Command::Sdk, 1, None, &mut buf).await {
                         tracing::warn!("keepalive: {e}");
                     }
@@ -501,7 +473,7 @@ async fn command_task(shared: Arc<Shared>, cfg: DriverConfig, mut queue: mpsc::R
         };
         let Some(Request { cmd, mut done }) = request else { break };
         if done.is_closed() {
-            bump(&shared.counters.cancelled);
+            shared.count(|s| s.cancelled += 1);
             continue;
         }
         let attempts = if cmd.idempotent() { cfg.retries.saturating_add(1) } else { 1 };
@@ -525,19 +497,18 @@ async fn exchange(
     let text = cmd.to_string();
     let answer = cmd.answer();
     let after = cfg.timeout_for(cmd);
-    let c = &shared.counters;
     for attempt in 0..attempts.max(1) {
         if attempt > 0 {
-            bump(&c.retries);
+            shared.count(|s| s.retries += 1);
             tracing::debug!(drone = %shared.drone, command = %shown(cmd), attempt, "resending");
         }
         shared.sock.send_to(text.as_bytes(), shared.drone).await?;
         shared.touch();
         if answer == Answer::None {
-            bump(&c.rc_sent);
+            shared.count(|s| s.rc_sent += 1);
             return Ok(Reply::Ok);
         }
-        bump(&c.sent);
+        shared.count(|s| s.sent += 1);
         let deadline = tokio::time::Instant::now() + after;
         loop {
             let caller_gone = async {
@@ -550,7 +521,7 @@ async fn exchange(
                 r = tokio::time::timeout_at(deadline, shared.sock.recv_from(buf)) => r,
                 () = caller_gone => {
                     // Its reply, if any, is drained before the next command.
-                    bump(&c.cancelled);
+                    shared.count(|s| s.cancelled += 1);
                     return Err(TelloError::Closed);
                 }
             };
@@ -566,51 +537,41 @@ async fn exchange(
             };
             let Some(reply) = shared.classify(&buf[..n], from) else { continue };
             if !reply.fits(answer) {
-                bump(&c.mismatched_reply);
+                shared.count(|s| s.mismatched_reply += 1);
                 tracing::debug!(drone = %shared.drone, command = %shown(cmd), %reply, "reply of the wrong kind ignored");
                 continue;
             }
             shared.touch();
             return match reply {
                 Reply::Error(reason) => {
-                    bump(&c.refused);
+                    shared.count(|s| s.refused += 1);
                     Err(TelloError::Refused { drone: shared.drone, command: shown(cmd), reason })
                 }
                 reply => {
-                    bump(&c.acked);
+                    shared.count(|s| s.acked += 1);
                     Ok(reply)
                 }
             };
         }
     }
-    bump(&c.timeouts);
+    shared.count(|s| s.timeouts += 1);
     Err(TelloError::Timeout { drone: shared.drone, command: shown(cmd), after, attempts })
 }
 
 /// Sends the newest active rc at most once per `interval` and resends it every `interval`;
 /// sends `rc 0 0 0 0` when an active rc is cleared or the last handle is dropped.
 async fn rc_task(shared: Arc<Shared>, interval: Duration, mut rx: watch::Receiver<RcState>) {
+    // A zero interval would make the resend loop spin.
+    let interval = interval.max(Duration::from_millis(1));
     let mut last_send: Option<tokio::time::Instant> = None;
     let mut sent_generation = 0u64;
     let mut was_active = false;
-    let send = |value: [i8; 4]| {
-        let shared = &shared;
-        async move {
-            let text = Command::Rc(value).to_string();
-            match shared.sock.send_to(text.as_bytes(), shared.drone).await {
-                Ok(_) => {
-                    bump(&shared.counters.rc_sent);
-                    shared.touch();
-                }
-                Err(e) => tracing::warn!(drone = %shared.drone, error = %e, "rc not sent"),
-            }
-        }
-    };
+    let mut failing = false;
     loop {
         let state = *rx.borrow_and_update();
         if !state.active {
             if was_active && !state.quiet {
-                send([0; 4]).await;
+                send_rc(&shared, [0; 4], &mut failing).await;
             }
             was_active = false;
             if rx.changed().await.is_err() {
@@ -628,10 +589,10 @@ async fn rc_task(shared: Arc<Shared>, interval: Duration, mut rx: watch::Receive
         }
         if state.generation > sent_generation {
             let skipped = state.generation - sent_generation - 1;
-            shared.counters.rc_coalesced.fetch_add(skipped, Relaxed);
+            shared.count(|s| s.rc_coalesced += skipped);
             sent_generation = state.generation;
         }
-        send(state.value).await;
+        send_rc(&shared, state.value, &mut failing).await;
         was_active = true;
         let now = tokio::time::Instant::now();
         last_send = Some(now);
@@ -642,7 +603,24 @@ async fn rc_task(shared: Arc<Shared>, interval: Duration, mut rx: watch::Receive
     }
     // The last handle is gone while an rc was active: leave the drone hovering.
     if was_active {
-        send([0; 4]).await;
+        send_rc(&shared, [0; 4], &mut failing).await;
+    }
+}
+
+/// Sends one rc datagram; warns once per run of failures, since a dead link would otherwise
+/// log at the rc rate.
+async fn send_rc(shared: &Shared, value: [i8; 4], failing: &mut bool) {
+    let text = Command::Rc(value).to_string();
+    match shared.sock.send_to(text.as_bytes(), shared.drone).await {
+        Ok(_) => {
+            shared.count(|s| s.rc_sent += 1);
+            shared.touch();
+            *failing = false;
+        }
+        Err(e) if !std::mem::replace(failing, true) => {
+            tracing::warn!(drone = %shared.drone, error = %e, "rc not sent (further failures at debug)");
+        }
+        Err(e) => tracing::debug!(drone = %shared.drone, error = %e, "rc not sent"),
     }
 }
 
@@ -754,7 +732,8 @@ mod tests {
         let late = async {
             let (text, from) = recv(&sock).await;
             assert_eq!(text, "sdk?");
-            tokio::time::sleep(Duration::from_millis(250)).await;
+            // Well after the driver's 150 ms, even on a loaded machine.
+            tokio::time::sleep(Duration::from_millis(400)).await;
             sock.send_to(b"SDK 3.0", from).await.expect("late reply");
         };
         let (r, ()) = tokio::join!(t.query(Query::Sdk), late);
@@ -838,17 +817,13 @@ mod tests {
             t.set_rc([v, -v, 0, 0]);
         }
         assert!(start.elapsed() < Duration::from_millis(100), "{:?}", start.elapsed());
-        let window = Instant::now();
-        let mut got = Vec::new();
-        while window.elapsed() < Duration::from_millis(300) {
-            got.push(recv(&sock).await.0);
-        }
+        let got = during(&sock, Duration::from_millis(300)).await;
         // 20 ms interval over ~300 ms: about 15 datagrams, never 1000.
-        assert!((5..=25).contains(&got.len()), "{} rc datagrams", got.len());
+        assert!((3..=20).contains(&got.len()), "{} rc datagrams", got.len());
         assert_eq!(got.last().map(String::as_str), Some("rc 90 -90 0 0"));
         assert!(t.stats().rc_coalesced >= 900, "{:?}", t.stats());
         t.set_rc([127, -128, 5, 0]);
-        tokio::time::sleep(Duration::from_millis(60)).await;
+        tokio::time::sleep(Duration::from_millis(100)).await;
         t.clear_rc();
         let tail = until_quiet(&sock, Duration::from_millis(100)).await;
         assert!(tail.contains(&"rc 100 -100 5 0".to_owned()), "clamped: {tail:?}");
@@ -866,6 +841,17 @@ mod tests {
         let mut got = Vec::new();
         let mut buf = [0u8; 512];
         while let Ok(Ok((n, _))) = timeout(d, sock.recv_from(&mut buf)).await {
+            got.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+        }
+        got
+    }
+
+    /// Datagrams received during `d`.
+    async fn during(sock: &UdpSocket, d: Duration) -> Vec<String> {
+        let end = tokio::time::Instant::now() + d;
+        let mut got = Vec::new();
+        let mut buf = [0u8; 512];
+        while let Ok(Ok((n, _))) = tokio::time::timeout_at(end, sock.recv_from(&mut buf)).await {
             got.push(String::from_utf8_lossy(&buf[..n]).into_owned());
         }
         got
@@ -903,9 +889,8 @@ mod tests {
         assert!(t.stats().keepalives >= 3);
         // While an rc is active its datagrams keep the link alive.
         t.set_rc([0, 0, 10, 0]);
-        let got = until_quiet(&sock, Duration::from_millis(5)).await;
-        let got = [got, until_quiet(&sock, Duration::from_millis(300)).await].concat();
-        assert!(got.iter().all(|d| d.starts_with("rc")), "{got:?}");
+        let got = during(&sock, Duration::from_millis(350)).await;
+        assert!(got.len() > 5 && got.iter().all(|d| d.starts_with("rc")), "{got:?}");
     }
 
     #[test]

@@ -146,14 +146,14 @@ impl Registry {
 
     fn reject(&mut self, reason: &'static str, detail: &dyn std::fmt::Display, from: SocketAddr) {
         *self.stats.rejections.entry(reason).or_default() += 1;
-        tracing::debug!(%from, reason, "state datagram rejected: {detail}");
         let now = Instant::now();
         if self.last_warn.is_none_or(|t| now.duration_since(t) >= WARN_EVERY) {
-            tracing::warn!(%from, reason, suppressed = self.suppressed, "state datagram rejected: {detail}");
+            let suppressed = std::mem::take(&mut self.suppressed);
+            tracing::warn!(%from, reason, suppressed, "state datagram rejected: {detail}");
             self.last_warn = Some(now);
-            self.suppressed = 0;
         } else {
             self.suppressed += 1;
+            tracing::debug!(%from, reason, "state datagram rejected: {detail}");
         }
     }
 
@@ -280,4 +280,118 @@ async fn listen(sock: UdpSocket, registry: Arc<Mutex<Registry>>) {
 }
 
 #[cfg(test)]
-mod tests {}
+mod tests {
+    use super::*;
+    use tokio::time::timeout;
+
+    const REFERENCE: &str = "mid:-1;x:-100;y:-100;z:-100;mpry:0,0,0;pitch:0;roll:1;yaw:28;vgx:5;vgy:0;vgz:0;templ:69;temph:72;tof:6553;h:80;bat:83;baro:-64.11;time:41;agx:-5.00;agy:-26.00;agz:-1010.00\r\n";
+    const WAIT: Duration = Duration::from_secs(3);
+
+    async fn listener() -> StateListener {
+        StateListener::bind("127.0.0.1:0".parse().expect("addr")).await.expect("bind")
+    }
+
+    async fn drone(ip: &str) -> UdpSocket {
+        UdpSocket::bind(format!("{ip}:0")).await.expect("bind on 127/8")
+    }
+
+    async fn next(rx: &mut watch::Receiver<Option<StateSample>>) -> StateSample {
+        timeout(WAIT, rx.changed()).await.expect("a sample in time").expect("open");
+        rx.borrow_and_update().clone().expect("a sample")
+    }
+
+    /// Waits until the listener's counts satisfy `done`.
+    async fn until(l: &StateListener, done: impl Fn(&ListenerStats) -> bool) -> ListenerStats {
+        let start = Instant::now();
+        loop {
+            let s = l.stats();
+            if done(&s) {
+                return s;
+            }
+            assert!(start.elapsed() < WAIT, "{s:?}");
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    }
+
+    #[tokio::test]
+    async fn two_drones_on_one_port_are_told_apart() {
+        let l = listener().await;
+        let (a, b) = (drone("127.0.0.1").await, drone("127.0.0.2").await);
+        let mut rx_a = l.register(Ipv4Addr::new(127, 0, 0, 1), 0.0);
+        let mut rx_b = l.register(IpAddr::from([127, 0, 0, 2]), 1.0);
+        let to = l.local_addr();
+        a.send_to(REFERENCE.as_bytes(), to).await.expect("send a");
+        b.send_to(REFERENCE.replace("bat:83", "bat:50").as_bytes(), to).await.expect("send b");
+        let (sa, sb) = (next(&mut rx_a).await, next(&mut rx_b).await);
+        assert_eq!((sa.state.bat, sa.seq), (83.0, 1));
+        assert_eq!((sb.state.bat, sb.seq), (50.0, 1));
+        // Each converted with its own start yaw: ψ = ψ₀ − 28°.
+        let yaw = |s: &StateSample| s.si.attitude.euler_angles().2;
+        assert!((yaw(&sa) + 28f64.to_radians()).abs() < 1e-9);
+        assert!((yaw(&sb) - (1.0 - 28f64.to_radians())).abs() < 1e-9);
+        a.send_to(REFERENCE.as_bytes(), to).await.expect("send a again");
+        assert_eq!(next(&mut rx_a).await.seq, 2);
+        let s = l.stats();
+        assert_eq!(s.sources["127.0.0.1"], SourceStats { accepted: 2, rejected: 0 });
+        assert_eq!(s.sources["127.0.0.2"].accepted, 1);
+    }
+
+    #[tokio::test]
+    async fn bad_datagrams_and_strangers_are_counted() {
+        let l = listener().await;
+        let d = drone("127.0.0.2").await;
+        let mut rx = l.register(IpAddr::from([127, 0, 0, 2]), 0.0);
+        let to = l.local_addr();
+        let cut = &REFERENCE.as_bytes()[..REFERENCE.len() / 2];
+        for bad in [&b"\xff\xfe\x00"[..], cut, &[b'a'; 1500], &[b'x'; 9000], b"hello"] {
+            d.send_to(bad, to).await.expect("send");
+        }
+        let stranger = drone("127.0.0.3").await;
+        stranger.send_to(REFERENCE.as_bytes(), to).await.expect("send");
+        let extra = REFERENCE.replace("\r\n", ";wind:3;fw:2\r\n");
+        d.send_to(extra.as_bytes(), to).await.expect("send");
+        assert_eq!(next(&mut rx).await.seq, 1, "unknown keys do not reject a datagram");
+        let s = until(&l, |s| s.unknown_source == 1).await;
+        let reasons: Vec<_> = s.rejections.iter().map(|(k, v)| (*k, *v)).collect();
+        assert_eq!(
+            reasons,
+            [("malformed", 1), ("not_text", 1), ("oversized", 2), ("truncated", 1)]
+        );
+        assert_eq!(s.sources["127.0.0.2"], SourceStats { accepted: 1, rejected: 5 });
+        assert_eq!(s.unknown_source_addrs.len(), 1);
+        assert_eq!(s.unknown_keys.get("wind"), Some(&1));
+        assert_eq!(s.unknown_keys.get("fw"), Some(&1));
+    }
+
+    #[tokio::test]
+    async fn a_full_address_matches_its_port_only_and_names_are_bounded() {
+        let l = listener().await;
+        let (d1, d2) = (drone("127.0.0.4").await, drone("127.0.0.4").await);
+        let mut rx = l.register(d1.local_addr().expect("addr"), 0.0);
+        let to = l.local_addr();
+        d2.send_to(REFERENCE.as_bytes(), to).await.expect("same ip, other port");
+        let many: String = (0..40).map(|i| format!("k{i}:1;")).collect();
+        d1.send_to(format!("{many}{REFERENCE}").as_bytes(), to).await.expect("send");
+        assert_eq!(next(&mut rx).await.seq, 1);
+        let s = until(&l, |s| s.unknown_source == 1).await;
+        assert_eq!((s.unknown_keys.len(), s.unknown_keys_dropped), (MAX_NAMES, 8));
+        assert!(l.unregister(d1.local_addr().expect("addr")));
+        assert!(timeout(WAIT, rx.changed()).await.expect("closed in time").is_err());
+    }
+
+    #[tokio::test]
+    async fn dropping_the_listener_closes_the_receivers() {
+        let l = listener().await;
+        let mut rx = l.register(IpAddr::from([127, 0, 0, 5]), 0.0);
+        drop(l);
+        assert!(timeout(WAIT, rx.changed()).await.expect("closed in time").is_err());
+    }
+
+    #[test]
+    fn names_are_cut_on_char_boundaries() {
+        assert_eq!(cut("héllo", 2), "h");
+        assert_eq!(cut("abc", 32), "abc");
+        let src: StateSource = "127.0.0.9:8890".parse::<SocketAddr>().expect("addr").into();
+        assert_eq!(src.to_string(), "127.0.0.9:8890");
+    }
+}
