@@ -242,6 +242,13 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
                 last_progress = Instant::now();
             }
         }
+        if let Some(link) = &mut agent.tello
+            && let Some(why) = link.idle()
+        {
+            tracing::warn!("{me}: {why}: landing");
+            agent.landed_because = Some(why);
+            agent.stop = true;
+        }
         if agent.stop {
             break Ok(());
         }
@@ -464,7 +471,8 @@ impl Agent {
 
     /// How long the loop may sleep: until a pending VIO tick is overdue (realtime), else 0.5 s.
     fn wake_in(&self) -> Duration {
-        let idle = Duration::from_millis(500);
+        // A drone in the air is looked after between ticks too (TelloLink::idle).
+        let idle = Duration::from_millis(if self.tello.is_some() { 100 } else { 500 });
         match (self.lockstep, self.vio_arrived) {
             (false, Some(at)) => {
                 let grace = Duration::from_secs_f64(self.exp.agent.detections_grace_s);

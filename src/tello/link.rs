@@ -25,6 +25,10 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use tokio::sync::watch;
 
+/// Without a new rc for this long (no tick ran: no camera frames, a stalled agent), the link
+/// stops repeating the last one and the drone hovers.
+pub const CONTROL_STALE: Duration = Duration::from_millis(250);
+
 /// The SDK's state and video ports.
 const SDK_STATE_PORT: u16 = 8890;
 const SDK_VIDEO_PORT: u16 = 11111;
@@ -39,6 +43,12 @@ pub struct TelloLink {
     landed: bool,
     watchdog: Watchdog,
     started: Instant,
+    /// When the controller last gave an rc, and whether the link has put the drone in hover
+    /// since (no control for [`CONTROL_STALE`]).
+    last_control: Instant,
+    hovering: bool,
+    /// The estimate's position standard deviation at the last tick, m.
+    last_std_m: f64,
     /// What happened worth reporting (warnings, landing reasons), in order.
     pub events: Vec<String>,
 }
@@ -99,6 +109,9 @@ impl TelloLink {
             tasks: Vec::new(),
             landed: true,
             watchdog: Watchdog::new(cfg, Instant::now()),
+            last_control: Instant::now(),
+            hovering: false,
+            last_std_m: f64::NAN,
             started: Instant::now(),
             events: Vec::new(),
         };
@@ -148,14 +161,41 @@ impl TelloLink {
         &self.tello
     }
 
-    /// Flies `rc` (roll, pitch, throttle, yaw percent) until the next call; never blocks.
-    pub fn set_rc(&self, rc: [i8; 4]) {
+    /// Flies `rc` (roll, pitch, throttle, yaw percent) until the next call, for at most
+    /// [`CONTROL_STALE`]; never blocks.
+    pub fn set_rc(&mut self, rc: [i8; 4]) {
         self.tello.set_rc(rc);
+        self.last_control = Instant::now();
+        self.hovering = false;
+    }
+
+    /// Between ticks (the agent calls it at least every 100 ms): after [`CONTROL_STALE`]
+    /// without a tick the drone is put in hover, and the watchdog keeps judging (the state
+    /// stream, the battery, and the estimate, which no tick is correcting). Returns why the
+    /// flight must end, if it must.
+    pub fn idle(&mut self) -> Option<String> {
+        if self.landed || self.last_control.elapsed() < CONTROL_STALE {
+            return None;
+        }
+        // Before the first tick (the run has not started) there is no control to miss and no
+        // estimate to lose; the state stream and the battery still count.
+        let ticked = !self.last_std_m.is_nan();
+        if ticked && !self.hovering {
+            self.hovering = true;
+            self.tello.clear_rc();
+            self.warn(format!("no control for {} ms: hovering", CONTROL_STALE.as_millis()));
+        }
+        if ticked { self.judge(self.last_std_m, false) } else { self.judge(0.0, true) }
     }
 
     /// The watchdog, once per tick: the estimate's position standard deviation (m) and whether
     /// a position was accepted. Returns why the flight must end, if it must.
     pub fn check(&mut self, position_std_m: f64, measured: bool) -> Option<String> {
+        self.last_std_m = if position_std_m.is_nan() { f64::INFINITY } else { position_std_m };
+        self.judge(position_std_m, measured)
+    }
+
+    fn judge(&mut self, position_std_m: f64, measured: bool) -> Option<String> {
         let health = self.state.borrow().as_ref().map(|s| Health {
             received: s.received,
             battery_pct: s.si.battery_pct,
@@ -271,3 +311,7 @@ async fn publish_frames(
         }
     }
 }
+
+#[cfg(test)]
+#[path = "link_tests.rs"]
+mod tests;

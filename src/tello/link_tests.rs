@@ -1,0 +1,149 @@
+//! The link in one process against a virtual Tello on loopback: driver, listener, fleet and the
+//! virtual drone together, with the world stepped on the wall clock.
+
+use super::*;
+use crate::bus::{self, SessionSpec};
+use crate::tello::fleet::VirtualFleet;
+use advswarm_sim::tello::{Phase, VirtualTelloConfig};
+use advswarm_sim::{DroneSpec, World, WorldConfig};
+use std::sync::{Arc, Mutex};
+
+/// One virtual Tello flying in a calm world stepped at 50 Hz by a task of its own.
+struct Sky {
+    world: Arc<Mutex<World>>,
+    fleet: Arc<Mutex<VirtualFleet>>,
+    stepper: tokio::task::JoinHandle<()>,
+    address: SocketAddr,
+}
+
+impl Sky {
+    async fn new() -> Sky {
+        let mut cfg = WorldConfig::default();
+        cfg.wind.constant = [0.0; 3];
+        cfg.wind.gust_sigma = 0.0;
+        cfg.dynamics.accel_noise_xy = 0.0;
+        cfg.dynamics.accel_noise_z = 0.0;
+        let spec = DroneSpec { name: "r1".into(), position: [0.0, 0.0, 0.0], yaw: 0.0 };
+        let mut world = World::new(&cfg, &[spec], 1).unwrap();
+        world.set_motors(0, false);
+        let addr: SocketAddr = "127.0.0.1:0".parse().unwrap();
+        let fleet = VirtualFleet::bind(&[addr], &[0.0], &VirtualTelloConfig::default(), 20.0)
+            .await
+            .unwrap();
+        let address = fleet.addresses()[0];
+        let (world, fleet) = (Arc::new(Mutex::new(world)), Arc::new(Mutex::new(fleet)));
+        let (w, f) = (world.clone(), fleet.clone());
+        let stepper = tokio::spawn(async move {
+            let mut ticker = tokio::time::interval(Duration::from_millis(20));
+            loop {
+                ticker.tick().await;
+                let (mut w, mut f) = (w.lock().unwrap(), f.lock().unwrap());
+                let rc = f.control(&mut w);
+                w.step(0.02, &rc).unwrap();
+                f.send_states_sensed(&mut w);
+            }
+        });
+        Sky { world, fleet, stepper, address }
+    }
+
+    fn speed_and_height(&self) -> (f64, f64) {
+        let w = self.world.lock().unwrap();
+        let s = w.state(0).unwrap();
+        (s.velocity.xy().norm(), s.position.z)
+    }
+
+    fn phase(&self) -> Phase {
+        self.fleet.lock().unwrap().tellos()[0].phase().clone()
+    }
+}
+
+impl Drop for Sky {
+    fn drop(&mut self) {
+        self.stepper.abort();
+    }
+}
+
+async fn outlets() -> (zenoh::Session, LinkOutlets) {
+    let spec = SessionSpec { mode: Some("peer".into()), ..Default::default() };
+    let session = bus::open(&spec).await.unwrap();
+    let vio =
+        Outlet::declare(&session, bus::key("advswarm/t/r1/vio".into()).unwrap()).await.unwrap();
+    let camera =
+        Outlet::declare(&session, bus::key("advswarm/t/r1/camera".into()).unwrap()).await.unwrap();
+    (session, LinkOutlets { vio, camera })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn takes_off_flies_hovers_when_control_stops_and_lands() {
+    let sky = Sky::new().await;
+    let (_session, outlets) = outlets().await;
+    let cfg = TelloSection::default();
+    let swarm = SwarmName::new("t").unwrap();
+    let robot = RobotId::new("r1").unwrap();
+    let mut link =
+        TelloLink::start(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    // Airborne once start returns.
+    assert_eq!(sky.phase(), Phase::Flying);
+    assert!((sky.speed_and_height().1 - 0.8).abs() < 0.06, "{:?}", sky.speed_and_height());
+    // Fly forward for a second, as ticks would.
+    for _ in 0..50 {
+        link.set_rc([0, 40, 0, 0]);
+        assert_eq!(link.idle(), None);
+        link.check(0.1, true);
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let (moving, _) = sky.speed_and_height();
+    assert!(moving > 0.3, "flying forward: {moving} m/s");
+    // The ticks stop: within CONTROL_STALE the link puts the drone in hover, which brakes it.
+    let mut hovering_at = None;
+    for i in 0..100 {
+        if let Some(why) = link.idle() {
+            panic!("landed: {why}");
+        }
+        if hovering_at.is_none() && link.events.iter().any(|e| e.contains("hovering")) {
+            hovering_at = Some(i);
+        }
+        tokio::time::sleep(Duration::from_millis(30)).await;
+    }
+    let at = hovering_at.expect("a hovering event") as f64 * 0.03;
+    assert!(at <= CONTROL_STALE.as_secs_f64() + 0.1, "hover after {at} s");
+    let (still, _) = sky.speed_and_height();
+    assert!(still < 0.1, "braked to {still} m/s");
+    let sent_before = link.tello().stats().rc_sent;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(link.tello().stats().rc_sent, sent_before, "no rc repeated while hovering");
+    // Land: acknowledged, motors off on the ground.
+    link.land("test over", std::future::pending()).await;
+    assert_eq!(sky.phase(), Phase::Grounded);
+    assert_eq!(sky.speed_and_height().1, 0.0);
+    assert!(link.stats_json()["landed"].as_bool().unwrap());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_lost_estimate_between_ticks_lands() {
+    let sky = Sky::new().await;
+    let (_session, outlets) = outlets().await;
+    let cfg = TelloSection { lost_land_s: 0.5, ..Default::default() };
+    let swarm = SwarmName::new("t").unwrap();
+    let robot = RobotId::new("r1").unwrap();
+    let mut link =
+        TelloLink::start(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    // Before any tick, idling is not a lost estimate.
+    for _ in 0..30 {
+        assert_eq!(link.idle(), None);
+        tokio::time::sleep(Duration::from_millis(30)).await;
+    }
+    // One tick with a poor estimate, then nothing: the watchdog lands it from idle().
+    link.set_rc([0; 4]);
+    assert_eq!(link.check(2.0, false), None);
+    let mut why = None;
+    for _ in 0..100 {
+        why = link.idle();
+        if why.is_some() {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let why = why.expect("landed by the watchdog");
+    assert!(why.contains("estimate lost"), "{why}");
+}
