@@ -166,7 +166,8 @@ state_hz = 20.0           # virtual Tellos' state rate, Hz (a real EDU sends abo
 state_port = 8890         # real drones: where agents receive state; 0 = a free port, told with "port"
                           # (virtual drones always get a free port each)
 video = false             # streamon and decode the H.264 stream to <robot>/camera (raw RGB)
-video_port = 11111        # robot 0's video port; robot i gets video_port + i, told with "port"
+video_port = 11111        # real drones: robot 0's video port; robot i gets video_port + i, told
+                          # with "port" (virtual drones get a free port each)
 reply_timeout_s = 1.0     # how long a reply may take
 manoeuvre_timeout_s = 20.0  # takeoff, land and moves answer when done
 retries = 3               # resends of an unanswered command that is safe to repeat (never moves)

@@ -22,8 +22,9 @@ pub struct TelloSection {
     /// Where agents receive state, the SDK's 8890; 0 = a free port, which `port` tells the drone
     /// (needed for several agents on one host).
     pub state_port: u16,
-    /// Video port of robot 0, the SDK's 11111; robot i gets `video_port + i`, told with `port`,
-    /// so that several streams can reach one host (`video = true` only).
+    /// Real drones: video port of robot 0, the SDK's 11111; robot i gets `video_port + i`, told
+    /// with `port`, so that several streams can reach one host (`video = true` only; virtual
+    /// drones get a free port each).
     pub video_port: u16,
     /// `streamon` and decode the H.264 stream to `<robot>/camera`.
     pub video: bool,

@@ -93,8 +93,25 @@ impl TelloLink {
             Tello::connect(driver).await.with_context(|| format!("{robot}: Tello at {drone}"))?;
         // The drone's state stream is told apart by its source address.
         let state = listener.register(drone.ip(), start_yaw);
-        // One video port per drone, so that several streams can reach one host.
-        let video_port = cfg.video_port.saturating_add(u16::try_from(index).unwrap_or(u16::MAX));
+        // One video port per drone, so that several streams can reach one host; virtual drones
+        // get a free one, like their state port.
+        let video_socket = if cfg.video {
+            let port = if cfg.virtual_drones {
+                0
+            } else {
+                cfg.video_port.saturating_add(u16::try_from(index).unwrap_or(u16::MAX))
+            };
+            let socket = tokio::net::UdpSocket::bind(SocketAddr::new([0, 0, 0, 0].into(), port))
+                .await
+                .with_context(|| format!("{robot}: cannot bind the video port {port}"))?;
+            Some(socket)
+        } else {
+            None
+        };
+        let video_port = match &video_socket {
+            Some(s) => s.local_addr()?.port(),
+            None => SDK_VIDEO_PORT,
+        };
         if state_port != SDK_STATE_PORT || (cfg.video && video_port != SDK_VIDEO_PORT) {
             tello
                 .send(Command::Port(state_port, video_port))
@@ -117,17 +134,16 @@ impl TelloLink {
         };
         let battery =
             link.tello.query(Query::Battery).await.with_context(|| format!("{robot}: battery?"))?;
-        let battery: f64 = battery.trim().parse().unwrap_or(f64::NAN);
+        let battery: f64 = battery.trim().parse().unwrap_or_else(|_| {
+            tracing::warn!("{robot}: battery? answered {battery:?}, not a number");
+            f64::NAN
+        });
         anyhow::ensure!(
             battery.is_nan() || battery > cfg.battery_land_pct,
             "{robot}: battery at {battery} % (tello.battery_land_pct {}): not taking off",
             cfg.battery_land_pct
         );
-        if cfg.video {
-            let socket =
-                tokio::net::UdpSocket::bind(SocketAddr::new([0, 0, 0, 0].into(), video_port))
-                    .await
-                    .with_context(|| format!("{robot}: cannot bind the video port {video_port}"))?;
+        if let Some(socket) = video_socket {
             let receiver = video::spawn_receiver(socket, Some(drone.ip()));
             link.tasks.push(tokio::spawn(publish_frames(
                 receiver.frames(),
