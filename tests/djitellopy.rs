@@ -31,6 +31,9 @@ const HOST_IP: &str = "192.168.10.2";
 /// The whole flight takes about 10 s; a debug build on a busy 2-core machine gets plenty more.
 const CLIENT_TIMEOUT: Duration = Duration::from_secs(90);
 const BATTERY: u32 = 87;
+/// Datagrams the client sends besides rc, each answered once: command, battery?, sdk?, sn?,
+/// height?, tof?, speed?, time?, attitude?, takeoff, land.
+const QUERIES_AND_COMMANDS: u64 = 11;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -289,6 +292,15 @@ fn djitellopy_flies_the_virtual_tello() {
     for key in ["mid", "mpry", "pitch", "vgx", "tof", "h", "bat", "baro", "time", "agz"] {
         assert!(seen["state_keys"].as_array().unwrap().iter().any(|k| k == key), "{key}: {seen}");
     }
+    // djitellopy's own parsers of the read commands: height in dm, tof in cm, speed in cm/s,
+    // motor time in s, attitude as a dict.
+    let hq = int(&seen, "query_height_dm");
+    assert!((7..=9).contains(&hq), "height? {hq} dm: {seen}");
+    let tof = seen["query_tof_cm"].as_f64().unwrap();
+    assert!((70.0..=90.0).contains(&tof), "tof? {tof} cm: {seen}");
+    assert_eq!(int(&seen, "query_speed"), 100, "{seen}");
+    assert!((1..=20).contains(&int(&seen, "query_flight_time")), "{seen}");
+    assert!(seen["query_attitude"]["yaw"].is_number(), "{seen}");
     // Takeoff to about 80 cm, its `ok` once there (the real drone takes some seconds).
     assert_eq!(int(&seen, "height_before_takeoff"), 0, "{seen}");
     let h = int(&seen, "height_after_takeoff");
@@ -321,11 +333,11 @@ fn djitellopy_flies_the_virtual_tello() {
     assert_eq!(stats["refused"], 0, "{stats}");
     assert_eq!(stats["oversized"], 0, "{stats}");
     assert_eq!(stats["auto_landings"], 0, "{stats}");
-    // command, battery?, sdk?, sn?, takeoff, land and the rc: each sent once (djitellopy resends
-    // a command whose reply does not say ok), each but rc answered once.
+    // Every command and query and the rc: each sent once (djitellopy resends a command whose
+    // reply does not say ok), each but rc answered once.
     let rc_sent = seen["rc_sent"].as_u64().unwrap();
-    assert_eq!(stats["datagrams"].as_u64(), Some(6 + rc_sent), "{stats}");
-    assert_eq!(stats["replies"], 6, "{stats}");
+    assert_eq!(stats["datagrams"].as_u64(), Some(QUERIES_AND_COMMANDS + rc_sent), "{stats}");
+    assert_eq!(stats["replies"], QUERIES_AND_COMMANDS, "{stats}");
     assert_eq!(stats["send_errors"], 0, "{stats}");
     assert!(stats["states"].as_u64().unwrap() >= states as u64, "{stats}");
 }

@@ -80,6 +80,14 @@ def main():
     fresh_state(tello)
     observed["height_after_takeoff"] = tello.get_height()
     observed["tof_after_takeoff"] = tello.get_distance_tof()
+    # The read commands djitellopy parses itself (SDK 1.3 reads included).
+    observed["query_height_dm"] = tello.query_height()
+    observed["query_tof_cm"] = tello.query_distance_tof()
+    observed["query_speed"] = tello.query_speed()
+    observed["query_flight_time"] = tello.query_flight_time()
+    # query_attitude parses its reply with parse_state too: not a state packet.
+    observed["query_attitude"] = tello.query_attitude()
+    states["n"] -= 1
 
     # Forward at 40 % for 1.5 s, an rc every 50 ms, as a joystick would send it.
     speeds, pitches = [], []

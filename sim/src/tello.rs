@@ -18,7 +18,7 @@
 //! - a command it cannot parse gets `error <why>`, one it does not know `unknown command: …`.
 
 use advswarm_agent::coordination::{TelloRcConfig, tilt_from_acceleration};
-use advswarm_agent::tello::{Command, CommandError, Query, SiState};
+use advswarm_agent::tello::{Command, CommandError, Query, SiState, TelloState};
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
 /// The virtual drone's parameters.
@@ -91,6 +91,8 @@ pub struct DroneView {
     pub velocity: Vector3<f64>,
     /// Yaw ψ in W, rad.
     pub yaw: f64,
+    /// Tilt [Δθ, Δφ], rad (for `attitude?`).
+    pub tilt: advswarm_agent::coordination::Tilt,
 }
 
 /// The answer to one datagram.
@@ -290,15 +292,21 @@ impl VirtualTello {
             | Command::SetFps(_)
             | Command::SetBitrate(_)
             | Command::SetResolution { .. } => ok(),
-            Command::Read(q) => Handled::Reply(self.read(q)),
+            Command::Read(q) => Handled::Reply(self.read(q, drone)),
         }
     }
 
-    fn read(&self, q: Query) -> String {
+    /// A read command's value, in the SDK's units and forms (integers where the SDK guide gives
+    /// integers, which is also what djitellopy's `query_*` parse).
+    fn read(&self, q: Query, drone: &DroneView) -> String {
+        let attitude =
+            UnitQuaternion::from_euler_angles(drone.tilt.roll, drone.tilt.pitch, drone.yaw);
+        let sdk = self.sdk_state(drone, drone.velocity, attitude);
+        let int = |v: f64| format!("{}", v.round() as i64);
         match q {
-            Query::Speed => format!("{}.0", self.speed_cm_s),
-            Query::Battery => format!("{}", self.battery.round()),
-            Query::Time => format!("{}s", self.motor_time.round()),
+            Query::Speed => int(f64::from(self.speed_cm_s)),
+            Query::Battery => int(self.battery),
+            Query::Time => int(self.motor_time),
             Query::Wifi => "90".into(),
             Query::Sdk => "30".into(),
             Query::Serial => self.serial.clone(),
@@ -306,6 +314,16 @@ impl VirtualTello {
             Query::WifiVersion => "20".into(),
             Query::Ap => self.ap.clone().unwrap_or_else(|| "error Not in AP mode".into()),
             Query::Ssid => format!("TELLO-{}", self.serial),
+            Query::Height => int(sdk.h / 10.0),
+            Query::Temperature => int((sdk.templ + sdk.temph) / 2.0),
+            Query::Attitude => {
+                format!("pitch:{};roll:{};yaw:{};", int(sdk.pitch), int(sdk.roll), int(sdk.yaw))
+            }
+            Query::Barometer => int(sdk.baro),
+            Query::Tof => format!("{}mm", int(sdk.tof * 10.0)),
+            Query::Acceleration => {
+                format!("agx:{:.2};agy:{:.2};agz:{:.2};", sdk.ag[0], sdk.ag[1], sdk.ag[2])
+            }
         }
     }
 
@@ -396,6 +414,16 @@ impl VirtualTello {
         velocity: Vector3<f64>,
         attitude: UnitQuaternion<f64>,
     ) -> String {
+        self.sdk_state(view, velocity, attitude).to_string()
+    }
+
+    /// The state in the SDK's units and rounding.
+    fn sdk_state(
+        &self,
+        view: &DroneView,
+        velocity: Vector3<f64>,
+        attitude: UnitQuaternion<f64>,
+    ) -> TelloState {
         let z = view.position.z;
         // The specific force a level-ish drone feels, mostly +g along its body z.
         let specific_force =
@@ -413,7 +441,7 @@ impl VirtualTello {
             specific_force,
             mission_pad: None,
         };
-        si.to_sdk(self.start_yaw).to_string()
+        si.to_sdk(self.start_yaw)
     }
 }
 

@@ -28,7 +28,7 @@ impl Rig {
 
     fn view(&self) -> DroneView {
         let s = self.world.state(0).expect("drone");
-        DroneView { position: s.position, velocity: s.velocity, yaw: s.yaw }
+        DroneView { position: s.position, velocity: s.velocity, yaw: s.yaw, tilt: s.tilt }
     }
 
     fn send(&mut self, text: &str) -> Handled {
@@ -65,6 +65,17 @@ fn obeys_only_command_first_and_answers_reads() {
     assert_eq!(r.send("battery?"), reply("100"));
     assert_eq!(r.send("sn?"), reply("0TQDVIRTUAL1"));
     assert_eq!(r.send("sdk?"), reply("30"));
+    // The SDK 1.3 reads djitellopy's query_* use, as integers where the guide has integers.
+    assert_eq!(r.send("speed?"), reply("100"));
+    assert_eq!(r.send("time?"), reply("0"));
+    assert_eq!(r.send("height?"), reply("0"));
+    assert_eq!(r.send("tof?"), reply("100mm"), "10 cm on the ground, as a real Tello reads");
+    assert_eq!(r.send("attitude?"), reply("pitch:0;roll:0;yaw:0;"));
+    // 1 g of the world (9.81 m/s²) in thousandths of standard g, on the SDK's down axis.
+    let Handled::Reply(acc) = r.send("acceleration?") else { panic!("no reply") };
+    let agz: f64 =
+        acc.split("agz:").nth(1).and_then(|v| v.trim_end_matches(';').parse().ok()).expect("agz");
+    assert!(acc.starts_with("agx:") && (agz + 1000.0).abs() < 1.0, "{acc}");
     assert_eq!(r.send("jump"), reply("unknown command: jump"));
     assert!(
         matches!(r.send("rc 0 0 0 101"), Handled::Reply(e) if e.starts_with("error rc: channel"))

@@ -330,5 +330,10 @@ impl Drop for VirtualFleet {
 }
 
 fn view(world: &World, i: usize) -> Option<DroneView> {
-    world.state(i).map(|s| DroneView { position: s.position, velocity: s.velocity, yaw: s.yaw })
+    world.state(i).map(|s| DroneView {
+        position: s.position,
+        velocity: s.velocity,
+        yaw: s.yaw,
+        tilt: s.tilt,
+    })
 }

@@ -29,9 +29,21 @@ pub enum Query {
     Ap,
     /// `ssid?` (SDK 3.0).
     Ssid,
+    /// `height?` (SDK 1.3, still answered): height, dm.
+    Height,
+    /// `temp?` (SDK 1.3): temperature, °C.
+    Temperature,
+    /// `attitude?` (SDK 1.3): `pitch:…;roll:…;yaw:…;`, degrees.
+    Attitude,
+    /// `baro?` (SDK 1.3): barometer, m.
+    Barometer,
+    /// `tof?` (SDK 1.3): distance to the ground, `…mm`.
+    Tof,
+    /// `acceleration?` (SDK 1.3): `agx:…;agy:…;agz:…;`, thousandths of g.
+    Acceleration,
 }
 
-const QUERIES: [(Query, &str); 10] = [
+const QUERIES: [(Query, &str); 16] = [
     (Query::Speed, "speed?"),
     (Query::Battery, "battery?"),
     (Query::Time, "time?"),
@@ -42,6 +54,12 @@ const QUERIES: [(Query, &str); 10] = [
     (Query::WifiVersion, "wifiversion?"),
     (Query::Ap, "ap?"),
     (Query::Ssid, "ssid?"),
+    (Query::Height, "height?"),
+    (Query::Temperature, "temp?"),
+    (Query::Attitude, "attitude?"),
+    (Query::Barometer, "baro?"),
+    (Query::Tof, "tof?"),
+    (Query::Acceleration, "acceleration?"),
 ];
 
 /// A direction of the `up`/`down`/… move commands.
