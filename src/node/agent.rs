@@ -8,6 +8,10 @@
 //! once with the latest VIO and the neighbours' latest states; a state older than
 //! `agent.neighbour_timeout_s` is a broken link (a_ij = 0) and counted.
 //!
+//! With `[tello]` the agent flies its drone over the Tello SDK ([`crate::tello::link`]): it takes
+//! off before declaring its token, its VIO comes from the drone's state strings (published on
+//! `vio` by the link), its rc goes over UDP, and it lands on every way out.
+//!
 //! Every input that cannot be used — undecodable, another schema version, an unknown robot, a
 //! header that does not match its key, a stale or duplicate tick — is dropped and counted, never
 //! fatal; the counts go to `agent-<robot>.stats.json` at exit.

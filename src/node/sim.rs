@@ -6,6 +6,11 @@
 //! the duplicate and repeat their answer), so a message lost while a subscription was still
 //! being set up cannot stall the run. Realtime: ticks at `rate_hz` on the wall clock; each robot's
 //! latest command is held, and one older than half a second is replaced by hover.
+//!
+//! With `[tello] virtual = true` each drone is a virtual Tello on UDP
+//! ([`crate::tello::fleet`]): its rc comes over the SDK instead of `cmd`, its state strings
+//! replace the `vio` key, and the world also flies before the first tick (the agents take off)
+//! and after the last (they land).
 
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
