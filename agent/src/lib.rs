@@ -9,6 +9,7 @@
 //!   (eq. mahalanobis_dist); [`observability`]: eq. obs_quality online;
 //! - [`estimator`]: the per-frame pipeline over all of the above;
 //! - [`coordination`]: consensus law (eq. ctrl_pr), reference velocity, tilt and Tello rc mapping, altitude loop;
+//! - [`perception`]: the detector's model-free half (letterbox, YOLO decoders, NMS, class map);
 //! - [`metrics`]: run metrics of the paper's Tables I–III; [`linalg`]: shared small matrix helpers.
 
 pub mod camera;
@@ -20,5 +21,6 @@ pub mod linalg;
 pub mod localization;
 pub mod metrics;
 pub mod observability;
+pub mod perception;
 pub mod rejection;
 pub mod tello;
