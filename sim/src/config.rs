@@ -47,6 +47,16 @@ impl Default for WorldConfig {
 }
 
 impl WorldConfig {
+    /// The same world without wind and without process noise: a drone told to hold still does
+    /// (sensor noise stays). For virtual Tellos flown by hand and for tests.
+    pub fn calm(mut self) -> Self {
+        self.wind.constant = [0.0; 3];
+        self.wind.gust_sigma = 0.0;
+        self.dynamics.accel_noise_xy = 0.0;
+        self.dynamics.accel_noise_z = 0.0;
+        self
+    }
+
     /// Checks every field; the error names the first offending one.
     ///
     /// # Errors

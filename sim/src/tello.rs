@@ -138,7 +138,7 @@ pub struct VirtualTello {
     takeoff_z: f64,
     ap: Option<String>,
     last_update: Option<f64>,
-    /// Why the last landing happened, if by itself (auto-land, battery).
+    /// Landings it made by itself (15 s without a command, an empty battery).
     pub auto_landings: u64,
 }
 

@@ -15,11 +15,7 @@ const DT: f64 = 0.02;
 
 impl Rig {
     fn new(yaw: f64) -> Self {
-        let mut cfg = WorldConfig::default();
-        cfg.wind.gust_sigma = 0.0;
-        cfg.wind.constant = [0.0; 3];
-        cfg.dynamics.accel_noise_xy = 0.0;
-        cfg.dynamics.accel_noise_z = 0.0;
+        let cfg = WorldConfig::default().calm();
         let spec = DroneSpec { name: "r1".into(), position: [1.0, 2.0, 0.0], yaw };
         let world = World::new(&cfg, &[spec], 7).expect("world");
         let tello = VirtualTello::new(VirtualTelloConfig::default(), "0TQDVIRTUAL1", yaw);

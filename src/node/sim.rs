@@ -267,10 +267,13 @@ impl Sim {
         if k == 0 || self.exp.schedule().switches_at(k) || repeat {
             self.publish_topology(k, t).await?;
         }
-        let state_due = self.fleet.as_ref().is_some_and(|f| f.state_due(self.world.time()));
-        let video_due = self.fleet.as_ref().is_some_and(|f| f.video_due(self.world.time()));
+        let due = self.fleet.as_ref().map(|f| f.due(self.world.time())).unwrap_or_default();
         for i in 0..self.ids.len() {
             let sensed = self.world.sense(i).context("sense: robot index")?;
+            // Virtual Tellos: each agent's driver gets its VIO from its drone's state strings.
+            if let Some(fleet) = &mut self.fleet {
+                fleet.send_sensed(&self.world, i, &sensed, due);
+            }
             let truth = self.world.truth(i).context("truth: robot index")?;
             let header = self.header(i, k, t);
             let detections = Detections {
@@ -279,44 +282,19 @@ impl Sim {
                 image_height: sensed.image_height,
                 boxes: sensed.detections,
             };
-            let vio = Vio {
-                header: header.clone(),
-                velocity: sensed.velocity,
-                attitude: sensed.attitude,
-                velocity_var: Some(sensed.velocity_var),
-                height: Some(sensed.height),
-            };
             // VIO first: in realtime the detections trigger the agent's tick, which then has
             // this tick's VIO already.
             let out = &mut self.robots[i];
-            match &mut self.fleet {
-                // Each agent's driver publishes VIO from its drone's state strings.
-                Some(fleet) => {
-                    if video_due {
-                        fleet.send_video(
-                            i,
-                            &detections.boxes,
-                            sensed.image_width,
-                            sensed.image_height,
-                        );
-                    }
-                    if state_due {
-                        let [w, x, y, z] = sensed.attitude;
-                        let q = nalgebra::UnitQuaternion::from_quaternion(
-                            nalgebra::Quaternion::new(w, x, y, z),
-                        );
-                        fleet.send_state(
-                            &self.world,
-                            i,
-                            nalgebra::Vector3::from(sensed.velocity),
-                            q,
-                        );
-                    }
-                }
-                None => {
-                    out.vio.send(&vio).await?;
-                    self.sent.push((Slot::Vio(i), out.vio.last_bytes().to_vec()));
-                }
+            if self.fleet.is_none() {
+                let vio = Vio {
+                    header: header.clone(),
+                    velocity: sensed.velocity,
+                    attitude: sensed.attitude,
+                    velocity_var: Some(sensed.velocity_var),
+                    height: Some(sensed.height),
+                };
+                out.vio.send(&vio).await?;
+                self.sent.push((Slot::Vio(i), out.vio.last_bytes().to_vec()));
             }
             out.detections.send(&detections).await?;
             self.sent.push((Slot::Detections(i), out.detections.last_bytes().to_vec()));
@@ -341,12 +319,7 @@ impl Sim {
             })?;
         }
         if let Some(fleet) = &mut self.fleet {
-            if state_due {
-                fleet.state_sent(self.world.time());
-            }
-            if video_due {
-                fleet.video_sent(self.world.time());
-            }
+            fleet.sent(self.world.time(), due);
         }
         Ok(())
     }

@@ -62,13 +62,7 @@ pub fn run(args: &VirtualTelloArgs) -> anyhow::Result<std::process::ExitCode> {
 }
 
 async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> anyhow::Result<()> {
-    let mut cfg = WorldConfig::default();
-    if args.calm {
-        cfg.wind.constant = [0.0; 3];
-        cfg.wind.gust_sigma = 0.0;
-        cfg.dynamics.accel_noise_xy = 0.0;
-        cfg.dynamics.accel_noise_z = 0.0;
-    }
+    let cfg = if args.calm { WorldConfig::default().calm() } else { WorldConfig::default() };
     let drones: Vec<DroneSpec> = (0..addresses.len())
         .map(|i| DroneSpec { name: format!("tello{i}"), position: [i as f64, 0.0, 0.0], yaw: 0.0 })
         .collect();

@@ -8,8 +8,8 @@
 
 use super::video_out::{Picture, VideoOut};
 use advswarm_protocol::Detection;
-use advswarm_sim::World;
 use advswarm_sim::tello::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
+use advswarm_sim::{Sensed, World};
 use anyhow::Context;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
@@ -59,12 +59,10 @@ pub struct VirtualFleet {
     tellos: Vec<VirtualTello>,
     /// Who sent each drone `command` last: replies to manoeuvres and the state go there.
     controllers: Vec<Option<SocketAddr>>,
-    state_period: f64,
-    last_state: f64,
+    state_cadence: Cadence,
     /// Each drone's H.264 encoder, started by its first frame after `streamon`.
     videos: Vec<Option<VideoOut>>,
-    video_period: f64,
-    last_video: f64,
+    video_cadence: Cadence,
     /// The counters.
     pub stats: FleetStats,
 }
@@ -122,14 +120,12 @@ impl VirtualFleet {
         Ok(Self {
             controllers: vec![None; sockets.len()],
             videos: (0..sockets.len()).map(|_| None).collect(),
-            video_period: 1.0 / VIDEO_FPS,
-            last_video: f64::NEG_INFINITY,
+            video_cadence: Cadence::new(VIDEO_FPS),
             sockets,
             inbox,
             readers,
             tellos,
-            state_period: 1.0 / state_hz,
-            last_state: f64::NEG_INFINITY,
+            state_cadence: Cadence::new(state_hz),
             stats: FleetStats::default(),
         })
     }
@@ -204,25 +200,40 @@ impl VirtualFleet {
         rc
     }
 
-    /// Whether the state datagrams are due at world time `t` (then call [`Self::send_state`]
-    /// for every drone and [`Self::state_sent`]).
-    pub fn state_due(&self, t: f64) -> bool {
-        t - self.last_state >= self.state_period - 1e-9
+    /// What is due at world time `t`: pass it to [`Self::send_sensed`] for every drone, then
+    /// to [`Self::sent`].
+    pub fn due(&self, t: f64) -> Due {
+        Due {
+            state: self.state_cadence.due(t),
+            video: self.video_cadence.due(t) && self.tellos.iter().any(VirtualTello::streaming),
+        }
     }
 
-    /// Marks the state of time `t` sent.
-    pub fn state_sent(&mut self, t: f64) {
-        // Keep the cadence even when a step comes a little late.
-        self.last_state = if t - self.last_state < 2.0 * self.state_period {
-            self.last_state + self.state_period
-        } else {
-            t
-        };
+    /// Marks what `due` said of time `t` as sent.
+    pub fn sent(&mut self, t: f64, due: Due) {
+        if due.state {
+            self.state_cadence.mark(t);
+        }
+        if due.video {
+            self.video_cadence.mark(t);
+        }
     }
 
-    /// Sends drone i's state string, its VIO reading `velocity` and `attitude`, to its
-    /// controller's state port (nothing before `command`).
-    pub fn send_state(
+    /// Sends what is due of drone i's sensor reading `s`: its state string (VIO velocity and
+    /// attitude) to the controller's state port, its camera frame to the video encoder.
+    pub fn send_sensed(&mut self, world: &World, i: usize, s: &Sensed, due: Due) {
+        if due.state {
+            let [w, x, y, z] = s.attitude;
+            let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+            self.send_state(world, i, Vector3::from(s.velocity), q);
+        }
+        if due.video {
+            self.send_video(i, &s.detections, s.image_width, s.image_height);
+        }
+    }
+
+    /// Sends drone i's state string to its controller's state port (nothing before `command`).
+    fn send_state(
         &mut self,
         world: &World,
         i: usize,
@@ -240,21 +251,9 @@ impl VirtualFleet {
         self.send(i, &text, to);
     }
 
-    /// Whether a video frame is due at world time `t` (then [`Self::send_video`] for every
-    /// drone, and [`Self::video_sent`]).
-    pub fn video_due(&self, t: f64) -> bool {
-        t - self.last_video >= self.video_period - 1e-9
-            && self.tellos.iter().any(VirtualTello::streaming)
-    }
-
-    /// Marks the video frame of time `t` sent.
-    pub fn video_sent(&mut self, t: f64) {
-        self.last_video = t;
-    }
-
     /// Queues drone i's camera frame (the oracle's boxes in a `width` × `height` image) for its
     /// encoder, if it is streaming; the frame goes to the controller's video port.
-    pub fn send_video(&mut self, i: usize, boxes: &[Detection], width: u32, height: u32) {
+    fn send_video(&mut self, i: usize, boxes: &[Detection], width: u32, height: u32) {
         let (Some(tello), Some(Some(controller))) = (self.tellos.get(i), self.controllers.get(i))
         else {
             return;
@@ -297,27 +296,51 @@ impl VirtualFleet {
             .collect()
     }
 
-    /// Sends every drone's state from a fresh sensor reading of the world, if due.
+    /// Sends what is due of every drone from a fresh sensor reading of the world (outside the
+    /// simulator's ticks, which pass their own readings to [`Self::send_sensed`]).
     pub fn send_states_sensed(&mut self, world: &mut World) {
         let t = world.time();
-        if !self.state_due(t) {
+        let due = self.due(t);
+        if !(due.state || due.video) {
             return;
         }
-        let video = self.video_due(t);
         for i in 0..self.tellos.len() {
             if let Some(s) = world.sense(i) {
-                let [w, x, y, z] = s.attitude;
-                let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-                self.send_state(world, i, Vector3::from(s.velocity), q);
-                if video {
-                    self.send_video(i, &s.detections, s.image_width, s.image_height);
-                }
+                self.send_sensed(world, i, &s, due);
             }
         }
-        self.state_sent(t);
-        if video {
-            self.video_sent(t);
-        }
+        self.sent(t, due);
+    }
+}
+
+/// What [`VirtualFleet::due`] found due.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Due {
+    /// The state datagrams.
+    pub state: bool,
+    /// A video frame.
+    pub video: bool,
+}
+
+/// A fixed rate on the world's clock that keeps its cadence when a step comes a little late.
+#[derive(Debug, Clone, Copy)]
+struct Cadence {
+    period: f64,
+    last: f64,
+}
+
+impl Cadence {
+    fn new(hz: f64) -> Self {
+        Self { period: 1.0 / hz, last: f64::NEG_INFINITY }
+    }
+
+    fn due(&self, t: f64) -> bool {
+        t - self.last >= self.period - 1e-9
+    }
+
+    fn mark(&mut self, t: f64) {
+        // On the grid while on time; re-anchored after a stall rather than bursting.
+        self.last = if t - self.last < 2.0 * self.period { self.last + self.period } else { t };
     }
 }
 

@@ -18,11 +18,7 @@ struct Sky {
 
 impl Sky {
     async fn new() -> Sky {
-        let mut cfg = WorldConfig::default();
-        cfg.wind.constant = [0.0; 3];
-        cfg.wind.gust_sigma = 0.0;
-        cfg.dynamics.accel_noise_xy = 0.0;
-        cfg.dynamics.accel_noise_z = 0.0;
+        let cfg = WorldConfig::default().calm();
         let spec = DroneSpec { name: "r1".into(), position: [0.0, 0.0, 0.0], yaw: 0.0 };
         let mut world = World::new(&cfg, &[spec], 1).unwrap();
         world.set_motors(0, false);
