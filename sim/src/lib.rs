@@ -13,6 +13,8 @@
 //! - [`oracle`]: projected landmark and drone boxes (eq. camera_model_pinhole_2), noise,
 //!   field of view, misses and occlusion;
 //! - `vio`: velocity, attitude and height readings; `noise`: the seeded random streams;
+//! - [`render`]: RGB camera frames (landmark, drones, room, lighting, blur, noise) with
+//!   their nominal boxes as labels;
 //! - [`tello`]: a virtual Tello EDU, the SDK answered as a state machine over the world;
 //! - `world`: [`World`] itself; `error`: [`WorldError`].
 //!
@@ -32,6 +34,7 @@ mod error;
 mod noise;
 pub mod oracle;
 pub mod rc;
+pub mod render;
 pub mod tello;
 mod vio;
 mod world;

@@ -1,0 +1,102 @@
+//! Random views for a detector's training set: where a camera may be when it sees the landmark
+//! in our experiments (and where it should not see it), with other drones around and a random
+//! [`Style`] per image.
+//!
+//! The distribution, wider than the experiments' so the detector generalises:
+//! - the camera 0.7–6.5 m from the landmark, at 0.1–2.2 m above the floor, mostly in front of
+//!   it (azimuth within ±70° of −y in 80 % of the images, anywhere otherwise);
+//! - the heading points at the landmark up to ±35° off (so it lands anywhere in the frame and
+//!   sometimes half out of it), and in 8 % of the images away from it (negatives);
+//! - roll and pitch as a flying Tello tilts, up to ±8°;
+//! - 0–4 other drones, 0.4–5 m in front of the camera.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::Rng;
+
+use super::{DronePose, Renderer, Style, View};
+
+/// One training image's scene.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    /// The camera.
+    pub view: View,
+    /// The other drones.
+    pub drones: Vec<DronePose>,
+    /// The look.
+    pub style: Style,
+}
+
+/// Draws one scene for `renderer`'s camera.
+pub fn sample(renderer: &Renderer, rng: &mut impl Rng) -> Sample {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let distance = 0.7 + (6.5f64 - 0.7) * rng.random::<f64>().powf(1.3);
+    let azimuth = if rng.random_bool(0.8) {
+        -FRAC_PI_2 + rng.random_range(-70f64..70.0).to_radians()
+    } else {
+        rng.random_range(-PI..PI)
+    };
+    let height = rng.random_range(0.1..2.2) - 0.14;
+    let position = Vector3::new(distance * azimuth.cos(), distance * azimuth.sin(), height);
+    let at_landmark = (-position.y).atan2(-position.x);
+    let yaw = if rng.random_bool(0.08) {
+        at_landmark + rng.random_range(60f64..300.0).to_radians()
+    } else {
+        at_landmark + rng.random_range(-35f64..35.0).to_radians()
+    };
+    let tilt = 8f64.to_radians();
+    let attitude = UnitQuaternion::from_euler_angles(
+        rng.random_range(-tilt..tilt),
+        rng.random_range(-tilt..tilt),
+        yaw,
+    );
+    let view = View { position, r_wc: renderer.camera().r_wc(&attitude) };
+    let n = rng.random_range(0..=4);
+    let drones = (0..n)
+        .map(|_| {
+            let ahead = rng.random_range(0.4..5.0);
+            let side = rng.random_range(-0.6..0.6) * ahead;
+            let up = rng.random_range(-0.35..0.35) * ahead;
+            let forward = attitude * Vector3::x();
+            let left = attitude * Vector3::y();
+            let p = position + forward * ahead + left * side + Vector3::z() * up;
+            let p = Vector3::new(p.x, p.y, p.z.max(0.0));
+            let att = UnitQuaternion::from_euler_angles(
+                rng.random_range(-tilt..tilt),
+                rng.random_range(-tilt..tilt),
+                rng.random_range(-PI..PI),
+            );
+            DronePose { position: p, attitude: att }
+        })
+        .collect();
+    Sample { view, drones, style: Style::random(rng) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::{LANDMARK_CLASS, RenderConfig};
+    use advswarm_agent::camera::PinholeCamera;
+    use rand::SeedableRng;
+
+    #[test]
+    fn most_samples_see_the_landmark_and_some_do_not() {
+        let r = Renderer::new(
+            PinholeCamera::reference(),
+            RenderConfig::default(),
+            [0.47, 0.28],
+            [0.175, 0.041],
+        )
+        .expect("valid");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let (mut seen, mut drones, n) = (0, 0, 40);
+        let mut img = Vec::new();
+        for i in 0..n {
+            let s = sample(&r, &mut rng);
+            let labels = r.render(&s.view, &s.drones, Some(&s.style), i, &mut img);
+            seen += usize::from(labels.iter().any(|l| l.class == LANDMARK_CLASS));
+            drones += labels.iter().filter(|l| l.class != LANDMARK_CLASS).count();
+        }
+        assert!(seen > n as usize / 2 && seen < n as usize, "landmark in {seen} of {n}");
+        assert!(drones > 0, "some drones are labelled");
+    }
+}
