@@ -1,8 +1,12 @@
-//! The learned detector's model-free half: everything around the network, pure and testable
-//! without a model. The ONNX Runtime session that produces the output tensor comes in a later
-//! change; it will call [`Letterbox::apply`] before the network and [`postprocess`] after it.
+//! The learned detector. Its model-free half is everything around the network, pure and
+//! testable without a model; [`Detector`] runs an ONNX model through ONNX Runtime between
+//! [`Letterbox::apply_into`] and [`postprocess`].
 //!
 //! Files, one role each:
+//! - [`detector`]: [`DetectorConfig`] and [`Detector`] (load and check a YOLO ONNX model, detect
+//!   in RGB frames);
+//! - [`runtime`]: finding the ONNX Runtime library (`ORT_DYLIB_PATH`, or the project's `.venv`
+//!   that `scripts/python-env` makes) and the process's one ONNX Runtime environment;
 //! - [`letterbox`]: an image into the network input (YOLO letterbox, bilinear, grey 114, CHW
 //!   float in [0, 1]) and boxes back to image pixels;
 //! - [`decode`](mod@decode): the YOLOv5/v7 `[1, N, 5+nc]`, YOLOv8/11 `[1, 4+nc, N]` and YOLOv7 end-to-end
@@ -18,13 +22,17 @@
 
 pub mod classes;
 pub mod decode;
+pub mod detector;
 pub mod letterbox;
 pub mod nms;
+pub mod runtime;
 
 pub use classes::{ClassConfig, ClassError, ClassMap};
 pub use decode::{DecodeError, DecodeStats, OutputLayout, RawDetection, decode};
+pub use detector::{DetectOutput, Detector, DetectorConfig, DetectorError, LayoutChoice};
 pub use letterbox::{Letterbox, LetterboxError};
 pub use nms::{NmsConfig, NmsConfigError, NmsStats, nms};
+pub use runtime::{Runtime, RuntimeError};
 
 use serde::{Deserialize, Serialize};
 
