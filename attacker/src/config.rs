@@ -4,6 +4,11 @@
 //! [`AttackConfig`] (no sub-table at all) is a pass-through. Unknown fields are errors.
 //! [`AttackConfig::validate`] checks the values against the run length K and names the first
 //! bad field (`attack.spurious.q`, ...).
+//!
+//! The detection-level models (`misclassification`, `spurious`, `bias`, `latency`) tamper with
+//! the boxes of `<robot>/detections`; the image-level ones (`[attack.image.*]`, see
+//! [`ImageConfig`]) tamper with the pixels of `<robot>/camera`, so that the agent's own learned
+//! detector misses or hallucinates.
 
 use serde::{Deserialize, Serialize};
 
@@ -14,6 +19,14 @@ pub const MAX_SPURIOUS: u32 = 1_000_000;
 
 /// Largest number of trials accepted in one Bin(n, p) schedule (the trials are drawn up front).
 pub const MAX_TRIALS: u64 = 100_000_000;
+
+/// Largest number of pasted copies per frame accepted (`attack.image.paste.b`): every copy is
+/// a resized patch written into the frame, so thousands would only measure the attacker's speed.
+pub const MAX_PASTED: u32 = 10_000;
+
+/// Default `attack.image.occlusion.grey`: mid-grey. Not YOLO's letterbox grey (114), so that a
+/// patch does not look like padding to the detector.
+pub const DEFAULT_OCCLUSION_GREY: u8 = 128;
 
 /// Default `attack.target_class`: 81, the jackal-UGV landmark.
 pub const DEFAULT_TARGET_CLASS: u16 = 81;
@@ -48,6 +61,10 @@ pub struct AttackConfig {
     /// Message delay and loss. Absent (default) = off.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub latency: Option<LatencyConfig>,
+    /// Image-level models on the targets' camera frames (`[attack.image.*]`). Absent
+    /// (default) = the camera frames are not attacked (the attacker does not subscribe to them).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub image: Option<ImageConfig>,
 }
 
 impl Default for AttackConfig {
@@ -60,6 +77,7 @@ impl Default for AttackConfig {
             spurious: None,
             bias: None,
             latency: None,
+            image: None,
         }
     }
 }
@@ -188,6 +206,156 @@ pub enum DelayModel {
     },
 }
 
+/// `[attack.image]`: attacks on the pixels of the targets' camera frames
+/// (`advswarm/<swarm>/<robot>/camera`, republished on `camera_attacked`).
+///
+/// Each model is an optional sub-table with its own optional Bin(n, p) `schedule` (absent =
+/// always on) and `window` (combined with the global `attack.window`). Within one tick they
+/// act in this order (see [`crate::image::ImageTamper`]): perturbation (it was computed against
+/// the clean frame), paste (copies of the target as the frame then is), occlusion of the true
+/// target box, noise over the whole frame. Where the target is needed (occlusion, paste) it is
+/// the first box of `attack.target_class` among the frame's `oracle_boxes`: the attacker is
+/// white-box about where the landmark is.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageConfig {
+    /// Bounded pixel noise. Absent (default) = off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseConfig>,
+    /// A patch over part of the target's box. Absent (default) = off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub occlusion: Option<OcclusionConfig>,
+    /// Pasted, resized copies of the target. Absent (default) = off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paste: Option<PasteConfig>,
+    /// An offline (FGSM/PGD) perturbation replayed from a PNG file. Absent (default) = off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub perturbation: Option<PerturbationConfig>,
+}
+
+impl ImageConfig {
+    /// Whether at least one image model is configured.
+    pub fn has_models(&self) -> bool {
+        self.noise.is_some()
+            || self.occlusion.is_some()
+            || self.paste.is_some()
+            || self.perturbation.is_some()
+    }
+}
+
+/// How `[attack.image.noise]` draws its per-channel offsets.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NoiseKind {
+    /// An integer uniform on [−⌊eps⌋, ⌊eps⌋] per channel per pixel (default).
+    #[default]
+    Uniform,
+    /// ±⌊eps⌋ with equal odds per channel per pixel (the corner of the L∞ ball, as FGSM's sign
+    /// step; the largest L2 for the budget).
+    Sign,
+}
+
+/// `[attack.image.noise]`: bounded noise on every pixel, clamped to [0, 255]; the change of
+/// any channel is at most `eps` (L∞ budget, 0–255 units).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseConfig {
+    /// L∞ budget in 0–255 units, finite, in [0, 255] (required). Offsets are integers, so the
+    /// budget used is ⌊eps⌋ (eps < 1 changes nothing).
+    pub eps: f64,
+    /// `"uniform"` (default) or `"sign"`, see [`NoiseKind`].
+    #[serde(default)]
+    pub kind: NoiseKind,
+    /// Optional Bin(n, p) on/off schedule; absent = always on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub schedule: Option<ScheduleConfig>,
+    /// Window of this model (combined with the global one); absent = the whole run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<Window>,
+}
+
+/// What `[attack.image.occlusion]` paints its patch with.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OcclusionFill {
+    /// Solid grey of level `grey` on all three channels (default).
+    #[default]
+    Grey,
+    /// Uniform random bytes, 0–255 per channel per pixel (seeded per tick).
+    Noise,
+}
+
+/// `[attack.image.occlusion]`: a rectangle of the target box's aspect ratio covering `fraction`
+/// of the box's pixels, at a seeded uniform position inside the box. A frame without a target
+/// box (or with a non-finite one, or one outside the image) is left alone, and that is counted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OcclusionConfig {
+    /// Fraction of the box's area to cover, in (0, 1] (required); the patch's pixel count is
+    /// the nearest a whole-pixel rectangle gets to it (the log has the fraction achieved).
+    pub fraction: f64,
+    /// `"grey"` (default) or `"noise"`, see [`OcclusionFill`].
+    #[serde(default)]
+    pub fill: OcclusionFill,
+    /// Grey level of `fill = "grey"`, 0–255 (default 128).
+    #[serde(default = "default_grey")]
+    pub grey: u8,
+    /// Optional Bin(n, p) on/off schedule; absent = always on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub schedule: Option<ScheduleConfig>,
+    /// Window of this model (combined with the global one); absent = the whole run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<Window>,
+}
+
+fn default_grey() -> u8 {
+    DEFAULT_OCCLUSION_GREY
+}
+
+/// `[attack.image.paste]`: b copies of the target's box region, resized (bilinear) into boxes
+/// derived as `[attack.spurious]` derives its boxes: each corner c of (x1, y1, x2, y2) becomes
+/// clamp(c + U(−q·c, q·c), 0, W or H). The detector itself then produces the spurious boxes;
+/// same b and q as `attack.spurious` for a like-for-like comparison. Degenerate boxes (x2 ≤ x1,
+/// y2 ≤ y1, or less than one pixel) are skipped and counted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PasteConfig {
+    /// Number of copies per active frame, 0 ≤ b ≤ 10 000 (required).
+    pub b: u32,
+    /// Relative corner noise, q ≥ 0 and finite (0.75 = 75 %; required).
+    pub q: f64,
+    /// Optional Bin(n, p) on/off schedule; absent = always on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub schedule: Option<ScheduleConfig>,
+    /// Window of this model (combined with the global one); absent = the whole run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<Window>,
+}
+
+/// `[attack.image.perturbation]`: replays a perturbation δ computed offline (FGSM/PGD against
+/// the shipped detector) by adding it to every frame, clamped to [0, 255].
+///
+/// The file is a PNG of the frames' size, 8 bits per channel, RGB (RGBA: alpha ignored; grey:
+/// the same δ on all three channels), each channel storing 128 + δ, so δ ∈ [−128, 127] in
+/// 0–255 units. It is read when the attacker starts (missing or unreadable = an error naming
+/// it); a frame of another size is an error naming it too.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerturbationConfig {
+    /// Path of the PNG (required); a relative path is relative to the working directory.
+    pub file: String,
+    /// Optional L∞ clamp on δ, in [0, 255]: δ is clipped to [−eps, eps] before it is added.
+    /// Absent = δ as stored.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eps: Option<f64>,
+    /// Optional Bin(n, p) on/off schedule; absent = always on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub schedule: Option<ScheduleConfig>,
+    /// Window of this model (combined with the global one); absent = the whole run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<Window>,
+}
+
 fn bad(field: &str, reason: impl Into<String>) -> AttackError {
     AttackError::Invalid { field: field.to_string(), reason: reason.into() }
 }
@@ -237,8 +405,70 @@ fn check_schedule(prefix: &str, s: &ScheduleConfig, ticks: u64) -> Result<(), At
     check_p(&format!("{prefix}.p"), s.p)
 }
 
+/// A pixel budget in 0–255 units: finite and in [0, 255].
+fn check_level(field: &str, v: f64) -> Result<(), AttackError> {
+    if !v.is_finite() || !(0.0..=255.0).contains(&v) {
+        return Err(bad(field, format!("{v} is not a level in [0, 255]")));
+    }
+    Ok(())
+}
+
+fn check_model(
+    prefix: &str,
+    schedule: &Option<ScheduleConfig>,
+    window: &Option<Window>,
+    ticks: u64,
+) -> Result<(), AttackError> {
+    if let Some(sc) = schedule {
+        check_schedule(&format!("{prefix}.schedule"), sc, ticks)?;
+    }
+    check_window(prefix, window)
+}
+
+impl ImageConfig {
+    /// Checks every value for a run of `ticks` ticks; the error names the first bad field
+    /// (`attack.image.noise.eps`, ...). Does not open the perturbation file: that is done
+    /// when the attack is built ([`crate::image::ImageTamper::new`]).
+    pub fn validate(&self, ticks: u64) -> Result<(), AttackError> {
+        if let Some(n) = &self.noise {
+            check_level("attack.image.noise.eps", n.eps)?;
+            check_model("attack.image.noise", &n.schedule, &n.window, ticks)?;
+        }
+        if let Some(o) = &self.occlusion {
+            if !(o.fraction > 0.0 && o.fraction <= 1.0) {
+                return Err(bad(
+                    "attack.image.occlusion.fraction",
+                    format!("{} is not a fraction in (0, 1]", o.fraction),
+                ));
+            }
+            check_model("attack.image.occlusion", &o.schedule, &o.window, ticks)?;
+        }
+        if let Some(p) = &self.paste {
+            if p.b > MAX_PASTED {
+                return Err(bad(
+                    "attack.image.paste.b",
+                    format!("{} exceeds the maximum {MAX_PASTED}", p.b),
+                ));
+            }
+            check_nonneg("attack.image.paste.q", p.q)?;
+            check_model("attack.image.paste", &p.schedule, &p.window, ticks)?;
+        }
+        if let Some(p) = &self.perturbation {
+            if p.file.trim().is_empty() {
+                return Err(bad("attack.image.perturbation.file", "is empty"));
+            }
+            if let Some(eps) = p.eps {
+                check_level("attack.image.perturbation.eps", eps)?;
+            }
+            check_model("attack.image.perturbation", &p.schedule, &p.window, ticks)?;
+        }
+        Ok(())
+    }
+}
+
 impl AttackConfig {
-    /// Whether no model is configured (the attacker republishes the boxes untouched).
+    /// Whether no detection-level model is configured (the attacker republishes the boxes
+    /// untouched); image models do not count here, see [`Self::has_image_models`].
     pub fn is_passthrough(&self) -> bool {
         self.misclassification.is_none()
             && self.spurious.is_none()
@@ -246,9 +476,18 @@ impl AttackConfig {
             && self.latency.is_none()
     }
 
+    /// Whether at least one `[attack.image.*]` model is configured: the attacker then also
+    /// subscribes to the targets' camera frames and their agents read `camera_attacked`.
+    pub fn has_image_models(&self) -> bool {
+        self.image.as_ref().is_some_and(ImageConfig::has_models)
+    }
+
     /// Checks every value for a run of `ticks` ticks; the error names the first bad field.
     pub fn validate(&self, ticks: u64) -> Result<(), AttackError> {
         check_window("attack", &self.window)?;
+        if let Some(image) = &self.image {
+            image.validate(ticks)?;
+        }
         if let Some(m) = &self.misclassification {
             check_n("attack.misclassification.n", m.n.unwrap_or(ticks), ticks)?;
             check_p("attack.misclassification.p", m.p)?;

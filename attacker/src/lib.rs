@@ -15,6 +15,11 @@
 //!
 //! Within a tick: bias → spurious → misclassification → latency (see [`Tamper`]).
 //!
+//! Image-level models (`[attack.image.*]`, see [`ImageConfig`] and [`image`]) act on the
+//! pixels of the target's camera frames instead, through [`ImageTamper`]: noise under an L∞
+//! budget, occlusion of the target's box, pasted copies of the target, and the replay of an
+//! offline perturbation; the attacker node decodes and re-encodes the frames.
+//!
 //! Randomness: each model has its own ChaCha8 generator keyed by (seed, stream, model), so
 //! enabling one model never shifts another's numbers; schedules are drawn up front and
 //! per-tick draws are addressed by the tick (ChaCha stream = tick), so outcomes do not depend
@@ -22,14 +27,17 @@
 
 pub mod config;
 mod error;
+pub mod image;
 pub mod schedule;
 mod tamper;
 
 pub use config::{
-    AttackConfig, BiasConfig, DelayModel, LatencyConfig, MisclassificationConfig, ScheduleConfig,
-    SpuriousConfig, Window,
+    AttackConfig, BiasConfig, DelayModel, ImageConfig, LatencyConfig, MisclassificationConfig,
+    NoiseConfig, NoiseKind, OcclusionConfig, OcclusionFill, PasteConfig, PerturbationConfig,
+    ScheduleConfig, SpuriousConfig, Window,
 };
 pub use error::AttackError;
+pub use image::{ImageAttackError, ImageOutcome, ImageTamper};
 pub use schedule::Schedule;
 pub use tamper::{Outcome, Tamper};
 
