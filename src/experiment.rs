@@ -324,6 +324,11 @@ pub struct Experiment {
 /// there (`advswarm/<swarm>/<robot>/detections_attacked`), between the sim and the agent.
 pub const ATTACKED_TOPIC: &str = "detections_attacked";
 
+/// The topic an attacked robot's agent reads its camera frames from when `[attack.image]` has
+/// a model: the attacker republishes the frames with attacked pixels there
+/// (`advswarm/<swarm>/<robot>/camera_attacked`), between the sim and the agent.
+pub const ATTACKED_CAMERA_TOPIC: &str = "camera_attacked";
+
 impl Experiment {
     /// Reads and validates an experiment file.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
@@ -457,6 +462,13 @@ impl Experiment {
         } else {
             &self.agent.detections_topic
         }
+    }
+
+    /// The camera topic robot i's agent reads: the attacker's output (`camera_attacked`) for a
+    /// target of an attack with image models, else the simulator's `camera`.
+    pub fn camera_topic(&self, i: usize) -> &str {
+        let image = self.attack.as_ref().is_some_and(|a| a.has_image_models());
+        if image && self.attack_targets().contains(&i) { ATTACKED_CAMERA_TOPIC } else { "camera" }
     }
 
     /// Index of a robot by name.

@@ -11,14 +11,31 @@
 //!   deterministic; an older tick is dropped and counted. A lost message is sent as an empty
 //!   frame (lockstep needs one message per tick) and a delay is logged, not waited for;
 //! - realtime: a lost message is not sent; a delayed one is sent after its delay.
+//!
+//! Camera path, when `[attack.image]` has a model ([`ImageTamper`]): the attacker also
+//! subscribes to each target's `camera`, decodes the image (raw RGB8, or JPEG through the image
+//! crate), applies the image models of the frame's tick with the frame's oracle boxes as the
+//! target's location, re-encodes in the input's encoding (JPEG at quality 90) and publishes on
+//! `<robot>/camera_attacked`, logging each tick in `image-attack-<robot>.csv` ([`ImageAttackRow`]).
+//! The lockstep rules are the detections path's (one output per input tick, a resent tick gets
+//! the same bytes, an older tick is dropped and counted). A frame the models leave unchanged
+//! (none active, no target found), a frame without an image, and a frame whose image cannot be
+//! decoded (or re-encoded) are passed on as they came, byte for byte: lockstep needs a frame
+//! per tick, and the agent waits for it. Rejections are counted in `attacker.stats.json` and
+//! logged in the CSV. A perturbation file of another size than the frames ends the run with an
+//! error naming the file: the experiment would otherwise not be the one configured. The
+//! latency and loss models act on detections only; camera frames are answered at once.
 
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
 use crate::experiment::{ATTACKED_TOPIC, ClockKind, Experiment};
 use crate::runlog::{AttackRow, RowWriter};
-use advswarm_attacker::Tamper;
-use advswarm_protocol::{Detections, Header, Key, RobotId, encode};
+use advswarm_attacker::image::{RgbFrame, decode_rgb, encode_rgb};
+use advswarm_attacker::{ImageOutcome, ImageTamper, Tamper};
+use advswarm_protocol::{CameraFrame, Detections, Header, Key, RobotId, encode};
 use anyhow::Context;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::time::Duration;
 use tokio::sync::mpsc;
 
@@ -34,6 +51,104 @@ struct Target {
     rows: RowWriter,
     /// Lockstep: the last tick answered and its output bytes.
     last: Option<(u64, Vec<u8>)>,
+    /// The camera path, when the attack has image models.
+    camera: Option<CameraPath>,
+}
+
+/// One target's camera path: its image models, publisher and log.
+struct CameraPath {
+    tamper: ImageTamper,
+    out: Outlet,
+    out_key: String,
+    rows: RowWriter,
+    /// Lockstep: the last tick answered and its output bytes.
+    last: Option<(u64, Vec<u8>)>,
+}
+
+/// Which subscription a sample came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Input {
+    Detections,
+    Camera,
+}
+
+/// What the image models did to one target's camera frame at one tick
+/// (`image-attack-<robot>.csv`, one row per frame answered, resends excluded).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ImageAttackRow {
+    /// The attacked robot.
+    pub robot: String,
+    /// Tick k of the frame.
+    pub tick: u64,
+    /// `attacked` (pixels changed, image re-encoded), `unchanged` (no model changed a pixel:
+    /// none active, or no target for occlusion / paste), `no_image` (the frame carried none) or
+    /// `rejected` (the image could not be decoded or re-encoded; see `reason`). All but
+    /// `attacked` pass the frame on byte for byte.
+    pub status: String,
+    /// The image models active this tick, in application order, joined by `+`
+    /// (`perturbation+paste+occlusion+noise`); empty when none.
+    pub models: String,
+    /// Pixels with at least one channel changed, input to output (before re-encoding).
+    pub pixels_changed: u64,
+    /// L∞ of the change, 0–255 units.
+    pub linf: u8,
+    /// L2 of the change over every channel of every pixel, 0–255 units.
+    pub l2: f64,
+    /// Copies of the target pasted.
+    pub pasted: u32,
+    /// Pasted copies skipped as degenerate.
+    pub paste_skipped: u32,
+    /// Fraction of the target's box the occlusion covered (0 when none).
+    pub occluded_fraction: f64,
+    /// Occlusion or paste was active but the oracle boxes had no usable target box.
+    pub no_target: bool,
+    /// Why the image was rejected (empty otherwise).
+    pub reason: String,
+}
+
+impl ImageAttackRow {
+    fn new(robot: &RobotId, tick: u64, status: &str) -> Self {
+        Self {
+            robot: robot.as_str().to_owned(),
+            tick,
+            status: status.to_owned(),
+            models: String::new(),
+            pixels_changed: 0,
+            linf: 0,
+            l2: 0.0,
+            pasted: 0,
+            paste_skipped: 0,
+            occluded_fraction: 0.0,
+            no_target: false,
+            reason: String::new(),
+        }
+    }
+
+    fn with_outcome(mut self, o: &ImageOutcome) -> Self {
+        self.models = o.active.names();
+        self.pixels_changed = o.total.pixels_changed;
+        self.linf = o.total.linf;
+        self.l2 = o.total.l2();
+        self.pasted = o.pasted();
+        self.paste_skipped = o.paste.as_ref().map_or(0, |p| p.skipped);
+        self.occluded_fraction = o.occlusion.as_ref().map_or(0.0, |r| r.covered_fraction);
+        self.no_target = o.no_target();
+        self
+    }
+}
+
+/// Counts of the camera path, for `attacker.stats.json`.
+#[derive(Debug, Default, Serialize)]
+struct CameraStats {
+    /// Frames answered (resends excluded), by [`ImageAttackRow::status`].
+    frames: BTreeMap<String, u64>,
+    /// Rejected images, by reason kind.
+    rejected: BTreeMap<String, u64>,
+    /// Frames where occlusion or paste found no target.
+    no_target: u64,
+    /// Decode → attack → encode → publish, per frame, µs.
+    #[serde(skip)]
+    cost_us: Vec<f64>,
 }
 
 /// Runs the attacker until the simulator's stop tick or a signal.
@@ -46,7 +161,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let session = bus::open(&args.session_spec(&exp)).await?;
     let me = RobotId::new(ATTACKER_NAME).map_err(|e| anyhow::anyhow!("{e}"))?;
 
-    let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<usize>>();
+    let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<(usize, Input)>>();
     let mut targets = Vec::new();
     let mut subs = Vec::new();
     for (slot, i) in exp.attack_targets().into_iter().enumerate() {
@@ -54,9 +169,27 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         let tamper = Tamper::new(&cfg, exp.experiment.ticks, seed, i as u64)
             .map_err(|e| anyhow::anyhow!("attack: {e}"))?;
         let raw = bus::key(format!("advswarm/{swarm}/{robot}/detections"))?;
-        subs.push(bus::subscribe(&session, raw, slot, tx.clone()).await?);
+        subs.push(bus::subscribe(&session, raw, (slot, Input::Detections), tx.clone()).await?);
+        let camera = if cfg.has_image_models() {
+            let tamper = ImageTamper::new(&cfg, exp.experiment.ticks, seed, i as u64)
+                .map_err(|e| anyhow::anyhow!("attack on {robot}'s camera: {e}"))?;
+            let raw = bus::key(format!("advswarm/{swarm}/{robot}/camera"))?;
+            subs.push(bus::subscribe(&session, raw, (slot, Input::Camera), tx.clone()).await?);
+            // The topic the target's agent reads (`camera_attacked` for an image attack's target).
+            let out_key = format!("advswarm/{swarm}/{robot}/{}", exp.camera_topic(i));
+            Some(CameraPath {
+                tamper,
+                out: Outlet::declare(&session, bus::key(out_key.clone())?).await?,
+                out_key,
+                rows: RowWriter::create(&args.out.join(format!("image-attack-{robot}.csv")))?,
+                last: None,
+            })
+        } else {
+            None
+        };
         let out_key = format!("advswarm/{swarm}/{robot}/{ATTACKED_TOPIC}");
         targets.push(Target {
+            camera,
             out: Outlet::declare(&session, bus::key(out_key.clone())?).await?,
             out_key,
             log: Outlet::declare(
@@ -81,16 +214,34 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
 
     let mut drops = DropCounts::default();
+    let mut camera_stats = CameraStats::default();
     // Decode → tamper → encode → publish, per message, µs (the pass-through cost).
     let mut cost_us: Vec<f64> = Vec::new();
     let mut signal = std::pin::pin!(shutdown_signal());
     let result: anyhow::Result<()> = loop {
         tokio::select! {
             msg = rx.recv() => {
-                let Some(Inbound { tag, key, payload }) = msg else { break Ok(()) };
+                let Some(Inbound { tag: (slot, input), key, payload }) = msg else { break Ok(()) };
                 let started = std::time::Instant::now();
+                if input == Input::Camera {
+                    let Some(f) = decode_counted::<CameraFrame>(&payload, &key, &mut drops) else { continue };
+                    let target = &mut targets[slot];
+                    if f.header.robot != target.robot {
+                        drops.count("wrong_robot", &key);
+                        continue;
+                    }
+                    let robot = target.robot.clone();
+                    let Some(cam) = target.camera.as_mut() else { continue };
+                    if let Err(e) = camera_one(cam, &robot, f, payload, lockstep, &mut drops, &mut camera_stats).await {
+                        break Err(e);
+                    }
+                    if camera_stats.cost_us.len() < 1_000_000 {
+                        camera_stats.cost_us.push(started.elapsed().as_secs_f64() * 1e6);
+                    }
+                    continue;
+                }
                 let Some(d) = decode_counted::<Detections>(&payload, &key, &mut drops) else { continue };
-                let target = &mut targets[tag];
+                let target = &mut targets[slot];
                 if d.header.robot != target.robot {
                     drops.count("wrong_robot", &key);
                     continue;
@@ -115,12 +266,19 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     };
     drop(token);
     let cost = super::percentiles(&mut cost_us);
-    let stats = serde_json::json!({
+    let mut stats = serde_json::json!({
         "dropped": drops,
         "messages": cost_us.len(),
         "per_message_us": cost.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })),
         "peak_rss_mib": super::peak_rss_mib(),
     });
+    if cfg.has_image_models() {
+        let cost = super::percentiles(&mut camera_stats.cost_us);
+        let mut camera = serde_json::to_value(&camera_stats)?;
+        camera["per_frame_us"] =
+            serde_json::json!(cost.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })));
+        stats["camera"] = camera;
+    }
     let path = args.out.join("attacker.stats.json");
     std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
@@ -195,4 +353,199 @@ async fn tamper_one(
     }
     t.log.send(&log).await?;
     t.rows.append(&row)
+}
+
+/// What to send for one camera frame, and its log row.
+struct CameraAnswer {
+    bytes: Vec<u8>,
+    row: ImageAttackRow,
+}
+
+/// Runs the image models on one frame. The input bytes go on unchanged unless a pixel changed;
+/// an image that cannot be decoded or re-encoded is passed on and logged as rejected. The only
+/// error is a perturbation of another size than the frame (a configuration error).
+fn attack_frame(
+    tamper: &mut ImageTamper,
+    robot: &RobotId,
+    f: CameraFrame,
+    payload: Vec<u8>,
+) -> anyhow::Result<CameraAnswer> {
+    let k = f.header.tick;
+    let Some(image) = &f.image else {
+        return Ok(CameraAnswer { bytes: payload, row: ImageAttackRow::new(robot, k, "no_image") });
+    };
+    let rejected = |reason: String, payload: Vec<u8>| CameraAnswer {
+        bytes: payload,
+        row: ImageAttackRow { reason, ..ImageAttackRow::new(robot, k, "rejected") },
+    };
+    let mut rgb = match decode_rgb(image, f.width, f.height) {
+        Ok(rgb) => rgb,
+        Err(e) => return Ok(rejected(e.to_string(), payload)),
+    };
+    let mut frame = match RgbFrame::new(&mut rgb, f.width, f.height) {
+        Ok(frame) => frame,
+        Err(e) => return Ok(rejected(e.to_string(), payload)),
+    };
+    let outcome = tamper
+        .apply(k, &mut frame, &f.oracle_boxes)
+        .map_err(|e| anyhow::anyhow!("attack on {robot}'s camera at tick {k}: {e}"))?;
+    if outcome.total.pixels_changed == 0 {
+        let row = ImageAttackRow::new(robot, k, "unchanged").with_outcome(&outcome);
+        return Ok(CameraAnswer { bytes: payload, row });
+    }
+    let attacked = match encode_rgb(&rgb, f.width, f.height, image.encoding) {
+        Ok(img) => img,
+        Err(e) => return Ok(rejected(e.to_string(), payload)),
+    };
+    let row = ImageAttackRow::new(robot, k, "attacked").with_outcome(&outcome);
+    let out = CameraFrame { image: Some(attacked), ..f };
+    Ok(CameraAnswer { bytes: encode(&out), row })
+}
+
+/// Attacks one camera frame of one target and publishes the result, under the detections
+/// path's lockstep rules.
+async fn camera_one(
+    cam: &mut CameraPath,
+    robot: &RobotId,
+    f: CameraFrame,
+    payload: Vec<u8>,
+    lockstep: bool,
+    drops: &mut DropCounts,
+    stats: &mut CameraStats,
+) -> anyhow::Result<()> {
+    let k = f.header.tick;
+    if lockstep && let Some((last, bytes)) = &cam.last {
+        if k == *last {
+            return cam.out.send_bytes(bytes.clone()).await;
+        }
+        if k < *last {
+            drops.count("stale_camera_tick", &cam.out_key);
+            return Ok(());
+        }
+    }
+    let CameraAnswer { bytes, row } = attack_frame(&mut cam.tamper, robot, f, payload)?;
+    *stats.frames.entry(row.status.clone()).or_default() += 1;
+    stats.no_target += u64::from(row.no_target);
+    if row.status == "rejected" {
+        // The reason's first words name its kind ("undecodable jpeg image: ...").
+        let kind = row.reason.split(':').next().unwrap_or("").to_owned();
+        *stats.rejected.entry(kind).or_default() += 1;
+        tracing::debug!(robot = robot.as_str(), tick = k, reason = %row.reason, "image passed on unattacked");
+    }
+    if lockstep {
+        cam.out.send_bytes(bytes.clone()).await?;
+        cam.last = Some((k, bytes));
+    } else {
+        cam.out.send_bytes(bytes).await?;
+    }
+    cam.rows.append(&row)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use advswarm_attacker::AttackConfig;
+    use advswarm_attacker::image::decode_rgb;
+    use advswarm_protocol::{Detection, Image, ImageEncoding, SwarmName, decode};
+
+    const W: u32 = 40;
+    const H: u32 = 30;
+
+    fn tamper(text: &str) -> ImageTamper {
+        let cfg: AttackConfig = toml::from_str(text).expect("config");
+        ImageTamper::new(&cfg, 100, 5, 1).expect("tamper")
+    }
+
+    fn robot() -> RobotId {
+        RobotId::new("r2").expect("name")
+    }
+
+    fn frame(tick: u64, image: Option<Image>, boxes: Vec<Detection>) -> (CameraFrame, Vec<u8>) {
+        let swarm = SwarmName::new("test").expect("swarm");
+        let f = CameraFrame {
+            header: Header::new(swarm, robot(), tick, 7),
+            width: W,
+            height: H,
+            image,
+            oracle_boxes: boxes,
+        };
+        let bytes = encode(&f);
+        (f, bytes)
+    }
+
+    fn rgb() -> Vec<u8> {
+        (0..W * H * 3).map(|i| (i * 11 % 200 + 20) as u8).collect()
+    }
+
+    fn target() -> Vec<Detection> {
+        vec![Detection { class: 81, conf: 0.9, xywh: [20.0, 15.0, 12.0, 10.0] }]
+    }
+
+    fn run(t: &mut ImageTamper, f: (CameraFrame, Vec<u8>)) -> CameraAnswer {
+        attack_frame(t, &robot(), f.0, f.1).expect("no configuration error")
+    }
+
+    #[test]
+    fn attacked_rgb8_keeps_header_size_and_boxes() {
+        let mut t = tamper("[image.noise]\neps = 5.0\n");
+        let img = Image { encoding: ImageEncoding::Rgb8, data: rgb() };
+        let (f, bytes) = frame(3, Some(img), target());
+        let a = run(&mut t, (f.clone(), bytes.clone()));
+        assert_eq!(a.row.status, "attacked");
+        assert_eq!(a.row.models, "noise");
+        assert!(a.row.linf > 0 && a.row.linf <= 5 && a.row.pixels_changed > 0);
+        let out: CameraFrame = decode(&a.bytes).expect("a camera frame");
+        assert_eq!((&out.header, out.width, out.height), (&f.header, W, H));
+        assert_eq!(out.oracle_boxes, f.oracle_boxes);
+        let got = out.image.expect("image");
+        assert_eq!(got.encoding, ImageEncoding::Rgb8);
+        assert_ne!(got.data, rgb());
+        // The same tick again, from a fresh tamper: the same bytes.
+        let again = run(&mut tamper("[image.noise]\neps = 5.0\n"), (f, bytes));
+        assert_eq!(again.bytes, a.bytes);
+    }
+
+    #[test]
+    fn jpeg_in_jpeg_out() {
+        let mut t = tamper("[image.occlusion]\nfraction = 1.0\ngrey = 0\n");
+        let img = encode_rgb(&rgb(), W, H, ImageEncoding::Jpeg).expect("jpeg");
+        let a = run(&mut t, frame(4, Some(img), target()));
+        assert_eq!(a.row.status, "attacked");
+        assert!((a.row.occluded_fraction - 1.0).abs() < 1e-12);
+        let out: CameraFrame = decode(&a.bytes).expect("a camera frame");
+        let got = out.image.expect("image");
+        assert_eq!(got.encoding, ImageEncoding::Jpeg);
+        let px = decode_rgb(&got, W, H).expect("decodes");
+        // The box centre is black (up to JPEG's loss).
+        let i = ((15 * W + 20) * 3) as usize;
+        assert!(px[i..i + 3].iter().all(|&v| v < 20), "{:?}", &px[i..i + 3]);
+    }
+
+    #[test]
+    fn frames_left_alone_pass_byte_for_byte() {
+        let mut t = tamper("[image.occlusion]\nfraction = 0.5\n[image.paste]\nb = 2\nq = 0.5\n");
+        // No image.
+        let f = frame(1, None, target());
+        let bytes = f.1.clone();
+        let a = run(&mut t, f);
+        assert_eq!((a.row.status.as_str(), &a.bytes), ("no_image", &bytes));
+        // No target: nothing changed, nothing re-encoded.
+        let img = Image { encoding: ImageEncoding::Rgb8, data: rgb() };
+        let f = frame(2, Some(img), vec![]);
+        let bytes = f.1.clone();
+        let a = run(&mut t, f);
+        assert_eq!((a.row.status.as_str(), &a.bytes), ("unchanged", &bytes));
+        assert!(a.row.no_target);
+        // Undecodable images: rejected, passed on, the reason logged.
+        for img in [
+            Image { encoding: ImageEncoding::Rgb8, data: vec![1, 2, 3] },
+            Image { encoding: ImageEncoding::Jpeg, data: b"garbage".to_vec() },
+        ] {
+            let f = frame(3, Some(img), target());
+            let bytes = f.1.clone();
+            let a = run(&mut t, f);
+            assert_eq!((a.row.status.as_str(), &a.bytes), ("rejected", &bytes));
+            assert!(a.row.reason.starts_with("undecodable"), "{}", a.row.reason);
+        }
+    }
 }
