@@ -304,6 +304,9 @@ pub struct Experiment {
     /// `[world]`: the simulator.
     #[serde(default)]
     pub world: WorldConfig,
+    /// `[perception]`: rendered frames + the ONNX detector (default) or the oracle's boxes.
+    #[serde(default)]
+    pub perception: crate::perception::PerceptionSection,
     /// `[attack]`: the attacker process on the targets' perception; absent = no attacker.
     #[serde(default)]
     pub attack: Option<AttackConfig>,
@@ -357,6 +360,7 @@ impl Experiment {
                 bail!("robots[{i}]: duplicate name {:?}", r.name);
             }
         }
+        self.perception.validate()?;
         let schedule = self.resolve_schedule()?;
         let _ = self.schedule.set(schedule);
         ensure!(
@@ -397,6 +401,12 @@ impl Experiment {
                 "[tello] flies on the wall clock: set experiment.clock = \"realtime\""
             );
             ensure!(self.netlab.is_none(), "[tello] with [netlab] is not supported yet");
+            // A virtual Tello's H.264 video is still a stand-in picture, not the renderer's
+            // frame: the detector would see no landmark there.
+            ensure!(
+                !(t.virtual_drones && self.perception.uses_detector()),
+                "virtual Tellos send a stand-in video, not rendered frames: set [perception] source = \"oracle\""
+            );
             for (i, r) in self.robots.iter().enumerate() {
                 match &r.tello {
                     Some(a) => {

@@ -11,6 +11,7 @@ mod config;
 mod experiment;
 mod netlab;
 mod node;
+mod perception;
 mod replay;
 mod report;
 mod reproduce;
@@ -61,6 +62,9 @@ enum Command {
     /// Send SDK commands to one Tello through the driver (acknowledged, with typed errors) and
     /// print its replies and state: `advswarm tello --drone 192.168.10.1 battery? takeoff land`.
     Tello(tello::cli::TelloArgs),
+    /// Render a detector's training or held-out set with the simulator's renderer (YOLO layout:
+    /// images/, labels/, labels.jsonl, dataset.json).
+    RenderDataset(perception::dataset::RenderDatasetArgs),
     /// One robot's agent process of a run (started by `advswarm run`).
     Agent {
         /// The robot this agent flies (a name from the experiment's [[robots]]).
@@ -106,6 +110,7 @@ fn main() -> ExitCode {
         Command::Netlab(args) => netlab::cli::netlab(&args),
         Command::VirtualTello(args) => tello::cli::run(&args),
         Command::Tello(args) => tello::cli::tello(&args),
+        Command::RenderDataset(args) => perception::dataset::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,158 @@
+//! `advswarm render-dataset`: a detector's training or held-out set rendered by the simulator's
+//! renderer, in the YOLO layout the training scripts (training/) read:
+//!
+//! - `images/000000.png`: 640×480 RGB frames;
+//! - `labels/000000.txt`: one line per labelled object, `class cx cy w h` normalised by the image
+//!   size, the box clipped to the image; classes 0 = drone, 1 = jackal-UGV (ours 80 and 81);
+//! - `labels.jsonl`: the same objects with what YOLO's format drops (nominal unclipped box in
+//!   pixels, depth, visible fraction), one JSON line per image;
+//! - `dataset.json`: classes, their ids in our class map, image size, count, seed.
+//!
+//! Image i is a function of (seed, i) alone, so a set can be rendered in parts or again.
+
+use advswarm_agent::camera::PinholeCamera;
+use advswarm_sim::render::{DRONE_CLASS, LANDMARK_CLASS, Label, RenderConfig, Renderer, dataset};
+use anyhow::Context;
+use rand::SeedableRng;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The model classes of a rendered set, in order, and their ids in our class map.
+pub const CLASSES: [(&str, u16); 2] = [("drone", DRONE_CLASS), ("jackal-UGV", LANDMARK_CLASS)];
+
+/// Arguments of `advswarm render-dataset`.
+#[derive(Debug, clap::Args)]
+pub struct RenderDatasetArgs {
+    /// Output folder (created; images/, labels/, labels.jsonl, dataset.json).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Number of images.
+    #[arg(long, default_value_t = 1000)]
+    pub count: u64,
+    /// Seed: image i is drawn from (seed, i).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// First image index (to render a set in parts).
+    #[arg(long, default_value_t = 0)]
+    pub start: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// A label line in YOLO's format, or `None` for a box that clipping left empty.
+fn yolo_line(l: &Label, w: f64, h: f64) -> Option<String> {
+    let class = CLASSES.iter().position(|(_, ours)| *ours == l.class)?;
+    let [x0, y0, x1, y1] = l.clipped_xyxy(w, h);
+    if x1 - x0 < 2.0 || y1 - y0 < 2.0 {
+        return None;
+    }
+    Some(format!(
+        "{class} {:.6} {:.6} {:.6} {:.6}",
+        (x0 + x1) / 2.0 / w,
+        (y0 + y1) / 2.0 / h,
+        (x1 - x0) / w,
+        (y1 - y0) / h
+    ))
+}
+
+fn render_one(
+    r: &Renderer,
+    seed: u64,
+    i: u64,
+    out: &Path,
+    img: &mut Vec<u8>,
+) -> anyhow::Result<String> {
+    // One stream per image: a set rendered in parts equals one rendered whole.
+    let mut rng =
+        rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i);
+    let s = dataset::sample(r, &mut rng);
+    let labels = r.render(&s.view, &s.drones, Some(&s.style), seed ^ (i << 20), img);
+    let (w, h) = r.size();
+    let name = format!("{i:06}");
+    let png = out.join("images").join(format!("{name}.png"));
+    let file =
+        std::fs::File::create(&png).with_context(|| format!("creating {}", png.display()))?;
+    let enc = image::codecs::png::PngEncoder::new_with_quality(
+        std::io::BufWriter::new(file),
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Sub,
+    );
+    image::ImageEncoder::write_image(enc, img, w, h, image::ExtendedColorType::Rgb8)
+        .with_context(|| format!("writing {}", png.display()))?;
+    let lines: Vec<String> =
+        labels.iter().filter_map(|l| yolo_line(l, f64::from(w), f64::from(h))).collect();
+    let txt = out.join("labels").join(format!("{name}.txt"));
+    std::fs::write(&txt, lines.join("\n") + if lines.is_empty() { "" } else { "\n" })
+        .with_context(|| format!("writing {}", txt.display()))?;
+    Ok(serde_json::json!({ "image": format!("images/{name}.png"), "objects": labels }).to_string())
+}
+
+/// Renders the set.
+pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
+    for sub in ["images", "labels"] {
+        let dir = args.out.join(sub);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let renderer = Renderer::new(
+        PinholeCamera::reference(),
+        RenderConfig::default(),
+        [0.47, 0.28],
+        [0.175, 0.041],
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let end = args.start.checked_add(args.count).context("--start + --count overflows")?;
+    let mut rows: Vec<(u64, String)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads as u64)
+            .map(|t| {
+                let renderer = &renderer;
+                scope.spawn(move || -> anyhow::Result<Vec<(u64, String)>> {
+                    let mut img = Vec::new();
+                    let mut rows = Vec::new();
+                    for i in (args.start + t..end).step_by(threads) {
+                        rows.push((i, render_one(renderer, args.seed, i, &args.out, &mut img)?));
+                    }
+                    Ok(rows)
+                })
+            })
+            .collect();
+        let mut all = Vec::new();
+        for w in workers {
+            all.extend(w.join().map_err(|_| anyhow::anyhow!("a render worker panicked"))??);
+        }
+        Ok::<_, anyhow::Error>(all)
+    })?;
+    rows.sort_by_key(|(i, _)| *i);
+    let jsonl = args.out.join("labels.jsonl");
+    let mut f = std::io::BufWriter::new(
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(args.start > 0)
+            .write(true)
+            .truncate(args.start == 0)
+            .open(&jsonl)
+            .with_context(|| format!("opening {}", jsonl.display()))?,
+    );
+    for (_, row) in &rows {
+        writeln!(f, "{row}").with_context(|| format!("writing {}", jsonl.display()))?;
+    }
+    let (w, h) = renderer.size();
+    let meta = serde_json::json!({
+        "classes": CLASSES.iter().map(|(n, _)| *n).collect::<Vec<_>>(),
+        "ours": CLASSES.iter().map(|(_, id)| *id).collect::<Vec<_>>(),
+        "width": w, "height": h,
+        "count": end, "seed": args.seed,
+        "renderer": format!("advswarm {}", env!("CARGO_PKG_VERSION")),
+        "camera": { "fx": renderer.camera().fx, "fy": renderer.camera().fy,
+                    "cx": renderer.camera().cx, "cy": renderer.camera().cy, "pitch_down_deg": 11.0 },
+    });
+    let path = args.out.join("dataset.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&meta)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("rendered {} images into {}", rows.len(), args.out.display());
+    Ok(std::process::ExitCode::SUCCESS)
+}

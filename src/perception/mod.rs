@@ -1,0 +1,96 @@
+//! Perception in the runtime: the `[perception]` section (rendered images + the ONNX detector,
+//! or the oracle's boxes), camera frames on the bus ([`frames`]), the agent's detector stage
+//! ([`stage`]) and the renderer's dataset command ([`dataset`]).
+
+pub mod camera_out;
+pub mod dataset;
+pub mod frames;
+pub mod stage;
+
+use advswarm_agent::perception::DetectorConfig;
+use advswarm_agent::perception::classes::{DRONE, JACKAL_UGV};
+use advswarm_sim::render::RenderConfig;
+use serde::{Deserialize, Serialize};
+
+/// Where the agents' boxes come from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PerceptionSource {
+    /// The simulator renders each robot's camera; the agent runs the ONNX detector on it (the
+    /// paper's pipeline, the default).
+    #[default]
+    Detector,
+    /// The simulator's oracle camera: projected boxes with noise, no images (large N, quick runs).
+    Oracle,
+}
+
+impl PerceptionSource {
+    /// The name used in configs and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Detector => "detector",
+            Self::Oracle => "oracle",
+        }
+    }
+}
+
+/// How camera frames travel on the bus.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameEncoding {
+    /// Raw RGB8 (0.9 MB a 640×480 frame; no coding cost, exact pixels).
+    #[default]
+    Rgb8,
+    /// JPEG through the `image` crate (about 30–60 kB a frame; for detectors on other hosts).
+    Jpeg,
+}
+
+/// `[perception]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionSection {
+    /// `detector` (default) or `oracle`.
+    pub source: PerceptionSource,
+    /// Camera frames on `<robot>/camera`: `rgb8` (default) or `jpeg`.
+    pub encoding: FrameEncoding,
+    /// JPEG quality, 1–100 (default 90).
+    pub jpeg_quality: u8,
+    /// `[perception.detector]`: the ONNX model and its decoding (agent/src/perception/detector.rs
+    /// documents every field). Default: the shipped models/landmark-detector.onnx with its two
+    /// classes mapped to ours (`model_to_ours = [80, 81]`).
+    pub detector: DetectorConfig,
+    /// `[perception.render]`: the renderer's room and look (sim/src/render/mod.rs).
+    pub render: RenderConfig,
+}
+
+impl Default for PerceptionSection {
+    fn default() -> Self {
+        let mut detector = DetectorConfig::default();
+        detector.classes.model_to_ours = Some(vec![DRONE, JACKAL_UGV]);
+        Self {
+            source: PerceptionSource::Detector,
+            encoding: FrameEncoding::Rgb8,
+            jpeg_quality: 90,
+            detector,
+            render: RenderConfig::default(),
+        }
+    }
+}
+
+impl PerceptionSection {
+    /// Checks the values that can be checked without loading the model.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            (1..=100).contains(&self.jpeg_quality),
+            "perception.jpeg_quality must be in 1..=100, got {}",
+            self.jpeg_quality
+        );
+        self.render.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(())
+    }
+
+    /// Whether the simulator renders frames and the agents detect on them.
+    pub fn uses_detector(&self) -> bool {
+        self.source == PerceptionSource::Detector
+    }
+}
