@@ -16,6 +16,8 @@
 //! header that does not match its key, a stale or duplicate tick — is dropped and counted, never
 //! fatal; the counts go to `agent-<robot>.stats.json` at exit.
 
+mod camera;
+
 use super::agent_core::{AgentCore, TickOutput};
 use super::links::Links;
 use super::{NodeArgs, shutdown_signal};
@@ -36,6 +38,8 @@ const FUTURE_WINDOW: u64 = 64;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Input {
     Detections,
+    /// A camera frame, for the detector stage (`[perception] source = "detector"`).
+    Camera,
     Vio,
     State,
     Clock,
@@ -83,6 +87,8 @@ struct Agent {
     tello: Option<TelloLink>,
     /// Why the watchdog ended the flight, if it did.
     landed_because: Option<String>,
+    /// `[perception] source = "detector"`: the ONNX detector on this robot's camera frames.
+    perception: Option<camera::Perception>,
 }
 
 /// Runs the agent process until the simulator's stop tick, a signal, or an error.
@@ -105,9 +111,15 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
 
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<Input>>();
     let base = format!("advswarm/{swarm}/{me}");
+    // With the detector, the agent makes its own detections from the camera; it reads them back
+    // from the bus only when the attacker sits between (a target's `detections_attacked`).
+    let perception = camera::Perception::start(&exp, index, &session, &swarm, &me, &tx).await?;
     let det_key = bus::key(format!("{base}/{}", exp.detections_topic(index)))?;
+    let _det_sub = match perception.as_ref().is_some_and(camera::Perception::feeds_directly) {
+        true => None,
+        false => Some(bus::subscribe(&session, det_key, Input::Detections, tx.clone()).await?),
+    };
     let _subs = [
-        bus::subscribe(&session, det_key, Input::Detections, tx.clone()).await?,
         bus::subscribe(&session, bus::key(format!("{base}/vio"))?, Input::Vio, tx.clone()).await?,
         bus::subscribe(
             &session,
@@ -161,6 +173,7 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         boxless_ticks: 0,
         tello: None,
         landed_because: None,
+        perception,
         index,
         me: me.clone(),
         exp,
@@ -291,6 +304,34 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
 }
 
 impl Agent {
+    /// One frame's boxes, from the bus or from this agent's own detector.
+    async fn on_detections(&mut self, d: Detections, key: &str) -> anyhow::Result<()> {
+        if d.header.robot != self.me {
+            self.drops.count("wrong_robot", key);
+            return Ok(());
+        }
+        let k = d.header.tick;
+        if self.lockstep {
+            if k > self.next + FUTURE_WINDOW {
+                self.drops.count("future_tick", key);
+            } else if k < self.next {
+                self.drops.count("duplicate_tick", key);
+                self.resend(k).await?;
+            } else if self.detections.insert(k, d).is_some() {
+                self.drops.count("duplicate_tick", key);
+            }
+            self.run_ready_ticks().await?;
+        } else if k < self.next {
+            self.drops.count("late", key);
+        } else {
+            if self.latest_vio.as_ref().is_some_and(|v| v.header.tick == k) {
+                self.vio_arrived = None; // this tick's VIO is served
+            }
+            self.run_realtime_tick(d).await?;
+        }
+        Ok(())
+    }
+
     async fn handle(&mut self, inbound: Inbound<Input>) -> anyhow::Result<()> {
         let Inbound { tag, key, payload } = inbound;
         match tag {
@@ -298,30 +339,9 @@ impl Agent {
                 let Some(d) = decode_counted::<Detections>(&payload, &key, &mut self.drops) else {
                     return Ok(());
                 };
-                if d.header.robot != self.me {
-                    self.drops.count("wrong_robot", &key);
-                    return Ok(());
-                }
-                let k = d.header.tick;
-                if self.lockstep {
-                    if k > self.next + FUTURE_WINDOW {
-                        self.drops.count("future_tick", &key);
-                    } else if k < self.next {
-                        self.drops.count("duplicate_tick", &key);
-                        self.resend(k).await?;
-                    } else if self.detections.insert(k, d).is_some() {
-                        self.drops.count("duplicate_tick", &key);
-                    }
-                    self.run_ready_ticks().await?;
-                } else if k < self.next {
-                    self.drops.count("late", &key);
-                } else {
-                    if self.latest_vio.as_ref().is_some_and(|v| v.header.tick == k) {
-                        self.vio_arrived = None; // this tick's VIO is served
-                    }
-                    self.run_realtime_tick(d).await?;
-                }
+                self.on_detections(d, &key).await?;
             }
+            Input::Camera => self.on_camera(&key, &payload).await?,
             Input::Vio => {
                 let Some(v) = decode_counted::<Vio>(&payload, &key, &mut self.drops) else {
                     return Ok(());
@@ -602,6 +622,7 @@ impl Agent {
             "ticks_without_detections": self.boxless_ticks,
             "tello": self.tello.as_ref().map(TelloLink::stats_json),
             "landed_because": self.landed_because,
+            "perception": self.perception.as_ref().map(camera::Perception::stats_json),
         });
         let path = out.join(format!("agent-{}.stats.json", self.me));
         std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)

@@ -17,6 +17,7 @@ use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
 use crate::experiment::{ClockKind, Experiment};
 use crate::runlog::{RowWriter, TruthRow};
 use crate::tello::fleet::VirtualFleet;
+use crate::perception::camera_out::SimCameras;
 use advswarm_protocol::{
     Clock, ClockMode, Command, Detections, Header, Key, RobotId, SwarmName, Topic, Topology, Truth,
     Vio,
@@ -48,11 +49,13 @@ enum Slot {
     Clock,
     Topology,
     Detections(usize),
+    Camera(usize),
     Vio(usize),
 }
 
 struct RobotOutlets {
     detections: Outlet,
+    camera: Outlet,
     vio: Outlet,
     truth: Outlet,
 }
@@ -82,6 +85,11 @@ struct Sim {
     /// `[tello] virtual = true`: the drones answer the SDK over UDP; their rc replaces `cmd`
     /// and their state strings replace the `vio` key.
     fleet: Option<VirtualFleet>,
+    /// `[perception] source = "detector"`: each robot's camera is rendered and published on
+    /// `<robot>/camera` instead of the oracle's boxes on `<robot>/detections`.
+    cameras: Option<SimCameras>,
+    /// Time spent rendering, s.
+    render_s: f64,
 }
 
 /// Runs the simulator until the last tick, a signal, or an error.
@@ -119,6 +127,11 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
+    let cameras = if exp.perception.uses_detector() {
+        Some(SimCameras::new(&exp.perception, &world, args.seed(&exp))?)
+    } else {
+        None
+    };
     let session = bus::open(&args.session_spec(&exp)).await?;
     let key = |robot: &RobotId, topic: Topic| {
         Key::per_robot(swarm.clone(), robot.clone(), topic)
@@ -129,6 +142,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     for id in &ids {
         robots.push(RobotOutlets {
             detections: Outlet::declare(&session, key(id, Topic::Detections)?).await?,
+            camera: Outlet::declare(&session, key(id, Topic::Camera)?).await?,
             vio: Outlet::declare(&session, key(id, Topic::Vio)?).await?,
             truth: Outlet::declare(&session, key(id, Topic::Truth)?).await?,
         });
@@ -148,6 +162,8 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         lateness_us: Vec::new(),
         skipped_ticks: 0,
         fleet,
+        cameras,
+        render_s: 0.0,
         robots,
         world,
         swarm: swarm.clone(),
@@ -213,6 +229,8 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         "ticks_per_s": if sim.loop_s > 0.0 { ticks / sim.loop_s } else { 0.0 },
         "tick_lateness_us": lateness.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })),
         "late_ticks_reanchored": sim.skipped_ticks,
+        "perception": sim.exp.perception.source.as_str(),
+        "render_s": sim.render_s,
         "virtual_tellos": sim.fleet.as_ref().map(|f| serde_json::json!({
             "stats": f.stats,
             "addresses": f.addresses().iter().map(ToString::to_string).collect::<Vec<_>>(),
@@ -268,6 +286,17 @@ impl Sim {
             self.publish_topology(k, t).await?;
         }
         let due = self.fleet.as_ref().map(|f| f.due(self.world.time())).unwrap_or_default();
+        // The cameras see the world as it is at the start of the tick, before sensing draws.
+        let mut frames = match &self.cameras {
+            Some(cams) => {
+                let started = Instant::now();
+                let headers = (0..self.ids.len()).map(|i| self.header(i, k, t)).collect();
+                let frames = cams.frames(&self.world, headers)?;
+                self.render_s += started.elapsed().as_secs_f64();
+                frames.into_iter().map(Some).collect()
+            }
+            None => Vec::new(),
+        };
         for i in 0..self.ids.len() {
             let sensed = self.world.sense(i).context("sense: robot index")?;
             // Virtual Tellos: each agent's driver gets its VIO from its drone's state strings.
@@ -296,8 +325,13 @@ impl Sim {
                 out.vio.send(&vio).await?;
                 self.sent.push((Slot::Vio(i), out.vio.last_bytes().to_vec()));
             }
-            out.detections.send(&detections).await?;
-            self.sent.push((Slot::Detections(i), out.detections.last_bytes().to_vec()));
+            if let Some(frame) = frames.get_mut(i).and_then(Option::take) {
+                out.camera.send(&frame).await?;
+                self.sent.push((Slot::Camera(i), out.camera.last_bytes().to_vec()));
+            } else {
+                out.detections.send(&detections).await?;
+                self.sent.push((Slot::Detections(i), out.detections.last_bytes().to_vec()));
+            }
             out.truth
                 .send(&Truth {
                     header,
@@ -426,6 +460,7 @@ impl Sim {
                 Slot::Clock => &self.clock,
                 Slot::Topology => &self.topology,
                 Slot::Detections(i) => &self.robots[i].detections,
+                Slot::Camera(i) => &self.robots[i].camera,
                 Slot::Vio(i) => &self.robots[i].vio,
             };
             outlet.send_bytes(bytes.clone()).await?;
