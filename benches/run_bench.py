@@ -158,6 +158,9 @@ def ring_config(n, ticks, clock="lockstep", rate_hz=50.0, name=None):
         "occlusion = false",
         "detect_drones = false",
         "",
+        "[perception]",
+        'source = "oracle"   # the scaling benchmark measures the runtime, not the detector',
+        "",
     ]
     return "\n".join(lines)
 

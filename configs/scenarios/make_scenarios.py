@@ -15,7 +15,13 @@ import pathlib
 import re
 
 HERE = pathlib.Path(__file__).resolve().parent
-BASE = (HERE.parent / "paper" / "exp01.toml").read_text()
+# The scenarios study the network, not perception: they read the oracle's boxes (quick, any N).
+# Set [perception] source = "detector" in one for rendered images and the ONNX detector.
+BASE = (HERE.parent / "paper" / "exp01.toml").read_text().replace(
+    'source = "detector"            # "detector"',
+    'source = "oracle"              # "detector"',
+    1,
+)
 
 
 def section(text, name):
