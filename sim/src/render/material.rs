@@ -139,6 +139,21 @@ impl Style {
     }
 }
 
+/// `x.floor()` without the libm call (the baseline x86-64 target has no SSE4.1 `roundsd`, and
+/// the floor texture takes six floors a pixel); exact for |x| < 2^63.
+#[inline]
+pub(crate) fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
+}
+
+/// `x.round()` for x ≥ 0 (half away from zero), without the libm call; exact below 2^63.
+#[inline]
+pub(crate) fn round_non_negative(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if x - t >= 0.5 { t + 1.0 } else { t }
+}
+
 /// Integer hash to [0, 1): a few multiply-xorshift rounds (no table, no state).
 fn hash(x: i64, y: i64, seed: u32) -> f64 {
     let mut h = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
@@ -152,7 +167,7 @@ fn hash(x: i64, y: i64, seed: u32) -> f64 {
 
 /// Smooth value noise in [0, 1) at (u, v), one lattice cell per unit.
 pub(crate) fn value_noise(u: f64, v: f64, seed: u32) -> f64 {
-    let (x0, y0) = (u.floor(), v.floor());
+    let (x0, y0) = (floor(u), floor(v));
     let (fx, fy) = (u - x0, v - y0);
     let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
     let (xi, yi) = (x0 as i64, y0 as i64);
@@ -171,11 +186,12 @@ pub(crate) fn grain(u: f64, v: f64, seed: u32) -> f64 {
 }
 
 /// The floor's albedo at W point (x, y): alternating tiles with dark grout and noise.
-pub(crate) fn floor(style: &Style, x: f64, y: f64) -> Rgb {
+pub(crate) fn floor_albedo(style: &Style, x: f64, y: f64) -> Rgb {
     let (u, v) = (x / style.tile_m, y / style.tile_m);
-    let parity = ((u.floor() as i64 + v.floor() as i64) & 1) as usize;
+    let (iu, iv) = (floor(u), floor(v));
+    let parity = ((iu as i64 + iv as i64) & 1) as usize;
     let base = Vector3::from(style.floor[parity]);
-    let (fu, fv) = (u - u.floor(), v - v.floor());
+    let (fu, fv) = (u - iu, v - iv);
     let grout = fu.min(1.0 - fu).min(fv.min(1.0 - fv)) < 0.02;
     let g = 1.0 + style.grain * 2.0 * grain(x * 6.0, y * 6.0, style.texture_seed);
     if grout { base * 0.55 } else { base * g }
@@ -248,6 +264,22 @@ pub(crate) fn drone(local: &Vector3<f64>, half: &Vector3<f64>) -> Rgb {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn fast_floor_and_round_match_std() {
+        let mut x = -1000.0_f64;
+        let mut values = vec![0.0, -0.0, 0.5, 1.5, 2.5, -0.5, -1.0, 1.0, 0.49999999999999994, 4094.5];
+        while x < 1000.0 {
+            values.push(x);
+            x += 0.123_456_7;
+        }
+        for v in values {
+            assert_eq!(floor(v), v.floor(), "floor({v})");
+            if v >= 0.0 {
+                assert_eq!(round_non_negative(v), v.round(), "round({v})");
+            }
+        }
+    }
 
     #[test]
     fn value_noise_is_bounded_continuous_and_seeded() {

@@ -334,7 +334,7 @@ impl Renderer {
             };
             for ch in 0..3 {
                 let l = (px[ch] * style.exposure).clamp(0.0, 1.0);
-                let s = f64::from(self.srgb[(l * 4095.0).round() as usize]);
+                let s = f64::from(self.srgb[material::round_non_negative(l * 4095.0) as usize]);
                 let n = if amp > 0.0 {
                     let a = ((bits >> (20 * ch)) & 0x3ff) as f64 / 1024.0;
                     let b = ((bits >> (20 * ch + 10)) & 0x3ff) as f64 / 1024.0;
@@ -342,7 +342,7 @@ impl Renderer {
                 } else {
                     0.0
                 };
-                out.push((s + n).round().clamp(0.0, 255.0) as u8);
+                out.push(material::round_non_negative((s + n).clamp(0.0, 255.0)) as u8);
             }
         }
     }

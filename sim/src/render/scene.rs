@@ -193,7 +193,7 @@ impl<'a> Scene<'a> {
         let albedo = match id {
             ObjectId::Room => {
                 if hit.face == 4 {
-                    material::floor(s, hit.local.x, hit.local.y)
+                    material::floor_albedo(s, hit.local.x, hit.local.y)
                 } else if hit.face == 5 {
                     Vector3::new(0.8, 0.8, 0.8) * 0.9
                 } else {
