@@ -30,6 +30,34 @@ pub struct ReproduceArgs {
     /// Where expNN.toml and paper-tables.csv are.
     #[arg(long, default_value = "configs/paper")]
     configs: PathBuf,
+    /// The perception of every run, overriding the configs' `[perception] source`: `detector`
+    /// (rendered frames through the ONNX detector, as shipped) or `oracle` (projected boxes, about
+    /// fifty times faster).
+    #[arg(long, value_parser = ["detector", "oracle"])]
+    perception: Option<String>,
+}
+
+/// The config a run uses: the file itself, or a copy with `[perception] source` overridden
+/// (written beside the experiment's runs, so each run's config.toml is what it ran).
+fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
+    let path = args.configs.join(format!("exp{exp:02}.toml"));
+    let Some(source) = &args.perception else { return Ok(path) };
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
+    let section = table.entry("perception").or_insert_with(|| toml::Table::new().into());
+    let Some(section) = section.as_table_mut() else {
+        anyhow::bail!("{}: [perception] is not a table", path.display());
+    };
+    section.insert("source".into(), source.clone().into());
+    let dir = args.out.join("runs").join(format!("exp{exp:02}"));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let derived = dir.join(format!("exp{exp:02}-{source}.toml"));
+    let header = format!("# {} with [perception] source = \"{source}\" (advswarm reproduce --perception)\n", path.display());
+    std::fs::write(&derived, header + &toml::to_string(&table)?)
+        .with_context(|| format!("cannot write {}", derived.display()))?;
+    Ok(derived)
 }
 
 /// One row of the paper's tables (configs/paper/paper-tables.csv).
@@ -51,28 +79,30 @@ struct PaperRow {
 
 /// What one run gave, for robot 2 (the target) and the pair r2–r1.
 #[derive(Debug, Clone, Default)]
-struct RunMetrics {
-    rms_p21: Option<f64>,
-    rms_p21_truth: Option<f64>,
-    sup_p: Option<f64>,
-    sum_p: Option<f64>,
-    missed: u64,
+pub(crate) struct RunMetrics {
+    pub(crate) rms_p21: Option<f64>,
+    pub(crate) rms_p21_truth: Option<f64>,
+    pub(crate) sup_p: Option<f64>,
+    pub(crate) sum_p: Option<f64>,
+    pub(crate) missed: u64,
     /// Ticks with β_k = 1 in the attack log.
-    induced: u64,
-    ticks: u64,
-    spurious_sent: u64,
-    spurious_accepted: u64,
+    pub(crate) induced: u64,
+    pub(crate) ticks: u64,
+    pub(crate) spurious_sent: u64,
+    pub(crate) spurious_accepted: u64,
+    /// `detector` or `oracle`, as the simulator reported it (sim.stats.json).
+    pub(crate) perception: String,
 }
 
 /// Mean and sample standard deviation.
 #[derive(Debug, Clone, Copy, Serialize)]
-struct Stat {
-    mean: f64,
-    std: f64,
-    n: usize,
+pub(crate) struct Stat {
+    pub(crate) mean: f64,
+    pub(crate) std: f64,
+    pub(crate) n: usize,
 }
 
-fn stat(values: impl IntoIterator<Item = f64>) -> Option<Stat> {
+pub(crate) fn stat(values: impl IntoIterator<Item = f64>) -> Option<Stat> {
     let v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
     if v.is_empty() {
         return None;
@@ -87,7 +117,7 @@ fn stat(values: impl IntoIterator<Item = f64>) -> Option<Stat> {
     Some(Stat { mean, std: var.sqrt(), n })
 }
 
-fn fmt_stat(s: Option<Stat>, digits: usize) -> String {
+pub(crate) fn fmt_stat(s: Option<Stat>, digits: usize) -> String {
     match s {
         Some(s) => format!("{:.*} ± {:.*}", digits, s.mean, digits, s.std),
         None => "–".into(),
@@ -112,7 +142,7 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     let mut failures = 0;
     let mut done = 0;
     for row in &chosen {
-        let config = args.configs.join(format!("exp{:02}.toml", row.exp));
+        let config = config_for(args, row.exp)?;
         for seed in 1..=args.seeds {
             let out = args
                 .out
@@ -158,7 +188,7 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// Reads one run's summary, log and attack log.
-fn metrics(out: &Path) -> anyhow::Result<RunMetrics> {
+pub(crate) fn metrics(out: &Path) -> anyhow::Result<RunMetrics> {
     let text = std::fs::read_to_string(out.join("summary.json"))
         .with_context(|| format!("{}/summary.json", out.display()))?;
     let s: serde_json::Value = serde_json::from_str(&text)?;
@@ -171,6 +201,7 @@ fn metrics(out: &Path) -> anyhow::Result<RunMetrics> {
         sum_p: r2["p_norm"]["sum"].as_f64(),
         missed: r2["missed"].as_u64().unwrap_or(0),
         ticks: r2["ticks_logged"].as_u64().unwrap_or(0),
+        perception: perception_of(out),
         ..RunMetrics::default()
     };
     let attack = out.join("attack-r2.csv");
@@ -194,6 +225,21 @@ fn metrics(out: &Path) -> anyhow::Result<RunMetrics> {
             .count() as u64;
     }
     Ok(m)
+}
+
+/// The perception a run used, from its sim.stats.json ("?" when unreadable).
+fn perception_of(out: &Path) -> String {
+    std::fs::read_to_string(out.join("sim.stats.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["perception"].as_str().map(str::to_owned))
+        .unwrap_or_else(|| "?".into())
+}
+
+/// The distinct perceptions of a set of runs, e.g. "detector" or "detector, oracle".
+fn perceptions<'a>(runs: impl IntoIterator<Item = &'a RunMetrics>) -> String {
+    let set: std::collections::BTreeSet<&str> = runs.into_iter().map(|m| m.perception.as_str()).collect();
+    if set.is_empty() { "–".into() } else { set.into_iter().collect::<Vec<_>>().join(", ") }
 }
 
 fn write_tables(
@@ -229,13 +275,21 @@ fn write_tables(
         "induced_by_attacker_mean",
         "spurious_sent_mean",
         "spurious_accepted_mean",
+        "perception",
     ])?;
     let mut md = String::new();
     writeln!(md, "# The paper's Tables I–III, reproduced\n")?;
+    let all = perceptions(results.values().flatten());
+    let camera = match all.as_str() {
+        "detector" => "rendered camera frames through the ONNX detector".to_owned(),
+        "oracle" => "the oracle camera (projected boxes, no images)".to_owned(),
+        other => format!("perception per row: {other}"),
+    };
+    writeln!(md, "**Perception: {all}** — {camera}.\n")?;
     writeln!(
         md,
-        "Each row: mean ± std over {seeds} seeds of our run (lockstep, simulator with the oracle \
-         camera; robot 2 attacked) beside the paper's value (real Tellos, one run). RMS of \
+        "Each row: mean ± std over {seeds} seeds of our run (lockstep, simulator; robot 2 \
+         attacked) beside the paper's value (real Tellos, one run). RMS of \
          (p̂₂ − p̂₁) − p*₂₁ in x-y for t ≥ 10 s; sup and Σ of ‖P_k‖₂ over k ≥ 1 for robot 2. \
          Truth RMS: the same on ground truth. β rate: fraction of ticks the attacker \
          misclassified; missed: ticks without an associated position, as the estimator counted \
@@ -322,6 +376,7 @@ fn write_tables(
                 num(induced, false),
                 num(sent, false),
                 num(accepted, false),
+                perceptions(runs),
             ])?;
         }
         writeln!(md)?;
