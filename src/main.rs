@@ -7,6 +7,7 @@
 //! the Tello SDK over UDP as one or several simulated drones (src/tello/).
 
 mod bus;
+mod compare;
 mod config;
 mod experiment;
 mod netlab;
@@ -43,6 +44,9 @@ enum Command {
     /// Regenerate the paper's Tables I-III: every configs/paper/expNN.toml for several seeds,
     /// then tables.md, tables.csv and a Fig. 5a/5b-style figure.
     Reproduce(reproduce::ReproduceArgs),
+    /// Image-level attacks on the learned detector beside detection-level attacks of the same
+    /// strength (configs/attacks/): out/attacks/attacks.md and attacks.csv.
+    CompareAttacks(compare::CompareArgs),
     /// Join the logs of a run started by hand (across hosts) and write its report.
     Report(run::ReportArgs),
     /// A Zenoh router for deployments across hosts (docs/deploy.md).
@@ -101,6 +105,7 @@ fn main() -> ExitCode {
         Command::Replay(args) => replay::run(&args),
         Command::Run(args) => run::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
+        Command::CompareAttacks(args) => compare::run(&args),
         Command::Router(args) => router::run(&args),
         Command::Report(args) => run::report(&args),
         Command::Sim(args) => run_node("sim", node::sim::run(&args)),

@@ -19,6 +19,10 @@ pub struct StageStats {
     pub rejected: BTreeMap<String, u64>,
     /// Boxes returned, all classes.
     pub boxes: u64,
+    /// Boxes returned per class id (ours, after the class map).
+    pub boxes_by_class: BTreeMap<u16, u64>,
+    /// Frames with at least one box of each class id.
+    pub frames_with_class: BTreeMap<u16, u64>,
     /// Per-frame time of the whole detect call (letterbox, inference, decode, NMS), µs.
     #[serde(skip)]
     pub detect_us: Vec<u32>,
@@ -96,6 +100,13 @@ impl DetectorStage {
             }
         };
         self.stats.boxes += boxes.len() as u64;
+        let mut seen = std::collections::BTreeSet::new();
+        for b in &boxes {
+            *self.stats.boxes_by_class.entry(b.class).or_default() += 1;
+            if seen.insert(b.class) {
+                *self.stats.frames_with_class.entry(b.class).or_default() += 1;
+            }
+        }
         Detections {
             header: frame.header.clone(),
             image_width: frame.width,

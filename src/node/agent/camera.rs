@@ -66,6 +66,8 @@ impl Perception {
             "frames": s.frames,
             "rejected": s.rejected,
             "boxes": s.boxes,
+            "boxes_by_class": s.boxes_by_class,
+            "frames_with_class": s.frames_with_class,
             "median_detect_us": s.median_detect_us(),
         })
     }

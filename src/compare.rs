@@ -1,0 +1,255 @@
+//! `advswarm compare-attacks`: the image-level attacks (pixels of robot 2's camera frames) beside
+//! the detection-level attacks of the same strength (boxes of its detections), all on the learned
+//! detector. Runs each config of `configs/attacks/attacks.csv` for a few seeds (a full `advswarm
+//! run` each) and writes `attacks.md` and `attacks.csv`: what the attack did to the detector's
+//! output, to what reached the estimator, and to the estimate.
+
+use crate::reproduce::{RunMetrics, Stat, fmt_stat, metrics, stat};
+use crate::run::execute;
+use crate::runlog::{LogRow, read_rows};
+use anyhow::Context;
+use serde::Deserialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Arguments of `advswarm compare-attacks`.
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// Seeds per attack (1, 2, …, S).
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
+    /// Only these configs (names without .toml, e.g. `none,hide-occlusion`); default: all.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Where attacks.csv and the configs it names are.
+    #[arg(long, default_value = "configs/attacks")]
+    configs: PathBuf,
+    /// Output directory: attacks.md, attacks.csv and runs/<name>/seed-S/.
+    #[arg(long, default_value = "out/attacks")]
+    out: PathBuf,
+}
+
+/// One row of configs/attacks/attacks.csv.
+#[derive(Debug, Clone, Deserialize)]
+struct Entry {
+    config: String,
+    pair: String,
+    level: String,
+    strength: String,
+    attack: String,
+}
+
+impl Entry {
+    fn name(&self) -> &str {
+        self.config.trim_end_matches(".toml")
+    }
+}
+
+/// One run's figures for robot 2.
+#[derive(Debug, Clone, Default)]
+struct AttackMetrics {
+    run: RunMetrics,
+    /// Fraction of frames in which the detector returned a landmark box (after image attacks,
+    /// before detection-level ones).
+    landmark_frames: Option<f64>,
+    /// Landmark boxes per frame at the detector.
+    landmark_boxes: Option<f64>,
+    /// Boxes per tick that reached the estimator (after the attacker), all classes.
+    boxes_in: f64,
+    /// Fraction of ticks with a position associated (β̄_k = 1).
+    fixes: f64,
+    /// Fraction of frames whose pixels the attacker changed (image attacks).
+    frames_attacked: Option<f64>,
+    /// Largest L∞ change of an attacked frame, 0–255 units.
+    linf: Option<u8>,
+}
+
+/// Runs `advswarm compare-attacks`.
+pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
+    let index = args.configs.join("attacks.csv");
+    let entries: Vec<Entry> = read_rows(&index)?;
+    let chosen: Vec<Entry> = entries
+        .into_iter()
+        .filter(|e| args.only.is_empty() || args.only.iter().any(|o| o == e.name()))
+        .collect();
+    anyhow::ensure!(!chosen.is_empty(), "no config of {} matches --only {:?}", index.display(), args.only);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    let started = Instant::now();
+    let total = chosen.len() as u64 * args.seeds;
+    let (mut done, mut failures) = (0, 0);
+    let mut results: Vec<Vec<AttackMetrics>> = Vec::new();
+    for e in &chosen {
+        let config = args.configs.join(&e.config);
+        let mut runs = Vec::new();
+        for seed in 1..=args.seeds {
+            let out = args.out.join("runs").join(e.name()).join(format!("seed-{seed}"));
+            let run = runtime.block_on(execute(&config, Some(seed), Some(out.clone()), false));
+            done += 1;
+            match run {
+                Ok(r) if r.completed => {
+                    runs.push(attack_metrics(&out)?);
+                    eprintln!(
+                        "[{done:>3}/{total}] {} seed {seed}: {:.1} s  (elapsed {:.0} s)",
+                        e.name(),
+                        r.wall_s,
+                        started.elapsed().as_secs_f64()
+                    );
+                }
+                Ok(_) => {
+                    failures += 1;
+                    eprintln!("[{done:>3}/{total}] {} seed {seed}: FAILED, see {}", e.name(), out.display());
+                }
+                Err(err) => {
+                    failures += 1;
+                    eprintln!("[{done:>3}/{total}] {} seed {seed}: {err:#}", e.name());
+                }
+            }
+        }
+        results.push(runs);
+    }
+    write_report(&args.out, &chosen, &results, args.seeds)?;
+    eprintln!(
+        "wrote {}/attacks.md and attacks.csv ({total} runs in {:.0} s, {failures} failed)",
+        args.out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(if failures == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+/// Reads one run's summary, robot 2's log, its detector stats and the image-attack log.
+fn attack_metrics(out: &Path) -> anyhow::Result<AttackMetrics> {
+    let run = metrics(out)?;
+    let log: Vec<LogRow> = read_rows(&out.join("agent-r2.csv"))?;
+    let n = log.len().max(1) as f64;
+    let mut m = AttackMetrics {
+        boxes_in: log.iter().map(|r| f64::from(r.candidates)).sum::<f64>() / n,
+        fixes: log.iter().filter(|r| r.accepted).count() as f64 / n,
+        run,
+        ..AttackMetrics::default()
+    };
+    let stats_path = out.join("agent-r2.stats.json");
+    let text = std::fs::read_to_string(&stats_path)
+        .with_context(|| format!("cannot read {}", stats_path.display()))?;
+    let stats: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", stats_path.display()))?;
+    let p = &stats["perception"];
+    if let Some(frames) = p["frames"].as_f64().filter(|f| *f > 0.0) {
+        let class = |k: &str| p[k]["81"].as_f64().unwrap_or(0.0) / frames;
+        m.landmark_frames = Some(class("frames_with_class"));
+        m.landmark_boxes = Some(class("boxes_by_class"));
+    }
+    let image_log = out.join("image-attack-r2.csv");
+    if image_log.exists() {
+        let rows: Vec<crate::node::attacker::ImageAttackRow> = read_rows(&image_log)?;
+        let attacked = rows.iter().filter(|r| r.status == "attacked").count();
+        m.frames_attacked = Some(attacked as f64 / rows.len().max(1) as f64);
+        m.linf = rows.iter().map(|r| r.linf).max();
+    }
+    Ok(m)
+}
+
+fn pct(s: Option<Stat>) -> String {
+    s.map_or("–".into(), |s| format!("{:.0} %", 100.0 * s.mean))
+}
+
+fn write_report(
+    out: &Path,
+    chosen: &[Entry],
+    results: &[Vec<AttackMetrics>],
+    seeds: u64,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut csv = csv::Writer::from_path(out.join("attacks.csv"))?;
+    csv.write_record([
+        "config", "pair", "level", "strength", "runs", "landmark_frames", "landmark_boxes_per_frame",
+        "frames_attacked", "max_linf", "boxes_in_per_tick", "fixes", "missed", "induced",
+        "rms_p21_mean", "rms_p21_std", "rms_p21_truth_mean", "sup_P_mean", "sum_P_mean",
+    ])?;
+    let mut md = String::new();
+    writeln!(md, "# Image-level against detection-level attacks, on the learned detector\n")?;
+    writeln!(
+        md,
+        "Exp. 1 (two robots, rendered frames through models/landmark-detector.onnx), robot 2 \
+         attacked; mean over {seeds} seed(s). Pairs share a strength: the same Bin(n, p) schedule \
+         or spurious-box parameters, or the same L∞ budget. *Detector*: frames in which the \
+         detector found the landmark and its landmark boxes per frame (image attacks act before \
+         it, detection-level ones after). *Estimator*: boxes per tick that reached it, ticks with a \
+         position fix, missed measurements against those the attacker induced, the RMS of \
+         (p̂₂ − p̂₁) − p*₂₁ (t ≥ 10 s) and its value on ground truth, sup and Σ of ‖P_k‖₂.\n"
+    )?;
+    writeln!(
+        md,
+        "| pair | level | attack | strength | detector: landmark frames | boxes / frame | pixels: frames changed, max L∞ | estimator: boxes / tick | fixes | missed / induced | RMS p21 (m) | truth RMS (m) | sup ‖P‖₂ | Σ ‖P‖₂ |"
+    )?;
+    writeln!(md, "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
+    for (e, runs) in chosen.iter().zip(results) {
+        let f = |g: &dyn Fn(&AttackMetrics) -> Option<f64>| stat(runs.iter().filter_map(g));
+        let landmark = f(&|m| m.landmark_frames);
+        let boxes = f(&|m| m.landmark_boxes);
+        let attacked = f(&|m| m.frames_attacked);
+        let linf = runs.iter().filter_map(|m| m.linf).max();
+        let boxes_in = f(&|m| Some(m.boxes_in));
+        let fixes = f(&|m| Some(m.fixes));
+        let missed = f(&|m| Some(m.run.missed as f64));
+        let induced = f(&|m| Some(m.run.induced as f64));
+        let rms = f(&|m| m.run.rms_p21);
+        let truth = f(&|m| m.run.rms_p21_truth);
+        let sup = f(&|m| m.run.sup_p);
+        let sum = f(&|m| m.run.sum_p);
+        let mean = |s: Option<Stat>, d: usize| s.map_or("–".into(), |s| format!("{:.*}", d, s.mean));
+        let pixels = match (attacked, linf) {
+            (Some(a), Some(l)) => format!("{:.0} %, {l}", 100.0 * a.mean),
+            _ => "–".into(),
+        };
+        writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {pixels} | {} | {} | {} / {} | {} | {} | {} | {} |",
+            e.pair,
+            e.level,
+            e.attack,
+            e.strength,
+            pct(landmark),
+            mean(boxes, 2),
+            mean(boxes_in, 2),
+            pct(fixes),
+            mean(missed, 0),
+            mean(induced, 0),
+            fmt_stat(rms, 3),
+            fmt_stat(truth, 3),
+            mean(sup, 2),
+            mean(sum, 1),
+        )?;
+        let num = |s: Option<Stat>| s.map_or(String::new(), |s| s.mean.to_string());
+        csv.write_record([
+            e.name().to_owned(),
+            e.pair.clone(),
+            e.level.clone(),
+            e.strength.clone(),
+            runs.len().to_string(),
+            num(landmark),
+            num(boxes),
+            num(attacked),
+            linf.map_or(String::new(), |l| l.to_string()),
+            num(boxes_in),
+            num(fixes),
+            num(missed),
+            num(induced),
+            num(rms),
+            rms.map_or(String::new(), |s| s.std.to_string()),
+            num(truth),
+            num(sup),
+            num(sum),
+        ])?;
+    }
+    csv.flush()?;
+    std::fs::write(out.join("attacks.md"), md)
+        .with_context(|| format!("cannot write {}/attacks.md", out.display()))?;
+    Ok(())
+}
