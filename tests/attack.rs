@@ -10,8 +10,12 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
+/// configs/paper/expNN.toml on the oracle camera: these tests are about the detection-level
+/// attacks, which act on boxes whichever camera made them.
 fn paper(exp: u32) -> String {
-    std::fs::read_to_string(common::root().join(format!("configs/paper/exp{exp:02}.toml"))).unwrap()
+    std::fs::read_to_string(common::root().join(format!("configs/paper/exp{exp:02}.toml")))
+        .unwrap()
+        .replace(common::DETECTOR, common::ORACLE)
 }
 
 /// Ticks of the attack log with β_k = 1.
@@ -65,7 +69,8 @@ fn reproduce_shows_table_one_trends() {
     let dir = tempfile::TempDir::new().unwrap();
     let out = dir.path().join("repro");
     let status = Command::new(env!("CARGO_BIN_EXE_advswarm"))
-        .args(["reproduce", "--seeds", "1", "--only", "2,3,4,7,8,9", "--out"])
+        .args(["reproduce", "--seeds", "1", "--only", "2,3,4,7,8,9", "--perception", "oracle"])
+        .arg("--out")
         .arg(&out)
         .arg("--configs")
         .arg(common::root().join("configs/paper"))
@@ -98,6 +103,11 @@ fn reproduce_shows_table_one_trends() {
     }
     let md = std::fs::read_to_string(out.join("tables.md")).unwrap();
     assert!(md.contains("## Table I") && md.contains("| 8 | Bin(200, 0.4)"));
+    // The tables say which perception made them, and each run's config is what it ran.
+    assert!(md.contains("**Perception: oracle**"), "{md}");
+    assert!(rows.iter().all(|r| r[col("perception")] == "oracle"));
+    let used = std::fs::read_to_string(out.join("runs/exp08/seed-1/config.toml")).unwrap();
+    assert!(used.contains("source = \"oracle\""), "{used}");
     assert!(out.join("plots/fig5ab.png").exists() && out.join("plots/fig5ab.svg").exists());
 }
 

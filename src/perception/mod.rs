@@ -94,3 +94,6 @@ impl PerceptionSection {
         self.source == PerceptionSource::Detector
     }
 }
+
+#[cfg(test)]
+mod tests;

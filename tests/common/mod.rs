@@ -19,8 +19,23 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// configs/paper/exp01.toml with textual replacements (each must match exactly once).
+/// The `[perception]` line of the paper configs: the rendered camera and the ONNX detector.
+pub const DETECTOR: &str = "source = \"detector\"";
+/// The same line with the oracle camera, for the tests about other things (coordination,
+/// networks, attacks at the detection level): they run at the oracle's speed.
+pub const ORACLE: &str = "source = \"oracle\"";
+
+/// configs/paper/exp01.toml with textual replacements (each must match exactly once), on the
+/// oracle camera.
 pub fn exp01_with(replacements: &[(&str, &str)]) -> String {
+    let mut all = vec![(DETECTOR, ORACLE)];
+    all.extend_from_slice(replacements);
+    exp01_detector_with(&all)
+}
+
+/// configs/paper/exp01.toml as shipped (rendered frames, the ONNX detector) with textual
+/// replacements (each must match exactly once).
+pub fn exp01_detector_with(replacements: &[(&str, &str)]) -> String {
     let mut text = std::fs::read_to_string(root().join("configs/paper/exp01.toml")).unwrap();
     for (from, to) in replacements {
         assert_eq!(text.matches(from).count(), 1, "{from:?} must occur once in exp01.toml");
