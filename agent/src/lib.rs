@@ -1,5 +1,5 @@
 //! advswarm agent core: the paper's perception geometry, estimation and coordination (Sections II–III),
-//! as a library with no I/O. The node runtime that wires it to Zenoh lives elsewhere.
+//! as a library with no network I/O. The node runtime that wires it to Zenoh lives elsewhere.
 //!
 //! Layers, one role each (Stone Soup style):
 //! - [`camera`]: pinhole model and frames; [`localization`]: box → relative position and R_pos
@@ -9,7 +9,8 @@
 //!   (eq. mahalanobis_dist); [`observability`]: eq. obs_quality online;
 //! - [`estimator`]: the per-frame pipeline over all of the above;
 //! - [`coordination`]: consensus law (eq. ctrl_pr), reference velocity, tilt and Tello rc mapping, altitude loop;
-//! - [`perception`]: the detector's model-free half (letterbox, YOLO decoders, NMS, class map);
+//! - [`perception`]: the learned detector (paper Fig. 2): letterbox, YOLO decoders, NMS and class
+//!   map, and the ONNX model run by ONNX Runtime through `ort` (loaded at run time);
 //! - [`metrics`]: run metrics of the paper's Tables I–III; [`linalg`]: shared small matrix helpers.
 
 pub mod camera;
