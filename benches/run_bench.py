@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Whole-run benchmarks of `advswarm run`: wall time, lockstep scaling, realtime latency, memory.
 
-    cargo build --release && python3 benches/run_bench.py [--quick] [--only wall,scale,realtime,rss]
+    cargo build --release && python3 benches/run_bench.py [--quick] [--only wall,scale,realtime,rss,detector]
 
 Standard library only. Every figure is the median over runs (min and max are printed too), and
 each measurement records how many CPU cores the rest of the (shared) machine kept busy meanwhile.
@@ -11,9 +11,13 @@ reads the run's summary.json (and log.csv for the agent compute time). Prints on
 measurement on stdout, then a Markdown table. Progress goes to stderr.
 
 Groups (--only, comma-separated; default all):
-  wall      configs/paper/exp01.toml (2 robots, lockstep, 1000 ticks): wall time of the whole
-            command (process start to exit, report included), median and min of 5 runs (2 with
-            --quick); run.stats.sim.loop_s; median of log.csv iter_us (agent compute per tick).
+  wall      configs/paper/exp01.toml (2 robots, lockstep, 1000 ticks) on the oracle camera
+            ([perception] source = "oracle"): wall time of the whole command (process start to
+            exit, report included), median and min of 5 runs (2 with --quick);
+            run.stats.sim.loop_s; median of log.csv iter_us (agent compute per tick).
+  detector  configs/paper/exp01.toml as shipped: rendered frames through the ONNX detector,
+            3 runs (1 with --quick): wall time, the sim's render time per tick, the agents'
+            median detect time (letterbox + inference + decode + NMS), ground-truth RMS.
   scale     lockstep ring graphs, N = 2, 5, 10, 20, 50, 300 ticks, 3 runs each (fewer ticks and
             1 run with --quick): run.stats.sim.ticks_per_s and the real-time factor
             ticks/s * dt_s (dt_s = 0.035).
@@ -381,9 +385,51 @@ def repeat(runner, config, label, reps, timeout_s):
     return ok, failed, err
 
 
+def oracle_exp01(tmp):
+    """configs/paper/exp01.toml with the oracle camera instead of the rendered frames."""
+    with open(EXP01) as f:
+        text = f.read()
+    assert text.count('source = "detector"') == 1, "exp01.toml: one [perception] source line"
+    path = os.path.join(tmp, "exp01-oracle.toml")
+    with open(path, "w") as f:
+        f.write(text.replace('source = "detector"', 'source = "oracle"'))
+    return path
+
+
+def bench_detector(runner, res, runs):
+    bench = "exp01 on the learned detector: N=2, lockstep, 1000 ticks"
+    ok, failed, err = repeat(runner, EXP01, "exp01-detector", runs, timeout_s=600)
+    if not ok:
+        res.failed(bench, "wall time", err)
+        return
+    fl = [r["foreign_cores"] for r in ok]
+    sims = [sim_stats(r["summary"]) for r in ok]
+    res.add(bench, "wall time, whole command", [r["wall_s"] for r in ok], "s", foreign=fl,
+            failed=failed)
+    res.add(bench, "sim ticks/s", [s["ticks_per_s"] for s in sims], "ticks/s", foreign=fl)
+    frames = []
+    detect = []
+    truth = []
+    for r in ok:
+        with open(os.path.join(r["out"], "sim.stats.json")) as f:
+            st = json.load(f)
+        frames.append(st["render_s"] * 1000.0 / 1000)  # ms per tick
+        per_agent = []
+        for name in ("r1", "r2"):
+            with open(os.path.join(r["out"], f"agent-{name}.stats.json")) as f:
+                per_agent.append(json.load(f)["perception"]["median_detect_us"])
+        detect.append(statistics.median(per_agent))
+        truth.append(r["summary"]["formation"]["pairs"]["r2-r1"]["truth"]["rms_m"])
+    res.add(bench, "sim render time per tick (2 frames on 2 threads)", frames, "ms", foreign=fl)
+    res.add(bench, "detect per frame, median of the agents (1 ORT thread)", detect, "µs", foreign=fl)
+    res.add(bench, "ground-truth RMS p21 (t >= 10 s)", truth, "m", foreign=fl)
+    for r in ok:
+        runner.discard(r["out"])
+
+
 def bench_wall(runner, res, runs):
-    bench = "exp01: N=2, lockstep, 1000 ticks"
-    ok, failed, err = repeat(runner, EXP01, "exp01", runs, timeout_s=120)
+    bench = "exp01 (oracle camera): N=2, lockstep, 1000 ticks"
+    ok, failed, err = repeat(runner, oracle_exp01(runner.tmp), "exp01", runs, timeout_s=120)
     if not ok:
         res.failed(bench, "wall time", err)
         return
@@ -482,8 +528,8 @@ def bench_realtime(runner, res, tmp, n, ticks, reps, rss):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions and ticks")
-    ap.add_argument("--only", default="wall,scale,realtime,rss",
-                    help="comma-separated groups: wall, scale, realtime, rss (default: all)")
+    ap.add_argument("--only", default="wall,scale,realtime,rss,detector",
+                    help="comma-separated groups: wall, scale, realtime, rss, detector (default: all)")
     ap.add_argument("--write-configs", metavar="DIR",
                     help="write the full-mode generated configs to DIR and exit")
     args = ap.parse_args()
@@ -491,7 +537,7 @@ def main():
         write_configs(args.write_configs)
         return
     groups = {g.strip() for g in args.only.split(",") if g.strip()}
-    unknown = groups - {"wall", "scale", "realtime", "rss"}
+    unknown = groups - {"wall", "scale", "realtime", "rss", "detector"}
     if unknown:
         ap.error(f"unknown group(s): {', '.join(sorted(unknown))}")
     if not os.access(BINARY, os.X_OK):
@@ -524,6 +570,8 @@ def main():
         if "realtime" in groups:
             bench_realtime(runner, res, tmp, p["rt_n"], p["rt_ticks"], p["reps"],
                            "rss" in groups)
+        if "detector" in groups:
+            bench_detector(runner, res, 1 if args.quick else 3)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     total = time.perf_counter() - t_start
