@@ -7,7 +7,8 @@ them and writes the comparison (docs/attacks.md explains the pairs).
 Pairs (same schedule or budget on both sides):
   hide      misclassification Bin(1000, 0.4) (paper Exp. 3)  vs  occlusion of the whole box, same Bin
   spurious  10 spurious boxes, q = 30 %, Bin(400, 0.3) (Exp. 13)  vs  10 pasted copies, same b, q, Bin
-  linf8     random sign noise, L-inf 8                        vs  the offline universal PGD, L-inf 8
+  linf16    random sign noise, L-inf 16                       vs  the offline universal PGD, L-inf 16
+            (at L-inf 8 the universal PGD barely moves the held-out detection rate: models/landmark-detector.md)
   none      no attack (the baseline of every row)
 
     python3 configs/attacks/make_attacks.py      (standard library only; the outputs are committed)
@@ -41,13 +42,13 @@ ATTACKS = {
         "spurious", "image", "b = 10, q = 30 %, Bin(400, 0.3)", "copies of the landmark pasted into the frame",
         ["[attack.image.paste]       # b resized copies of the target's pixels, boxes drawn as [attack.spurious]",
          "b = 10", "q = 0.3", "schedule = { n = 400, p = 0.3 }"]),
-    "linf8-noise": (
-        "linf8", "image", "L-inf 8", "random +-8 sign noise on every pixel",
-        ["[attack.image.noise]       # bounded pixel noise", "eps = 8.0", 'kind = "sign"']),
-    "linf8-pgd": (
-        "linf8", "image", "L-inf 8", "the universal PGD perturbation against the shipped model",
-        ["[attack.image.perturbation] # training/pgd.py's delta, replayed on every frame",
-         'file = "models/pgd-landmark.png"', "eps = 8.0"]),
+    "linf16-noise": (
+        "linf16", "image", "L-inf 16", "random +-16 sign noise on every pixel",
+        ["[attack.image.noise]       # bounded pixel noise", "eps = 16.0", 'kind = "sign"']),
+    "linf16-pgd": (
+        "linf16", "image", "L-inf 16", "the universal PGD perturbation against the shipped model",
+        ["[attack.image.perturbation] # training/pgd.py's delta (eps 16), replayed on every frame",
+         'file = "models/pgd-landmark.png"', "eps = 16.0"]),
 }
 
 
