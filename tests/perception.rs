@@ -53,7 +53,7 @@ fn image_attacks_reach_the_detector_through_the_pixels() {
     // The target's box painted over on every frame: robot 2's detector stops seeing it, robot
     // 1's (not attacked) does not.
     let occluded = exp01_detector_with(&short)
-        + "\n[attack]\ntargets = [\"r2\"]\n[attack.image.occlusion]\nfraction = 1.0\n";
+        + "\n[attack]\ntargets = [\"r2\"]\n[attack.image.occlusion]\nfraction = 1.0\nmargin = 0.25\n";
     let run = Run::new(&occluded).finish();
     assert!(run.status.success(), "{}", run.stderr);
     let (r1, r2) = (landmark_frames(&run.out, "r1"), landmark_frames(&run.out, "r2"));

@@ -294,6 +294,12 @@ pub struct OcclusionConfig {
     /// Fraction of the box's area to cover, in (0, 1] (required); the patch's pixel count is
     /// the nearest a whole-pixel rectangle gets to it (the log has the fraction achieved).
     pub fraction: f64,
+    /// Growth of the target box before the patch is placed, as a fraction of its width and
+    /// height on each side, in [0, 2] (default 0). The oracle box is the landmark's nominal
+    /// frontal box; a body seen from above and from its near face shows a little more (its top,
+    /// its nearer front), which a detector still finds: 0.25 covers that.
+    #[serde(default)]
+    pub margin: f64,
     /// `"grey"` (default) or `"noise"`, see [`OcclusionFill`].
     #[serde(default)]
     pub fill: OcclusionFill,
@@ -439,6 +445,12 @@ impl ImageConfig {
                 return Err(bad(
                     "attack.image.occlusion.fraction",
                     format!("{} is not a fraction in (0, 1]", o.fraction),
+                ));
+            }
+            if !(o.margin.is_finite() && (0.0..=2.0).contains(&o.margin)) {
+                return Err(bad(
+                    "attack.image.occlusion.margin",
+                    format!("{} is not a margin in [0, 2]", o.margin),
                 ));
             }
             check_model("attack.image.occlusion", &o.schedule, &o.window, ticks)?;

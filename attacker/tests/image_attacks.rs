@@ -139,7 +139,7 @@ fn noise_is_a_function_of_the_generator() {
 }
 
 fn occ(fraction: f64, fill: OcclusionFill) -> OcclusionConfig {
-    OcclusionConfig { fraction, fill, grey: 128, schedule: None, window: None }
+    OcclusionConfig { fraction, fill, grey: 128, margin: 0.0, schedule: None, window: None }
 }
 
 /// A box 30 x 20 px: pixels 10..40 x 12..32.
@@ -183,6 +183,32 @@ fn occlusion_covers_the_fraction_inside_the_box_only() {
             assert_eq!(r.change, Change::between(&before, &data));
             assert_eq!(r.patch.map(|p| p.area()), Some(covered));
         }
+    }
+}
+
+#[test]
+fn occlusion_margin_grows_the_box_on_every_side() {
+    // 30 x 20 grown by 0.25 on each side: 45 x 30 around the same centre, 2.5..47.5 x 7..37.
+    let mut data = filled(0);
+    let cfg = OcclusionConfig { margin: 0.25, ..occ(1.0, OcclusionFill::Grey) };
+    let r = occlude(&mut RgbFrame::new(&mut data, W, H).unwrap(), &[target(BOX)], 81, &cfg, &mut rng(3));
+    let grown = PixelRect::from_xywh([25.0, 22.0, 45.0, 30.0], W, H).unwrap();
+    assert_eq!(r.target, Some(grown));
+    assert_eq!(r.patch, Some(grown));
+    assert!(px(&data, 11, 8) == [128; 3] && px(&data, 45, 35) == [128; 3]);
+    assert_eq!(px(&data, 60, 22), [0, 0, 0]);
+    // A bad margin is a config error naming the field.
+    for bad in [-0.1, 2.5, f64::NAN] {
+        let c = advswarm_attacker::AttackConfig {
+            targets: vec!["r2".into()],
+            image: Some(advswarm_attacker::ImageConfig {
+                occlusion: Some(OcclusionConfig { margin: bad, ..occ(1.0, OcclusionFill::Grey) }),
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        let err = c.validate(1000).expect_err("margin out of range");
+        assert!(err.to_string().contains("attack.image.occlusion.margin"), "{err}");
     }
 }
 

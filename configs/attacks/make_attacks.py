@@ -33,6 +33,7 @@ ATTACKS = {
         "hide", "image", "Bin(1000, 0.4)", "the landmark painted over (occlusion of the whole box)",
         ["[attack.image.occlusion]   # a grey patch over the target's box in the pixels",
          "fraction = 1.0             # the whole box", 'fill = "grey"',
+         "margin = 0.25              # grown by a quarter on each side: the body's top and near face too",
          "schedule = { n = 1000, p = 0.4 }   # the same Bin(n, p) as the misclassification"]),
     "spurious-boxes": (
         "spurious", "detection", "b = 10, q = 30 %, Bin(400, 0.3)", "spurious boxes added to the detections (Exp. 13)",

@@ -33,7 +33,7 @@ pub(crate) fn patch_size(bw: u32, bh: u32, fraction: f64) -> (u32, u32) {
     (pw, ph)
 }
 
-/// Covers `cfg.fraction` of the target's box with a patch of the box's aspect ratio (scaled by
+/// Covers `cfg.fraction` of the target's box (grown by `cfg.margin` on each side) with a patch of the box's aspect ratio (scaled by
 /// √fraction; its height then set so that the pixel count is as near the asked area as whole
 /// pixels allow; at least 1 × 1) at a uniform position inside the box, painted solid `cfg.grey` or with
 /// uniform random bytes (`cfg.fill`). The target is the first box of `class` in `boxes`; without
@@ -56,9 +56,11 @@ pub fn occlude(
         covered_fraction: 0.0,
         no_target: true,
     };
-    let Some(target) = target_box(boxes, class)
-        .and_then(|d| PixelRect::from_xywh(d.xywh, frame.width(), frame.height()))
-    else {
+    let grow = 1.0 + 2.0 * cfg.margin;
+    let Some(target) = target_box(boxes, class).and_then(|d| {
+        let [x, y, w, h] = d.xywh;
+        PixelRect::from_xywh([x, y, w * grow, h * grow], frame.width(), frame.height())
+    }) else {
         return report;
     };
     report.target = Some(target);
