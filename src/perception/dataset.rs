@@ -38,6 +38,10 @@ pub struct RenderDatasetArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Which views: `random` (anywhere around the landmark, some looking away) or `formation`
+    /// (in front of it, heading along +y, as the formation experiments fly).
+    #[arg(long, default_value = "random", value_parser = ["random", "formation"])]
+    pub views: String,
 }
 
 /// A label line in YOLO's format, or `None` for a box that clipping left empty.
@@ -58,6 +62,7 @@ fn yolo_line(l: &Label, w: f64, h: f64) -> Option<String> {
 
 fn render_one(
     r: &Renderer,
+    formation: bool,
     seed: u64,
     i: u64,
     out: &Path,
@@ -66,7 +71,7 @@ fn render_one(
     // One stream per image: a set rendered in parts equals one rendered whole.
     let mut rng =
         rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i);
-    let s = dataset::sample(r, &mut rng);
+    let s = if formation { dataset::sample_formation(r, &mut rng) } else { dataset::sample(r, &mut rng) };
     let labels = r.render(&s.view, &s.drones, Some(&s.style), seed ^ (i << 20), img);
     let (w, h) = r.size();
     let name = format!("{i:06}");
@@ -114,7 +119,7 @@ pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
                     let mut img = Vec::new();
                     let mut rows = Vec::new();
                     for i in (args.start + t..end).step_by(threads) {
-                        rows.push((i, render_one(renderer, args.seed, i, &args.out, &mut img)?));
+                        rows.push((i, render_one(renderer, args.views == "formation", args.seed, i, &args.out, &mut img)?));
                     }
                     Ok(rows)
                 })
@@ -145,7 +150,7 @@ pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
         "classes": CLASSES.iter().map(|(n, _)| *n).collect::<Vec<_>>(),
         "ours": CLASSES.iter().map(|(_, id)| *id).collect::<Vec<_>>(),
         "width": w, "height": h,
-        "count": end, "seed": args.seed,
+        "count": end, "seed": args.seed, "views": args.views,
         "renderer": format!("advswarm {}", env!("CARGO_PKG_VERSION")),
         "camera": { "fx": renderer.camera().fx, "fy": renderer.camera().fy,
                     "cx": renderer.camera().cx, "cy": renderer.camera().cy, "pitch_down_deg": 11.0 },

@@ -71,6 +71,36 @@ pub fn sample(renderer: &Renderer, rng: &mut impl Rng) -> Sample {
     Sample { view, drones, style: Style::random(rng) }
 }
 
+/// Draws one scene of the formation experiments' kind (Exp. 1 and the scenarios): the camera
+/// 1–6 m in front of the landmark, up to 1.2 m to either side, 0.45–0.95 m above its centre,
+/// heading along +y within ±6°, tilted as in flight (±8°), with 0–2 other drones beside it at the
+/// same range, and a random [`Style`]. A training set drawn from [`sample`] and this together
+/// teaches the box widths of the views the experiments fly, where depth is read from them.
+pub fn sample_formation(renderer: &Renderer, rng: &mut impl Rng) -> Sample {
+    use std::f64::consts::FRAC_PI_2;
+    let position =
+        Vector3::new(rng.random_range(-1.2..1.2), -rng.random_range(1.0..6.0), rng.random_range(0.45..0.95));
+    let tilt = 8f64.to_radians();
+    let yaw = FRAC_PI_2 + rng.random_range(-6f64..6.0).to_radians();
+    let attitude = UnitQuaternion::from_euler_angles(
+        rng.random_range(-tilt..tilt),
+        rng.random_range(-tilt..tilt),
+        yaw,
+    );
+    let view = View { position, r_wc: renderer.camera().r_wc(&attitude) };
+    let n = rng.random_range(0..=2);
+    let drones = (0..n)
+        .map(|_| {
+            let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            let p = position
+                + Vector3::new(side * rng.random_range(0.5..1.5), rng.random_range(-0.4..0.4), rng.random_range(-0.1..0.1));
+            let att = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw + rng.random_range(-0.2..0.2));
+            DronePose { position: p, attitude: att }
+        })
+        .collect();
+    Sample { view, drones, style: Style::random(rng) }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -98,5 +128,27 @@ mod tests {
         }
         assert!(seen > n as usize / 2 && seen < n as usize, "landmark in {seen} of {n}");
         assert!(drones > 0, "some drones are labelled");
+    }
+
+    #[test]
+    fn formation_views_face_the_landmark_from_in_front() {
+        let r = Renderer::new(
+            PinholeCamera::reference(),
+            RenderConfig::default(),
+            [0.47, 0.28],
+            [0.175, 0.041],
+        )
+        .expect("valid");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let mut img = Vec::new();
+        let mut seen = 0;
+        for i in 0..20 {
+            let s = sample_formation(&r, &mut rng);
+            assert!(s.view.position.y <= -1.0 && s.view.position.y >= -6.0);
+            assert!(s.view.position.x.abs() <= 1.2);
+            let labels = r.render(&s.view, &s.drones, Some(&s.style), i, &mut img);
+            seen += usize::from(labels.iter().any(|l| l.class == LANDMARK_CLASS));
+        }
+        assert!(seen >= 18, "the landmark in {seen} of 20 formation views");
     }
 }
