@@ -61,14 +61,22 @@ fn image_attacks_reach_the_detector_through_the_pixels() {
     let attacker = stats(&run.out, "attacker");
     assert!(attacker.to_string().contains("attacked"), "{attacker}");
 
-    // Four pasted copies a frame: the detector itself produces the extra landmark boxes.
+    // Four pasted copies a frame (boxes by the spurious-box corner rule, so some overlap the
+    // landmark and NMS merges them, and some are degenerate and skipped): the detector itself
+    // produces the extra landmark boxes, robot 1's detector (not attacked) one a frame.
     let pasted = exp01_detector_with(&short)
         + "\n[attack]\ntargets = [\"r2\"]\n[attack.image.paste]\nb = 4\nq = 0.25\n";
     let run = Run::new(&pasted).finish();
     assert!(run.status.success(), "{}", run.stderr);
-    let p = &stats(&run.out, "agent-r2")["perception"];
-    let per_frame = p["boxes_by_class"]["81"].as_f64().unwrap() / p["frames"].as_f64().unwrap();
-    assert!(per_frame >= 2.0, "landmark boxes per frame under 4 pasted copies: {per_frame:.2}");
+    let per_frame = |r: &str| {
+        let p = &stats(&run.out, &format!("agent-{r}"))["perception"];
+        p["boxes_by_class"]["81"].as_f64().unwrap_or(0.0) / p["frames"].as_f64().unwrap()
+    };
+    let (clean, attacked) = (per_frame("r1"), per_frame("r2"));
+    assert!(
+        (0.95..=1.05).contains(&clean) && attacked >= clean + 0.15,
+        "landmark boxes per frame: r1 {clean:.2}, r2 under 4 pasted copies {attacked:.2}"
+    );
 }
 
 #[test]
