@@ -119,6 +119,8 @@ pub(crate) fn stat(values: impl IntoIterator<Item = f64>) -> Option<Stat> {
 
 pub(crate) fn fmt_stat(s: Option<Stat>, digits: usize) -> String {
     match s {
+        // One run has no spread to show.
+        Some(s) if s.n < 2 => format!("{:.*}", digits, s.mean),
         Some(s) => format!("{:.*} ± {:.*}", digits, s.mean, digits, s.std),
         None => "–".into(),
     }
@@ -288,12 +290,13 @@ fn write_tables(
     writeln!(md, "**Perception: {all}** — {camera}.\n")?;
     writeln!(
         md,
-        "Each row: mean ± std over {seeds} seeds of our run (lockstep, simulator; robot 2 \
+        "Each row: mean ± std over {seeds} seed{} of our run (lockstep, simulator; robot 2 \
          attacked) beside the paper's value (real Tellos, one run). RMS of \
          (p̂₂ − p̂₁) − p*₂₁ in x-y for t ≥ 10 s; sup and Σ of ‖P_k‖₂ over k ≥ 1 for robot 2. \
          Truth RMS: the same on ground truth. β rate: fraction of ticks the attacker \
          misclassified; missed: ticks without an associated position, as the estimator counted \
-         them, against those the attacker induced; spurious: boxes sent, and accepted by the gate.\n"
+         them, against those the attacker induced; spurious: boxes sent, and accepted by the gate.\n",
+        if seeds == 1 { "" } else { "s" }
     )?;
     for set in ["I", "II", "III"] {
         let rows: Vec<&&PaperRow> = chosen.iter().filter(|r| r.set == set).collect();
