@@ -26,6 +26,12 @@ pub struct Sample {
     pub style: Style,
 }
 
+/// A heading `yaw` with roll and pitch as a flying Tello tilts, up to ±8° (drawn in that order).
+fn in_flight(rng: &mut impl Rng, yaw: f64) -> UnitQuaternion<f64> {
+    let tilt = 8f64.to_radians();
+    UnitQuaternion::from_euler_angles(rng.random_range(-tilt..tilt), rng.random_range(-tilt..tilt), yaw)
+}
+
 /// Draws one scene for `renderer`'s camera.
 pub fn sample(renderer: &Renderer, rng: &mut impl Rng) -> Sample {
     use std::f64::consts::{FRAC_PI_2, PI};
@@ -44,11 +50,7 @@ pub fn sample(renderer: &Renderer, rng: &mut impl Rng) -> Sample {
         at_landmark + rng.random_range(-35f64..35.0).to_radians()
     };
     let tilt = 8f64.to_radians();
-    let attitude = UnitQuaternion::from_euler_angles(
-        rng.random_range(-tilt..tilt),
-        rng.random_range(-tilt..tilt),
-        yaw,
-    );
+    let attitude = in_flight(rng, yaw);
     let view = View { position, r_wc: renderer.camera().r_wc(&attitude) };
     let n = rng.random_range(0..=4);
     let drones = (0..n)
@@ -80,13 +82,8 @@ pub fn sample_formation(renderer: &Renderer, rng: &mut impl Rng) -> Sample {
     use std::f64::consts::FRAC_PI_2;
     let position =
         Vector3::new(rng.random_range(-1.2..1.2), -rng.random_range(1.0..6.0), rng.random_range(0.45..0.95));
-    let tilt = 8f64.to_radians();
     let yaw = FRAC_PI_2 + rng.random_range(-6f64..6.0).to_radians();
-    let attitude = UnitQuaternion::from_euler_angles(
-        rng.random_range(-tilt..tilt),
-        rng.random_range(-tilt..tilt),
-        yaw,
-    );
+    let attitude = in_flight(rng, yaw);
     let view = View { position, r_wc: renderer.camera().r_wc(&attitude) };
     let n = rng.random_range(0..=2);
     let drones = (0..n)
