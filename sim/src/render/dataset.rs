@@ -105,15 +105,15 @@ mod tests {
     use advswarm_agent::camera::PinholeCamera;
     use rand::SeedableRng;
 
+    /// The reference camera, the default room and the oracle's object sizes.
+    fn reference_renderer() -> Renderer {
+        Renderer::new(PinholeCamera::reference(), RenderConfig::default(), [0.47, 0.28], [0.175, 0.041])
+            .expect("valid")
+    }
+
     #[test]
     fn most_samples_see_the_landmark_and_some_do_not() {
-        let r = Renderer::new(
-            PinholeCamera::reference(),
-            RenderConfig::default(),
-            [0.47, 0.28],
-            [0.175, 0.041],
-        )
-        .expect("valid");
+        let r = reference_renderer();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let (mut seen, mut drones, n) = (0, 0, 40);
         let mut img = Vec::new();
@@ -129,13 +129,7 @@ mod tests {
 
     #[test]
     fn formation_views_face_the_landmark_from_in_front() {
-        let r = Renderer::new(
-            PinholeCamera::reference(),
-            RenderConfig::default(),
-            [0.47, 0.28],
-            [0.175, 0.041],
-        )
-        .expect("valid");
+        let r = reference_renderer();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
         let mut img = Vec::new();
         let mut seen = 0;
