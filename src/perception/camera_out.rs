@@ -59,13 +59,14 @@ impl SimCameras {
     pub fn frames(&self, world: &World, headers: Vec<Header>) -> anyhow::Result<Vec<CameraFrame>> {
         let n = headers.len();
         let chunk = n.div_ceil(self.threads.max(1)).max(1);
-        let mut indexed: Vec<(usize, Header)> = headers.into_iter().enumerate().collect();
+        let indexed: Vec<(usize, Header)> = headers.into_iter().enumerate().collect();
         let results: Vec<Result<CameraFrame, FrameError>> = std::thread::scope(|scope| {
             let handles: Vec<_> = indexed
-                .chunks_mut(chunk)
+                .chunks(chunk)
                 .map(|part| {
-                    let part: Vec<(usize, Header)> = part.to_vec();
-                    scope.spawn(move || part.into_iter().map(|(i, h)| self.frame(world, i, h)).collect::<Vec<_>>())
+                    scope.spawn(move || {
+                        part.iter().map(|(i, h)| self.frame(world, *i, h.clone())).collect::<Vec<_>>()
+                    })
                 })
                 .collect();
             handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
