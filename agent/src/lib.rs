@@ -1,5 +1,8 @@
-//! advswarm agent core: the paper's perception geometry, estimation and coordination (Sections II–III),
-//! as a library with no network I/O. The node runtime that wires it to Zenoh lives elsewhere.
+//! advswarm agent core: the paper's perception geometry, estimation and coordination (Sections
+//! II–III) and one robot's per-tick pipeline, as a library without network I/O; the Tello SDK
+//! driver, its H.264 video and ONNX Runtime are behind the cargo features `driver`, `video` and
+//! `onnx` (all on by default; the simulator uses none). The node runtime that wires the pipeline
+//! to Zenoh is the root crate's `src/node/agent/`.
 //!
 //! Layers, one role each (Stone Soup style):
 //! - [`camera`]: pinhole model and frames; [`localization`]: box → relative position and R_pos
@@ -7,10 +10,15 @@
 //! - [`filter`]: predictor and updaters of the Kalman filter with intermittent measurements
 //!   (eq. kalman_filter); [`gating`]: Mahalanobis gate and nearest-neighbour association
 //!   (eq. mahalanobis_dist); [`observability`]: eq. obs_quality online;
-//! - [`estimator`]: the per-frame pipeline over all of the above;
+//! - [`estimator`]: the per-frame estimation over all of the above; [`initiation`]: when a
+//!   track counts as started (hold until the first fix, or fly on the prior);
+//! - [`pipeline`]: one robot's whole tick (estimator → initiator → consensus → tilt → altitude →
+//!   rc), configured by [`pipeline::PipelineConfig`], reporting a [`pipeline::TickReport`];
 //! - [`coordination`]: consensus law (eq. ctrl_pr), reference velocity, tilt and Tello rc mapping, altitude loop;
 //! - [`perception`]: the learned detector (paper Fig. 2): letterbox, YOLO decoders, NMS and class
-//!   map, and the ONNX model run by ONNX Runtime through `ort` (loaded at run time);
+//!   map, and (feature `onnx`) the ONNX model run by ONNX Runtime through `ort`, loaded at run time;
+//! - [`tello`]: the Tello SDK codec (commands, replies, state strings) and, behind features, the
+//!   driver over tokio UDP (`driver`) and the H.264 video receiver (`video`);
 //! - [`metrics`]: run metrics of the paper's Tables I–III; [`linalg`]: shared small matrix helpers.
 
 pub mod camera;
@@ -18,10 +26,12 @@ pub mod coordination;
 pub mod estimator;
 pub mod filter;
 pub mod gating;
+pub mod initiation;
 pub mod linalg;
 pub mod localization;
 pub mod metrics;
 pub mod observability;
 pub mod perception;
+pub mod pipeline;
 pub mod rejection;
 pub mod tello;

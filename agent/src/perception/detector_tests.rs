@@ -5,7 +5,7 @@
 
 use super::*;
 use crate::perception::classes::{DRONE, JACKAL_UGV};
-use crate::perception::{LetterboxError, NmsConfigError};
+use crate::perception::{LayoutChoice, LetterboxError, NmsConfigError};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/onnx").join(name)

@@ -21,17 +21,23 @@
 //! [`PostprocessStats`]; only a tensor whose shape or size is wrong is an error.
 
 pub mod classes;
+pub mod config;
 pub mod decode;
+#[cfg(feature = "onnx")]
 pub mod detector;
 pub mod letterbox;
 pub mod nms;
+#[cfg(feature = "onnx")]
 pub mod runtime;
 
 pub use classes::{ClassConfig, ClassError, ClassMap};
 pub use decode::{DecodeError, DecodeStats, OutputLayout, RawDetection, decode};
-pub use detector::{DetectOutput, Detector, DetectorConfig, DetectorError, LayoutChoice};
+pub use config::{DEFAULT_MODEL, DetectorConfig, LayoutChoice};
+#[cfg(feature = "onnx")]
+pub use detector::{DetectOutput, Detector, DetectorError};
 pub use letterbox::{Letterbox, LetterboxError};
 pub use nms::{NmsConfig, NmsConfigError, NmsStats, nms};
+#[cfg(feature = "onnx")]
 pub use runtime::{Runtime, RuntimeError};
 
 use serde::{Deserialize, Serialize};

@@ -14,9 +14,12 @@
 //! Units (DESIGN.md): degrees, dm/s, cm and percent exist only here, at the boundary.
 
 pub mod command;
+#[cfg(feature = "driver")]
 pub mod driver;
+#[cfg(feature = "driver")]
 pub mod listener;
 pub mod state;
+#[cfg(feature = "video")]
 pub mod video;
 
 pub use command::{Answer, Command, CommandError, Query, Reply};

@@ -1,0 +1,98 @@
+//! Track initiation: when a robot's track counts as started, so that its estimate may steer
+//! the robot and its neighbours may trust it (one role, as Stone Soup's initiators; beside the
+//! predictor, updater and gate of [`crate::filter`] and [`crate::gating`]).
+//!
+//! The filter starts from the prior (x̂₀, P₀): x̂₀ = 0 is metres from the truth when a robot
+//! starts away from the landmark. Under [`TrackStart::HoldUntilFix`] the track is tentative
+//! until the first position is associated: the robot hovers and its state says it is not
+//! localized yet, so that its neighbours leave it out. Under [`TrackStart::Prior`] the track is
+//! confirmed from the first tick (the paper's text, which flies on x̂₀ from k = 0).
+
+use crate::estimator::StepOutput;
+use serde::{Deserialize, Serialize};
+
+/// When a track counts as started.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackStart {
+    /// Confirmed at once: the prior x̂₀, P₀ steers from tick 0.
+    Prior,
+    /// Tentative until the first associated position; hover meanwhile (the default).
+    #[default]
+    HoldUntilFix,
+}
+
+/// One robot's track initiator.
+#[derive(Debug, Clone)]
+pub struct Initiator {
+    rule: TrackStart,
+    /// Whether a position has ever been associated: before that x̂ is still x̂₀.
+    fixed: bool,
+}
+
+impl Initiator {
+    /// A fresh initiator under `rule`.
+    pub fn new(rule: TrackStart) -> Self {
+        Self { rule, fixed: false }
+    }
+
+    /// Takes one estimator step into account (a fix confirms a held track for good).
+    pub fn observe(&mut self, step: &StepOutput) {
+        self.fixed |= step.accepted.is_some();
+    }
+
+    /// Whether the estimate may steer the robot (eq. ctrl_pr) at this tick.
+    pub fn confirmed(&self) -> bool {
+        match self.rule {
+            TrackStart::Prior => true,
+            TrackStart::HoldUntilFix => self.fixed,
+        }
+    }
+
+    /// What the robot's state message says of its localization: `Some(fixed)` when neighbours
+    /// must wait for the fix, `None` when the rule never holds a track back.
+    pub fn claim(&self) -> Option<bool> {
+        match self.rule {
+            TrackStart::Prior => None,
+            TrackStart::HoldUntilFix => Some(self.fixed),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimator::{Estimator, EstimatorConfig, StepInput};
+    use nalgebra::Rotation3;
+
+    fn step(accepted: bool) -> StepOutput {
+        let mut est = Estimator::new(&EstimatorConfig::default()).expect("defaults are valid");
+        let mut out = est
+            .step(&StepInput { t: 0.0, r_wc: Rotation3::identity(), velocity: None, boxes: &[] })
+            .expect("first step");
+        out.accepted = accepted.then_some(0);
+        out
+    }
+
+    #[test]
+    fn a_held_track_is_confirmed_by_its_first_fix_and_stays_so() {
+        let mut i = Initiator::new(TrackStart::HoldUntilFix);
+        assert!(!i.confirmed());
+        assert_eq!(i.claim(), Some(false));
+        i.observe(&step(false));
+        assert!(!i.confirmed(), "a missed measurement does not start the track");
+        i.observe(&step(true));
+        i.observe(&step(false));
+        assert!(i.confirmed(), "a later miss does not undo the fix");
+        assert_eq!(i.claim(), Some(true));
+    }
+
+    #[test]
+    fn a_prior_track_steers_from_the_start_and_claims_nothing() {
+        let mut i = Initiator::new(TrackStart::Prior);
+        assert!(i.confirmed());
+        i.observe(&step(false));
+        assert!(i.confirmed());
+        assert_eq!(i.claim(), None);
+    }
+}
