@@ -8,6 +8,7 @@
 //! | [`Topic::Clock`] | `advswarm/<swarm>/clock` |
 //! | [`Topic::Topology`] | `advswarm/<swarm>/topology` |
 //! | [`Topic::Camera`] ... [`Topic::Telemetry`] | `advswarm/<swarm>/<robot>/{camera,detections,vio,state,cmd,truth,telemetry}` |
+//! | [`Topic::DetectionsAttacked`], [`Topic::CameraAttacked`] | `advswarm/<swarm>/<robot>/{detections_attacked,camera_attacked}` (the attacker's output, read by its target's agent) |
 //! | [`Topic::Alive`] (liveliness token) | `advswarm/<swarm>/<robot>/alive` |
 //! | [`Topic::AttackLog`] | `advswarm/<swarm>/attack/<robot>/log` |
 //!
@@ -44,6 +45,12 @@ pub enum Topic {
     Truth,
     /// `<robot>/telemetry`: [`Telemetry`](crate::Telemetry).
     Telemetry,
+    /// `<robot>/detections_attacked`: [`Detections`](crate::Detections) after the attacker's
+    /// detection-level models; the attacked robot's agent reads them instead of `detections`.
+    DetectionsAttacked,
+    /// `<robot>/camera_attacked`: [`CameraFrame`](crate::CameraFrame)s with attacked pixels; the
+    /// attacked robot's detector reads them instead of `camera`.
+    CameraAttacked,
     /// `<robot>/alive`: liveliness token, no payload.
     Alive,
     /// `attack/<robot>/log`: [`AttackLog`](crate::AttackLog).
@@ -52,7 +59,7 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic, in declaration order.
-    pub const ALL: [Topic; 11] = [
+    pub const ALL: [Topic; 13] = [
         Topic::Clock,
         Topic::Topology,
         Topic::Camera,
@@ -62,6 +69,8 @@ impl Topic {
         Topic::Cmd,
         Topic::Truth,
         Topic::Telemetry,
+        Topic::DetectionsAttacked,
+        Topic::CameraAttacked,
         Topic::Alive,
         Topic::AttackLog,
     ];
@@ -83,6 +92,8 @@ impl Topic {
             Topic::Cmd => "cmd",
             Topic::Truth => "truth",
             Topic::Telemetry => "telemetry",
+            Topic::DetectionsAttacked => "detections_attacked",
+            Topic::CameraAttacked => "camera_attacked",
             Topic::Alive => "alive",
             Topic::AttackLog => "log",
         }

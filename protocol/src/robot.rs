@@ -31,6 +31,8 @@ pub const RESERVED_WORDS: &[&str] = &[
     "cmd",
     "truth",
     "telemetry",
+    "detections_attacked",
+    "camera_attacked",
 ];
 
 /// Checks the character rule shared by robot ids and swarm names.
