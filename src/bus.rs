@@ -10,6 +10,7 @@ use zenoh::Session;
 use zenoh::key_expr::KeyExpr;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
 
 /// How to open one Zenoh session: a Zenoh JSON5 file, or our defaults, with overrides.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -148,14 +149,17 @@ impl Outlet {
     }
 }
 
-/// One received sample: which subscription it came from, its key and its payload.
+/// One received sample: which subscription it came from, its key, its kind and its payload.
 #[derive(Debug)]
 pub struct Inbound<T> {
     /// The tag given when subscribing.
     pub tag: T,
     /// The sample's key expression.
     pub key: String,
-    /// The raw payload.
+    /// `Put` for a publication or a liveliness token that appeared, `Delete` for a token that
+    /// went (Zenoh's own sample kind, as the liveliness subscriber delivers it).
+    pub kind: SampleKind,
+    /// The raw payload (empty for liveliness changes).
     pub payload: Vec<u8>,
 }
 
@@ -174,6 +178,7 @@ pub async fn subscribe<T: Clone + Send + Sync + 'static>(
             let _ = tx.send(Inbound {
                 tag: tag.clone(),
                 key: sample.key_expr().as_str().to_owned(),
+                kind: sample.kind(),
                 payload: sample.payload().to_bytes().into_owned(),
             });
         })
@@ -182,7 +187,7 @@ pub async fn subscribe<T: Clone + Send + Sync + 'static>(
 }
 
 /// Subscribes to the liveliness tokens under `key` (those already declared first) and forwards
-/// each change, tagged, into `tx`: payload `[1]` when a token appears, `[0]` when it goes.
+/// each change, tagged, into `tx`: kind `Put` when a token appears, `Delete` when it goes.
 pub async fn subscribe_liveliness<T: Clone + Send + Sync + 'static>(
     session: &Session,
     key: KeyExpr<'static>,
@@ -194,11 +199,11 @@ pub async fn subscribe_liveliness<T: Clone + Send + Sync + 'static>(
         .declare_subscriber(key.clone())
         .history(true)
         .callback(move |sample| {
-            let up = sample.kind() == zenoh::sample::SampleKind::Put;
             let _ = tx.send(Inbound {
                 tag: tag.clone(),
                 key: sample.key_expr().as_str().to_owned(),
-                payload: vec![u8::from(up)],
+                kind: sample.kind(),
+                payload: Vec::new(),
             });
         })
         .await
@@ -211,27 +216,89 @@ pub fn key(text: String) -> anyhow::Result<KeyExpr<'static>> {
         .map_err(|e| anyhow::anyhow!("invalid key expression {text}: {e}"))
 }
 
+/// Why an input was dropped (the keys of a process's `dropped` counts in its stats file).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DropReason {
+    /// The payload is not a message of the expected type.
+    Undecodable,
+    /// A message of another schema version.
+    WrongSchema,
+    /// The header names a robot the experiment does not know.
+    UnknownRobot,
+    /// The header names another robot than the one this input is for.
+    WrongRobot,
+    /// The header's robot is not the robot the key names (one robot speaking for another).
+    KeyMismatch,
+    /// Lockstep: a tick beyond the window ahead of the next tick.
+    FutureTick,
+    /// A tick already had this input.
+    DuplicateTick,
+    /// A tick already done or overtaken.
+    StaleTick,
+    /// Realtime: older than what was already used.
+    Late,
+    /// A camera frame of a tick already answered.
+    StaleCameraTick,
+    /// Non-finite numbers where they would be used.
+    NonFinite,
+    /// Realtime: detections before any VIO.
+    NoVioYet,
+    /// A topology whose robots are not the experiment's.
+    TopologyMismatch,
+    /// A topology with invalid weights.
+    BadWeights,
+}
+
+impl DropReason {
+    /// The name in stats files and logs.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Undecodable => "undecodable",
+            Self::WrongSchema => "wrong_schema",
+            Self::UnknownRobot => "unknown_robot",
+            Self::WrongRobot => "wrong_robot",
+            Self::KeyMismatch => "key_mismatch",
+            Self::FutureTick => "future_tick",
+            Self::DuplicateTick => "duplicate_tick",
+            Self::StaleTick => "stale_tick",
+            Self::Late => "late",
+            Self::StaleCameraTick => "stale_camera_tick",
+            Self::NonFinite => "non_finite",
+            Self::NoVioYet => "no_vio_yet",
+            Self::TopologyMismatch => "topology_mismatch",
+            Self::BadWeights => "bad_weights",
+        }
+    }
+}
+
+impl std::fmt::Display for DropReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// Counts of inputs that were dropped, by reason — never fatal, always reported.
-#[derive(Debug, Default, Clone, serde::Serialize)]
+#[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DropCounts {
-    counts: BTreeMap<String, u64>,
+    counts: BTreeMap<DropReason, u64>,
 }
 
 impl DropCounts {
     /// Counts one dropped input under `reason` and logs it at debug level.
-    pub fn count(&mut self, reason: &str, key: &str) {
-        tracing::debug!(%key, reason, "input dropped");
-        *self.counts.entry(reason.to_owned()).or_default() += 1;
+    pub fn count(&mut self, reason: DropReason, key: &str) {
+        tracing::debug!(%key, %reason, "input dropped");
+        *self.counts.entry(reason).or_default() += 1;
     }
 
     /// Counts a decode failure under a reason derived from the error kind.
     pub fn count_decode(&mut self, err: &DecodeError, key: &str) {
         let reason = match err {
-            DecodeError::SchemaMismatch { .. } => "wrong_schema",
-            _ => "undecodable",
+            DecodeError::SchemaMismatch { .. } => DropReason::WrongSchema,
+            _ => DropReason::Undecodable,
         };
         tracing::debug!(%key, %err, "undecodable input");
-        *self.counts.entry(reason.to_owned()).or_default() += 1;
+        *self.counts.entry(reason).or_default() += 1;
     }
 
     /// Total dropped inputs.

@@ -148,7 +148,7 @@ fn attack_metrics(out: &Path) -> anyhow::Result<AttackMetrics> {
     let image_log = out.join("image-attack-r2.csv");
     if image_log.exists() {
         let rows: Vec<crate::node::attacker::ImageAttackRow> = read_rows(&image_log)?;
-        let attacked = rows.iter().filter(|r| r.status == "attacked").count();
+        let attacked = rows.iter().filter(|r| r.status == crate::node::attacker::ImageAttackStatus::Attacked).count();
         m.frames_attacked = Some(attacked as f64 / rows.len().max(1) as f64);
         m.linf = rows.iter().map(|r| r.linf).max();
     }

@@ -8,7 +8,7 @@ use advswarm_agent::coordination::{
 };
 use advswarm_agent::estimator::EstimatorConfig;
 use advswarm_attacker::AttackConfig;
-use advswarm_protocol::{RobotId, SwarmName};
+use advswarm_protocol::{RobotId, SwarmName, Topic};
 use advswarm_sim::WorldConfig;
 use anyhow::{Context, bail, ensure};
 use serde::{Deserialize, Serialize};
@@ -236,8 +236,10 @@ pub struct CommSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AgentSection {
-    /// Topic the agent reads its boxes from (`detections`; an attacker republishes on another).
-    pub detections_topic: String,
+    /// Topic the agent reads its boxes from: `detections` (the simulator's or its own
+    /// detector's) or `detections_attacked` (the attacker's output).
+    #[serde(with = "detections_topic")]
+    pub detections_topic: Topic,
     /// Realtime: a neighbour state older than this is a broken link (a_ij = 0), s.
     pub neighbour_timeout_s: f64,
     /// Lockstep: give up when tick inputs do not arrive for this long, s.
@@ -253,12 +255,33 @@ pub struct AgentSection {
 impl Default for AgentSection {
     fn default() -> Self {
         Self {
-            detections_topic: "detections".into(),
+            detections_topic: Topic::Detections,
             neighbour_timeout_s: 0.2,
             stall_timeout_s: 20.0,
             hold_until_fix: true,
             detections_grace_s: 0.015,
         }
+    }
+}
+
+/// `agent.detections_topic` in TOML: the topic's key segment, one of the two detection topics.
+mod detections_topic {
+    use advswarm_protocol::Topic;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    const CHOICES: [Topic; 2] = [Topic::Detections, Topic::DetectionsAttacked];
+
+    pub fn serialize<S: Serializer>(topic: &Topic, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(topic.segment())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Topic, D::Error> {
+        let text = String::deserialize(d)?;
+        CHOICES.into_iter().find(|t| t.segment() == text).ok_or_else(|| {
+            serde::de::Error::custom(format!(
+                "unknown detections topic {text:?}: expected \"detections\" or \"detections_attacked\""
+            ))
+        })
     }
 }
 
@@ -322,15 +345,6 @@ pub struct Experiment {
     #[serde(skip)]
     schedule: std::sync::OnceLock<Schedule>,
 }
-
-/// The topic an attacked robot's agent reads: the attacker republishes its tampered detections
-/// there (`advswarm/<swarm>/<robot>/detections_attacked`), between the sim and the agent.
-pub const ATTACKED_TOPIC: &str = "detections_attacked";
-
-/// The topic an attacked robot's agent reads its camera frames from when `[attack.image]` has
-/// a model: the attacker republishes the frames with attacked pixels there
-/// (`advswarm/<swarm>/<robot>/camera_attacked`), between the sim and the agent.
-pub const ATTACKED_CAMERA_TOPIC: &str = "camera_attacked";
 
 impl Experiment {
     /// Reads and validates an experiment file.
@@ -424,7 +438,6 @@ impl Experiment {
         if let Some(l) = self.network.lease_ms {
             ensure!(l >= 100, "network.lease_ms must be at least 100");
         }
-        ensure!(!self.agent.detections_topic.is_empty(), "agent.detections_topic is empty");
         ensure!(
             self.agent.neighbour_timeout_s.is_finite() && self.agent.neighbour_timeout_s > 0.0,
             "agent.neighbour_timeout_s must be positive"
@@ -465,20 +478,21 @@ impl Experiment {
         a.targets.iter().filter_map(|t| self.robot_index(t)).collect()
     }
 
-    /// The detections topic robot i's agent reads: the attacker's output for a target.
-    pub fn detections_topic(&self, i: usize) -> &str {
+    /// The detections topic robot i's agent reads: the attacker's output
+    /// (`detections_attacked`) for a target, else `agent.detections_topic`.
+    pub fn detections_topic(&self, i: usize) -> Topic {
         if self.attack_targets().contains(&i) {
-            ATTACKED_TOPIC
+            Topic::DetectionsAttacked
         } else {
-            &self.agent.detections_topic
+            self.agent.detections_topic
         }
     }
 
     /// The camera topic robot i's agent reads: the attacker's output (`camera_attacked`) for a
     /// target of an attack with image models, else the simulator's `camera`.
-    pub fn camera_topic(&self, i: usize) -> &str {
+    pub fn camera_topic(&self, i: usize) -> Topic {
         let image = self.attack.as_ref().is_some_and(|a| a.has_image_models());
-        if image && self.attack_targets().contains(&i) { ATTACKED_CAMERA_TOPIC } else { "camera" }
+        if image && self.attack_targets().contains(&i) { Topic::CameraAttacked } else { Topic::Camera }
     }
 
     /// Index of a robot by name.

@@ -27,12 +27,13 @@
 //! latency and loss models act on detections only; camera frames are answered at once.
 
 use super::{NodeArgs, shutdown_signal};
-use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
-use crate::experiment::{ATTACKED_TOPIC, ClockKind, Experiment};
+use crate::bus::{self, DropCounts, DropReason, Inbound, Outlet, decode_counted};
+use crate::experiment::{ClockKind, Experiment};
 use crate::runlog::{AttackRow, RowWriter};
 use advswarm_attacker::image::{RgbFrame, decode_rgb, encode_rgb};
 use advswarm_attacker::{ImageOutcome, ImageTamper, Tamper};
-use advswarm_protocol::{CameraFrame, Detections, Header, Key, RobotId, encode};
+use advswarm_protocol::{CameraFrame, Detections, Header, Key, RobotId, Topic, encode};
+use zenoh::key_expr::KeyExpr;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -46,7 +47,7 @@ struct Target {
     robot: RobotId,
     tamper: Tamper,
     out: Outlet,
-    out_key: String,
+    out_key: KeyExpr<'static>,
     log: Outlet,
     rows: RowWriter,
     /// Lockstep: the last tick answered and its output bytes.
@@ -59,7 +60,7 @@ struct Target {
 struct CameraPath {
     tamper: ImageTamper,
     out: Outlet,
-    out_key: String,
+    out_key: KeyExpr<'static>,
     rows: RowWriter,
     /// Lockstep: the last tick answered and its output bytes.
     last: Option<(u64, Vec<u8>)>,
@@ -80,11 +81,8 @@ pub struct ImageAttackRow {
     pub robot: String,
     /// Tick k of the frame.
     pub tick: u64,
-    /// `attacked` (pixels changed, image re-encoded), `unchanged` (no model changed a pixel:
-    /// none active, or no target for occlusion / paste), `no_image` (the frame carried none) or
-    /// `rejected` (the image could not be decoded or re-encoded; see `reason`). All but
-    /// `attacked` pass the frame on byte for byte.
-    pub status: String,
+    /// What became of the frame (all but `attacked` pass it on byte for byte).
+    pub status: ImageAttackStatus,
     /// The image models active this tick, in application order, joined by `+`
     /// (`perturbation+paste+occlusion+noise`); empty when none.
     pub models: String,
@@ -106,12 +104,26 @@ pub struct ImageAttackRow {
     pub reason: String,
 }
 
+/// What the image models did with one frame (the `status` column of `image-attack-<robot>.csv`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageAttackStatus {
+    /// Pixels changed, the image re-encoded.
+    Attacked,
+    /// No model changed a pixel: none active, or no target for occlusion or paste.
+    Unchanged,
+    /// The frame carried no image.
+    NoImage,
+    /// The image could not be decoded or re-encoded (see the row's `reason`).
+    Rejected,
+}
+
 impl ImageAttackRow {
-    fn new(robot: &RobotId, tick: u64, status: &str) -> Self {
+    fn new(robot: &RobotId, tick: u64, status: ImageAttackStatus) -> Self {
         Self {
             robot: robot.as_str().to_owned(),
             tick,
-            status: status.to_owned(),
+            status,
             models: String::new(),
             pixels_changed: 0,
             linf: 0,
@@ -141,7 +153,7 @@ impl ImageAttackRow {
 #[derive(Debug, Default, Serialize)]
 struct CameraStats {
     /// Frames answered (resends excluded), by [`ImageAttackRow::status`].
-    frames: BTreeMap<String, u64>,
+    frames: BTreeMap<ImageAttackStatus, u64>,
     /// Rejected images, by reason kind.
     rejected: BTreeMap<String, u64>,
     /// Frames where occlusion or paste found no target.
@@ -168,18 +180,17 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         let robot = exp.robot_id(i)?;
         let tamper = Tamper::new(&cfg, exp.experiment.ticks, seed, i as u64)
             .map_err(|e| anyhow::anyhow!("attack: {e}"))?;
-        let raw = bus::key(format!("advswarm/{swarm}/{robot}/detections"))?;
-        subs.push(bus::subscribe(&session, raw, (slot, Input::Detections), tx.clone()).await?);
+        let key = |topic| Key::per_robot(swarm.clone(), robot.clone(), topic).map(|k| k.to_key_expr());
+        subs.push(bus::subscribe(&session, key(Topic::Detections)?, (slot, Input::Detections), tx.clone()).await?);
         let camera = if cfg.has_image_models() {
             let tamper = ImageTamper::new(&cfg, exp.experiment.ticks, seed, i as u64)
                 .map_err(|e| anyhow::anyhow!("attack on {robot}'s camera: {e}"))?;
-            let raw = bus::key(format!("advswarm/{swarm}/{robot}/camera"))?;
-            subs.push(bus::subscribe(&session, raw, (slot, Input::Camera), tx.clone()).await?);
+            subs.push(bus::subscribe(&session, key(Topic::Camera)?, (slot, Input::Camera), tx.clone()).await?);
             // The topic the target's agent reads (`camera_attacked` for an image attack's target).
-            let out_key = format!("advswarm/{swarm}/{robot}/{}", exp.camera_topic(i));
+            let out_key = key(exp.camera_topic(i))?;
             Some(CameraPath {
                 tamper,
-                out: Outlet::declare(&session, bus::key(out_key.clone())?).await?,
+                out: Outlet::declare(&session, out_key.clone()).await?,
                 out_key,
                 rows: RowWriter::create(&args.out.join(format!("image-attack-{robot}.csv")))?,
                 last: None,
@@ -187,10 +198,10 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         } else {
             None
         };
-        let out_key = format!("advswarm/{swarm}/{robot}/{ATTACKED_TOPIC}");
+        let out_key = key(Topic::DetectionsAttacked)?;
         targets.push(Target {
             camera,
-            out: Outlet::declare(&session, bus::key(out_key.clone())?).await?,
+            out: Outlet::declare(&session, out_key.clone()).await?,
             out_key,
             log: Outlet::declare(
                 &session,
@@ -203,13 +214,13 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             robot,
         });
     }
-    let clock_key = bus::key(format!("advswarm/{swarm}/clock"))?;
+    let clock_key = Key::clock(swarm.clone()).to_key_expr();
     let (ctx, mut clock_rx) = mpsc::unbounded_channel::<Inbound<()>>();
     let _clock = bus::subscribe(&session, clock_key, (), ctx).await?;
     drop(tx);
     let token = session
         .liveliness()
-        .declare_token(bus::key(format!("advswarm/{swarm}/{ATTACKER_NAME}/alive"))?)
+        .declare_token(Key::alive(swarm.clone(), me.clone()).to_key_expr())
         .await
         .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
 
@@ -221,13 +232,13 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let result: anyhow::Result<()> = loop {
         tokio::select! {
             msg = rx.recv() => {
-                let Some(Inbound { tag: (slot, input), key, payload }) = msg else { break Ok(()) };
+                let Some(Inbound { tag: (slot, input), key, payload, .. }) = msg else { break Ok(()) };
                 let started = std::time::Instant::now();
                 if input == Input::Camera {
                     let Some(f) = decode_counted::<CameraFrame>(&payload, &key, &mut drops) else { continue };
                     let target = &mut targets[slot];
                     if f.header.robot != target.robot {
-                        drops.count("wrong_robot", &key);
+                        drops.count(DropReason::WrongRobot, &key);
                         continue;
                     }
                     let robot = target.robot.clone();
@@ -243,7 +254,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                 let Some(d) = decode_counted::<Detections>(&payload, &key, &mut drops) else { continue };
                 let target = &mut targets[slot];
                 if d.header.robot != target.robot {
-                    drops.count("wrong_robot", &key);
+                    drops.count(DropReason::WrongRobot, &key);
                     continue;
                 }
                 if let Err(e) = tamper_one(target, d, lockstep, &session, &me, &mut drops).await {
@@ -304,7 +315,7 @@ async fn tamper_one(
             return t.out.send_bytes(bytes.clone()).await;
         }
         if k < *last {
-            drops.count("stale_tick", &t.out_key);
+            drops.count(DropReason::StaleTick, t.out_key.as_str());
             return Ok(());
         }
     }
@@ -372,11 +383,11 @@ fn attack_frame(
 ) -> anyhow::Result<CameraAnswer> {
     let k = f.header.tick;
     let Some(image) = &f.image else {
-        return Ok(CameraAnswer { bytes: payload, row: ImageAttackRow::new(robot, k, "no_image") });
+        return Ok(CameraAnswer { bytes: payload, row: ImageAttackRow::new(robot, k, ImageAttackStatus::NoImage) });
     };
     let rejected = |reason: String, payload: Vec<u8>| CameraAnswer {
         bytes: payload,
-        row: ImageAttackRow { reason, ..ImageAttackRow::new(robot, k, "rejected") },
+        row: ImageAttackRow { reason, ..ImageAttackRow::new(robot, k, ImageAttackStatus::Rejected) },
     };
     let mut rgb = match decode_rgb(image, f.width, f.height) {
         Ok(rgb) => rgb,
@@ -390,14 +401,14 @@ fn attack_frame(
         .apply(k, &mut frame, &f.oracle_boxes)
         .map_err(|e| anyhow::anyhow!("attack on {robot}'s camera at tick {k}: {e}"))?;
     if outcome.total.pixels_changed == 0 {
-        let row = ImageAttackRow::new(robot, k, "unchanged").with_outcome(&outcome);
+        let row = ImageAttackRow::new(robot, k, ImageAttackStatus::Unchanged).with_outcome(&outcome);
         return Ok(CameraAnswer { bytes: payload, row });
     }
     let attacked = match encode_rgb(&rgb, f.width, f.height, image.encoding) {
         Ok(img) => img,
         Err(e) => return Ok(rejected(e.to_string(), payload)),
     };
-    let row = ImageAttackRow::new(robot, k, "attacked").with_outcome(&outcome);
+    let row = ImageAttackRow::new(robot, k, ImageAttackStatus::Attacked).with_outcome(&outcome);
     let out = CameraFrame { image: Some(attacked), ..f };
     Ok(CameraAnswer { bytes: encode(&out), row })
 }
@@ -419,14 +430,14 @@ async fn camera_one(
             return cam.out.send_bytes(bytes.clone()).await;
         }
         if k < *last {
-            drops.count("stale_camera_tick", &cam.out_key);
+            drops.count(DropReason::StaleCameraTick, cam.out_key.as_str());
             return Ok(());
         }
     }
     let CameraAnswer { bytes, row } = attack_frame(&mut cam.tamper, robot, f, payload)?;
-    *stats.frames.entry(row.status.clone()).or_default() += 1;
+    *stats.frames.entry(row.status).or_default() += 1;
     stats.no_target += u64::from(row.no_target);
-    if row.status == "rejected" {
+    if row.status == ImageAttackStatus::Rejected {
         // The reason's first words name its kind ("undecodable jpeg image: ...").
         let kind = row.reason.split(':').next().unwrap_or("").to_owned();
         *stats.rejected.entry(kind).or_default() += 1;
@@ -491,7 +502,7 @@ mod tests {
         let img = Image { encoding: ImageEncoding::Rgb8, data: rgb() };
         let (f, bytes) = frame(3, Some(img), target());
         let a = run(&mut t, (f.clone(), bytes.clone()));
-        assert_eq!(a.row.status, "attacked");
+        assert_eq!(a.row.status, ImageAttackStatus::Attacked);
         assert_eq!(a.row.models, "noise");
         assert!(a.row.linf > 0 && a.row.linf <= 5 && a.row.pixels_changed > 0);
         let out: CameraFrame = decode(&a.bytes).expect("a camera frame");
@@ -510,7 +521,7 @@ mod tests {
         let mut t = tamper("[image.occlusion]\nfraction = 1.0\ngrey = 0\n");
         let img = encode_rgb(&rgb(), W, H, ImageEncoding::Jpeg).expect("jpeg");
         let a = run(&mut t, frame(4, Some(img), target()));
-        assert_eq!(a.row.status, "attacked");
+        assert_eq!(a.row.status, ImageAttackStatus::Attacked);
         assert!((a.row.occluded_fraction - 1.0).abs() < 1e-12);
         let out: CameraFrame = decode(&a.bytes).expect("a camera frame");
         let got = out.image.expect("image");
@@ -528,13 +539,13 @@ mod tests {
         let f = frame(1, None, target());
         let bytes = f.1.clone();
         let a = run(&mut t, f);
-        assert_eq!((a.row.status.as_str(), &a.bytes), ("no_image", &bytes));
+        assert_eq!((a.row.status, &a.bytes), (ImageAttackStatus::NoImage, &bytes));
         // No target: nothing changed, nothing re-encoded.
         let img = Image { encoding: ImageEncoding::Rgb8, data: rgb() };
         let f = frame(2, Some(img), vec![]);
         let bytes = f.1.clone();
         let a = run(&mut t, f);
-        assert_eq!((a.row.status.as_str(), &a.bytes), ("unchanged", &bytes));
+        assert_eq!((a.row.status, &a.bytes), (ImageAttackStatus::Unchanged, &bytes));
         assert!(a.row.no_target);
         // Undecodable images: rejected, passed on, the reason logged.
         for img in [
@@ -544,7 +555,7 @@ mod tests {
             let f = frame(3, Some(img), target());
             let bytes = f.1.clone();
             let a = run(&mut t, f);
-            assert_eq!((a.row.status.as_str(), &a.bytes), ("rejected", &bytes));
+            assert_eq!((a.row.status, &a.bytes), (ImageAttackStatus::Rejected, &bytes));
             assert!(a.row.reason.starts_with("undecodable"), "{}", a.row.reason);
         }
     }

@@ -2,9 +2,7 @@
 //! robot) and `advswarm attacker` (the tamper node). Each talks to the others only over Zenoh.
 
 pub mod agent;
-pub mod agent_core;
 pub mod attacker;
-pub mod links;
 pub mod sim;
 
 use crate::bus::SessionSpec;
@@ -132,8 +130,9 @@ pub async fn wait_for_tokens(
     timeout: std::time::Duration,
 ) -> Result<(), Vec<String>> {
     let started = std::time::Instant::now();
-    let selector =
-        crate::bus::key(format!("advswarm/{swarm}/*/alive")).map_err(|_| names.to_vec())?;
+    let selector = advswarm_protocol::Selector::every_robot(swarm.clone(), advswarm_protocol::Topic::Alive)
+        .map_err(|_| names.to_vec())?
+        .to_key_expr();
     loop {
         let mut seen = Vec::new();
         if let Ok(replies) = session.liveliness().get(selector.clone()).await {

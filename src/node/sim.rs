@@ -13,14 +13,14 @@
 //! and after the last (they land).
 
 use super::{NodeArgs, shutdown_signal};
-use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
+use crate::bus::{self, DropCounts, DropReason, Inbound, Outlet, decode_counted};
 use crate::experiment::{ClockKind, Experiment};
 use crate::runlog::{RowWriter, TruthRow};
 use crate::tello::fleet::VirtualFleet;
 use crate::perception::camera_out::SimCameras;
 use advswarm_protocol::{
-    Clock, ClockMode, Command, Detections, Header, Key, RobotId, SwarmName, Topic, Topology, Truth,
-    Vio,
+    Clock, ClockMode, Command, Detections, Header, Key, RobotId, Selector, SwarmName, Topic,
+    Topology, Truth, Vio,
 };
 use advswarm_sim::tello::VirtualTelloConfig;
 use advswarm_sim::{DroneSpec, World};
@@ -149,7 +149,8 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     }
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<()>>();
     let _cmds =
-        bus::subscribe(&session, bus::key(format!("advswarm/{swarm}/*/cmd"))?, (), tx).await?;
+        bus::subscribe(&session, Selector::every_robot(swarm.clone(), Topic::Cmd)?.to_key_expr(), (), tx)
+            .await?;
     let mut sim = Sim {
         clock: Outlet::declare(&session, Key::clock(swarm.clone()).to_key_expr()).await?,
         topology: Outlet::declare(&session, Key::topology(swarm.clone()).to_key_expr()).await?,
@@ -404,7 +405,7 @@ impl Sim {
     fn parse_cmd(&mut self, inbound: &Inbound<()>) -> Option<(usize, u64, [i8; 4])> {
         let cmd = decode_counted::<Command>(&inbound.payload, &inbound.key, &mut self.drops)?;
         let Some(i) = self.ids.iter().position(|id| *id == cmd.header.robot) else {
-            self.drops.count("unknown_robot", &inbound.key);
+            self.drops.count(DropReason::UnknownRobot, &inbound.key);
             return None;
         };
         Some((i, cmd.header.tick, cmd.rc))
@@ -430,12 +431,12 @@ impl Sim {
                     Ok(Some(inbound)) => match self.parse_cmd(&inbound) {
                         Some((i, tick, command)) if tick == k => {
                             if got[i] {
-                                self.drops.count("duplicate_tick", &inbound.key);
+                                self.drops.count(DropReason::DuplicateTick, &inbound.key);
                             }
                             got[i] = true;
                             rc[i] = command;
                         }
-                        Some(_) => self.drops.count("stale_tick", &inbound.key),
+                        Some(_) => self.drops.count(DropReason::StaleTick, &inbound.key),
                         None => {}
                     },
                     Ok(None) => anyhow::bail!("command channel closed"),
@@ -499,7 +500,7 @@ impl Sim {
             while let Ok(inbound) = rx.try_recv() {
                 if let Some((i, tick, command)) = self.parse_cmd(&inbound) {
                     if latest[i].is_some_and(|(_, t, _)| t > tick) {
-                        self.drops.count("late", &inbound.key);
+                        self.drops.count(DropReason::Late, &inbound.key);
                     } else {
                         latest[i] = Some((command, tick, Instant::now()));
                     }

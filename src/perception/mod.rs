@@ -1,11 +1,11 @@
 //! Perception in the runtime: the `[perception]` section (rendered images + the ONNX detector,
-//! or the oracle's boxes), camera frames on the bus ([`frames`]), the agent's detector stage
-//! ([`stage`]) and the renderer's dataset command ([`dataset`]).
+//! or the oracle's boxes), camera frames on the bus ([`frames`]), the simulator's cameras
+//! ([`camera_out`]) and the renderer's dataset command ([`dataset`]). The agent's detector stage
+//! is `node::agent::perception`.
 
 pub mod camera_out;
 pub mod dataset;
 pub mod frames;
-pub mod stage;
 
 use advswarm_agent::perception::DetectorConfig;
 use advswarm_agent::perception::classes::{DRONE, JACKAL_UGV};

@@ -11,9 +11,10 @@
 //!   longer than the Zenoh lease); a neighbour whose data come back is used again, and the
 //!   silence is recorded as a gap.
 
-use super::agent_core::NeighbourState;
+use crate::bus::DropReason;
 use crate::experiment::Experiment;
 use crate::topology::Graph;
+use advswarm_agent::pipeline::NeighbourState;
 use advswarm_protocol::Topology;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -62,8 +63,8 @@ struct Neighbour {
     alive: Option<bool>,
 }
 
-/// Why an input was not used (a [`crate::bus::DropCounts`] reason).
-pub type Reject = &'static str;
+/// Why an input was not used.
+pub type Reject = DropReason;
 
 /// One agent's links.
 pub struct Links {
@@ -103,12 +104,12 @@ impl Links {
     pub fn on_topology(&mut self, msg: &Topology) -> Result<Vec<usize>, Reject> {
         let n = self.names.len();
         if msg.robots.len() != n {
-            return Err("topology_mismatch");
+            return Err(DropReason::TopologyMismatch);
         }
         let mut order = Vec::with_capacity(n);
         for r in &msg.robots {
             order.push(
-                self.names.iter().position(|name| name == r.as_str()).ok_or("topology_mismatch")?,
+                self.names.iter().position(|name| name == r.as_str()).ok_or(DropReason::TopologyMismatch)?,
             );
         }
         let mut rows = vec![vec![0.0; n]; n];
@@ -117,7 +118,7 @@ impl Links {
                 rows[i][j] = msg.adjacency[a * n + b];
             }
         }
-        let graph = Graph::from_rows(&rows).map_err(|_| "bad_weights")?;
+        let graph = Graph::from_rows(&rows).map_err(|_| DropReason::BadWeights)?;
         let from = msg.header.tick;
         if self.graphs.get(&from) == Some(&graph) {
             return Ok(Vec::new()); // the periodic repeat of a graph we have
@@ -165,7 +166,8 @@ impl Links {
         }
     }
 
-    /// A neighbour's state of tick k. `next` is the agent's next tick.
+    /// A neighbour's state of tick k (already inside the tick window, see `inputs`). `next` is
+    /// the agent's next tick.
     pub fn on_state(
         &mut self,
         j: usize,
@@ -173,23 +175,19 @@ impl Links {
         position: Option<[f64; 2]>,
         lockstep: bool,
         next: u64,
-        window: u64,
     ) -> Result<(), Reject> {
         let n = &mut self.neighbours[j];
         if lockstep {
             if k + 1 < next {
-                return Err("stale_tick");
-            }
-            if k > next + window {
-                return Err("future_tick");
+                return Err(DropReason::StaleTick);
             }
             if n.by_tick.insert(k, position).is_some() {
-                return Err("duplicate_tick");
+                return Err(DropReason::DuplicateTick);
             }
             return Ok(());
         }
         if n.latest.is_some_and(|(t, _, _)| t >= k) {
-            return Err("stale_tick");
+            return Err(DropReason::StaleTick);
         }
         let now = Instant::now();
         if let Some((_, _, at)) = n.latest {
@@ -328,17 +326,17 @@ mod tests {
         // Four robots for five; a robot the experiment does not know; a negative weight.
         assert_eq!(
             links.on_topology(&topology(&["r1", "r2", "r3", "r4"], vec![0.0; 16], 0)),
-            Err("topology_mismatch")
+            Err(DropReason::TopologyMismatch)
         );
         assert_eq!(
             links.on_topology(&topology(&["r1", "r2", "r3", "r4", "zz"], ring5(), 0)),
-            Err("topology_mismatch")
+            Err(DropReason::TopologyMismatch)
         );
         let mut negative = ring5();
         negative[1] = -1.0;
         assert_eq!(
             links.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], negative, 0)),
-            Err("bad_weights")
+            Err(DropReason::BadWeights)
         );
         assert_eq!(links.stats.graphs_received, 0);
     }
@@ -402,16 +400,15 @@ mod tests {
     }
 
     #[test]
-    fn lockstep_states_reject_stale_future_and_duplicate_ticks() {
+    fn lockstep_states_reject_stale_and_duplicate_ticks() {
         let exp = five();
         let mut links = Links::new(&exp, 0);
         let p = Some([1.0, 2.0]);
-        assert_eq!(links.on_state(1, 5, p, true, 10, 64), Err("stale_tick"));
-        assert_eq!(links.on_state(1, 75, p, true, 10, 64), Err("future_tick"));
-        assert_eq!(links.on_state(1, 9, p, true, 10, 64), Ok(()));
-        assert_eq!(links.on_state(1, 9, p, true, 10, 64), Err("duplicate_tick"));
+        assert_eq!(links.on_state(1, 5, p, true, 10), Err(DropReason::StaleTick));
+        assert_eq!(links.on_state(1, 9, p, true, 10), Ok(()));
+        assert_eq!(links.on_state(1, 9, p, true, 10), Err(DropReason::DuplicateTick));
         // Not localized: present (the tick need not wait) but not used.
-        assert_eq!(links.on_state(4, 9, None, true, 10, 64), Ok(()));
+        assert_eq!(links.on_state(4, 9, None, true, 10), Ok(()));
         let ring =
             crate::topology::Graph::generate(crate::topology::Generator::Ring, 5, 0, 1.0).unwrap();
         let (states, unlocalized) = links.lockstep_states(10, &ring).unwrap();
@@ -437,9 +434,9 @@ mod tests {
             .unwrap();
         links.on_alive(1, true);
         links.on_alive(4, true);
-        links.on_state(1, 1, Some([0.5, 0.5]), false, 0, 64).unwrap();
-        links.on_state(4, 1, Some([0.1, 0.1]), false, 0, 64).unwrap();
-        assert_eq!(links.on_state(4, 1, Some([0.1, 0.1]), false, 0, 64), Err("stale_tick"));
+        links.on_state(1, 1, Some([0.5, 0.5]), false, 0).unwrap();
+        links.on_state(4, 1, Some([0.1, 0.1]), false, 0).unwrap();
+        assert_eq!(links.on_state(4, 1, Some([0.1, 0.1]), false, 0), Err(DropReason::StaleTick));
         let (from, states, unusable) = links.realtime_states(1.0);
         assert_eq!(from, Some(40), "the newest graph holds");
         assert_eq!((states.len(), unusable), (2, 0));
@@ -453,8 +450,8 @@ mod tests {
         assert_eq!(links.stats.left.get("r5"), Some(&1));
         // Both come back: used again, the silence is a gap dated by the next tick.
         links.on_alive(4, true);
-        links.on_state(1, 20, Some([0.5, 0.5]), false, 0, 64).unwrap();
-        links.on_state(4, 20, Some([0.1, 0.1]), false, 0, 64).unwrap();
+        links.on_state(1, 20, Some([0.5, 0.5]), false, 0).unwrap();
+        links.on_state(4, 20, Some([0.1, 0.1]), false, 0).unwrap();
         let (_, states, _) = links.realtime_states(1.5);
         assert_eq!(states.len(), 2);
         assert_eq!(links.stats.returned.get("r5"), Some(&1));

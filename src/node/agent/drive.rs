@@ -1,0 +1,157 @@
+//! Where a robot's command goes: one [`Drive`] trait with two backends, so that the rest of the
+//! agent never asks which one it has (the crazyswarm2 backend boundary).
+//!
+//! - [`BusDrive`]: the simulator flies the robot; the command goes out on `<robot>/cmd`, and a
+//!   lockstep tick that the simulator repeats gets the same bytes again.
+//! - [`TelloDrive`]: a Tello (virtual or real) flies it over the SDK ([`TelloLink`]): the drone
+//!   takes off when the drive starts, its state strings are the agent's VIO (at the drone's own
+//!   pace, not once per tick), each tick's rc goes over UDP, the watchdog may end the flight, and
+//!   the drone lands on every way out. The command still goes out on `<robot>/cmd` for whoever
+//!   observes the run.
+
+use crate::bus::Outlet;
+use crate::experiment::Experiment;
+use crate::node::NodeArgs;
+use crate::tello::link::{LinkOutlets, TelloLink};
+use advswarm_protocol::{Command, Key, State, Topic};
+use std::time::Duration;
+
+/// What the agent needs of whatever flies its robot.
+pub(super) trait Drive {
+    /// Whether odometry arrives at the drive's own pace (a Tello's state strings) rather than
+    /// once per tick from the simulator: then a VIO sample is only the latest odometry for the
+    /// next frame's tick, never a tick of its own.
+    fn paces_odometry(&self) -> bool;
+
+    /// The longest the agent may wait between inputs before looking after the drive again.
+    fn idle_wake(&self) -> Duration;
+
+    /// Sends one tick's command (after its state went out). `Some(reason)` ends the flight.
+    async fn command(&mut self, cmd: &Command, state: &State) -> anyhow::Result<Option<String>>;
+
+    /// Says the last command again (lockstep: the simulator repeated the tick).
+    async fn resend(&self) -> anyhow::Result<()>;
+
+    /// Between ticks. `Some(reason)` ends the flight.
+    fn idle(&mut self) -> Option<String>;
+
+    /// The run is over (for `why`): bring the robot down. `interrupt` resolving meanwhile (a
+    /// second signal) cuts the motors.
+    async fn finish(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>);
+
+    /// The drive's counters for the agent's stats file (`None`: nothing beyond the bus).
+    fn stats_json(&self) -> Option<serde_json::Value>;
+}
+
+/// The simulator takes the command from `<robot>/cmd`.
+pub(super) struct BusDrive {
+    cmd: Outlet,
+}
+
+impl BusDrive {
+    /// Declares `<robot>/cmd` on `session`.
+    pub async fn declare(session: &zenoh::Session, exp: &Experiment, index: usize) -> anyhow::Result<Self> {
+        let key = Key::per_robot(exp.swarm()?, exp.robot_id(index)?, Topic::Cmd)?;
+        Ok(Self { cmd: Outlet::declare(session, key.to_key_expr()).await? })
+    }
+}
+
+impl Drive for BusDrive {
+    fn paces_odometry(&self) -> bool {
+        false
+    }
+
+    fn idle_wake(&self) -> Duration {
+        Duration::from_millis(500)
+    }
+
+    async fn command(&mut self, cmd: &Command, _state: &State) -> anyhow::Result<Option<String>> {
+        self.cmd.send(cmd).await?;
+        Ok(None)
+    }
+
+    async fn resend(&self) -> anyhow::Result<()> {
+        self.cmd.send_bytes(self.cmd.last_bytes().to_vec()).await
+    }
+
+    fn idle(&mut self) -> Option<String> {
+        None
+    }
+
+    async fn finish(&mut self, _why: &str, _interrupt: impl std::future::Future<Output = ()>) {}
+
+    fn stats_json(&self) -> Option<serde_json::Value> {
+        None
+    }
+}
+
+/// A Tello flies the robot over the SDK; the command also goes out on the bus.
+pub(super) struct TelloDrive {
+    bus: BusDrive,
+    link: TelloLink,
+}
+
+impl TelloDrive {
+    /// Connects to robot `index`'s drone and takes off (before the agent declares its token, so
+    /// that the run starts with every drone in the air). A panic anywhere in the process from
+    /// now on lands the drone before the process dies.
+    pub async fn start(
+        args: &NodeArgs,
+        session: &zenoh::Session,
+        exp: &Experiment,
+        index: usize,
+        cfg: &crate::tello::TelloSection,
+    ) -> anyhow::Result<Self> {
+        let (swarm, me) = (exp.swarm()?, exp.robot_id(index)?);
+        let outlet = |topic| Key::per_robot(swarm.clone(), me.clone(), topic).map(|k| k.to_key_expr());
+        let outlets = LinkOutlets {
+            vio: Outlet::declare(session, outlet(Topic::Vio)?).await?,
+            camera: Outlet::declare(session, outlet(Topic::Camera)?).await?,
+        };
+        let bus = BusDrive::declare(session, exp, index).await?;
+        let drone = args.tello_address(exp, index)?;
+        let link = TelloLink::start(cfg, drone, index, exp.robots[index].yaw, swarm, me, outlets).await?;
+        let tello = link.tello().clone();
+        let default_hook = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            tello.land_now();
+            default_hook(info);
+        }));
+        Ok(Self { bus, link })
+    }
+}
+
+impl Drive for TelloDrive {
+    fn paces_odometry(&self) -> bool {
+        true
+    }
+
+    fn idle_wake(&self) -> Duration {
+        // A drone in the air is looked after between ticks too (TelloLink::idle).
+        Duration::from_millis(100)
+    }
+
+    async fn command(&mut self, cmd: &Command, state: &State) -> anyhow::Result<Option<String>> {
+        self.bus.command(cmd, state).await?;
+        self.link.set_rc(cmd.rc);
+        let p = &state.covariance.0;
+        let std = p[0].max(p[7]).max(0.0).sqrt();
+        Ok(self.link.check(std, state.position_measured))
+    }
+
+    async fn resend(&self) -> anyhow::Result<()> {
+        self.bus.resend().await
+    }
+
+    fn idle(&mut self) -> Option<String> {
+        self.link.idle()
+    }
+
+    async fn finish(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>) {
+        self.link.land(why, interrupt).await;
+    }
+
+    fn stats_json(&self) -> Option<serde_json::Value> {
+        Some(self.link.stats_json())
+    }
+}

@@ -1,0 +1,205 @@
+//! The agent's perception (`[perception] source = "detector"`, paper Fig. 2's object detector):
+//! this robot's camera frames of `<robot>/camera` (or `camera_attacked` when the attacker
+//! perturbs its pixels) through the ONNX detector into `<robot>/detections`. One layer over the
+//! agent crate's [`Detector`]: frame decoding, the model, its counters and the bus.
+//!
+//! A frame that cannot be used (no image, bad bytes, a failed inference) yields an empty
+//! detection list — the tick still runs, as a missed measurement — and is counted by reason and
+//! logged (rate-limited), never a panic.
+//!
+//! The detections always go out on the bus (the attacker's detection-level models and the logs
+//! read them there). When nobody sits between, the agent also takes them straight into its tick
+//! instead of reading its own message back; for an attack target it reads the attacker's
+//! `detections_attacked`, as with the oracle.
+//!
+//! Lockstep: a frame seen again (the simulator resends a tick whose command was late) is not
+//! run again — the stored detections of that tick go out once more, so that the attacker and
+//! the agent see the same bytes.
+
+use super::inputs::Tag;
+use crate::bus::{self, Inbound, Outlet};
+use crate::experiment::Experiment;
+use crate::perception::frames::{self, FrameError};
+use advswarm_agent::perception::{Detector, DetectorConfig};
+use advswarm_protocol::{CameraFrame, Detection, Detections, Key, Topic};
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::Duration;
+use tokio::sync::mpsc;
+
+/// What the detector did over a run (in the agent's stats file).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct DetectorStats {
+    /// Frames run through the model.
+    pub frames: u64,
+    /// Frames not run, by reason.
+    pub rejected: BTreeMap<String, u64>,
+    /// Boxes returned, all classes.
+    pub boxes: u64,
+    /// Boxes returned per class id (ours, after the class map).
+    pub boxes_by_class: BTreeMap<u16, u64>,
+    /// Frames with at least one box of each class id.
+    pub frames_with_class: BTreeMap<u16, u64>,
+    /// Per-frame time of the whole detect call (letterbox, inference, decode, NMS), µs.
+    #[serde(skip)]
+    pub detect_us: Vec<u32>,
+}
+
+impl DetectorStats {
+    /// Median detect time, µs.
+    pub fn median_detect_us(&self) -> Option<u32> {
+        let mut v = self.detect_us.clone();
+        v.sort_unstable();
+        v.get(v.len() / 2).copied()
+    }
+}
+
+/// The loaded detector and its per-run counters.
+pub struct DetectorStage {
+    detector: Detector,
+    scratch: Vec<u8>,
+    stats: DetectorStats,
+}
+
+impl DetectorStage {
+    /// Loads a model (its errors name the file, the shapes and, when ONNX Runtime is missing,
+    /// what to run).
+    pub fn load(cfg: &DetectorConfig) -> anyhow::Result<Self> {
+        let detector = Detector::load(cfg).map_err(|e| anyhow::anyhow!("perception.detector: {e}"))?;
+        tracing::info!("detector {} loaded: {detector:?}", cfg.model.display());
+        Ok(Self { detector, scratch: Vec::new(), stats: DetectorStats::default() })
+    }
+
+    /// The counters so far.
+    pub fn stats(&self) -> &DetectorStats {
+        &self.stats
+    }
+
+    fn reject(&mut self, reason: &str, detail: &dyn std::fmt::Display) {
+        let n = self.stats.rejected.entry(reason.to_owned()).or_default();
+        *n += 1;
+        if n.is_power_of_two() {
+            tracing::warn!("detector: frame rejected ({reason}, {n} so far): {detail}");
+        }
+    }
+
+    /// Runs the model on one frame; the result carries the frame's header.
+    pub fn detect(&mut self, frame: &CameraFrame) -> Detections {
+        let boxes = match frames::rgb8(frame, &mut self.scratch) {
+            Ok(rgb) => match self.detector.detect(rgb, frame.width, frame.height) {
+                Ok(out) => {
+                    self.stats.frames += 1;
+                    self.stats.detect_us.push(saturating_us(out.total));
+                    out.detections
+                        .iter()
+                        .map(|d| Detection { class: d.class, conf: d.conf, xywh: d.xywh })
+                        .collect()
+                }
+                Err(e) => {
+                    self.reject("inference", &e);
+                    Vec::new()
+                }
+            },
+            Err(e) => {
+                let reason = match e {
+                    FrameError::NoImage => "no_image",
+                    FrameError::RawLength { .. } => "raw_length",
+                    FrameError::Jpeg(_) => "jpeg",
+                    FrameError::Size(..) => "size",
+                };
+                self.reject(reason, &e);
+                Vec::new()
+            }
+        };
+        self.stats.boxes += boxes.len() as u64;
+        let mut seen = BTreeSet::new();
+        for b in &boxes {
+            *self.stats.boxes_by_class.entry(b.class).or_default() += 1;
+            if seen.insert(b.class) {
+                *self.stats.frames_with_class.entry(b.class).or_default() += 1;
+            }
+        }
+        Detections {
+            header: frame.header.clone(),
+            image_width: frame.width,
+            image_height: frame.height,
+            boxes,
+        }
+    }
+}
+
+fn saturating_us(d: Duration) -> u32 {
+    u32::try_from(d.as_micros()).unwrap_or(u32::MAX)
+}
+
+/// The detector stage of one agent, on the bus.
+pub(super) struct Perception {
+    stage: DetectorStage,
+    /// `<robot>/detections`: this robot's detector output.
+    raw_out: Outlet,
+    /// Whether the agent takes its detections straight into its tick (not an attack target).
+    direct: bool,
+    /// The last frame's detections, for a resent frame.
+    last: Option<Detections>,
+    lockstep: bool,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Perception {
+    /// Loads the model and subscribes to the camera, or `None` with the oracle.
+    pub async fn start(
+        exp: &Experiment,
+        index: usize,
+        session: &zenoh::Session,
+        tx: &mpsc::UnboundedSender<Inbound<Tag>>,
+    ) -> anyhow::Result<Option<Self>> {
+        if !exp.perception.uses_detector() {
+            return Ok(None);
+        }
+        // The model loads before anything subscribes: a missing model or ONNX Runtime fails the
+        // agent at once, with the message that says what to do.
+        let stage = DetectorStage::load(&exp.perception.detector)?;
+        let (swarm, me) = (exp.swarm()?, exp.robot_id(index)?);
+        let raw = Key::per_robot(swarm.clone(), me.clone(), Topic::Detections)?;
+        let raw_out = Outlet::declare(session, raw.to_key_expr()).await?;
+        let camera = Key::per_robot(swarm, me, exp.camera_topic(index))?;
+        let sub = bus::subscribe(session, camera.to_key_expr(), Tag::Camera, tx.clone()).await?;
+        let direct = !exp.attack_targets().contains(&index);
+        let lockstep = exp.experiment.clock == crate::experiment::ClockKind::Lockstep;
+        Ok(Some(Self { stage, raw_out, direct, last: None, lockstep, _sub: sub }))
+    }
+
+    /// Whether the agent feeds its own detections into its tick (no attacker between).
+    pub fn feeds_directly(&self) -> bool {
+        self.direct
+    }
+
+    /// One camera frame: detect (or, for a lockstep tick seen again, reuse its detections) and
+    /// publish them. The detections for the agent's own tick, when it takes them directly.
+    pub async fn on_frame(&mut self, frame: &CameraFrame) -> anyhow::Result<Option<Detections>> {
+        let k = frame.header.tick;
+        let seen = self.last.as_ref().filter(|d| d.header.tick == k && self.lockstep).cloned();
+        let detections = match seen {
+            Some(d) => d,
+            None => {
+                let d = self.stage.detect(frame);
+                self.last = Some(d.clone());
+                d
+            }
+        };
+        self.raw_out.send(&detections).await?;
+        Ok(self.direct.then_some(detections))
+    }
+
+    /// The stage's counters for the agent's stats file.
+    pub fn stats_json(&self) -> serde_json::Value {
+        let s = self.stage.stats();
+        serde_json::json!({
+            "frames": s.frames,
+            "rejected": s.rejected,
+            "boxes": s.boxes,
+            "boxes_by_class": s.boxes_by_class,
+            "frames_with_class": s.frames_with_class,
+            "median_detect_us": s.median_detect_us(),
+        })
+    }
+}
