@@ -4,6 +4,7 @@
 //! what only a simulator can add (the same RMS on ground truth, the attack as done against the
 //! attack as seen), and a Fig. 5a/5b-style figure for Exp. 1, 3 and 8.
 
+use crate::perception::PerceptionSource;
 use crate::report::{SeriesPanel, write_series_figure};
 use crate::run::execute;
 use crate::runlog::{AttackRow, LogRow, read_rows};
@@ -33,15 +34,15 @@ pub struct ReproduceArgs {
     /// The perception of every run, overriding the configs' `[perception] source`: `detector`
     /// (rendered frames through the ONNX detector, as shipped) or `oracle` (projected boxes, about
     /// fifty times faster).
-    #[arg(long, value_parser = ["detector", "oracle"])]
-    perception: Option<String>,
+    #[arg(long, value_enum)]
+    perception: Option<PerceptionSource>,
 }
 
 /// The config a run uses: the file itself, or a copy with `[perception] source` overridden
 /// (written beside the experiment's runs, so each run's config.toml is what it ran).
 fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
     let path = args.configs.join(format!("exp{exp:02}.toml"));
-    let Some(source) = &args.perception else { return Ok(path) };
+    let Some(source) = args.perception.map(PerceptionSource::as_str) else { return Ok(path) };
     let text =
         std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut table: toml::Table =
@@ -50,7 +51,7 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
     let Some(section) = section.as_table_mut() else {
         anyhow::bail!("{}: [perception] is not a table", path.display());
     };
-    section.insert("source".into(), source.clone().into());
+    section.insert("source".into(), source.into());
     let dir = args.out.join("runs").join(format!("exp{exp:02}"));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let derived = dir.join(format!("exp{exp:02}-{source}.toml"));

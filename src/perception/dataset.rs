@@ -40,8 +40,18 @@ pub struct RenderDatasetArgs {
     pub threads: Option<usize>,
     /// Which views: `random` (anywhere around the landmark, some looking away) or `formation`
     /// (in front of it, heading along +y, as the formation experiments fly).
-    #[arg(long, default_value = "random", value_parser = ["random", "formation"])]
-    pub views: String,
+    #[arg(long, value_enum, default_value_t = Views::Random)]
+    pub views: Views,
+}
+
+/// Where `render-dataset` puts the camera (`--views`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Views {
+    /// Anywhere around the landmark, some looking away.
+    Random,
+    /// In front of the landmark, heading along +y, as the formation experiments fly.
+    Formation,
 }
 
 /// A label line in YOLO's format, or `None` for a box that clipping left empty.
@@ -119,7 +129,7 @@ pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
                     let mut img = Vec::new();
                     let mut rows = Vec::new();
                     for i in (args.start + t..end).step_by(threads) {
-                        rows.push((i, render_one(renderer, args.views == "formation", args.seed, i, &args.out, &mut img)?));
+                        rows.push((i, render_one(renderer, args.views == Views::Formation, args.seed, i, &args.out, &mut img)?));
                     }
                     Ok(rows)
                 })
