@@ -219,11 +219,6 @@ impl Schedule {
         Ok(Schedule { segments })
     }
 
-    /// One graph for the whole run.
-    pub fn constant(graph: Graph) -> Schedule {
-        Schedule { segments: vec![Segment { from_tick: 0, graph }] }
-    }
-
     /// Every segment, in order.
     pub fn segments(&self) -> &[Segment] {
         &self.segments

@@ -463,7 +463,7 @@ async fn proxy_survives_a_dead_upstream() {
 fn an_experiment_file_takes_a_netlab_section() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper/exp01.toml");
     let base = std::fs::read_to_string(&path).expect("exp01.toml");
-    let exp: crate::experiment::Experiment = toml::from_str(&base).expect("parses");
+    let exp: crate::experiment::ExperimentConfig = toml::from_str(&base).expect("parses");
     let hosts: Vec<String> = exp
         .robots
         .iter()
@@ -472,11 +472,11 @@ fn an_experiment_file_takes_a_netlab_section() {
     let with = |hosts: &str| {
         let text =
             format!("{base}\n[netlab]\nrouters = [{{ name = \"hub\" }}]\nhosts = [{hosts}]\n");
-        let exp: crate::experiment::Experiment = toml::from_str(&text).expect("parses");
-        exp.validate().map(|()| exp)
+        let exp: crate::experiment::ExperimentConfig = toml::from_str(&text).expect("parses");
+        crate::experiment::Experiment::from_config(exp)
     };
     let exp = with(&hosts.join(", ")).expect("valid");
-    assert_eq!(exp.netlab.map(|l| l.hosts.len()), Some(hosts.len()));
+    assert_eq!(exp.netlab.as_ref().map(|l| l.hosts.len()), Some(hosts.len()));
     let stranger = with(&format!("{}, {{ name = \"zz\", router = \"hub\" }}", hosts.join(", ")))
         .expect_err("zz is no robot");
     // And every robot needs a host.

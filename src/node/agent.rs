@@ -97,8 +97,8 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
     let index = exp
         .robot_index(robot)
         .with_context(|| format!("robot {robot:?} is not in {}", args.config.display()))?;
-    let me = exp.robot_id(index)?;
-    let swarm = exp.swarm()?;
+    let me = exp.robot_id(index).clone();
+    let swarm = exp.swarm().clone();
     let session = bus::open(&args.session_spec(&exp)).await?;
     // Robot-to-robot traffic (states, liveliness) on the communication network when it is a
     // separate one; otherwise on the same session.
@@ -421,7 +421,7 @@ impl Agent {
         if j == self.index || self.links.subscribed[j] {
             return Ok(());
         }
-        let swarm = self.exp.swarm()?;
+        let swarm = self.exp.swarm().clone();
         let key = bus::key(format!("advswarm/{swarm}/{}/state", self.exp.robots[j].name))?;
         self.state_subs.push(bus::subscribe(&self.comm, key, Input::State, self.tx.clone()).await?);
         self.links.subscribed[j] = true;

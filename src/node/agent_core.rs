@@ -73,8 +73,8 @@ impl AgentCore {
             .map_err(|e| anyhow::anyhow!("estimator.camera: {e}"))?;
         let c = &exp.coordination;
         Ok(Self {
-            swarm: exp.swarm()?,
-            robot: exp.robot_id(index)?,
+            swarm: exp.swarm().clone(),
+            robot: exp.robot_id(index).clone(),
             index,
             offsets: exp.robots.iter().map(|r| Vector2::from(r.offset)).collect(),
             nominal_dt: exp.experiment.dt_s,

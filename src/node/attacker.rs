@@ -28,7 +28,7 @@
 
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
-use crate::experiment::{ATTACKED_TOPIC, ClockKind, Experiment};
+use crate::experiment::{ATTACKED_TOPIC, ATTACKER_NAME, ClockKind, Experiment};
 use crate::runlog::{AttackRow, RowWriter};
 use advswarm_attacker::image::{RgbFrame, decode_rgb, encode_rgb};
 use advswarm_attacker::{ImageOutcome, ImageTamper, Tamper};
@@ -38,9 +38,6 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::time::Duration;
 use tokio::sync::mpsc;
-
-/// The robot name the attacker's own messages and liveliness token use.
-pub const ATTACKER_NAME: &str = "attacker";
 
 struct Target {
     robot: RobotId,
@@ -155,7 +152,7 @@ struct CameraStats {
 pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let exp = Experiment::load(&args.config)?;
     let cfg = exp.attack.clone().context("the experiment has no [attack] section")?;
-    let swarm = exp.swarm()?;
+    let swarm = exp.swarm().clone();
     let seed = args.seed(&exp);
     let lockstep = exp.experiment.clock == ClockKind::Lockstep;
     let session = bus::open(&args.session_spec(&exp)).await?;
@@ -165,7 +162,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let mut targets = Vec::new();
     let mut subs = Vec::new();
     for (slot, i) in exp.attack_targets().into_iter().enumerate() {
-        let robot = exp.robot_id(i)?;
+        let robot = exp.robot_id(i).clone();
         let tamper = Tamper::new(&cfg, exp.experiment.ticks, seed, i as u64)
             .map_err(|e| anyhow::anyhow!("attack: {e}"))?;
         let raw = bus::key(format!("advswarm/{swarm}/{robot}/detections"))?;

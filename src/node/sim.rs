@@ -95,9 +95,8 @@ struct Sim {
 /// Runs the simulator until the last tick, a signal, or an error.
 pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let exp = Experiment::load(&args.config)?;
-    let swarm = exp.swarm()?;
-    let ids: Vec<RobotId> =
-        (0..exp.robots.len()).map(|i| exp.robot_id(i)).collect::<Result<_, _>>()?;
+    let swarm = exp.swarm().clone();
+    let ids: Vec<RobotId> = exp.robot_ids().to_vec();
     let virtual_tellos = exp.tello.as_ref().filter(|t| t.virtual_drones).cloned();
     // Virtual Tellos start on the ground with their motors off, as real ones do.
     let ground = |mut p: [f64; 3]| {
@@ -177,7 +176,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             // Every agent (and the attacker) declares its token once it can hear tick 0.
             let mut waiting: Vec<String> = sim.ids.iter().map(|id| id.as_str().to_owned()).collect();
             if !sim.exp.attack_targets().is_empty() {
-                waiting.push(super::attacker::ATTACKER_NAME.to_owned());
+                waiting.push(crate::experiment::ATTACKER_NAME.to_owned());
             }
             // Agents flying virtual Tellos take off before they declare their tokens: the world
             // must fly meanwhile.

@@ -132,7 +132,7 @@ pub async fn execute(
         exp.network.connect.clone()
     };
     let (tx, mut clock_rx) = mpsc::unbounded_channel::<Inbound<()>>();
-    let swarm = exp.swarm()?;
+    let swarm = exp.swarm().clone();
     let _clock =
         bus::subscribe(&session, bus::key(format!("advswarm/{swarm}/clock"))?, (), tx).await?;
 

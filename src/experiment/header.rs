@@ -1,0 +1,84 @@
+//! `[experiment]`: what a run is called, how long it lasts, its seed and how its clock ticks.
+
+use serde::{Deserialize, Serialize};
+
+/// How time advances (DESIGN.md, "Clock modes").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClockKind {
+    /// Every stage processes tick k exactly once; bit-identical for a seed.
+    Lockstep,
+    /// Wall clock at `rate_hz`, latest-value semantics.
+    Realtime,
+}
+
+impl ClockKind {
+    /// The name used in configs and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ClockKind::Lockstep => "lockstep",
+            ClockKind::Realtime => "realtime",
+        }
+    }
+}
+
+/// `[experiment]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentSection {
+    /// Short name, used for the output directory and the report title.
+    pub name: String,
+    /// One line saying what the experiment is.
+    #[serde(default)]
+    pub description: String,
+    /// Zenoh key prefix segment: `advswarm/<swarm>/…`.
+    #[serde(default = "default_swarm")]
+    pub swarm: String,
+    /// Number of ticks K.
+    pub ticks: u64,
+    /// Seed of every random draw of the run (world noise, later the attacker).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// `lockstep` or `realtime`.
+    #[serde(default = "default_clock")]
+    pub clock: ClockKind,
+    /// Lockstep tick length T_s, s (the paper's loop averaged 35 ms).
+    #[serde(default = "default_dt")]
+    pub dt_s: f64,
+    /// Realtime tick rate, Hz.
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// Formation RMS only over t ≥ this, s (the paper: 10 s).
+    #[serde(default = "default_rms_from")]
+    pub rms_from_s: f64,
+}
+
+impl ExperimentSection {
+    /// The length of one tick, s: `dt_s` in lockstep, 1 / `rate_hz` in realtime.
+    pub fn tick_s(&self) -> f64 {
+        match self.clock {
+            ClockKind::Lockstep => self.dt_s,
+            ClockKind::Realtime => 1.0 / self.rate_hz,
+        }
+    }
+}
+
+fn default_swarm() -> String {
+    "lab".into()
+}
+/// Also the default seed of `[topology.random]`.
+pub(super) fn default_seed() -> u64 {
+    1
+}
+fn default_clock() -> ClockKind {
+    ClockKind::Lockstep
+}
+fn default_dt() -> f64 {
+    0.035
+}
+fn default_rate() -> f64 {
+    50.0
+}
+fn default_rms_from() -> f64 {
+    10.0
+}

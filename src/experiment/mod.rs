@@ -1,0 +1,212 @@
+//! The experiment: one TOML file read by the launcher, the simulator and every agent, so that
+//! all processes of a run agree on robots, topology, clock and parameters.
+//!
+//! [`ExperimentConfig`] is the file as parsed (one type per section, in this module's files;
+//! every section and field is documented in configs/paper/exp01.toml; unknown fields are
+//! errors). [`Experiment`] is the plan a process runs: a config that passed validation once,
+//! with what validation resolved (the swarm name, the robot ids, σ(t)), so that nothing is
+//! re-checked, or can fail, later in the run.
+
+pub mod agent;
+pub mod coordination;
+pub mod header;
+pub mod network;
+pub mod robots;
+#[cfg(test)]
+mod tests;
+pub mod topology;
+mod validate;
+
+pub use agent::AgentSection;
+pub use coordination::CoordinationSection;
+pub use header::{ClockKind, ExperimentSection};
+pub use network::NetworkSection;
+pub use robots::RobotSection;
+pub use topology::TopologySection;
+
+use crate::topology::Schedule;
+use advswarm_agent::estimator::EstimatorConfig;
+use advswarm_attacker::AttackConfig;
+use advswarm_protocol::{RobotId, SwarmName};
+use advswarm_sim::WorldConfig;
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The name the attacker process uses on the bus: its own messages and its liveliness token
+/// (`advswarm/<swarm>/attacker/alive`).
+pub const ATTACKER_NAME: &str = "attacker";
+
+/// Names of processes that declare themselves on the bus as a robot would, which a robot may
+/// therefore not take: the simulator waits for their liveliness tokens among the robots'. (The
+/// protocol's own key words, such as `clock`, are refused by [`RobotId`] already.)
+pub const RESERVED_ROBOT_NAMES: &[&str] = &[ATTACKER_NAME];
+
+/// The topic an attacked robot's agent reads: the attacker republishes its tampered detections
+/// there (`advswarm/<swarm>/<robot>/detections_attacked`), between the sim and the agent.
+pub const ATTACKED_TOPIC: &str = "detections_attacked";
+
+/// The topic an attacked robot's agent reads its camera frames from when `[attack.image]` has
+/// a model: the attacker republishes the frames with attacked pixels there
+/// (`advswarm/<swarm>/<robot>/camera_attacked`), between the sim and the agent.
+pub const ATTACKED_CAMERA_TOPIC: &str = "camera_attacked";
+
+/// The whole experiment file, as parsed and not yet validated; [`Experiment::from_config`]
+/// makes a plan of it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// `[experiment]`.
+    pub experiment: ExperimentSection,
+    /// `[[robots]]`, in order; the first is the paper's robot 1.
+    pub robots: Vec<RobotSection>,
+    /// `[topology]`.
+    #[serde(default)]
+    pub topology: TopologySection,
+    /// `[network]`.
+    #[serde(default)]
+    pub network: NetworkSection,
+    /// `[agent]`.
+    #[serde(default)]
+    pub agent: AgentSection,
+    /// `[estimator]`: the agent's estimator (camera, localization, filter, gate).
+    #[serde(default)]
+    pub estimator: EstimatorConfig,
+    /// `[coordination]`.
+    #[serde(default)]
+    pub coordination: CoordinationSection,
+    /// `[world]`: the simulator.
+    #[serde(default)]
+    pub world: WorldConfig,
+    /// `[perception]`: rendered frames + the ONNX detector (default) or the oracle's boxes.
+    #[serde(default)]
+    pub perception: crate::perception::PerceptionSection,
+    /// `[attack]`: the attacker process on the targets' perception; absent = no attacker.
+    #[serde(default)]
+    pub attack: Option<AttackConfig>,
+    /// `[netlab]`: run each robot's agent in its own network namespace, with the lab's routers
+    /// and real, impaired links (needs root); absent = every process on this host's loopback.
+    #[serde(default)]
+    pub netlab: Option<crate::netlab::LabSpec>,
+    /// `[tello]`: fly through the Tello SDK over UDP (virtual or real drones) instead of the
+    /// simulator's command key; realtime only. Absent = the simulator takes `cmd` over Zenoh.
+    #[serde(default)]
+    pub tello: Option<crate::tello::TelloSection>,
+}
+
+impl ExperimentConfig {
+    /// Reads an experiment file without validating it, to change it before
+    /// [`Experiment::from_config`]; a parse error names the file and the field.
+    pub fn read(path: &Path) -> anyhow::Result<Self> {
+        crate::config::load_toml(path)
+    }
+
+    /// Index of a robot by name.
+    pub fn robot_index(&self, name: &str) -> Option<usize> {
+        self.robots.iter().position(|r| r.name == name)
+    }
+
+    /// The length of one tick, s: `dt_s` in lockstep, 1 / `rate_hz` in realtime.
+    pub fn tick_s(&self) -> f64 {
+        self.experiment.tick_s()
+    }
+
+    /// Robots whose perception the attacker tampers with (indices), empty without `[attack]`.
+    pub fn attack_targets(&self) -> Vec<usize> {
+        let Some(a) = &self.attack else { return Vec::new() };
+        a.targets.iter().filter_map(|t| self.robot_index(t)).collect()
+    }
+
+    /// The detections topic robot i's agent reads: the attacker's output for a target.
+    pub fn detections_topic(&self, i: usize) -> &str {
+        if self.attack_targets().contains(&i) {
+            ATTACKED_TOPIC
+        } else {
+            &self.agent.detections_topic
+        }
+    }
+
+    /// The camera topic robot i's agent reads: the attacker's output (`camera_attacked`) for a
+    /// target of an attack with image models, else the simulator's `camera`.
+    pub fn camera_topic(&self, i: usize) -> &str {
+        let image = self.attack.as_ref().is_some_and(|a| a.has_image_models());
+        if image && self.attack_targets().contains(&i) { ATTACKED_CAMERA_TOPIC } else { "camera" }
+    }
+}
+
+/// A validated experiment: the config and what validating it resolved. Built once per process
+/// by [`Experiment::load`] (or [`Experiment::from_config`]); it reads as its config through
+/// `Deref` (`exp.robots`, `exp.experiment.ticks`), read-only, since a changed config would need
+/// validating again: change an [`ExperimentConfig`] and plan it anew instead.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    config: ExperimentConfig,
+    swarm: SwarmName,
+    robot_ids: Vec<RobotId>,
+    schedule: Schedule,
+}
+
+impl Experiment {
+    /// Reads and validates an experiment file.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let config = ExperimentConfig::read(path)?;
+        Self::from_config(config).with_context(|| format!("invalid experiment {}", path.display()))
+    }
+
+    /// Validates a config (every error naming its field) and resolves its names and σ(t).
+    pub fn from_config(config: ExperimentConfig) -> anyhow::Result<Self> {
+        let validate::Resolved { swarm, robot_ids, schedule } = validate::validate(&config)?;
+        Ok(Self { config, swarm, robot_ids, schedule })
+    }
+
+    /// The config this plan was made from.
+    #[allow(dead_code, reason = "for callers that change a copy and plan again")]
+    pub fn config(&self) -> &ExperimentConfig {
+        &self.config
+    }
+
+    /// The config back, to change it and plan again.
+    #[allow(dead_code, reason = "used by tests; for callers that re-plan a changed config")]
+    pub fn into_config(self) -> ExperimentConfig {
+        self.config
+    }
+
+    /// The swarm name.
+    pub fn swarm(&self) -> &SwarmName {
+        &self.swarm
+    }
+
+    /// Robot i's id.
+    ///
+    /// # Panics
+    /// If `i` is not the index of a robot (`i >= robots.len()`).
+    pub fn robot_id(&self, i: usize) -> &RobotId {
+        &self.robot_ids[i]
+    }
+
+    /// Every robot's id, in `[[robots]]` order.
+    pub fn robot_ids(&self) -> &[RobotId] {
+        &self.robot_ids
+    }
+
+    /// σ(t), resolved from `[topology]`: generators and adjacencies as graphs, times as ticks,
+    /// random switching as its graph sequence.
+    pub fn schedule(&self) -> &Schedule {
+        &self.schedule
+    }
+
+    /// Robots j that are robot i's neighbours (a_ij > 0) at some tick of the run.
+    pub fn ever_neighbours(&self, i: usize) -> Vec<usize> {
+        let n = self.robots.len();
+        let segments = self.schedule.segments();
+        (0..n).filter(|&j| segments.iter().any(|s| s.graph.weight(i, j) > 0.0)).collect()
+    }
+}
+
+impl std::ops::Deref for Experiment {
+    type Target = ExperimentConfig;
+
+    fn deref(&self) -> &ExperimentConfig {
+        &self.config
+    }
+}

@@ -1,0 +1,56 @@
+//! `[network]` and `[network.comm]`: how each process reaches the others over Zenoh, and the
+//! robots' own communication network when it is a separate one.
+
+use serde::{Deserialize, Serialize};
+
+/// `[network]`: how each process reaches the others over Zenoh.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetworkSection {
+    /// Endpoint the launcher listens on as the Zenoh router; port 0 = a free port.
+    pub listen: String,
+    /// Endpoints the sim and agents connect to; empty = the launcher's listen endpoint.
+    pub connect: Vec<String>,
+    /// Zenoh mode of the sim, agent and attacker processes: `client` (every message through the
+    /// launcher's router) or `peer` (direct links between processes, found by gossip through the
+    /// router: one hop instead of two).
+    pub mode: String,
+    /// A Zenoh JSON5 configuration file (Zenoh's own format) for the sim, agent and attacker
+    /// sessions, used instead of the settings above (`connect` and `mode` still override it when
+    /// given); a relative path is relative to the working directory.
+    pub zenoh_config: Option<String>,
+    /// Zenoh link lease, ms: how soon a silently lost link (and with it a neighbour's liveliness
+    /// token) is noticed. Zenoh's default is 10 000.
+    pub lease_ms: Option<u64>,
+    /// The robots' communication network, when it is not the one above: the agents publish
+    /// and receive `state` and liveliness there, while sensor data, commands and the clock stay
+    /// on the main session (they stand in for a robot's onboard links).
+    pub comm: Option<CommSection>,
+}
+
+impl Default for NetworkSection {
+    fn default() -> Self {
+        Self {
+            listen: "tcp/127.0.0.1:0".into(),
+            connect: Vec::new(),
+            mode: "client".into(),
+            zenoh_config: None,
+            lease_ms: None,
+            comm: None,
+        }
+    }
+}
+
+/// `[network.comm]`: the agents' second Zenoh session, for robot-to-robot traffic.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommSection {
+    /// `client` or `peer` (default client).
+    pub mode: Option<String>,
+    /// Endpoints (a router of the communication network).
+    pub connect: Vec<String>,
+    /// Endpoints to listen on (peer mode).
+    pub listen: Vec<String>,
+    /// A Zenoh JSON5 configuration file for this session instead of the settings above.
+    pub zenoh_config: Option<String>,
+}
