@@ -20,7 +20,7 @@ mod validate;
 pub use agent::AgentSection;
 pub use coordination::CoordinationSection;
 pub use header::{ClockKind, ExperimentSection};
-pub use network::NetworkSection;
+pub use network::{NetworkMode, NetworkSection};
 pub use robots::RobotSection;
 pub use topology::TopologySection;
 

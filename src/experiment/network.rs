@@ -3,6 +3,33 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The Zenoh mode of a node's session (the launcher alone is a router).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum NetworkMode {
+    /// Every message goes through a router.
+    #[default]
+    Client,
+    /// Direct links between processes, found by gossip through the router.
+    Peer,
+}
+
+impl NetworkMode {
+    /// The name used in configs, on the command line and in Zenoh's configuration.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            NetworkMode::Client => "client",
+            NetworkMode::Peer => "peer",
+        }
+    }
+}
+
+impl std::fmt::Display for NetworkMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// `[network]`: how each process reaches the others over Zenoh.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -14,7 +41,7 @@ pub struct NetworkSection {
     /// Zenoh mode of the sim, agent and attacker processes: `client` (every message through the
     /// launcher's router) or `peer` (direct links between processes, found by gossip through the
     /// router: one hop instead of two).
-    pub mode: String,
+    pub mode: NetworkMode,
     /// A Zenoh JSON5 configuration file (Zenoh's own format) for the sim, agent and attacker
     /// sessions, used instead of the settings above (`connect` and `mode` still override it when
     /// given); a relative path is relative to the working directory.
@@ -33,7 +60,7 @@ impl Default for NetworkSection {
         Self {
             listen: "tcp/127.0.0.1:0".into(),
             connect: Vec::new(),
-            mode: "client".into(),
+            mode: NetworkMode::Client,
             zenoh_config: None,
             lease_ms: None,
             comm: None,
@@ -46,7 +73,7 @@ impl Default for NetworkSection {
 #[serde(deny_unknown_fields, default)]
 pub struct CommSection {
     /// `client` or `peer` (default client).
-    pub mode: Option<String>,
+    pub mode: Option<NetworkMode>,
     /// Endpoints (a router of the communication network).
     pub connect: Vec<String>,
     /// Endpoints to listen on (peer mode).

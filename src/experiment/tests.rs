@@ -64,3 +64,21 @@ fn an_invalid_adjacency_fails_at_load() {
     let err = format!("{:#}", Experiment::from_config(config).expect_err("refused"));
     assert!(err.contains("topology.adjacency"), "{err}");
 }
+
+/// A mode serde refuses is named by its path, in `[network]` and `[network.comm]` alike.
+#[test]
+fn a_bad_network_mode_names_its_field() {
+    let text = std::fs::read_to_string(config_path("paper/exp01.toml")).expect("exp01.toml");
+    assert!(text.contains("mode = \"client\""), "exp01 sets network.mode");
+    let bad = text.replacen("mode = \"client\"", "mode = \"router\"", 1);
+    let err =
+        format!("{:#}", crate::config::parse_toml::<ExperimentConfig>(&bad).expect_err("bad"));
+    assert!(err.contains("network.mode") && err.contains("router"), "{err}");
+    let comm = format!("{text}\n[network.comm]\nmode = \"router\"\n");
+    // exp01 has no [network.comm] yet, so appending one is a valid table.
+    let err =
+        format!("{:#}", crate::config::parse_toml::<ExperimentConfig>(&comm).expect_err("bad"));
+    assert!(err.contains("network.comm.mode"), "{err}");
+    let good = crate::config::parse_toml::<ExperimentConfig>(&text).expect("parses");
+    assert_eq!(good.network.mode, NetworkMode::Client);
+}

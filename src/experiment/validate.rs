@@ -75,18 +75,8 @@ fn robots(c: &ExperimentConfig) -> anyhow::Result<Vec<RobotId>> {
     Ok(ids)
 }
 
-/// `[network]`.
+/// `[network]` (the modes are enums: serde refuses other values, naming the field).
 fn network(c: &ExperimentConfig) -> anyhow::Result<()> {
-    ensure!(
-        matches!(c.network.mode.as_str(), "client" | "peer"),
-        "network.mode must be \"client\" or \"peer\""
-    );
-    if let Some(comm) = &c.network.comm {
-        ensure!(
-            comm.mode.as_deref().is_none_or(|m| matches!(m, "client" | "peer")),
-            "network.comm.mode must be \"client\" or \"peer\""
-        );
-    }
     if let Some(l) = c.network.lease_ms {
         ensure!(l >= 100, "network.lease_ms must be at least 100");
     }

@@ -8,7 +8,7 @@ pub mod links;
 pub mod sim;
 
 use crate::bus::SessionSpec;
-use crate::experiment::Experiment;
+use crate::experiment::{Experiment, NetworkMode};
 use std::path::PathBuf;
 
 /// Arguments shared by the node subcommands.
@@ -29,9 +29,9 @@ pub struct NodeArgs {
     /// Zenoh endpoint to listen on (repeatable; peer mode).
     #[arg(long)]
     pub listen: Vec<String>,
-    /// Zenoh mode (client or peer), overriding `network.mode`.
-    #[arg(long)]
-    pub mode: Option<String>,
+    /// Zenoh mode, overriding `network.mode`.
+    #[arg(long, value_enum)]
+    pub mode: Option<NetworkMode>,
     /// A Zenoh JSON5 configuration file for this process's session, overriding
     /// `network.zenoh_config` (`--mode`, `--connect` and `--listen` still override it).
     #[arg(long)]
@@ -54,12 +54,12 @@ impl NodeArgs {
     pub fn session_spec(&self, exp: &Experiment) -> SessionSpec {
         let n = &exp.network;
         let file = self.zenoh_config.clone().or_else(|| n.zenoh_config.as_ref().map(PathBuf::from));
-        let mode = self.mode.clone().or_else(|| file.is_none().then(|| n.mode.clone()));
+        let mode = self.mode.or_else(|| file.is_none().then_some(n.mode));
         SessionSpec {
             connect: if self.connect.is_empty() { n.connect.clone() } else { self.connect.clone() },
             listen: self.listen.clone(),
             lease_ms: n.lease_ms,
-            mode,
+            mode: mode.map(|m| m.as_str().to_owned()),
             zenoh_config: file,
         }
     }
@@ -75,7 +75,10 @@ impl NodeArgs {
             return None;
         }
         Some(SessionSpec {
-            mode: c.mode.or_else(|| file.is_none().then(|| "client".to_owned())),
+            mode: c
+                .mode
+                .or_else(|| file.is_none().then_some(NetworkMode::Client))
+                .map(|m| m.as_str().to_owned()),
             connect,
             listen: c.listen,
             lease_ms: exp.network.lease_ms,
