@@ -24,19 +24,13 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     let e = &c.experiment;
     let schedule = c.topology.resolve_schedule(c.robots.len(), e.ticks, c.tick_s())?;
     network(c)?;
-    if c.netlab.is_some() {
-        netlab(c)?;
-    }
-    if c.tello.is_some() {
-        tello(c)?;
-    }
+    netlab(c)?;
+    tello(c)?;
     agent(c)?;
     coordination(c)?;
     advswarm_agent::estimator::Estimator::new(&c.estimator)
         .map_err(|err| anyhow!("estimator: {err}"))?;
-    if c.attack.is_some() {
-        attack(c)?;
-    }
+    attack(c)?;
     Ok(Resolved { swarm, robot_ids, schedule })
 }
 
@@ -83,7 +77,7 @@ fn network(c: &ExperimentConfig) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `[netlab]`: a valid lab with exactly one host per robot.
+/// `[netlab]`, when given: a valid lab with exactly one host per robot.
 fn netlab(c: &ExperimentConfig) -> anyhow::Result<()> {
     let Some(lab) = &c.netlab else { return Ok(()) };
     lab.validate().context("netlab")?;
@@ -104,7 +98,7 @@ fn netlab(c: &ExperimentConfig) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `[tello]`: the wall clock, a perception the drones can give, an address per real drone.
+/// `[tello]`, when given: the wall clock, a perception the drones can give, an address per real drone.
 fn tello(c: &ExperimentConfig) -> anyhow::Result<()> {
     let Some(t) = &c.tello else { return Ok(()) };
     t.validate()?;
@@ -159,7 +153,7 @@ fn coordination(c: &ExperimentConfig) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `[attack]`: targets that are robots, and a tamper that can be built for each.
+/// `[attack]`, when given: targets that are robots, and a tamper that can be built for each.
 fn attack(c: &ExperimentConfig) -> anyhow::Result<()> {
     let Some(a) = &c.attack else { return Ok(()) };
     for (i, t) in a.targets.iter().enumerate() {
