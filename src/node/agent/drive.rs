@@ -51,7 +51,7 @@ pub(super) struct BusDrive {
 impl BusDrive {
     /// Declares `<robot>/cmd` on `session`.
     pub async fn declare(session: &zenoh::Session, exp: &Experiment, index: usize) -> anyhow::Result<Self> {
-        let key = Key::per_robot(exp.swarm()?, exp.robot_id(index)?, Topic::Cmd)?;
+        let key = Key::per_robot(exp.swarm().clone(), exp.robot_id(index).clone(), Topic::Cmd)?;
         Ok(Self { cmd: Outlet::declare(session, key.to_key_expr()).await? })
     }
 }
@@ -102,7 +102,7 @@ impl TelloDrive {
         index: usize,
         cfg: &crate::tello::TelloSection,
     ) -> anyhow::Result<Self> {
-        let (swarm, me) = (exp.swarm()?, exp.robot_id(index)?);
+        let (swarm, me) = (exp.swarm().clone(), exp.robot_id(index).clone());
         let outlet = |topic| Key::per_robot(swarm.clone(), me.clone(), topic).map(|k| k.to_key_expr());
         let outlets = LinkOutlets {
             vio: Outlet::declare(session, outlet(Topic::Vio)?).await?,

@@ -75,16 +75,9 @@ struct Agent<D: Drive> {
 
 /// The pipeline's configuration for robot `index` of `exp`.
 fn pipeline_config(exp: &Experiment, index: usize) -> PipelineConfig {
-    let c = &exp.coordination;
     PipelineConfig {
         estimator: exp.estimator.clone(),
-        coordination: advswarm_agent::pipeline::CoordinationConfig {
-            gains: c.gains,
-            reference: c.reference,
-            saturation: c.saturation,
-            rc: c.rc,
-            altitude: c.altitude,
-        },
+        coordination: exp.coordination.clone(),
         start: if exp.agent.hold_until_fix {
             advswarm_agent::initiation::TrackStart::HoldUntilFix
         } else {
@@ -133,8 +126,8 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
 impl Parts {
     /// Opens the sessions, subscribes to every input and declares the outputs.
     async fn open(args: &NodeArgs, exp: Experiment, index: usize) -> anyhow::Result<Self> {
-        let me = exp.robot_id(index)?;
-        let swarm = exp.swarm()?;
+        let me = exp.robot_id(index).clone();
+        let swarm = exp.swarm().clone();
         let session = bus::open(&args.session_spec(&exp)).await?;
         // Robot-to-robot traffic (states, liveliness) on the communication network when it is a
         // separate one; otherwise on the same session.
@@ -173,7 +166,7 @@ impl Parts {
 async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Result<()> {
     let Parts { exp, index, me, session, comm, separate_comm, mut rx, tx, subs: _subs, perception, outputs } =
         parts;
-    let swarm = exp.swarm()?;
+    let swarm = exp.swarm().clone();
     let schedule = match exp.experiment.clock {
         ClockKind::Lockstep => Schedule::Lockstep(Lockstep::default()),
         ClockKind::Realtime => {
@@ -419,7 +412,7 @@ impl<D: Drive> Agent<D> {
         if j == self.index || self.links.subscribed[j] {
             return Ok(());
         }
-        let key = Key::per_robot(self.exp.swarm()?, self.exp.robot_id(j)?, Topic::State)?;
+        let key = Key::per_robot(self.exp.swarm().clone(), self.exp.robot_id(j).clone(), Topic::State)?;
         let sub = bus::subscribe(&self.comm, key.to_key_expr(), Tag::State, self.tx.clone()).await?;
         self.state_subs.push(sub);
         self.links.subscribed[j] = true;

@@ -158,7 +158,7 @@ impl Perception {
         // The model loads before anything subscribes: a missing model or ONNX Runtime fails the
         // agent at once, with the message that says what to do.
         let stage = DetectorStage::load(&exp.perception.detector)?;
-        let (swarm, me) = (exp.swarm()?, exp.robot_id(index)?);
+        let (swarm, me) = (exp.swarm().clone(), exp.robot_id(index).clone());
         let raw = Key::per_robot(swarm.clone(), me.clone(), Topic::Detections)?;
         let raw_out = Outlet::declare(session, raw.to_key_expr()).await?;
         let camera = Key::per_robot(swarm, me, exp.camera_topic(index))?;

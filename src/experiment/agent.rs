@@ -1,0 +1,58 @@
+//! `[agent]`: the agent node's runtime parameters (topics and timeouts), as opposed to its
+//! estimator and controller, which have their own sections.
+
+use advswarm_protocol::Topic;
+use serde::{Deserialize, Serialize};
+
+/// `[agent]`: the agent node's runtime parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentSection {
+    /// Topic the agent reads its boxes from: `detections` (the simulator's, or its own
+    /// detector's) or `detections_attacked` (the attacker's output).
+    #[serde(with = "detections_topic")]
+    pub detections_topic: Topic,
+    /// Realtime: a neighbour state older than this is a broken link (a_ij = 0), s.
+    pub neighbour_timeout_s: f64,
+    /// Lockstep: give up when tick inputs do not arrive for this long, s.
+    pub stall_timeout_s: f64,
+    /// Hover (no consensus command) until the first position is associated, instead of flying
+    /// on x̂_0 = 0.
+    pub hold_until_fix: bool,
+    /// Realtime: a tick whose detections have not arrived this long after its VIO runs without
+    /// boxes (a missed measurement), s.
+    pub detections_grace_s: f64,
+}
+
+impl Default for AgentSection {
+    fn default() -> Self {
+        Self {
+            detections_topic: Topic::Detections,
+            neighbour_timeout_s: 0.2,
+            stall_timeout_s: 20.0,
+            hold_until_fix: true,
+            detections_grace_s: 0.015,
+        }
+    }
+}
+
+/// `agent.detections_topic` in TOML: the topic's key segment, one of the two detection topics.
+mod detections_topic {
+    use advswarm_protocol::Topic;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    const CHOICES: [Topic; 2] = [Topic::Detections, Topic::DetectionsAttacked];
+
+    pub fn serialize<S: Serializer>(topic: &Topic, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(topic.segment())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Topic, D::Error> {
+        let text = String::deserialize(d)?;
+        CHOICES.into_iter().find(|t| t.segment() == text).ok_or_else(|| {
+            serde::de::Error::custom(format!(
+                "unknown detections topic {text:?}: expected \"detections\" or \"detections_attacked\""
+            ))
+        })
+    }
+}
