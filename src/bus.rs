@@ -2,6 +2,7 @@
 //! publishing messages, and funnelling every subscription into one channel so that a node's
 //! loop handles its inputs one at a time, in arrival order.
 
+use anyhow::Context;
 use advswarm_protocol::{DecodeError, Message, decode, encode_into};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -27,8 +28,26 @@ pub struct SessionSpec {
     pub lease_ms: Option<u64>,
 }
 
+/// `anyhow::Context` for Zenoh's results: their error is a boxed trait object, which `Context`
+/// cannot take, so this boxes it into an `anyhow::Error` with its chain kept and adds `what`.
+pub trait BusContext<T> {
+    /// The error, if any, with `what()` as its context.
+    fn bus_context<C>(self, what: impl FnOnce() -> C) -> anyhow::Result<T>
+    where
+        C: std::fmt::Display + Send + Sync + 'static;
+}
+
+impl<T> BusContext<T> for zenoh::Result<T> {
+    fn bus_context<C>(self, what: impl FnOnce() -> C) -> anyhow::Result<T>
+    where
+        C: std::fmt::Display + Send + Sync + 'static,
+    {
+        self.map_err(|e| anyhow::Error::from_boxed(e).context(what()))
+    }
+}
+
 fn set(cfg: &mut zenoh::Config, key: &str, value: &str) -> anyhow::Result<()> {
-    cfg.insert_json5(key, value).map_err(|e| anyhow::anyhow!("zenoh config {key} = {value}: {e}"))
+    cfg.insert_json5(key, value).bus_context(|| format!("zenoh config {key} = {value}"))
 }
 
 /// The Zenoh configuration of a spec. Without a file: multicast scouting off (processes find
@@ -38,7 +57,7 @@ fn set(cfg: &mut zenoh::Config, key: &str, value: &str) -> anyhow::Result<()> {
 pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
     let mut cfg = match &spec.zenoh_config {
         Some(path) => zenoh::Config::from_file(path)
-            .map_err(|e| anyhow::anyhow!("cannot read the Zenoh config {}: {e}", path.display()))?,
+            .bus_context(|| format!("cannot read the Zenoh config {}", path.display()))?,
         None => {
             let mut cfg = zenoh::Config::default();
             let mode = spec.mode.as_deref().unwrap_or("client");
@@ -108,7 +127,7 @@ pub async fn open_router(listen: &[String], lease_ms: Option<u64>) -> anyhow::Re
     };
     open(&spec)
         .await
-        .map_err(|e| anyhow::anyhow!("cannot start the Zenoh router on {listen:?}: {e}"))
+        .with_context(|| format!("cannot start the Zenoh router on {listen:?}"))
 }
 
 /// A publisher that encodes messages with the protocol's CBOR codec into a reused buffer.
@@ -125,7 +144,7 @@ impl Outlet {
             .declare_publisher(key.clone())
             .congestion_control(CongestionControl::Block)
             .await
-            .map_err(|e| anyhow::anyhow!("cannot declare a publisher on {key}: {e}"))?;
+            .bus_context(|| format!("cannot declare a publisher on {key}"))?;
         Ok(Self { publisher, buf: Vec::new() })
     }
 
@@ -140,7 +159,7 @@ impl Outlet {
         self.publisher
             .put(bytes)
             .await
-            .map_err(|e| anyhow::anyhow!("publish on {}: {e}", self.publisher.key_expr()))
+            .bus_context(|| format!("publish on {}", self.publisher.key_expr()))
     }
 
     /// The last encoded message (for resending).
@@ -183,7 +202,7 @@ pub async fn subscribe<T: Clone + Send + Sync + 'static>(
             });
         })
         .await
-        .map_err(|e| anyhow::anyhow!("cannot subscribe to {key}: {e}"))
+        .bus_context(|| format!("cannot subscribe to {key}"))
 }
 
 /// Subscribes to the liveliness tokens under `key` (those already declared first) and forwards
@@ -207,13 +226,13 @@ pub async fn subscribe_liveliness<T: Clone + Send + Sync + 'static>(
             });
         })
         .await
-        .map_err(|e| anyhow::anyhow!("cannot subscribe to the liveliness of {key}: {e}"))
+        .bus_context(|| format!("cannot subscribe to the liveliness of {key}"))
 }
 
 /// Parses a key expression built from validated names.
 pub fn key(text: String) -> anyhow::Result<KeyExpr<'static>> {
     KeyExpr::try_from(text.clone())
-        .map_err(|e| anyhow::anyhow!("invalid key expression {text}: {e}"))
+        .bus_context(|| format!("invalid key expression {text}"))
 }
 
 /// Why an input was dropped (the keys of a process's `dropped` counts in its stats file).

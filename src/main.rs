@@ -22,6 +22,7 @@ mod runlog;
 mod tello;
 mod topology;
 
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -88,7 +89,7 @@ fn run_node(
         .worker_threads(1)
         .enable_all()
         .build()
-        .map_err(|e| anyhow::anyhow!("{what}: cannot start the async runtime: {e}"))?;
+        .with_context(|| format!("{what}: cannot start the async runtime"))?;
     runtime.block_on(fut)?;
     Ok(ExitCode::SUCCESS)
 }

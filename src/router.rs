@@ -2,6 +2,7 @@
 //! deployments across hosts: the hosts' sim, agents and attacker connect to it, and routers of
 //! several sites connect to each other (docs/deploy.md).
 
+use anyhow::Context;
 use crate::bus::{self, SessionSpec};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -39,7 +40,7 @@ pub fn run(args: &RouterArgs) -> anyhow::Result<ExitCode> {
         .worker_threads(2)
         .enable_all()
         .build()
-        .map_err(|e| anyhow::anyhow!("cannot start the async runtime: {e}"))?;
+        .context("cannot start the async runtime")?;
     runtime.block_on(async {
         let session = bus::open(&spec).await?;
         eprintln!(

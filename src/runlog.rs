@@ -8,6 +8,7 @@
 //! writes `log.csv`, one [`LogRow`] per robot per tick. All files are CSV with a header line; an
 //! empty cell is a missing value (no truth for that tick, no NIS on a missed measurement).
 
+use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::fs::File;
@@ -135,7 +136,7 @@ impl RowWriter {
     /// Creates (truncates) `path` and writes the header of `T` with the first row.
     pub fn create(path: &Path) -> anyhow::Result<Self> {
         let file = File::create(path)
-            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", path.display()))?;
+            .with_context(|| format!("cannot create {}", path.display()))?;
         Ok(Self { inner: csv::Writer::from_writer(BufWriter::new(file)) })
     }
 
@@ -153,7 +154,7 @@ pub fn read_rows<T: for<'de> Deserialize<'de>>(path: &Path) -> anyhow::Result<Ve
     let mut reader = csv::ReaderBuilder::new()
         .flexible(true)
         .from_path(path)
-        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        .with_context(|| format!("cannot read {}", path.display()))?;
     let records: Vec<_> = reader.records().collect();
     let headers = reader.headers()?.clone();
     let mut rows = Vec::with_capacity(records.len());

@@ -6,7 +6,7 @@
 use super::{ClockKind, ExperimentConfig, RESERVED_ROBOT_NAMES};
 use crate::topology::Schedule;
 use advswarm_protocol::{RobotId, SwarmName};
-use anyhow::{Context, anyhow, bail, ensure};
+use anyhow::{Context, bail, ensure};
 
 /// What a valid config resolves to besides itself.
 pub(super) struct Resolved {
@@ -20,7 +20,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     let swarm = experiment(c)?;
     let robot_ids = robots(c)?;
     c.perception.validate()?;
-    c.world.validate().map_err(|err| anyhow!("{err}"))?; // names `world config field …`
+    c.world.validate().map_err(anyhow::Error::from)?; // names `world config field …`
     let e = &c.experiment;
     let schedule = c.topology.resolve_schedule(c.robots.len(), e.ticks, c.tick_s())?;
     network(c)?;
@@ -29,7 +29,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     agent(c)?;
     coordination(c)?;
     advswarm_agent::estimator::Estimator::new(&c.estimator)
-        .map_err(|err| anyhow!("estimator: {err}"))?;
+        .context("estimator")?;
     attack(c)?;
     Ok(Resolved { swarm, robot_ids, schedule })
 }
@@ -37,7 +37,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
 /// `[experiment]`.
 fn experiment(c: &ExperimentConfig) -> anyhow::Result<SwarmName> {
     let e = &c.experiment;
-    let swarm = SwarmName::new(&e.swarm).map_err(|err| anyhow!("experiment.swarm: {err}"))?;
+    let swarm = SwarmName::new(&e.swarm).context("experiment.swarm")?;
     ensure!(e.ticks > 0, "experiment.ticks must be positive");
     ensure!(e.dt_s.is_finite() && e.dt_s > 0.0, "experiment.dt_s must be positive");
     ensure!(e.rate_hz.is_finite() && e.rate_hz > 0.0, "experiment.rate_hz must be positive");
@@ -50,7 +50,7 @@ fn robots(c: &ExperimentConfig) -> anyhow::Result<Vec<RobotId>> {
     ensure!(!c.robots.is_empty(), "robots: at least one [[robots]] entry is needed");
     let mut ids = Vec::with_capacity(c.robots.len());
     for (i, r) in c.robots.iter().enumerate() {
-        let id = RobotId::new(&r.name).map_err(|err| anyhow!("robots[{i}].name: {err}"))?;
+        let id = RobotId::new(&r.name).with_context(|| format!("robots[{i}].name"))?;
         ensure!(
             !RESERVED_ROBOT_NAMES.contains(&r.name.as_str()),
             "robots[{i}].name: {:?} is reserved: another process of the run uses it on the bus",
@@ -161,7 +161,7 @@ fn attack(c: &ExperimentConfig) -> anyhow::Result<()> {
     let e = &c.experiment;
     for i in 0..a.targets.len() {
         advswarm_attacker::Tamper::new(a, e.ticks, e.seed, i as u64)
-            .map_err(|err| anyhow!("attack: {err}"))?;
+            .context("attack")?;
     }
     Ok(())
 }

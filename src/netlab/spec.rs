@@ -2,6 +2,7 @@
 //! and the impairments every link gets. Read from the `[netlab]` table of a TOML file (an
 //! experiment file or a file holding only that table).
 
+use anyhow::Context;
 use anyhow::{anyhow, bail};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
@@ -93,9 +94,9 @@ impl LabSpec {
     /// Parses the `[netlab]` table of a TOML document; other tables (an experiment's) are
     /// ignored, unknown keys inside `[netlab]` are errors.
     pub fn from_toml(text: &str) -> anyhow::Result<Self> {
-        let mut doc: toml::Table = toml::from_str(text).map_err(|e| anyhow!("netlab TOML: {e}"))?;
+        let mut doc: toml::Table = toml::from_str(text).context("netlab TOML")?;
         let table = doc.remove("netlab").ok_or_else(|| anyhow!("no [netlab] table in the file"))?;
-        table.try_into().map_err(|e| anyhow!("[netlab]: {e}"))
+        table.try_into().context("[netlab]")
     }
 
     /// The router-to-router links, each once, as (declaring router, other router), in

@@ -26,6 +26,7 @@
 //! error naming the file: the experiment would otherwise not be the one configured. The
 //! latency and loss models act on detections only; camera frames are answered at once.
 
+use crate::bus::BusContext;
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, DropReason, Inbound, Outlet, decode_counted};
 use crate::experiment::{ATTACKER_NAME, ClockKind, Experiment};
@@ -168,7 +169,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let seed = args.seed(&exp);
     let lockstep = exp.experiment.clock == ClockKind::Lockstep;
     let session = bus::open(&args.session_spec(&exp)).await?;
-    let me = RobotId::new(ATTACKER_NAME).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let me = RobotId::new(ATTACKER_NAME).map_err(anyhow::Error::from)?;
 
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<(usize, Input)>>();
     let mut targets = Vec::new();
@@ -176,12 +177,12 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     for (slot, i) in exp.attack_targets().into_iter().enumerate() {
         let robot = exp.robot_id(i).clone();
         let tamper = Tamper::new(&cfg, exp.experiment.ticks, seed, i as u64)
-            .map_err(|e| anyhow::anyhow!("attack: {e}"))?;
+            .context("attack")?;
         let key = |topic| Key::per_robot(swarm.clone(), robot.clone(), topic).map(|k| k.to_key_expr());
         subs.push(bus::subscribe(&session, key(Topic::Detections)?, (slot, Input::Detections), tx.clone()).await?);
         let camera = if cfg.has_image_models() {
             let tamper = ImageTamper::new(&cfg, exp.experiment.ticks, seed, i as u64)
-                .map_err(|e| anyhow::anyhow!("attack on {robot}'s camera: {e}"))?;
+                .with_context(|| format!("attack on {robot}'s camera"))?;
             subs.push(bus::subscribe(&session, key(Topic::Camera)?, (slot, Input::Camera), tx.clone()).await?);
             // The topic the target's agent reads (`camera_attacked` for an image attack's target).
             let out_key = key(exp.camera_topic(i))?;
@@ -219,7 +220,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         .liveliness()
         .declare_token(Key::alive(swarm.clone(), me.clone()).to_key_expr())
         .await
-        .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
+        .bus_context(|| "liveliness token")?;
 
     let mut drops = DropCounts::default();
     let mut camera_stats = CameraStats::default();
@@ -396,7 +397,7 @@ fn attack_frame(
     };
     let outcome = tamper
         .apply(k, &mut frame, &f.oracle_boxes)
-        .map_err(|e| anyhow::anyhow!("attack on {robot}'s camera at tick {k}: {e}"))?;
+        .with_context(|| format!("attack on {robot}'s camera at tick {k}"))?;
     if outcome.total.pixels_changed == 0 {
         let row = ImageAttackRow::new(robot, k, ImageAttackStatus::Unchanged).with_outcome(&outcome);
         return Ok(CameraAnswer { bytes: payload, row });

@@ -111,7 +111,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         .map(|r| DroneSpec { name: r.name.clone(), position: ground(r.position), yaw: r.yaw })
         .collect();
     let mut world = World::new(&exp.world, &drones, args.seed(&exp))
-        .map_err(|e| anyhow::anyhow!("world: {e}"))?;
+        .context("world")?;
     let fleet = match &virtual_tellos {
         Some(t) => {
             let addresses = (0..exp.robots.len())
@@ -135,7 +135,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let key = |robot: &RobotId, topic: Topic| {
         Key::per_robot(swarm.clone(), robot.clone(), topic)
             .map(|k| k.to_key_expr())
-            .map_err(|e| anyhow::anyhow!("{e}"))
+            .map_err(anyhow::Error::from)
     };
     let mut robots = Vec::new();
     for id in &ids {
@@ -368,7 +368,7 @@ impl Sim {
         let rc = fleet.control(&mut self.world);
         self.world
             .step(period.as_secs_f64(), &rc)
-            .map_err(|e| anyhow::anyhow!("world step: {e}"))?;
+            .context("world step")?;
         fleet.send_states_sensed(&mut self.world);
         Ok(())
     }
@@ -393,7 +393,7 @@ impl Sim {
         let Some(segment) = self.exp.schedule().at(k) else { return Ok(()) };
         let header = self.header(0, segment.from_tick, t);
         let msg = Topology::new(header, self.ids.clone(), segment.graph.flat().to_vec())
-            .map_err(|e| anyhow::anyhow!("topology at tick {k}: {e}"))?;
+            .with_context(|| format!("topology at tick {k}"))?;
         self.topology.send(&msg).await?;
         self.sent.push((Slot::Topology, self.topology.last_bytes().to_vec()));
         self.topology_sent = Some(Instant::now());
@@ -420,7 +420,7 @@ impl Sim {
         let mut rc = vec![[0i8; 4]; n];
         for k in 0..self.exp.experiment.ticks {
             if k > 0 {
-                self.world.step(dt, &rc).map_err(|e| anyhow::anyhow!("world step {k}: {e}"))?;
+                self.world.step(dt, &rc).with_context(|| format!("world step {k}"))?;
             }
             self.publish_tick(k, k as f64 * dt).await?;
             let mut got = vec![false; n];
@@ -518,7 +518,7 @@ impl Sim {
                         .collect(),
                 };
                 let dt = (now - last).as_secs_f64();
-                self.world.step(dt, &rc).map_err(|e| anyhow::anyhow!("world step {k}: {e}"))?;
+                self.world.step(dt, &rc).with_context(|| format!("world step {k}"))?;
             }
             last = now;
             self.publish_tick(k, (now - start).as_secs_f64()).await?;

@@ -2,6 +2,7 @@
 //! wrapped as a [`CameraFrame`] for `<robot>/camera`, with the renderer's nominal boxes as the
 //! frame's `oracle_boxes` (what a white-box attacker knows of where the landmark is).
 
+use anyhow::Context;
 use super::frames::{self, FrameError};
 use super::{FrameEncoding, PerceptionSection};
 use advswarm_protocol::{CameraFrame, Detection, Header};
@@ -29,7 +30,7 @@ impl SimCameras {
     pub fn new(section: &PerceptionSection, world: &World, seed: u64) -> anyhow::Result<Self> {
         let o = &world.config().oracle;
         let renderer = Renderer::new(world.camera().clone(), section.render.clone(), o.landmark_size, o.drone_size)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(anyhow::Error::from)?;
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(4);
         Ok(Self { renderer, encoding: section.encoding, quality: section.jpeg_quality, seed, threads })
     }
@@ -72,6 +73,6 @@ impl SimCameras {
             handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
         });
         anyhow::ensure!(results.len() == n, "a render thread panicked");
-        results.into_iter().map(|r| r.map_err(|e| anyhow::anyhow!("render: {e}"))).collect()
+        results.into_iter().map(|r| r.context("render")).collect()
     }
 }

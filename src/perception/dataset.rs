@@ -115,7 +115,7 @@ pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
         [0.47, 0.28],
         [0.175, 0.041],
     )
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    .map_err(anyhow::Error::from)?;
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))

@@ -87,7 +87,7 @@ impl PerceptionSection {
             "perception.jpeg_quality must be in 1..=100, got {}",
             self.jpeg_quality
         );
-        self.render.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+        self.render.validate().map_err(anyhow::Error::from)?;
         Ok(())
     }
 

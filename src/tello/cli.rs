@@ -67,7 +67,7 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
         .map(|i| DroneSpec { name: format!("tello{i}"), position: [i as f64, 0.0, 0.0], yaw: 0.0 })
         .collect();
     let mut world =
-        World::new(&cfg, &drones, args.seed).map_err(|e| anyhow::anyhow!("world: {e}"))?;
+        World::new(&cfg, &drones, args.seed).context("world")?;
     for i in 0..drones.len() {
         world.set_motors(i, false);
     }
@@ -96,7 +96,7 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
             break;
         }
         let rc = fleet.control(&mut world);
-        world.step(period.as_secs_f64(), &rc).map_err(|e| anyhow::anyhow!("world step: {e}"))?;
+        world.step(period.as_secs_f64(), &rc).context("world step")?;
         fleet.send_states_sensed(&mut world);
     }
     eprintln!("virtual-tello: {}", serde_json::to_string(&fleet.stats)?);
@@ -131,7 +131,7 @@ pub fn tello(args: &TelloArgs) -> anyhow::Result<std::process::ExitCode> {
     let commands = args
         .commands
         .iter()
-        .map(|c| c.parse::<Sdk>().map_err(|e| anyhow::anyhow!("{c:?}: {e}")))
+        .map(|c| c.parse::<Sdk>().with_context(|| format!("{c:?}")))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let timeout = Duration::try_from_secs_f64(args.reply_timeout_s)
         .ok()

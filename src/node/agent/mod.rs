@@ -23,6 +23,7 @@ mod outputs;
 mod perception;
 mod realtime;
 
+use crate::bus::BusContext;
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, Inbound};
 use crate::experiment::{ClockKind, Experiment};
@@ -210,7 +211,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
             .liveliness()
             .declare_token(alive.clone())
             .await
-            .map_err(|e| anyhow::anyhow!("liveliness token (comm): {e}"))?;
+            .bus_context(|| "liveliness token (comm)")?;
         let neighbours: Vec<String> = agent
             .exp
             .ever_neighbours(index)
@@ -230,7 +231,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         .liveliness()
         .declare_token(alive)
         .await
-        .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
+        .bus_context(|| "liveliness token")?;
 
     let result = agent.run_loop(&mut rx).await;
     drop(token);

@@ -16,6 +16,7 @@
 //! run again — the stored detections of that tick go out once more, so that the attacker and
 //! the agent see the same bytes.
 
+use anyhow::Context;
 use super::inputs::Tag;
 use crate::bus::{self, Inbound, Outlet};
 use crate::experiment::Experiment;
@@ -64,7 +65,7 @@ impl DetectorStage {
     /// Loads a model (its errors name the file, the shapes and, when ONNX Runtime is missing,
     /// what to run).
     pub fn load(cfg: &DetectorConfig) -> anyhow::Result<Self> {
-        let detector = Detector::load(cfg).map_err(|e| anyhow::anyhow!("perception.detector: {e}"))?;
+        let detector = Detector::load(cfg).context("perception.detector")?;
         tracing::info!("detector {} loaded: {detector:?}", cfg.model.display());
         Ok(Self { detector, scratch: Vec::new(), stats: DetectorStats::default() })
     }
