@@ -12,7 +12,6 @@
 //! when it comes up.
 
 // The launcher (`advswarm run`) uses the parts the CLI does not.
-#![allow(dead_code)]
 
 pub mod cli;
 pub mod ns;
@@ -265,11 +264,6 @@ impl Lab {
         Ok(())
     }
 
-    /// The lab's tag.
-    pub fn tag(&self) -> &str {
-        &self.tag
-    }
-
     /// The spec it was built from.
     pub fn spec(&self) -> &LabSpec {
         &self.spec
@@ -307,6 +301,7 @@ impl Lab {
         Some(self.addr(l, r))
     }
 
+    #[cfg(test)] // the lab's tests look addresses up; the runtime wires them itself
     /// A host's address (a router's on its first link).
     pub fn ip(&self, node: &str) -> Option<Ipv4Addr> {
         let x = self.node(node)?;

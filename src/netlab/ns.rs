@@ -71,6 +71,7 @@ pub fn delete_netns(ns: &str) -> anyhow::Result<()> {
     }
 }
 
+#[cfg(test)] // only the lab's tests run closures inside a namespace
 /// Runs `f` on a fresh thread that has joined namespace `ns`: sockets it opens live there
 /// (the network namespace is per thread; this process's other threads are unaffected).
 pub fn in_netns<T: Send>(ns: &str, f: impl FnOnce() -> T + Send) -> anyhow::Result<T> {

@@ -24,7 +24,6 @@
 //! naming its file.
 
 // until the launcher calls it
-#![allow(dead_code)]
 
 mod markdown;
 mod plot;

@@ -1,4 +1,5 @@
 //! Helpers for the tests that spawn `advswarm run`: configs, processes, logs, signals.
+// Each test binary that includes these helpers uses only some of them.
 #![allow(dead_code)]
 
 use advswarm_protocol::{Clock, Detections, Header, RobotId, State, SwarmName, Topology, encode};

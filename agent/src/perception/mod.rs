@@ -133,5 +133,4 @@ pub fn postprocess(
 }
 
 #[cfg(test)]
-#[path = "postprocess_tests.rs"]
 mod tests;

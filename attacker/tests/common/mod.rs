@@ -1,3 +1,4 @@
+// Each test binary that includes these helpers uses only some of them.
 #![allow(dead_code)]
 
 use advswarm_attacker::{

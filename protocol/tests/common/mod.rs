@@ -1,4 +1,5 @@
 //! Shared test helpers: fixed sample messages and proptest strategies for every message type.
+// Each test binary that includes these helpers uses only some of them.
 #![allow(dead_code)]
 
 use advswarm_protocol::*;

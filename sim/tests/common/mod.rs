@@ -1,4 +1,5 @@
 //! Shared helpers of the integration tests.
+// Each test binary that includes these helpers uses only some of them.
 #![allow(dead_code)]
 
 use advswarm_sim::{ConfidenceModel, DroneSpec, World, WorldConfig};
