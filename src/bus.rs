@@ -212,7 +212,7 @@ pub fn key(text: String) -> anyhow::Result<KeyExpr<'static>> {
 }
 
 /// Counts of inputs that were dropped, by reason — never fatal, always reported.
-#[derive(Debug, Default, Clone, serde::Serialize)]
+#[derive(Debug, Default, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DropCounts {
     counts: BTreeMap<String, u64>,
 }

@@ -18,7 +18,9 @@ mod report;
 mod reproduce;
 mod router;
 mod run;
+mod rundir;
 mod runlog;
+mod stats;
 mod tello;
 mod topology;
 

@@ -15,12 +15,12 @@ use super::agent_core::NeighbourState;
 use crate::experiment::Experiment;
 use crate::topology::Graph;
 use advswarm_protocol::Topology;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 /// A silence in one neighbour's states longer than the timeout.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Gap {
     /// The neighbour.
     pub robot: String,
@@ -31,7 +31,8 @@ pub struct Gap {
 }
 
 /// What the links did over the run (in `agent-<robot>.stats.json`).
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)] // a counter added later reads as 0 from an earlier run
 pub struct LinkStats {
     /// Realtime: neighbour-ticks with a_ij > 0 whose data were too old (slow or cut link).
     pub slow: u64,

@@ -12,7 +12,7 @@ use advswarm_sim::tello::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
 use advswarm_sim::{Sensed, World};
 use anyhow::Context;
 use nalgebra::{UnitQuaternion, Vector3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
 use std::sync::Arc;
 use tokio::net::UdpSocket;
@@ -25,7 +25,8 @@ const VIDEO_FPS: f64 = 10.0;
 const MAX_DATAGRAM: usize = 2048;
 
 /// Counters of one fleet, written to the simulator's stats.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)] // a counter added later reads as 0 from an earlier run
 pub struct FleetStats {
     /// Datagrams received.
     pub datagrams: u64,

@@ -1,0 +1,452 @@
+//! What each process of a run counts, as types: the `*.stats.json` files the simulator, the
+//! attacker and the agents write at exit ([`SimStats`], [`AttackerStats`], [`AgentStats`]), and
+//! the launcher's block that lands in `summary.json` under `run` ([`RunStats`]).
+//!
+//! The writers fill these structs and the readers (`report`, `reproduce`, `compare-attacks`)
+//! deserialize them, so a key is spelled once, here. The JSON keys and nesting are those the
+//! processes wrote as `serde_json::json!` maps before, so earlier runs still read. Every stats
+//! struct takes a missing key as its default (`#[serde(default)]`): keys were added over the
+//! project's history, and a run written before one was added must still read; a key of the
+//! wrong type, or a file that is not JSON, is still an error.
+//!
+//! The Tello driver's, state listener's and video receiver's counters are kept as JSON
+//! ([`TelloStats`]): their types live in the agent crate and only serialize; nothing here reads
+//! them back.
+
+use crate::bus::DropCounts;
+use crate::node::links::LinkStats;
+use crate::rundir::{self, ATTACKER, SIM};
+use crate::tello::fleet::FleetStats;
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::collections::BTreeMap;
+
+/// The median and 99th percentile of a per-event cost or latency.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// How many samples (written by the agents only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples: Option<usize>,
+}
+
+impl Percentiles {
+    /// p50 and p99 of `samples` (sorted in place); `None` without one.
+    pub fn of(samples: &mut [f64]) -> Option<Self> {
+        crate::node::percentiles(samples).map(|(p50, p99)| Self { p50, p99, samples: None })
+    }
+}
+
+/// `agent-<robot>.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AgentStats {
+    /// The robot.
+    pub robot: String,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Inputs dropped, by reason.
+    pub dropped: DropCounts,
+    /// All of `dropped` together.
+    pub dropped_total: u64,
+    /// Neighbour-ticks left out as slow or gone (`links.slow + links.gone`).
+    pub neighbours_stale: u64,
+    /// What the communication links did.
+    pub links: LinkStats,
+    /// Ticks run without a single detection box.
+    pub ticks_without_detections: u64,
+    /// Realtime: age of the neighbours' states on arrival, µs (`samples` set); `null` without
+    /// one.
+    pub neighbour_latency_us: Option<Percentiles>,
+    /// Peak resident memory of the process, MiB (`null` where unknown).
+    pub peak_rss_mib: Option<f64>,
+    /// With `[tello]`: the link to the drone; `null` without.
+    pub tello: Option<TelloStats>,
+    /// Why the agent landed its drone before the run's end, if it did.
+    pub landed_because: Option<String>,
+    /// With the detector: the perception stage's counters; `null` with the oracle.
+    pub perception: Option<DetectorStats>,
+}
+
+/// An agent's detector stage (`agent-<robot>.stats.json` → `perception`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DetectorStats {
+    /// Frames run through the model.
+    pub frames: u64,
+    /// Frames not run, by reason.
+    pub rejected: BTreeMap<String, u64>,
+    /// Boxes returned, all classes.
+    pub boxes: u64,
+    /// Boxes returned per class id.
+    pub boxes_by_class: BTreeMap<u16, u64>,
+    /// Frames with at least one box of each class id.
+    pub frames_with_class: BTreeMap<u16, u64>,
+    /// Median time of one detect call, µs; `null` without a frame.
+    pub median_detect_us: Option<u32>,
+}
+
+/// An agent's Tello link (`agent-<robot>.stats.json` → `tello`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TelloStats {
+    /// The drone's address.
+    pub drone: String,
+    /// The driver's counters (the agent crate's `DriverStats`, as JSON).
+    pub driver: serde_json::Value,
+    /// The state listener's counters (`ListenerStats`, as JSON).
+    pub state: serde_json::Value,
+    /// The video receiver's counters (`VideoStats`, as JSON); `null` without video.
+    pub video: Option<serde_json::Value>,
+    /// Warnings and landing reasons, in order.
+    pub events: Vec<String>,
+    /// Whether the drone was landed at exit.
+    pub landed: bool,
+}
+
+/// `sim.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SimStats {
+    /// Commands dropped, by reason.
+    pub dropped: DropCounts,
+    /// Lockstep: ticks sent again because a command was late.
+    pub resends: u64,
+    /// Wall time of the tick loop, s.
+    pub loop_s: f64,
+    /// Ticks over `loop_s` (0 when the loop did not run).
+    pub ticks_per_s: f64,
+    /// Realtime: how late the ticks went out, µs; `null` in lockstep.
+    pub tick_lateness_us: Option<Percentiles>,
+    /// Realtime: ticks so late that the schedule was re-anchored.
+    pub late_ticks_reanchored: u64,
+    /// The perception the run used, `detector` or `oracle`.
+    pub perception: String,
+    /// Time spent rendering camera frames, s.
+    pub render_s: f64,
+    /// With `[tello] virtual = true`: the virtual fleet; `null` without.
+    pub virtual_tellos: Option<VirtualTelloStats>,
+    /// Peak resident memory of the process, MiB (`null` where unknown).
+    pub peak_rss_mib: Option<f64>,
+}
+
+/// The simulator's virtual Tellos (`sim.stats.json` → `virtual_tellos`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct VirtualTelloStats {
+    /// The fleet's SDK counters.
+    pub stats: FleetStats,
+    /// Each drone's UDP address.
+    pub addresses: Vec<String>,
+    /// Whether every drone was on the ground at exit.
+    pub grounded_at_exit: bool,
+    /// Each drone's flight phase at exit (its `Debug` form).
+    pub phases_at_exit: Vec<String>,
+    /// Each drone's battery at exit, %.
+    pub battery_at_exit: Vec<f64>,
+    /// Per drone: its video encoder's counters; `null` for a drone without video.
+    pub video: Vec<Option<VideoOutCounts>>,
+}
+
+/// One virtual Tello's video encoder.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct VideoOutCounts {
+    /// Frames encoded.
+    pub frames: u64,
+    /// Frames dropped (encoder busy).
+    pub dropped: u64,
+    /// Datagrams sent.
+    pub datagrams: u64,
+    /// Send or encode errors.
+    pub errors: u64,
+}
+
+/// `attacker.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AttackerStats {
+    /// Inputs dropped, by reason.
+    pub dropped: DropCounts,
+    /// Detections messages tampered with.
+    pub messages: u64,
+    /// Decode → tamper → encode → publish of one detections message, µs; `null` without one.
+    pub per_message_us: Option<Percentiles>,
+    /// Peak resident memory of the process, MiB (`null` where unknown).
+    pub peak_rss_mib: Option<f64>,
+    /// With image models: the camera path; absent without (not `null`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera: Option<AttackerCameraStats>,
+}
+
+/// The attacker's camera path (`attacker.stats.json` → `camera`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AttackerCameraStats {
+    /// Frames answered (resends excluded), by `ImageAttackRow::status`.
+    pub frames: BTreeMap<String, u64>,
+    /// Rejected images, by reason kind.
+    pub rejected: BTreeMap<String, u64>,
+    /// Frames where occlusion or paste found no target.
+    pub no_target: u64,
+    /// Decode → attack → encode → publish of one frame, µs; `null` without one.
+    pub per_frame_us: Option<Percentiles>,
+}
+
+/// `summary.json` → `run`: the launcher's statistics of the run. `advswarm run` writes every
+/// field; `advswarm report` (processes started by hand) only `outcome` and `stats`, the others
+/// are absent there, not `null`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RunStats {
+    /// Wall time of the whole run, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_s: Option<f64>,
+    /// "completed", the error that ended the run, or how the processes were started.
+    pub outcome: String,
+    /// Every process the launcher started, with its exit status.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub processes: Option<Vec<ProcessStatus>>,
+    /// The processes' stats files.
+    pub stats: ProcessStats,
+    /// `Some(None)`: written as `null`, a run without `[netlab]`; `None`: absent (`advswarm
+    /// report`). Two levels because both forms exist in the files.
+    #[serde(skip_serializing_if = "Option::is_none", deserialize_with = "present")]
+    pub netlab: Option<Option<NetlabStats>>,
+}
+
+/// A field that is there is `Some`, even when it is `null` (serde alone reads `null` as `None`);
+/// with `#[serde(default)]` an absent one stays `None`.
+fn present<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<Option<T>, D::Error> {
+    T::deserialize(d).map(Some)
+}
+
+/// One child process of the launcher (`processes.json`, `summary.json` → `run.processes`).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ProcessStatus {
+    /// Its name: `sim`, `attacker`, `agent-<robot>`, `router-<name>`, `proxy-<name>`.
+    pub process: String,
+    /// Its pid.
+    pub pid: u32,
+    /// Its exit status as text; `null` while it runs.
+    pub exit: Option<String>,
+    /// Whether it exited successfully; `null` while it runs.
+    pub success: Option<bool>,
+}
+
+/// The network lab of a run (`summary.json` → `run.netlab`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct NetlabStats {
+    /// The lab's namespaces, links and routers (`netlab::Lab::describe`).
+    pub lab: serde_json::Value,
+    /// Link changes and faults, in order.
+    pub events: Vec<serde_json::Value>,
+    /// The lab's routers and proxies, with their exit status.
+    pub processes: Vec<ProcessStatus>,
+    /// What the teardown could not remove; `null` when it removed everything.
+    pub teardown_error: Option<String>,
+}
+
+/// The stats files of a run's processes (`summary.json` → `run.stats`): in JSON a map keyed by
+/// process name (`sim`, `attacker`, `agent-<robot>`), as the files' stems; a process that
+/// wrote no file has no key.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(try_from = "BTreeMap<String, serde_json::Value>")]
+pub struct ProcessStats {
+    /// `sim.stats.json`.
+    pub sim: Option<SimStats>,
+    /// `attacker.stats.json`.
+    pub attacker: Option<AttackerStats>,
+    /// `agent-<robot>.stats.json`, by robot name.
+    pub agents: BTreeMap<String, AgentStats>,
+}
+
+impl Serialize for ProcessStats {
+    /// In the order the files sort in a directory listing (how the map was built before).
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(None)?;
+        for (robot, a) in &self.agents {
+            map.serialize_entry(&rundir::agent_process(robot), a)?;
+        }
+        if let Some(a) = &self.attacker {
+            map.serialize_entry(ATTACKER, a)?;
+        }
+        if let Some(sim) = &self.sim {
+            map.serialize_entry(SIM, sim)?;
+        }
+        map.end()
+    }
+}
+
+impl TryFrom<BTreeMap<String, serde_json::Value>> for ProcessStats {
+    type Error = String;
+
+    fn try_from(map: BTreeMap<String, serde_json::Value>) -> Result<Self, String> {
+        fn parse<T: serde::de::DeserializeOwned>(
+            name: &str,
+            v: serde_json::Value,
+        ) -> Result<T, String> {
+            serde_json::from_value(v).map_err(|e| format!("stats of {name}: {e}"))
+        }
+        let mut out = ProcessStats::default();
+        for (name, value) in map {
+            if name == SIM {
+                out.sim = Some(parse(&name, value)?);
+            } else if name == ATTACKER {
+                out.attacker = Some(parse(&name, value)?);
+            } else if let Some(robot) = rundir::agent_robot(&name) {
+                out.agents.insert(robot.to_owned(), parse(&name, value)?);
+            } else {
+                return Err(format!("stats of an unknown process {name:?}"));
+            }
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node::links::Gap;
+    use serde_json::json;
+
+    fn round_trip<T>(value: &T) -> T
+    where
+        T: Serialize + serde::de::DeserializeOwned,
+    {
+        let text = serde_json::to_string_pretty(value).unwrap();
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"))
+    }
+
+    fn agent() -> AgentStats {
+        let mut dropped = DropCounts::default();
+        dropped.count("stale_tick", "advswarm/s/r1/state");
+        let mut links = LinkStats { slow: 3, gone: 1, ..LinkStats::default() };
+        links.left.insert("r1".into(), 2);
+        links.gaps.push(Gap { robot: "r1".into(), resumed_at_s: 4.5, duration_s: 0.75 });
+        AgentStats {
+            robot: "r2".into(),
+            ticks: 600,
+            dropped_total: dropped.total(),
+            dropped,
+            neighbours_stale: 4,
+            links,
+            ticks_without_detections: 7,
+            neighbour_latency_us: Some(Percentiles { p50: 120.0, p99: 900.0, samples: Some(599) }),
+            peak_rss_mib: Some(41.5),
+            tello: Some(TelloStats {
+                drone: "127.0.0.1:8889".into(),
+                driver: json!({"sent": 5}),
+                events: vec!["1.0 s: landing: stop".into()],
+                landed: true,
+                ..TelloStats::default()
+            }),
+            landed_because: None,
+            perception: Some(DetectorStats {
+                frames: 600,
+                boxes_by_class: [(81, 590)].into(),
+                frames_with_class: [(81, 580)].into(),
+                median_detect_us: Some(2600),
+                ..DetectorStats::default()
+            }),
+        }
+    }
+
+    #[test]
+    fn agent_stats_round_trip_with_the_keys_written_before() {
+        let a = agent();
+        assert_eq!(round_trip(&a), a);
+        let v = serde_json::to_value(&a).unwrap();
+        // The shape the json! map had: DropCounts nests its counts, class ids are string keys.
+        assert_eq!(v["dropped"]["counts"]["stale_tick"], 1);
+        assert_eq!(v["links"]["gaps"][0]["duration_s"], 0.75);
+        assert_eq!(v["perception"]["boxes_by_class"]["81"], 590);
+        assert_eq!(v["neighbour_latency_us"]["samples"], 599);
+        assert!(v["landed_because"].is_null() && v.get("landed_because").is_some());
+        // An agent of an earlier version, without the keys added since, still reads.
+        let old: AgentStats = serde_json::from_value(json!({"robot": "r1", "ticks": 3})).unwrap();
+        assert_eq!((old.robot.as_str(), old.ticks, old.perception), ("r1", 3, None));
+        // A key of the wrong type is an error, not a default.
+        assert!(serde_json::from_value::<AgentStats>(json!({"ticks": "many"})).is_err());
+    }
+
+    #[test]
+    fn sim_and_attacker_stats_round_trip() {
+        let sim = SimStats {
+            resends: 2,
+            loop_s: 1.5,
+            ticks_per_s: 400.0,
+            perception: "detector".into(),
+            virtual_tellos: Some(VirtualTelloStats {
+                addresses: vec!["127.0.0.1:9000".into()],
+                battery_at_exit: vec![87.5],
+                video: vec![Some(VideoOutCounts { frames: 10, ..VideoOutCounts::default() }), None],
+                ..VirtualTelloStats::default()
+            }),
+            ..SimStats::default()
+        };
+        assert_eq!(round_trip(&sim), sim);
+        let v = serde_json::to_value(&sim).unwrap();
+        assert!(v["tick_lateness_us"].is_null() && v["virtual_tellos"]["video"][1].is_null());
+
+        let mut attacker = AttackerStats {
+            messages: 600,
+            per_message_us: Percentiles::of(&mut [3.0, 1.0, 2.0]),
+            ..AttackerStats::default()
+        };
+        // Without image models there is no "camera" key at all.
+        assert!(serde_json::to_value(&attacker).unwrap().get("camera").is_none());
+        assert_eq!(round_trip(&attacker), attacker);
+        attacker.camera = Some(AttackerCameraStats {
+            frames: [("attacked".to_owned(), 590)].into(),
+            no_target: 3,
+            ..AttackerCameraStats::default()
+        });
+        let v = serde_json::to_value(&attacker).unwrap();
+        assert!(v["camera"]["per_frame_us"].is_null() && v["camera"].get("per_frame_us").is_some());
+        assert_eq!(round_trip(&attacker), attacker);
+    }
+
+    #[test]
+    fn run_stats_keep_both_forms_of_the_run_block() {
+        let launched = RunStats {
+            wall_s: Some(12.5),
+            outcome: "completed".into(),
+            processes: Some(vec![ProcessStatus {
+                process: "sim".into(),
+                pid: 42,
+                exit: Some("exit status: 0".into()),
+                success: Some(true),
+            }]),
+            stats: ProcessStats {
+                sim: Some(SimStats::default()),
+                attacker: None,
+                agents: [("r2".to_owned(), agent())].into(),
+            },
+            netlab: Some(None),
+        };
+        let v = serde_json::to_value(&launched).unwrap();
+        assert!(v["netlab"].is_null() && v.get("netlab").is_some(), "{v}");
+        let keys: Vec<&String> = v["stats"].as_object().unwrap().keys().collect();
+        assert_eq!(keys, ["agent-r2", "sim"]);
+        assert_eq!(v["stats"]["agent-r2"]["links"]["slow"], 3);
+        assert_eq!(round_trip(&launched), launched);
+
+        // `advswarm report`: only outcome and stats.
+        let by_hand = RunStats { outcome: "by hand".into(), ..RunStats::default() };
+        let v = serde_json::to_value(&by_hand).unwrap();
+        let keys: Vec<&String> = v.as_object().unwrap().keys().collect();
+        assert_eq!(keys, ["outcome", "stats"]);
+        assert_eq!(round_trip(&by_hand), by_hand);
+
+        // A stats file of a process nobody knows is an error that names it.
+        let err = serde_json::from_value::<RunStats>(json!({"stats": {"mystery": {}}}))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("mystery"), "{err}");
+    }
+}
