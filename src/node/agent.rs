@@ -608,24 +608,23 @@ impl Agent {
     }
 
     fn write_stats(&mut self, out: &std::path::Path) -> anyhow::Result<()> {
-        let latency = super::percentiles(&mut self.latency_us);
-        let stats = serde_json::json!({
-            "peak_rss_mib": super::peak_rss_mib(),
-            "neighbour_latency_us": latency.map(|(p50, p99)| serde_json::json!({
-                "p50": p50, "p99": p99, "samples": self.latency_us.len() })),
-            "robot": self.me.as_str(),
-            "ticks": self.ticks_done,
-            "dropped": self.drops,
-            "dropped_total": self.drops.total(),
-            "neighbours_stale": self.links.stats.slow + self.links.stats.gone,
-            "links": self.links.stats,
-            "ticks_without_detections": self.boxless_ticks,
-            "tello": self.tello.as_ref().map(TelloLink::stats_json),
-            "landed_because": self.landed_because,
-            "perception": self.perception.as_ref().map(camera::Perception::stats_json),
-        });
-        let path = out.join(format!("agent-{}.stats.json", self.me));
-        std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
-            .with_context(|| format!("cannot write {}", path.display()))
+        let samples = self.latency_us.len();
+        let stats = crate::stats::AgentStats {
+            peak_rss_mib: super::peak_rss_mib(),
+            neighbour_latency_us: crate::stats::Percentiles::of(&mut self.latency_us)
+                .map(|p| crate::stats::Percentiles { samples: Some(samples), ..p }),
+            robot: self.me.as_str().to_owned(),
+            ticks: self.ticks_done,
+            dropped: self.drops.clone(),
+            dropped_total: self.drops.total(),
+            neighbours_stale: self.links.stats.slow + self.links.stats.gone,
+            links: self.links.stats.clone(),
+            ticks_without_detections: self.boxless_ticks,
+            tello: self.tello.as_ref().map(TelloLink::stats),
+            landed_because: self.landed_because.clone(),
+            perception: self.perception.as_ref().map(camera::Perception::stats),
+        };
+        let path = crate::rundir::RunDir::new(out).agent_stats(self.me.as_str());
+        crate::rundir::write_json(&path, &stats)
     }
 }

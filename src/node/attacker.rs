@@ -29,7 +29,9 @@
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
 use crate::experiment::{ATTACKED_TOPIC, ClockKind, Experiment};
+use crate::rundir::{self, RunDir};
 use crate::runlog::{AttackRow, RowWriter};
+use crate::stats::{AttackerCameraStats, AttackerStats, Percentiles};
 use advswarm_attacker::image::{RgbFrame, decode_rgb, encode_rgb};
 use advswarm_attacker::{ImageOutcome, ImageTamper, Tamper};
 use advswarm_protocol::{CameraFrame, Detections, Header, Key, RobotId, encode};
@@ -137,8 +139,8 @@ impl ImageAttackRow {
     }
 }
 
-/// Counts of the camera path, for `attacker.stats.json`.
-#[derive(Debug, Default, Serialize)]
+/// Counts of the camera path, for `attacker.stats.json` ([`AttackerCameraStats`]).
+#[derive(Debug, Default)]
 struct CameraStats {
     /// Frames answered (resends excluded), by [`ImageAttackRow::status`].
     frames: BTreeMap<String, u64>,
@@ -147,7 +149,6 @@ struct CameraStats {
     /// Frames where occlusion or paste found no target.
     no_target: u64,
     /// Decode → attack → encode → publish, per frame, µs.
-    #[serde(skip)]
     cost_us: Vec<f64>,
 }
 
@@ -160,6 +161,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let lockstep = exp.experiment.clock == ClockKind::Lockstep;
     let session = bus::open(&args.session_spec(&exp)).await?;
     let me = RobotId::new(ATTACKER_NAME).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let run_dir = RunDir::new(&args.out);
 
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<(usize, Input)>>();
     let mut targets = Vec::new();
@@ -181,7 +183,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                 tamper,
                 out: Outlet::declare(&session, bus::key(out_key.clone())?).await?,
                 out_key,
-                rows: RowWriter::create(&args.out.join(format!("image-attack-{robot}.csv")))?,
+                rows: RowWriter::create(&run_dir.image_attack_csv(robot.as_str()))?,
                 last: None,
             })
         } else {
@@ -197,7 +199,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                 Key::attack_log(swarm.clone(), robot.clone()).to_key_expr(),
             )
             .await?,
-            rows: RowWriter::create(&args.out.join(format!("attack-{robot}.csv")))?,
+            rows: RowWriter::create(&run_dir.attack_csv(robot.as_str()))?,
             last: None,
             tamper,
             robot,
@@ -265,23 +267,20 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         }
     };
     drop(token);
-    let cost = super::percentiles(&mut cost_us);
-    let mut stats = serde_json::json!({
-        "dropped": drops,
-        "messages": cost_us.len(),
-        "per_message_us": cost.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })),
-        "peak_rss_mib": super::peak_rss_mib(),
+    let camera = cfg.has_image_models().then(|| AttackerCameraStats {
+        per_frame_us: Percentiles::of(&mut camera_stats.cost_us),
+        frames: std::mem::take(&mut camera_stats.frames),
+        rejected: std::mem::take(&mut camera_stats.rejected),
+        no_target: camera_stats.no_target,
     });
-    if cfg.has_image_models() {
-        let cost = super::percentiles(&mut camera_stats.cost_us);
-        let mut camera = serde_json::to_value(&camera_stats)?;
-        camera["per_frame_us"] =
-            serde_json::json!(cost.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })));
-        stats["camera"] = camera;
-    }
-    let path = args.out.join("attacker.stats.json");
-    std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    let stats = AttackerStats {
+        dropped: drops,
+        messages: cost_us.len() as u64,
+        per_message_us: Percentiles::of(&mut cost_us),
+        peak_rss_mib: super::peak_rss_mib(),
+        camera,
+    };
+    rundir::write_json(&run_dir.attacker_stats(), &stats)?;
     drop(subs);
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");

@@ -15,7 +15,9 @@
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, Inbound, Outlet, decode_counted};
 use crate::experiment::{ClockKind, Experiment};
+use crate::rundir::{self, RunDir};
 use crate::runlog::{RowWriter, TruthRow};
+use crate::stats::{Percentiles, SimStats, VirtualTelloStats};
 use crate::tello::fleet::VirtualFleet;
 use crate::perception::camera_out::SimCameras;
 use advswarm_protocol::{
@@ -153,7 +155,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let mut sim = Sim {
         clock: Outlet::declare(&session, Key::clock(swarm.clone()).to_key_expr()).await?,
         topology: Outlet::declare(&session, Key::topology(swarm.clone()).to_key_expr()).await?,
-        truth_log: RowWriter::create(&args.out.join("truth.csv"))?,
+        truth_log: RowWriter::create(&RunDir::new(&args.out).truth_csv())?,
         drops: DropCounts::default(),
         resends: 0,
         sent: Vec::new(),
@@ -221,29 +223,26 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         }
     }
     let ticks = sim.exp.experiment.ticks as f64;
-    let lateness = super::percentiles(&mut sim.lateness_us);
-    let stats = serde_json::json!({
-        "dropped": sim.drops,
-        "resends": sim.resends,
-        "loop_s": sim.loop_s,
-        "ticks_per_s": if sim.loop_s > 0.0 { ticks / sim.loop_s } else { 0.0 },
-        "tick_lateness_us": lateness.map(|(p50, p99)| serde_json::json!({ "p50": p50, "p99": p99 })),
-        "late_ticks_reanchored": sim.skipped_ticks,
-        "perception": sim.exp.perception.source.as_str(),
-        "render_s": sim.render_s,
-        "virtual_tellos": sim.fleet.as_ref().map(|f| serde_json::json!({
-            "stats": f.stats,
-            "addresses": f.addresses().iter().map(ToString::to_string).collect::<Vec<_>>(),
-            "grounded_at_exit": f.all_grounded(),
-            "phases_at_exit": f.tellos().iter().map(|t| format!("{:?}", t.phase())).collect::<Vec<_>>(),
-            "battery_at_exit": f.tellos().iter().map(|t| t.battery()).collect::<Vec<_>>(),
-            "video": f.video_stats(),
-        })),
-        "peak_rss_mib": super::peak_rss_mib(),
-    });
-    let path = args.out.join("sim.stats.json");
-    std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    let stats = SimStats {
+        dropped: sim.drops.clone(),
+        resends: sim.resends,
+        loop_s: sim.loop_s,
+        ticks_per_s: if sim.loop_s > 0.0 { ticks / sim.loop_s } else { 0.0 },
+        tick_lateness_us: Percentiles::of(&mut sim.lateness_us),
+        late_ticks_reanchored: sim.skipped_ticks,
+        perception: sim.exp.perception.source.as_str().to_owned(),
+        render_s: sim.render_s,
+        virtual_tellos: sim.fleet.as_ref().map(|f| VirtualTelloStats {
+            stats: f.stats.clone(),
+            addresses: f.addresses().iter().map(ToString::to_string).collect(),
+            grounded_at_exit: f.all_grounded(),
+            phases_at_exit: f.tellos().iter().map(|t| format!("{:?}", t.phase())).collect(),
+            battery_at_exit: f.tellos().iter().map(|t| t.battery()).collect(),
+            video: f.video_stats(),
+        }),
+        peak_rss_mib: super::peak_rss_mib(),
+    };
+    rundir::write_json(&RunDir::new(&args.out).sim_stats(), &stats)?;
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }

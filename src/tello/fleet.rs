@@ -281,18 +281,17 @@ impl VirtualFleet {
     }
 
     /// Per drone: video frames encoded, dropped (encoder busy) and datagrams sent.
-    pub fn video_stats(&self) -> Vec<serde_json::Value> {
+    pub fn video_stats(&self) -> Vec<Option<crate::stats::VideoOutCounts>> {
         use std::sync::atomic::Ordering::Relaxed;
         self.videos
             .iter()
-            .map(|v| match v {
-                Some(v) => serde_json::json!({
-                    "frames": v.stats.frames.load(Relaxed),
-                    "dropped": v.stats.dropped.load(Relaxed),
-                    "datagrams": v.stats.datagrams.load(Relaxed),
-                    "errors": v.stats.errors.load(Relaxed),
-                }),
-                None => serde_json::Value::Null,
+            .map(|v| {
+                v.as_ref().map(|v| crate::stats::VideoOutCounts {
+                    frames: v.stats.frames.load(Relaxed),
+                    dropped: v.stats.dropped.load(Relaxed),
+                    datagrams: v.stats.datagrams.load(Relaxed),
+                    errors: v.stats.errors.load(Relaxed),
+                })
             })
             .collect()
     }

@@ -258,15 +258,20 @@ impl TelloLink {
     }
 
     /// Driver, state and video counters and the events, for the agent's stats file.
-    pub fn stats_json(&self) -> serde_json::Value {
-        serde_json::json!({
-            "drone": self.tello.drone().to_string(),
-            "driver": self.tello.stats(),
-            "state": self.listener.stats(),
-            "video": self.video.as_ref().map(VideoReceiver::stats),
-            "events": self.events,
-            "landed": self.landed,
-        })
+    pub fn stats(&self) -> crate::stats::TelloStats {
+        // The agent crate's counters only serialize: they go into the file as JSON (an error,
+        // which plain counters cannot give, as its text).
+        fn json(v: impl serde::Serialize) -> serde_json::Value {
+            serde_json::to_value(v).unwrap_or_else(|e| e.to_string().into())
+        }
+        crate::stats::TelloStats {
+            drone: self.tello.drone().to_string(),
+            driver: json(self.tello.stats()),
+            state: json(self.listener.stats()),
+            video: self.video.as_ref().map(|v| json(v.stats())),
+            events: self.events.clone(),
+            landed: self.landed,
+        }
     }
 }
 

@@ -112,7 +112,7 @@ async fn takes_off_flies_hovers_when_control_stops_and_lands() {
     link.land("test over", std::future::pending()).await;
     assert_eq!(sky.phase(), Phase::Grounded);
     assert_eq!(sky.speed_and_height().1, 0.0);
-    assert!(link.stats_json()["landed"].as_bool().unwrap());
+    assert!(link.stats().landed);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -60,16 +60,16 @@ impl Perception {
     }
 
     /// The stage's counters for the agent's stats file.
-    pub fn stats_json(&self) -> serde_json::Value {
+    pub fn stats(&self) -> crate::stats::DetectorStats {
         let s = self.stage.stats();
-        serde_json::json!({
-            "frames": s.frames,
-            "rejected": s.rejected,
-            "boxes": s.boxes,
-            "boxes_by_class": s.boxes_by_class,
-            "frames_with_class": s.frames_with_class,
-            "median_detect_us": s.median_detect_us(),
-        })
+        crate::stats::DetectorStats {
+            frames: s.frames,
+            rejected: s.rejected.clone(),
+            boxes: s.boxes,
+            boxes_by_class: s.boxes_by_class.clone(),
+            frames_with_class: s.frames_with_class.clone(),
+            median_detect_us: s.median_detect_us(),
+        }
     }
 }
 
