@@ -2,7 +2,9 @@
 //! per-robot diagnostics, the figures and the run statistics.
 
 use super::ReportInput;
-use super::summary::{RobotSummary, Summary};
+use super::summary::{RobotSummary, Summary, pair_key};
+use crate::node::links::LinkStats;
+use std::collections::BTreeMap;
 use std::fmt::Write;
 
 /// A table cell or a one-line text: no line breaks, '|' escaped.
@@ -69,16 +71,15 @@ fn topology_section(md: &mut String, s: &Summary) {
          Neighbour-ticks slow / gone | Left / returned | Gaps > timeout (longest, s) |"
     );
     let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
+    let no_stats = LinkStats::default();
     for f in &t.per_robot {
-        let links = &s.run["stats"][format!("agent-{}", f.name)]["links"];
-        let count = |v: &serde_json::Value| {
-            v.as_object()
-                .map_or(0, |m| m.values().filter_map(serde_json::Value::as_u64).sum::<u64>())
-        };
-        let gaps = links["gaps"].as_array().cloned().unwrap_or_default();
+        // An agent without a stats file (it died) shows zeros, as it counted nothing we know of.
+        let links = s.run.stats.agents.get(&f.name).map_or(&no_stats, |a| &a.links);
+        let count = |m: &BTreeMap<String, u64>| m.values().sum::<u64>();
+        let gaps = &links.gaps;
         let longest = gaps
             .iter()
-            .filter_map(|g| g["duration_s"].as_f64())
+            .map(|g| g.duration_s)
             .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.max(d))));
         let _ = writeln!(
             md,
@@ -88,10 +89,10 @@ fn topology_section(md: &mut String, s: &Summary) {
             f.off_schedule,
             f.without_graph,
             f.max_switch_lag_ticks.map_or_else(|| "—".into(), |v| v.to_string()),
-            links["slow"].as_u64().unwrap_or(0),
-            links["gone"].as_u64().unwrap_or(0),
-            count(&links["left"]),
-            count(&links["returned"]),
+            links.slow,
+            links.gone,
+            count(&links.left),
+            count(&links.returned),
             gaps.len(),
             num(longest, 2),
         );
@@ -141,7 +142,7 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
         let (est, truth) = if i == 0 {
             ("reference".to_owned(), "reference".to_owned())
         } else {
-            let pair = s.formation.pairs.get(&format!("{}-{}", r.name, reference));
+            let pair = s.formation.pair_of(&r.name);
             (
                 num(pair.and_then(|p| p.estimate.rms_m), 3),
                 num(pair.and_then(|p| p.truth.and_then(|t| t.rms_m)), 3),
@@ -186,7 +187,7 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
         }
     }
     for r in s.per_robot.iter().skip(1) {
-        let key = format!("{}-{}", r.name, reference);
+        let key = pair_key(&r.name, reference);
         if let Some(p) = s.formation.pairs.get(&key) {
             let _ = writeln!(
                 md,

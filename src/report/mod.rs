@@ -39,12 +39,14 @@ pub use plot::{FIGURES, SeriesPanel, write_series_figure};
 #[allow(unused_imports)]
 pub use summary::{
     ConsensusSummary, DataQuality, FormationReport, IterationSummary, PNormSummary, PairSummary,
-    PositionError, RobotSummary, Summary,
+    PositionError, RobotSummary, Summary, pair_key,
 };
 #[allow(unused_imports)]
 pub use topology::{FollowSummary, SegmentSummary, TopologySummary};
 
+use crate::rundir::RunDir;
 use crate::runlog::LogRow;
+use crate::stats::RunStats;
 use anyhow::Context;
 use std::path::Path;
 
@@ -80,9 +82,9 @@ pub struct ReportInput<'a> {
     pub rms_from_s: f64,
     /// σ(t) of the run, when known (the topology figure and summary section need it).
     pub schedule: Option<&'a crate::topology::Schedule>,
-    /// Run statistics from the launcher (wall time, dropped/late messages, per-process exit
-    /// status …), copied into `summary.json` under "run".
-    pub run: serde_json::Value,
+    /// Run statistics from the launcher (wall time, the processes' stats files, per-process
+    /// exit status …), copied into `summary.json` under "run".
+    pub run: RunStats,
 }
 
 /// Computes the summary of a run; never panics, every number in it is finite or `None`.
@@ -96,11 +98,12 @@ pub fn summarize(input: &ReportInput) -> Summary {
 /// figure; `summary.json` is written first so that it survives a plotting failure).
 pub fn write_report(out_dir: &Path, input: &ReportInput) -> anyhow::Result<Summary> {
     let summary = summarize(input);
-    let plots = out_dir.join("plots");
+    let run = RunDir::new(out_dir);
+    let plots = run.plots();
     std::fs::create_dir_all(&plots)
         .with_context(|| format!("cannot create {}", plots.display()))?;
 
-    let json_path = out_dir.join("summary.json");
+    let json_path = run.summary_json();
     let mut json = serde_json::to_string_pretty(&summary)
         .with_context(|| format!("cannot serialise {}", json_path.display()))?;
     json.push('\n');
@@ -109,7 +112,7 @@ pub fn write_report(out_dir: &Path, input: &ReportInput) -> anyhow::Result<Summa
 
     plot::write_all(&plots, input)?;
 
-    let md_path = out_dir.join("report.md");
+    let md_path = run.report_md();
     std::fs::write(&md_path, markdown::render(input, &summary))
         .with_context(|| format!("cannot write {}", md_path.display()))?;
     Ok(summary)

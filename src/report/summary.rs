@@ -7,6 +7,7 @@
 
 use super::{ReportInput, RobotInfo};
 use crate::runlog::LogRow;
+use crate::stats::RunStats;
 use advswarm_agent::metrics::{
     CovarianceStats, FormationRms, FormationRmsConfig, FormationSummary, IterationTimes,
 };
@@ -46,7 +47,7 @@ pub struct Summary {
     #[serde(default)]
     pub topology: Option<super::topology::TopologySummary>,
     /// The launcher's run statistics, copied unchanged.
-    pub run: serde_json::Value,
+    pub run: RunStats,
 }
 
 /// Rows and values that did not enter the metrics.
@@ -161,7 +162,8 @@ pub struct PositionError {
 pub struct FormationReport {
     /// Name of the reference robot (robots[0], "robot 1"); `null` without robots.
     pub reference: Option<String>,
-    /// One entry per robot i ≠ reference, keyed "<robot i>-<reference>" (e.g. "r2-r1").
+    /// One entry per robot i ≠ reference, keyed [`pair_key`] "<robot i>-<reference>" (e.g.
+    /// "r2-r1").
     pub pairs: BTreeMap<String, PairSummary>,
     /// The team's consensus error; `null` with fewer than two robots.
     pub consensus: Option<ConsensusSummary>,
@@ -206,6 +208,27 @@ pub struct ConsensusSummary {
     pub truth: Option<FormationSummary>,
     /// Complete ticks without the truth of every robot (left out of `truth`).
     pub truth_missing: usize,
+}
+
+/// The key of robot `robot`'s pair against `reference` in [`FormationReport::pairs`], e.g.
+/// "r2-r1": the one place that spells it, for the writer and every reader.
+pub fn pair_key(robot: &str, reference: &str) -> String {
+    format!("{robot}-{reference}")
+}
+
+impl FormationReport {
+    /// Robot `robot`'s pair against the reference; `None` for the reference itself, or a robot
+    /// the run did not have.
+    pub fn pair_of(&self, robot: &str) -> Option<&PairSummary> {
+        self.pairs.get(&pair_key(robot, self.reference.as_deref()?))
+    }
+}
+
+impl Summary {
+    /// Robot `name`'s entry.
+    pub fn robot(&self, name: &str) -> Option<&RobotSummary> {
+        self.per_robot.iter().find(|r| r.name == name)
+    }
 }
 
 /// The rows of the configured robots, by robot (config order) and tick.
@@ -523,7 +546,7 @@ pub(super) fn summarize(input: &ReportInput) -> Summary {
                 (info, &index.per_robot[i + 1]),
                 t_start_s,
             );
-            pairs.insert(format!("{}-{}", info.name, first.name), pair);
+            pairs.insert(pair_key(&info.name, &first.name), pair);
         }
     }
 

@@ -126,7 +126,12 @@ fn input<'a>(robots: &'a [RobotInfo], rows: &'a [LogRow]) -> ReportInput<'a> {
         rows,
         rms_from_s: 10.0,
         schedule: None,
-        run: json!({"wall_s": 12.5, "dropped_messages": 0, "exit": {"sim": 0, "r1": 0}}),
+        run: RunStats {
+            wall_s: Some(12.5),
+            outcome: "completed".into(),
+            netlab: Some(None),
+            ..RunStats::default()
+        },
     }
 }
 
@@ -248,7 +253,7 @@ fn headline_numbers_of_a_known_two_robot_run() {
     assert_eq!(c.estimate.samples, 2 * AFTER);
     assert_close(c.truth.and_then(|t| t.rms_m), 0.01);
 
-    assert_eq!(s.run["wall_s"], json!(12.5));
+    assert_eq!(s.run.wall_s, Some(12.5));
 }
 
 #[test]
@@ -487,7 +492,8 @@ fn write_report_writes_summary_markdown_and_figures() {
     assert_eq!(parsed.robots, returned.robots);
     assert_eq!(parsed.formation.pairs.keys().collect::<Vec<_>>(), ["r2-r1"]);
     let raw: Value = serde_json::from_str(&text).unwrap();
-    assert_eq!(raw["run"], inp.run);
+    assert_eq!(raw["run"], serde_json::to_value(&inp.run).unwrap());
+    assert_eq!(raw["run"]["wall_s"], json!(12.5));
     assert_eq!(raw["config"], json!("configs/paper/exp01.toml"));
     assert_eq!(raw["seed"], json!(7));
     assert!(raw["per_robot"][1]["p_norm"]["sup"].is_number());
@@ -509,7 +515,7 @@ fn write_report_writes_summary_markdown_and_figures() {
         assert!(md.contains(&format!("](plots/{name}.png)")), "{name}.png not embedded");
         assert!(md.contains(&format!("(plots/{name}.svg)")), "{name}.svg not linked");
     }
-    assert!(md.contains("\"dropped_messages\": 0"));
+    assert!(md.contains("\"wall_s\": 12.5"), "the run block is in report.md");
     assert_figures(dir.path());
 }
 
@@ -600,6 +606,19 @@ fn markdown_lists_every_figure() {
         assert_eq!(md.matches(&format!("](plots/{name}.png)")).count(), 1, "{name}");
     }
     assert!(md.contains("| r1 | 0 / 600 (0.0 %) | 0.090 | 53.91 | reference | reference |"));
+
+    // The graph section takes each agent's links from its stats; an agent without shows zeros.
+    let schedule = crate::topology::Schedule::constant(crate::topology::Graph::complete(2));
+    let mut inp = ReportInput { schedule: Some(&schedule), ..inp };
+    let links = &mut inp.run.stats.agents.entry("r2".into()).or_default().links;
+    (links.slow, links.gone) = (3, 1);
+    links.left.insert("r1".into(), 2);
+    let gap = crate::node::links::Gap { robot: "r1".into(), resumed_at_s: 4.0, duration_s: 0.75 };
+    links.gaps.push(gap);
+    let md = markdown::render(&inp, &summarize(&inp));
+    let row = |r: &str, tail: &str| md.lines().any(|l| l.starts_with(r) && l.ends_with(tail));
+    assert!(row("| r2 |", "| 3 / 1 | 2 / 0 | 1 (0.75) |"), "{md}");
+    assert!(row("| r1 |", "| 0 / 0 | 0 / 0 | 0 (—) |"), "{md}");
 }
 
 #[test]

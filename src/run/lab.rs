@@ -14,6 +14,7 @@
 use super::process::{Child, Role};
 use crate::experiment::Experiment;
 use crate::netlab::{Lab, LabSpec};
+use crate::stats::NetlabStats;
 use crate::topology::Graph;
 use anyhow::Context;
 use std::net::{Ipv4Addr, SocketAddr};
@@ -271,17 +272,12 @@ impl LabRun {
     }
 
     /// Stops the lab's processes and removes every namespace and veth.
-    pub async fn stop(mut self) -> serde_json::Value {
+    pub async fn stop(mut self) -> NetlabStats {
         super::process::stop_all(&mut self.children).await;
-        let processes: Vec<_> = self.children.iter().map(Child::status_json).collect();
-        let description = self.lab.describe();
-        let teardown = self.lab.teardown().map_err(|e| format!("{e:#}")).err();
+        let processes = self.children.iter().map(Child::status).collect();
+        let lab = self.lab.describe();
+        let teardown_error = self.lab.teardown().map_err(|e| format!("{e:#}")).err();
         let _ = std::fs::remove_file(&self.world_socket);
-        serde_json::json!({
-            "lab": description,
-            "events": self.events,
-            "processes": processes,
-            "teardown_error": teardown,
-        })
+        NetlabStats { lab, events: std::mem::take(&mut self.events), processes, teardown_error }
     }
 }

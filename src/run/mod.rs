@@ -9,7 +9,9 @@ mod process;
 use crate::bus::{self, Inbound};
 use crate::experiment::{ClockKind, Experiment};
 use crate::report::{self, ReportInput, RobotInfo};
+use crate::rundir::{self, RunDir};
 use crate::runlog::{self, LogRow, RowWriter, TruthRow};
+use crate::stats::RunStats;
 use advswarm_protocol::Clock;
 use anyhow::Context;
 use process::{Child, Role};
@@ -50,11 +52,13 @@ pub struct ReportArgs {
 pub fn report(args: &ReportArgs) -> anyhow::Result<ExitCode> {
     let exp = Experiment::load(&args.config)?;
     let seed = args.seed.unwrap_or(exp.experiment.seed);
-    let run_stats = serde_json::json!({
-        "outcome": "processes started by hand (advswarm report)",
-        "stats": process::collect_stats(&args.out),
-    });
-    let summary = gather_and_report(&exp, &args.out, seed, &args.config, run_stats)?;
+    let run = RunDir::new(&args.out);
+    let run_stats = RunStats {
+        outcome: "processes started by hand (advswarm report)".into(),
+        stats: process::collect_stats(&run, &exp),
+        ..RunStats::default()
+    };
+    let summary = gather_and_report(&exp, &run, seed, &args.config, run_stats)?;
     eprintln!("{summary}");
     eprintln!("wrote {}/log.csv, summary.json, report.md, plots/", args.out.display());
     Ok(ExitCode::SUCCESS)
@@ -101,8 +105,9 @@ pub async fn execute(
     );
     let seed = seed.unwrap_or(exp.experiment.seed);
     let out = out.unwrap_or_else(|| Path::new("out").join(&exp.experiment.name));
-    prepare_out_dir(&out, &exp)?;
-    let config = out.join("config.toml");
+    let run = RunDir::new(&out);
+    prepare_out_dir(&run, &exp)?;
+    let config = run.config();
     std::fs::copy(config_path, &config)
         .with_context(|| format!("cannot copy the config into {}", out.display()))?;
 
@@ -150,28 +155,32 @@ pub async fn execute(
     let common =
         process::CommonArgs { config: config.clone(), seed, out: out.clone(), connect, tello };
     let mut children = Vec::new();
-    let spawned = spawn_children(&exp, &common, lab.as_mut(), &mut children, &out);
+    let spawned = spawn_children(&exp, &common, lab.as_mut(), &mut children, &run);
     let outcome = match spawned {
         Ok(()) => supervise(&exp, &mut children, &mut clock_rx, lab.as_mut(), verbose).await,
         Err(e) => Err(e),
     };
     process::stop_all(&mut children).await;
     let netlab = match lab {
-        Some(l) => l.stop().await,
-        None => serde_json::Value::Null,
+        Some(l) => Some(l.stop().await),
+        None => None,
     };
     if let Err(e) = session.close().await {
         tracing::warn!("closing the router session: {e}");
     }
     let wall_s = started.elapsed().as_secs_f64();
-    let run_stats = serde_json::json!({
-        "wall_s": wall_s,
-        "outcome": outcome.as_ref().map(|_| "completed".to_owned()).unwrap_or_else(|e| format!("{e:#}")),
-        "processes": children.iter().map(Child::status_json).collect::<Vec<_>>(),
-        "stats": process::collect_stats(&out),
-        "netlab": netlab,
-    });
-    let summary = gather_and_report(&exp, &out, seed, config_path, run_stats)?;
+    let run_stats = RunStats {
+        wall_s: Some(wall_s),
+        outcome: outcome
+            .as_ref()
+            .map(|_| "completed".to_owned())
+            .unwrap_or_else(|e| format!("{e:#}")),
+        processes: Some(children.iter().map(Child::status).collect()),
+        stats: process::collect_stats(&run, &exp),
+        // A launched run always has the key, null without a lab.
+        netlab: Some(netlab),
+    };
+    let summary = gather_and_report(&exp, &run, seed, config_path, run_stats)?;
     if verbose {
         eprintln!("{summary}");
         eprintln!(
@@ -192,7 +201,7 @@ fn spawn_children(
     common: &process::CommonArgs,
     mut lab: Option<&mut lab::LabRun>,
     children: &mut Vec<Child>,
-    out: &Path,
+    run: &RunDir,
 ) -> anyhow::Result<()> {
     if let Some(l) = lab.as_deref_mut() {
         l.follow(exp, 0, 0.0)?; // the links of the graph at tick 0
@@ -213,20 +222,19 @@ fn spawn_children(
         children.push(Child::spawn(Role::Attacker, common)?);
     }
     children.push(Child::spawn(Role::Sim, common)?);
-    let mut pids: Vec<_> = children.iter().map(Child::status_json).collect();
+    let mut pids: Vec<_> = children.iter().map(Child::status).collect();
     if let Some(l) = lab.as_deref() {
-        pids.extend(l.children.iter().map(Child::status_json));
+        pids.extend(l.children.iter().map(Child::status));
     }
-    std::fs::write(out.join("processes.json"), serde_json::to_vec_pretty(&pids)?)
-        .with_context(|| format!("cannot write {}/processes.json", out.display()))
+    rundir::write_json(&run.processes_json(), &pids)
 }
 
-/// Removes the files an earlier run left in `out` (only ours), so no stale log is merged.
-fn prepare_out_dir(out: &Path, exp: &Experiment) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out.join("logs"))
-        .with_context(|| format!("cannot create {}", out.display()))?;
+/// Removes the files an earlier run left in `run` (only ours), so no stale log is merged.
+fn prepare_out_dir(run: &RunDir, exp: &Experiment) -> anyhow::Result<()> {
+    std::fs::create_dir_all(run.logs())
+        .with_context(|| format!("cannot create {}", run.root().display()))?;
     // Process logs are appended to (a restarted lab router keeps its history): start empty.
-    if let Ok(entries) = std::fs::read_dir(out.join("logs")) {
+    if let Ok(entries) = std::fs::read_dir(run.logs()) {
         for e in entries.flatten() {
             if e.path().extension().is_some_and(|x| x == "log") {
                 let _ = std::fs::remove_file(e.path());
@@ -234,20 +242,22 @@ fn prepare_out_dir(out: &Path, exp: &Experiment) -> anyhow::Result<()> {
         }
     }
     let mut stale = vec![
-        "truth.csv".to_owned(),
-        "log.csv".into(),
-        "summary.json".into(),
-        "report.md".into(),
-        "sim.stats.json".into(),
-        "attacker.stats.json".into(),
+        run.truth_csv(),
+        run.log_csv(),
+        run.summary_json(),
+        run.report_md(),
+        run.sim_stats(),
+        run.attacker_stats(),
     ];
     for r in &exp.robots {
-        stale.push(format!("agent-{}.csv", r.name));
-        stale.push(format!("agent-{}.stats.json", r.name));
-        stale.push(format!("attack-{}.csv", r.name));
+        stale.push(run.agent_csv(&r.name));
+        stale.push(run.agent_stats(&r.name));
+        stale.push(run.attack_csv(&r.name));
+        // A run without image models must not leave an earlier one's camera log to be read
+        // as its own (compare-attacks reads it whenever it exists).
+        stale.push(run.image_attack_csv(&r.name));
     }
-    for name in stale {
-        let path = out.join(name);
+    for path in stale {
         if path.exists() {
             std::fs::remove_file(&path)
                 .with_context(|| format!("cannot remove {}", path.display()))?;
@@ -341,21 +351,21 @@ async fn supervise(
 /// Joins the logs into `log.csv` and writes the report; returns a one-paragraph summary.
 fn gather_and_report(
     exp: &Experiment,
-    out: &Path,
+    out: &RunDir,
     seed: u64,
     config: &Path,
-    run: serde_json::Value,
+    run: RunStats,
 ) -> anyhow::Result<String> {
     let mut rows: Vec<LogRow> = Vec::new();
     for r in &exp.robots {
-        let path = out.join(format!("agent-{}.csv", r.name));
+        let path = out.agent_csv(&r.name);
         if path.exists() {
             rows.extend(runlog::read_rows::<LogRow>(&path)?);
         } else {
             tracing::warn!("no log from agent {}", r.name);
         }
     }
-    let truth_path = out.join("truth.csv");
+    let truth_path = out.truth_csv();
     let truth: Vec<TruthRow> =
         if truth_path.exists() { runlog::read_rows(&truth_path)? } else { Vec::new() };
     runlog::fill_truth(&mut rows, &truth);
@@ -366,7 +376,7 @@ fn gather_and_report(
             ia.cmp(&ib)
         })
     });
-    let mut log = RowWriter::create(&out.join("log.csv"))?;
+    let mut log = RowWriter::create(&out.log_csv())?;
     for row in &rows {
         log.append(row)?;
     }
@@ -384,31 +394,31 @@ fn gather_and_report(
         schedule: Some(exp.schedule()),
         run,
     };
-    let summary = report::write_report(out, &input)?;
+    let summary = report::write_report(out.root(), &input)?;
     Ok(headline(&summary))
 }
 
 /// A few lines for the terminal: per robot the paper's table columns, per pair the formation RMS.
 fn headline(summary: &report::Summary) -> String {
-    let v = serde_json::to_value(summary).unwrap_or_default();
-    let num = |x: &serde_json::Value| x.as_f64().map_or("-".to_owned(), |f| format!("{f:.4}"));
+    let num = |x: Option<f64>| x.map_or("-".to_owned(), |f| format!("{f:.4}"));
     let mut lines = Vec::new();
-    for r in v["per_robot"].as_array().into_iter().flatten() {
+    for r in &summary.per_robot {
         lines.push(format!(
             "  {}: missed {}, sup ||P||_2 {}, sum ||P||_2 {}, position RMS vs truth {} m",
-            r["name"].as_str().unwrap_or("?"),
-            r["missed"],
-            num(&r["p_norm"]["sup"]),
-            num(&r["p_norm"]["sum"]),
-            num(&r["position_error"]["rms_xy_m"]),
+            r.name,
+            r.missed,
+            num(r.p_norm.sup),
+            num(r.p_norm.sum),
+            num(r.position_error.rms_xy_m),
         ));
     }
-    for (pair, p) in v["formation"]["pairs"].as_object().into_iter().flatten() {
+    for (pair, p) in &summary.formation.pairs {
         lines.push(format!(
-            "  formation RMS {pair} (t >= {} s): estimate {} m, truth {} m",
-            v["rms_from_s"],
-            num(&p["estimate"]["rms_m"]),
-            num(&p["truth"]["rms_m"]),
+            // `{:?}`: "10.0 s", as the README shows it.
+            "  formation RMS {pair} (t >= {:?} s): estimate {} m, truth {} m",
+            summary.rms_from_s,
+            num(p.estimate.rms_m),
+            num(p.truth.and_then(|t| t.rms_m)),
         ));
     }
     lines.join("\n")

@@ -2,6 +2,9 @@
 //! another subcommand), watching them, reporting a death with the last lines it logged, and
 //! stopping them with SIGTERM (then SIGKILL) so that none outlives the run.
 
+use crate::experiment::Experiment;
+use crate::rundir::{self, RunDir};
+use crate::stats::{ProcessStats, ProcessStatus};
 use anyhow::Context;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
@@ -27,11 +30,12 @@ pub enum Role {
 }
 
 impl Role {
+    /// Its process name: the stem of its log (and of its stats file, if it writes one).
     fn name(&self) -> String {
         match self {
-            Role::Sim => "sim".into(),
-            Role::Agent(robot) => format!("agent-{robot}"),
-            Role::Attacker => "attacker".into(),
+            Role::Sim => rundir::SIM.into(),
+            Role::Agent(robot) => rundir::agent_process(robot),
+            Role::Attacker => rundir::ATTACKER.into(),
             Role::Router(name) => format!("router-{name}"),
             Role::Proxy(name) => format!("proxy-{name}"),
         }
@@ -126,7 +130,7 @@ impl Child {
 
     /// Spawns a prepared command as `role`, stdout and stderr to `<out>/logs/<name>.log`.
     pub fn spawn_command(role: Role, mut cmd: Command, out: &Path) -> anyhow::Result<Self> {
-        let log = out.join("logs").join(format!("{}.log", role.name()));
+        let log = RunDir::new(out).process_log(&role.name());
         let file = File::options()
             .create(true)
             .append(true)
@@ -181,14 +185,14 @@ impl Child {
         )
     }
 
-    /// Name, pid and exit status for summary.json.
-    pub fn status_json(&self) -> serde_json::Value {
-        serde_json::json!({
-            "process": self.role.name(),
-            "pid": self.child.id(),
-            "exit": self.status.map(|s| s.to_string()),
-            "success": self.status.map(|s| s.success()),
-        })
+    /// Name, pid and exit status, for processes.json and summary.json.
+    pub fn status(&self) -> ProcessStatus {
+        ProcessStatus {
+            process: self.role.name(),
+            pid: self.child.id(),
+            exit: self.status.map(|s| s.to_string()),
+            success: self.status.map(|s| s.success()),
+        }
     }
 }
 
@@ -257,21 +261,29 @@ pub fn virtual_tello_addresses(exp: &crate::experiment::Experiment) -> anyhow::R
     Ok(out)
 }
 
-/// Every `*.stats.json` the processes wrote, keyed by file stem.
-pub fn collect_stats(out: &Path) -> serde_json::Value {
-    let mut map = serde_json::Map::new();
-    if let Ok(entries) = std::fs::read_dir(out) {
-        let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
-        paths.sort();
-        for path in paths {
-            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_owned();
-            if let Some(stem) = name.strip_suffix(".stats.json")
-                && let Ok(text) = std::fs::read_to_string(&path)
-                && let Ok(value) = serde_json::from_str(&text)
-            {
-                map.insert(stem.to_owned(), value);
+/// The stats files the run's processes wrote. A process that died (or, across hosts, whose file
+/// was not copied) has none: the report goes on without it, so a missing or unreadable file
+/// is left out, with a warning naming it.
+pub fn collect_stats(run: &RunDir, exp: &Experiment) -> ProcessStats {
+    fn optional<T>(read: anyhow::Result<T>, path: &Path) -> Option<T> {
+        match read {
+            Ok(v) => Some(v),
+            Err(_) if !path.exists() => None,
+            Err(e) => {
+                tracing::warn!("leaving a stats file out of the report: {e:#}");
+                None
             }
         }
     }
-    serde_json::Value::Object(map)
+    let mut stats = ProcessStats {
+        sim: optional(run.read_sim_stats(), &run.sim_stats()),
+        attacker: optional(run.read_attacker_stats(), &run.attacker_stats()),
+        agents: Default::default(),
+    };
+    for r in &exp.robots {
+        if let Some(a) = optional(run.read_agent_stats(&r.name), &run.agent_stats(&r.name)) {
+            stats.agents.insert(r.name.clone(), a);
+        }
+    }
+    stats
 }
