@@ -6,9 +6,12 @@
 
 use crate::reproduce::{RunMetrics, Stat, fmt_stat, metrics, stat};
 use crate::run::execute;
+use crate::rundir::{self, RunDir};
 use crate::runlog::{LogRow, read_rows};
+use advswarm_sim::render::LANDMARK_CLASS;
 use anyhow::Context;
 use serde::Deserialize;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -89,8 +92,9 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
         let config = args.configs.join(&e.config);
         let mut runs = Vec::new();
         for seed in 1..=args.seeds {
-            let out = args.out.join("runs").join(e.name()).join(format!("seed-{seed}"));
-            let run = runtime.block_on(execute(&config, Some(seed), Some(out.clone()), false));
+            let out = rundir::seed_run(&args.out, e.name(), seed);
+            let run =
+                runtime.block_on(execute(&config, Some(seed), Some(out.root().into()), false));
             done += 1;
             match run {
                 Ok(r) if r.completed => {
@@ -104,7 +108,11 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
                 }
                 Ok(_) => {
                     failures += 1;
-                    eprintln!("[{done:>3}/{total}] {} seed {seed}: FAILED, see {}", e.name(), out.display());
+                    eprintln!(
+                        "[{done:>3}/{total}] {} seed {seed}: FAILED, see {}",
+                        e.name(),
+                        out.root().display()
+                    );
                 }
                 Err(err) => {
                     failures += 1;
@@ -123,10 +131,12 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
     Ok(if failures == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
-/// Reads one run's summary, robot 2's log, its detector stats and the image-attack log.
-fn attack_metrics(out: &Path) -> anyhow::Result<AttackMetrics> {
+/// Reads one run's summary, the attacked robot's log, its detector stats and the image-attack
+/// log (the robot: [`crate::reproduce::table_robot`], robot 2 in these configs).
+fn attack_metrics(out: &RunDir) -> anyhow::Result<AttackMetrics> {
     let run = metrics(out)?;
-    let log: Vec<LogRow> = read_rows(&out.join("agent-r2.csv"))?;
+    let robot = run.robot.clone();
+    let log: Vec<LogRow> = read_rows(&out.agent_csv(&robot))?;
     let n = log.len().max(1) as f64;
     let mut m = AttackMetrics {
         boxes_in: log.iter().map(|r| f64::from(r.candidates)).sum::<f64>() / n,
@@ -134,18 +144,19 @@ fn attack_metrics(out: &Path) -> anyhow::Result<AttackMetrics> {
         run,
         ..AttackMetrics::default()
     };
-    let stats_path = out.join("agent-r2.stats.json");
-    let text = std::fs::read_to_string(&stats_path)
-        .with_context(|| format!("cannot read {}", stats_path.display()))?;
-    let stats: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", stats_path.display()))?;
-    let p = &stats["perception"];
-    if let Some(frames) = p["frames"].as_f64().filter(|f| *f > 0.0) {
-        let class = |k: &str| p[k]["81"].as_f64().unwrap_or(0.0) / frames;
-        m.landmark_frames = Some(class("frames_with_class"));
-        m.landmark_boxes = Some(class("boxes_by_class"));
+    // With the oracle there are no detector counters, and nothing to say about the detector.
+    if let Some(p) = out.read_agent_stats(&robot)?.perception
+        && p.frames > 0
+    {
+        let frames = p.frames as f64;
+        let landmark = |by_class: &BTreeMap<u16, u64>| {
+            by_class.get(&LANDMARK_CLASS).copied().unwrap_or(0) as f64 / frames
+        };
+        m.landmark_frames = Some(landmark(&p.frames_with_class));
+        m.landmark_boxes = Some(landmark(&p.boxes_by_class));
     }
-    let image_log = out.join("image-attack-r2.csv");
+    // No camera log: no image models in this config.
+    let image_log = out.image_attack_csv(&robot);
     if image_log.exists() {
         let rows: Vec<crate::node::attacker::ImageAttackRow> = read_rows(&image_log)?;
         let attacked = rows.iter().filter(|r| r.status == "attacked").count();

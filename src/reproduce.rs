@@ -4,8 +4,10 @@
 //! what only a simulator can add (the same RMS on ground truth, the attack as done against the
 //! attack as seen), and a Fig. 5a/5b-style figure for Exp. 1, 3 and 8.
 
+use crate::experiment::Experiment;
 use crate::report::{SeriesPanel, write_series_figure};
 use crate::run::execute;
+use crate::rundir::{self, RunDir};
 use crate::runlog::{AttackRow, LogRow, read_rows};
 use anyhow::Context;
 use serde::Serialize;
@@ -40,7 +42,7 @@ pub struct ReproduceArgs {
 /// The config a run uses: the file itself, or a copy with `[perception] source` overridden
 /// (written beside the experiment's runs, so each run's config.toml is what it ran).
 fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
-    let path = args.configs.join(format!("exp{exp:02}.toml"));
+    let path = args.configs.join(format!("{}.toml", exp_name(exp)));
     let Some(source) = &args.perception else { return Ok(path) };
     let text =
         std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
@@ -51,9 +53,9 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
         anyhow::bail!("{}: [perception] is not a table", path.display());
     };
     section.insert("source".into(), source.clone().into());
-    let dir = args.out.join("runs").join(format!("exp{exp:02}"));
+    let dir = rundir::runs_of(&args.out, &exp_name(exp));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let derived = dir.join(format!("exp{exp:02}-{source}.toml"));
+    let derived = dir.join(format!("{}-{source}.toml", exp_name(exp)));
     let header = format!("# {} with [perception] source = \"{source}\" (advswarm reproduce --perception)\n", path.display());
     std::fs::write(&derived, header + &toml::to_string(&table)?)
         .with_context(|| format!("cannot write {}", derived.display()))?;
@@ -77,9 +79,17 @@ struct PaperRow {
     sum_p: f64,
 }
 
-/// What one run gave, for robot 2 (the target) and the pair r2–r1.
+/// `expNN`: an experiment of the paper, as its config and its runs are named.
+fn exp_name(exp: u32) -> String {
+    format!("exp{exp:02}")
+}
+
+/// What one run gave, for the robot of the paper's tables (robot 2, the target) and its pair
+/// against robot 1.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct RunMetrics {
+    /// The robot the numbers are of ([`table_robot`]).
+    pub(crate) robot: String,
     pub(crate) rms_p21: Option<f64>,
     pub(crate) rms_p21_truth: Option<f64>,
     pub(crate) sup_p: Option<f64>,
@@ -146,12 +156,9 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     for row in &chosen {
         let config = config_for(args, row.exp)?;
         for seed in 1..=args.seeds {
-            let out = args
-                .out
-                .join("runs")
-                .join(format!("exp{:02}", row.exp))
-                .join(format!("seed-{seed}"));
-            let run = runtime.block_on(execute(&config, Some(seed), Some(out.clone()), false));
+            let out = rundir::seed_run(&args.out, &exp_name(row.exp), seed);
+            let run =
+                runtime.block_on(execute(&config, Some(seed), Some(out.root().into()), false));
             done += 1;
             match run {
                 Ok(r) if r.completed => {
@@ -168,7 +175,7 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
                     eprintln!(
                         "[{done:>3}/{total}] exp{:02} seed {seed}: FAILED, see {}",
                         row.exp,
-                        out.display()
+                        out.root().display()
                     );
                 }
                 Err(e) => {
@@ -189,27 +196,40 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     Ok(if failures == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
-/// Reads one run's summary, log and attack log.
-pub(crate) fn metrics(out: &Path) -> anyhow::Result<RunMetrics> {
-    let text = std::fs::read_to_string(out.join("summary.json"))
-        .with_context(|| format!("{}/summary.json", out.display()))?;
-    let s: serde_json::Value = serde_json::from_str(&text)?;
-    let r2 = &s["per_robot"][1];
-    let pair = &s["formation"]["pairs"]["r2-r1"];
+/// The robot the paper's tables are about in experiment `exp`: the attack's (first) target,
+/// and without an attack the paper's robot 2, `robots[1]`.
+pub(crate) fn table_robot(exp: &Experiment) -> anyhow::Result<String> {
+    let index = exp.attack_targets().first().copied().unwrap_or(1);
+    let robot = exp.robots.get(index).with_context(|| {
+        format!("experiment {} has no robot 2 for the paper's tables", exp.experiment.name)
+    })?;
+    Ok(robot.name.clone())
+}
+
+/// Reads one run's summary, log and attack log, for the robot of [`table_robot`] (from the
+/// run's own config.toml).
+pub(crate) fn metrics(run: &RunDir) -> anyhow::Result<RunMetrics> {
+    let robot = table_robot(&run.experiment()?)?;
+    let s = run.read_summary()?;
+    let summary = run.summary_json();
+    let r =
+        s.robot(&robot).with_context(|| format!("{} has no robot {robot}", summary.display()))?;
+    let pair = s.formation.pair_of(&robot);
     let mut m = RunMetrics {
-        rms_p21: pair["estimate"]["rms_m"].as_f64(),
-        rms_p21_truth: pair["truth"]["rms_m"].as_f64(),
-        sup_p: r2["p_norm"]["sup"].as_f64(),
-        sum_p: r2["p_norm"]["sum"].as_f64(),
-        missed: r2["missed"].as_u64().unwrap_or(0),
-        ticks: r2["ticks_logged"].as_u64().unwrap_or(0),
-        perception: perception_of(out),
+        rms_p21: pair.and_then(|p| p.estimate.rms_m),
+        rms_p21_truth: pair.and_then(|p| p.truth.and_then(|t| t.rms_m)),
+        sup_p: r.p_norm.sup,
+        sum_p: r.p_norm.sum,
+        missed: r.missed as u64,
+        ticks: r.ticks_logged as u64,
+        perception: perception_of(run),
         ..RunMetrics::default()
     };
-    let attack = out.join("attack-r2.csv");
+    // No attack log: the run had no attack on this robot, so nothing was induced or sent.
+    let attack = run.attack_csv(&robot);
     if attack.exists() {
         let rows: Vec<AttackRow> = read_rows(&attack)?;
-        let log: Vec<LogRow> = read_rows(&out.join("agent-r2.csv"))?;
+        let log: Vec<LogRow> = read_rows(&run.agent_csv(&robot))?;
         let by_tick: BTreeMap<u64, &AttackRow> = rows.iter().map(|r| (r.tick, r)).collect();
         m.induced = rows.iter().filter(|r| r.misclassification_active).count() as u64;
         m.spurious_sent = rows.iter().map(|r| u64::from(r.spurious_added)).sum();
@@ -226,16 +246,20 @@ pub(crate) fn metrics(out: &Path) -> anyhow::Result<RunMetrics> {
             })
             .count() as u64;
     }
+    m.robot = robot;
     Ok(m)
 }
 
-/// The perception a run used, from its sim.stats.json ("?" when unreadable).
-fn perception_of(out: &Path) -> String {
-    std::fs::read_to_string(out.join("sim.stats.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["perception"].as_str().map(str::to_owned))
-        .unwrap_or_else(|| "?".into())
+/// The perception a run used, from its sim.stats.json ("?" when unreadable: the tables are
+/// still worth writing without that column).
+fn perception_of(run: &RunDir) -> String {
+    match run.read_sim_stats() {
+        Ok(s) => s.perception,
+        Err(e) => {
+            tracing::warn!("perception unknown: {e:#}");
+            "?".into()
+        }
+    }
 }
 
 /// The distinct perceptions of a set of runs, e.g. "detector" or "detector, oracle".
@@ -395,7 +419,7 @@ fn write_tables(
 }
 
 /// ‖P_k‖₂ and the observability ratio of robot 2 against time for Exp. 1, 3 and 8 (seed 1),
-/// like the paper's Fig. 5a/5b.
+/// like the paper's Fig. 5a/5b; a run that failed (no config or log) is left out of it.
 fn figure(out: &Path, chosen: &[&PaperRow]) -> anyhow::Result<()> {
     let mut p_norm = Vec::new();
     let mut obs = Vec::new();
@@ -403,9 +427,9 @@ fn figure(out: &Path, chosen: &[&PaperRow]) -> anyhow::Result<()> {
         if !chosen.iter().any(|r| r.exp == exp) {
             continue;
         }
-        let path =
-            out.join("runs").join(format!("exp{exp:02}")).join("seed-1").join("agent-r2.csv");
-        let Ok(rows) = read_rows::<LogRow>(&path) else { continue };
+        let run = rundir::seed_run(out, &exp_name(exp), 1);
+        let Ok(robot) = run.experiment().and_then(|e| table_robot(&e)) else { continue };
+        let Ok(rows) = read_rows::<LogRow>(&run.agent_csv(&robot)) else { continue };
         p_norm
             .push((format!("Exp. {exp}"), rows.iter().skip(1).map(|r| (r.t, r.p_norm2)).collect()));
         obs.push((format!("Exp. {exp}"), rows.iter().map(|r| (r.t, r.obs_ratio)).collect()));
