@@ -161,7 +161,7 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
         tx,
         state_subs: Vec::new(),
         drops: DropCounts::default(),
-        log: RowWriter::create(&args.out.join(format!("agent-{me}.csv")))?,
+        log: RowWriter::create(&crate::rundir::RunDir::new(&args.out).agent_csv(me.as_str()))?,
         state_out: Outlet::declare(&comm, outlet(Topic::State)?).await?,
         cmd_out: Outlet::declare(&session, outlet(Topic::Cmd)?).await?,
         telemetry_out: Outlet::declare(&session, outlet(Topic::Telemetry)?).await?,
