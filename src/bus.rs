@@ -298,7 +298,7 @@ impl std::fmt::Display for DropReason {
 }
 
 /// Counts of inputs that were dropped, by reason — never fatal, always reported.
-#[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Default, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DropCounts {
     counts: BTreeMap<DropReason, u64>,
 }

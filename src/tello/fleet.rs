@@ -12,7 +12,7 @@ use advswarm_sim::tello::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
 use advswarm_sim::{Sensed, World};
 use anyhow::Context;
 use nalgebra::{UnitQuaternion, Vector3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
 use std::sync::Arc;
 use tokio::net::UdpSocket;
@@ -25,7 +25,8 @@ const VIDEO_FPS: f64 = 10.0;
 const MAX_DATAGRAM: usize = 2048;
 
 /// Counters of one fleet, written to the simulator's stats.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)] // a counter added later reads as 0 from an earlier run
 pub struct FleetStats {
     /// Datagrams received.
     pub datagrams: u64,
@@ -280,18 +281,17 @@ impl VirtualFleet {
     }
 
     /// Per drone: video frames encoded, dropped (encoder busy) and datagrams sent.
-    pub fn video_stats(&self) -> Vec<serde_json::Value> {
+    pub fn video_stats(&self) -> Vec<Option<crate::stats::VideoOutCounts>> {
         use std::sync::atomic::Ordering::Relaxed;
         self.videos
             .iter()
-            .map(|v| match v {
-                Some(v) => serde_json::json!({
-                    "frames": v.stats.frames.load(Relaxed),
-                    "dropped": v.stats.dropped.load(Relaxed),
-                    "datagrams": v.stats.datagrams.load(Relaxed),
-                    "errors": v.stats.errors.load(Relaxed),
-                }),
-                None => serde_json::Value::Null,
+            .map(|v| {
+                v.as_ref().map(|v| crate::stats::VideoOutCounts {
+                    frames: v.stats.frames.load(Relaxed),
+                    dropped: v.stats.dropped.load(Relaxed),
+                    datagrams: v.stats.datagrams.load(Relaxed),
+                    errors: v.stats.errors.load(Relaxed),
+                })
             })
             .collect()
     }

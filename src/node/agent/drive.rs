@@ -40,7 +40,7 @@ pub(super) trait Drive {
     async fn finish(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>);
 
     /// The drive's counters for the agent's stats file (`None`: nothing beyond the bus).
-    fn stats_json(&self) -> Option<serde_json::Value>;
+    fn stats(&self) -> Option<crate::stats::TelloStats>;
 }
 
 /// The simulator takes the command from `<robot>/cmd`.
@@ -80,7 +80,7 @@ impl Drive for BusDrive {
 
     async fn finish(&mut self, _why: &str, _interrupt: impl std::future::Future<Output = ()>) {}
 
-    fn stats_json(&self) -> Option<serde_json::Value> {
+    fn stats(&self) -> Option<crate::stats::TelloStats> {
         None
     }
 }
@@ -151,7 +151,7 @@ impl Drive for TelloDrive {
         self.link.land(why, interrupt).await;
     }
 
-    fn stats_json(&self) -> Option<serde_json::Value> {
-        Some(self.link.stats_json())
+    fn stats(&self) -> Option<crate::stats::TelloStats> {
+        Some(self.link.stats())
     }
 }

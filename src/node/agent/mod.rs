@@ -27,6 +27,7 @@ use crate::bus::BusContext;
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, Inbound};
 use crate::experiment::{ClockKind, Experiment};
+use crate::rundir::RunDir;
 use advswarm_agent::localization::BoxObservation;
 use advswarm_agent::pipeline::{
     NeighbourState, Odometry, Pipeline, PipelineConfig, TickInput, attitude_from_wxyz,
@@ -157,7 +158,7 @@ impl Parts {
         let alive = Selector::every_robot(swarm.clone(), Topic::Alive)?.to_key_expr();
         subs.push(bus::subscribe_liveliness(&comm, alive, Tag::Alive, tx.clone()).await?);
         let realtime = exp.experiment.clock == ClockKind::Realtime;
-        let log = args.out.join(format!("agent-{me}.csv"));
+        let log = RunDir::new(&args.out).agent_csv(me.as_str());
         let outputs = Outputs::declare(swarm, me.clone(), &comm, &session, &log, realtime).await?;
         Ok(Self { exp, index, me, session, comm, separate_comm, rx, tx, subs, perception, outputs })
     }
@@ -422,26 +423,28 @@ impl<D: Drive> Agent<D> {
 
     fn write_stats(&mut self, out: &std::path::Path) -> anyhow::Result<()> {
         let (latency, boxless) = match &mut self.schedule {
-            Schedule::Realtime(r) => (super::percentiles(&mut r.latency_us).map(|l| (l, r.latency_us.len())), r.boxless_ticks),
+            Schedule::Realtime(r) => {
+                let samples = r.latency_us.len();
+                let p = crate::stats::Percentiles::of(&mut r.latency_us)
+                    .map(|p| crate::stats::Percentiles { samples: Some(samples), ..p });
+                (p, r.boxless_ticks)
+            }
             Schedule::Lockstep(_) => (None, 0),
         };
-        let stats = serde_json::json!({
-            "peak_rss_mib": super::peak_rss_mib(),
-            "neighbour_latency_us": latency.map(|((p50, p99), samples)| serde_json::json!({
-                "p50": p50, "p99": p99, "samples": samples })),
-            "robot": self.me.as_str(),
-            "ticks": self.outputs.ticks_done,
-            "dropped": self.inputs.drops,
-            "dropped_total": self.inputs.drops.total(),
-            "neighbours_stale": self.links.stats.slow + self.links.stats.gone,
-            "links": self.links.stats,
-            "ticks_without_detections": boxless,
-            "tello": self.drive.stats_json(),
-            "landed_because": self.landed_because,
-            "perception": self.perception.as_ref().map(Perception::stats_json),
-        });
-        let path = out.join(format!("agent-{}.stats.json", self.me));
-        std::fs::write(&path, serde_json::to_vec_pretty(&stats)?)
-            .with_context(|| format!("cannot write {}", path.display()))
+        let stats = crate::stats::AgentStats {
+            peak_rss_mib: super::peak_rss_mib(),
+            neighbour_latency_us: latency,
+            robot: self.me.as_str().to_owned(),
+            ticks: self.outputs.ticks_done,
+            dropped: self.inputs.drops.clone(),
+            dropped_total: self.inputs.drops.total(),
+            neighbours_stale: self.links.stats.slow + self.links.stats.gone,
+            links: self.links.stats.clone(),
+            ticks_without_detections: boxless,
+            tello: self.drive.stats(),
+            landed_because: self.landed_because.clone(),
+            perception: self.perception.as_ref().map(Perception::stats),
+        };
+        crate::rundir::write_json(&RunDir::new(out).agent_stats(self.me.as_str()), &stats)
     }
 }

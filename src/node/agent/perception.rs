@@ -28,8 +28,8 @@ use std::time::Duration;
 use tokio::sync::mpsc;
 
 /// What the detector did over a run (in the agent's stats file).
-#[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct DetectorStats {
+#[derive(Debug, Clone, Default)]
+pub struct StageStats {
     /// Frames run through the model.
     pub frames: u64,
     /// Frames not run, by reason.
@@ -41,11 +41,10 @@ pub struct DetectorStats {
     /// Frames with at least one box of each class id.
     pub frames_with_class: BTreeMap<u16, u64>,
     /// Per-frame time of the whole detect call (letterbox, inference, decode, NMS), µs.
-    #[serde(skip)]
     pub detect_us: Vec<u32>,
 }
 
-impl DetectorStats {
+impl StageStats {
     /// Median detect time, µs.
     pub fn median_detect_us(&self) -> Option<u32> {
         let mut v = self.detect_us.clone();
@@ -58,7 +57,7 @@ impl DetectorStats {
 pub struct DetectorStage {
     detector: Detector,
     scratch: Vec<u8>,
-    stats: DetectorStats,
+    stats: StageStats,
 }
 
 impl DetectorStage {
@@ -67,11 +66,11 @@ impl DetectorStage {
     pub fn load(cfg: &DetectorConfig) -> anyhow::Result<Self> {
         let detector = Detector::load(cfg).context("perception.detector")?;
         tracing::info!("detector {} loaded: {detector:?}", cfg.model.display());
-        Ok(Self { detector, scratch: Vec::new(), stats: DetectorStats::default() })
+        Ok(Self { detector, scratch: Vec::new(), stats: StageStats::default() })
     }
 
     /// The counters so far.
-    pub fn stats(&self) -> &DetectorStats {
+    pub fn stats(&self) -> &StageStats {
         &self.stats
     }
 
@@ -192,15 +191,15 @@ impl Perception {
     }
 
     /// The stage's counters for the agent's stats file.
-    pub fn stats_json(&self) -> serde_json::Value {
+    pub fn stats(&self) -> crate::stats::DetectorStats {
         let s = self.stage.stats();
-        serde_json::json!({
-            "frames": s.frames,
-            "rejected": s.rejected,
-            "boxes": s.boxes,
-            "boxes_by_class": s.boxes_by_class,
-            "frames_with_class": s.frames_with_class,
-            "median_detect_us": s.median_detect_us(),
-        })
+        crate::stats::DetectorStats {
+            frames: s.frames,
+            rejected: s.rejected.clone(),
+            boxes: s.boxes,
+            boxes_by_class: s.boxes_by_class.clone(),
+            frames_with_class: s.frames_with_class.clone(),
+            median_detect_us: s.median_detect_us(),
+        }
     }
 }
