@@ -133,9 +133,10 @@ pub async fn wait_for_tokens(
     timeout: std::time::Duration,
 ) -> Result<(), Vec<String>> {
     let started = std::time::Instant::now();
-    let selector = advswarm_protocol::Selector::every_robot(swarm.clone(), advswarm_protocol::Topic::Alive)
-        .map_err(|_| names.to_vec())?
-        .to_key_expr();
+    let selector =
+        advswarm_protocol::Selector::every_robot(swarm.clone(), advswarm_protocol::Topic::Alive)
+            .map_err(|_| names.to_vec())?
+            .to_key_expr();
     loop {
         let mut seen = Vec::new();
         if let Ok(replies) = session.liveliness().get(selector.clone()).await {

@@ -50,7 +50,11 @@ pub(super) struct BusDrive {
 
 impl BusDrive {
     /// Declares `<robot>/cmd` on `session`.
-    pub async fn declare(session: &zenoh::Session, exp: &Experiment, index: usize) -> anyhow::Result<Self> {
+    pub async fn declare(
+        session: &zenoh::Session,
+        exp: &Experiment,
+        index: usize,
+    ) -> anyhow::Result<Self> {
         let key = Key::per_robot(exp.swarm().clone(), exp.robot_id(index).clone(), Topic::Cmd)?;
         Ok(Self { cmd: Outlet::declare(session, key.to_key_expr()).await? })
     }
@@ -103,14 +107,16 @@ impl TelloDrive {
         cfg: &crate::tello::TelloSection,
     ) -> anyhow::Result<Self> {
         let (swarm, me) = (exp.swarm().clone(), exp.robot_id(index).clone());
-        let outlet = |topic| Key::per_robot(swarm.clone(), me.clone(), topic).map(|k| k.to_key_expr());
+        let outlet =
+            |topic| Key::per_robot(swarm.clone(), me.clone(), topic).map(|k| k.to_key_expr());
         let outlets = LinkOutlets {
             vio: Outlet::declare(session, outlet(Topic::Vio)?).await?,
             camera: Outlet::declare(session, outlet(Topic::Camera)?).await?,
         };
         let bus = BusDrive::declare(session, exp, index).await?;
         let drone = args.tello_address(exp, index)?;
-        let link = TelloLink::start(cfg, drone, index, exp.robots[index].yaw, swarm, me, outlets).await?;
+        let link =
+            TelloLink::start(cfg, drone, index, exp.robots[index].yaw, swarm, me, outlets).await?;
         let tello = link.tello().clone();
         let default_hook = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {

@@ -109,7 +109,9 @@ impl Inputs {
                 };
                 // The header must name the robot the key names: otherwise one robot could
                 // speak for another.
-                if Key::parse(&key).ok().and_then(|k| k.robot().cloned()).as_ref() != Some(&s.header.robot) {
+                if Key::parse(&key).ok().and_then(|k| k.robot().cloned()).as_ref()
+                    != Some(&s.header.robot)
+                {
                     return self.drop(DropReason::KeyMismatch, &key);
                 }
                 if from == self.index {

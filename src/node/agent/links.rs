@@ -110,7 +110,10 @@ impl Links {
         let mut order = Vec::with_capacity(n);
         for r in &msg.robots {
             order.push(
-                self.names.iter().position(|name| name == r.as_str()).ok_or(DropReason::TopologyMismatch)?,
+                self.names
+                    .iter()
+                    .position(|name| name == r.as_str())
+                    .ok_or(DropReason::TopologyMismatch)?,
             );
         }
         let mut rows = vec![vec![0.0; n]; n];

@@ -23,12 +23,18 @@ impl<D: Drive> Agent<D> {
     fn lockstep_mut(&mut self) -> &mut Lockstep {
         match &mut self.schedule {
             Schedule::Lockstep(l) => l,
-            Schedule::Realtime(_) => unreachable!("lockstep input handled under the realtime schedule"),
+            Schedule::Realtime(_) => {
+                unreachable!("lockstep input handled under the realtime schedule")
+            }
         }
     }
 
     /// One frame's detections.
-    pub(super) async fn lockstep_detections(&mut self, d: Detections, key: &str) -> anyhow::Result<()> {
+    pub(super) async fn lockstep_detections(
+        &mut self,
+        d: Detections,
+        key: &str,
+    ) -> anyhow::Result<()> {
         let k = d.header.tick;
         let l = self.lockstep_mut();
         if k < l.next {
@@ -89,7 +95,8 @@ impl<D: Drive> Agent<D> {
         let k = l.next;
         let mut missing = Vec::new();
         if !l.detections.contains_key(&k) {
-            missing.push(format!("{} of tick {k}", self.exp.detections_topic(self.index).segment()));
+            missing
+                .push(format!("{} of tick {k}", self.exp.detections_topic(self.index).segment()));
         }
         if !l.vio.contains_key(&k) {
             missing.push(format!("vio of tick {k}"));

@@ -23,8 +23,8 @@ mod outputs;
 mod perception;
 mod realtime;
 
-use crate::bus::BusContext;
 use super::{NodeArgs, shutdown_signal};
+use crate::bus::BusContext;
 use crate::bus::{self, Inbound};
 use crate::experiment::{ClockKind, Experiment};
 use crate::rundir::RunDir;
@@ -166,8 +166,19 @@ impl Parts {
 
 /// Declares the tokens, runs the loop to the end, lands and writes the stats.
 async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Result<()> {
-    let Parts { exp, index, me, session, comm, separate_comm, mut rx, tx, subs: _subs, perception, outputs } =
-        parts;
+    let Parts {
+        exp,
+        index,
+        me,
+        session,
+        comm,
+        separate_comm,
+        mut rx,
+        tx,
+        subs: _subs,
+        perception,
+        outputs,
+    } = parts;
     let swarm = exp.swarm().clone();
     let schedule = match exp.experiment.clock {
         ClockKind::Lockstep => Schedule::Lockstep(Lockstep::default()),
@@ -228,11 +239,8 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     } else {
         None
     };
-    let token = session
-        .liveliness()
-        .declare_token(alive)
-        .await
-        .bus_context(|| "liveliness token")?;
+    let token =
+        session.liveliness().declare_token(alive).await.bus_context(|| "liveliness token")?;
 
     let result = agent.run_loop(&mut rx).await;
     drop(token);
@@ -272,7 +280,10 @@ impl<D: Drive> Agent<D> {
     }
 
     /// Handles inputs until the stop tick, a signal, the drive's end, a stall or an error.
-    async fn run_loop(&mut self, rx: &mut mpsc::UnboundedReceiver<Inbound<Tag>>) -> anyhow::Result<()> {
+    async fn run_loop(
+        &mut self,
+        rx: &mut mpsc::UnboundedReceiver<Inbound<Tag>>,
+    ) -> anyhow::Result<()> {
         let stall = Duration::from_secs_f64(self.exp.agent.stall_timeout_s);
         let mut last_progress = Instant::now();
         let mut signal = std::pin::pin!(shutdown_signal());
@@ -395,7 +406,13 @@ impl<D: Drive> Agent<D> {
             velocity: Vector3::from(v.velocity),
             height: v.height,
         };
-        let report = self.pipeline.tick(&TickInput { k, t, boxes: &self.boxes, odometry: &odometry, neighbours })?;
+        let report = self.pipeline.tick(&TickInput {
+            k,
+            t,
+            boxes: &self.boxes,
+            odometry: &odometry,
+            neighbours,
+        })?;
         let context = TickContext { stamp_ns: d.header.stamp_ns, stale, topology_tick };
         if let Some(why) = self.outputs.publish(&mut self.drive, &report, context).await? {
             tracing::warn!("{}: {why}: landing", self.me);
@@ -414,8 +431,10 @@ impl<D: Drive> Agent<D> {
         if j == self.index || self.links.subscribed[j] {
             return Ok(());
         }
-        let key = Key::per_robot(self.exp.swarm().clone(), self.exp.robot_id(j).clone(), Topic::State)?;
-        let sub = bus::subscribe(&self.comm, key.to_key_expr(), Tag::State, self.tx.clone()).await?;
+        let key =
+            Key::per_robot(self.exp.swarm().clone(), self.exp.robot_id(j).clone(), Topic::State)?;
+        let sub =
+            bus::subscribe(&self.comm, key.to_key_expr(), Tag::State, self.tx.clone()).await?;
         self.state_subs.push(sub);
         self.links.subscribed[j] = true;
         Ok(())

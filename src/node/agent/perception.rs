@@ -16,13 +16,13 @@
 //! run again — the stored detections of that tick go out once more, so that the attacker and
 //! the agent see the same bytes.
 
-use anyhow::Context;
 use super::inputs::Tag;
 use crate::bus::{self, Inbound, Outlet};
 use crate::experiment::Experiment;
 use crate::perception::frames::{self, FrameError};
 use advswarm_agent::perception::{Detector, DetectorConfig};
 use advswarm_protocol::{CameraFrame, Detection, Detections, Key, Topic};
+use anyhow::Context;
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
 use tokio::sync::mpsc;

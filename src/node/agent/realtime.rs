@@ -29,7 +29,14 @@ pub(super) struct Realtime {
 impl Realtime {
     /// A fresh schedule whose boxless ticks wait `grace` for their detections.
     pub fn new(grace: Duration) -> Self {
-        Self { next: 0, latest_vio: None, vio_arrived: None, grace, boxless_ticks: 0, latency_us: Vec::new() }
+        Self {
+            next: 0,
+            latest_vio: None,
+            vio_arrived: None,
+            grace,
+            boxless_ticks: 0,
+            latency_us: Vec::new(),
+        }
     }
 
     /// Records a neighbour state's latency from its publish stamp (same host's clock).
@@ -45,12 +52,18 @@ impl<D: Drive> Agent<D> {
     fn realtime_mut(&mut self) -> &mut Realtime {
         match &mut self.schedule {
             Schedule::Realtime(r) => r,
-            Schedule::Lockstep(_) => unreachable!("realtime input handled under the lockstep schedule"),
+            Schedule::Lockstep(_) => {
+                unreachable!("realtime input handled under the lockstep schedule")
+            }
         }
     }
 
     /// One frame's detections: its tick runs now.
-    pub(super) async fn realtime_detections(&mut self, d: Detections, key: &str) -> anyhow::Result<()> {
+    pub(super) async fn realtime_detections(
+        &mut self,
+        d: Detections,
+        key: &str,
+    ) -> anyhow::Result<()> {
         let r = self.realtime_mut();
         if d.header.tick < r.next {
             self.inputs.drops.count(DropReason::Late, key);
@@ -110,7 +123,12 @@ impl<D: Drive> Agent<D> {
             return Ok(());
         }
         r.boxless_ticks += 1;
-        let d = Detections { header: v.header.clone(), image_width: 0, image_height: 0, boxes: Vec::new() };
+        let d = Detections {
+            header: v.header.clone(),
+            image_width: 0,
+            image_height: 0,
+            boxes: Vec::new(),
+        };
         self.run_realtime_tick(d).await
     }
 

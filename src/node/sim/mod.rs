@@ -11,18 +11,25 @@
 //! ([`crate::tello::fleet`]): its rc comes over the SDK instead of `cmd`, its state strings
 //! replace the `vio` key, and the world also flies before the first tick (the agents take off)
 //! and after the last (they land).
+//!
+//! Files: this one sets the world up, waits for the agents, stops the run and writes the stats;
+//! [`publish`] sends a tick's data (and resends it); [`lockstep`] and [`realtime`] are the two
+//! schedules.
+
+mod lockstep;
+mod publish;
+mod realtime;
 
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, DropCounts, DropReason, Inbound, Outlet, decode_counted};
 use crate::experiment::{ClockKind, Experiment};
+use crate::perception::camera_out::SimCameras;
 use crate::rundir::{self, RunDir};
-use crate::runlog::{RowWriter, TruthRow};
+use crate::runlog::RowWriter;
 use crate::stats::{Percentiles, SimStats, VirtualTelloStats};
 use crate::tello::fleet::VirtualFleet;
-use crate::perception::camera_out::SimCameras;
 use advswarm_protocol::{
-    Clock, ClockMode, Command, Detections, Header, Key, RobotId, Selector, SwarmName, Topic,
-    Topology, Truth, Vio,
+    Clock, ClockMode, Command, Header, Key, RobotId, Selector, SwarmName, Topic,
 };
 use advswarm_sim::tello::VirtualTelloConfig;
 use advswarm_sim::{DroneSpec, World};
@@ -112,8 +119,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         .iter()
         .map(|r| DroneSpec { name: r.name.clone(), position: ground(r.position), yaw: r.yaw })
         .collect();
-    let mut world = World::new(&exp.world, &drones, args.seed(&exp))
-        .context("world")?;
+    let mut world = World::new(&exp.world, &drones, args.seed(&exp)).context("world")?;
     let fleet = match &virtual_tellos {
         Some(t) => {
             let addresses = (0..exp.robots.len())
@@ -149,9 +155,13 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         });
     }
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<()>>();
-    let _cmds =
-        bus::subscribe(&session, Selector::every_robot(swarm.clone(), Topic::Cmd)?.to_key_expr(), (), tx)
-            .await?;
+    let _cmds = bus::subscribe(
+        &session,
+        Selector::every_robot(swarm.clone(), Topic::Cmd)?.to_key_expr(),
+        (),
+        tx,
+    )
+    .await?;
     let mut sim = Sim {
         clock: Outlet::declare(&session, Key::clock(swarm.clone()).to_key_expr()).await?,
         topology: Outlet::declare(&session, Key::topology(swarm.clone()).to_key_expr()).await?,
@@ -272,131 +282,8 @@ impl Sim {
         }
     }
 
-    /// Publishes the clock, the topology (at tick 0 and at every switch) and every robot's sensor
-    /// data and truth for tick k, and logs the truth.
-    async fn publish_tick(&mut self, k: u64, t: f64) -> anyhow::Result<()> {
-        self.sent.clear();
-        let clock = self.clock_msg(k, t, false);
-        self.clock.send(&clock).await?;
-        self.sent.push((Slot::Clock, self.clock.last_bytes().to_vec()));
-        let repeat = !self.is_lockstep()
-            && self.topology_sent.is_none_or(|at| at.elapsed() >= TOPOLOGY_REPEAT);
-        if k == 0 || self.exp.schedule().switches_at(k) || repeat {
-            self.publish_topology(k, t).await?;
-        }
-        let due = self.fleet.as_ref().map(|f| f.due(self.world.time())).unwrap_or_default();
-        // The cameras see the world as it is at the start of the tick, before sensing draws.
-        let mut frames = match &self.cameras {
-            Some(cams) => {
-                let started = Instant::now();
-                let headers = (0..self.ids.len()).map(|i| self.header(i, k, t)).collect();
-                let frames = cams.frames(&self.world, headers)?;
-                self.render_s += started.elapsed().as_secs_f64();
-                frames.into_iter().map(Some).collect()
-            }
-            None => Vec::new(),
-        };
-        for i in 0..self.ids.len() {
-            let sensed = self.world.sense(i).context("sense: robot index")?;
-            // Virtual Tellos: each agent's driver gets its VIO from its drone's state strings.
-            if let Some(fleet) = &mut self.fleet {
-                fleet.send_sensed(&self.world, i, &sensed, due);
-            }
-            let truth = self.world.truth(i).context("truth: robot index")?;
-            let header = self.header(i, k, t);
-            let detections = Detections {
-                header: header.clone(),
-                image_width: sensed.image_width,
-                image_height: sensed.image_height,
-                boxes: sensed.detections,
-            };
-            // VIO first: in realtime the detections trigger the agent's tick, which then has
-            // this tick's VIO already.
-            let out = &mut self.robots[i];
-            if self.fleet.is_none() {
-                let vio = Vio {
-                    header: header.clone(),
-                    velocity: sensed.velocity,
-                    attitude: sensed.attitude,
-                    velocity_var: Some(sensed.velocity_var),
-                    height: Some(sensed.height),
-                };
-                out.vio.send(&vio).await?;
-                self.sent.push((Slot::Vio(i), out.vio.last_bytes().to_vec()));
-            }
-            if let Some(frame) = frames.get_mut(i).and_then(Option::take) {
-                out.camera.send(&frame).await?;
-                self.sent.push((Slot::Camera(i), out.camera.last_bytes().to_vec()));
-            } else {
-                out.detections.send(&detections).await?;
-                self.sent.push((Slot::Detections(i), out.detections.last_bytes().to_vec()));
-            }
-            out.truth
-                .send(&Truth {
-                    header,
-                    position: truth.position,
-                    velocity: truth.velocity,
-                    attitude: truth.attitude,
-                })
-                .await?;
-            self.truth_log.append(&TruthRow {
-                robot: self.ids[i].as_str().to_owned(),
-                tick: k,
-                t,
-                x: truth.position[0],
-                y: truth.position[1],
-                z: truth.position[2],
-                vx: truth.velocity[0],
-                vy: truth.velocity[1],
-                vz: truth.velocity[2],
-            })?;
-        }
-        if let Some(fleet) = &mut self.fleet {
-            fleet.sent(self.world.time(), due);
-        }
-        Ok(())
-    }
-
-    /// Virtual Tellos: one world step at the realtime rate outside the experiment's ticks
-    /// (before the agents are up, and while they land): commands answered, state sent, nothing
-    /// published on Zenoh.
-    async fn fly_step(&mut self) -> anyhow::Result<()> {
-        let period = Duration::from_secs_f64(1.0 / self.exp.experiment.rate_hz);
-        tokio::time::sleep(period).await;
-        let Some(fleet) = &mut self.fleet else { return Ok(()) };
-        let rc = fleet.control(&mut self.world);
-        self.world
-            .step(period.as_secs_f64(), &rc)
-            .context("world step")?;
-        fleet.send_states_sensed(&mut self.world);
-        Ok(())
-    }
-
-    /// [`Self::fly_step`] until cancelled (or an error); never returns without a fleet.
-    async fn fly_untimed(&mut self) -> anyhow::Result<()> {
-        if self.fleet.is_none() {
-            return std::future::pending().await;
-        }
-        loop {
-            self.fly_step().await?;
-        }
-    }
-
     fn is_lockstep(&self) -> bool {
         self.exp.experiment.clock == ClockKind::Lockstep
-    }
-
-    /// Publishes the graph of σ(t) in force at tick k; its header carries the graph's first
-    /// tick, which the clock's `topology_tick` names.
-    async fn publish_topology(&mut self, k: u64, t: f64) -> anyhow::Result<()> {
-        let Some(segment) = self.exp.schedule().at(k) else { return Ok(()) };
-        let header = self.header(0, segment.from_tick, t);
-        let msg = Topology::new(header, self.ids.clone(), segment.graph.flat().to_vec())
-            .with_context(|| format!("topology at tick {k}"))?;
-        self.topology.send(&msg).await?;
-        self.sent.push((Slot::Topology, self.topology.last_bytes().to_vec()));
-        self.topology_sent = Some(Instant::now());
-        Ok(())
     }
 
     /// Decodes a command; returns (robot index, tick, rc).
@@ -407,121 +294,5 @@ impl Sim {
             return None;
         };
         Some((i, cmd.header.tick, cmd.rc))
-    }
-
-    async fn lockstep(
-        &mut self,
-        rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
-    ) -> anyhow::Result<()> {
-        let dt = self.exp.experiment.dt_s;
-        let n = self.ids.len();
-        let stall = Duration::from_secs_f64(self.exp.agent.stall_timeout_s);
-        let mut rc = vec![[0i8; 4]; n];
-        for k in 0..self.exp.experiment.ticks {
-            if k > 0 {
-                self.world.step(dt, &rc).with_context(|| format!("world step {k}"))?;
-            }
-            self.publish_tick(k, k as f64 * dt).await?;
-            let mut got = vec![false; n];
-            let waiting_since = Instant::now();
-            while got.iter().any(|g| !g) {
-                match tokio::time::timeout(RESEND_AFTER, rx.recv()).await {
-                    Ok(Some(inbound)) => match self.parse_cmd(&inbound) {
-                        Some((i, tick, command)) if tick == k => {
-                            if got[i] {
-                                self.drops.count(DropReason::DuplicateTick, &inbound.key);
-                            }
-                            got[i] = true;
-                            rc[i] = command;
-                        }
-                        Some(_) => self.drops.count(DropReason::StaleTick, &inbound.key),
-                        None => {}
-                    },
-                    Ok(None) => anyhow::bail!("command channel closed"),
-                    Err(_) => {
-                        if waiting_since.elapsed() > stall {
-                            let missing: Vec<&str> =
-                                (0..n).filter(|i| !got[*i]).map(|i| self.ids[i].as_str()).collect();
-                            anyhow::bail!("tick {k}: no command from {missing:?} for {stall:?}");
-                        }
-                        self.resend().await?;
-                    }
-                }
-            }
-        }
-        Ok(())
-    }
-
-    async fn resend(&mut self) -> anyhow::Result<()> {
-        self.resends += 1;
-        for (slot, bytes) in &self.sent {
-            let outlet = match *slot {
-                Slot::Clock => &self.clock,
-                Slot::Topology => &self.topology,
-                Slot::Detections(i) => &self.robots[i].detections,
-                Slot::Camera(i) => &self.robots[i].camera,
-                Slot::Vio(i) => &self.robots[i].vio,
-            };
-            outlet.send_bytes(bytes.clone()).await?;
-        }
-        Ok(())
-    }
-
-    async fn realtime(
-        &mut self,
-        rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
-    ) -> anyhow::Result<()> {
-        let period = Duration::from_secs_f64(1.0 / self.exp.experiment.rate_hz);
-        let n = self.ids.len();
-        let mut latest: Vec<Option<([i8; 4], u64, Instant)>> = vec![None; n];
-        let mut start = Instant::now();
-        let mut last = start;
-        for k in 0..self.exp.experiment.ticks {
-            // Tick k is due at start + k·period. tokio's timer has millisecond grain, so sleep
-            // to within SPIN_MARGIN of it and spin the rest (≤ 1.5 ms of one core per tick).
-            let due = start + period.mul_f64(k as f64);
-            if let Some(early) = due.checked_sub(SPIN_MARGIN)
-                && early > Instant::now()
-            {
-                tokio::time::sleep_until(early.into()).await;
-            }
-            while Instant::now() < due {
-                std::hint::spin_loop();
-            }
-            let late = Instant::now().saturating_duration_since(due);
-            self.lateness_us.push(late.as_secs_f64() * 1e6);
-            if late > period {
-                // More than a tick behind (the machine stalled): re-anchor instead of bursting.
-                self.skipped_ticks += 1;
-                start += late;
-            }
-            while let Ok(inbound) = rx.try_recv() {
-                if let Some((i, tick, command)) = self.parse_cmd(&inbound) {
-                    if latest[i].is_some_and(|(_, t, _)| t > tick) {
-                        self.drops.count(DropReason::Late, &inbound.key);
-                    } else {
-                        latest[i] = Some((command, tick, Instant::now()));
-                    }
-                }
-            }
-            let now = Instant::now();
-            if k > 0 {
-                let rc: Vec<[i8; 4]> = match &mut self.fleet {
-                    Some(fleet) => fleet.control(&mut self.world),
-                    None => latest
-                        .iter()
-                        .map(|l| match l {
-                            Some((c, _, at)) if at.elapsed() <= COMMAND_TIMEOUT => *c,
-                            _ => [0; 4],
-                        })
-                        .collect(),
-                };
-                let dt = (now - last).as_secs_f64();
-                self.world.step(dt, &rc).with_context(|| format!("world step {k}"))?;
-            }
-            last = now;
-            self.publish_tick(k, (now - start).as_secs_f64()).await?;
-        }
-        Ok(())
     }
 }

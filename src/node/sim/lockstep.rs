@@ -1,0 +1,54 @@
+//! The simulator's lockstep schedule: tick k's data go out once; the world advances only when
+//! every robot's `cmd` of k has arrived; a command missing for [`RESEND_AFTER`] makes the whole
+//! tick go out again.
+
+use super::{RESEND_AFTER, Sim};
+use crate::bus::{DropReason, Inbound};
+use anyhow::Context;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+
+impl Sim {
+    pub(super) async fn lockstep(
+        &mut self,
+        rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
+    ) -> anyhow::Result<()> {
+        let dt = self.exp.experiment.dt_s;
+        let n = self.ids.len();
+        let stall = Duration::from_secs_f64(self.exp.agent.stall_timeout_s);
+        let mut rc = vec![[0i8; 4]; n];
+        for k in 0..self.exp.experiment.ticks {
+            if k > 0 {
+                self.world.step(dt, &rc).with_context(|| format!("world step {k}"))?;
+            }
+            self.publish_tick(k, k as f64 * dt).await?;
+            let mut got = vec![false; n];
+            let waiting_since = Instant::now();
+            while got.iter().any(|g| !g) {
+                match tokio::time::timeout(RESEND_AFTER, rx.recv()).await {
+                    Ok(Some(inbound)) => match self.parse_cmd(&inbound) {
+                        Some((i, tick, command)) if tick == k => {
+                            if got[i] {
+                                self.drops.count(DropReason::DuplicateTick, &inbound.key);
+                            }
+                            got[i] = true;
+                            rc[i] = command;
+                        }
+                        Some(_) => self.drops.count(DropReason::StaleTick, &inbound.key),
+                        None => {}
+                    },
+                    Ok(None) => anyhow::bail!("command channel closed"),
+                    Err(_) => {
+                        if waiting_since.elapsed() > stall {
+                            let missing: Vec<&str> =
+                                (0..n).filter(|i| !got[*i]).map(|i| self.ids[i].as_str()).collect();
+                            anyhow::bail!("tick {k}: no command from {missing:?} for {stall:?}");
+                        }
+                        self.resend().await?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,123 @@
+//! The simulator's outputs: one tick's clock, graph, sensor data and truth published (and the
+//! truth logged), and the whole tick said again byte for byte when a command is late.
+
+use super::{Sim, Slot, TOPOLOGY_REPEAT};
+use crate::runlog::TruthRow;
+use advswarm_protocol::{Detections, Topology, Truth, Vio};
+use anyhow::Context;
+use std::time::Instant;
+
+impl Sim {
+    /// Publishes the clock, the topology (at tick 0 and at every switch) and every robot's sensor
+    /// data and truth for tick k, and logs the truth.
+    pub(super) async fn publish_tick(&mut self, k: u64, t: f64) -> anyhow::Result<()> {
+        self.sent.clear();
+        let clock = self.clock_msg(k, t, false);
+        self.clock.send(&clock).await?;
+        self.sent.push((Slot::Clock, self.clock.last_bytes().to_vec()));
+        let repeat = !self.is_lockstep()
+            && self.topology_sent.is_none_or(|at| at.elapsed() >= TOPOLOGY_REPEAT);
+        if k == 0 || self.exp.schedule().switches_at(k) || repeat {
+            self.publish_topology(k, t).await?;
+        }
+        let due = self.fleet.as_ref().map(|f| f.due(self.world.time())).unwrap_or_default();
+        // The cameras see the world as it is at the start of the tick, before sensing draws.
+        let mut frames = match &self.cameras {
+            Some(cams) => {
+                let started = Instant::now();
+                let headers = (0..self.ids.len()).map(|i| self.header(i, k, t)).collect();
+                let frames = cams.frames(&self.world, headers)?;
+                self.render_s += started.elapsed().as_secs_f64();
+                frames.into_iter().map(Some).collect()
+            }
+            None => Vec::new(),
+        };
+        for i in 0..self.ids.len() {
+            let sensed = self.world.sense(i).context("sense: robot index")?;
+            // Virtual Tellos: each agent's driver gets its VIO from its drone's state strings.
+            if let Some(fleet) = &mut self.fleet {
+                fleet.send_sensed(&self.world, i, &sensed, due);
+            }
+            let truth = self.world.truth(i).context("truth: robot index")?;
+            let header = self.header(i, k, t);
+            let detections = Detections {
+                header: header.clone(),
+                image_width: sensed.image_width,
+                image_height: sensed.image_height,
+                boxes: sensed.detections,
+            };
+            // VIO first: in realtime the detections trigger the agent's tick, which then has
+            // this tick's VIO already.
+            let out = &mut self.robots[i];
+            if self.fleet.is_none() {
+                let vio = Vio {
+                    header: header.clone(),
+                    velocity: sensed.velocity,
+                    attitude: sensed.attitude,
+                    velocity_var: Some(sensed.velocity_var),
+                    height: Some(sensed.height),
+                };
+                out.vio.send(&vio).await?;
+                self.sent.push((Slot::Vio(i), out.vio.last_bytes().to_vec()));
+            }
+            if let Some(frame) = frames.get_mut(i).and_then(Option::take) {
+                out.camera.send(&frame).await?;
+                self.sent.push((Slot::Camera(i), out.camera.last_bytes().to_vec()));
+            } else {
+                out.detections.send(&detections).await?;
+                self.sent.push((Slot::Detections(i), out.detections.last_bytes().to_vec()));
+            }
+            out.truth
+                .send(&Truth {
+                    header,
+                    position: truth.position,
+                    velocity: truth.velocity,
+                    attitude: truth.attitude,
+                })
+                .await?;
+            self.truth_log.append(&TruthRow {
+                robot: self.ids[i].as_str().to_owned(),
+                tick: k,
+                t,
+                x: truth.position[0],
+                y: truth.position[1],
+                z: truth.position[2],
+                vx: truth.velocity[0],
+                vy: truth.velocity[1],
+                vz: truth.velocity[2],
+            })?;
+        }
+        if let Some(fleet) = &mut self.fleet {
+            fleet.sent(self.world.time(), due);
+        }
+        Ok(())
+    }
+
+    /// Publishes the graph of σ(t) in force at tick k; its header carries the graph's first
+    /// tick, which the clock's `topology_tick` names.
+    pub(super) async fn publish_topology(&mut self, k: u64, t: f64) -> anyhow::Result<()> {
+        let Some(segment) = self.exp.schedule().at(k) else { return Ok(()) };
+        let header = self.header(0, segment.from_tick, t);
+        let msg = Topology::new(header, self.ids.clone(), segment.graph.flat().to_vec())
+            .with_context(|| format!("topology at tick {k}"))?;
+        self.topology.send(&msg).await?;
+        self.sent.push((Slot::Topology, self.topology.last_bytes().to_vec()));
+        self.topology_sent = Some(Instant::now());
+        Ok(())
+    }
+
+    pub(super) async fn resend(&mut self) -> anyhow::Result<()> {
+        self.resends += 1;
+        for (slot, bytes) in &self.sent {
+            let outlet = match *slot {
+                Slot::Clock => &self.clock,
+                Slot::Topology => &self.topology,
+                Slot::Detections(i) => &self.robots[i].detections,
+                Slot::Camera(i) => &self.robots[i].camera,
+                Slot::Vio(i) => &self.robots[i].vio,
+            };
+            outlet.send_bytes(bytes.clone()).await?;
+        }
+        Ok(())
+    }
+}
