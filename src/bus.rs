@@ -2,8 +2,8 @@
 //! publishing messages, and funnelling every subscription into one channel so that a node's
 //! loop handles its inputs one at a time, in arrival order.
 
-use anyhow::Context;
 use advswarm_protocol::{DecodeError, Message, decode, encode_into};
+use anyhow::Context;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use tokio::sync::mpsc;
@@ -125,9 +125,7 @@ pub async fn open_router(listen: &[String], lease_ms: Option<u64>) -> anyhow::Re
         lease_ms,
         ..SessionSpec::default()
     };
-    open(&spec)
-        .await
-        .with_context(|| format!("cannot start the Zenoh router on {listen:?}"))
+    open(&spec).await.with_context(|| format!("cannot start the Zenoh router on {listen:?}"))
 }
 
 /// A publisher that encodes messages with the protocol's CBOR codec into a reused buffer.
@@ -231,12 +229,13 @@ pub async fn subscribe_liveliness<T: Clone + Send + Sync + 'static>(
 
 /// Parses a key expression built from validated names.
 pub fn key(text: String) -> anyhow::Result<KeyExpr<'static>> {
-    KeyExpr::try_from(text.clone())
-        .bus_context(|| format!("invalid key expression {text}"))
+    KeyExpr::try_from(text.clone()).bus_context(|| format!("invalid key expression {text}"))
 }
 
 /// Why an input was dropped (the keys of a process's `dropped` counts in its stats file).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum DropReason {
     /// The payload is not a message of the expected type.

@@ -78,7 +78,12 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
         .into_iter()
         .filter(|e| args.only.is_empty() || args.only.iter().any(|o| o == e.name()))
         .collect();
-    anyhow::ensure!(!chosen.is_empty(), "no config of {} matches --only {:?}", index.display(), args.only);
+    anyhow::ensure!(
+        !chosen.is_empty(),
+        "no config of {} matches --only {:?}",
+        index.display(),
+        args.only
+    );
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -159,7 +164,10 @@ fn attack_metrics(out: &RunDir) -> anyhow::Result<AttackMetrics> {
     let image_log = out.image_attack_csv(&robot);
     if image_log.exists() {
         let rows: Vec<crate::node::attacker::ImageAttackRow> = read_rows(&image_log)?;
-        let attacked = rows.iter().filter(|r| r.status == crate::node::attacker::ImageAttackStatus::Attacked).count();
+        let attacked = rows
+            .iter()
+            .filter(|r| r.status == crate::node::attacker::ImageAttackStatus::Attacked)
+            .count();
         m.frames_attacked = Some(attacked as f64 / rows.len().max(1) as f64);
         m.linf = rows.iter().map(|r| r.linf).max();
     }
@@ -179,9 +187,24 @@ fn write_report(
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut csv = csv::Writer::from_path(out.join("attacks.csv"))?;
     csv.write_record([
-        "config", "pair", "level", "strength", "runs", "landmark_frames", "landmark_boxes_per_frame",
-        "frames_attacked", "max_linf", "boxes_in_per_tick", "fixes", "missed", "induced",
-        "rms_p21_mean", "rms_p21_std", "rms_p21_truth_mean", "sup_P_mean", "sum_P_mean",
+        "config",
+        "pair",
+        "level",
+        "strength",
+        "runs",
+        "landmark_frames",
+        "landmark_boxes_per_frame",
+        "frames_attacked",
+        "max_linf",
+        "boxes_in_per_tick",
+        "fixes",
+        "missed",
+        "induced",
+        "rms_p21_mean",
+        "rms_p21_std",
+        "rms_p21_truth_mean",
+        "sup_P_mean",
+        "sum_P_mean",
     ])?;
     let mut md = String::new();
     writeln!(md, "# Image-level against detection-level attacks, on the learned detector\n")?;
@@ -214,7 +237,8 @@ fn write_report(
         let truth = f(&|m| m.run.rms_p21_truth);
         let sup = f(&|m| m.run.sup_p);
         let sum = f(&|m| m.run.sum_p);
-        let mean = |s: Option<Stat>, d: usize| s.map_or("–".into(), |s| format!("{:.*}", d, s.mean));
+        let mean =
+            |s: Option<Stat>, d: usize| s.map_or("–".into(), |s| format!("{:.*}", d, s.mean));
         let pixels = match (attacked, linf) {
             (Some(a), Some(l)) => format!("{:.0} %, {l}", 100.0 * a.mean),
             _ => "–".into(),

@@ -45,8 +45,8 @@ pub struct ReproduceArgs {
 fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
     let path = args.configs.join(format!("{}.toml", exp_name(exp)));
     let Some(source) = args.perception.map(PerceptionSource::as_str) else { return Ok(path) };
-    let text =
-        std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
     let mut table: toml::Table =
         toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
     let section = table.entry("perception").or_insert_with(|| toml::Table::new().into());
@@ -57,7 +57,10 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
     let dir = rundir::runs_of(&args.out, &exp_name(exp));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let derived = dir.join(format!("{}-{source}.toml", exp_name(exp)));
-    let header = format!("# {} with [perception] source = \"{source}\" (advswarm reproduce --perception)\n", path.display());
+    let header = format!(
+        "# {} with [perception] source = \"{source}\" (advswarm reproduce --perception)\n",
+        path.display()
+    );
     std::fs::write(&derived, header + &toml::to_string(&table)?)
         .with_context(|| format!("cannot write {}", derived.display()))?;
     Ok(derived)
@@ -265,7 +268,8 @@ fn perception_of(run: &RunDir) -> String {
 
 /// The distinct perceptions of a set of runs, e.g. "detector" or "detector, oracle".
 fn perceptions<'a>(runs: impl IntoIterator<Item = &'a RunMetrics>) -> String {
-    let set: std::collections::BTreeSet<&str> = runs.into_iter().map(|m| m.perception.as_str()).collect();
+    let set: std::collections::BTreeSet<&str> =
+        runs.into_iter().map(|m| m.perception.as_str()).collect();
     if set.is_empty() { "–".into() } else { set.into_iter().collect::<Vec<_>>().join(", ") }
 }
 

@@ -2,8 +2,8 @@
 //! deployments across hosts: the hosts' sim, agents and attacker connect to it, and routers of
 //! several sites connect to each other (docs/deploy.md).
 
-use anyhow::Context;
 use crate::bus::{self, SessionSpec};
+use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -135,8 +135,8 @@ pub struct RowWriter {
 impl RowWriter {
     /// Creates (truncates) `path` and writes the header of `T` with the first row.
     pub fn create(path: &Path) -> anyhow::Result<Self> {
-        let file = File::create(path)
-            .with_context(|| format!("cannot create {}", path.display()))?;
+        let file =
+            File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
         Ok(Self { inner: csv::Writer::from_writer(BufWriter::new(file)) })
     }
 

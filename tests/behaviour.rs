@@ -25,8 +25,12 @@ fn fixture(name: &str) -> Vec<u8> {
 
 fn table(bytes: &[u8], what: &str) -> (Vec<String>, Vec<Vec<String>>) {
     let mut reader = csv::Reader::from_reader(bytes);
-    let header: Vec<String> =
-        reader.headers().unwrap_or_else(|e| panic!("{what}: {e}")).iter().map(str::to_owned).collect();
+    let header: Vec<String> = reader
+        .headers()
+        .unwrap_or_else(|e| panic!("{what}: {e}"))
+        .iter()
+        .map(str::to_owned)
+        .collect();
     let rows = reader
         .records()
         .map(|r| r.unwrap_or_else(|e| panic!("{what}: {e}")).iter().map(str::to_owned).collect())

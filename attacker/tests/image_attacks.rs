@@ -191,7 +191,13 @@ fn occlusion_margin_grows_the_box_on_every_side() {
     // 30 x 20 grown by 0.25 on each side: 45 x 30 around the same centre, 2.5..47.5 x 7..37.
     let mut data = filled(0);
     let cfg = OcclusionConfig { margin: 0.25, ..occ(1.0, OcclusionFill::Grey) };
-    let r = occlude(&mut RgbFrame::new(&mut data, W, H).unwrap(), &[target(BOX)], 81, &cfg, &mut rng(3));
+    let r = occlude(
+        &mut RgbFrame::new(&mut data, W, H).unwrap(),
+        &[target(BOX)],
+        81,
+        &cfg,
+        &mut rng(3),
+    );
     let grown = PixelRect::from_xywh([25.0, 22.0, 45.0, 30.0], W, H).unwrap();
     assert_eq!(r.target, Some(grown));
     assert_eq!(r.patch, Some(grown));

@@ -122,7 +122,11 @@ impl ExperimentConfig {
     /// target of an attack with image models, else the simulator's `camera`.
     pub fn camera_topic(&self, i: usize) -> Topic {
         let image = self.attack.as_ref().is_some_and(|a| a.has_image_models());
-        if image && self.attack_targets().contains(&i) { Topic::CameraAttacked } else { Topic::Camera }
+        if image && self.attack_targets().contains(&i) {
+            Topic::CameraAttacked
+        } else {
+            Topic::Camera
+        }
     }
 }
 

@@ -28,8 +28,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     tello(c)?;
     agent(c)?;
     coordination(c)?;
-    advswarm_agent::estimator::Estimator::new(&c.estimator)
-        .context("estimator")?;
+    advswarm_agent::estimator::Estimator::new(&c.estimator).context("estimator")?;
     attack(c)?;
     Ok(Resolved { swarm, robot_ids, schedule })
 }
@@ -160,8 +159,7 @@ fn attack(c: &ExperimentConfig) -> anyhow::Result<()> {
     }
     let e = &c.experiment;
     for i in 0..a.targets.len() {
-        advswarm_attacker::Tamper::new(a, e.ticks, e.seed, i as u64)
-            .context("attack")?;
+        advswarm_attacker::Tamper::new(a, e.ticks, e.seed, i as u64).context("attack")?;
     }
     Ok(())
 }

@@ -2,12 +2,12 @@
 //! wrapped as a [`CameraFrame`] for `<robot>/camera`, with the renderer's nominal boxes as the
 //! frame's `oracle_boxes` (what a white-box attacker knows of where the landmark is).
 
-use anyhow::Context;
 use super::frames::{self, FrameError};
 use super::{FrameEncoding, PerceptionSection};
 use advswarm_protocol::{CameraFrame, Detection, Header};
 use advswarm_sim::World;
 use advswarm_sim::render::{DronePose, Renderer, View};
+use anyhow::Context;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 /// Renders the robots' cameras.
@@ -29,10 +29,21 @@ impl SimCameras {
     /// The renderer for the world's camera and oracle sizes; `seed` seeds the sensor noise.
     pub fn new(section: &PerceptionSection, world: &World, seed: u64) -> anyhow::Result<Self> {
         let o = &world.config().oracle;
-        let renderer = Renderer::new(world.camera().clone(), section.render.clone(), o.landmark_size, o.drone_size)
-            .map_err(anyhow::Error::from)?;
+        let renderer = Renderer::new(
+            world.camera().clone(),
+            section.render.clone(),
+            o.landmark_size,
+            o.drone_size,
+        )
+        .map_err(anyhow::Error::from)?;
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(4);
-        Ok(Self { renderer, encoding: section.encoding, quality: section.jpeg_quality, seed, threads })
+        Ok(Self {
+            renderer,
+            encoding: section.encoding,
+            quality: section.jpeg_quality,
+            seed,
+            threads,
+        })
     }
 
     /// Robot i's frame of tick k (header given).
@@ -44,10 +55,14 @@ impl SimCameras {
         let view = View { position, r_wc: self.renderer.camera().r_wc(&attitude) };
         let others: Vec<DronePose> = (0..world.len())
             .filter(|&j| j != i)
-            .filter_map(|j| pose(world, j).map(|(position, attitude)| DronePose { position, attitude }))
+            .filter_map(|j| {
+                pose(world, j).map(|(position, attitude)| DronePose { position, attitude })
+            })
             .collect();
         // One noise stream per (run, robot, tick): the same frame whenever tick k is rendered.
-        let noise = self.seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ header.tick.wrapping_mul(0xD1B5_4A32_D192_ED03);
+        let noise = self.seed
+            ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ header.tick.wrapping_mul(0xD1B5_4A32_D192_ED03);
         let mut rgb = Vec::new();
         let labels = self.renderer.render(&view, &others, None, noise, &mut rgb);
         let image = frames::encode(rgb, w, h, self.encoding, self.quality)?;
@@ -66,7 +81,9 @@ impl SimCameras {
                 .chunks(chunk)
                 .map(|part| {
                     scope.spawn(move || {
-                        part.iter().map(|(i, h)| self.frame(world, *i, h.clone())).collect::<Vec<_>>()
+                        part.iter()
+                            .map(|(i, h)| self.frame(world, *i, h.clone()))
+                            .collect::<Vec<_>>()
                     })
                 })
                 .collect();

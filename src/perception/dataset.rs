@@ -81,7 +81,11 @@ fn render_one(
     // One stream per image: a set rendered in parts equals one rendered whole.
     let mut rng =
         rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i);
-    let s = if formation { dataset::sample_formation(r, &mut rng) } else { dataset::sample(r, &mut rng) };
+    let s = if formation {
+        dataset::sample_formation(r, &mut rng)
+    } else {
+        dataset::sample(r, &mut rng)
+    };
     let labels = r.render(&s.view, &s.drones, Some(&s.style), seed ^ (i << 20), img);
     let (w, h) = r.size();
     let name = format!("{i:06}");
@@ -129,7 +133,17 @@ pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
                     let mut img = Vec::new();
                     let mut rows = Vec::new();
                     for i in (args.start + t..end).step_by(threads) {
-                        rows.push((i, render_one(renderer, args.views == Views::Formation, args.seed, i, &args.out, &mut img)?));
+                        rows.push((
+                            i,
+                            render_one(
+                                renderer,
+                                args.views == Views::Formation,
+                                args.seed,
+                                i,
+                                &args.out,
+                                &mut img,
+                            )?,
+                        ));
                     }
                     Ok(rows)
                 })

@@ -34,7 +34,13 @@ pub enum FrameError {
 pub const MAX_SIDE: u32 = 8192;
 
 /// Wraps an RGB8 buffer as an [`Image`] in the chosen encoding.
-pub fn encode(rgb: Vec<u8>, width: u32, height: u32, enc: FrameEncoding, quality: u8) -> Result<Image, FrameError> {
+pub fn encode(
+    rgb: Vec<u8>,
+    width: u32,
+    height: u32,
+    enc: FrameEncoding,
+    quality: u8,
+) -> Result<Image, FrameError> {
     match enc {
         FrameEncoding::Rgb8 => Ok(Image { encoding: ImageEncoding::Rgb8, data: rgb }),
         FrameEncoding::Jpeg => {
@@ -59,14 +65,20 @@ pub fn rgb8<'a>(frame: &'a CameraFrame, scratch: &'a mut Vec<u8>) -> Result<&'a 
     match image.encoding {
         ImageEncoding::Rgb8 => {
             if image.data.len() != expected {
-                return Err(FrameError::RawLength { width: w, height: h, expected, got: image.data.len() });
+                return Err(FrameError::RawLength {
+                    width: w,
+                    height: h,
+                    expected,
+                    got: image.data.len(),
+                });
             }
             Ok(&image.data)
         }
         ImageEncoding::Jpeg => {
-            let decoded = image::load_from_memory_with_format(&image.data, image::ImageFormat::Jpeg)
-                .map_err(|e| FrameError::Jpeg(e.to_string()))?
-                .into_rgb8();
+            let decoded =
+                image::load_from_memory_with_format(&image.data, image::ImageFormat::Jpeg)
+                    .map_err(|e| FrameError::Jpeg(e.to_string()))?
+                    .into_rgb8();
             if decoded.dimensions() != (w, h) {
                 let (dw, dh) = decoded.dimensions();
                 return Err(FrameError::Jpeg(format!("decoded {dw}x{dh}, the frame says {w}x{h}")));
@@ -83,7 +95,12 @@ mod tests {
     use advswarm_protocol::{Header, RobotId, SwarmName};
 
     fn frame(image: Option<Image>, w: u32, h: u32) -> CameraFrame {
-        let header = Header::new(SwarmName::new("s").expect("name"), RobotId::new("r1").expect("name"), 3, 0);
+        let header = Header::new(
+            SwarmName::new("s").expect("name"),
+            RobotId::new("r1").expect("name"),
+            3,
+            0,
+        );
         CameraFrame { header, width: w, height: h, image, oracle_boxes: Vec::new() }
     }
 

@@ -13,9 +13,7 @@ use advswarm_sim::render::RenderConfig;
 use serde::{Deserialize, Serialize};
 
 /// Where the agents' boxes come from.
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum PerceptionSource {
     /// The simulator renders each robot's camera; the agent runs the ONNX detector on it (the

@@ -23,8 +23,10 @@ fn shipped() -> (Detector, Renderer) {
 }
 
 fn iou(a: [f64; 4], b: [f64; 4]) -> f64 {
-    let (ax0, ay0, ax1, ay1) = (a[0] - a[2] / 2.0, a[1] - a[3] / 2.0, a[0] + a[2] / 2.0, a[1] + a[3] / 2.0);
-    let (bx0, by0, bx1, by1) = (b[0] - b[2] / 2.0, b[1] - b[3] / 2.0, b[0] + b[2] / 2.0, b[1] + b[3] / 2.0);
+    let (ax0, ay0, ax1, ay1) =
+        (a[0] - a[2] / 2.0, a[1] - a[3] / 2.0, a[0] + a[2] / 2.0, a[1] + a[3] / 2.0);
+    let (bx0, by0, bx1, by1) =
+        (b[0] - b[2] / 2.0, b[1] - b[3] / 2.0, b[0] + b[2] / 2.0, b[1] + b[3] / 2.0);
     let w = (ax1.min(bx1) - ax0.max(bx0)).max(0.0);
     let h = (ay1.min(by1) - ay0.max(by0)).max(0.0);
     w * h / (a[2] * a[3] + b[2] * b[3] - w * h)
@@ -84,16 +86,19 @@ fn the_shipped_model_sees_exp1_from_near_and_far_and_nothing_when_looking_away()
     let mut rgb = Vec::new();
     // Robot 2 along Exp. 1's sweep (y from -4.75 to -1.25 m), robot 1 beside it.
     for y in [-4.75, -3.3, -2.0, -1.25] {
-        let view = View { position: Vector3::new(-0.45, y, 0.7), r_wc: renderer.camera().r_wc(&facing) };
+        let view =
+            View { position: Vector3::new(-0.45, y, 0.7), r_wc: renderer.camera().r_wc(&facing) };
         let other = [DronePose { position: Vector3::new(0.45, y, 0.7), attitude: facing }];
         let labels = renderer.render(&view, &other, None, 1, &mut rgb);
         let l = labels.iter().find(|l| l.class == LANDMARK_CLASS).expect("the landmark is in view");
-        let (i, e) = matched(&mut det, &rgb, l).unwrap_or_else(|| panic!("no landmark box at y = {y}"));
+        let (i, e) =
+            matched(&mut det, &rgb, l).unwrap_or_else(|| panic!("no landmark box at y = {y}"));
         eprintln!("y = {y}: IoU {i:.3}, width error {e:.4}");
         assert!(i >= 0.5 && e <= 0.1, "y = {y}: IoU {i:.2}, width error {e:.3}");
     }
     let away = UnitQuaternion::from_euler_angles(0.0, 0.0, -std::f64::consts::FRAC_PI_2);
-    let view = View { position: Vector3::new(-0.45, -3.0, 0.7), r_wc: renderer.camera().r_wc(&away) };
+    let view =
+        View { position: Vector3::new(-0.45, -3.0, 0.7), r_wc: renderer.camera().r_wc(&away) };
     assert!(renderer.render(&view, &[], None, 1, &mut rgb).is_empty());
     let out = det.detect(&rgb, 640, 480).unwrap_or_else(|e| panic!("{e}"));
     assert!(

@@ -608,12 +608,17 @@ fn markdown_lists_every_figure() {
     assert!(md.contains("| r1 | 0 / 600 (0.0 %) | 0.090 | 53.91 | reference | reference |"));
 
     // The graph section takes each agent's links from its stats; an agent without shows zeros.
-    let schedule = crate::topology::Schedule::new(vec![crate::topology::Segment { from_tick: 0, graph: crate::topology::Graph::complete(2) }]).expect("one graph from tick 0");
+    let schedule = crate::topology::Schedule::new(vec![crate::topology::Segment {
+        from_tick: 0,
+        graph: crate::topology::Graph::complete(2),
+    }])
+    .expect("one graph from tick 0");
     let mut inp = ReportInput { schedule: Some(&schedule), ..inp };
     let links = &mut inp.run.stats.agents.entry("r2".into()).or_default().links;
     (links.slow, links.gone) = (3, 1);
     links.left.insert("r1".into(), 2);
-    let gap = crate::node::agent::links::Gap { robot: "r1".into(), resumed_at_s: 4.0, duration_s: 0.75 };
+    let gap =
+        crate::node::agent::links::Gap { robot: "r1".into(), resumed_at_s: 4.0, duration_s: 0.75 };
     links.gaps.push(gap);
     let md = markdown::render(&inp, &summarize(&inp));
     let row = |r: &str, tail: &str| md.lines().any(|l| l.starts_with(r) && l.ends_with(tail));

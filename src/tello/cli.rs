@@ -66,8 +66,7 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     let drones: Vec<DroneSpec> = (0..addresses.len())
         .map(|i| DroneSpec { name: format!("tello{i}"), position: [i as f64, 0.0, 0.0], yaw: 0.0 })
         .collect();
-    let mut world =
-        World::new(&cfg, &drones, args.seed).context("world")?;
+    let mut world = World::new(&cfg, &drones, args.seed).context("world")?;
     for i in 0..drones.len() {
         world.set_motors(i, false);
     }

@@ -15,15 +15,15 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use ort::session::Session;
-use ort::value::{TensorElementType, TensorRef, ValueType};
 use super::config::DetectorConfig;
 use super::letterbox::{DEFAULT_INPUT_SIZE, PAD_VALUE};
 use super::runtime::{RuntimeError, runtime};
 use super::{
-    ClassMap, Detection, Letterbox, NmsConfig, OutputLayout, PerceptionError,
-    PostprocessStats, postprocess,
+    ClassMap, Detection, Letterbox, NmsConfig, OutputLayout, PerceptionError, PostprocessStats,
+    postprocess,
 };
+use ort::session::Session;
+use ort::value::{TensorElementType, TensorRef, ValueType};
 
 /// The layouts as every message lists them.
 const KNOWN_LAYOUTS: &str =

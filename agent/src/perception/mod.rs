@@ -31,8 +31,8 @@ pub mod nms;
 pub mod runtime;
 
 pub use classes::{ClassConfig, ClassError, ClassMap};
-pub use decode::{DecodeError, DecodeStats, OutputLayout, RawDetection, decode};
 pub use config::{DEFAULT_MODEL, DetectorConfig, LayoutChoice};
+pub use decode::{DecodeError, DecodeStats, OutputLayout, RawDetection, decode};
 #[cfg(feature = "onnx")]
 pub use detector::{DetectOutput, Detector, DetectorError};
 pub use letterbox::{Letterbox, LetterboxError};

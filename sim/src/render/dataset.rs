@@ -29,7 +29,11 @@ pub struct Sample {
 /// A heading `yaw` with roll and pitch as a flying Tello tilts, up to ±8° (drawn in that order).
 fn in_flight(rng: &mut impl Rng, yaw: f64) -> UnitQuaternion<f64> {
     let tilt = 8f64.to_radians();
-    UnitQuaternion::from_euler_angles(rng.random_range(-tilt..tilt), rng.random_range(-tilt..tilt), yaw)
+    UnitQuaternion::from_euler_angles(
+        rng.random_range(-tilt..tilt),
+        rng.random_range(-tilt..tilt),
+        yaw,
+    )
 }
 
 /// Draws one scene for `renderer`'s camera.
@@ -80,8 +84,11 @@ pub fn sample(renderer: &Renderer, rng: &mut impl Rng) -> Sample {
 /// teaches the box widths of the views the experiments fly, where depth is read from them.
 pub fn sample_formation(renderer: &Renderer, rng: &mut impl Rng) -> Sample {
     use std::f64::consts::FRAC_PI_2;
-    let position =
-        Vector3::new(rng.random_range(-1.2..1.2), -rng.random_range(1.0..6.0), rng.random_range(0.45..0.95));
+    let position = Vector3::new(
+        rng.random_range(-1.2..1.2),
+        -rng.random_range(1.0..6.0),
+        rng.random_range(0.45..0.95),
+    );
     let yaw = FRAC_PI_2 + rng.random_range(-6f64..6.0).to_radians();
     let attitude = in_flight(rng, yaw);
     let view = View { position, r_wc: renderer.camera().r_wc(&attitude) };
@@ -90,8 +97,13 @@ pub fn sample_formation(renderer: &Renderer, rng: &mut impl Rng) -> Sample {
         .map(|_| {
             let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
             let p = position
-                + Vector3::new(side * rng.random_range(0.5..1.5), rng.random_range(-0.4..0.4), rng.random_range(-0.1..0.1));
-            let att = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw + rng.random_range(-0.2..0.2));
+                + Vector3::new(
+                    side * rng.random_range(0.5..1.5),
+                    rng.random_range(-0.4..0.4),
+                    rng.random_range(-0.1..0.1),
+                );
+            let att =
+                UnitQuaternion::from_euler_angles(0.0, 0.0, yaw + rng.random_range(-0.2..0.2));
             DronePose { position: p, attitude: att }
         })
         .collect();
@@ -107,8 +119,13 @@ mod tests {
 
     /// The reference camera, the default room and the oracle's object sizes.
     fn reference_renderer() -> Renderer {
-        Renderer::new(PinholeCamera::reference(), RenderConfig::default(), [0.47, 0.28], [0.175, 0.041])
-            .expect("valid")
+        Renderer::new(
+            PinholeCamera::reference(),
+            RenderConfig::default(),
+            [0.47, 0.28],
+            [0.175, 0.041],
+        )
+        .expect("valid")
     }
 
     #[test]

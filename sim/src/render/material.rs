@@ -268,7 +268,8 @@ mod tests {
     #[test]
     fn fast_floor_and_round_match_std() {
         let mut x = -1000.0_f64;
-        let mut values = vec![0.0, -0.0, 0.5, 1.5, 2.5, -0.5, -1.0, 1.0, 0.49999999999999994, 4094.5];
+        let mut values =
+            vec![0.0, -0.0, 0.5, 1.5, 2.5, -0.5, -1.0, 1.0, 0.49999999999999994, 4094.5];
         while x < 1000.0 {
             values.push(x);
             x += 0.123_456_7;
