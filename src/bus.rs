@@ -227,11 +227,6 @@ pub async fn subscribe_liveliness<T: Clone + Send + Sync + 'static>(
         .bus_context(|| format!("cannot subscribe to the liveliness of {key}"))
 }
 
-/// Parses a key expression built from validated names.
-pub fn key(text: String) -> anyhow::Result<KeyExpr<'static>> {
-    KeyExpr::try_from(text.clone()).bus_context(|| format!("invalid key expression {text}"))
-}
-
 /// Why an input was dropped (the keys of a process's `dropped` counts in its stats file).
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,

@@ -554,3 +554,28 @@ pub fn write_series_figure(
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     write_figure(dir, &Figure { name, size: (1000, height), panels })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bundled_font_loads() {
+        ensure_font().expect("DejaVu Sans registers");
+        ensure_font().expect("and a second call is fine");
+    }
+
+    #[test]
+    fn axis_ranges_are_never_empty() {
+        assert_eq!(axis_range(std::iter::empty()), (0.0, 1.0));
+        assert_eq!(axis_range([f64::NAN, f64::INFINITY].into_iter()), (0.0, 1.0));
+        let (lo, hi) = axis_range([0.0, 0.0].into_iter());
+        assert!(lo < 0.0 && hi > 0.0);
+        let (lo, hi) = axis_range([3.0; 10].into_iter());
+        assert!(lo < 3.0 && hi > 3.0 && hi - lo < 1.0, "{lo}..{hi}");
+        let (lo, hi) = axis_range([1e-20, 1e-20].into_iter());
+        assert!(lo < 1e-20 && hi > 1e-20);
+        let (lo, hi) = axis_range([-2.0, 1.0, f64::NAN, 1e300].into_iter());
+        assert!((lo + 2.15).abs() < 1e-12 && (hi - 1.15).abs() < 1e-12, "{lo}..{hi}");
+    }
+}

@@ -591,12 +591,6 @@ fn degenerate_inputs_give_ok_with_nulls() {
 }
 
 #[test]
-fn bundled_font_loads() {
-    plot::ensure_font().expect("DejaVu Sans registers");
-    plot::ensure_font().expect("and a second call is fine");
-}
-
-#[test]
 fn markdown_lists_every_figure() {
     let robots = robots();
     let rows = known_rows();
@@ -624,19 +618,4 @@ fn markdown_lists_every_figure() {
     let row = |r: &str, tail: &str| md.lines().any(|l| l.starts_with(r) && l.ends_with(tail));
     assert!(row("| r2 |", "| 3 / 1 | 2 / 0 | 1 (0.75) |"), "{md}");
     assert!(row("| r1 |", "| 0 / 0 | 0 / 0 | 0 (—) |"), "{md}");
-}
-
-#[test]
-fn axis_ranges_are_never_empty() {
-    use plot::axis_range;
-    assert_eq!(axis_range(std::iter::empty()), (0.0, 1.0));
-    assert_eq!(axis_range([f64::NAN, f64::INFINITY].into_iter()), (0.0, 1.0));
-    let (lo, hi) = axis_range([0.0, 0.0].into_iter());
-    assert!(lo < 0.0 && hi > 0.0);
-    let (lo, hi) = axis_range([3.0; 10].into_iter());
-    assert!(lo < 3.0 && hi > 3.0 && hi - lo < 1.0, "{lo}..{hi}");
-    let (lo, hi) = axis_range([1e-20, 1e-20].into_iter());
-    assert!(lo < 1e-20 && hi > 1e-20);
-    let (lo, hi) = axis_range([-2.0, 1.0, f64::NAN, 1e300].into_iter());
-    assert!(close(lo, -2.15) && close(hi, 1.15), "{lo}..{hi}");
 }

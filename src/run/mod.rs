@@ -138,8 +138,13 @@ pub async fn execute(
     };
     let (tx, mut clock_rx) = mpsc::unbounded_channel::<Inbound<()>>();
     let swarm = exp.swarm().clone();
-    let _clock =
-        bus::subscribe(&session, bus::key(format!("advswarm/{swarm}/clock"))?, (), tx).await?;
+    let _clock = bus::subscribe(
+        &session,
+        advswarm_protocol::Key::clock(swarm.clone()).to_key_expr(),
+        (),
+        tx,
+    )
+    .await?;
 
     if verbose {
         eprintln!(

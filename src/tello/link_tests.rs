@@ -62,10 +62,12 @@ impl Drop for Sky {
 async fn outlets() -> (zenoh::Session, LinkOutlets) {
     let spec = SessionSpec { mode: Some("peer".into()), ..Default::default() };
     let session = bus::open(&spec).await.unwrap();
-    let vio =
-        Outlet::declare(&session, bus::key("advswarm/t/r1/vio".into()).unwrap()).await.unwrap();
-    let camera =
-        Outlet::declare(&session, bus::key("advswarm/t/r1/camera".into()).unwrap()).await.unwrap();
+    let key = |topic| {
+        let (swarm, robot) = (SwarmName::new("t").unwrap(), RobotId::new("r1").unwrap());
+        advswarm_protocol::Key::per_robot(swarm, robot, topic).unwrap().to_key_expr()
+    };
+    let vio = Outlet::declare(&session, key(advswarm_protocol::Topic::Vio)).await.unwrap();
+    let camera = Outlet::declare(&session, key(advswarm_protocol::Topic::Camera)).await.unwrap();
     (session, LinkOutlets { vio, camera })
 }
 
