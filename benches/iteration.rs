@@ -7,6 +7,10 @@
 //! so a quarter of them are degenerate or off the image and most of the rest are gated out: the
 //! overload case of Exp. 12–16 scaled up. `cargo bench --bench iteration`; figures in
 //! BENCHMARKS.md.
+//!
+//! Two groups: `iteration` joins the stages by hand (the estimator step and the coordination
+//! chain), `pipeline` runs the agent crate's [`Pipeline::tick`], the code the agents run, on the
+//! same frames; their ratio is what the pipeline's own bookkeeping costs.
 
 use advswarm_agent::camera::PinholeCamera;
 use advswarm_agent::coordination::consensus::{ConsensusController, Neighbour, OwnEstimate};
@@ -14,7 +18,11 @@ use advswarm_agent::coordination::reference::ReferenceVelocity;
 use advswarm_agent::coordination::tello_rc::TelloRcConfig;
 use advswarm_agent::coordination::tilt::{TiltSaturation, tilt_from_acceleration};
 use advswarm_agent::estimator::{Estimator, EstimatorConfig, StepInput};
+use advswarm_agent::initiation::TrackStart;
 use advswarm_agent::localization::BoxObservation;
+use advswarm_agent::pipeline::{
+    CoordinationConfig, NeighbourState, Odometry, Pipeline, PipelineConfig, TickInput,
+};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{Rotation3, Vector2, Vector3};
 use std::hint::black_box;
@@ -170,5 +178,59 @@ fn iteration(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, iteration);
+/// The same frames through [`Pipeline::tick`] with four neighbours, as an agent runs them.
+fn pipeline(c: &mut Criterion) {
+    let camera = PinholeCamera::reference();
+    let offsets = [(0.0, 0.0), (-0.9, 0.0), (0.9, 0.0), (0.0, 0.9), (0.0, -0.9)];
+    let cfg = PipelineConfig {
+        estimator: EstimatorConfig::default(),
+        coordination: CoordinationConfig::default(),
+        // Steer from the first tick, so that every timed tick runs the consensus law.
+        start: TrackStart::Prior,
+        nominal_dt: 0.035,
+        offsets: offsets.iter().map(|&(x, y)| Vector2::new(x, y)).collect(),
+        index: 0,
+    };
+    let neighbours: Vec<NeighbourState> = offsets[1..]
+        .iter()
+        .enumerate()
+        .map(|(j, &(x, y))| NeighbourState { index: j + 1, weight: 1.0, position: [x - 2.2, y] })
+        .collect();
+    let odometry = Odometry {
+        attitude: nalgebra::UnitQuaternion::identity(),
+        velocity: Vector3::zeros(),
+        height: Some(P_TRUE[2]),
+    };
+    let mut group = c.benchmark_group("pipeline");
+    for m in [1usize, 10, 100, 1_000, 10_000] {
+        let frames = frames(m, &camera, &camera.r_bc);
+        let mut pipeline = match Pipeline::new(&cfg) {
+            Ok(p) => p,
+            Err(e) => panic!("the default configuration is valid: {e}"),
+        };
+        let (mut t, mut k, mut accepted) = (0.0, 0u64, 0);
+        for (j, boxes) in frames.iter().cycle().take(4 * FRAMES).enumerate() {
+            t += 0.035;
+            let input = TickInput { k, t, boxes, odometry: &odometry, neighbours: &neighbours };
+            k += 1;
+            if let Ok(report) = pipeline.tick(&input) {
+                accepted += usize::from(j >= FRAMES && report.accepted());
+            }
+        }
+        assert!(10 * accepted >= 9 * 3 * FRAMES, "the pipeline no longer tracks its true box");
+        group.throughput(Throughput::Elements(m as u64));
+        group.bench_with_input(BenchmarkId::from_parameter(m), &m, |b, _| {
+            b.iter(|| {
+                t += 0.035;
+                let boxes = &frames[k as usize % FRAMES];
+                let input = TickInput { k, t, boxes, odometry: &odometry, neighbours: &neighbours };
+                k += 1;
+                pipeline.tick(black_box(&input)).map(|r| r.rc.roll).ok()
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, iteration, pipeline);
 criterion_main!(benches);

@@ -23,7 +23,7 @@ const H: u32 = 480;
 /// The shipped model, else the fixture with its shapes; and whether it is the fixture.
 fn model() -> (PathBuf, bool) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let shipped = root.join(advswarm_agent::perception::detector::DEFAULT_MODEL);
+    let shipped = root.join(advswarm_agent::perception::DEFAULT_MODEL);
     if shipped.is_file() {
         (shipped, false)
     } else {
