@@ -43,7 +43,8 @@ import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BINARY = os.path.join(ROOT, "target", "release", "advswarm")
+# ADVSWARM_BIN runs another build (e.g. a baseline binary, for a before/after pair).
+BINARY = os.environ.get("ADVSWARM_BIN") or os.path.join(ROOT, "target", "release", "advswarm")
 EXP01 = os.path.join(ROOT, "configs", "paper", "exp01.toml")
 DT_S = 0.035
 SEED = 1

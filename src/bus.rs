@@ -261,6 +261,16 @@ pub enum DropReason {
     TopologyMismatch,
     /// A topology with invalid weights.
     BadWeights,
+    /// A message of another run (its header's run nonce is not this run's): a stray process of
+    /// an older run, or a second run on the same router.
+    OtherRun,
+    /// A stamp that cannot be the tick's: lockstep, not the tick's exact time; realtime, too far
+    /// from the clock or the local time.
+    BadStamp,
+    /// Realtime: a stamp older than the tick already run (time would go backwards).
+    StaleStamp,
+    /// The estimator refused the tick's time (a last line of defence behind the stamp checks).
+    EstimatorTime,
 }
 
 impl DropReason {
@@ -281,6 +291,10 @@ impl DropReason {
             Self::NoVioYet => "no_vio_yet",
             Self::TopologyMismatch => "topology_mismatch",
             Self::BadWeights => "bad_weights",
+            Self::OtherRun => "other_run",
+            Self::BadStamp => "bad_stamp",
+            Self::StaleStamp => "stale_stamp",
+            Self::EstimatorTime => "estimator_time",
         }
     }
 }
@@ -317,6 +331,21 @@ impl DropCounts {
     /// Total dropped inputs.
     pub fn total(&self) -> u64 {
         self.counts.values().sum()
+    }
+}
+
+/// `Some(())` when `header` belongs to run `run`, else a counted [`DropReason::OtherRun`].
+pub fn same_run(
+    header: &advswarm_protocol::Header,
+    run: u64,
+    key: &str,
+    drops: &mut DropCounts,
+) -> Option<()> {
+    if header.run == run {
+        Some(())
+    } else {
+        drops.count(DropReason::OtherRun, key);
+        None
     }
 }
 

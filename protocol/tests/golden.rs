@@ -5,6 +5,8 @@
 //! The files were written once by the encoder (`ADVSWARM_BLESS=1 cargo test -p
 //! advswarm-protocol --test golden` rewrites them; do that only for an intended change) and
 //! `command.hex` was checked by hand against RFC 8949, see `command_bytes_by_hand` below.
+//! Re-blessed once for the header's added `run` field (additive: older writers' messages still
+//! decode, with run 0, as the cbor2 fixtures of tests/foreign.rs show; the schema is unchanged).
 
 mod common;
 
@@ -82,7 +84,7 @@ fn command_bytes_by_hand() {
     };
     b.push(0xa5); // major 5 (map), 5 pairs
     text(&mut b, "header");
-    b.push(0xa5); // map, 5 pairs
+    b.push(0xa6); // map, 6 pairs
     text(&mut b, "schema");
     b.push(0x01); // major 0, value 1
     text(&mut b, "swarm");
@@ -95,6 +97,8 @@ fn command_bytes_by_hand() {
     text(&mut b, "stamp_ns");
     b.push(0x1a); // major 0, info 26: four-byte uint follows
     b.extend(840_000_000u32.to_be_bytes());
+    text(&mut b, "run");
+    b.push(0x00); // 0: of no particular run
     text(&mut b, "tilt");
     b.push(0x82); // major 4 (array), 2 items
     double(&mut b, 0.05);
@@ -117,4 +121,31 @@ fn command_bytes_by_hand() {
     )
     .unwrap();
     assert_eq!(hex(&b), file.trim());
+}
+
+/// The header's run nonce travels and comes back; a header written before the field existed
+/// (no `run` key) decodes as run 0.
+#[test]
+fn the_run_nonce_round_trips_and_defaults_to_zero() {
+    let mut msg = sample_command();
+    msg.header = msg.header.clone().in_run(0xDEAD_BEEF_0000_0001);
+    let back: Command = decode(&encode(&msg)).unwrap();
+    assert_eq!(back.header.run, 0xDEAD_BEEF_0000_0001);
+    // The pre-run header: remove the "run": 0 pair from the golden bytes by hand.
+    let golden = unhex(
+        std::fs::read_to_string(
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden/command.hex"),
+        )
+        .unwrap()
+        .trim(),
+    );
+    let pair = [&[0x63][..], b"run", &[0x00]].concat();
+    let at = golden.windows(pair.len()).position(|w| w == pair).expect("the run pair");
+    let mut old = golden.clone();
+    old.drain(at..at + pair.len());
+    let header_map = old.iter().position(|&b| b == 0xa6).expect("the 6-pair header map");
+    old[header_map] = 0xa5;
+    let back: Command = decode(&old).unwrap();
+    assert_eq!(back, sample_command());
+    assert_eq!(back.header.run, 0);
 }

@@ -118,6 +118,13 @@ impl ExperimentConfig {
         }
     }
 
+    /// The stamp of lockstep tick k, ns: its simulated time k · T_s as the simulator writes it
+    /// in every header of the tick. In lockstep it is a function of k alone, so a receiver can
+    /// refuse a message whose stamp is not its tick's.
+    pub fn lockstep_stamp_ns(&self, k: u64) -> u64 {
+        (k as f64 * self.experiment.dt_s * 1e9).round() as u64
+    }
+
     /// The camera topic robot i's agent reads: the attacker's output (`camera_attacked`) for a
     /// target of an attack with image models, else the simulator's `camera`.
     pub fn camera_topic(&self, i: usize) -> Topic {

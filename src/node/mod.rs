@@ -18,6 +18,11 @@ pub struct NodeArgs {
     /// Seed, overriding `experiment.seed`.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// The run's nonce (`advswarm run` draws one per run): every message this process sends
+    /// carries it, and messages of any other run are refused and counted (`other_run`).
+    /// Processes started by hand across hosts give them all the same value (default 0).
+    #[arg(long, default_value_t = 0)]
+    pub run_id: u64,
     /// Directory for this process's log files.
     #[arg(long)]
     pub out: PathBuf,

@@ -59,6 +59,8 @@ pub struct LinkOutlets {
     pub vio: Outlet,
     /// `<robot>/camera`.
     pub camera: Outlet,
+    /// The run's nonce, in every header published.
+    pub run: u64,
 }
 
 impl TelloLink {
@@ -148,8 +150,7 @@ impl TelloLink {
             link.tasks.push(tokio::spawn(publish_frames(
                 receiver.frames(),
                 outlets.camera,
-                swarm.clone(),
-                robot.clone(),
+                Header::new(swarm.clone(), robot.clone(), 0, 0).in_run(outlets.run),
             )));
             link.video = Some(receiver);
             link.tello
@@ -168,7 +169,8 @@ impl TelloLink {
                 anyhow::anyhow!("{robot}: no state datagram from {drone} within {wait:?}")
             })?
             .map_err(|_| anyhow::anyhow!("{robot}: the state listener stopped"))?;
-        link.tasks.push(tokio::spawn(publish_vio(link.state.clone(), outlets.vio, swarm, robot)));
+        let header = Header::new(swarm, robot, 0, 0).in_run(outlets.run);
+        link.tasks.push(tokio::spawn(publish_vio(link.state.clone(), outlets.vio, header)));
         Ok(link)
     }
 
@@ -287,18 +289,18 @@ impl Drop for TelloLink {
 }
 
 /// Publishes every new state sample as VIO: velocity and attitude in W, the range finder's
-/// height; the tick is the sample's sequence number.
+/// height; the tick is the sample's sequence number, the rest of the header `base`'s.
 async fn publish_vio(
     mut state: watch::Receiver<Option<StateSample>>,
     mut out: Outlet,
-    swarm: SwarmName,
-    robot: RobotId,
+    base: Header,
 ) {
+    let robot = base.robot.clone();
     while state.changed().await.is_ok() {
         let Some(s) = state.borrow_and_update().clone() else { continue };
         let q = s.si.attitude;
         let vio = Vio {
-            header: Header::new(swarm.clone(), robot.clone(), s.seq, crate::node::unix_ns()),
+            header: Header { tick: s.seq, stamp_ns: crate::node::unix_ns(), ..base.clone() },
             velocity: s.si.velocity.into(),
             attitude: [q.w, q.i, q.j, q.k],
             velocity_var: None,
@@ -311,17 +313,17 @@ async fn publish_vio(
 }
 
 /// Publishes the newest decoded frame as raw RGB; frames decoded while one was being sent are
-/// skipped (latest wins).
+/// skipped (latest wins). The tick is the frame's index, the rest of the header `base`'s.
 async fn publish_frames(
     mut frames: watch::Receiver<Option<std::sync::Arc<video::Frame>>>,
     mut out: Outlet,
-    swarm: SwarmName,
-    robot: RobotId,
+    base: Header,
 ) {
+    let robot = base.robot.clone();
     while frames.changed().await.is_ok() {
         let Some(f) = frames.borrow_and_update().clone() else { continue };
         let frame = CameraFrame {
-            header: Header::new(swarm.clone(), robot.clone(), f.index, crate::node::unix_ns()),
+            header: Header { tick: f.index, stamp_ns: crate::node::unix_ns(), ..base.clone() },
             width: f.width,
             height: f.height,
             image: Some(Image { encoding: ImageEncoding::Rgb8, data: f.rgb.clone() }),

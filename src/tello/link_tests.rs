@@ -68,7 +68,7 @@ async fn outlets() -> (zenoh::Session, LinkOutlets) {
     };
     let vio = Outlet::declare(&session, key(advswarm_protocol::Topic::Vio)).await.unwrap();
     let camera = Outlet::declare(&session, key(advswarm_protocol::Topic::Camera)).await.unwrap();
-    (session, LinkOutlets { vio, camera })
+    (session, LinkOutlets { vio, camera, run: 0 })
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -112,6 +112,7 @@ impl TelloDrive {
         let outlets = LinkOutlets {
             vio: Outlet::declare(session, outlet(Topic::Vio)?).await?,
             camera: Outlet::declare(session, outlet(Topic::Camera)?).await?,
+            run: args.run_id,
         };
         let bus = BusDrive::declare(session, exp, index).await?;
         let drone = args.tello_address(exp, index)?;

@@ -1,14 +1,27 @@
 //! The agent's inputs: every subscription's sample decoded once into one [`AgentInput`]. The
 //! checks that do not depend on what the schedulers hold are made here and nowhere else: the
-//! schema (decoding), the robot a message is for, the robot a state's key names, finite
-//! numbers, and the lockstep tick window. A sample that fails one is counted by its
-//! [`DropReason`] and goes no further; what is left to the schedulers is ordering (late,
-//! duplicate, stale), which needs their state.
+//! schema (decoding), the run, the robot a message is for, the robot a state's key names,
+//! finite numbers, the tick window and the stamp. A sample that fails one is counted by its
+//! [`DropReason`] and goes no further, so it can never take the place of a valid one; what is
+//! left to the schedulers is ordering (late, duplicate, stale), which needs their state.
+//!
+//! The windows:
+//! - lockstep: a tick at most [`FUTURE_WINDOW`] ahead of the next one, and a stamp that is the
+//!   tick's own (k · T_s, [`Experiment::lockstep_stamp_ns`]) on every message the simulator
+//!   stamps (camera, detections, VIO, clock) and on the neighbours' states;
+//! - realtime, simulated (the clock drives the ticks): a tick at most [`REALTIME_AHEAD`] ahead of
+//!   the newest clock, and a stamp within [`STAMP_WINDOW`] of the clock's (the simulator's run
+//!   time); a clock itself at most [`CLOCK_JUMP`] ahead of the previous one;
+//! - realtime, paced by the drive (a Tello's own frames and state strings): a stamp within
+//!   [`STAMP_WINDOW`] of this host's UNIX time, and a tick at most [`CLOCK_JUMP`] ahead of the
+//!   stream's previous one;
+//! - neighbours' states in realtime: a stamp (their publish time, UNIX) within [`STAMP_WINDOW`]
+//!   of this host's clock; their ticks are bounded by the links (`links.rs`).
 
-use crate::bus::{DropCounts, DropReason, Inbound};
+use crate::bus::{DropCounts, DropReason, Inbound, same_run};
 use crate::experiment::Experiment;
 use advswarm_protocol::{
-    CameraFrame, Clock, Detections, Key, Message, RobotId, State, Topology, Vio, decode,
+    CameraFrame, Clock, Detections, Header, Key, Message, RobotId, State, Topology, Vio, decode,
 };
 use zenoh::sample::SampleKind;
 
@@ -16,6 +29,19 @@ use zenoh::sample::SampleKind;
 /// ([`DropReason::FutureTick`]), so that a sender of bogus ticks cannot make the buffers grow
 /// without bound.
 pub(super) const FUTURE_WINDOW: u64 = 64;
+
+/// Realtime: how far ahead of the newest clock a tick may be (the clock goes out first, so a
+/// genuine input is never ahead; two ticks of slack for reordering between keys).
+pub(super) const REALTIME_AHEAD: u64 = 2;
+
+/// Realtime: the most a clock (or a paced stream) may jump ahead of its previous tick (a stalled
+/// machine re-anchors the schedule, skipping ticks; a day of ticks at 50 Hz is ~4.3 M).
+pub(super) const CLOCK_JUMP: u64 = 1 << 22;
+
+/// Realtime: how far a stamp may be from its reference (the clock's stamp, or this host's UNIX
+/// time), ns. Generous enough for an attacker's latency model and NTP-synced hosts; small enough
+/// that a forged stamp cannot throw the filter's T_s by hours.
+pub(super) const STAMP_WINDOW: u64 = 5_000_000_000;
 
 /// Which subscription a sample came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -34,6 +60,14 @@ pub(super) enum Tag {
     Topology,
     /// A liveliness token of the swarm.
     Alive,
+}
+
+/// This robot's own streams, for the paced tick windows.
+#[derive(Debug, Clone, Copy)]
+enum Stream {
+    Detections = 0,
+    Camera = 1,
+    Vio = 2,
 }
 
 /// One usable input.
@@ -68,15 +102,37 @@ pub(super) struct Inputs {
     me: RobotId,
     index: usize,
     lockstep: bool,
+    /// The run's nonce: messages of any other run are refused.
+    run: u64,
+    /// Realtime, per stream (detections, camera, VIO): whether the drive paces it (a Tello's
+    /// frames and state strings, and the detections made from those frames), so that its ticks
+    /// and stamps are the drone's, not the clock's.
+    paced: [bool; 3],
+    /// Realtime: the newest clock's tick and stamp.
+    clock: Option<(u64, u64)>,
+    /// Realtime, paced: the newest tick of each of this robot's streams (detections, camera, VIO).
+    paced_ticks: [Option<u64>; 3],
     /// Every input that was not used, by reason.
     pub drops: DropCounts,
 }
 
 impl Inputs {
-    /// The judge of robot `index` of `exp`.
-    pub fn new(exp: &Experiment, index: usize, me: RobotId) -> Self {
+    /// The judge of robot `index` of `exp` in run `run`; `paced` when a Tello paces the
+    /// odometry and frames (then also the detections, when this robot's detector makes them
+    /// from those frames; the oracle's come from the simulator, on its clock).
+    pub fn new(exp: &Experiment, index: usize, me: RobotId, run: u64, paced: bool) -> Self {
         let lockstep = exp.experiment.clock == crate::experiment::ClockKind::Lockstep;
-        Self { me, index, lockstep, drops: DropCounts::default() }
+        let detector = exp.perception.uses_detector();
+        Self {
+            me,
+            index,
+            lockstep,
+            run,
+            paced: [paced && detector, paced, paced],
+            clock: None,
+            paced_ticks: [None; 3],
+            drops: DropCounts::default(),
+        }
     }
 
     /// Decodes and checks one sample; `next` is the schedulers' next tick. `None`: dropped
@@ -86,24 +142,22 @@ impl Inputs {
         let input = match tag {
             Tag::Detections => {
                 let d: Detections = self.decode(&payload, &key)?;
-                self.own(&d.header.robot, &key)?;
-                self.window(d.header.tick, next, &key)?;
+                self.own_stream(&d.header, Stream::Detections, exp, next, &key)?;
                 AgentInput::Detections(d)
             }
             Tag::Camera => {
                 let f: CameraFrame = self.decode(&payload, &key)?;
-                self.own(&f.header.robot, &key)?;
-                self.window(f.header.tick, next, &key)?;
+                self.own_stream(&f.header, Stream::Camera, exp, next, &key)?;
                 AgentInput::Camera(f)
             }
             Tag::Vio => {
                 let v: Vio = self.decode(&payload, &key)?;
-                self.own(&v.header.robot, &key)?;
-                self.window(v.header.tick, next, &key)?;
+                self.own_stream(&v.header, Stream::Vio, exp, next, &key)?;
                 AgentInput::Vio(v)
             }
             Tag::State => {
                 let s: State = self.decode(&payload, &key)?;
+                same_run(&s.header, self.run, &key, &mut self.drops)?;
                 let Some(from) = exp.robot_index(s.header.robot.as_str()) else {
                     return self.drop(DropReason::UnknownRobot, &key);
                 };
@@ -121,20 +175,38 @@ impl Inputs {
                     return self.drop(DropReason::NonFinite, &key);
                 }
                 self.window(s.header.tick, next, &key)?;
+                if self.lockstep {
+                    self.stamp_is(s.header.stamp_ns, exp.lockstep_stamp_ns(s.header.tick), &key)?;
+                } else {
+                    self.stamp_near(s.header.stamp_ns, crate::node::unix_ns(), &key)?;
+                    // On the simulator's clock every robot's ticks are the clock's; a drone's
+                    // are its own frames, which the links bound per neighbour instead.
+                    if !self.paced[Stream::Detections as usize] {
+                        self.ahead_of_clock(s.header.tick, &key)?;
+                    }
+                }
                 AgentInput::State { from, state: s }
             }
             Tag::Clock => {
                 let c: Clock = self.decode(&payload, &key)?;
+                same_run(&c.header, self.run, &key, &mut self.drops)?;
                 // The stop is never outside the window: a run cut short stops every agent.
                 if !c.stop {
                     self.window(c.tick, next, &key)?;
+                    if self.lockstep {
+                        self.stamp_is(c.header.stamp_ns, exp.lockstep_stamp_ns(c.tick), &key)?;
+                    } else {
+                        self.realtime_clock(&c, &key)?;
+                    }
                 }
                 AgentInput::Clock(c)
             }
             Tag::Topology => {
                 let t: Topology = self.decode(&payload, &key)?;
+                same_run(&t.header, self.run, &key, &mut self.drops)?;
                 // Bounded memory: no graph is published that far ahead of the clock.
                 self.window(t.header.tick, next, &key)?;
+                self.ahead_of_clock(t.header.tick, &key)?;
                 AgentInput::Topology(t)
             }
             Tag::Alive => {
@@ -165,6 +237,79 @@ impl Inputs {
     /// A message about this robot, or a counted [`DropReason::WrongRobot`].
     fn own(&mut self, robot: &RobotId, key: &str) -> Option<()> {
         if *robot == self.me { Some(()) } else { self.drop(DropReason::WrongRobot, key) }
+    }
+
+    /// One of this robot's own streams: its run, its robot, and its tick and stamp windows.
+    fn own_stream(
+        &mut self,
+        header: &Header,
+        stream: Stream,
+        exp: &Experiment,
+        next: u64,
+        key: &str,
+    ) -> Option<()> {
+        same_run(header, self.run, key, &mut self.drops)?;
+        self.own(&header.robot, key)?;
+        self.window(header.tick, next, key)?;
+        if self.lockstep {
+            self.stamp_is(header.stamp_ns, exp.lockstep_stamp_ns(header.tick), key)
+        } else if self.paced[stream as usize] {
+            self.stamp_near(header.stamp_ns, crate::node::unix_ns(), key)?;
+            let last = &mut self.paced_ticks[stream as usize];
+            if last.is_some_and(|l| header.tick > l.saturating_add(CLOCK_JUMP)) {
+                return self.drop(DropReason::FutureTick, key);
+            }
+            *last = Some(last.map_or(header.tick, |l| l.max(header.tick)));
+            Some(())
+        } else {
+            self.ahead_of_clock(header.tick, key)?;
+            match self.clock {
+                Some((_, stamp)) => self.stamp_near(header.stamp_ns, stamp, key),
+                None => Some(()),
+            }
+        }
+    }
+
+    /// Realtime, simulated: a tick at most [`REALTIME_AHEAD`] ahead of the newest clock (before
+    /// the first clock, of the first ticks).
+    fn ahead_of_clock(&mut self, tick: u64, key: &str) -> Option<()> {
+        if self.lockstep {
+            return Some(());
+        }
+        let clock = self.clock.map_or(0, |(k, _)| k);
+        if tick > clock.saturating_add(REALTIME_AHEAD) {
+            return self.drop(DropReason::FutureTick, key);
+        }
+        Some(())
+    }
+
+    /// Realtime: a clock that does not jump too far ahead; an older one is no anchor (it still
+    /// passes, the schedules ignore it), a newer one becomes the anchor.
+    fn realtime_clock(&mut self, c: &Clock, key: &str) -> Option<()> {
+        match self.clock {
+            Some((k, _)) if c.tick > k.saturating_add(CLOCK_JUMP) => {
+                self.drop(DropReason::FutureTick, key)
+            }
+            Some((k, _)) if c.tick <= k => Some(()),
+            _ => {
+                self.clock = Some((c.tick, c.header.stamp_ns));
+                Some(())
+            }
+        }
+    }
+
+    /// Lockstep: the stamp must be exactly the tick's.
+    fn stamp_is(&mut self, stamp: u64, expected: u64, key: &str) -> Option<()> {
+        if stamp == expected { Some(()) } else { self.drop(DropReason::BadStamp, key) }
+    }
+
+    /// Realtime: the stamp must be within [`STAMP_WINDOW`] of `reference`.
+    fn stamp_near(&mut self, stamp: u64, reference: u64, key: &str) -> Option<()> {
+        if stamp.abs_diff(reference) <= STAMP_WINDOW {
+            Some(())
+        } else {
+            self.drop(DropReason::BadStamp, key)
+        }
     }
 
     /// Lockstep: tick k within [`FUTURE_WINDOW`] of `next`, or a counted

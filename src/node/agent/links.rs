@@ -151,6 +151,9 @@ impl Links {
             (Some(false), true) => {
                 tracing::info!("neighbour {name} is back");
                 *self.stats.returned.entry(name.clone()).or_default() += 1;
+                // A restarted neighbour may count its ticks from 0 again (a drone's frames):
+                // its old newest tick must not make every new state look stale.
+                n.latest = None;
             }
             _ => {}
         }
@@ -192,6 +195,10 @@ impl Links {
         }
         if n.latest.is_some_and(|(t, _, _)| t >= k) {
             return Err(DropReason::StaleTick);
+        }
+        // A bogus tick far ahead would make every later genuine state look stale.
+        if n.latest.is_some_and(|(t, _, _)| k > t.saturating_add(super::inputs::CLOCK_JUMP)) {
+            return Err(DropReason::FutureTick);
         }
         let now = Instant::now();
         if let Some((_, _, at)) = n.latest {

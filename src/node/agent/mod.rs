@@ -159,7 +159,9 @@ impl Parts {
         subs.push(bus::subscribe_liveliness(&comm, alive, Tag::Alive, tx.clone()).await?);
         let realtime = exp.experiment.clock == ClockKind::Realtime;
         let log = RunDir::new(&args.out).agent_csv(me.as_str());
-        let outputs = Outputs::declare(swarm, me.clone(), &comm, &session, &log, realtime).await?;
+        let outputs =
+            Outputs::declare(swarm, me.clone(), args.run_id, &comm, &session, &log, realtime)
+                .await?;
         Ok(Self { exp, index, me, session, comm, separate_comm, rx, tx, subs, perception, outputs })
     }
 }
@@ -189,7 +191,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     let mut agent = Agent {
         pipeline: Pipeline::new(&pipeline_config(&exp, index)).context("agent pipeline")?,
         boxes: Vec::new(),
-        inputs: Inputs::new(&exp, index, me.clone()),
+        inputs: Inputs::new(&exp, index, me.clone(), args.run_id, exp.tello.is_some()),
         links: Links::new(&exp, index),
         schedule,
         outputs,
@@ -406,13 +408,17 @@ impl<D: Drive> Agent<D> {
             velocity: Vector3::from(v.velocity),
             height: v.height,
         };
-        let report = self.pipeline.tick(&TickInput {
-            k,
-            t,
-            boxes: &self.boxes,
-            odometry: &odometry,
-            neighbours,
-        })?;
+        let input = TickInput { k, t, boxes: &self.boxes, odometry: &odometry, neighbours };
+        let report = match self.pipeline.tick(&input) {
+            Ok(report) => report,
+            Err(e) => {
+                // Behind the stamp checks this cannot happen; if it does, the input is what is
+                // refused, not the process: the filter keeps its state and the next tick runs.
+                tracing::warn!("{}: tick {k} refused: {e:#}", self.me);
+                self.inputs.drops.count(crate::bus::DropReason::EstimatorTime, "tick");
+                return Ok(());
+            }
+        };
         let context = TickContext { stamp_ns: d.header.stamp_ns, stale, topology_tick };
         if let Some(why) = self.outputs.publish(&mut self.drive, &report, context).await? {
             tracing::warn!("{}: {why}: landing", self.me);

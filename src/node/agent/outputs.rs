@@ -38,6 +38,8 @@ pub(super) struct TickMessages {
 pub(super) struct Outputs {
     swarm: SwarmName,
     me: RobotId,
+    /// The run's nonce, in every header.
+    run: u64,
     /// Realtime: states carry their publish time, so that neighbours can measure latency.
     stamp_on_publish: bool,
     state: Outlet,
@@ -57,6 +59,7 @@ impl Outputs {
     pub async fn declare(
         swarm: SwarmName,
         me: RobotId,
+        run: u64,
         comm: &zenoh::Session,
         session: &zenoh::Session,
         log: &Path,
@@ -70,6 +73,7 @@ impl Outputs {
             log: RowWriter::create(log)?,
             swarm,
             me,
+            run,
             stamp_on_publish,
             last_sent: None,
             prev_state: None,
@@ -117,7 +121,8 @@ impl Outputs {
     /// A tick's messages and row.
     pub fn messages(&self, report: &TickReport, context: TickContext) -> TickMessages {
         let step = &report.step;
-        let header = Header::new(self.swarm.clone(), self.me.clone(), report.k, context.stamp_ns);
+        let header = Header::new(self.swarm.clone(), self.me.clone(), report.k, context.stamp_ns)
+            .in_run(self.run);
         let (x, p) = (step.state.x, step.state.p);
         let mut cov = [0.0; 36];
         for i in 0..6 {

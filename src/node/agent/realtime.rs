@@ -24,6 +24,8 @@ pub(super) struct Realtime {
     pub boxless_ticks: u64,
     /// Neighbour state latency, publish to receipt, µs.
     pub latency_us: Vec<f64>,
+    /// The stamp of the last tick run: the filter's time may not go backwards.
+    last_stamp: Option<u64>,
 }
 
 impl Realtime {
@@ -36,6 +38,7 @@ impl Realtime {
             grace,
             boxless_ticks: 0,
             latency_us: Vec::new(),
+            last_stamp: None,
         }
     }
 
@@ -138,6 +141,12 @@ impl<D: Drive> Agent<D> {
             self.inputs.drops.count(DropReason::NoVioYet, "vio");
             return Ok(());
         };
+        let r = self.realtime_mut();
+        if r.last_stamp.is_some_and(|last| d.header.stamp_ns < last) {
+            self.inputs.drops.count(DropReason::StaleStamp, "detections");
+            return Ok(());
+        }
+        r.last_stamp = Some(d.header.stamp_ns);
         let t = d.header.stamp_ns as f64 * 1e-9;
         let (topology_tick, states, unusable) = self.links.realtime_states(t);
         self.run_tick(&d, &v, &states, unusable, topology_tick).await

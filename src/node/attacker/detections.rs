@@ -45,7 +45,7 @@ pub(super) async fn tamper_one(
     let o = t.tamper.apply(k, &d.boxes, d.image_width, d.image_height);
     let boxes_in = d.boxes.len();
     let log = o.to_log(
-        Header::new(d.header.swarm.clone(), me.clone(), k, d.header.stamp_ns),
+        Header::new(d.header.swarm.clone(), me.clone(), k, d.header.stamp_ns).in_run(d.header.run),
         t.robot.clone(),
     );
     let row = AttackRow {

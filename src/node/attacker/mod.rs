@@ -139,6 +139,9 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                 let started = std::time::Instant::now();
                 if input == Input::Camera {
                     let Some(f) = decode_counted::<CameraFrame>(&payload, &key, &mut drops) else { continue };
+                    if bus::same_run(&f.header, args.run_id, &key, &mut drops).is_none() {
+                        continue;
+                    }
                     let target = &mut targets[slot];
                     if f.header.robot != target.robot {
                         drops.count(DropReason::WrongRobot, &key);
@@ -155,6 +158,9 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                     continue;
                 }
                 let Some(d) = decode_counted::<Detections>(&payload, &key, &mut drops) else { continue };
+                if bus::same_run(&d.header, args.run_id, &key, &mut drops).is_none() {
+                    continue;
+                }
                 let target = &mut targets[slot];
                 if d.header.robot != target.robot {
                     drops.count(DropReason::WrongRobot, &key);
@@ -171,6 +177,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                 if let Some(m) = msg
                     && let Ok(c) = advswarm_protocol::decode::<advswarm_protocol::Clock>(&m.payload)
                     && c.stop
+                    && c.header.run == args.run_id
                 {
                     break Ok(());
                 }

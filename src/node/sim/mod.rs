@@ -70,6 +70,8 @@ struct RobotOutlets {
 }
 
 struct Sim {
+    /// The run's nonce, in every header sent; commands of another run are refused.
+    run: u64,
     exp: Experiment,
     swarm: SwarmName,
     ids: Vec<RobotId>,
@@ -163,6 +165,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     )
     .await?;
     let mut sim = Sim {
+        run: args.run_id,
         clock: Outlet::declare(&session, Key::clock(swarm.clone()).to_key_expr()).await?,
         topology: Outlet::declare(&session, Key::topology(swarm.clone()).to_key_expr()).await?,
         truth_log: RowWriter::create(&RunDir::new(&args.out).truth_csv())?,
@@ -262,6 +265,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
 impl Sim {
     fn header(&self, i: usize, k: u64, t: f64) -> Header {
         Header::new(self.swarm.clone(), self.ids[i].clone(), k, (t * 1e9).round() as u64)
+            .in_run(self.run)
     }
 
     fn clock_msg(&self, k: u64, t: f64, stop: bool) -> Clock {
@@ -272,7 +276,8 @@ impl Sim {
         let dt = self.exp.tick_s();
         let robot = self.ids[0].clone();
         Clock {
-            header: Header::new(self.swarm.clone(), robot, k, (t * 1e9).round() as u64),
+            header: Header::new(self.swarm.clone(), robot, k, (t * 1e9).round() as u64)
+                .in_run(self.run),
             tick: k,
             t_s: t,
             dt_s: dt,
@@ -286,13 +291,22 @@ impl Sim {
         self.exp.experiment.clock == ClockKind::Lockstep
     }
 
-    /// Decodes a command; returns (robot index, tick, rc).
+    /// Decodes and checks a command (this run's, from a robot of ours, on that robot's own key);
+    /// returns (robot index, tick, rc).
     fn parse_cmd(&mut self, inbound: &Inbound<()>) -> Option<(usize, u64, [i8; 4])> {
         let cmd = decode_counted::<Command>(&inbound.payload, &inbound.key, &mut self.drops)?;
+        crate::bus::same_run(&cmd.header, self.run, &inbound.key, &mut self.drops)?;
         let Some(i) = self.ids.iter().position(|id| *id == cmd.header.robot) else {
             self.drops.count(DropReason::UnknownRobot, &inbound.key);
             return None;
         };
+        // One robot may not command another.
+        if Key::parse(&inbound.key).ok().and_then(|k| k.robot().cloned()).as_ref()
+            != Some(&cmd.header.robot)
+        {
+            self.drops.count(DropReason::KeyMismatch, &inbound.key);
+            return None;
+        }
         Some((i, cmd.header.tick, cmd.rc))
     }
 }

@@ -39,7 +39,11 @@ impl Sim {
             }
             while let Ok(inbound) = rx.try_recv() {
                 if let Some((i, tick, command)) = self.parse_cmd(&inbound) {
-                    if latest[i].is_some_and(|(_, t, _)| t > tick) {
+                    if tick > k {
+                        // No agent can have answered a tick that has not been published: a
+                        // bogus tick would otherwise make every real command look late.
+                        self.drops.count(DropReason::FutureTick, &inbound.key);
+                    } else if latest[i].is_some_and(|(_, t, _)| t > tick) {
                         self.drops.count(DropReason::Late, &inbound.key);
                     } else {
                         latest[i] = Some((command, tick, Instant::now()));
