@@ -6,6 +6,7 @@
 //! `netlab` and `delay-proxy` build network-namespace labs (src/netlab/); `virtual-tello` answers
 //! the Tello SDK over UDP as one or several simulated drones (src/tello/).
 
+mod atomic;
 mod bus;
 mod compare;
 mod config;

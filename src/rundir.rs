@@ -24,6 +24,7 @@
 //! Batches of runs (`reproduce`, `compare-attacks`) keep one run directory per config and seed
 //! under `<out>/runs/<name>/seed-<S>/` ([`seed_run`]).
 
+use crate::atomic::write_atomic;
 use crate::experiment::Experiment;
 use crate::report::Summary;
 use crate::stats::{AgentStats, AttackerStats, SimStats};
@@ -193,11 +194,13 @@ pub fn read_json<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
     })
 }
 
-/// Writes `value` as pretty JSON; the error names the file.
+/// Writes `value` as pretty JSON, atomically ([`write_atomic`]: a full disk leaves the old file
+/// or none, never a truncated one); the error names the file and keeps the OS error.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
-    let bytes = serde_json::to_vec_pretty(value)
+    let mut bytes = serde_json::to_vec_pretty(value)
         .with_context(|| format!("cannot serialise {}", path.display()))?;
-    std::fs::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))
+    bytes.push(b'\n');
+    write_atomic(path, &bytes)
 }
 
 #[cfg(test)]
@@ -254,5 +257,16 @@ mod tests {
         std::fs::write(run.attacker_stats(), "{\"messages\": \"many\"}").unwrap();
         let err = format!("{:#}", run.read_attacker_stats().unwrap_err());
         assert!(err.contains("attacker.stats.json") && err.contains("AttackerStats"), "{err}");
+    }
+
+    #[test]
+    fn a_full_disk_is_an_error_naming_the_file() {
+        let full = Path::new("/dev/full");
+        if !full.exists() {
+            eprintln!("skipped: no /dev/full");
+            return;
+        }
+        let err = format!("{:#}", write_json(full, &AgentStats::default()).unwrap_err());
+        assert!(err.contains("cannot write /dev/full: No space left on device"), "{err}");
     }
 }
