@@ -7,7 +7,7 @@
 use crate::reproduce::{RunMetrics, Stat, fmt_stat, metrics, stat};
 use crate::run::execute;
 use crate::rundir::{self, RunDir};
-use crate::runlog::{LogRow, read_rows};
+use crate::runlog::{LogRow, read_rows, read_table};
 use advswarm_sim::render::LANDMARK_CLASS;
 use anyhow::Context;
 use serde::Deserialize;
@@ -73,7 +73,7 @@ struct AttackMetrics {
 pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
     let index = args.configs.join("attacks.csv");
-    let entries: Vec<Entry> = read_rows(&index)?;
+    let entries: Vec<Entry> = read_table(&index)?;
     let chosen: Vec<Entry> = entries
         .into_iter()
         .filter(|e| args.only.is_empty() || args.only.iter().any(|o| o == e.name()))

@@ -23,6 +23,8 @@ mod rundir;
 mod runlog;
 mod stats;
 mod tello;
+#[cfg(test)]
+mod testfs;
 mod topology;
 
 use anyhow::Context;

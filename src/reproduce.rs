@@ -9,7 +9,7 @@ use crate::perception::PerceptionSource;
 use crate::report::{SeriesPanel, write_series_figure};
 use crate::run::execute;
 use crate::rundir::{self, RunDir};
-use crate::runlog::{AttackRow, LogRow, read_rows};
+use crate::runlog::{AttackRow, LogRow, read_rows, read_table};
 use anyhow::Context;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -142,7 +142,7 @@ pub(crate) fn fmt_stat(s: Option<Stat>, digits: usize) -> String {
 
 /// Runs `advswarm reproduce`.
 pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
-    let paper: Vec<PaperRow> = read_rows(&args.configs.join("paper-tables.csv"))?;
+    let paper: Vec<PaperRow> = read_table(&args.configs.join("paper-tables.csv"))?;
     let chosen: Vec<&PaperRow> =
         paper.iter().filter(|r| args.only.is_empty() || args.only.contains(&r.exp)).collect();
     anyhow::ensure!(!chosen.is_empty(), "no experiment matches --only {:?}", args.only);

@@ -3,17 +3,19 @@
 //!
 //! Each agent appends one [`LogRow`] per tick to `agent-<robot>.csv`, its `true_*` columns empty
 //! (an agent never sees the truth); the simulator appends one [`TruthRow`] per robot per tick to
-//! `truth.csv`. Rows are flushed as they are written, so a process killed mid-run loses at most
-//! the tick it was writing. After the run the launcher fills the truth in on (robot, tick) and
-//! writes `log.csv`, one [`LogRow`] per robot per tick. All files are CSV with a header line; an
+//! `truth.csv`. Rows reach the operating system as they are written ([`RowWriter`]), so a process
+//! killed mid-run loses at most the tick it was writing, and a full disk is an error naming the
+//! file, never a half row. After the run the launcher fills the truth in on (robot, tick) and
+//! writes `log.csv` (whole, atomically), one [`LogRow`] per robot per tick. All files are CSV with a header line; an
 //! empty cell is a missing value (no truth for that tick, no NIS on a missed measurement).
 
 use anyhow::Context;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::fs::File;
-use std::io::BufWriter;
-use std::path::Path;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 /// One robot at one tick: what its agent knew at the end of tick k, and the truth beside it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -127,52 +129,110 @@ pub struct TruthRow {
     pub vz: f64,
 }
 
-/// Appends rows to a CSV file, flushing each one so that a killed process keeps what it wrote.
+/// Appends rows to a CSV file (a per-tick log: it cannot be renamed into place each tick, as the
+/// whole-file outputs of [`crate::atomic`] are).
+///
+/// Each row, with the header before the first, is encoded in memory and handed to the operating
+/// system in one `write`: nothing is buffered in the process, so a process killed between ticks
+/// keeps every row it finished and there is nothing left to flush at exit. A write that fails (a
+/// full disk) is an error naming the file, with the OS error; the writer then cuts the file back
+/// to its last whole row, so that no half row is left for readers (shrinking needs no space), and
+/// refuses further rows, since the process is going down with that error anyway.
 pub struct RowWriter {
-    inner: csv::Writer<BufWriter<File>>,
+    path: PathBuf,
+    file: File,
+    /// Bytes of whole rows (and the header) in the file: where a failed write is cut back to.
+    len: u64,
+    /// Whether no row has been written yet, so the next one brings the header.
+    first: bool,
+    /// Set by a failed write.
+    failed: bool,
 }
 
 impl RowWriter {
-    /// Creates (truncates) `path` and writes the header of `T` with the first row.
+    /// Creates (truncates) `path`; the header of `T` is written with the first row.
     pub fn create(path: &Path) -> anyhow::Result<Self> {
         let file =
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-        Ok(Self { inner: csv::Writer::from_writer(BufWriter::new(file)) })
+        Ok(Self { path: path.to_owned(), file, len: 0, first: true, failed: false })
     }
 
-    /// Writes one row and flushes it to the operating system.
+    /// Writes one row to the operating system; the error names the file.
     pub fn append<T: Serialize>(&mut self, row: &T) -> anyhow::Result<()> {
-        self.inner.serialize(row)?;
-        self.inner.flush()?;
+        anyhow::ensure!(
+            !self.failed,
+            "cannot write {}: an earlier write to it failed",
+            self.path.display()
+        );
+        let mut encoder = csv::WriterBuilder::new()
+            .has_headers(self.first)
+            .buffer_capacity(1024)
+            .from_writer(Vec::new());
+        encoder
+            .serialize(row)
+            .with_context(|| format!("cannot encode a row of {}", self.path.display()))?;
+        // Writing into a Vec cannot fail.
+        let bytes = encoder.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))?;
+        if let Err(e) = self.file.write_all(&bytes) {
+            self.failed = true;
+            // Best effort: where even this fails, `read_rows` drops the torn line, naming it.
+            let _ = self.file.set_len(self.len);
+            return Err(e).with_context(|| format!("cannot write {}", self.path.display()));
+        }
+        self.len += bytes.len() as u64;
+        self.first = false;
         Ok(())
     }
 }
 
-/// Reads every row of a CSV file written by [`RowWriter`]. A torn last line (the writer was
-/// killed mid-row) is dropped with a warning; any other bad row is an error naming its line.
-pub fn read_rows<T: for<'de> Deserialize<'de>>(path: &Path) -> anyhow::Result<Vec<T>> {
-    let mut reader = csv::ReaderBuilder::new()
-        .flexible(true)
-        .from_path(path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let records: Vec<_> = reader.records().collect();
-    let headers = reader.headers()?.clone();
-    let mut rows = Vec::with_capacity(records.len());
-    let last = records.len().saturating_sub(1);
-    for (i, record) in records.into_iter().enumerate() {
-        let parsed = record.map_err(anyhow::Error::from).and_then(|r| {
-            if r.len() != headers.len() {
-                anyhow::bail!("{} fields, expected {}", r.len(), headers.len());
-            }
-            Ok(r.deserialize::<T>(Some(&headers))?)
-        });
-        match parsed {
-            Ok(row) => rows.push(row),
-            Err(e) if i == last => {
-                tracing::warn!("{}: dropping a torn last row: {e}", path.display());
-            }
-            Err(e) => anyhow::bail!("{}:{}: {e}", path.display(), i + 2),
-        }
+/// Reads every row of a CSV log written by [`RowWriter`]. A last line without its line end is
+/// torn (its writer was killed, or its disk filled, mid-row, and the row could not be cut back):
+/// it is dropped with a warning naming the file and line, since even a torn row with the right
+/// number of fields may hold a cut-off number. Any other bad row is an error naming its line.
+pub fn read_rows<T: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
+    read_csv(path, true)
+}
+
+/// Reads every row of a hand-written CSV table (a config such as `paper-tables.csv`): the last
+/// line needs no line end, and every bad row is an error naming its line.
+pub fn read_table<T: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
+    read_csv(path, false)
+}
+
+fn read_csv<T: DeserializeOwned>(path: &Path, log: bool) -> anyhow::Result<Vec<T>> {
+    let mut bytes =
+        std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    if log && bytes.last().is_some_and(|&b| b != b'\n') {
+        let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let line = bytes[..whole].iter().filter(|&&b| b == b'\n').count() + 1;
+        tracing::warn!(
+            "{}:{line}: dropping a torn last line (its writer stopped mid-row)",
+            path.display()
+        );
+        bytes.truncate(whole);
+    }
+    let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(bytes.as_slice());
+    let headers =
+        reader.headers().with_context(|| format!("{}:1: bad header", path.display()))?.clone();
+    let mut rows = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| {
+            let line = e.position().map_or(0, csv::Position::line);
+            anyhow::Error::new(e).context(format!("{}:{line}", path.display()))
+        })?;
+        let line = record.position().map_or(0, csv::Position::line);
+        anyhow::ensure!(
+            record.len() == headers.len(),
+            "{}:{line}: {} fields, expected {}",
+            path.display(),
+            record.len(),
+            headers.len()
+        );
+        rows.push(
+            record
+                .deserialize::<T>(Some(&headers))
+                .with_context(|| format!("{}:{line}", path.display()))?,
+        );
     }
     Ok(rows)
 }
@@ -215,4 +275,85 @@ pub struct AttackRow {
     pub lost: bool,
     /// Delay drawn for the message, s (realtime: applied; lockstep: logged only).
     pub delay_s: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testfs::TinyTmpfs;
+
+    fn truth(tick: u64) -> TruthRow {
+        let (x, y, z, vx, vy, vz) = (1.5, -2.25, 0.7, 0.1, 0.2, 0.3);
+        TruthRow { robot: "r1".into(), tick, t: tick as f64 * 0.05, x, y, z, vx, vy, vz }
+    }
+
+    #[test]
+    fn a_full_disk_is_an_error_naming_the_file_and_no_row_follows_it() {
+        let full = Path::new("/dev/full");
+        if !full.exists() {
+            eprintln!("skipped: no /dev/full");
+            return;
+        }
+        let mut w = RowWriter::create(full).unwrap();
+        let err = format!("{:#}", w.append(&truth(0)).unwrap_err());
+        assert!(err.contains("cannot write /dev/full: No space left on device"), "{err}");
+        let err = format!("{:#}", w.append(&truth(1)).unwrap_err());
+        assert!(err.contains("/dev/full") && err.contains("earlier write"), "{err}");
+    }
+
+    #[test]
+    fn a_log_filling_its_disk_ends_on_a_whole_row() {
+        let Some(fs) = TinyTmpfs::mount("16k") else { return };
+        let path = fs.path().join("truth.csv");
+        let mut w = RowWriter::create(&path).unwrap();
+        let mut written = 0;
+        let err = loop {
+            match w.append(&truth(written)) {
+                Ok(()) => written += 1,
+                Err(e) => break format!("{e:#}"),
+            }
+            assert!(written < 10_000, "16 KiB never filled up");
+        };
+        assert!(err.contains(&path.display().to_string()), "{err}");
+        assert!(err.contains("No space left on device"), "{err}");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.ends_with('\n'), "cut back to the last whole row");
+        let rows: Vec<TruthRow> = read_rows(&path).unwrap();
+        assert_eq!(rows.len() as u64, written);
+        assert_eq!(rows.last(), Some(&truth(written - 1)));
+    }
+
+    #[test]
+    fn a_torn_last_line_is_dropped_and_a_bad_row_before_it_is_an_error_naming_its_line() {
+        let dir = tempfile::TempDir::new().unwrap();
+        let path = dir.path().join("truth.csv");
+        let mut w = RowWriter::create(&path).unwrap();
+        for k in 0..3 {
+            w.append(&truth(k)).unwrap();
+        }
+        let whole = std::fs::read_to_string(&path).unwrap();
+        // Cut inside the last number: the field count is right, the value is not.
+        std::fs::write(&path, &whole[..whole.len() - 2]).unwrap();
+        let rows: Vec<TruthRow> = read_rows(&path).unwrap();
+        assert_eq!(rows, [truth(0), truth(1)]);
+
+        let bad = whole.replacen("r1,1,", "r1,one,", 1);
+        std::fs::write(&path, bad).unwrap();
+        let err = format!("{:#}", read_rows::<TruthRow>(&path).unwrap_err());
+        assert!(err.contains("truth.csv:3"), "names the line: {err}");
+        let short = whole.replacen(",0.3\n", "\n", 1);
+        std::fs::write(&path, short).unwrap();
+        let err = format!("{:#}", read_rows::<TruthRow>(&path).unwrap_err());
+        assert!(err.contains("truth.csv:2: 8 fields, expected 9"), "{err}");
+    }
+
+    #[test]
+    fn a_hand_written_table_needs_no_last_line_end() {
+        let dir = tempfile::TempDir::new().unwrap();
+        let path = dir.path().join("paper-tables.csv");
+        std::fs::write(&path, "robot,tick,t,x,y,z,vx,vy,vz\nr1,0,0,1.5,-2.25,0.7,0.1,0.2,0.3")
+            .unwrap();
+        let rows: Vec<TruthRow> = read_table(&path).unwrap();
+        assert_eq!(rows, [truth(0)]);
+    }
 }
