@@ -43,6 +43,7 @@ pub use summary::{
 #[allow(unused_imports)]
 pub use topology::{FollowSummary, SegmentSummary, TopologySummary};
 
+use crate::atomic::write_atomic;
 use crate::rundir::RunDir;
 use crate::runlog::LogRow;
 use crate::stats::RunStats;
@@ -93,8 +94,10 @@ pub fn summarize(input: &ReportInput) -> Summary {
 
 /// Writes `out_dir/summary.json`, then `out_dir/plots/<name>.png` and `.svg` for every figure of
 /// [`FIGURES`], then `out_dir/report.md`, creating the directories as needed, and returns the
-/// summary. An error names the file that could not be written (a drawing error stops at that
-/// figure; `summary.json` is written first so that it survives a plotting failure).
+/// summary. Each file is written atomically ([`write_atomic`]: complete or not at all, an earlier
+/// run's file left as it was). An error names the file that could not be written (a drawing
+/// error stops at that figure; `summary.json` is written first so that it survives a plotting
+/// failure).
 pub fn write_report(out_dir: &Path, input: &ReportInput) -> anyhow::Result<Summary> {
     let summary = summarize(input);
     let run = RunDir::new(out_dir);
@@ -102,17 +105,8 @@ pub fn write_report(out_dir: &Path, input: &ReportInput) -> anyhow::Result<Summa
     std::fs::create_dir_all(&plots)
         .with_context(|| format!("cannot create {}", plots.display()))?;
 
-    let json_path = run.summary_json();
-    let mut json = serde_json::to_string_pretty(&summary)
-        .with_context(|| format!("cannot serialise {}", json_path.display()))?;
-    json.push('\n');
-    std::fs::write(&json_path, json)
-        .with_context(|| format!("cannot write {}", json_path.display()))?;
-
+    crate::rundir::write_json(&run.summary_json(), &summary)?;
     plot::write_all(&plots, input)?;
-
-    let md_path = run.report_md();
-    std::fs::write(&md_path, markdown::render(input, &summary))
-        .with_context(|| format!("cannot write {}", md_path.display()))?;
+    write_atomic(&run.report_md(), markdown::render(input, &summary).as_bytes())?;
     Ok(summary)
 }

@@ -10,6 +10,7 @@
 
 use super::ReportInput;
 use super::summary::{Indexed, consensus_errors, effective_rms_from, pair_samples};
+use crate::atomic::{write_atomic, write_atomic_with};
 use crate::runlog::LogRow;
 use anyhow::{Context, anyhow, bail};
 use nalgebra::Vector2;
@@ -233,14 +234,25 @@ fn guarded<E: Display>(path: &Path, draw: impl FnOnce() -> Result<(), E>) -> any
     }
 }
 
+/// Draws a figure in memory, then writes its PNG and SVG atomically (plotters' file backends
+/// would leave a truncated image on a full disk).
 fn write_figure(dir: &Path, figure: &Figure) -> anyhow::Result<()> {
+    let (w, h) = figure.size;
     let png = dir.join(format!("{}.png", figure.name));
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
     guarded(&png, || {
-        draw_figure(BitMapBackend::new(&png, figure.size).into_drawing_area(), figure)
+        draw_figure(BitMapBackend::with_buffer(&mut rgb, figure.size).into_drawing_area(), figure)
+    })?;
+    write_atomic_with(&png, |out| {
+        let encoder = image::codecs::png::PngEncoder::new(out);
+        Ok(image::ImageEncoder::write_image(encoder, &rgb, w, h, image::ExtendedColorType::Rgb8)?)
     })?;
     let svg = dir.join(format!("{}.svg", figure.name));
-    guarded(&svg, || draw_figure(SVGBackend::new(&svg, figure.size).into_drawing_area(), figure))?;
-    Ok(())
+    let mut text = String::new();
+    guarded(&svg, || {
+        draw_figure(SVGBackend::with_string(&mut text, figure.size).into_drawing_area(), figure)
+    })?;
+    write_atomic(&svg, text.as_bytes())
 }
 
 /// One line per robot of a column against t.
