@@ -29,6 +29,7 @@ mod topology;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use std::io::Write;
 use std::process::ExitCode;
 
 /// Perception-based multi-robot coordination under adversarial perception.
@@ -85,17 +86,21 @@ enum Command {
     },
 }
 
-/// Runs a node's async main on a small runtime and maps its result to an exit status.
+/// Runs a node's async main on a small runtime and maps its result to an exit status. Its error
+/// is prefixed by `process`, the node's process name (`sim`, `attacker`, `agent-<robot>`), so
+/// that the launcher, which shows a dead child's last log lines, and whoever reads the log
+/// know which process failed: `agent-r2: cannot write out/agent-r2.csv: No space left …`.
 fn run_node(
-    what: &str,
+    process: &str,
     fut: impl std::future::Future<Output = anyhow::Result<()>>,
 ) -> anyhow::Result<ExitCode> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()
         .build()
-        .with_context(|| format!("{what}: cannot start the async runtime"))?;
-    runtime.block_on(fut)?;
+        .context("cannot start the async runtime")
+        .with_context(|| process.to_owned())?;
+    runtime.block_on(fut).with_context(|| process.to_owned())?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -109,24 +114,28 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Replay(args) => replay::run(&args),
-        Command::Run(args) => run::run(&args),
-        Command::Reproduce(args) => reproduce::run(&args),
-        Command::CompareAttacks(args) => compare::run(&args),
+        // The commands that write files name themselves in their errors, as the nodes do.
+        Command::Run(args) => run::run(&args).context("launcher"),
+        Command::Reproduce(args) => reproduce::run(&args).context("reproduce"),
+        Command::CompareAttacks(args) => compare::run(&args).context("compare-attacks"),
         Command::Router(args) => router::run(&args),
-        Command::Report(args) => run::report(&args),
-        Command::Sim(args) => run_node("sim", node::sim::run(&args)),
-        Command::Attacker(args) => run_node("attacker", node::attacker::run(&args)),
-        Command::Agent { robot, node } => run_node("agent", node::agent::run(&node, &robot)),
+        Command::Report(args) => run::report(&args).context("report"),
+        Command::Sim(args) => run_node(rundir::SIM, node::sim::run(&args)),
+        Command::Attacker(args) => run_node(rundir::ATTACKER, node::attacker::run(&args)),
+        Command::Agent { robot, node } => {
+            run_node(&rundir::agent_process(&robot), node::agent::run(&node, &robot))
+        }
         Command::DelayProxy(args) => netlab::cli::delay_proxy(&args),
         Command::Netlab(args) => netlab::cli::netlab(&args),
         Command::VirtualTello(args) => tello::cli::run(&args),
         Command::Tello(args) => tello::cli::tello(&args),
-        Command::RenderDataset(args) => perception::dataset::run(&args),
+        Command::RenderDataset(args) => perception::dataset::run(&args).context("render-dataset"),
     };
     match result {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            // Not eprintln!, which panics when stderr cannot be written (a log on a full disk).
+            let _ = writeln!(std::io::stderr(), "error: {err:#}");
             ExitCode::FAILURE
         }
     }

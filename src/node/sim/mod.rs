@@ -252,7 +252,8 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         }),
         peak_rss_mib: super::peak_rss_mib(),
     };
-    rundir::write_json(&RunDir::new(&args.out).sim_stats(), &stats)?;
+    let result =
+        super::and_stats(result, rundir::write_json(&RunDir::new(&args.out).sim_stats(), &stats));
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }
