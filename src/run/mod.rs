@@ -5,12 +5,14 @@
 
 mod lab;
 mod process;
+mod tee;
 
+use crate::atomic::{self, write_atomic, write_atomic_with};
 use crate::bus::{self, Inbound};
 use crate::experiment::{ClockKind, Experiment};
 use crate::report::{self, ReportInput, RobotInfo};
 use crate::rundir::{self, RunDir};
-use crate::runlog::{self, LogRow, RowWriter, TruthRow};
+use crate::runlog::{self, LogRow, TruthRow};
 use crate::stats::RunStats;
 use advswarm_protocol::Clock;
 use anyhow::Context;
@@ -108,8 +110,9 @@ pub async fn execute(
     let run = RunDir::new(&out);
     prepare_out_dir(&run, &exp)?;
     let config = run.config();
-    std::fs::copy(config_path, &config)
-        .with_context(|| format!("cannot copy the config into {}", out.display()))?;
+    let text = std::fs::read(config_path)
+        .with_context(|| format!("cannot read {}", config_path.display()))?;
+    write_atomic(&config, &text)?;
 
     let listen = process::resolve_listen(&exp.network.listen)?;
     // With [netlab]: namespaces, veths and the lab's routers first; the agents reach this
@@ -185,7 +188,17 @@ pub async fn execute(
         // A launched run always has the key, null without a lab.
         netlab: Some(netlab),
     };
-    let summary = gather_and_report(&exp, &run, seed, config_path, run_stats)?;
+    let summary = match gather_and_report(&exp, &run, seed, config_path, run_stats) {
+        Ok(summary) => summary,
+        Err(e) => {
+            // The run's own failure first: a full disk usually fails a process before it fails
+            // the report, and that process's error is the one to read.
+            if let Err(o) = &outcome {
+                eprintln!("error: {}: {o:#}", out.display());
+            }
+            return Err(e);
+        }
+    };
     if verbose {
         eprintln!("{summary}");
         eprintln!(
@@ -254,7 +267,17 @@ fn prepare_out_dir(run: &RunDir, exp: &Experiment) -> anyhow::Result<()> {
         run.sim_stats(),
         run.attacker_stats(),
     ];
+    // The temporary files of an earlier run's writers killed mid-write, beside every file that
+    // is written whole (the others are replaced anyway).
+    let plots = report::FIGURES
+        .iter()
+        .flat_map(|f| ["png", "svg"].map(|x| run.plots().join(format!("{f}.{x}"))));
+    for whole in [run.config(), run.processes_json()].into_iter().chain(stale.clone()).chain(plots)
+    {
+        atomic::remove_stale_temps(&whole)?;
+    }
     for r in &exp.robots {
+        atomic::remove_stale_temps(&run.agent_stats(&r.name))?;
         stale.push(run.agent_csv(&r.name));
         stale.push(run.agent_stats(&r.name));
         stale.push(run.attack_csv(&r.name));
@@ -381,10 +404,14 @@ fn gather_and_report(
             ia.cmp(&ib)
         })
     });
-    let mut log = RowWriter::create(&out.log_csv())?;
-    for row in &rows {
-        log.append(row)?;
-    }
+    // Whole and atomic: a full disk leaves no half log.csv for a later `advswarm report`.
+    write_atomic_with(&out.log_csv(), |w| {
+        let mut log = csv::Writer::from_writer(w);
+        for row in &rows {
+            log.serialize(row)?;
+        }
+        Ok(log.flush()?)
+    })?;
     let robots: Vec<RobotInfo> =
         exp.robots.iter().map(|r| RobotInfo { name: r.name.clone(), offset: r.offset }).collect();
     let input = ReportInput {

@@ -1,7 +1,8 @@
 //! The launcher's child processes: spawning the simulator and the agents (this same binary with
-//! another subcommand), watching them, reporting a death with the last lines it logged, and
+//! another subcommand), watching them, reporting a death with the last lines it wrote, and
 //! stopping them with SIGTERM (then SIGKILL) so that none outlives the run.
 
+use super::tee::Tee;
 use crate::experiment::Experiment;
 use crate::rundir::{self, RunDir};
 use crate::stats::{ProcessStats, ProcessStatus};
@@ -9,7 +10,6 @@ use anyhow::Context;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -64,6 +64,8 @@ pub struct Child {
     pub role: Role,
     child: std::process::Child,
     log: PathBuf,
+    /// Its stdout and stderr, on their way to `log`.
+    output: Tee,
     status: Option<ExitStatus>,
     /// Whether its death was already reported.
     pub reported: bool,
@@ -73,7 +75,7 @@ pub struct Child {
 
 impl Child {
     /// Spawns `advswarm sim …` or `advswarm agent --robot R …`, stdout and stderr to
-    /// `<out>/logs/<name>.log`.
+    /// `<out>/logs/<name>.log` (through the launcher, [`Child::spawn_command`]).
     pub fn spawn(role: Role, common: &CommonArgs) -> anyhow::Result<Self> {
         Self::spawn_in(role, common, None, &[])
     }
@@ -128,7 +130,8 @@ impl Child {
         Self::spawn_command(role, cmd, &common.out)
     }
 
-    /// Spawns a prepared command as `role`, stdout and stderr to `<out>/logs/<name>.log`.
+    /// Spawns a prepared command as `role`, stdout and stderr through the launcher ([`Tee`])
+    /// to `<out>/logs/<name>.log`.
     pub fn spawn_command(role: Role, mut cmd: Command, out: &Path) -> anyhow::Result<Self> {
         let log = RunDir::new(out).process_log(&role.name());
         let file = File::options()
@@ -136,12 +139,17 @@ impl Child {
             .append(true)
             .open(&log)
             .with_context(|| format!("cannot create {}", log.display()))?;
-        cmd.stdin(Stdio::null()).stdout(file.try_clone()?).stderr(file);
+        let (reader, writer) = std::io::pipe().context("cannot create a pipe for a child")?;
+        cmd.stdin(Stdio::null()).stdout(writer.try_clone()?).stderr(writer);
         if std::env::var_os("RUST_LOG").is_none() {
             cmd.env("RUST_LOG", "warn");
         }
         let child = cmd.spawn().with_context(|| format!("cannot start {}", role.name()))?;
-        Ok(Self { role, child, log, status: None, reported: false, killed: false })
+        // The command holds our copies of the pipe's writing end: without dropping them the
+        // log would never see the end of the child's output.
+        drop(cmd);
+        let output = Tee::start(reader, file, log.clone())?;
+        Ok(Self { role, child, log, output, status: None, reported: false, killed: false })
     }
 
     /// The exit status once the child has exited (non-blocking).
@@ -174,14 +182,22 @@ impl Child {
         self.status.is_none()
     }
 
-    /// "agent-r2 died (signal 9); its last log lines: …".
+    /// "agent-r2 died (signal 9); last lines of …/logs/agent-r2.log: …", from what the
+    /// launcher read of its output (there even when the log could not be written, as said).
     pub fn death_report(&self, status: ExitStatus) -> String {
-        let tail = last_lines(&self.log, 15);
+        let (tail, log_error) = self.output.last_lines();
+        let mut lines: Vec<String> = tail.iter().map(|l| format!("  {l}")).collect();
+        if lines.is_empty() {
+            lines.push("  (nothing logged)".into());
+        }
+        if let Some(e) = log_error {
+            lines.push(format!("  ({e})"));
+        }
         format!(
             "{} died ({status}); last lines of {}:\n{}",
             self.role.name(),
             self.log.display(),
-            if tail.is_empty() { "  (nothing logged)".into() } else { tail }
+            lines.join("\n")
         )
     }
 
@@ -194,17 +210,6 @@ impl Child {
             success: self.status.map(|s| s.success()),
         }
     }
-}
-
-/// The last `n` lines of a file, indented.
-fn last_lines(path: &Path, n: usize) -> String {
-    let Ok(file) = File::open(path) else { return String::new() };
-    let lines: Vec<String> = BufReader::new(file).lines().map_while(Result::ok).collect();
-    lines[lines.len().saturating_sub(n)..]
-        .iter()
-        .map(|l| format!("  {l}"))
-        .collect::<Vec<_>>()
-        .join("\n")
 }
 
 /// Sends SIGTERM to every child still running, waits up to 3 s, then SIGKILLs the rest.
