@@ -4,6 +4,7 @@
 //! run` each) and writes `attacks.md` and `attacks.csv`: what the attack did to the detector's
 //! output, to what reached the estimator, and to the estimate.
 
+use crate::atomic::write_atomic;
 use crate::reproduce::{RunMetrics, Stat, fmt_stat, metrics, stat};
 use crate::run::execute;
 use crate::rundir::{self, RunDir};
@@ -185,7 +186,9 @@ fn write_report(
     seeds: u64,
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let mut csv = csv::Writer::from_path(out.join("attacks.csv"))?;
+    // In memory, then each file written whole (atomically): a full disk leaves an earlier
+    // comparison's report or none, never half of one.
+    let mut csv = csv::Writer::from_writer(Vec::new());
     csv.write_record([
         "config",
         "pair",
@@ -283,8 +286,7 @@ fn write_report(
             num(sum),
         ])?;
     }
-    csv.flush()?;
-    std::fs::write(out.join("attacks.md"), md)
-        .with_context(|| format!("cannot write {}/attacks.md", out.display()))?;
-    Ok(())
+    let csv = csv.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))?;
+    write_atomic(&out.join("attacks.csv"), &csv)?;
+    write_atomic(&out.join("attacks.md"), md.as_bytes())
 }

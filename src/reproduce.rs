@@ -4,6 +4,7 @@
 //! what only a simulator can add (the same RMS on ground truth, the attack as done against the
 //! attack as seen), and a Fig. 5a/5b-style figure for Exp. 1, 3 and 8.
 
+use crate::atomic::write_atomic;
 use crate::experiment::Experiment;
 use crate::perception::PerceptionSource;
 use crate::report::{SeriesPanel, write_series_figure};
@@ -61,8 +62,8 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
         "# {} with [perception] source = \"{source}\" (advswarm reproduce --perception)\n",
         path.display()
     );
-    std::fs::write(&derived, header + &toml::to_string(&table)?)
-        .with_context(|| format!("cannot write {}", derived.display()))?;
+    let text = header + &toml::to_string(&table)?;
+    write_atomic(&derived, text.as_bytes())?;
     Ok(derived)
 }
 
@@ -279,8 +280,10 @@ fn write_tables(
     results: &BTreeMap<u32, Vec<RunMetrics>>,
     seeds: u64,
 ) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out)?;
-    let mut csv = csv::Writer::from_path(out.join("tables.csv"))?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    // In memory, then each file written whole (atomically): a full disk leaves an earlier
+    // batch's tables or none, never half a table.
+    let mut csv = csv::Writer::from_writer(Vec::new());
     csv.write_record([
         "exp",
         "set",
@@ -417,10 +420,9 @@ fn write_tables(
         md,
         "![‖P_k‖₂ and observability ratio, Exp. 1, 3, 8](plots/fig5ab.png) ([SVG](plots/fig5ab.svg))"
     )?;
-    csv.flush()?;
-    std::fs::write(out.join("tables.md"), md)
-        .with_context(|| format!("{}/tables.md", out.display()))?;
-    Ok(())
+    let csv = csv.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))?;
+    write_atomic(&out.join("tables.csv"), &csv)?;
+    write_atomic(&out.join("tables.md"), md.as_bytes())
 }
 
 /// ‖P_k‖₂ and the observability ratio of robot 2 against time for Exp. 1, 3 and 8 (seed 1),

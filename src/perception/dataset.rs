@@ -10,6 +10,7 @@
 //!
 //! Image i is a function of (seed, i) alone, so a set can be rendered in parts or again.
 
+use crate::atomic::{write_atomic, write_atomic_with};
 use advswarm_agent::camera::PinholeCamera;
 use advswarm_sim::render::{DRONE_CLASS, LANDMARK_CLASS, Label, RenderConfig, Renderer, dataset};
 use anyhow::Context;
@@ -90,20 +91,20 @@ fn render_one(
     let (w, h) = r.size();
     let name = format!("{i:06}");
     let png = out.join("images").join(format!("{name}.png"));
-    let file =
-        std::fs::File::create(&png).with_context(|| format!("creating {}", png.display()))?;
-    let enc = image::codecs::png::PngEncoder::new_with_quality(
-        std::io::BufWriter::new(file),
-        image::codecs::png::CompressionType::Fast,
-        image::codecs::png::FilterType::Sub,
-    );
-    image::ImageEncoder::write_image(enc, img, w, h, image::ExtendedColorType::Rgb8)
-        .with_context(|| format!("writing {}", png.display()))?;
+    // Whole files (atomic): a set rendered on a full disk has no truncated image to train on.
+    write_atomic_with(&png, |out| {
+        let enc = image::codecs::png::PngEncoder::new_with_quality(
+            out,
+            image::codecs::png::CompressionType::Fast,
+            image::codecs::png::FilterType::Sub,
+        );
+        Ok(image::ImageEncoder::write_image(enc, img, w, h, image::ExtendedColorType::Rgb8)?)
+    })?;
     let lines: Vec<String> =
         labels.iter().filter_map(|l| yolo_line(l, f64::from(w), f64::from(h))).collect();
     let txt = out.join("labels").join(format!("{name}.txt"));
-    std::fs::write(&txt, lines.join("\n") + if lines.is_empty() { "" } else { "\n" })
-        .with_context(|| format!("writing {}", txt.display()))?;
+    let text = lines.join("\n") + if lines.is_empty() { "" } else { "\n" };
+    write_atomic(&txt, text.as_bytes())?;
     Ok(serde_json::json!({ "image": format!("images/{name}.png"), "objects": labels }).to_string())
 }
 
@@ -157,17 +158,24 @@ pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
     })?;
     rows.sort_by_key(|(i, _)| *i);
     let jsonl = args.out.join("labels.jsonl");
-    let mut f = std::io::BufWriter::new(
-        std::fs::OpenOptions::new()
-            .create(true)
-            .append(args.start > 0)
-            .write(true)
-            .truncate(args.start == 0)
-            .open(&jsonl)
-            .with_context(|| format!("opening {}", jsonl.display()))?,
-    );
+    let mut text = String::new();
     for (_, row) in &rows {
-        writeln!(f, "{row}").with_context(|| format!("writing {}", jsonl.display()))?;
+        text += row;
+        text.push('\n');
+    }
+    if args.start == 0 {
+        write_atomic(&jsonl, text.as_bytes())?;
+    } else {
+        // A set rendered in parts appends to the earlier parts' index; the flush is checked,
+        // since a BufWriter dropped on a full disk would lose rows without a word.
+        let cannot_write = || format!("cannot write {}", jsonl.display());
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&jsonl)
+            .with_context(|| format!("cannot open {}", jsonl.display()))?;
+        f.write_all(text.as_bytes()).with_context(cannot_write)?;
+        f.flush().with_context(cannot_write)?;
     }
     let (w, h) = renderer.size();
     let meta = serde_json::json!({
@@ -180,8 +188,7 @@ pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
                     "cx": renderer.camera().cx, "cy": renderer.camera().cy, "pitch_down_deg": 11.0 },
     });
     let path = args.out.join("dataset.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&meta)?)
-        .with_context(|| format!("writing {}", path.display()))?;
+    write_atomic(&path, serde_json::to_string_pretty(&meta)?.as_bytes())?;
     println!("rendered {} images into {}", rows.len(), args.out.display());
     Ok(std::process::ExitCode::SUCCESS)
 }
