@@ -249,3 +249,50 @@ fn peer_mode_flies_the_same_lockstep_run_as_client_mode() {
     // Direct peer links instead of the router: other paths, the same ticks, bit for bit.
     assert_eq!(deterministic_log(&client), deterministic_log(&peer));
 }
+
+/// The process names a run's errors start with.
+const PROCESSES: [&str; 5] = ["launcher", "sim", "attacker", "agent-r1", "agent-r2"];
+
+#[test]
+fn a_full_disk_fails_the_run_naming_the_file_and_the_process_and_leaves_no_empty_json() {
+    let run = Run::new(&exp01_with(&[("ticks = 1000", "ticks = 300")]));
+    // 64 KiB: the config, processes.json and the first ticks of every log fit, 300 ticks of
+    // two agents' rows and the truth do not.
+    let Some(fs) = common::TinyTmpfs::mount(&run.out(), "64k") else { return };
+    let mut child = spawn_run(&run);
+    let finished = run.wait(&mut child);
+    assert!(!finished.status.success(), "a run whose disk filled up is no success");
+
+    // Every "No space left" names the process and the file it could not write.
+    let out = run.out().display().to_string();
+    let full: Vec<&str> =
+        finished.stderr.lines().filter(|l| l.contains("No space left on device")).collect();
+    assert!(!full.is_empty(), "the full disk is reported: {}", finished.stderr);
+    for line in &full {
+        let named = PROCESSES.iter().any(|p| line.contains(&format!("{p}: cannot write {out}/")));
+        assert!(named, "names its process and file: {line}\n{}", finished.stderr);
+    }
+
+    // What is there is whole: the JSON files complete (or absent), the logs ending on a row,
+    // no temporary file left.
+    let mut checked = Vec::new();
+    for dir in [run.out(), run.out().join("plots")] {
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        for entry in entries {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            assert!(!name.ends_with(".tmp"), "a temporary file was left: {name}");
+            let text = || std::fs::read_to_string(&path).unwrap();
+            if name.ends_with(".json") {
+                let parsed = serde_json::from_str::<Value>(&text());
+                assert!(parsed.is_ok(), "{name} is not whole JSON: {parsed:?}");
+                checked.push(name);
+            } else if name.ends_with(".csv") {
+                let text = text();
+                assert!(text.is_empty() || text.ends_with('\n'), "{name} ends in half a row");
+            }
+        }
+    }
+    eprintln!("whole after the full disk: {checked:?}");
+    drop(fs);
+}

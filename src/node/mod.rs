@@ -187,11 +187,15 @@ pub fn percentiles(samples: &mut [f64]) -> Option<(f64, f64)> {
 /// A node's result once it has tried to write its stats file: the loop's own error comes first
 /// (a full disk usually fails a log row before the stats file, and that error names what filled
 /// up), a stats error after it is logged beside it; after a clean loop the stats error is the
-/// result.
-pub fn and_stats(result: anyhow::Result<()>, stats: anyhow::Result<()>) -> anyhow::Result<()> {
+/// result. `process` names the node in the logged line, as `main.rs` does in the result.
+pub fn and_stats(
+    process: &str,
+    result: anyhow::Result<()>,
+    stats: anyhow::Result<()>,
+) -> anyhow::Result<()> {
     match (result, stats) {
         (Err(e), Err(s)) => {
-            tracing::error!("{s:#}");
+            tracing::error!("{process}: {s:#}");
             Err(e)
         }
         (result, stats) => result.and(stats),

@@ -360,3 +360,41 @@ pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
         sent
     })
 }
+
+/// A tmpfs of `size` (mount's `size=` option, e.g. "64k") mounted on `dir` (created), for the
+/// tests of what a full disk does; unmounted when dropped, so a failing test cleans up too.
+/// Declare it after the [`Run`] whose directory holds `dir`, so it is dropped first.
+pub struct TinyTmpfs {
+    dir: PathBuf,
+}
+
+impl TinyTmpfs {
+    /// `None`, saying why, where this process cannot mount (not root, or no CAP_SYS_ADMIN in a
+    /// container): the caller skips its test.
+    pub fn mount(dir: &Path, size: &str) -> Option<Self> {
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 {
+            eprintln!("skipped: mounting a tmpfs to fill up needs root");
+            return None;
+        }
+        std::fs::create_dir_all(dir).unwrap();
+        let mounted = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(dir)
+            .status();
+        match mounted {
+            Ok(s) if s.success() => Some(Self { dir: dir.to_owned() }),
+            other => {
+                eprintln!("skipped: cannot mount a tmpfs on {}: {other:?}", dir.display());
+                None
+            }
+        }
+    }
+}
+
+impl Drop for TinyTmpfs {
+    fn drop(&mut self) {
+        // Lazy, so that a process a failed test left behind cannot keep it mounted.
+        let _ = Command::new("umount").arg("-l").arg(&self.dir).status();
+    }
+}

@@ -256,7 +256,8 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         (Ok(()), Some(why)) => Err(anyhow::anyhow!("{me}: landed by the watchdog: {why}")),
         (r, _) => r,
     };
-    let result = crate::node::and_stats(result, agent.write_stats(&args.out));
+    let written = agent.write_stats(&args.out);
+    let result = super::and_stats(&crate::rundir::agent_process(me.as_str()), result, written);
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }

@@ -192,7 +192,8 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         peak_rss_mib: super::peak_rss_mib(),
         camera,
     };
-    let result = super::and_stats(result, rundir::write_json(&run_dir.attacker_stats(), &stats));
+    let written = rundir::write_json(&run_dir.attacker_stats(), &stats);
+    let result = super::and_stats(rundir::ATTACKER, result, written);
     drop(subs);
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");

@@ -252,8 +252,8 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         }),
         peak_rss_mib: super::peak_rss_mib(),
     };
-    let result =
-        super::and_stats(result, rundir::write_json(&RunDir::new(&args.out).sim_stats(), &stats));
+    let written = rundir::write_json(&RunDir::new(&args.out).sim_stats(), &stats);
+    let result = super::and_stats(rundir::SIM, result, written);
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }
