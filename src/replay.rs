@@ -182,6 +182,9 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         None => Box::new(std::io::stdout().lock()),
     };
     let mut sink = BufWriter::new(sink);
+    // A streamed output (one line per step, as a pipe expects): its errors name it.
+    let sink_name = args.out.as_ref().map_or("stdout".into(), |p| p.display().to_string());
+    let cannot_write = || format!("cannot write {sink_name}");
 
     let mut stats = CovarianceStats::new();
     let mut truth = TruthError::default();
@@ -207,20 +210,21 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
                 if let Some(p) = p_true {
                     truth.push(&out.state.x.fixed_rows::<3>(0).into_owned(), &Vector3::from(p));
                 }
-                serde_json::to_writer(&mut sink, &output_line(&out, args.extended))?;
-                sink.write_all(b"\n")?;
+                serde_json::to_writer(&mut sink, &output_line(&out, args.extended))
+                    .with_context(cannot_write)?;
+                sink.write_all(b"\n").with_context(cannot_write)?;
             }
             Err(err) if args.keep_going => {
                 bad_lines += 1;
                 eprintln!("error: {name}:{number}: {err:#}");
             }
             Err(err) => {
-                sink.flush()?;
+                sink.flush().with_context(cannot_write)?;
                 return Err(err.context(format!("{name}:{number}")));
             }
         }
     }
-    sink.flush()?;
+    sink.flush().with_context(cannot_write)?;
 
     let rejected = estimator.total_rejections();
     eprintln!(

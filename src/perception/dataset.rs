@@ -112,7 +112,7 @@ fn render_one(
 pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
     for sub in ["images", "labels"] {
         let dir = args.out.join(sub);
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     let renderer = Renderer::new(
         PinholeCamera::reference(),
