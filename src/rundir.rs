@@ -23,6 +23,9 @@
 //!
 //! Batches of runs (`reproduce`, `compare-attacks`) keep one run directory per config and seed
 //! under `<out>/runs/<name>/seed-<S>/` ([`seed_run`]).
+//!
+//! Every file above but the per-tick CSVs (`runlog::RowWriter`) and the process logs is written
+//! whole and atomically ([`crate::atomic`]), so a reader never finds half a stats file.
 
 use crate::atomic::write_atomic;
 use crate::experiment::Experiment;
