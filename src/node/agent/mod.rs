@@ -253,7 +253,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     // A second signal while landing cuts the motors.
     agent.drive.finish(&why, shutdown_signal()).await;
     let result = match (result, agent.landed_because.clone()) {
-        (Ok(()), Some(why)) => Err(anyhow::anyhow!("{me}: landed by the watchdog: {why}")),
+        (Ok(()), Some(why)) => Err(anyhow::anyhow!("landed by the watchdog: {why}")),
         (r, _) => r,
     };
     let written = agent.write_stats(&args.out);
