@@ -255,10 +255,11 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     // A second signal while landing cuts the motors.
     agent.drive.finish(&why, shutdown_signal()).await;
     let result = match (result, agent.landed_because.clone()) {
-        (Ok(()), Some(why)) => Err(anyhow::anyhow!("{me}: landed by the watchdog: {why}")),
+        (Ok(()), Some(why)) => Err(anyhow::anyhow!("landed by the watchdog: {why}")),
         (r, _) => r,
     };
-    agent.write_stats(&args.out)?;
+    let written = agent.write_stats(&args.out);
+    let result = super::and_stats(&crate::rundir::agent_process(me.as_str()), result, written);
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }
