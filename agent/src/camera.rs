@@ -4,6 +4,7 @@
 //! z up), camera C is the optical frame (x right, y down, z forward). `r_bc` maps camera
 //! coordinates into body coordinates; the camera→world rotation of a frame is `R_WB · R_BC`.
 
+use crate::range::{Range, RangeError, count};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -45,13 +46,17 @@ impl Default for CameraConfig {
     }
 }
 
-/// Why a camera configuration cannot be used.
+/// Why a camera configuration cannot be used: the field (below the camera's section), its range
+/// and its value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CameraError {
-    /// A focal length or principal point is not a positive finite number, or the image is empty.
-    #[error("invalid camera intrinsics: {0}")]
-    Intrinsics(&'static str),
+    /// An image size, focal length, principal point or pitch is out of its range.
+    #[error(transparent)]
+    Range(#[from] RangeError),
 }
+
+/// Largest image side accepted, px (a 16K frame).
+pub const MAX_IMAGE_SIDE_PX: u32 = 16_384;
 
 /// A validated pinhole camera: intrinsics plus the camera→body rotation `R_BC`.
 #[derive(Debug, Clone, PartialEq)]
@@ -83,21 +88,18 @@ pub fn optical_to_body() -> Rotation3<f64> {
 }
 
 impl PinholeCamera {
-    /// Builds a camera from its configuration, checking the intrinsics.
+    /// Builds a camera from its configuration, checking every field's range.
     pub fn new(cfg: &CameraConfig) -> Result<Self, CameraError> {
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        if cfg.width == 0 || cfg.height == 0 {
-            return Err(CameraError::Intrinsics("image size must be non-zero"));
-        }
-        if !positive(cfg.fx) || !positive(cfg.fy) {
-            return Err(CameraError::Intrinsics("focal lengths must be positive and finite"));
-        }
-        if !cfg.cx.is_finite() || !cfg.cy.is_finite() {
-            return Err(CameraError::Intrinsics("principal point must be finite"));
-        }
-        if !cfg.pitch_down_deg.is_finite() {
-            return Err(CameraError::Intrinsics("pitch must be finite"));
-        }
+        count("width", cfg.width, 1, MAX_IMAGE_SIDE_PX)?;
+        count("height", cfg.height, 1, MAX_IMAGE_SIDE_PX)?;
+        let focal = Range::left_open(0.0, 1e6).unit("px");
+        focal.check("fx", cfg.fx)?;
+        focal.check("fy", cfg.fy)?;
+        // The principal point may lie off the image (a cropped sensor), only not at infinity.
+        Range::finite().unit("px").check("cx", cfg.cx)?;
+        Range::finite().unit("px").check("cy", cfg.cy)?;
+        // Beyond ±90° the camera would look backwards over the drone.
+        Range::closed(-90.0, 90.0).unit("degrees").check("pitch_down_deg", cfg.pitch_down_deg)?;
         // Pitching the nose down is a positive rotation about the body's y (left) axis in FLU.
         let pitch = Rotation3::from_axis_angle(&Vector3::y_axis(), cfg.pitch_down_deg.to_radians());
         Ok(Self {

@@ -16,6 +16,7 @@ use crate::localization::{
     BoxLocalizer, BoxObservation, Candidate, LocalizationConfig, LocalizationError, Localizer,
 };
 use crate::observability::ObservabilityQuality;
+use crate::range::RangeError;
 use crate::rejection::{Rejection, Rejections};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -34,21 +35,22 @@ pub struct EstimatorConfig {
     pub gate: GateConfig,
 }
 
-/// Why an estimator cannot be built from a configuration.
+/// Why an estimator cannot be built from a configuration. The message is the field's path
+/// below `[estimator]` (`filter.q_pos must be …`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// Camera section.
-    #[error("camera: {0}")]
+    #[error("camera.{0}")]
     Camera(#[from] CameraError),
     /// Localization section.
-    #[error("localization: {0}")]
+    #[error("localization.{0}")]
     Localization(#[from] LocalizationError),
     /// Filter section.
-    #[error("filter: {0}")]
+    #[error("filter.{0}")]
     Filter(#[from] FilterError),
     /// Gate section.
-    #[error("gate: tau must be finite and ≥ 0 and max_candidates ≥ 1")]
-    Gate,
+    #[error("gate.{0}")]
+    Gate(#[from] RangeError),
 }
 
 /// Why a step was refused (the estimator is left unchanged).
@@ -130,9 +132,7 @@ impl Estimator {
         let camera = PinholeCamera::new(&cfg.camera)?;
         let localizer = BoxLocalizer::new(camera, &cfg.localization)?;
         cfg.filter.validate()?;
-        if !(cfg.gate.tau.is_finite() && cfg.gate.tau >= 0.0) || cfg.gate.max_candidates == 0 {
-            return Err(ConfigError::Gate);
-        }
+        cfg.gate.validate()?;
         Ok(Self {
             localizer,
             predictor: ConstantVelocity {

@@ -8,6 +8,7 @@
 use crate::filter::GaussianState;
 use crate::linalg::ShiftedQuadratic;
 use crate::localization::Candidate;
+use crate::range::{Range, RangeError, count};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +25,22 @@ pub struct GateConfig {
 impl Default for GateConfig {
     fn default() -> Self {
         Self { tau: 2.4476, max_candidates: 65_536 }
+    }
+}
+
+/// Most boxes per frame a gate may be asked to examine (`max_candidates`).
+pub const MAX_CANDIDATES: usize = 1 << 24;
+
+impl GateConfig {
+    /// τ_p in [0, 1000] (a gate of a thousand standard deviations admits everything already);
+    /// `max_candidates` in [1, 2²⁴] (0 would examine no box at all).
+    ///
+    /// # Errors
+    /// [`RangeError`] naming the field.
+    pub fn validate(&self) -> Result<(), RangeError> {
+        Range::closed(0.0, 1000.0).check("tau", self.tau)?;
+        count("max_candidates", self.max_candidates, 1, MAX_CANDIDATES)?;
+        Ok(())
     }
 }
 

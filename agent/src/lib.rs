@@ -19,7 +19,8 @@
 //!   map, and (feature `onnx`) the ONNX model run by ONNX Runtime through `ort`, loaded at run time;
 //! - [`tello`]: the Tello SDK codec (commands, replies, state strings) and, behind features, the
 //!   driver over tokio UDP (`driver`) and the H.264 video receiver (`video`);
-//! - [`metrics`]: run metrics of the paper's Tables I–III; [`linalg`]: shared small matrix helpers.
+//! - [`metrics`]: run metrics of the paper's Tables I–III; [`linalg`]: shared small matrix helpers;
+//! - [`range`]: the range checks every config is validated with.
 
 pub mod camera;
 pub mod coordination;
@@ -33,5 +34,6 @@ pub mod metrics;
 pub mod observability;
 pub mod perception;
 pub mod pipeline;
+pub mod range;
 pub mod rejection;
 pub mod tello;

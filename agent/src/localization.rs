@@ -6,6 +6,7 @@
 //! the minus; the reference code has it. We follow eq. camera_model_pinhole_2.
 
 use crate::camera::PinholeCamera;
+use crate::range::{Range, RangeError, count};
 use crate::rejection::{Rejection, Rejections};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -86,14 +87,15 @@ impl Default for LocalizationConfig {
 /// Why a localization configuration cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LocalizationError {
-    /// The target class has no positive, finite size.
-    #[error("target class {0} has no valid object size")]
+    /// The target class has no entry in `object_sizes`.
+    #[error("object_sizes: target class {0} has no size")]
     MissingTargetSize(u32),
-    /// ε̄ or ε_ is negative or not finite, or ε_ = 0 (R_pos would be singular at pr = 1).
-    #[error("ε̄ and ε_ must be finite, ε̄ ≥ 0 and ε_ > 0")]
-    Epsilon,
+    /// ε̄, ε_, the class count or an object size is out of its range (ε_ = 0 would make R_pos
+    /// singular at pr = 1).
+    #[error(transparent)]
+    Range(#[from] RangeError),
     /// The target class is outside the class map.
-    #[error("target class {target} outside the class map of {classes} classes")]
+    #[error("target_class {target} is outside the class map of {classes} classes")]
     TargetOutsideClassMap {
         /// Target class.
         target: u32,
@@ -147,27 +149,27 @@ pub struct BoxLocalizer {
 impl BoxLocalizer {
     /// Builds the localizer, checking the configuration.
     pub fn new(camera: PinholeCamera, cfg: &LocalizationConfig) -> Result<Self, LocalizationError> {
+        // Class ids travel as u16 on the wire.
+        count("classes", cfg.classes, 1, 65_536)?;
         if cfg.target_class >= cfg.classes {
             return Err(LocalizationError::TargetOutsideClassMap {
                 target: cfg.target_class,
                 classes: cfg.classes,
             });
         }
+        // Covariances in m²: anything beyond 10⁴ m² (100 m standard deviation) is a typo.
+        Range::closed(0.0, 1e4).unit("m²").check("eps_bar", cfg.eps_bar)?;
+        Range::left_open(0.0, 1e4).unit("m²").check("eps_low", cfg.eps_low)?;
+        let size = Range::left_open(0.0, 100.0).unit("m");
+        for (i, s) in cfg.object_sizes.iter().enumerate() {
+            size.check(format!("object_sizes[{i}].width"), s.width)?;
+            size.check(format!("object_sizes[{i}].height"), s.height)?;
+        }
         let size = cfg
             .object_sizes
             .iter()
             .find(|s| s.class == cfg.target_class)
-            .filter(|s| {
-                s.width.is_finite() && s.width > 0.0 && s.height.is_finite() && s.height > 0.0
-            })
             .ok_or(LocalizationError::MissingTargetSize(cfg.target_class))?;
-        let eps_ok = cfg.eps_bar.is_finite()
-            && cfg.eps_bar >= 0.0
-            && cfg.eps_low.is_finite()
-            && cfg.eps_low > 0.0;
-        if !eps_ok {
-            return Err(LocalizationError::Epsilon);
-        }
         Ok(Self {
             camera,
             model: cfg.model,

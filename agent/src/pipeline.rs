@@ -36,6 +36,23 @@ pub struct CoordinationConfig {
     pub altitude: AltitudePidConfig,
 }
 
+impl CoordinationConfig {
+    /// Checks every part (gains, reference, tilt limit, rc mapping, altitude loop), so that a bad
+    /// `[coordination]` is refused at load, before any robot flies.
+    ///
+    /// # Errors
+    /// [`ConfigError::Coordination`] naming the field (`coordination.saturation.max_abs_rad …`).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let part = |part| move |source| ConfigError::Coordination { part, source };
+        self.gains.validate().map_err(part("gains"))?;
+        self.reference.validate().map_err(part("reference"))?;
+        self.saturation.validate().map_err(part("saturation"))?;
+        self.rc.validate().map_err(part("rc"))?;
+        self.altitude.validate().map_err(part("altitude"))?;
+        Ok(())
+    }
+}
+
 /// Everything one robot's pipeline is built from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PipelineConfig {
@@ -57,13 +74,13 @@ pub struct PipelineConfig {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// `[estimator]`.
-    #[error("estimator: {0}")]
+    #[error("estimator.{0}")]
     Estimator(#[from] crate::estimator::ConfigError),
     /// `[estimator.camera]`.
-    #[error("estimator.camera: {0}")]
+    #[error("estimator.camera.{0}")]
     Camera(#[from] crate::camera::CameraError),
-    /// One of `[coordination]`'s parts.
-    #[error("coordination.{part}: {source}")]
+    /// One of `[coordination]`'s parts (the source names the field below `[coordination]`).
+    #[error("coordination.{source}")]
     Coordination {
         /// Which part.
         part: &'static str,
@@ -217,6 +234,7 @@ impl Pipeline {
             return Err(ConfigError::Index { index: cfg.index, n: cfg.offsets.len() });
         }
         let c = &cfg.coordination;
+        c.validate()?;
         let part = |part| move |source| ConfigError::Coordination { part, source };
         Ok(Self {
             index: cfg.index,

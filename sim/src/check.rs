@@ -2,6 +2,7 @@
 //! in the error, so a bad experiment file points at the line to fix.
 
 use crate::WorldError;
+use advswarm_agent::range::{Range, RangeError};
 
 /// `v` must be a finite number.
 pub(crate) fn finite(field: &str, v: f64) -> Result<f64, WorldError> {
@@ -18,12 +19,6 @@ pub(crate) fn non_negative(field: &str, v: f64) -> Result<f64, WorldError> {
     if v >= 0.0 { Ok(v) } else { Err(WorldError::config(field, format!("must be >= 0, got {v}"))) }
 }
 
-/// `v` must be finite and > 0 (time constants, sizes, scale factors).
-pub(crate) fn positive(field: &str, v: f64) -> Result<f64, WorldError> {
-    finite(field, v)?;
-    if v > 0.0 { Ok(v) } else { Err(WorldError::config(field, format!("must be > 0, got {v}"))) }
-}
-
 /// `v` must lie in the closed interval [0, 1] (probabilities, confidences, area fractions).
 pub(crate) fn unit_interval(field: &str, v: f64) -> Result<f64, WorldError> {
     finite(field, v)?;
@@ -32,6 +27,17 @@ pub(crate) fn unit_interval(field: &str, v: f64) -> Result<f64, WorldError> {
     } else {
         Err(WorldError::config(field, format!("must be in [0, 1], got {v}")))
     }
+}
+
+/// `v` must lie in `range` (the agent crate's [`Range`], so that every config of a run words its
+/// ranges alike: `must be in (0, 86400] s, got 1e300`).
+pub(crate) fn within(field: &str, v: f64, range: Range) -> Result<f64, WorldError> {
+    range.check(field, v).map_err(|e| from_range(String::new(), e))
+}
+
+/// A [`RangeError`] of the agent crate as a world error, its field under `prefix`.
+pub(crate) fn from_range(prefix: String, e: RangeError) -> WorldError {
+    WorldError::config(prefix + &e.field, format!("must be {}, got {}", e.range, e.value))
 }
 
 /// Every component must be finite.

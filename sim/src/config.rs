@@ -10,8 +10,10 @@ use advswarm_agent::coordination::TelloRcConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::WorldError;
-use crate::check::{finite3, non_negative, positive};
+use crate::check::{finite3, from_range, within};
 use crate::oracle::OracleConfig;
+use advswarm_agent::coordination::CoordinationError;
+use advswarm_agent::range::Range;
 
 /// Everything about the simulated world except the drone list and the seed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,7 +64,7 @@ impl WorldConfig {
     /// # Errors
     /// [`WorldError::InvalidConfig`] or [`WorldError::Camera`].
     pub fn validate(&self) -> Result<(), WorldError> {
-        positive("max_substep", self.max_substep)?;
+        within("max_substep", self.max_substep, Range::duration())?;
         PinholeCamera::new(&self.camera)?;
         self.dynamics.validate()?;
         self.wind.validate()?;
@@ -114,24 +116,19 @@ impl Default for DynamicsConfig {
 
 impl DynamicsConfig {
     fn validate(&self) -> Result<(), WorldError> {
-        positive("dynamics.attitude_tau", self.attitude_tau)?;
-        positive("dynamics.vertical_tau", self.vertical_tau)?;
-        let max_tilt = positive("dynamics.max_tilt_deg", self.max_tilt_deg)?;
-        if max_tilt >= 90.0 {
-            return Err(WorldError::config(
-                "dynamics.max_tilt_deg",
-                format!("must be < 90, got {max_tilt}"),
-            ));
-        }
-        non_negative("dynamics.drag", self.drag)?;
-        non_negative("dynamics.accel_noise_xy", self.accel_noise_xy)?;
-        non_negative("dynamics.accel_noise_z", self.accel_noise_z)?;
-        positive("dynamics.rc.percent_per_degree", self.rc.percent_per_degree)?;
-        positive(
-            "dynamics.rc.vertical_speed_full_scale_m_s",
-            self.rc.vertical_speed_full_scale_m_s,
-        )?;
-        positive("dynamics.rc.yaw_rate_full_scale_deg_s", self.rc.yaw_rate_full_scale_deg_s)?;
+        within("dynamics.attitude_tau", self.attitude_tau, Range::duration())?;
+        within("dynamics.vertical_tau", self.vertical_tau, Range::duration())?;
+        // At 90° the drone would be on its side: no lift left to hold its height.
+        within("dynamics.max_tilt_deg", self.max_tilt_deg, Range::open(0.0, 90.0).unit("degrees"))?;
+        within("dynamics.drag", self.drag, Range::closed(0.0, 1000.0).unit("1/s"))?;
+        let noise = Range::closed(0.0, 1000.0).unit("m/s^1.5");
+        within("dynamics.accel_noise_xy", self.accel_noise_xy, noise)?;
+        within("dynamics.accel_noise_z", self.accel_noise_z, noise)?;
+        // The agent's own check of the same type, so both sides accept the same scale factors.
+        self.rc.validate().map_err(|e| match e {
+            CoordinationError::Range(r) => from_range("dynamics.".into(), r),
+            other => WorldError::config("dynamics.rc", other.to_string()),
+        })?;
         Ok(())
     }
 }
@@ -163,8 +160,13 @@ impl Default for WindConfig {
 impl WindConfig {
     fn validate(&self) -> Result<(), WorldError> {
         finite3("wind.constant", self.constant)?;
-        non_negative("wind.gust_sigma", self.gust_sigma)?;
-        positive("wind.gust_tau", self.gust_tau)?;
+        // Accelerations in m/s²: a hundred g is no wind.
+        let accel = Range::closed(-1000.0, 1000.0).unit("m/s²");
+        for (i, c) in self.constant.iter().enumerate() {
+            within(&format!("wind.constant[{i}]"), *c, accel)?;
+        }
+        within("wind.gust_sigma", self.gust_sigma, Range::closed(0.0, 1000.0).unit("m/s²"))?;
+        within("wind.gust_tau", self.gust_tau, Range::duration())?;
         Ok(())
     }
 }
@@ -191,9 +193,10 @@ impl Default for VioConfig {
 
 impl VioConfig {
     fn validate(&self) -> Result<(), WorldError> {
-        non_negative("vio.velocity_sigma", self.velocity_sigma)?;
-        non_negative("vio.attitude_sigma_deg", self.attitude_sigma_deg)?;
-        non_negative("vio.height_sigma", self.height_sigma)?;
+        within("vio.velocity_sigma", self.velocity_sigma, Range::closed(0.0, 100.0).unit("m/s"))?;
+        let angle = Range::closed(0.0, 180.0).unit("degrees");
+        within("vio.attitude_sigma_deg", self.attitude_sigma_deg, angle)?;
+        within("vio.height_sigma", self.height_sigma, Range::closed(0.0, 100.0).unit("m"))?;
         Ok(())
     }
 }

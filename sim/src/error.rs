@@ -16,7 +16,7 @@ pub enum WorldError {
         reason: String,
     },
     /// The camera section does not describe a usable pinhole camera.
-    #[error("invalid world config field `camera`: {0}")]
+    #[error("invalid world config: camera.{0}")]
     Camera(#[from] CameraError),
     /// A drone's initial specification is unusable (empty or duplicate name, non-finite number,
     /// start below the ground).

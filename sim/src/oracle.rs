@@ -16,8 +16,9 @@ use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::WorldError;
-use crate::check::{finite, non_negative, positive, unit_interval};
+use crate::check::{non_negative, unit_interval, within};
 use crate::noise::BoxDraws;
+use advswarm_agent::range::Range;
 
 /// How the oracle draws a box's confidence; the result is clamped to [0, 1].
 ///
@@ -81,8 +82,8 @@ impl ConfidenceModel {
                 unit_interval("oracle.confidence.value", value)?;
             }
             Self::Normal { mean, std } => {
-                finite("oracle.confidence.mean", mean)?;
-                non_negative("oracle.confidence.std", std)?;
+                within("oracle.confidence.mean", mean, Range::closed(-10.0, 10.0))?;
+                within("oracle.confidence.std", std, Range::closed(0.0, 10.0))?;
             }
         }
         Ok(())
@@ -148,16 +149,18 @@ impl Default for OracleConfig {
 
 impl OracleConfig {
     pub(crate) fn validate(&self, camera: &CameraConfig) -> Result<(), WorldError> {
-        positive("oracle.landmark_size[0]", self.landmark_size[0])?;
-        positive("oracle.landmark_size[1]", self.landmark_size[1])?;
-        positive("oracle.drone_size[0]", self.drone_size[0])?;
-        positive("oracle.drone_size[1]", self.drone_size[1])?;
+        let size = Range::left_open(0.0, 100.0).unit("m");
+        within("oracle.landmark_size[0]", self.landmark_size[0], size)?;
+        within("oracle.landmark_size[1]", self.landmark_size[1], size)?;
+        within("oracle.drone_size[0]", self.drone_size[0], size)?;
+        within("oracle.drone_size[1]", self.drone_size[1], size)?;
         unit_interval("oracle.p_detect", self.p_detect)?;
-        non_negative("oracle.centre_sigma_px", self.centre_sigma_px)?;
-        non_negative("oracle.size_sigma_rel", self.size_sigma_rel)?;
+        within("oracle.centre_sigma_px", self.centre_sigma_px, Range::closed(0.0, 1e4).unit("px"))?;
+        within("oracle.size_sigma_rel", self.size_sigma_rel, Range::closed(0.0, 10.0))?;
         self.confidence.validate()?;
-        let min = positive("oracle.min_depth", self.min_depth)?;
-        let max = finite("oracle.max_depth", self.max_depth)?;
+        let depth = Range::left_open(0.0, 1e6).unit("m");
+        let min = within("oracle.min_depth", self.min_depth, depth)?;
+        let max = within("oracle.max_depth", self.max_depth, depth)?;
         if max <= min {
             return Err(WorldError::config(
                 "oracle.max_depth",

@@ -30,6 +30,12 @@ fn invalid_config_values_name_their_field() {
     assert_eq!(bad(|c| c.dynamics.attitude_tau = 0.0), "dynamics.attitude_tau");
     assert_eq!(bad(|c| c.dynamics.vertical_tau = -1.0), "dynamics.vertical_tau");
     assert_eq!(bad(|c| c.dynamics.max_tilt_deg = 90.0), "dynamics.max_tilt_deg");
+    assert_eq!(bad(|c| c.dynamics.max_tilt_deg = -5.0), "dynamics.max_tilt_deg");
+    // Finite but beyond any meaning: refused too (a day at most for a time constant).
+    assert_eq!(bad(|c| c.dynamics.attitude_tau = 1e300), "dynamics.attitude_tau");
+    assert_eq!(bad(|c| c.wind.constant[0] = 1e9), "wind.constant[0]");
+    assert_eq!(bad(|c| c.vio.attitude_sigma_deg = 500.0), "vio.attitude_sigma_deg");
+    assert_eq!(bad(|c| c.oracle.max_depth = 1e300), "oracle.max_depth");
     assert_eq!(bad(|c| c.dynamics.drag = -0.1), "dynamics.drag");
     assert_eq!(bad(|c| c.dynamics.accel_noise_xy = -1e-3), "dynamics.accel_noise_xy");
     assert_eq!(bad(|c| c.dynamics.accel_noise_z = f64::NAN), "dynamics.accel_noise_z");
@@ -72,7 +78,10 @@ fn error_messages_are_readable() {
     let mut cfg = WorldConfig::default();
     cfg.dynamics.attitude_tau = 0.0;
     let msg = cfg.validate().unwrap_err().to_string();
-    assert_eq!(msg, "invalid world config field `dynamics.attitude_tau`: must be > 0, got 0");
+    assert_eq!(
+        msg,
+        "invalid world config field `dynamics.attitude_tau`: must be in (0, 86400] s, got 0.0"
+    );
 }
 
 #[test]

@@ -17,6 +17,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{CoordinationError, finite};
+use crate::range::Range;
 
 /// Parameters of the altitude PID.
 ///
@@ -58,31 +59,25 @@ impl Default for AltitudePidConfig {
 }
 
 impl AltitudePidConfig {
-    /// All values finite; gains, limits and τ ≥ 0; output limit > 0.
+    /// Target in [−100, 100] m; gains in [0, 1000]; the output limit in (0, 100] m/s and the
+    /// integral limit in [0, 100] m/s; τ a duration in [0, a day] s (0 = no filter).
     ///
     /// # Errors
-    /// [`CoordinationError::NonFinite`] or [`CoordinationError::InvalidParameter`].
+    /// [`CoordinationError::Range`] naming the field (`altitude.kp`, …).
     pub fn validate(&self) -> Result<(), CoordinationError> {
-        finite(self.target_m, "altitude target")?;
-        for (v, what) in [
-            (self.kp, "altitude kp"),
-            (self.ki, "altitude ki"),
-            (self.kd, "altitude kd"),
-            (self.integral_limit_m_s, "altitude integral limit"),
-            (self.derivative_filter_tau_s, "altitude derivative filter tau"),
-        ] {
-            finite(v, what)?;
-            if v < 0.0 {
-                return Err(CoordinationError::InvalidParameter { what, value: v });
-            }
-        }
-        finite(self.output_limit_m_s, "altitude output limit")?;
-        if self.output_limit_m_s <= 0.0 {
-            return Err(CoordinationError::InvalidParameter {
-                what: "altitude output limit",
-                value: self.output_limit_m_s,
-            });
-        }
+        Range::closed(-100.0, 100.0).unit("m").check("altitude.target_m", self.target_m)?;
+        let gain = Range::closed(0.0, 1000.0);
+        gain.check("altitude.kp", self.kp)?;
+        gain.check("altitude.ki", self.ki)?;
+        gain.check("altitude.kd", self.kd)?;
+        Range::left_open(0.0, 100.0)
+            .unit("m/s")
+            .check("altitude.output_limit_m_s", self.output_limit_m_s)?;
+        Range::closed(0.0, 100.0)
+            .unit("m/s")
+            .check("altitude.integral_limit_m_s", self.integral_limit_m_s)?;
+        Range::duration_or_zero()
+            .check("altitude.derivative_filter_tau_s", self.derivative_filter_tau_s)?;
         Ok(())
     }
 }

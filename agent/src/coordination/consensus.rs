@@ -12,7 +12,8 @@ use std::borrow::Borrow;
 use nalgebra::{DMatrix, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{CoordinationError, finite, finite2};
+use super::{CoordinationError, finite2};
+use crate::range::Range;
 
 /// Gains α (position coupling) and γ (velocity damping) of eq. ctrl_pr.
 ///
@@ -33,18 +34,15 @@ impl Default for ConsensusGains {
 }
 
 impl ConsensusGains {
-    /// Both gains must be finite and ≥ 0 (the paper: "positive constants"; 0 is allowed so a test
-    /// or an ablation can switch a term off). A negative gain would make the closed loop unstable.
+    /// Both gains must be in [0, 1000] (the paper: "positive constants"; 0 is allowed so a test
+    /// or an ablation can switch a term off). A negative gain would make the closed loop unstable;
+    /// one above a thousand is a typo (the paper's are about 1).
     ///
     /// # Errors
-    /// [`CoordinationError::NonFinite`] or [`CoordinationError::InvalidParameter`].
+    /// [`CoordinationError::Range`] naming `gains.alpha` or `gains.gamma`.
     pub fn validate(&self) -> Result<(), CoordinationError> {
-        for (v, what) in [(self.alpha, "alpha"), (self.gamma, "gamma")] {
-            finite(v, what)?;
-            if v < 0.0 {
-                return Err(CoordinationError::InvalidParameter { what, value: v });
-            }
-        }
+        Range::closed(0.0, 1000.0).check("gains.alpha", self.alpha)?;
+        Range::closed(0.0, 1000.0).check("gains.gamma", self.gamma)?;
         Ok(())
     }
 }

@@ -32,6 +32,7 @@ pub use tilt::{
     GRAVITY, Tilt, TiltSaturation, acceleration_from_tilt, tilt_from_acceleration, yaw_matrix,
 };
 
+use crate::range::RangeError;
 use thiserror::Error;
 
 /// Errors of the coordination layer. Every one of them names the offending input, so the caller
@@ -52,14 +53,10 @@ pub enum CoordinationError {
         /// The rejected T_s in seconds.
         value: f64,
     },
-    /// A configuration value is outside its meaningful range (e.g. a negative gain, P = 0).
-    #[error("invalid parameter {what}: {value}")]
-    InvalidParameter {
-        /// Which parameter.
-        what: &'static str,
-        /// The rejected value.
-        value: f64,
-    },
+    /// A configuration value is outside its range (a negative gain, P = 0, a tilt limit of
+    /// 90°): the field below `[coordination]` (`saturation.max_abs_rad`), the range, the value.
+    #[error(transparent)]
+    Range(#[from] RangeError),
     /// Adjacency matrix, position list and offset list disagree in size, or the matrix is not square.
     #[error("size mismatch: {what} (expected {expected}, got {got})")]
     SizeMismatch {

@@ -14,6 +14,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::{CoordinationError, finite};
+use crate::range::Range;
 
 /// Parameters of the reference velocity profile (paper Sec. IV).
 ///
@@ -37,20 +38,17 @@ impl Default for ReferenceVelocity {
 }
 
 impl ReferenceVelocity {
-    /// Checks the parameters: both finite, P > 0 (it divides), f may be any finite value (f = 0
-    /// gives a hovering formation, useful in tests).
+    /// Checks the parameters: f in [−10, 10] (f = 0 gives a hovering formation, useful in tests;
+    /// |f| = 10 is already an amplitude of 63 m/s), P in [1, 10¹²] iterations (it divides; a
+    /// period shorter than one iteration would only alias).
     ///
     /// # Errors
-    /// [`CoordinationError::NonFinite`] or [`CoordinationError::InvalidParameter`].
+    /// [`CoordinationError::Range`] naming `reference.frequency` or `reference.period_iterations`.
     pub fn validate(&self) -> Result<(), CoordinationError> {
-        finite(self.frequency, "reference frequency f")?;
-        finite(self.period_iterations, "reference period P")?;
-        if self.period_iterations <= 0.0 {
-            return Err(CoordinationError::InvalidParameter {
-                what: "reference period P (iterations)",
-                value: self.period_iterations,
-            });
-        }
+        Range::closed(-10.0, 10.0).check("reference.frequency", self.frequency)?;
+        Range::closed(1.0, 1e12)
+            .unit("iterations")
+            .check("reference.period_iterations", self.period_iterations)?;
         Ok(())
     }
 

@@ -12,8 +12,10 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
+use super::CoordinationError;
 use super::consensus::ConsensusGains;
 use super::tilt::{GRAVITY, Tilt};
+use crate::range::Range;
 
 /// One Tello `rc` command, in SDK order and units (percent).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -104,6 +106,24 @@ impl Default for TelloRcConfig {
 }
 
 impl TelloRcConfig {
+    /// Every scale factor positive: percent per degree in (0, 1000], the full-scale vertical
+    /// speed in (0, 100] m/s and yaw rate in (0, 36000] °/s (a zero one would divide by zero).
+    ///
+    /// # Errors
+    /// [`CoordinationError::Range`] naming the field (`rc.percent_per_degree`, …).
+    pub fn validate(&self) -> Result<(), CoordinationError> {
+        Range::left_open(0.0, 1000.0)
+            .unit("%/degree")
+            .check("rc.percent_per_degree", self.percent_per_degree)?;
+        Range::left_open(0.0, 100.0)
+            .unit("m/s")
+            .check("rc.vertical_speed_full_scale_m_s", self.vertical_speed_full_scale_m_s)?;
+        Range::left_open(0.0, 36_000.0)
+            .unit("degrees/s")
+            .check("rc.yaw_rate_full_scale_deg_s", self.yaw_rate_full_scale_deg_s)?;
+        Ok(())
+    }
+
     /// General mapping: tilt [Δθ, Δφ] in rad (eq. ol_sys__), vertical speed in m/s (> 0 up) and yaw
     /// rate in rad/s (> 0 clockwise from above, the SDK's sense) to rc percent:
     /// roll = Δφ[°]·k, pitch = Δθ[°]·k, throttle = 100·v_z/v_full, yaw = 100·ψ̇[°/s]/ψ̇_full,

@@ -21,6 +21,7 @@ use nalgebra::{Matrix2, Rotation2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{CoordinationError, finite, finite2};
+use crate::range::Range;
 
 /// Gravitational acceleration g = 9.81 m/s², the value of the paper's model (eq. ol_sys__) and of
 /// the reference code (it divides by 9.81). Kept at this rounded value, not the standard
@@ -107,18 +108,15 @@ impl Default for TiltSaturation {
 }
 
 impl TiltSaturation {
-    /// The limit must be finite and > 0.
+    /// The limit must be an angle in (0, π/2) rad, i.e. (0°, 90°): at 90° the drone would be on
+    /// its side, and the small-angle model of eq. ol_sys__ is long gone.
     ///
     /// # Errors
-    /// [`CoordinationError::NonFinite`] or [`CoordinationError::InvalidParameter`].
+    /// [`CoordinationError::Range`] naming `saturation.max_abs_rad`.
     pub fn validate(&self) -> Result<(), CoordinationError> {
-        finite(self.max_abs_rad, "max tilt")?;
-        if self.max_abs_rad <= 0.0 {
-            return Err(CoordinationError::InvalidParameter {
-                what: "max tilt (rad)",
-                value: self.max_abs_rad,
-            });
-        }
+        Range::open(0.0, std::f64::consts::FRAC_PI_2)
+            .unit("rad")
+            .check("saturation.max_abs_rad", self.max_abs_rad)?;
         Ok(())
     }
 

@@ -13,6 +13,7 @@ pub use updater::{
     JointUpdate, JosephSequential, Measurements, Posterior, SeparateUpdate, Updater,
 };
 
+use crate::range::{Range, RangeError};
 use nalgebra::{Matrix6, Vector6};
 use serde::{Deserialize, Serialize};
 
@@ -92,34 +93,29 @@ impl Default for FilterConfig {
 /// Why a filter configuration cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FilterError {
-    /// A parameter is negative, zero where it must be positive, or not finite.
-    #[error("invalid filter parameter {0}")]
-    Parameter(&'static str),
+    /// A parameter is out of its range: negative, zero where it must be positive, or not finite.
+    #[error(transparent)]
+    Range(#[from] RangeError),
 }
 
 impl FilterConfig {
-    /// Checks the parameters.
+    /// Checks the parameters: x̂₀ finite, the variances P₀ and R_vel > 0, Q ≥ 0 (all at most
+    /// 10⁶ in their units: more is a typo, not a belief), `min_dt` a duration in [0, a day].
+    ///
+    /// # Errors
+    /// [`FilterError::Range`] naming the first bad field.
     pub fn validate(&self) -> Result<(), FilterError> {
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        if !self.x0.iter().all(|v| v.is_finite()) {
-            return Err(FilterError::Parameter("x0"));
+        for (i, v) in self.x0.iter().enumerate() {
+            Range::finite().check(format!("x0[{i}]"), *v)?;
         }
-        if !self.p0_diag.iter().all(|v| pos(*v)) {
-            return Err(FilterError::Parameter("p0_diag"));
+        let variance = Range::left_open(0.0, 1e6);
+        for (i, v) in self.p0_diag.iter().enumerate() {
+            variance.check(format!("p0_diag[{i}]"), *v)?;
         }
-        if !(self.q_pos.is_finite()
-            && self.q_pos >= 0.0
-            && self.q_vel.is_finite()
-            && self.q_vel >= 0.0)
-        {
-            return Err(FilterError::Parameter("q_pos/q_vel"));
-        }
-        if !pos(self.r_vel) {
-            return Err(FilterError::Parameter("r_vel"));
-        }
-        if !(self.min_dt.is_finite() && self.min_dt >= 0.0) {
-            return Err(FilterError::Parameter("min_dt"));
-        }
+        Range::closed(0.0, 1e6).check("q_pos", self.q_pos)?;
+        Range::closed(0.0, 1e6).check("q_vel", self.q_vel)?;
+        variance.check("r_vel", self.r_vel)?;
+        Range::duration_or_zero().check("min_dt", self.min_dt)?;
         Ok(())
     }
 

@@ -29,6 +29,8 @@ use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::WorldError;
+use crate::check::within;
+use advswarm_agent::range::Range;
 use geometry::Ray;
 use scene::{ObjectId, Scene};
 
@@ -66,15 +68,16 @@ impl RenderConfig {
     pub fn validate(&self) -> Result<(), WorldError> {
         let bad = |field: &'static str, reason: String| WorldError::config(field, reason);
         self.style.validate().map_err(|e| bad("perception.render.style", e))?;
-        if !self.room_half_m.iter().all(|v| v.is_finite() && *v >= 1.0 && *v <= 1000.0) {
-            return Err(bad("perception.render.room_half_m", "must be in [1, 1000] m".into()));
+        for (i, v) in self.room_half_m.iter().enumerate() {
+            let field = format!("perception.render.room_half_m[{i}]");
+            within(&field, *v, Range::closed(1.0, 1000.0).unit("m"))?;
         }
-        if !(self.ceiling_m.is_finite() && self.ceiling_m > 0.5 && self.ceiling_m <= 100.0) {
-            return Err(bad("perception.render.ceiling_m", "must be in (0.5, 100] m".into()));
-        }
-        if !(self.min_visible.is_finite() && (0.0..=1.0).contains(&self.min_visible)) {
-            return Err(bad("perception.render.min_visible", "must be in [0, 1]".into()));
-        }
+        within(
+            "perception.render.ceiling_m",
+            self.ceiling_m,
+            Range::left_open(0.5, 100.0).unit("m"),
+        )?;
+        within("perception.render.min_visible", self.min_visible, Range::probability())?;
         Ok(())
     }
 }
