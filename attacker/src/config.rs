@@ -24,6 +24,15 @@ pub const MAX_TRIALS: u64 = 100_000_000;
 /// a resized patch written into the frame, so thousands would only measure the attacker's speed.
 pub const MAX_PASTED: u32 = 10_000;
 
+/// Longest message delay accepted, s (`attack.latency.delay.*`): a day. It bounds the mean of
+/// the exponential model too, whose draws (at most about 37 means) then stay far inside what a
+/// `std::time::Duration` holds.
+pub const MAX_DELAY_S: f64 = 86_400.0;
+
+/// Largest relative corner noise accepted (`attack.spurious.q`, `attack.image.paste.q`): a
+/// corner moved by a hundred times itself is clipped to the frame long before.
+pub const MAX_Q: f64 = 100.0;
+
 /// Default `attack.image.occlusion.grey`: mid-grey. Not YOLO's letterbox grey (114), so that a
 /// patch does not look like padding to the detector.
 pub const DEFAULT_OCCLUSION_GREY: u8 = 128;
@@ -129,7 +138,7 @@ pub struct SpuriousConfig {
     /// Number of spurious boxes per active frame, 0 ≤ b ≤ 1 000 000 (required; thousands =
     /// overload).
     pub b: u32,
-    /// Relative corner noise: each corner coordinate c gets U(−q·c, q·c), q ≥ 0 and finite
+    /// Relative corner noise: each corner coordinate c gets U(−q·c, q·c), q in [0, 100]
     /// (0.75 = 75 %; required).
     pub q: f64,
     /// Optional Bin(n_s, p_s) on/off schedule; absent = always on (the paper's reference
@@ -183,7 +192,7 @@ pub struct LatencyConfig {
 }
 
 /// How the per-message delay is drawn (`{ kind = "fixed", s = 0.05 }`, ...). Every value is
-/// in seconds, finite and non-negative.
+/// in seconds, in [0, 86400] (a day).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum DelayModel {
@@ -328,7 +337,7 @@ fn default_grey() -> u8 {
 pub struct PasteConfig {
     /// Number of copies per active frame, 0 ≤ b ≤ 10 000 (required).
     pub b: u32,
-    /// Relative corner noise, q ≥ 0 and finite (0.75 = 75 %; required).
+    /// Relative corner noise, q in [0, 100] (0.75 = 75 %; required).
     pub q: f64,
     /// Optional Bin(n, p) on/off schedule; absent = always on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -373,9 +382,21 @@ fn check_p(field: &str, p: f64) -> Result<(), AttackError> {
     Ok(())
 }
 
-fn check_nonneg(field: &str, v: f64) -> Result<(), AttackError> {
-    if !v.is_finite() || v < 0.0 {
-        return Err(bad(field, format!("{v} is not a finite, non-negative number")));
+/// A relative corner noise: finite and in [0, [`MAX_Q`]].
+fn check_q(field: &str, q: f64) -> Result<(), AttackError> {
+    if !q.is_finite() || q < 0.0 {
+        return Err(bad(field, format!("{q} is not a finite, non-negative number")));
+    }
+    if q > MAX_Q {
+        return Err(bad(field, format!("{q} exceeds the maximum {MAX_Q}")));
+    }
+    Ok(())
+}
+
+/// A delay in seconds: finite and in [0, [`MAX_DELAY_S`]].
+fn check_delay(field: &str, s: f64) -> Result<(), AttackError> {
+    if !(s.is_finite() && (0.0..=MAX_DELAY_S).contains(&s)) {
+        return Err(bad(field, format!("{s:?} is not a delay in [0, {MAX_DELAY_S}] s")));
     }
     Ok(())
 }
@@ -462,7 +483,7 @@ impl ImageConfig {
                     format!("{} exceeds the maximum {MAX_PASTED}", p.b),
                 ));
             }
-            check_nonneg("attack.image.paste.q", p.q)?;
+            check_q("attack.image.paste.q", p.q)?;
             check_model("attack.image.paste", &p.schedule, &p.window, ticks)?;
         }
         if let Some(p) = &self.perturbation {
@@ -512,7 +533,7 @@ impl AttackConfig {
                     format!("{} exceeds the maximum {MAX_SPURIOUS}", s.b),
                 ));
             }
-            check_nonneg("attack.spurious.q", s.q)?;
+            check_q("attack.spurious.q", s.q)?;
             if let Some(sc) = &s.schedule {
                 check_schedule("attack.spurious.schedule", sc, ticks)?;
             }
@@ -530,10 +551,10 @@ impl AttackConfig {
         if let Some(l) = &self.latency {
             match l.delay {
                 None => {}
-                Some(DelayModel::Fixed { s }) => check_nonneg("attack.latency.delay.s", s)?,
+                Some(DelayModel::Fixed { s }) => check_delay("attack.latency.delay.s", s)?,
                 Some(DelayModel::Uniform { min_s, max_s }) => {
-                    check_nonneg("attack.latency.delay.min_s", min_s)?;
-                    check_nonneg("attack.latency.delay.max_s", max_s)?;
+                    check_delay("attack.latency.delay.min_s", min_s)?;
+                    check_delay("attack.latency.delay.max_s", max_s)?;
                     if max_s < min_s {
                         return Err(bad(
                             "attack.latency.delay.max_s",
@@ -542,7 +563,7 @@ impl AttackConfig {
                     }
                 }
                 Some(DelayModel::Exponential { mean_s }) => {
-                    check_nonneg("attack.latency.delay.mean_s", mean_s)?
+                    check_delay("attack.latency.delay.mean_s", mean_s)?
                 }
             }
             check_p("attack.latency.drop_p", l.drop_p)?;

@@ -157,6 +157,19 @@ fn bad_values_name_the_field() {
             "attack.latency.delay.mean_s",
         ),
         ("[attack.latency]\ndrop_p = 1.01\n", K, "attack.latency.drop_p"),
+        // Finite but beyond a day: would overflow the node's Duration.
+        (
+            "[attack.latency]\ndelay = { kind = \"fixed\", s = 1e300 }\n",
+            K,
+            "attack.latency.delay.s",
+        ),
+        (
+            "[attack.latency]\ndelay = { kind = \"exponential\", mean_s = 1e6 }\n",
+            K,
+            "attack.latency.delay.mean_s",
+        ),
+        ("[attack.spurious]\nb = 3\nq = 1e9\n", K, "attack.spurious.q"),
+        ("[attack.latency]\ndrop_p = 7\n", K, "attack.latency.drop_p"),
     ];
     for (text, ticks, field) in cases {
         assert_eq!(err(text, *ticks), *field, "{text}");

@@ -6,7 +6,31 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::{ClassConfig, NmsConfig, OutputLayout};
+use super::{ClassConfig, ClassError, ClassMap, NmsConfig, NmsConfigError, OutputLayout};
+
+/// Largest network input side accepted, px.
+pub const MAX_INPUT_SIDE_PX: u32 = 8192;
+
+/// Most ONNX Runtime threads accepted.
+pub const MAX_THREADS: usize = 1024;
+
+/// A [`DetectorConfig`] that cannot be used, told without opening the model; the message
+/// names the field below `[perception.detector]`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectorConfigError {
+    /// `nms`.
+    #[error("nms.{0}")]
+    Nms(#[from] NmsConfigError),
+    /// `classes`.
+    #[error("classes: {0}")]
+    Classes(#[from] ClassError),
+    /// A side of `input_size` is 0 or above [`MAX_INPUT_SIDE_PX`].
+    #[error("input_size must have both sides in [1, {MAX_INPUT_SIDE_PX}] px, got {0:?}")]
+    InputSize([u32; 2]),
+    /// `threads` above [`MAX_THREADS`].
+    #[error("threads must be in [0, {MAX_THREADS}], got {0}")]
+    Threads(usize),
+}
 
 /// The shipped model, relative to the working directory.
 pub const DEFAULT_MODEL: &str = "models/landmark-detector.onnx";
@@ -51,6 +75,28 @@ pub struct DetectorConfig {
     pub threads: usize,
 }
 
+impl DetectorConfig {
+    /// Checks what can be checked without the model (NMS, the class map, the input size, the
+    /// threads), so that a bad `[perception.detector]` is refused at load, before any process
+    /// starts; `Detector::load` (feature `onnx`) checks the rest against the model.
+    ///
+    /// # Errors
+    /// [`DetectorConfigError`] naming the field.
+    pub fn validate(&self) -> Result<(), DetectorConfigError> {
+        self.nms.validate()?;
+        ClassMap::from_config(&self.classes)?;
+        if let Some(size) = self.input_size
+            && !size.iter().all(|s| (1..=MAX_INPUT_SIDE_PX).contains(s))
+        {
+            return Err(DetectorConfigError::InputSize(size));
+        }
+        if self.threads > MAX_THREADS {
+            return Err(DetectorConfigError::Threads(self.threads));
+        }
+        Ok(())
+    }
+}
+
 impl Default for DetectorConfig {
     fn default() -> Self {
         Self {
@@ -91,5 +137,27 @@ impl LayoutChoice {
             Self::YoloV7EndToEnd => Some(OutputLayout::YoloV7EndToEnd),
             Self::YoloV8 => Some(OutputLayout::YoloV8),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every check that needs no model, each naming its field.
+    #[test]
+    fn validate_names_the_field() {
+        DetectorConfig::default().validate().expect("the default is valid");
+        let bad = |edit: fn(&mut DetectorConfig)| {
+            let mut cfg = DetectorConfig::default();
+            edit(&mut cfg);
+            cfg.validate().expect_err("refused").to_string()
+        };
+        assert!(bad(|c| c.nms.conf_threshold = 7.0).starts_with("nms.conf_threshold"));
+        assert!(bad(|c| c.nms.iou_threshold = f32::NAN).starts_with("nms.iou_threshold"));
+        assert!(bad(|c| c.nms.max_detections = 0).starts_with("nms.max_detections"));
+        assert!(bad(|c| c.input_size = Some([640, 0])).starts_with("input_size"));
+        assert!(bad(|c| c.threads = 1 << 20).starts_with("threads"));
+        assert!(bad(|c| c.classes.model_to_ours = Some(vec![])).starts_with("classes"));
     }
 }

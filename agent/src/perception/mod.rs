@@ -31,7 +31,7 @@ pub mod nms;
 pub mod runtime;
 
 pub use classes::{ClassConfig, ClassError, ClassMap};
-pub use config::{DEFAULT_MODEL, DetectorConfig, LayoutChoice};
+pub use config::{DEFAULT_MODEL, DetectorConfig, DetectorConfigError, LayoutChoice};
 pub use decode::{DecodeError, DecodeStats, OutputLayout, RawDetection, decode};
 #[cfg(feature = "onnx")]
 pub use detector::{DetectOutput, Detector, DetectorError};

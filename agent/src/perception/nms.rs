@@ -34,15 +34,22 @@ impl Default for NmsConfig {
     }
 }
 
-/// An [`NmsConfig`] that cannot be used.
+/// Most boxes a frame may keep (`max_detections`).
+pub const MAX_DETECTIONS: usize = 1_000_000;
+
+/// An [`NmsConfig`] that cannot be used; the message names the field.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum NmsConfigError {
     /// The IoU threshold is not in [0, 1].
-    #[error("NMS IoU threshold {0} is not in [0, 1]")]
+    #[error("iou_threshold must be in [0, 1], got {0}")]
     IouThreshold(f32),
-    /// The confidence threshold is NaN or infinite.
-    #[error("NMS confidence threshold {0} is not a finite number")]
+    /// The confidence threshold is not in [0, 1] (scores are probabilities: outside, it would
+    /// keep every box or none).
+    #[error("conf_threshold must be in [0, 1], got {0}")]
     ConfThreshold(f32),
+    /// `max_detections` is 0 (nothing would ever be kept) or above [`MAX_DETECTIONS`].
+    #[error("max_detections must be in [1, {MAX_DETECTIONS}], got {0}")]
+    MaxDetections(usize),
 }
 
 impl NmsConfig {
@@ -51,8 +58,11 @@ impl NmsConfig {
         if !(0.0..=1.0).contains(&self.iou_threshold) {
             return Err(NmsConfigError::IouThreshold(self.iou_threshold));
         }
-        if !self.conf_threshold.is_finite() {
+        if !(0.0..=1.0).contains(&self.conf_threshold) {
             return Err(NmsConfigError::ConfThreshold(self.conf_threshold));
+        }
+        if !(1..=MAX_DETECTIONS).contains(&self.max_detections) {
+            return Err(NmsConfigError::MaxDetections(self.max_detections));
         }
         Ok(())
     }

@@ -165,7 +165,7 @@ fn invalid_configs_are_rejected() {
     let cfg = NmsConfig { conf_threshold: f32::INFINITY, ..NmsConfig::default() };
     assert_eq!(
         cfg.validate().unwrap_err().to_string(),
-        "NMS confidence threshold inf is not a finite number"
+        "conf_threshold must be in [0, 1], got inf"
     );
 }
 
