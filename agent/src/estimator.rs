@@ -36,22 +36,40 @@ pub struct EstimatorConfig {
 }
 
 /// Why an estimator cannot be built from a configuration. The message is the field's path
-/// below `[estimator]` (`filter.q_pos must be …`).
+/// below `[estimator]` (`filter.q_pos must be …`); the inner error is no `source`, since the
+/// message holds it already and an error chain would print it twice.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// Camera section.
     #[error("camera.{0}")]
-    Camera(#[from] CameraError),
+    Camera(CameraError),
     /// Localization section.
     #[error("localization.{0}")]
-    Localization(#[from] LocalizationError),
+    Localization(LocalizationError),
     /// Filter section.
     #[error("filter.{0}")]
-    Filter(#[from] FilterError),
+    Filter(FilterError),
     /// Gate section.
     #[error("gate.{0}")]
-    Gate(#[from] RangeError),
+    Gate(RangeError),
 }
+
+/// `From` for each section's error, so that `?` wraps it in its section.
+macro_rules! section_error {
+    ($($variant:ident($error:ty)),*) => {$(
+        impl From<$error> for ConfigError {
+            fn from(e: $error) -> Self {
+                Self::$variant(e)
+            }
+        }
+    )*};
+}
+section_error!(
+    Camera(CameraError),
+    Localization(LocalizationError),
+    Filter(FilterError),
+    Gate(RangeError)
+);
 
 /// Why a step was refused (the estimator is left unchanged).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -43,7 +43,7 @@ impl CoordinationConfig {
     /// # Errors
     /// [`ConfigError::Coordination`] naming the field (`coordination.saturation.max_abs_rad …`).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let part = |part| move |source| ConfigError::Coordination { part, source };
+        let part = |part| move |error| ConfigError::Coordination { part, error };
         self.gains.validate().map_err(part("gains"))?;
         self.reference.validate().map_err(part("reference"))?;
         self.saturation.validate().map_err(part("saturation"))?;
@@ -73,19 +73,20 @@ pub struct PipelineConfig {
 /// Why a pipeline cannot be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
-    /// `[estimator]`.
+    /// `[estimator]`. (Not a `source`: the message holds the inner one already, and a chain
+    /// would print it twice.)
     #[error("estimator.{0}")]
-    Estimator(#[from] crate::estimator::ConfigError),
+    Estimator(crate::estimator::ConfigError),
     /// `[estimator.camera]`.
     #[error("estimator.camera.{0}")]
-    Camera(#[from] crate::camera::CameraError),
-    /// One of `[coordination]`'s parts (the source names the field below `[coordination]`).
-    #[error("coordination.{source}")]
+    Camera(crate::camera::CameraError),
+    /// One of `[coordination]`'s parts (`error` names the field below `[coordination]`).
+    #[error("coordination.{error}")]
     Coordination {
         /// Which part.
         part: &'static str,
         /// What is wrong with it.
-        source: crate::coordination::CoordinationError,
+        error: crate::coordination::CoordinationError,
     },
     /// `nominal_dt` is not a positive number.
     #[error("the nominal tick length must be positive, got {0}")]
@@ -98,6 +99,18 @@ pub enum ConfigError {
         /// Number of offsets.
         n: usize,
     },
+}
+
+impl From<crate::estimator::ConfigError> for ConfigError {
+    fn from(e: crate::estimator::ConfigError) -> Self {
+        Self::Estimator(e)
+    }
+}
+
+impl From<crate::camera::CameraError> for ConfigError {
+    fn from(e: crate::camera::CameraError) -> Self {
+        Self::Camera(e)
+    }
 }
 
 /// Why a tick was refused (the pipeline is left as it was).
@@ -235,7 +248,7 @@ impl Pipeline {
         }
         let c = &cfg.coordination;
         c.validate()?;
-        let part = |part| move |source| ConfigError::Coordination { part, source };
+        let part = |part| move |error| ConfigError::Coordination { part, error };
         Ok(Self {
             index: cfg.index,
             offsets: cfg.offsets.clone(),

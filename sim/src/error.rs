@@ -15,9 +15,10 @@ pub enum WorldError {
         /// What is wrong with it, including the value.
         reason: String,
     },
-    /// The camera section does not describe a usable pinhole camera.
+    /// The camera section does not describe a usable pinhole camera. (Not a `source`: the
+    /// message holds it, and an error chain would print it twice.)
     #[error("invalid world config: camera.{0}")]
-    Camera(#[from] CameraError),
+    Camera(CameraError),
     /// A drone's initial specification is unusable (empty or duplicate name, non-finite number,
     /// start below the ground).
     #[error("invalid drone {index} (`{name}`), field `{field}`: {reason}")]
@@ -59,6 +60,12 @@ pub enum WorldError {
     /// the step was not applied.
     #[error("drone {0}: integration produced a non-finite state; step not applied")]
     NonFiniteState(usize),
+}
+
+impl From<CameraError> for WorldError {
+    fn from(e: CameraError) -> Self {
+        Self::Camera(e)
+    }
 }
 
 impl WorldError {

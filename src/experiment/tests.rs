@@ -82,3 +82,162 @@ fn a_bad_network_mode_names_its_field() {
     let good = crate::config::parse_toml::<ExperimentConfig>(&text).expect("parses");
     assert_eq!(good.network.mode, NetworkMode::Client);
 }
+
+/// One change to a valid config and the words its refusal must hold.
+type Case = (&'static str, fn(&mut ExperimentConfig), &'static [&'static str]);
+
+/// One bad value per section and per kind of field — a huge duration, a negative angle, a
+/// probability of 7, a zero rate, a zero count, a NaN — is refused at plan time, and the error
+/// chain names the field's path (the section, then the field below it).
+#[test]
+fn every_section_refuses_out_of_range_values_naming_the_field() {
+    let cases: &[Case] = &[
+        // [experiment]
+        ("zero count", |c| c.experiment.ticks = 0, &["experiment.ticks"]),
+        ("huge duration", |c| c.experiment.dt_s = 1e300, &["experiment.dt_s", "1e300"]),
+        ("zero rate", |c| c.experiment.rate_hz = 0.0, &["experiment.rate_hz"]),
+        ("negative time", |c| c.experiment.rms_from_s = -1.0, &["experiment.rms_from_s"]),
+        // [agent]
+        (
+            "huge duration",
+            |c| c.agent.neighbour_timeout_s = 1e300,
+            &["agent.neighbour_timeout_s must be in (0, 86400] s, got 1e300"],
+        ),
+        ("NaN", |c| c.agent.stall_timeout_s = f64::NAN, &["agent.stall_timeout_s", "NaN"]),
+        ("zero duration", |c| c.agent.detections_grace_s = 0.0, &["agent.detections_grace_s"]),
+        // [network]
+        ("huge lease", |c| c.network.lease_ms = Some(u64::MAX), &["network.lease_ms"]),
+        // [estimator]
+        ("NaN", |c| c.estimator.filter.q_pos = f64::NAN, &["estimator.filter.q_pos"]),
+        ("huge duration", |c| c.estimator.filter.min_dt = 1e300, &["estimator.filter.min_dt"]),
+        ("zero count", |c| c.estimator.gate.max_candidates = 0, &["estimator.gate.max_candidates"]),
+        (
+            "angle",
+            |c| c.estimator.camera.pitch_down_deg = 200.0,
+            &["estimator.camera.pitch_down_deg"],
+        ),
+        ("zero", |c| c.estimator.localization.eps_low = 0.0, &["estimator.localization.eps_low"]),
+        // [coordination]
+        (
+            "negative angle",
+            |c| c.coordination.saturation.max_abs_rad = -0.1,
+            &["coordination.saturation.max_abs_rad"],
+        ),
+        (
+            "a right angle",
+            |c| c.coordination.saturation.max_abs_rad = std::f64::consts::FRAC_PI_2,
+            &["coordination.saturation.max_abs_rad"],
+        ),
+        ("negative gain", |c| c.coordination.gains.alpha = -1.0, &["coordination.gains.alpha"]),
+        (
+            "zero count",
+            |c| c.coordination.reference.period_iterations = 0.0,
+            &["coordination.reference.period_iterations"],
+        ),
+        (
+            "zero scale",
+            |c| c.coordination.rc.percent_per_degree = 0.0,
+            &["coordination.rc.percent_per_degree"],
+        ),
+        (
+            "huge duration",
+            |c| c.coordination.altitude.derivative_filter_tau_s = 1e300,
+            &["coordination.altitude.derivative_filter_tau_s"],
+        ),
+        // [world]
+        ("probability of 7", |c| c.world.oracle.p_detect = 7.0, &["world", "oracle.p_detect"]),
+        (
+            "negative angle",
+            |c| c.world.dynamics.max_tilt_deg = -5.0,
+            &["world", "dynamics.max_tilt_deg"],
+        ),
+        ("huge duration", |c| c.world.wind.gust_tau = 1e300, &["world", "wind.gust_tau"]),
+        ("NaN", |c| c.world.vio.velocity_sigma = f64::NAN, &["world", "vio.velocity_sigma"]),
+        // [perception]
+        ("zero count", |c| c.perception.jpeg_quality = 0, &["perception.jpeg_quality"]),
+        (
+            "probability of 7",
+            |c| c.perception.detector.nms.conf_threshold = 7.0,
+            &["perception.detector.nms.conf_threshold"],
+        ),
+        (
+            "fraction of 7",
+            |c| c.perception.render.min_visible = 7.0,
+            &["perception.render.min_visible"],
+        ),
+        // [attack]
+        (
+            "probability of 7",
+            |c| {
+                c.attack = Some(advswarm_attacker::AttackConfig {
+                    targets: vec!["r2".into()],
+                    latency: Some(advswarm_attacker::LatencyConfig {
+                        delay: None,
+                        drop_p: 7.0,
+                        window: None,
+                    }),
+                    ..Default::default()
+                })
+            },
+            &["attack", "attack.latency.drop_p"],
+        ),
+        (
+            "huge delay",
+            |c| {
+                c.attack = Some(advswarm_attacker::AttackConfig {
+                    targets: vec!["r2".into()],
+                    latency: Some(advswarm_attacker::LatencyConfig {
+                        delay: Some(advswarm_attacker::DelayModel::Fixed { s: 1e300 }),
+                        drop_p: 0.0,
+                        window: None,
+                    }),
+                    ..Default::default()
+                })
+            },
+            &["attack.latency.delay.s"],
+        ),
+        // [tello]
+        (
+            "huge duration",
+            |c| {
+                c.tello = Some(crate::tello::config::TelloSection {
+                    state_timeout_s: 1e300,
+                    ..Default::default()
+                })
+            },
+            &["tello.state_timeout_s"],
+        ),
+        (
+            "zero rate",
+            |c| {
+                c.tello =
+                    Some(crate::tello::config::TelloSection { rc_hz: 0.0, ..Default::default() })
+            },
+            &["tello.rc_hz"],
+        ),
+        // [netlab]
+        (
+            "huge duration",
+            |c| {
+                let lab = "[netlab]\nrouters = [{ name = \"a\" }]\n\
+                    hosts = [{ name = \"r1\", router = \"a\" }, { name = \"r2\", router = \"a\" }]\n\
+                    faults = [{ at_s = 1.0, router = \"a\", down_s = 1e300 }]\n";
+                c.netlab = Some(crate::netlab::LabSpec::from_toml(lab).expect("a lab"));
+            },
+            &["netlab.faults[0].down_s"],
+        ),
+    ];
+    let base = ExperimentConfig::read(&config_path("paper/exp01.toml")).expect("reads");
+    Experiment::from_config(base.clone()).expect("exp01 itself is valid");
+    for (kind, edit, words) in cases {
+        let mut config = base.clone();
+        edit(&mut config);
+        let err = match Experiment::from_config(config) {
+            Ok(_) => panic!("{kind} {words:?}: accepted"),
+            Err(e) => format!("{e:#}"),
+        };
+        for w in *words {
+            assert!(err.contains(w), "{kind}: {err:?} does not name {w:?}");
+        }
+    }
+}

@@ -1,12 +1,30 @@
 //! What serde cannot check in an [`ExperimentConfig`]: names, sizes, rates, the graph, and how
-//! the sections fit together. Every error names its field (`robots[1].name: …`), so that a bad
-//! file is refused before any process starts. Validating also yields what the checks resolved
-//! (the swarm name, the robot ids, σ(t)), which the [`Experiment`](super::Experiment) keeps.
+//! the sections fit together. Every error names its field (`robots[1].name: …`,
+//! `agent.neighbour_timeout_s must be in (0, 86400] s, got 1e300`), so that a bad file is refused
+//! before any process starts. Validating also yields what the checks resolved (the swarm name,
+//! the robot ids, σ(t)), which the [`Experiment`](super::Experiment) keeps.
+//!
+//! The ranges follow `advswarm_agent::range`: durations in (0, a day] s, rates in (0, 10 kHz],
+//! probabilities in [0, 1], angles in their physical range, counts ≥ 1 where 0 means nothing.
+//! The libraries check their own sections (`[estimator]`, `[coordination]`, `[world]`,
+//! `[attack]`, `[perception.detector]`, `[perception.render]`) and name the field below it; the
+//! section is added here.
 
 use super::{ClockKind, ExperimentConfig, RESERVED_ROBOT_NAMES};
 use crate::topology::Schedule;
+use advswarm_agent::range::{MAX_DURATION_S, Range, count};
 use advswarm_protocol::{RobotId, SwarmName};
 use anyhow::{Context, bail, ensure};
+
+/// Most ticks a run may have: 10⁸ (40 days at the paper's 35 ms), the attacker's
+/// `MAX_TRIALS` too.
+pub const MAX_TICKS: u64 = 100_000_000;
+
+/// The slowest realtime rate, Hz: a tick of at most 1000 s, so that its period is a duration.
+pub const MIN_RATE_HZ: f64 = 1e-3;
+
+/// The longest Zenoh lease accepted, ms: a day.
+pub const MAX_LEASE_MS: u64 = 86_400_000;
 
 /// What a valid config resolves to besides itself.
 pub(super) struct Resolved {
@@ -20,15 +38,17 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     let swarm = experiment(c)?;
     let robot_ids = robots(c)?;
     c.perception.validate()?;
-    c.world.validate().map_err(anyhow::Error::from)?; // names `world config field …`
+    c.world.validate().context("world")?; // names `world config field …`
     let e = &c.experiment;
     let schedule = c.topology.resolve_schedule(c.robots.len(), e.ticks, c.tick_s())?;
     network(c)?;
     netlab(c)?;
     tello(c)?;
     agent(c)?;
-    coordination(c)?;
-    advswarm_agent::estimator::Estimator::new(&c.estimator).context("estimator")?;
+    // Both errors read `estimator.filter.q_pos must be …`, `coordination.gains.alpha …`.
+    advswarm_agent::estimator::Estimator::new(&c.estimator)
+        .map_err(advswarm_agent::pipeline::ConfigError::from)?;
+    c.coordination.validate()?;
     attack(c)?;
     Ok(Resolved { swarm, robot_ids, schedule })
 }
@@ -37,10 +57,15 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
 fn experiment(c: &ExperimentConfig) -> anyhow::Result<SwarmName> {
     let e = &c.experiment;
     let swarm = SwarmName::new(&e.swarm).context("experiment.swarm")?;
-    ensure!(e.ticks > 0, "experiment.ticks must be positive");
-    ensure!(e.dt_s.is_finite() && e.dt_s > 0.0, "experiment.dt_s must be positive");
-    ensure!(e.rate_hz.is_finite() && e.rate_hz > 0.0, "experiment.rate_hz must be positive");
-    ensure!(e.rms_from_s.is_finite(), "experiment.rms_from_s must be finite");
+    count("experiment.ticks", e.ticks, 1, MAX_TICKS)?;
+    Range::duration().check("experiment.dt_s", e.dt_s)?;
+    Range::closed(MIN_RATE_HZ, advswarm_agent::range::MAX_RATE_HZ)
+        .unit("Hz")
+        .check("experiment.rate_hz", e.rate_hz)?;
+    // A time of the run, not a duration: up to a year of it.
+    Range::closed(0.0, 365.0 * MAX_DURATION_S)
+        .unit("s")
+        .check("experiment.rms_from_s", e.rms_from_s)?;
     Ok(swarm)
 }
 
@@ -71,7 +96,8 @@ fn robots(c: &ExperimentConfig) -> anyhow::Result<Vec<RobotId>> {
 /// `[network]` (the modes are enums: serde refuses other values, naming the field).
 fn network(c: &ExperimentConfig) -> anyhow::Result<()> {
     if let Some(l) = c.network.lease_ms {
-        ensure!(l >= 100, "network.lease_ms must be at least 100");
+        // Below 100 ms a busy host loses links it has; beyond a day a lost link is never noticed.
+        count("network.lease_ms", l, 100, MAX_LEASE_MS)?;
     }
     Ok(())
 }
@@ -79,7 +105,7 @@ fn network(c: &ExperimentConfig) -> anyhow::Result<()> {
 /// `[netlab]`, when given: a valid lab with exactly one host per robot.
 fn netlab(c: &ExperimentConfig) -> anyhow::Result<()> {
     let Some(lab) = &c.netlab else { return Ok(()) };
-    lab.validate().context("netlab")?;
+    lab.validate()?; // its every message starts with `netlab`
     for r in &c.robots {
         ensure!(
             lab.hosts.iter().any(|h| h.name == r.name),
@@ -128,7 +154,7 @@ fn tello(c: &ExperimentConfig) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `[agent]`: positive timeouts (the topic is one of two by its type).
+/// `[agent]`: timeouts that are durations, (0, a day] s (the topic is one of two by its type).
 fn agent(c: &ExperimentConfig) -> anyhow::Result<()> {
     let a = &c.agent;
     for (field, v) in [
@@ -136,18 +162,8 @@ fn agent(c: &ExperimentConfig) -> anyhow::Result<()> {
         ("detections_grace_s", a.detections_grace_s),
         ("stall_timeout_s", a.stall_timeout_s),
     ] {
-        ensure!(v.is_finite() && v > 0.0, "agent.{field} must be positive");
+        Range::duration().check(format!("agent.{field}"), v)?;
     }
-    Ok(())
-}
-
-/// `[coordination]`: each part checks its own fields.
-fn coordination(c: &ExperimentConfig) -> anyhow::Result<()> {
-    let k = &c.coordination;
-    k.gains.validate().context("coordination.gains")?;
-    k.reference.validate().context("coordination.reference")?;
-    k.saturation.validate().context("coordination.saturation")?;
-    k.altitude.validate().context("coordination.altitude")?;
     Ok(())
 }
 

@@ -2,6 +2,7 @@
 //! and the impairments every link gets. Read from the `[netlab]` table of a TOML file (an
 //! experiment file or a file holding only that table).
 
+use advswarm_agent::range::Range;
 use anyhow::Context;
 use anyhow::{anyhow, bail};
 use serde::{Deserialize, Serialize};
@@ -173,9 +174,9 @@ impl LabSpec {
             if !self.routers.iter().any(|r| r.name == f.router) {
                 bail!("netlab: faults[{i}]: no router named {:?}", f.router);
             }
-            if !(f.at_s.is_finite() && f.at_s >= 0.0 && f.down_s.is_finite() && f.down_s >= 0.0) {
-                bail!("netlab: faults[{i}]: at_s and down_s must be finite and >= 0");
-            }
+            // Times of a run: at most a day, so that the launcher's Instant arithmetic holds.
+            Range::duration_or_zero().check(format!("netlab.faults[{i}].at_s"), f.at_s)?;
+            Range::duration_or_zero().check(format!("netlab.faults[{i}].down_s"), f.down_s)?;
         }
         Ok(())
     }

@@ -78,13 +78,13 @@ impl Default for PerceptionSection {
 }
 
 impl PerceptionSection {
-    /// Checks the values that can be checked without loading the model.
+    /// Checks the values that can be checked without loading the model: the JPEG quality, the
+    /// detector's NMS, class map, input size and threads, the renderer's room and look. Each
+    /// error names its field (`perception.detector.nms.conf_threshold must be …`).
     pub fn validate(&self) -> anyhow::Result<()> {
-        anyhow::ensure!(
-            (1..=100).contains(&self.jpeg_quality),
-            "perception.jpeg_quality must be in 1..=100, got {}",
-            self.jpeg_quality
-        );
+        advswarm_agent::range::count("perception.jpeg_quality", self.jpeg_quality, 1, 100)?;
+        // The detector's own error names the field below [perception.detector].
+        self.detector.validate().map_err(|e| anyhow::anyhow!("perception.detector.{e}"))?;
         self.render.validate().map_err(anyhow::Error::from)?;
         Ok(())
     }

@@ -20,7 +20,7 @@ use anyhow::Context;
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// The port hosts (and other routers) reach a lab router on.
 const ROUTER_PORT: u16 = 7447;
@@ -237,7 +237,7 @@ impl LabRun {
             }
             self.outages.push(Outage {
                 router: f.router.clone(),
-                restart_at: Instant::now() + Duration::from_secs_f64(f.down_s.max(0.0)),
+                restart_at: Instant::now() + crate::config::clamped(f.down_s),
             });
         }
         let due: Vec<String> = self

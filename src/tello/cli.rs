@@ -81,7 +81,7 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
         }
         out.flush()?;
     }
-    let period = Duration::from_secs_f64(1.0 / args.rate_hz);
+    let period = crate::config::period("--rate-hz", args.rate_hz)?;
     let started = Instant::now();
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);

@@ -1,6 +1,7 @@
 //! `[tello]`: fly through the Tello SDK over UDP — real Tello EDUs, or virtual ones that the
 //! simulator answers as — instead of the simulator's command key.
 
+use advswarm_agent::range::{Range, count};
 use anyhow::{Context, ensure};
 use serde::{Deserialize, Serialize};
 use std::net::{SocketAddr, ToSocketAddrs};
@@ -76,61 +77,65 @@ impl Default for TelloSection {
     }
 }
 
-fn secs(what: &str, v: f64) -> anyhow::Result<Duration> {
-    Duration::try_from_secs_f64(v)
-        .ok()
-        .filter(|d| !d.is_zero())
-        .with_context(|| format!("tello.{what} must be positive"))
-}
+/// Most resends of one command (`tello.retries`): each waits a reply timeout.
+pub const MAX_RETRIES: u32 = 100;
 
 impl TelloSection {
-    /// Checks the ranges; the error names the field.
+    /// Checks the ranges; the error names the field (`tello.state_hz must be in [1, 200] Hz, got 0.0`):
+    /// rates as the SDK can take them, timeouts in (0, a day] s, `lost_std_m` in (0, 1000] m,
+    /// at most [`MAX_RETRIES`] retries, battery levels in [0, 100] %, temperatures in
+    /// [−40, 150] °C, each warning level before its landing level.
     pub fn validate(&self) -> anyhow::Result<()> {
-        ensure!(
-            self.state_hz.is_finite() && (1.0..=200.0).contains(&self.state_hz),
-            "tello.state_hz must be in 1..=200"
-        );
-        ensure!(
-            self.rc_hz.is_finite() && (1.0..=100.0).contains(&self.rc_hz),
-            "tello.rc_hz must be in 1..=100"
-        );
+        Range::closed(1.0, 200.0).unit("Hz").check("tello.state_hz", self.state_hz)?;
+        Range::closed(1.0, 100.0).unit("Hz").check("tello.rc_hz", self.rc_hz)?;
         ensure!(self.video_port != 0, "tello.video_port must not be 0");
         for (what, v) in [
             ("reply_timeout_s", self.reply_timeout_s),
             ("manoeuvre_timeout_s", self.manoeuvre_timeout_s),
             ("lost_land_s", self.lost_land_s),
-            ("lost_std_m", self.lost_std_m),
             ("state_timeout_s", self.state_timeout_s),
         ] {
-            secs(what, v)?;
+            Range::duration().check(format!("tello.{what}"), v)?;
         }
+        Range::left_open(0.0, 1000.0).unit("m").check("tello.lost_std_m", self.lost_std_m)?;
+        count("tello.retries", self.retries, 0, MAX_RETRIES)?;
         for (what, v) in [
             ("battery_warn_pct", self.battery_warn_pct),
             ("battery_land_pct", self.battery_land_pct),
         ] {
-            ensure!(v.is_finite() && (0.0..=100.0).contains(&v), "tello.{what} must be in 0..=100");
+            Range::closed(0.0, 100.0).unit("%").check(format!("tello.{what}"), v)?;
         }
         ensure!(
             self.battery_land_pct <= self.battery_warn_pct,
             "tello.battery_land_pct must not exceed battery_warn_pct"
         );
+        for (what, v) in [
+            ("temperature_warn_c", self.temperature_warn_c),
+            ("temperature_land_c", self.temperature_land_c),
+        ] {
+            Range::closed(-40.0, 150.0).unit("°C").check(format!("tello.{what}"), v)?;
+        }
         ensure!(
-            self.temperature_warn_c.is_finite()
-                && self.temperature_land_c.is_finite()
-                && self.temperature_warn_c <= self.temperature_land_c,
-            "tello.temperature_warn_c must be finite and not above temperature_land_c"
+            self.temperature_warn_c <= self.temperature_land_c,
+            "tello.temperature_warn_c must not be above temperature_land_c"
         );
         Ok(())
     }
 
     /// The reply timeout.
-    pub fn reply_timeout(&self) -> Duration {
-        Duration::from_secs_f64(self.reply_timeout_s)
+    ///
+    /// # Errors
+    /// When `reply_timeout_s` is no duration (validation refuses that at load).
+    pub fn reply_timeout(&self) -> anyhow::Result<Duration> {
+        crate::config::duration("tello.reply_timeout_s", self.reply_timeout_s)
     }
 
     /// The manoeuvre timeout.
-    pub fn manoeuvre_timeout(&self) -> Duration {
-        Duration::from_secs_f64(self.manoeuvre_timeout_s)
+    ///
+    /// # Errors
+    /// When `manoeuvre_timeout_s` is no duration (validation refuses that at load).
+    pub fn manoeuvre_timeout(&self) -> anyhow::Result<Duration> {
+        crate::config::duration("tello.manoeuvre_timeout_s", self.manoeuvre_timeout_s)
     }
 }
 
@@ -196,5 +201,9 @@ mod tests {
         bad(|t| t.battery_land_pct = 50.0, "battery_land_pct");
         bad(|t| t.temperature_land_c = 10.0, "temperature_warn_c");
         bad(|t| t.video_port = 0, "video_port");
+        bad(|t| t.state_timeout_s = 1e300, "tello.state_timeout_s");
+        bad(|t| t.lost_std_m = 0.0, "tello.lost_std_m");
+        bad(|t| t.retries = 1000, "tello.retries");
+        bad(|t| t.temperature_warn_c = -300.0, "tello.temperature_warn_c");
     }
 }

@@ -85,10 +85,10 @@ impl TelloLink {
             .with_context(|| format!("{robot}: cannot bind the Tello state port {state_port}"))?;
         let state_port = listener.local_addr().port();
         let mut driver = DriverConfig::new(drone);
-        driver.reply_timeout = cfg.reply_timeout();
-        driver.manoeuvre_timeout = cfg.manoeuvre_timeout();
+        driver.reply_timeout = cfg.reply_timeout()?;
+        driver.manoeuvre_timeout = cfg.manoeuvre_timeout()?;
         driver.retries = cfg.retries;
-        driver.rc_interval = Duration::from_secs_f64(1.0 / cfg.rc_hz);
+        driver.rc_interval = crate::config::period("tello.rc_hz", cfg.rc_hz)?;
         let tello =
             Tello::connect(driver).await.with_context(|| format!("{robot}: Tello at {drone}"))?;
         // The drone's state stream is told apart by its source address.
@@ -160,7 +160,7 @@ impl TelloLink {
         link.landed = false; // from here on, every way out lands
         link.tello.send(Command::Takeoff).await.with_context(|| format!("{robot}: takeoff"))?;
         // The first state after takeoff, so the first tick has VIO.
-        let wait = Duration::from_secs_f64(cfg.state_timeout_s);
+        let wait = crate::config::duration("tello.state_timeout_s", cfg.state_timeout_s)?;
         let mut first = link.state.clone();
         tokio::time::timeout(wait, first.wait_for(Option::is_some))
             .await

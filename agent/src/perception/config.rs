@@ -15,15 +15,16 @@ pub const MAX_INPUT_SIDE_PX: u32 = 8192;
 pub const MAX_THREADS: usize = 1024;
 
 /// A [`DetectorConfig`] that cannot be used, told without opening the model; the message
-/// names the field below `[perception.detector]`.
+/// names the field below `[perception.detector]` (the inner errors are no `source`: the
+/// message holds them already, and an error chain would print them twice).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DetectorConfigError {
     /// `nms`.
     #[error("nms.{0}")]
-    Nms(#[from] NmsConfigError),
+    Nms(NmsConfigError),
     /// `classes`.
     #[error("classes: {0}")]
-    Classes(#[from] ClassError),
+    Classes(ClassError),
     /// A side of `input_size` is 0 or above [`MAX_INPUT_SIDE_PX`].
     #[error("input_size must have both sides in [1, {MAX_INPUT_SIDE_PX}] px, got {0:?}")]
     InputSize([u32; 2]),
@@ -73,6 +74,18 @@ pub struct DetectorConfig {
     /// ONNX Runtime intra-op threads (default 1: results bit-identical from run to run, and one
     /// core left to the rest of the agent; 0 lets ONNX Runtime take one per core).
     pub threads: usize,
+}
+
+impl From<NmsConfigError> for DetectorConfigError {
+    fn from(e: NmsConfigError) -> Self {
+        Self::Nms(e)
+    }
+}
+
+impl From<ClassError> for DetectorConfigError {
+    fn from(e: ClassError) -> Self {
+        Self::Classes(e)
+    }
 }
 
 impl DetectorConfig {

@@ -86,18 +86,23 @@ pub struct Links {
 
 impl Links {
     /// Links of robot `me` of `exp`.
-    pub fn new(exp: &Experiment, me: usize) -> Links {
+    ///
+    /// # Errors
+    /// When `agent.neighbour_timeout_s` is no duration (validation refuses that at load).
+    pub fn new(exp: &Experiment, me: usize) -> anyhow::Result<Links> {
         let n = exp.robots.len();
-        Links {
+        let timeout =
+            crate::config::duration("agent.neighbour_timeout_s", exp.agent.neighbour_timeout_s)?;
+        Ok(Links {
             me,
             names: exp.robots.iter().map(|r| r.name.clone()).collect(),
             graphs: BTreeMap::new(),
             clock_topology: BTreeMap::new(),
             neighbours: (0..n).map(|_| Neighbour::default()).collect(),
-            timeout: Duration::from_secs_f64(exp.agent.neighbour_timeout_s),
+            timeout,
             subscribed: vec![false; n],
             stats: LinkStats::default(),
-        }
+        })
     }
 
     /// A `topology` message: stored in config order. Returns the robots it makes neighbours that
@@ -326,7 +331,7 @@ mod tests {
     #[test]
     fn topologies_that_do_not_fit_the_experiment_are_rejected() {
         let exp = five();
-        let mut links = Links::new(&exp, 0);
+        let mut links = Links::new(&exp, 0).expect("links");
         // Four robots for five; a robot the experiment does not know; a negative weight.
         assert_eq!(
             links.on_topology(&topology(&["r1", "r2", "r3", "r4"], vec![0.0; 16], 0)),
@@ -348,7 +353,7 @@ mod tests {
     #[test]
     fn a_topology_in_another_robot_order_is_mapped_to_the_config_order() {
         let exp = five();
-        let mut links = Links::new(&exp, 0);
+        let mut links = Links::new(&exp, 0).expect("links");
         links.subscribed = vec![true; 5];
         // Listed r5…r1: row 0 of the message is r5. Give r5 → r1 weight 2 only.
         let mut a = vec![0.0; 25];
@@ -376,7 +381,7 @@ mod tests {
             Ok(vec![])
         );
         assert_eq!(links.stats.graphs_received, 1);
-        let mut fresh = Links::new(&exp, 0);
+        let mut fresh = Links::new(&exp, 0).expect("links");
         assert_eq!(
             fresh.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], ring5(), 0)),
             Ok(vec![1, 4])
@@ -386,7 +391,7 @@ mod tests {
     #[test]
     fn lockstep_waits_for_the_clock_and_the_graph_it_names() {
         let exp = five();
-        let mut links = Links::new(&exp, 0);
+        let mut links = Links::new(&exp, 0).expect("links");
         assert!(links.lockstep_graph(3, &exp).is_none(), "no clock of tick 3 yet");
         assert_eq!(links.describe_missing(3).as_deref(), Some("clock of tick 3"));
         links.on_clock(3, Some(0));
@@ -406,7 +411,7 @@ mod tests {
     #[test]
     fn lockstep_states_reject_stale_and_duplicate_ticks() {
         let exp = five();
-        let mut links = Links::new(&exp, 0);
+        let mut links = Links::new(&exp, 0).expect("links");
         let p = Some([1.0, 2.0]);
         assert_eq!(links.on_state(1, 5, p, true, 10), Err(DropReason::StaleTick));
         assert_eq!(links.on_state(1, 9, p, true, 10), Ok(()));
@@ -424,7 +429,7 @@ mod tests {
     #[test]
     fn realtime_tells_gone_from_slow_and_records_the_gap_when_data_resume() {
         let exp = five(); // neighbour_timeout_s = 0.2
-        let mut links = Links::new(&exp, 0);
+        let mut links = Links::new(&exp, 0).expect("links");
         let (_, states, unusable) = links.realtime_states(0.0);
         assert!(states.is_empty() && unusable == 0);
         assert_eq!(links.stats.ticks_without_topology, 1);

@@ -26,6 +26,7 @@ mod realtime;
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::BusContext;
 use crate::bus::{self, Inbound};
+use crate::config;
 use crate::experiment::{ClockKind, Experiment};
 use crate::rundir::RunDir;
 use advswarm_agent::localization::BoxObservation;
@@ -183,14 +184,15 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     let schedule = match exp.experiment.clock {
         ClockKind::Lockstep => Schedule::Lockstep(Lockstep::default()),
         ClockKind::Realtime => {
-            Schedule::Realtime(Realtime::new(Duration::from_secs_f64(exp.agent.detections_grace_s)))
+            let grace = config::duration("agent.detections_grace_s", exp.agent.detections_grace_s)?;
+            Schedule::Realtime(Realtime::new(grace))
         }
     };
     let mut agent = Agent {
         pipeline: Pipeline::new(&pipeline_config(&exp, index)).context("agent pipeline")?,
         boxes: Vec::new(),
         inputs: Inputs::new(&exp, index, me.clone()),
-        links: Links::new(&exp, index),
+        links: Links::new(&exp, index)?,
         schedule,
         outputs,
         drive,
@@ -284,7 +286,7 @@ impl<D: Drive> Agent<D> {
         &mut self,
         rx: &mut mpsc::UnboundedReceiver<Inbound<Tag>>,
     ) -> anyhow::Result<()> {
-        let stall = Duration::from_secs_f64(self.exp.agent.stall_timeout_s);
+        let stall = config::duration("agent.stall_timeout_s", self.exp.agent.stall_timeout_s)?;
         let mut last_progress = Instant::now();
         let mut signal = std::pin::pin!(shutdown_signal());
         loop {

@@ -6,7 +6,6 @@ use crate::bus::{DropCounts, DropReason, Outlet};
 use crate::runlog::{AttackRow, RowWriter};
 use advswarm_attacker::Tamper;
 use advswarm_protocol::{Detections, Header, RobotId, encode};
-use std::time::Duration;
 use zenoh::key_expr::KeyExpr;
 
 /// One target of the attack.
@@ -74,7 +73,7 @@ pub(super) async fn tamper_one(
         if o.delay_s > 0.0 {
             let session = session.clone();
             let key = t.out_key.clone();
-            let delay = Duration::from_secs_f64(o.delay_s);
+            let delay = crate::config::clamped(o.delay_s);
             tokio::spawn(async move {
                 tokio::time::sleep(delay).await;
                 if let Err(e) = session.put(key, bytes).await {

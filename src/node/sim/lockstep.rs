@@ -5,7 +5,7 @@
 use super::{RESEND_AFTER, Sim};
 use crate::bus::{DropReason, Inbound};
 use anyhow::Context;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 use tokio::sync::mpsc;
 
 impl Sim {
@@ -15,7 +15,8 @@ impl Sim {
     ) -> anyhow::Result<()> {
         let dt = self.exp.experiment.dt_s;
         let n = self.ids.len();
-        let stall = Duration::from_secs_f64(self.exp.agent.stall_timeout_s);
+        let stall =
+            crate::config::duration("agent.stall_timeout_s", self.exp.agent.stall_timeout_s)?;
         let mut rc = vec![[0i8; 4]; n];
         for k in 0..self.exp.experiment.ticks {
             if k > 0 {

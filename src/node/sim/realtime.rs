@@ -5,7 +5,7 @@
 use super::{COMMAND_TIMEOUT, SPIN_MARGIN, Sim};
 use crate::bus::{DropReason, Inbound};
 use anyhow::Context;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 use tokio::sync::mpsc;
 
 impl Sim {
@@ -13,7 +13,7 @@ impl Sim {
         &mut self,
         rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
     ) -> anyhow::Result<()> {
-        let period = Duration::from_secs_f64(1.0 / self.exp.experiment.rate_hz);
+        let period = crate::config::period("experiment.rate_hz", self.exp.experiment.rate_hz)?;
         let n = self.ids.len();
         let mut latest: Vec<Option<([i8; 4], u64, Instant)>> = vec![None; n];
         let mut start = Instant::now();
@@ -71,7 +71,7 @@ impl Sim {
     /// (before the agents are up, and while they land): commands answered, state sent, nothing
     /// published on Zenoh.
     pub(super) async fn fly_step(&mut self) -> anyhow::Result<()> {
-        let period = Duration::from_secs_f64(1.0 / self.exp.experiment.rate_hz);
+        let period = crate::config::period("experiment.rate_hz", self.exp.experiment.rate_hz)?;
         tokio::time::sleep(period).await;
         let Some(fleet) = &mut self.fleet else { return Ok(()) };
         let rc = fleet.control(&mut self.world);
