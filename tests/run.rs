@@ -236,6 +236,37 @@ fn bad_experiment_files_are_clear_errors() {
     }
 }
 
+/// A finite but absurd duration (it made every agent panic in `Duration::from_secs_f64` once
+/// they had all started) is refused by the launcher: a quick failure naming the field, and no
+/// process started, so no process log and no agent CSV.
+#[test]
+fn a_huge_duration_is_refused_before_any_process_starts() {
+    let started = std::time::Instant::now();
+    let run =
+        Run::new(&exp01_with(&[("neighbour_timeout_s = 0.2", "neighbour_timeout_s = 1e300")]))
+            .finish();
+    let took = started.elapsed();
+    assert!(!run.status.success(), "{}", run.stderr);
+    assert!(
+        run.stderr.contains("agent.neighbour_timeout_s") && run.stderr.contains("1e300"),
+        "{}",
+        run.stderr
+    );
+    assert!(!run.stderr.contains("panicked"), "{}", run.stderr);
+    assert!(took < Duration::from_secs(20), "took {took:?}");
+    let files: Vec<std::path::PathBuf> = ["logs", "."]
+        .iter()
+        .filter_map(|d| std::fs::read_dir(run.out.join(d)).ok())
+        .flatten()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            name.ends_with(".log") || (name.starts_with("agent-") && name.ends_with(".csv"))
+        })
+        .collect();
+    assert!(files.is_empty(), "a process ran: {files:?}");
+}
+
 #[test]
 fn peer_mode_flies_the_same_lockstep_run_as_client_mode() {
     let client = Run::new(&exp01_with(&[("ticks = 1000", "ticks = 300")])).finish();
