@@ -29,10 +29,6 @@ pub const MAX_PASTED: u32 = 10_000;
 /// `std::time::Duration` holds.
 pub const MAX_DELAY_S: f64 = 86_400.0;
 
-/// Largest relative corner noise accepted (`attack.spurious.q`, `attack.image.paste.q`): a
-/// corner moved by a hundred times itself is clipped to the frame long before.
-pub const MAX_Q: f64 = 100.0;
-
 /// Default `attack.image.occlusion.grey`: mid-grey. Not YOLO's letterbox grey (114), so that a
 /// patch does not look like padding to the detector.
 pub const DEFAULT_OCCLUSION_GREY: u8 = 128;
@@ -138,7 +134,7 @@ pub struct SpuriousConfig {
     /// Number of spurious boxes per active frame, 0 ≤ b ≤ 1 000 000 (required; thousands =
     /// overload).
     pub b: u32,
-    /// Relative corner noise: each corner coordinate c gets U(−q·c, q·c), q in [0, 100]
+    /// Relative corner noise: each corner coordinate c gets U(−q·c, q·c), q ≥ 0 and finite
     /// (0.75 = 75 %; required).
     pub q: f64,
     /// Optional Bin(n_s, p_s) on/off schedule; absent = always on (the paper's reference
@@ -337,7 +333,7 @@ fn default_grey() -> u8 {
 pub struct PasteConfig {
     /// Number of copies per active frame, 0 ≤ b ≤ 10 000 (required).
     pub b: u32,
-    /// Relative corner noise, q in [0, 100] (0.75 = 75 %; required).
+    /// Relative corner noise, q ≥ 0 and finite (0.75 = 75 %; required).
     pub q: f64,
     /// Optional Bin(n, p) on/off schedule; absent = always on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -382,13 +378,11 @@ fn check_p(field: &str, p: f64) -> Result<(), AttackError> {
     Ok(())
 }
 
-/// A relative corner noise: finite and in [0, [`MAX_Q`]].
+/// A relative corner noise: finite and ≥ 0. No upper bound: every derived corner is clipped to
+/// the frame, so even q = 1e300 gives boxes (tests/degenerate.rs flies it).
 fn check_q(field: &str, q: f64) -> Result<(), AttackError> {
     if !q.is_finite() || q < 0.0 {
         return Err(bad(field, format!("{q} is not a finite, non-negative number")));
-    }
-    if q > MAX_Q {
-        return Err(bad(field, format!("{q} exceeds the maximum {MAX_Q}")));
     }
     Ok(())
 }

@@ -168,7 +168,6 @@ fn bad_values_name_the_field() {
             K,
             "attack.latency.delay.mean_s",
         ),
-        ("[attack.spurious]\nb = 3\nq = 1e9\n", K, "attack.spurious.q"),
         ("[attack.latency]\ndrop_p = 7\n", K, "attack.latency.drop_p"),
     ];
     for (text, ticks, field) in cases {
