@@ -4,7 +4,7 @@
 use advswarm_protocol::Topic;
 use serde::{Deserialize, Serialize};
 
-/// `[agent]`: the agent node's runtime parameters.
+/// `[agent]`: the agent node's runtime parameters. Every timeout is a duration in (0, 86400] s.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AgentSection {

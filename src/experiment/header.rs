@@ -34,7 +34,7 @@ pub struct ExperimentSection {
     /// Zenoh key prefix segment: `advswarm/<swarm>/…`.
     #[serde(default = "default_swarm")]
     pub swarm: String,
-    /// Number of ticks K.
+    /// Number of ticks K, 1 to 10⁸.
     pub ticks: u64,
     /// Seed of every random draw of the run (world noise, later the attacker).
     #[serde(default = "default_seed")]
@@ -42,13 +42,13 @@ pub struct ExperimentSection {
     /// `lockstep` or `realtime`.
     #[serde(default = "default_clock")]
     pub clock: ClockKind,
-    /// Lockstep tick length T_s, s (the paper's loop averaged 35 ms).
+    /// Lockstep tick length T_s, s, in (0, 86400] (the paper's loop averaged 35 ms).
     #[serde(default = "default_dt")]
     pub dt_s: f64,
-    /// Realtime tick rate, Hz.
+    /// Realtime tick rate, Hz, in [0.001, 10 000].
     #[serde(default = "default_rate")]
     pub rate_hz: f64,
-    /// Formation RMS only over t ≥ this, s (the paper: 10 s).
+    /// Formation RMS only over t ≥ this, s, in [0, a year] (the paper: 10 s).
     #[serde(default = "default_rms_from")]
     pub rms_from_s: f64,
 }

@@ -47,7 +47,7 @@ pub struct NetworkSection {
     /// given); a relative path is relative to the working directory.
     pub zenoh_config: Option<String>,
     /// Zenoh link lease, ms: how soon a silently lost link (and with it a neighbour's liveliness
-    /// token) is noticed. Zenoh's default is 10 000.
+    /// token) is noticed, 100 to 86 400 000 (a day). Zenoh's default is 10 000.
     pub lease_ms: Option<u64>,
     /// The robots' communication network, when it is not the one above: the agents publish
     /// and receive `state` and liveliness there, while sensor data, commands and the clock stay
