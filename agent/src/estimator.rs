@@ -16,6 +16,7 @@ use crate::localization::{
     BoxLocalizer, BoxObservation, Candidate, LocalizationConfig, LocalizationError, Localizer,
 };
 use crate::observability::ObservabilityQuality;
+use crate::range::RangeError;
 use crate::rejection::{Rejection, Rejections};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -34,22 +35,41 @@ pub struct EstimatorConfig {
     pub gate: GateConfig,
 }
 
-/// Why an estimator cannot be built from a configuration.
+/// Why an estimator cannot be built from a configuration. The message is the field's path
+/// below `[estimator]` (`filter.q_pos must be …`); the inner error is no `source`, since the
+/// message holds it already and an error chain would print it twice.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// Camera section.
-    #[error("camera: {0}")]
-    Camera(#[from] CameraError),
+    #[error("camera.{0}")]
+    Camera(CameraError),
     /// Localization section.
-    #[error("localization: {0}")]
-    Localization(#[from] LocalizationError),
+    #[error("localization.{0}")]
+    Localization(LocalizationError),
     /// Filter section.
-    #[error("filter: {0}")]
-    Filter(#[from] FilterError),
+    #[error("filter.{0}")]
+    Filter(FilterError),
     /// Gate section.
-    #[error("gate: tau must be finite and ≥ 0 and max_candidates ≥ 1")]
-    Gate,
+    #[error("gate.{0}")]
+    Gate(RangeError),
 }
+
+/// `From` for each section's error, so that `?` wraps it in its section.
+macro_rules! section_error {
+    ($($variant:ident($error:ty)),*) => {$(
+        impl From<$error> for ConfigError {
+            fn from(e: $error) -> Self {
+                Self::$variant(e)
+            }
+        }
+    )*};
+}
+section_error!(
+    Camera(CameraError),
+    Localization(LocalizationError),
+    Filter(FilterError),
+    Gate(RangeError)
+);
 
 /// Why a step was refused (the estimator is left unchanged).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -130,9 +150,7 @@ impl Estimator {
         let camera = PinholeCamera::new(&cfg.camera)?;
         let localizer = BoxLocalizer::new(camera, &cfg.localization)?;
         cfg.filter.validate()?;
-        if !(cfg.gate.tau.is_finite() && cfg.gate.tau >= 0.0) || cfg.gate.max_candidates == 0 {
-            return Err(ConfigError::Gate);
-        }
+        cfg.gate.validate()?;
         Ok(Self {
             localizer,
             predictor: ConstantVelocity {

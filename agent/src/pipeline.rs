@@ -36,6 +36,23 @@ pub struct CoordinationConfig {
     pub altitude: AltitudePidConfig,
 }
 
+impl CoordinationConfig {
+    /// Checks every part (gains, reference, tilt limit, rc mapping, altitude loop), so that a bad
+    /// `[coordination]` is refused at load, before any robot flies.
+    ///
+    /// # Errors
+    /// [`ConfigError::Coordination`] naming the field (`coordination.saturation.max_abs_rad …`).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let part = |part| move |error| ConfigError::Coordination { part, error };
+        self.gains.validate().map_err(part("gains"))?;
+        self.reference.validate().map_err(part("reference"))?;
+        self.saturation.validate().map_err(part("saturation"))?;
+        self.rc.validate().map_err(part("rc"))?;
+        self.altitude.validate().map_err(part("altitude"))?;
+        Ok(())
+    }
+}
+
 /// Everything one robot's pipeline is built from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PipelineConfig {
@@ -56,19 +73,20 @@ pub struct PipelineConfig {
 /// Why a pipeline cannot be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
-    /// `[estimator]`.
-    #[error("estimator: {0}")]
-    Estimator(#[from] crate::estimator::ConfigError),
+    /// `[estimator]`. (Not a `source`: the message holds the inner one already, and a chain
+    /// would print it twice.)
+    #[error("estimator.{0}")]
+    Estimator(crate::estimator::ConfigError),
     /// `[estimator.camera]`.
-    #[error("estimator.camera: {0}")]
-    Camera(#[from] crate::camera::CameraError),
-    /// One of `[coordination]`'s parts.
-    #[error("coordination.{part}: {source}")]
+    #[error("estimator.camera.{0}")]
+    Camera(crate::camera::CameraError),
+    /// One of `[coordination]`'s parts (`error` names the field below `[coordination]`).
+    #[error("coordination.{error}")]
     Coordination {
         /// Which part.
         part: &'static str,
         /// What is wrong with it.
-        source: crate::coordination::CoordinationError,
+        error: crate::coordination::CoordinationError,
     },
     /// `nominal_dt` is not a positive number.
     #[error("the nominal tick length must be positive, got {0}")]
@@ -81,6 +99,18 @@ pub enum ConfigError {
         /// Number of offsets.
         n: usize,
     },
+}
+
+impl From<crate::estimator::ConfigError> for ConfigError {
+    fn from(e: crate::estimator::ConfigError) -> Self {
+        Self::Estimator(e)
+    }
+}
+
+impl From<crate::camera::CameraError> for ConfigError {
+    fn from(e: crate::camera::CameraError) -> Self {
+        Self::Camera(e)
+    }
 }
 
 /// Why a tick was refused (the pipeline is left as it was).
@@ -217,7 +247,8 @@ impl Pipeline {
             return Err(ConfigError::Index { index: cfg.index, n: cfg.offsets.len() });
         }
         let c = &cfg.coordination;
-        let part = |part| move |source| ConfigError::Coordination { part, source };
+        c.validate()?;
+        let part = |part| move |error| ConfigError::Coordination { part, error };
         Ok(Self {
             index: cfg.index,
             offsets: cfg.offsets.clone(),
