@@ -62,6 +62,8 @@ struct Neighbour {
     latest: Option<(u64, Option<[f64; 2]>, Instant)>,
     /// Liveliness: None until its token was seen or lost.
     alive: Option<bool>,
+    /// Realtime: its token came back; its next state may start its ticks anew.
+    rejoined: bool,
 }
 
 /// Why an input was not used.
@@ -158,7 +160,7 @@ impl Links {
                 *self.stats.returned.entry(name.clone()).or_default() += 1;
                 // A restarted neighbour may count its ticks from 0 again (a drone's frames):
                 // its old newest tick must not make every new state look stale.
-                n.latest = None;
+                n.rejoined = true;
             }
             _ => {}
         }
@@ -198,13 +200,16 @@ impl Links {
             }
             return Ok(());
         }
-        if n.latest.is_some_and(|(t, _, _)| t >= k) {
-            return Err(DropReason::StaleTick);
+        if !n.rejoined {
+            if n.latest.is_some_and(|(t, _, _)| t >= k) {
+                return Err(DropReason::StaleTick);
+            }
+            // A bogus tick far ahead would make every later genuine state look stale.
+            if n.latest.is_some_and(|(t, _, _)| k > t.saturating_add(super::inputs::CLOCK_JUMP)) {
+                return Err(DropReason::FutureTick);
+            }
         }
-        // A bogus tick far ahead would make every later genuine state look stale.
-        if n.latest.is_some_and(|(t, _, _)| k > t.saturating_add(super::inputs::CLOCK_JUMP)) {
-            return Err(DropReason::FutureTick);
-        }
+        n.rejoined = false;
         let now = Instant::now();
         if let Some((_, _, at)) = n.latest {
             let silence = now - at;
