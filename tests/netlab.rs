@@ -114,6 +114,31 @@ fn three_robot_lockstep_across_hosts_gives_the_one_host_summary() {
 }
 
 #[test]
+fn a_launcher_killed_outright_takes_the_labs_processes_with_it() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let config = three_robot_lockstep().replace("ticks = 500", "ticks = 1000000") + THREE_HOSTS;
+    let run = Run::new(&config);
+    let mut child = spawn_run(&run);
+    let _launcher = Leftovers(vec![child.id()]);
+    let r3_log = run.out().join("agent-r3.csv");
+    assert!(wait_rows(&r3_log, 50, std::time::Duration::from_secs(60)), "r3 never logged");
+    // Agents in their namespaces (`ip netns exec`), the lab's routers, the simulator.
+    let pids = all_pids(&run);
+    let _children = Leftovers(pids.clone());
+    assert!(pids.len() >= 6, "{pids:?}");
+    kill_pid(child.id(), nix::sys::signal::Signal::SIGKILL);
+    let _ = child.wait();
+    let orphans = wait_all_dead(&pids, std::time::Duration::from_secs(5));
+    // The namespaces outlive it (nobody ran the teardown): the next lab, or this, removes them.
+    let cleanup = std::process::Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .args(["netlab", "cleanup"])
+        .output()
+        .unwrap();
+    assert!(orphans.is_empty(), "lab processes outlived a SIGKILLed launcher: {orphans:?}");
+    assert!(cleanup.status.success(), "{}", String::from_utf8_lossy(&cleanup.stderr));
+}
+
+#[test]
 fn five_robots_in_realtime_follow_a_switching_schedule_across_hosts() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let config = scenario_with(

@@ -1,15 +1,21 @@
 //! The launcher's child processes: spawning the simulator and the agents (this same binary with
 //! another subcommand), watching them, reporting a death with the last lines it logged, and
 //! stopping them with SIGTERM (then SIGKILL) so that none outlives the run.
+//!
+//! No child outlives the launcher, however it ends: each gets a parent-death signal (SIGKILL
+//! from the kernel when the launcher dies, even of SIGKILL) and its own process group, which the
+//! launcher signals as a whole — on the way out ([`stop_all`]) and when a [`Child`] is dropped
+//! still running (an error or a panic between spawn and stop).
 
 use crate::experiment::Experiment;
 use crate::rundir::{self, RunDir};
 use crate::stats::{ProcessStats, ProcessStatus};
 use anyhow::Context;
-use nix::sys::signal::{Signal, kill};
+use nix::sys::signal::{Signal, killpg};
 use nix::unistd::Pid;
 use std::fs::File;
 use std::io::{BufRead, BufReader};
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -31,7 +37,7 @@ pub enum Role {
 
 impl Role {
     /// Its process name: the stem of its log (and of its stats file, if it writes one).
-    fn name(&self) -> String {
+    pub fn name(&self) -> String {
         match self {
             Role::Sim => rundir::SIM.into(),
             Role::Agent(robot) => rundir::agent_process(robot),
@@ -140,6 +146,7 @@ impl Child {
         if std::env::var_os("RUST_LOG").is_none() {
             cmd.env("RUST_LOG", "warn");
         }
+        die_with_launcher(&mut cmd);
         let child = cmd.spawn().with_context(|| format!("cannot start {}", role.name()))?;
         Ok(Self { role, child, log, status: None, reported: false, killed: false })
     }
@@ -158,8 +165,28 @@ impl Child {
     /// SIGKILL now (an injected fault) and reap it.
     pub fn kill_now(&mut self) {
         self.killed = true;
-        let _ = self.child.kill();
-        if let Ok(s) = self.child.wait() {
+        self.kill_and_reap();
+    }
+
+    /// Sends `signal` to the child's process group while the child is unreaped (its pid, and so
+    /// its group id, cannot have been reused yet); `false` once it is reaped or gone.
+    fn signal_group(&mut self, signal: Signal) -> bool {
+        if !matches!(self.poll(), Ok(None)) {
+            return false;
+        }
+        let Ok(pgid) = i32::try_from(self.child.id()) else { return false };
+        // ESRCH (already gone) is fine; anything else leaves the direct kill below.
+        killpg(Pid::from_raw(pgid), signal).is_ok()
+    }
+
+    /// SIGKILL to its whole group (its own pid too, should the group be gone), then reap it.
+    fn kill_and_reap(&mut self) {
+        if !self.signal_group(Signal::SIGKILL) {
+            let _ = self.child.kill();
+        }
+        if self.status.is_none()
+            && let Ok(s) = self.child.wait()
+        {
             self.status = Some(s);
         }
     }
@@ -196,6 +223,50 @@ impl Child {
     }
 }
 
+impl Drop for Child {
+    /// A child still running when its handle goes (an error or a panic in the launcher before
+    /// [`stop_all`]) is killed with its group: no path out of the launcher leaves one behind.
+    fn drop(&mut self) {
+        if matches!(self.poll(), Ok(None)) {
+            tracing::warn!(
+                "{} still running as the launcher lets go of it: killing it",
+                self.role.name()
+            );
+            self.kill_and_reap();
+        }
+    }
+}
+
+/// Makes the child die with the launcher and gives it a process group of its own.
+///
+/// The parent-death signal covers the launcher's own death by SIGKILL (or a crash), where no
+/// code of ours runs: the kernel sends SIGKILL to the child. It fires when the *thread* that
+/// spawned the child ends, so children are spawned only from the thread that runs the
+/// launcher's `block_on` (the main thread), which lives as long as the launcher. It is kept
+/// across `ip netns exec` (not set-uid): the lab's processes get it too. Its own process group
+/// lets the launcher signal the child and anything it starts as one ([`stop_all`]), and keeps
+/// a terminal's Ctrl-C on the launcher alone, which then stops the children in order.
+fn die_with_launcher(cmd: &mut Command) {
+    let launcher = std::process::id();
+    cmd.process_group(0);
+    // SAFETY: the closure runs in the child between fork and exec, where only async-signal-safe
+    // calls are allowed: prctl, getppid and _exit are, and it allocates nothing.
+    unsafe {
+        cmd.pre_exec(move || {
+            let sigkill = libc::SIGKILL as libc::c_ulong;
+            if libc::prctl(libc::PR_SET_PDEATHSIG, sigkill, 0, 0, 0) == -1 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The launcher may have died between fork and prctl: then no signal will come, and
+            // the child was reparented already.
+            if u32::try_from(libc::getppid()).ok() != Some(launcher) {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+}
+
 /// The last `n` lines of a file, indented.
 fn last_lines(path: &Path, n: usize) -> String {
     let Ok(file) = File::open(path) else { return String::new() };
@@ -207,14 +278,15 @@ fn last_lines(path: &Path, n: usize) -> String {
         .join("\n")
 }
 
-/// Sends SIGTERM to every child still running, waits up to 3 s, then SIGKILLs the rest.
+/// Sends SIGTERM to every child still running (to its whole process group), waits up to 3 s,
+/// then SIGKILLs the groups that are left.
 pub async fn stop_all(children: &mut [Child]) {
     for c in children.iter_mut() {
-        if c.poll().ok().flatten().is_none()
-            && let Ok(pid) = i32::try_from(c.child.id())
-        {
-            // ESRCH (already gone) is fine.
-            let _ = kill(Pid::from_raw(pid), Signal::SIGTERM);
+        if !c.signal_group(Signal::SIGTERM) && matches!(c.poll(), Ok(None)) {
+            // The group is gone but the child is not (it left it): signal it alone.
+            if let Ok(pid) = i32::try_from(c.child.id()) {
+                let _ = nix::sys::signal::kill(Pid::from_raw(pid), Signal::SIGTERM);
+            }
         }
     }
     let deadline = Instant::now() + Duration::from_secs(3);
@@ -226,8 +298,7 @@ pub async fn stop_all(children: &mut [Child]) {
     for c in children.iter_mut() {
         if c.poll().ok().flatten().is_none() {
             tracing::warn!("{} ignored SIGTERM; killing it", c.role.name());
-            let _ = c.child.kill();
-            let _ = c.child.wait().map(|s| c.status = Some(s));
+            c.kill_and_reap();
         }
     }
 }

@@ -212,6 +212,36 @@ pub fn pid_of(run: &Run, process: &str) -> u32 {
         .unwrap() as u32
 }
 
+/// Every pid in the run's processes.json (the launcher's children, the lab's too).
+pub fn all_pids(run: &Run) -> Vec<u32> {
+    let path = run.out().join("processes.json");
+    let procs: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    procs.as_array().unwrap().iter().filter_map(|p| p["pid"].as_u64()).map(|p| p as u32).collect()
+}
+
+/// Pids killed with SIGKILL on drop if still alive, so that a failing test leaves no process
+/// of its run flying into the next test's.
+pub struct Leftovers(pub Vec<u32>);
+
+impl Drop for Leftovers {
+    fn drop(&mut self) {
+        for &pid in &self.0 {
+            if alive(pid) {
+                let _ = kill(Pid::from_raw(pid as i32), Signal::SIGKILL);
+            }
+        }
+    }
+}
+
+/// Waits (at most `timeout`) until none of `pids` is alive; returns those still alive.
+pub fn wait_all_dead(pids: &[u32], timeout: Duration) -> Vec<u32> {
+    let deadline = Instant::now() + timeout;
+    while pids.iter().any(|&p| alive(p)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    pids.iter().copied().filter(|&p| alive(p)).collect()
+}
+
 pub fn kill_pid(pid: u32, signal: Signal) {
     kill(Pid::from_raw(pid as i32), signal).unwrap();
 }
