@@ -12,6 +12,7 @@ mod config;
 mod experiment;
 mod netlab;
 mod node;
+mod outcome;
 mod perception;
 mod replay;
 mod report;

@@ -15,6 +15,7 @@
 
 use crate::bus::DropCounts;
 use crate::node::agent::links::LinkStats;
+use crate::outcome::{Failure, Outcome};
 use crate::rundir::{self, ATTACKER, SIM};
 use crate::tello::fleet::FleetStats;
 use serde::ser::SerializeMap;
@@ -205,8 +206,13 @@ pub struct RunStats {
     /// Wall time of the whole run, s.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub wall_s: Option<f64>,
-    /// "completed", the error that ended the run, or how the processes were started.
-    pub outcome: String,
+    /// How the run ended, one line: "completed", "failed: agent-r2 died of SIGKILL at tick
+    /// 252", "interrupted by SIGTERM", or how the processes were started.
+    pub outcome: Outcome,
+    /// Every process that did not do its part, in the order found (the outcome names the
+    /// first); absent when none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub failures: Vec<Failure>,
     /// Every process the launcher started, with its exit status.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub processes: Option<Vec<ProcessStatus>>,
@@ -415,7 +421,8 @@ mod tests {
     fn run_stats_keep_both_forms_of_the_run_block() {
         let launched = RunStats {
             wall_s: Some(12.5),
-            outcome: "completed".into(),
+            outcome: Outcome::Completed,
+            failures: Vec::new(),
             processes: Some(vec![ProcessStatus {
                 process: "sim".into(),
                 pid: 42,
@@ -437,11 +444,34 @@ mod tests {
         assert_eq!(round_trip(&launched), launched);
 
         // `advswarm report`: only outcome and stats.
-        let by_hand = RunStats { outcome: "by hand".into(), ..RunStats::default() };
+        let by_hand = RunStats { outcome: Outcome::ByHand, ..RunStats::default() };
         let v = serde_json::to_value(&by_hand).unwrap();
         let keys: Vec<&String> = v.as_object().unwrap().keys().collect();
         assert_eq!(keys, ["outcome", "stats"]);
         assert_eq!(round_trip(&by_hand), by_hand);
+
+        // A failed run: the outcome a line of text, the failures as objects beside it.
+        let failure = Failure::new(
+            "agent-r2",
+            Some(252),
+            crate::outcome::Cause::Signal { signal: "SIGKILL".into() },
+        );
+        let failed = RunStats {
+            outcome: Outcome::Failed(failure.clone()),
+            failures: vec![failure],
+            ..RunStats::default()
+        };
+        let v = serde_json::to_value(&failed).unwrap();
+        assert_eq!(v["outcome"], "failed: agent-r2 died of SIGKILL at tick 252");
+        assert_eq!(
+            (&v["failures"][0]["tick"], &v["failures"][0]["cause"]["kind"]),
+            (&json!(252), &json!("signal"))
+        );
+        assert_eq!(round_trip(&failed), failed);
+        // The run block of an earlier version: a free-form outcome, no failures key.
+        let old: RunStats =
+            serde_json::from_value(json!({"outcome": "interrupted", "stats": {}})).unwrap();
+        assert_eq!((old.outcome, old.failures), (Outcome::Other("interrupted".into()), vec![]));
 
         // A stats file of a process nobody knows is an error that names it.
         let err = serde_json::from_value::<RunStats>(json!({"stats": {"mystery": {}}}))

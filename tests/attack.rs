@@ -122,8 +122,15 @@ fn a_killed_attacker_leaves_the_target_on_missed_measurements() {
     assert!(wait_rows(&run.out().join("attack-r2.csv"), 60, Duration::from_secs(30)));
     kill_pid(common::pid_of(&run, "attacker"), Signal::SIGKILL);
     let finished = run.wait(&mut child);
-    assert!(finished.status.success(), "{}", finished.stderr);
+    // The agents fly on without it, but a configured attacker that died fails the run.
+    assert!(!finished.status.success(), "a run whose attacker died is a failure");
     assert!(finished.stderr.contains("attacker died"), "{}", finished.stderr);
+    let s = summary(&finished);
+    let (attack_header, attack_rows) = read_csv(&finished.out.join("attack-r2.csv"));
+    let tick = attack_header.iter().position(|h| h == "tick").unwrap();
+    let last = attack_rows.iter().filter_map(|r| r[tick].parse::<u64>().ok()).max().unwrap();
+    let outcome = s["run"]["outcome"].as_str().unwrap_or_default();
+    assert_eq!(outcome, format!("failed: attacker died of SIGKILL at tick {last}"));
     let (header, rows) = read_csv(&finished.out.join("agent-r2.csv"));
     let acc = header.iter().position(|h| h == "accepted").unwrap();
     assert!(rows.len() >= 250, "r2 kept running: {} ticks", rows.len());

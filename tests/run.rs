@@ -84,7 +84,7 @@ fn five_robots_on_the_reference_laplacian_reach_formation() {
 }
 
 #[test]
-fn realtime_sigkill_of_one_agent_leaves_the_others_flying() {
+fn realtime_sigkill_of_one_agent_leaves_the_others_flying_and_fails_the_run() {
     let config = exp01_with(&[
         ("clock = \"lockstep\"", "clock = \"realtime\""),
         ("ticks = 1000", "ticks = 300"),
@@ -96,7 +96,7 @@ fn realtime_sigkill_of_one_agent_leaves_the_others_flying() {
     let pid = common::pid_of(&run, "agent-r2");
     kill_pid(pid, Signal::SIGKILL);
     let finished = run.wait(&mut child);
-    assert!(finished.status.success(), "the run goes on without r2: {}", finished.stderr);
+    assert!(!finished.status.success(), "a run in which an agent died is a failure");
     assert!(finished.stderr.contains("agent-r2 died"), "{}", finished.stderr);
 
     let (header, r1) = read_csv(&run.out().join("agent-r1.csv"));
@@ -105,12 +105,42 @@ fn realtime_sigkill_of_one_agent_leaves_the_others_flying() {
     let (_, r2) = read_csv(&r2_log);
     assert!(r2.len() >= 60 && r2.len() < 300, "r2 rows {}", r2.len());
     assert!(r2.iter().all(|row| row.len() == header.len()));
+    let tick = header.iter().position(|h| h == "tick").unwrap();
+    let last = r2.iter().filter_map(|r| r[tick].parse::<u64>().ok()).max().unwrap();
     let s = summary(&finished);
+    assert_eq!(
+        field(&s, "run.outcome"),
+        &Value::from(format!("failed: agent-r2 died of SIGKILL at tick {last}"))
+    );
+    let failure = &field(&s, "run.failures")[0];
+    assert_eq!(
+        (&failure["process"], &failure["tick"]),
+        (&Value::from("agent-r2"), &Value::from(last))
+    );
     let stale = s["per_robot"][0]["neighbours_stale_total"].as_u64().unwrap();
     assert!(stale > 0, "r1 counted r2 as a broken link");
     let procs = s["run"]["processes"].as_array().unwrap();
     let r2p = procs.iter().find(|p| p["process"] == "agent-r2").unwrap();
     assert_eq!(r2p["success"], false);
+
+    // `advswarm report` over the same files (as for processes started by hand): it cannot know
+    // how r2 ended, but its log shows where it stopped.
+    let report = std::process::Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .arg("report")
+        .arg("--config")
+        .arg(run.out().join("config.toml"))
+        .arg("--out")
+        .arg(run.out())
+        .output()
+        .unwrap();
+    assert!(!report.status.success(), "a report of a short log is a failure");
+    let again = summary(&finished);
+    assert_eq!(
+        field(&again, "run.outcome"),
+        &Value::from(format!(
+            "failed: agent-r2 stopped before the stop tick (of 300 ticks) at tick {last}"
+        ))
+    );
 }
 
 #[test]
@@ -161,6 +191,7 @@ fn garbage_on_every_input_key_is_counted_and_ignored() {
     let stale =
         drops["stale_tick"].as_u64().unwrap_or(0) + drops["duplicate_tick"].as_u64().unwrap_or(0);
     assert!(stale > 0, "stale or duplicate ticks not counted: {drops}");
+    assert_eq!(field(&s, "run.outcome"), &Value::from("completed"));
     // …and the run is as good as a clean one.
     let truth = pair_rms(&s, "r2-r1", "truth");
     assert!(truth <= 0.1, "{truth}");

@@ -128,7 +128,7 @@ fn input<'a>(robots: &'a [RobotInfo], rows: &'a [LogRow]) -> ReportInput<'a> {
         schedule: None,
         run: RunStats {
             wall_s: Some(12.5),
-            outcome: "completed".into(),
+            outcome: crate::outcome::Outcome::Completed,
             netlab: Some(None),
             ..RunStats::default()
         },

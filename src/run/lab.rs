@@ -257,15 +257,16 @@ impl LabRun {
         Ok(())
     }
 
-    /// Whether a lab process died on its own (not by an injected fault).
-    pub fn unexpected_death(&mut self) -> Option<String> {
+    /// A lab process that exited on its own (not by an injected fault): what it was, how it
+    /// ended and its death report; each one once.
+    pub fn unexpected_death(&mut self) -> Option<(Role, std::process::ExitStatus, String)> {
         for c in &mut self.children {
             if let Ok(Some(status)) = c.poll()
                 && !c.reported
                 && !c.killed_on_purpose()
             {
                 c.reported = true;
-                return Some(c.death_report(status));
+                return Some((c.role.clone(), status, c.death_report(status)));
             }
         }
         None

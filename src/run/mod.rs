@@ -2,12 +2,18 @@
 //! to start), spawns the simulator and one agent per robot as separate OS processes of this same
 //! binary, shows progress, and when they are done joins their logs into `log.csv` and writes
 //! `summary.json`, `report.md` and the plots.
+//!
+//! The run's outcome is the truth about every process: a child that dies, stops before the stop
+//! tick or outstays it fails the run (exit status non-zero, `run.outcome` naming the process,
+//! its tick and the signal; `verdict.rs`), whether the others flew on (realtime) or not.
 
 mod lab;
 mod process;
+mod verdict;
 
 use crate::bus::{self, Inbound};
 use crate::experiment::{ClockKind, Experiment};
+use crate::outcome::{Cause, Failure, Outcome};
 use crate::report::{self, ReportInput, RobotInfo};
 use crate::rundir::{self, RunDir};
 use crate::runlog::{self, LogRow, RowWriter, TruthRow};
@@ -19,6 +25,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
+use verdict::Verdict;
 
 /// Arguments of `advswarm run`.
 #[derive(Debug, clap::Args)]
@@ -49,18 +56,30 @@ pub struct ReportArgs {
 }
 
 /// Runs `advswarm report`: the launcher's last step, for runs started by hand across hosts.
+/// Nothing is known of how those processes ended, but their logs tell whether they reached the
+/// stop tick: one that did not fails the report (non-zero exit, named in `run.outcome`).
 pub fn report(args: &ReportArgs) -> anyhow::Result<ExitCode> {
     let exp = Experiment::load(&args.config)?;
     let seed = args.seed.unwrap_or(exp.experiment.seed);
     let run = RunDir::new(&args.out);
+    let mut verdict = Verdict::default();
+    for failure in verdict::from_logs(&run, &exp) {
+        verdict.add(failure);
+    }
+    let (outcome, failures) = verdict.outcome(None, Outcome::ByHand);
     let run_stats = RunStats {
-        outcome: "processes started by hand (advswarm report)".into(),
+        outcome: outcome.clone(),
+        failures,
         stats: process::collect_stats(&run, &exp),
         ..RunStats::default()
     };
     let summary = gather_and_report(&exp, &run, seed, &args.config, run_stats)?;
     eprintln!("{summary}");
     eprintln!("wrote {}/log.csv, summary.json, report.md, plots/", args.out.display());
+    if outcome.is_failure() {
+        eprintln!("error: {}: {outcome}", args.out.display());
+        return Ok(ExitCode::FAILURE);
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -74,13 +93,16 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         .enable_all()
         .build()
         .context("cannot start the async runtime")?;
+    // Children are spawned from this thread alone (the future block_on runs here): their
+    // parent-death signal is tied to the thread that spawned them (process::die_with_launcher).
     let done = runtime.block_on(execute(&args.config, args.seed, args.out.clone(), true))?;
     Ok(if done.completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
 /// How a run ended.
 pub struct Executed {
-    /// Whether every process did its part (false: a failure or an interrupt, reported).
+    /// Whether every process did its part (false: a failure or an interrupt, reported; the
+    /// summary's `run.outcome` says which).
     pub completed: bool,
     /// Wall time of the whole run, s.
     pub wall_s: f64,
@@ -160,11 +182,30 @@ pub async fn execute(
     let common =
         process::CommonArgs { config: config.clone(), seed, out: out.clone(), connect, tello };
     let mut children = Vec::new();
+    let mut watch = Watch::default();
+    let mut verdict = Verdict::default();
     let spawned = spawn_children(&exp, &common, lab.as_mut(), &mut children, &run);
-    let outcome = match spawned {
-        Ok(()) => supervise(&exp, &mut children, &mut clock_rx, lab.as_mut(), verbose).await,
+    let ended = match spawned {
+        Ok(()) => {
+            let mut sup = Supervisor {
+                exp: &exp,
+                run: &run,
+                watch: &mut watch,
+                verdict: &mut verdict,
+                verbose,
+            };
+            sup.supervise(&mut children, &mut clock_rx, lab.as_mut()).await
+        }
         Err(e) => Err(e),
     };
+    let ended = ended.unwrap_or_else(|e| {
+        verdict.add(Failure::new(
+            "launcher",
+            watch.tick,
+            Cause::Error { message: format!("{e:#}") },
+        ));
+        Ended::Failed
+    });
     process::stop_all(&mut children).await;
     let netlab = match lab {
         Some(l) => Some(l.stop().await),
@@ -173,13 +214,32 @@ pub async fn execute(
     if let Err(e) = session.close().await {
         tracing::warn!("closing the router session: {e}");
     }
+    // Every process has exited: their logs are final. An interrupted run stopped them on
+    // purpose, so its short logs are no one's failure.
+    while let Ok(m) = clock_rx.try_recv() {
+        watch.hear(&m.payload);
+    }
+    if let Ended::Done = ended
+        && !watch.stopped
+    {
+        let tick = verdict::tick_of(&run, &exp, &Role::Sim, watch.tick);
+        verdict.add(Failure::new(Role::Sim.name(), tick, Cause::NoStopTick));
+    }
+    let interrupted = match &ended {
+        Ended::Interrupted(signal) => Some(*signal),
+        Ended::Done | Ended::Failed => {
+            for failure in verdict::from_logs(&run, &exp) {
+                verdict.add(failure);
+            }
+            None
+        }
+    };
+    let (outcome, failures) = verdict.outcome(interrupted, Outcome::Completed);
     let wall_s = started.elapsed().as_secs_f64();
     let run_stats = RunStats {
         wall_s: Some(wall_s),
-        outcome: outcome
-            .as_ref()
-            .map(|_| "completed".to_owned())
-            .unwrap_or_else(|e| format!("{e:#}")),
+        outcome: outcome.clone(),
+        failures,
         processes: Some(children.iter().map(Child::status).collect()),
         stats: process::collect_stats(&run, &exp),
         // A launched run always has the key, null without a lab.
@@ -193,10 +253,10 @@ pub async fn execute(
             out.display()
         );
     }
-    if let Err(e) = &outcome {
-        eprintln!("error: {}: {e:#}", out.display());
+    if !outcome.is_completed() {
+        eprintln!("error: {}: {outcome}", out.display());
     }
-    Ok(Executed { completed: outcome.is_ok(), wall_s })
+    Ok(Executed { completed: outcome.is_completed(), wall_s })
 }
 
 /// Spawns the agents (in their lab namespaces with [netlab]), the attacker and the simulator,
@@ -271,85 +331,181 @@ fn prepare_out_dir(run: &RunDir, exp: &Experiment) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Waits for the run to finish, printing progress. Lockstep: any process that fails ends the run.
-/// Realtime: an agent that dies is reported and the others go on; the simulator ends the run.
-async fn supervise(
-    exp: &Experiment,
-    children: &mut [Child],
-    clock_rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
-    mut lab: Option<&mut lab::LabRun>,
+/// What the launcher heard of the simulator's clock.
+#[derive(Debug, Default)]
+struct Watch {
+    /// The last tick published (not the stop tick).
+    tick: Option<u64>,
+    /// Whether the stop tick was published.
+    stopped: bool,
+}
+
+impl Watch {
+    /// Takes in one clock sample; returns it unless it is the stop or does not decode.
+    fn hear(&mut self, payload: &[u8]) -> Option<Clock> {
+        let c = advswarm_protocol::decode::<Clock>(payload).ok()?;
+        if c.stop {
+            self.stopped = true;
+            return None;
+        }
+        self.tick = Some(self.tick.map_or(c.tick, |t| t.max(c.tick)));
+        Some(c)
+    }
+}
+
+/// Why supervision ended.
+enum Ended {
+    /// The simulator exited on its own and every agent after it (or was given up on).
+    Done,
+    /// A failure ended the run before that (lockstep, or the simulator itself).
+    Failed,
+    /// A signal to the launcher.
+    Interrupted(&'static str),
+}
+
+/// The launcher's watch over a running experiment.
+struct Supervisor<'a> {
+    exp: &'a Experiment,
+    run: &'a RunDir,
+    watch: &'a mut Watch,
+    verdict: &'a mut Verdict,
     verbose: bool,
-) -> anyhow::Result<()> {
-    let ticks = exp.experiment.ticks;
-    let step = (ticks / 10).max(1);
-    let mut next_report = step;
-    let mut signal = std::pin::pin!(crate::node::shutdown_signal());
-    let mut sim_done_at: Option<Instant> = None;
-    loop {
-        tokio::select! {
-            msg = clock_rx.recv() => {
-                if let Some(m) = msg
-                    && let Ok(c) = advswarm_protocol::decode::<Clock>(&m.payload)
-                    && !c.stop
-                {
-                    if let Some(l) = lab.as_deref_mut() {
-                        // The real links follow σ(t); faults are injected on the run's clock.
-                        l.follow(exp, c.tick, c.t_s)?;
-                        l.faults(c.t_s)?;
-                    }
-                    if c.tick + 1 >= next_report && verbose {
-                        eprintln!("  tick {}/{ticks} (t = {:.2} s)", c.tick + 1, c.t_s);
-                        next_report = (c.tick + 1) / step * step + step;
+}
+
+impl Supervisor<'_> {
+    /// Waits for the run to finish, printing progress. Lockstep: any process that fails ends
+    /// the run. Realtime: an agent or the attacker that dies (or stops early) is reported and
+    /// recorded as a failure, and the others go on; the simulator ends the run.
+    async fn supervise(
+        &mut self,
+        children: &mut [Child],
+        clock_rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
+        mut lab: Option<&mut lab::LabRun>,
+    ) -> anyhow::Result<Ended> {
+        let exp = self.exp;
+        let ticks = exp.experiment.ticks;
+        let step = (ticks / 10).max(1);
+        let mut next_report = step;
+        let mut signal = std::pin::pin!(launcher_signal());
+        let mut sim_done_at: Option<Instant> = None;
+        let lockstep = exp.experiment.clock == ClockKind::Lockstep;
+        loop {
+            tokio::select! {
+                msg = clock_rx.recv() => {
+                    if let Some(m) = msg
+                        && let Some(c) = self.watch.hear(&m.payload)
+                    {
+                        if let Some(l) = lab.as_deref_mut() {
+                            // The real links follow σ(t); faults are injected on the run's clock.
+                            l.follow(exp, c.tick, c.t_s)?;
+                            l.faults(c.t_s)?;
+                        }
+                        if c.tick + 1 >= next_report && self.verbose {
+                            eprintln!("  tick {}/{ticks} (t = {:.2} s)", c.tick + 1, c.t_s);
+                            next_report = (c.tick + 1) / step * step + step;
+                        }
                     }
                 }
+                name = &mut signal => return Ok(Ended::Interrupted(name)),
+                _ = tokio::time::sleep(Duration::from_millis(100)) => {}
             }
-            _ = &mut signal => anyhow::bail!("interrupted"),
-            _ = tokio::time::sleep(Duration::from_millis(100)) => {}
-        }
-        for child in children.iter_mut() {
-            if let Some(status) = child.poll()? {
-                let failed = !status.success();
-                match (&child.role, failed, exp.experiment.clock) {
-                    (Role::Sim, false, _) => {
-                        sim_done_at.get_or_insert_with(Instant::now);
+            for child in children.iter_mut() {
+                if child.reported {
+                    continue;
+                }
+                let Some(status) = child.poll()? else { continue };
+                child.reported = true;
+                // The stop tick may be waiting in the channel: an agent that exits on it must
+                // not be judged before the launcher has heard it.
+                while let Ok(m) = clock_rx.try_recv() {
+                    self.watch.hear(&m.payload);
+                }
+                if child.role == Role::Sim && status.success() {
+                    sim_done_at = Some(Instant::now());
+                } else if self.on_exit(child, status) && (lockstep || child.role == Role::Sim) {
+                    return Ok(Ended::Failed);
+                }
+            }
+            if let Some(l) = lab.as_deref_mut()
+                && let Some((role, status, report)) = l.unexpected_death()
+            {
+                eprintln!("{report}");
+                // A lab router that exits at all, even with status 0, was not asked to.
+                let cause = verdict::exit_cause(status)
+                    .unwrap_or(Cause::StoppedEarly { expected_ticks: ticks });
+                self.verdict.add(Failure::new(role.name(), self.watch.tick, cause));
+                if lockstep {
+                    return Ok(Ended::Failed);
+                }
+            }
+            let running: Vec<&Child> = children
+                .iter()
+                .filter(|c| matches!(c.role, Role::Agent(_)) && c.running())
+                .collect();
+            if let Some(at) = sim_done_at {
+                if running.is_empty() {
+                    return Ok(Ended::Done);
+                }
+                if at.elapsed() > AGENT_EXIT_GRACE {
+                    let grace_s = AGENT_EXIT_GRACE.as_secs();
+                    for c in running {
+                        let tick = verdict::tick_of(self.run, exp, &c.role, self.watch.tick);
+                        eprintln!(
+                            "{} did not stop {grace_s} s after the simulator finished",
+                            c.role.name()
+                        );
+                        self.verdict.add(Failure::new(
+                            c.role.name(),
+                            tick,
+                            Cause::DidNotStop { grace_s },
+                        ));
                     }
-                    (
-                        Role::Agent(_) | Role::Attacker | Role::Router(_) | Role::Proxy(_),
-                        false,
-                        _,
-                    ) => {}
-                    (Role::Attacker, true, ClockKind::Realtime) if !child.reported => {
-                        eprintln!("{}", child.death_report(status));
-                        child.reported = true;
-                    }
-                    (Role::Attacker, true, ClockKind::Realtime) => {}
-                    (Role::Agent(_), true, ClockKind::Realtime) if !child.reported => {
-                        eprintln!("{}", child.death_report(status));
-                        child.reported = true;
-                    }
-                    (Role::Agent(_), true, ClockKind::Realtime) => {}
-                    (_, true, _) => anyhow::bail!("{}", child.death_report(status)),
+                    return Ok(Ended::Done);
                 }
             }
         }
-        if let Some(l) = lab.as_deref_mut()
-            && let Some(report) = l.unexpected_death()
-        {
-            match exp.experiment.clock {
-                ClockKind::Lockstep => anyhow::bail!("{report}"),
-                ClockKind::Realtime => eprintln!("{report}"),
+    }
+
+    /// A child other than a finished simulator exited: records a failure if it died (a
+    /// signal or a non-zero status) or left before the stop tick; returns whether it failed.
+    fn on_exit(&mut self, child: &Child, status: std::process::ExitStatus) -> bool {
+        let tick = verdict::tick_of(self.run, self.exp, &child.role, self.watch.tick);
+        let cause = match verdict::exit_cause(status) {
+            Some(cause) => {
+                eprintln!("{}", child.death_report(status));
+                cause
             }
-        }
-        let running_agents =
-            children.iter().filter(|c| matches!(c.role, Role::Agent(_)) && c.running()).count();
-        if let Some(at) = sim_done_at {
-            if running_agents == 0 {
-                return Ok(());
+            // Status 0 is a failure only before the end: an agent or the attacker leaves on
+            // the stop tick, and one that left earlier stopped doing its part.
+            None if self.watch.stopped || verdict::reached_end(tick, self.exp.experiment.ticks) => {
+                return false;
             }
-            if at.elapsed() > AGENT_EXIT_GRACE {
-                anyhow::bail!("{running_agents} agents did not stop after the simulator finished");
+            None => {
+                eprintln!("{} stopped before the stop tick", child.role.name());
+                Cause::StoppedEarly { expected_ticks: self.exp.experiment.ticks }
             }
-        }
+        };
+        self.verdict.add(Failure::new(child.role.name(), tick, cause));
+        true
+    }
+}
+
+/// Resolves on SIGINT, SIGTERM or SIGHUP to the launcher, with the signal's name.
+async fn launcher_signal() -> &'static str {
+    use tokio::signal::unix::{SignalKind, signal};
+    match (
+        signal(SignalKind::interrupt()),
+        signal(SignalKind::terminate()),
+        signal(SignalKind::hangup()),
+    ) {
+        (Ok(mut int), Ok(mut term), Ok(mut hup)) => tokio::select! {
+            _ = int.recv() => "SIGINT",
+            _ = term.recv() => "SIGTERM",
+            _ = hup.recv() => "SIGHUP",
+        },
+        // Without handlers a signal kills the launcher, and the children die with it
+        // (their parent-death signal); the run still ends on its own.
+        _ => std::future::pending().await,
     }
 }
 
