@@ -131,6 +131,7 @@ fn a_killed_attacker_leaves_the_target_on_missed_measurements() {
     let last = attack_rows.iter().filter_map(|r| r[tick].parse::<u64>().ok()).max().unwrap();
     let outcome = s["run"]["outcome"].as_str().unwrap_or_default();
     assert_eq!(outcome, format!("failed: attacker died of SIGKILL at tick {last}"));
+    assert_eq!(s["partial"], true);
     let (header, rows) = read_csv(&finished.out.join("agent-r2.csv"));
     let acc = header.iter().position(|h| h == "accepted").unwrap();
     assert!(rows.len() >= 250, "r2 kept running: {} ticks", rows.len());

@@ -1,6 +1,7 @@
 //! The launcher tells the truth about how a run ended and leaves no process behind: a child that
 //! dies or stops early fails the run (exit status, `run.outcome` naming the process, its tick
-//! and the signal), and a launcher killed outright takes its children with it.
+//! and the signal), the metrics are still computed from what was logged and marked partial, and
+//! a launcher killed outright takes its children with it.
 //!
 //! Every test kills whatever it started on the way out (a `Leftovers` guard), so a failing
 //! assertion leaves no agent flying into the next test's run.
@@ -37,6 +38,8 @@ fn a_normal_lockstep_run_completes_whole() {
     assert!(run.status.success(), "{}", run.stderr);
     let s = summary(&run);
     assert_eq!(outcome(&s), "completed");
+    assert_eq!(s["partial"], false, "{}", s["missing"]);
+    assert!(s["missing"].as_array().is_some_and(Vec::is_empty), "{}", s["missing"]);
     assert!(field(&s, "run.failures").as_array().is_none_or(Vec::is_empty));
     assert!(s["formation"]["pairs"]["r2-r1"]["truth"]["rms_m"].is_number());
 }
@@ -56,6 +59,7 @@ fn a_lockstep_agent_killed_fails_the_run_naming_it_and_its_tick() {
     let tick = last_tick(&r1_log).expect("r1 logged rows");
     assert_eq!(outcome(&s), format!("failed: agent-r1 died of SIGKILL at tick {tick}"));
     assert_eq!(field(&s, "run.failures")[0]["cause"]["signal"], "SIGKILL");
+    assert_eq!(s["partial"], true);
 }
 
 #[test]
@@ -83,6 +87,10 @@ fn a_realtime_agent_stopping_early_fails_the_run() {
     );
     let tick = last_tick(&r2_log).expect("r2 logged rows");
     assert!(text.ends_with(&format!("at tick {tick}")), "{text}");
+    assert_eq!(s["partial"], true);
+    // r1 flew on to the end: only r2 is missing ticks.
+    let missing = s["missing"].as_array().expect("missing");
+    assert!(missing.iter().all(|m| m["robot"] == "r2"), "{missing:?}");
 }
 
 #[test]

@@ -85,9 +85,12 @@ fn five_robots_on_the_reference_laplacian_reach_formation() {
 
 #[test]
 fn realtime_sigkill_of_one_agent_leaves_the_others_flying_and_fails_the_run() {
+    // The RMS window opens after r2 is dead: its truth, logged by the simulator, must still
+    // give the formation error on truth (r2 hovers where it died while r1 flies on).
     let config = exp01_with(&[
         ("clock = \"lockstep\"", "clock = \"realtime\""),
         ("ticks = 1000", "ticks = 300"),
+        ("rms_from_s = 10.0", "rms_from_s = 3.0"),
     ]);
     let run = Run::new(&config);
     let mut child = spawn_run(&run);
@@ -117,6 +120,11 @@ fn realtime_sigkill_of_one_agent_leaves_the_others_flying_and_fails_the_run() {
         (&failure["process"], &failure["tick"]),
         (&Value::from("agent-r2"), &Value::from(last))
     );
+    assert_eq!(s["partial"], true);
+    let missing = s["missing"].as_array().unwrap();
+    assert!(missing.iter().any(|m| m["robot"] == "r2" && m["log"] == "agent"), "{missing:?}");
+    let truth = pair_rms(&s, "r2-r1", "truth");
+    assert!(truth.is_finite() && truth > 0.0, "formation RMS on truth {truth}");
     let stale = s["per_robot"][0]["neighbours_stale_total"].as_u64().unwrap();
     assert!(stale > 0, "r1 counted r2 as a broken link");
     let procs = s["run"]["processes"].as_array().unwrap();
@@ -124,7 +132,7 @@ fn realtime_sigkill_of_one_agent_leaves_the_others_flying_and_fails_the_run() {
     assert_eq!(r2p["success"], false);
 
     // `advswarm report` over the same files (as for processes started by hand): it cannot know
-    // how r2 ended, but its log shows where it stopped.
+    // how r2 ended, but its log shows where it stopped, and the truth gives the same RMS.
     let report = std::process::Command::new(env!("CARGO_BIN_EXE_advswarm"))
         .arg("report")
         .arg("--config")
@@ -140,6 +148,10 @@ fn realtime_sigkill_of_one_agent_leaves_the_others_flying_and_fails_the_run() {
         &Value::from(format!(
             "failed: agent-r2 stopped before the stop tick (of 300 ticks) at tick {last}"
         ))
+    );
+    assert_eq!(
+        (&again["partial"], pair_rms(&again, "r2-r1", "truth")),
+        (&Value::from(true), truth)
     );
 }
 
@@ -191,7 +203,10 @@ fn garbage_on_every_input_key_is_counted_and_ignored() {
     let stale =
         drops["stale_tick"].as_u64().unwrap_or(0) + drops["duplicate_tick"].as_u64().unwrap_or(0);
     assert!(stale > 0, "stale or duplicate ticks not counted: {drops}");
-    assert_eq!(field(&s, "run.outcome"), &Value::from("completed"));
+    assert_eq!(
+        (field(&s, "run.outcome"), &s["partial"]),
+        (&Value::from("completed"), &Value::from(false))
+    );
     // …and the run is as good as a clean one.
     let truth = pair_rms(&s, "r2-r1", "truth");
     assert!(truth <= 0.1, "{truth}");

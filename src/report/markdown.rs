@@ -2,6 +2,7 @@
 //! per-robot diagnostics, the figures and the run statistics.
 
 use super::ReportInput;
+use super::coverage::MissingLog;
 use super::summary::{RobotSummary, Summary, pair_key};
 use crate::node::agent::links::LinkStats;
 use std::collections::BTreeMap;
@@ -31,6 +32,41 @@ fn missed(r: &RobotSummary) -> String {
 fn iteration(r: &RobotSummary) -> String {
     r.iteration_us
         .map_or_else(|| "—".to_owned(), |s| format!("{:.1} ({:.1}–{:.1})", s.mean, s.min, s.max))
+}
+
+/// "complete", or "**partial**" with the ticks each log lacks.
+fn coverage(s: &Summary) -> String {
+    if !s.partial {
+        return "complete".to_owned();
+    }
+    let what: Vec<String> = s
+        .missing
+        .iter()
+        .map(|m| {
+            let log = match m.log {
+                MissingLog::Agent => "agent log",
+                MissingLog::Truth => "truth",
+            };
+            let ranges: Vec<String> = m
+                .ranges
+                .iter()
+                .map(|[a, b]| if a == b { a.to_string() } else { format!("{a}–{b}") })
+                .collect();
+            // The ranges stop at a cap; say so when they do not cover every missing tick.
+            let listed: u64 =
+                m.ranges.iter().map(|[a, b]| b.saturating_sub(*a).saturating_add(1)).sum();
+            let more = if listed < m.count { ", …" } else { "" };
+            format!(
+                "{} {log} lacks {} ticks ({}{more})",
+                cell(&m.robot),
+                m.count,
+                ranges.join(", ")
+            )
+        })
+        .collect();
+    let what =
+        if what.is_empty() { "the run did not complete".to_owned() } else { what.join("; ") };
+    format!("**partial**: {what}; every metric is computed from the rows that exist")
 }
 
 /// The figures: file stem, title, the paper's panel.
@@ -123,6 +159,8 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
     let robots = if robots.is_empty() { "none".to_owned() } else { robots.join(", ") };
     let _ = writeln!(md, "| Robots | {robots} |");
     let _ = writeln!(md, "| Ticks | {} (last t = {} s) |", s.ticks, num(s.duration_s, 3));
+    let _ = writeln!(md, "| Outcome | {} |", cell(&s.run.outcome.to_string()));
+    let _ = writeln!(md, "| Data | {} |", coverage(s));
     let _ = writeln!(md, "| RMS window | t ≥ {from} s |\n");
     let _ = writeln!(
         md,

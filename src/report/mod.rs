@@ -25,6 +25,7 @@
 
 // until the launcher calls it
 
+mod coverage;
 mod markdown;
 mod plot;
 mod summary;
@@ -33,6 +34,8 @@ mod tests;
 mod topology;
 
 // Re-exported for the launcher (unused until it calls the report).
+#[allow(unused_imports)]
+pub use coverage::{MissingLog, MissingTicks};
 #[allow(unused_imports)]
 pub use plot::{FIGURES, SeriesPanel, write_series_figure};
 #[allow(unused_imports)]
@@ -44,7 +47,7 @@ pub use summary::{
 pub use topology::{FollowSummary, SegmentSummary, TopologySummary};
 
 use crate::rundir::RunDir;
-use crate::runlog::LogRow;
+use crate::runlog::{LogRow, TruthRow};
 use crate::stats::RunStats;
 use anyhow::Context;
 use std::path::Path;
@@ -76,6 +79,12 @@ pub struct ReportInput<'a> {
     pub robots: &'a [RobotInfo],
     /// One row per robot per tick, in any order.
     pub rows: &'a [LogRow],
+    /// The simulator's truth (`truth.csv`), in any order: the formation metrics on truth use
+    /// it where the rows have none (a robot whose agent stopped); may be empty.
+    pub truth: &'a [TruthRow],
+    /// The experiment's ticks, when known: ticks of `0..expected_ticks` missing from a robot's
+    /// rows or the truth make the summary `partial`.
+    pub expected_ticks: Option<u64>,
     /// RMS metrics use only samples with t ≥ this (s); the paper's 10 s, "to exclude the effects
     /// of initial conditions". A non-finite value is taken as 0 (all samples count).
     pub rms_from_s: f64,

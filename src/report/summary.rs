@@ -3,8 +3,10 @@
 //! Conventions: every float in a [`Summary`] is finite; a statistic over no sample, or over
 //! samples that are all invalid, is `None` (JSON `null`), never NaN (serde_json would write NaN
 //! as `null` into a field that then cannot be read back as a number). Time filters use t ≥
-//! `rms_from_s`. Pair and team metrics match rows by tick.
+//! `rms_from_s`. Pair and team metrics match rows by tick; on ground truth they match the
+//! truth by tick (`coverage::TruthIndex`), so a robot whose agent stopped still counts there.
 
+use super::coverage::{self, MissingTicks, TruthAt, TruthIndex};
 use super::{ReportInput, RobotInfo};
 use crate::runlog::LogRow;
 use crate::stats::RunStats;
@@ -39,6 +41,15 @@ pub struct Summary {
     pub rms_from_s: f64,
     /// What was skipped while reading the rows.
     pub data: DataQuality,
+    /// Whether the numbers come from less than the whole run: some tick of the experiment is
+    /// missing from an agent's log or the truth (`missing` says which), or the run failed or
+    /// was interrupted. Every metric is still computed from the rows that exist.
+    #[serde(default)]
+    pub partial: bool,
+    /// Per robot and log, the ticks of the experiment that are missing; empty when the run's
+    /// length is unknown (a summary of rows alone) or nothing is missing.
+    #[serde(default)]
+    pub missing: Vec<MissingTicks>,
     /// One entry per robot, in config order.
     pub per_robot: Vec<RobotSummary>,
     /// Formation metrics: each robot against the reference, and the team's consensus error.
@@ -187,9 +198,15 @@ pub struct PairSummary {
     /// RMS on the estimates p̂ (`rms_m`, `samples`, `before_start`, `invalid`, as in the agent's
     /// `FormationSummary`).
     pub estimate: FormationSummary,
-    /// The same on ground truth; `null` when no paired tick has the truth of both robots.
+    /// The same on ground truth, over every tick with the truth of both robots (whether or not
+    /// their agents logged it: a robot whose agent died still has a position); `null` when
+    /// there is none.
     pub truth: Option<FormationSummary>,
-    /// Paired ticks without the x-y truth of both robots (left out of `truth`).
+    /// Ticks with the x-y truth of both robots (the ticks of `truth`, before `rms_from_s`
+    /// included).
+    #[serde(default)]
+    pub truth_ticks: usize,
+    /// Paired ticks without the x-y truth of both robots.
     pub truth_missing: usize,
 }
 
@@ -204,9 +221,13 @@ pub struct ConsensusSummary {
     pub incomplete_ticks: usize,
     /// On the estimates p̂.
     pub estimate: FormationSummary,
-    /// On ground truth; `null` when no complete tick has the truth of every robot.
+    /// On ground truth, over every tick with the truth of every robot (whether or not their
+    /// agents logged it); `null` when there is none.
     pub truth: Option<FormationSummary>,
-    /// Complete ticks without the truth of every robot (left out of `truth`).
+    /// Ticks with the truth of every robot (the ticks of `truth`).
+    #[serde(default)]
+    pub truth_ticks: usize,
+    /// Complete ticks without the truth of every robot.
     pub truth_missing: usize,
 }
 
@@ -435,25 +456,24 @@ fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64
 }
 
 fn pair_summary(
-    reference: (&RobotInfo, &BTreeMap<u64, &LogRow>),
-    other: (&RobotInfo, &BTreeMap<u64, &LogRow>),
+    reference: (&RobotInfo, &BTreeMap<u64, &LogRow>, &BTreeMap<u64, TruthAt>),
+    other: (&RobotInfo, &BTreeMap<u64, &LogRow>, &BTreeMap<u64, TruthAt>),
     t_start_s: f64,
 ) -> PairSummary {
     let desired = Vector2::from(other.0.offset) - Vector2::from(reference.0.offset);
     let (samples, unpaired) = pair_samples(reference.1, other.1, desired);
     let mut est = FormationRms::new(rms_config(t_start_s));
-    let mut truth = FormationRms::new(rms_config(t_start_s));
-    let mut truth_missing = 0;
     for s in &samples {
         est.push_error(s.t, &s.est);
-        match &s.truth {
-            Some(e) => {
-                truth.push_error(s.t, e);
-            }
-            None => truth_missing += 1,
-        }
     }
-    let truth_seen = samples.len() - truth_missing;
+    let truth_missing = samples.iter().filter(|s| s.truth.is_none()).count();
+    let mut truth = FormationRms::new(rms_config(t_start_s));
+    let mut truth_ticks = 0;
+    for (tick, p1) in reference.2 {
+        let Some(pi) = other.2.get(tick) else { continue };
+        truth_ticks += 1;
+        truth.push_error(p1.t, &((pi.xy - p1.xy) - desired));
+    }
     PairSummary {
         robot: other.0.name.clone(),
         reference: reference.0.name.clone(),
@@ -461,7 +481,8 @@ fn pair_summary(
         paired_ticks: samples.len(),
         unpaired_ticks: unpaired,
         estimate: est.summary(),
-        truth: (truth_seen > 0).then(|| truth.summary()),
+        truth: (truth_ticks > 0).then(|| truth.summary()),
+        truth_ticks,
         truth_missing,
     }
 }
@@ -480,6 +501,7 @@ pub(super) fn consensus_errors(
 fn consensus_summary(
     robots: &[RobotInfo],
     index: &Indexed,
+    truth_index: &TruthIndex,
     t_start_s: f64,
 ) -> Option<ConsensusSummary> {
     if robots.len() < 2 {
@@ -487,8 +509,7 @@ fn consensus_summary(
     }
     let all_ticks: BTreeSet<u64> = index.per_robot.iter().flat_map(|m| m.keys().copied()).collect();
     let mut est = FormationRms::new(rms_config(t_start_s));
-    let mut truth = FormationRms::new(rms_config(t_start_s));
-    let (mut complete, mut truth_missing) = (0, 0);
+    let mut complete = 0;
     for tick in &all_ticks {
         let Some(rows) =
             index.per_robot.iter().map(|m| m.get(tick).copied()).collect::<Option<Vec<_>>>()
@@ -501,20 +522,31 @@ fn consensus_summary(
         for e in consensus_errors(&est_p, robots) {
             est.push_error(t, &e);
         }
-        match rows.iter().map(|r| truth_xy(r)).collect::<Option<Vec<_>>>() {
-            Some(true_p) => {
-                for e in consensus_errors(&true_p, robots) {
-                    truth.push_error(t, &e);
-                }
-            }
-            None => truth_missing += 1,
+    }
+    // Complete ticks without the truth of every robot (the ticks of truth are another set).
+    let truth_of = |tick: &u64| {
+        truth_index.per_robot.iter().map(|m| m.get(tick).copied()).collect::<Option<Vec<_>>>()
+    };
+    let truth_missing = all_ticks
+        .iter()
+        .filter(|k| index.per_robot.iter().all(|m| m.contains_key(k)) && truth_of(k).is_none())
+        .count();
+    let mut truth = FormationRms::new(rms_config(t_start_s));
+    let mut truth_ticks = 0;
+    for tick in truth_index.per_robot.first().into_iter().flat_map(|m| m.keys()) {
+        let Some(at) = truth_of(tick) else { continue };
+        truth_ticks += 1;
+        let true_p: Vec<_> = at.iter().map(|a| a.xy).collect();
+        for e in consensus_errors(&true_p, robots) {
+            truth.push_error(at[0].t, &e);
         }
     }
     Some(ConsensusSummary {
         complete_ticks: complete,
         incomplete_ticks: all_ticks.len() - complete,
         estimate: est.summary(),
-        truth: (complete > truth_missing).then(|| truth.summary()),
+        truth: (truth_ticks > 0).then(|| truth.summary()),
+        truth_ticks,
         truth_missing,
     })
 }
@@ -528,6 +560,7 @@ pub(super) fn effective_rms_from(rms_from_s: f64) -> f64 {
 pub(super) fn summarize(input: &ReportInput) -> Summary {
     let t_start_s = effective_rms_from(input.rms_from_s);
     let index = Indexed::new(input.robots, input.rows);
+    let truth = TruthIndex::new(input.robots, &index, input.truth);
     let per_robot: Vec<RobotSummary> = input
         .robots
         .iter()
@@ -542,13 +575,14 @@ pub(super) fn summarize(input: &ReportInput) -> Summary {
     if let Some((first, rest)) = input.robots.split_first() {
         for (i, info) in rest.iter().enumerate() {
             let pair = pair_summary(
-                (first, &index.per_robot[0]),
-                (info, &index.per_robot[i + 1]),
+                (first, &index.per_robot[0], &truth.per_robot[0]),
+                (info, &index.per_robot[i + 1], &truth.per_robot[i + 1]),
                 t_start_s,
             );
             pairs.insert(pair_key(&info.name, &first.name), pair);
         }
     }
+    let missing = coverage::missing(input.robots, &index, &truth, input.expected_ticks);
 
     Summary {
         experiment: input.experiment.to_owned(),
@@ -566,10 +600,12 @@ pub(super) fn summarize(input: &ReportInput) -> Summary {
             duplicate_rows: index.duplicate_rows,
             non_finite_values: per_robot.iter().map(|r| r.non_finite_values).sum(),
         },
+        partial: !missing.is_empty() || input.run.outcome.is_failure(),
+        missing,
         formation: FormationReport {
             reference: input.robots.first().map(|r| r.name.clone()),
             pairs,
-            consensus: consensus_summary(input.robots, &index, t_start_s),
+            consensus: consensus_summary(input.robots, &index, &truth, t_start_s),
         },
         per_robot,
         topology: super::topology::summarize(input.schedule, input.robots, &index),

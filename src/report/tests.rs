@@ -10,7 +10,7 @@ const N: u64 = 600;
 const AFTER: usize = 314;
 const BEFORE: usize = 286;
 
-fn row(robot: &str, tick: u64) -> LogRow {
+pub(super) fn row(robot: &str, tick: u64) -> LogRow {
     LogRow {
         robot: robot.to_owned(),
         tick,
@@ -124,6 +124,8 @@ fn input<'a>(robots: &'a [RobotInfo], rows: &'a [LogRow]) -> ReportInput<'a> {
         clock: "lockstep",
         robots,
         rows,
+        truth: &[],
+        expected_ticks: None,
         rms_from_s: 10.0,
         schedule: None,
         run: RunStats {

@@ -551,6 +551,8 @@ fn gather_and_report(
         clock: exp.experiment.clock.as_str(),
         robots: &robots,
         rows: &rows,
+        truth: &truth,
+        expected_ticks: Some(exp.experiment.ticks),
         rms_from_s: exp.experiment.rms_from_s,
         schedule: Some(exp.schedule()),
         run,
@@ -581,6 +583,21 @@ fn headline(summary: &report::Summary) -> String {
             num(p.estimate.rms_m),
             num(p.truth.and_then(|t| t.rms_m)),
         ));
+    }
+    if summary.partial {
+        let what: Vec<String> = summary
+            .missing
+            .iter()
+            .map(|m| {
+                let log = match m.log {
+                    report::MissingLog::Agent => "agent log",
+                    report::MissingLog::Truth => "truth",
+                };
+                format!("{} {log} lacks {} ticks", m.robot, m.count)
+            })
+            .collect();
+        let what = if what.is_empty() { "no tick missing".to_owned() } else { what.join(", ") };
+        lines.push(format!("  partial: {} ({what})", summary.run.outcome));
     }
     lines.join("\n")
 }
