@@ -101,7 +101,7 @@ pub fn from_logs(run: &RunDir, exp: &Experiment) -> Vec<Failure> {
     let stopped = Cause::StoppedEarly { expected_ticks: ticks };
     let mut out = Vec::new();
     let sim = last_tick(&run.truth_csv());
-    if !sim.is_some_and(|k| k.saturating_add(1) >= ticks) {
+    if sim.is_none_or(|k| k.saturating_add(1) < ticks) {
         out.push(Failure::new(Role::Sim.name(), sim, stopped.clone()));
     }
     for r in &exp.robots {
