@@ -10,7 +10,7 @@ const N: u64 = 600;
 const AFTER: usize = 314;
 const BEFORE: usize = 286;
 
-fn row(robot: &str, tick: u64) -> LogRow {
+pub(super) fn row(robot: &str, tick: u64) -> LogRow {
     LogRow {
         robot: robot.to_owned(),
         tick,
@@ -124,11 +124,13 @@ fn input<'a>(robots: &'a [RobotInfo], rows: &'a [LogRow]) -> ReportInput<'a> {
         clock: "lockstep",
         robots,
         rows,
+        truth: &[],
+        expected_ticks: None,
         rms_from_s: 10.0,
         schedule: None,
         run: RunStats {
             wall_s: Some(12.5),
-            outcome: "completed".into(),
+            outcome: crate::outcome::Outcome::Completed,
             netlab: Some(None),
             ..RunStats::default()
         },
