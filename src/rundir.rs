@@ -125,6 +125,12 @@ impl RunDir {
         self.root.join("processes.json")
     }
 
+    /// `run.json`: the run's identity ([`crate::stats::RunIdentity`]: its nonce and seed),
+    /// written before any process starts, for whoever joins the run from outside.
+    pub fn run_json(&self) -> PathBuf {
+        self.root.join("run.json")
+    }
+
     /// `agent-<robot>.csv`: one agent's log rows (`runlog::LogRow`).
     pub fn agent_csv(&self, robot: &str) -> PathBuf {
         self.root.join(format!("{}.csv", agent_process(robot)))

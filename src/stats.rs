@@ -203,6 +203,10 @@ pub struct AttackerCameraStats {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RunStats {
+    /// The run's nonce, carried in every message header of the run (absent: `advswarm
+    /// report`, or a launcher before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<u64>,
     /// Wall time of the whole run, s.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub wall_s: Option<f64>,
@@ -222,6 +226,16 @@ pub struct RunStats {
     /// report`). Two levels because both forms exist in the files.
     #[serde(skip_serializing_if = "Option::is_none", deserialize_with = "present")]
     pub netlab: Option<Option<NetlabStats>>,
+}
+
+/// `run.json`: who the run is, for a process or tool that joins it from outside (its messages
+/// must carry `run_id` to be heard).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunIdentity {
+    /// The nonce in every header of the run.
+    pub run_id: u64,
+    /// The run's seed.
+    pub seed: u64,
 }
 
 /// A field that is there is `Some`, even when it is `null` (serde alone reads `null` as `None`);
@@ -420,6 +434,7 @@ mod tests {
     #[test]
     fn run_stats_keep_both_forms_of_the_run_block() {
         let launched = RunStats {
+            run_id: Some(0xABCD_0001),
             wall_s: Some(12.5),
             outcome: Outcome::Completed,
             failures: Vec::new(),

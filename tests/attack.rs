@@ -151,7 +151,7 @@ fn garbage_on_the_attackers_input_is_counted_and_never_fatal() {
         .replace("listen = \"tcp/127.0.0.1:0\"", &format!("listen = \"tcp/127.0.0.1:{port}\""));
     let run = Run::new(&config);
     let mut child = spawn_run(&run);
-    let sent = common::spam_garbage(port, &mut child);
+    let sent = common::spam_garbage(&run, port, &mut child);
     assert!(sent > 50);
     let finished = run.wait(&mut child);
     assert!(finished.status.success(), "{}", finished.stderr);

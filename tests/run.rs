@@ -183,7 +183,7 @@ fn garbage_on_every_input_key_is_counted_and_ignored() {
     )]);
     let run = Run::new(&config);
     let mut child = spawn_run(&run);
-    let sent = common::spam_garbage(port, &mut child);
+    let sent = common::spam_garbage(&run, port, &mut child);
     assert!(sent > 50, "the spammer got {sent} messages out");
     let finished = run.wait_status(child);
     assert!(finished.status.success(), "{}", finished.stderr);
@@ -197,6 +197,8 @@ fn garbage_on_every_input_key_is_counted_and_ignored() {
         "key_mismatch",
         "topology_mismatch",
         "bad_weights",
+        "other_run",
+        "bad_stamp",
     ] {
         assert!(drops[reason].as_u64().unwrap_or(0) > 0, "{reason} not counted: {drops}");
     }

@@ -4,6 +4,7 @@
 pub mod agent;
 pub mod attacker;
 pub mod sim;
+pub mod window;
 
 use crate::bus::SessionSpec;
 use crate::experiment::{Experiment, NetworkMode};

@@ -190,6 +190,9 @@ pub async fn execute(
         connect,
         tello,
     };
+    // Before any process starts: whoever joins the run from outside reads its nonce here.
+    let identity = crate::stats::RunIdentity { run_id: common.run_id, seed };
+    rundir::write_json(&run.run_json(), &identity)?;
     let mut children = Vec::new();
     let mut watch = Watch { run: common.run_id, ..Watch::default() };
     let mut verdict = Verdict::default();
@@ -246,6 +249,7 @@ pub async fn execute(
     let (outcome, failures) = verdict.outcome(interrupted, Outcome::Completed);
     let wall_s = started.elapsed().as_secs_f64();
     let run_stats = RunStats {
+        run_id: Some(common.run_id),
         wall_s: Some(wall_s),
         outcome: outcome.clone(),
         failures,

@@ -297,7 +297,8 @@ impl Drop for CpuHog {
 /// messages went out. Undecodable bytes, another schema version, another robot's detections, a
 /// state from a robot the config does not know, a state whose header names another robot than
 /// its key, old ticks, and topologies that do not fit the experiment.
-pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
+pub fn spam_garbage(run: &Run, port: u16, child: &mut Child) -> usize {
+    let run_id = run_id_of(run);
     let rt =
         tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
     rt.block_on(async {
@@ -318,7 +319,11 @@ pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
         };
         let swarm = SwarmName::new("paper").unwrap();
         let id = |s: &str| RobotId::new(s).unwrap();
-        let header = |robot: &str, tick| Header::new(swarm.clone(), id(robot), tick, 0);
+        // This run's nonce and each tick's own stamp (exp01: T_s = 35 ms), so that every message
+        // below reaches the check it is meant for; the last two fail exactly those.
+        let header = |robot: &str, tick: u64| {
+            Header::new(swarm.clone(), id(robot), tick, tick * 35_000_000).in_run(run_id)
+        };
         let dets = |h: Header| Detections {
             header: h,
             image_width: 640,
@@ -369,6 +374,12 @@ pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
             // r2's raw detections: the attacker's input when r2 is attacked, else r2's agent's.
             ("advswarm/paper/r2/detections", b"\x81\x82 torn".to_vec()),
             ("advswarm/paper/r2/detections", encode(&dets(header("r1", 1)))),
+            // Another run's frame, and one whose stamp is not its tick's.
+            ("advswarm/paper/r1/detections", encode(&dets(header("r1", 2).in_run(run_id ^ 2)))),
+            (
+                "advswarm/paper/r1/detections",
+                encode(&dets(Header { stamp_ns: 7, ..header("r1", 2) })),
+            ),
         ];
         let mut sent = 0;
         let mut rounds = 0u64;
@@ -389,6 +400,23 @@ pub fn spam_garbage(port: u16, child: &mut Child) -> usize {
         let _ = session.close().await;
         sent
     })
+}
+
+/// The run's nonce from its `run.json`, which the launcher writes before any process starts
+/// (waited for, bounded).
+pub fn run_id_of(run: &Run) -> u64 {
+    let path = run.out().join("run.json");
+    let started = Instant::now();
+    loop {
+        if let Ok(text) = std::fs::read_to_string(&path)
+            && let Ok(v) = serde_json::from_str::<Value>(&text)
+            && let Some(id) = v["run_id"].as_u64()
+        {
+            return id;
+        }
+        assert!(started.elapsed() < Duration::from_secs(60), "no {} after 60 s", path.display());
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 /// A tmpfs of `size` (mount's `size=` option, e.g. "64k") mounted on `dir` (created), for the

@@ -25,23 +25,8 @@ use advswarm_protocol::{
 };
 use zenoh::sample::SampleKind;
 
-/// Lockstep: inputs more than this many ticks ahead of the next tick are dropped
-/// ([`DropReason::FutureTick`]), so that a sender of bogus ticks cannot make the buffers grow
-/// without bound.
-pub(super) const FUTURE_WINDOW: u64 = 64;
-
-/// Realtime: how far ahead of the newest clock a tick may be (the clock goes out first, so a
-/// genuine input is never ahead; two ticks of slack for reordering between keys).
-pub(super) const REALTIME_AHEAD: u64 = 2;
-
-/// Realtime: the most a clock (or a paced stream) may jump ahead of its previous tick (a stalled
-/// machine re-anchors the schedule, skipping ticks; a day of ticks at 50 Hz is ~4.3 M).
-pub(super) const CLOCK_JUMP: u64 = 1 << 22;
-
-/// Realtime: how far a stamp may be from its reference (the clock's stamp, or this host's UNIX
-/// time), ns. Generous enough for an attacker's latency model and NTP-synced hosts; small enough
-/// that a forged stamp cannot throw the filter's T_s by hours.
-pub(super) const STAMP_WINDOW: u64 = 5_000_000_000;
+use crate::node::window::ClockAnchor;
+pub(super) use crate::node::window::{CLOCK_JUMP, FUTURE_WINDOW, REALTIME_AHEAD, STAMP_WINDOW};
 
 /// Which subscription a sample came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -108,8 +93,8 @@ pub(super) struct Inputs {
     /// frames and state strings, and the detections made from those frames), so that its ticks
     /// and stamps are the drone's, not the clock's.
     paced: [bool; 3],
-    /// Realtime: the newest clock's tick and stamp.
-    clock: Option<(u64, u64)>,
+    /// Realtime: the newest clock, the anchor of the windows.
+    clock: ClockAnchor,
     /// Realtime, paced: the newest tick of each of this robot's streams (detections, camera, VIO).
     paced_ticks: [Option<u64>; 3],
     /// Every input that was not used, by reason.
@@ -129,7 +114,7 @@ impl Inputs {
             lockstep,
             run,
             paced: [paced && detector, paced, paced],
-            clock: None,
+            clock: ClockAnchor::default(),
             paced_ticks: [None; 3],
             drops: DropCounts::default(),
         }
@@ -263,9 +248,10 @@ impl Inputs {
             Some(())
         } else {
             self.ahead_of_clock(header.tick, key)?;
-            match self.clock {
-                Some((_, stamp)) => self.stamp_near(header.stamp_ns, stamp, key),
-                None => Some(()),
+            if self.clock.admits_stamp(header.stamp_ns) {
+                Some(())
+            } else {
+                self.drop(DropReason::BadStamp, key)
             }
         }
     }
@@ -276,25 +262,20 @@ impl Inputs {
         if self.lockstep {
             return Some(());
         }
-        let clock = self.clock.map_or(0, |(k, _)| k);
-        if tick > clock.saturating_add(REALTIME_AHEAD) {
-            return self.drop(DropReason::FutureTick, key);
+        if self.clock.admits_tick(tick, REALTIME_AHEAD) {
+            Some(())
+        } else {
+            self.drop(DropReason::FutureTick, key)
         }
-        Some(())
     }
 
     /// Realtime: a clock that does not jump too far ahead; an older one is no anchor (it still
     /// passes, the schedules ignore it), a newer one becomes the anchor.
     fn realtime_clock(&mut self, c: &Clock, key: &str) -> Option<()> {
-        match self.clock {
-            Some((k, _)) if c.tick > k.saturating_add(CLOCK_JUMP) => {
-                self.drop(DropReason::FutureTick, key)
-            }
-            Some((k, _)) if c.tick <= k => Some(()),
-            _ => {
-                self.clock = Some((c.tick, c.header.stamp_ns));
-                Some(())
-            }
+        if self.clock.hear(c.tick, c.header.stamp_ns) {
+            Some(())
+        } else {
+            self.drop(DropReason::FutureTick, key)
         }
     }
 

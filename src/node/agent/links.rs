@@ -205,7 +205,9 @@ impl Links {
                 return Err(DropReason::StaleTick);
             }
             // A bogus tick far ahead would make every later genuine state look stale.
-            if n.latest.is_some_and(|(t, _, _)| k > t.saturating_add(super::inputs::CLOCK_JUMP)) {
+            if n.latest
+                .is_some_and(|(t, _, _)| k > t.saturating_add(crate::node::window::CLOCK_JUMP))
+            {
                 return Err(DropReason::FutureTick);
             }
         }

@@ -3,6 +3,7 @@
 //! `image-attack-<robot>.csv`, under the detections path's lockstep rules.
 
 use crate::bus::{DropCounts, DropReason, Outlet};
+use crate::node::window::Answer;
 use crate::runlog::RowWriter;
 use advswarm_attacker::image::{RgbFrame, decode_rgb, encode_rgb};
 use advswarm_attacker::{ImageOutcome, ImageTamper};
@@ -18,8 +19,8 @@ pub(super) struct CameraPath {
     pub out: Outlet,
     pub out_key: KeyExpr<'static>,
     pub rows: RowWriter,
-    /// Lockstep: the last tick answered and its output bytes.
-    pub last: Option<(u64, Vec<u8>)>,
+    /// Lockstep: the ticks answered and their output bytes.
+    pub answered: crate::node::window::Answered,
 }
 
 /// What the image models did to one target's camera frame at one tick
@@ -177,13 +178,14 @@ pub(super) async fn camera_one(
     stats: &mut CameraStats,
 ) -> anyhow::Result<()> {
     let k = f.header.tick;
-    if lockstep && let Some((last, bytes)) = &cam.last {
-        if k == *last {
-            return cam.out.send_bytes(bytes.clone()).await;
-        }
-        if k < *last {
-            drops.count(DropReason::StaleCameraTick, cam.out_key.as_str());
-            return Ok(());
+    if lockstep {
+        match cam.answered.check(k) {
+            Answer::New => {}
+            Answer::Again(bytes) => return cam.out.send_bytes(bytes.to_vec()).await,
+            Answer::Refuse => {
+                drops.count(DropReason::StaleCameraTick, cam.out_key.as_str());
+                return Ok(());
+            }
         }
     }
     let CameraAnswer { bytes, row } = attack_frame(&mut cam.tamper, robot, f, payload)?;
@@ -197,7 +199,7 @@ pub(super) async fn camera_one(
     }
     if lockstep {
         cam.out.send_bytes(bytes.clone()).await?;
-        cam.last = Some((k, bytes));
+        cam.answered.insert(k, bytes);
     } else {
         cam.out.send_bytes(bytes).await?;
     }

@@ -3,6 +3,7 @@
 //! `attack-<robot>.csv`, under the lockstep and realtime rules of the module above.
 
 use crate::bus::{DropCounts, DropReason, Outlet};
+use crate::node::window::Answer;
 use crate::runlog::{AttackRow, RowWriter};
 use advswarm_attacker::Tamper;
 use advswarm_protocol::{Detections, Header, RobotId, encode};
@@ -16,8 +17,8 @@ pub(super) struct Target {
     pub out_key: KeyExpr<'static>,
     pub log: Outlet,
     pub rows: RowWriter,
-    /// Lockstep: the last tick answered and its output bytes.
-    pub last: Option<(u64, Vec<u8>)>,
+    /// Lockstep: the ticks answered and their output bytes.
+    pub answered: crate::node::window::Answered,
     /// The camera path, when the attack has image models.
     pub camera: Option<super::CameraPath>,
 }
@@ -32,13 +33,14 @@ pub(super) async fn tamper_one(
     drops: &mut DropCounts,
 ) -> anyhow::Result<()> {
     let k = d.header.tick;
-    if lockstep && let Some((last, bytes)) = &t.last {
-        if k == *last {
-            return t.out.send_bytes(bytes.clone()).await;
-        }
-        if k < *last {
-            drops.count(DropReason::StaleTick, t.out_key.as_str());
-            return Ok(());
+    if lockstep {
+        match t.answered.check(k) {
+            Answer::New => {}
+            Answer::Again(bytes) => return t.out.send_bytes(bytes.to_vec()).await,
+            Answer::Refuse => {
+                drops.count(DropReason::StaleTick, t.out_key.as_str());
+                return Ok(());
+            }
         }
     }
     let o = t.tamper.apply(k, &d.boxes, d.image_width, d.image_height);
@@ -68,7 +70,7 @@ pub(super) async fn tamper_one(
     let bytes = encode(&out);
     if lockstep {
         t.out.send_bytes(bytes.clone()).await?;
-        t.last = Some((k, bytes));
+        t.answered.insert(k, bytes);
     } else if !o.lost {
         if o.delay_s > 0.0 {
             let session = session.clone();

@@ -37,6 +37,7 @@ pub use camera::{ImageAttackRow, ImageAttackStatus};
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::{self, BusContext, DropCounts, DropReason, Inbound, Outlet, decode_counted};
 use crate::experiment::{ATTACKER_NAME, ClockKind, Experiment};
+use crate::node::window::ClockAnchor;
 use crate::rundir::{self, RunDir};
 use crate::runlog::RowWriter;
 use crate::stats::{AttackerCameraStats, AttackerStats, Percentiles};
@@ -46,6 +47,44 @@ use anyhow::Context;
 use camera::{CameraPath, CameraStats, camera_one};
 use detections::{Target, tamper_one};
 use tokio::sync::mpsc;
+
+/// The tick and stamp windows of the attacker's inputs (`node::window`), checked before a frame
+/// can take its tick's answer: in lockstep a frame whose stamp is not its tick's, or whose tick
+/// is far past the clock, would otherwise be answered in place of the real one.
+struct Window<'a> {
+    exp: &'a Experiment,
+    lockstep: bool,
+    /// The frames are a drone's (a flight's detector), on its own ticks and UNIX stamps.
+    paced: bool,
+    clock: ClockAnchor,
+}
+
+impl Window<'_> {
+    fn judge(&self, header: &advswarm_protocol::Header) -> Result<(), DropReason> {
+        use crate::node::window::{FUTURE_WINDOW, REALTIME_AHEAD, STAMP_WINDOW};
+        let (tick, stamp) = (header.tick, header.stamp_ns);
+        if self.lockstep {
+            if stamp != self.exp.lockstep_stamp_ns(tick) {
+                return Err(DropReason::BadStamp);
+            }
+            if !self.clock.admits_tick(tick, FUTURE_WINDOW) {
+                return Err(DropReason::FutureTick);
+            }
+        } else if self.paced {
+            if stamp.abs_diff(super::unix_ns()) > STAMP_WINDOW {
+                return Err(DropReason::BadStamp);
+            }
+        } else {
+            if !self.clock.admits_tick(tick, REALTIME_AHEAD) {
+                return Err(DropReason::FutureTick);
+            }
+            if !self.clock.admits_stamp(stamp) {
+                return Err(DropReason::BadStamp);
+            }
+        }
+        Ok(())
+    }
+}
 
 /// Which subscription a sample came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -96,7 +135,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                 out: Outlet::declare(&session, out_key.clone()).await?,
                 out_key,
                 rows: RowWriter::create(&run_dir.image_attack_csv(robot.as_str()))?,
-                last: None,
+                answered: Default::default(),
             })
         } else {
             None
@@ -112,7 +151,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             )
             .await?,
             rows: RowWriter::create(&run_dir.attack_csv(robot.as_str()))?,
-            last: None,
+            answered: Default::default(),
             tamper,
             robot,
         });
@@ -128,6 +167,12 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         .bus_context(|| "liveliness token")?;
 
     let mut drops = DropCounts::default();
+    let mut window = Window {
+        exp: &exp,
+        lockstep,
+        paced: exp.tello.is_some() && exp.perception.uses_detector(),
+        clock: ClockAnchor::default(),
+    };
     let mut camera_stats = CameraStats::default();
     // Decode → tamper → encode → publish, per message, µs (the pass-through cost).
     let mut cost_us: Vec<f64> = Vec::new();
@@ -145,6 +190,10 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                     let target = &mut targets[slot];
                     if f.header.robot != target.robot {
                         drops.count(DropReason::WrongRobot, &key);
+                        continue;
+                    }
+                    if let Err(reason) = window.judge(&f.header) {
+                        drops.count(reason, &key);
                         continue;
                     }
                     let robot = target.robot.clone();
@@ -166,6 +215,10 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                     drops.count(DropReason::WrongRobot, &key);
                     continue;
                 }
+                if let Err(reason) = window.judge(&d.header) {
+                    drops.count(reason, &key);
+                    continue;
+                }
                 if let Err(e) = tamper_one(target, d, lockstep, &session, &me, &mut drops).await {
                     break Err(e);
                 }
@@ -176,10 +229,13 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             msg = clock_rx.recv() => {
                 if let Some(m) = msg
                     && let Ok(c) = advswarm_protocol::decode::<advswarm_protocol::Clock>(&m.payload)
-                    && c.stop
                     && c.header.run == args.run_id
                 {
-                    break Ok(());
+                    if c.stop {
+                        break Ok(());
+                    }
+                    // A clock jumping a day ahead anchors nothing (and is no stop).
+                    let _ = window.clock.hear(c.tick, c.header.stamp_ns);
                 }
             }
             _ = &mut signal => break Ok(()),
