@@ -30,6 +30,7 @@ impl Verdict {
     }
 
     /// Whether `process` has failed.
+    #[cfg(test)] // the launcher reads the outcome; the tests ask per process
     pub fn has(&self, process: &str) -> bool {
         self.failures.iter().any(|f| f.process == process)
     }

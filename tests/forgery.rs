@@ -1,0 +1,258 @@
+//! Single well-formed messages from an outside client (a second Zenoh session on the run's
+//! router, speaking with the run's own nonce from run.json) cannot end, freeze or steer a run:
+//! each is judged against the tick and stamp windows before it counts (issue 14, item 1).
+//!
+//! Before the windows, each of these broke a run: a detections message with a stamp in the past
+//! made the agent exit ("time went backwards"); one at a tick near 2⁶⁴ froze its robot for the
+//! rest of a realtime run; such a `cmd` made the simulator ignore the robot's real commands; such
+//! a `state` cut a link for good; and in lockstep a forged frame of the next tick took the slot
+//! of the real one.
+
+mod common;
+
+use advswarm_protocol::{
+    Clock, Command, Covariance6, Detection, Detections, Header, RobotId, State, SwarmName, Vio,
+    decode, encode,
+};
+use common::{Run, exp01_with, field, read_csv, run_id_of, spawn_run, summary};
+use flate2::read::GzDecoder;
+use serde_json::Value;
+use std::io::Read;
+use std::process::Child;
+use std::time::{Duration, Instant};
+
+/// Opens a client session on the run's router at `port` (bounded wait).
+async fn client(port: u16) -> zenoh::Session {
+    let mut cfg = zenoh::Config::default();
+    cfg.insert_json5("mode", "\"client\"").unwrap();
+    cfg.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    cfg.insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]")).unwrap();
+    let started = Instant::now();
+    loop {
+        match zenoh::open(cfg.clone()).await {
+            Ok(s) => return s,
+            Err(_) if started.elapsed() < Duration::from_secs(30) => {
+                tokio::time::sleep(Duration::from_millis(50)).await
+            }
+            Err(e) => panic!("cannot reach the run's router: {e}"),
+        }
+    }
+}
+
+/// A config of exp01 (oracle) whose launcher listens on a port of our choosing.
+fn config_on(port: u16, extra: &[(&str, &str)]) -> String {
+    let listen = format!("listen = \"tcp/127.0.0.1:{port}\"");
+    let mut all = vec![("listen = \"tcp/127.0.0.1:0\"", listen.as_str())];
+    all.extend_from_slice(extra);
+    exp01_with(&all)
+}
+
+fn header(robot: &str, tick: u64, stamp_ns: u64, run: u64) -> Header {
+    let id = RobotId::new(robot).unwrap();
+    Header::new(SwarmName::new("paper").unwrap(), id, tick, stamp_ns).in_run(run)
+}
+
+/// A jackal box where none is: a position fix metres off, if it ever counted.
+fn lure(h: Header) -> Detections {
+    let boxes = vec![Detection { class: 81, conf: 0.95, xywh: [320.0, 240.0, 400.0, 240.0] }];
+    Detections { header: h, image_width: 640, image_height: 480, boxes }
+}
+
+fn state(h: Header) -> State {
+    State {
+        header: h,
+        position: [9.0, 9.0, 0.7],
+        velocity: [0.0; 3],
+        covariance: Covariance6::ZERO,
+        position_measured: true,
+        obs_ratio: 1.0,
+        localized: None,
+    }
+}
+
+fn unix_ns() -> u64 {
+    let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap();
+    u64::try_from(since.as_nanos()).unwrap()
+}
+
+fn drops(s: &Value, process: &str) -> Value {
+    s["run"]["stats"][process]["dropped"]["counts"].clone()
+}
+
+fn count(drops: &Value, reason: &str) -> u64 {
+    drops[reason].as_u64().unwrap_or(0)
+}
+
+/// Follows the run's clock and, at each tick k it hears, sends what `forge` makes of k and the
+/// clock's stamp; until the run ends (bounded).
+fn forge_along(
+    port: u16,
+    run_id: u64,
+    child: &mut Child,
+    forge: impl Fn(u64, u64) -> Vec<(String, Vec<u8>)>,
+) -> usize {
+    let rt =
+        tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    rt.block_on(async {
+        let session = client(port).await;
+        let clock = session.declare_subscriber("advswarm/paper/clock").await.unwrap();
+        let mut sent = 0;
+        let started = Instant::now();
+        while child.try_wait().unwrap().is_none() && started.elapsed() < Duration::from_secs(120) {
+            let Ok(Ok(sample)) =
+                tokio::time::timeout(Duration::from_millis(200), clock.recv_async()).await
+            else {
+                continue;
+            };
+            let Ok(c) = decode::<Clock>(&sample.payload().to_bytes()) else { continue };
+            if c.header.run != run_id || c.stop {
+                continue;
+            }
+            for (key, bytes) in forge(c.tick, c.header.stamp_ns) {
+                if session.put(key, bytes).await.is_ok() {
+                    sent += 1;
+                }
+            }
+        }
+        let _ = session.close().await;
+        sent
+    })
+}
+
+/// Lockstep: forged frames of the coming ticks with stamps that are not theirs, of another run,
+/// far in the future, and forged neighbour states — none takes a real message's slot, so the
+/// log is value for value the one tests/behaviour.rs pins for Exp. 1.
+#[test]
+fn lockstep_forgeries_change_not_one_number() {
+    let port = common::free_port();
+    let run = Run::new(&config_on(port, &[]));
+    let mut child = spawn_run(&run);
+    let id = run_id_of(&run);
+    let sent = forge_along(port, id, &mut child, |k, stamp| {
+        let wrong = stamp + 1_000_000; // a millisecond off: not the tick's own stamp
+        vec![
+            ("advswarm/paper/r2/detections".into(), encode(&lure(header("r2", k + 1, wrong, id)))),
+            (
+                "advswarm/paper/r2/detections".into(),
+                encode(&lure(header("r2", k + 1, stamp, id ^ 4))),
+            ),
+            (
+                "advswarm/paper/r2/detections".into(),
+                encode(&lure(header("r2", u64::MAX - 3, 0, id))),
+            ),
+            ("advswarm/paper/r1/state".into(), encode(&state(header("r1", k, wrong, id)))),
+        ]
+    });
+    assert!(sent > 100, "the forger got {sent} messages out");
+    let done = run.wait(&mut child);
+    assert!(done.status.success(), "{}", done.stderr);
+    let s = summary(&done);
+    let d = drops(&s, "agent-r2");
+    for reason in ["bad_stamp", "other_run", "future_tick"] {
+        assert!(count(&d, reason) > 0, "{reason} not counted: {d}");
+    }
+    // Value for value the recorded Exp. 1 (measured iter_us aside).
+    let mut recorded = String::new();
+    let gz = std::fs::File::open(common::root().join("tests/fixtures/behaviour/exp01.log.csv.gz"))
+        .unwrap();
+    GzDecoder::new(gz).read_to_string(&mut recorded).unwrap();
+    let (header_old, old) = {
+        let mut r = csv::Reader::from_reader(recorded.as_bytes());
+        let h: Vec<String> = r.headers().unwrap().iter().map(str::to_owned).collect();
+        let rows: Vec<Vec<String>> =
+            r.records().map(|x| x.unwrap().iter().map(str::to_owned).collect()).collect();
+        (h, rows)
+    };
+    let (header_new, new) = read_csv(&done.out.join("log.csv"));
+    assert_eq!(header_old, header_new);
+    assert_eq!(old.len(), new.len());
+    let iter_us = header_old.iter().position(|c| c == "iter_us").unwrap();
+    for (row, (a, b)) in old.iter().zip(&new).enumerate() {
+        for c in (0..a.len()).filter(|&c| c != iter_us) {
+            assert_eq!(a[c], b[c], "row {row}, column {}", header_old[c]);
+        }
+    }
+}
+
+/// Realtime: one detections message with a stamp seconds in the past, one a tick ahead, one at a
+/// tick near 2⁶⁴, a `cmd` and a `state` near 2⁶⁴, once each: every process lives, every robot
+/// keeps its ticks, and the formation holds.
+#[test]
+fn realtime_single_forgeries_end_nothing_and_freeze_nothing() {
+    let port = common::free_port();
+    let config = config_on(
+        port,
+        &[
+            ("clock = \"lockstep\"", "clock = \"realtime\""),
+            ("ticks = 1000", "ticks = 400"),
+            ("rms_from_s = 10.0", "rms_from_s = 4.0"),
+        ],
+    );
+    let run = Run::new(&config);
+    let mut child = spawn_run(&run);
+    let id = run_id_of(&run);
+    let huge = u64::MAX - 7;
+    let sent = forge_along(port, id, &mut child, |k, stamp| {
+        // Once, at tick 100, when every robot has long found the landmark.
+        if k != 100 {
+            return Vec::new();
+        }
+        let cmd = Command {
+            header: header("r2", huge, stamp, id),
+            tilt: [0.3, 0.3],
+            vertical_speed: 1.0,
+            yaw_rate: 0.0,
+            rc: [100, 100, 100, 0],
+        };
+        let vio = Vio {
+            header: header("r2", k + 1, stamp.saturating_sub(3_000_000_000), id),
+            velocity: [0.0; 3],
+            attitude: [1.0, 0.0, 0.0, 0.0],
+            velocity_var: None,
+            height: Some(0.7),
+        };
+        vec![
+            (
+                "advswarm/paper/r2/detections".into(),
+                encode(&lure(header("r2", k + 1, stamp.saturating_sub(3_000_000_000), id))),
+            ),
+            ("advswarm/paper/r2/vio".into(), encode(&vio)),
+            ("advswarm/paper/r2/detections".into(), encode(&lure(header("r2", k + 2, stamp, id)))),
+            ("advswarm/paper/r2/detections".into(), encode(&lure(header("r2", huge, stamp, id)))),
+            ("advswarm/paper/r2/cmd".into(), encode(&cmd)),
+            ("advswarm/paper/r1/state".into(), encode(&state(header("r1", huge, unix_ns(), id)))),
+        ]
+    });
+    assert!(sent >= 6, "the forger sent {sent}");
+    let done = run.wait(&mut child);
+    assert!(done.status.success(), "every process lives and the run completes: {}", done.stderr);
+    let s = summary(&done);
+    assert_eq!(field(&s, "run.outcome"), &Value::from("completed"));
+    let d = drops(&s, "agent-r2");
+    assert!(count(&d, "future_tick") >= 1, "the far tick is refused: {d}");
+    assert!(
+        count(&d, "stale_stamp") + count(&d, "late") >= 1,
+        "the stamp in the past costs nothing: {d}"
+    );
+    assert!(
+        count(&drops(&s, "sim"), "future_tick") >= 1,
+        "the far cmd is refused: {}",
+        drops(&s, "sim")
+    );
+    // No robot froze: each logged nearly every tick, r2 uses its neighbour after the forgery.
+    for robot in ["r1", "r2"] {
+        let (h, rows) = read_csv(&done.out.join(format!("agent-{robot}.csv")));
+        assert!(rows.len() >= 380, "{robot} logged {} of 400 ticks", rows.len());
+        if robot == "r2" {
+            let used = h.iter().position(|c| c == "neighbours_used").unwrap();
+            let tick = h.iter().position(|c| c == "tick").unwrap();
+            let late = rows.iter().filter(|r| r[tick].parse::<u64>().unwrap() > 200);
+            assert!(
+                late.clone().count() > 100 && late.into_iter().all(|r| r[used] == "1"),
+                "r2 lost r1"
+            );
+        }
+    }
+    let truth = s["formation"]["pairs"]["r2-r1"]["truth"]["rms_m"].as_f64().unwrap_or(f64::NAN);
+    assert!(truth <= 0.2, "the formation holds on truth: {truth} m");
+}
