@@ -8,7 +8,12 @@ import json
 import os
 import sys
 
-ROOT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "target", "criterion")
+# criterion writes under the cargo target directory: CARGO_TARGET_DIR when set, else target/.
+ROOT = os.path.join(
+    os.environ.get("CARGO_TARGET_DIR")
+    or os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "target"),
+    "criterion",
+)
 
 
 def pretty(ns):

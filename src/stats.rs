@@ -53,6 +53,9 @@ pub struct AgentStats {
     pub dropped: DropCounts,
     /// All of `dropped` together.
     pub dropped_total: u64,
+    /// Boxes the estimator did not use, by reason, over the run (a box of a frame that was
+    /// used: the frame-level drops are in `dropped`).
+    pub boxes_rejected: advswarm_agent::rejection::Rejections,
     /// Neighbour-ticks left out as slow or gone (`links.slow + links.gone`).
     pub neighbours_stale: u64,
     /// What the communication links did.

@@ -151,6 +151,9 @@ fn lockstep_forgeries_change_not_one_number() {
     for reason in ["bad_stamp", "other_run", "future_tick"] {
         assert!(count(&d, reason) > 0, "{reason} not counted: {d}");
     }
+    // Box-level reasons are in the stats too: the oracle's other boxes (drones) are other_class.
+    let boxes = &s["run"]["stats"]["agent-r2"]["boxes_rejected"];
+    assert!(boxes["other_class"].as_u64().is_some(), "box-level reasons in stats.json: {boxes}");
     // Value for value the recorded Exp. 1 (measured iter_us aside).
     let mut recorded = String::new();
     let gz = std::fs::File::open(common::root().join("tests/fixtures/behaviour/exp01.log.csv.gz"))

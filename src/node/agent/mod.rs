@@ -466,6 +466,7 @@ impl<D: Drive> Agent<D> {
             ticks: self.outputs.ticks_done,
             dropped: self.inputs.drops.clone(),
             dropped_total: self.inputs.drops.total(),
+            boxes_rejected: *self.pipeline.estimator().total_rejections(),
             neighbours_stale: self.links.stats.slow + self.links.stats.gone,
             links: self.links.stats.clone(),
             ticks_without_detections: boxless,
