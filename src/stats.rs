@@ -356,6 +356,11 @@ mod tests {
             ticks: 600,
             dropped_total: dropped.total(),
             dropped,
+            boxes_rejected: advswarm_agent::rejection::Rejections {
+                gated_out: 7,
+                other_class: 600,
+                ..Default::default()
+            },
             neighbours_stale: 4,
             links,
             ticks_without_detections: 7,
