@@ -20,44 +20,22 @@ use super::inputs::Tag;
 use crate::bus::{self, Inbound, Outlet};
 use crate::experiment::Experiment;
 use crate::perception::frames::{self, FrameError};
+use crate::stats::DetectorStats;
 use advswarm_agent::perception::{Detector, DetectorConfig};
 use advswarm_protocol::{CameraFrame, Detection, Detections, Key, Topic};
 use anyhow::Context;
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 use std::time::Duration;
 use tokio::sync::mpsc;
-
-/// What the detector did over a run (in the agent's stats file).
-#[derive(Debug, Clone, Default)]
-pub struct StageStats {
-    /// Frames run through the model.
-    pub frames: u64,
-    /// Frames not run, by reason.
-    pub rejected: BTreeMap<String, u64>,
-    /// Boxes returned, all classes.
-    pub boxes: u64,
-    /// Boxes returned per class id (ours, after the class map).
-    pub boxes_by_class: BTreeMap<u16, u64>,
-    /// Frames with at least one box of each class id.
-    pub frames_with_class: BTreeMap<u16, u64>,
-    /// Per-frame time of the whole detect call (letterbox, inference, decode, NMS), µs.
-    pub detect_us: Vec<u32>,
-}
-
-impl StageStats {
-    /// Median detect time, µs.
-    pub fn median_detect_us(&self) -> Option<u32> {
-        let mut v = self.detect_us.clone();
-        v.sort_unstable();
-        v.get(v.len() / 2).copied()
-    }
-}
 
 /// The loaded detector and its per-run counters.
 pub struct DetectorStage {
     detector: Detector,
     scratch: Vec<u8>,
-    stats: StageStats,
+    /// The counters of the agent's stats file (its median filled in by [`Self::stats`]).
+    counts: DetectorStats,
+    /// Per-frame time of the whole detect call (letterbox, inference, decode, NMS), µs.
+    detect_us: Vec<u32>,
 }
 
 impl DetectorStage {
@@ -66,16 +44,23 @@ impl DetectorStage {
     pub fn load(cfg: &DetectorConfig) -> anyhow::Result<Self> {
         let detector = Detector::load(cfg).context("perception.detector")?;
         tracing::info!("detector {} loaded: {detector:?}", cfg.model.display());
-        Ok(Self { detector, scratch: Vec::new(), stats: StageStats::default() })
+        Ok(Self {
+            detector,
+            scratch: Vec::new(),
+            counts: DetectorStats::default(),
+            detect_us: Vec::new(),
+        })
     }
 
-    /// The counters so far.
-    pub fn stats(&self) -> &StageStats {
-        &self.stats
+    /// The counters so far, with the median detect time.
+    pub fn stats(&self) -> DetectorStats {
+        let mut us = self.detect_us.clone();
+        us.sort_unstable();
+        DetectorStats { median_detect_us: us.get(us.len() / 2).copied(), ..self.counts.clone() }
     }
 
     fn reject(&mut self, reason: &str, detail: &dyn std::fmt::Display) {
-        let n = self.stats.rejected.entry(reason.to_owned()).or_default();
+        let n = self.counts.rejected.entry(reason.to_owned()).or_default();
         *n += 1;
         if n.is_power_of_two() {
             tracing::warn!("detector: frame rejected ({reason}, {n} so far): {detail}");
@@ -87,8 +72,8 @@ impl DetectorStage {
         let boxes = match frames::rgb8(frame, &mut self.scratch) {
             Ok(rgb) => match self.detector.detect(rgb, frame.width, frame.height) {
                 Ok(out) => {
-                    self.stats.frames += 1;
-                    self.stats.detect_us.push(saturating_us(out.total));
+                    self.counts.frames += 1;
+                    self.detect_us.push(saturating_us(out.total));
                     out.detections
                         .iter()
                         .map(|d| Detection { class: d.class, conf: d.conf, xywh: d.xywh })
@@ -110,12 +95,12 @@ impl DetectorStage {
                 Vec::new()
             }
         };
-        self.stats.boxes += boxes.len() as u64;
+        self.counts.boxes += boxes.len() as u64;
         let mut seen = BTreeSet::new();
         for b in &boxes {
-            *self.stats.boxes_by_class.entry(b.class).or_default() += 1;
+            *self.counts.boxes_by_class.entry(b.class).or_default() += 1;
             if seen.insert(b.class) {
-                *self.stats.frames_with_class.entry(b.class).or_default() += 1;
+                *self.counts.frames_with_class.entry(b.class).or_default() += 1;
             }
         }
         Detections {
@@ -191,15 +176,7 @@ impl Perception {
     }
 
     /// The stage's counters for the agent's stats file.
-    pub fn stats(&self) -> crate::stats::DetectorStats {
-        let s = self.stage.stats();
-        crate::stats::DetectorStats {
-            frames: s.frames,
-            rejected: s.rejected.clone(),
-            boxes: s.boxes,
-            boxes_by_class: s.boxes_by_class.clone(),
-            frames_with_class: s.frames_with_class.clone(),
-            median_detect_us: s.median_detect_us(),
-        }
+    pub fn stats(&self) -> DetectorStats {
+        self.stage.stats()
     }
 }
