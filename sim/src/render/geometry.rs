@@ -70,7 +70,7 @@ impl OrientedBox {
         }
         let mut n = Vector3::zeros();
         let axis = usize::from(face_in / 2);
-        n[axis] = if face_in % 2 == 0 { -1.0 } else { 1.0 };
+        n[axis] = if face_in.is_multiple_of(2) { -1.0 } else { 1.0 };
         Some(Hit { t: t0, normal: self.rot * n, local: o + d * t0, face: face_in })
     }
 

@@ -56,6 +56,9 @@ enum Stream {
 }
 
 /// One usable input.
+// A state (with its 6×6 covariance) is the largest; each input is moved once, so boxing it
+// would only add an allocation per message.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub(super) enum AgentInput {
     /// This robot's boxes of one frame.

@@ -46,7 +46,8 @@ use realtime::Realtime;
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
 
-/// The schedule in force.
+/// The schedule in force (one per process: the variants' sizes do not matter).
+#[allow(clippy::large_enum_variant)]
 enum Schedule {
     Lockstep(Lockstep),
     Realtime(Realtime),
