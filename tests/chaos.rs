@@ -18,18 +18,20 @@
 //! message otherwise): one killed and restarted by the lab on schedule, one killed from outside.
 //!
 //! Each test is bounded (every wait has a deadline; a run is about 15 s of wall clock) and
-//! kills whatever it started on every way out (`Leftovers` guards).
+//! kills whatever it started on every way out (`Leftovers` guards). They run one at a time (a
+//! lock): two realtime runs at once on two cores would measure the machine, not the runs.
 
 mod common;
 
-use common::{
-    Leftovers, Run, alive, all_pids, field, kill_pid, pid_of, read_csv, root, spawn_run, summary,
-};
+use common::{Run, alive, all_pids, field, kill_pid, pid_of, read_csv, root, spawn_run, summary};
 use nix::sys::signal::Signal;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Child;
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
+
+static SERIAL: Mutex<()> = Mutex::new(());
 
 /// The experiments' realtime rate: ticks in one second of wall clock.
 const RATE: u64 = 50;
@@ -87,6 +89,20 @@ fn ours_alive(pid: u32) -> bool {
     alive(pid)
         && std::fs::read(format!("/proc/{pid}/cmdline"))
             .is_ok_and(|c| String::from_utf8_lossy(&c).contains("advswarm"))
+}
+
+/// Pids SIGKILLed on drop if still alive and ours, so that a failing test leaves no process of
+/// its run behind. As `common::Leftovers`, but a pid is killed only while it is still one of
+/// ours: these tests see pids die early (a lab's router among them), and by the time the guard
+/// is dropped a busy machine may have given such a pid to someone else's process.
+struct Leftovers(Vec<u32>);
+
+impl Drop for Leftovers {
+    fn drop(&mut self) {
+        for &pid in self.0.iter().filter(|&&p| ours_alive(p)) {
+            let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid as i32), Signal::SIGKILL);
+        }
+    }
 }
 
 /// The state letter of a process in /proc (R, S, T for stopped, …).
@@ -263,6 +279,7 @@ fn attacked_three_robots() -> String {
 
 #[test]
 fn agents_and_the_attacker_killed_and_stopped_on_schedule() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let started = Instant::now();
     let run = Run::new(&attacked_three_robots());
     let mut child = spawn_run(&run);
@@ -443,6 +460,175 @@ fn agents_and_the_attacker_killed_and_stopped_on_schedule() {
          at {} (logged {r3_last}); {:.1} s",
         attacker.clock_before,
         r3.clock_before,
+        started.elapsed().as_secs_f64()
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Scenario B: the network lab's routers (root only).
+
+const LAB_TICKS: u64 = 750;
+/// The lab kills router site-a (r1's and r2's) 4 s into the run and restarts it 2 s later …
+const PLANNED_FAULT: &str = "faults = [{ at_s = 4.0, router = \"site-a\", down_s = 2.0 }]";
+/// … and the test SIGKILLs router site-b (r3's and r4's) at this tick (10 s), long after the
+/// robots found each other again through the restarted site-a.
+const ROUTER_AT: u64 = 500;
+
+/// The site of each robot in the two-site scenario.
+fn site(robot: &str) -> &'static str {
+    if matches!(robot, "r1" | "r2") { "site-a" } else { "site-b" }
+}
+
+/// The two-site scenario (four robots on a ring, two per site) in realtime without its
+/// partition, for 15 s, with the planned fault of site-a.
+fn two_sites_with_a_router_fault() -> String {
+    config_with(
+        "scenarios/two-sites-partition-netlab.toml",
+        &[
+            ("ticks = 1400", &format!("ticks = {LAB_TICKS}")),
+            (
+                "  { from_s = 8.0, adjacency = [[0,1,0,0],[1,0,0,0],[0,0,0,1],[0,0,1,0]] },\n  { from_s = 20.0, generator = \"ring\" },\n",
+                "",
+            ),
+            ("follow_topology = true", &format!("follow_topology = true\n{PLANNED_FAULT}")),
+        ],
+    )
+}
+
+#[test]
+fn a_lab_router_killed_and_restarted_by_the_lab_and_one_killed_from_outside() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("skipped: [netlab] needs root (network namespaces, veths, nftables)");
+        return;
+    }
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let started = Instant::now();
+    let run = Run::new(&two_sites_with_a_router_fault());
+    let mut child = spawn_run(&run);
+    let _launcher = Leftovers(vec![child.id()]);
+    let out = run.out();
+
+    wait_clock(&run, &mut child, 1);
+    let mut pids = all_pids(&run);
+    let _children = Leftovers(pids.clone());
+    // The lab's own fault: site-a killed and started anew. processes.json names the new
+    // router once it runs (it named the dead one's pid before the launcher rewrote it then).
+    let site_a = pid_of(&run, "router-site-a");
+    wait_until(&mut child, "the restarted site-a in processes.json", || {
+        pid_of(&run, "router-site-a") != site_a
+    });
+    let restarted = pid_of(&run, "router-site-a");
+    assert!(ours_alive(restarted), "processes.json names a dead site-a: {restarted}");
+    pids.push(restarted);
+    let _restarted = Leftovers(vec![restarted]);
+
+    wait_clock(&run, &mut child, ROUTER_AT);
+    let clock_before = clock(&run);
+    kill_pid(pid_of(&run, "router-site-b"), Signal::SIGKILL);
+    let clock_after = clock(&run);
+
+    let finished = run.wait(&mut child);
+    let s = summary(&finished);
+    let lab = field(&s, "run.netlab");
+    let lab_pids = lab["processes"].as_array().unwrap().iter().filter_map(|p| p["pid"].as_u64());
+    pids.extend(lab_pids.map(|p| p as u32));
+    assert_none_left(&pids);
+    assert_no_panic(&out);
+    // The lab is gone with the run: no namespace of its tag is left.
+    let tag = field(lab, "lab.tag").as_str().expect("lab tag").to_owned();
+    let netns = std::process::Command::new("ip").args(["netns", "list"]).output().unwrap();
+    let netns = String::from_utf8_lossy(&netns.stdout);
+    assert!(!netns.contains(&tag), "namespaces of lab {tag} left:\n{netns}");
+
+    // What the launcher does today, and should: a router the lab kills on schedule
+    // ([netlab.faults]) is part of the experiment — the network the run was asked to measure —
+    // so the lab restarts it and it fails nothing. A router that dies any other way is a fault
+    // of the lab itself: the network is no longer the one configured, and results measured on
+    // it are not the experiment's. So the run fails naming it, with the clock's tick when the
+    // launcher noticed (a router logs no ticks), the robots fly on (realtime), and the lab does
+    // not restart it, which would hide the fault from the run's own numbers.
+    assert!(!finished.status.success(), "a lab whose router died is a failed run");
+    let events = lab["events"].as_array().unwrap();
+    let at = |what: &str, router: &str| -> Vec<f64> {
+        events
+            .iter()
+            .filter(|e| e[what] == true && e["router"] == router)
+            .filter_map(|e| e["t_s"].as_f64())
+            .collect()
+    };
+    let (killed, restarts) = (at("killed", "site-a"), at("restarted", "site-a"));
+    assert!(killed.len() == 1 && (killed[0] - 4.0).abs() < 0.5, "{events:?}");
+    assert!(restarts.len() == 1 && (restarts[0] - 6.0).abs() < 0.5, "{events:?}");
+    assert!(at("restarted", "site-b").is_empty(), "the lab restarted site-b: {events:?}");
+    let failures = field(&s, "run.failures").as_array().unwrap();
+    assert_eq!(failures.len(), 1, "only site-b failed: {failures:?}");
+    let f = failure(&s, "router-site-b");
+    assert_eq!(f["cause"]["signal"], "SIGKILL", "{f}");
+    let tick = f["tick"].as_u64().expect("the clock's tick");
+    assert!(
+        (clock_before..=clock_after + RATE).contains(&tick),
+        "noticed at tick {tick}, killed between {clock_before} and {clock_after}"
+    );
+    assert_eq!(
+        field(&s, "run.outcome").as_str(),
+        Some(format!("failed: router-site-b died of SIGKILL at tick {tick}").as_str())
+    );
+    // Every robot flew on through both faults (the world reaches the agents over another
+    // link): every tick logged, nothing missing.
+    assert_eq!(s["partial"], true, "a failed run's metrics are partial");
+    assert!(s["missing"].as_array().is_some_and(Vec::is_empty), "{}", s["missing"]);
+    let robots = ["r1", "r2", "r3", "r4"];
+    for r in robots {
+        let (h, rows) = assert_whole(&out.join(format!("agent-{r}.csv")), &AGENT_NULLABLE);
+        assert_every_tick(&format!("agent-{r}.csv"), &col(&h, &rows, "tick"), LAB_TICKS);
+        // At the end: the robots behind site-a use each other; those behind the dead site-b
+        // no one, both their ring neighbours gone (even each other: their router is).
+        let end: Vec<Vec<String>> = rows
+            .iter()
+            .filter(|row| row[1].parse::<u64>().unwrap() > tick + RATE)
+            .cloned()
+            .collect();
+        assert!(end.len() as u64 > 3 * RATE, "{r}: {} ticks after site-b died", end.len());
+        let (used, stale) = if site(r) == "site-a" { (1.0, 1.0) } else { (0.0, 2.0) };
+        assert!(col(&h, &end, "neighbours_used").iter().all(|&n| n == used), "{r}");
+        assert!(col(&h, &end, "neighbours_stale").iter().all(|&n| n == stale), "{r}");
+    }
+    assert_whole(&out.join("truth.csv"), &[]);
+
+    // The links, as each robot counted them: every robot cut off by site-a's outage left once
+    // and came back once; every one cut off by site-b's death left once more and never came
+    // back. (An agent also counts its own token when its router goes; not checked here.)
+    for o in robots {
+        let links = &field(&s, "run.stats")[format!("agent-{o}")]["links"];
+        for j in robots.iter().filter(|&&j| j != o) {
+            let cut_by = |router: &str| u64::from(site(o) == router || site(*j) == router);
+            let n = |what: &str| links[what][*j].as_u64().unwrap_or(0);
+            assert_eq!(n("left"), cut_by("site-a") + cut_by("site-b"), "{o} about {j}: {links}");
+            assert_eq!(n("returned"), cut_by("site-a"), "{o} about {j}: {links}");
+        }
+        // The outage as a gap of about its length in a ring neighbour's states.
+        let ring = [("r1", "r2"), ("r2", "r3"), ("r3", "r4"), ("r4", "r1")];
+        for (a, b) in ring.iter().filter(|(a, b)| *a == o || *b == o) {
+            let j = if *a == o { b } else { a };
+            if site(o) == "site-b" && site(j) == "site-b" {
+                continue; // site-a's outage did not cut them apart; site-b's never healed
+            }
+            let longest = links["gaps"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|g| g["robot"] == *j)
+                .filter_map(|g| g["duration_s"].as_f64())
+                .fold(0.0, f64::max);
+            assert!((1.5..10.0).contains(&longest), "{o}'s gap of {j}: {longest} s: {links}");
+        }
+    }
+    eprintln!(
+        "chaos B: site-a killed at {:.2} s, restarted at {:.2} s; site-b killed at tick \
+         {clock_before}, noticed at {tick}; {:.1} s",
+        killed[0],
+        restarts[0],
         started.elapsed().as_secs_f64()
     );
 }

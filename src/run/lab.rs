@@ -218,8 +218,9 @@ impl LabRun {
         Ok(())
     }
 
-    /// Injects due router faults (SIGKILL, restart after `down_s`) at run time `t_s`.
-    pub fn faults(&mut self, t_s: f64) -> anyhow::Result<()> {
+    /// Injects due router faults (SIGKILL, restart after `down_s`) at run time `t_s`; returns
+    /// whether a router was restarted (a new process, whose pid processes.json must name).
+    pub fn faults(&mut self, t_s: f64) -> anyhow::Result<bool> {
         while self.faults.first().is_some_and(|f| f.at_s <= t_s) {
             let f = self.faults.remove(0);
             if let Some(c) = self
@@ -247,6 +248,7 @@ impl LabRun {
             .map(|o| o.router.clone())
             .collect();
         self.outages.retain(|o| o.restart_at > Instant::now());
+        let restarted = !due.is_empty();
         for router in due {
             self.children.retain(|c| c.role != Role::Router(router.clone()) || c.running());
             self.start_router(&router)?;
@@ -254,7 +256,7 @@ impl LabRun {
             self.events
                 .push(serde_json::json!({ "t_s": t_s, "router": router, "restarted": true }));
         }
-        Ok(())
+        Ok(restarted)
     }
 
     /// A lab process that exited on its own (not by an injected fault): what it was, how it

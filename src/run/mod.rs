@@ -308,8 +308,19 @@ fn spawn_children(
         children.push(Child::spawn(Role::Attacker, common)?);
     }
     children.push(Child::spawn(Role::Sim, common)?);
+    write_processes(run, children, lab.as_deref())
+}
+
+/// Writes `processes.json`: every process running for the run, the lab's too. Written once the
+/// children are spawned, and again when the lab restarts a router, so that whoever watches the
+/// run (or makes sure none of it is left) knows the new router's pid rather than the dead one's.
+fn write_processes(
+    run: &RunDir,
+    children: &[Child],
+    lab: Option<&lab::LabRun>,
+) -> anyhow::Result<()> {
     let mut pids: Vec<_> = children.iter().map(Child::status).collect();
-    if let Some(l) = lab.as_deref() {
+    if let Some(l) = lab {
         pids.extend(l.children.iter().map(Child::status));
     }
     rundir::write_json(&run.processes_json(), &pids)

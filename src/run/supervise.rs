@@ -89,7 +89,9 @@ impl Supervisor<'_> {
                         if let Some(l) = lab.as_deref_mut() {
                             // The real links follow σ(t); faults are injected on the run's clock.
                             l.follow(exp, c.tick, c.t_s)?;
-                            l.faults(c.t_s)?;
+                            if l.faults(c.t_s)? {
+                                super::write_processes(self.run, children, Some(l))?;
+                            }
                         }
                         if c.tick + 1 >= next_report && self.verbose {
                             eprintln!("  tick {}/{ticks} (t = {:.2} s)", c.tick + 1, c.t_s);
