@@ -598,9 +598,10 @@ fn a_lab_router_killed_and_restarted_by_the_lab_and_one_killed_from_outside() {
 
     // The links, as each robot counted them: every robot cut off by site-a's outage left once
     // and came back once; every one cut off by site-b's death left once more and never came
-    // back. (An agent also counts its own token when its router goes; not checked here.)
+    // back. Its own token, which its session loses with its router, is not counted.
     for o in robots {
         let links = &field(&s, "run.stats")[format!("agent-{o}")]["links"];
+        assert!(links["left"].get(o).is_none() && links["returned"].get(o).is_none(), "{links}");
         for j in robots.iter().filter(|&&j| j != o) {
             let cut_by = |router: &str| u64::from(site(o) == router || site(*j) == router);
             let n = |what: &str| links[what][*j].as_u64().unwrap_or(0);

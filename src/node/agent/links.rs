@@ -146,8 +146,13 @@ impl Links {
         self.clock_topology.insert(k, topology_tick);
     }
 
-    /// Liveliness of robot j changed.
+    /// Liveliness of robot j changed. This robot's own token is no neighbour's: the session
+    /// sees it go and come back with the router it reaches the others through, and counting it
+    /// would add a departure of itself to every outage in the stats and the report.
     pub fn on_alive(&mut self, j: usize, up: bool) {
+        if j == self.me {
+            return;
+        }
         let Some(n) = self.neighbours.get_mut(j) else { return };
         let name = &self.names[j];
         match (n.alive, up) {
@@ -340,6 +345,17 @@ mod tests {
     fn ring5() -> Vec<f64> {
         let g = crate::topology::Graph::generate(crate::topology::Generator::Ring, 5, 0, 1.0);
         g.unwrap().flat().to_vec()
+    }
+
+    #[test]
+    fn a_robot_counts_its_neighbours_leaving_and_returning_but_not_itself() {
+        let mut links = Links::new(&five(), 0).expect("links");
+        for up in [true, false, true] {
+            links.on_alive(0, up); // its own token, as its session sees it with a lost router
+            links.on_alive(1, up);
+        }
+        assert_eq!(links.stats.left, BTreeMap::from([("r2".to_owned(), 1)]));
+        assert_eq!(links.stats.returned, BTreeMap::from([("r2".to_owned(), 1)]));
     }
 
     #[test]
