@@ -120,7 +120,8 @@ impl RunDir {
         self.logs().join(format!("{process}.log"))
     }
 
-    /// `processes.json`: name, pid and exit status of every process the launcher started.
+    /// `processes.json`: name, pid and exit status of every process the launcher started
+    /// (written when they have started, and again when the lab restarts a router: its new pid).
     pub fn processes_json(&self) -> PathBuf {
         self.root.join("processes.json")
     }

@@ -266,7 +266,7 @@ fn attacked_three_robots() -> String {
             (common::DETECTOR, common::ORACLE),
             ("clock = \"lockstep\"", "clock = \"realtime\""),
             ("ticks = 1000", &format!("ticks = {TICKS}")),
-            // At most one trial per tick: 100 blocks of 6 ticks.
+            // Blocks about as long as the paper's (K/n = 5 ticks) over the shorter run: 6 ticks.
             ("\nn = 200\n", "\nn = 100\n"),
             (
                 "[topology]",
@@ -402,8 +402,8 @@ fn agents_and_the_attacker_killed_and_stopped_on_schedule() {
         for c in ["est_x", "est_y", "est_z", "p_norm2"] {
             assert!(col(&h, &rows, c).iter().all(|v| v.is_finite()), "{r}: {c}");
         }
-        // After r3's death (and a lease's worth of margin) each uses the other alone, r3
-        // being in the graph but gone.
+        // From a second after r3's death (its token goes with its connection at once; the
+        // margin is for the ticks in flight) each uses the other alone, r3 in the graph but gone.
         let after: Vec<Vec<String>> = rows
             .iter()
             .filter(|row| row[1].parse::<u64>().unwrap() > r3_last + RATE)
@@ -418,7 +418,9 @@ fn agents_and_the_attacker_killed_and_stopped_on_schedule() {
         // r3's token went with its process: gone once, counted on every tick since.
         assert_eq!(links["left"]["r3"], 1, "{r}: {links}");
         assert!(links["gone"].as_u64().unwrap() >= after.len() as u64, "{r}: {links}");
-        assert!(links["left"].get("r1").is_none() || r == "r1", "{r}: r1 only stopped: {links}");
+        // r1 was only stopped, well within its session's lease: no departure (and no robot
+        // counts its own token).
+        assert!(links["left"].get("r1").is_none(), "{r}: {links}");
         assert_eq!(st["ticks"], rows.len(), "{r}: {st}");
     }
 
@@ -603,7 +605,7 @@ fn a_lab_router_killed_and_restarted_by_the_lab_and_one_killed_from_outside() {
         let links = &field(&s, "run.stats")[format!("agent-{o}")]["links"];
         assert!(links["left"].get(o).is_none() && links["returned"].get(o).is_none(), "{links}");
         for j in robots.iter().filter(|&&j| j != o) {
-            let cut_by = |router: &str| u64::from(site(o) == router || site(*j) == router);
+            let cut_by = |router: &str| u64::from(site(o) == router || site(j) == router);
             let n = |what: &str| links[what][*j].as_u64().unwrap_or(0);
             assert_eq!(n("left"), cut_by("site-a") + cut_by("site-b"), "{o} about {j}: {links}");
             assert_eq!(n("returned"), cut_by("site-a"), "{o} about {j}: {links}");
