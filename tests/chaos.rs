@@ -23,7 +23,10 @@
 
 mod common;
 
-use common::{Run, alive, all_pids, field, kill_pid, pid_of, read_csv, root, spawn_run, summary};
+use common::{
+    Leftovers, Run, all_pids, field, kill_pid, ours_alive, pid_of, read_csv, root, spawn_run,
+    summary,
+};
 use nix::sys::signal::Signal;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -81,28 +84,6 @@ fn clock(run: &Run) -> u64 {
 fn wait_clock(run: &Run, child: &mut Child, k: u64) -> u64 {
     wait_until(child, &format!("tick {k} in truth.csv"), || clock(run) >= k);
     clock(run)
-}
-
-/// Whether `pid` is alive and one of ours (an advswarm process or `ip netns exec` of one):
-/// on a busy machine a reaped pid may soon belong to someone else.
-fn ours_alive(pid: u32) -> bool {
-    alive(pid)
-        && std::fs::read(format!("/proc/{pid}/cmdline"))
-            .is_ok_and(|c| String::from_utf8_lossy(&c).contains("advswarm"))
-}
-
-/// Pids SIGKILLed on drop if still alive and ours, so that a failing test leaves no process of
-/// its run behind. As `common::Leftovers`, but a pid is killed only while it is still one of
-/// ours: these tests see pids die early (a lab's router among them), and by the time the guard
-/// is dropped a busy machine may have given such a pid to someone else's process.
-struct Leftovers(Vec<u32>);
-
-impl Drop for Leftovers {
-    fn drop(&mut self) {
-        for &pid in self.0.iter().filter(|&&p| ours_alive(p)) {
-            let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid as i32), Signal::SIGKILL);
-        }
-    }
 }
 
 /// The state letter of a process in /proc (R, S, T for stopped, …).

@@ -225,12 +225,19 @@ pub struct Leftovers(pub Vec<u32>);
 
 impl Drop for Leftovers {
     fn drop(&mut self) {
-        for &pid in &self.0 {
-            if alive(pid) {
-                let _ = kill(Pid::from_raw(pid as i32), Signal::SIGKILL);
-            }
+        // Only pids still ours: on a busy machine a pid that died early (a lab's router, a
+        // killed agent) may belong to someone else's process by now.
+        for &pid in self.0.iter().filter(|&&p| ours_alive(p)) {
+            let _ = kill(Pid::from_raw(pid as i32), Signal::SIGKILL);
         }
     }
+}
+
+/// Whether `pid` is alive and one of ours (an advswarm process or `ip netns exec` of one).
+pub fn ours_alive(pid: u32) -> bool {
+    alive(pid)
+        && std::fs::read(format!("/proc/{pid}/cmdline"))
+            .is_ok_and(|c| String::from_utf8_lossy(&c).contains("advswarm"))
 }
 
 /// Waits (at most `timeout`) until none of `pids` is alive; returns those still alive.
