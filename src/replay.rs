@@ -6,18 +6,21 @@
 //! "accepted": index or null, "obs_ratio"}`, plus with `--extended` the NIS, the rejected boxes
 //! per reason, and whether P is positive definite and the velocity was applied.
 //!
+//! The line's type and its rotation check are `advswarm_agent::trace` (where the `replay_line`
+//! fuzz target reaches them); the JSON, its errors and the loop are here.
+//!
 //! A line may also carry `"p_true": [3]`, the true robot-minus-landmark position (motion capture,
 //! a simulator): it does not reach the estimator, but the summary then reports the RMS position
 //! error over those lines.
 
 use crate::config::load_toml;
-use advswarm_agent::estimator::{Estimator, EstimatorConfig, StepInput, StepOutput};
-use advswarm_agent::localization::BoxObservation;
+use advswarm_agent::estimator::{Estimator, EstimatorConfig, StepOutput};
 use advswarm_agent::metrics::CovarianceStats;
 use advswarm_agent::rejection::Rejections;
-use anyhow::{Context, bail};
-use nalgebra::{Matrix3, Rotation3, Vector3};
-use serde::{Deserialize, Serialize};
+use advswarm_agent::trace::{TraceLine, rotation};
+use anyhow::Context;
+use nalgebra::{Rotation3, Vector3};
+use serde::Serialize;
 use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -44,21 +47,6 @@ pub struct ReplayArgs {
     keep_going: bool,
 }
 
-/// One input line.
-#[derive(Debug, Deserialize)]
-struct TraceLine {
-    t: f64,
-    #[serde(rename = "R_wc")]
-    r_wc: [f64; 9],
-    #[serde(default)]
-    y_vel: Option<[f64; 3]>,
-    #[serde(default)]
-    boxes: Vec<BoxObservation>,
-    /// Ground truth for the summary only, never seen by the estimator.
-    #[serde(default)]
-    p_true: Option<[f64; 3]>,
-}
-
 /// One output line.
 #[derive(Debug, Serialize)]
 struct ReplayLine<'a> {
@@ -80,23 +68,6 @@ struct Extended<'a> {
     positive_definite: bool,
     velocity_applied: bool,
     rejected: &'a Rejections,
-}
-
-/// Largest deviation of RᵀR from I accepted for an input rotation (float32 logs reach ~1e-6);
-/// the matrix is then projected onto the nearest rotation.
-const ROTATION_TOLERANCE: f64 = 1e-3;
-
-/// Checks that nine numbers form a rotation matrix and returns it re-orthonormalised.
-fn rotation(m: &[f64; 9]) -> anyhow::Result<Rotation3<f64>> {
-    if !m.iter().all(|v| v.is_finite()) {
-        bail!("R_wc has a non-finite entry");
-    }
-    let r = Matrix3::from_row_slice(m);
-    let err = (r.transpose() * r - Matrix3::identity()).abs().max();
-    if err > ROTATION_TOLERANCE || r.determinant() <= 0.0 {
-        bail!("R_wc is not a rotation (max |RᵀR − I| = {err:.2e}, det = {:.3})", r.determinant());
-    }
-    Ok(Rotation3::from_matrix_eps(&r, 1e-12, 32, Rotation3::identity()))
 }
 
 /// Parses one line into the pieces of a step.
@@ -195,15 +166,8 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         if text.trim().is_empty() {
             continue;
         }
-        let step = parse_line(&text).and_then(|(line, r_wc)| {
-            let input = StepInput {
-                t: line.t,
-                r_wc,
-                velocity: line.y_vel.map(Vector3::from),
-                boxes: &line.boxes,
-            };
-            Ok((estimator.step(&input)?, line.p_true))
-        });
+        let step = parse_line(&text)
+            .and_then(|(line, r_wc)| Ok((estimator.step(&line.step_input(r_wc))?, line.p_true)));
         match step {
             Ok((out, p_true)) => {
                 stats.push(out.k, out.p_norm2);

@@ -20,7 +20,8 @@
 //! - [`tello`]: the Tello SDK codec (commands, replies, state strings) and, behind features, the
 //!   driver over tokio UDP (`driver`) and the H.264 video receiver (`video`);
 //! - [`metrics`]: run metrics of the paper's Tables I–III; [`linalg`]: shared small matrix helpers;
-//! - [`range`]: the range checks every config is validated with.
+//! - [`range`]: the range checks every config is validated with; [`trace`]: a recorded trace's
+//!   line (`advswarm replay`'s input) and its rotation check.
 
 pub mod camera;
 pub mod coordination;
@@ -37,3 +38,4 @@ pub mod pipeline;
 pub mod range;
 pub mod rejection;
 pub mod tello;
+pub mod trace;
