@@ -152,7 +152,7 @@ fn dump_frames_when_asked() {
         let v = view_at(&r, *p, std::f64::consts::FRAC_PI_2);
         let mut img = Vec::new();
         r.render(&v, &others, None, i as u64, &mut img);
-        let mut ppm = format!("P6 640 480 255\n").into_bytes();
+        let mut ppm = b"P6 640 480 255\n".to_vec();
         ppm.extend_from_slice(&img);
         std::fs::write(format!("{dir}/frame{i}.ppm"), ppm).expect("write");
     }
