@@ -2,9 +2,9 @@
 # Runs one fuzz target as BENCHMARKS.md "Fuzzing (issue 14)" records it: one process (the machine
 # is shared), 10^7 executions or an hour, whichever comes first, the target's input bound, a
 # 10 s timeout and a 2 GiB memory limit per input. New inputs go to fuzz/corpus/<target>/,
-# failures to fuzz/artifacts/<target>/, libFuzzer's log to fuzz/logs/<target>.log; the last line
-# printed is the target's row of the table in BENCHMARKS.md. Needs a nightly toolchain and
-# cargo-fuzz.
+# failures to fuzz/artifacts/<target>/, libFuzzer's log to fuzz/logs/<target>.log (one file per
+# target, so two targets may run side by side, one per core); the last line printed is the
+# target's row of the table in BENCHMARKS.md. Needs a nightly toolchain and cargo-fuzz.
 #
 #   fuzz/run.sh <target> [runs] [extra libFuzzer flags…]
 set -euo pipefail
@@ -24,18 +24,17 @@ case $target in
   *) echo "unknown target $target" >&2; exit 2 ;;
 esac
 mkdir -p logs
-rm -f fuzz-0.log
+log="logs/$target.log"
 start=$(date +%s.%N)
 status=0
-# -jobs=1 -workers=1: one fuzzing process, whose output libFuzzer writes to fuzz-0.log.
+# One fuzzing process in the foreground: its log is its standard error.
 cargo +nightly fuzz run --target-dir "${CARGO_TARGET_DIR:-/work/target-fuzz}" "$target" -- \
   -runs="$runs" -max_total_time=3600 -max_len="$max_len" -timeout=10 -rss_limit_mb=2048 \
-  -jobs=1 -workers=1 -print_final_stats=1 "$@" || status=$?
+  -print_final_stats=1 "$@" >"$log" 2>&1 || status=$?
 end=$(date +%s.%N)
-mv fuzz-0.log "logs/$target.log"
-tail -n 30 "logs/$target.log"
-execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "logs/$target.log")
-final=$(grep -E '^#[0-9]+' "logs/$target.log" | tail -n 1 | grep -oE 'cov: [0-9]+ ft: [0-9]+' || true)
+tail -n 30 "$log"
+execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log")
+final=$(grep -E '^#[0-9]+' "$log" | tail -n 1 | grep -oE 'cov: [0-9]+ ft: [0-9]+' || true)
 python3 -c 'import sys; t, n, a, b, c = sys.argv[1:]; w = float(b) - float(a)
 print(f"| {t} | {int(n or 0):,} | {int(n or 0) / w:,.0f} | {w:,.0f} s | {c} |")' \
   "$target" "$execs" "$start" "$end" "$final"

@@ -182,6 +182,11 @@ pub enum CommandError {
     },
 }
 
+/// Longest SSID, bytes (IEEE 802.11).
+pub const MAX_SSID_LEN: usize = 32;
+/// Longest WPA2 passphrase, bytes.
+pub const MAX_PASSWORD_LEN: usize = 63;
+
 /// How a command is answered: its reply kind, whether resending it is harmless, how long the
 /// drone may take.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -264,10 +269,21 @@ impl Command {
                 bad("channel", format!("{rc:?}"), "-100..=100 percent")
             }
             Command::Wifi(ssid, pwd) | Command::Ap(ssid, pwd) => {
-                if ssid.is_empty() || ssid.contains(char::is_whitespace) {
-                    bad("ssid", ssid.clone(), "a non-empty word without spaces")
-                } else if pwd.contains(char::is_whitespace) {
-                    bad("password", "…".to_owned(), "a word without spaces")
+                // A drone echoes the SSID back (`wifi?`, and a virtual Tello's `ap?`): it must
+                // fit a reply, which holds no control characters (Reply::parse).
+                let word = |s: &str| !s.contains(|c: char| c.is_whitespace() || c.is_control());
+                if ssid.is_empty() || ssid.len() > MAX_SSID_LEN || !word(ssid) {
+                    bad(
+                        "ssid",
+                        ssid.escape_debug().to_string(),
+                        "1 to 32 bytes, no spaces or control characters",
+                    )
+                } else if pwd.len() > MAX_PASSWORD_LEN || !word(pwd) {
+                    bad(
+                        "password",
+                        "…".to_owned(),
+                        "at most 63 bytes, no spaces or control characters",
+                    )
                 } else {
                     Ok(())
                 }

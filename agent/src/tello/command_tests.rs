@@ -79,6 +79,21 @@ fn out_of_range_is_refused_with_the_value() {
     assert!(Command::Ap("my lab".into(), "x".into()).validate().is_err());
 }
 
+/// Found by the `tello_command` fuzz target: `ap \x0c\0…J pw` split at the form feed gave an
+/// SSID of NULs that the virtual Tello echoed in `ap?`, a reply no driver can parse.
+#[test]
+fn wifi_names_that_no_reply_could_carry_are_refused() {
+    assert!(matches!(
+        "ap \x0c\0\0J coe>".parse::<Command>(),
+        Err(CommandError::Argument { what: "ssid", .. })
+    ));
+    assert!(Command::Wifi("lab".into(), "pw\u{7f}".into()).validate().is_err());
+    assert!(Command::Ap("a".repeat(MAX_SSID_LEN + 1), "x".into()).validate().is_err());
+    assert!(Command::Ap("a".repeat(MAX_SSID_LEN), "p".repeat(MAX_PASSWORD_LEN)).validate().is_ok());
+    assert!(Command::Wifi("lab".into(), "p".repeat(MAX_PASSWORD_LEN + 1)).validate().is_err());
+    assert!(Command::Wifi("café".into(), String::new()).validate().is_ok(), "UTF-8, open network");
+}
+
 #[test]
 fn replies() {
     assert_eq!(Reply::parse(b"ok"), Ok(Reply::Ok));
