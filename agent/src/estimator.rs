@@ -11,6 +11,7 @@ use crate::filter::{
     Measurements, Posterior, Predictor, SeparateUpdate, UpdateKind, Updater,
 };
 use crate::gating::{Associator, Gate, GateConfig, MahalanobisGate, NearestNeighbour};
+use crate::initiation::{self, TrackInit};
 use crate::linalg::spectral_norm_sym6;
 use crate::localization::{
     BoxLocalizer, BoxObservation, Candidate, LocalizationConfig, LocalizationError, Localizer,
@@ -33,6 +34,8 @@ pub struct EstimatorConfig {
     pub filter: FilterConfig,
     /// Gating.
     pub gate: GateConfig,
+    /// Where the filter's first belief comes from (`"prior"` or `"first_detection"`).
+    pub init: TrackInit,
 }
 
 /// Why an estimator cannot be built from a configuration. The message is the field's path
@@ -105,7 +108,8 @@ pub struct StepInput<'a> {
 pub struct StepOutput {
     /// Step index k (0 for the first frame).
     pub k: u64,
-    /// T_s used in F (0 at k = 0, where there is no prediction).
+    /// T_s used in F (0 where there is no prediction: k = 0, and every step before the filter
+    /// runs under `init = "first_detection"`).
     pub dt: f64,
     /// The belief after the update, (x̂_k, P_k).
     pub state: GaussianState,
@@ -136,6 +140,9 @@ pub struct Estimator {
     tau: f64,
     max_candidates: usize,
     state: GaussianState,
+    /// Whether the filter runs: from the start under [`TrackInit::Prior`], from the first
+    /// valid landmark box under [`TrackInit::FirstDetection`].
+    running: bool,
     last_t: Option<f64>,
     k: u64,
     observability: ObservabilityQuality,
@@ -164,6 +171,7 @@ impl Estimator {
             tau: cfg.gate.tau,
             max_candidates: cfg.gate.max_candidates,
             state: cfg.filter.initial_state(),
+            running: cfg.init == TrackInit::Prior,
             last_t: None,
             k: 0,
             observability: ObservabilityQuality::new(),
@@ -198,6 +206,11 @@ impl Estimator {
         self.missed
     }
 
+    /// Whether the filter runs (under `first_detection`, not before the first valid box).
+    pub fn running(&self) -> bool {
+        self.running
+    }
+
     /// Steps after which P was not positive definite.
     pub fn not_positive_definite(&self) -> u64 {
         self.not_positive_definite
@@ -208,11 +221,16 @@ impl Estimator {
         if !input.t.is_finite() {
             return Err(StepError::NonFiniteTime);
         }
+        if let Some(previous) = self.last_t
+            && input.t < previous
+        {
+            return Err(StepError::TimeWentBackwards { previous, now: input.t });
+        }
+        if !self.running {
+            return Ok(self.wait_for_fix(input));
+        }
         let (prior, dt) = match self.last_t {
             None => (self.state, 0.0),
-            Some(previous) if input.t < previous => {
-                return Err(StepError::TimeWentBackwards { previous, now: input.t });
-            }
             Some(previous) => {
                 let dt = (input.t - previous).max(self.min_dt);
                 (self.predictor.predict(&self.state, dt), dt)
@@ -225,11 +243,7 @@ impl Estimator {
         let velocity =
             input.velocity.filter(|v| v.iter().all(|x| x.is_finite())).map(|v| (v, self.r_vel));
         let measurements = Measurements { position, velocity };
-        let post: Posterior = match self.update {
-            UpdateKind::Separate => SeparateUpdate.update(&prior, &measurements),
-            UpdateKind::Joint => JointUpdate.update(&prior, &measurements),
-            UpdateKind::JosephSequential => JosephSequential.update(&prior, &measurements),
-        };
+        let post = self.update(&prior, &measurements);
 
         let obs_ratio = self.observability.step(dt, post.position_applied);
         let positive_definite = post.state.is_positive_definite();
@@ -252,6 +266,64 @@ impl Estimator {
         };
         self.k += 1;
         Ok(out)
+    }
+
+    /// The configured updater's posterior.
+    fn update(&self, prior: &GaussianState, measurements: &Measurements) -> Posterior {
+        match self.update {
+            UpdateKind::Separate => SeparateUpdate.update(prior, measurements),
+            UpdateKind::Joint => JointUpdate.update(prior, measurements),
+            UpdateKind::JosephSequential => JosephSequential.update(prior, measurements),
+        }
+    }
+
+    /// A step before the filter runs (`first_detection`): the most confident valid landmark
+    /// box, if any, starts the track (no prediction, no gate); otherwise the belief stays the
+    /// prior and the step is a missed measurement. A velocity measurement of the starting frame
+    /// is applied to the new belief, so that frame is the filter's k = 0.
+    fn wait_for_fix(&mut self, input: &StepInput<'_>) -> StepOutput {
+        // The elapsed time still counts for the observability of the measurements.
+        let elapsed = self.last_t.map_or(0.0, |previous| (input.t - previous).max(self.min_dt));
+        let mut rejections = Rejections::default();
+        let examined = input.boxes.len().min(self.max_candidates);
+        let candidates = input.boxes[..examined].iter().enumerate().filter_map(|(index, b)| {
+            let c = self.localizer.candidate(index, b, &input.r_wc, &mut rejections)?;
+            Some((c, b.conf))
+        });
+        let fix = initiation::first_fix(candidates);
+        rejections.count_n(Rejection::OverCapacity, (input.boxes.len() - examined) as u64);
+        let mut velocity_applied = false;
+        if let Some((c, conf)) = fix {
+            let started =
+                initiation::from_detection(&self.state, &c.position, &self.localizer.r_pos(conf));
+            let velocity =
+                input.velocity.filter(|v| v.iter().all(|x| x.is_finite())).map(|v| (v, self.r_vel));
+            let measurements = Measurements { position: None, velocity };
+            let post = self.update(&started, &measurements);
+            self.state = post.state;
+            velocity_applied = post.velocity_applied;
+            self.running = true;
+        }
+        let obs_ratio = self.observability.step(elapsed, fix.is_some());
+        let positive_definite = self.state.is_positive_definite();
+        self.last_t = Some(input.t);
+        self.totals.add(&rejections);
+        self.missed += u64::from(fix.is_none());
+        self.not_positive_definite += u64::from(!positive_definite);
+        let out = StepOutput {
+            k: self.k,
+            dt: 0.0,
+            state: self.state,
+            p_norm2: spectral_norm_sym6(&self.state.p),
+            accepted: fix.map(|(c, _)| c.index),
+            nis: None,
+            obs_ratio,
+            positive_definite,
+            velocity_applied,
+            rejections,
+        };
+        self.k += 1;
+        out
     }
 
     /// Screens, localizes and gates every box against the prior; returns the associated

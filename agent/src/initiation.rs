@@ -1,6 +1,17 @@
-//! Track initiation: when a robot's track counts as started, so that its estimate may steer
-//! the robot and its neighbours may trust it (one role, as Stone Soup's initiators; beside the
-//! predictor, updater and gate of [`crate::filter`] and [`crate::gating`]).
+//! Track initiation (one role, as Stone Soup's initiators; beside the predictor, updater and
+//! gate of [`crate::filter`] and [`crate::gating`]): where the filter's first belief comes from
+//! ([`TrackInit`], `[estimator] init`), and when a robot's track counts as started, so that its
+//! estimate may steer the robot and its neighbours may trust it ([`TrackStart`]).
+//!
+//! Where the first belief comes from. The paper states x̂₀ and P₀ and runs the filter from
+//! k = 0; the reference code does the same with P₀ = diag(I, 0.05 I). That is
+//! [`TrackInit::Prior`], the default. A robot that starts metres from the landmark then sees its
+//! first boxes fall outside the gate of that prior, and P grows for about ten ticks before the
+//! first fix (issue 16 measures what this does to the paper's sup ‖P‖₂). Under
+//! [`TrackInit::FirstDetection`] the filter does not run until a landmark box passes the
+//! localizer's validity checks (no gate: there is no belief to gate against yet); that box sets
+//! the position, with the box's own R_pos(pr) as its covariance, the velocity keeps the prior's,
+//! and the filter runs from that frame on.
 //!
 //! The filter starts from the prior (x̂₀, P₀): x̂₀ = 0 is metres from the truth when a robot
 //! starts away from the landmark. Under [`TrackStart::HoldUntilFix`] the track is tentative
@@ -9,7 +20,48 @@
 //! confirmed from the first tick (the paper's text, which flies on x̂₀ from k = 0).
 
 use crate::estimator::StepOutput;
+use crate::filter::GaussianState;
+use crate::localization::Candidate;
+use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
+
+/// `[estimator] init`: where the filter's first belief comes from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackInit {
+    /// The configured prior (x̂₀, P₀) from k = 0: the paper's text and the reference code.
+    #[default]
+    Prior,
+    /// The first valid landmark box sets the position, with P from that box's R_pos(pr).
+    FirstDetection,
+}
+
+/// The box a first detection starts the track from: the most confident of the frame's valid
+/// candidates (`(candidate, pr)` pairs), the earliest on a tie.
+pub fn first_fix(
+    candidates: impl IntoIterator<Item = (Candidate, f64)>,
+) -> Option<(Candidate, f64)> {
+    candidates.into_iter().fold(None, |best, (c, conf)| match best {
+        Some((_, b)) if b >= conf => best,
+        _ => Some((c, conf)),
+    })
+}
+
+/// The belief a first detection starts the filter from: x̂ = [p_o; v̂₀], P = blockdiag(R_pos,
+/// P₀,vv) (the prior's velocity block; the cross terms are zero, as the box says nothing of
+/// the velocity).
+pub fn from_detection(
+    prior: &GaussianState,
+    position: &Vector3<f64>,
+    r_pos: &Matrix3<f64>,
+) -> GaussianState {
+    let mut state = *prior;
+    state.x.fixed_rows_mut::<3>(0).copy_from(position);
+    state.p.fixed_view_mut::<3, 3>(0, 0).copy_from(r_pos);
+    state.p.fixed_view_mut::<3, 3>(0, 3).fill(0.0);
+    state.p.fixed_view_mut::<3, 3>(3, 0).fill(0.0);
+    state
+}
 
 /// When a track counts as started.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
