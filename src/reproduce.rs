@@ -99,6 +99,9 @@ pub(crate) struct RunMetrics {
     pub(crate) rms_p21_truth: Option<f64>,
     pub(crate) sup_p: Option<f64>,
     pub(crate) sum_p: Option<f64>,
+    /// sup and Σ of ‖P_k‖₂ from the robot's first fix on.
+    pub(crate) sup_p_fix: Option<f64>,
+    pub(crate) sum_p_fix: Option<f64>,
     pub(crate) missed: u64,
     /// Ticks with β_k = 1 in the attack log.
     pub(crate) induced: u64,
@@ -225,6 +228,8 @@ pub(crate) fn metrics(run: &RunDir) -> anyhow::Result<RunMetrics> {
         rms_p21_truth: pair.and_then(|p| p.truth.and_then(|t| t.rms_m)),
         sup_p: r.p_norm.sup,
         sum_p: r.p_norm.sum,
+        sup_p_fix: r.p_norm_from_fix.sup,
+        sum_p_fix: r.p_norm_from_fix.sum,
         missed: r.missed as u64,
         ticks: r.ticks_logged as u64,
         perception: perception_of(run),
@@ -302,6 +307,10 @@ fn write_tables(
         "sum_P_mean",
         "sum_P_std",
         "sum_P_paper",
+        "sup_P_from_fix_mean",
+        "sup_P_from_fix_std",
+        "sum_P_from_fix_mean",
+        "sum_P_from_fix_std",
         "rms_p21_truth_mean",
         "rms_p21_truth_std",
         "misclassified_rate_mean",
@@ -324,7 +333,9 @@ fn write_tables(
         md,
         "Each row: mean ± std over {seeds} seed{} of our run (lockstep, simulator; robot 2 \
          attacked) beside the paper's value (real Tellos, one run). RMS of \
-         (p̂₂ − p̂₁) − p*₂₁ in x-y for t ≥ 10 s; sup and Σ of ‖P_k‖₂ over k ≥ 1 for robot 2. \
+         (p̂₂ − p̂₁) − p*₂₁ in x-y for t ≥ 10 s; sup and Σ of ‖P_k‖₂ over k ≥ 1 for robot 2 \
+         (the paper's window), and over the ticks from robot 2's first associated position on \
+         (\"from fix\": before it the filter has not locked on). \
          Truth RMS: the same on ground truth. β rate: fraction of ticks the attacker \
          misclassified; missed: ticks without an associated position, as the estimator counted \
          them, against those the attacker induced; spurious: boxes sent, and accepted by the gate.\n",
@@ -338,15 +349,17 @@ fn write_tables(
         writeln!(md, "## Table {set}\n")?;
         writeln!(
             md,
-            "| Exp. | attack | RMS p21 (m) | paper | sup ‖P‖₂ | paper | Σ ‖P‖₂ | paper | truth RMS (m) | β rate | missed / induced | spurious sent / accepted |"
+            "| Exp. | attack | RMS p21 (m) | paper | sup ‖P‖₂ | from fix | paper | Σ ‖P‖₂ | from fix | paper | truth RMS (m) | β rate | missed / induced | spurious sent / accepted |"
         )?;
-        writeln!(md, "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
+        writeln!(md, "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
         for r in rows {
             let runs = results.get(&r.exp).map(Vec::as_slice).unwrap_or_default();
             let f = |g: fn(&RunMetrics) -> Option<f64>| stat(runs.iter().filter_map(g));
             let rms = f(|m| m.rms_p21);
             let sup = f(|m| m.sup_p);
             let sum = f(|m| m.sum_p);
+            let sup_fix = f(|m| m.sup_p_fix);
+            let sum_fix = f(|m| m.sum_p_fix);
             let truth = f(|m| m.rms_p21_truth);
             let rate = f(|m| (m.ticks > 0).then(|| m.induced as f64 / m.ticks as f64));
             let missed = f(|m| Some(m.missed as f64));
@@ -368,13 +381,15 @@ fn write_tables(
             let mean = |s: Option<Stat>| s.map_or("–".into(), |s| format!("{:.0}", s.mean));
             writeln!(
                 md,
-                "| {} | {what} | {} | {:.2} | {} | {:.2} | {} | {:.2} | {} | {} | {} / {} | {} / {} |",
+                "| {} | {what} | {} | {:.2} | {} | {} | {:.2} | {} | {} | {:.2} | {} | {} | {} / {} | {} / {} |",
                 r.exp,
                 fmt_stat(rms, 3),
                 r.rms_p21,
                 fmt_stat(sup, 2),
+                fmt_stat(sup_fix, 2),
                 r.sup_p,
                 fmt_stat(sum, 1),
+                fmt_stat(sum_fix, 1),
                 r.sum_p,
                 fmt_stat(truth, 3),
                 rate.map_or("–".into(), |s| format!("{:.3}", s.mean)),
@@ -404,6 +419,10 @@ fn write_tables(
                 num(sum, false),
                 num(sum, true),
                 r.sum_p.to_string(),
+                num(sup_fix, false),
+                num(sup_fix, true),
+                num(sum_fix, false),
+                num(sum_fix, true),
                 num(truth, false),
                 num(truth, true),
                 num(rate, false),

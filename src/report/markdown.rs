@@ -172,10 +172,11 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
     let _ = writeln!(
         md,
         "| Robot | Missed measurements | sup_{{k≥1}} ‖P_k‖₂ | Σ_{{k≥1}} ‖P_k‖₂ | \
+         sup, from the first fix | Σ, from the first fix | \
          RMS formation error, estimate (m) | RMS formation error, truth (m) | \
          Iteration time, µs: mean (min–max) |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for (i, r) in s.per_robot.iter().enumerate() {
         let (est, truth) = if i == 0 {
             ("reference".to_owned(), "reference".to_owned())
@@ -188,11 +189,13 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {est} | {truth} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {est} | {truth} | {} |",
             cell(&r.name),
             missed(r),
             num(r.p_norm.sup, 3),
             num(r.p_norm.sum, 2),
+            num(r.p_norm_from_fix.sup, 3),
+            num(r.p_norm_from_fix.sum, 2),
             iteration(r),
         );
     }
@@ -201,7 +204,9 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
         "\nRMS formation error of robot i: RMS(p*_i1, p̂_i1) = sqrt(mean ‖(p̂_i − p̂_1) − \
          (p*_i − p*_1)‖²) in the x-y plane over t ≥ {from} s, against the reference robot \
          {} (the paper's RMS(p*_21, p̂_21) for i = 2); \"truth\" is the same on ground truth. \
-         sup and Σ of ‖P_k‖₂ run over ticks k ≥ 1. \"—\": no data.\n",
+         sup and Σ of ‖P_k‖₂ run over ticks k ≥ 1 (the paper's window), and over the ticks \
+         from the robot's first associated position on (before it the filter has not locked \
+         on). \"—\": no data.\n",
         cell(reference)
     );
 

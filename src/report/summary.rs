@@ -94,6 +94,13 @@ pub struct RobotSummary {
     pub missed_rate: Option<f64>,
     /// sup_{k≥1} ‖P_k‖₂ and Σ_{k≥1} ‖P_k‖₂ over the tick index k (the paper's Table columns).
     pub p_norm: PNormSummary,
+    /// The same from the first fix on (k ≥ 1 and k ≥ `first_fix_tick`): the window that leaves
+    /// out the ticks before the filter locked on; empty without a fix.
+    #[serde(default)]
+    pub p_norm_from_fix: PNormSummary,
+    /// The first tick with an associated position; `null` without one.
+    #[serde(default)]
+    pub first_fix_tick: Option<u64>,
     /// Observability ratio Tr(W_AD)/Tr(W_SD) at the last tick with a finite value.
     pub obs_ratio_final: Option<f64>,
     /// Smallest finite observability ratio.
@@ -122,7 +129,7 @@ pub struct RobotSummary {
 
 /// sup and Σ of ‖P_k‖₂ over ticks k ≥ 1 (k = 0, the initial P_0, is excluded), from
 /// [`CovarianceStats`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PNormSummary {
     /// sup_{k≥1} ‖P_k‖₂; `null` when no tick k ≥ 1 had a valid norm.
     pub sup: Option<f64>,
@@ -360,12 +367,25 @@ fn finite_pair(v: [f64; 2]) -> Option<[f64; 2]> {
     v.iter().all(|c| c.is_finite()).then_some(v)
 }
 
+fn p_norm_summary(stats: &CovarianceStats) -> PNormSummary {
+    let cov = stats.summary();
+    PNormSummary {
+        sup: cov.sup,
+        sum: (cov.count > 0).then_some(cov.sum).and_then(finite),
+        count: cov.count,
+        invalid: cov.invalid,
+    }
+}
+
 fn rms_config(t_start_s: f64) -> FormationRmsConfig {
     FormationRmsConfig { t_start_s, desired_offset_21: [0.0, 0.0] }
 }
 
 fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64) -> RobotSummary {
     let mut covariance = CovarianceStats::new();
+    // The second window of the P metrics: from the first associated position on.
+    let first_fix = rows.iter().find(|(_, r)| r.accepted).map(|(&tick, _)| tick);
+    let mut from_fix = CovarianceStats::new();
     let mut times = IterationTimes::new();
     // Errors are formed here (p̂ − p), so the accumulators' own p* is zero.
     let mut err_xy = FormationRms::new(rms_config(t_start_s));
@@ -383,6 +403,9 @@ fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64
         rejected += u64::from(row.rejected);
         stale += u64::from(row.neighbours_stale);
         covariance.push(tick, row.p_norm2);
+        if first_fix.is_some_and(|f| tick >= f) {
+            from_fix.push(tick, row.p_norm2);
+        }
         // µs go in as they are: the accumulator's statistics do not depend on the unit.
         times.push(row.iter_us);
         if row.accepted
@@ -407,7 +430,6 @@ fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64
             }
         }
     }
-    let cov = covariance.summary();
     let n = rows.len();
     RobotSummary {
         name: info.name.clone(),
@@ -417,12 +439,9 @@ fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64
         last_tick: rows.keys().next_back().copied(),
         missed,
         missed_rate: (n > 0).then(|| missed as f64 / n as f64),
-        p_norm: PNormSummary {
-            sup: cov.sup,
-            sum: (cov.count > 0).then_some(cov.sum).and_then(finite),
-            count: cov.count,
-            invalid: cov.invalid,
-        },
+        p_norm: p_norm_summary(&covariance),
+        p_norm_from_fix: p_norm_summary(&from_fix),
+        first_fix_tick: first_fix,
         obs_ratio_final: obs_final,
         obs_ratio_min: obs_min,
         nis_mean: (nis_samples > 0).then(|| nis_sum / nis_samples as f64).and_then(finite),

@@ -506,10 +506,11 @@ fn write_report_writes_summary_markdown_and_figures() {
         assert!(md.contains(&format!("| {} |", r.name)), "report.md lacks robot {}", r.name);
     }
     assert!(md.contains("configs/paper/exp01.toml") && md.contains("| Seed | 7 |"));
-    // The headline row of robot 2: 120 of 600 missed, sup 0.149, Σ 74.60, RMS 0.050 / 0.020.
+    // The headline row of robot 2: 120 of 600 missed, sup 0.149, Σ 74.60 (the same from its
+    // first fix, at k = 1), RMS 0.050 / 0.020.
     assert!(
         md.contains(
-            "| r2 | 120 / 600 (20.0 %) | 0.149 | 74.60 | 0.050 | 0.020 | 59.5 (10.0–109.0) |"
+            "| r2 | 120 / 600 (20.0 %) | 0.149 | 74.60 | 0.149 | 74.60 | 0.050 | 0.020 | 59.5 (10.0–109.0) |"
         ),
         "{md}"
     );
@@ -601,7 +602,9 @@ fn markdown_lists_every_figure() {
     for name in FIGURES {
         assert_eq!(md.matches(&format!("](plots/{name}.png)")).count(), 1, "{name}");
     }
-    assert!(md.contains("| r1 | 0 / 600 (0.0 %) | 0.090 | 53.91 | reference | reference |"));
+    assert!(md.contains(
+        "| r1 | 0 / 600 (0.0 %) | 0.090 | 53.91 | 0.090 | 53.91 | reference | reference |"
+    ));
 
     // The graph section takes each agent's links from its stats; an agent without shows zeros.
     let schedule = crate::topology::Schedule::new(vec![crate::topology::Segment {
@@ -621,3 +624,5 @@ fn markdown_lists_every_figure() {
     assert!(row("| r2 |", "| 3 / 1 | 2 / 0 | 1 (0.75) |"), "{md}");
     assert!(row("| r1 |", "| 0 / 0 | 0 / 0 | 0 (—) |"), "{md}");
 }
+
+mod window;
