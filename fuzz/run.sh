@@ -5,6 +5,9 @@
 # failures to fuzz/artifacts/<target>/, libFuzzer's log to fuzz/logs/<target>.log (one file per
 # target, so two targets may run side by side, one per core); the last line printed is the
 # target's row of the table in BENCHMARKS.md. Needs a nightly toolchain and cargo-fuzz.
+# FUZZ_CORPUS=DIR fuzzes a copy instead (libFuzzer replaces corpus files with smaller ones as it
+# goes, which would pull files from under the fuzz_regressions tests running beside it); merge it
+# back with `<target> -merge=1 fuzz/corpus/<target> DIR` afterwards.
 #
 #   fuzz/run.sh <target> [runs] [extra libFuzzer flags…]
 set -euo pipefail
@@ -28,7 +31,12 @@ log="logs/$target.log"
 start=$(date +%s.%N)
 status=0
 # One fuzzing process in the foreground: its log is its standard error.
-cargo +nightly fuzz run --target-dir "${CARGO_TARGET_DIR:-/work/target-fuzz}" "$target" -- \
+corpus=()
+if [ -n "${FUZZ_CORPUS:-}" ]; then
+  [ -d "$FUZZ_CORPUS" ] || cp -r "corpus/$target" "$FUZZ_CORPUS"
+  corpus=("$FUZZ_CORPUS")
+fi
+cargo +nightly fuzz run --target-dir "${CARGO_TARGET_DIR:-/work/target-fuzz}" "$target" "${corpus[@]}" -- \
   -runs="$runs" -max_total_time=3600 -max_len="$max_len" -timeout=10 -rss_limit_mb=2048 \
   -print_final_stats=1 "$@" >"$log" 2>&1 || status=$?
 end=$(date +%s.%N)
