@@ -7,10 +7,10 @@
 
 use crate::camera::{CameraConfig, CameraError, PinholeCamera};
 use crate::filter::{
-    ConstantVelocity, FilterConfig, FilterError, GaussianState, JointUpdate, JosephSequential,
-    Measurements, Posterior, Predictor, SeparateUpdate, UpdateKind, Updater,
+    ConstantVelocity, FilterConfig, FilterError, GaussianState, Measurements, Posterior, Predictor,
+    UpdateKind,
 };
-use crate::gating::{Associator, Gate, GateConfig, MahalanobisGate, NearestNeighbour};
+use crate::gating::{Association, Associator, Gate, GateConfig, MahalanobisGate};
 use crate::initiation::{self, TrackInit};
 use crate::linalg::spectral_norm_sym6;
 use crate::localization::{
@@ -139,6 +139,7 @@ pub struct Estimator {
     min_dt: f64,
     tau: f64,
     max_candidates: usize,
+    association: Association,
     state: GaussianState,
     /// Whether the filter runs: from the start under [`TrackInit::Prior`], from the first
     /// valid landmark box under [`TrackInit::FirstDetection`].
@@ -170,6 +171,7 @@ impl Estimator {
             min_dt: cfg.filter.min_dt,
             tau: cfg.gate.tau,
             max_candidates: cfg.gate.max_candidates,
+            association: cfg.gate.association,
             state: cfg.filter.initial_state(),
             running: cfg.init == TrackInit::Prior,
             last_t: None,
@@ -270,11 +272,7 @@ impl Estimator {
 
     /// The configured updater's posterior.
     fn update(&self, prior: &GaussianState, measurements: &Measurements) -> Posterior {
-        match self.update {
-            UpdateKind::Separate => SeparateUpdate.update(prior, measurements),
-            UpdateKind::Joint => JointUpdate.update(prior, measurements),
-            UpdateKind::JosephSequential => JosephSequential.update(prior, measurements),
-        }
+        self.update.update(prior, measurements)
     }
 
     /// A step before the filter runs (`first_detection`): the most confident valid landmark
@@ -335,18 +333,18 @@ impl Estimator {
         rejections: &mut Rejections,
     ) -> Option<(Candidate, f64)> {
         let gate = MahalanobisGate::new(prior, &self.localizer.r_const(), self.tau);
-        let mut nn = NearestNeighbour::default();
+        let mut chooser = self.association.associator();
         let examined = input.boxes.len().min(self.max_candidates);
         for (index, b) in input.boxes[..examined].iter().enumerate() {
             let Some(c) = self.localizer.candidate(index, b, &input.r_wc, rejections) else {
                 continue;
             };
             match gate.distance2(&c) {
-                Some(d2) if gate.admits(d2) => nn.offer(c, d2),
+                Some(d2) if gate.admits(d2) => chooser.offer(c, d2, b.conf),
                 _ => rejections.count(Rejection::GatedOut),
             }
         }
         rejections.count_n(Rejection::OverCapacity, (input.boxes.len() - examined) as u64);
-        nn.chosen().map(|(c, _)| (c, input.boxes[c.index].conf))
+        chooser.chosen().map(|(c, _)| (c, input.boxes[c.index].conf))
     }
 }

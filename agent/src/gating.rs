@@ -20,11 +20,62 @@ pub struct GateConfig {
     pub tau: f64,
     /// Boxes per frame beyond which the rest are counted as over capacity and not examined.
     pub max_candidates: usize,
+    /// Which admitted candidate is associated: `"nearest"` (the smallest d², the paper's
+    /// "take the minimum") or `"most_confident"` (the highest detector confidence inside the
+    /// gate, the other reading of the reference code's loop; issue 16 measures both).
+    pub association: Association,
 }
 
 impl Default for GateConfig {
     fn default() -> Self {
-        Self { tau: 2.4476, max_candidates: 65_536 }
+        Self { tau: 2.4476, max_candidates: 65_536, association: Association::Nearest }
+    }
+}
+
+/// The association rule among the admitted candidates ([`GateConfig::association`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Association {
+    /// Global nearest neighbour by Mahalanobis distance ([`NearestNeighbour`]).
+    #[default]
+    Nearest,
+    /// The most confident admitted box ([`MostConfident`]).
+    MostConfident,
+}
+
+/// A fresh associator of a rule, for one step: static dispatch, no allocation per frame.
+#[derive(Debug, Clone, Copy)]
+pub enum AnyAssociator {
+    /// [`Association::Nearest`].
+    Nearest(NearestNeighbour),
+    /// [`Association::MostConfident`].
+    MostConfident(MostConfident),
+}
+
+impl Association {
+    /// A fresh associator of this rule.
+    pub fn associator(self) -> AnyAssociator {
+        match self {
+            Self::Nearest => AnyAssociator::Nearest(NearestNeighbour::default()),
+            Self::MostConfident => AnyAssociator::MostConfident(MostConfident::default()),
+        }
+    }
+}
+
+impl Associator for AnyAssociator {
+    #[inline]
+    fn offer(&mut self, c: Candidate, d2: f64, conf: f64) {
+        match self {
+            Self::Nearest(a) => a.offer(c, d2, conf),
+            Self::MostConfident(a) => a.offer(c, d2, conf),
+        }
+    }
+
+    fn chosen(&self) -> Option<(Candidate, f64)> {
+        match self {
+            Self::Nearest(a) => a.chosen(),
+            Self::MostConfident(a) => a.chosen(),
+        }
     }
 }
 
@@ -89,8 +140,8 @@ impl Gate for MahalanobisGate {
 
 /// Chooses one measurement among the admitted candidates, one offer at a time (no allocation).
 pub trait Associator {
-    /// Offers an admitted candidate with its distance.
-    fn offer(&mut self, c: Candidate, d2: f64);
+    /// Offers an admitted candidate with its distance and its box's confidence pr.
+    fn offer(&mut self, c: Candidate, d2: f64, conf: f64);
     /// The association made so far.
     fn chosen(&self) -> Option<(Candidate, f64)>;
 }
@@ -104,7 +155,7 @@ pub struct NearestNeighbour {
 
 impl Associator for NearestNeighbour {
     #[inline]
-    fn offer(&mut self, c: Candidate, d2: f64) {
+    fn offer(&mut self, c: Candidate, d2: f64, _conf: f64) {
         if self.best.is_none_or(|(_, b)| d2 < b) {
             self.best = Some((c, d2));
         }
@@ -112,5 +163,33 @@ impl Associator for NearestNeighbour {
 
     fn chosen(&self) -> Option<(Candidate, f64)> {
         self.best
+    }
+}
+
+/// The most confident admitted candidate; ties go to the smaller d², then to the earlier box.
+/// A spurious box of the attack model carries min(1.1 pr, 0.99) and so wins whenever it is
+/// admitted: the rule under which the spurious-box attack is strongest.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MostConfident {
+    best: Option<(Candidate, f64, f64)>,
+}
+
+impl Associator for MostConfident {
+    #[inline]
+    fn offer(&mut self, c: Candidate, d2: f64, conf: f64) {
+        // A NaN confidence never wins (the estimator screens those out before the gate).
+        let better = match self.best {
+            None => !conf.is_nan(),
+            Some((_, best_d2, best_conf)) => {
+                conf > best_conf || (conf == best_conf && d2 < best_d2)
+            }
+        };
+        if better {
+            self.best = Some((c, d2, conf));
+        }
+    }
+
+    fn chosen(&self) -> Option<(Candidate, f64)> {
+        self.best.map(|(c, d2, _)| (c, d2))
     }
 }

@@ -239,7 +239,7 @@ impl BoxLocalizer {
 
     /// The isotropic part r(pr) of R_pos(pr), eq. unc_localization_cov.
     #[inline]
-    fn r_iso(&self, conf: f64) -> f64 {
+    pub fn r_iso(&self, conf: f64) -> f64 {
         match self.model {
             DepthModel::Paper => (1.0 - conf) * self.eps_bar + self.eps_low,
             DepthModel::Reference => (1.0 - conf) * self.eps_bar,

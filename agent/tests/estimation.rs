@@ -6,6 +6,7 @@ use advswarm_agent::estimator::{Estimator, EstimatorConfig, StepError, StepInput
 use advswarm_agent::filter::{
     GaussianState, JointUpdate, JosephSequential, Measurements, SeparateUpdate, UpdateKind, Updater,
 };
+use advswarm_agent::gating::Association;
 use advswarm_agent::localization::{
     BoxLocalizer, BoxObservation, DepthModel, LocalizationConfig, Localizer,
 };
@@ -350,6 +351,34 @@ fn thousands_of_spurious_candidates_and_over_capacity() {
     assert_eq!(out.accepted, Some(100));
     assert_eq!(out.rejections.gated_out, 4_999);
     assert_eq!(out.rejections.over_capacity, 3_001);
+}
+
+#[test]
+fn the_association_rule_picks_nearest_or_most_confident_inside_the_gate() {
+    // From x̂ = 0 with P_0 = I, two boxes inside the gate: one at 0.3 m with pr = 0.7, one at
+    // 0.9 m with pr = 0.9 (d² = 0.09/1.13 and 0.81/1.05, both under τ² = 5.99), and a third,
+    // the most confident of all, at 5 m: outside (d² ≈ 25), so no rule may take it.
+    let associate = |association| {
+        let mut cfg = EstimatorConfig::default();
+        cfg.gate.association = association;
+        let mut est = Estimator::new(&cfg).unwrap();
+        let cam = est.localizer().camera().clone();
+        let rwc = r_wc(&cam);
+        let boxes = [
+            box_for(&cam, &rwc, &Vector3::new(-5.0, 0.0, 0.0), 0.99),
+            box_for(&cam, &rwc, &Vector3::new(-0.3, 0.0, 0.0), 0.7),
+            box_for(&cam, &rwc, &Vector3::new(-0.9, 0.0, 0.0), 0.9),
+        ];
+        est.step(&StepInput { t: 0.0, r_wc: rwc, velocity: None, boxes: &boxes }).unwrap()
+    };
+    let nearest = associate(Association::Nearest);
+    let confident = associate(Association::MostConfident);
+    assert_eq!(nearest.accepted, Some(1));
+    assert_eq!(confident.accepted, Some(2));
+    assert_eq!((nearest.rejections.gated_out, confident.rejections.gated_out), (1, 1));
+    // The paper's rule is the default, and the chosen box is the one the update used.
+    assert_eq!(Association::default(), Association::Nearest);
+    assert!(confident.state.x[0] < nearest.state.x[0] - 0.2, "{confident:?} {nearest:?}");
 }
 
 fn arb_box() -> impl Strategy<Value = BoxObservation> {

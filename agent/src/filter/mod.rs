@@ -53,6 +53,17 @@ pub enum UpdateKind {
     JosephSequential,
 }
 
+impl UpdateKind {
+    /// This updater's posterior for the prior and the step's measurements.
+    pub fn update(self, prior: &GaussianState, measurements: &Measurements) -> Posterior {
+        match self {
+            Self::Separate => SeparateUpdate.update(prior, measurements),
+            Self::Joint => JointUpdate.update(prior, measurements),
+            Self::JosephSequential => JosephSequential.update(prior, measurements),
+        }
+    }
+}
+
 /// Filter parameters (paper Sec. IV defaults).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
