@@ -16,7 +16,13 @@ fn bench_apply(c: &mut Criterion) {
             AttackConfig::default()
         } else {
             AttackConfig {
-                spurious: Some(SpuriousConfig { b, q: 0.75, schedule: None, window: None }),
+                spurious: Some(SpuriousConfig {
+                    b,
+                    q: 0.75,
+                    noise_scale: Default::default(),
+                    schedule: None,
+                    window: None,
+                }),
                 ..AttackConfig::default()
             }
         };

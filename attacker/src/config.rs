@@ -134,9 +134,13 @@ pub struct SpuriousConfig {
     /// Number of spurious boxes per active frame, 0 ≤ b ≤ 1 000 000 (required; thousands =
     /// overload).
     pub b: u32,
-    /// Relative corner noise: each corner coordinate c gets U(−q·c, q·c), q ≥ 0 and finite
-    /// (0.75 = 75 %; required).
+    /// Relative corner noise: each corner coordinate c gets U(−q·s, q·s), q ≥ 0 and finite
+    /// (0.75 = 75 %; required), with s as [`noise_scale`](Self::noise_scale) says.
     pub q: f64,
+    /// What q is relative to: `"coordinate"` (s = c itself, the paper's formula as printed,
+    /// the default) or `"box_size"` (s = the box's width for x corners, its height for y).
+    #[serde(default)]
+    pub noise_scale: NoiseScale,
     /// Optional Bin(n_s, p_s) on/off schedule; absent = always on (the paper's reference
     /// code used n_s = 400, p_s = 0.3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -144,6 +148,20 @@ pub struct SpuriousConfig {
     /// Window of this model (combined with the global one); absent = the whole run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window: Option<Window>,
+}
+
+/// What the spurious boxes' corner noise q is relative to. The paper writes
+/// c + U(−q c, q c) for each corner coordinate c in pixels, which makes the noise grow with the
+/// box's distance from the image's top-left corner; relative to the box size is the other
+/// reading (issue 16 measures both: `advswarm reproduce --variant spurious_box_size`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseScale {
+    /// U(−q c, q c): the paper's formula as printed.
+    #[default]
+    Coordinate,
+    /// U(−q w, q w) on x1, x2 and U(−q h, q h) on y1, y2.
+    BoxSize,
 }
 
 /// A Bin(n, p) schedule: n Bernoulli(p) trials spread over the K ticks of the run.

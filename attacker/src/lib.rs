@@ -33,8 +33,8 @@ mod tamper;
 
 pub use config::{
     AttackConfig, BiasConfig, DelayModel, ImageConfig, LatencyConfig, MisclassificationConfig,
-    NoiseConfig, NoiseKind, OcclusionConfig, OcclusionFill, PasteConfig, PerturbationConfig,
-    ScheduleConfig, SpuriousConfig, Window,
+    NoiseConfig, NoiseKind, NoiseScale, OcclusionConfig, OcclusionFill, PasteConfig,
+    PerturbationConfig, ScheduleConfig, SpuriousConfig, Window,
 };
 pub use error::AttackError;
 pub use image::{ImageAttackError, ImageOutcome, ImageTamper};

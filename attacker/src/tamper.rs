@@ -5,7 +5,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::AttackError;
-use crate::config::{AttackConfig, DelayModel, ScheduleConfig, Window};
+use crate::config::{AttackConfig, DelayModel, NoiseScale, ScheduleConfig, Window};
 use crate::schedule::{Schedule, model_id, model_rng, seek_tick};
 
 /// What to do with one frame's message.
@@ -90,6 +90,7 @@ struct Misclassification {
 struct Spurious {
     b: u32,
     q: f64,
+    noise_scale: NoiseScale,
     schedule: Option<Schedule>,
     window: Option<Window>,
     rng: ChaCha8Rng,
@@ -161,6 +162,7 @@ impl Tamper {
         let spurious = cfg.spurious.as_ref().map(|s| Spurious {
             b: s.b,
             q: s.q,
+            noise_scale: s.noise_scale,
             schedule: make_schedule(&s.schedule, ticks, seed, stream, model_id::SPURIOUS_SCHEDULE),
             window: s.window,
             rng: model_rng(seed, stream, model_id::SPURIOUS_CORNERS),
@@ -268,12 +270,16 @@ impl Tamper {
                 let (wf, hf) = (f64::from(image_width), f64::from(image_height));
                 let bounds = [wf, hf, wf, hf];
                 let conf = (1.1 * nom.conf).min(0.99);
+                let scales = match sp.noise_scale {
+                    NoiseScale::Coordinate => corners,
+                    NoiseScale::BoxSize => [w, h, w, h],
+                };
                 seek_tick(&mut sp.rng, tick);
                 for _ in 0..sp.b {
                     let mut k = [0.0f64; 4];
-                    for ((k, c), hi) in k.iter_mut().zip(corners).zip(bounds) {
+                    for (((k, c), s), hi) in k.iter_mut().zip(corners).zip(scales).zip(bounds) {
                         let u: f64 = sp.rng.random();
-                        *k = (c + sp.q * c * (2.0 * u - 1.0)).clamp(0.0, hi);
+                        *k = (c + sp.q * s * (2.0 * u - 1.0)).clamp(0.0, hi);
                     }
                     out.push(Detection {
                         class,

@@ -17,7 +17,13 @@ fn everything(b: u32, relabel_to: Option<u16>) -> AttackConfig {
             relabel_to,
             window: None,
         }),
-        spurious: Some(SpuriousConfig { b, q: 0.75, schedule: None, window: None }),
+        spurious: Some(SpuriousConfig {
+            b,
+            q: 0.75,
+            noise_scale: Default::default(),
+            schedule: None,
+            window: None,
+        }),
         bias: Some(BiasConfig { dxywh: [3.0, 0.0, 0.0, 0.0], schedule: None, window: None }),
         latency: Some(LatencyConfig {
             delay: Some(DelayModel::Exponential { mean_s: 0.01 }),

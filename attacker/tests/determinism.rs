@@ -21,6 +21,7 @@ fn full() -> AttackConfig {
         spurious: Some(SpuriousConfig {
             b: 5,
             q: 0.75,
+            noise_scale: Default::default(),
             schedule: Some(ScheduleConfig { n: 400, p: 0.3 }),
             window: None,
         }),
@@ -93,7 +94,13 @@ fn enabling_a_model_does_not_shift_another() {
         assert_eq!(a.lost, b.lost);
     }
     let only_spurious = AttackConfig {
-        spurious: Some(SpuriousConfig { b: 5, q: 0.75, schedule: None, window: None }),
+        spurious: Some(SpuriousConfig {
+            b: 5,
+            q: 0.75,
+            noise_scale: Default::default(),
+            schedule: None,
+            window: None,
+        }),
         ..AttackConfig::default()
     };
     let with_latency = AttackConfig { latency: full().latency, ..only_spurious.clone() };

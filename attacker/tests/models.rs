@@ -2,7 +2,9 @@
 
 mod common;
 
-use advswarm_attacker::{AttackConfig, BiasConfig, Detection, MisclassificationConfig, Tamper};
+use advswarm_attacker::{
+    AttackConfig, BiasConfig, Detection, MisclassificationConfig, NoiseScale, Tamper,
+};
 use common::*;
 use proptest::prelude::*;
 
@@ -62,6 +64,40 @@ fn spurious_spread_uses_the_whole_range() {
     assert!(lo < nominal * 0.52 && hi > nominal * 1.48, "[{lo}, {hi}]");
     let mean = x1.iter().sum::<f64>() / x1.len() as f64;
     assert!((mean - nominal).abs() < 0.05 * nominal, "{mean}");
+}
+
+#[test]
+fn box_size_noise_scales_with_the_box_not_its_place_in_the_image() {
+    // The nominal box [320, 240, 50, 30] has corners (295, 225, 345, 255): relative to the
+    // coordinates q = 0.5 moves x1 over ±147.5 px, relative to the box size over ±25 px (x) and
+    // ±15 px (y), wherever the box is.
+    let mut cfg = spurious(2000, 0.5, None);
+    cfg.spurious.as_mut().unwrap().noise_scale = NoiseScale::BoxSize;
+    let mut t = Tamper::new(&cfg, K, 1, 0).unwrap();
+    let o = t.apply(0, &[target()], W, H);
+    let nc = corners(&target());
+    let half = [25.0, 15.0, 25.0, 15.0];
+    for i in 0..4 {
+        let v: Vec<f64> = o.boxes[1..].iter().map(|d| corners(d)[i]).collect();
+        let (lo, hi) = v.iter().fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+        let tol = 1e-9 * nc[i];
+        assert!(
+            lo >= nc[i] - half[i] - tol && hi <= nc[i] + half[i] + tol,
+            "corner {i}: [{lo}, {hi}]"
+        );
+        // 2000 draws fill the range: within 2 % of either end.
+        assert!(
+            lo < nc[i] - 0.96 * half[i] && hi > nc[i] + 0.96 * half[i],
+            "corner {i}: [{lo}, {hi}]"
+        );
+    }
+    // The same seed, the same uniforms: only the scale differs from the paper's rule.
+    let mut paper = Tamper::new(&spurious(2000, 0.5, None), K, 1, 0).unwrap();
+    let p = paper.apply(0, &[target()], W, H);
+    // x1 − c = q·s·(2u − 1) with s = w = 50 here and s = c there: the same 2u − 1.
+    let u_box = (corners(&o.boxes[1])[0] - nc[0]) / (0.5 * 50.0);
+    let u_paper = (corners(&p.boxes[1])[0] - nc[0]) / (0.5 * nc[0]);
+    assert!((u_box - u_paper).abs() < 1e-9, "{u_box} vs {u_paper}");
 }
 
 #[test]

@@ -31,7 +31,13 @@ pub fn misclass(n: u64, p: f64, relabel_to: Option<u16>) -> AttackConfig {
 
 pub fn spurious(b: u32, q: f64, schedule: Option<ScheduleConfig>) -> AttackConfig {
     AttackConfig {
-        spurious: Some(SpuriousConfig { b, q, schedule, window: None }),
+        spurious: Some(SpuriousConfig {
+            b,
+            q,
+            noise_scale: Default::default(),
+            schedule,
+            window: None,
+        }),
         ..AttackConfig::default()
     }
 }
