@@ -1,6 +1,7 @@
 //! `advswarm`: the launcher and lab of the advswarm system.
 //!
-//! Subcommands: `reproduce` regenerates the paper's tables; `run` runs an experiment end to end (launcher + Zenoh router, simulator and one
+//! Subcommands: `reproduce` regenerates the paper's tables; `predict` gives an attack schedule's
+//! expected cost to the estimator from the Riccati recursion alone; `run` runs an experiment end to end (launcher + Zenoh router, simulator and one
 //! agent process per robot); `sim` and `agent` are those processes; `replay` runs the estimator
 //! over a recorded trace (JSON lines); `router` is a Zenoh router for deployments across hosts;
 //! `netlab` and `delay-proxy` build network-namespace labs (src/netlab/); `virtual-tello` answers
@@ -15,6 +16,7 @@ mod netlab;
 mod node;
 mod outcome;
 mod perception;
+mod predict;
 mod replay;
 mod report;
 mod reproduce;
@@ -52,6 +54,9 @@ enum Command {
     /// Regenerate the paper's Tables I-III: every configs/paper/expNN.toml for several seeds,
     /// then tables.md, tables.csv and a Fig. 5a/5b-style figure.
     Reproduce(reproduce::ReproduceArgs),
+    /// The expected sup and Σ of ‖P_k‖₂ of an experiment's attacked robot from the Kalman
+    /// filter's Riccati recursion alone: a Monte Carlo over the attack schedule, no simulation.
+    Predict(predict::PredictArgs),
     /// Image-level attacks on the learned detector beside detection-level attacks of the same
     /// strength (configs/attacks/): out/attacks/attacks.md and attacks.csv.
     CompareAttacks(compare::CompareArgs),
@@ -118,6 +123,7 @@ fn main() -> ExitCode {
         // The commands that write files name themselves in their errors, as the nodes do.
         Command::Run(args) => run::run(&args).context("launcher"),
         Command::Reproduce(args) => reproduce::run(&args).context("reproduce"),
+        Command::Predict(args) => predict::run(&args).context("predict"),
         Command::CompareAttacks(args) => compare::run(&args).context("compare-attacks"),
         Command::Router(args) => router::run(&args),
         Command::Report(args) => run::report(&args).context("report"),

@@ -57,7 +57,7 @@ impl Default for ConfidenceModel {
 impl ConfidenceModel {
     /// The confidence for a uniform draw `u` in [0, 1) and a standard normal draw `n` (both are
     /// always drawn, so the model choice does not shift the other random numbers).
-    fn value(&self, u: f64, n: f64) -> f64 {
+    pub fn value(&self, u: f64, n: f64) -> f64 {
         let c = match *self {
             Self::Uniform { low, high } => low + (high - low) * u,
             Self::Constant { value } => value,
