@@ -14,10 +14,12 @@ use crate::runlog::{AttackRow, LogRow, read_rows, read_table};
 use anyhow::Context;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
+
+mod fidelity;
+mod tables;
 
 /// Arguments of `advswarm reproduce`.
 #[derive(Debug, clap::Args)]
@@ -39,29 +41,119 @@ pub struct ReproduceArgs {
     /// fifty times faster).
     #[arg(long, value_enum)]
     perception: Option<PerceptionSource>,
+    /// One reading of the paper where it is ambiguous (docs/fidelity.md), applied to every
+    /// run's config: `paper` (its text and the reference code, the default), `first_detection`
+    /// (track initiation from the first landmark box), `most_confident` (associate the most
+    /// confident box inside the gate), `spurious_box_size` (spurious corners perturbed
+    /// relative to the box size, not to their pixel coordinates). Several, comma-separated,
+    /// combine: `--variant first_detection,most_confident`.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "paper")]
+    variant: Vec<Variant>,
 }
 
-/// The config a run uses: the file itself, or a copy with `[perception] source` overridden
-/// (written beside the experiment's runs, so each run's config.toml is what it ran).
+/// The name of a combination of variants, as tables.md and fidelity.json give it:
+/// `first_detection+most_confident`, `paper` for none.
+pub(crate) fn variants_name(variants: &[Variant]) -> String {
+    let names: Vec<&str> =
+        variants.iter().filter(|v| **v != Variant::Paper).map(|v| v.name()).collect();
+    if names.is_empty() { "paper".into() } else { names.join("+") }
+}
+
+/// The readings of the paper that `reproduce --variant` can run (issue 16, item 4): each
+/// changes one thing, named by its config field, and nothing else.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum Variant {
+    /// The configs as they are: the paper's text and the reference code.
+    #[value(name = "paper")]
+    Paper,
+    /// `[estimator] init = "first_detection"`.
+    #[value(name = "first_detection")]
+    FirstDetection,
+    /// `[estimator.gate] association = "most_confident"`.
+    #[value(name = "most_confident")]
+    MostConfident,
+    /// `[attack.spurious] noise_scale = "box_size"` (rows with spurious boxes).
+    #[value(name = "spurious_box_size")]
+    SpuriousBoxSize,
+}
+
+impl Variant {
+    /// The variant's name, as `--variant` takes it.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::FirstDetection => "first_detection",
+            Self::MostConfident => "most_confident",
+            Self::SpuriousBoxSize => "spurious_box_size",
+        }
+    }
+
+    /// The one field the variant sets: (table path, key, value); `None` for the paper's.
+    fn edit(self) -> Option<(&'static [&'static str], &'static str, &'static str)> {
+        match self {
+            Self::Paper => None,
+            Self::FirstDetection => Some((&["estimator"], "init", "first_detection")),
+            Self::MostConfident => Some((&["estimator", "gate"], "association", "most_confident")),
+            Self::SpuriousBoxSize => Some((&["attack", "spurious"], "noise_scale", "box_size")),
+        }
+    }
+}
+
+/// Sets `key = value` in the table at `path`, creating the tables on the way — except under
+/// `[attack]`: a config without `[attack.spurious]` has no spurious boxes to change, and is
+/// left as it is rather than given an attack.
+fn set_field(table: &mut toml::Table, path: &[&str], key: &str, value: &str) -> anyhow::Result<()> {
+    let create = path.first() != Some(&"attack");
+    let mut t = table;
+    for name in path {
+        if !create && !t.contains_key(*name) {
+            return Ok(());
+        }
+        let entry = t.entry(*name).or_insert_with(|| toml::Table::new().into());
+        t = entry.as_table_mut().with_context(|| format!("[{}] is not a table", path.join(".")))?;
+    }
+    t.insert(key.into(), value.into());
+    Ok(())
+}
+
+/// The config a run uses: the file itself, or a copy with `[perception] source` and the
+/// variant's field set (written beside the experiment's runs, so each run's config.toml is what
+/// it ran).
 fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
     let path = args.configs.join(format!("{}.toml", exp_name(exp)));
-    let Some(source) = args.perception.map(PerceptionSource::as_str) else { return Ok(path) };
+    let source = args.perception.map(PerceptionSource::as_str);
+    let edits: Vec<_> = args.variant.iter().filter_map(|v| v.edit()).collect();
+    if source.is_none() && edits.is_empty() {
+        return Ok(path);
+    }
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read {}", path.display()))?;
     let mut table: toml::Table =
         toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
-    let section = table.entry("perception").or_insert_with(|| toml::Table::new().into());
-    let Some(section) = section.as_table_mut() else {
-        anyhow::bail!("{}: [perception] is not a table", path.display());
-    };
-    section.insert("source".into(), source.into());
+    let mut what = Vec::new();
+    if let Some(source) = source {
+        set_field(&mut table, &["perception"], "source", source)
+            .with_context(|| path.display().to_string())?;
+        what.push(format!("[perception] source = \"{source}\" (--perception)"));
+    }
+    for (section, key, value) in &edits {
+        set_field(&mut table, section, key, value).with_context(|| path.display().to_string())?;
+        what.push(format!("[{}] {key} = \"{value}\"", section.join(".")));
+    }
+    if !edits.is_empty() {
+        what.push(format!("(--variant {})", variants_name(&args.variant)));
+    }
     let dir = rundir::runs_of(&args.out, &exp_name(exp));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let derived = dir.join(format!("{}-{source}.toml", exp_name(exp)));
-    let header = format!(
-        "# {} with [perception] source = \"{source}\" (advswarm reproduce --perception)\n",
-        path.display()
-    );
+    let variant = if edits.is_empty() { String::new() } else { variants_name(&args.variant) };
+    let suffix = [source.unwrap_or_default(), variant.as_str()]
+        .into_iter()
+        .filter(|s| !s.is_empty())
+        .collect::<Vec<_>>()
+        .join("-");
+    let derived = dir.join(format!("{}-{suffix}.toml", exp_name(exp)));
+    let header = format!("# {} with {} (advswarm reproduce)\n", path.display(), what.join(", "));
     let text = header + &toml::to_string(&table)?;
     write_atomic(&derived, text.as_bytes())?;
     Ok(derived)
@@ -69,19 +161,19 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
 
 /// One row of the paper's tables (configs/paper/paper-tables.csv).
 #[derive(Debug, Clone, serde::Deserialize)]
-struct PaperRow {
-    exp: u32,
-    set: String,
-    attack: String,
-    mis_n: u32,
-    mis_p: f64,
-    spur_b: u32,
-    spur_q: f64,
-    rms_p21: f64,
+pub(crate) struct PaperRow {
+    pub(crate) exp: u32,
+    pub(crate) set: String,
+    pub(crate) attack: String,
+    pub(crate) mis_n: u32,
+    pub(crate) mis_p: f64,
+    pub(crate) spur_b: u32,
+    pub(crate) spur_q: f64,
+    pub(crate) rms_p21: f64,
     #[serde(rename = "sup_P")]
-    sup_p: f64,
+    pub(crate) sup_p: f64,
     #[serde(rename = "sum_P")]
-    sum_p: f64,
+    pub(crate) sum_p: f64,
 }
 
 /// `expNN`: an experiment of the paper, as its config and its runs are named.
@@ -193,8 +285,22 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    write_tables(&args.out, &chosen, &results, args.seeds)?;
+    // The Riccati prediction of each row, over the same seeds (so the same attack schedules).
+    let mut predicted = BTreeMap::new();
+    for row in &chosen {
+        let exp = Experiment::load(&config_for(args, row.exp)?)?;
+        predicted.insert(row.exp, crate::predict::predict(&exp, 1..=args.seeds)?);
+    }
+    let score = tables::write_tables(
+        &args.out,
+        &chosen,
+        &results,
+        &predicted,
+        args.seeds,
+        &variants_name(&args.variant),
+    )?;
     figure(&args.out, &chosen)?;
+    eprintln!("{}", score.summary_line());
     eprintln!(
         "wrote {}/tables.md, tables.csv and plots/ ({} runs in {:.1} s, {failures} failed)",
         args.out.display(),
@@ -273,175 +379,10 @@ fn perception_of(run: &RunDir) -> String {
 }
 
 /// The distinct perceptions of a set of runs, e.g. "detector" or "detector, oracle".
-fn perceptions<'a>(runs: impl IntoIterator<Item = &'a RunMetrics>) -> String {
+pub(crate) fn perceptions<'a>(runs: impl IntoIterator<Item = &'a RunMetrics>) -> String {
     let set: std::collections::BTreeSet<&str> =
         runs.into_iter().map(|m| m.perception.as_str()).collect();
     if set.is_empty() { "–".into() } else { set.into_iter().collect::<Vec<_>>().join(", ") }
-}
-
-fn write_tables(
-    out: &Path,
-    chosen: &[&PaperRow],
-    results: &BTreeMap<u32, Vec<RunMetrics>>,
-    seeds: u64,
-) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    // In memory, then each file written whole (atomically): a full disk leaves an earlier
-    // batch's tables or none, never half a table.
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    csv.write_record([
-        "exp",
-        "set",
-        "attack",
-        "mis_n",
-        "mis_p",
-        "spur_b",
-        "spur_q",
-        "runs",
-        "rms_p21_mean",
-        "rms_p21_std",
-        "rms_p21_paper",
-        "sup_P_mean",
-        "sup_P_std",
-        "sup_P_paper",
-        "sum_P_mean",
-        "sum_P_std",
-        "sum_P_paper",
-        "sup_P_from_fix_mean",
-        "sup_P_from_fix_std",
-        "sum_P_from_fix_mean",
-        "sum_P_from_fix_std",
-        "rms_p21_truth_mean",
-        "rms_p21_truth_std",
-        "misclassified_rate_mean",
-        "missed_by_estimator_mean",
-        "induced_by_attacker_mean",
-        "spurious_sent_mean",
-        "spurious_accepted_mean",
-        "perception",
-    ])?;
-    let mut md = String::new();
-    writeln!(md, "# The paper's Tables I–III, reproduced\n")?;
-    let all = perceptions(results.values().flatten());
-    let camera = match all.as_str() {
-        "detector" => "rendered camera frames through the ONNX detector".to_owned(),
-        "oracle" => "the oracle camera (projected boxes, no images)".to_owned(),
-        other => format!("perception per row: {other}"),
-    };
-    writeln!(md, "**Perception: {all}** — {camera}.\n")?;
-    writeln!(
-        md,
-        "Each row: mean ± std over {seeds} seed{} of our run (lockstep, simulator; robot 2 \
-         attacked) beside the paper's value (real Tellos, one run). RMS of \
-         (p̂₂ − p̂₁) − p*₂₁ in x-y for t ≥ 10 s; sup and Σ of ‖P_k‖₂ over k ≥ 1 for robot 2 \
-         (the paper's window), and over the ticks from robot 2's first associated position on \
-         (\"from fix\": before it the filter has not locked on). \
-         Truth RMS: the same on ground truth. β rate: fraction of ticks the attacker \
-         misclassified; missed: ticks without an associated position, as the estimator counted \
-         them, against those the attacker induced; spurious: boxes sent, and accepted by the gate.\n",
-        if seeds == 1 { "" } else { "s" }
-    )?;
-    for set in ["I", "II", "III"] {
-        let rows: Vec<&&PaperRow> = chosen.iter().filter(|r| r.set == set).collect();
-        if rows.is_empty() {
-            continue;
-        }
-        writeln!(md, "## Table {set}\n")?;
-        writeln!(
-            md,
-            "| Exp. | attack | RMS p21 (m) | paper | sup ‖P‖₂ | from fix | paper | Σ ‖P‖₂ | from fix | paper | truth RMS (m) | β rate | missed / induced | spurious sent / accepted |"
-        )?;
-        writeln!(md, "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
-        for r in rows {
-            let runs = results.get(&r.exp).map(Vec::as_slice).unwrap_or_default();
-            let f = |g: fn(&RunMetrics) -> Option<f64>| stat(runs.iter().filter_map(g));
-            let rms = f(|m| m.rms_p21);
-            let sup = f(|m| m.sup_p);
-            let sum = f(|m| m.sum_p);
-            let sup_fix = f(|m| m.sup_p_fix);
-            let sum_fix = f(|m| m.sum_p_fix);
-            let truth = f(|m| m.rms_p21_truth);
-            let rate = f(|m| (m.ticks > 0).then(|| m.induced as f64 / m.ticks as f64));
-            let missed = f(|m| Some(m.missed as f64));
-            let induced = f(|m| Some(m.induced as f64));
-            let sent = f(|m| Some(m.spurious_sent as f64));
-            let accepted = f(|m| Some(m.spurious_accepted as f64));
-            let what = match r.attack.as_str() {
-                "none" => "none".to_owned(),
-                "misclassification" => format!("Bin({}, {})", r.mis_n, r.mis_p),
-                "spurious" => format!("b = {}, q = {:.0} %", r.spur_b, r.spur_q * 100.0),
-                _ => format!(
-                    "Bin({}, {}) + b = {}, q = {:.0} %",
-                    r.mis_n,
-                    r.mis_p,
-                    r.spur_b,
-                    r.spur_q * 100.0
-                ),
-            };
-            let mean = |s: Option<Stat>| s.map_or("–".into(), |s| format!("{:.0}", s.mean));
-            writeln!(
-                md,
-                "| {} | {what} | {} | {:.2} | {} | {} | {:.2} | {} | {} | {:.2} | {} | {} | {} / {} | {} / {} |",
-                r.exp,
-                fmt_stat(rms, 3),
-                r.rms_p21,
-                fmt_stat(sup, 2),
-                fmt_stat(sup_fix, 2),
-                r.sup_p,
-                fmt_stat(sum, 1),
-                fmt_stat(sum_fix, 1),
-                r.sum_p,
-                fmt_stat(truth, 3),
-                rate.map_or("–".into(), |s| format!("{:.3}", s.mean)),
-                mean(missed),
-                mean(induced),
-                mean(sent),
-                mean(accepted),
-            )?;
-            let num = |s: Option<Stat>, std: bool| {
-                s.map_or(String::new(), |s| format!("{}", if std { s.std } else { s.mean }))
-            };
-            csv.write_record([
-                r.exp.to_string(),
-                r.set.clone(),
-                r.attack.clone(),
-                r.mis_n.to_string(),
-                r.mis_p.to_string(),
-                r.spur_b.to_string(),
-                r.spur_q.to_string(),
-                runs.len().to_string(),
-                num(rms, false),
-                num(rms, true),
-                r.rms_p21.to_string(),
-                num(sup, false),
-                num(sup, true),
-                r.sup_p.to_string(),
-                num(sum, false),
-                num(sum, true),
-                r.sum_p.to_string(),
-                num(sup_fix, false),
-                num(sup_fix, true),
-                num(sum_fix, false),
-                num(sum_fix, true),
-                num(truth, false),
-                num(truth, true),
-                num(rate, false),
-                num(missed, false),
-                num(induced, false),
-                num(sent, false),
-                num(accepted, false),
-                perceptions(runs),
-            ])?;
-        }
-        writeln!(md)?;
-    }
-    writeln!(
-        md,
-        "![‖P_k‖₂ and observability ratio, Exp. 1, 3, 8](plots/fig5ab.png) ([SVG](plots/fig5ab.svg))"
-    )?;
-    let csv = csv.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))?;
-    write_atomic(&out.join("tables.csv"), &csv)?;
-    write_atomic(&out.join("tables.md"), md.as_bytes())
 }
 
 /// ‖P_k‖₂ and the observability ratio of robot 2 against time for Exp. 1, 3 and 8 (seed 1),
@@ -480,3 +421,6 @@ fn figure(out: &Path, chosen: &[&PaperRow]) -> anyhow::Result<()> {
         ],
     )
 }
+
+#[cfg(test)]
+mod tests;

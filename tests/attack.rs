@@ -101,8 +101,36 @@ fn reproduce_shows_table_one_trends() {
     for (n200, n1000) in [("7", "2"), ("8", "3"), ("9", "4")] {
         assert!(sum(n200) >= sum(n1000), "exp {n200} vs {n1000}");
     }
+    // The Riccati prediction over the same seed's schedules lands within 10 % of the simulated
+    // Σ‖P_k‖₂, row by row (issue 16: at the same T_s, without a simulation).
+    for exp in ["2", "3", "4", "7", "8", "9"] {
+        let row = rows.iter().find(|r| r[0] == exp).unwrap();
+        let predicted: f64 = row[col("sum_P_predicted_mean")].parse().unwrap();
+        let simulated = sum(exp);
+        assert!(
+            (predicted - simulated).abs() <= 0.10 * simulated,
+            "exp {exp}: predicted {predicted} against simulated {simulated}"
+        );
+    }
+    // Every metric is judged against the paper, and the score counts what the columns say.
+    let mut reproduced = 0;
+    for name in ["rms_p21_reproduced", "sup_P_reproduced", "sum_P_reproduced"] {
+        for r in &rows {
+            assert!(
+                ["true", "false"].contains(&r[col(name)].as_str()),
+                "{name}: {:?}",
+                r[col(name)]
+            );
+            reproduced += usize::from(r[col(name)] == "true");
+        }
+    }
     let md = std::fs::read_to_string(out.join("tables.md")).unwrap();
     assert!(md.contains("## Table I") && md.contains("| 8 | Bin(200, 0.4)"));
+    assert!(md.contains(&format!("**Fidelity: {reproduced} of 18 reproduce")), "{md}");
+    let score: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("fidelity.json")).unwrap()).unwrap();
+    assert_eq!(score["score"]["sum_p"]["judged"], 6);
+    assert_eq!(score["variant"], "paper");
     // The tables say which perception made them, and each run's config is what it ran.
     assert!(md.contains("**Perception: oracle**"), "{md}");
     assert!(rows.iter().all(|r| r[col("perception")] == "oracle"));

@@ -26,6 +26,8 @@ def attack_section(row):
     if b > 0:
         lines += ["[attack.spurious]          # b boxes from the true one, corners perturbed by U(-q c, q c)",
                   f"b = {b}", f"q = {q}",
+                  'noise_scale = "coordinate"  # U(-q c, q c) as the paper prints it; "box_size": U(-q w, q w) in x,',
+                  "                            # U(-q h, q h) in y (docs/fidelity.md; reproduce --variant spurious_box_size)",
                   "schedule = { n = 400, p = 0.3 }   # the reference code's Bernoulli(0.3) over 400 trials"]
     return "\n".join(lines) + "\n"
 

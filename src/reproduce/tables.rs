@@ -1,0 +1,258 @@
+//! tables.md and tables.csv of `advswarm reproduce`: our mean ± std beside the paper's value for
+//! every row of Tables I–III, each metric marked with whether the paper's value reproduces
+//! ([`fidelity`](super::fidelity)), and the score's summary line.
+
+use super::fidelity::{self, Score};
+use super::{PaperRow, RunMetrics, Stat, fmt_stat, perceptions, stat};
+use crate::atomic::write_atomic;
+use crate::predict::Prediction;
+use anyhow::Context;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Writes tables.md, tables.csv and fidelity.json into `out`; returns the fidelity score.
+pub(super) fn write_tables(
+    out: &Path,
+    chosen: &[&PaperRow],
+    results: &BTreeMap<u32, Vec<RunMetrics>>,
+    predicted: &BTreeMap<u32, Prediction>,
+    seeds: u64,
+    variant: &str,
+) -> anyhow::Result<Score> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    // In memory, then each file written whole (atomically): a full disk leaves an earlier
+    // batch's tables or none, never half a table.
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    csv.write_record([
+        "exp",
+        "set",
+        "attack",
+        "mis_n",
+        "mis_p",
+        "spur_b",
+        "spur_q",
+        "runs",
+        "rms_p21_mean",
+        "rms_p21_std",
+        "rms_p21_paper",
+        "rms_p21_reproduced",
+        "sup_P_mean",
+        "sup_P_std",
+        "sup_P_paper",
+        "sup_P_reproduced",
+        "sum_P_mean",
+        "sum_P_std",
+        "sum_P_paper",
+        "sum_P_reproduced",
+        "sup_P_from_fix_mean",
+        "sup_P_from_fix_std",
+        "sup_P_from_fix_reproduced",
+        "sum_P_from_fix_mean",
+        "sum_P_from_fix_std",
+        "sum_P_from_fix_reproduced",
+        "sup_P_predicted_mean",
+        "sup_P_predicted_std",
+        "sum_P_predicted_mean",
+        "sum_P_predicted_std",
+        "rms_p21_truth_mean",
+        "rms_p21_truth_std",
+        "misclassified_rate_mean",
+        "missed_by_estimator_mean",
+        "induced_by_attacker_mean",
+        "spurious_sent_mean",
+        "spurious_accepted_mean",
+        "perception",
+    ])?;
+    let mut md = String::new();
+    let mut score = Score::default();
+    writeln!(md, "# The paper's Tables I–III, reproduced\n")?;
+    let all = perceptions(results.values().flatten());
+    let camera = match all.as_str() {
+        "detector" => "rendered camera frames through the ONNX detector".to_owned(),
+        "oracle" => "the oracle camera (projected boxes, no images)".to_owned(),
+        other => format!("perception per row: {other}"),
+    };
+    writeln!(md, "**Perception: {all}** — {camera}.\n")?;
+    if variant != "paper" {
+        writeln!(
+            md,
+            "**Variant: {variant}** — readings of the paper changed in every run's config \
+             (docs/fidelity.md).\n"
+        )?;
+    }
+    writeln!(
+        md,
+        "Each row: mean ± std over {seeds} seed{} of our run (lockstep, simulator; robot 2 \
+         attacked) beside the paper's value (real Tellos, one run). RMS of \
+         (p̂₂ − p̂₁) − p*₂₁ in x-y for t ≥ 10 s; sup and Σ of ‖P_k‖₂ over k ≥ 1 for robot 2 \
+         (the paper's window), and over the ticks from robot 2's first associated position on \
+         (\"from fix\": before it the filter has not locked on). \
+         Predicted: Σ ‖P_k‖₂ from the filter's Riccati recursion alone over the same seeds' \
+         attack schedules (`advswarm predict`, no simulation). \
+         Truth RMS: the same on ground truth. β rate: fraction of ticks the attacker \
+         misclassified; missed: ticks without an associated position, as the estimator counted \
+         them, against those the attacker induced; spurious: boxes sent, and accepted by the gate.\n",
+        if seeds == 1 { "" } else { "s" }
+    )?;
+    for set in ["I", "II", "III"] {
+        let rows: Vec<&&PaperRow> = chosen.iter().filter(|r| r.set == set).collect();
+        if rows.is_empty() {
+            continue;
+        }
+        writeln!(md, "## Table {set}\n")?;
+        writeln!(
+            md,
+            "| Exp. | attack | RMS p21 (m) | paper | sup ‖P‖₂ | from fix | paper | Σ ‖P‖₂ | from fix | predicted | paper | truth RMS (m) | β rate | missed / induced | spurious sent / accepted |"
+        )?;
+        writeln!(
+            md,
+            "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        )?;
+        for r in rows {
+            let runs = results.get(&r.exp).map(Vec::as_slice).unwrap_or_default();
+            let f = |g: fn(&RunMetrics) -> Option<f64>| stat(runs.iter().filter_map(g));
+            let rms = f(|m| m.rms_p21);
+            let sup = f(|m| m.sup_p);
+            let sum = f(|m| m.sum_p);
+            let sup_fix = f(|m| m.sup_p_fix);
+            let sum_fix = f(|m| m.sum_p_fix);
+            let truth = f(|m| m.rms_p21_truth);
+            let prediction = predicted.get(&r.exp);
+            let sup_pred = prediction.and_then(|p| p.sup_p);
+            let sum_pred = prediction.and_then(|p| p.sum_p);
+            let ok_rms = fidelity::reproduced(r.rms_p21, rms);
+            let ok_sup = fidelity::reproduced(r.sup_p, sup);
+            let ok_sum = fidelity::reproduced(r.sum_p, sum);
+            let ok_sup_fix = fidelity::reproduced(r.sup_p, sup_fix);
+            let ok_sum_fix = fidelity::reproduced(r.sum_p, sum_fix);
+            score.rms_p21.add(ok_rms);
+            score.sup_p.add(ok_sup);
+            score.sum_p.add(ok_sum);
+            score.sup_p_from_fix.add(ok_sup_fix);
+            score.sum_p_from_fix.add(ok_sum_fix);
+            let rate = f(|m| (m.ticks > 0).then(|| m.induced as f64 / m.ticks as f64));
+            let missed = f(|m| Some(m.missed as f64));
+            let induced = f(|m| Some(m.induced as f64));
+            let sent = f(|m| Some(m.spurious_sent as f64));
+            let accepted = f(|m| Some(m.spurious_accepted as f64));
+            let what = match r.attack.as_str() {
+                "none" => "none".to_owned(),
+                "misclassification" => format!("Bin({}, {})", r.mis_n, r.mis_p),
+                "spurious" => format!("b = {}, q = {:.0} %", r.spur_b, r.spur_q * 100.0),
+                _ => format!(
+                    "Bin({}, {}) + b = {}, q = {:.0} %",
+                    r.mis_n,
+                    r.mis_p,
+                    r.spur_b,
+                    r.spur_q * 100.0
+                ),
+            };
+            let mean = |s: Option<Stat>| s.map_or("–".into(), |s| format!("{:.0}", s.mean));
+            writeln!(
+                md,
+                "| {} | {what} | {} | {:.2} {} | {} | {} | {:.2} {}{} | {} | {} | {} | {:.2} {}{} | {} | {} | {} / {} | {} / {} |",
+                r.exp,
+                fmt_stat(rms, 3),
+                r.rms_p21,
+                fidelity::mark(ok_rms),
+                fmt_stat(sup, 2),
+                fmt_stat(sup_fix, 2),
+                r.sup_p,
+                fidelity::mark(ok_sup),
+                fix_mark(ok_sup, ok_sup_fix),
+                fmt_stat(sum, 1),
+                fmt_stat(sum_fix, 1),
+                fmt_stat(sum_pred, 1),
+                r.sum_p,
+                fidelity::mark(ok_sum),
+                fix_mark(ok_sum, ok_sum_fix),
+                fmt_stat(truth, 3),
+                rate.map_or("–".into(), |s| format!("{:.3}", s.mean)),
+                mean(missed),
+                mean(induced),
+                mean(sent),
+                mean(accepted),
+            )?;
+            let num = |s: Option<Stat>, std: bool| {
+                s.map_or(String::new(), |s| format!("{}", if std { s.std } else { s.mean }))
+            };
+            csv.write_record([
+                r.exp.to_string(),
+                r.set.clone(),
+                r.attack.clone(),
+                r.mis_n.to_string(),
+                r.mis_p.to_string(),
+                r.spur_b.to_string(),
+                r.spur_q.to_string(),
+                runs.len().to_string(),
+                num(rms, false),
+                num(rms, true),
+                r.rms_p21.to_string(),
+                fidelity::csv_cell(ok_rms),
+                num(sup, false),
+                num(sup, true),
+                r.sup_p.to_string(),
+                fidelity::csv_cell(ok_sup),
+                num(sum, false),
+                num(sum, true),
+                r.sum_p.to_string(),
+                fidelity::csv_cell(ok_sum),
+                num(sup_fix, false),
+                num(sup_fix, true),
+                fidelity::csv_cell(ok_sup_fix),
+                num(sum_fix, false),
+                num(sum_fix, true),
+                fidelity::csv_cell(ok_sum_fix),
+                num(sup_pred, false),
+                num(sup_pred, true),
+                num(sum_pred, false),
+                num(sum_pred, true),
+                num(truth, false),
+                num(truth, true),
+                num(rate, false),
+                num(missed, false),
+                num(induced, false),
+                num(sent, false),
+                num(accepted, false),
+                perceptions(runs),
+            ])?;
+        }
+        writeln!(md)?;
+    }
+    writeln!(md, "**{}.**\n", score.summary_line())?;
+    writeln!(
+        md,
+        "A paper value reproduces (✓) when it lies inside our mean ± {}σ or within ±{:.0} % of \
+         our mean (✗ otherwise, – without runs); the mark after it judges our paper-window value, \
+         and a second mark, in brackets, the same metric from the first fix on where the two \
+         differ. tables.csv has a `*_reproduced` column per metric, fidelity.json the counts.\n",
+        fidelity::SIGMAS,
+        fidelity::RELATIVE_TOLERANCE * 100.0
+    )?;
+    writeln!(
+        md,
+        "![‖P_k‖₂ and observability ratio, Exp. 1, 3, 8](plots/fig5ab.png) ([SVG](plots/fig5ab.svg))"
+    )?;
+    let csv = csv.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))?;
+    write_atomic(&out.join("tables.csv"), &csv)?;
+    write_atomic(&out.join("tables.md"), md.as_bytes())?;
+    let json = serde_json::to_vec_pretty(&serde_json::json!({
+        "variant": variant,
+        "seeds": seeds,
+        "score": score,
+    }))?;
+    write_atomic(&out.join("fidelity.json"), &json)?;
+    Ok(score)
+}
+
+/// The from-fix verdict in brackets, only where it differs from the paper-window verdict
+/// (printed just before it), so a row reads "1.40 ✗ (✓)": not in the paper's window, yes from
+/// the first fix on.
+fn fix_mark(paper_window: Option<bool>, from_fix: Option<bool>) -> String {
+    if from_fix == paper_window || from_fix.is_none() {
+        String::new()
+    } else {
+        format!(" ({})", fidelity::mark(from_fix))
+    }
+}
