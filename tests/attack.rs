@@ -140,6 +140,38 @@ fn reproduce_shows_table_one_trends() {
 }
 
 #[test]
+fn reproduce_survives_its_binary_being_replaced_mid_batch() {
+    // A `cargo build` during a long reproduce replaces target/release/advswarm: the runs after
+    // it must still start their children (from the running binary, not the path).
+    let dir = tempfile::TempDir::new().unwrap();
+    let exe = dir.path().join("advswarm");
+    std::fs::copy(env!("CARGO_BIN_EXE_advswarm"), &exe).unwrap();
+    let out = dir.path().join("repro");
+    let mut child = Command::new(&exe)
+        .args(["reproduce", "--seeds", "3", "--only", "2", "--perception", "oracle"])
+        .arg("--out")
+        .arg(&out)
+        .arg("--configs")
+        .arg(common::root().join("configs/paper"))
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let first = out.join("runs/exp02/seed-1/summary.json");
+    let deadline = std::time::Instant::now() + Duration::from_secs(120);
+    while !first.exists() && std::time::Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(first.exists(), "the first run did not finish");
+    // Seed 3 at least starts after this, whatever seed 2 did meanwhile.
+    std::fs::remove_file(&exe).unwrap();
+    let status = child.wait().unwrap();
+    assert!(status.success(), "a run after the binary was removed failed");
+    let (header, rows) = read_csv(&out.join("tables.csv"));
+    let runs = header.iter().position(|h| h == "runs").unwrap();
+    assert_eq!(rows[0][runs], "3");
+}
+
+#[test]
 fn a_killed_attacker_leaves_the_target_on_missed_measurements() {
     let config = paper(2)
         .replace("clock = \"lockstep\"", "clock = \"realtime\"")

@@ -105,7 +105,7 @@ impl Child {
                 c.args(["netns", "exec", ns]).arg(exe);
                 c
             }
-            None => Command::new(exe),
+            None => own_executable(&exe),
         };
         match &role {
             Role::Sim => {
@@ -267,6 +267,22 @@ impl Drop for Child {
 /// across `ip netns exec` (not set-uid): the lab's processes get it too. Its own process group
 /// lets the launcher signal the child and anything it starts as one ([`stop_all`]), and keeps
 /// a terminal's Ctrl-C on the launcher alone, which then stops the children in order.
+/// A command that runs this very binary: `/proc/self/exe` (in the forked child, the same inode
+/// as ours) with `exe` as its argv[0], so a `cargo build` that replaces target/release/advswarm
+/// during a long `reproduce` does not make every later run fail to start its children (the
+/// path would name the new binary, or nothing while the linker writes it). Elsewhere than
+/// Linux, the path itself.
+fn own_executable(exe: &Path) -> Command {
+    let proc_exe = Path::new("/proc/self/exe");
+    if proc_exe.exists() {
+        let mut c = Command::new(proc_exe);
+        c.arg0(exe);
+        c
+    } else {
+        Command::new(exe)
+    }
+}
+
 fn die_with_launcher(cmd: &mut Command) {
     let launcher = std::process::id();
     cmd.process_group(0);
