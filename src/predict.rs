@@ -32,13 +32,16 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+/// Most samples `advswarm predict` takes.
+const MAX_SAMPLES: u64 = 1_000_000;
+
 /// Arguments of `advswarm predict`.
 #[derive(Debug, clap::Args)]
 pub struct PredictArgs {
     /// The experiment file (e.g. configs/paper/exp08.toml).
     config: PathBuf,
     /// Monte Carlo samples: the schedules of seeds S, S + 1, …, S + N − 1 (those of the runs
-    /// with these `--seed`s).
+    /// with these `--seed`s); 1 to 1 000 000.
     #[arg(long, default_value_t = 100)]
     samples: u64,
     /// S, the first seed (`--samples 1 --first-seed 7` predicts the run of `--seed 7`).
@@ -245,7 +248,13 @@ pub(crate) fn predict(
 
 /// Runs `advswarm predict`.
 pub fn run(args: &PredictArgs) -> anyhow::Result<ExitCode> {
-    anyhow::ensure!(args.samples > 0, "--samples must be at least 1");
+    // A sample is about half a millisecond and its numbers are kept: a million is minutes and
+    // tens of megabytes, more is a typo.
+    anyhow::ensure!(
+        (1..=MAX_SAMPLES).contains(&args.samples),
+        "--samples must be from 1 to {MAX_SAMPLES}, not {}",
+        args.samples
+    );
     let exp = Experiment::load(&args.config)?;
     let started = Instant::now();
     let last = args.first_seed.checked_add(args.samples - 1).context("--first-seed too large")?;

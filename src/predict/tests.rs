@@ -78,3 +78,22 @@ fn a_sample_draws_what_the_run_of_its_seed_draws() {
     // Another seed, another schedule.
     assert_ne!(samples(&exp, [5]).unwrap().1[0].sum, s[0].sum);
 }
+
+#[test]
+fn bad_arguments_are_clear_errors() {
+    let args = |config: &str, samples, first_seed| PredictArgs {
+        config: config.into(),
+        samples,
+        first_seed,
+        json: false,
+    };
+    let message = |a: &PredictArgs| format!("{:#}", run(a).unwrap_err());
+    let m = message(&args("configs/paper/exp08.toml", 0, 1));
+    assert!(m.contains("--samples must be from 1 to 1000000, not 0"), "{m}");
+    let m = message(&args("configs/paper/exp08.toml", 2_000_000, 1));
+    assert!(m.contains("not 2000000"), "{m}");
+    let m = message(&args("configs/paper/exp08.toml", 2, u64::MAX));
+    assert!(m.contains("--first-seed too large"), "{m}");
+    let m = message(&args("configs/paper/no-such.toml", 2, 1));
+    assert!(m.contains("no-such.toml"), "{m}");
+}
