@@ -253,8 +253,13 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     let mut results: BTreeMap<u32, Vec<RunMetrics>> = BTreeMap::new();
     let mut failures = 0;
     let mut done = 0;
+    let mut predicted = BTreeMap::new();
     for row in &chosen {
         let config = config_for(args, row.exp)?;
+        // The Riccati prediction of the row from the config its runs use, over the same seeds
+        // (so the same attack schedules); milliseconds beside the runs.
+        let exp = Experiment::load(&config)?;
+        predicted.insert(row.exp, crate::predict::predict(&exp, 1..=args.seeds)?);
         for seed in 1..=args.seeds {
             let out = rundir::seed_run(&args.out, &exp_name(row.exp), seed);
             let run =
@@ -284,12 +289,6 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
                 }
             }
         }
-    }
-    // The Riccati prediction of each row, over the same seeds (so the same attack schedules).
-    let mut predicted = BTreeMap::new();
-    for row in &chosen {
-        let exp = Experiment::load(&config_for(args, row.exp)?)?;
-        predicted.insert(row.exp, crate::predict::predict(&exp, 1..=args.seeds)?);
     }
     let score = tables::write_tables(
         &args.out,

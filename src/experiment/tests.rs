@@ -241,3 +241,21 @@ fn every_section_refuses_out_of_range_values_naming_the_field() {
         }
     }
 }
+
+/// The readings of the paper's ambiguities (docs/fidelity.md) are closed sets: a value outside
+/// them is named by its path, never taken for the default.
+#[test]
+fn a_bad_initiation_association_or_noise_scale_names_its_field() {
+    let text = std::fs::read_to_string(config_path("paper/exp16.toml")).expect("exp16.toml");
+    for (from, to, field) in [
+        ("init = \"prior\"", "init = \"last_detection\"", "estimator.init"),
+        ("association = \"nearest\"", "association = \"furthest\"", "estimator.gate.association"),
+        ("noise_scale = \"coordinate\"", "noise_scale = \"image\"", "attack.spurious.noise_scale"),
+    ] {
+        assert!(text.contains(from), "exp16 sets {field}");
+        let bad = text.replacen(from, to, 1);
+        let err =
+            format!("{:#}", crate::config::parse_toml::<ExperimentConfig>(&bad).expect_err("bad"));
+        assert!(err.contains(field), "{field}: {err}");
+    }
+}
