@@ -13,8 +13,9 @@
 //! the position, with the box's own R_pos(pr) as its covariance, the velocity keeps the prior's,
 //! and the filter runs from that frame on.
 //!
-//! The filter starts from the prior (x̂₀, P₀): x̂₀ = 0 is metres from the truth when a robot
-//! starts away from the landmark. Under [`TrackStart::HoldUntilFix`] the track is tentative
+//! When the track counts as started. Whichever the first belief, the robot has no position
+//! before its first fix (under the prior, x̂₀ = 0 is metres from the truth when a robot starts
+//! away from the landmark). Under [`TrackStart::HoldUntilFix`] the track is tentative
 //! until the first position is associated: the robot hovers and its state says it is not
 //! localized yet, so that its neighbours leave it out. Under [`TrackStart::Prior`] the track is
 //! confirmed from the first tick (the paper's text, which flies on x̂₀ from k = 0).
