@@ -14,7 +14,7 @@
 //! Not modelled: spurious boxes (they change which box is taken and its R, rarely whether one
 //! is), latency, occlusion by the other drones and the consensus motion.
 
-use crate::experiment::Experiment;
+use crate::experiment::{Experiment, LockstepClock};
 use crate::reproduce::{Stat, fmt_stat, stat, table_robot};
 use advswarm_agent::estimator::Estimator;
 use advswarm_agent::filter::{ConstantVelocity, Measurements, Predictor};
@@ -92,6 +92,8 @@ struct Model {
     min_dt: f64,
     tau: f64,
     dt: f64,
+    /// `[experiment] dt_jitter`: each seed's ticks drawn as its run's are.
+    jitter: Option<crate::experiment::TickJitter>,
     ticks: u64,
     start: Vector3<f64>,
     hold_until_fix: bool,
@@ -125,6 +127,7 @@ impl Model {
             min_dt: f.min_dt,
             tau: est.gate.tau,
             dt: exp.tick_s(),
+            jitter: exp.experiment.dt_jitter,
             ticks: exp.experiment.ticks,
             start: Vector3::from(exp.robots[index].position),
             hold_until_fix: exp.agent.hold_until_fix,
@@ -143,6 +146,10 @@ impl Model {
         };
         // Detection and confidence draws: their own stream, apart from every node's.
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7072_6564_6963_7421);
+        let clock = match &self.jitter {
+            Some(j) => LockstepClock::jittered(self.dt, j, self.ticks, seed),
+            None => LockstepClock::fixed(self.dt),
+        };
         let localizer = self.estimator.localizer();
         let r_const = localizer.r_const();
         let mut state = self.initial;
@@ -175,7 +182,7 @@ impl Model {
                 seen
             } else {
                 let prior = if started {
-                    self.predictor.predict(&state, self.dt.max(self.min_dt))
+                    self.predictor.predict(&state, clock.dt_s(k).max(self.min_dt))
                 } else {
                     state
                 };
@@ -203,7 +210,7 @@ impl Model {
                     sum_fix += norm;
                 }
             }
-            truth += v * self.dt;
+            truth += v * clock.dt_s(k + 1);
         }
         Ok(Sample { sup, sum, sup_from_fix: sup_fix, sum_from_fix: sum_fix, missed, first_fix })
     }
@@ -265,11 +272,12 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     println!(
-        "{}: robot {}, {} ticks of {} s, {} samples (seeds {}..={last}) in {:.1} ms",
+        "{}: robot {}, {} ticks of {} s{}, {} samples (seeds {}..={last}) in {:.1} ms",
         exp.experiment.name,
         p.robot,
         exp.experiment.ticks,
         exp.tick_s(),
+        if exp.lockstep_clock().is_jittered() { " (jittered: dt_jitter)" } else { "" },
         p.samples,
         args.first_seed,
         took * 1e3

@@ -45,6 +45,11 @@ pub struct ExperimentSection {
     /// Lockstep tick length T_s, s, in (0, 86400] (the paper's loop averaged 35 ms).
     #[serde(default = "default_dt")]
     pub dt_s: f64,
+    /// Lockstep: draw each tick's T_s from this law instead of `dt_s` (seeded by the run's seed;
+    /// `dt_s` stays the T_s of tick 0 and of the stop tick). Absent (default) = every tick `dt_s`.
+    /// Lockstep only, at most [`MAX_JITTERED_TICKS`](super::clock::MAX_JITTERED_TICKS) ticks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt_jitter: Option<super::clock::TickJitter>,
     /// Realtime tick rate, Hz, in [0.001, 10 000].
     #[serde(default = "default_rate")]
     pub rate_hz: f64,

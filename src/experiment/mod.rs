@@ -8,6 +8,7 @@
 //! re-checked, or can fail, later in the run.
 
 pub mod agent;
+pub mod clock;
 pub mod coordination;
 pub mod header;
 pub mod network;
@@ -18,6 +19,7 @@ pub mod topology;
 mod validate;
 
 pub use agent::AgentSection;
+pub use clock::{LockstepClock, TickJitter};
 pub use coordination::CoordinationSection;
 pub use header::{ClockKind, ExperimentSection};
 pub use network::{NetworkMode, NetworkSection};
@@ -118,11 +120,14 @@ impl ExperimentConfig {
         }
     }
 
-    /// The stamp of lockstep tick k, ns: its simulated time k · T_s as the simulator writes it
-    /// in every header of the tick. In lockstep it is a function of k alone, so a receiver can
-    /// refuse a message whose stamp is not its tick's.
-    pub fn lockstep_stamp_ns(&self, k: u64) -> u64 {
-        (k as f64 * self.experiment.dt_s * 1e9).round() as u64
+    /// The lockstep clock of a run with `seed`: k · T_s, or `[experiment] dt_jitter`'s seeded
+    /// tick lengths.
+    fn lockstep_clock_for(&self, seed: u64) -> LockstepClock {
+        let e = &self.experiment;
+        match (&e.dt_jitter, e.clock) {
+            (Some(j), ClockKind::Lockstep) => LockstepClock::jittered(e.dt_s, j, e.ticks, seed),
+            _ => LockstepClock::fixed(e.dt_s),
+        }
     }
 
     /// The camera topic robot i's agent reads: the attacker's output (`camera_attacked`) for a
@@ -147,6 +152,7 @@ pub struct Experiment {
     swarm: SwarmName,
     robot_ids: Vec<RobotId>,
     schedule: Schedule,
+    clock: LockstepClock,
 }
 
 impl Experiment {
@@ -159,7 +165,31 @@ impl Experiment {
     /// Validates a config (every error naming its field) and resolves its names and σ(t).
     pub fn from_config(config: ExperimentConfig) -> anyhow::Result<Self> {
         let validate::Resolved { swarm, robot_ids, schedule } = validate::validate(&config)?;
-        Ok(Self { config, swarm, robot_ids, schedule })
+        let clock = config.lockstep_clock_for(config.experiment.seed);
+        Ok(Self { config, swarm, robot_ids, schedule, clock })
+    }
+
+    /// The plan of a run with another seed (`--seed`): the seed is part of the plan, since a
+    /// jittered clock's ticks are drawn from it. Nothing else needs validating again.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        if seed != self.config.experiment.seed {
+            self.config.experiment.seed = seed;
+            self.clock = self.config.lockstep_clock_for(seed);
+        }
+        self
+    }
+
+    /// The lockstep clock: when each tick is, in simulated time.
+    pub fn lockstep_clock(&self) -> &LockstepClock {
+        &self.clock
+    }
+
+    /// The stamp of lockstep tick k, ns: its simulated time t_k as the simulator writes it in
+    /// every header of the tick (k · T_s, or the sum of the drawn T_s under `dt_jitter`). In
+    /// lockstep it is a function of (config, seed, k) alone, so a receiver can refuse a message
+    /// whose stamp is not its tick's.
+    pub fn lockstep_stamp_ns(&self, k: u64) -> u64 {
+        self.clock.stamp_ns(k)
     }
 
     /// The config this plan was made from.

@@ -113,6 +113,14 @@ impl NodeArgs {
     pub fn seed(&self, exp: &Experiment) -> u64 {
         self.seed.unwrap_or(exp.experiment.seed)
     }
+
+    /// The experiment file, validated, planned with the run's seed (a jittered lockstep clock
+    /// is drawn from it, and every process of the run must draw the same).
+    pub fn experiment(&self) -> anyhow::Result<Experiment> {
+        let exp = Experiment::load(&self.config)?;
+        let seed = self.seed(&exp);
+        Ok(exp.with_seed(seed))
+    }
 }
 
 /// Resolves on SIGINT or SIGTERM, so that a node can stop between ticks and close its logs.

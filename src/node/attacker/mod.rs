@@ -95,7 +95,7 @@ enum Input {
 
 /// Runs the attacker until the simulator's stop tick or a signal.
 pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
-    let exp = Experiment::load(&args.config)?;
+    let exp = args.experiment()?;
     let cfg = exp.attack.clone().context("the experiment has no [attack] section")?;
     let swarm = exp.swarm().clone();
     let seed = args.seed(&exp);

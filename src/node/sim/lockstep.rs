@@ -13,16 +13,17 @@ impl Sim {
         &mut self,
         rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
     ) -> anyhow::Result<()> {
-        let dt = self.exp.experiment.dt_s;
+        let clock = self.exp.lockstep_clock().clone();
         let n = self.ids.len();
         let stall =
             crate::config::duration("agent.stall_timeout_s", self.exp.agent.stall_timeout_s)?;
         let mut rc = vec![[0i8; 4]; n];
         for k in 0..self.exp.experiment.ticks {
+            // T_s_k: `dt_s`, or the jittered clock's draw; tick k is stamped with t_k.
             if k > 0 {
-                self.world.step(dt, &rc).with_context(|| format!("world step {k}"))?;
+                self.world.step(clock.dt_s(k), &rc).with_context(|| format!("world step {k}"))?;
             }
-            self.publish_tick(k, k as f64 * dt).await?;
+            self.publish_tick(k, clock.time_s(k)).await?;
             let mut got = vec![false; n];
             let waiting_since = Instant::now();
             while got.iter().any(|g| !g) {

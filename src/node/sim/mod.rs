@@ -105,7 +105,7 @@ struct Sim {
 
 /// Runs the simulator until the last tick, a signal, or an error.
 pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
-    let exp = Experiment::load(&args.config)?;
+    let exp = args.experiment()?;
     let swarm = exp.swarm().clone();
     let ids: Vec<RobotId> = exp.robot_ids().to_vec();
     let virtual_tellos = exp.tello.as_ref().filter(|t| t.virtual_drones).cloned();
@@ -274,7 +274,9 @@ impl Sim {
             ClockKind::Lockstep => ClockMode::Lockstep,
             ClockKind::Realtime => ClockMode::Realtime,
         };
-        let dt = self.exp.tick_s();
+        // T_s of this tick: the jittered clock's draw in lockstep.
+        let dt =
+            if self.is_lockstep() { self.exp.lockstep_clock().dt_s(k) } else { self.exp.tick_s() };
         let robot = self.ids[0].clone();
         Clock {
             header: Header::new(self.swarm.clone(), robot, k, (t * 1e9).round() as u64)
