@@ -45,8 +45,10 @@ pub struct ReproduceArgs {
     /// run's config: `paper` (its text and the reference code, the default), `first_detection`
     /// (track initiation from the first landmark box), `most_confident` (associate the most
     /// confident box inside the gate), `spurious_box_size` (spurious corners perturbed
-    /// relative to the box size, not to their pixel coordinates). Several, comma-separated,
-    /// combine: `--variant first_detection,most_confident`.
+    /// relative to the box size, not to their pixel coordinates), `loop_jitter` (each tick's
+    /// T_s drawn from the paper's measured loop times, 20–109 ms around 35 ms), `overload`
+    /// (0.6 ms of loop time per box beyond the first, the paper's 35 → 41 ms under 10 boxes).
+    /// Several, comma-separated, combine: `--variant first_detection,most_confident`.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "paper")]
     variant: Vec<Variant>,
 }
@@ -76,7 +78,20 @@ pub(crate) enum Variant {
     /// `[attack.spurious] noise_scale = "box_size"` (rows with spurious boxes).
     #[value(name = "spurious_box_size")]
     SpuriousBoxSize,
+    /// `[experiment] dt_jitter`: the paper's loop times, 35 ms on average, 20 to 109 ms.
+    #[value(name = "loop_jitter")]
+    LoopJitter,
+    /// `[agent] overload_s_per_box = 0.0006`: the paper's 41 ms a loop under 10 extra boxes.
+    #[value(name = "overload")]
+    Overload,
 }
+
+/// The paper's loop times (Sec. IV: "35 ms on average (+74/−15 ms)"): the `loop_jitter` law.
+pub(crate) const PAPER_LOOP: crate::experiment::TickJitter =
+    crate::experiment::TickJitter::ShiftedExponential { min_s: 0.020, mean_s: 0.035, max_s: 0.109 };
+
+/// The paper's overload cost per box: (41 − 35) ms over 10 spurious boxes.
+pub(crate) const PAPER_S_PER_BOX: f64 = (0.041 - 0.035) / 10.0;
 
 impl Variant {
     /// The variant's name, as `--variant` takes it.
@@ -86,24 +101,42 @@ impl Variant {
             Self::FirstDetection => "first_detection",
             Self::MostConfident => "most_confident",
             Self::SpuriousBoxSize => "spurious_box_size",
+            Self::LoopJitter => "loop_jitter",
+            Self::Overload => "overload",
         }
     }
 
     /// The one field the variant sets: (table path, key, value); `None` for the paper's.
-    fn edit(self) -> Option<(&'static [&'static str], &'static str, &'static str)> {
-        match self {
+    fn edit(self) -> anyhow::Result<Option<(&'static [&'static str], &'static str, toml::Value)>> {
+        let text = |s: &str| toml::Value::String(s.into());
+        Ok(match self {
             Self::Paper => None,
-            Self::FirstDetection => Some((&["estimator"], "init", "first_detection")),
-            Self::MostConfident => Some((&["estimator", "gate"], "association", "most_confident")),
-            Self::SpuriousBoxSize => Some((&["attack", "spurious"], "noise_scale", "box_size")),
-        }
+            Self::FirstDetection => Some((&["estimator"], "init", text("first_detection"))),
+            Self::MostConfident => {
+                Some((&["estimator", "gate"], "association", text("most_confident")))
+            }
+            Self::SpuriousBoxSize => {
+                Some((&["attack", "spurious"], "noise_scale", text("box_size")))
+            }
+            Self::LoopJitter => {
+                Some((&["experiment"], "dt_jitter", toml::Value::try_from(PAPER_LOOP)?))
+            }
+            Self::Overload => {
+                Some((&["agent"], "overload_s_per_box", toml::Value::Float(PAPER_S_PER_BOX)))
+            }
+        })
     }
 }
 
 /// Sets `key = value` in the table at `path`, creating the tables on the way — except under
 /// `[attack]`: a config without `[attack.spurious]` has no spurious boxes to change, and is
 /// left as it is rather than given an attack.
-fn set_field(table: &mut toml::Table, path: &[&str], key: &str, value: &str) -> anyhow::Result<()> {
+fn set_field(
+    table: &mut toml::Table,
+    path: &[&str],
+    key: &str,
+    value: toml::Value,
+) -> anyhow::Result<()> {
     let create = path.first() != Some(&"attack");
     let mut t = table;
     for name in path {
@@ -113,7 +146,7 @@ fn set_field(table: &mut toml::Table, path: &[&str], key: &str, value: &str) -> 
         let entry = t.entry(*name).or_insert_with(|| toml::Table::new().into());
         t = entry.as_table_mut().with_context(|| format!("[{}] is not a table", path.join(".")))?;
     }
-    t.insert(key.into(), value.into());
+    t.insert(key.into(), value);
     Ok(())
 }
 
@@ -123,7 +156,10 @@ fn set_field(table: &mut toml::Table, path: &[&str], key: &str, value: &str) -> 
 fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
     let path = args.configs.join(format!("{}.toml", exp_name(exp)));
     let source = args.perception.map(PerceptionSource::as_str);
-    let edits: Vec<_> = args.variant.iter().filter_map(|v| v.edit()).collect();
+    let mut edits = Vec::new();
+    for v in &args.variant {
+        edits.extend(v.edit()?);
+    }
     if source.is_none() && edits.is_empty() {
         return Ok(path);
     }
@@ -133,13 +169,14 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
         toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
     let mut what = Vec::new();
     if let Some(source) = source {
-        set_field(&mut table, &["perception"], "source", source)
+        set_field(&mut table, &["perception"], "source", source.into())
             .with_context(|| path.display().to_string())?;
         what.push(format!("[perception] source = \"{source}\" (--perception)"));
     }
     for (section, key, value) in &edits {
-        set_field(&mut table, section, key, value).with_context(|| path.display().to_string())?;
-        what.push(format!("[{}] {key} = \"{value}\"", section.join(".")));
+        set_field(&mut table, section, key, value.clone())
+            .with_context(|| path.display().to_string())?;
+        what.push(format!("[{}] {key} = {value}", section.join(".")));
     }
     if !edits.is_empty() {
         what.push(format!("(--variant {})", variants_name(&args.variant)));

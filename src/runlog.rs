@@ -91,6 +91,10 @@ pub struct LogRow {
     pub topology_tick: Option<u64>,
     /// Time of the agent's computation for this tick (estimation and coordination), µs.
     pub iter_us: f64,
+    /// Lockstep under `[agent] overload_s_per_box`: the loop was still busy with an earlier
+    /// frame, so this tick holds that tick's estimate and command (no frame processed).
+    #[serde(default)]
+    pub busy: bool,
     /// True position, robot minus landmark, W, m: filled in by the launcher from `truth.csv`,
     /// empty in the agent's own file and where the simulator logged no truth for the tick.
     pub true_x: Option<f64>,

@@ -62,6 +62,9 @@ pub struct AgentStats {
     pub links: LinkStats,
     /// Ticks run without a single detection box.
     pub ticks_without_detections: u64,
+    /// Lockstep under `[agent] overload_s_per_box`: ticks the loop spent finishing an earlier
+    /// frame (estimate and command held; `busy` in the log).
+    pub busy_ticks: u64,
     /// Realtime: age of the neighbours' states on arrival, µs (`samples` set); `null` without
     /// one.
     pub neighbour_latency_us: Option<Percentiles>,
@@ -364,6 +367,7 @@ mod tests {
             neighbours_stale: 4,
             links,
             ticks_without_detections: 7,
+            busy_ticks: 3,
             neighbour_latency_us: Some(Percentiles { p50: 120.0, p99: 900.0, samples: Some(599) }),
             peak_rss_mib: Some(41.5),
             tello: Some(TelloStats {

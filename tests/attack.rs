@@ -226,3 +226,97 @@ fn garbage_on_the_attackers_input_is_counted_and_never_fatal() {
     let (_, rows) = read_csv(&finished.out.join("attack-r2.csv"));
     assert_eq!(rows.len(), 1000);
 }
+
+/// Exp. 13 (10 spurious boxes on robot 2) with the paper's loop timing: each tick's T_s drawn
+/// (`dt_jitter`) and 0.6 ms of loop per box beyond the first (`overload_s_per_box`).
+fn exp13_with_paper_timing() -> String {
+    paper(13)
+        .replace(
+            "# dt_jitter = { kind = \"shifted_exponential\", min_s = 0.020, mean_s = 0.035, max_s = 0.109 }",
+            "dt_jitter = { kind = \"shifted_exponential\", min_s = 0.020, mean_s = 0.035, max_s = 0.109 }",
+        )
+        .replace("overload_s_per_box = 0.0 ", "overload_s_per_box = 0.0006 ")
+}
+
+#[test]
+fn the_papers_loop_timing_is_seeded_and_the_overloaded_robot_falls_behind() {
+    let config = exp13_with_paper_timing();
+    assert!(config.contains("\ndt_jitter =") && config.contains("overload_s_per_box = 0.0006"));
+    let a = Run::new(&config).args(&["--seed", "3"]).finish();
+    let b = Run::new(&config).args(&["--seed", "3"]).finish();
+    let c = Run::new(&config).args(&["--seed", "4"]).finish();
+    for r in [&a, &b, &c] {
+        assert!(r.status.success(), "{}", r.stderr);
+    }
+    let (h, rows) = read_csv(&a.out.join("log.csv"));
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let of = |rows: &[Vec<String>], robot: &str| -> Vec<Vec<String>> {
+        rows.iter().filter(|r| r[col("robot")] == robot).cloned().collect()
+    };
+    let times = |rows: &[Vec<String>]| -> Vec<f64> {
+        of(rows, "r1").iter().map(|r| r[col("t")].parse().unwrap()).collect()
+    };
+    // Bit-identical for a seed (but the computation's own time), another seed other ticks.
+    let strip = |rows: &[Vec<String>]| -> Vec<Vec<String>> {
+        rows.iter()
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != col("iter_us"))
+                    .map(|(_, v)| v.clone())
+                    .collect()
+            })
+            .collect()
+    };
+    let (_, rows_b) = read_csv(&b.out.join("log.csv"));
+    assert_eq!(strip(&rows), strip(&rows_b));
+    let (_, rows_c) = read_csv(&c.out.join("log.csv"));
+    assert_ne!(times(&rows), times(&rows_c));
+    // The ticks are the paper's: 20 to 109 ms, 35 ms on average (less the truncation's 0.24).
+    let t = times(&rows);
+    let dts: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    assert!(dts.iter().all(|d| (0.020 - 1e-9..=0.109 + 1e-9).contains(d)), "{dts:?}");
+    let mean = dts.iter().sum::<f64>() / dts.len() as f64;
+    assert!((mean - 0.0348).abs() < 0.0015, "mean T_s {mean}");
+    assert!(dts.iter().any(|d| *d > 0.06), "no long tick in {}", dts.len());
+    // The ground truth is on the same clock: the world was stepped by the drawn T_s.
+    let truth_t: Vec<f64> = of(&rows, "r1")
+        .iter()
+        .filter(|r| !r[col("true_x")].is_empty())
+        .map(|r| r[col("t")].parse().unwrap())
+        .collect();
+    assert_eq!(truth_t.len(), t.len());
+    // Robot 1 sees one box a frame and never falls behind; robot 2 spends exactly the ticks the
+    // model says, replayed from its own log: each processed tick owes 0.6 ms a box beyond the
+    // first, and a tick that begins with a whole T_s owed is spent catching up.
+    let busy = |r: &Vec<String>| r[col("busy")] == "true";
+    assert!(of(&rows, "r1").iter().all(|r| !busy(r)));
+    let r2 = of(&rows, "r2");
+    let (mut owed, mut last_t, mut expected) = (0.0_f64, None::<f64>, Vec::new());
+    for r in &r2 {
+        let tk: f64 = r[col("t")].parse().unwrap();
+        let dt = last_t.map_or(0.035, |p| tk - p);
+        last_t = Some(tk);
+        let spent = owed >= dt;
+        if spent {
+            owed -= dt;
+        } else {
+            let boxes: usize = r[col("candidates")].parse().unwrap();
+            owed += 0.0006 * boxes.saturating_sub(1) as f64;
+        }
+        expected.push(spent);
+    }
+    let got: Vec<bool> = r2.iter().map(busy).collect();
+    let n_busy = got.iter().filter(|b| **b).count();
+    assert!(n_busy > 10, "only {n_busy} busy ticks");
+    assert_eq!(got, expected);
+    // A busy tick holds the estimate and associates nothing.
+    for w in r2.windows(2).filter(|w| busy(&w[1])) {
+        assert_eq!(w[1][col("est_x")], w[0][col("est_x")]);
+        assert_eq!(w[1][col("accepted")], "false");
+    }
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.out.join("agent-r2.stats.json")).unwrap())
+            .unwrap();
+    assert_eq!(stats["busy_ticks"].as_u64(), Some(n_busy as u64));
+}

@@ -22,6 +22,13 @@ pub struct AgentSection {
     /// Realtime: a tick whose detections have not arrived this long after its VIO runs without
     /// boxes (a missed measurement), s.
     pub detections_grace_s: f64,
+    /// Lockstep: the loop time each box beyond a frame's first costs, s, in [0, 1] (default 0:
+    /// off). The robot's loop falls behind by that much per tick; once it owes a whole tick it
+    /// spends that tick finishing the last one (its estimate and command held, no new frame),
+    /// so its T_s and its measurements' age grow with the boxes it processes
+    /// (`node::agent::overload`). The paper measured 35 ms a loop, 41 ms under a 10-box
+    /// overload: 0.0006 s a box.
+    pub overload_s_per_box: f64,
 }
 
 impl Default for AgentSection {
@@ -32,6 +39,7 @@ impl Default for AgentSection {
             stall_timeout_s: 20.0,
             hold_until_fix: true,
             detections_grace_s: 0.015,
+            overload_s_per_box: 0.0,
         }
     }
 }

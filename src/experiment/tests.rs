@@ -259,3 +259,40 @@ fn a_bad_initiation_association_or_noise_scale_names_its_field() {
         assert!(err.contains(field), "{field}: {err}");
     }
 }
+
+#[test]
+fn the_loop_timing_models_are_lockstep_only_and_bounded() {
+    let text = std::fs::read_to_string(config_path("paper/exp13.toml")).expect("exp13.toml");
+    let jitter = "dt_jitter = { kind = \"uniform\", min_s = 0.03, max_s = 0.04 }\n";
+    let with = |edits: &[(&str, &str)]| -> anyhow::Result<Experiment> {
+        let mut t = text.clone();
+        for (from, to) in edits {
+            assert!(t.contains(from), "{from}");
+            t = t.replacen(from, to, 1);
+        }
+        Experiment::from_config(crate::config::parse_toml::<ExperimentConfig>(&t)?)
+    };
+    let err = |edits: &[(&str, &str)]| format!("{:#}", with(edits).expect_err("refused"));
+    let dt = "dt_s = 0.035 ";
+    let jittered = format!("{jitter}{dt}");
+    // Accepted in lockstep; the plan's clock is drawn from the run's seed.
+    let exp = with(&[(dt, &jittered)]).expect("a jittered lockstep run");
+    let other = exp.clone().with_seed(9);
+    assert!(exp.lockstep_clock().is_jittered());
+    assert_ne!(exp.lockstep_stamp_ns(10), other.lockstep_stamp_ns(10));
+    assert_eq!(exp.clone().with_seed(1).lockstep_stamp_ns(10), exp.lockstep_stamp_ns(10));
+    let realtime = [("clock = \"lockstep\"", "clock = \"realtime\"")];
+    let e = err(&[realtime[0], (dt, &jittered)]);
+    assert!(e.contains("experiment.dt_jitter: lockstep only"), "{e}");
+    let e = err(&[(dt, &jittered), ("ticks = 1000 ", "ticks = 2000000 ")]);
+    assert!(e.contains("experiment.ticks (with dt_jitter)"), "{e}");
+    let bad = "dt_jitter = { kind = \"uniform\", min_s = 0.03, max_s = 1e9 }\n";
+    let e = err(&[(dt, &format!("{bad}{dt}"))]);
+    assert!(e.contains("experiment.dt_jitter.max_s"), "{e}");
+    let overload = ("overload_s_per_box = 0.0 ", "overload_s_per_box = 0.0006 ");
+    with(&[overload]).expect("overload in lockstep");
+    let e = err(&[realtime[0], overload]);
+    assert!(e.contains("agent.overload_s_per_box: lockstep only"), "{e}");
+    let e = err(&[("overload_s_per_box = 0.0 ", "overload_s_per_box = -1.0 ")]);
+    assert!(e.contains("agent.overload_s_per_box"), "{e}");
+}

@@ -59,6 +59,14 @@ fn experiment(c: &ExperimentConfig) -> anyhow::Result<SwarmName> {
     let swarm = SwarmName::new(&e.swarm).context("experiment.swarm")?;
     count("experiment.ticks", e.ticks, 1, MAX_TICKS)?;
     Range::duration().check("experiment.dt_s", e.dt_s)?;
+    if let Some(jitter) = &e.dt_jitter {
+        ensure!(
+            e.clock == ClockKind::Lockstep,
+            "experiment.dt_jitter: lockstep only (a realtime tick is as long as the wall clock makes it)"
+        );
+        jitter.validate()?;
+        count("experiment.ticks (with dt_jitter)", e.ticks, 1, super::clock::MAX_JITTERED_TICKS)?;
+    }
     Range::closed(MIN_RATE_HZ, advswarm_agent::range::MAX_RATE_HZ)
         .unit("Hz")
         .check("experiment.rate_hz", e.rate_hz)?;
@@ -164,6 +172,12 @@ fn agent(c: &ExperimentConfig) -> anyhow::Result<()> {
     ] {
         Range::duration().check(format!("agent.{field}"), v)?;
     }
+    // A box costing more than a second of the loop is a unit mistake, not a robot.
+    Range::closed(0.0, 1.0).unit("s").check("agent.overload_s_per_box", a.overload_s_per_box)?;
+    ensure!(
+        a.overload_s_per_box == 0.0 || c.experiment.clock == ClockKind::Lockstep,
+        "agent.overload_s_per_box: lockstep only (in realtime the boxes cost what they cost)"
+    );
     Ok(())
 }
 

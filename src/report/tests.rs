@@ -45,6 +45,7 @@ pub(super) fn row(robot: &str, tick: u64) -> LogRow {
         neighbours_used: 1,
         neighbours_stale: 0,
         topology_tick: None,
+        busy: false,
         iter_us: 20.0,
         true_x: None,
         true_y: None,

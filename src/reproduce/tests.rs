@@ -27,8 +27,14 @@ fn remove(t: &mut toml::Table, path: &[&str], key: &str) -> Option<toml::Value> 
 #[test]
 fn a_variant_changes_the_one_field_it_names_and_nothing_else() {
     let dir = tempfile::TempDir::new().unwrap();
-    for variant in [Variant::FirstDetection, Variant::MostConfident, Variant::SpuriousBoxSize] {
-        let (section, key, value) = variant.edit().unwrap();
+    for variant in [
+        Variant::FirstDetection,
+        Variant::MostConfident,
+        Variant::SpuriousBoxSize,
+        Variant::LoopJitter,
+        Variant::Overload,
+    ] {
+        let (section, key, value) = variant.edit().unwrap().unwrap();
         for exp in [1, 13, 16] {
             let a = args(dir.path(), variant, None);
             let derived = config_for(&a, exp).unwrap();
@@ -47,7 +53,7 @@ fn a_variant_changes_the_one_field_it_names_and_nothing_else() {
                 // Exp. 1 has no spurious boxes: nothing to change, and no attack added.
                 assert_eq!(set, default, "exp {exp}");
             } else {
-                assert_eq!(set.as_ref().and_then(|v| v.as_str()), Some(value), "exp {exp}");
+                assert_eq!(set.as_ref(), Some(&value), "exp {exp}");
             }
             assert_eq!(changed, original, "{} on exp {exp}", variant.name());
         }
@@ -77,7 +83,7 @@ fn every_variant_is_spelled_on_the_command_line_as_in_its_config_value() {
     for v in Variant::value_variants() {
         assert_eq!(Variant::from_str(v.name(), false), Ok(*v), "{}", v.name());
     }
-    assert_eq!(Variant::value_variants().len(), 4);
+    assert_eq!(Variant::value_variants().len(), 6);
     assert_eq!(variants_name(&[Variant::Paper]), "paper");
     assert_eq!(
         variants_name(&[Variant::FirstDetection, Variant::MostConfident]),

@@ -84,7 +84,11 @@ impl<D: Drive> Agent<D> {
             let (Some(d), Some(v)) = (l.detections.remove(&k), l.vio.remove(&k)) else {
                 return Ok(());
             };
-            self.run_tick(&d, &v, &states, 0, topology_tick).await?;
+            if self.overload.busy(self.exp.lockstep_clock().dt_s(k)) {
+                self.run_busy_tick(&d, topology_tick).await?;
+            } else {
+                self.run_tick(&d, &v, &states, 0, topology_tick).await?;
+            }
             self.links.prune(k);
         }
     }

@@ -20,6 +20,7 @@ mod inputs;
 pub mod links;
 mod lockstep;
 mod outputs;
+mod overload;
 mod perception;
 mod realtime;
 
@@ -41,6 +42,7 @@ use links::Links;
 use lockstep::Lockstep;
 use nalgebra::{Vector2, Vector3};
 use outputs::{Outputs, TickContext};
+use overload::Overload;
 use perception::Perception;
 use realtime::Realtime;
 use std::time::{Duration, Instant};
@@ -75,6 +77,10 @@ struct Agent<D: Drive> {
     stop: bool,
     /// Why the drive ended the flight, if it did.
     landed_because: Option<String>,
+    /// Lockstep: how far the loop is behind the world (`[agent] overload_s_per_box`).
+    overload: Overload,
+    /// The last tick's report, held through the ticks an overloaded loop spends catching up.
+    last_report: Option<advswarm_agent::pipeline::TickReport>,
 }
 
 /// The pipeline's configuration for robot `index` of `exp`.
@@ -110,7 +116,7 @@ struct Parts {
 
 /// Runs the agent process until the simulator's stop tick, a signal, or an error.
 pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
-    let exp = Experiment::load(&args.config)?;
+    let exp = args.experiment()?;
     let index = exp
         .robot_index(robot)
         .with_context(|| format!("robot {robot:?} is not in {}", args.config.display()))?;
@@ -205,6 +211,8 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         state_subs: Vec::new(),
         stop: false,
         landed_because: None,
+        overload: Overload::new(exp.agent.overload_s_per_box),
+        last_report: None,
         index,
         me: me.clone(),
         exp,
@@ -423,15 +431,51 @@ impl<D: Drive> Agent<D> {
                 return Ok(());
             }
         };
-        let context = TickContext { stamp_ns: d.header.stamp_ns, stale, topology_tick };
-        if let Some(why) = self.outputs.publish(&mut self.drive, &report, context).await? {
+        self.overload.processed(d.boxes.len());
+        let context =
+            TickContext { stamp_ns: d.header.stamp_ns, stale, topology_tick, busy: false };
+        self.publish_tick(&report, context).await?;
+        self.last_report = Some(report);
+        Ok(())
+    }
+
+    /// Tick k of an overloaded loop, still busy with an earlier frame: the last tick's
+    /// estimate and command again, under k's header, and nothing processed.
+    async fn run_busy_tick(
+        &mut self,
+        d: &Detections,
+        topology_tick: Option<u64>,
+    ) -> anyhow::Result<()> {
+        let Some(mut report) = self.last_report else {
+            anyhow::bail!("tick {}: busy before any tick was processed", d.header.tick)
+        };
+        report.k = d.header.tick;
+        report.t = d.header.stamp_ns as f64 * 1e-9;
+        report.candidates = d.boxes.len();
+        report.step.accepted = None;
+        report.step.nis = None;
+        report.step.rejections = Default::default();
+        report.timings = Default::default();
+        let context =
+            TickContext { stamp_ns: d.header.stamp_ns, stale: 0, topology_tick, busy: true };
+        self.publish_tick(&report, context).await
+    }
+
+    /// Publishes a tick's report and moves the schedule past it.
+    async fn publish_tick(
+        &mut self,
+        report: &advswarm_agent::pipeline::TickReport,
+        context: TickContext,
+    ) -> anyhow::Result<()> {
+        if let Some(why) = self.outputs.publish(&mut self.drive, report, context).await? {
             tracing::warn!("{}: {why}: landing", self.me);
             self.landed_because = Some(why);
             self.stop = true;
         }
+        let next = report.k + 1;
         match &mut self.schedule {
-            Schedule::Lockstep(l) => l.next = k + 1,
-            Schedule::Realtime(r) => r.next = k + 1,
+            Schedule::Lockstep(l) => l.next = next,
+            Schedule::Realtime(r) => r.next = next,
         }
         Ok(())
     }
@@ -471,6 +515,7 @@ impl<D: Drive> Agent<D> {
             neighbours_stale: self.links.stats.slow + self.links.stats.gone,
             links: self.links.stats.clone(),
             ticks_without_detections: boxless,
+            busy_ticks: self.overload.busy_ticks,
             tello: self.drive.stats(),
             landed_because: self.landed_because.clone(),
             perception: self.perception.as_ref().map(Perception::stats),

@@ -20,6 +20,9 @@ pub(super) struct TickContext {
     pub stale: u32,
     /// First tick of the published graph in force (None: the configured σ(t)).
     pub topology_tick: Option<u64>,
+    /// The loop was busy with an earlier frame: the report is that tick's, held
+    /// ([`super::overload`]).
+    pub busy: bool,
 }
 
 /// One tick's messages and row.
@@ -180,6 +183,7 @@ impl Outputs {
             neighbours_stale: context.stale,
             topology_tick: context.topology_tick,
             iter_us: us(report.timings.total),
+            busy: context.busy,
             true_x: None,
             true_y: None,
             true_z: None,
