@@ -187,23 +187,51 @@ pub(crate) fn grain(u: f64, v: f64, seed: u32) -> f64 {
 
 /// The floor's albedo at W point (x, y): alternating tiles with dark grout and noise.
 pub(crate) fn floor_albedo(style: &Style, x: f64, y: f64) -> Rgb {
-    let (u, v) = (x / style.tile_m, y / style.tile_m);
+    floor_albedo_with(style, x, y, floor_grain(style, x, y))
+}
+
+/// The floor's smooth part at (x, y): the grain factor that multiplies a tile's colour.
+pub(crate) fn floor_grain(style: &Style, x: f64, y: f64) -> f64 {
+    1.0 + style.grain * 2.0 * grain(x * 6.0, y * 6.0, style.texture_seed)
+}
+
+/// The floor's albedo at (x, y) given its grain factor there (exact, or interpolated by an
+/// engine that samples the smooth part sparsely): the tiles and grout are sharp, so per point.
+pub(crate) fn floor_albedo_with(style: &Style, x: f64, y: f64, g: f64) -> Rgb {
+    floor_albedo_in_tiles(style, x / style.tile_m, y / style.tile_m, g)
+}
+
+/// [`floor_albedo_with`] at (u, v) in tile units (x / tile_m, y / tile_m).
+#[inline(always)]
+pub(crate) fn floor_albedo_in_tiles(style: &Style, u: f64, v: f64, g: f64) -> Rgb {
     let (iu, iv) = (floor(u), floor(v));
     let parity = ((iu as i64 + iv as i64) & 1) as usize;
     let base = Vector3::from(style.floor[parity]);
     let (fu, fv) = (u - iu, v - iv);
     let grout = fu.min(1.0 - fu).min(fv.min(1.0 - fv)) < 0.02;
-    let g = 1.0 + style.grain * 2.0 * grain(x * 6.0, y * 6.0, style.texture_seed);
     if grout { base * 0.55 } else { base * g }
 }
 
 /// A wall's albedo at W point p on face `face`: a skirting band, a mid stripe and a mottled
 /// plaster pattern, different per wall so that walls do not repeat.
 pub(crate) fn wall(style: &Style, p: &Vector3<f64>, face: u8) -> Rgb {
-    let base = Vector3::from(style.wall);
+    let [mottled, panel] = wall_fields(style, p, face);
+    wall_with(style, p, mottled, panel)
+}
+
+/// A wall's smooth parts at p: the plaster's mottling factor and the panels' noise (a panel
+/// where it exceeds 0.72).
+pub(crate) fn wall_fields(style: &Style, p: &Vector3<f64>, face: u8) -> [f64; 2] {
     let along = if face < 2 { p.y } else { p.x };
     let seed = style.texture_seed ^ (u32::from(face) * 0x9e37);
     let mottled = 1.0 + style.grain * 2.5 * grain(along * 1.5, p.z * 1.5, seed);
+    [mottled, value_noise(along * 0.4, 0.0, seed ^ 0x77)]
+}
+
+/// A wall's albedo at p given its smooth parts ([`wall_fields`], exact or interpolated).
+#[inline(always)]
+pub(crate) fn wall_with(style: &Style, p: &Vector3<f64>, mottled: f64, panel: f64) -> Rgb {
+    let base = Vector3::from(style.wall);
     let shade = if p.z < 0.0 {
         0.35
     } else if (1.1..1.25).contains(&p.z) {
@@ -212,7 +240,7 @@ pub(crate) fn wall(style: &Style, p: &Vector3<f64>, face: u8) -> Rgb {
         1.0
     };
     // Doors and posters: a few darker panels along each wall.
-    let panel = value_noise(along * 0.4, 0.0, seed ^ 0x77) > 0.72 && p.z < 2.0;
+    let panel = panel > 0.72 && p.z < 2.0;
     base * mottled * shade * if panel { 0.6 } else { 1.0 }
 }
 

@@ -19,6 +19,7 @@
 pub mod dataset;
 mod geometry;
 mod material;
+mod raster;
 mod scene;
 
 pub use material::Style;
@@ -34,10 +35,24 @@ use advswarm_agent::range::Range;
 use geometry::Ray;
 use scene::{ObjectId, Scene};
 
+/// How a frame's pixels are computed (the look and the labels are the same either way).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Engine {
+    /// One ray per pixel through the whole scene (four on silhouettes): the reference.
+    #[default]
+    Raycast,
+    /// The room's pixels by the raster's short path, the objects' by the ray caster's
+    /// (`raster.rs`): the ray caster's labels exactly, for a fraction of the work.
+    Raster,
+}
+
 /// `[perception.render]`: how frames are rendered.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RenderConfig {
+    /// `raycast` or `raster`.
+    pub engine: Engine,
     /// The look of the frames (lighting, colours, blur, noise); the default is an evenly lit lab.
     pub style: Style,
     /// Half the room's extent along x and y, m (walls at ±this).
@@ -54,6 +69,7 @@ pub struct RenderConfig {
 impl Default for RenderConfig {
     fn default() -> Self {
         Self {
+            engine: Engine::default(),
             style: Style::default(),
             room_half_m: [7.0, 7.0],
             ceiling_m: 3.0,
@@ -188,6 +204,21 @@ impl Renderer {
         out: &mut Vec<u8>,
     ) -> Vec<Label> {
         let style = style.unwrap_or(&self.cfg.style);
+        match self.cfg.engine {
+            Engine::Raycast => self.render_raycast(view, drones, style, noise_seed, out),
+            Engine::Raster => self.render_raster(view, drones, style, noise_seed, out),
+        }
+    }
+
+    /// [`Renderer::render`] by the ray caster.
+    fn render_raycast(
+        &self,
+        view: &View,
+        drones: &[DronePose],
+        style: &Style,
+        noise_seed: u64,
+        out: &mut Vec<u8>,
+    ) -> Vec<Label> {
         let scene = Scene::new(&self.cfg, style, self.landmark_size, self.drone_size, drones);
         let (w, h) = self.size();
         let (w, h) = (w as usize, h as usize);
@@ -242,8 +273,6 @@ impl Renderer {
         w: usize,
         h: usize,
     ) {
-        const OFFSETS: [(f64, f64); 4] =
-            [(0.375, 0.125), (0.875, 0.375), (0.125, 0.625), (0.625, 0.875)];
         for v in 0..h {
             for u in 0..w {
                 let id = ids[v * w + u];
@@ -251,16 +280,29 @@ impl Renderer {
                     || (u + 1 < w && ids[v * w + u + 1] != id)
                     || (v > 0 && ids[(v - 1) * w + u] != id)
                     || (v + 1 < h && ids[(v + 1) * w + u] != id);
-                if !edge {
-                    continue;
+                if edge {
+                    linear[v * w + u] = self.silhouette(scene, view, rects, u, v);
                 }
-                let mut sum = Vector3::zeros();
-                for (dx, dy) in OFFSETS {
-                    sum += self.shade(scene, view, rects, u as f64 + dx, v as f64 + dy).0;
-                }
-                linear[v * w + u] = sum / 4.0;
             }
         }
+    }
+
+    /// A silhouette pixel's colour: the mean of four rays on a rotated grid.
+    fn silhouette(
+        &self,
+        scene: &Scene,
+        view: &View,
+        rects: &[Option<[f64; 4]>],
+        u: usize,
+        v: usize,
+    ) -> Vector3<f64> {
+        const OFFSETS: [(f64, f64); 4] =
+            [(0.375, 0.125), (0.875, 0.375), (0.125, 0.625), (0.625, 0.875)];
+        let mut sum = Vector3::zeros();
+        for (dx, dy) in OFFSETS {
+            sum += self.shade(scene, view, rects, u as f64 + dx, v as f64 + dy).0;
+        }
+        sum / 4.0
     }
 
     /// Nominal boxes of the landmark and the drones in front of the camera, with visibility.
@@ -273,6 +315,11 @@ impl Renderer {
                 _ => {}
             }
         }
+        self.labels_from_counts(scene, view, &counts)
+    }
+
+    /// Labels from each object's visible pixels (index 0 the landmark, 1 + j drone j).
+    fn labels_from_counts(&self, scene: &Scene, view: &View, counts: &[u32]) -> Vec<Label> {
         let r_cw = view.r_wc.inverse();
         let c = &self.camera;
         let mut out = Vec::new();
@@ -358,28 +405,60 @@ fn splitmix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// A pixel of linear storage the blur can average: f64 (the ray caster) or f32 (the raster).
+trait Linear: Copy {
+    fn zero() -> Self;
+    fn add(self, other: Self) -> Self;
+    fn div(self, n: f64) -> Self;
+}
+
+impl Linear for Vector3<f64> {
+    fn zero() -> Self {
+        Vector3::zeros()
+    }
+    fn add(self, other: Self) -> Self {
+        self + other
+    }
+    fn div(self, n: f64) -> Self {
+        self / n
+    }
+}
+
+impl Linear for [f32; 3] {
+    fn zero() -> Self {
+        [0.0; 3]
+    }
+    fn add(self, o: Self) -> Self {
+        [self[0] + o[0], self[1] + o[1], self[2] + o[2]]
+    }
+    fn div(self, n: f64) -> Self {
+        let n = n as f32;
+        [self[0] / n, self[1] / n, self[2] / n]
+    }
+}
+
 /// Separable box blur of radius r (window 2r + 1), edges clamped.
-fn box_blur(img: &mut [Vector3<f64>], w: usize, h: usize, r: usize) {
-    let mut tmp = vec![Vector3::zeros(); img.len()];
+fn box_blur<P: Linear>(img: &mut [P], w: usize, h: usize, r: usize) {
+    let mut tmp = vec![P::zero(); img.len()];
     let n = (2 * r + 1) as f64;
     for v in 0..h {
         for u in 0..w {
-            let mut s = Vector3::zeros();
+            let mut s = P::zero();
             for k in 0..=2 * r {
                 let x = (u + k).saturating_sub(r).min(w - 1);
-                s += img[v * w + x];
+                s = s.add(img[v * w + x]);
             }
-            tmp[v * w + u] = s / n;
+            tmp[v * w + u] = s.div(n);
         }
     }
     for v in 0..h {
         for u in 0..w {
-            let mut s = Vector3::zeros();
+            let mut s = P::zero();
             for k in 0..=2 * r {
                 let y = (v + k).saturating_sub(r).min(h - 1);
-                s += tmp[y * w + u];
+                s = s.add(tmp[y * w + u]);
             }
-            img[v * w + u] = s / n;
+            img[v * w + u] = s.div(n);
         }
     }
 }

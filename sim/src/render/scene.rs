@@ -144,6 +144,41 @@ impl<'a> Scene<'a> {
         out
     }
 
+    /// Each object's bounding rectangle in pixels (x0, y0, x1, y1) over the part of it in front
+    /// of z_C = 1e-6 — where a ray's hit can be (the ray caster's t_min): its corners there and
+    /// where its edges cross that plane, projected; one pixel of margin. Index 0 the landmark,
+    /// 1 + j drone j; `None` when no part of it is in front (no pixel shows it). Unlike
+    /// [`Scene::screen_rects`] it bounds an object that straddles the camera's plane too.
+    pub fn visible_rects(&self, camera: &PinholeCamera, view: &View) -> Vec<Option<[f64; 4]>> {
+        const NEAR: f64 = 1e-6;
+        let r_cw = view.r_wc.inverse();
+        let rect = |boxes: &mut dyn Iterator<Item = &OrientedBox>| {
+            let mut r = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+            let mut add = |p: Vector3<f64>| {
+                let (x, y) = (camera.cx + camera.fx * p.x / p.z, camera.cy + camera.fy * p.y / p.z);
+                r = [r[0].min(x), r[1].min(y), r[2].max(x), r[3].max(y)];
+            };
+            for b in boxes {
+                let c = b.corners().map(|p| r_cw * (p - view.position));
+                for (i, p) in c.iter().enumerate() {
+                    if p.z >= NEAR {
+                        add(*p);
+                    }
+                    for bit in 0..3 {
+                        let q = c[i | (1 << bit)];
+                        if (p.z < NEAR) != (q.z < NEAR) {
+                            add(p + (q - p) * ((NEAR - p.z) / (q.z - p.z)));
+                        }
+                    }
+                }
+            }
+            (r[0] <= r[2]).then(|| [r[0] - 1.0, r[1] - 1.0, r[2] + 1.0, r[3] + 1.0])
+        };
+        let mut out = vec![rect(&mut self.landmark.iter())];
+        out.extend(self.drones.iter().map(|b| rect(&mut std::iter::once(b))));
+        out
+    }
+
     /// The nearest surface along the ray; `consider(i)` says whether object i (0 = landmark,
     /// 1 + j = drone j) can be hit at all (its screen rectangle holds the pixel).
     pub fn trace(&self, ray: &Ray, consider: impl Fn(usize) -> bool) -> (Option<Hit>, ObjectId) {
@@ -185,6 +220,70 @@ impl<'a> Scene<'a> {
                 && p.y <= r[3]
                 && b.intersect(&ray, 1e-6, f64::INFINITY).is_some()
         })
+    }
+
+    /// The room's box: lower and upper corners in W (floor, walls, ceiling).
+    pub fn room_bounds(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let r = &self.room;
+        (
+            Vector3::new(-r.half_x, -r.half_y, r.floor_z),
+            Vector3::new(r.half_x, r.half_y, r.ceiling_z),
+        )
+    }
+
+    /// The smooth parts of the room's texture at W point `p` on face `face` (0..6 = −x, +x,
+    /// −y, +y walls, floor, ceiling): the floor's grain factor, or a wall's mottling and panel
+    /// noise ([`material::wall_fields`]); zeros on the ceiling.
+    pub fn room_fields(&self, p: &Vector3<f64>, face: u8) -> [f64; 2] {
+        match face {
+            4 => [material::floor_grain(self.style, p.x, p.y), 0.0],
+            5 => [0.0; 2],
+            _ => material::wall_fields(self.style, p, face),
+        }
+    }
+
+    /// What [`Scene::lit`] gives a room hit at W point `p` on face `face`, seen from inside
+    /// (face 2a's normal is +e_a, 2a + 1's −e_a), with the texture's smooth parts given
+    /// ([`Scene::room_fields`], exact or interpolated): for engines that find the face without a
+    /// [`Hit`].
+    #[inline(always)]
+    pub fn room_colour(&self, p: &Vector3<f64>, face: u8, fields: [f64; 2]) -> Rgb {
+        let s = self.style;
+        let albedo = match face {
+            4 => material::floor_albedo_with(s, p.x, p.y, fields[0]),
+            5 => Vector3::new(0.8, 0.8, 0.8) * 0.9,
+            _ => material::wall_with(s, p, fields[0], fields[1]),
+        };
+        let light = self.face_light(face);
+        if face == 4 && self.floor_in_shadow(p) {
+            albedo * self.shadow_light()
+        } else {
+            albedo * light
+        }
+    }
+
+    /// The light on a room face seen from inside, unshadowed: ambient + sun · max(0, n·l).
+    pub fn face_light(&self, face: u8) -> f64 {
+        let a = usize::from(face / 2);
+        let facing = if face.is_multiple_of(2) { self.to_sun[a] } else { -self.to_sun[a] };
+        self.style.ambient + self.style.sun * facing.max(0.0)
+    }
+
+    /// The light on the floor in an occluder's shadow (ambient only).
+    pub fn shadow_light(&self) -> f64 {
+        self.style.ambient
+    }
+
+    /// Whether any shadow can fall in the floor rectangle (x0, y0, x1, y1).
+    pub fn shadow_may_fall(&self, r: &[f64; 4]) -> bool {
+        self.shadows
+            .iter()
+            .any(|(_, s)| s[0] <= r[2] && s[2] >= r[0] && s[1] <= r[3] && s[3] >= r[1])
+    }
+
+    /// Whether the sun is blocked above floor point `p` (with the sun above the horizon).
+    pub fn floor_in_shadow(&self, p: &Vector3<f64>) -> bool {
+        self.face_light(4) > self.style.ambient && self.in_shadow(p)
     }
 
     /// Lambertian shading of a hit: albedo × (ambient + sun · max(0, n·l) · unshadowed).

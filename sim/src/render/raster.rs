@@ -1,0 +1,480 @@
+//! The raster engine (`[perception.render] engine = "raster"`): the ray caster's frame for a
+//! fraction of its work, with the same labels.
+//!
+//! Most of a frame is room — floor, walls, ceiling — and the room is one box seen from inside:
+//! a pixel's ray direction is affine in its column (one multiply-add per axis from the row's
+//! start), the face it meets is the nearest of three planes, every face's Lambert term is a
+//! constant of the frame, and only floor points inside an occluder's shadow rectangle test the
+//! sun. Those pixels take that short path, in f32 storage. The pixels inside an object's screen
+//! rectangle (the landmark, the drones, one pixel of margin) go through the ray caster's own
+//! trace and shading, so which object each pixel shows — and with it every label's visible
+//! pixel count — is the ray caster's exactly; so are the four-ray silhouettes, which lie there.
+//! Development (exposure, blur, sensor noise, sRGB) is the ray caster's arithmetic over f32
+//! storage. A frame is still a pure function of (scene, style, noise seed).
+
+use super::scene::{DronePose, ObjectId, Scene};
+use super::{Label, Renderer, Style, View, material, splitmix};
+use advswarm_agent::camera::PinholeCamera;
+use nalgebra::Vector3;
+
+/// A pixel's object in the raster's id buffer: 0 room, 1 landmark, 2 + j drone j.
+type Code = u16;
+
+fn code(id: ObjectId) -> Code {
+    match id {
+        ObjectId::Room => 0,
+        ObjectId::Landmark => 1,
+        ObjectId::Drone(j) => 2 + j.min(usize::from(Code::MAX) - 2) as Code,
+    }
+}
+
+impl Renderer {
+    /// [`Renderer::render`] by the raster engine.
+    #[allow(clippy::needless_range_loop, reason = "u, v are pixel coordinates, not just indices")]
+    pub(super) fn render_raster(
+        &self,
+        view: &View,
+        drones: &[DronePose],
+        style: &Style,
+        noise_seed: u64,
+        out: &mut Vec<u8>,
+    ) -> Vec<Label> {
+        let scene = Scene::new(&self.cfg, style, self.landmark_size, self.drone_size, drones);
+        let (w, h) = self.size();
+        let (w, h) = (w as usize, h as usize);
+        // Where each object can show: an object wholly behind the camera nowhere, one that
+        // straddles its plane only where its part in front projects.
+        const EMPTY: [f64; 4] =
+            [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        let rects: Vec<[f64; 4]> = scene
+            .visible_rects(&self.camera, view)
+            .into_iter()
+            .map(|r| r.unwrap_or(EMPTY))
+            .collect();
+        let c = &self.camera;
+        let (lo, hi) = scene.room_bounds();
+        let room = RoomView { scene: &scene, o: view.position, lo, hi };
+        let grid = Grid::sample(&room, view, c, w, h);
+        let window = Window::around(&rects, w, h);
+        let mut ids: Vec<Code> = vec![0; window.len()];
+        let develop = Developer::new(self, style, noise_seed);
+        // Without blur a pixel is developed as soon as it is shaded; with blur the frame is
+        // kept linear, blurred, then developed.
+        let blurred = style.blur_px > 0;
+        let mut linear = if blurred { vec![[0f32; 3]; w * h] } else { Vec::new() };
+        out.clear();
+        out.resize(w * h * 3, 0);
+        let mut put = |i: usize, colour: Vector3<f64>| {
+            if blurred {
+                linear[i] = [colour.x as f32, colour.y as f32, colour.z as f32];
+            } else if let Some(rgb) = out.get_mut(3 * i..3 * i + 3) {
+                rgb.copy_from_slice(&develop.pixel([colour.x, colour.y, colour.z], i));
+            }
+        };
+        // d(u, v) = R_WC (x_u, y_v, 1) = row(v) + x_u · R_WC e_x.
+        let along_u = view.r_wc * Vector3::x();
+        let xs: Vec<f64> = (0..w).map(|u| (u as f64 + 0.5 - c.cx) / c.fx).collect();
+        let rows: Vec<Vector3<f64>> = (0..h)
+            .map(|v| view.r_wc * Vector3::new(0.0, (v as f64 + 0.5 - c.cy) / c.fy, 1.0))
+            .collect();
+        let all_rects: Vec<Option<[f64; 4]>> = rects.iter().copied().map(Some).collect();
+        let mut near: Vec<[f64; 4]> = Vec::with_capacity(rects.len());
+        for gy in 0..h.div_ceil(CELL) {
+            for gx in 0..w.div_ceil(CELL) {
+                let cell = grid.cell(gx, gy);
+                let (u0, v0) = (gx * CELL, gy * CELL);
+                let (u1, v1) = ((u0 + CELL).min(w), (v0 + CELL).min(h));
+                // The rectangles this cell meets; most cells meet none.
+                near.clear();
+                near.extend(rects.iter().copied().filter(|r| {
+                    r[0] <= u1 as f64 && r[2] >= u0 as f64 && r[1] <= v1 as f64 && r[3] >= v0 as f64
+                }));
+                if near.is_empty()
+                    && let Some(cell) = &cell
+                {
+                    // Most of a frame: room only, one face, interpolated fields.
+                    let span = Span { u0, u1, v0, v1, w };
+                    paint_cell(&scene, style, &room, cell, &span, &rows, &along_u, &xs, &mut put);
+                    continue;
+                }
+                for v in v0..v1 {
+                    let y = v as f64 + 0.5;
+                    let fy = (v - v0) as f64 / CELL as f64;
+                    for u in u0..u1 {
+                        let x = u as f64 + 0.5;
+                        // The ray caster's own test, on the pixel centre.
+                        let colour = if near
+                            .iter()
+                            .any(|r| x >= r[0] && x <= r[2] && y >= r[1] && y <= r[3])
+                        {
+                            let (colour, id) = self.shade(&scene, view, &all_rects, x, y);
+                            if let Some(k) = window.index(u, v) {
+                                ids[k] = code(id);
+                            }
+                            colour
+                        } else {
+                            let d = rows[v] + along_u * xs[u];
+                            match &cell {
+                                Some(cell) => {
+                                    let p = room.on_face(&d, cell.face);
+                                    let fx = (u - u0) as f64 / CELL as f64;
+                                    scene.room_colour(&p, cell.face, cell.fields(fx, fy))
+                                }
+                                None => match room.hit(&d) {
+                                    Some((p, face)) => {
+                                        scene.room_colour(&p, face, scene.room_fields(&p, face))
+                                    }
+                                    None => Vector3::zeros(),
+                                },
+                            }
+                        };
+                        put(v * w + u, colour);
+                    }
+                }
+            }
+        }
+        // The ray caster's four-ray silhouettes: only where ids differ, all inside the window.
+        if self.cfg.antialias {
+            for (u, v) in window.edges(&ids) {
+                put(v * w + u, self.silhouette(&scene, view, &all_rects, u, v));
+            }
+        }
+        let labels = self.labels_from_counts(&scene, view, &count(&ids, drones.len()));
+        if blurred {
+            super::box_blur(&mut linear, w, h, style.blur_px as usize);
+            for (i, px) in linear.iter().enumerate() {
+                out[3 * i..3 * i + 3].copy_from_slice(&develop.pixel(px.map(f64::from), i));
+            }
+        }
+        labels
+    }
+}
+
+/// Exposure, sensor noise and the sRGB curve of [`Renderer::develop`], by tables: the
+/// exposure folds into the curve's index, and since the curve gives whole levels,
+/// round(s + n) = s + round(n), so the noise's rounded offset is a table of the sum of its two
+/// 10-bit uniforms (2047 entries a frame). The noise of pixel i is the ray caster's.
+struct Developer<'a> {
+    srgb: &'a [u8],
+    scale: f64,
+    seed: u64,
+    /// `None` without noise.
+    offsets: Option<Vec<i16>>,
+}
+
+impl<'a> Developer<'a> {
+    fn new(r: &'a Renderer, style: &Style, seed: u64) -> Self {
+        let amp = style.noise_sigma * 6f64.sqrt();
+        let offsets = (amp > 0.0).then(|| {
+            (0..2047)
+                .map(|k| material::floor((k as f64 - 1024.0) / 1024.0 * amp + 0.5) as i16)
+                .collect()
+        });
+        Self { srgb: &r.srgb, scale: style.exposure * 4095.0, seed, offsets }
+    }
+
+    /// Pixel i's bytes from its linear colour.
+    #[inline(always)]
+    fn pixel(&self, px: [f64; 3], i: usize) -> [u8; 3] {
+        // Rounding by the float unit: below 2^52, x + 2^52 holds round(x) in its mantissa (half
+        // to even where the ray caster rounds half up: at exact ties only).
+        let level = |l: f64| {
+            let x = (l * self.scale).clamp(0.0, 4095.0) + 4_503_599_627_370_496.0;
+            i16::from(self.srgb[(x.to_bits() & 0xfff) as usize])
+        };
+        match &self.offsets {
+            None => px.map(|l| level(l) as u8),
+            Some(offsets) => {
+                let bits = splitmix(self.seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                let mut rgb = [0u8; 3];
+                for ch in 0..3 {
+                    let ab = ((bits >> (20 * ch)) & 0x3ff) + ((bits >> (20 * ch + 10)) & 0x3ff);
+                    rgb[ch] = (level(px[ch]) + offsets[ab as usize]).clamp(0, 255) as u8;
+                }
+                rgb
+            }
+        }
+    }
+}
+
+/// The pixels around every object's rectangle (two pixels of margin): the only ones that can
+/// show an object or border one, so the only ones whose ids are kept.
+struct Window {
+    u0: usize,
+    v0: usize,
+    cols: usize,
+    rows: usize,
+    /// The image's size: past its border there is no neighbour to differ from.
+    w: usize,
+    h: usize,
+}
+
+impl Window {
+    fn around(rects: &[[f64; 4]], w: usize, h: usize) -> Self {
+        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for r in rects.iter().filter(|r| r[0] <= r[2] && r[1] <= r[3]) {
+            b = [b[0].min(r[0]), b[1].min(r[1]), b[2].max(r[2]), b[3].max(r[3])];
+        }
+        if !(b[0] <= b[2] && b[1] <= b[3]) {
+            return Self { u0: 0, v0: 0, cols: 0, rows: 0, w, h };
+        }
+        let lo = |x: f64, n: usize| ((x.floor() - 2.0).max(0.0) as usize).min(n);
+        let hi = |x: f64, n: usize| ((x.ceil() + 2.0).max(0.0) as usize).min(n);
+        let (u0, v0) = (lo(b[0], w), lo(b[1], h));
+        let (u1, v1) = (hi(b[2], w), hi(b[3], h));
+        Self { u0, v0, cols: u1.saturating_sub(u0), rows: v1.saturating_sub(v0), w, h }
+    }
+
+    fn len(&self) -> usize {
+        self.cols * self.rows
+    }
+
+    fn index(&self, u: usize, v: usize) -> Option<usize> {
+        let (du, dv) = (u.checked_sub(self.u0)?, v.checked_sub(self.v0)?);
+        (du < self.cols && dv < self.rows).then_some(dv * self.cols + du)
+    }
+
+    /// Pixels whose object differs from a 4-neighbour's inside the image, as the ray caster
+    /// finds them (outside the window every pixel is the room's).
+    fn edges(&self, ids: &[Code]) -> Vec<(usize, usize)> {
+        let (w, h) = (self.w as isize, self.h as isize);
+        let at = |du: isize, dv: isize, own: Code| -> Code {
+            let (u, v) = (self.u0 as isize + du, self.v0 as isize + dv);
+            if u < 0 || v < 0 || u >= w || v >= h {
+                own
+            } else if du < 0 || dv < 0 || du as usize >= self.cols || dv as usize >= self.rows {
+                0
+            } else {
+                ids[dv as usize * self.cols + du as usize]
+            }
+        };
+        let mut out = Vec::new();
+        for dv in 0..self.rows as isize {
+            for du in 0..self.cols as isize {
+                let id = ids[dv as usize * self.cols + du as usize];
+                if at(du - 1, dv, id) != id
+                    || at(du + 1, dv, id) != id
+                    || at(du, dv - 1, id) != id
+                    || at(du, dv + 1, id) != id
+                {
+                    out.push((self.u0 + du as usize, self.v0 + dv as usize));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Pixels of each object in the id buffer: index 0 the landmark, 1 + j drone j.
+fn count(ids: &[Code], n_drones: usize) -> Vec<u32> {
+    let mut counts = vec![0u32; n_drones + 1];
+    for id in ids {
+        if *id >= 1 && usize::from(*id) <= n_drones + 1 {
+            counts[usize::from(*id) - 1] += 1;
+        }
+    }
+    counts
+}
+
+/// The pixels of one cell: columns u0..u1, rows v0..v1 of a `w`-wide image.
+struct Span {
+    u0: usize,
+    u1: usize,
+    v0: usize,
+    v1: usize,
+    w: usize,
+}
+
+/// A cell wholly on one face of the room, no object near: the face's plane, its light and its
+/// look computed once, the smooth fields interpolated, per pixel only the plane's point and the
+/// sharp pattern (what [`Scene::room_colour`] computes, term for term).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn paint_cell(
+    scene: &Scene,
+    style: &Style,
+    room: &RoomView,
+    cell: &Cell,
+    span: &Span,
+    rows: &[Vector3<f64>],
+    along_u: &Vector3<f64>,
+    xs: &[f64],
+    put: &mut impl FnMut(usize, Vector3<f64>),
+) {
+    let face = cell.face;
+    let a = usize::from(face / 2);
+    let bound = if face % 2 == 1 { room.hi[a] } else { room.lo[a] };
+    let k = bound - room.o[a];
+    let light = scene.face_light(face);
+    let inv = CELL as f64;
+    let at = |u: usize, v: usize| -> (Vector3<f64>, f64, f64) {
+        let d = rows[v] + along_u * xs[u];
+        let p = room.o + d * (k / d[a]);
+        (p, (u - span.u0) as f64 / inv, (v - span.v0) as f64 / inv)
+    };
+    match face {
+        4 => {
+            let q = &cell.points;
+            let bbox = [
+                q.iter().map(|p| p.x).fold(f64::INFINITY, f64::min),
+                q.iter().map(|p| p.y).fold(f64::INFINITY, f64::min),
+                q.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max),
+                q.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max),
+            ];
+            let shadowed = scene.shadow_may_fall(&bbox);
+            let inv_tile = 1.0 / style.tile_m;
+            for v in span.v0..span.v1 {
+                for u in span.u0..span.u1 {
+                    let (p, fx, fy) = at(u, v);
+                    let g = cell.fields(fx, fy)[0];
+                    let albedo =
+                        material::floor_albedo_in_tiles(style, p.x * inv_tile, p.y * inv_tile, g);
+                    let l = if shadowed && scene.floor_in_shadow(&p) {
+                        scene.shadow_light()
+                    } else {
+                        light
+                    };
+                    put(v * span.w + u, albedo * l);
+                }
+            }
+        }
+        5 => {
+            let colour = Vector3::new(0.8, 0.8, 0.8) * 0.9 * light;
+            for v in span.v0..span.v1 {
+                for u in span.u0..span.u1 {
+                    put(v * span.w + u, colour);
+                }
+            }
+        }
+        _ => {
+            for v in span.v0..span.v1 {
+                for u in span.u0..span.u1 {
+                    let (p, fx, fy) = at(u, v);
+                    let [mottled, panel] = cell.fields(fx, fy);
+                    put(v * span.w + u, material::wall_with(style, &p, mottled, panel) * light);
+                }
+            }
+        }
+    }
+}
+
+/// The room as one camera sees it: where a ray from the camera leaves it.
+struct RoomView<'a> {
+    scene: &'a Scene<'a>,
+    o: Vector3<f64>,
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
+}
+
+impl RoomView<'_> {
+    /// Where the ray along `d` meets the plane of `face` (known to be where it leaves).
+    #[inline(always)]
+    fn on_face(&self, d: &Vector3<f64>, face: u8) -> Vector3<f64> {
+        let a = usize::from(face / 2);
+        let bound = if face % 2 == 1 { self.hi[a] } else { self.lo[a] };
+        self.o + d * ((bound - self.o[a]) / d[a])
+    }
+
+    /// The W point and face where the ray along `d` leaves the room: the nearest of the three
+    /// planes the direction's signs face, as [`super::geometry::Room::intersect`].
+    fn hit(&self, d: &Vector3<f64>) -> Option<(Vector3<f64>, u8)> {
+        let mut best = f64::INFINITY;
+        let mut face = 4u8;
+        for a in 0..3 {
+            if d[a].abs() < 1e-12 {
+                continue;
+            }
+            let (bound, f) =
+                if d[a] > 0.0 { (self.hi[a], 2 * a as u8 + 1) } else { (self.lo[a], 2 * a as u8) };
+            let t = (bound - self.o[a]) / d[a];
+            if t > 0.0 && t < best {
+                best = t;
+                face = f;
+            }
+        }
+        best.is_finite().then(|| (self.o + d * best, face))
+    }
+}
+
+/// Pixels between two samples of the texture's smooth parts, each way: one cell.
+const CELL: usize = 8;
+
+/// The room texture's smooth parts ([`Scene::room_fields`]) sampled at every cell's corners:
+/// value noise varies over tens of pixels, so a cell whose four corners lie on one face —
+/// then all of it does, a face's pixels being the convex projection of a rectangle — takes that
+/// face's plane for every pixel and interpolates the corners instead of hashing eight lattice
+/// points a pixel; the sharp parts (tiles, grout, bands, the panels' edges) stay per pixel.
+struct Grid {
+    cols: usize,
+    faces: Vec<u8>,
+    fields: Vec<[f64; 2]>,
+    points: Vec<Vector3<f64>>,
+}
+
+/// No face: a corner whose ray leaves the room nowhere (never for a camera inside it).
+const NO_FACE: u8 = u8::MAX;
+
+/// A cell on one face: the face and the smooth parts at its corners (top left, top right,
+/// bottom left, bottom right).
+struct Cell {
+    face: u8,
+    corners: [[f64; 2]; 4],
+    /// The corners' W points: the cell's part of its face lies in their convex hull.
+    points: [Vector3<f64>; 4],
+}
+
+impl Cell {
+    /// The smooth parts at (fx, fy) of the cell, bilinear.
+    #[inline(always)]
+    fn fields(&self, fx: f64, fy: f64) -> [f64; 2] {
+        let [a, b, c, d] = self.corners;
+        let mix = |n: usize| {
+            let top = a[n] + (b[n] - a[n]) * fx;
+            let bottom = c[n] + (d[n] - c[n]) * fx;
+            top + (bottom - top) * fy
+        };
+        [mix(0), mix(1)]
+    }
+}
+
+impl Grid {
+    fn sample(room: &RoomView, view: &View, c: &PinholeCamera, w: usize, h: usize) -> Self {
+        let cols = w.div_ceil(CELL) + 1;
+        let rows = h.div_ceil(CELL) + 1;
+        let mut faces = Vec::with_capacity(cols * rows);
+        let mut fields = Vec::with_capacity(cols * rows);
+        let mut points = Vec::with_capacity(cols * rows);
+        for gy in 0..rows {
+            for gx in 0..cols {
+                let (x, y) = ((gx * CELL) as f64 + 0.5, (gy * CELL) as f64 + 0.5);
+                let d = view.r_wc * Vector3::new((x - c.cx) / c.fx, (y - c.cy) / c.fy, 1.0);
+                match room.hit(&d) {
+                    Some((p, face)) => {
+                        faces.push(face);
+                        fields.push(room.scene.room_fields(&p, face));
+                        points.push(p);
+                    }
+                    None => {
+                        faces.push(NO_FACE);
+                        fields.push([0.0; 2]);
+                        points.push(Vector3::zeros());
+                    }
+                }
+            }
+        }
+        Self { cols, faces, fields, points }
+    }
+
+    /// Cell (gx, gy) when its four corners are on one face; `None` (every pixel finds its
+    /// own face and computes its fields) otherwise.
+    fn cell(&self, gx: usize, gy: usize) -> Option<Cell> {
+        let i = gy * self.cols + gx;
+        let k = [i, i + 1, i + self.cols, i + self.cols + 1];
+        let face = self.faces[i];
+        (face != NO_FACE && k.iter().all(|&j| self.faces[j] == face)).then(|| Cell {
+            face,
+            corners: k.map(|j| self.fields[j]),
+            points: k.map(|j| self.points[j]),
+        })
+    }
+}
