@@ -82,6 +82,10 @@ enum Command {
     /// Render a detector's training or held-out set with the simulator's renderer (YOLO layout:
     /// images/, labels/, labels.jsonl, dataset.json).
     RenderDataset(perception::dataset::RenderDatasetArgs),
+    /// Score the detector on a held-out set rendered in memory by each engine: AP@0.5 per class
+    /// and the jackal's width error, as training/evaluate.py does, through the agent's own
+    /// detector.
+    EvaluateDetector(perception::evaluate::EvaluateDetectorArgs),
     /// One robot's agent process of a run (started by `advswarm run`).
     Agent {
         /// The robot this agent flies (a name from the experiment's [[robots]]).
@@ -137,6 +141,9 @@ fn main() -> ExitCode {
         Command::VirtualTello(args) => tello::cli::run(&args),
         Command::Tello(args) => tello::cli::tello(&args),
         Command::RenderDataset(args) => perception::dataset::run(&args).context("render-dataset"),
+        Command::EvaluateDetector(args) => {
+            perception::evaluate::run(&args).context("evaluate-detector")
+        }
     };
     match result {
         Ok(code) => code,

@@ -43,6 +43,44 @@ pub struct RenderDatasetArgs {
     /// (in front of it, heading along +y, as the formation experiments fly).
     #[arg(long, value_enum, default_value_t = Views::Random)]
     pub views: Views,
+    /// The renderer's engine (`[perception.render] engine`).
+    #[arg(long, value_enum, default_value_t = EngineArg::Raycast)]
+    pub engine: EngineArg,
+}
+
+/// `--engine` of the commands that render sets: the renderer's engines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum EngineArg {
+    /// One ray a pixel (`engine = "raycast"`).
+    Raycast,
+    /// The raster (`engine = "raster"`): the same labels, a fraction of the work.
+    Raster,
+}
+
+impl EngineArg {
+    /// The renderer's engine.
+    pub fn engine(self) -> advswarm_sim::render::Engine {
+        match self {
+            EngineArg::Raycast => advswarm_sim::render::Engine::Raycast,
+            EngineArg::Raster => advswarm_sim::render::Engine::Raster,
+        }
+    }
+
+    /// The name, as the flag and the config spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EngineArg::Raycast => "raycast",
+            EngineArg::Raster => "raster",
+        }
+    }
+}
+
+/// The renderer of the sets: the reference camera, the oracle's object sizes, `engine`.
+pub fn renderer(engine: EngineArg) -> anyhow::Result<Renderer> {
+    let cfg = RenderConfig { engine: engine.engine(), ..RenderConfig::default() };
+    Renderer::new(PinholeCamera::reference(), cfg, [0.47, 0.28], [0.175, 0.041])
+        .map_err(anyhow::Error::from)
 }
 
 /// Where `render-dataset` puts the camera (`--views`).
@@ -55,13 +93,17 @@ pub enum Views {
     Formation,
 }
 
-/// A label line in YOLO's format, or `None` for a box that clipping left empty.
-fn yolo_line(l: &Label, w: f64, h: f64) -> Option<String> {
+/// A label as a set holds it: the model class index and the box clipped to the image
+/// (x0, y0, x1, y1); `None` for another class or a box that clipping left under 2 px.
+pub fn ground_truth(l: &Label, w: f64, h: f64) -> Option<(usize, [f64; 4])> {
     let class = CLASSES.iter().position(|(_, ours)| *ours == l.class)?;
     let [x0, y0, x1, y1] = l.clipped_xyxy(w, h);
-    if x1 - x0 < 2.0 || y1 - y0 < 2.0 {
-        return None;
-    }
+    (x1 - x0 >= 2.0 && y1 - y0 >= 2.0).then_some((class, [x0, y0, x1, y1]))
+}
+
+/// A label line in YOLO's format, or `None` for a box that clipping left empty.
+fn yolo_line(l: &Label, w: f64, h: f64) -> Option<String> {
+    let (class, [x0, y0, x1, y1]) = ground_truth(l, w, h)?;
     Some(format!(
         "{class} {:.6} {:.6} {:.6} {:.6}",
         (x0 + x1) / 2.0 / w,
@@ -69,6 +111,25 @@ fn yolo_line(l: &Label, w: f64, h: f64) -> Option<String> {
         (x1 - x0) / w,
         (y1 - y0) / h
     ))
+}
+
+/// Image i of the set of `seed` into `img`, with its labels: a function of (seed, i) alone.
+pub fn render_image(
+    r: &Renderer,
+    formation: bool,
+    seed: u64,
+    i: u64,
+    img: &mut Vec<u8>,
+) -> Vec<Label> {
+    // One stream per image: a set rendered in parts equals one rendered whole.
+    let mut rng =
+        rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i);
+    let s = if formation {
+        dataset::sample_formation(r, &mut rng)
+    } else {
+        dataset::sample(r, &mut rng)
+    };
+    r.render(&s.view, &s.drones, Some(&s.style), seed ^ (i << 20), img)
 }
 
 fn render_one(
@@ -79,15 +140,7 @@ fn render_one(
     out: &Path,
     img: &mut Vec<u8>,
 ) -> anyhow::Result<String> {
-    // One stream per image: a set rendered in parts equals one rendered whole.
-    let mut rng =
-        rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i);
-    let s = if formation {
-        dataset::sample_formation(r, &mut rng)
-    } else {
-        dataset::sample(r, &mut rng)
-    };
-    let labels = r.render(&s.view, &s.drones, Some(&s.style), seed ^ (i << 20), img);
+    let labels = render_image(r, formation, seed, i, img);
     let (w, h) = r.size();
     let name = format!("{i:06}");
     let png = out.join("images").join(format!("{name}.png"));
@@ -115,13 +168,7 @@ pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    let renderer = Renderer::new(
-        PinholeCamera::reference(),
-        RenderConfig::default(),
-        [0.47, 0.28],
-        [0.175, 0.041],
-    )
-    .map_err(anyhow::Error::from)?;
+    let renderer = renderer(args.engine)?;
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -183,7 +230,7 @@ pub fn run(args: &RenderDatasetArgs) -> anyhow::Result<std::process::ExitCode> {
         "classes": CLASSES.iter().map(|(n, _)| *n).collect::<Vec<_>>(),
         "ours": CLASSES.iter().map(|(_, id)| *id).collect::<Vec<_>>(),
         "width": w, "height": h,
-        "count": end, "seed": args.seed, "views": args.views,
+        "count": end, "seed": args.seed, "views": args.views, "engine": args.engine,
         "renderer": format!("advswarm {}", env!("CARGO_PKG_VERSION")),
         "camera": { "fx": renderer.camera().fx, "fy": renderer.camera().fy,
                     "cx": renderer.camera().cx, "cy": renderer.camera().cy, "pitch_down_deg": 11.0 },

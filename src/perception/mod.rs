@@ -5,6 +5,7 @@
 
 pub mod camera_out;
 pub mod dataset;
+pub mod evaluate;
 pub mod frames;
 
 use advswarm_agent::perception::DetectorConfig;
