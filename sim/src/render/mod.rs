@@ -40,10 +40,12 @@ use scene::{ObjectId, Scene};
 #[serde(rename_all = "snake_case")]
 pub enum Engine {
     /// One ray per pixel through the whole scene (four on silhouettes): the reference.
-    #[default]
     Raycast,
     /// The room's pixels by the raster's short path, the objects' by the ray caster's
-    /// (`raster.rs`): the ray caster's labels exactly, for a fraction of the work.
+    /// (`raster.rs`): the ray caster's labels exactly, its look within half a level on average,
+    /// the shipped detector's held-out scores unchanged, for a fraction of the work (the
+    /// default; BENCHMARKS.md).
+    #[default]
     Raster,
 }
 
