@@ -139,6 +139,14 @@ impl Label {
     }
 }
 
+/// What one frame is rendered of, besides the scene: the view, the look and the noise's seed.
+#[derive(Clone, Copy)]
+struct Frame<'a> {
+    view: &'a View,
+    style: &'a Style,
+    noise_seed: u64,
+}
+
 /// Renders frames for one camera model.
 #[derive(Debug, Clone)]
 pub struct Renderer {
@@ -206,22 +214,17 @@ impl Renderer {
         out: &mut Vec<u8>,
     ) -> Vec<Label> {
         let style = style.unwrap_or(&self.cfg.style);
+        let scene = Scene::new(&self.cfg, style, self.landmark_size, self.drone_size, drones);
+        let frame = Frame { view, style, noise_seed };
         match self.cfg.engine {
-            Engine::Raycast => self.render_raycast(view, drones, style, noise_seed, out),
-            Engine::Raster => self.render_raster(view, drones, style, noise_seed, out),
+            Engine::Raycast => self.render_raycast(&scene, &frame, out),
+            Engine::Raster => self.render_raster(&scene, &frame, out),
         }
     }
 
     /// [`Renderer::render`] by the ray caster.
-    fn render_raycast(
-        &self,
-        view: &View,
-        drones: &[DronePose],
-        style: &Style,
-        noise_seed: u64,
-        out: &mut Vec<u8>,
-    ) -> Vec<Label> {
-        let scene = Scene::new(&self.cfg, style, self.landmark_size, self.drone_size, drones);
+    fn render_raycast(&self, scene: &Scene, frame: &Frame, out: &mut Vec<u8>) -> Vec<Label> {
+        let Frame { view, style, noise_seed } = *frame;
         let (w, h) = self.size();
         let (w, h) = (w as usize, h as usize);
         let rects = scene.screen_rects(&self.camera, view);
@@ -229,15 +232,15 @@ impl Renderer {
         let mut ids = vec![ObjectId::Room; w * h];
         for v in 0..h {
             for u in 0..w {
-                let (c, id) = self.shade(&scene, view, &rects, u as f64 + 0.5, v as f64 + 0.5);
+                let (c, id) = self.shade(scene, view, &rects, u as f64 + 0.5, v as f64 + 0.5);
                 linear[v * w + u] = c;
                 ids[v * w + u] = id;
             }
         }
         if self.cfg.antialias {
-            self.smooth_silhouettes(&scene, view, &rects, &ids, &mut linear, w, h);
+            self.smooth_silhouettes(scene, view, &rects, &ids, &mut linear, w, h);
         }
-        let labels = self.labels(&scene, view, &ids, drones.len());
+        let labels = self.labels(scene, view, &ids, scene.drones().len());
         self.develop(style, &mut linear, w, h, noise_seed, out);
         labels
     }

@@ -12,8 +12,8 @@
 //! Development (exposure, blur, sensor noise, sRGB) is the ray caster's arithmetic over f32
 //! storage. A frame is still a pure function of (scene, style, noise seed).
 
-use super::scene::{DronePose, ObjectId, Scene};
-use super::{Label, Renderer, Style, View, material, splitmix};
+use super::scene::{ObjectId, Scene};
+use super::{Frame, Label, Renderer, Style, View, material, splitmix};
 use advswarm_agent::camera::PinholeCamera;
 use nalgebra::Vector3;
 
@@ -33,13 +33,11 @@ impl Renderer {
     #[allow(clippy::needless_range_loop, reason = "u, v are pixel coordinates, not just indices")]
     pub(super) fn render_raster(
         &self,
-        view: &View,
-        drones: &[DronePose],
-        style: &Style,
-        noise_seed: u64,
+        scene: &Scene,
+        frame: &Frame,
         out: &mut Vec<u8>,
     ) -> Vec<Label> {
-        let scene = Scene::new(&self.cfg, style, self.landmark_size, self.drone_size, drones);
+        let Frame { view, style, noise_seed } = *frame;
         let (w, h) = self.size();
         let (w, h) = (w as usize, h as usize);
         // Where each object can show: an object wholly behind the camera nowhere, one that
@@ -53,7 +51,7 @@ impl Renderer {
             .collect();
         let c = &self.camera;
         let (lo, hi) = scene.room_bounds();
-        let room = RoomView { scene: &scene, o: view.position, lo, hi };
+        let room = RoomView { scene, o: view.position, lo, hi };
         let grid = Grid::sample(&room, view, c, w, h);
         let window = Window::around(&rects, w, h);
         let mut ids: Vec<Code> = vec![0; window.len()];
@@ -94,7 +92,7 @@ impl Renderer {
                 {
                     // Most of a frame: room only, one face, interpolated fields.
                     let span = Span { u0, u1, v0, v1, w };
-                    paint_cell(&scene, style, &room, cell, &span, &rows, &along_u, &xs, &mut put);
+                    paint_cell(scene, style, &room, cell, &span, &rows, &along_u, &xs, &mut put);
                     continue;
                 }
                 for v in v0..v1 {
@@ -107,7 +105,7 @@ impl Renderer {
                             .iter()
                             .any(|r| x >= r[0] && x <= r[2] && y >= r[1] && y <= r[3])
                         {
-                            let (colour, id) = self.shade(&scene, view, &all_rects, x, y);
+                            let (colour, id) = self.shade(scene, view, &all_rects, x, y);
                             if let Some(k) = window.index(u, v) {
                                 ids[k] = code(id);
                             }
@@ -136,10 +134,10 @@ impl Renderer {
         // The ray caster's four-ray silhouettes: only where ids differ, all inside the window.
         if self.cfg.antialias {
             for (u, v) in window.edges(&ids) {
-                put(v * w + u, self.silhouette(&scene, view, &all_rects, u, v));
+                put(v * w + u, self.silhouette(scene, view, &all_rects, u, v));
             }
         }
-        let labels = self.labels_from_counts(&scene, view, &count(&ids, drones.len()));
+        let labels = self.labels_from_counts(scene, view, &count(&ids, scene.drones().len()));
         if blurred {
             super::box_blur(&mut linear, w, h, style.blur_px as usize);
             for (i, px) in linear.iter().enumerate() {
