@@ -3,14 +3,17 @@
 //!
 //! Most of a frame is room — floor, walls, ceiling — and the room is one box seen from inside:
 //! a pixel's ray direction is affine in its column (one multiply-add per axis from the row's
-//! start), the face it meets is the nearest of three planes, every face's Lambert term is a
-//! constant of the frame, and only floor points inside an occluder's shadow rectangle test the
-//! sun. Those pixels take that short path, in f32 storage. The pixels inside an object's screen
-//! rectangle (the landmark, the drones, one pixel of margin) go through the ray caster's own
-//! trace and shading, so which object each pixel shows — and with it every label's visible
-//! pixel count — is the ray caster's exactly; so are the four-ray silhouettes, which lie there.
-//! Development (exposure, blur, sensor noise, sRGB) is the ray caster's arithmetic over f32
-//! storage. A frame is still a pure function of (scene, style, noise seed).
+//! start), every face's Lambert term is a constant of the frame, and only floor points inside an
+//! occluder's shadow rectangle test the sun. The frame is walked in 8×8 cells; a cell whose four
+//! corners meet one face lies wholly on it (a face's pixels are the convex projection of a
+//! rectangle), so its pixels take that face's plane and interpolate the texture's smooth parts
+//! (value noise) from the corners, keeping the sharp ones (tiles, grout, bands, panel edges) per
+//! pixel. The pixels inside an object's screen rectangle (the part in front of the camera
+//! projected, one pixel of margin) go through the ray caster's own trace and shading, so which
+//! object each pixel shows — and with it every label's visible pixel count — is the ray
+//! caster's exactly; so are the four-ray silhouettes, which lie there. Development (exposure,
+//! sensor noise, sRGB) is the ray caster's, by tables, as each pixel is shaded (with blur, after
+//! a blurred f32 frame). A frame is still a pure function of (scene, style, noise seed).
 
 use super::scene::{ObjectId, Scene};
 use super::{Frame, Label, Renderer, Style, View, material, splitmix};
@@ -24,6 +27,7 @@ fn code(id: ObjectId) -> Code {
     match id {
         ObjectId::Room => 0,
         ObjectId::Landmark => 1,
+        // render_raster hands a frame of more drones to the ray caster.
         ObjectId::Drone(j) => 2 + j.min(usize::from(Code::MAX) - 2) as Code,
     }
 }
@@ -38,6 +42,10 @@ impl Renderer {
         out: &mut Vec<u8>,
     ) -> Vec<Label> {
         let Frame { view, style, noise_seed } = *frame;
+        if scene.drones().len() + 2 > usize::from(Code::MAX) {
+            // More drones than the id buffer tells apart: the ray caster's labels need them all.
+            return self.render_raycast(scene, frame, out);
+        }
         let (w, h) = self.size();
         let (w, h) = (w as usize, h as usize);
         // Where each object can show: an object wholly behind the camera nowhere, one that
