@@ -259,3 +259,52 @@ fn realtime_single_forgeries_end_nothing_and_freeze_nothing() {
     let truth = s["formation"]["pairs"]["r2-r1"]["truth"]["rms_m"].as_f64().unwrap_or(f64::NAN);
     assert!(truth <= 0.2, "the formation holds on truth: {truth} m");
 }
+
+/// Lockstep under `dt_jitter`: a frame or state of the coming tick stamped with the nominal
+/// k · T_s — what a sender that ignores the jitter would write, and right in every other field —
+/// is not the tick's stamp: counted, and the log is value for value the unforged run's.
+#[test]
+fn under_a_jittered_clock_a_nominal_stamp_is_refused() {
+    let jitter = [(
+        "# dt_jitter = { kind = \"shifted_exponential\", min_s = 0.020, mean_s = 0.035, max_s = 0.109 }",
+        "dt_jitter = { kind = \"shifted_exponential\", min_s = 0.020, mean_s = 0.035, max_s = 0.109 }",
+    )];
+    let clean = Run::new(&config_on(common::free_port(), &jitter)).finish();
+    assert!(clean.status.success(), "{}", clean.stderr);
+    let port = common::free_port();
+    let run = Run::new(&config_on(port, &jitter));
+    let mut child = spawn_run(&run);
+    let id = run_id_of(&run);
+    let nominal = |k: u64| k * 35_000_000;
+    let sent = forge_along(port, id, &mut child, |k, stamp| {
+        // The clock's own stamp is the drawn one: the nominal one differs from tick 1 on.
+        assert!(k == 0 || stamp != nominal(k), "tick {k} is not jittered");
+        vec![
+            (
+                "advswarm/paper/r2/detections".into(),
+                encode(&lure(header("r2", k + 1, nominal(k + 1), id))),
+            ),
+            (
+                "advswarm/paper/r1/state".into(),
+                encode(&state(header("r1", k + 1, nominal(k + 1), id))),
+            ),
+        ]
+    });
+    assert!(sent > 100, "the forger got {sent} messages out");
+    let done = run.wait(&mut child);
+    assert!(done.status.success(), "{}", done.stderr);
+    let d = drops(&summary(&done), "agent-r2");
+    assert!(count(&d, "bad_stamp") > 0, "bad_stamp not counted: {d}");
+    let (h, forged) = read_csv(&done.out.join("log.csv"));
+    let (_, unforged) = read_csv(&clean.out.join("log.csv"));
+    let iter_us = h.iter().position(|c| c == "iter_us").unwrap();
+    let strip = |rows: Vec<Vec<String>>| -> Vec<Vec<String>> {
+        rows.into_iter()
+            .map(|mut r| {
+                r.remove(iter_us);
+                r
+            })
+            .collect()
+    };
+    assert_eq!(strip(forged), strip(unforged));
+}

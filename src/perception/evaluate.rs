@@ -102,7 +102,8 @@ pub fn ap101(mut dets: Vec<(f64, bool)>, n_gt: usize) -> Option<f64> {
     Some(sum / 101.0)
 }
 
-fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+/// IoU of two (x0, y0, x1, y1) boxes.
+pub(crate) fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
     let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
     let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
     let inter = w * h;
@@ -131,7 +132,8 @@ pub fn greedy_match(dets: &[(f64, [f64; 4])], gts: &[[f64; 4]]) -> Vec<Option<us
     out
 }
 
-fn xyxy(xywh: &[f64; 4]) -> [f64; 4] {
+/// A (centre x, centre y, w, h) box as (x0, y0, x1, y1).
+pub(crate) fn xyxy(xywh: &[f64; 4]) -> [f64; 4] {
     let [x, y, w, h] = *xywh;
     [x - w / 2.0, y - h / 2.0, x + w / 2.0, y + h / 2.0]
 }
@@ -254,6 +256,27 @@ mod tests {
         assert!((ap - (1.0 + 100.0 * 0.5) / 101.0).abs() < 1e-12, "{ap}");
         assert_eq!(ap101(vec![], 0), None);
         assert_eq!(ap101(vec![], 3), Some(0.0));
+    }
+
+    fn args(count: u64, model: Option<&str>) -> EvaluateDetectorArgs {
+        EvaluateDetectorArgs {
+            count,
+            seed: 2,
+            views: Views::Random,
+            engine: vec![EngineArg::Raster],
+            model: model.map(PathBuf::from),
+            json: None,
+        }
+    }
+
+    #[test]
+    fn bad_arguments_are_clear_errors() {
+        let e = format!("{:#}", run(&args(0, None)).unwrap_err());
+        assert!(e.contains("--count must be from 1"), "{e}");
+        let e = format!("{:#}", run(&args(100_001, None)).unwrap_err());
+        assert!(e.contains("--count must be from 1"), "{e}");
+        let e = format!("{:#}", run(&args(1, Some("/nonexistent/model.onnx"))).unwrap_err());
+        assert!(e.contains("perception.detector") && e.contains("/nonexistent/model.onnx"), "{e}");
     }
 
     #[test]

@@ -23,13 +23,7 @@ fn shipped() -> (Detector, Renderer) {
 }
 
 fn iou(a: [f64; 4], b: [f64; 4]) -> f64 {
-    let (ax0, ay0, ax1, ay1) =
-        (a[0] - a[2] / 2.0, a[1] - a[3] / 2.0, a[0] + a[2] / 2.0, a[1] + a[3] / 2.0);
-    let (bx0, by0, bx1, by1) =
-        (b[0] - b[2] / 2.0, b[1] - b[3] / 2.0, b[0] + b[2] / 2.0, b[1] + b[3] / 2.0);
-    let w = (ax1.min(bx1) - ax0.max(bx0)).max(0.0);
-    let h = (ay1.min(by1) - ay0.max(by0)).max(0.0);
-    w * h / (a[2] * a[3] + b[2] * b[3] - w * h)
+    super::evaluate::iou(&super::evaluate::xyxy(&a), &super::evaluate::xyxy(&b))
 }
 
 /// The best landmark detection's IoU with the label and its relative width error.
