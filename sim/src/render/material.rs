@@ -185,12 +185,8 @@ pub(crate) fn grain(u: f64, v: f64, seed: u32) -> f64 {
     0.65 * value_noise(u, v, seed) + 0.35 * value_noise(2.7 * u, 2.7 * v, seed ^ 0x5bd1) - 0.5
 }
 
-/// The floor's albedo at W point (x, y): alternating tiles with dark grout and noise.
-pub(crate) fn floor_albedo(style: &Style, x: f64, y: f64) -> Rgb {
-    floor_albedo_with(style, x, y, floor_grain(style, x, y))
-}
-
-/// The floor's smooth part at (x, y): the grain factor that multiplies a tile's colour.
+/// The floor at W point (x, y) is alternating tiles with dark grout and noise; its smooth part
+/// there is the grain factor that multiplies a tile's colour.
 pub(crate) fn floor_grain(style: &Style, x: f64, y: f64) -> f64 {
     1.0 + style.grain * 2.0 * grain(x * 6.0, y * 6.0, style.texture_seed)
 }
@@ -212,14 +208,15 @@ pub(crate) fn floor_albedo_in_tiles(style: &Style, u: f64, v: f64, g: f64) -> Rg
     if grout { base * 0.55 } else { base * g }
 }
 
-/// A wall's albedo at W point p on face `face`: a skirting band, a mid stripe and a mottled
-/// plaster pattern, different per wall so that walls do not repeat.
-pub(crate) fn wall(style: &Style, p: &Vector3<f64>, face: u8) -> Rgb {
-    let [mottled, panel] = wall_fields(style, p, face);
-    wall_with(style, p, mottled, panel)
+/// The ceiling: plain light grey.
+#[inline(always)]
+pub(crate) fn ceiling() -> Rgb {
+    Vector3::new(0.8, 0.8, 0.8) * 0.9
 }
 
-/// A wall's smooth parts at p: the plaster's mottling factor and the panels' noise (a panel
+/// A wall's smooth parts at W point p on face `face`: a skirting band, a mid stripe and a
+/// mottled plaster pattern make a wall, different per wall so that walls do not repeat; these
+/// are the plaster's mottling factor and the panels' noise (a panel
 /// where it exceeds 0.72).
 pub(crate) fn wall_fields(style: &Style, p: &Vector3<f64>, face: u8) -> [f64; 2] {
     let along = if face < 2 { p.y } else { p.x };

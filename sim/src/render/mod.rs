@@ -261,7 +261,7 @@ impl Renderer {
             rects[i].is_none_or(|r| x >= r[0] && x <= r[2] && y >= r[1] && y <= r[3])
         });
         match hit {
-            Some(hit) => (scene.lit(&ray, &hit, id), id),
+            Some(hit) => (scene.lit(&hit, id), id),
             None => (Vector3::zeros(), ObjectId::Room),
         }
     }

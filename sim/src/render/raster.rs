@@ -15,6 +15,7 @@
 //! sensor noise, sRGB) is the ray caster's, by tables, as each pixel is shaded (with blur, after
 //! a blurred f32 frame). A frame is still a pure function of (scene, style, noise seed).
 
+use super::geometry::Ray;
 use super::scene::{ObjectId, Scene};
 use super::{Frame, Label, Renderer, Style, View, material, splitmix};
 use advswarm_agent::camera::PinholeCamera;
@@ -381,24 +382,9 @@ impl RoomView<'_> {
         self.o + d * ((bound - self.o[a]) / d[a])
     }
 
-    /// The W point and face where the ray along `d` leaves the room: the nearest of the three
-    /// planes the direction's signs face, as [`super::geometry::Room::intersect`].
+    /// The W point and face where the ray along `d` leaves the room.
     fn hit(&self, d: &Vector3<f64>) -> Option<(Vector3<f64>, u8)> {
-        let mut best = f64::INFINITY;
-        let mut face = 4u8;
-        for a in 0..3 {
-            if d[a].abs() < 1e-12 {
-                continue;
-            }
-            let (bound, f) =
-                if d[a] > 0.0 { (self.hi[a], 2 * a as u8 + 1) } else { (self.lo[a], 2 * a as u8) };
-            let t = (bound - self.o[a]) / d[a];
-            if t > 0.0 && t < best {
-                best = t;
-                face = f;
-            }
-        }
-        best.is_finite().then(|| (self.o + d * best, face))
+        self.scene.room_exit(&Ray { o: self.o, d: *d }).map(|h| (h.local, h.face))
     }
 }
 

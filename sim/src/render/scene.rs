@@ -231,6 +231,11 @@ impl<'a> Scene<'a> {
         )
     }
 
+    /// Where a ray from inside the room leaves it ([`Room::intersect`]: `local` is the W point).
+    pub fn room_exit(&self, ray: &Ray) -> Option<Hit> {
+        self.room.intersect(ray)
+    }
+
     /// The smooth parts of the room's texture at W point `p` on face `face` (0..6 = −x, +x,
     /// −y, +y walls, floor, ceiling): the floor's grain factor, or a wall's mottling and panel
     /// noise ([`material::wall_fields`]); zeros on the ceiling.
@@ -251,7 +256,7 @@ impl<'a> Scene<'a> {
         let s = self.style;
         let albedo = match face {
             4 => material::floor_albedo_with(s, p.x, p.y, fields[0]),
-            5 => Vector3::new(0.8, 0.8, 0.8) * 0.9,
+            5 => material::ceiling(),
             _ => material::wall_with(s, p, fields[0], fields[1]),
         };
         let light = self.face_light(face);
@@ -287,29 +292,20 @@ impl<'a> Scene<'a> {
     }
 
     /// Lambertian shading of a hit: albedo × (ambient + sun · max(0, n·l) · unshadowed).
-    pub fn lit(&self, ray: &Ray, hit: &Hit, id: ObjectId) -> Rgb {
+    pub fn lit(&self, hit: &Hit, id: ObjectId) -> Rgb {
         let s = self.style;
         let albedo = match id {
+            // A room hit's local point is its W point: the room's look is said once.
             ObjectId::Room => {
-                if hit.face == 4 {
-                    material::floor_albedo(s, hit.local.x, hit.local.y)
-                } else if hit.face == 5 {
-                    Vector3::new(0.8, 0.8, 0.8) * 0.9
-                } else {
-                    material::wall(s, &hit.local, hit.face)
-                }
+                let fields = self.room_fields(&hit.local, hit.face);
+                return self.room_colour(&hit.local, hit.face, fields);
             }
             ObjectId::Landmark if hit.face >= 6 => material::wheel(s, &hit.local),
             ObjectId::Landmark => material::body(s, &hit.local, &self.landmark[0].half, hit.face),
             ObjectId::Drone(j) => material::drone(&hit.local, &self.drones[j].half),
         };
+        // Objects cast shadows on the floor only, so an object's face is lit or turned away.
         let facing = hit.normal.dot(&self.to_sun).max(0.0);
-        let direct = if facing > 0.0 && id == ObjectId::Room && hit.face == 4 {
-            let p = ray.o + ray.d * hit.t;
-            if self.in_shadow(&p) { 0.0 } else { facing }
-        } else {
-            facing
-        };
-        albedo * (s.ambient + s.sun * direct)
+        albedo * (s.ambient + s.sun * facing)
     }
 }
