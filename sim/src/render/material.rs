@@ -147,13 +147,6 @@ pub(crate) fn floor(x: f64) -> f64 {
     if t > x { t - 1.0 } else { t }
 }
 
-/// `x.round()` for x ≥ 0 (half away from zero), without the libm call; exact below 2^63.
-#[inline]
-pub(crate) fn round_non_negative(x: f64) -> f64 {
-    let t = x as i64 as f64;
-    if x - t >= 0.5 { t + 1.0 } else { t }
-}
-
 /// Integer hash to [0, 1): a few multiply-xorshift rounds (no table, no state).
 fn hash(x: i64, y: i64, seed: u32) -> f64 {
     let mut h = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
@@ -291,7 +284,7 @@ mod tests {
     use rand::SeedableRng;
 
     #[test]
-    fn fast_floor_and_round_match_std() {
+    fn fast_floor_matches_std() {
         let mut x = -1000.0_f64;
         let mut values =
             vec![0.0, -0.0, 0.5, 1.5, 2.5, -0.5, -1.0, 1.0, 0.49999999999999994, 4094.5];
@@ -301,9 +294,6 @@ mod tests {
         }
         for v in values {
             assert_eq!(floor(v), v.floor(), "floor({v})");
-            if v >= 0.0 {
-                assert_eq!(round_non_negative(v), v.round(), "round({v})");
-            }
         }
     }
 

@@ -17,9 +17,11 @@
 //! truth, and what the localization (eq. rel_localization) inverts.
 
 pub mod dataset;
+mod develop;
 mod geometry;
 mod material;
 mod raster;
+mod room_lanes;
 mod scene;
 
 pub use material::Style;
@@ -155,7 +157,7 @@ pub struct Renderer {
     landmark_size: [f64; 2],
     drone_size: [f64; 2],
     /// Linear [0, 1] quantised to 4096 steps → sRGB byte.
-    srgb: Vec<u8>,
+    srgb: Box<[u8; develop::CURVE_STEPS]>,
 }
 
 /// The classes the renderer labels (the reference's ids).
@@ -175,14 +177,7 @@ impl Renderer {
         if !landmark_size.iter().chain(&drone_size).all(|v| v.is_finite() && *v > 0.0) {
             return Err(WorldError::config("perception.render", "object sizes must be positive"));
         }
-        let srgb = (0..4096)
-            .map(|i| {
-                let l = i as f64 / 4095.0;
-                let s =
-                    if l <= 0.003_130_8 { 12.92 * l } else { 1.055 * l.powf(1.0 / 2.4) - 0.055 };
-                (s * 255.0).round().clamp(0.0, 255.0) as u8
-            })
-            .collect();
+        let srgb = develop::srgb_table();
         Ok(Self { camera, cfg, landmark_size, drone_size, srgb })
     }
 
@@ -362,7 +357,7 @@ impl Renderer {
         out
     }
 
-    /// Exposure, blur, sensor noise and the sRGB curve into 8-bit RGB.
+    /// Blur (if the style asks), then development by [`develop::Developer`], into `out`.
     fn develop(
         &self,
         style: &Style,
@@ -375,39 +370,13 @@ impl Renderer {
         if style.blur_px > 0 {
             box_blur(linear, w, h, style.blur_px as usize);
         }
+        let develop = develop::Developer::new(&self.srgb, style, seed);
         out.clear();
         out.reserve(w * h * 3);
-        // Sensor noise in 0–255 units, applied after the curve as a camera's read noise is
-        // seen; triangular (sum of two uniforms) with the asked standard deviation. One hash a
-        // pixel gives its three channels' six 10-bit uniforms.
-        let amp = style.noise_sigma * 6f64.sqrt();
         for (i, px) in linear.iter().enumerate() {
-            let bits = if amp > 0.0 {
-                splitmix(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
-            } else {
-                0
-            };
-            for ch in 0..3 {
-                let l = (px[ch] * style.exposure).clamp(0.0, 1.0);
-                let s = f64::from(self.srgb[material::round_non_negative(l * 4095.0) as usize]);
-                let n = if amp > 0.0 {
-                    let a = ((bits >> (20 * ch)) & 0x3ff) as f64 / 1024.0;
-                    let b = ((bits >> (20 * ch + 10)) & 0x3ff) as f64 / 1024.0;
-                    (a + b - 1.0) * amp
-                } else {
-                    0.0
-                };
-                out.push(material::round_non_negative((s + n).clamp(0.0, 255.0)) as u8);
-            }
+            out.extend_from_slice(&develop.pixel([px.x as f32, px.y as f32, px.z as f32], i));
         }
     }
-}
-
-/// The splitmix64 finaliser: 64 well-mixed bits from any input.
-fn splitmix(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// A pixel of linear storage the blur can average: f64 (the ray caster) or f32 (the raster).

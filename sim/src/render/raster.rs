@@ -8,16 +8,20 @@
 //! corners meet one face lies wholly on it (a face's pixels are the convex projection of a
 //! rectangle), so its pixels take that face's plane and interpolate the texture's smooth parts
 //! (value noise) from the corners, keeping the sharp ones (tiles, grout, bands, panel edges) per
-//! pixel. The pixels inside an object's screen rectangle (the part in front of the camera
+//! pixel. Those cells with no object near — most of a frame — are painted as SIMD lanes, a cell
+//! row at a time (`room_lanes.rs`, f32). The pixels inside an object's screen rectangle (the part in front of the camera
 //! projected, one pixel of margin) go through the ray caster's own trace and shading, so which
 //! object each pixel shows — and with it every label's visible pixel count — is the ray
 //! caster's exactly; so are the four-ray silhouettes, which lie there. Development (exposure,
-//! sensor noise, sRGB) is the ray caster's, by tables, as each pixel is shaded (with blur, after
-//! a blurred f32 frame). A frame is still a pure function of (scene, style, noise seed).
+//! sensor noise, sRGB: `develop.rs`) is both engines' one, as each pixel or lane row is shaded
+//! (with blur, after a blurred f32 frame). A frame is still a pure function of (scene, style,
+//! noise seed), whichever lanes the CPU has.
 
+use super::develop::Developer;
 use super::geometry::Ray;
+use super::room_lanes::{Bytes, Linear, RoomLanes};
 use super::scene::{ObjectId, Scene};
-use super::{Frame, Label, Renderer, Style, View, material, splitmix};
+use super::{Frame, Label, Renderer, View};
 use advswarm_agent::camera::PinholeCamera;
 use nalgebra::Vector3;
 
@@ -64,18 +68,47 @@ impl Renderer {
         let grid = Grid::sample(&room, view, c, w, h);
         let window = Window::around(&rects, w, h);
         let mut ids: Vec<Code> = vec![0; window.len()];
-        let develop = Developer::new(self, style, noise_seed);
+        let develop = Developer::new(&self.srgb, style, noise_seed);
         // Without blur a pixel is developed as soon as it is shaded; with blur the frame is
         // kept linear, blurred, then developed.
         let blurred = style.blur_px > 0;
         let mut linear = if blurred { vec![[0f32; 3]; w * h] } else { Vec::new() };
         out.clear();
         out.resize(w * h * 3, 0);
+        // Cells wholly on one face with no object near — most of a frame — go to the lanes;
+        // the rest pixel by pixel.
+        let meets = |r: &[f64; 4], (u0, v0, u1, v1): (usize, usize, usize, usize)| {
+            r[0] <= u1 as f64 && r[2] >= u0 as f64 && r[1] <= v1 as f64 && r[3] >= v0 as f64
+        };
+        let bounds = |gx: usize, gy: usize| {
+            let (u0, v0) = (gx * CELL, gy * CELL);
+            (u0, v0, (u0 + CELL).min(w), (v0 + CELL).min(h))
+        };
+        let (mut uniform, mut rest) = (Vec::new(), Vec::new());
+        for gy in 0..h.div_ceil(CELL) {
+            for gx in 0..w.div_ceil(CELL) {
+                match grid.cell(gx, gy) {
+                    Some(cell) if !rects.iter().any(|r| meets(r, bounds(gx, gy))) => {
+                        uniform.push((gx, gy, cell))
+                    }
+                    cell => rest.push((gx, gy, cell)),
+                }
+            }
+        }
+        let lanes = RoomLanes::new(scene, style, view, c, (w, h));
+        if blurred {
+            lanes.paint(&uniform, &mut Linear(&mut linear));
+        } else {
+            lanes.paint(&uniform, &mut Bytes { out: out.as_mut_slice(), develop: &develop });
+        }
         let mut put = |i: usize, colour: Vector3<f64>| {
+            let rgb = [colour.x as f32, colour.y as f32, colour.z as f32];
             if blurred {
-                linear[i] = [colour.x as f32, colour.y as f32, colour.z as f32];
-            } else if let Some(rgb) = out.get_mut(3 * i..3 * i + 3) {
-                rgb.copy_from_slice(&develop.pixel([colour.x, colour.y, colour.z], i));
+                if let Some(px) = linear.get_mut(i) {
+                    *px = rgb;
+                }
+            } else if let Some(px) = out.get_mut(3 * i..3 * i + 3) {
+                px.copy_from_slice(&develop.pixel(rgb, i));
             }
         };
         // d(u, v) = R_WC (x_u, y_v, 1) = row(v) + x_u · R_WC e_x.
@@ -86,34 +119,19 @@ impl Renderer {
             .collect();
         let all_rects: Vec<Option<[f64; 4]>> = rects.iter().copied().map(Some).collect();
         let mut near: Vec<[f64; 4]> = Vec::with_capacity(rects.len());
-        for gy in 0..h.div_ceil(CELL) {
-            for gx in 0..w.div_ceil(CELL) {
-                let cell = grid.cell(gx, gy);
-                let (u0, v0) = (gx * CELL, gy * CELL);
-                let (u1, v1) = ((u0 + CELL).min(w), (v0 + CELL).min(h));
-                // The rectangles this cell meets; most cells meet none.
-                near.clear();
-                near.extend(rects.iter().copied().filter(|r| {
-                    r[0] <= u1 as f64 && r[2] >= u0 as f64 && r[1] <= v1 as f64 && r[3] >= v0 as f64
-                }));
-                if near.is_empty()
-                    && let Some(cell) = &cell
-                {
-                    // Most of a frame: room only, one face, interpolated fields.
-                    let span = Span { u0, u1, v0, v1, w };
-                    paint_cell(scene, style, &room, cell, &span, &rows, &along_u, &xs, &mut put);
-                    continue;
-                }
-                for v in v0..v1 {
-                    let y = v as f64 + 0.5;
-                    let fy = (v - v0) as f64 / CELL as f64;
-                    for u in u0..u1 {
-                        let x = u as f64 + 0.5;
-                        // The ray caster's own test, on the pixel centre.
-                        let colour = if near
-                            .iter()
-                            .any(|r| x >= r[0] && x <= r[2] && y >= r[1] && y <= r[3])
-                        {
+        for (gx, gy, cell) in rest {
+            let (u0, v0, u1, v1) = bounds(gx, gy);
+            // The rectangles this cell meets.
+            near.clear();
+            near.extend(rects.iter().copied().filter(|r| meets(r, (u0, v0, u1, v1))));
+            for v in v0..v1 {
+                let y = v as f64 + 0.5;
+                let fy = (v - v0) as f64 / CELL as f64;
+                for u in u0..u1 {
+                    let x = u as f64 + 0.5;
+                    // The ray caster's own test, on the pixel centre.
+                    let colour =
+                        if near.iter().any(|r| x >= r[0] && x <= r[2] && y >= r[1] && y <= r[3]) {
                             let (colour, id) = self.shade(scene, view, &all_rects, x, y);
                             if let Some(k) = window.index(u, v) {
                                 ids[k] = code(id);
@@ -135,8 +153,7 @@ impl Renderer {
                                 },
                             }
                         };
-                        put(v * w + u, colour);
-                    }
+                    put(v * w + u, colour);
                 }
             }
         }
@@ -149,58 +166,11 @@ impl Renderer {
         let labels = self.labels_from_counts(scene, view, &count(&ids, scene.drones().len()));
         if blurred {
             super::box_blur(&mut linear, w, h, style.blur_px as usize);
-            for (i, px) in linear.iter().enumerate() {
-                out[3 * i..3 * i + 3].copy_from_slice(&develop.pixel(px.map(f64::from), i));
+            for (i, (px, bytes)) in linear.iter().zip(out.chunks_exact_mut(3)).enumerate() {
+                bytes.copy_from_slice(&develop.pixel(*px, i));
             }
         }
         labels
-    }
-}
-
-/// Exposure, sensor noise and the sRGB curve of [`Renderer::develop`], by tables: the
-/// exposure folds into the curve's index, and since the curve gives whole levels,
-/// round(s + n) = s + round(n), so the noise's rounded offset is a table of the sum of its two
-/// 10-bit uniforms (2047 entries a frame). The noise of pixel i is the ray caster's.
-struct Developer<'a> {
-    srgb: &'a [u8],
-    scale: f64,
-    seed: u64,
-    /// `None` without noise.
-    offsets: Option<Vec<i16>>,
-}
-
-impl<'a> Developer<'a> {
-    fn new(r: &'a Renderer, style: &Style, seed: u64) -> Self {
-        let amp = style.noise_sigma * 6f64.sqrt();
-        let offsets = (amp > 0.0).then(|| {
-            (0..2047)
-                .map(|k| material::floor((k as f64 - 1024.0) / 1024.0 * amp + 0.5) as i16)
-                .collect()
-        });
-        Self { srgb: &r.srgb, scale: style.exposure * 4095.0, seed, offsets }
-    }
-
-    /// Pixel i's bytes from its linear colour.
-    #[inline(always)]
-    fn pixel(&self, px: [f64; 3], i: usize) -> [u8; 3] {
-        // Rounding by the float unit: below 2^52, x + 2^52 holds round(x) in its mantissa (half
-        // to even where the ray caster rounds half up: at exact ties only).
-        let level = |l: f64| {
-            let x = (l * self.scale).clamp(0.0, 4095.0) + 4_503_599_627_370_496.0;
-            i16::from(self.srgb[(x.to_bits() & 0xfff) as usize])
-        };
-        match &self.offsets {
-            None => px.map(|l| level(l) as u8),
-            Some(offsets) => {
-                let bits = splitmix(self.seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-                let mut rgb = [0u8; 3];
-                for ch in 0..3 {
-                    let ab = ((bits >> (20 * ch)) & 0x3ff) + ((bits >> (20 * ch + 10)) & 0x3ff);
-                    rgb[ch] = (level(px[ch]) + offsets[ab as usize]).clamp(0, 255) as u8;
-                }
-                rgb
-            }
-        }
     }
 }
 
@@ -283,88 +253,6 @@ fn count(ids: &[Code], n_drones: usize) -> Vec<u32> {
     counts
 }
 
-/// The pixels of one cell: columns u0..u1, rows v0..v1 of a `w`-wide image.
-struct Span {
-    u0: usize,
-    u1: usize,
-    v0: usize,
-    v1: usize,
-    w: usize,
-}
-
-/// A cell wholly on one face of the room, no object near: the face's plane, its light and its
-/// look computed once, the smooth fields interpolated, per pixel only the plane's point and the
-/// sharp pattern (what [`Scene::room_colour`] computes, term for term).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn paint_cell(
-    scene: &Scene,
-    style: &Style,
-    room: &RoomView,
-    cell: &Cell,
-    span: &Span,
-    rows: &[Vector3<f64>],
-    along_u: &Vector3<f64>,
-    xs: &[f64],
-    put: &mut impl FnMut(usize, Vector3<f64>),
-) {
-    let face = cell.face;
-    let a = usize::from(face / 2);
-    let bound = if face % 2 == 1 { room.hi[a] } else { room.lo[a] };
-    let k = bound - room.o[a];
-    let light = scene.face_light(face);
-    let inv = CELL as f64;
-    let at = |u: usize, v: usize| -> (Vector3<f64>, f64, f64) {
-        let d = rows[v] + along_u * xs[u];
-        let p = room.o + d * (k / d[a]);
-        (p, (u - span.u0) as f64 / inv, (v - span.v0) as f64 / inv)
-    };
-    match face {
-        4 => {
-            let q = &cell.points;
-            let bbox = [
-                q.iter().map(|p| p.x).fold(f64::INFINITY, f64::min),
-                q.iter().map(|p| p.y).fold(f64::INFINITY, f64::min),
-                q.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max),
-                q.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max),
-            ];
-            let shadowed = scene.shadow_may_fall(&bbox);
-            let inv_tile = 1.0 / style.tile_m;
-            for v in span.v0..span.v1 {
-                for u in span.u0..span.u1 {
-                    let (p, fx, fy) = at(u, v);
-                    let g = cell.fields(fx, fy)[0];
-                    let albedo =
-                        material::floor_albedo_in_tiles(style, p.x * inv_tile, p.y * inv_tile, g);
-                    let l = if shadowed && scene.floor_in_shadow(&p) {
-                        scene.shadow_light()
-                    } else {
-                        light
-                    };
-                    put(v * span.w + u, albedo * l);
-                }
-            }
-        }
-        5 => {
-            let colour = Vector3::new(0.8, 0.8, 0.8) * 0.9 * light;
-            for v in span.v0..span.v1 {
-                for u in span.u0..span.u1 {
-                    put(v * span.w + u, colour);
-                }
-            }
-        }
-        _ => {
-            for v in span.v0..span.v1 {
-                for u in span.u0..span.u1 {
-                    let (p, fx, fy) = at(u, v);
-                    let [mottled, panel] = cell.fields(fx, fy);
-                    put(v * span.w + u, material::wall_with(style, &p, mottled, panel) * light);
-                }
-            }
-        }
-    }
-}
-
 /// The room as one camera sees it: where a ray from the camera leaves it.
 struct RoomView<'a> {
     scene: &'a Scene<'a>,
@@ -389,7 +277,7 @@ impl RoomView<'_> {
 }
 
 /// Pixels between two samples of the texture's smooth parts, each way: one cell.
-const CELL: usize = 8;
+pub(super) const CELL: usize = 8;
 
 /// The room texture's smooth parts ([`Scene::room_fields`]) sampled at every cell's corners:
 /// value noise varies over tens of pixels, so a cell whose four corners lie on one face —
@@ -408,11 +296,11 @@ const NO_FACE: u8 = u8::MAX;
 
 /// A cell on one face: the face and the smooth parts at its corners (top left, top right,
 /// bottom left, bottom right).
-struct Cell {
-    face: u8,
-    corners: [[f64; 2]; 4],
+pub(super) struct Cell {
+    pub(super) face: u8,
+    pub(super) corners: [[f64; 2]; 4],
     /// The corners' W points: the cell's part of its face lies in their convex hull.
-    points: [Vector3<f64>; 4],
+    pub(super) points: [Vector3<f64>; 4],
 }
 
 impl Cell {

@@ -255,3 +255,22 @@ fn the_raster_frame_is_a_function_of_the_seed() {
     assert_eq!(a, b);
     assert_ne!(a, c);
 }
+
+#[test]
+fn portable_lanes_paint_the_bits_the_widest_lanes_paint() {
+    // The room's lanes run 8 wide where the CPU has AVX2 and on the baseline elsewhere; a
+    // frame must not depend on which (lockstep across hosts), with or without blur.
+    let [_, r] = engines(RenderConfig::default());
+    for (i, (p, yaw, drones)) in views().into_iter().enumerate().take(6) {
+        let v = view_at(&r, p, yaw);
+        for style in [Style::default(), Style { blur_px: 2, ..Style::default() }] {
+            let (mut widest, mut portable) = (Vec::new(), Vec::new());
+            let labels = r.render(&v, &drones, Some(&style), 11, &mut widest);
+            super::room_lanes::PORTABLE_ONLY.set(true);
+            let portable_labels = r.render(&v, &drones, Some(&style), 11, &mut portable);
+            super::room_lanes::PORTABLE_ONLY.set(false);
+            assert_eq!(labels, portable_labels, "view {i}");
+            assert!(widest == portable, "view {i}: frames differ (blur {})", style.blur_px);
+        }
+    }
+}
