@@ -87,6 +87,15 @@ impl<'a> Developer<'a> {
     }
 }
 
+impl Developer<'_> {
+    /// A whole linear frame into `out` (3 bytes a pixel), a row of lanes at a time.
+    pub(super) fn frame(&self, linear: &[[f32; 3]], out: &mut [u8]) {
+        for (i, (px, dst)) in linear.iter().zip(out.chunks_exact_mut(3)).enumerate() {
+            dst.copy_from_slice(&self.pixel(*px, i));
+        }
+    }
+}
+
 /// A 32-bit integer hash with low bias (two multiply-xorshift rounds; Wellons' "lowbias32").
 #[inline(always)]
 fn lowbias32(mut x: u32) -> u32 {

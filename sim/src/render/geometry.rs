@@ -37,6 +37,33 @@ impl OrientedBox {
         let inv = self.rot.inverse();
         let o = inv * (ray.o - self.centre);
         let d = inv * ray.d;
+        let hit = self.slab(&o, &d, &d.map(|x| 1.0 / x), t_min, t_max)?;
+        Some(Hit { normal: self.rot * hit.normal, ..hit })
+    }
+
+    /// [`Self::intersect`] for a box whose axes are W's (`rot` the identity: the landmark's
+    /// parts), with the ray's 1/d given: several such boxes share one ray's divisions. The
+    /// same hit, bit for bit (the identity's products are exact).
+    pub fn intersect_aligned(
+        &self,
+        ray: &Ray,
+        inv_d: &Vector3<f64>,
+        t_min: f64,
+        t_max: f64,
+    ) -> Option<Hit> {
+        self.slab(&(ray.o - self.centre), &ray.d, inv_d, t_min, t_max)
+    }
+
+    /// The slab test of a ray o + t d in the box frame; the normal in that frame.
+    #[inline(always)]
+    fn slab(
+        &self,
+        o: &Vector3<f64>,
+        d: &Vector3<f64>,
+        inv_d: &Vector3<f64>,
+        t_min: f64,
+        t_max: f64,
+    ) -> Option<Hit> {
         let (mut t0, mut t1) = (t_min, t_max);
         let mut face_in = 0u8;
         for a in 0..3 {
@@ -46,9 +73,8 @@ impl OrientedBox {
                 }
                 continue;
             }
-            let inv_d = 1.0 / d[a];
-            let mut near = (-self.half[a] - o[a]) * inv_d;
-            let mut far = (self.half[a] - o[a]) * inv_d;
+            let mut near = (-self.half[a] - o[a]) * inv_d[a];
+            let mut far = (self.half[a] - o[a]) * inv_d[a];
             // Entering through the −a face when the ray runs along +a.
             let mut face = 2 * a as u8;
             if near > far {
@@ -71,7 +97,7 @@ impl OrientedBox {
         let mut n = Vector3::zeros();
         let axis = usize::from(face_in / 2);
         n[axis] = if face_in.is_multiple_of(2) { -1.0 } else { 1.0 };
-        Some(Hit { t: t0, normal: self.rot * n, local: o + d * t0, face: face_in })
+        Some(Hit { t: t0, normal: n, local: o + d * t0, face: face_in })
     }
 
     /// The eight corners in W.

@@ -370,12 +370,11 @@ impl Renderer {
         if style.blur_px > 0 {
             box_blur(linear, w, h, style.blur_px as usize);
         }
-        let develop = develop::Developer::new(&self.srgb, style, seed);
+        let linear: Vec<[f32; 3]> =
+            linear.iter().map(|px| [px.x as f32, px.y as f32, px.z as f32]).collect();
         out.clear();
-        out.reserve(w * h * 3);
-        for (i, px) in linear.iter().enumerate() {
-            out.extend_from_slice(&develop.pixel([px.x as f32, px.y as f32, px.z as f32], i));
-        }
+        out.resize(w * h * 3, 0);
+        develop::Developer::new(&self.srgb, style, seed).frame(&linear, out);
     }
 }
 

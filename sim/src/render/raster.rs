@@ -17,9 +17,9 @@
 //! (with blur, after a blurred f32 frame). A frame is still a pure function of (scene, style,
 //! noise seed), whichever lanes the CPU has.
 
-use super::develop::Developer;
+use super::develop::{Developer, LANES};
 use super::geometry::Ray;
-use super::room_lanes::{Bytes, Linear, RoomLanes};
+use super::room_lanes::{Bytes, FrameSink, Linear, RoomLanes, Sink};
 use super::scene::{ObjectId, Scene};
 use super::{Frame, Label, Renderer, View};
 use advswarm_agent::camera::PinholeCamera;
@@ -95,22 +95,12 @@ impl Renderer {
                 }
             }
         }
-        let lanes = RoomLanes::new(scene, style, view, c, (w, h));
-        if blurred {
-            lanes.paint(&uniform, &mut Linear(&mut linear));
+        let mut sink = if blurred {
+            FrameSink::Linear(Linear(&mut linear))
         } else {
-            lanes.paint(&uniform, &mut Bytes { out: out.as_mut_slice(), develop: &develop });
-        }
-        let mut put = |i: usize, colour: Vector3<f64>| {
-            let rgb = [colour.x as f32, colour.y as f32, colour.z as f32];
-            if blurred {
-                if let Some(px) = linear.get_mut(i) {
-                    *px = rgb;
-                }
-            } else if let Some(px) = out.get_mut(3 * i..3 * i + 3) {
-                px.copy_from_slice(&develop.pixel(rgb, i));
-            }
+            FrameSink::Bytes(Bytes { out: out.as_mut_slice(), develop: &develop })
         };
+        RoomLanes::new(scene, style, view, c, (w, h)).paint(&uniform, &mut sink);
         // d(u, v) = R_WC (x_u, y_v, 1) = row(v) + x_u · R_WC e_x.
         let along_u = view.r_wc * Vector3::x();
         let xs: Vec<f64> = (0..w).map(|u| (u as f64 + 0.5 - c.cx) / c.fx).collect();
@@ -127,6 +117,7 @@ impl Renderer {
             for v in v0..v1 {
                 let y = v as f64 + 0.5;
                 let fy = (v - v0) as f64 / CELL as f64;
+                let mut rgb = [[0f32; LANES]; 3];
                 for u in u0..u1 {
                     let x = u as f64 + 0.5;
                     // The ray caster's own test, on the pixel centre.
@@ -153,22 +144,29 @@ impl Renderer {
                                 },
                             }
                         };
-                    put(v * w + u, colour);
+                    for ch in 0..3 {
+                        rgb[ch][u - u0] = colour[ch] as f32;
+                    }
                 }
+                // Developed a cell row at a time, as the lanes do.
+                sink.put(v * w + u0, u1 - u0, &rgb);
             }
         }
         // The ray caster's four-ray silhouettes: only where ids differ, all inside the window.
         if self.cfg.antialias {
             for (u, v) in window.edges(&ids) {
-                put(v * w + u, self.silhouette(scene, view, &all_rects, u, v));
+                let colour = self.silhouette(scene, view, &all_rects, u, v);
+                let mut rgb = [[0f32; LANES]; 3];
+                for ch in 0..3 {
+                    rgb[ch][0] = colour[ch] as f32;
+                }
+                sink.put(v * w + u, 1, &rgb);
             }
         }
         let labels = self.labels_from_counts(scene, view, &count(&ids, scene.drones().len()));
         if blurred {
             super::box_blur(&mut linear, w, h, style.blur_px as usize);
-            for (i, (px, bytes)) in linear.iter().zip(out.chunks_exact_mut(3)).enumerate() {
-                bytes.copy_from_slice(&develop.pixel(*px, i));
-            }
+            develop.frame(&linear, out);
         }
         labels
     }
@@ -278,6 +276,8 @@ impl RoomView<'_> {
 
 /// Pixels between two samples of the texture's smooth parts, each way: one cell.
 pub(super) const CELL: usize = 8;
+// A cell row is one set of lanes.
+const _: () = assert!(CELL == LANES);
 
 /// The room texture's smooth parts ([`Scene::room_fields`]) sampled at every cell's corners:
 /// value noise varies over tens of pixels, so a cell whose four corners lie on one face —

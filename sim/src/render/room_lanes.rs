@@ -57,6 +57,22 @@ impl Sink for Linear<'_> {
     }
 }
 
+/// Either sink, chosen per frame (a frame with blur keeps it linear).
+pub(super) enum FrameSink<'a> {
+    Bytes(Bytes<'a>),
+    Linear(Linear<'a>),
+}
+
+impl Sink for FrameSink<'_> {
+    #[inline(always)]
+    fn put(&mut self, i0: usize, n: usize, rgb: &[[f32; LANES]; 3]) {
+        match self {
+            FrameSink::Bytes(b) => b.put(i0, n, rgb),
+            FrameSink::Linear(l) => l.put(i0, n, rgb),
+        }
+    }
+}
+
 /// One frame's room, as lanes need it: per-column and per-row ray terms in f32, the camera and
 /// the room's bounds, the style's colours.
 pub(super) struct RoomLanes<'a> {
@@ -110,6 +126,21 @@ impl<'a> RoomLanes<'a> {
         }
     }
 
+    /// Where each lane's ray in the row of `r` (R_WC (0, y_v, 1)) meets the plane of axis `a`
+    /// at `k` from the camera.
+    #[inline(always)]
+    fn row_points(&self, r: &[f32; 3], xs: &[f32], a: usize, k: f32) -> [[f32; LANES]; 3] {
+        let (ra, aa) = (r[a], self.along_u[a]);
+        let mut p = [[0f32; LANES]; 3];
+        for (j, x) in xs.iter().enumerate().take(LANES) {
+            let t = k / (ra + aa * x);
+            for i in 0..3 {
+                p[i][j] = self.o[i] + (r[i] + self.along_u[i] * x) * t;
+            }
+        }
+        p
+    }
+
     /// Paints every cell of `cells` ((gx, gy) and the cell, each wholly on one face with no
     /// object near) into `sink`, by the widest lanes this CPU has.
     pub(super) fn paint(&self, cells: &[(usize, usize, Cell)], sink: &mut impl Sink) {
@@ -151,28 +182,10 @@ impl<'a> RoomLanes<'a> {
         let bound = if face % 2 == 1 { self.hi[a] } else { self.lo[a] };
         let k = bound - self.o[a];
         let light = self.scene.face_light(face) as f32;
-        let corners = cell.corners.map(|c| c.map(|v| v as f32));
-        let fx: [f32; LANES] = std::array::from_fn(|j| j as f32 / CELL as f32);
+        let c = &cell.corners;
+        let corners = [0, 1, 2, 3].map(|i| [c[i][0] as f32, c[i][1] as f32]);
         let Some(xs) = self.xs.get(u0..u0 + LANES) else { return };
-        // The smooth field f along row v: linear in fx between the row's two ends.
-        let field = |v: usize, f: usize| -> [f32; LANES] {
-            let fy = (v - v0) as f32 / CELL as f32;
-            let left = corners[0][f] + (corners[2][f] - corners[0][f]) * fy;
-            let right = corners[1][f] + (corners[3][f] - corners[1][f]) * fy;
-            std::array::from_fn(|j| left + (right - left) * fx[j])
-        };
-        // Where each lane's ray in row v meets the face's plane.
-        let points = |r: &[f32; 3]| -> [[f32; LANES]; 3] {
-            let (ra, aa) = (r[a], self.along_u[a]);
-            let mut p = [[0f32; LANES]; 3];
-            for j in 0..LANES {
-                let t = k / (ra + aa * xs[j]);
-                for i in 0..3 {
-                    p[i][j] = self.o[i] + (r[i] + self.along_u[i] * xs[j]) * t;
-                }
-            }
-            p
-        };
+        let fy = |v: usize| (v - v0) as f32 / CELL as f32;
         let rows = self.rows.get(v0..v1).unwrap_or_default();
         match face {
             4 => {
@@ -192,8 +205,8 @@ impl<'a> RoomLanes<'a> {
                 };
                 let shadow_light = self.scene.shadow_light() as f32;
                 for (v, r) in (v0..).zip(rows) {
-                    let p = points(r);
-                    let g = field(v, 0);
+                    let p = self.row_points(r, xs, a, k);
+                    let g = row_field(&corners, fy(v), 0);
                     let mut lit = [light; LANES];
                     if shadowed {
                         for (j, l) in lit.iter_mut().enumerate().take(n) {
@@ -227,8 +240,9 @@ impl<'a> RoomLanes<'a> {
             }
             _ => {
                 for (v, r) in (v0..).zip(rows) {
-                    let z = points(r)[2];
-                    let (mottled, panel) = (field(v, 0), field(v, 1));
+                    let z = self.row_points(r, xs, a, k)[2];
+                    let (mottled, panel) =
+                        (row_field(&corners, fy(v), 0), row_field(&corners, fy(v), 1));
                     let mut rgb = [[0f32; LANES]; 3];
                     for j in 0..LANES {
                         let band = if z[j] < 0.0 {
@@ -255,4 +269,17 @@ impl<'a> RoomLanes<'a> {
 thread_local! {
     /// Tests compare the portable lanes with the widest: set, this thread paints portably.
     pub(super) static PORTABLE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// A smooth field (index f of the cell's corners: top left, top right, bottom left, bottom
+/// right) along the cell row at fy: linear in fx between the row's two ends.
+#[inline(always)]
+fn row_field(corners: &[[f32; 2]; 4], fy: f32, f: usize) -> [f32; LANES] {
+    let left = corners[0][f] + (corners[2][f] - corners[0][f]) * fy;
+    let right = corners[1][f] + (corners[3][f] - corners[1][f]) * fy;
+    let mut lanes = [0f32; LANES];
+    for (j, l) in lanes.iter_mut().enumerate() {
+        *l = left + (right - left) * (j as f32 / CELL as f32);
+    }
+    lanes
 }

@@ -186,8 +186,10 @@ impl<'a> Scene<'a> {
         let mut id = ObjectId::Room;
         let mut t_max = best.map_or(f64::INFINITY, |h| h.t);
         if consider(0) {
+            // The landmark's parts are axis-aligned: one 1/d for all five.
+            let inv_d = ray.d.map(|x| 1.0 / x);
             for (part, b) in self.landmark.iter().enumerate() {
-                if let Some(mut h) = b.intersect(ray, 1e-6, t_max) {
+                if let Some(mut h) = b.intersect_aligned(ray, &inv_d, 1e-6, t_max) {
                     t_max = h.t;
                     // Wheels are told apart from the body by a face code above 5.
                     if part > 0 {
