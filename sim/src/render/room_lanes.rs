@@ -91,6 +91,21 @@ pub(super) struct RoomLanes<'a> {
     floor: [[f32; 3]; 2],
     wall: [f32; 3],
     inv_tile: f32,
+    /// The floor's shadow casters, in f32 for the lanes.
+    casters: Vec<Caster>,
+}
+
+/// An occluder as a floor lane's shadow ray sees it: its frame, the ray's direction there.
+struct Caster {
+    /// The floor rectangle (x0, y0, x1, y1) its shadow can fall in, W.
+    rect: [f64; 4],
+    centre: [f32; 3],
+    /// Rows of R^T: W → box frame.
+    to_box: [[f32; 3]; 3],
+    half: [f32; 3],
+    /// The sun's direction in the box frame, and its reciprocal.
+    d: [f32; 3],
+    inv_d: [f32; 3],
 }
 
 fn f32x3(v: &Vector3<f64>) -> [f32; 3] {
@@ -123,6 +138,7 @@ impl<'a> RoomLanes<'a> {
             floor: style.floor.map(|c| c.map(|v| v as f32)),
             wall: style.wall.map(|v| v as f32),
             inv_tile: (1.0 / style.tile_m) as f32,
+            casters: casters(scene),
         }
     }
 
@@ -203,16 +219,36 @@ impl<'a> RoomLanes<'a> {
                         hi(|p| p.y),
                     ])
                 };
+                let casters: Vec<&Caster> = if shadowed {
+                    let q = &cell.points;
+                    let lo =
+                        |f: fn(&Vector3<f64>) -> f64| q.iter().map(f).fold(f64::INFINITY, f64::min);
+                    let hi = |f: fn(&Vector3<f64>) -> f64| {
+                        q.iter().map(f).fold(f64::NEG_INFINITY, f64::max)
+                    };
+                    let r = [lo(|p| p.x), lo(|p| p.y), hi(|p| p.x), hi(|p| p.y)];
+                    self.casters
+                        .iter()
+                        .filter(|c| {
+                            c.rect[0] <= r[2]
+                                && c.rect[2] >= r[0]
+                                && c.rect[1] <= r[3]
+                                && c.rect[3] >= r[1]
+                        })
+                        .collect()
+                } else {
+                    Vec::new()
+                };
                 let shadow_light = self.scene.shadow_light() as f32;
                 for (v, r) in (v0..).zip(rows) {
                     let p = self.row_points(r, xs, a, k);
                     let g = row_field(&corners, fy(v), 0);
                     let mut lit = [light; LANES];
-                    if shadowed {
-                        for (j, l) in lit.iter_mut().enumerate().take(n) {
-                            let q = Vector3::new(p[0][j], p[1][j], p[2][j]).map(f64::from);
-                            if self.scene.floor_in_shadow(&q) {
-                                *l = shadow_light;
+                    for caster in &casters {
+                        let hit = caster.blocks(&p);
+                        for j in 0..LANES {
+                            if hit[j] {
+                                lit[j] = shadow_light;
                             }
                         }
                     }
@@ -282,4 +318,65 @@ fn row_field(corners: &[[f32; 2]; 4], fy: f32, f: usize) -> [f32; LANES] {
         *l = left + (right - left) * (j as f32 / CELL as f32);
     }
     lanes
+}
+
+/// The scene's shadow casters as lanes test them.
+fn casters(scene: &Scene) -> Vec<Caster> {
+    let (casters, to_sun) = scene.shadow_casters();
+    casters
+        .iter()
+        .map(|(b, rect)| {
+            let inv = b.rot.inverse();
+            let m = inv.matrix();
+            let d = f32x3(&(inv * to_sun));
+            Caster {
+                rect: *rect,
+                centre: f32x3(&b.centre),
+                to_box: [0, 1, 2].map(|r| [m[(r, 0)] as f32, m[(r, 1)] as f32, m[(r, 2)] as f32]),
+                half: f32x3(&b.half),
+                d,
+                inv_d: d.map(|x| 1.0 / x),
+            }
+        })
+        .collect()
+}
+
+impl Caster {
+    /// Whether each lane's floor point p blocks the sun: the ray p + ε ẑ + t · to_sun, t > ε,
+    /// meets the box (the ray caster's shadow ray, by the same slab test, in f32).
+    #[inline(always)]
+    fn blocks(&self, p: &[[f32; LANES]; 3]) -> [bool; LANES] {
+        const EPS: f32 = 1e-6;
+        let mut hit = [true; LANES];
+        let mut t0 = [EPS; LANES];
+        let mut t1 = [f32::INFINITY; LANES];
+        for a in 0..3 {
+            let m = self.to_box[a];
+            for j in 0..LANES {
+                let w = [
+                    p[0][j] - self.centre[0],
+                    p[1][j] - self.centre[1],
+                    p[2][j] + EPS - self.centre[2],
+                ];
+                let o = m[0] * w[0] + m[1] * w[1] + m[2] * w[2];
+                if self.d[a].abs() < 1e-12 {
+                    hit[j] &= o.abs() <= self.half[a];
+                } else {
+                    let near = (-self.half[a] - o) * self.inv_d[a];
+                    let far = (self.half[a] - o) * self.inv_d[a];
+                    t0[j] = t0[j].max(near.min(far));
+                    t1[j] = t1[j].min(near.max(far));
+                }
+            }
+        }
+        let [x0, y0, x1, y1] = self.rect.map(|v| v as f32);
+        let mut out = [false; LANES];
+        for j in 0..LANES {
+            // The ray caster tests only points in the shadow's rectangle.
+            let (x, y) = (p[0][j], p[1][j]);
+            let inside = x >= x0 && x <= x1 && y >= y0 && y <= y1;
+            out[j] = inside && hit[j] && t0[j] <= t1[j] && t0[j] > EPS;
+        }
+        out
+    }
 }

@@ -116,6 +116,14 @@ impl<'a> Scene<'a> {
         Self { style, room, landmark, drones, poses, to_sun, shadows }
     }
 
+    /// The occluders whose shadows can fall on the floor, each with its floor rectangle, and
+    /// the direction to the sun — or none, with the sun at or below the horizon (no floor
+    /// point is then shadowed: [`Self::floor_in_shadow`]).
+    pub fn shadow_casters(&self) -> (&[(OrientedBox, [f64; 4])], Vector3<f64>) {
+        let sunlit = self.face_light(4) > self.style.ambient;
+        (if sunlit { &self.shadows } else { &[] }, self.to_sun)
+    }
+
     pub fn drones(&self) -> &[DronePose] {
         self.poses
     }
