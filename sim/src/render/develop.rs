@@ -2,9 +2,9 @@
 //! exposure, the sRGB curve and the sensor's noise.
 //!
 //! The noise is a camera's read noise, added after the curve in 0–255 units: triangular (the sum
-//! of two 10-bit uniforms, centred) with the style's standard deviation, independent per pixel
+//! of two 5-bit uniforms, centred) with the style's standard deviation, independent per pixel
 //! and channel, a pure function of (noise seed, pixel, channel). Every step is a 32-bit lane
-//! operation (one multiply-xorshift hash per channel, a table read for the curve, float
+//! operation (one multiply-xorshift hash a pixel, a table read for the curve, float
 //! rounding by the 2²³ trick), so a row of pixels develops as SIMD lanes with exactly the bits
 //! one pixel develops alone: [`Developer::lanes`] and [`Developer::pixel`] are the same code.
 
@@ -32,8 +32,8 @@ pub(super) struct Developer<'a> {
     srgb: &'a [u8; CURVE_STEPS],
     /// exposure · 4095: a linear value times this is its curve index.
     scale: f32,
-    /// The noise per unit of (a + b − 1024), a and b the two 10-bit uniforms: σ·√6 / 1024
-    /// (a triangular variable on [−1, 1) has variance 1/6). Zero without noise.
+    /// The noise per unit of (a + b − 31), a and b the two 5-bit uniforms: σ·√6 / 32 (a
+    /// triangular variable on [−1, 1) has variance 1/6). Zero without noise.
     step: f32,
     seed: u32,
 }
@@ -44,51 +44,63 @@ impl<'a> Developer<'a> {
         Self {
             srgb,
             scale: (style.exposure * (CURVE_STEPS - 1) as f64) as f32,
-            step: (style.noise_sigma * 6f64.sqrt() / 1024.0) as f32,
+            step: (style.noise_sigma * 6f64.sqrt() / 32.0) as f32,
             seed: (seed ^ (seed >> 32)) as u32,
         }
     }
 
-    /// Channel `ch` of pixel `i` from its linear value `l`.
+    /// Pixel `i`'s hash: ten bits of noise a channel.
+    #[inline(always)]
+    fn hash(&self, i: u32) -> u32 {
+        lowbias32(self.seed ^ i.wrapping_mul(0x9E37_79B9))
+    }
+
+    /// Channel `ch` of a pixel of hash `h` from its linear value `l`.
     #[allow(clippy::manual_clamp, reason = "max and min send NaN to a bound and vectorize")]
     #[inline(always)]
-    fn channel(&self, l: f32, i: u32, ch: u32) -> u8 {
+    fn channel(&self, l: f32, h: u32, ch: u32) -> u32 {
         // Below 2^23, x + 2^23 holds round(x) (half to even) in its low mantissa bits; max and
         // min (not clamp) send a NaN to 0 and keep every step a lane operation.
         let x = (l * self.scale).max(0.0).min((CURVE_STEPS - 1) as f32) + TWO_23;
         let level = f32::from(self.srgb[(x.to_bits() & 0xfff) as usize]);
-        let h = lowbias32(self.seed ^ (3 * i + ch).wrapping_mul(0x9E37_79B9));
-        let ab = (h & 0x3ff) + ((h >> 10) & 0x3ff);
+        // Ten bits of the pixel's hash a channel: two 5-bit uniforms (a + b − 31 is centred).
+        let h = h >> (10 * ch);
+        let ab = (h & 0x1f) + ((h >> 5) & 0x1f);
         // round(level + n) = level + round(n), the level being whole: round half up.
-        let offset = floor_f32((ab as i32 - 1024) as f32 * self.step + 0.5);
-        ((level + offset).max(0.0).min(255.0) + TWO_23).to_bits() as u8
+        let offset = floor_f32((ab as i32 - 31) as f32 * self.step + 0.5);
+        ((level + offset).max(0.0).min(255.0) + TWO_23).to_bits() & 0xff
     }
 
     /// Pixel `i`'s bytes from its linear colour.
     #[inline(always)]
     pub(super) fn pixel(&self, rgb: [f32; 3], i: usize) -> [u8; 3] {
-        let i = i as u32;
-        [self.channel(rgb[0], i, 0), self.channel(rgb[1], i, 1), self.channel(rgb[2], i, 2)]
+        let h = self.hash(i as u32);
+        [0, 1, 2].map(|ch| self.channel(rgb[ch as usize], h, ch) as u8)
     }
 
     /// Pixels `i0`, …, `i0 + n − 1` (n ≤ [`LANES`]) from their linear colours, channel by
     /// channel, into `out` (3n bytes, interleaved): the same bytes as [`Self::pixel`] on each.
     #[inline(always)]
     pub(super) fn lanes(&self, rgb: &[[f32; LANES]; 3], i0: usize, out: &mut [u8]) {
-        let mut bytes = [[0u8; LANES]; 3];
-        for (ch, (lane_bytes, lane_colour)) in bytes.iter_mut().zip(rgb).enumerate() {
+        let Some(out) = out.get_mut(..3 * LANES) else { return };
+        // Each pixel as one word r | g << 8 | b << 16, lane-wise; then the words' first three
+        // bytes in order (bytes gathered per channel on the stack stall on store forwarding).
+        let mut hashes = [0u32; LANES];
+        for (j, h) in hashes.iter_mut().enumerate() {
+            *h = self.hash((i0 + j) as u32);
+        }
+        let mut words = [0u32; LANES];
+        for (ch, lane_colour) in rgb.iter().enumerate() {
             for j in 0..LANES {
-                lane_bytes[j] = self.channel(lane_colour[j], (i0 + j) as u32, ch as u32);
+                words[j] |= self.channel(lane_colour[j], hashes[j], ch as u32) << (8 * ch);
             }
         }
-        for (j, px) in out.chunks_exact_mut(3).enumerate().take(LANES) {
-            px.copy_from_slice(&[bytes[0][j], bytes[1][j], bytes[2][j]]);
+        for (px, word) in out.chunks_exact_mut(3).zip(words) {
+            px.copy_from_slice(&word.to_le_bytes()[..3]);
         }
     }
-}
 
-impl Developer<'_> {
-    /// A whole linear frame into `out` (3 bytes a pixel), a row of lanes at a time.
+    /// A whole linear frame into `out` (3 bytes a pixel).
     pub(super) fn frame(&self, linear: &[[f32; 3]], out: &mut [u8]) {
         for (i, (px, dst)) in linear.iter().zip(out.chunks_exact_mut(3)).enumerate() {
             dst.copy_from_slice(&self.pixel(*px, i));
@@ -120,10 +132,11 @@ pub(super) fn floor_f32(x: f32) -> f32 {
     if r > x { r - 1.0 } else { r }
 }
 
-/// Whether the whole number `n` (|n| < 2²²) is odd, from its bits after [`ROUNDER`].
+/// The lowest bit of the whole number `n` (|n| < 2²²), from its bits after [`ROUNDER`]: 1 odd,
+/// 0 even (a lane-wise integer, where a bool would cost a mask conversion).
 #[inline(always)]
-pub(super) fn is_odd(n: f32) -> bool {
-    (n + ROUNDER).to_bits() & 1 == 1
+pub(super) fn parity(n: f32) -> u32 {
+    (n + ROUNDER).to_bits() & 1
 }
 
 #[cfg(test)]
@@ -189,7 +202,7 @@ mod tests {
         for x in [-2.5f32, -1.0, -0.3, -0.0, 0.0, 0.3, 0.5, 1.0, 1.999, 2.5, 123.5, -1e6, 4e6] {
             let f = floor_f32(x);
             assert_eq!(f, x.floor(), "floor({x})");
-            assert_eq!(is_odd(f), (x.floor() as i64).rem_euclid(2) == 1, "parity of {f}");
+            assert_eq!(i64::from(parity(f)), (x.floor() as i64).rem_euclid(2), "parity of {f}");
         }
     }
 }

@@ -9,7 +9,7 @@
 //! What a room pixel is, term for term, is [`Scene::room_colour`]'s (in f32 here; the
 //! difference is a pixel flipping across a tile or band edge now and then).
 
-use super::develop::{Developer, LANES, floor_f32, is_odd};
+use super::develop::{Developer, LANES, floor_f32, parity};
 use super::raster::{CELL, Cell};
 use super::scene::Scene;
 use super::{Style, View};
@@ -256,13 +256,14 @@ impl<'a> RoomLanes<'a> {
                     for j in 0..LANES {
                         let (u, w) = (p[0][j] * self.inv_tile, p[1][j] * self.inv_tile);
                         let (iu, iw) = (floor_f32(u), floor_f32(w));
-                        let odd = is_odd(iu) != is_odd(iw);
+                        // All ones on odd tiles: picks floor[1]'s bits, else floor[0]'s.
+                        let odd = (parity(iu) ^ parity(iw)).wrapping_neg();
                         let (fu, fw) = (u - iu, w - iw);
                         let grout = fu.min(1.0 - fu).min(fw.min(1.0 - fw)) < 0.02;
                         let gain = if grout { 0.55 } else { g[j] } * lit[j];
                         for ch in 0..3 {
-                            let base = if odd { self.floor[1][ch] } else { self.floor[0][ch] };
-                            rgb[ch][j] = base * gain;
+                            let [even, odd_tile] = [0, 1].map(|t| self.floor[t][ch].to_bits());
+                            rgb[ch][j] = f32::from_bits((even & !odd) | (odd_tile & odd)) * gain;
                         }
                     }
                     sink.put(v * self.w + u0, n, &rgb);
