@@ -128,10 +128,14 @@ pub async fn open_router(listen: &[String], lease_ms: Option<u64>) -> anyhow::Re
     open(&spec).await.with_context(|| format!("cannot start the Zenoh router on {listen:?}"))
 }
 
-/// A publisher that encodes messages with the protocol's CBOR codec into a reused buffer.
+/// An encoded message as Zenoh holds it: reference-counted, so a clone kept for a resend
+/// (lockstep) or handed to the publisher is not a copy — a camera frame is a megabyte.
+pub use zenoh::bytes::ZBytes as Payload;
+
+/// A publisher that encodes messages with the protocol's CBOR codec, keeping the last one.
 pub struct Outlet {
     publisher: Publisher<'static>,
-    buf: Vec<u8>,
+    last: Payload,
 }
 
 impl Outlet {
@@ -143,26 +147,29 @@ impl Outlet {
             .congestion_control(CongestionControl::Block)
             .await
             .bus_context(|| format!("cannot declare a publisher on {key}"))?;
-        Ok(Self { publisher, buf: Vec::new() })
+        Ok(Self { publisher, last: Payload::default() })
     }
 
-    /// Encodes and publishes one message.
+    /// Encodes and publishes one message: encoded once, into a buffer of the last one's size,
+    /// then shared by the publisher and [`Self::last`].
     pub async fn send<M: Message>(&mut self, msg: &M) -> anyhow::Result<()> {
-        encode_into(msg, &mut self.buf);
-        self.send_bytes(self.buf.clone()).await
+        let mut buf = Vec::with_capacity(self.last.len());
+        encode_into(msg, &mut buf);
+        self.last = Payload::from(buf);
+        self.send_bytes(self.last.clone()).await
     }
 
     /// Publishes bytes as they are (a resend of an earlier message).
-    pub async fn send_bytes(&self, bytes: Vec<u8>) -> anyhow::Result<()> {
+    pub async fn send_bytes(&self, bytes: impl Into<Payload>) -> anyhow::Result<()> {
         self.publisher
             .put(bytes)
             .await
             .bus_context(|| format!("publish on {}", self.publisher.key_expr()))
     }
 
-    /// The last encoded message (for resending).
-    pub fn last_bytes(&self) -> &[u8] {
-        &self.buf
+    /// The last encoded message (for resending; a shared handle, not a copy).
+    pub fn last(&self) -> Payload {
+        self.last.clone()
     }
 }
 

@@ -33,6 +33,11 @@ pub struct ReproduceArgs {
     /// Output directory: tables.md, tables.csv, plots/ and runs/expNN/seed-S/.
     #[arg(long, default_value = "out/reproduce")]
     out: PathBuf,
+    /// Runs at once (each is its own router, simulator, agents and attacker on a free port):
+    /// a detector run keeps about 1.4 cores busy, waiting between its stages, so two on two
+    /// cores finish sooner than one after the other. Default: the CPUs this process may use.
+    #[arg(long)]
+    jobs: Option<usize>,
     /// Where expNN.toml and paper-tables.csv are.
     #[arg(long, default_value = "configs/paper")]
     configs: PathBuf,
@@ -286,11 +291,13 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         .build()
         .context("cannot start the async runtime")?;
     let total = chosen.len() as u64 * args.seeds;
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, 64);
     let started = Instant::now();
-    let mut results: BTreeMap<u32, Vec<RunMetrics>> = BTreeMap::new();
-    let mut failures = 0;
-    let mut done = 0;
     let mut predicted = BTreeMap::new();
+    let mut queue = Vec::new();
     for row in &chosen {
         let config = config_for(args, row.exp)?;
         // The Riccati prediction of the row from the config its runs use, over the same seeds
@@ -298,34 +305,64 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         let exp = Experiment::load(&config)?;
         predicted.insert(row.exp, crate::predict::predict(&exp, 1..=args.seeds)?);
         for seed in 1..=args.seeds {
-            let out = rundir::seed_run(&args.out, &exp_name(row.exp), seed);
-            let run =
-                runtime.block_on(execute(&config, Some(seed), Some(out.root().into()), false));
+            queue.push((row.exp, seed, config.clone()));
+        }
+    }
+    // Up to `jobs` runs in flight; each result is read as it ends, and kept by (exp, seed).
+    // The runs are futures of this (main) thread's block_on, not spawned tasks: a child's
+    // parent-death signal fires when the thread that spawned it ends (run/process.rs), and a
+    // worker thread that enters Zenoh's block_in_place may end before the run does.
+    let mut finished: BTreeMap<(u32, u64), RunMetrics> = BTreeMap::new();
+    let mut failures = 0;
+    let mut done = 0;
+    runtime.block_on(async {
+        use futures_util::stream::{FuturesUnordered, StreamExt};
+        let mut queue = queue.into_iter();
+        let mut running = FuturesUnordered::new();
+        loop {
+            while running.len() < jobs
+                && let Some((exp, seed, config)) = queue.next()
+            {
+                let out = rundir::seed_run(&args.out, &exp_name(exp), seed);
+                running.push(async move {
+                    let run = execute(&config, Some(seed), Some(out.root().into()), false).await;
+                    (exp, seed, out, run)
+                });
+            }
+            let Some((exp, seed, out, run)) = running.next().await else { break };
             done += 1;
+            let elapsed = started.elapsed().as_secs_f64();
             match run {
-                Ok(r) if r.completed => {
-                    results.entry(row.exp).or_default().push(metrics(&out)?);
-                    eprintln!(
-                        "[{done:>3}/{total}] exp{:02} seed {seed}: {:.2} s  (elapsed {:.0} s)",
-                        row.exp,
-                        r.wall_s,
-                        started.elapsed().as_secs_f64()
-                    );
-                }
+                Ok(r) if r.completed => match metrics(&out) {
+                    Ok(m) => {
+                        finished.insert((exp, seed), m);
+                        eprintln!(
+                            "[{done:>3}/{total}] exp{exp:02} seed {seed}: {:.2} s  (elapsed {elapsed:.0} s)",
+                            r.wall_s
+                        );
+                    }
+                    Err(e) => {
+                        failures += 1;
+                        eprintln!("[{done:>3}/{total}] exp{exp:02} seed {seed}: {e:#}");
+                    }
+                },
                 Ok(_) => {
                     failures += 1;
                     eprintln!(
-                        "[{done:>3}/{total}] exp{:02} seed {seed}: FAILED, see {}",
-                        row.exp,
+                        "[{done:>3}/{total}] exp{exp:02} seed {seed}: FAILED, see {}",
                         out.root().display()
                     );
                 }
                 Err(e) => {
                     failures += 1;
-                    eprintln!("[{done:>3}/{total}] exp{:02} seed {seed}: {e:#}", row.exp);
+                    eprintln!("[{done:>3}/{total}] exp{exp:02} seed {seed}: {e:#}");
                 }
             }
         }
+    });
+    let mut results: BTreeMap<u32, Vec<RunMetrics>> = BTreeMap::new();
+    for ((exp, _), m) in finished {
+        results.entry(exp).or_default().push(m);
     }
     let score = tables::write_tables(
         &args.out,

@@ -65,6 +65,29 @@ fn the_same_seed_gives_the_same_attack_and_the_same_flight() {
 }
 
 #[test]
+fn reproduce_in_parallel_gives_the_tables_of_one_run_after_another() {
+    // Lockstep runs are a function of (config, seed): running three at once, each its own
+    // router on a free port, must not change a digit (and every run must finish).
+    let dir = tempfile::TempDir::new().unwrap();
+    let tables = |jobs: &str| {
+        let out = dir.path().join(format!("jobs-{jobs}"));
+        let output = Command::new(env!("CARGO_BIN_EXE_advswarm"))
+            .args(["reproduce", "--seeds", "2", "--only", "3,12", "--perception", "oracle"])
+            .args(["--jobs", jobs, "--out"])
+            .arg(&out)
+            .arg("--configs")
+            .arg(common::root().join("configs/paper"))
+            .output()
+            .unwrap();
+        let log = String::from_utf8_lossy(&output.stderr).into_owned();
+        assert!(output.status.success(), "--jobs {jobs}: {log}");
+        assert!(log.contains("(4 runs in") && log.contains("0 failed"), "--jobs {jobs}: {log}");
+        std::fs::read_to_string(out.join("tables.csv")).unwrap()
+    };
+    assert_eq!(tables("1"), tables("3"));
+}
+
+#[test]
 fn reproduce_shows_table_one_trends() {
     let dir = tempfile::TempDir::new().unwrap();
     let out = dir.path().join("repro");

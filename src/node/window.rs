@@ -3,6 +3,8 @@
 //! valid one, so that no single message — a stamp in the past, a tick near 2⁶⁴ — can freeze or
 //! end a run.
 
+use crate::bus::Payload;
+
 /// Lockstep: inputs more than this many ticks ahead of the next tick are dropped
 /// (`future_tick`), so that a sender of bogus ticks cannot make the buffers grow without bound.
 pub const FUTURE_WINDOW: u64 = 64;
@@ -28,7 +30,7 @@ pub const STAMP_WINDOW: u64 = 5_000_000_000;
 #[derive(Debug, Default)]
 pub struct Answered {
     ticks: std::collections::BTreeSet<u64>,
-    last: Option<(u64, Vec<u8>)>,
+    last: Option<(u64, Payload)>,
 }
 
 /// What to do with an input of tick k.
@@ -36,8 +38,8 @@ pub struct Answered {
 pub enum Answer<'a> {
     /// Not answered yet: answer it.
     New,
-    /// The newest answer's tick again: send these bytes again.
-    Again(&'a [u8]),
+    /// The newest answer's tick again: send these bytes again (a shared handle).
+    Again(&'a Payload),
     /// Answered before, or out of the window: refuse it.
     Refuse,
 }
@@ -58,12 +60,12 @@ impl Answered {
     }
 
     /// Remembers that tick k was answered with `bytes`.
-    pub fn insert(&mut self, k: u64, bytes: Vec<u8>) {
+    pub fn insert(&mut self, k: u64, bytes: impl Into<Payload>) {
         self.ticks.insert(k);
         if let Some(&newest) = self.ticks.last() {
             self.ticks = self.ticks.split_off(&newest.saturating_sub(FUTURE_WINDOW));
         }
-        self.last = Some((k, bytes));
+        self.last = Some((k, bytes.into()));
     }
 }
 
@@ -110,7 +112,11 @@ mod tests {
         let mut a = Answered::default();
         assert_eq!(a.check(0), Answer::New);
         a.insert(10, vec![1]);
-        assert_eq!(a.check(10), Answer::Again(&[1]), "the simulator's resend gets the same bytes");
+        assert_eq!(
+            a.check(10),
+            Answer::Again(&Payload::from(vec![1])),
+            "the simulator's resend gets the same bytes"
+        );
         // A bogus tick far ahead does not make the ticks before it unanswerable…
         a.insert(10 + FUTURE_WINDOW, vec![2]);
         assert_eq!(a.check(11), Answer::New);
@@ -118,7 +124,7 @@ mod tests {
         // …but ticks that fell out of the window are.
         a.insert(12 + FUTURE_WINDOW, vec![3]);
         assert_eq!(a.check(11), Answer::Refuse);
-        assert_eq!(a.check(12 + FUTURE_WINDOW), Answer::Again(&[3]));
+        assert_eq!(a.check(12 + FUTURE_WINDOW), Answer::Again(&Payload::from(vec![3])));
     }
 
     #[test]

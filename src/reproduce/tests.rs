@@ -5,6 +5,7 @@ fn args(out: &Path, variant: Variant, perception: Option<PerceptionSource>) -> R
         seeds: 1,
         only: Vec::new(),
         out: out.into(),
+        jobs: Some(1),
         configs: "configs/paper".into(),
         perception,
         variant: vec![variant],

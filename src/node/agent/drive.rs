@@ -75,7 +75,7 @@ impl Drive for BusDrive {
     }
 
     async fn resend(&self) -> anyhow::Result<()> {
-        self.cmd.send_bytes(self.cmd.last_bytes().to_vec()).await
+        self.cmd.send_bytes(self.cmd.last()).await
     }
 
     fn idle(&mut self) -> Option<String> {

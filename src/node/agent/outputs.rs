@@ -49,9 +49,9 @@ pub(super) struct Outputs {
     telemetry: Outlet,
     log: RowWriter,
     /// The tick and encoded state of the last tick, resent when the simulator repeats it.
-    last_sent: Option<(u64, Vec<u8>)>,
+    last_sent: Option<(u64, crate::bus::Payload)>,
     /// The state before that: a neighbour stuck one tick behind needs it, not the last one.
-    prev_state: Option<Vec<u8>>,
+    prev_state: Option<crate::bus::Payload>,
     /// Ticks published.
     pub ticks_done: u64,
 }
@@ -101,7 +101,7 @@ impl Outputs {
         self.telemetry.send(&out.telemetry).await?;
         let stop = drive.command(&out.command, &out.state).await?;
         self.prev_state = self.last_sent.take().map(|(_, state)| state);
-        self.last_sent = Some((report.k, self.state.last_bytes().to_vec()));
+        self.last_sent = Some((report.k, self.state.last()));
         self.log.append(&out.row)?;
         self.ticks_done += 1;
         Ok(stop)

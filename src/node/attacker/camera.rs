@@ -181,7 +181,7 @@ pub(super) async fn camera_one(
     if lockstep {
         match cam.answered.check(k) {
             Answer::New => {}
-            Answer::Again(bytes) => return cam.out.send_bytes(bytes.to_vec()).await,
+            Answer::Again(bytes) => return cam.out.send_bytes(bytes.clone()).await,
             Answer::Refuse => {
                 drops.count(DropReason::StaleCameraTick, cam.out_key.as_str());
                 return Ok(());
@@ -198,6 +198,8 @@ pub(super) async fn camera_one(
         tracing::debug!(robot = robot.as_str(), tick = k, reason = %row.reason, "image passed on unattacked");
     }
     if lockstep {
+        // One buffer for the answer and its resends.
+        let bytes = crate::bus::Payload::from(bytes);
         cam.out.send_bytes(bytes.clone()).await?;
         cam.answered.insert(k, bytes);
     } else {

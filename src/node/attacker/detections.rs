@@ -36,7 +36,7 @@ pub(super) async fn tamper_one(
     if lockstep {
         match t.answered.check(k) {
             Answer::New => {}
-            Answer::Again(bytes) => return t.out.send_bytes(bytes.to_vec()).await,
+            Answer::Again(bytes) => return t.out.send_bytes(bytes.clone()).await,
             Answer::Refuse => {
                 drops.count(DropReason::StaleTick, t.out_key.as_str());
                 return Ok(());
@@ -69,6 +69,8 @@ pub(super) async fn tamper_one(
     };
     let bytes = encode(&out);
     if lockstep {
+        // One buffer for the answer and its resends.
+        let bytes = crate::bus::Payload::from(bytes);
         t.out.send_bytes(bytes.clone()).await?;
         t.answered.insert(k, bytes);
     } else if !o.lost {

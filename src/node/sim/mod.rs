@@ -83,7 +83,7 @@ struct Sim {
     drops: DropCounts,
     resends: u64,
     /// The encoded messages of the current tick, for resending.
-    sent: Vec<(Slot, Vec<u8>)>,
+    sent: Vec<(Slot, crate::bus::Payload)>,
     /// Realtime: when the topology was last published (it is repeated every
     /// [`TOPOLOGY_REPEAT`] for processes that join or reconnect late).
     topology_sent: Option<Instant>,

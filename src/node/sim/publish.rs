@@ -14,7 +14,7 @@ impl Sim {
         self.sent.clear();
         let clock = self.clock_msg(k, t, false);
         self.clock.send(&clock).await?;
-        self.sent.push((Slot::Clock, self.clock.last_bytes().to_vec()));
+        self.sent.push((Slot::Clock, self.clock.last()));
         let repeat = !self.is_lockstep()
             && self.topology_sent.is_none_or(|at| at.elapsed() >= TOPOLOGY_REPEAT);
         if k == 0 || self.exp.schedule().switches_at(k) || repeat {
@@ -58,14 +58,14 @@ impl Sim {
                     height: Some(sensed.height),
                 };
                 out.vio.send(&vio).await?;
-                self.sent.push((Slot::Vio(i), out.vio.last_bytes().to_vec()));
+                self.sent.push((Slot::Vio(i), out.vio.last()));
             }
             if let Some(frame) = frames.get_mut(i).and_then(Option::take) {
                 out.camera.send(&frame).await?;
-                self.sent.push((Slot::Camera(i), out.camera.last_bytes().to_vec()));
+                self.sent.push((Slot::Camera(i), out.camera.last()));
             } else {
                 out.detections.send(&detections).await?;
-                self.sent.push((Slot::Detections(i), out.detections.last_bytes().to_vec()));
+                self.sent.push((Slot::Detections(i), out.detections.last()));
             }
             out.truth
                 .send(&Truth {
@@ -101,7 +101,7 @@ impl Sim {
         let msg = Topology::new(header, self.ids.clone(), segment.graph.flat().to_vec())
             .with_context(|| format!("topology at tick {k}"))?;
         self.topology.send(&msg).await?;
-        self.sent.push((Slot::Topology, self.topology.last_bytes().to_vec()));
+        self.sent.push((Slot::Topology, self.topology.last()));
         self.topology_sent = Some(Instant::now());
         Ok(())
     }
