@@ -38,6 +38,12 @@ pub struct ReproduceArgs {
     /// cores finish sooner than one after the other. Default: the CPUs this process may use.
     #[arg(long)]
     jobs: Option<usize>,
+    /// The Zenoh mode of every run's processes, overriding the configs' `[network] mode`:
+    /// `peer` (direct links: a camera frame goes sim → agent in one hop, not two through the
+    /// launcher's router, about a fifth less time and CPU a detector run) or `client`. A
+    /// lockstep run's logs are the same bit for bit in either (tests/run.rs).
+    #[arg(long, value_enum, default_value = "peer")]
+    network_mode: crate::experiment::NetworkMode,
     /// Where expNN.toml and paper-tables.csv are.
     #[arg(long, default_value = "configs/paper")]
     configs: PathBuf,
@@ -165,14 +171,26 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
     for v in &args.variant {
         edits.extend(v.edit()?);
     }
-    if source.is_none() && edits.is_empty() {
-        return Ok(path);
-    }
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read {}", path.display()))?;
     let mut table: toml::Table =
         toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
+    let configured = table
+        .get("network")
+        .and_then(|n| n.get("mode"))
+        .and_then(toml::Value::as_str)
+        .unwrap_or(crate::experiment::NetworkMode::default().as_str())
+        .to_owned();
+    let mode = args.network_mode.as_str();
+    if source.is_none() && edits.is_empty() && configured == mode {
+        return Ok(path);
+    }
     let mut what = Vec::new();
+    if configured != mode {
+        set_field(&mut table, &["network"], "mode", mode.into())
+            .with_context(|| path.display().to_string())?;
+        what.push(format!("[network] mode = \"{mode}\" (--network-mode)"));
+    }
     if let Some(source) = source {
         set_field(&mut table, &["perception"], "source", source.into())
             .with_context(|| path.display().to_string())?;
@@ -189,7 +207,8 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
     let dir = rundir::runs_of(&args.out, &exp_name(exp));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let variant = if edits.is_empty() { String::new() } else { variants_name(&args.variant) };
-    let suffix = [source.unwrap_or_default(), variant.as_str()]
+    let network = if configured == mode { "" } else { mode };
+    let suffix = [source.unwrap_or_default(), variant.as_str(), network]
         .into_iter()
         .filter(|s| !s.is_empty())
         .collect::<Vec<_>>()

@@ -65,15 +65,16 @@ fn the_same_seed_gives_the_same_attack_and_the_same_flight() {
 }
 
 #[test]
-fn reproduce_in_parallel_gives_the_tables_of_one_run_after_another() {
+fn reproduce_in_parallel_and_over_peer_links_gives_the_tables_of_one_run_after_another() {
     // Lockstep runs are a function of (config, seed): running three at once, each its own
-    // router on a free port, must not change a digit (and every run must finish).
+    // router on a free port, and over direct peer links instead of the router, must not change
+    // a digit (and every run must finish).
     let dir = tempfile::TempDir::new().unwrap();
-    let tables = |jobs: &str| {
+    let tables = |jobs: &str, mode: &str| {
         let out = dir.path().join(format!("jobs-{jobs}"));
         let output = Command::new(env!("CARGO_BIN_EXE_advswarm"))
             .args(["reproduce", "--seeds", "2", "--only", "3,12", "--perception", "oracle"])
-            .args(["--jobs", jobs, "--out"])
+            .args(["--jobs", jobs, "--network-mode", mode, "--out"])
             .arg(&out)
             .arg("--configs")
             .arg(common::root().join("configs/paper"))
@@ -84,7 +85,7 @@ fn reproduce_in_parallel_gives_the_tables_of_one_run_after_another() {
         assert!(log.contains("(4 runs in") && log.contains("0 failed"), "--jobs {jobs}: {log}");
         std::fs::read_to_string(out.join("tables.csv")).unwrap()
     };
-    assert_eq!(tables("1"), tables("3"));
+    assert_eq!(tables("1", "client"), tables("3", "peer"));
 }
 
 #[test]
