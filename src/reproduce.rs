@@ -49,7 +49,7 @@ pub struct ReproduceArgs {
     configs: PathBuf,
     /// The perception of every run, overriding the configs' `[perception] source`: `detector`
     /// (rendered frames through the ONNX detector, as shipped) or `oracle` (projected boxes, about
-    /// fifty times faster).
+    /// ten times faster).
     #[arg(long, value_enum)]
     perception: Option<PerceptionSource>,
     /// One reading of the paper where it is ambiguous (docs/fidelity.md), applied to every
