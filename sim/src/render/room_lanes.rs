@@ -205,40 +205,24 @@ impl<'a> RoomLanes<'a> {
         let rows = self.rows.get(v0..v1).unwrap_or_default();
         match face {
             4 => {
-                let shadowed = {
-                    let q = &cell.points;
-                    let lo =
-                        |f: fn(&Vector3<f64>) -> f64| q.iter().map(f).fold(f64::INFINITY, f64::min);
-                    let hi = |f: fn(&Vector3<f64>) -> f64| {
-                        q.iter().map(f).fold(f64::NEG_INFINITY, f64::max)
-                    };
-                    self.scene.shadow_may_fall(&[
-                        lo(|p| p.x),
-                        lo(|p| p.y),
-                        hi(|p| p.x),
-                        hi(|p| p.y),
-                    ])
-                };
-                let casters: Vec<&Caster> = if shadowed {
-                    let q = &cell.points;
-                    let lo =
-                        |f: fn(&Vector3<f64>) -> f64| q.iter().map(f).fold(f64::INFINITY, f64::min);
-                    let hi = |f: fn(&Vector3<f64>) -> f64| {
-                        q.iter().map(f).fold(f64::NEG_INFINITY, f64::max)
-                    };
-                    let r = [lo(|p| p.x), lo(|p| p.y), hi(|p| p.x), hi(|p| p.y)];
-                    self.casters
-                        .iter()
-                        .filter(|c| {
-                            c.rect[0] <= r[2]
-                                && c.rect[2] >= r[0]
-                                && c.rect[1] <= r[3]
-                                && c.rect[3] >= r[1]
-                        })
-                        .collect()
-                } else {
-                    Vec::new()
-                };
+                // The casters whose shadow rectangle meets the cell's floor rectangle (the hull
+                // of its corners' points); most cells have none.
+                let q = &cell.points;
+                let lo =
+                    |f: fn(&Vector3<f64>) -> f64| q.iter().map(f).fold(f64::INFINITY, f64::min);
+                let hi =
+                    |f: fn(&Vector3<f64>) -> f64| q.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+                let r = [lo(|p| p.x), lo(|p| p.y), hi(|p| p.x), hi(|p| p.y)];
+                let casters: Vec<&Caster> = self
+                    .casters
+                    .iter()
+                    .filter(|c| {
+                        c.rect[0] <= r[2]
+                            && c.rect[2] >= r[0]
+                            && c.rect[1] <= r[3]
+                            && c.rect[3] >= r[1]
+                    })
+                    .collect();
                 let shadow_light = self.scene.shadow_light() as f32;
                 for (v, r) in (v0..).zip(rows) {
                     let p = self.row_points(r, xs, a, k);

@@ -289,13 +289,6 @@ impl<'a> Scene<'a> {
         self.style.ambient
     }
 
-    /// Whether any shadow can fall in the floor rectangle (x0, y0, x1, y1).
-    pub fn shadow_may_fall(&self, r: &[f64; 4]) -> bool {
-        self.shadows
-            .iter()
-            .any(|(_, s)| s[0] <= r[2] && s[2] >= r[0] && s[1] <= r[3] && s[3] >= r[1])
-    }
-
     /// Whether the sun is blocked above floor point `p` (with the sun above the horizon).
     pub fn floor_in_shadow(&self, p: &Vector3<f64>) -> bool {
         self.face_light(4) > self.style.ambient && self.in_shadow(p)
