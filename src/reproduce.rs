@@ -310,10 +310,9 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         .build()
         .context("cannot start the async runtime")?;
     let total = chosen.len() as u64 * args.seeds;
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, 64);
+    anyhow::ensure!(args.jobs != Some(0), "--jobs must be at least 1");
+    let jobs =
+        args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let started = Instant::now();
     let mut predicted = BTreeMap::new();
     let mut queue = Vec::new();

@@ -113,3 +113,17 @@ fn variants_combine_field_by_field() {
     remove(&mut original, &["estimator", "gate"], "association");
     assert_eq!(changed, original);
 }
+
+#[test]
+fn zero_jobs_or_seeds_are_clear_errors_before_any_run() {
+    let dir = tempfile::TempDir::new().unwrap();
+    let mut a = args(dir.path(), Variant::Paper, Some(PerceptionSource::Oracle));
+    a.jobs = Some(0);
+    let e = run(&a).unwrap_err().to_string();
+    assert!(e.contains("--jobs must be at least 1"), "{e}");
+    a.jobs = Some(1);
+    a.seeds = 0;
+    let e = run(&a).unwrap_err().to_string();
+    assert!(e.contains("--seeds must be at least 1"), "{e}");
+    assert!(!dir.path().join("runs").exists(), "nothing ran");
+}
