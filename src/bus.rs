@@ -183,8 +183,10 @@ pub struct Inbound<T> {
     /// `Put` for a publication or a liveliness token that appeared, `Delete` for a token that
     /// went (Zenoh's own sample kind, as the liveliness subscriber delivers it).
     pub kind: SampleKind,
-    /// The raw payload (empty for liveliness changes).
-    pub payload: Vec<u8>,
+    /// The raw payload, Zenoh's own buffer shared rather than copied (empty for liveliness
+    /// changes): a camera frame is decoded from it, or passed on as it is, without a copy of
+    /// its megabyte first.
+    pub payload: Payload,
 }
 
 /// Subscribes to `key` and forwards every sample, tagged, into `tx`. The returned subscriber
@@ -203,7 +205,7 @@ pub async fn subscribe<T: Clone + Send + Sync + 'static>(
                 tag: tag.clone(),
                 key: sample.key_expr().as_str().to_owned(),
                 kind: sample.kind(),
-                payload: sample.payload().to_bytes().into_owned(),
+                payload: sample.payload().clone(),
             });
         })
         .await
@@ -227,7 +229,7 @@ pub async fn subscribe_liveliness<T: Clone + Send + Sync + 'static>(
                 tag: tag.clone(),
                 key: sample.key_expr().as_str().to_owned(),
                 kind: sample.kind(),
-                payload: Vec::new(),
+                payload: Payload::default(),
             });
         })
         .await
@@ -278,6 +280,9 @@ pub enum DropReason {
     StaleStamp,
     /// The estimator refused the tick's time (a last line of defence behind the stamp checks).
     EstimatorTime,
+    /// Boxes of an image whose aspect ratio is not the calibrated camera's (a crop cannot be
+    /// rescaled into its pixels): the tick runs without them.
+    ImageSize,
 }
 
 impl DropReason {
@@ -302,6 +307,7 @@ impl DropReason {
             Self::BadStamp => "bad_stamp",
             Self::StaleStamp => "stale_stamp",
             Self::EstimatorTime => "estimator_time",
+            Self::ImageSize => "image_size",
         }
     }
 }

@@ -174,7 +174,7 @@ fn the_tamper_reads_the_file_when_built() {
 
 #[test]
 fn rgb8_round_trips_and_checks_its_length() {
-    let img = Image { encoding: ImageEncoding::Rgb8, data: frame_bytes() };
+    let img = Image { encoding: ImageEncoding::Rgb8, data: frame_bytes().into() };
     assert_eq!(decode_rgb(&img, PW, PH).unwrap(), frame_bytes());
     assert_eq!(encode_rgb(&frame_bytes(), PW, PH, ImageEncoding::Rgb8).unwrap(), img);
     assert!(matches!(decode_rgb(&img, PW, PH + 1), Err(ImageAttackError::Decode { .. })));
@@ -197,8 +197,8 @@ fn jpeg_round_trips_deterministically_and_bad_jpegs_are_errors() {
         / rgb.len() as f64;
     assert!(mean_err < 4.0, "quality 90: {mean_err}");
     assert!(matches!(decode_rgb(&a, w, h + 1), Err(ImageAttackError::Decode { .. })));
-    let junk = Image { encoding: ImageEncoding::Jpeg, data: b"not a jpeg".to_vec() };
+    let junk = Image { encoding: ImageEncoding::Jpeg, data: b"not a jpeg".to_vec().into() };
     assert!(matches!(decode_rgb(&junk, w, h), Err(ImageAttackError::Decode { .. })));
-    let cut = Image { encoding: ImageEncoding::Jpeg, data: a.data[..20].to_vec() };
+    let cut = Image { encoding: ImageEncoding::Jpeg, data: a.data.slice(..20) };
     assert!(decode_rgb(&cut, w, h).is_err());
 }

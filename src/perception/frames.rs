@@ -42,13 +42,13 @@ pub fn encode(
     quality: u8,
 ) -> Result<Image, FrameError> {
     match enc {
-        FrameEncoding::Rgb8 => Ok(Image { encoding: ImageEncoding::Rgb8, data: rgb }),
+        FrameEncoding::Rgb8 => Ok(Image { encoding: ImageEncoding::Rgb8, data: rgb.into() }),
         FrameEncoding::Jpeg => {
             let mut out = Vec::with_capacity(rgb.len() / 10);
             image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
                 .encode(&rgb, width, height, image::ExtendedColorType::Rgb8)
                 .map_err(|e| FrameError::Jpeg(e.to_string()))?;
-            Ok(Image { encoding: ImageEncoding::Jpeg, data: out })
+            Ok(Image { encoding: ImageEncoding::Jpeg, data: out.into() })
         }
     }
 }
@@ -126,11 +126,11 @@ mod tests {
     #[test]
     fn bad_frames_are_errors() {
         let mut scratch = Vec::new();
-        let short = Image { encoding: ImageEncoding::Rgb8, data: vec![0; 10] };
+        let short = Image { encoding: ImageEncoding::Rgb8, data: vec![0; 10].into() };
         let err = rgb8(&frame(Some(short), 64, 48), &mut scratch).unwrap_err();
         assert!(err.to_string().contains("needs 9216 bytes, got 10"), "{err}");
         assert!(matches!(rgb8(&frame(None, 64, 48), &mut scratch), Err(FrameError::NoImage)));
-        let junk = Image { encoding: ImageEncoding::Jpeg, data: b"not a jpeg".to_vec() };
+        let junk = Image { encoding: ImageEncoding::Jpeg, data: b"not a jpeg".to_vec().into() };
         assert!(matches!(rgb8(&frame(Some(junk), 64, 48), &mut scratch), Err(FrameError::Jpeg(_))));
         let jpeg = encode(gradient(64, 48), 64, 48, FrameEncoding::Jpeg, 90).expect("jpeg");
         let err = rgb8(&frame(Some(jpeg), 32, 48), &mut scratch).unwrap_err();

@@ -227,7 +227,7 @@ pub async fn execute(
     // Every process has exited: their logs are final. An interrupted run stopped them on
     // purpose, so its short logs are no one's failure.
     while let Ok(m) = clock_rx.try_recv() {
-        watch.hear(&m.payload);
+        watch.hear(&m.payload.to_bytes());
     }
     if let Ended::Done = ended
         && !watch.stopped

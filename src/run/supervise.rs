@@ -84,7 +84,7 @@ impl Supervisor<'_> {
             tokio::select! {
                 msg = clock_rx.recv() => {
                     if let Some(m) = msg
-                        && let Some(c) = self.watch.hear(&m.payload)
+                        && let Some(c) = self.watch.hear(&m.payload.to_bytes())
                     {
                         if let Some(l) = lab.as_deref_mut() {
                             // The real links follow σ(t); faults are injected on the run's clock.
@@ -111,7 +111,7 @@ impl Supervisor<'_> {
                 // The stop tick may be waiting in the channel: an agent that exits on it must
                 // not be judged before the launcher has heard it.
                 while let Ok(m) = clock_rx.try_recv() {
-                    self.watch.hear(&m.payload);
+                    self.watch.hear(&m.payload.to_bytes());
                 }
                 if child.role == Role::Sim && status.success() {
                     sim_done_at = Some(Instant::now());

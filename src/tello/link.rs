@@ -153,6 +153,10 @@ impl TelloLink {
                 Header::new(swarm.clone(), robot.clone(), 0, 0).in_run(outlets.run),
             )));
             link.video = Some(receiver);
+            for c in cfg.video_commands() {
+                let what = c.to_string();
+                link.tello.send(c).await.with_context(|| format!("{robot}: {what}"))?;
+            }
             link.tello
                 .send(Command::StreamOn)
                 .await

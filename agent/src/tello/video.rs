@@ -66,8 +66,9 @@ pub struct Frame {
     pub width: u32,
     /// Height in pixels.
     pub height: u32,
-    /// Row-major RGB8, `width * height * 3` bytes.
-    pub rgb: Vec<u8>,
+    /// Row-major RGB8, `width * height * 3` bytes: a shared buffer, so that publishing the
+    /// frame as a camera message's image copies nothing.
+    pub rgb: bytes::Bytes,
     /// 0, 1, 2 … in decoding order over this decoder's life; a consumer sees gaps as skipped frames.
     pub index: u64,
 }
@@ -320,7 +321,7 @@ impl VideoDecoder {
         let index = self.stats.frames_decoded;
         self.stats.frames_decoded += 1;
         // Dimensions come from a parsed SPS, bounded by openh264's level limits: they fit u32.
-        Ok(Some(Frame { width: width as u32, height: height as u32, rgb, index }))
+        Ok(Some(Frame { width: width as u32, height: height as u32, rgb: rgb.into(), index }))
     }
 
     /// The counters so far.

@@ -34,7 +34,7 @@ pub fn decode_rgb(image: &Image, width: u32, height: u32) -> Result<Vec<u8>, Ima
                     expected.map_or("too many".to_string(), |n| n.to_string())
                 )));
             }
-            Ok(image.data.clone())
+            Ok(image.data.to_vec())
         }
         ImageEncoding::Jpeg => {
             let img = ImageReader::with_format(Cursor::new(&image.data), ImageFormat::Jpeg)
@@ -74,5 +74,5 @@ pub fn encode_rgb(
             out
         }
     };
-    Ok(Image { encoding, data })
+    Ok(Image { encoding, data: data.into() })
 }

@@ -20,9 +20,10 @@ pub enum ImageEncoding {
 pub struct Image {
     /// Encoding of `data`.
     pub encoding: ImageEncoding,
-    /// The encoded image, a CBOR byte string on the wire.
-    #[serde(with = "super::bytes")]
-    pub data: Vec<u8>,
+    /// The encoded image, a CBOR byte string on the wire. A shared buffer: a frame cloned to be
+    /// kept, resent or handed to another task costs a reference count, not a megabyte.
+    #[serde(with = "super::shared_bytes")]
+    pub data: bytes::Bytes,
 }
 
 /// A camera frame (key `advswarm/<swarm>/<robot>/camera`), from the simulator or a Tello bridge.

@@ -36,7 +36,7 @@ pub fn sample_camera() -> CameraFrame {
         header: header("r1"),
         width: 640,
         height: 480,
-        image: Some(Image { encoding: ImageEncoding::Jpeg, data: vec![0xff, 0xd8, 0xff, 0xd9] }),
+        image: Some(Image { encoding: ImageEncoding::Jpeg, data: vec![0xff, 0xd8, 0xff, 0xd9].into() }),
         oracle_boxes: vec![Detection { class: 81, conf: 0.875, xywh: [320.5, 240.25, 48.0, 30.0] }],
     }
 }
@@ -193,7 +193,7 @@ pub fn camera() -> impl Strategy<Value = CameraFrame> {
             prop_oneof![Just(ImageEncoding::Rgb8), Just(ImageEncoding::Jpeg)],
             prop::collection::vec(any::<u8>(), 0..300),
         )
-            .prop_map(|(encoding, data)| Image { encoding, data }),
+            .prop_map(|(encoding, data)| Image { encoding, data: data.into() }),
     );
     (any_header(), any::<u32>(), any::<u32>(), image, prop::collection::vec(detection(), 0..5))
         .prop_map(|(header, width, height, image, oracle_boxes)| CameraFrame {

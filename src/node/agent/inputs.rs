@@ -127,6 +127,8 @@ impl Inputs {
     /// (and counted), or of no use (our own state echoed, a token of no robot of ours).
     pub fn judge(&mut self, inbound: Inbound<Tag>, exp: &Experiment, next: u64) -> Option<Judged> {
         let Inbound { tag, key, kind, payload } = inbound;
+        // Borrowed from Zenoh's buffer when it is one slice (a frame off one link is).
+        let payload = payload.to_bytes();
         let input = match tag {
             Tag::Detections => {
                 let d: Detections = self.decode(&payload, &key)?;

@@ -2,7 +2,7 @@
 //! models onto `<robot>/camera_attacked`, one [`ImageAttackRow`] per frame in
 //! `image-attack-<robot>.csv`, under the detections path's lockstep rules.
 
-use crate::bus::{DropCounts, DropReason, Outlet};
+use crate::bus::{DropCounts, DropReason, Outlet, Payload};
 use crate::node::window::Answer;
 use crate::runlog::RowWriter;
 use advswarm_attacker::image::{RgbFrame, decode_rgb, encode_rgb};
@@ -114,7 +114,7 @@ pub(super) struct CameraStats {
 
 /// What to send for one camera frame, and its log row.
 struct CameraAnswer {
-    bytes: Vec<u8>,
+    bytes: Payload,
     row: ImageAttackRow,
 }
 
@@ -125,7 +125,7 @@ fn attack_frame(
     tamper: &mut ImageTamper,
     robot: &RobotId,
     f: CameraFrame,
-    payload: Vec<u8>,
+    payload: Payload,
 ) -> anyhow::Result<CameraAnswer> {
     let k = f.header.tick;
     let Some(image) = &f.image else {
@@ -134,7 +134,7 @@ fn attack_frame(
             row: ImageAttackRow::new(robot, k, ImageAttackStatus::NoImage),
         });
     };
-    let rejected = |reason: String, payload: Vec<u8>| CameraAnswer {
+    let rejected = |reason: String, payload: Payload| CameraAnswer {
         bytes: payload,
         row: ImageAttackRow {
             reason,
@@ -163,7 +163,7 @@ fn attack_frame(
     };
     let row = ImageAttackRow::new(robot, k, ImageAttackStatus::Attacked).with_outcome(&outcome);
     let out = CameraFrame { image: Some(attacked), ..f };
-    Ok(CameraAnswer { bytes: encode(&out), row })
+    Ok(CameraAnswer { bytes: Payload::from(encode(&out)), row })
 }
 
 /// Attacks one camera frame of one target and publishes the result, under the detections
@@ -172,7 +172,7 @@ pub(super) async fn camera_one(
     cam: &mut CameraPath,
     robot: &RobotId,
     f: CameraFrame,
-    payload: Vec<u8>,
+    payload: Payload,
     lockstep: bool,
     drops: &mut DropCounts,
     stats: &mut CameraStats,
@@ -199,7 +199,6 @@ pub(super) async fn camera_one(
     }
     if lockstep {
         // One buffer for the answer and its resends.
-        let bytes = crate::bus::Payload::from(bytes);
         cam.out.send_bytes(bytes.clone()).await?;
         cam.answered.insert(k, bytes);
     } else {
@@ -227,7 +226,7 @@ mod tests {
         RobotId::new("r2").expect("name")
     }
 
-    fn frame(tick: u64, image: Option<Image>, boxes: Vec<Detection>) -> (CameraFrame, Vec<u8>) {
+    fn frame(tick: u64, image: Option<Image>, boxes: Vec<Detection>) -> (CameraFrame, Payload) {
         let swarm = SwarmName::new("test").expect("swarm");
         let f = CameraFrame {
             header: Header::new(swarm, robot(), tick, 7),
@@ -236,7 +235,7 @@ mod tests {
             image,
             oracle_boxes: boxes,
         };
-        let bytes = encode(&f);
+        let bytes = Payload::from(encode(&f));
         (f, bytes)
     }
 
@@ -248,20 +247,20 @@ mod tests {
         vec![Detection { class: 81, conf: 0.9, xywh: [20.0, 15.0, 12.0, 10.0] }]
     }
 
-    fn run(t: &mut ImageTamper, f: (CameraFrame, Vec<u8>)) -> CameraAnswer {
+    fn run(t: &mut ImageTamper, f: (CameraFrame, Payload)) -> CameraAnswer {
         attack_frame(t, &robot(), f.0, f.1).expect("no configuration error")
     }
 
     #[test]
     fn attacked_rgb8_keeps_header_size_and_boxes() {
         let mut t = tamper("[image.noise]\neps = 5.0\n");
-        let img = Image { encoding: ImageEncoding::Rgb8, data: rgb() };
+        let img = Image { encoding: ImageEncoding::Rgb8, data: rgb().into() };
         let (f, bytes) = frame(3, Some(img), target());
         let a = run(&mut t, (f.clone(), bytes.clone()));
         assert_eq!(a.row.status, ImageAttackStatus::Attacked);
         assert_eq!(a.row.models, "noise");
         assert!(a.row.linf > 0 && a.row.linf <= 5 && a.row.pixels_changed > 0);
-        let out: CameraFrame = decode(&a.bytes).expect("a camera frame");
+        let out: CameraFrame = decode(&a.bytes.to_bytes()).expect("a camera frame");
         assert_eq!((&out.header, out.width, out.height), (&f.header, W, H));
         assert_eq!(out.oracle_boxes, f.oracle_boxes);
         let got = out.image.expect("image");
@@ -279,7 +278,7 @@ mod tests {
         let a = run(&mut t, frame(4, Some(img), target()));
         assert_eq!(a.row.status, ImageAttackStatus::Attacked);
         assert!((a.row.occluded_fraction - 1.0).abs() < 1e-12);
-        let out: CameraFrame = decode(&a.bytes).expect("a camera frame");
+        let out: CameraFrame = decode(&a.bytes.to_bytes()).expect("a camera frame");
         let got = out.image.expect("image");
         assert_eq!(got.encoding, ImageEncoding::Jpeg);
         let px = decode_rgb(&got, W, H).expect("decodes");
@@ -297,7 +296,7 @@ mod tests {
         let a = run(&mut t, f);
         assert_eq!((a.row.status, &a.bytes), (ImageAttackStatus::NoImage, &bytes));
         // No target: nothing changed, nothing re-encoded.
-        let img = Image { encoding: ImageEncoding::Rgb8, data: rgb() };
+        let img = Image { encoding: ImageEncoding::Rgb8, data: rgb().into() };
         let f = frame(2, Some(img), vec![]);
         let bytes = f.1.clone();
         let a = run(&mut t, f);
@@ -305,8 +304,8 @@ mod tests {
         assert!(a.row.no_target);
         // Undecodable images: rejected, passed on, the reason logged.
         for img in [
-            Image { encoding: ImageEncoding::Rgb8, data: vec![1, 2, 3] },
-            Image { encoding: ImageEncoding::Jpeg, data: b"garbage".to_vec() },
+            Image { encoding: ImageEncoding::Rgb8, data: vec![1, 2, 3].into() },
+            Image { encoding: ImageEncoding::Jpeg, data: b"garbage".to_vec().into() },
         ] {
             let f = frame(3, Some(img), target());
             let bytes = f.1.clone();

@@ -183,7 +183,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                 let Some(Inbound { tag: (slot, input), key, payload, .. }) = msg else { break Ok(()) };
                 let started = std::time::Instant::now();
                 if input == Input::Camera {
-                    let Some(f) = decode_counted::<CameraFrame>(&payload, &key, &mut drops) else { continue };
+                    let Some(f) = decode_counted::<CameraFrame>(&payload.to_bytes(), &key, &mut drops) else { continue };
                     if bus::same_run(&f.header, args.run_id, &key, &mut drops).is_none() {
                         continue;
                     }
@@ -206,7 +206,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                     }
                     continue;
                 }
-                let Some(d) = decode_counted::<Detections>(&payload, &key, &mut drops) else { continue };
+                let Some(d) = decode_counted::<Detections>(&payload.to_bytes(), &key, &mut drops) else { continue };
                 if bus::same_run(&d.header, args.run_id, &key, &mut drops).is_none() {
                     continue;
                 }
@@ -228,7 +228,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             }
             msg = clock_rx.recv() => {
                 if let Some(m) = msg
-                    && let Ok(c) = advswarm_protocol::decode::<advswarm_protocol::Clock>(&m.payload)
+                    && let Ok(c) = advswarm_protocol::decode::<advswarm_protocol::Clock>(&m.payload.to_bytes())
                     && c.header.run == args.run_id
                 {
                     if c.stop {

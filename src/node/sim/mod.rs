@@ -28,6 +28,7 @@ use crate::rundir::{self, RunDir};
 use crate::runlog::RowWriter;
 use crate::stats::{Percentiles, SimStats, VirtualTelloStats};
 use crate::tello::fleet::VirtualFleet;
+use crate::tello::video_out::Look;
 use advswarm_protocol::{
     Clock, ClockMode, Command, Header, Key, RobotId, Selector, SwarmName, Topic,
 };
@@ -132,11 +133,15 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             }
             let cfg = VirtualTelloConfig { rc: exp.world.dynamics.rc, ..Default::default() };
             let yaws: Vec<f64> = exp.robots.iter().map(|r| r.yaw).collect();
-            Some(VirtualFleet::bind(&addresses, &yaws, &cfg, t.state_hz).await?)
+            let look = Look::of(&world, exp.perception.render.clone());
+            let seed = args.seed(&exp);
+            Some(VirtualFleet::bind(&addresses, &yaws, &cfg, t.state_hz, look, seed).await?)
         }
         None => None,
     };
-    let cameras = if exp.perception.uses_detector() {
+    // Drones flown over the SDK stream their own video (virtual ones render it in the fleet);
+    // only without them does the simulator publish frames on `<robot>/camera` itself.
+    let cameras = if exp.perception.uses_detector() && exp.tello.is_none() {
         Some(SimCameras::new(&exp.perception, &world, args.seed(&exp))?)
     } else {
         None
@@ -297,7 +302,7 @@ impl Sim {
     /// Decodes and checks a command (this run's, from a robot of ours, on that robot's own key);
     /// returns (robot index, tick, rc).
     fn parse_cmd(&mut self, inbound: &Inbound<()>) -> Option<(usize, u64, [i8; 4])> {
-        let cmd = decode_counted::<Command>(&inbound.payload, &inbound.key, &mut self.drops)?;
+        let cmd = decode_counted::<Command>(&inbound.payload.to_bytes(), &inbound.key, &mut self.drops)?;
         crate::bus::same_run(&cmd.header, self.run, &inbound.key, &mut self.drops)?;
         let Some(i) = self.ids.iter().position(|id| *id == cmd.header.robot) else {
             self.drops.count(DropReason::UnknownRobot, &inbound.key);
