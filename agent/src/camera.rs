@@ -122,6 +122,29 @@ impl PinholeCamera {
         }
     }
 
+    /// The same lens and sensor read out at another resolution (a Tello streams 960×720; the
+    /// paper calibrated at 640×480): focal lengths and principal point scale with the image,
+    /// pixel centres at integer + ½ as in eq. camera_model_pinhole_2. Only a whole-sensor
+    /// rescale is a rescale: another aspect ratio would be a crop, and is refused.
+    pub fn scaled(&self, width: u32, height: u32) -> Result<Self, CameraError> {
+        count("width", width, 1, MAX_IMAGE_SIDE_PX)?;
+        count("height", height, 1, MAX_IMAGE_SIDE_PX)?;
+        let (sx, sy) = (f64::from(width) / self.width, f64::from(height) / self.height);
+        // One pixel of rounding at either side: 960×720 from 640×480, 1280×720 is not.
+        let tolerance = 1.0 / self.width.min(self.height).max(1.0);
+        Range::closed(1.0 - tolerance, 1.0 + tolerance)
+            .check("width/height scale ratio (the same aspect ratio)", sx / sy)?;
+        Ok(Self {
+            width: f64::from(width),
+            height: f64::from(height),
+            fx: self.fx * sx,
+            fy: self.fy * sy,
+            cx: self.cx * sx,
+            cy: self.cy * sy,
+            r_bc: self.r_bc,
+        })
+    }
+
     /// Camera→world rotation `R_WC = R_WB · R_BC` for a body attitude `R_WB` (from VIO).
     pub fn r_wc(&self, attitude_wb: &UnitQuaternion<f64>) -> Rotation3<f64> {
         attitude_wb.to_rotation_matrix() * self.r_bc
@@ -147,6 +170,25 @@ impl PinholeCamera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rescaled_camera_sees_a_point_at_the_same_place_of_the_picture() {
+        let cam = PinholeCamera::reference();
+        let big = cam.scaled(960, 720).expect("4:3 to 4:3");
+        assert_eq!((big.width, big.height), (960.0, 720.0));
+        assert!((big.fx - 616.6350942 * 1.5).abs() < 1e-9 && (big.cy - 238.21955117 * 1.5).abs() < 1e-9);
+        let p = Vector3::new(0.3, -0.2, 2.5);
+        let (u, v) = cam.project(&p).expect("in front");
+        let (bu, bv) = big.project(&p).expect("in front");
+        assert!((bu - 1.5 * u).abs() < 1e-9 && (bv - 1.5 * v).abs() < 1e-9);
+        // The same normalised ray either way: the estimator's geometry does not change.
+        let (a, b) = (cam.normalise(u, v), big.normalise(bu, bv));
+        assert!((a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12);
+        // 16:9 is a crop, not a rescale; zero is no image.
+        let err = cam.scaled(1280, 720).expect_err("another aspect ratio").to_string();
+        assert!(err.contains("aspect ratio"), "{err}");
+        assert!(cam.scaled(0, 480).is_err());
+    }
 
     #[test]
     fn optical_axis_points_forward_and_down_by_eleven_degrees() {

@@ -171,7 +171,12 @@ virtual = true            # true: the simulator answers as one virtual Tello per
 state_hz = 20.0           # virtual Tellos' state rate, Hz (a real EDU sends about 10)
 state_port = 8890         # real drones: where agents receive state; 0 = a free port, told with "port"
                           # (virtual drones always get a free port each)
-video = false             # streamon and decode the H.264 stream to <robot>/camera (raw RGB)
+video = false             # streamon and decode the H.264 stream to <robot>/camera (raw RGB); needed
+                          # for [perception] source = "detector" (virtual drones render their camera)
+video_resolution = "high" # "high" 960x720 (a Tello's own) or "low" 640x480 (setresolution, SDK 3.0);
+                          # boxes are scaled to [estimator.camera]'s calibration
+video_fps = "high"        # "high" 30, "middle" 15 or "low" 5 frames/s (setfps, SDK 3.0)
+video_bitrate = 0         # 1-5 Mbit/s (setbitrate, SDK 3.0); 0 = the drone's choice
 video_port = 11111        # real drones: robot 0's video port; robot i gets video_port + i, told
                           # with "port" (virtual drones get a free port each)
 reply_timeout_s = 1.0     # how long a reply may take

@@ -18,7 +18,7 @@
 //! - a command it cannot parse gets `error <why>`, one it does not know `unknown command: …`.
 
 use advswarm_agent::coordination::{TelloRcConfig, tilt_from_acceleration};
-use advswarm_agent::tello::{Command, CommandError, Query, SiState, TelloState};
+use advswarm_agent::tello::{Command, CommandError, Fps, Query, SiState, TelloState};
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
 /// The virtual drone's parameters.
@@ -117,6 +117,23 @@ pub struct Control {
     pub reply: Option<String>,
 }
 
+/// A Tello's video stream settings (SDK 3.0's `setresolution`, `setfps`, `setbitrate`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct VideoMode {
+    /// Picture size, pixels: 960×720 (`high`, the power-on default) or 640×480 (`low`).
+    pub size: (u32, u32),
+    /// Frames per second: 30 (`high`, the default), 15 (`middle`) or 5 (`low`).
+    pub fps: u32,
+    /// Bitrate, Mbit/s; 0 = automatic (the default).
+    pub bitrate_mbit_s: u8,
+}
+
+impl Default for VideoMode {
+    fn default() -> Self {
+        Self { size: (960, 720), fps: 30, bitrate_mbit_s: 0 }
+    }
+}
+
 /// One virtual Tello. See the module documentation.
 #[derive(Debug, Clone)]
 pub struct VirtualTello {
@@ -132,6 +149,7 @@ pub struct VirtualTello {
     state_port: u16,
     video_port: u16,
     streaming: bool,
+    video: VideoMode,
     speed_cm_s: u8,
     battery: f64,
     motor_time: f64,
@@ -158,6 +176,7 @@ impl VirtualTello {
             state_port: 8890,
             video_port: 11111,
             streaming: false,
+            video: VideoMode::default(),
             speed_cm_s: 100,
             motor_time: 0.0,
             takeoff_z: 0.0,
@@ -185,6 +204,12 @@ impl VirtualTello {
     /// Whether `streamon` is in force.
     pub fn streaming(&self) -> bool {
         self.streaming
+    }
+
+    /// The stream's resolution, frame rate and bitrate, as `setresolution`, `setfps` and
+    /// `setbitrate` left them.
+    pub fn video_mode(&self) -> VideoMode {
+        self.video
     }
 
     /// Battery, percent.
@@ -288,10 +313,23 @@ impl VirtualTello {
                 self.ap = Some(ssid);
                 ok()
             }
-            Command::Wifi(..)
-            | Command::SetFps(_)
-            | Command::SetBitrate(_)
-            | Command::SetResolution { .. } => ok(),
+            Command::SetFps(fps) => {
+                self.video.fps = match fps {
+                    Fps::Low => 5,
+                    Fps::Middle => 15,
+                    Fps::High => 30,
+                };
+                ok()
+            }
+            Command::SetBitrate(b) => {
+                self.video.bitrate_mbit_s = b;
+                ok()
+            }
+            Command::SetResolution { high } => {
+                self.video.size = if high { (960, 720) } else { (640, 480) };
+                ok()
+            }
+            Command::Wifi(..) => ok(),
             Command::Read(q) => Handled::Reply(self.read(q, drone)),
         }
     }

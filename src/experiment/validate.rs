@@ -140,11 +140,10 @@ fn tello(c: &ExperimentConfig) -> anyhow::Result<()> {
         "experiment.clock must be \"realtime\" with [tello]: the drones fly on the wall clock"
     );
     ensure!(c.netlab.is_none(), "netlab: [tello] with [netlab] is not supported yet");
-    // A virtual Tello's H.264 video is still a stand-in picture, not the renderer's frame: the
-    // detector would see no landmark there.
+    // Through the SDK a detector sees what the drones stream: their H.264 video.
     ensure!(
-        !(t.virtual_drones && c.perception.uses_detector()),
-        "perception.source: virtual Tellos send a stand-in video, not rendered frames: set [perception] source = \"oracle\""
+        t.video || !c.perception.uses_detector(),
+        "tello.video: the detector needs the drones' video: set [tello] video = true (or [perception] source = \"oracle\")"
     );
     for (i, r) in c.robots.iter().enumerate() {
         match &r.tello {

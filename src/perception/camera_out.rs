@@ -5,6 +5,7 @@
 use super::frames::{self, FrameError};
 use super::{FrameEncoding, PerceptionSection};
 use advswarm_protocol::{CameraFrame, Detection, Header};
+use advswarm_agent::camera::PinholeCamera;
 use advswarm_sim::World;
 use advswarm_sim::render::{DronePose, Renderer, View};
 use anyhow::Context;
@@ -23,6 +24,18 @@ fn pose(world: &World, j: usize) -> Option<(Vector3<f64>, UnitQuaternion<f64>)> 
     let t = world.truth(j)?;
     let [w, x, y, z] = t.attitude;
     Some((Vector3::from(t.position), UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))))
+}
+
+/// What robot i's camera (`camera`, for its `R_BC`) sees of the world now: its pose and the
+/// other robots' (the renderer draws those; its own drone it does not). `None`: no robot i.
+pub fn shot(world: &World, camera: &PinholeCamera, i: usize) -> Option<(View, Vec<DronePose>)> {
+    let (position, attitude) = pose(world, i)?;
+    let view = View { position, r_wc: camera.r_wc(&attitude) };
+    let others: Vec<DronePose> = (0..world.len())
+        .filter(|&j| j != i)
+        .filter_map(|j| pose(world, j).map(|(position, attitude)| DronePose { position, attitude }))
+        .collect();
+    Some((view, others))
 }
 
 impl SimCameras {
@@ -49,16 +62,9 @@ impl SimCameras {
     /// Robot i's frame of tick k (header given).
     fn frame(&self, world: &World, i: usize, header: Header) -> Result<CameraFrame, FrameError> {
         let (w, h) = self.renderer.size();
-        let Some((position, attitude)) = pose(world, i) else {
+        let Some((view, others)) = shot(world, self.renderer.camera(), i) else {
             return Err(FrameError::NoImage);
         };
-        let view = View { position, r_wc: self.renderer.camera().r_wc(&attitude) };
-        let others: Vec<DronePose> = (0..world.len())
-            .filter(|&j| j != i)
-            .filter_map(|j| {
-                pose(world, j).map(|(position, attitude)| DronePose { position, attitude })
-            })
-            .collect();
         // One noise stream per (run, robot, tick): the same frame whenever tick k is rendered.
         let noise = self.seed
             ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)

@@ -3,6 +3,8 @@
 
 use super::config::parse_address;
 use super::fleet::VirtualFleet;
+use super::video_out::Look;
+use advswarm_sim::render::RenderConfig;
 use advswarm_sim::tello::VirtualTelloConfig;
 use advswarm_sim::{DroneSpec, World, WorldConfig};
 use anyhow::Context;
@@ -73,7 +75,9 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     let tello_cfg =
         VirtualTelloConfig { battery_pct: args.battery, rc: cfg.dynamics.rc, ..Default::default() };
     let yaws = vec![0.0; addresses.len()];
-    let mut fleet = VirtualFleet::bind(addresses, &yaws, &tello_cfg, args.state_hz).await?;
+    let look = Look::of(&world, RenderConfig::default());
+    let mut fleet =
+        VirtualFleet::bind(addresses, &yaws, &tello_cfg, args.state_hz, look, args.seed).await?;
     {
         let mut out = std::io::stdout().lock();
         for (i, a) in fleet.addresses().iter().enumerate() {

@@ -29,6 +29,13 @@ pub struct TelloSection {
     pub video_port: u16,
     /// `streamon` and decode the H.264 stream to `<robot>/camera`.
     pub video: bool,
+    /// The stream's resolution (`setresolution`, SDK 3.0): `high` 960×720, the Tello's own, or
+    /// `low` 640×480. The detector's boxes are scaled to `[estimator.camera]`'s calibration.
+    pub video_resolution: VideoResolution,
+    /// The stream's frame rate (`setfps`, SDK 3.0): `high` 30, `middle` 15, `low` 5 per second.
+    pub video_fps: VideoFps,
+    /// The stream's bitrate (`setbitrate`, SDK 3.0): 1 to 5 Mbit/s, 0 = the drone's choice.
+    pub video_bitrate: u8,
     /// How long a reply may take, s.
     pub reply_timeout_s: f64,
     /// How long takeoff, land and moves may take, s.
@@ -62,6 +69,9 @@ impl Default for TelloSection {
             state_port: 8890,
             video_port: 11111,
             video: false,
+            video_resolution: VideoResolution::High,
+            video_fps: VideoFps::High,
+            video_bitrate: 0,
             reply_timeout_s: 1.0,
             manoeuvre_timeout_s: 20.0,
             retries: 3,
@@ -77,6 +87,49 @@ impl Default for TelloSection {
     }
 }
 
+/// `[tello] video_resolution`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VideoResolution {
+    /// 960×720, the power-on setting.
+    High,
+    /// 640×480.
+    Low,
+}
+
+/// `[tello] video_fps`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VideoFps {
+    /// 30 frames a second, the power-on setting.
+    High,
+    /// 15.
+    Middle,
+    /// 5.
+    Low,
+}
+
+impl TelloSection {
+    /// The SDK 3.0 commands that set the stream as configured, before `streamon`; none for the
+    /// power-on settings, so that a drone without SDK 3.0 streams as it is.
+    pub fn video_commands(&self) -> Vec<advswarm_agent::tello::Command> {
+        use advswarm_agent::tello::{Command, Fps};
+        let mut out = Vec::new();
+        if self.video_resolution != VideoResolution::High {
+            out.push(Command::SetResolution { high: false });
+        }
+        match self.video_fps {
+            VideoFps::High => {}
+            VideoFps::Middle => out.push(Command::SetFps(Fps::Middle)),
+            VideoFps::Low => out.push(Command::SetFps(Fps::Low)),
+        }
+        if self.video_bitrate != 0 {
+            out.push(Command::SetBitrate(self.video_bitrate));
+        }
+        out
+    }
+}
+
 /// Most resends of one command (`tello.retries`): each waits a reply timeout.
 pub const MAX_RETRIES: u32 = 100;
 
@@ -89,6 +142,7 @@ impl TelloSection {
         Range::closed(1.0, 200.0).unit("Hz").check("tello.state_hz", self.state_hz)?;
         Range::closed(1.0, 100.0).unit("Hz").check("tello.rc_hz", self.rc_hz)?;
         ensure!(self.video_port != 0, "tello.video_port must not be 0");
+        count("tello.video_bitrate", self.video_bitrate, 0, 5)?;
         for (what, v) in [
             ("reply_timeout_s", self.reply_timeout_s),
             ("manoeuvre_timeout_s", self.manoeuvre_timeout_s),

@@ -6,8 +6,8 @@
 //! takes at most one step (20 ms at 50 Hz); replies and state go out with `try_send_to`, which
 //! never waits (a full socket buffer drops the datagram, as UDP may anyway, and is counted).
 
-use super::video_out::{Picture, VideoOut};
-use advswarm_protocol::Detection;
+use super::video_out::{Look, Picture, VideoOut};
+use crate::perception::camera_out::shot;
 use advswarm_sim::tello::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
 use advswarm_sim::{Sensed, World};
 use anyhow::Context;
@@ -17,9 +17,6 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use tokio::net::UdpSocket;
 use tokio::sync::mpsc;
-
-/// Video frames per second after `streamon` (a Tello sends 30; the stand-in picture needs less).
-const VIDEO_FPS: f64 = 10.0;
 
 /// The longest datagram read; a longer one is cut by the kernel and refused.
 const MAX_DATAGRAM: usize = 2048;
@@ -61,16 +58,22 @@ pub struct VirtualFleet {
     /// Who sent each drone `command` last: replies to manoeuvres and the state go there.
     controllers: Vec<Option<SocketAddr>>,
     state_cadence: Cadence,
-    /// Each drone's H.264 encoder, started by its first frame after `streamon`.
+    /// Each drone's renderer and H.264 encoder, started by its first frame after `streamon`.
     videos: Vec<Option<VideoOut>>,
-    video_cadence: Cadence,
+    /// Each drone's frame times, at its `setfps`.
+    video_cadence: Vec<Cadence>,
+    /// How the cameras render.
+    look: Arc<Look>,
+    /// Seeds the frames' sensor noise (with the drone and the frame's index).
+    seed: u64,
     /// The counters.
     pub stats: FleetStats,
 }
 
 impl VirtualFleet {
     /// Binds one socket per drone at `addresses` (drone i at `addresses[i]`, facing
-    /// `start_yaws[i]` at power-on).
+    /// `start_yaws[i]` at power-on); their cameras render as `look` says, the noise seeded by
+    /// `seed`.
     ///
     /// # Errors
     /// An address that cannot be bound (in use, not local).
@@ -79,6 +82,8 @@ impl VirtualFleet {
         start_yaws: &[f64],
         cfg: &VirtualTelloConfig,
         state_hz: f64,
+        look: Look,
+        seed: u64,
     ) -> anyhow::Result<Self> {
         let (tx, inbox) = mpsc::unbounded_channel();
         let mut sockets = Vec::new();
@@ -121,7 +126,9 @@ impl VirtualFleet {
         Ok(Self {
             controllers: vec![None; sockets.len()],
             videos: (0..sockets.len()).map(|_| None).collect(),
-            video_cadence: Cadence::new(VIDEO_FPS),
+            video_cadence: tellos.iter().map(|t| Cadence::new(f64::from(t.video_mode().fps))).collect(),
+            look: Arc::new(look),
+            seed,
             sockets,
             inbox,
             readers,
@@ -206,17 +213,18 @@ impl VirtualFleet {
     pub fn due(&self, t: f64) -> Due {
         Due {
             state: self.state_cadence.due(t),
-            video: self.video_cadence.due(t) && self.tellos.iter().any(VirtualTello::streaming),
+            video: self
+                .tellos
+                .iter()
+                .zip(&self.video_cadence)
+                .any(|(tello, cadence)| tello.streaming() && cadence.due(t)),
         }
     }
 
-    /// Marks what `due` said of time `t` as sent.
+    /// Marks what `due` said of time `t` as sent (a drone's frames are marked as they go).
     pub fn sent(&mut self, t: f64, due: Due) {
         if due.state {
             self.state_cadence.mark(t);
-        }
-        if due.video {
-            self.video_cadence.mark(t);
         }
     }
 
@@ -229,7 +237,7 @@ impl VirtualFleet {
             self.send_state(world, i, Vector3::from(s.velocity), q);
         }
         if due.video {
-            self.send_video(i, &s.detections, s.image_width, s.image_height);
+            self.send_video(world, i);
         }
     }
 
@@ -252,20 +260,26 @@ impl VirtualFleet {
         self.send(i, &text, to);
     }
 
-    /// Queues drone i's camera frame (the oracle's boxes in a `width` × `height` image) for its
-    /// encoder, if it is streaming; the frame goes to the controller's video port.
-    fn send_video(&mut self, i: usize, boxes: &[Detection], width: u32, height: u32) {
+    /// Queues drone i's camera frame, as the world is now, for its renderer and encoder if it
+    /// is streaming and a frame is due at its frame rate; the frame goes to the controller's
+    /// video port.
+    fn send_video(&mut self, world: &World, i: usize) {
         let (Some(tello), Some(Some(controller))) = (self.tellos.get(i), self.controllers.get(i))
         else {
             return;
         };
-        if !tello.streaming() {
+        let t = world.time();
+        if !tello.streaming() || !self.video_cadence[i].due(t) {
             return;
         }
+        let mode = tello.video_mode();
+        self.video_cadence[i].period = 1.0 / f64::from(mode.fps.max(1));
+        self.video_cadence[i].mark(t);
         let to = SocketAddr::new(controller.ip(), tello.ports().1);
+        let Some((view, others)) = shot(world, &self.look.camera, i) else { return };
         if self.videos[i].is_none() {
             let from = self.sockets[i].local_addr().map_or([0, 0, 0, 0].into(), |a| a.ip());
-            match VideoOut::start(from) {
+            match VideoOut::start(from, self.look.clone()) {
                 Ok(v) => self.videos[i] = Some(v),
                 Err(e) => {
                     tracing::warn!("virtual Tello {i}: cannot start its video: {e}");
@@ -276,7 +290,18 @@ impl VirtualFleet {
         }
         if let Some(v) = &self.videos[i] {
             self.stats.video_frames += 1;
-            v.send(Picture { to, width: width & !1, height: height & !1, boxes: boxes.to_vec() });
+            // One noise stream per (run, drone, frame), as the simulator's cameras.
+            let noise_seed = self.seed
+                ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                ^ self.stats.video_frames.wrapping_mul(0xD1B5_4A32_D192_ED03);
+            v.send(Picture {
+                to,
+                size: (mode.size.0 & !1, mode.size.1 & !1),
+                bitrate_mbit_s: mode.bitrate_mbit_s,
+                view,
+                others,
+                noise_seed,
+            });
         }
     }
 

@@ -4,6 +4,8 @@
 use super::*;
 use crate::bus::{self, SessionSpec};
 use crate::tello::fleet::VirtualFleet;
+use crate::tello::video_out::Look;
+use advswarm_sim::render::RenderConfig;
 use advswarm_sim::tello::{Phase, VirtualTelloConfig};
 use advswarm_sim::{DroneSpec, World, WorldConfig};
 use std::sync::{Arc, Mutex};
@@ -23,9 +25,11 @@ impl Sky {
         let mut world = World::new(&cfg, &[spec], 1).unwrap();
         world.set_motors(0, false);
         let addr: SocketAddr = "127.0.0.1:0".parse().unwrap();
-        let fleet = VirtualFleet::bind(&[addr], &[0.0], &VirtualTelloConfig::default(), 20.0)
-            .await
-            .unwrap();
+        let look = Look::of(&world, RenderConfig::default());
+        let fleet =
+            VirtualFleet::bind(&[addr], &[0.0], &VirtualTelloConfig::default(), 20.0, look, 1)
+                .await
+                .unwrap();
         let address = fleet.addresses()[0];
         let (world, fleet) = (Arc::new(Mutex::new(world)), Arc::new(Mutex::new(fleet)));
         let (w, f) = (world.clone(), fleet.clone());

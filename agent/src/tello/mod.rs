@@ -22,5 +22,5 @@ pub mod state;
 #[cfg(feature = "video")]
 pub mod video;
 
-pub use command::{Answer, Command, CommandError, Query, Reply};
+pub use command::{Answer, Command, CommandError, Fps, Query, Reply};
 pub use state::{SiState, StateError, TelloState};

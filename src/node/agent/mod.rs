@@ -26,7 +26,7 @@ mod realtime;
 
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::BusContext;
-use crate::bus::{self, Inbound};
+use crate::bus::{self, DropReason, Inbound};
 use crate::config;
 use crate::experiment::{ClockKind, Experiment};
 use crate::rundir::RunDir;
@@ -81,6 +81,18 @@ struct Agent<D: Drive> {
     overload: Overload,
     /// The last tick's report, held through the ticks an overloaded loop spends catching up.
     last_report: Option<advswarm_agent::pipeline::TickReport>,
+}
+
+/// The factors that take a box from an `image`'s pixels (0 × 0: already the calibration's)
+/// into the `calibration`'s; `None` when the two differ in aspect ratio by more than a pixel.
+fn to_calibration(image: (u32, u32), calibration: (u32, u32)) -> Option<[f64; 2]> {
+    if image.0 == 0 || image.1 == 0 || image == calibration {
+        return Some([1.0, 1.0]);
+    }
+    let sx = f64::from(calibration.0) / f64::from(image.0);
+    let sy = f64::from(calibration.1) / f64::from(image.1);
+    let tolerance = 1.0 / f64::from(calibration.0.min(calibration.1).max(1));
+    ((sx / sy - 1.0).abs() <= tolerance).then_some([sx, sy])
 }
 
 /// The pipeline's configuration for robot `index` of `exp`.
@@ -410,11 +422,20 @@ impl<D: Drive> Agent<D> {
         let k = d.header.tick;
         let t = d.header.stamp_ns as f64 * 1e-9;
         self.boxes.clear();
-        self.boxes.extend(d.boxes.iter().map(|b| BoxObservation {
-            class: i64::from(b.class),
-            conf: b.conf,
-            xywh: b.xywh,
-        }));
+        // Boxes in the calibrated camera's pixels: a Tello streams 960×720, the paper
+        // calibrated at 640×480 (the same sensor read out smaller).
+        let calibration = (self.exp.estimator.camera.width, self.exp.estimator.camera.height);
+        match to_calibration((d.image_width, d.image_height), calibration) {
+            Some([sx, sy]) => self.boxes.extend(d.boxes.iter().map(|b| BoxObservation {
+                class: i64::from(b.class),
+                conf: b.conf,
+                xywh: [b.xywh[0] * sx, b.xywh[1] * sy, b.xywh[2] * sx, b.xywh[3] * sy],
+            })),
+            None => {
+                let key = format!("{}/detections", self.me.as_str());
+                self.inputs.drops.count(DropReason::ImageSize, &key);
+            }
+        }
         let odometry = Odometry {
             attitude: attitude_from_wxyz(&v.attitude),
             velocity: Vector3::from(v.velocity),
@@ -521,5 +542,20 @@ impl<D: Drive> Agent<D> {
             perception: self.perception.as_ref().map(Perception::stats),
         };
         crate::rundir::write_json(&RunDir::new(out).agent_stats(self.me.as_str()), &stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::to_calibration;
+
+    #[test]
+    fn boxes_of_a_tello_stream_are_scaled_to_the_calibration_and_crops_refused() {
+        // 960×720 → 640×480: two thirds on both axes; the calibration's own size and "unsaid"
+        // (0 × 0, the simulator's oracle) are left as they are.
+        assert_eq!(to_calibration((960, 720), (640, 480)), Some([2.0 / 3.0, 2.0 / 3.0]));
+        assert_eq!(to_calibration((640, 480), (640, 480)), Some([1.0, 1.0]));
+        assert_eq!(to_calibration((0, 0), (640, 480)), Some([1.0, 1.0]));
+        assert_eq!(to_calibration((1280, 720), (640, 480)), None);
     }
 }
