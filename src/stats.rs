@@ -112,6 +112,10 @@ pub struct TelloStats {
     pub events: Vec<String>,
     /// Whether the drone was landed at exit.
     pub landed: bool,
+    /// Camera frames published on `<robot>/camera`, each stamped with the run clock's tick.
+    pub camera_frames: u64,
+    /// Decoded frames left out: before the first clock tick, or a second frame in one tick.
+    pub camera_frames_unticked: u64,
 }
 
 /// `sim.stats.json`.

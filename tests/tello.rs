@@ -316,6 +316,45 @@ fn video_flows_from_the_virtual_tello_through_the_decoder() {
     }
 }
 
+/// The glass-to-rc path as a real flight runs it: each virtual Tello renders its camera, encodes
+/// it to H.264 and streams it after `streamon`; each agent decodes, detects with the shipped
+/// model, estimates and flies its rc back over UDP. Exp. 1 converges on that alone.
+#[test]
+fn exp01_converges_on_the_detector_through_rendered_h264_from_virtual_tellos() {
+    let _slot = realtime_slot();
+    let run = Run::new(&tello_config(&[
+        ("source = \"oracle\" ", "source = \"detector\""),
+        ("video = false ", "video = true  "),
+        // 640x480 (setresolution low): two renders, encoders, decoders and detectors at 30 fps
+        // fit two cores; the 960x720 default is measured in BENCHMARKS.md.
+        ("video_resolution = \"high\"", "video_resolution = \"low\" "),
+    ]))
+    .finish();
+    assert!(run.status.success(), "{}", run.stderr);
+    let s = common::summary(&run);
+    assert_eq!(s["partial"], false, "{}", s["missing"]);
+    let rms = pair_truth_rms(&s);
+    eprintln!("formation RMS on truth, t >= 10 s, through H.264 and the detector: {rms:.4} m");
+    assert!(rms.is_finite() && rms <= 0.15, "{rms}");
+    let sim = json(&run.out.join("sim.stats.json"));
+    for (i, r) in ["r1", "r2"].iter().enumerate() {
+        let sent = &sim["virtual_tellos"]["video"][i];
+        assert_eq!(sent["errors"], 0, "{r}: {sent}");
+        let a = json(&run.out.join(format!("agent-{r}.stats.json")));
+        let (tello, seen) = (&a["tello"], &a["perception"]);
+        // 30 frames a second for 20 s, less what two cores drop under load.
+        let frames = seen["frames"].as_u64().unwrap();
+        assert!(frames >= 300, "{r}: {frames} frames detected: {seen}");
+        // Every frame published on the run's clock reached the detector, but for those the
+        // agent had no time for (latest wins) and those before its first tick.
+        let published = tello["camera_frames"].as_u64().unwrap();
+        assert!(frames <= published && frames * 10 >= published * 8, "{r}: {frames} of {published}");
+        let with_landmark = seen["frames_with_class"]["81"].as_u64().unwrap_or(0);
+        assert!(with_landmark * 10 >= frames * 9, "{r}: the landmark in {with_landmark} of {frames}");
+        assert_eq!(tello["video"]["decode_errors"], 0, "{r}: {tello}");
+    }
+}
+
 #[test]
 fn a_drone_that_cannot_see_the_landmark_is_landed_by_the_watchdog() {
     let _slot = realtime_slot();

@@ -156,6 +156,26 @@ pub struct Experiment {
 }
 
 impl Experiment {
+    /// How many ticks in a row a robot's log may lack and lack nothing: 1 when every tick has
+    /// its row; when the robots' ticks are their camera frames (drones streaming video to the
+    /// detector: a tick runs per frame, stamped with the clock's tick, so a log skips the ticks
+    /// between frames), the clock ticks of three frame intervals — a frame or two lost in a
+    /// burst are the camera's, counted in its stats, not a gap in the run.
+    pub fn frame_ticks(&self) -> u64 {
+        use crate::tello::config::VideoFps;
+        match &self.tello {
+            Some(t) if t.video && self.perception.uses_detector() => {
+                let fps = match t.video_fps {
+                    VideoFps::High => 30.0,
+                    VideoFps::Middle => 15.0,
+                    VideoFps::Low => 5.0,
+                };
+                (3.0 * self.experiment.rate_hz / fps).ceil().max(1.0) as u64
+            }
+            _ => 1,
+        }
+    }
+
     /// Reads and validates an experiment file.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
         let config = ExperimentConfig::read(path)?;

@@ -86,13 +86,15 @@ pub struct MissingTicks {
     pub ranges: Vec<[u64; 2]>,
 }
 
-/// The ticks of `0..expected` not in `have`, as ranges; `None` when none is missing.
-fn gaps<V>(have: &BTreeMap<u64, V>, expected: u64) -> Option<(u64, Vec<[u64; 2]>)> {
+/// The ticks of `0..expected` not in `have`, as ranges, leaving out runs shorter than
+/// `allowed` ticks (1: every tick counts; a camera-paced log skips the ticks between its
+/// frames); `None` when none is missing.
+fn gaps<V>(have: &BTreeMap<u64, V>, expected: u64, allowed: u64) -> Option<(u64, Vec<[u64; 2]>)> {
     let mut count = 0;
     let mut ranges = Vec::new();
     let mut next = 0;
     let mut close = |from: u64, to: u64, ranges: &mut Vec<[u64; 2]>| {
-        if from < to {
+        if from < to && to - from >= allowed.max(1) {
             count += to - from;
             if ranges.len() < MAX_RANGES {
                 ranges.push([from, to - 1]);
@@ -116,6 +118,7 @@ pub(super) fn missing(
     index: &Indexed,
     truth: &TruthIndex,
     expected: Option<u64>,
+    frame_ticks: u64,
 ) -> Vec<MissingTicks> {
     let Some(expected) = expected else { return Vec::new() };
     let mut out = Vec::new();
@@ -126,12 +129,12 @@ pub(super) fn missing(
         ranges,
     };
     for (robot, rows) in robots.iter().zip(&index.per_robot) {
-        if let Some(g) = gaps(rows, expected.saturating_sub(1)) {
+        if let Some(g) = gaps(rows, expected.saturating_sub(frame_ticks.max(1)), frame_ticks) {
             out.push(entry(MissingLog::Agent, robot, g));
         }
     }
     for (robot, ticks) in robots.iter().zip(&truth.per_robot) {
-        if let Some(g) = gaps(ticks, expected) {
+        if let Some(g) = gaps(ticks, expected, 1) {
             out.push(entry(MissingLog::Truth, robot, g));
         }
     }
@@ -179,6 +182,7 @@ mod tests {
             rows,
             truth,
             expected_ticks: Some(400),
+            frame_ticks: 1,
             rms_from_s: 10.0,
             schedule: None,
             run: RunStats { outcome: crate::outcome::Outcome::Completed, ..RunStats::default() },
@@ -261,14 +265,19 @@ mod tests {
 
     #[test]
     fn gaps_are_counted_and_given_as_ranges() {
-        assert_eq!(gaps(&ticks(&[0, 1, 2]), 3), None);
-        assert_eq!(gaps(&ticks(&[0, 1, 2, 7]), 3), None, "ticks past the end do not count");
-        assert_eq!(gaps(&ticks(&[1, 2, 5]), 8), Some((5, vec![[0, 0], [3, 4], [6, 7]])));
-        assert_eq!(gaps(&ticks(&[]), 4), Some((4, vec![[0, 3]])));
-        assert_eq!(gaps(&ticks(&[]), 0), None);
+        assert_eq!(gaps(&ticks(&[0, 1, 2]), 3, 1), None);
+        assert_eq!(gaps(&ticks(&[0, 1, 2, 7]), 3, 1), None, "ticks past the end do not count");
+        assert_eq!(gaps(&ticks(&[1, 2, 5]), 8, 1), Some((5, vec![[0, 0], [3, 4], [6, 7]])));
+        assert_eq!(gaps(&ticks(&[]), 4, 1), Some((4, vec![[0, 3]])));
+        assert_eq!(gaps(&ticks(&[]), 0, 1), None);
         // Every other tick missing: all counted, the first 16 ranges given.
         let even: Vec<u64> = (0..100).map(|k| 2 * k).collect();
-        let (count, ranges) = gaps(&ticks(&even), 200).unwrap();
+        let (count, ranges) = gaps(&ticks(&even), 200, 1).unwrap();
         assert_eq!((count, ranges.len(), ranges[0]), (100, MAX_RANGES, [1, 1]));
+        // Frames every 2 ticks: the ticks between frames are not missing, a longer gap is, and
+        // so is a run of at least the frame's ticks at the start or the end.
+        assert_eq!(gaps(&ticks(&even), 200, 2), None);
+        assert_eq!(gaps(&ticks(&[0, 2, 4, 9, 10]), 11, 2), Some((4, vec![[5, 8]])));
+        assert_eq!(gaps(&ticks(&[3, 5]), 6, 2), Some((3, vec![[0, 2]])));
     }
 }

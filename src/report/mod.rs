@@ -86,6 +86,11 @@ pub struct ReportInput<'a> {
     /// The experiment's ticks, when known: ticks of `0..expected_ticks` missing from a robot's
     /// rows or the truth make the summary `partial`.
     pub expected_ticks: Option<u64>,
+    /// The longest run of ticks a robot's log may skip and lack nothing: 1 when every tick has
+    /// its row; a camera frame's clock ticks when a robot's ticks are its frames (drones
+    /// streaming to the detector). The pair metrics then pair a robot's row with the other's
+    /// latest row within that many ticks.
+    pub frame_ticks: u64,
     /// RMS metrics use only samples with t ≥ this (s); the paper's 10 s, "to exclude the effects
     /// of initial conditions". A non-finite value is taken as 0 (all samples count).
     pub rms_from_s: f64,

@@ -314,20 +314,26 @@ pub(super) struct PairSample {
 }
 
 /// The per-tick formation errors of robot `other` against `reference`, in tick order, and the
-/// number of ticks at which only one of the two has a row.
+/// number of rows of either left unpaired. Each reference row is paired with `other`'s row of
+/// the same tick or, when robots tick on their own camera frames, its latest row of the
+/// `within` ticks up to it (1: the same tick only).
 pub(super) fn pair_samples(
     reference: &BTreeMap<u64, &LogRow>,
     other: &BTreeMap<u64, &LogRow>,
     desired: Vector2<f64>,
+    within: u64,
 ) -> (Vec<PairSample>, usize) {
     let mut samples = Vec::new();
-    for (tick, r1) in reference {
-        let Some(ri) = other.get(tick) else { continue };
+    let mut used = std::collections::BTreeSet::new();
+    for (&tick, r1) in reference {
+        let from = tick.saturating_sub(within.max(1) - 1);
+        let Some((&k, ri)) = other.range(from..=tick).next_back() else { continue };
+        used.insert(k);
         let est = (est_xy(ri) - est_xy(r1)) - desired;
         let truth = truth_xy(ri).zip(truth_xy(r1)).map(|(pi, p1)| (pi - p1) - desired);
         samples.push(PairSample { t: r1.t, est, truth });
     }
-    let unpaired = reference.len() + other.len() - 2 * samples.len();
+    let unpaired = (reference.len() - samples.len()) + (other.len() - used.len());
     (samples, unpaired)
 }
 
@@ -478,9 +484,10 @@ fn pair_summary(
     reference: (&RobotInfo, &BTreeMap<u64, &LogRow>, &BTreeMap<u64, TruthAt>),
     other: (&RobotInfo, &BTreeMap<u64, &LogRow>, &BTreeMap<u64, TruthAt>),
     t_start_s: f64,
+    within: u64,
 ) -> PairSummary {
     let desired = Vector2::from(other.0.offset) - Vector2::from(reference.0.offset);
-    let (samples, unpaired) = pair_samples(reference.1, other.1, desired);
+    let (samples, unpaired) = pair_samples(reference.1, other.1, desired, within);
     let mut est = FormationRms::new(rms_config(t_start_s));
     for s in &samples {
         est.push_error(s.t, &s.est);
@@ -597,11 +604,13 @@ pub(super) fn summarize(input: &ReportInput) -> Summary {
                 (first, &index.per_robot[0], &truth.per_robot[0]),
                 (info, &index.per_robot[i + 1], &truth.per_robot[i + 1]),
                 t_start_s,
+                input.frame_ticks,
             );
             pairs.insert(pair_key(&info.name, &first.name), pair);
         }
     }
-    let missing = coverage::missing(input.robots, &index, &truth, input.expected_ticks);
+    let missing =
+        coverage::missing(input.robots, &index, &truth, input.expected_ticks, input.frame_ticks);
 
     Summary {
         experiment: input.experiment.to_owned(),

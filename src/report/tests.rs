@@ -127,6 +127,7 @@ fn input<'a>(robots: &'a [RobotInfo], rows: &'a [LogRow]) -> ReportInput<'a> {
         rows,
         truth: &[],
         expected_ticks: None,
+        frame_ticks: 1,
         rms_from_s: 10.0,
         schedule: None,
         run: RunStats {

@@ -421,6 +421,7 @@ fn gather_and_report(
         rows: &rows,
         truth: &truth,
         expected_ticks: Some(exp.experiment.ticks),
+        frame_ticks: exp.frame_ticks(),
         rms_from_s: exp.experiment.rms_from_s,
         schedule: Some(exp.schedule()),
         run,

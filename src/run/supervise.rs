@@ -170,7 +170,7 @@ impl Supervisor<'_> {
             }
             // Status 0 is a failure only before the end: an agent or the attacker leaves on
             // the stop tick, and one that left earlier stopped doing its part.
-            None if self.watch.stopped || verdict::reached_end(tick, self.exp.experiment.ticks) => {
+            None if self.watch.stopped || verdict::reached_end(tick, self.exp.experiment.ticks, self.exp.frame_ticks()) => {
                 return false;
             }
             None => {

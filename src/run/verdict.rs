@@ -89,10 +89,11 @@ pub fn tick_of(run: &RunDir, exp: &Experiment, role: &Role, clock: Option<u64>) 
     }
 }
 
-/// Whether a log whose last tick is `last` reached the end of `ticks` ticks, within one tick:
-/// a realtime agent may see the stop before the last tick's detections.
-pub fn reached_end(last: Option<u64>, ticks: u64) -> bool {
-    last.is_some_and(|k| k.saturating_add(2) >= ticks)
+/// Whether a log whose last tick is `last` reached the end of `ticks` ticks, within one tick
+/// (a realtime agent may see the stop before the last tick's detections) and, when a robot's
+/// ticks are its camera's frames, one frame of `frame_ticks` clock ticks more.
+pub fn reached_end(last: Option<u64>, ticks: u64, frame_ticks: u64) -> bool {
+    last.is_some_and(|k| k.saturating_add(1 + frame_ticks.max(1)) >= ticks)
 }
 
 /// The failures the logs show once every process has exited: an agent whose log stops short
@@ -107,7 +108,7 @@ pub fn from_logs(run: &RunDir, exp: &Experiment) -> Vec<Failure> {
     }
     for r in &exp.robots {
         let last = last_tick(&run.agent_csv(&r.name));
-        if !reached_end(last, ticks) {
+        if !reached_end(last, ticks, exp.frame_ticks()) {
             out.push(Failure::new(Role::Agent(r.name.clone()).name(), last, stopped.clone()));
         }
     }
@@ -145,9 +146,11 @@ mod tests {
 
     #[test]
     fn one_tick_short_is_the_end_two_are_not() {
-        assert!(reached_end(Some(299), 300) && reached_end(Some(298), 300));
-        assert!(!reached_end(Some(297), 300) && !reached_end(None, 300));
-        assert!(reached_end(Some(0), 1));
+        assert!(reached_end(Some(299), 300, 1) && reached_end(Some(298), 300, 1));
+        assert!(!reached_end(Some(297), 300, 1) && !reached_end(None, 300, 1));
+        assert!(reached_end(Some(0), 1, 1));
+        // Frames every 2 ticks (30 fps on a 50 Hz clock): the last frame may come 3 short.
+        assert!(reached_end(Some(297), 300, 2) && !reached_end(Some(296), 300, 2));
     }
 
     #[test]

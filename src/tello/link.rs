@@ -22,6 +22,8 @@ use advswarm_agent::tello::{Command, Query};
 use advswarm_protocol::{CameraFrame, Header, Image, ImageEncoding, RobotId, SwarmName, Vio};
 use anyhow::Context;
 use std::net::SocketAddr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::time::{Duration, Instant};
 use tokio::sync::watch;
 
@@ -51,6 +53,44 @@ pub struct TelloLink {
     last_std_m: f64,
     /// What happened worth reporting (warnings, landing reasons), in order.
     pub events: Vec<String>,
+    /// The run clock's newest tick, its stamp and when it came: they stamp the camera frames.
+    clock: watch::Sender<Option<ClockAt>>,
+    /// Frames published, and frames left out (no clock yet, or a second frame in one tick).
+    frames: Arc<FrameCounts>,
+}
+
+/// A tick of the run's clock as heard: its number, its stamp (ns on the run's clock), when it
+/// was heard and the clock's period.
+#[derive(Debug, Clone, Copy)]
+struct ClockAt {
+    tick: u64,
+    stamp_ns: u64,
+    heard: Instant,
+    period_ns: u64,
+}
+
+impl ClockAt {
+    fn since_ns(&self) -> u64 {
+        u64::try_from(self.heard.elapsed().as_nanos()).unwrap_or(u64::MAX)
+    }
+
+    /// Now on the run's clock: the tick's stamp plus the time since it was heard.
+    fn now_ns(&self) -> u64 {
+        self.stamp_ns.saturating_add(self.since_ns())
+    }
+
+    /// The clock's tick now: the one heard, carried on by its period (the agent hears the clock
+    /// late while its loop is busy with a frame).
+    fn tick_now(&self) -> u64 {
+        self.tick.saturating_add(self.since_ns() / self.period_ns.max(1))
+    }
+}
+
+/// The link's camera frames: published, and left out because no clock tick was free for them.
+#[derive(Debug, Default)]
+struct FrameCounts {
+    published: AtomicU64,
+    unticked: AtomicU64,
 }
 
 /// Where the link publishes.
@@ -133,6 +173,8 @@ impl TelloLink {
             last_std_m: f64::NAN,
             started: Instant::now(),
             events: Vec::new(),
+            clock: watch::channel(None).0,
+            frames: Arc::default(),
         };
         let battery =
             link.tello.query(Query::Battery).await.with_context(|| format!("{robot}: battery?"))?;
@@ -149,6 +191,8 @@ impl TelloLink {
             let receiver = video::spawn_receiver(socket, Some(drone.ip()));
             link.tasks.push(tokio::spawn(publish_frames(
                 receiver.frames(),
+                link.clock.subscribe(),
+                link.frames.clone(),
                 outlets.camera,
                 Header::new(swarm.clone(), robot.clone(), 0, 0).in_run(outlets.run),
             )));
@@ -263,6 +307,19 @@ impl TelloLink {
         }
     }
 
+    /// The run clock, ticking every `period`, moved to `tick`, stamped `stamp_ns`: frames
+    /// decoded from now on are stamped on the run's clock.
+    pub fn clock(&self, tick: u64, stamp_ns: u64, period: Duration) {
+        let period_ns = u64::try_from(period.as_nanos()).unwrap_or(u64::MAX);
+        self.clock.send_if_modified(|c| {
+            let newer = c.is_none_or(|c| tick > c.tick);
+            if newer {
+                *c = Some(ClockAt { tick, stamp_ns, heard: Instant::now(), period_ns });
+            }
+            newer
+        });
+    }
+
     /// Driver, state and video counters and the events, for the agent's stats file.
     pub fn stats(&self) -> crate::stats::TelloStats {
         // The agent crate's counters only serialize: they go into the file as JSON (an error,
@@ -275,6 +332,8 @@ impl TelloLink {
             driver: json(self.tello.stats()),
             state: json(self.listener.stats()),
             video: self.video.as_ref().map(|v| json(v.stats())),
+            camera_frames: self.frames.published.load(Relaxed),
+            camera_frames_unticked: self.frames.unticked.load(Relaxed),
             events: self.events.clone(),
             landed: self.landed,
         }
@@ -317,17 +376,37 @@ async fn publish_vio(
 }
 
 /// Publishes the newest decoded frame as raw RGB; frames decoded while one was being sent are
-/// skipped (latest wins). The tick is the frame's index, the rest of the header `base`'s.
+/// skipped (latest wins). The tick is the run clock's when the frame was decoded — the tick
+/// every robot's logs and the truth share, whatever each camera's frame rate — and the stamp the
+/// time it was decoded, on the run's clock. Frames come in bursts (the network, the decoder): a
+/// second frame within one tick takes the next, one ahead of the clock (the agents' windows
+/// allow `REALTIME_AHEAD` = 2); a third, or a frame before the first tick, is left out (counted).
+/// The rest of the header is `base`'s.
 async fn publish_frames(
-    mut frames: watch::Receiver<Option<std::sync::Arc<video::Frame>>>,
+    mut frames: watch::Receiver<Option<Arc<video::Frame>>>,
+    clock: watch::Receiver<Option<ClockAt>>,
+    counts: Arc<FrameCounts>,
     mut out: Outlet,
     base: Header,
 ) {
     let robot = base.robot.clone();
+    let mut last: Option<u64> = None;
     while frames.changed().await.is_ok() {
         let Some(f) = frames.borrow_and_update().clone() else { continue };
+        let at = *clock.borrow();
+        let tick = at.and_then(|c| {
+            let now = c.tick_now();
+            let next = last.map_or(now, |l| now.max(l + 1));
+            (next <= now + 1).then_some(next)
+        });
+        let (Some(at), Some(tick)) = (at, tick) else {
+            counts.unticked.fetch_add(1, Relaxed);
+            continue;
+        };
+        last = Some(tick);
+        counts.published.fetch_add(1, Relaxed);
         let frame = CameraFrame {
-            header: Header { tick: f.index, stamp_ns: crate::node::unix_ns(), ..base.clone() },
+            header: Header { tick, stamp_ns: at.now_ns(), ..base.clone() },
             width: f.width,
             height: f.height,
             image: Some(Image { encoding: ImageEncoding::Rgb8, data: f.rgb.clone() }),

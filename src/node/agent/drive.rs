@@ -35,6 +35,10 @@ pub(super) trait Drive {
     /// Between ticks. `Some(reason)` ends the flight.
     fn idle(&mut self) -> Option<String>;
 
+    /// The run's clock is at `tick`, stamped `stamp_ns` (realtime): a drive that makes camera
+    /// frames stamps them with it.
+    fn clock(&mut self, _tick: u64, _stamp_ns: u64) {}
+
     /// The run is over (for `why`): bring the robot down. `interrupt` resolving meanwhile (a
     /// second signal) cuts the motors.
     async fn finish(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>);
@@ -93,6 +97,8 @@ impl Drive for BusDrive {
 pub(super) struct TelloDrive {
     bus: BusDrive,
     link: TelloLink,
+    /// The run clock's period (`experiment.rate_hz`).
+    tick_period: Duration,
 }
 
 impl TelloDrive {
@@ -124,7 +130,8 @@ impl TelloDrive {
             tello.land_now();
             default_hook(info);
         }));
-        Ok(Self { bus, link })
+        let tick_period = crate::config::period("experiment.rate_hz", exp.experiment.rate_hz)?;
+        Ok(Self { bus, link, tick_period })
     }
 }
 
@@ -152,6 +159,10 @@ impl Drive for TelloDrive {
 
     fn idle(&mut self) -> Option<String> {
         self.link.idle()
+    }
+
+    fn clock(&mut self, tick: u64, stamp_ns: u64) {
+        self.link.clock(tick, stamp_ns, self.tick_period);
     }
 
     async fn finish(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>) {

@@ -12,9 +12,10 @@
 //! - realtime, simulated (the clock drives the ticks): a tick at most [`REALTIME_AHEAD`] ahead of
 //!   the newest clock, and a stamp within [`STAMP_WINDOW`] of the clock's (the simulator's run
 //!   time); a clock itself at most [`CLOCK_JUMP`] ahead of the previous one;
-//! - realtime, paced by the drive (a Tello's own frames and state strings): a stamp within
-//!   [`STAMP_WINDOW`] of this host's UNIX time, and a tick at most [`CLOCK_JUMP`] ahead of the
-//!   stream's previous one;
+//! - realtime, paced by the drive (a Tello's state strings): a stamp within [`STAMP_WINDOW`] of
+//!   this host's UNIX time, and a tick at most [`CLOCK_JUMP`] ahead of the stream's previous one
+//!   (a Tello's camera frames are not paced: its link stamps them with the run clock's tick and
+//!   time, as the simulator stamps its own, so they pass the simulated windows);
 //! - neighbours' states in realtime: a stamp (their publish time, UNIX) within [`STAMP_WINDOW`]
 //!   of this host's clock; their ticks are bounded by the links (`links.rs`).
 
@@ -106,17 +107,15 @@ pub(super) struct Inputs {
 
 impl Inputs {
     /// The judge of robot `index` of `exp` in run `run`; `paced` when a Tello paces the
-    /// odometry and frames (then also the detections, when this robot's detector makes them
-    /// from those frames; the oracle's come from the simulator, on its clock).
+    /// odometry (its frames, and the detections made of them, are on the run's clock).
     pub fn new(exp: &Experiment, index: usize, me: RobotId, run: u64, paced: bool) -> Self {
         let lockstep = exp.experiment.clock == crate::experiment::ClockKind::Lockstep;
-        let detector = exp.perception.uses_detector();
         Self {
             me,
             index,
             lockstep,
             run,
-            paced: [paced && detector, paced, paced],
+            paced: [false, false, paced],
             clock: ClockAnchor::default(),
             paced_ticks: [None; 3],
             drops: DropCounts::default(),
@@ -169,11 +168,9 @@ impl Inputs {
                     self.stamp_is(s.header.stamp_ns, exp.lockstep_stamp_ns(s.header.tick), &key)?;
                 } else {
                     self.stamp_near(s.header.stamp_ns, crate::node::unix_ns(), &key)?;
-                    // On the simulator's clock every robot's ticks are the clock's; a drone's
-                    // are its own frames, which the links bound per neighbour instead.
-                    if !self.paced[Stream::Detections as usize] {
-                        self.ahead_of_clock(s.header.tick, &key)?;
-                    }
+                    // Every robot's ticks are the run clock's (a drone's frames are stamped
+                    // with it too).
+                    self.ahead_of_clock(s.header.tick, &key)?;
                 }
                 AgentInput::State { from, state: s }
             }

@@ -382,6 +382,9 @@ impl<D: Drive> Agent<D> {
             }
             AgentInput::Clock(c) => {
                 self.stop |= c.stop;
+                if !c.stop {
+                    self.drive.clock(c.tick, c.header.stamp_ns);
+                }
                 if self.lockstep() { self.lockstep_clock(&c).await } else { Ok(()) }
             }
             AgentInput::Topology(t) => {
