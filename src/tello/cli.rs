@@ -1,5 +1,8 @@
 //! `advswarm virtual-tello`: one or several virtual Tello EDUs on given addresses, flying in a
 //! world of their own, for any SDK client (djitellopy, the Tello app's protocol, our driver).
+//! With `--config`, the world is an experiment's (its robots' start poses, room, landmark and
+//! camera look), so a flight of that experiment against these drones sees what it would see in
+//! the lab; `--truth` writes where every drone was, for scoring the flight.
 
 use super::config::parse_address;
 use super::fleet::VirtualFleet;
@@ -34,9 +37,42 @@ pub struct VirtualTelloArgs {
     /// No wind and no process noise: the drone holds still when told to.
     #[arg(long)]
     pub calm: bool,
-    /// Seed of the world's noise.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// Seed of the world's noise and of the cameras' sensor noise (default: the config's, or 1).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// An experiment config (`advswarm fly`'s): drone i starts on the ground below robot i's
+    /// position, facing its yaw, in the config's world, and its camera renders as
+    /// `[perception.render]` says. One `--drone` per robot.
+    #[arg(long)]
+    pub config: Option<std::path::PathBuf>,
+    /// Write every drone's true pose at every world step to this CSV (UNIX time, robot, position
+    /// robot minus landmark, attitude quaternion): what motion capture would record.
+    #[arg(long)]
+    pub truth: Option<std::path::PathBuf>,
+}
+
+/// One drone's true pose at one instant (`virtual-tello --truth`, and the ground-truth file
+/// `advswarm fly --truth` reads: motion capture gives the same columns).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PoseRow {
+    /// UNIX time, s.
+    pub unix_s: f64,
+    /// The robot's name (the config's).
+    pub robot: String,
+    /// Position, robot minus landmark, world frame (FLU, landmark at the origin), m.
+    pub x: f64,
+    /// See `x`.
+    pub y: f64,
+    /// See `x`.
+    pub z: f64,
+    /// Attitude quaternion W←B, w first (empty when the source has none).
+    pub qw: Option<f64>,
+    /// See `qw`.
+    pub qx: Option<f64>,
+    /// See `qw`.
+    pub qy: Option<f64>,
+    /// See `qw`.
+    pub qz: Option<f64>,
 }
 
 /// Runs `advswarm virtual-tello` to the end.
@@ -64,20 +100,57 @@ pub fn run(args: &VirtualTelloArgs) -> anyhow::Result<std::process::ExitCode> {
 }
 
 async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> anyhow::Result<()> {
-    let cfg = if args.calm { WorldConfig::default().calm() } else { WorldConfig::default() };
-    let drones: Vec<DroneSpec> = (0..addresses.len())
-        .map(|i| DroneSpec { name: format!("tello{i}"), position: [i as f64, 0.0, 0.0], yaw: 0.0 })
-        .collect();
-    let mut world = World::new(&cfg, &drones, args.seed).context("world")?;
+    let exp = match &args.config {
+        Some(path) => Some(crate::experiment::Experiment::load(path)?),
+        None => None,
+    };
+    let mut cfg = exp.as_ref().map_or_else(WorldConfig::default, |e| e.world.clone());
+    if args.calm {
+        cfg = cfg.calm();
+    }
+    let drones: Vec<DroneSpec> = match &exp {
+        Some(e) => {
+            anyhow::ensure!(
+                e.robots.len() == addresses.len(),
+                "{} has {} robots: give one --drone each, not {}",
+                args.config.as_deref().map_or_else(String::new, |p| p.display().to_string()),
+                e.robots.len(),
+                addresses.len()
+            );
+            // On the ground below the robots' start positions, as before a flight.
+            e.robots
+                .iter()
+                .map(|r| DroneSpec {
+                    name: r.name.clone(),
+                    position: [r.position[0], r.position[1], 0.0],
+                    yaw: r.yaw,
+                })
+                .collect()
+        }
+        None => (0..addresses.len())
+            .map(|i| DroneSpec {
+                name: format!("tello{i}"),
+                position: [i as f64, 0.0, 0.0],
+                yaw: 0.0,
+            })
+            .collect(),
+    };
+    let seed = args.seed.or(exp.as_ref().map(|e| e.experiment.seed)).unwrap_or(1);
+    let mut world = World::new(&cfg, &drones, seed).context("world")?;
     for i in 0..drones.len() {
         world.set_motors(i, false);
     }
     let tello_cfg =
         VirtualTelloConfig { battery_pct: args.battery, rc: cfg.dynamics.rc, ..Default::default() };
-    let yaws = vec![0.0; addresses.len()];
-    let look = Look::of(&world, RenderConfig::default());
+    let yaws: Vec<f64> = drones.iter().map(|d| d.yaw).collect();
+    let render = exp.as_ref().map_or_else(RenderConfig::default, |e| e.perception.render.clone());
+    let look = Look::of(&world, render);
     let mut fleet =
-        VirtualFleet::bind(addresses, &yaws, &tello_cfg, args.state_hz, look, args.seed).await?;
+        VirtualFleet::bind(addresses, &yaws, &tello_cfg, args.state_hz, look, seed).await?;
+    let mut truth = match &args.truth {
+        Some(path) => Some(crate::runlog::RowWriter::create(path)?),
+        None => None,
+    };
     {
         let mut out = std::io::stdout().lock();
         for (i, a) in fleet.addresses().iter().enumerate() {
@@ -101,6 +174,25 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
         let rc = fleet.control(&mut world);
         world.step(period.as_secs_f64(), &rc).context("world step")?;
         fleet.send_states_sensed(&mut world);
+        if let Some(w) = &mut truth {
+            let unix_s = crate::node::unix_ns() as f64 * 1e-9;
+            for (i, d) in drones.iter().enumerate() {
+                let Some(t) = world.truth(i) else { continue };
+                let [qw, qx, qy, qz] = t.attitude;
+                let [x, y, z] = t.position;
+                w.append(&PoseRow {
+                    unix_s,
+                    robot: d.name.clone(),
+                    x,
+                    y,
+                    z,
+                    qw: Some(qw),
+                    qx: Some(qx),
+                    qy: Some(qy),
+                    qz: Some(qz),
+                })?;
+            }
+        }
     }
     eprintln!("virtual-tello: {}", serde_json::to_string(&fleet.stats)?);
     Ok(())
