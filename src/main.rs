@@ -64,8 +64,13 @@ enum Command {
     Report(run::ReportArgs),
     /// A Zenoh router for deployments across hosts (docs/deploy.md).
     Router(router::RouterArgs),
+    /// Fly the formation on real Tellos (`[tello] virtual = false`): agents on the drones'
+    /// video, a coordinator for the clock and the graph, the report from the logs.
+    Fly(run::fly::FlyArgs),
     /// The simulator process of a run (started by `advswarm run`).
     Sim(node::NodeArgs),
+    /// The coordinator of a flight: the run's clock and σ(t) (started by `advswarm fly`).
+    Coordinator(node::NodeArgs),
     /// The attacker process of a run with an [attack] section (started by `advswarm run`).
     Attacker(node::NodeArgs),
     /// Forward TCP connections with a fixed delay plus jitter (the network lab's links).
@@ -131,7 +136,9 @@ fn main() -> ExitCode {
         Command::CompareAttacks(args) => compare::run(&args).context("compare-attacks"),
         Command::Router(args) => router::run(&args),
         Command::Report(args) => run::report(&args).context("report"),
+        Command::Fly(args) => run::fly::fly(&args).context("fly"),
         Command::Sim(args) => run_node(rundir::SIM, node::sim::run(&args)),
+        Command::Coordinator(args) => run_node(rundir::COORDINATOR, node::coordinator::run(&args)),
         Command::Attacker(args) => run_node(rundir::ATTACKER, node::attacker::run(&args)),
         Command::Agent { robot, node } => {
             run_node(&rundir::agent_process(&robot), node::agent::run(&node, &robot))

@@ -37,6 +37,8 @@ use std::path::{Path, PathBuf};
 
 /// The simulator's process name (its log and stats file stem).
 pub const SIM: &str = "sim";
+/// The coordinator's process name (a flight's clock and graph: `advswarm fly`).
+pub const COORDINATOR: &str = "coordinator";
 /// The attacker's process name (its log and stats file stem).
 pub const ATTACKER: &str = "attacker";
 /// The prefix of an agent's process name, `agent-<robot>`.
@@ -145,6 +147,11 @@ impl RunDir {
     /// `sim.stats.json`: the simulator's [`SimStats`].
     pub fn sim_stats(&self) -> PathBuf {
         self.stats_file(SIM)
+    }
+
+    /// `coordinator.stats.json`: a flight's `CoordinatorStats` (the run clock's UNIX origin).
+    pub fn coordinator_stats(&self) -> PathBuf {
+        self.stats_file(COORDINATOR)
     }
 
     /// `attacker.stats.json`: the attacker's [`AttackerStats`].

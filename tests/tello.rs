@@ -348,9 +348,15 @@ fn exp01_converges_on_the_detector_through_rendered_h264_from_virtual_tellos() {
         // Every frame published on the run's clock reached the detector, but for those the
         // agent had no time for (latest wins) and those before its first tick.
         let published = tello["camera_frames"].as_u64().unwrap();
-        assert!(frames <= published && frames * 10 >= published * 8, "{r}: {frames} of {published}");
+        assert!(
+            frames <= published && frames * 10 >= published * 8,
+            "{r}: {frames} of {published}"
+        );
         let with_landmark = seen["frames_with_class"]["81"].as_u64().unwrap_or(0);
-        assert!(with_landmark * 10 >= frames * 9, "{r}: the landmark in {with_landmark} of {frames}");
+        assert!(
+            with_landmark * 10 >= frames * 9,
+            "{r}: the landmark in {with_landmark} of {frames}"
+        );
         assert_eq!(tello["video"]["decode_errors"], 0, "{r}: {tello}");
     }
 }

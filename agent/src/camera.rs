@@ -176,7 +176,9 @@ mod tests {
         let cam = PinholeCamera::reference();
         let big = cam.scaled(960, 720).expect("4:3 to 4:3");
         assert_eq!((big.width, big.height), (960.0, 720.0));
-        assert!((big.fx - 616.6350942 * 1.5).abs() < 1e-9 && (big.cy - 238.21955117 * 1.5).abs() < 1e-9);
+        assert!(
+            (big.fx - 616.6350942 * 1.5).abs() < 1e-9 && (big.cy - 238.21955117 * 1.5).abs() < 1e-9
+        );
         let p = Vector3::new(0.3, -0.2, 2.5);
         let (u, v) = cam.project(&p).expect("in front");
         let (bu, bv) = big.project(&p).expect("in front");

@@ -3,6 +3,7 @@
 
 pub mod agent;
 pub mod attacker;
+pub mod coordinator;
 pub mod sim;
 pub mod window;
 

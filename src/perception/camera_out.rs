@@ -4,8 +4,8 @@
 
 use super::frames::{self, FrameError};
 use super::{FrameEncoding, PerceptionSection};
-use advswarm_protocol::{CameraFrame, Detection, Header};
 use advswarm_agent::camera::PinholeCamera;
+use advswarm_protocol::{CameraFrame, Detection, Header};
 use advswarm_sim::World;
 use advswarm_sim::render::{DronePose, Renderer, View};
 use anyhow::Context;

@@ -308,12 +308,8 @@ fn formation_lines(input: &ReportInput, index: &Indexed) -> Vec<Line> {
     let Some((first, rest)) = input.robots.split_first() else { return lines };
     for (i, info) in rest.iter().enumerate() {
         let desired = Vector2::from(info.offset) - Vector2::from(first.offset);
-        let (samples, _) = pair_samples(
-            &index.per_robot[0],
-            &index.per_robot[i + 1],
-            desired,
-            input.frame_ticks,
-        );
+        let (samples, _) =
+            pair_samples(&index.per_robot[0], &index.per_robot[i + 1], desired, input.frame_ticks);
         let key = format!("{}-{}", info.name, first.name);
         lines.push(Line {
             label: format!("{key} estimate"),

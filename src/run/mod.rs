@@ -7,6 +7,7 @@
 //! tick or outstays it fails the run (exit status non-zero, `run.outcome` naming the process,
 //! its tick and the signal; `verdict.rs`), whether the others flew on (realtime) or not.
 
+pub mod fly;
 mod lab;
 mod process;
 mod supervise;
@@ -116,15 +117,42 @@ pub async fn execute(
     out: Option<PathBuf>,
     verbose: bool,
 ) -> anyhow::Result<Executed> {
+    execute_as(config_path, seed, out, verbose, Launch::Simulate).await
+}
+
+/// What a launch runs the agents against.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Launch {
+    /// `advswarm run`: the simulator's world (and its virtual Tellos, with `[tello]`).
+    Simulate,
+    /// `advswarm fly`: real drones at `robots[i].tello`, a coordinator for the clock and σ(t),
+    /// and the ground truth from a motion-capture file, if one is given.
+    Fly {
+        /// `--truth`: poses by UNIX time ([`crate::tello::cli::PoseRow`]).
+        truth: Option<PathBuf>,
+    },
+}
+
+/// [`execute`] for either kind of launch.
+pub async fn execute_as(
+    config_path: &Path,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    verbose: bool,
+    launch: Launch,
+) -> anyhow::Result<Executed> {
     let started = Instant::now();
     let exp = Experiment::load(config_path)?;
-    // The simulator's oracle camera sees its own world, not the room a real drone flies in.
-    anyhow::ensure!(
-        exp.tello.as_ref().is_none_or(|t| t.virtual_drones),
-        "{}: [tello] virtual = false flies real drones; advswarm run would steer them on the simulator's \
-         oracle camera. Start an agent per drone instead (docs/hardware.md)",
-        config_path.display()
-    );
+    let real = exp.tello.as_ref().is_some_and(|t| !t.virtual_drones);
+    match &launch {
+        // The simulator's world is not the room a real drone flies in.
+        Launch::Simulate => anyhow::ensure!(
+            !real,
+            "{}: [tello] virtual = false flies real drones: use advswarm fly (docs/hardware.md)",
+            config_path.display()
+        ),
+        Launch::Fly { .. } => fly::check(&exp, config_path)?,
+    }
     let seed = seed.unwrap_or(exp.experiment.seed);
     let out = out.unwrap_or_else(|| Path::new("out").join(&exp.experiment.name));
     let run = RunDir::new(&out);
@@ -232,8 +260,9 @@ pub async fn execute(
     if let Ended::Done = ended
         && !watch.stopped
     {
-        let tick = verdict::tick_of(&run, &exp, &Role::Sim, watch.tick);
-        verdict.add(Failure::new(Role::Sim.name(), tick, Cause::NoStopTick));
+        let owner = Role::clock_owner(&exp);
+        let tick = verdict::tick_of(&run, &exp, &owner, watch.tick);
+        verdict.add(Failure::new(owner.name(), tick, Cause::NoStopTick));
     }
     let interrupted = match &ended {
         Ended::Interrupted(signal) => Some(*signal),
@@ -256,6 +285,11 @@ pub async fn execute(
         // A launched run always has the key, null without a lab.
         netlab: Some(netlab),
     };
+    if let Launch::Fly { truth: Some(path) } = &launch
+        && let Err(e) = fly::truth_from(path, &run, &exp)
+    {
+        eprintln!("warning: {}: no ground truth for the report: {e:#}", path.display());
+    }
     let summary = match gather_and_report(&exp, &run, seed, config_path, run_stats) {
         Ok(summary) => summary,
         Err(e) => {
@@ -307,7 +341,7 @@ fn spawn_children(
     if !exp.attack_targets().is_empty() {
         children.push(Child::spawn(Role::Attacker, common)?);
     }
-    children.push(Child::spawn(Role::Sim, common)?);
+    children.push(Child::spawn(Role::clock_owner(exp), common)?);
     write_processes(run, children, lab.as_deref())
 }
 

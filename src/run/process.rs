@@ -25,6 +25,8 @@ use std::time::{Duration, Instant};
 pub enum Role {
     /// The world.
     Sim,
+    /// A flight's clock and graph (`advswarm fly`: real drones, no world).
+    Coordinator,
     /// One robot's agent.
     Agent(String),
     /// The tamper node.
@@ -36,10 +38,20 @@ pub enum Role {
 }
 
 impl Role {
+    /// Who publishes the run's clock: the simulator, or for real drones the coordinator.
+    pub fn clock_owner(exp: &Experiment) -> Role {
+        if exp.tello.as_ref().is_some_and(|t| !t.virtual_drones) {
+            Role::Coordinator
+        } else {
+            Role::Sim
+        }
+    }
+
     /// Its process name: the stem of its log (and of its stats file, if it writes one).
     pub fn name(&self) -> String {
         match self {
             Role::Sim => rundir::SIM.into(),
+            Role::Coordinator => rundir::COORDINATOR.into(),
             Role::Agent(robot) => rundir::agent_process(robot),
             Role::Attacker => rundir::ATTACKER.into(),
             Role::Router(name) => format!("router-{name}"),
@@ -111,6 +123,9 @@ impl Child {
             Role::Sim => {
                 cmd.arg("sim");
             }
+            Role::Coordinator => {
+                cmd.arg("coordinator");
+            }
             Role::Agent(robot) => {
                 cmd.args(["agent", "--robot", robot]);
             }
@@ -132,7 +147,7 @@ impl Child {
         for endpoint in &common.connect {
             cmd.arg("--connect").arg(endpoint);
         }
-        if matches!(role, Role::Sim | Role::Agent(_)) {
+        if matches!(role, Role::Sim | Role::Coordinator | Role::Agent(_)) {
             for t in &common.tello {
                 cmd.arg("--tello").arg(t);
             }

@@ -113,9 +113,10 @@ impl Supervisor<'_> {
                 while let Ok(m) = clock_rx.try_recv() {
                     self.watch.hear(&m.payload.to_bytes());
                 }
-                if child.role == Role::Sim && status.success() {
+                let owner = child.role == Role::clock_owner(self.exp);
+                if owner && status.success() {
                     sim_done_at = Some(Instant::now());
-                } else if self.on_exit(child, status) && (lockstep || child.role == Role::Sim) {
+                } else if self.on_exit(child, status) && (lockstep || owner) {
                     return Ok(Ended::Failed);
                 }
             }
@@ -170,7 +171,13 @@ impl Supervisor<'_> {
             }
             // Status 0 is a failure only before the end: an agent or the attacker leaves on
             // the stop tick, and one that left earlier stopped doing its part.
-            None if self.watch.stopped || verdict::reached_end(tick, self.exp.experiment.ticks, self.exp.frame_ticks()) => {
+            None if self.watch.stopped
+                || verdict::reached_end(
+                    tick,
+                    self.exp.experiment.ticks,
+                    self.exp.frame_ticks(),
+                ) =>
+            {
                 return false;
             }
             None => {

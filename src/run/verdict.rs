@@ -85,7 +85,7 @@ pub fn tick_of(run: &RunDir, exp: &Experiment, role: &Role, clock: Option<u64>) 
             .flat_map(|r| [run.attack_csv(&r.name), run.image_attack_csv(&r.name)])
             .filter_map(|path| last_tick(&path))
             .max(),
-        Role::Router(_) | Role::Proxy(_) => clock,
+        Role::Coordinator | Role::Router(_) | Role::Proxy(_) => clock,
     }
 }
 
@@ -102,9 +102,12 @@ pub fn from_logs(run: &RunDir, exp: &Experiment) -> Vec<Failure> {
     let ticks = exp.experiment.ticks;
     let stopped = Cause::StoppedEarly { expected_ticks: ticks };
     let mut out = Vec::new();
-    let sim = last_tick(&run.truth_csv());
-    if sim.is_none_or(|k| k.saturating_add(1) < ticks) {
-        out.push(Failure::new(Role::Sim.name(), sim, stopped.clone()));
+    // A flight has no simulator (its truth, if any, comes from outside).
+    if Role::clock_owner(exp) == Role::Sim {
+        let sim = last_tick(&run.truth_csv());
+        if sim.is_none_or(|k| k.saturating_add(1) < ticks) {
+            out.push(Failure::new(Role::Sim.name(), sim, stopped.clone()));
+        }
     }
     for r in &exp.robots {
         let last = last_tick(&run.agent_csv(&r.name));

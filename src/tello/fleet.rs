@@ -126,7 +126,10 @@ impl VirtualFleet {
         Ok(Self {
             controllers: vec![None; sockets.len()],
             videos: (0..sockets.len()).map(|_| None).collect(),
-            video_cadence: tellos.iter().map(|t| Cadence::new(f64::from(t.video_mode().fps))).collect(),
+            video_cadence: tellos
+                .iter()
+                .map(|t| Cadence::new(f64::from(t.video_mode().fps)))
+                .collect(),
             look: Arc::new(look),
             seed,
             sockets,

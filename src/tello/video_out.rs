@@ -100,7 +100,8 @@ impl VideoOut {
             let mut stream: Option<Stream> = None;
             let mut rgb = Vec::new();
             while let Ok(p) = rx.recv() {
-                if stream.as_ref().is_none_or(|s| (s.size, s.bitrate) != (p.size, p.bitrate_mbit_s)) {
+                if stream.as_ref().is_none_or(|s| (s.size, s.bitrate) != (p.size, p.bitrate_mbit_s))
+                {
                     match Stream::new(&look, p.size, p.bitrate_mbit_s) {
                         Ok(s) => stream = Some(s),
                         Err(e) => {
@@ -221,7 +222,10 @@ mod tests {
             // The label scales with the picture: the same object, more pixels.
             let width_px = landmark.xywh[2];
             let expected = 616.6350942 * f64::from(size.0) / 640.0 * 0.47 / 2.5;
-            assert!((width_px / expected - 1.0).abs() < 0.1, "{size:?}: {width_px} px, ~{expected}");
+            assert!(
+                (width_px / expected - 1.0).abs() < 0.1,
+                "{size:?}: {width_px} px, ~{expected}"
+            );
             let bits = stream.encode(&rgb).expect("encodes");
             let mut asm = AnnexBAssembler::new();
             let mut dec = VideoDecoder::new().expect("decoder");
@@ -234,8 +238,9 @@ mod tests {
             let f = frames.pop().expect("a frame");
             assert_eq!((f.width, f.height), size);
             // What the decoder gives is the rendered picture up to the codec's loss.
-            let mean_abs = f.rgb.iter().zip(&rgb).map(|(a, b)| f64::from(a.abs_diff(*b))).sum::<f64>()
-                / rgb.len() as f64;
+            let mean_abs =
+                f.rgb.iter().zip(&rgb).map(|(a, b)| f64::from(a.abs_diff(*b))).sum::<f64>()
+                    / rgb.len() as f64;
             assert!(mean_abs < 6.0, "{size:?}: mean |decoded - rendered| {mean_abs}");
             let [cx, cy, ..] = landmark.xywh;
             let decoded = f.pixel(cx as u32, cy as u32).expect("inside");

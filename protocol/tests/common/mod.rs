@@ -36,7 +36,10 @@ pub fn sample_camera() -> CameraFrame {
         header: header("r1"),
         width: 640,
         height: 480,
-        image: Some(Image { encoding: ImageEncoding::Jpeg, data: vec![0xff, 0xd8, 0xff, 0xd9].into() }),
+        image: Some(Image {
+            encoding: ImageEncoding::Jpeg,
+            data: vec![0xff, 0xd8, 0xff, 0xd9].into(),
+        }),
         oracle_boxes: vec![Detection { class: 81, conf: 0.875, xywh: [320.5, 240.25, 48.0, 30.0] }],
     }
 }

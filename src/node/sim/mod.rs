@@ -302,7 +302,8 @@ impl Sim {
     /// Decodes and checks a command (this run's, from a robot of ours, on that robot's own key);
     /// returns (robot index, tick, rc).
     fn parse_cmd(&mut self, inbound: &Inbound<()>) -> Option<(usize, u64, [i8; 4])> {
-        let cmd = decode_counted::<Command>(&inbound.payload.to_bytes(), &inbound.key, &mut self.drops)?;
+        let cmd =
+            decode_counted::<Command>(&inbound.payload.to_bytes(), &inbound.key, &mut self.drops)?;
         crate::bus::same_run(&cmd.header, self.run, &inbound.key, &mut self.drops)?;
         let Some(i) = self.ids.iter().position(|id| *id == cmd.header.robot) else {
             self.drops.count(DropReason::UnknownRobot, &inbound.key);

@@ -1,0 +1,169 @@
+//! `advswarm coordinator`: the run's clock and communication graph for a flight on real drones —
+//! the simulator's part in a simulated run without its world. It waits for every agent's
+//! liveliness token (an agent declares it once its drone is in the air), then publishes the
+//! realtime clock at `experiment.rate_hz` and σ(t) from the config (at tick 0, at every switch,
+//! and again every second for whoever joins late), and the stop tick at the end, on a signal, or
+//! as soon as an agent's token goes (its process died or its link was lost): every agent lands
+//! on the stop, so the team lands as one. Its stats (`coordinator.stats.json`) give the run clock's origin in UNIX time, which
+//! maps a motion-capture file onto the run's ticks.
+
+use crate::bus::{self, Outlet};
+use crate::experiment::Experiment;
+use crate::rundir::{self, RunDir};
+use crate::stats::Percentiles;
+use advswarm_protocol::{Clock, ClockMode, Header, Key, RobotId, Selector, Topic, Topology};
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
+
+/// How long the agents may take to connect, pass preflight and take off.
+const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
+/// The graph is said again this often (a process that joins late learns it).
+const TOPOLOGY_REPEAT: Duration = Duration::from_secs(1);
+
+/// `coordinator.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CoordinatorStats {
+    /// UNIX time of tick 0 (t = 0 on the run's clock), ns.
+    pub start_unix_ns: u64,
+    /// Ticks published (the stop not counted).
+    pub ticks: u64,
+    /// How late each tick went out, µs.
+    pub tick_lateness_us: Option<Percentiles>,
+    /// Why the run ended: "ticks" (all of them), "signal", or "agent lost: <robot>".
+    pub ended_by: String,
+}
+
+/// Runs the coordinator until the last tick, a signal, a lost agent, or an error.
+pub async fn run(args: &super::NodeArgs) -> anyhow::Result<()> {
+    let exp = args.experiment()?;
+    let swarm = exp.swarm().clone();
+    let ids: Vec<RobotId> = exp.robot_ids().to_vec();
+    let session = bus::open(&args.session_spec(&exp)).await?;
+    let mut clock = Outlet::declare(&session, Key::clock(swarm.clone()).to_key_expr()).await?;
+    let mut topology =
+        Outlet::declare(&session, Key::topology(swarm.clone()).to_key_expr()).await?;
+    let mut waiting: Vec<String> = ids.iter().map(|id| id.as_str().to_owned()).collect();
+    if !exp.attack_targets().is_empty() {
+        waiting.push(crate::experiment::ATTACKER_NAME.to_owned());
+    }
+    let mut stats = CoordinatorStats::default();
+    let mut signal = std::pin::pin!(super::shutdown_signal());
+    let header = |k: u64, t: f64| {
+        Header::new(swarm.clone(), ids[0].clone(), k, (t * 1e9).round() as u64).in_run(args.run_id)
+    };
+    let clock_msg = |k: u64, t: f64, stop: bool| Clock {
+        header: header(k, t),
+        tick: k,
+        t_s: t,
+        dt_s: exp.tick_s(),
+        mode: ClockMode::Realtime,
+        stop,
+        topology_tick: exp.schedule().at(k).map(|s| s.from_tick),
+    };
+    let result: anyhow::Result<()> = tokio::select! {
+        r = async {
+            super::wait_for_tokens(&session, &swarm, &waiting, STARTUP_TIMEOUT)
+                .await
+                .map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
+            let lost = watch_tokens(&session, &exp).await?;
+            ticks(&exp, &mut clock, &mut topology, &clock_msg, &header, &mut stats, lost).await
+        } => r,
+        _ = &mut signal => {
+            stats.ended_by = "signal".into();
+            tracing::info!("coordinator: signal, stopping");
+            Ok(())
+        }
+    };
+    // Every agent lands on the stop, whatever happened; said a few times.
+    let t = stats.ticks as f64 * exp.tick_s();
+    for _ in 0..3 {
+        if let Err(e) = clock.send(&clock_msg(exp.experiment.ticks, t, true)).await {
+            tracing::warn!("coordinator: cannot publish the stop tick: {e}");
+        }
+        tokio::time::sleep(Duration::from_millis(30)).await;
+    }
+    let written = rundir::write_json(&RunDir::new(&args.out).coordinator_stats(), &stats);
+    if let Err(e) = session.close().await {
+        tracing::warn!("closing the Zenoh session: {e}");
+    }
+    super::and_stats(rundir::COORDINATOR, result, written)
+}
+
+/// Every change of the agents' (and the attacker's) liveliness tokens from now on.
+async fn watch_tokens(
+    session: &zenoh::Session,
+    exp: &Experiment,
+) -> anyhow::Result<tokio::sync::mpsc::UnboundedReceiver<bus::Inbound<()>>> {
+    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    let key = Selector::every_robot(exp.swarm().clone(), Topic::Alive)?.to_key_expr();
+    let sub = bus::subscribe_liveliness(session, key, (), tx).await?;
+    // The subscriber lives as long as the run: leaked on purpose into the receiver's life.
+    std::mem::forget(sub);
+    Ok(rx)
+}
+
+/// The realtime ticks: each due at start + k·T, slept to and published; a tick more than one
+/// period late re-anchors the schedule rather than bursting.
+#[allow(clippy::too_many_arguments, reason = "the run's outlets and its two message builders")]
+async fn ticks(
+    exp: &Experiment,
+    clock: &mut Outlet,
+    topology: &mut Outlet,
+    clock_msg: &impl Fn(u64, f64, bool) -> Clock,
+    header: &impl Fn(u64, f64) -> Header,
+    stats: &mut CoordinatorStats,
+    mut lost: tokio::sync::mpsc::UnboundedReceiver<bus::Inbound<()>>,
+) -> anyhow::Result<()> {
+    let period = crate::config::period("experiment.rate_hz", exp.experiment.rate_hz)?;
+    let mut start = Instant::now();
+    stats.start_unix_ns = super::unix_ns();
+    let mut lateness = Vec::new();
+    let mut topology_sent: Option<Instant> = None;
+    for k in 0..exp.experiment.ticks {
+        let due = start + period.mul_f64(k as f64);
+        tokio::select! {
+            () = tokio::time::sleep_until(due.into()) => {}
+            Some(m) = lost.recv() => {
+                if m.kind == zenoh::sample::SampleKind::Delete {
+                    let robot = Key::parse(&m.key)
+                        .ok()
+                        .and_then(|k| k.robot().map(|r| r.as_str().to_owned()))
+                        .unwrap_or_else(|| m.key.clone());
+                    stats.ended_by = format!("agent lost: {robot}");
+                    stats.tick_lateness_us = Percentiles::of(&mut lateness);
+                    tracing::warn!("coordinator: {robot}'s agent is gone: stopping the run");
+                    return Ok(());
+                }
+                tokio::time::sleep_until(due.into()).await;
+            }
+        }
+        let late = Instant::now().saturating_duration_since(due);
+        lateness.push(late.as_secs_f64() * 1e6);
+        if late > period {
+            start += late;
+        }
+        let t = (Instant::now() - start).as_secs_f64();
+        clock.send(&clock_msg(k, t, false)).await?;
+        if k == 0
+            || exp.schedule().switches_at(k)
+            || topology_sent.is_none_or(|at| at.elapsed() >= TOPOLOGY_REPEAT)
+        {
+            if let Some(segment) = exp.schedule().at(k) {
+                let msg = Topology::new(
+                    header(segment.from_tick, t),
+                    exp.robot_ids().to_vec(),
+                    segment.graph.flat().to_vec(),
+                )
+                .with_context(|| format!("topology at tick {k}"))?;
+                topology.send(&msg).await?;
+                topology_sent = Some(Instant::now());
+            }
+        }
+        stats.ticks = k + 1;
+    }
+    stats.ended_by = "ticks".into();
+    stats.tick_lateness_us = Percentiles::of(&mut lateness);
+    Ok(())
+}

@@ -1,0 +1,189 @@
+//! `advswarm fly` end to end against `advswarm virtual-tello`: separate processes that speak the
+//! Tello SDK over UDP and stream rendered H.264 — the flight software is the one that flies real
+//! drones, and cannot tell these from real ones.
+
+mod common;
+
+use common::root;
+use serde_json::Value;
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// Flights one at a time: two at once on a 2-core machine would measure the machine.
+static FLIGHT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+const CONFIG: &str = "configs/flight/two-tellos-virtual.toml";
+
+/// Two virtual Tellos in the flight config's world, on free loopback ports; killed when dropped.
+struct Tellos {
+    child: Child,
+    addresses: Vec<String>,
+}
+
+impl Tellos {
+    fn start(truth: &Path) -> Tellos {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_advswarm"))
+            .args(["virtual-tello", "--config", CONFIG, "--duration-s", "120"])
+            .args(["--drone", "127.0.0.2:0", "--drone", "127.0.0.3:0", "--truth"])
+            .arg(truth)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn advswarm virtual-tello");
+        let mut lines = std::io::BufReader::new(child.stdout.take().expect("stdout")).lines();
+        let addresses = (0..2)
+            .map(|i| {
+                let line = lines.next().expect("a line per drone").expect("text");
+                let prefix = format!("virtual-tello {i} ");
+                line.strip_prefix(&prefix).unwrap_or_else(|| panic!("{line:?}")).to_owned()
+            })
+            .collect();
+        Tellos { child, addresses }
+    }
+}
+
+impl Drop for Tellos {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The flight config with the drones' bound addresses.
+fn flight_config(dir: &Path, tellos: &Tellos) -> PathBuf {
+    let mut text = std::fs::read_to_string(root().join(CONFIG)).unwrap();
+    for (from, to) in ["127.0.0.2:8889", "127.0.0.3:8889"].iter().zip(&tellos.addresses) {
+        assert_eq!(text.matches(from).count(), 1, "{from} once in {CONFIG}");
+        text = text.replace(from, to);
+    }
+    let path = dir.join("flight.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn fly(config: &Path, out: &Path, truth: &Path) -> Child {
+    let log = std::fs::File::create(out.with_extension("log")).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .arg("fly")
+        .arg(config)
+        .arg("--out")
+        .arg(out)
+        .arg("--truth")
+        .arg(truth)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .expect("spawn advswarm fly")
+}
+
+/// Waits (bounded) for a flight; kills it on timeout.
+fn wait(child: &mut Child, out: &Path) -> (ExitStatus, String) {
+    let started = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if started.elapsed() > Duration::from_secs(180) {
+            let _ = child.kill();
+            panic!("advswarm fly still running after 180 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    (status, std::fs::read_to_string(out.with_extension("log")).unwrap_or_default())
+}
+
+fn json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+#[test]
+fn fly_flies_exp01_on_virtual_tellos_and_scores_it_against_their_truth() {
+    let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let truth = dir.path().join("mocap.csv");
+    let tellos = Tellos::start(&truth);
+    let config = flight_config(dir.path(), &tellos);
+    let out = dir.path().join("out");
+    let (status, log) = wait(&mut fly(&config, &out, &truth), &out);
+    assert!(status.success(), "{log}");
+    let s = json(&out.join("summary.json"));
+    // The truth came from the drones' own file, mapped onto the coordinator's ticks.
+    let pair = &s["formation"]["pairs"]["r2-r1"];
+    let rms = pair["truth"]["rms_m"].as_f64().unwrap_or(f64::NAN);
+    eprintln!("advswarm fly: formation RMS on the virtual Tellos' truth, t >= 10 s: {rms:.4} m");
+    assert!(rms.is_finite() && rms <= 0.15, "{pair}");
+    assert!(pair["truth_ticks"].as_u64().unwrap() >= 900, "{pair}");
+    let coordinator = json(&out.join("coordinator.stats.json"));
+    assert_eq!(coordinator["ended_by"], "ticks", "{coordinator}");
+    assert!(!out.join("sim.stats.json").exists(), "a flight runs no simulator");
+    for r in ["r1", "r2"] {
+        let a = json(&out.join(format!("agent-{r}.stats.json")));
+        let t = &a["tello"];
+        assert_eq!(t["landed"], true, "{r}: {t}");
+        assert!(a["perception"]["frames"].as_u64().unwrap() >= 300, "{r}: {}", a["perception"]);
+    }
+}
+
+#[test]
+fn an_agent_that_leaves_mid_flight_lands_the_team() {
+    let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let truth = dir.path().join("mocap.csv");
+    let tellos = Tellos::start(&truth);
+    let config = flight_config(dir.path(), &tellos);
+    let out = dir.path().join("out");
+    let mut flight = fly(&config, &out, &truth);
+    // Bounded: r2's agent has flown 100 ticks within 60 s.
+    let started = Instant::now();
+    while std::fs::read_to_string(out.join("agent-r2.csv")).map_or(0, |t| t.lines().count()) < 100 {
+        assert!(started.elapsed() < Duration::from_secs(60), "r2 never flew");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let processes = json(&out.join("processes.json"));
+    let pid = processes
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["process"] == "agent-r2")
+        .and_then(|p| p["pid"].as_i64())
+        .expect("agent-r2's pid");
+    // The operator's Ctrl-C reaches one agent only (its terminal, a crash of its host's
+    // session): it lands its own drone and leaves, and the coordinator stops the run.
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGTERM,
+    )
+    .unwrap();
+    let (status, log) = wait(&mut flight, &out);
+    assert!(!status.success(), "a flight that lost an agent is no success: {log}");
+    let coordinator = json(&out.join("coordinator.stats.json"));
+    assert_eq!(coordinator["ended_by"], "agent lost: r2", "{coordinator}");
+    let ticks = coordinator["ticks"].as_u64().unwrap();
+    assert!(ticks < 1000, "stopped early, at {ticks}");
+    for r in ["r1", "r2"] {
+        let t = &json(&out.join(format!("agent-{r}.stats.json")))["tello"];
+        assert_eq!(t["landed"], true, "{r} landed: {t}");
+    }
+}
+
+#[test]
+fn fly_refuses_what_it_cannot_fly_and_run_refuses_real_drones() {
+    let advswarm = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_advswarm")).args(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let e = advswarm(&["fly", "configs/scenarios/tello-virtual.toml", "--out", out]);
+    assert!(e.contains("virtual = true"), "{e}");
+    let e = advswarm(&["fly", "configs/paper/exp01.toml", "--out", out]);
+    assert!(e.contains("[tello]"), "{e}");
+    let e = advswarm(&["run", "configs/flight/two-tellos.toml", "--out", out]);
+    assert!(e.contains("advswarm fly"), "{e}");
+}
