@@ -116,6 +116,10 @@ pub struct TelloStats {
     pub camera_frames: u64,
     /// Decoded frames left out: before the first clock tick, or a second frame in one tick.
     pub camera_frames_unticked: u64,
+    /// Glass to rc: from the arrival of a frame's last video datagram to its tick's rc handed
+    /// to the driver (decode, publish, detect, estimate, control), µs; the driver then sends the
+    /// newest rc at most `rc_hz` times a second.
+    pub frame_to_rc_us: Option<Percentiles>,
 }
 
 /// `sim.stats.json`.

@@ -57,6 +57,8 @@ pub struct TelloLink {
     clock: watch::Sender<Option<ClockAt>>,
     /// Frames published, and frames left out (no clock yet, or a second frame in one tick).
     frames: Arc<FrameCounts>,
+    /// Per tick flown on a frame: its last datagram's arrival to its rc handed to the driver, µs.
+    frame_to_rc_us: Vec<f64>,
 }
 
 /// A tick of the run's clock as heard: its number, its stamp (ns on the run's clock), when it
@@ -86,12 +88,22 @@ impl ClockAt {
     }
 }
 
-/// The link's camera frames: published, and left out because no clock tick was free for them.
+/// The link's camera frames: published, and left out because no clock tick was free for them;
+/// and when the newest frames' last datagrams arrived, by tick, for the glass-to-rc latency.
 #[derive(Debug, Default)]
 struct FrameCounts {
     published: AtomicU64,
     unticked: AtomicU64,
+    arrivals: std::sync::Mutex<std::collections::VecDeque<(u64, Instant)>>,
 }
+
+/// The lock's data even if a thread panicked while holding it (a few numbers: still good).
+fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Frame arrivals kept for matching their ticks' commands (a second's worth at 60 fps).
+const ARRIVALS_KEPT: usize = 64;
 
 /// Where the link publishes.
 pub struct LinkOutlets {
@@ -175,6 +187,7 @@ impl TelloLink {
             events: Vec::new(),
             clock: watch::channel(None).0,
             frames: Arc::default(),
+            frame_to_rc_us: Vec::new(),
         };
         let battery =
             link.tello.query(Query::Battery).await.with_context(|| format!("{robot}: battery?"))?;
@@ -233,6 +246,18 @@ impl TelloLink {
         self.tello.set_rc(rc);
         self.last_control = Instant::now();
         self.hovering = false;
+    }
+
+    /// Tick `tick`'s rc, as [`Self::set_rc`]; when the tick ran on one of this drone's frames,
+    /// how long after the frame's last datagram arrived the rc was handed over is recorded.
+    pub fn set_rc_of(&mut self, tick: u64, rc: [i8; 4]) {
+        self.set_rc(rc);
+        let arrived = lock(&self.frames.arrivals).iter().find(|(k, _)| *k == tick).map(|a| a.1);
+        if let Some(at) = arrived
+            && self.frame_to_rc_us.len() < 1_000_000
+        {
+            self.frame_to_rc_us.push(at.elapsed().as_secs_f64() * 1e6);
+        }
     }
 
     /// Between ticks (the agent calls it at least every 100 ms): after [`CONTROL_STALE`]
@@ -334,6 +359,7 @@ impl TelloLink {
             video: self.video.as_ref().map(|v| json(v.stats())),
             camera_frames: self.frames.published.load(Relaxed),
             camera_frames_unticked: self.frames.unticked.load(Relaxed),
+            frame_to_rc_us: crate::stats::Percentiles::of(&mut self.frame_to_rc_us.clone()),
             events: self.events.clone(),
             landed: self.landed,
         }
@@ -405,6 +431,13 @@ async fn publish_frames(
         };
         last = Some(tick);
         counts.published.fetch_add(1, Relaxed);
+        if let Some(arrived) = f.arrived {
+            let mut arrivals = lock(&counts.arrivals);
+            if arrivals.len() == ARRIVALS_KEPT {
+                arrivals.pop_front();
+            }
+            arrivals.push_back((tick, arrived));
+        }
         let frame = CameraFrame {
             header: Header { tick, stamp_ns: at.now_ns(), ..base.clone() },
             width: f.width,

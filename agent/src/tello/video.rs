@@ -15,7 +15,7 @@
 
 use std::net::IpAddr;
 use std::sync::{Arc, Mutex, PoisonError, Weak};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use openh264::decoder::Decoder;
 use openh264::formats::YUVSource;
@@ -71,6 +71,9 @@ pub struct Frame {
     pub rgb: bytes::Bytes,
     /// 0, 1, 2 … in decoding order over this decoder's life; a consumer sees gaps as skipped frames.
     pub index: u64,
+    /// When the datagram that completed the picture arrived (the receiver's; `None` from a bare
+    /// [`VideoDecoder`]): the start of the glass-to-rc latency.
+    pub arrived: Option<std::time::Instant>,
 }
 
 impl Frame {
@@ -321,7 +324,13 @@ impl VideoDecoder {
         let index = self.stats.frames_decoded;
         self.stats.frames_decoded += 1;
         // Dimensions come from a parsed SPS, bounded by openh264's level limits: they fit u32.
-        Ok(Some(Frame { width: width as u32, height: height as u32, rgb: rgb.into(), index }))
+        Ok(Some(Frame {
+            width: width as u32,
+            height: height as u32,
+            rgb: rgb.into(),
+            index,
+            arrived: None,
+        }))
     }
 
     /// The counters so far.
@@ -437,7 +446,7 @@ pub fn spawn_receiver(socket: UdpSocket, source: Option<IpAddr>) -> VideoReceive
 async fn receive_loop(
     socket: UdpSocket,
     source: Option<IpAddr>,
-    queue: mpsc::Sender<Vec<u8>>,
+    queue: mpsc::Sender<(Instant, Vec<u8>)>,
     stats: Arc<Mutex<VideoStats>>,
 ) {
     // Larger than any Tello datagram, so that a larger one is seen whole rather than truncated.
@@ -464,7 +473,7 @@ async fn receive_loop(
             s.datagrams += 1;
             s.bytes += n as u64;
         }
-        match queue.try_send(buf[..n].to_vec()) {
+        match queue.try_send((Instant::now(), buf[..n].to_vec())) {
             Ok(()) => {}
             Err(mpsc::error::TrySendError::Full(_)) => lock(&stats).datagrams_dropped_backlog += 1,
             Err(mpsc::error::TrySendError::Closed(_)) => return,
@@ -473,7 +482,7 @@ async fn receive_loop(
 }
 
 fn decode_loop(
-    mut queue: mpsc::Receiver<Vec<u8>>,
+    mut queue: mpsc::Receiver<(Instant, Vec<u8>)>,
     frame_tx: &watch::Sender<Option<Arc<Frame>>>,
     stats: &Mutex<VideoStats>,
 ) {
@@ -489,12 +498,13 @@ fn decode_loop(
     // busy and frames overwritten unseen are the stale ones it missed.
     let mut held: Vec<Weak<Frame>> = Vec::new();
     let mut stale = 0;
-    while let Some(datagram) = queue.blocking_recv() {
+    while let Some((arrived, datagram)) = queue.blocking_recv() {
         if queue.is_closed() {
             break; // shut down: what is still queued is of no use to anyone
         }
-        assembler.push_with(&datagram, |nal| match decoder.decode_nal(nal) {
+        let mut decode = |nal: &[u8]| match decoder.decode_nal(nal) {
             Ok(Some(frame)) => {
+                let frame = Frame { arrived: Some(arrived), ..frame };
                 let old = frame_tx.send_replace(Some(Arc::new(frame)));
                 held.retain(|w| w.strong_count() > 0);
                 if let Some(old) = old {
@@ -507,7 +517,16 @@ fn decode_loop(
             }
             Ok(None) => {}
             Err(error) => tracing::debug!(%error, "tello video: NAL unit not decoded"),
-        });
+        };
+        assembler.push_with(&datagram, &mut decode);
+        // A Tello cuts each picture into full datagrams and one shorter last one: that ends
+        // the picture's last NAL unit now, rather than when the next picture's start code comes
+        // a frame interval later (the SDK's own sample decodes on the same rule).
+        if datagram.len() < TELLO_MAX_DATAGRAM
+            && let Some(nal) = assembler.flush()
+        {
+            decode(&nal);
+        }
         let mut s = lock(stats);
         (s.assembler, s.decoder, s.frames_dropped_stale) =
             (assembler.stats(), decoder.stats(), stale);

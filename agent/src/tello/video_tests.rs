@@ -222,8 +222,9 @@ async fn receiver_over_udp_publishes_latest_frame() {
             first = frames.borrow_and_update().clone(); // held: a busy consumer
         }
     }
-    // The last frame waits for a next start code that never comes.
-    let s = wait_for(&rx, |s| s.decoder.frames_decoded >= 29).await;
+    // Each picture ends with its short last datagram: the last one is decoded without waiting
+    // for a next picture's start code.
+    let s = wait_for(&rx, |s| s.decoder.frames_decoded >= 30).await;
     assert_eq!(
         (s.datagrams, s.wrong_source, s.assembler.garbage_bytes),
         (grams.len() as u64, 0, 100)
@@ -235,12 +236,13 @@ async fn receiver_over_udp_publishes_latest_frame() {
         .unwrap()
         .clone()
         .unwrap();
-    assert_eq!((latest.width, latest.height, latest.index), (320, 240, 28));
-    assert_eq!(source_index(&latest), 28);
+    assert_eq!((latest.width, latest.height, latest.index), (320, 240, 29));
+    assert_eq!(source_index(&latest), 29);
+    assert!(latest.arrived.is_some_and(|t| t.elapsed() < Duration::from_secs(60)));
     let first = first.expect("a frame arrived while sending");
     // Held from `first` on: every later frame but the one in the channel went unseen.
-    assert_eq!(s.frames_dropped_stale, 27u64.saturating_sub(first.index), "{s:?}");
-    assert!(first.index < 27, "first frame {} came too late to test staleness", first.index);
+    assert_eq!(s.frames_dropped_stale, 28u64.saturating_sub(first.index), "{s:?}");
+    assert!(first.index < 28, "first frame {} came too late to test staleness", first.index);
     rx.shutdown();
     let closed = timeout(Duration::from_secs(5), frames.changed()).await.unwrap();
     assert!(closed.is_err(), "channel closes after shutdown");

@@ -147,7 +147,7 @@ impl Drive for TelloDrive {
 
     async fn command(&mut self, cmd: &Command, state: &State) -> anyhow::Result<Option<String>> {
         self.bus.command(cmd, state).await?;
-        self.link.set_rc(cmd.rc);
+        self.link.set_rc_of(cmd.header.tick, cmd.rc);
         let p = &state.covariance.0;
         let std = p[0].max(p[7]).max(0.0).sqrt();
         Ok(self.link.check(std, state.position_measured))
