@@ -64,6 +64,33 @@ fn flight_config(dir: &Path, tellos: &Tellos) -> PathBuf {
     path
 }
 
+/// A flight ready to go: virtual Tellos up, its config written, in a directory of its own.
+struct Flight {
+    dir: tempfile::TempDir,
+    truth: PathBuf,
+    config: PathBuf,
+    _tellos: Tellos,
+}
+
+impl Flight {
+    fn prepare() -> Flight {
+        let dir = tempfile::tempdir().unwrap();
+        let truth = dir.path().join("mocap.csv");
+        let tellos = Tellos::start(&truth);
+        let config = flight_config(dir.path(), &tellos);
+        Flight { dir, truth, config, _tellos: tellos }
+    }
+
+    fn out(&self) -> PathBuf {
+        self.dir.path().join("out")
+    }
+
+    /// `advswarm fly` on the config, scored against the drones' truth.
+    fn fly(&self) -> Child {
+        fly(&self.config, &self.out(), &self.truth)
+    }
+}
+
 fn fly(config: &Path, out: &Path, truth: &Path) -> Child {
     let log = std::fs::File::create(out.with_extension("log")).unwrap();
     Command::new(env!("CARGO_BIN_EXE_advswarm"))
@@ -104,12 +131,9 @@ fn json(path: &Path) -> Value {
 #[test]
 fn fly_flies_exp01_on_virtual_tellos_and_scores_it_against_their_truth() {
     let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::tempdir().unwrap();
-    let truth = dir.path().join("mocap.csv");
-    let tellos = Tellos::start(&truth);
-    let config = flight_config(dir.path(), &tellos);
-    let out = dir.path().join("out");
-    let (status, log) = wait(&mut fly(&config, &out, &truth), &out);
+    let f = Flight::prepare();
+    let out = f.out();
+    let (status, log) = wait(&mut f.fly(), &out);
     assert!(status.success(), "{log}");
     let s = json(&out.join("summary.json"));
     // The truth came from the drones' own file, mapped onto the coordinator's ticks.
@@ -132,12 +156,9 @@ fn fly_flies_exp01_on_virtual_tellos_and_scores_it_against_their_truth() {
 #[test]
 fn an_agent_that_leaves_mid_flight_lands_the_team() {
     let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::tempdir().unwrap();
-    let truth = dir.path().join("mocap.csv");
-    let tellos = Tellos::start(&truth);
-    let config = flight_config(dir.path(), &tellos);
-    let out = dir.path().join("out");
-    let mut flight = fly(&config, &out, &truth);
+    let f = Flight::prepare();
+    let out = f.out();
+    let mut flight = f.fly();
     // Bounded: r2's agent has flown 100 ticks within 60 s.
     let started = Instant::now();
     while std::fs::read_to_string(out.join("agent-r2.csv")).map_or(0, |t| t.lines().count()) < 100 {
