@@ -82,11 +82,22 @@ impl ClockAt {
     }
 
     /// The clock's tick now: the one heard, carried on by its period (the agent hears the clock
-    /// late while its loop is busy with a frame).
-    fn tick_now(&self) -> u64 {
-        self.tick.saturating_add(self.since_ns() / self.period_ns.max(1))
+    /// late while its loop is busy with a frame) — for at most [`CLOCK_CARRIED`]: a clock not
+    /// heard for longer is gone (its coordinator died, the network split), and frames stamped
+    /// on it would fly the drone on a run that has no clock. `None` then: the frames are left
+    /// out, no tick runs, and the link hovers the drone after [`CONTROL_STALE`].
+    fn tick_now(&self) -> Option<u64> {
+        let since = self.since_ns();
+        (since <= CLOCK_CARRIED_NS).then(|| self.tick.saturating_add(since / self.period_ns.max(1)))
     }
 }
+
+/// A run clock silent this long is lost: the drone lands.
+pub const CLOCK_LOST: Duration = Duration::from_secs(2);
+
+/// The longest the link carries the run's clock on without hearing it.
+const CLOCK_CARRIED: Duration = Duration::from_millis(500);
+const CLOCK_CARRIED_NS: u64 = CLOCK_CARRIED.as_nanos() as u64;
 
 /// The link's camera frames: published, and left out because no clock tick was free for them;
 /// and when the newest frames' last datagrams arrived, by tick, for the glass-to-rc latency.
@@ -262,8 +273,9 @@ impl TelloLink {
 
     /// Between ticks (the agent calls it at least every 100 ms): after [`CONTROL_STALE`]
     /// without a tick the drone is put in hover, and the watchdog keeps judging (the state
-    /// stream, the battery, and the estimate, which no tick is correcting). Returns why the
-    /// flight must end, if it must.
+    /// stream, the battery, and the estimate, which no tick is correcting); a run clock not
+    /// heard for [`CLOCK_LOST`] (its coordinator died, the network to it split) ends the
+    /// flight. Returns why the flight must end, if it must.
     pub fn idle(&mut self) -> Option<String> {
         if self.landed || self.last_control.elapsed() < CONTROL_STALE {
             return None;
@@ -275,6 +287,14 @@ impl TelloLink {
             self.hovering = true;
             self.tello.clear_rc();
             self.warn(format!("no control for {} ms: hovering", CONTROL_STALE.as_millis()));
+        }
+        let silent = self.clock.borrow().map(|c| c.heard.elapsed());
+        if let Some(silent) = silent.filter(|s| *s >= CLOCK_LOST) {
+            return Some(format!(
+                "the run's clock has been silent for {:.1} s: its coordinator (or the network to \
+                 it) is lost",
+                silent.as_secs_f64()
+            ));
         }
         if ticked { self.judge(self.last_std_m, false) } else { self.judge(0.0, true) }
     }
@@ -421,7 +441,7 @@ async fn publish_frames(
         let Some(f) = frames.borrow_and_update().clone() else { continue };
         let at = *clock.borrow();
         let tick = at.and_then(|c| {
-            let now = c.tick_now();
+            let now = c.tick_now()?;
             let next = last.map_or(now, |l| now.max(l + 1));
             (next <= now + 1).then_some(next)
         });

@@ -122,6 +122,41 @@ async fn takes_off_flies_hovers_when_control_stops_and_lands() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_run_clock_that_falls_silent_lands_the_drone() {
+    let sky = Sky::new().await;
+    let (_session, outlets) = outlets().await;
+    let cfg = TelloSection::default();
+    let swarm = SwarmName::new("t").unwrap();
+    let robot = RobotId::new("r1").unwrap();
+    let mut link =
+        TelloLink::start(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    // Ticks on a clock, then the clock (the coordinator) is gone and the ticks with it.
+    let started = std::time::Instant::now();
+    for k in 0..25 {
+        link.clock(k, k * 20_000_000, Duration::from_millis(20));
+        link.set_rc([0; 4]);
+        assert_eq!(link.check(0.1, true), None);
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let silent_from = std::time::Instant::now();
+    let mut why = None;
+    for _ in 0..200 {
+        why = link.idle();
+        if why.is_some() {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let why = why.expect("the flight ends without its clock");
+    let after = silent_from.elapsed();
+    assert!(why.contains("clock"), "{why}");
+    assert!(after >= CLOCK_LOST - Duration::from_millis(50), "{after:?}: hovered first");
+    assert!(started.elapsed() < Duration::from_secs(10));
+    link.land(&why, std::future::pending()).await;
+    assert_eq!(sky.phase(), Phase::Grounded);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lost_estimate_between_ticks_lands() {
     let sky = Sky::new().await;
     let (_session, outlets) = outlets().await;
