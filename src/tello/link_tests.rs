@@ -75,15 +75,20 @@ async fn outlets() -> (zenoh::Session, LinkOutlets) {
     (session, LinkOutlets { vio, camera, run: 0 })
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn takes_off_flies_hovers_when_control_stops_and_lands() {
+/// A virtual Tello in the air through a link configured by `cfg` (and the session its outlets
+/// publish on, kept open).
+async fn airborne(cfg: TelloSection) -> (Sky, zenoh::Session, TelloLink) {
     let sky = Sky::new().await;
-    let (_session, outlets) = outlets().await;
-    let cfg = TelloSection::default();
+    let (session, outlets) = outlets().await;
     let swarm = SwarmName::new("t").unwrap();
     let robot = RobotId::new("r1").unwrap();
-    let mut link =
-        TelloLink::start(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    let link = TelloLink::start(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    (sky, session, link)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn takes_off_flies_hovers_when_control_stops_and_lands() {
+    let (sky, _session, mut link) = airborne(TelloSection::default()).await;
     // Airborne once start returns.
     assert_eq!(sky.phase(), Phase::Flying);
     assert!((sky.speed_and_height().1 - 0.8).abs() < 0.06, "{:?}", sky.speed_and_height());
@@ -123,13 +128,7 @@ async fn takes_off_flies_hovers_when_control_stops_and_lands() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_run_clock_that_falls_silent_lands_the_drone() {
-    let sky = Sky::new().await;
-    let (_session, outlets) = outlets().await;
-    let cfg = TelloSection::default();
-    let swarm = SwarmName::new("t").unwrap();
-    let robot = RobotId::new("r1").unwrap();
-    let mut link =
-        TelloLink::start(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    let (sky, _session, mut link) = airborne(TelloSection::default()).await;
     // Ticks on a clock, then the clock (the coordinator) is gone and the ticks with it.
     let started = std::time::Instant::now();
     for k in 0..25 {
@@ -158,13 +157,8 @@ async fn a_run_clock_that_falls_silent_lands_the_drone() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lost_estimate_between_ticks_lands() {
-    let sky = Sky::new().await;
-    let (_session, outlets) = outlets().await;
-    let cfg = TelloSection { lost_land_s: 0.5, ..Default::default() };
-    let swarm = SwarmName::new("t").unwrap();
-    let robot = RobotId::new("r1").unwrap();
-    let mut link =
-        TelloLink::start(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    let (_sky, _session, mut link) =
+        airborne(TelloSection { lost_land_s: 0.5, ..Default::default() }).await;
     // Before any tick, idling is not a lost estimate.
     for _ in 0..30 {
         assert_eq!(link.idle(), None);
