@@ -67,8 +67,11 @@ pub async fn run(args: &super::NodeArgs) -> anyhow::Result<()> {
             super::wait_for_tokens(&session, &swarm, &waiting, STARTUP_TIMEOUT)
                 .await
                 .map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
-            let lost = watch_tokens(&session, &exp).await?;
-            ticks(&exp, &mut clock, &mut topology, &clock_msg, &header, &mut stats, lost).await
+            // Held for the run: the subscriber feeds `lost` while it lives.
+            let (_tokens, lost) = watch_tokens(&session, &exp).await?;
+            let members = Members(&waiting);
+            ticks(&exp, &mut clock, &mut topology, &clock_msg, &header, &mut stats, lost, members)
+                .await
         } => r,
         _ = &mut signal => {
             stats.ended_by = "signal".into();
@@ -91,17 +94,35 @@ pub async fn run(args: &super::NodeArgs) -> anyhow::Result<()> {
     super::and_stats(rundir::COORDINATOR, result, written)
 }
 
-/// Every change of the agents' (and the attacker's) liveliness tokens from now on.
+/// Every change of the liveliness tokens under the swarm's key from now on, and the
+/// subscriber that delivers them (they stop when it is dropped).
 async fn watch_tokens(
     session: &zenoh::Session,
     exp: &Experiment,
-) -> anyhow::Result<tokio::sync::mpsc::UnboundedReceiver<bus::Inbound<()>>> {
+) -> anyhow::Result<(
+    zenoh::pubsub::Subscriber<()>,
+    tokio::sync::mpsc::UnboundedReceiver<bus::Inbound<()>>,
+)> {
     let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
     let key = Selector::every_robot(exp.swarm().clone(), Topic::Alive)?.to_key_expr();
     let sub = bus::subscribe_liveliness(session, key, (), tx).await?;
-    // The subscriber lives as long as the run: leaked on purpose into the receiver's life.
-    std::mem::forget(sub);
-    Ok(rx)
+    Ok((sub, rx))
+}
+
+/// The processes whose tokens the run waited for: the robots' agents and the attacker.
+struct Members<'a>(&'a [String]);
+
+impl Members<'_> {
+    /// The member a token change says is gone: a deleted token of one of ours. A token of a
+    /// process the run does not know (another run's agent under the same swarm name, a robot
+    /// of another experiment) stops nothing; nor does one that appears.
+    fn lost(&self, key: &str, kind: zenoh::sample::SampleKind) -> Option<String> {
+        if kind != zenoh::sample::SampleKind::Delete {
+            return None;
+        }
+        let name = Key::parse(key).ok()?.robot()?.as_str().to_owned();
+        self.0.contains(&name).then_some(name)
+    }
 }
 
 /// The realtime ticks: each due at start + k·T, slept to and published; a tick more than one
@@ -115,6 +136,7 @@ async fn ticks(
     header: &impl Fn(u64, f64) -> Header,
     stats: &mut CoordinatorStats,
     mut lost: tokio::sync::mpsc::UnboundedReceiver<bus::Inbound<()>>,
+    members: Members<'_>,
 ) -> anyhow::Result<()> {
     let period = crate::config::period("experiment.rate_hz", exp.experiment.rate_hz)?;
     let mut start = Instant::now();
@@ -126,11 +148,7 @@ async fn ticks(
         tokio::select! {
             () = tokio::time::sleep_until(due.into()) => {}
             Some(m) = lost.recv() => {
-                if m.kind == zenoh::sample::SampleKind::Delete {
-                    let robot = Key::parse(&m.key)
-                        .ok()
-                        .and_then(|k| k.robot().map(|r| r.as_str().to_owned()))
-                        .unwrap_or_else(|| m.key.clone());
+                if let Some(robot) = members.lost(&m.key, m.kind) {
                     stats.ended_by = format!("agent lost: {robot}");
                     stats.tick_lateness_us = Percentiles::of(&mut lateness);
                     tracing::warn!("coordinator: {robot}'s agent is gone: stopping the run");
@@ -166,4 +184,25 @@ async fn ticks(
     stats.ended_by = "ticks".into();
     stats.tick_lateness_us = Percentiles::of(&mut lateness);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Members;
+    use zenoh::sample::SampleKind::{Delete, Put};
+
+    #[test]
+    fn only_a_member_whose_token_goes_is_lost() {
+        let names = ["r1".to_owned(), "r2".to_owned(), "attacker".to_owned()];
+        let members = Members(&names);
+        assert_eq!(members.lost("advswarm/tello/r2/alive", Delete).as_deref(), Some("r2"));
+        assert_eq!(
+            members.lost("advswarm/tello/attacker/alive", Delete).as_deref(),
+            Some("attacker")
+        );
+        // A token that appears, one of a robot the run does not have, a key that is no token.
+        assert_eq!(members.lost("advswarm/tello/r2/alive", Put), None);
+        assert_eq!(members.lost("advswarm/tello/r9/alive", Delete), None);
+        assert_eq!(members.lost("not/a/key", Delete), None);
+    }
 }
