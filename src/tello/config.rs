@@ -255,9 +255,33 @@ mod tests {
         bad(|t| t.battery_land_pct = 50.0, "battery_land_pct");
         bad(|t| t.temperature_land_c = 10.0, "temperature_warn_c");
         bad(|t| t.video_port = 0, "video_port");
+        bad(|t| t.video_bitrate = 6, "video_bitrate");
         bad(|t| t.state_timeout_s = 1e300, "tello.state_timeout_s");
         bad(|t| t.lost_std_m = 0.0, "tello.lost_std_m");
         bad(|t| t.retries = 1000, "tello.retries");
         bad(|t| t.temperature_warn_c = -300.0, "tello.temperature_warn_c");
+    }
+
+    #[test]
+    fn the_stream_commands_are_sent_only_for_what_differs_from_power_on() {
+        use advswarm_agent::tello::{Command, Fps};
+        assert!(
+            TelloSection::default().video_commands().is_empty(),
+            "an SDK 2.0 drone streams as is"
+        );
+        let t = TelloSection {
+            video_resolution: VideoResolution::Low,
+            video_fps: VideoFps::Middle,
+            video_bitrate: 3,
+            ..TelloSection::default()
+        };
+        assert_eq!(
+            t.video_commands(),
+            vec![
+                Command::SetResolution { high: false },
+                Command::SetFps(Fps::Middle),
+                Command::SetBitrate(3)
+            ]
+        );
     }
 }
