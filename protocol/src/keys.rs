@@ -7,8 +7,10 @@
 //! |---|---|
 //! | [`Topic::Clock`] | `advswarm/<swarm>/clock` |
 //! | [`Topic::Topology`] | `advswarm/<swarm>/topology` |
+//! | [`Topic::Takeoff`] | `advswarm/<swarm>/takeoff` |
 //! | [`Topic::Camera`] ... [`Topic::Telemetry`] | `advswarm/<swarm>/<robot>/{camera,detections,vio,state,cmd,truth,telemetry}` |
 //! | [`Topic::DetectionsAttacked`], [`Topic::CameraAttacked`] | `advswarm/<swarm>/<robot>/{detections_attacked,camera_attacked}` (the attacker's output, read by its target's agent) |
+//! | [`Topic::Preflight`] | `advswarm/<swarm>/<robot>/preflight` |
 //! | [`Topic::Alive`] (liveliness token) | `advswarm/<swarm>/<robot>/alive` |
 //! | [`Topic::AttackLog`] | `advswarm/<swarm>/attack/<robot>/log` |
 //!
@@ -53,13 +55,17 @@ pub enum Topic {
     CameraAttacked,
     /// `<robot>/alive`: liveliness token, no payload.
     Alive,
+    /// `takeoff`, swarm-wide: [`Takeoff`](crate::Takeoff), the coordinator's go or no-go.
+    Takeoff,
+    /// `<robot>/preflight`: [`Preflight`](crate::Preflight), a drone's checks before takeoff.
+    Preflight,
     /// `attack/<robot>/log`: [`AttackLog`](crate::AttackLog).
     AttackLog,
 }
 
 impl Topic {
     /// Every topic, in declaration order.
-    pub const ALL: [Topic; 13] = [
+    pub const ALL: [Topic; 15] = [
         Topic::Clock,
         Topic::Topology,
         Topic::Camera,
@@ -73,11 +79,13 @@ impl Topic {
         Topic::CameraAttacked,
         Topic::Alive,
         Topic::AttackLog,
+        Topic::Takeoff,
+        Topic::Preflight,
     ];
 
-    /// Whether the key of this topic names a robot (all but `clock` and `topology`).
+    /// Whether the key of this topic names a robot (all but `clock`, `topology` and `takeoff`).
     pub const fn is_per_robot(self) -> bool {
-        !matches!(self, Topic::Clock | Topic::Topology)
+        !matches!(self, Topic::Clock | Topic::Topology | Topic::Takeoff)
     }
 
     /// The last segment of the topic's keys (`"log"` for [`Topic::AttackLog`]).
@@ -96,6 +104,8 @@ impl Topic {
             Topic::CameraAttacked => "camera_attacked",
             Topic::Alive => "alive",
             Topic::AttackLog => "log",
+            Topic::Takeoff => "takeoff",
+            Topic::Preflight => "preflight",
         }
     }
 
@@ -111,7 +121,7 @@ impl fmt::Display for Topic {
     /// The key pattern below `advswarm/<swarm>/`, e.g. `<robot>/state`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Topic::Clock | Topic::Topology => f.write_str(self.segment()),
+            Topic::Clock | Topic::Topology | Topic::Takeoff => f.write_str(self.segment()),
             Topic::AttackLog => f.write_str("attack/<robot>/log"),
             _ => write!(f, "<robot>/{}", self.segment()),
         }
@@ -136,6 +146,11 @@ impl Key {
     /// `advswarm/<swarm>/topology`.
     pub fn topology(swarm: SwarmName) -> Key {
         Key { swarm, topic: Topic::Topology, robot: None }
+    }
+
+    /// `advswarm/<swarm>/takeoff`.
+    pub fn takeoff(swarm: SwarmName) -> Key {
+        Key { swarm, topic: Topic::Takeoff, robot: None }
     }
 
     /// `advswarm/<swarm>/attack/<target>/log`.
@@ -212,6 +227,7 @@ impl Key {
         match &segs[2..] {
             ["clock"] => Ok(Key::clock(swarm)),
             ["topology"] => Ok(Key::topology(swarm)),
+            ["takeoff"] => Ok(Key::takeoff(swarm)),
             ["attack", r, "log"] => Ok(Key::attack_log(swarm, robot(r)?)),
             [r, t] => {
                 let topic = Topic::from_robot_segment(t)

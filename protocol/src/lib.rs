@@ -35,8 +35,8 @@ pub use header::Header;
 pub use keys::{Key, PREFIX, Selector, Topic};
 pub use messages::{
     AttackLog, CameraFrame, Clock, ClockMode, Command, Covariance6, Detection, Detections, Image,
-    ImageEncoding, Message, Quaternion, RejectCounts, State, Telemetry, Timings, Topology,
-    TopologyError, Truth, Vec3, Vio,
+    ImageEncoding, Message, Preflight, PreflightCheck, Quaternion, RejectCounts, State, Takeoff,
+    Telemetry, Timings, Topology, TopologyError, Truth, Vec3, Vio,
 };
 pub use robot::{MAX_NAME_LEN, RESERVED_WORDS, RobotId, SwarmName};
 

@@ -21,6 +21,7 @@ pub const RESERVED_WORDS: &[&str] = &[
     "advswarm",
     "clock",
     "topology",
+    "takeoff",
     "attack",
     "alive",
     "log",
