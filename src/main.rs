@@ -70,7 +70,7 @@ enum Command {
     /// The simulator process of a run (started by `advswarm run`).
     Sim(node::NodeArgs),
     /// The coordinator of a flight: the run's clock and σ(t) (started by `advswarm fly`).
-    Coordinator(node::NodeArgs),
+    Coordinator(node::coordinator::CoordinatorArgs),
     /// The attacker process of a run with an [attack] section (started by `advswarm run`).
     Attacker(node::NodeArgs),
     /// Forward TCP connections with a fixed delay plus jitter (the network lab's links).

@@ -154,6 +154,12 @@ impl RunDir {
         self.stats_file(COORDINATOR)
     }
 
+    /// `preflight.json`: every drone's preflight of a flight, as the coordinator heard them
+    /// (`advswarm fly` prints it).
+    pub fn preflight_json(&self) -> PathBuf {
+        self.root().join("preflight.json")
+    }
+
     /// `attacker.stats.json`: the attacker's [`AttackerStats`].
     pub fn attacker_stats(&self) -> PathBuf {
         self.stats_file(ATTACKER)

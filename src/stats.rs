@@ -120,6 +120,11 @@ pub struct TelloStats {
     /// to the driver (decode, publish, detect, estimate, control), µs; the driver then sends the
     /// newest rc at most `rc_hz` times a second.
     pub frame_to_rc_us: Option<Percentiles>,
+    /// When `takeoff` was sent, UNIX ns (none: the drone never took off). The team's spread
+    /// of these is how synchronised its takeoff was.
+    pub took_off_unix_ns: Option<u64>,
+    /// The drone's preflight checks, in order.
+    pub preflight: Vec<advswarm_protocol::PreflightCheck>,
 }
 
 /// `sim.stats.json`.

@@ -23,10 +23,13 @@ struct Tellos {
 }
 
 impl Tellos {
-    fn start(truth: &Path) -> Tellos {
+    /// The drones, with `faults` (`--battery-of`, `--broken-camera`) given to virtual-tello.
+    fn start(truth: &Path, faults: &[&str]) -> Tellos {
         let mut child = Command::new(env!("CARGO_BIN_EXE_advswarm"))
             .args(["virtual-tello", "--config", CONFIG, "--duration-s", "120"])
-            .args(["--drone", "127.0.0.2:0", "--drone", "127.0.0.3:0", "--truth"])
+            .args(["--drone", "127.0.0.2:0", "--drone", "127.0.0.3:0"])
+            .args(faults)
+            .arg("--truth")
             .arg(truth)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -52,9 +55,14 @@ impl Drop for Tellos {
     }
 }
 
-/// The flight config with the drones' bound addresses.
-fn flight_config(dir: &Path, tellos: &Tellos) -> PathBuf {
+/// The flight config with the drones' bound addresses and `edits` (each text once in it,
+/// replaced).
+fn flight_config(dir: &Path, tellos: &Tellos, edits: &[(&str, &str)]) -> PathBuf {
     let mut text = std::fs::read_to_string(root().join(CONFIG)).unwrap();
+    for (from, to) in edits {
+        assert_eq!(text.matches(from).count(), 1, "{from} once in {CONFIG}");
+        text = text.replace(from, to);
+    }
     for (from, to) in ["127.0.0.2:8889", "127.0.0.3:8889"].iter().zip(&tellos.addresses) {
         assert_eq!(text.matches(from).count(), 1, "{from} once in {CONFIG}");
         text = text.replace(from, to);
@@ -74,11 +82,24 @@ struct Flight {
 
 impl Flight {
     fn prepare() -> Flight {
+        Self::prepare_with(&[], &[])
+    }
+
+    /// With drone faults for virtual-tello and edits of the flight's config.
+    fn prepare_with(faults: &[&str], edits: &[(&str, &str)]) -> Flight {
         let dir = tempfile::tempdir().unwrap();
         let truth = dir.path().join("mocap.csv");
-        let tellos = Tellos::start(&truth);
-        let config = flight_config(dir.path(), &tellos);
+        let tellos = Tellos::start(&truth, faults);
+        let config = flight_config(dir.path(), &tellos, edits);
         Flight { dir, truth, config, _tellos: tellos }
+    }
+
+    /// The highest any drone was, m (robot minus landmark: the landmark stands on the floor).
+    fn highest(&self) -> f64 {
+        let text = std::fs::read_to_string(&self.truth).unwrap();
+        let mut rows = csv::Reader::from_reader(text.as_bytes());
+        let z = rows.headers().unwrap().iter().position(|h| h == "z").expect("a z column");
+        rows.records().map(|r| r.unwrap()[z].parse::<f64>().unwrap()).fold(f64::MIN, f64::max)
     }
 
     fn out(&self) -> PathBuf {
@@ -87,11 +108,11 @@ impl Flight {
 
     /// `advswarm fly` on the config, scored against the drones' truth.
     fn fly(&self) -> Child {
-        fly(&self.config, &self.out(), &self.truth)
+        fly(&self.config, &self.out(), &self.truth, &[])
     }
 }
 
-fn fly(config: &Path, out: &Path, truth: &Path) -> Child {
+fn fly(config: &Path, out: &Path, truth: &Path, extra: &[&str]) -> Child {
     let log = std::fs::File::create(out.with_extension("log")).unwrap();
     Command::new(env!("CARGO_BIN_EXE_advswarm"))
         .arg("fly")
@@ -100,6 +121,7 @@ fn fly(config: &Path, out: &Path, truth: &Path) -> Child {
         .arg(out)
         .arg("--truth")
         .arg(truth)
+        .args(extra)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(log)
@@ -145,18 +167,79 @@ fn fly_flies_exp01_on_virtual_tellos_and_scores_it_against_their_truth() {
     let coordinator = json(&out.join("coordinator.stats.json"));
     assert_eq!(coordinator["ended_by"], "ticks", "{coordinator}");
     assert!(!out.join("sim.stats.json").exists(), "a flight runs no simulator");
+    let mut took_off = Vec::new();
     for r in ["r1", "r2"] {
         let a = json(&out.join(format!("agent-{r}.stats.json")));
         let t = &a["tello"];
         assert_eq!(t["landed"], true, "{r}: {t}");
         assert!(a["perception"]["frames"].as_u64().unwrap() >= 300, "{r}: {}", a["perception"]);
+        // Each passed every check on the ground, the landmark in view included.
+        let checks: Vec<&str> = t["preflight"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(checks, ["link", "sdk", "battery", "state", "video", "landmark"], "{r}: {t}");
+        assert!(t["preflight"].as_array().unwrap().iter().all(|c| c["passed"] == true), "{t}");
+        took_off.push(t["took_off_unix_ns"].as_u64().expect("took off"));
     }
+    // One word, one takeoff: the team leaves the ground together.
+    let spread_s = took_off[0].abs_diff(took_off[1]) as f64 * 1e-9;
+    assert!(spread_s < 0.5, "takeoffs {spread_s:.3} s apart");
 }
 
 #[test]
-fn an_agent_that_leaves_mid_flight_lands_the_team() {
+fn preflight_refuses_a_low_battery_and_a_dead_camera_and_nobody_takes_off() {
+    let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    let f = Flight::prepare_with(&["--battery-of", "r1=15", "--broken-camera", "r2"], &[]);
+    let out = f.out();
+    let (status, log) = wait(&mut fly(&f.config, &out, &f.truth, &[]), &out);
+    assert!(!status.success(), "a flight whose preflight failed is no success: {log}");
+    // The operator reads per drone what failed and what to do.
+    assert!(log.contains("nobody took off"), "{log}");
+    assert!(log.contains("battery  FAILED  15 %") && log.contains("Charge or swap"), "{log}");
+    assert!(log.contains("video    FAILED") && log.contains("firewall"), "{log}");
+    let preflight = json(&out.join("preflight.json"));
+    let failed = |robot: &str| -> Vec<String> {
+        let p = preflight.as_array().unwrap().iter().find(|p| p["header"]["robot"] == robot);
+        let checks = p.unwrap_or_else(|| panic!("{robot} in {preflight}"))["checks"].as_array();
+        checks
+            .unwrap()
+            .iter()
+            .filter(|c| c["passed"] == false)
+            .map(|c| c["name"].as_str().unwrap().to_owned())
+            .collect()
+    };
+    assert_eq!(failed("r1"), ["battery"], "{preflight}");
+    assert_eq!(failed("r2"), ["video", "landmark"], "{preflight}");
+    let coordinator = json(&out.join("coordinator.stats.json"));
+    assert_eq!(coordinator["took_off"], false, "{coordinator}");
+    assert_eq!(coordinator["ticks"], 0, "{coordinator}");
+    // r2 was ready to go as far as its battery went, and stayed down with r1.
+    let highest = f.highest();
+    assert!(highest < 0.2, "a drone left the ground: {highest} m");
+}
+
+#[test]
+fn preflight_only_checks_every_drone_and_leaves_them_on_the_ground() {
     let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
     let f = Flight::prepare();
+    let out = f.out();
+    let (status, log) = wait(&mut fly(&f.config, &out, &f.truth, &["--preflight-only"]), &out);
+    assert!(status.success(), "every drone ready: {log}");
+    assert!(log.contains("every drone is ready"), "{log}");
+    assert!(log.contains("landmark ok      found in"), "{log}");
+    let preflight = json(&out.join("preflight.json"));
+    assert_eq!(preflight.as_array().unwrap().len(), 2, "{preflight}");
+    assert!(!out.join("summary.json").exists(), "no flight, no report");
+    let highest = f.highest();
+    assert!(highest < 0.2, "a drone left the ground: {highest} m");
+}
+
+/// Flies `f` until r2's agent has flown 100 ticks, then sends that agent SIGTERM; returns the
+/// flight's end.
+fn fly_and_stop_r2(f: &Flight) -> (ExitStatus, String) {
     let out = f.out();
     let mut flight = f.fly();
     // Bounded: r2's agent has flown 100 ticks within 60 s.
@@ -180,12 +263,45 @@ fn an_agent_that_leaves_mid_flight_lands_the_team() {
         nix::sys::signal::Signal::SIGTERM,
     )
     .unwrap();
-    let (status, log) = wait(&mut flight, &out);
+    wait(&mut flight, &out)
+}
+
+#[test]
+fn an_agent_that_leaves_mid_flight_lands_the_team() {
+    let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    let f = Flight::prepare();
+    let out = f.out();
+    let (status, log) = fly_and_stop_r2(&f);
     assert!(!status.success(), "a flight that lost an agent is no success: {log}");
     let coordinator = json(&out.join("coordinator.stats.json"));
     assert_eq!(coordinator["ended_by"], "agent lost: r2", "{coordinator}");
     let ticks = coordinator["ticks"].as_u64().unwrap();
     assert!(ticks < 1000, "stopped early, at {ticks}");
+    for r in ["r1", "r2"] {
+        let t = &json(&out.join(format!("agent-{r}.stats.json")))["tello"];
+        assert_eq!(t["landed"], true, "{r} landed: {t}");
+    }
+}
+
+#[test]
+fn with_fly_on_the_rest_of_the_team_flies_on_when_an_agent_leaves() {
+    let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    let f = Flight::prepare_with(
+        &[],
+        &[("on_agent_lost = \"land_all\"", "on_agent_lost = \"fly_on\"")],
+    );
+    let out = f.out();
+    let (status, log) = fly_and_stop_r2(&f);
+    // r2 left early, which the run records; r1 flew the whole run.
+    assert!(!status.success(), "a flight that lost an agent is no success: {log}");
+    let coordinator = json(&out.join("coordinator.stats.json"));
+    assert_eq!(coordinator["ended_by"], "ticks", "{coordinator}");
+    assert_eq!(coordinator["lost"], serde_json::json!(["r2"]), "{coordinator}");
+    let r1 = std::fs::read_to_string(out.join("agent-r1.csv")).unwrap();
+    let mut rows = csv::Reader::from_reader(r1.as_bytes());
+    let tick = rows.headers().unwrap().iter().position(|h| h == "tick").expect("a tick column");
+    let last = rows.records().map(|r| r.unwrap()[tick].parse::<u64>().unwrap()).max();
+    assert!(last.is_some_and(|k| k >= 990), "r1 flew to tick {last:?}");
     for r in ["r1", "r2"] {
         let t = &json(&out.join(format!("agent-{r}.stats.json")))["tello"];
         assert_eq!(t["landed"], true, "{r} landed: {t}");

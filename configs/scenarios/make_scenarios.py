@@ -184,12 +184,19 @@ manoeuvre_timeout_s = 20.0  # takeoff, land and moves answer when done
 retries = 3               # resends of an unanswered command that is safe to repeat (never moves)
 rc_hz = 20.0              # most rc datagrams per second; the newest value wins
 battery_warn_pct = 20.0   # warn at this battery level
-battery_land_pct = 10.0   # land at this battery level (and refuse to take off)
+battery_land_pct = 10.0   # land at this battery level
 temperature_warn_c = 85.0 # warn at this temperature (the state's temph)
 temperature_land_c = 90.0 # land at this temperature
 lost_land_s = 5.0         # land when the estimate has been lost this long: no position accepted
 lost_std_m = 1.0          #   and the position standard deviation above this
 state_timeout_s = 2.0     # land when no state datagram came for this long
+# Preflight, every drone on the ground before any takeoff (SDK, battery, state, video, landmark):
+battery_takeoff_pct = 30.0  # take off only above this battery level
+preflight_frames = 10     # frames the detector looks at for the landmark (video and detector)
+preflight_landmark_fraction = 0.5  # the landmark found in more than this fraction of them
+preflight_timeout_s = 10.0  # how long the state and the video may take to show it
+on_agent_lost = "land_all"  # a flight's agent dies or loses its drone: "land_all" (every drone
+                          # lands) or "fly_on" (the rest fly on without it)
 """
 
 

@@ -217,6 +217,12 @@ impl VirtualTello {
         self.battery
     }
 
+    /// Sets the battery, percent (clamped to [0, 100]): a drone of a fleet that is not charged
+    /// like the others.
+    pub fn set_battery(&mut self, pct: f64) {
+        self.battery = if pct.is_nan() { 0.0 } else { pct.clamp(0.0, 100.0) };
+    }
+
     /// Handles one datagram received at `now` (s).
     pub fn handle(&mut self, datagram: &[u8], now: f64, drone: &DroneView) -> Handled {
         let Ok(text) = std::str::from_utf8(datagram) else {

@@ -36,6 +36,10 @@ pub struct FlyArgs {
     /// Seed of the run's random draws (the attacker's), overriding `experiment.seed`.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Connect to every drone and run its preflight (SDK, battery, state, video, the landmark
+    /// in view), print what each found, and take nobody off. Exit status 0 when all passed.
+    #[arg(long)]
+    pub preflight_only: bool,
 }
 
 /// Runs `advswarm fly`.
@@ -45,7 +49,7 @@ pub fn fly(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         .enable_all()
         .build()
         .context("cannot start the async runtime")?;
-    let launch = Launch::Fly { truth: args.truth.clone() };
+    let launch = Launch::Fly { truth: args.truth.clone(), preflight_only: args.preflight_only };
     let done: Executed =
         runtime.block_on(execute_as(&args.config, args.seed, args.out.clone(), true, launch))?;
     Ok(if done.completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
@@ -71,6 +75,37 @@ pub(super) fn check(exp: &Experiment, path: &Path) -> anyhow::Result<()> {
         at()
     );
     Ok(())
+}
+
+/// A flight that never took off (no-go, or a preflight only): prints every drone's preflight
+/// and returns whether it is a success — every drone ready, for a preflight only. `None`: the
+/// team took off (or the coordinator left no stats), and the flight's report follows.
+pub(super) fn grounded(run: &RunDir, exp: &Experiment) -> Option<bool> {
+    let stats: CoordinatorStats = crate::rundir::read_json(&run.coordinator_stats()).ok()?;
+    if stats.took_off {
+        return None;
+    }
+    let preflights: Vec<advswarm_protocol::Preflight> =
+        crate::rundir::read_json(&run.preflight_json()).unwrap_or_default();
+    eprintln!("preflight of {} ({} drones):", exp.experiment.name, exp.robots.len());
+    for p in &preflights {
+        eprint!(
+            "{}",
+            crate::tello::preflight::describe(p.header.robot.as_str(), &p.drone, &p.checks)
+        );
+    }
+    let all_ready =
+        !preflights.is_empty() && preflights.iter().all(advswarm_protocol::Preflight::passed);
+    let why = if stats.ended_by.is_empty() { "the coordinator stopped" } else { &stats.ended_by };
+    if all_ready && stats.ended_by == "preflight only" {
+        eprintln!(
+            "every drone is ready; nobody took off (--preflight-only). {}",
+            run.preflight_json().display()
+        );
+        return Some(true);
+    }
+    eprintln!("nobody took off: {why}. Fix what is marked FAILED and run again.");
+    Some(false)
 }
 
 /// Writes the run's `truth.csv` from a pose file by UNIX time: each robot's position at each

@@ -9,7 +9,7 @@
 
 pub mod fly;
 mod lab;
-mod process;
+pub(crate) mod process;
 mod supervise;
 mod tee;
 mod verdict;
@@ -130,6 +130,8 @@ pub enum Launch {
     Fly {
         /// `--truth`: poses by UNIX time ([`crate::tello::cli::PoseRow`]).
         truth: Option<PathBuf>,
+        /// `--preflight-only`: every drone's checks, and nobody takes off.
+        preflight_only: bool,
     },
 }
 
@@ -199,7 +201,8 @@ pub async fn execute_as(
 
     if verbose {
         eprintln!(
-            "advswarm run {}: {} robots, {} ticks, {}, seed {seed}, router {listen}, output {}",
+            "advswarm {} {}: {} robots, {} ticks, {}, seed {seed}, router {listen}, output {}",
+            if matches!(launch, Launch::Fly { .. }) { "fly" } else { "run" },
             exp.experiment.name,
             exp.robots.len(),
             exp.experiment.ticks,
@@ -222,7 +225,7 @@ pub async fn execute_as(
     let mut children = Vec::new();
     let mut watch = Watch { run: common.run_id, ..Watch::default() };
     let mut verdict = Verdict::default();
-    let spawned = spawn_children(&exp, &common, lab.as_mut(), &mut children, &run);
+    let spawned = spawn_children(&exp, &common, lab.as_mut(), &mut children, &run, &launch);
     let ended = match spawned {
         Ok(()) => {
             let mut sup = Supervisor {
@@ -285,7 +288,13 @@ pub async fn execute_as(
         // A launched run always has the key, null without a lab.
         netlab: Some(netlab),
     };
-    if let Launch::Fly { truth: Some(path) } = &launch
+    // A flight that never left the ground has no logs to report: its preflight is the result.
+    if let Launch::Fly { .. } = &launch
+        && let Some(grounded) = fly::grounded(&run, &exp)
+    {
+        return Ok(Executed { completed: grounded, wall_s });
+    }
+    if let Launch::Fly { truth: Some(path), .. } = &launch
         && let Err(e) = fly::truth_from(path, &run, &exp)
     {
         eprintln!("warning: {}: no ground truth for the report: {e:#}", path.display());
@@ -322,6 +331,7 @@ fn spawn_children(
     mut lab: Option<&mut lab::LabRun>,
     children: &mut Vec<Child>,
     run: &RunDir,
+    launch: &Launch,
 ) -> anyhow::Result<()> {
     if let Some(l) = lab.as_deref_mut() {
         l.follow(exp, 0, 0.0)?; // the links of the graph at tick 0
@@ -341,7 +351,11 @@ fn spawn_children(
     if !exp.attack_targets().is_empty() {
         children.push(Child::spawn(Role::Attacker, common)?);
     }
-    children.push(Child::spawn(Role::clock_owner(exp), common)?);
+    let extra = match launch {
+        Launch::Fly { preflight_only: true, .. } => vec!["--preflight-only".to_owned()],
+        _ => Vec::new(),
+    };
+    children.push(Child::spawn_in(Role::clock_owner(exp), common, None, &extra)?);
     write_processes(run, children, lab.as_deref())
 }
 
@@ -379,6 +393,8 @@ fn prepare_out_dir(run: &RunDir, exp: &Experiment) -> anyhow::Result<()> {
         run.report_md(),
         run.sim_stats(),
         run.attacker_stats(),
+        run.coordinator_stats(),
+        run.preflight_json(),
     ];
     // The temporary files of an earlier run's writers killed mid-write, beside every file that
     // is written whole (the others are replaced anyway).

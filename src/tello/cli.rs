@@ -34,6 +34,14 @@ pub struct VirtualTelloArgs {
     /// Battery at power-on, percent.
     #[arg(long, default_value_t = 100.0)]
     pub battery: f64,
+    /// One drone's battery at power-on, ROBOT=PERCENT (repeatable; a robot of `--config`, or
+    /// the drone's index without one), over `--battery`.
+    #[arg(long = "battery-of", value_name = "ROBOT=PERCENT")]
+    pub battery_of: Vec<String>,
+    /// A drone whose camera is broken: it acknowledges `streamon` and sends no video (repeatable;
+    /// a robot of `--config`, or the drone's index).
+    #[arg(long = "broken-camera", value_name = "ROBOT")]
+    pub broken_camera: Vec<String>,
     /// No wind and no process noise: the drone holds still when told to.
     #[arg(long)]
     pub calm: bool,
@@ -147,6 +155,26 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     let look = Look::of(&world, render);
     let mut fleet =
         VirtualFleet::bind(addresses, &yaws, &tello_cfg, args.state_hz, look, seed).await?;
+    let drone_index = |name: &str| {
+        drones
+            .iter()
+            .position(|d| d.name == name)
+            .or_else(|| name.parse::<usize>().ok().filter(|&i| i < drones.len()))
+            .with_context(|| format!("{name:?} is none of the drones ({})", names(&drones)))
+    };
+    for spec in &args.battery_of {
+        let (name, pct) = spec
+            .split_once('=')
+            .with_context(|| format!("--battery-of {spec:?}: expected ROBOT=PERCENT"))?;
+        let pct: f64 =
+            pct.parse().ok().filter(|p: &f64| (0.0..=100.0).contains(p)).with_context(|| {
+                format!("--battery-of {spec:?}: the percentage must be in 0..=100")
+            })?;
+        fleet.set_battery(drone_index(name)?, pct);
+    }
+    for name in &args.broken_camera {
+        fleet.break_camera(drone_index(name)?);
+    }
     let mut truth = match &args.truth {
         Some(path) => Some(crate::runlog::RowWriter::create(path)?),
         None => None,
@@ -196,6 +224,11 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     }
     eprintln!("virtual-tello: {}", serde_json::to_string(&fleet.stats)?);
     Ok(())
+}
+
+/// The drones' names, for an error.
+fn names(drones: &[DroneSpec]) -> String {
+    drones.iter().map(|d| d.name.as_str()).collect::<Vec<_>>().join(", ")
 }
 
 /// Arguments of `advswarm tello`: talk to one drone, real or virtual, through the driver.

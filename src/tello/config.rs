@@ -59,6 +59,31 @@ pub struct TelloSection {
     pub lost_std_m: f64,
     /// Land when no state datagram came for this long, s.
     pub state_timeout_s: f64,
+    /// Preflight: a drone takes off only with more battery than this, percent (a flight that
+    /// starts low lands on `battery_land_pct` before the experiment's end).
+    pub battery_takeoff_pct: f64,
+    /// Preflight: frames the detector looks at for the landmark (`video = true` with the
+    /// detector), after the first one decoded.
+    pub preflight_frames: u32,
+    /// Preflight: the landmark must be found in more than this fraction of those frames.
+    pub preflight_landmark_fraction: f64,
+    /// Preflight: how long the state and the video may take to show what they must, s.
+    pub preflight_timeout_s: f64,
+    /// What the team does when one of its agents dies or loses its drone mid-flight:
+    /// `land_all` (every drone lands) or `fly_on` (the rest go on without it).
+    pub on_agent_lost: TeamRule,
+}
+
+/// `[tello] on_agent_lost`: one drone's loss, for the others.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TeamRule {
+    /// Every drone lands (the default: a formation of one is no experiment, and what took one
+    /// drone down may take the next).
+    LandAll,
+    /// The rest fly on; the lost one's neighbours drop it from the consensus (a_ij = 0 once its
+    /// liveliness token is gone) and the run ends at its last tick as usual.
+    FlyOn,
 }
 
 impl Default for TelloSection {
@@ -83,6 +108,11 @@ impl Default for TelloSection {
             lost_land_s: 5.0,
             lost_std_m: 1.0,
             state_timeout_s: 2.0,
+            battery_takeoff_pct: 30.0,
+            preflight_frames: 10,
+            preflight_landmark_fraction: 0.5,
+            preflight_timeout_s: 10.0,
+            on_agent_lost: TeamRule::LandAll,
         }
     }
 }
@@ -148,6 +178,7 @@ impl TelloSection {
             ("manoeuvre_timeout_s", self.manoeuvre_timeout_s),
             ("lost_land_s", self.lost_land_s),
             ("state_timeout_s", self.state_timeout_s),
+            ("preflight_timeout_s", self.preflight_timeout_s),
         ] {
             Range::duration().check(format!("tello.{what}"), v)?;
         }
@@ -156,6 +187,7 @@ impl TelloSection {
         for (what, v) in [
             ("battery_warn_pct", self.battery_warn_pct),
             ("battery_land_pct", self.battery_land_pct),
+            ("battery_takeoff_pct", self.battery_takeoff_pct),
         ] {
             Range::closed(0.0, 100.0).unit("%").check(format!("tello.{what}"), v)?;
         }
@@ -163,6 +195,14 @@ impl TelloSection {
             self.battery_land_pct <= self.battery_warn_pct,
             "tello.battery_land_pct must not exceed battery_warn_pct"
         );
+        ensure!(
+            self.battery_land_pct <= self.battery_takeoff_pct,
+            "tello.battery_takeoff_pct must not be below battery_land_pct (a drone would take \
+             off only to land at once)"
+        );
+        count("tello.preflight_frames", self.preflight_frames, 1, 300)?;
+        Range::closed(0.0, 1.0)
+            .check("tello.preflight_landmark_fraction", self.preflight_landmark_fraction)?;
         for (what, v) in [
             ("temperature_warn_c", self.temperature_warn_c),
             ("temperature_land_c", self.temperature_land_c),

@@ -62,6 +62,8 @@ pub struct VirtualFleet {
     videos: Vec<Option<VideoOut>>,
     /// Each drone's frame times, at its `setfps`.
     video_cadence: Vec<Cadence>,
+    /// Drones whose camera sends nothing after `streamon` (a fault, [`Self::break_camera`]).
+    camera_broken: Vec<bool>,
     /// How the cameras render.
     look: Arc<Look>,
     /// Seeds the frames' sensor noise (with the drone and the frame's index).
@@ -126,6 +128,7 @@ impl VirtualFleet {
         Ok(Self {
             controllers: vec![None; sockets.len()],
             videos: (0..sockets.len()).map(|_| None).collect(),
+            camera_broken: vec![false; sockets.len()],
             video_cadence: tellos
                 .iter()
                 .map(|t| Cadence::new(f64::from(t.video_mode().fps)))
@@ -149,6 +152,22 @@ impl VirtualFleet {
     /// The virtual drones.
     pub fn tellos(&self) -> &[VirtualTello] {
         &self.tellos
+    }
+
+    /// Drone i's battery set to `pct` percent (a fault for preflight tests, or a fleet not
+    /// charged alike).
+    pub fn set_battery(&mut self, i: usize, pct: f64) {
+        if let Some(t) = self.tellos.get_mut(i) {
+            t.set_battery(pct);
+        }
+    }
+
+    /// Drone i's camera broken: it acknowledges `streamon` as ever and sends no video (a
+    /// fault for preflight tests: what a dead encoder or a blocked video port looks like).
+    pub fn break_camera(&mut self, i: usize) {
+        if let Some(b) = self.camera_broken.get_mut(i) {
+            *b = true;
+        }
     }
 
     /// Whether every drone is on the ground with its motors off.
@@ -272,7 +291,7 @@ impl VirtualFleet {
             return;
         };
         let t = world.time();
-        if !tello.streaming() || !self.video_cadence[i].due(t) {
+        if !tello.streaming() || !self.video_cadence[i].due(t) || self.camera_broken[i] {
             return;
         }
         let mode = tello.video_mode();

@@ -15,10 +15,10 @@
 use super::TelloSection;
 use super::watchdog::{Health, Verdict, Watchdog};
 use crate::bus::Outlet;
+use advswarm_agent::tello::Command;
 use advswarm_agent::tello::driver::{DriverConfig, Tello};
 use advswarm_agent::tello::listener::{StateListener, StateSample};
 use advswarm_agent::tello::video::{self, VideoReceiver};
-use advswarm_agent::tello::{Command, Query};
 use advswarm_protocol::{CameraFrame, Header, Image, ImageEncoding, RobotId, SwarmName, Vio};
 use anyhow::Context;
 use std::net::SocketAddr;
@@ -41,6 +41,9 @@ pub struct TelloLink {
     listener: StateListener,
     state: watch::Receiver<Option<StateSample>>,
     video: Option<VideoReceiver>,
+    video_port: u16,
+    /// Where the VIO goes once the drone is in the air, and its header.
+    vio: Option<(Outlet, Header)>,
     tasks: Vec<tokio::task::JoinHandle<()>>,
     landed: bool,
     watchdog: Watchdog,
@@ -59,6 +62,10 @@ pub struct TelloLink {
     frames: Arc<FrameCounts>,
     /// Per tick flown on a frame: its last datagram's arrival to its rc handed to the driver, µs.
     frame_to_rc_us: Vec<f64>,
+    /// When `takeoff` was sent, UNIX ns.
+    took_off_unix_ns: Option<u64>,
+    /// The preflight's checks, for the stats.
+    pub preflight: Vec<advswarm_protocol::PreflightCheck>,
 }
 
 /// A tick of the run's clock as heard: its number, its stamp (ns on the run's clock), when it
@@ -128,12 +135,12 @@ pub struct LinkOutlets {
 
 impl TelloLink {
     /// Connects to the drone at `drone`, moves its state (and video) port to ours when they are
-    /// not the SDK's, takes off, and starts publishing its VIO on `outlets.vio`.
+    /// not the SDK's and, with `video = true`, starts its stream — on the ground: the preflight
+    /// ([`super::preflight`]) comes next, then [`Self::takeoff`].
     ///
     /// # Errors
-    /// The drone does not answer, refuses `takeoff`, reports a battery below
-    /// `battery_land_pct`, or sends no state.
-    pub async fn start(
+    /// The drone does not answer, or refuses `port` or `streamon`.
+    pub async fn connect(
         cfg: &TelloSection,
         drone: SocketAddr,
         index: usize,
@@ -183,11 +190,14 @@ impl TelloLink {
                 .await
                 .with_context(|| format!("{robot}: moving the state port to {state_port}"))?;
         }
+        let header = Header::new(swarm, robot.clone(), 0, 0).in_run(outlets.run);
         let mut link = TelloLink {
             tello,
             listener,
             state,
             video: None,
+            video_port,
+            vio: Some((outlets.vio, header.clone())),
             tasks: Vec::new(),
             landed: true,
             watchdog: Watchdog::new(cfg, Instant::now()),
@@ -199,18 +209,9 @@ impl TelloLink {
             clock: watch::channel(None).0,
             frames: Arc::default(),
             frame_to_rc_us: Vec::new(),
+            took_off_unix_ns: None,
+            preflight: Vec::new(),
         };
-        let battery =
-            link.tello.query(Query::Battery).await.with_context(|| format!("{robot}: battery?"))?;
-        let battery: f64 = battery.trim().parse().unwrap_or_else(|_| {
-            tracing::warn!("{robot}: battery? answered {battery:?}, not a number");
-            f64::NAN
-        });
-        anyhow::ensure!(
-            battery.is_nan() || battery > cfg.battery_land_pct,
-            "{robot}: battery at {battery} % (tello.battery_land_pct {}): not taking off",
-            cfg.battery_land_pct
-        );
         if let Some(socket) = video_socket {
             let receiver = video::spawn_receiver(socket, Some(drone.ip()));
             link.tasks.push(tokio::spawn(publish_frames(
@@ -218,7 +219,7 @@ impl TelloLink {
                 link.clock.subscribe(),
                 link.frames.clone(),
                 outlets.camera,
-                Header::new(swarm.clone(), robot.clone(), 0, 0).in_run(outlets.run),
+                header,
             )));
             link.video = Some(receiver);
             for c in cfg.video_commands() {
@@ -230,20 +231,50 @@ impl TelloLink {
                 .await
                 .with_context(|| format!("{robot}: streamon"))?;
         }
-        link.landed = false; // from here on, every way out lands
-        link.tello.send(Command::Takeoff).await.with_context(|| format!("{robot}: takeoff"))?;
+        Ok(link)
+    }
+
+    /// Takes off (once the preflight passed and the coordinator said go), waits for the first
+    /// state in the air and starts publishing the VIO.
+    ///
+    /// # Errors
+    /// The drone refuses `takeoff`, or sends no state within `state_timeout_s`.
+    pub async fn takeoff(&mut self, cfg: &TelloSection) -> anyhow::Result<()> {
+        let drone = self.tello.drone();
+        self.landed = false; // from here on, every way out lands
+        self.took_off_unix_ns = Some(crate::node::unix_ns());
+        self.tello.send(Command::Takeoff).await.with_context(|| format!("{drone}: takeoff"))?;
         // The first state after takeoff, so the first tick has VIO.
         let wait = crate::config::duration("tello.state_timeout_s", cfg.state_timeout_s)?;
-        let mut first = link.state.clone();
+        let mut first = self.state.clone();
         tokio::time::timeout(wait, first.wait_for(Option::is_some))
             .await
-            .map_err(|_| {
-                anyhow::anyhow!("{robot}: no state datagram from {drone} within {wait:?}")
-            })?
-            .map_err(|_| anyhow::anyhow!("{robot}: the state listener stopped"))?;
-        let header = Header::new(swarm, robot, 0, 0).in_run(outlets.run);
-        link.tasks.push(tokio::spawn(publish_vio(link.state.clone(), outlets.vio, header)));
-        Ok(link)
+            .map_err(|_| anyhow::anyhow!("no state datagram from {drone} within {wait:?}"))?
+            .map_err(|_| anyhow::anyhow!("{drone}: the state listener stopped"))?;
+        if let Some((vio, header)) = self.vio.take() {
+            self.tasks.push(tokio::spawn(publish_vio(self.state.clone(), vio, header)));
+        }
+        Ok(())
+    }
+
+    /// The drone's state samples as they come.
+    pub fn state(&self) -> watch::Receiver<Option<StateSample>> {
+        self.state.clone()
+    }
+
+    /// The port this host receives the drone's state on.
+    pub fn state_port(&self) -> u16 {
+        self.listener.local_addr().port()
+    }
+
+    /// The port this host receives the drone's video on.
+    pub fn video_port(&self) -> u16 {
+        self.video_port
+    }
+
+    /// The decoded frames as they come, with `video = true`.
+    pub fn video_frames(&self) -> Option<watch::Receiver<Option<Arc<video::Frame>>>> {
+        self.video.as_ref().map(VideoReceiver::frames)
     }
 
     /// The driver (for the panic hook: [`Tello::land_now`]).
@@ -382,6 +413,8 @@ impl TelloLink {
             frame_to_rc_us: crate::stats::Percentiles::of(&mut self.frame_to_rc_us.clone()),
             events: self.events.clone(),
             landed: self.landed,
+            took_off_unix_ns: self.took_off_unix_ns,
+            preflight: self.preflight.clone(),
         }
     }
 }

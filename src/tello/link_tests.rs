@@ -82,7 +82,15 @@ async fn airborne(cfg: TelloSection) -> (Sky, zenoh::Session, TelloLink) {
     let (session, outlets) = outlets().await;
     let swarm = SwarmName::new("t").unwrap();
     let robot = RobotId::new("r1").unwrap();
-    let link = TelloLink::start(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    let mut link =
+        TelloLink::connect(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    // On the ground until told: the preflight of a healthy drone passes, then takeoff.
+    assert_eq!(sky.phase(), Phase::Grounded);
+    let checks = crate::tello::preflight::check(&link, &cfg, None).await;
+    let names: Vec<&str> = checks.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["link", "sdk", "battery", "state"], "no video, no landmark check");
+    assert!(checks.iter().all(|c| c.passed), "{checks:?}");
+    link.takeoff(&cfg).await.unwrap();
     (sky, session, link)
 }
 
@@ -177,4 +185,23 @@ async fn a_lost_estimate_between_ticks_lands() {
     }
     let why = why.expect("landed by the watchdog");
     assert!(why.contains("estimate lost"), "{why}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn preflight_fails_a_low_battery_says_what_to_do_and_leaves_the_drone_down() {
+    let sky = Sky::new().await;
+    sky.fleet.lock().unwrap().set_battery(0, 25.0);
+    let cfg = TelloSection::default(); // takeoff needs more than 30 %
+    let (_session, outlets) = outlets().await;
+    let swarm = SwarmName::new("t").unwrap();
+    let robot = RobotId::new("r1").unwrap();
+    let link = TelloLink::connect(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    let checks = crate::tello::preflight::check(&link, &cfg, None).await;
+    let battery = checks.iter().find(|c| c.name == "battery").expect("a battery check");
+    assert!(!battery.passed, "{battery:?}");
+    assert!(battery.detail.starts_with("25 %"), "{battery:?}");
+    assert!(battery.remedy.contains("battery_takeoff_pct"), "{battery:?}");
+    assert!(checks.iter().filter(|c| c.name != "battery").all(|c| c.passed), "{checks:?}");
+    drop(link);
+    assert_eq!(sky.phase(), Phase::Grounded);
 }

@@ -7,6 +7,7 @@ pub mod cli;
 pub mod config;
 pub mod fleet;
 pub mod link;
+pub mod preflight;
 pub mod video_out;
 pub mod watchdog;
 

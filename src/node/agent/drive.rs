@@ -9,11 +9,16 @@
 //!   the drone lands on every way out. The command still goes out on `<robot>/cmd` for whoever
 //!   observes the run.
 
+use super::perception::Perception;
+use super::preflight;
 use crate::bus::Outlet;
 use crate::experiment::Experiment;
 use crate::node::NodeArgs;
+use crate::run::process::Role;
 use crate::tello::link::{LinkOutlets, TelloLink};
+use advswarm_agent::tello::video::Frame;
 use advswarm_protocol::{Command, Key, State, Topic};
+use anyhow::Context;
 use std::time::Duration;
 
 /// What the agent needs of whatever flies its robot.
@@ -102,16 +107,24 @@ pub(super) struct TelloDrive {
 }
 
 impl TelloDrive {
-    /// Connects to robot `index`'s drone and takes off (before the agent declares its token, so
-    /// that the run starts with every drone in the air). A panic anywhere in the process from
-    /// now on lands the drone before the process dies.
+    /// Connects to robot `index`'s drone, runs its preflight and, when the word is go, takes
+    /// off (before the agent declares its token, so that the run starts with every drone in
+    /// the air). In a flight the word is the coordinator's, given once every drone passed, so
+    /// the team takes off together; with the simulator's virtual drones it is this drone's own
+    /// preflight. `None`: no-go, the drone stays on the ground. A panic anywhere in the process
+    /// from takeoff on lands the drone before the process dies.
+    ///
+    /// # Errors
+    /// The drone cannot be reached, its own preflight failed (no coordinator), the coordinator
+    /// never answered, or takeoff failed.
     pub async fn start(
         args: &NodeArgs,
         session: &zenoh::Session,
         exp: &Experiment,
         index: usize,
         cfg: &crate::tello::TelloSection,
-    ) -> anyhow::Result<Self> {
+        perception: Option<&mut Perception>,
+    ) -> anyhow::Result<Option<Self>> {
         let (swarm, me) = (exp.swarm().clone(), exp.robot_id(index).clone());
         let outlet =
             |topic| Key::per_robot(swarm.clone(), me.clone(), topic).map(|k| k.to_key_expr());
@@ -122,8 +135,57 @@ impl TelloDrive {
         };
         let bus = BusDrive::declare(session, exp, index).await?;
         let drone = args.tello_address(exp, index)?;
-        let link =
-            TelloLink::start(cfg, drone, index, exp.robots[index].yaw, swarm, me, outlets).await?;
+        let coordinated = Role::clock_owner(exp) == Role::Coordinator;
+        let say = |checks| preflight::report(exp, index, args.run_id, drone.to_string(), checks);
+        let connected = TelloLink::connect(
+            cfg,
+            drone,
+            index,
+            exp.robots[index].yaw,
+            swarm,
+            me.clone(),
+            outlets,
+        )
+        .await;
+        let mut link = match connected {
+            Ok(link) => link,
+            Err(e) => {
+                // The coordinator learns why this drone will not fly, and tells the others.
+                if coordinated {
+                    let checks = vec![crate::tello::preflight::unreachable(&drone.to_string(), &e)];
+                    if let Err(w) =
+                        preflight::await_word(session, exp, index, args.run_id, say(checks)).await
+                    {
+                        tracing::warn!("{w:#}");
+                    }
+                }
+                return Err(e);
+            }
+        };
+        let class = exp.estimator.localization.target_class;
+        let mut sees = perception.map(|p| move |f: &Frame| p.sees(f, class));
+        let landmark = sees.as_mut().map(|f| f as &mut dyn FnMut(&Frame) -> bool);
+        let checks = crate::tello::preflight::check(&link, cfg, landmark).await;
+        link.preflight = checks.clone();
+        let report = say(checks);
+        tracing::info!(
+            "{}",
+            crate::tello::preflight::describe(me.as_str(), &report.drone, &report.checks)
+        );
+        if coordinated {
+            let word = preflight::await_word(session, exp, index, args.run_id, report).await?;
+            if !word.go {
+                tracing::warn!("{me}: not taking off: {}", word.reason);
+                return Ok(None);
+            }
+        } else {
+            anyhow::ensure!(
+                report.passed(),
+                "preflight failed, not taking off:\n{}",
+                crate::tello::preflight::describe(me.as_str(), &report.drone, &report.checks)
+            );
+        }
+        link.takeoff(cfg).await.with_context(|| format!("{me}: takeoff"))?;
         let tello = link.tello().clone();
         let default_hook = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {
@@ -131,7 +193,7 @@ impl TelloDrive {
             default_hook(info);
         }));
         let tick_period = crate::config::period("experiment.rate_hz", exp.experiment.rate_hz)?;
-        Ok(Self { bus, link, tick_period })
+        Ok(Some(Self { bus, link, tick_period }))
     }
 }
 

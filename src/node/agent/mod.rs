@@ -22,6 +22,7 @@ mod lockstep;
 mod outputs;
 mod overload;
 mod perception;
+mod preflight;
 mod realtime;
 
 use super::{NodeArgs, shutdown_signal};
@@ -132,11 +133,18 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
     let index = exp
         .robot_index(robot)
         .with_context(|| format!("robot {robot:?} is not in {}", args.config.display()))?;
-    let parts = Parts::open(args, exp, index).await?;
+    let mut parts = Parts::open(args, exp, index).await?;
     match parts.exp.tello.clone() {
         Some(cfg) => {
-            let drive = TelloDrive::start(args, &parts.session, &parts.exp, index, &cfg).await?;
-            fly(args, parts, drive).await
+            let perception = parts.perception.as_mut();
+            let started =
+                TelloDrive::start(args, &parts.session, &parts.exp, index, &cfg, perception)
+                    .await?;
+            match started {
+                Some(drive) => fly(args, parts, drive).await,
+                // No-go: the drone never left the ground, and this agent's part is done.
+                None => Ok(()),
+            }
         }
         None => {
             let drive = BusDrive::declare(&parts.session, &parts.exp, index).await?;

@@ -175,6 +175,19 @@ impl Perception {
         Ok(self.direct.then_some(detections))
     }
 
+    /// Preflight: whether the detector finds the landmark (`class`) in a decoded frame of the
+    /// drone's video, on the ground. Not published, not counted in the run's detector stats.
+    pub fn sees(&mut self, frame: &advswarm_agent::tello::video::Frame, class: u32) -> bool {
+        let rgb = frame.rgb.as_ref();
+        match self.stage.detector.detect(rgb, frame.width, frame.height) {
+            Ok(out) => out.detections.iter().any(|d| u32::from(d.class) == class),
+            Err(e) => {
+                tracing::warn!("preflight: the detector failed on a frame: {e:#}");
+                false
+            }
+        }
+    }
+
     /// The stage's counters for the agent's stats file.
     pub fn stats(&self) -> DetectorStats {
         self.stage.stats()

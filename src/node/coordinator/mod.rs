@@ -1,16 +1,22 @@
 //! `advswarm coordinator`: the run's clock and communication graph for a flight on real drones —
-//! the simulator's part in a simulated run without its world. It waits for every agent's
+//! the simulator's part in a simulated run without its world. It hears every drone's preflight
+//! ([`preflight`]) and says the word on `takeoff`: go once all passed, and the team takes off
+//! together; no-go, and nobody does. Then it waits for every agent's
 //! liveliness token (an agent declares it once its drone is in the air), then publishes the
 //! realtime clock at `experiment.rate_hz` and σ(t) from the config (at tick 0, at every switch,
 //! and again every second for whoever joins late), and the stop tick at the end, on a signal, or
 //! as soon as an agent's token goes (its process died or its link was lost): every agent lands
-//! on the stop, so the team lands as one. Its stats (`coordinator.stats.json`) give the run clock's origin in UNIX time, which
+//! on the stop, so the team lands as one — or, with `[tello] on_agent_lost = "fly_on"`, the
+//! others fly on without it. Its stats (`coordinator.stats.json`) give the run clock's origin in UNIX time, which
 //! maps a motion-capture file onto the run's ticks.
+
+pub mod preflight;
 
 use crate::bus::{self, Outlet};
 use crate::experiment::Experiment;
 use crate::rundir::{self, RunDir};
 use crate::stats::Percentiles;
+use crate::tello::config::TeamRule;
 use advswarm_protocol::{Clock, ClockMode, Header, Key, RobotId, Selector, Topic, Topology};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -31,12 +37,30 @@ pub struct CoordinatorStats {
     pub ticks: u64,
     /// How late each tick went out, µs.
     pub tick_lateness_us: Option<Percentiles>,
-    /// Why the run ended: "ticks" (all of them), "signal", or "agent lost: <robot>".
+    /// Why the run ended: "ticks" (all of them), "signal", "agent lost: <robot>", or
+    /// "preflight failed: …" / "preflight only" (nobody took off).
     pub ended_by: String,
+    /// Whether the word on `takeoff` was go.
+    pub took_off: bool,
+    /// Agents lost mid-flight while the others flew on (`on_agent_lost = "fly_on"`), in order.
+    pub lost: Vec<String>,
 }
 
-/// Runs the coordinator until the last tick, a signal, a lost agent, or an error.
-pub async fn run(args: &super::NodeArgs) -> anyhow::Result<()> {
+/// Arguments of `advswarm coordinator`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CoordinatorArgs {
+    /// The node arguments every process of a run takes.
+    #[command(flatten)]
+    pub node: super::NodeArgs,
+    /// Hear every drone's preflight, write preflight.json and say no-go: nobody takes off.
+    #[arg(long)]
+    pub preflight_only: bool,
+}
+
+/// Runs the coordinator: the preflights and the word, then the ticks until the last one, a
+/// signal, a lost agent, or an error.
+pub async fn run(coordinator: &CoordinatorArgs) -> anyhow::Result<()> {
+    let args = &coordinator.node;
     let exp = args.experiment()?;
     let swarm = exp.swarm().clone();
     let ids: Vec<RobotId> = exp.robot_ids().to_vec();
@@ -62,15 +86,36 @@ pub async fn run(args: &super::NodeArgs) -> anyhow::Result<()> {
         stop,
         topology_tick: exp.schedule().at(k).map(|s| s.from_tick),
     };
+    let rule = exp.tello.as_ref().map_or(TeamRule::LandAll, |t| t.on_agent_lost);
     let result: anyhow::Result<()> = tokio::select! {
         r = async {
-            super::wait_for_tokens(&session, &swarm, &waiting, STARTUP_TIMEOUT)
-                .await
-                .map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
+            let preflights =
+                preflight::gather(&session, &exp, args.run_id, preflight::PREFLIGHT_TIMEOUT).await?;
+            preflight::write(&args.out, &preflights)?;
+            if let Err(reason) = preflight::decide(&preflights, coordinator.preflight_only) {
+                tracing::warn!("coordinator: no-go: {reason}");
+                stats.ended_by = reason;
+                return Ok(());
+            }
+            let mut word = preflight::Word::declare(&session, &exp, args.run_id, None).await?;
+            stats.took_off = true;
+            // Said until every drone is in the air (an agent that missed it hears the next).
+            let up = super::wait_for_tokens(&session, &swarm, &waiting, STARTUP_TIMEOUT);
+            let mut up = std::pin::pin!(up);
+            loop {
+                tokio::select! {
+                    r = &mut up => {
+                        r.map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
+                        break;
+                    }
+                    () = tokio::time::sleep(WORD_REPEAT) => word.say().await?,
+                }
+            }
             // Held for the run: the subscriber feeds `lost` while it lives.
             let (_tokens, lost) = watch_tokens(&session, &exp).await?;
             let members = Members(&waiting);
-            ticks(&exp, &mut clock, &mut topology, &clock_msg, &header, &mut stats, lost, members)
+            let team = Team { members, rule, robots: ids.len() };
+            ticks(&exp, &mut clock, &mut topology, &clock_msg, &header, &mut stats, lost, team)
                 .await
         } => r,
         _ = &mut signal => {
@@ -87,11 +132,38 @@ pub async fn run(args: &super::NodeArgs) -> anyhow::Result<()> {
         }
         tokio::time::sleep(Duration::from_millis(30)).await;
     }
+    // Agents still on the ground wait for the word: no-go, after the stop, so that whoever
+    // watches the clock knows the run is over before they leave.
+    if !stats.took_off {
+        let why =
+            if stats.ended_by.is_empty() { "the coordinator failed" } else { &stats.ended_by };
+        match preflight::Word::declare(&session, &exp, args.run_id, Some(why.to_owned())).await {
+            Ok(mut word) => {
+                for _ in 0..5 {
+                    if let Err(e) = word.say().await {
+                        tracing::warn!("coordinator: cannot say no-go: {e}");
+                    }
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            }
+            Err(e) => tracing::warn!("coordinator: cannot declare takeoff: {e}"),
+        }
+    }
     let written = rundir::write_json(&RunDir::new(&args.out).coordinator_stats(), &stats);
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }
     super::and_stats(rundir::COORDINATOR, result, written)
+}
+
+/// The word is said this often until every drone is in the air.
+const WORD_REPEAT: Duration = Duration::from_millis(200);
+
+/// The members and what the team does when one is lost.
+struct Team<'a> {
+    members: Members<'a>,
+    rule: TeamRule,
+    robots: usize,
 }
 
 /// Every change of the liveliness tokens under the swarm's key from now on, and the
@@ -136,7 +208,7 @@ async fn ticks(
     header: &impl Fn(u64, f64) -> Header,
     stats: &mut CoordinatorStats,
     mut lost: tokio::sync::mpsc::UnboundedReceiver<bus::Inbound<()>>,
-    members: Members<'_>,
+    team: Team<'_>,
 ) -> anyhow::Result<()> {
     let period = crate::config::period("experiment.rate_hz", exp.experiment.rate_hz)?;
     let mut start = Instant::now();
@@ -148,11 +220,20 @@ async fn ticks(
         tokio::select! {
             () = tokio::time::sleep_until(due.into()) => {}
             Some(m) = lost.recv() => {
-                if let Some(robot) = members.lost(&m.key, m.kind) {
-                    stats.ended_by = format!("agent lost: {robot}");
-                    stats.tick_lateness_us = Percentiles::of(&mut lateness);
-                    tracing::warn!("coordinator: {robot}'s agent is gone: stopping the run");
-                    return Ok(());
+                if let Some(robot) = team.members.lost(&m.key, m.kind) {
+                    let agent = robot != crate::experiment::ATTACKER_NAME;
+                    if agent && !stats.lost.contains(&robot) {
+                        stats.lost.push(robot.clone());
+                    }
+                    // The attacker's loss is a broken experiment, whatever the rule; a drone's
+                    // is the team's to survive with fly_on, until none is left.
+                    if !agent || team.rule == TeamRule::LandAll || stats.lost.len() >= team.robots {
+                        stats.ended_by = format!("agent lost: {robot}");
+                        stats.tick_lateness_us = Percentiles::of(&mut lateness);
+                        tracing::warn!("coordinator: {robot}'s agent is gone: stopping the run");
+                        return Ok(());
+                    }
+                    tracing::warn!("coordinator: {robot}'s agent is gone: the others fly on");
                 }
                 tokio::time::sleep_until(due.into()).await;
             }
@@ -164,20 +245,18 @@ async fn ticks(
         }
         let t = (Instant::now() - start).as_secs_f64();
         clock.send(&clock_msg(k, t, false)).await?;
-        if k == 0
+        let due = k == 0
             || exp.schedule().switches_at(k)
-            || topology_sent.is_none_or(|at| at.elapsed() >= TOPOLOGY_REPEAT)
-        {
-            if let Some(segment) = exp.schedule().at(k) {
-                let msg = Topology::new(
-                    header(segment.from_tick, t),
-                    exp.robot_ids().to_vec(),
-                    segment.graph.flat().to_vec(),
-                )
-                .with_context(|| format!("topology at tick {k}"))?;
-                topology.send(&msg).await?;
-                topology_sent = Some(Instant::now());
-            }
+            || topology_sent.is_none_or(|at| at.elapsed() >= TOPOLOGY_REPEAT);
+        if due && let Some(segment) = exp.schedule().at(k) {
+            let msg = Topology::new(
+                header(segment.from_tick, t),
+                exp.robot_ids().to_vec(),
+                segment.graph.flat().to_vec(),
+            )
+            .with_context(|| format!("topology at tick {k}"))?;
+            topology.send(&msg).await?;
+            topology_sent = Some(Instant::now());
         }
         stats.ticks = k + 1;
     }
