@@ -62,7 +62,11 @@ def match(det_xyxy, det_s, gt_xyxy, thr=0.5):
 
 
 def evaluate_outputs(items, outputs_fn, lb, width_conf=0.25, iou_nms=0.45):
+    """items: (image path, labels [n,5] in model classes); outputs_fn(path) -> [N, 5+nc].
+    lb: one Letterbox for all images, or a function path -> Letterbox for sets of mixed sizes
+    (users' own images, finetune.py)."""
     nc = len(CLASSES)
+    lb_for = lb if callable(lb) else (lambda _ip, fixed=lb: fixed)
     tps = [[] for _ in range(nc)]
     confs = [[] for _ in range(nc)]
     ngt = [0] * nc
@@ -70,9 +74,10 @@ def evaluate_outputs(items, outputs_fn, lb, width_conf=0.25, iou_nms=0.45):
     found, total_j = 0, 0
     for k, (ip, lab) in enumerate(items):
         out = outputs_fn(ip)
+        lbi = lb_for(ip)
         xyxy, s, c = postprocess(out, conf_thr=0.001, iou_thr=iou_nms)
-        xyxy = lb.unmap_xyxy(xyxy)
-        gc, gxyxy = labels_to_xyxy(lab, lb.image_w, lb.image_h)
+        xyxy = lbi.unmap_xyxy(xyxy)
+        gc, gxyxy = labels_to_xyxy(lab, lbi.image_w, lbi.image_h)
         for ci in range(nc):
             g = gxyxy[gc == ci]
             ngt[ci] += len(g)

@@ -209,6 +209,34 @@ class EMA:
                     v.copy_(msd[k])
 
 
+def make_optimizer(model, lr, wd):
+    """AdamW, weight decay on the conv weights only (not on BN affine parameters or biases)."""
+    decay, no_decay = [], []
+    for name, p in model.named_parameters():
+        if p.requires_grad:
+            (no_decay if p.ndim <= 1 else decay).append(p)
+    return torch.optim.AdamW([{"params": decay, "weight_decay": wd},
+                              {"params": no_decay, "weight_decay": 0.0}], lr=lr, betas=(0.9, 0.999))
+
+
+def lr_at(base_lr, step, warm, prog):
+    """Linear warm-up over `warm` steps, then cosine from base_lr to 5 % of it over progress 0..1."""
+    return base_lr * (step / warm if step < warm else 0.5 * (1 + math.cos(math.pi * prog)) * 0.95 + 0.05)
+
+
+def train_step(model, opt, ema, loss_fn, x, t):
+    """One optimiser step on an augmented batch (x, targets); returns the loss parts
+    [box, obj, cls, logwh]. Shared by train.py and finetune.py so both train the same way."""
+    preds = model(x)
+    loss, parts = loss_fn(preds, t)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+    opt.step()
+    ema.update(model)
+    return parts
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", required=True, help="training dataset dir (images/, labels/, dataset.json)")
@@ -240,11 +268,7 @@ def main():
     channels = [int(v) for v in args.channels.split(",")] if args.channels else None
     model = Detector(nc=2, width=args.width, anchors=anchors, input_hw=(args.input_h, args.input_w), channels=channels)
     print("params", count_params(model), flush=True)
-    decay, no_decay = [], []
-    for name, p in model.named_parameters():
-        (no_decay if p.ndim <= 1 else decay).append(p)
-    opt = torch.optim.AdamW([{"params": decay, "weight_decay": args.wd},
-                             {"params": no_decay, "weight_decay": 0.0}], lr=args.lr, betas=(0.9, 0.999))
+    opt = make_optimizer(model, args.lr, args.wd)
     ema = EMA(model)
     steps_per_epoch = max(n // args.batch, 1)
     total = int(args.epochs * steps_per_epoch)
@@ -281,7 +305,7 @@ def main():
         prog = max(step / max(total, 1), elapsed / budget)
         if prog >= 1 or (args.max_steps and step >= args.max_steps):
             break
-        lr = args.lr * (step / warm if step < warm else 0.5 * (1 + math.cos(math.pi * prog)) * 0.95 + 0.05)
+        lr = lr_at(args.lr, step, warm, prog)
         for g in opt.param_groups:
             g["lr"] = lr
         if pi + args.batch > n:
@@ -289,15 +313,8 @@ def main():
         idx = np.sort(perm[pi:pi + args.batch])
         pi += args.batch
         x, t = augment(imgs[idx], [tgts[i] for i in idx], rng)
-        preds = model(x)
-        loss, parts = loss_fn(preds, t)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
-        opt.step()
-        ema.update(model)
+        parts = train_step(model, opt, ema, loss_fn, x, t).numpy()
         step += 1
-        parts = parts.numpy()
         smooth = parts if smooth is None else 0.95 * smooth + 0.05 * parts
         if step % 20 == 0:
             msg = (f"step {step}/{total} ep {step / steps_per_epoch:.2f} prog {prog:.3f} lr {lr:.5f} "
