@@ -284,6 +284,35 @@ fn an_agent_that_leaves_mid_flight_lands_the_team() {
 }
 
 #[test]
+fn a_second_ctrl_c_to_the_launcher_cuts_the_motors_of_every_drone() {
+    let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    let f = Flight::prepare();
+    let out = f.out();
+    let mut flight = f.fly();
+    let started = Instant::now();
+    while std::fs::read_to_string(out.join("agent-r2.csv")).map_or(0, |t| t.lines().count()) < 100 {
+        assert!(started.elapsed() < Duration::from_secs(60), "r2 never flew");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let launcher = nix::unistd::Pid::from_raw(flight.id() as i32);
+    let int = || nix::sys::signal::kill(launcher, nix::sys::signal::Signal::SIGINT).unwrap();
+    // The first lands the team; the second, while they are coming down, is the emergency.
+    int();
+    std::thread::sleep(Duration::from_millis(300));
+    int();
+    let (status, log) = wait(&mut flight, &out);
+    assert!(!status.success(), "an interrupted flight is no success: {log}");
+    assert!(log.contains("SIGINT again"), "{log}");
+    for r in ["r1", "r2"] {
+        let t = &json(&out.join(format!("agent-{r}.stats.json")))["tello"];
+        let events: Vec<&str> =
+            t["events"].as_array().unwrap().iter().map(|e| e.as_str().unwrap()).collect();
+        assert!(events.iter().any(|e| e.contains("landing")), "{r}: {events:?}");
+        assert!(events.iter().any(|e| e.contains("emergency")), "{r}: {events:?}");
+    }
+}
+
+#[test]
 fn with_fly_on_the_rest_of_the_team_flies_on_when_an_agent_leaves() {
     let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
     let f = Flight::prepare_with(

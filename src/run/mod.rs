@@ -26,7 +26,7 @@ use anyhow::Context;
 use process::{Child, Role};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 use supervise::{Ended, Supervisor, Watch};
 use tokio::sync::mpsc;
 use verdict::Verdict;
@@ -247,7 +247,11 @@ pub async fn execute_as(
         ));
         Ended::Failed
     });
-    process::stop_all(&mut children).await;
+    // Drones in the air get a landing's time; a second signal meanwhile cuts their motors.
+    let grace = exp.tello.as_ref().map_or(process::STOP_GRACE, |t| {
+        Duration::try_from_secs_f64(t.manoeuvre_timeout_s + 5.0).unwrap_or(process::STOP_GRACE)
+    });
+    process::stop_all_within(&mut children, grace, supervise::launcher_signal()).await;
     let netlab = match lab {
         Some(l) => Some(l.stop().await),
         None => None,

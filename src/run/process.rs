@@ -322,19 +322,46 @@ fn die_with_launcher(cmd: &mut Command) {
 /// Sends SIGTERM to every child still running (to its whole process group), waits up to 3 s,
 /// then SIGKILLs the groups that are left.
 pub async fn stop_all(children: &mut [Child]) {
-    for c in children.iter_mut() {
-        if !c.signal_group(Signal::SIGTERM) && matches!(c.poll(), Ok(None)) {
-            // The group is gone but the child is not (it left it): signal it alone.
-            if let Ok(pid) = i32::try_from(c.child.id()) {
-                let _ = nix::sys::signal::kill(Pid::from_raw(pid), Signal::SIGTERM);
+    stop_all_within(children, STOP_GRACE, std::future::pending()).await;
+}
+
+/// How long children get to exit on SIGTERM before SIGKILL.
+pub const STOP_GRACE: Duration = Duration::from_secs(3);
+
+/// [`stop_all`] with `grace` before SIGKILL (drones in the air need a landing's time: an agent
+/// killed while it waits for `land` to be acknowledged writes no stats). When `again` resolves
+/// meanwhile (the operator's second Ctrl-C), every child still running gets SIGTERM once more:
+/// an agent that is landing takes it as `emergency` (motors off at once).
+pub async fn stop_all_within(
+    children: &mut [Child],
+    grace: Duration,
+    again: impl std::future::Future<Output = &'static str>,
+) {
+    let term = |children: &mut [Child]| {
+        for c in children.iter_mut() {
+            if !c.signal_group(Signal::SIGTERM) && matches!(c.poll(), Ok(None)) {
+                // The group is gone but the child is not (it left it): signal it alone.
+                if let Ok(pid) = i32::try_from(c.child.id()) {
+                    let _ = nix::sys::signal::kill(Pid::from_raw(pid), Signal::SIGTERM);
+                }
             }
         }
-    }
-    let deadline = Instant::now() + Duration::from_secs(3);
+    };
+    term(children);
+    let deadline = Instant::now() + grace;
+    let mut again = std::pin::pin!(again);
+    let mut said_again = false;
     while Instant::now() < deadline
         && children.iter_mut().any(|c| c.poll().ok().flatten().is_none())
     {
-        tokio::time::sleep(Duration::from_millis(20)).await;
+        tokio::select! {
+            name = &mut again, if !said_again => {
+                said_again = true;
+                eprintln!("{name} again: SIGTERM again to every process still running (emergency for drones in the air)");
+                term(children);
+            }
+            () = tokio::time::sleep(Duration::from_millis(20)) => {}
+        }
     }
     for c in children.iter_mut() {
         if c.poll().ok().flatten().is_none() {

@@ -191,7 +191,7 @@ impl Supervisor<'_> {
 }
 
 /// Resolves on SIGINT, SIGTERM or SIGHUP to the launcher, with the signal's name.
-async fn launcher_signal() -> &'static str {
+pub(super) async fn launcher_signal() -> &'static str {
     use tokio::signal::unix::{SignalKind, signal};
     match (
         signal(SignalKind::interrupt()),
