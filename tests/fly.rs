@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 /// Flights one at a time: two at once on a 2-core machine would measure the machine.
 static FLIGHT: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-const CONFIG: &str = "configs/flight/two-tellos-virtual.toml";
+const CONFIG: &str = "configs/flight/two-tellos-loopback.toml";
 
 /// Two virtual Tellos in the flight config's world, on free loopback ports; killed when dropped.
 struct Tellos {
@@ -335,6 +335,51 @@ fn with_fly_on_the_rest_of_the_team_flies_on_when_an_agent_leaves() {
         let t = &json(&out.join(format!("agent-{r}.stats.json")))["tello"];
         assert_eq!(t["landed"], true, "{r} landed: {t}");
     }
+}
+
+/// The network namespaces there are now.
+fn namespaces() -> Vec<String> {
+    let out = Command::new("ip").args(["netns", "list"]).output().expect("ip netns list");
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| l.split_whitespace().next().map(str::to_owned))
+        .collect()
+}
+
+#[test]
+fn fly_virtual_flies_two_drones_both_at_192_168_10_1_behind_an_interface_each() {
+    let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    let before = namespaces();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let log = std::fs::File::create(dir.path().join("fly-virtual.log")).unwrap();
+    // Direct mode, as the paper flew: each drone on a network of its own at the same address.
+    let mut child = Command::new(root().join("scripts/fly-virtual"))
+        .arg("--out")
+        .arg(&out)
+        .env("ADVSWARM_BIN", env!("CARGO_BIN_EXE_advswarm"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .expect("spawn scripts/fly-virtual");
+    // wait() reads the log beside its path: fly-virtual.log.
+    let (status, log) = wait(&mut child, &dir.path().join("fly-virtual"));
+    assert!(status.success(), "{log}");
+    let s = json(&out.join("summary.json"));
+    let pair = &s["formation"]["pairs"]["r2-r1"];
+    let rms = pair["truth"]["rms_m"].as_f64().unwrap_or(f64::NAN);
+    eprintln!("scripts/fly-virtual: formation RMS on the virtual Tellos' truth: {rms:.4} m");
+    assert!(rms.is_finite() && rms <= 0.15, "{pair}");
+    // Two drones at one address, each reached through its own interface, each flown as itself.
+    for r in ["r1", "r2"] {
+        let t = &json(&out.join(format!("agent-{r}.stats.json")))["tello"];
+        assert_eq!(t["drone"], "192.168.10.1:8889", "{r}: {t}");
+        assert!(t["took_off_unix_ns"].as_u64().is_some(), "{r}: {t}");
+        assert!(t["camera_frames"].as_u64().unwrap() >= 200, "{r}: {t}");
+    }
+    let left: Vec<String> = namespaces().into_iter().filter(|n| !before.contains(n)).collect();
+    assert!(left.is_empty(), "fly-virtual left namespaces behind: {left:?}");
 }
 
 #[test]

@@ -20,4 +20,10 @@ pub struct RobotSection {
     /// out), e.g. "192.168.10.11" on an access point (docs/hardware.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tello: Option<String>,
+    /// With `[tello] virtual = false`, direct mode: the network interface this drone's Wi-Fi is
+    /// on, e.g. "wlan1" — its command, state and video sockets are bound to it
+    /// (SO_BINDTODEVICE), so that drones that all answer at 192.168.10.1, one adapter each,
+    /// are flown as the drones they are. Needs root (CAP_NET_RAW).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interface: Option<String>,
 }

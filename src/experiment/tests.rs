@@ -53,6 +53,31 @@ fn a_robot_named_like_the_attacker_is_refused() {
     assert!(err.contains("robots[0].name") && err.contains("\"attacker\""), "{err}");
 }
 
+/// Direct mode: drones at one address are told apart by their interfaces, which must differ.
+#[test]
+fn drones_at_one_address_need_an_interface_each() {
+    let config =
+        ExperimentConfig::read(&config_path("flight/two-tellos-virtual.toml")).expect("reads");
+    assert_eq!(config.robots[0].tello, config.robots[1].tello, "both at 192.168.10.1");
+    Experiment::from_config(config.clone()).expect("one interface each: loads");
+    let refused =
+        |c: ExperimentConfig| format!("{:#}", Experiment::from_config(c).expect_err("refused"));
+    let mut same = config.clone();
+    same.robots[1].interface = same.robots[0].interface.clone();
+    let err = refused(same);
+    assert!(err.contains("robots[1].tello") && err.contains("on wl-r1"), "{err}");
+    let mut one_without = config.clone();
+    one_without.robots[0].interface = None;
+    let err = refused(one_without);
+    assert!(err.contains("robots[1].tello") && err.contains("interface"), "{err}");
+    let mut bad = config.clone();
+    bad.robots[0].interface = Some("wlan/1".into());
+    assert!(refused(bad).contains("robots[0].interface"));
+    let mut long = config;
+    long.robots[0].interface = Some("a-very-long-interface".into());
+    assert!(refused(long).contains("1 to 15 characters"));
+}
+
 /// A bad adjacency is an error at load, never a silent complete graph.
 #[test]
 fn an_invalid_adjacency_fails_at_load() {

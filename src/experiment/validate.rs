@@ -145,11 +145,39 @@ fn tello(c: &ExperimentConfig) -> anyhow::Result<()> {
         t.video || !c.perception.uses_detector(),
         "tello.video: the detector needs the drones' video: set [tello] video = true (or [perception] source = \"oracle\")"
     );
+    let mut seen: Vec<(std::net::SocketAddr, Option<&str>, &str)> = Vec::new();
     for (i, r) in c.robots.iter().enumerate() {
+        if let Some(name) = &r.interface {
+            ensure!(
+                !t.virtual_drones,
+                "robots[{i}].interface: the simulator's virtual drones are on loopback; an \
+                 interface is for real drones ([tello] virtual = false)"
+            );
+            let max = advswarm_agent::tello::socket::MAX_INTERFACE_LEN;
+            ensure!(
+                !name.is_empty() && name.len() <= max && !name.contains(['/', ' ', '\0']),
+                "robots[{i}].interface: {name:?} is no network interface name (1 to {max} \
+                 characters, no / or space)"
+            );
+        }
         match &r.tello {
             Some(a) => {
-                crate::tello::config::parse_address(a)
+                let at = crate::tello::config::parse_address(a)
                     .with_context(|| format!("robots[{i}].tello"))?;
+                // Direct mode: every drone is 192.168.10.1, told apart by its interface only.
+                let interface = r.interface.as_deref();
+                if let Some((_, _, other)) = seen.iter().find(|(b, f, _)| {
+                    *b == at && (f.is_none() || interface.is_none() || *f == interface)
+                }) {
+                    anyhow::bail!(
+                        "robots[{i}].tello: {} and {other} are both at {at}{}: drones at one \
+                         address (direct mode, each on its own Wi-Fi) need each its own \
+                         robots[i].interface",
+                        r.name,
+                        interface.map_or(String::new(), |f| format!(" on {f}"))
+                    );
+                }
+                seen.push((at, interface, &r.name));
             }
             None => ensure!(
                 t.virtual_drones,

@@ -71,9 +71,9 @@ pub fn delete_netns(ns: &str) -> anyhow::Result<()> {
     }
 }
 
-#[cfg(test)] // only the lab's tests run closures inside a namespace
 /// Runs `f` on a fresh thread that has joined namespace `ns`: sockets it opens live there
-/// (the network namespace is per thread; this process's other threads are unaffected).
+/// (the network namespace is per thread; this process's other threads are unaffected). The
+/// lab's tests use it, and `virtual-tello --netns` opens a drone's sockets in its namespace.
 pub fn in_netns<T: Send>(ns: &str, f: impl FnOnce() -> T + Send) -> anyhow::Result<T> {
     let path = Path::new("/run/netns").join(ns);
     let file = std::fs::File::open(&path)

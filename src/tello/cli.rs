@@ -42,6 +42,11 @@ pub struct VirtualTelloArgs {
     /// a robot of `--config`, or the drone's index).
     #[arg(long = "broken-camera", value_name = "ROBOT")]
     pub broken_camera: Vec<String>,
+    /// A drone in a network namespace of its own, ROBOT=NAMESPACE (repeatable; `ip netns`
+    /// names, made beforehand): its sockets are opened there, so that it can be 192.168.10.1
+    /// behind an interface of its own, as a Tello in direct mode (scripts/fly-virtual). Root.
+    #[arg(long = "netns", value_name = "ROBOT=NAMESPACE")]
+    pub netns: Vec<String>,
     /// No wind and no process noise: the drone holds still when told to.
     #[arg(long)]
     pub calm: bool,
@@ -153,8 +158,6 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     let yaws: Vec<f64> = drones.iter().map(|d| d.yaw).collect();
     let render = exp.as_ref().map_or_else(RenderConfig::default, |e| e.perception.render.clone());
     let look = Look::of(&world, render);
-    let mut fleet =
-        VirtualFleet::bind(addresses, &yaws, &tello_cfg, args.state_hz, look, seed).await?;
     let drone_index = |name: &str| {
         drones
             .iter()
@@ -162,6 +165,17 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
             .or_else(|| name.parse::<usize>().ok().filter(|&i| i < drones.len()))
             .with_context(|| format!("{name:?} is none of the drones ({})", names(&drones)))
     };
+    let mut netns: Vec<Option<String>> = vec![None; drones.len()];
+    for spec in &args.netns {
+        let (name, ns) = spec
+            .split_once('=')
+            .filter(|(_, ns)| !ns.is_empty())
+            .with_context(|| format!("--netns {spec:?}: expected ROBOT=NAMESPACE"))?;
+        netns[drone_index(name)?] = Some(ns.to_owned());
+    }
+    let mut fleet =
+        VirtualFleet::bind_in(addresses, &netns, &yaws, &tello_cfg, args.state_hz, look, seed)
+            .await?;
     for spec in &args.battery_of {
         let (name, pct) = spec
             .split_once('=')

@@ -64,6 +64,8 @@ pub struct VirtualFleet {
     video_cadence: Vec<Cadence>,
     /// Drones whose camera sends nothing after `streamon` (a fault, [`Self::break_camera`]).
     camera_broken: Vec<bool>,
+    /// The network namespace each drone's sockets live in (`None`: this process's).
+    netns: Vec<Option<String>>,
     /// How the cameras render.
     look: Arc<Look>,
     /// Seeds the frames' sensor noise (with the drone and the frame's index).
@@ -87,15 +89,36 @@ impl VirtualFleet {
         look: Look,
         seed: u64,
     ) -> anyhow::Result<Self> {
+        Self::bind_in(addresses, &[], start_yaws, cfg, state_hz, look, seed).await
+    }
+
+    /// As [`Self::bind`], drone i's sockets (commands, state, video) opened in network
+    /// namespace `netns[i]` when it names one: a drone at 192.168.10.1 behind an interface of
+    /// its own, as a Tello in direct mode is (the world stays one, in this process).
+    ///
+    /// # Errors
+    /// An address that cannot be bound, a namespace that cannot be entered.
+    pub async fn bind_in(
+        addresses: &[SocketAddr],
+        netns: &[Option<String>],
+        start_yaws: &[f64],
+        cfg: &VirtualTelloConfig,
+        state_hz: f64,
+        look: Look,
+        seed: u64,
+    ) -> anyhow::Result<Self> {
         let (tx, inbox) = mpsc::unbounded_channel();
         let mut sockets = Vec::new();
         let mut readers = Vec::new();
         let mut tellos = Vec::new();
+        let netns: Vec<Option<String>> =
+            (0..addresses.len()).map(|i| netns.get(i).cloned().flatten()).collect();
         for (i, addr) in addresses.iter().enumerate() {
+            let std_socket = bind_std(*addr, netns[i].as_deref())
+                .with_context(|| format!("virtual Tello {i}: cannot bind {addr}"))?;
             let socket = Arc::new(
-                UdpSocket::bind(addr)
-                    .await
-                    .with_context(|| format!("virtual Tello {i}: cannot bind {addr}"))?,
+                UdpSocket::from_std(std_socket)
+                    .with_context(|| format!("virtual Tello {i}: {addr}"))?,
             );
             let (reader, tx) = (socket.clone(), tx.clone());
             readers.push(tokio::spawn(async move {
@@ -129,6 +152,7 @@ impl VirtualFleet {
             controllers: vec![None; sockets.len()],
             videos: (0..sockets.len()).map(|_| None).collect(),
             camera_broken: vec![false; sockets.len()],
+            netns,
             video_cadence: tellos
                 .iter()
                 .map(|t| Cadence::new(f64::from(t.video_mode().fps)))
@@ -301,7 +325,14 @@ impl VirtualFleet {
         let Some((view, others)) = shot(world, &self.look.camera, i) else { return };
         if self.videos[i].is_none() {
             let from = self.sockets[i].local_addr().map_or([0, 0, 0, 0].into(), |a| a.ip());
-            match VideoOut::start(from, self.look.clone()) {
+            let started =
+                bind_std(SocketAddr::new(from, 0), self.netns[i].as_deref()).and_then(|s| {
+                    // The encoder thread sends a picture's datagrams back to back: let it wait
+                    // for buffer space rather than drop them.
+                    s.set_nonblocking(false)?;
+                    Ok(VideoOut::start(s, self.look.clone())?)
+                });
+            match started {
                 Ok(v) => self.videos[i] = Some(v),
                 Err(e) => {
                     tracing::warn!("virtual Tello {i}: cannot start its video: {e}");
@@ -358,6 +389,20 @@ impl VirtualFleet {
         }
         self.sent(t, due);
     }
+}
+
+/// A non-blocking std UDP socket at `addr`, opened inside namespace `netns` when given.
+fn bind_std(addr: SocketAddr, netns: Option<&str>) -> anyhow::Result<std::net::UdpSocket> {
+    let bind = move || -> std::io::Result<std::net::UdpSocket> {
+        let s = std::net::UdpSocket::bind(addr)?;
+        s.set_nonblocking(true)?;
+        Ok(s)
+    };
+    Ok(match netns {
+        Some(ns) => crate::netlab::ns::in_netns(ns, bind)
+            .with_context(|| format!("in network namespace {ns}"))??,
+        None => bind()?,
+    })
 }
 
 /// What [`VirtualFleet::due`] found due.

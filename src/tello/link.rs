@@ -123,6 +123,21 @@ fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 /// Frame arrivals kept for matching their ticks' commands (a second's worth at 60 fps).
 const ARRIVALS_KEPT: usize = 64;
 
+/// Which drone a link flies: its SDK address, its robot's index (its video port is the
+/// config's plus the index), the heading it powered on at, and in direct mode the network
+/// interface its Wi-Fi is on.
+#[derive(Debug, Clone)]
+pub struct DroneAt {
+    /// The drone's command address, e.g. `192.168.10.1:8889`.
+    pub address: SocketAddr,
+    /// The robot's index in the config.
+    pub index: usize,
+    /// Yaw at power-on, rad (the state's attitude is relative to it).
+    pub start_yaw: f64,
+    /// `robots[i].interface`: the link's sockets bound to it.
+    pub interface: Option<String>,
+}
+
 /// Where the link publishes.
 pub struct LinkOutlets {
     /// `<robot>/vio`.
@@ -142,21 +157,25 @@ impl TelloLink {
     /// The drone does not answer, or refuses `port` or `streamon`.
     pub async fn connect(
         cfg: &TelloSection,
-        drone: SocketAddr,
-        index: usize,
-        start_yaw: f64,
+        at: &DroneAt,
         swarm: SwarmName,
         robot: RobotId,
         outlets: LinkOutlets,
     ) -> anyhow::Result<TelloLink> {
+        let (drone, index, interface) = (at.address, at.index, at.interface.as_deref());
+        let on = interface.map_or(String::new(), |i| format!(" on {i}"));
         // Several agents on one host cannot all have 8890: virtual drones get a free port each
-        // and are told it with `port`.
+        // and are told it with `port`. Bound to an interface, each may (direct mode).
         let state_port = if cfg.virtual_drones { 0 } else { cfg.state_port };
-        let listener = StateListener::bind(SocketAddr::new([0, 0, 0, 0].into(), state_port))
-            .await
-            .with_context(|| format!("{robot}: cannot bind the Tello state port {state_port}"))?;
+        let listener =
+            StateListener::bind_on(SocketAddr::new([0, 0, 0, 0].into(), state_port), interface)
+                .await
+                .with_context(|| {
+                    format!("{robot}: cannot bind the Tello state port {state_port}{on}")
+                })?;
         let state_port = listener.local_addr().port();
         let mut driver = DriverConfig::new(drone);
+        driver.interface = at.interface.clone();
         driver.reply_timeout = cfg.reply_timeout()?;
         driver.manoeuvre_timeout = cfg.manoeuvre_timeout()?;
         driver.retries = cfg.retries;
@@ -164,7 +183,7 @@ impl TelloLink {
         let tello =
             Tello::connect(driver).await.with_context(|| format!("{robot}: Tello at {drone}"))?;
         // The drone's state stream is told apart by its source address.
-        let state = listener.register(drone.ip(), start_yaw);
+        let state = listener.register(drone.ip(), at.start_yaw);
         // One video port per drone, so that several streams can reach one host; virtual drones
         // get a free one, like their state port.
         let video_socket = if cfg.video {
@@ -173,9 +192,12 @@ impl TelloLink {
             } else {
                 cfg.video_port.saturating_add(u16::try_from(index).unwrap_or(u16::MAX))
             };
-            let socket = tokio::net::UdpSocket::bind(SocketAddr::new([0, 0, 0, 0].into(), port))
-                .await
-                .with_context(|| format!("{robot}: cannot bind the video port {port}"))?;
+            let socket = advswarm_agent::tello::socket::bind_udp(
+                SocketAddr::new([0, 0, 0, 0].into(), port),
+                interface,
+            )
+            .and_then(tokio::net::UdpSocket::from_std)
+            .with_context(|| format!("{robot}: cannot bind the video port {port}{on}"))?;
             Some(socket)
         } else {
             None

@@ -46,6 +46,11 @@ impl Sky {
         Sky { world, fleet, stepper, address }
     }
 
+    /// The drone, as a link reaches it.
+    fn at(&self) -> DroneAt {
+        DroneAt { address: self.address, index: 0, start_yaw: 0.0, interface: None }
+    }
+
     fn speed_and_height(&self) -> (f64, f64) {
         let w = self.world.lock().unwrap();
         let s = w.state(0).unwrap();
@@ -82,8 +87,7 @@ async fn airborne(cfg: TelloSection) -> (Sky, zenoh::Session, TelloLink) {
     let (session, outlets) = outlets().await;
     let swarm = SwarmName::new("t").unwrap();
     let robot = RobotId::new("r1").unwrap();
-    let mut link =
-        TelloLink::connect(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    let mut link = TelloLink::connect(&cfg, &sky.at(), swarm, robot, outlets).await.unwrap();
     // On the ground until told: the preflight of a healthy drone passes, then takeoff.
     assert_eq!(sky.phase(), Phase::Grounded);
     let checks = crate::tello::preflight::check(&link, &cfg, None).await;
@@ -195,7 +199,7 @@ async fn preflight_fails_a_low_battery_says_what_to_do_and_leaves_the_drone_down
     let (_session, outlets) = outlets().await;
     let swarm = SwarmName::new("t").unwrap();
     let robot = RobotId::new("r1").unwrap();
-    let link = TelloLink::connect(&cfg, sky.address, 0, 0.0, swarm, robot, outlets).await.unwrap();
+    let link = TelloLink::connect(&cfg, &sky.at(), swarm, robot, outlets).await.unwrap();
     let checks = crate::tello::preflight::check(&link, &cfg, None).await;
     let battery = checks.iter().find(|c| c.name == "battery").expect("a battery check");
     assert!(!battery.passed, "{battery:?}");

@@ -87,12 +87,12 @@ pub struct VideoOut {
 }
 
 impl VideoOut {
-    /// Starts the thread; it sends from a socket bound to `from` (the drone's address, port 0).
+    /// Starts the thread; it sends from `socket` (bound to the drone's address, as a Tello's
+    /// video comes from its own).
     ///
     /// # Errors
-    /// The socket cannot be bound or the thread cannot start.
-    pub fn start(from: std::net::IpAddr, look: Arc<Look>) -> std::io::Result<VideoOut> {
-        let socket = UdpSocket::bind(SocketAddr::new(from, 0))?;
+    /// The thread cannot start.
+    pub fn start(socket: UdpSocket, look: Arc<Look>) -> std::io::Result<VideoOut> {
         let (tx, rx) = sync_channel::<Picture>(1);
         let stats = Arc::new(VideoOutStats::default());
         let counters = stats.clone();

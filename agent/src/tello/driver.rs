@@ -48,6 +48,9 @@ pub struct DriverConfig {
     pub drone: SocketAddr,
     /// The local command socket (default `0.0.0.0:0`, `[::]:0` for an IPv6 drone).
     pub bind: SocketAddr,
+    /// The network interface the command socket is bound to (direct mode: the Wi-Fi adapter
+    /// of this drone's own network); `None`: whichever the routes say.
+    pub interface: Option<String>,
     /// Wait for the reply to a quick command (default 1 s).
     pub reply_timeout: Duration,
     /// Wait for the reply to a manoeuvre ([`Command::is_manoeuvre`]: takeoff, land, moves;
@@ -74,6 +77,7 @@ impl DriverConfig {
         DriverConfig {
             drone,
             bind: SocketAddr::new(any, 0),
+            interface: None,
             reply_timeout: Duration::from_secs(1),
             manoeuvre_timeout: Duration::from_secs(20),
             retries: 3,
@@ -313,8 +317,7 @@ impl Tello {
     /// [`TelloError::NotConnected`] when the drone never answers `ok`, [`TelloError::Io`] when
     /// the socket cannot be bound.
     pub async fn connect(cfg: DriverConfig) -> Result<Tello, TelloError> {
-        let raw = StdSocket::bind(cfg.bind)?;
-        raw.set_nonblocking(true)?;
+        let raw = super::socket::bind_udp(cfg.bind, cfg.interface.as_deref())?;
         let sock = UdpSocket::from_std(raw.try_clone()?)?;
         let shared = Arc::new(Shared {
             drone: cfg.drone,

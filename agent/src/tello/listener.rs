@@ -210,7 +210,16 @@ impl StateListener {
     /// # Errors
     /// From binding the socket.
     pub async fn bind(addr: SocketAddr) -> io::Result<StateListener> {
-        let sock = UdpSocket::bind(addr).await?;
+        Self::bind_on(addr, None).await
+    }
+
+    /// As [`Self::bind`], on network interface `interface` only when given (direct mode:
+    /// [`super::socket::bind_udp`]).
+    ///
+    /// # Errors
+    /// From binding the socket.
+    pub async fn bind_on(addr: SocketAddr, interface: Option<&str>) -> io::Result<StateListener> {
+        let sock = UdpSocket::from_std(super::socket::bind_udp(addr, interface)?)?;
         let local = sock.local_addr()?;
         let registry = Arc::new(Mutex::new(Registry::default()));
         let task = tokio::spawn(listen(sock, registry.clone()));

@@ -18,6 +18,8 @@ pub mod command;
 pub mod driver;
 #[cfg(feature = "driver")]
 pub mod listener;
+#[cfg(feature = "driver")]
+pub mod socket;
 pub mod state;
 #[cfg(feature = "video")]
 pub mod video;

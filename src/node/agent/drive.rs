@@ -15,7 +15,7 @@ use crate::bus::Outlet;
 use crate::experiment::Experiment;
 use crate::node::NodeArgs;
 use crate::run::process::Role;
-use crate::tello::link::{LinkOutlets, TelloLink};
+use crate::tello::link::{DroneAt, LinkOutlets, TelloLink};
 use advswarm_agent::tello::video::Frame;
 use advswarm_protocol::{Command, Key, State, Topic};
 use anyhow::Context;
@@ -137,16 +137,13 @@ impl TelloDrive {
         let drone = args.tello_address(exp, index)?;
         let coordinated = Role::clock_owner(exp) == Role::Coordinator;
         let say = |checks| preflight::report(exp, index, args.run_id, drone.to_string(), checks);
-        let connected = TelloLink::connect(
-            cfg,
-            drone,
+        let at = DroneAt {
+            address: drone,
             index,
-            exp.robots[index].yaw,
-            swarm,
-            me.clone(),
-            outlets,
-        )
-        .await;
+            start_yaw: exp.robots[index].yaw,
+            interface: exp.robots[index].interface.clone(),
+        };
+        let connected = TelloLink::connect(cfg, &at, swarm, me.clone(), outlets).await;
         let mut link = match connected {
             Ok(link) => link,
             Err(e) => {
