@@ -337,6 +337,52 @@ fn with_fly_on_the_rest_of_the_team_flies_on_when_an_agent_leaves() {
     }
 }
 
+/// The share of `robot`'s ticks in `ticks` on which its estimator took a landmark measurement.
+fn seen_share(out: &Path, robot: &str, ticks: std::ops::Range<u64>) -> f64 {
+    let text = std::fs::read_to_string(out.join(format!("agent-{robot}.csv"))).unwrap();
+    let mut rows = csv::Reader::from_reader(text.as_bytes());
+    let headers = rows.headers().unwrap().clone();
+    let col = |name: &str| headers.iter().position(|h| h == name).expect(name);
+    let (tick, accepted) = (col("tick"), col("accepted"));
+    let (mut seen, mut all) = (0u32, 0u32);
+    for r in rows.records() {
+        let r = r.unwrap();
+        if ticks.contains(&r[tick].parse::<u64>().unwrap()) {
+            all += 1;
+            seen += u32::from(&r[accepted] == "true");
+        }
+    }
+    assert!(all >= 40, "{robot}: {all} ticks in {ticks:?}");
+    f64::from(seen) / f64::from(all)
+}
+
+#[test]
+fn an_image_level_attack_on_the_decoded_video_reaches_the_detector() {
+    let _slot = FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    // Pixel noise at full strength on r2's decoded frames for 3 s (ticks 300..450 at 50 Hz):
+    // what the attacker perturbs is what r2's detector sees.
+    let attack = "\n[attack]\ntargets = [\"r2\"]\ntarget_class = 81\n[attack.image.noise]\n\
+                  eps = 255.0\nkind = \"sign\"\nwindow = { start_tick = 300, end_tick = 450 }\n\
+                  \n[tello]\n";
+    let f = Flight::prepare_with(&[], &[("\n[tello]\n", attack)]);
+    let out = f.out();
+    let (status, log) = wait(&mut f.fly(), &out);
+    assert!(status.success(), "{log}");
+    let attacker = json(&out.join("attacker.stats.json"));
+    let attacked = attacker["camera"]["frames"]["attacked"].as_u64().unwrap_or(0);
+    assert!(attacked >= 50, "{attacker}");
+    let (r2_in, r2_after, r1_in) = (
+        seen_share(&out, "r2", 310..450),
+        seen_share(&out, "r2", 500..1000),
+        seen_share(&out, "r1", 310..450),
+    );
+    eprintln!(
+        "landmark seen: r2 under attack {r2_in:.2}, r2 after {r2_after:.2}, r1 meanwhile {r1_in:.2}"
+    );
+    assert!(r2_in < 0.2, "r2's detector saw through the noise: {r2_in}");
+    assert!(r2_after > 0.7 && r1_in > 0.7, "r2 after {r2_after}, r1 meanwhile {r1_in}");
+}
+
 /// The network namespaces there are now.
 fn namespaces() -> Vec<String> {
     let out = Command::new("ip").args(["netns", "list"]).output().expect("ip netns list");

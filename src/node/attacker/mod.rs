@@ -54,14 +54,12 @@ use tokio::sync::mpsc;
 struct Window<'a> {
     exp: &'a Experiment,
     lockstep: bool,
-    /// The frames are a drone's (a flight's detector), on its own ticks and UNIX stamps.
-    paced: bool,
     clock: ClockAnchor,
 }
 
 impl Window<'_> {
     fn judge(&self, header: &advswarm_protocol::Header) -> Result<(), DropReason> {
-        use crate::node::window::{FUTURE_WINDOW, REALTIME_AHEAD, STAMP_WINDOW};
+        use crate::node::window::{FUTURE_WINDOW, REALTIME_AHEAD};
         let (tick, stamp) = (header.tick, header.stamp_ns);
         if self.lockstep {
             if stamp != self.exp.lockstep_stamp_ns(tick) {
@@ -70,11 +68,9 @@ impl Window<'_> {
             if !self.clock.admits_tick(tick, FUTURE_WINDOW) {
                 return Err(DropReason::FutureTick);
             }
-        } else if self.paced {
-            if stamp.abs_diff(super::unix_ns()) > STAMP_WINDOW {
-                return Err(DropReason::BadStamp);
-            }
         } else {
+            // Realtime, a drone's frames included: its link stamps them on the run's clock
+            // (tello::link), as the simulator stamps its own.
             if !self.clock.admits_tick(tick, REALTIME_AHEAD) {
                 return Err(DropReason::FutureTick);
             }
@@ -167,12 +163,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         .bus_context(|| "liveliness token")?;
 
     let mut drops = DropCounts::default();
-    let mut window = Window {
-        exp: &exp,
-        lockstep,
-        paced: exp.tello.is_some() && exp.perception.uses_detector(),
-        clock: ClockAnchor::default(),
-    };
+    let mut window = Window { exp: &exp, lockstep, clock: ClockAnchor::default() };
     let mut camera_stats = CameraStats::default();
     // Decode → tamper → encode → publish, per message, µs (the pass-through cost).
     let mut cost_us: Vec<f64> = Vec::new();
