@@ -237,17 +237,21 @@ fn preflight_only_checks_every_drone_and_leaves_them_on_the_ground() {
     assert!(highest < 0.2, "a drone left the ground: {highest} m");
 }
 
-/// Flies `f` until r2's agent has flown 100 ticks, then sends that agent SIGTERM; returns the
-/// flight's end.
-fn fly_and_stop_r2(f: &Flight) -> (ExitStatus, String) {
-    let out = f.out();
-    let mut flight = f.fly();
-    // Bounded: r2's agent has flown 100 ticks within 60 s.
+/// Bounded: r2's agent has flown 100 ticks within 60 s.
+fn wait_until_r2_flew_100_ticks(out: &Path) {
     let started = Instant::now();
     while std::fs::read_to_string(out.join("agent-r2.csv")).map_or(0, |t| t.lines().count()) < 100 {
         assert!(started.elapsed() < Duration::from_secs(60), "r2 never flew");
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+/// Flies `f` until r2's agent has flown 100 ticks, then sends that agent SIGTERM; returns the
+/// flight's end.
+fn fly_and_stop_r2(f: &Flight) -> (ExitStatus, String) {
+    let out = f.out();
+    let mut flight = f.fly();
+    wait_until_r2_flew_100_ticks(&out);
     let processes = json(&out.join("processes.json"));
     let pid = processes
         .as_array()
@@ -289,11 +293,7 @@ fn a_second_ctrl_c_to_the_launcher_cuts_the_motors_of_every_drone() {
     let f = Flight::prepare();
     let out = f.out();
     let mut flight = f.fly();
-    let started = Instant::now();
-    while std::fs::read_to_string(out.join("agent-r2.csv")).map_or(0, |t| t.lines().count()) < 100 {
-        assert!(started.elapsed() < Duration::from_secs(60), "r2 never flew");
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_until_r2_flew_100_ticks(&out);
     let launcher = nix::unistd::Pid::from_raw(flight.id() as i32);
     let int = || nix::sys::signal::kill(launcher, nix::sys::signal::Signal::SIGINT).unwrap();
     // The first lands the team; the second, while they are coming down, is the emergency.
