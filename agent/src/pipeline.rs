@@ -11,7 +11,7 @@ use crate::camera::PinholeCamera;
 use crate::coordination::tilt::tilt_from_acceleration;
 use crate::coordination::{
     AltitudePid, AltitudePidConfig, ConsensusController, ConsensusGains, Neighbour, OwnEstimate,
-    RcCommand, ReferenceVelocity, TelloRcConfig, Tilt, TiltSaturation,
+    RcCommand, ReferenceVelocity, ResilientConfig, TelloRcConfig, Tilt, TiltSaturation,
 };
 use crate::estimator::{Estimator, EstimatorConfig, StepError, StepInput, StepOutput};
 use crate::initiation::{Initiator, TrackStart};
@@ -34,6 +34,9 @@ pub struct CoordinationConfig {
     pub rc: TelloRcConfig,
     /// Altitude loop.
     pub altitude: AltitudePidConfig,
+    /// Resilient consensus (`{ method = "wmsr", f = 1 }`); absent: eq. ctrl_pr as the paper.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resilient: Option<ResilientConfig>,
 }
 
 impl CoordinationConfig {
@@ -49,6 +52,9 @@ impl CoordinationConfig {
         self.saturation.validate().map_err(part("saturation"))?;
         self.rc.validate().map_err(part("rc"))?;
         self.altitude.validate().map_err(part("altitude"))?;
+        if let Some(r) = &self.resilient {
+            r.validate().map_err(part("resilient"))?;
+        }
         Ok(())
     }
 }
@@ -208,6 +214,8 @@ pub struct TickReport {
     pub rc: RcCommand,
     /// Neighbours with a_ij > 0 whose states entered eq. ctrl_pr.
     pub neighbours_used: usize,
+    /// With `[coordination] resilient`: neighbour values W-MSR trimmed on x and on y.
+    pub trimmed: [usize; 2],
     /// The initiator's claim for the state message ([`Initiator::claim`]).
     pub localized: Option<bool>,
     /// Time per stage.
@@ -256,7 +264,9 @@ impl Pipeline {
             camera: PinholeCamera::new(&cfg.estimator.camera)?,
             estimator: Estimator::new(&cfg.estimator)?,
             initiator: Initiator::new(cfg.start),
-            consensus: ConsensusController::new(c.gains).map_err(part("gains"))?,
+            consensus: ConsensusController::new(c.gains)
+                .and_then(|ctl| ctl.resilient(c.resilient))
+                .map_err(part("gains"))?,
             reference: c.reference,
             saturation: c.saturation,
             rc: c.rc,
@@ -302,13 +312,17 @@ impl Pipeline {
         let rate = self.reference.rate(k, if dt > 0.0 { dt } else { self.nominal_dt });
         let own_offset = self.offsets[self.index];
         self.initiator.observe(&step);
+        let mut trimmed = [0, 0];
         let u = if !self.initiator.confirmed() {
             // x̂ is still x̂_0 = 0, metres from the truth: flying on it would throw the whole
             // formation off. Hover until the track starts.
             Vector2::zeros()
         } else {
             rate.and_then(|rate| self.consensus.control(&own, &own_offset, &used, &rate))
-                .map(|o| o.u)
+                .map(|o| {
+                    trimmed = o.trimmed;
+                    o.u
+                })
                 // Hover rather than fly on a non-finite estimate; the report records the tick.
                 .unwrap_or_default()
         };
@@ -329,6 +343,7 @@ impl Pipeline {
             vertical_speed: climb,
             rc,
             neighbours_used: used.iter().filter(|n| n.weight > 0.0).count(),
+            trimmed,
             localized: self.initiator.claim(),
             timings: TickTimings { estimation: estimated, coordination: total - estimated, total },
         })

@@ -178,12 +178,17 @@ pub struct ConsensusOutput {
     pub contributing: usize,
     /// Neighbours skipped because of non-finite or negative data (see [`ConsensusTerm::skipped`]).
     pub skipped: usize,
+    /// With W-MSR, the values trimmed on x and on y (else zero).
+    pub trimmed: [usize; 2],
 }
 
-/// The consensus controller of eq. ctrl_pr with validated gains; `Default` has the paper's gains.
+/// The consensus controller of eq. ctrl_pr with validated gains; `Default` has the paper's gains
+/// and no trimming.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ConsensusController {
     gains: ConsensusGains,
+    /// W-MSR's f when the term is trimmed ([`super::resilient`]).
+    resilient: Option<super::ResilientConfig>,
 }
 
 impl ConsensusController {
@@ -193,7 +198,23 @@ impl ConsensusController {
     /// Gains that fail [`ConsensusGains::validate`].
     pub fn new(gains: ConsensusGains) -> Result<Self, CoordinationError> {
         gains.validate()?;
-        Ok(Self { gains })
+        Ok(Self { gains, resilient: None })
+    }
+
+    /// The same controller with its consensus term trimmed as `resilient` says (W-MSR), or
+    /// plain with `None`.
+    ///
+    /// # Errors
+    /// A `resilient` that fails [`super::ResilientConfig::validate`].
+    pub fn resilient(
+        mut self,
+        resilient: Option<super::ResilientConfig>,
+    ) -> Result<Self, CoordinationError> {
+        if let Some(r) = &resilient {
+            r.validate()?;
+        }
+        self.resilient = resilient;
+        Ok(self)
     }
 
     /// The gains in use.
@@ -223,15 +244,19 @@ impl ConsensusController {
     {
         let v_tilde = finite2(&own.velocity_error, "own velocity error")?;
         let ff = finite2(v_ref_rate, "reference rate v_ref_dot")?;
-        let term = ConsensusTerm::compute(&own.position, own_offset, neighbours)?;
-        let u = -self.gains.alpha * term.value - self.gains.gamma * v_tilde + ff;
+        let (value, contributing, skipped, trimmed) = match &self.resilient {
+            None => {
+                let t = ConsensusTerm::compute(&own.position, own_offset, neighbours)?;
+                (t.value, t.contributing, t.skipped, [0, 0])
+            }
+            Some(r) => {
+                let t = super::trimmed_term(&own.position, own_offset, neighbours, r.f())?;
+                (t.value, t.contributing, t.skipped, t.trimmed)
+            }
+        };
+        let u = -self.gains.alpha * value - self.gains.gamma * v_tilde + ff;
         finite2(&u, "control u_i (overflow)")?;
-        Ok(ConsensusOutput {
-            u,
-            consensus: term.value,
-            contributing: term.contributing,
-            skipped: term.skipped,
-        })
+        Ok(ConsensusOutput { u, consensus: value, contributing, skipped, trimmed })
     }
 }
 

@@ -18,6 +18,8 @@
 pub mod altitude;
 pub mod consensus;
 pub mod reference;
+pub mod resilient;
+pub mod robustness;
 pub mod tello_rc;
 pub mod tilt;
 
@@ -27,6 +29,8 @@ pub use consensus::{
     neighbours_from_adjacency,
 };
 pub use reference::ReferenceVelocity;
+pub use resilient::{ResilientConfig, TrimmedTerm, trimmed_term};
+pub use robustness::{Robustness, robustness};
 pub use tello_rc::{RcCommand, RcFlags, RcOutput, TelloRcConfig, reference_rc, to_rc_percent};
 pub use tilt::{
     GRAVITY, Tilt, TiltSaturation, acceleration_from_tilt, tilt_from_acceleration, yaw_matrix,
