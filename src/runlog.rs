@@ -85,6 +85,9 @@ pub struct LogRow {
     pub neighbours_used: u32,
     /// Neighbours the topology gave but whose data was missing or too old (a_ij set to 0).
     pub neighbours_stale: u32,
+    /// With `[coordination] resilient`: neighbour values W-MSR trimmed, x and y together.
+    #[serde(default)]
+    pub neighbours_trimmed: u32,
     /// First tick of the graph of σ(t) this tick used (the `topology` message's tick); empty
     /// when none was published.
     #[serde(default)]
@@ -95,6 +98,13 @@ pub struct LogRow {
     /// frame, so this tick holds that tick's estimate and command (no frame processed).
     #[serde(default)]
     pub busy: bool,
+    /// `[attack.compromised]` on this robot: what it added to the x position it published
+    /// (the lie its neighbours heard), m; empty for an honest robot.
+    #[serde(default)]
+    pub lie_x: Option<f64>,
+    /// See `lie_x`.
+    #[serde(default)]
+    pub lie_y: Option<f64>,
     /// True position, robot minus landmark, W, m: filled in by the launcher from `truth.csv`,
     /// empty in the agent's own file and where the simulator logged no truth for the tick.
     pub true_x: Option<f64>,

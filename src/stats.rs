@@ -58,6 +58,8 @@ pub struct AgentStats {
     pub boxes_rejected: advswarm_agent::rejection::Rejections,
     /// Neighbour-ticks left out as slow or gone (`links.slow + links.gone`).
     pub neighbours_stale: u64,
+    /// With `[coordination] resilient`: W-MSR's trimming and its guarantee per graph.
+    pub resilient: Option<ResilientStats>,
     /// What the communication links did.
     pub links: LinkStats,
     /// Ticks run without a single detection box.
@@ -125,6 +127,71 @@ pub struct TelloStats {
     pub took_off_unix_ns: Option<u64>,
     /// The drone's preflight checks, in order.
     pub preflight: Vec<advswarm_protocol::PreflightCheck>,
+}
+
+/// With `[coordination] resilient`: what W-MSR did and whether its guarantee held.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ResilientStats {
+    /// W-MSR's f.
+    pub f: usize,
+    /// Ticks on which at least one neighbour value was trimmed.
+    pub ticks_trimmed: u64,
+    /// Values trimmed over the run, x and y together.
+    pub values_trimmed: u64,
+    /// Per graph of the configured σ(t): whether it is (f+1, f+1)-robust, the condition for
+    /// W-MSR's guarantee (agent::coordination::robustness).
+    pub graphs: Vec<GraphGuarantee>,
+}
+
+/// One graph of σ(t) and W-MSR's guarantee on it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct GraphGuarantee {
+    /// The graph's first tick.
+    pub from_tick: u64,
+    /// `"holds"`, `"fails"` or `"unchecked"` (more robots than the exhaustive check takes).
+    pub robust: String,
+    /// For `"fails"`: the two sets of robots that violate (f+1, f+1)-robustness.
+    pub witness: Option<[Vec<String>; 2]>,
+}
+
+impl ResilientStats {
+    /// Before the run: f, and the guarantee on every graph of `exp`'s σ(t).
+    pub fn plan(exp: &crate::experiment::Experiment, f: usize) -> Self {
+        use advswarm_agent::coordination::Robustness;
+        let name = |ids: &[usize]| ids.iter().map(|&i| exp.robots[i].name.clone()).collect();
+        let graphs = exp
+            .schedule()
+            .segments()
+            .iter()
+            .map(|seg| {
+                let g = &seg.graph;
+                let verdict = advswarm_agent::coordination::robustness(
+                    g.len(),
+                    |i, j| g.weight(i, j),
+                    f + 1,
+                    f + 1,
+                );
+                let (robust, witness) = match verdict {
+                    Robustness::Holds => ("holds", None),
+                    Robustness::Fails { s1, s2 } => ("fails", Some([name(&s1), name(&s2)])),
+                    Robustness::Unchecked { .. } => ("unchecked", None),
+                };
+                GraphGuarantee { from_tick: seg.from_tick, robust: robust.into(), witness }
+            })
+            .collect();
+        Self { f, graphs, ..Self::default() }
+    }
+
+    /// One tick's trimming (values trimmed on x and y).
+    pub fn tick(&mut self, trimmed: [usize; 2]) {
+        let n = (trimmed[0] + trimmed[1]) as u64;
+        if n > 0 {
+            self.ticks_trimmed += 1;
+            self.values_trimmed += n;
+        }
+    }
 }
 
 /// `sim.stats.json`.
@@ -378,6 +445,16 @@ mod tests {
                 ..Default::default()
             },
             neighbours_stale: 4,
+            resilient: Some(ResilientStats {
+                f: 1,
+                ticks_trimmed: 5,
+                values_trimmed: 9,
+                graphs: vec![GraphGuarantee {
+                    from_tick: 0,
+                    robust: "fails".into(),
+                    witness: Some([vec!["r1".into()], vec!["r2".into()]]),
+                }],
+            }),
             links,
             ticks_without_detections: 7,
             busy_ticks: 3,
@@ -518,5 +595,23 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("mystery"), "{err}");
+    }
+
+    #[test]
+    fn wmsr_s_guarantee_is_planned_per_graph_of_sigma() {
+        let load = |rel: &str| {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(rel);
+            crate::experiment::Experiment::load(&path).expect("config")
+        };
+        // The paper's two robots: f = 1 trims the only neighbour, no guarantee.
+        let two = ResilientStats::plan(&load("paper/exp01.toml"), 1);
+        assert_eq!(two.graphs.len(), 1);
+        assert_eq!(two.graphs[0].robust, "fails");
+        let witness = two.graphs[0].witness.clone().expect("a witness");
+        assert_eq!([witness[0].len(), witness[1].len()], [1, 1], "{witness:?}");
+        // K7 keeps it for f = 1 (it is (4, 4)-robust), not for f = 4.
+        let seven = load("defences/seven-honest-wmsr.toml");
+        assert_eq!(ResilientStats::plan(&seven, 1).graphs[0].robust, "holds");
+        assert_eq!(ResilientStats::plan(&seven, 4).graphs[0].robust, "fails");
     }
 }

@@ -70,6 +70,10 @@ pub struct AttackConfig {
     /// (default) = the camera frames are not attacked (the attacker does not subscribe to them).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub image: Option<ImageConfig>,
+    /// A compromised robot publishing a false state on its own key (`[attack.compromised]`,
+    /// [`crate::compromise`]): its agent lies, no attacker process is needed. Absent = off.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub compromised: Option<crate::CompromisedConfig>,
 }
 
 impl Default for AttackConfig {
@@ -83,6 +87,7 @@ impl Default for AttackConfig {
             bias: None,
             latency: None,
             image: None,
+            compromised: None,
         }
     }
 }
@@ -530,6 +535,9 @@ impl AttackConfig {
     /// Checks every value for a run of `ticks` ticks; the error names the first bad field.
     pub fn validate(&self, ticks: u64) -> Result<(), AttackError> {
         check_window("attack", &self.window)?;
+        if let Some(c) = &self.compromised {
+            c.validate()?;
+        }
         if let Some(image) = &self.image {
             image.validate(ticks)?;
         }

@@ -25,12 +25,14 @@
 //! per-tick draws are addressed by the tick (ChaCha stream = tick), so outcomes do not depend
 //! on the messages nor on the order of earlier calls.
 
+pub mod compromise;
 pub mod config;
 mod error;
 pub mod image;
 pub mod schedule;
 mod tamper;
 
+pub use compromise::{Compromise, CompromisedConfig, Lie};
 pub use config::{
     AttackConfig, BiasConfig, DelayModel, ImageConfig, LatencyConfig, MisclassificationConfig,
     NoiseConfig, NoiseKind, NoiseScale, OcclusionConfig, OcclusionFill, PasteConfig,

@@ -263,7 +263,47 @@ def flight(name, description, addresses, resolution, run_line, interfaces=None):
     return text
 
 
+def seven(name, description, attack="", resilient=False):
+    """Seven drones in a line, every one hearing every other (K7, (4, 4)-robust): the defence
+    scenarios, with an optional compromised robot and W-MSR."""
+    entries = []
+    for i in range(7):
+        off = (-1.5 + 0.5 * i, 0.0)
+        d = 0.3 * math.sin(1.3 * i + 0.5)
+        entries.append((f"r{i + 1}", (off[0] + d, -3.6 - 0.5 * d), off))
+    topology = """[topology]
+# Every drone hears every other: K7 is (4, 4)-robust, so W-MSR with f = 1 (it needs (2, 2))
+# keeps its guarantee with one robot lying anywhere.
+generator = "complete"
+"""
+    text = build(experiment(name, description, 1000), robots(entries), topology, attack)
+    if resilient:
+        old = "[coordination]\n"
+        assert text.count(old) == 1, old
+        text = text.replace(old, old + 'resilient = { method = "wmsr", f = 1 }  # W-MSR: per axis, trim the neighbour values\n'
+                            '                          # beyond one\'s own, f on each side (agent::coordination::resilient)\n', 1)
+    return text
+
+
+COMPROMISED = """
+[attack]                   # no perception attack: r7's own agent lies on its state key
+[attack.compromised]       # attacker/src/compromise.rs: bias | drift | oscillation | noise | replay
+robot = "r7"
+lie = { kind = "bias", offset_m = [1.5, 0.0] }   # what it adds to the x-y position it publishes, m
+window = { start_tick = 300 }                    # from 6 s on
+"""
+
+
 if __name__ == "__main__":
+    defences = HERE.parent / "defences"
+    defences.mkdir(exist_ok=True)
+    for name, description, attack, resilient in [
+        ("seven-honest", "Seven drones in formation, every one honest, plain consensus", "", False),
+        ("seven-honest-wmsr", "Seven honest drones, W-MSR (f = 1)", "", True),
+        ("seven-biased", "Seven drones, r7 compromised: its published state biased by 1.5 m from 6 s, plain consensus", COMPROMISED, False),
+        ("seven-biased-wmsr", "Seven drones, r7 compromised (biased state), W-MSR (f = 1)", COMPROMISED, True),
+    ]:
+        (defences / f"{name}.toml").write_text(seven(name, description, attack, resilient))
     (HERE / "tello-virtual.toml").write_text(tello())
     flights = HERE.parent / "flight"
     flights.mkdir(exist_ok=True)

@@ -218,5 +218,13 @@ fn attack(c: &ExperimentConfig) -> anyhow::Result<()> {
     for i in 0..a.targets.len() {
         advswarm_attacker::Tamper::new(a, e.ticks, e.seed, i as u64).context("attack")?;
     }
+    if let Some(m) = &a.compromised {
+        ensure!(
+            c.robot_index(&m.robot).is_some(),
+            "attack.compromised.robot: no robot named {:?}",
+            m.robot
+        );
+        m.validate().context("attack")?;
+    }
     Ok(())
 }

@@ -135,6 +135,36 @@ fn topology_section(md: &mut String, s: &Summary) {
     }
 }
 
+/// With `[coordination] resilient`: W-MSR's trimming per robot, and whether each graph of σ(t)
+/// gave its guarantee ((f+1, f+1)-robust).
+fn resilient_section(md: &mut String, s: &Summary) {
+    let agents = &s.run.stats.agents;
+    let Some(first) = agents.values().find_map(|a| a.resilient.as_ref()) else { return };
+    let _ = writeln!(md, "\n## Resilient consensus (W-MSR, f = {})\n", first.f);
+    let _ = writeln!(md, "| Graph from tick | (f+1, f+1)-robust | A violating pair of sets |");
+    let _ = writeln!(md, "|---:|---|---|");
+    for g in &first.graphs {
+        let witness = g.witness.as_ref().map_or_else(
+            || "—".to_owned(),
+            |[a, b]| format!("{{{}}} and {{{}}}", a.join(", "), b.join(", ")),
+        );
+        let verdict = match g.robust.as_str() {
+            "holds" => "yes: the honest robots reach consensus whatever f robots send",
+            "fails" => "**no**: W-MSR trims, without the guarantee",
+            _ => "not checked (too many robots for the exhaustive check)",
+        };
+        let _ = writeln!(md, "| {} | {verdict} | {} |", g.from_tick, cell(&witness));
+    }
+    let _ = writeln!(md, "\n| Robot | Ticks with a value trimmed | Values trimmed (x and y) |");
+    let _ = writeln!(md, "|---|---:|---:|");
+    for (name, a) in agents {
+        if let Some(r) = &a.resilient {
+            let _ = writeln!(md, "| {} | {} | {} |", cell(name), r.ticks_trimmed, r.values_trimmed);
+        }
+    }
+    md.push('\n');
+}
+
 /// Renders the report. Writing to a `String` cannot fail, hence the ignored results.
 pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
     let mut md = String::new();
@@ -282,6 +312,7 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
     );
 
     topology_section(&mut md, s);
+    resilient_section(&mut md, s);
 
     let _ = writeln!(md, "## Figures\n");
     for (name, title) in FIGURE_TITLES {

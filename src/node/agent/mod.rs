@@ -82,6 +82,8 @@ struct Agent<D: Drive> {
     overload: Overload,
     /// The last tick's report, held through the ticks an overloaded loop spends catching up.
     last_report: Option<advswarm_agent::pipeline::TickReport>,
+    /// With `[coordination] resilient`: W-MSR's accounting.
+    resilient: Option<crate::stats::ResilientStats>,
 }
 
 /// The factors that take a box from an `image`'s pixels (0 × 0: already the calibration's)
@@ -187,9 +189,19 @@ impl Parts {
         subs.push(bus::subscribe_liveliness(&comm, alive, Tag::Alive, tx.clone()).await?);
         let realtime = exp.experiment.clock == ClockKind::Realtime;
         let log = RunDir::new(&args.out).agent_csv(me.as_str());
-        let outputs =
+        let mut outputs =
             Outputs::declare(swarm, me.clone(), args.run_id, &comm, &session, &log, realtime)
                 .await?;
+        if let Some(c) = exp.attack.as_ref().and_then(|a| a.compromised.as_ref())
+            && c.robot == me.as_str()
+        {
+            let seed = args.seed(&exp);
+            outputs.compromise = Some(
+                advswarm_attacker::Compromise::new(c, seed, index as u64)
+                    .context("attack.compromised")?,
+            );
+            tracing::warn!("{me} is compromised: its published state lies ({:?})", c.lie);
+        }
         Ok(Self { exp, index, me, session, comm, separate_comm, rx, tx, subs, perception, outputs })
     }
 }
@@ -233,6 +245,10 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         landed_because: None,
         overload: Overload::new(exp.agent.overload_s_per_box),
         last_report: None,
+        resilient: exp
+            .coordination
+            .resilient
+            .map(|r| crate::stats::ResilientStats::plan(&exp, r.f())),
         index,
         me: me.clone(),
         exp,
@@ -464,6 +480,9 @@ impl<D: Drive> Agent<D> {
             }
         };
         self.overload.processed(d.boxes.len());
+        if let Some(r) = &mut self.resilient {
+            r.tick(report.trimmed);
+        }
         let context =
             TickContext { stamp_ns: d.header.stamp_ns, stale, topology_tick, busy: false };
         self.publish_tick(&report, context).await?;
@@ -545,6 +564,7 @@ impl<D: Drive> Agent<D> {
             dropped_total: self.inputs.drops.total(),
             boxes_rejected: *self.pipeline.estimator().total_rejections(),
             neighbours_stale: self.links.stats.slow + self.links.stats.gone,
+            resilient: self.resilient.clone(),
             links: self.links.stats.clone(),
             ticks_without_detections: boxless,
             busy_ticks: self.overload.busy_ticks,

@@ -54,6 +54,8 @@ pub(super) struct Outputs {
     prev_state: Option<crate::bus::Payload>,
     /// Ticks published.
     pub ticks_done: u64,
+    /// `[attack.compromised]` on this robot: the lie its published state tells.
+    pub compromise: Option<advswarm_attacker::Compromise>,
 }
 
 impl Outputs {
@@ -81,6 +83,7 @@ impl Outputs {
             last_sent: None,
             prev_state: None,
             ticks_done: 0,
+            compromise: None,
         })
     }
 
@@ -94,6 +97,13 @@ impl Outputs {
         context: TickContext,
     ) -> anyhow::Result<Option<String>> {
         let mut out = self.messages(report, context);
+        if let Some(c) = &mut self.compromise {
+            // Taken over: the neighbours hear the lie, the robot flies on its estimate.
+            let p = &mut out.state.position;
+            let claim = c.claim(report.k, report.t, [p[0], p[1]]);
+            (out.row.lie_x, out.row.lie_y) = (Some(claim[0] - p[0]), Some(claim[1] - p[1]));
+            (p[0], p[1]) = (claim[0], claim[1]);
+        }
         if self.stamp_on_publish {
             out.state.header.stamp_ns = crate::node::unix_ns();
         }
@@ -181,9 +191,12 @@ impl Outputs {
             rc_yaw: rc.yaw,
             neighbours_used: sat(report.neighbours_used as u64),
             neighbours_stale: context.stale,
+            neighbours_trimmed: sat((report.trimmed[0] + report.trimmed[1]) as u64),
             topology_tick: context.topology_tick,
             iter_us: us(report.timings.total),
             busy: context.busy,
+            lie_x: None,
+            lie_y: None,
             true_x: None,
             true_y: None,
             true_z: None,
