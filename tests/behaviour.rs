@@ -4,8 +4,9 @@
 //! scripts/record-behaviour recorded at the commit named in tests/fixtures/behaviour/RECORDED_AT
 //! (the commit before issue 13's re-layering). A change that means to alter behaviour
 //! re-records them and says why. A column added since is inserted into the recorded files with
-//! the value every row of those runs has (`busy` = false: issue 16's overload model is off), so
-//! the recorded values of the other columns stay the ones recorded.
+//! the value every row of those runs has (`busy` = false: issue 16's overload model is off;
+//! `neighbours_trimmed` = 0 and `lie_x`, `lie_y` empty: issue 19's W-MSR and compromised robot
+//! are off), so the recorded values of the other columns stay the ones recorded.
 
 mod common;
 
