@@ -167,10 +167,12 @@ fn assert_whole(path: &Path, nullable: &[&str]) -> (Vec<String>, Vec<Vec<String>
     (header, rows)
 }
 
-/// The agent log's columns that are empty by design (no box, no graph yet; the truth is
-/// joined in by the launcher, not written by the agent).
-const AGENT_NULLABLE: [&str; 9] = [
+/// The agent log's columns that are empty by design (no box, no graph yet; no lie from an
+/// honest robot; the truth is joined in by the launcher, not written by the agent).
+const AGENT_NULLABLE: [&str; 11] = [
     "accepted_box",
+    "lie_x",
+    "lie_y",
     "nis",
     "topology_tick",
     "true_x",
