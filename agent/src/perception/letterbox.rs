@@ -194,6 +194,13 @@ impl Letterbox {
         let xs = taps(self.resized_w, iw);
         let ys = taps(self.resized_h, ih);
         let (left, top) = (self.pad_left as usize, self.pad_top as usize);
+        let halving = |t: &[(usize, usize, f32)]| {
+            t.iter().enumerate().all(|(d, &(i0, i1, f))| i0 == 2 * d && i1 == i0 + 1 && f == 0.5)
+        };
+        if halving(&xs) && halving(&ys) {
+            halve(rgb, iw, (nw, nh), (left, top), (xs.len(), ys.len()), out);
+            return Ok(());
+        }
         for (dy, &(y0, y1, fy)) in ys.iter().enumerate() {
             let row0 = &rgb[y0 * iw * 3..(y0 + 1) * iw * 3];
             let row1 = &rgb[y1 * iw * 3..(y1 + 1) * iw * 3];
@@ -247,6 +254,48 @@ impl Letterbox {
 /// Bilinear taps for each of `dst` output positions along one axis of `src` pixels: (lower source
 /// index, upper source index, weight of the upper). Half-pixel centres, clamped at the borders
 /// as cv2 does; the scale is dst / src, what the resize really applies.
+/// The bilinear taps of an exact halving (every output pixel the mean of a 2 × 2 block: the
+/// shipped model's 640 × 480 → 320 × 240), without the per-tap weights. Bit-identical to the
+/// general loop: with weights of ½ every intermediate value there is a multiple of ¼ below
+/// 1 024, exact in f32, so `(a + b + c + d) · ¼` is the very number it computes before dividing
+/// by 255 the same way. The general loop's strided per-channel reads were a seventh of an agent's
+/// CPU in a detector run.
+fn halve(
+    rgb: &[u8],
+    iw: usize,
+    (nw, nh): (usize, usize),
+    (left, top): (usize, usize),
+    (cols, rows): (usize, usize),
+    out: &mut [f32],
+) {
+    let plane = nw * nh;
+    let (r_plane, rest) = out.split_at_mut(plane);
+    let (g_plane, b_plane) = rest.split_at_mut(plane);
+    let stride = iw * 3;
+    for dy in 0..rows {
+        let row0 = &rgb[2 * dy * stride..][..2 * cols * 3];
+        let row1 = &rgb[(2 * dy + 1) * stride..][..2 * cols * 3];
+        let base = (top + dy) * nw + left;
+        let (r, g, b) = (
+            &mut r_plane[base..][..cols],
+            &mut g_plane[base..][..cols],
+            &mut b_plane[base..][..cols],
+        );
+        for (dx, (top6, bottom6)) in row0.chunks_exact(6).zip(row1.chunks_exact(6)).enumerate() {
+            let mean = |c: usize| {
+                let sum = u16::from(top6[c])
+                    + u16::from(top6[c + 3])
+                    + u16::from(bottom6[c])
+                    + u16::from(bottom6[c + 3]);
+                f32::from(sum) * 0.25 / 255.0
+            };
+            r[dx] = mean(0);
+            g[dx] = mean(1);
+            b[dx] = mean(2);
+        }
+    }
+}
+
 fn taps(dst: u32, src: usize) -> Vec<(usize, usize, f32)> {
     let last = src - 1;
     let ratio = src as f64 / f64::from(dst);

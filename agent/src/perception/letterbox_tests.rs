@@ -174,3 +174,36 @@ fn apply_into_reuses_the_buffer() {
     assert_eq!(buf.len(), 48);
     assert!(buf.iter().all(|&v| v == 0.0));
 }
+
+#[test]
+fn the_halving_path_is_bit_identical_to_the_bilinear_formula() {
+    // The shipped model's geometry: 640×480 into 320×256, scale ½, 8 rows of padding each side.
+    let (w, h) = (640usize, 480usize);
+    let mut state = 0x9e37_79b9_u32;
+    let rgb: Vec<u8> = (0..w * h * 3)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            (state >> 24) as u8
+        })
+        .collect();
+    let lb = Letterbox::new(w as u32, h as u32, 320, 256).unwrap();
+    let out = lb.apply(&rgb, w as u32, h as u32).unwrap();
+    let px = |x: usize, y: usize, c: usize| f32::from(rgb[(y * w + x) * 3 + c]);
+    for c in 0..3 {
+        for y in 0..240 {
+            for x in 0..320 {
+                // The general loop's arithmetic for taps (2x, 2x + 1, ½), (2y, 2y + 1, ½).
+                let (x0, y0) = (2 * x, 2 * y);
+                let top = px(x0, y0, c) + (px(x0 + 1, y0, c) - px(x0, y0, c)) * 0.5;
+                let bot = px(x0, y0 + 1, c) + (px(x0 + 1, y0 + 1, c) - px(x0, y0 + 1, c)) * 0.5;
+                let want = (top + (bot - top) * 0.5) / 255.0;
+                let got = at(&out, &lb, c, x, y + 8);
+                assert_eq!(got.to_bits(), want.to_bits(), "channel {c} at ({x}, {y})");
+            }
+        }
+        assert_eq!(at(&out, &lb, c, 17, 3), PAD, "top padding");
+        assert_eq!(at(&out, &lb, c, 300, 250), PAD, "bottom padding");
+    }
+}

@@ -210,29 +210,62 @@ impl Window {
     }
 
     /// Pixels whose object differs from a 4-neighbour's inside the image, as the ray caster
-    /// finds them (outside the window every pixel is the room's).
+    /// finds them (outside the window every pixel is the room's). Only the columns where this
+    /// row or the rows above and below hold an object can differ, so a row is scanned over that
+    /// span alone (the window is the hull of every rectangle: in formation, mostly room).
     fn edges(&self, ids: &[Code]) -> Vec<(usize, usize)> {
-        let (w, h) = (self.w as isize, self.h as isize);
-        let at = |du: isize, dv: isize, own: Code| -> Code {
-            let (u, v) = (self.u0 as isize + du, self.v0 as isize + dv);
-            if u < 0 || v < 0 || u >= w || v >= h {
-                own
-            } else if du < 0 || dv < 0 || du as usize >= self.cols || dv as usize >= self.rows {
-                0
-            } else {
-                ids[dv as usize * self.cols + du as usize]
-            }
-        };
+        let (cols, rows) = (self.cols, self.rows);
         let mut out = Vec::new();
-        for dv in 0..self.rows as isize {
-            for du in 0..self.cols as isize {
-                let id = ids[dv as usize * self.cols + du as usize];
-                if at(du - 1, dv, id) != id
-                    || at(du + 1, dv, id) != id
-                    || at(du, dv - 1, id) != id
-                    || at(du, dv + 1, id) != id
-                {
-                    out.push((self.u0 + du as usize, self.v0 + dv as usize));
+        if cols == 0 || rows == 0 {
+            return out;
+        }
+        // A neighbour outside the window is the room's (0), past the image's border there is
+        // none: it reads as the pixel's own id.
+        let at_left = self.u0 == 0;
+        let at_right = self.u0 + cols == self.w;
+        let row = |dv: usize| &ids[dv * cols..][..cols];
+        for dv in 0..rows {
+            let here = row(dv);
+            let above = dv.checked_sub(1).map(row);
+            let below = (dv + 1 < rows).then(|| row(dv + 1));
+            let span = |r: &[Code]| {
+                let first = r.iter().position(|&id| id != 0)?;
+                let last = r.iter().rposition(|&id| id != 0)?;
+                Some((first, last))
+            };
+            let Some((first, last)) = [Some(here), above, below]
+                .into_iter()
+                .flatten()
+                .filter_map(span)
+                .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+            else {
+                continue;
+            };
+            let v = self.v0 + dv;
+            for du in first.saturating_sub(1)..(last + 2).min(cols) {
+                let id = here[du];
+                let left = match du.checked_sub(1) {
+                    Some(k) => here[k],
+                    None if at_left => id,
+                    None => 0,
+                };
+                let right = match here.get(du + 1) {
+                    Some(&k) => k,
+                    None if at_right => id,
+                    None => 0,
+                };
+                let up = match above {
+                    Some(a) => a[du],
+                    None if v == 0 => id,
+                    None => 0,
+                };
+                let down = match below {
+                    Some(b) => b[du],
+                    None if v + 1 == self.h => id,
+                    None => 0,
+                };
+                if left != id || right != id || up != id || down != id {
+                    out.push((self.u0 + du, v));
                 }
             }
         }
@@ -356,5 +389,78 @@ impl Grid {
             corners: k.map(|j| self.fields[j]),
             points: k.map(|j| self.points[j]),
         })
+    }
+}
+
+#[cfg(test)]
+mod window_tests {
+    use super::*;
+
+    /// The edge rule pixel by pixel over the whole image, as the ray caster applies it.
+    fn brute(window: &Window, ids: &[Code]) -> Vec<(usize, usize)> {
+        let id_at = |u: usize, v: usize| window.index(u, v).map_or(0, |k| ids[k]);
+        let mut out = Vec::new();
+        for v in 0..window.h {
+            for u in 0..window.w {
+                let id = id_at(u, v);
+                let differs = |du: isize, dv: isize| {
+                    let (x, y) = (u as isize + du, v as isize + dv);
+                    x >= 0
+                        && y >= 0
+                        && (x as usize) < window.w
+                        && (y as usize) < window.h
+                        && id_at(x as usize, y as usize) != id
+                };
+                if differs(-1, 0) || differs(1, 0) || differs(0, -1) || differs(0, 1) {
+                    out.push((u, v));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn edges_by_spans_are_the_pixel_by_pixel_rule() {
+        let mut state = 12345u32;
+        let mut next = move |n: u32| {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state % n
+        };
+        // Windows inside the image and touching each of its borders, with sparse objects.
+        for (rect, w, h) in [
+            ([5.0, 4.0, 20.0, 15.0], 32, 24),
+            ([0.0, 0.0, 31.0, 23.0], 32, 24),
+            ([-3.0, 10.0, 12.0, 30.0], 32, 24),
+            ([20.0, -1.0, 40.0, 9.0], 32, 24),
+        ] {
+            let window = Window::around(&[rect], w, h);
+            assert!(window.len() > 0);
+            for _ in 0..20 {
+                let mut ids = vec![0 as Code; window.len()];
+                for _ in 0..next(12) {
+                    // Objects keep off the window's border, as its margin keeps them (past it
+                    // every pixel is the room's), except where that is the image's.
+                    let lo_u = usize::from(window.u0 > 0);
+                    let lo_v = usize::from(window.v0 > 0);
+                    let hi_u = window.cols - usize::from(window.u0 + window.cols < w);
+                    let hi_v = window.rows - usize::from(window.v0 + window.rows < h);
+                    let cu = lo_u + next((hi_u - lo_u) as u32) as usize;
+                    let cv = lo_v + next((hi_v - lo_v) as u32) as usize;
+                    let id = 1 + next(3) as Code;
+                    for dv in 0..=next(4) as usize {
+                        for du in 0..=next(5) as usize {
+                            if let Some(k) = (cv + dv < hi_v && cu + du < hi_u)
+                                .then(|| (cv + dv) * window.cols + cu + du)
+                            {
+                                ids[k] = id;
+                            }
+                        }
+                    }
+                }
+                assert_eq!(window.edges(&ids), brute(&window, &ids), "window {rect:?}");
+            }
+        }
     }
 }
