@@ -25,6 +25,7 @@ fn state() -> State {
         position_measured: true,
         obs_ratio: 0.8123,
         localized: Some(true),
+        accuses: Vec::new(),
     }
 }
 

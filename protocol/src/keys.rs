@@ -11,6 +11,7 @@
 //! | [`Topic::Camera`] ... [`Topic::Telemetry`] | `advswarm/<swarm>/<robot>/{camera,detections,vio,state,cmd,truth,telemetry}` |
 //! | [`Topic::DetectionsAttacked`], [`Topic::CameraAttacked`] | `advswarm/<swarm>/<robot>/{detections_attacked,camera_attacked}` (the attacker's output, read by its target's agent) |
 //! | [`Topic::Preflight`] | `advswarm/<swarm>/<robot>/preflight` |
+//! | [`Topic::Alarm`] | `advswarm/<swarm>/<robot>/alarm` |
 //! | [`Topic::Alive`] (liveliness token) | `advswarm/<swarm>/<robot>/alive` |
 //! | [`Topic::AttackLog`] | `advswarm/<swarm>/attack/<robot>/log` |
 //!
@@ -59,13 +60,15 @@ pub enum Topic {
     Takeoff,
     /// `<robot>/preflight`: [`Preflight`](crate::Preflight), a drone's checks before takeoff.
     Preflight,
+    /// `<robot>/alarm`: [`Alarm`](crate::Alarm), a monitor's alarm raised or cleared.
+    Alarm,
     /// `attack/<robot>/log`: [`AttackLog`](crate::AttackLog).
     AttackLog,
 }
 
 impl Topic {
     /// Every topic, in declaration order.
-    pub const ALL: [Topic; 15] = [
+    pub const ALL: [Topic; 16] = [
         Topic::Clock,
         Topic::Topology,
         Topic::Camera,
@@ -81,6 +84,7 @@ impl Topic {
         Topic::AttackLog,
         Topic::Takeoff,
         Topic::Preflight,
+        Topic::Alarm,
     ];
 
     /// Whether the key of this topic names a robot (all but `clock`, `topology` and `takeoff`).
@@ -106,6 +110,7 @@ impl Topic {
             Topic::AttackLog => "log",
             Topic::Takeoff => "takeoff",
             Topic::Preflight => "preflight",
+            Topic::Alarm => "alarm",
         }
     }
 

@@ -34,9 +34,9 @@ pub use error::{DecodeError, KeyError, NameError};
 pub use header::Header;
 pub use keys::{Key, PREFIX, Selector, Topic};
 pub use messages::{
-    AttackLog, CameraFrame, Clock, ClockMode, Command, Covariance6, Detection, Detections, Image,
-    ImageEncoding, Message, Preflight, PreflightCheck, Quaternion, RejectCounts, State, Takeoff,
-    Telemetry, Timings, Topology, TopologyError, Truth, Vec3, Vio,
+    Alarm, AlarmMonitor, AttackLog, CameraFrame, Clock, ClockMode, Command, Covariance6, Detection,
+    Detections, Image, ImageEncoding, Message, Preflight, PreflightCheck, Quaternion, RejectCounts,
+    State, Takeoff, Telemetry, Timings, Topology, TopologyError, Truth, Vec3, Vio,
 };
 pub use robot::{MAX_NAME_LEN, RESERVED_WORDS, RobotId, SwarmName};
 

@@ -69,6 +69,11 @@ fn golden_attack() {
     golden("attack_log", &sample_attack());
 }
 
+#[test]
+fn golden_alarm() {
+    golden("alarm", &sample_alarm());
+}
+
 /// `command.hex`, built item by item from RFC 8949 (initial byte = major type << 5 | info).
 #[test]
 fn command_bytes_by_hand() {

@@ -30,6 +30,7 @@ proptest! {
     #[test] fn clock_roundtrip(m in clock()) { roundtrip(&m)?; }
     #[test] fn topology_roundtrip(m in topology()) { roundtrip(&m)?; }
     #[test] fn attack_roundtrip(m in attack()) { roundtrip(&m)?; }
+    #[test] fn alarm_roundtrip(m in alarm()) { roundtrip(&m)?; }
 
     /// Any f64 bit pattern, NaNs with any payload included, survives our own encoder bit for bit.
     #[test]
@@ -113,6 +114,7 @@ fn message_keys() {
     assert_eq!(sample_clock().key().to_string(), "advswarm/lab/clock");
     assert_eq!(sample_topology().key().to_string(), "advswarm/lab/topology");
     assert_eq!(sample_attack().key().to_string(), "advswarm/lab/attack/r2/log");
+    assert_eq!(sample_alarm().key().to_string(), "advswarm/lab/r1/alarm");
     assert_eq!(Key::of::<State>(swarm(), rid("r9")).to_string(), "advswarm/lab/r9/state");
     assert_eq!(Key::of::<Clock>(swarm(), rid("r9")).to_string(), "advswarm/lab/clock");
 }

@@ -10,6 +10,7 @@
 //! [`SCHEMA_VERSION`](crate::SCHEMA_VERSION), and [`decode`](crate::decode) refuses any version
 //! other than its own.
 
+mod alarm;
 mod attack;
 mod camera;
 mod clock;
@@ -22,6 +23,7 @@ mod topology;
 mod truth;
 mod vio;
 
+pub use alarm::{Alarm, AlarmMonitor};
 pub use attack::AttackLog;
 pub use camera::{CameraFrame, Image, ImageEncoding};
 pub use clock::{Clock, ClockMode};

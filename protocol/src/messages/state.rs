@@ -7,7 +7,7 @@ use serde::ser::SerializeTuple;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::{Vec3, impl_message};
-use crate::{Header, Topic};
+use crate::{Header, RobotId, Topic};
 
 /// A 6x6 covariance, row-major, over the state `[p; v]`. On the wire: an array of exactly 36
 /// numbers; any other length is a decode error ([`DecodeError::InvalidField`](crate::DecodeError)).
@@ -101,6 +101,11 @@ pub struct State {
     /// the landmark for the robot's position). Absent: unknown, used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub localized: Option<bool>,
+    /// The neighbours this robot's sight check accuses now (alarms raised on `<robot>/alarm`),
+    /// so that the team can leave out a robot enough others accuse (`[defence] quorum`). Absent:
+    /// none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub accuses: Vec<RobotId>,
 }
 
 impl_message!(State, Topic::State);

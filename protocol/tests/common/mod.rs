@@ -75,6 +75,7 @@ pub fn sample_state() -> State {
         position_measured: true,
         obs_ratio: 0.75,
         localized: None,
+        accuses: Vec::new(),
     }
 }
 
@@ -145,6 +146,18 @@ pub fn sample_attack() -> AttackLog {
         spurious_added: 10,
         delay_s: 0.0,
         bias_xywh: Some([1.5, -2.0, 0.0, 0.0]),
+    }
+}
+
+pub fn sample_alarm() -> Alarm {
+    Alarm {
+        header: header("r1"),
+        monitor: AlarmMonitor::Sight,
+        about: Some(rid("r2")),
+        raised: true,
+        since_tick: 42,
+        statistic: 9.75,
+        threshold: 9.2103,
     }
 }
 
@@ -232,17 +245,27 @@ pub fn vio() -> impl Strategy<Value = Vio> {
 }
 
 pub fn state() -> impl Strategy<Value = State> {
-    (any_header(), f3(), f3(), prop::collection::vec(ff(), 36), any::<bool>(), ff()).prop_map(
-        |(header, position, velocity, cov, position_measured, obs_ratio)| State {
-            localized: None,
-            header,
-            position,
-            velocity,
-            covariance: Covariance6(cov.try_into().unwrap()),
-            position_measured,
-            obs_ratio,
-        },
+    (
+        any_header(),
+        f3(),
+        f3(),
+        prop::collection::vec(ff(), 36),
+        any::<bool>(),
+        ff(),
+        prop::collection::vec(robot_id(), 0..3),
     )
+        .prop_map(
+            |(header, position, velocity, cov, position_measured, obs_ratio, accuses)| State {
+                localized: None,
+                accuses,
+                header,
+                position,
+                velocity,
+                covariance: Covariance6(cov.try_into().unwrap()),
+                position_measured,
+                obs_ratio,
+            },
+        )
 }
 
 pub fn command() -> impl Strategy<Value = Command> {
@@ -360,5 +383,26 @@ pub fn attack() -> impl Strategy<Value = AttackLog> {
             spurious_added: c[2],
             delay_s,
             bias_xywh,
+        })
+}
+
+pub fn alarm() -> impl Strategy<Value = Alarm> {
+    let monitor = prop_oneof![
+        Just(AlarmMonitor::Nis),
+        Just(AlarmMonitor::Misses),
+        Just(AlarmMonitor::Gated),
+        Just(AlarmMonitor::Observability),
+        Just(AlarmMonitor::Sight),
+        Just(AlarmMonitor::Residual),
+    ];
+    (any_header(), monitor, prop::option::of(robot_id()), any::<bool>(), any::<u64>(), ff(), ff())
+        .prop_map(|(header, monitor, about, raised, since_tick, statistic, threshold)| Alarm {
+            header,
+            monitor,
+            about,
+            raised,
+            since_tick,
+            statistic,
+            threshold,
         })
 }
