@@ -19,6 +19,8 @@
 //!   map, and (feature `onnx`) the ONNX model run by ONNX Runtime through `ort`, loaded at run time;
 //! - [`tello`]: the Tello SDK codec (commands, replies, state strings) and, behind features, the
 //!   driver over tokio UDP (`driver`) and the H.264 video receiver (`video`);
+//! - [`monitor`]: attack monitors (NIS χ², CUSUMs on misses and gated boxes, observability drop,
+//!   neighbours checked by sight), each with its threshold from a stated false-alarm rate;
 //! - [`metrics`]: run metrics of the paper's Tables I–III; [`linalg`]: shared small matrix helpers;
 //! - [`range`]: the range checks every config is validated with; [`trace`]: a recorded trace's
 //!   line (`advswarm replay`'s input) and its rotation check.
@@ -32,6 +34,7 @@ pub mod initiation;
 pub mod linalg;
 pub mod localization;
 pub mod metrics;
+pub mod monitor;
 pub mod observability;
 pub mod perception;
 pub mod pipeline;
