@@ -105,6 +105,10 @@ pub struct LogRow {
     /// See `lie_x`.
     #[serde(default)]
     pub lie_y: Option<f64>,
+    /// The monitors' alarms in force after this tick, space-separated (`misses gated
+    /// sight:r2`); empty when none (`[monitor]`, `node::agent::watch`).
+    #[serde(default)]
+    pub alarms: String,
     /// True position, robot minus landmark, W, m: filled in by the launcher from `truth.csv`,
     /// empty in the agent's own file and where the simulator logged no truth for the tick.
     pub true_x: Option<f64>,

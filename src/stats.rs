@@ -78,6 +78,9 @@ pub struct AgentStats {
     pub landed_because: Option<String>,
     /// With the detector: the perception stage's counters; `null` with the oracle.
     pub perception: Option<DetectorStats>,
+    /// The attack monitors' alarms (`null` in a run from before them).
+    #[serde(default)]
+    pub monitors: Option<crate::node::agent::watch::MonitorStats>,
 }
 
 /// An agent's detector stage (`agent-<robot>.stats.json` → `perception`).
@@ -460,6 +463,20 @@ mod tests {
             busy_ticks: 3,
             neighbour_latency_us: Some(Percentiles { p50: 120.0, p99: 900.0, samples: Some(599) }),
             peak_rss_mib: Some(41.5),
+            monitors: Some(crate::node::agent::watch::MonitorStats {
+                ticks: 590,
+                first_tick: Some(10),
+                ignored: 0,
+                isolated: 4,
+                monitors: vec![crate::node::agent::watch::MonitorRecord {
+                    monitor: "sight".into(),
+                    about: Some("r1".into()),
+                    evaluated: 300,
+                    alarm_ticks: 40,
+                    threshold: Some(9.21),
+                    intervals: vec![[100, 140]],
+                }],
+            }),
             tello: Some(TelloStats {
                 drone: "127.0.0.1:8889".into(),
                 driver: json!({"sent": 5}),

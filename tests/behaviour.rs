@@ -6,7 +6,9 @@
 //! re-records them and says why. A column added since is inserted into the recorded files with
 //! the value every row of those runs has (`busy` = false: issue 16's overload model is off;
 //! `neighbours_trimmed` = 0 and `lie_x`, `lie_y` empty: issue 19's W-MSR and compromised robot
-//! are off), so the recorded values of the other columns stay the ones recorded.
+//! are off), so the recorded values of the other columns stay the ones recorded. The monitors'
+//! `alarms` column was inserted empty and is not compared: it observes the run (no `[defence]`
+//! acts on it in these configs), and what it says is pinned by tests/defences.rs.
 
 mod common;
 
@@ -15,8 +17,9 @@ use flate2::read::GzDecoder;
 use std::io::Read;
 use std::path::Path;
 
-/// Columns that are measured, not computed: they differ from run to run.
-const MEASURED: &[&str] = &["iter_us"];
+/// Columns not compared: `iter_us` is measured, not computed (it differs from run to run);
+/// `alarms` came after the recording (see the module docs).
+const MEASURED: &[&str] = &["iter_us", "alarms"];
 
 fn fixture(name: &str) -> Vec<u8> {
     let path = root().join("tests/fixtures/behaviour").join(name);

@@ -157,6 +157,11 @@ fn assert_whole(path: &Path, nullable: &[&str]) -> (Vec<String>, Vec<Vec<String>
         for (column, value) in header.iter().zip(record.iter()) {
             let ok = match column.as_str() {
                 "robot" => value.starts_with('r'),
+                // The alarms in force: monitor names, a neighbour's after a colon.
+                "alarms" if !value.is_empty() => value.split(' ').all(|alarm| {
+                    let (monitor, about) = alarm.split_once(':').unwrap_or((alarm, "r"));
+                    MONITORS.contains(&monitor) && about.starts_with('r')
+                }),
                 _ if value.is_empty() => nullable.contains(&column.as_str()),
                 _ => value == "true" || value == "false" || value.parse::<f64>().is_ok(),
             };
@@ -167,10 +172,15 @@ fn assert_whole(path: &Path, nullable: &[&str]) -> (Vec<String>, Vec<Vec<String>
     (header, rows)
 }
 
+/// The monitors' names, as the log's `alarms` column writes them (protocol `AlarmMonitor`).
+const MONITORS: [&str; 6] = ["nis", "misses", "gated", "observability", "sight", "residual"];
+
 /// The agent log's columns that are empty by design (no box, no graph yet; no lie from an
-/// honest robot; the truth is joined in by the launcher, not written by the agent).
-const AGENT_NULLABLE: [&str; 11] = [
+/// honest robot; no alarm in force; the truth is joined in by the launcher, not written by the
+/// agent).
+const AGENT_NULLABLE: [&str; 12] = [
     "accepted_box",
+    "alarms",
     "lie_x",
     "lie_y",
     "nis",

@@ -1,8 +1,13 @@
 //! A compromised robot and W-MSR, end to end (configs/defences/): seven drones hear every other
-//! (K7); from 6 s on r7's own agent publishes its position biased by 1.5 m in x and flies on its
+//! (K7); from tick 300 (10.5 s) on r7's own agent publishes its position biased by 1.5 m in x and flies on its
 //! true estimate. Plain consensus follows the lie: the honest robots chase r7's claimed place and
 //! the team flies off at a steady speed (the bias's pull, 6αb/7, against the damping γ: about
 //! 0.86 m/s by hand), while W-MSR (f = 1) trims the lie and holds the formation where it was.
+//!
+//! The monitors and the sight check (configs/defences/staggered-*.toml): seven drones in two
+//! rows, the back row seeing the front one; r2 (front) claims to be 1 m nearer the landmark
+//! from tick 300. The back-row robots that see it accuse it (`<robot>/alarm`, their states'
+//! `accuses`), two accusers make `[defence]`'s quorum, and every honest robot leaves r2 out.
 
 mod common;
 
@@ -45,7 +50,7 @@ fn honest_formation_rms(tracks: &Tracks) -> f64 {
     (sum / f64::from(n)).sqrt()
 }
 
-/// How far the honest robots' centroid moved in x from 6 s (the lie starts) to the end, m.
+/// How far the honest robots' centroid moved in x from the lie's start (10.5 s) to the end, m.
 fn honest_drift_x(tracks: &Tracks) -> f64 {
     let centroid = |at: f64| {
         let xs: Vec<f64> = (1..=6)
@@ -58,7 +63,7 @@ fn honest_drift_x(tracks: &Tracks) -> f64 {
         xs.iter().sum::<f64>() / 6.0
     };
     let end = tracks["r1"].last().unwrap().0;
-    centroid(end) - centroid(6.0)
+    centroid(end) - centroid(10.5)
 }
 
 #[test]
@@ -75,7 +80,7 @@ fn wmsr_holds_the_formation_a_biased_robot_drags_away_without_it() {
         (honest_drift_x(&honest), honest_drift_x(&biased), honest_drift_x(&defended));
     eprintln!(
         "honest formation RMS: honest {rms_h:.3} m, biased {rms_b:.3} m, biased + W-MSR {rms_d:.3} m; \
-         honest centroid drift in x after 6 s: {drift_h:.2} / {drift_b:.2} / {drift_d:.2} m"
+         honest centroid drift in x after 10.5 s: {drift_h:.2} / {drift_b:.2} / {drift_d:.2} m"
     );
     // Without a defence the team follows the lie: it flies off at about 0.86 m/s (14 s: metres).
     assert!(drift_b > 3.0, "the bias dragged the team only {drift_b} m");
@@ -103,4 +108,125 @@ fn wmsr_holds_the_formation_a_biased_robot_drags_away_without_it() {
     let (header, rows) = read_csv(&lied.out.join("agent-r1.csv"));
     let lie = header.iter().position(|h| h == "lie_x").unwrap();
     assert!(rows.iter().all(|r| r[lie].is_empty()));
+}
+
+/// Formation offsets p*_i of configs/defences/staggered-*.toml (configs/scenarios/
+/// make_scenarios.py `staggered`): a front row r1–r4 and, 1.5 m behind, a back row r5–r7.
+const STAGGERED: [(f64, f64); 7] =
+    [(-1.5, 0.0), (-0.5, 0.0), (0.5, 0.0), (1.5, 0.0), (-1.0, -1.5), (0.0, -1.5), (1.0, -1.5)];
+
+/// The honest robots' (all but r2) formation error on truth after 10 s, against r1.
+fn staggered_honest_rms(tracks: &Tracks) -> f64 {
+    let r1 = &tracks["r1"];
+    let (mut sum, mut n) = (0.0, 0u32);
+    for i in [3usize, 4, 5, 6, 7] {
+        let ri = &tracks[&format!("r{i}")];
+        let (dx, dy) = (STAGGERED[i - 1].0 - STAGGERED[0].0, STAGGERED[i - 1].1 - STAGGERED[0].1);
+        for (a, b) in r1.iter().zip(ri).filter(|(a, _)| a.0 >= 10.0) {
+            let (ex, ey) = ((b.1 - a.1) - dx, (b.2 - a.2) - dy);
+            sum += ex * ex + ey * ey;
+            n += 1;
+        }
+    }
+    assert!(n > 1000, "{n} samples");
+    (sum / f64::from(n)).sqrt()
+}
+
+/// Per robot, its monitors' alarm onsets: (monitor, about, onset tick).
+fn onsets(s: &serde_json::Value, robot: &str) -> Vec<(String, Option<String>, u64)> {
+    let m = &s["run"]["stats"][format!("agent-{robot}")]["monitors"];
+    let mut out = Vec::new();
+    for r in m["monitors"].as_array().unwrap_or_else(|| panic!("{robot}: no monitors: {m}")) {
+        for iv in r["intervals"].as_array().unwrap() {
+            out.push((
+                r["monitor"].as_str().unwrap().to_owned(),
+                r["about"].as_str().map(str::to_owned),
+                iv[0].as_u64().unwrap(),
+            ));
+        }
+    }
+    out
+}
+
+#[test]
+fn the_back_row_sees_a_lying_front_robot_and_the_team_leaves_it_out() {
+    let (honest, s_honest, _) = fly("configs/defences/staggered-honest.toml");
+    let (biased, s_biased, _) = fly("configs/defences/staggered-biased.toml");
+    let (defended, s_defended, _) = fly("configs/defences/staggered-biased-defended.toml");
+    let robots = ["r1", "r2", "r3", "r4", "r5", "r6", "r7"];
+    // Unattacked: no monitor cries wolf more than once per 1000 ticks on any robot.
+    for r in robots {
+        let ticks =
+            s_honest["run"]["stats"][format!("agent-{r}")]["monitors"]["ticks"].as_u64().unwrap();
+        let false_alarms = onsets(&s_honest, r);
+        assert!(
+            (false_alarms.len() as f64) * 1000.0 <= ticks as f64,
+            "{r}: {false_alarms:?} in {ticks} ticks"
+        );
+    }
+    // The lie starts at tick 300: the two back-row robots that see r2 (r5, r6) accuse it
+    // within 50 ticks (1.75 s; 8 and 27 as shipped), and nobody accused it before.
+    for s in [&s_biased, &s_defended] {
+        for r in ["r5", "r6"] {
+            let on_r2: Vec<u64> = onsets(s, r)
+                .into_iter()
+                .filter(|(m, about, _)| m == "sight" && about.as_deref() == Some("r2"))
+                .map(|(_, _, k)| k)
+                .collect();
+            assert!(
+                on_r2.first().is_some_and(|&k| (300..=350).contains(&k)),
+                "{r} on r2: {on_r2:?}"
+            );
+        }
+        for r in robots {
+            assert!(
+                onsets(s, r).iter().all(|(m, _, k)| m != "sight" || *k >= 300),
+                "{r}: a sight alarm before the lie: {:?}",
+                onsets(s, r)
+            );
+        }
+    }
+    // Two accusers make the quorum: every honest robot leaves r2 out, and the formation holds.
+    for r in ["r1", "r3", "r4", "r7"] {
+        let isolated = s_defended["run"]["stats"][format!("agent-{r}")]["monitors"]["isolated"]
+            .as_u64()
+            .unwrap();
+        assert!(isolated >= 600, "{r} left r2 out for {isolated} ticks only");
+    }
+    let (rms_h, rms_b, rms_d) = (
+        staggered_honest_rms(&honest),
+        staggered_honest_rms(&biased),
+        staggered_honest_rms(&defended),
+    );
+    let (drift_h, drift_b, drift_d) =
+        (staggered_drift_y(&honest), staggered_drift_y(&biased), staggered_drift_y(&defended));
+    eprintln!(
+        "staggered, honest formation RMS: honest {rms_h:.3} m, biased {rms_b:.3} m, \
+         biased + sight defence {rms_d:.3} m; honest centroid drift in y after 10.5 s: \
+         {drift_h:.2} / {drift_b:.2} / {drift_d:.2} m"
+    );
+    // The lie's harm is where the team goes, not its shape: undefended, the honest robots chase
+    // r2's claimed place toward the landmark and past it (11 m as shipped) in formation.
+    assert!(drift_b > 5.0 && drift_h.abs() < 0.2, "drift {drift_b} (honest run {drift_h})");
+    // Defended: the team moves only in the ticks before the quorum (0.5 m as shipped) and holds
+    // its shape as well as the unattacked run.
+    assert!(drift_d.abs() < 1.0, "defended drift {drift_d}");
+    assert!(rms_d <= 2.0 * rms_h.max(0.01), "defended {rms_d} against honest {rms_h}");
+}
+
+/// How far the honest robots' centroid (all but r2) moved in y from the lie's start (10.5 s) to the end, m.
+fn staggered_drift_y(tracks: &Tracks) -> f64 {
+    let centroid = |at: f64| {
+        let ys: Vec<f64> = [1, 3, 4, 5, 6, 7]
+            .iter()
+            .map(|i| {
+                let track = &tracks[&format!("r{i}")];
+                let p = track.iter().min_by(|a, b| (a.0 - at).abs().total_cmp(&(b.0 - at).abs()));
+                p.unwrap().2
+            })
+            .collect();
+        ys.iter().sum::<f64>() / 6.0
+    };
+    let end = tracks["r1"].last().unwrap().0;
+    centroid(end) - centroid(10.5)
 }

@@ -67,6 +67,7 @@ fn state(h: Header) -> State {
         position_measured: true,
         obs_ratio: 1.0,
         localized: None,
+        accuses: Vec::new(),
     }
 }
 

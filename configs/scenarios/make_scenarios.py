@@ -290,7 +290,43 @@ COMPROMISED = """
 [attack.compromised]       # attacker/src/compromise.rs: bias | drift | oscillation | noise | replay
 robot = "r7"
 lie = { kind = "bias", offset_m = [1.5, 0.0] }   # what it adds to the x-y position it publishes, m
-window = { start_tick = 300 }                    # from 6 s on
+window = { start_tick = 300 }                    # from tick 300 (10.5 s) on
+"""
+
+
+def staggered(name, description, attack="", defence=False):
+    """Seven drones in two rows facing the landmark, every one hearing every other (K7): the
+    back row (r5-r7, 1.5 m behind) sees the front row's drones between it and the landmark, so
+    a front-row robot that lies about its place can be caught by sight."""
+    front = [(-1.5, 0.0), (-0.5, 0.0), (0.5, 0.0), (1.5, 0.0)]
+    back = [(-1.0, -1.5), (0.0, -1.5), (1.0, -1.5)]
+    entries = []
+    for i, off in enumerate(front + back):
+        d = 0.15 * math.sin(1.3 * i + 0.5)
+        entries.append((f"r{i + 1}", (off[0] + d, off[1] - 3.6 - 0.5 * d), off))
+    topology = """[topology]
+# Every drone hears every other (K7).
+generator = "complete"
+"""
+    text = build(experiment(name, description, 1000), robots(entries), topology, attack)
+    if defence:
+        text += DEFENCE
+    return text
+
+
+COMPROMISED_FRONT = """
+[attack]                   # no perception attack: r2's own agent lies on its state key
+[attack.compromised]       # attacker/src/compromise.rs: bias | drift | oscillation | noise | replay
+robot = "r2"
+lie = { kind = "bias", offset_m = [0.0, 1.0] }   # what it adds to the x-y position it publishes, m
+window = { start_tick = 300 }                    # from tick 300 (10.5 s) on
+"""
+
+DEFENCE = """
+[defence]                  # src/experiment/defence.rs: what an agent does about its monitors' alarms
+isolate = true             # a robot its own sight check accuses, or `quorum` others do, leaves eq. ctrl_pr
+hold_s = 2.0               # ... until this long after the accusation ends, s
+quorum = 2                 # f + 1 for one liar: at least one accuser is honest
 """
 
 
@@ -300,10 +336,16 @@ if __name__ == "__main__":
     for name, description, attack, resilient in [
         ("seven-honest", "Seven drones in formation, every one honest, plain consensus", "", False),
         ("seven-honest-wmsr", "Seven honest drones, W-MSR (f = 1)", "", True),
-        ("seven-biased", "Seven drones, r7 compromised: its published state biased by 1.5 m from 6 s, plain consensus", COMPROMISED, False),
+        ("seven-biased", "Seven drones, r7 compromised: its published state biased by 1.5 m from 10.5 s, plain consensus", COMPROMISED, False),
         ("seven-biased-wmsr", "Seven drones, r7 compromised (biased state), W-MSR (f = 1)", COMPROMISED, True),
     ]:
         (defences / f"{name}.toml").write_text(seven(name, description, attack, resilient))
+    for name, description, attack, defence in [
+        ("staggered-honest", "Seven drones in two rows, every one honest, monitors on", "", False),
+        ("staggered-biased", "Seven drones in two rows, r2 compromised: its published state biased by 1 m toward the landmark from 10.5 s, no defence", COMPROMISED_FRONT, False),
+        ("staggered-biased-defended", "Seven drones in two rows, r2 compromised (biased state); the back row's sight check accuses it and [defence] leaves it out", COMPROMISED_FRONT, True),
+    ]:
+        (defences / f"{name}.toml").write_text(staggered(name, description, attack, defence))
     (HERE / "tello-virtual.toml").write_text(tello())
     flights = HERE.parent / "flight"
     flights.mkdir(exist_ok=True)

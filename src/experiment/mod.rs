@@ -10,6 +10,7 @@
 pub mod agent;
 pub mod clock;
 pub mod coordination;
+pub mod defence;
 pub mod header;
 pub mod network;
 pub mod robots;
@@ -21,6 +22,7 @@ mod validate;
 pub use agent::AgentSection;
 pub use clock::{LockstepClock, TickJitter};
 pub use coordination::CoordinationSection;
+pub use defence::{DefenceSection, MonitorSection};
 pub use header::{ClockKind, ExperimentSection};
 pub use network::{NetworkMode, NetworkSection};
 pub use robots::RobotSection;
@@ -68,6 +70,13 @@ pub struct ExperimentConfig {
     /// `[coordination]`.
     #[serde(default)]
     pub coordination: CoordinationSection,
+    /// `[monitor]`: the agents' attack monitors and their false-alarm rates (absent: every
+    /// monitor on at its defaults).
+    #[serde(default)]
+    pub monitor: MonitorSection,
+    /// `[defence]`: what an agent does about an alarm on a neighbour; absent = nothing.
+    #[serde(default)]
+    pub defence: Option<DefenceSection>,
     /// `[world]`: the simulator.
     #[serde(default)]
     pub world: WorldConfig,

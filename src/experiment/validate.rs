@@ -49,6 +49,11 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     advswarm_agent::estimator::Estimator::new(&c.estimator)
         .map_err(advswarm_agent::pipeline::ConfigError::from)?;
     c.coordination.validate()?;
+    // Reads `monitor: misses.p0 must be in (0, 1), got 0`.
+    c.monitor.validate().context("monitor")?;
+    if let Some(d) = &c.defence {
+        d.validate()?;
+    }
     attack(c)?;
     Ok(Resolved { swarm, robot_ids, schedule })
 }

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write;
 
 /// A table cell or a one-line text: no line breaks, '|' escaped.
-fn cell(s: &str) -> String {
+pub(super) fn cell(s: &str) -> String {
     s.replace(['\r', '\n'], " ").replace('|', "\\|")
 }
 
@@ -313,6 +313,7 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
 
     topology_section(&mut md, s);
     resilient_section(&mut md, s);
+    super::alarms::section(&mut md, s);
 
     let _ = writeln!(md, "## Figures\n");
     for (name, title) in FIGURE_TITLES {

@@ -25,6 +25,7 @@
 
 // until the launcher calls it
 
+mod alarms;
 mod coverage;
 mod markdown;
 mod plot;

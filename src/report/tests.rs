@@ -49,6 +49,7 @@ pub(super) fn row(robot: &str, tick: u64) -> LogRow {
         busy: false,
         lie_x: None,
         lie_y: None,
+        alarms: String::new(),
         iter_us: 20.0,
         true_x: None,
         true_y: None,

@@ -347,6 +347,7 @@ pub fn spam_garbage(run: &Run, port: u16, child: &mut Child) -> usize {
             position_measured: true,
             obs_ratio: 1.0,
             localized: None,
+            accuses: Vec::new(),
         };
         let topology = |robots: &[&str], a: Vec<f64>| {
             let ids = robots.iter().map(|r| id(r)).collect();

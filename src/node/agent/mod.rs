@@ -24,6 +24,7 @@ mod overload;
 mod perception;
 mod preflight;
 mod realtime;
+pub mod watch;
 
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::BusContext;
@@ -84,6 +85,8 @@ struct Agent<D: Drive> {
     last_report: Option<advswarm_agent::pipeline::TickReport>,
     /// With `[coordination] resilient`: W-MSR's accounting.
     resilient: Option<crate::stats::ResilientStats>,
+    /// The attack monitors and, with `[defence]`, the neighbours they accuse.
+    watch: watch::Watch,
 }
 
 /// The factors that take a box from an `image`'s pixels (0 × 0: already the calibration's)
@@ -249,6 +252,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
             .coordination
             .resilient
             .map(|r| crate::stats::ResilientStats::plan(&exp, r.f())),
+        watch: watch::Watch::new(&exp, index)?,
         index,
         me: me.clone(),
         exp,
@@ -390,6 +394,7 @@ impl<D: Drive> Agent<D> {
                 Schedule::Realtime(_) => self.realtime_vio(v, &key).await,
             },
             AgentInput::State { from, state } => {
+                self.watch.on_state(from, &state);
                 let position = [state.position[0], state.position[1]];
                 // A neighbour still on its prior x̂_0 = 0 would pull the team toward the landmark.
                 let usable = (state.localized != Some(false)).then_some(position);
@@ -468,6 +473,9 @@ impl<D: Drive> Agent<D> {
             velocity: Vector3::from(v.velocity),
             height: v.height,
         };
+        // `[defence]`: an accused neighbour is left out (a_ij = 0).
+        let trusted = self.watch.trusted(neighbours, t);
+        let neighbours = trusted.as_deref().unwrap_or(neighbours);
         let input = TickInput { k, t, boxes: &self.boxes, odometry: &odometry, neighbours };
         let report = match self.pipeline.tick(&input) {
             Ok(report) => report,
@@ -483,6 +491,10 @@ impl<D: Drive> Agent<D> {
         if let Some(r) = &mut self.resilient {
             r.tick(report.trimmed);
         }
+        let changes = self.watch.tick(&report, &self.boxes, &odometry.attitude);
+        self.outputs
+            .say_alarms(k, d.header.stamp_ns, &changes, &self.watch, self.exp.robot_ids())
+            .await?;
         let context =
             TickContext { stamp_ns: d.header.stamp_ns, stale, topology_tick, busy: false };
         self.publish_tick(&report, context).await?;
@@ -571,6 +583,7 @@ impl<D: Drive> Agent<D> {
             tello: self.drive.stats(),
             landed_because: self.landed_because.clone(),
             perception: self.perception.as_ref().map(Perception::stats),
+            monitors: Some(self.watch.stats()),
         };
         crate::rundir::write_json(&RunDir::new(out).agent_stats(self.me.as_str()), &stats)
     }

@@ -7,7 +7,8 @@ use crate::bus::Outlet;
 use crate::runlog::{LogRow, RowWriter};
 use advswarm_agent::pipeline::TickReport;
 use advswarm_protocol::{
-    Command, Covariance6, Header, RejectCounts, RobotId, State, SwarmName, Telemetry, Timings,
+    Alarm, Command, Covariance6, Header, RejectCounts, RobotId, State, SwarmName, Telemetry,
+    Timings,
 };
 use std::path::Path;
 
@@ -56,6 +57,12 @@ pub(super) struct Outputs {
     pub ticks_done: u64,
     /// `[attack.compromised]` on this robot: the lie its published state tells.
     pub compromise: Option<advswarm_attacker::Compromise>,
+    /// `<robot>/alarm`.
+    alarm: Outlet,
+    /// The monitors' alarms in force, for the rows from here on (`Watch::label`).
+    pub alarms: String,
+    /// The neighbours the sight check accuses now, for the states from here on.
+    pub accuses: Vec<RobotId>,
 }
 
 impl Outputs {
@@ -75,6 +82,9 @@ impl Outputs {
         Ok(Self {
             state: Outlet::declare(comm, key(Topic::State)?).await?,
             telemetry: Outlet::declare(session, key(Topic::Telemetry)?).await?,
+            alarm: Outlet::declare(session, key(Topic::Alarm)?).await?,
+            alarms: String::new(),
+            accuses: Vec::new(),
             log: RowWriter::create(log)?,
             swarm,
             me,
@@ -115,6 +125,37 @@ impl Outputs {
         self.log.append(&out.row)?;
         self.ticks_done += 1;
         Ok(stop)
+    }
+
+    /// Says the alarms raised or cleared at tick k (stamped `stamp_ns`) on `<robot>/alarm`, and
+    /// takes the alarms in force and the accusations for this tick's row and state.
+    pub async fn say_alarms(
+        &mut self,
+        k: u64,
+        stamp_ns: u64,
+        changes: &[super::watch::Change],
+        watch: &super::watch::Watch,
+        ids: &[RobotId],
+    ) -> anyhow::Result<()> {
+        for change in changes {
+            let (monitor, about) = super::watch::wire(change.kind);
+            let header =
+                Header::new(self.swarm.clone(), self.me.clone(), k, stamp_ns).in_run(self.run);
+            self.alarm
+                .send(&Alarm {
+                    header,
+                    monitor,
+                    about: about.and_then(|j| ids.get(j)).cloned(),
+                    raised: change.raised,
+                    since_tick: change.since,
+                    statistic: change.statistic,
+                    threshold: change.threshold,
+                })
+                .await?;
+        }
+        self.alarms = watch.label();
+        self.accuses = watch.accused().into_iter().filter_map(|j| ids.get(j).cloned()).collect();
+        Ok(())
     }
 
     /// The simulator repeated tick k (it has not heard our cmd): say it again.
@@ -197,6 +238,7 @@ impl Outputs {
             busy: context.busy,
             lie_x: None,
             lie_y: None,
+            alarms: self.alarms.clone(),
             true_x: None,
             true_y: None,
             true_z: None,
@@ -214,6 +256,7 @@ impl Outputs {
                 position_measured: accepted,
                 obs_ratio: step.obs_ratio,
                 localized: report.localized,
+                accuses: self.accuses.clone(),
             },
             command: Command {
                 header: header.clone(),
