@@ -63,8 +63,8 @@ fn bench(c: &mut Criterion) {
                 }
                 let obs = TickObservation {
                     nis: Some(2.5 + (k % 7) as f64 * 0.1),
-                    measured: k % 10 != 0,
-                    any_gated: k % 20 == 0,
+                    measured: !k.is_multiple_of(10),
+                    any_gated: k.is_multiple_of(20),
                     dt: 0.035,
                     sight: Some(SightInput {
                         camera: &camera,
