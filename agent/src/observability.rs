@@ -45,6 +45,16 @@ impl ObservabilityQuality {
         self.steps
     }
 
+    /// τ_{n−1}, the elapsed time at the last step, s.
+    pub fn elapsed(&self) -> f64 {
+        self.elapsed
+    }
+
+    /// Tr W_SD[n].
+    pub fn trace_sd(&self) -> f64 {
+        self.trace_sd
+    }
+
     /// The paper's approximate lower bound 1 / (2 + T_s² n(2n+1)/6) for a constant T_s.
     pub fn lower_bound(n: u64, ts: f64) -> f64 {
         let n = n as f64;

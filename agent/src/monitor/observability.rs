@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, Normal};
 
 use super::{MonitorError, false_alarm_range};
+use crate::observability::ObservabilityQuality;
 use crate::range::{Range, count};
 
 /// The most steps `min_steps` may wait.
@@ -90,10 +91,8 @@ pub struct ObservabilityMonitor {
     p0: f64,
     z: f64,
     min_steps: u64,
-    steps: u64,
-    elapsed: f64,
-    trace_ad: f64,
-    trace_sd: f64,
+    /// The ratio itself, by the estimator's own accumulator.
+    quality: ObservabilityQuality,
     sum_w: f64,
     sum_w2: f64,
     ignored: u64,
@@ -114,36 +113,26 @@ impl ObservabilityMonitor {
             p0,
             z,
             min_steps: cfg.min_steps,
-            steps: 0,
-            elapsed: 0.0,
-            trace_ad: 0.0,
-            trace_sd: 0.0,
+            quality: ObservabilityQuality::new(),
             sum_w: 0.0,
             sum_w2: 0.0,
             ignored: 0,
         })
     }
 
-    /// Adds step k as [`crate::observability::ObservabilityQuality::step`] does (`dt` from step
-    /// k − 1, unused at k = 0; a NaN, infinite or negative `dt` counts as 0 and is counted) and
-    /// evaluates once `min_steps` steps are in.
+    /// Adds step k to the estimator's own accumulator ([`ObservabilityQuality::step`]: `dt` from
+    /// step k − 1, unused at k = 0; a NaN, infinite or negative `dt` counts as 0 and is counted
+    /// here) and the weights' sums, and evaluates once `min_steps` steps are in.
     pub fn step(&mut self, dt: f64, measured: bool) -> Option<ObservabilityDrop> {
         if !(dt.is_finite() && dt >= 0.0) {
             self.ignored += 1;
         }
-        if self.steps > 0 && dt.is_finite() && dt > 0.0 {
-            self.elapsed += dt;
-        }
-        let tau2 = self.elapsed * self.elapsed;
-        let beta_bar = if measured { 1.0 } else { 0.0 };
-        // The same operations in the same order as ObservabilityQuality: the same ratio.
-        self.trace_ad += beta_bar * (1.0 + tau2) + 1.0;
-        self.trace_sd += 2.0 + tau2;
-        let w = 1.0 + tau2;
+        self.quality.step(dt, measured);
+        let tau = self.quality.elapsed();
+        let w = 1.0 + tau * tau;
         self.sum_w += w;
         self.sum_w2 += w * w;
-        self.steps += 1;
-        if self.steps < self.min_steps {
+        if self.quality.steps() < self.min_steps {
             return None;
         }
         self.evaluate()
@@ -151,9 +140,10 @@ impl ObservabilityMonitor {
 
     /// The drop now, `None` before any step or when the sums have overflowed.
     pub fn evaluate(&self) -> Option<ObservabilityDrop> {
-        let n = self.steps as f64;
-        let expected = ((1.0 - self.p0) * self.sum_w + n) / self.trace_sd;
-        let sigma = (self.p0 * (1.0 - self.p0) * self.sum_w2).sqrt() / self.trace_sd;
+        let n = self.quality.steps() as f64;
+        let trace_sd = self.quality.trace_sd();
+        let expected = ((1.0 - self.p0) * self.sum_w + n) / trace_sd;
+        let sigma = (self.p0 * (1.0 - self.p0) * self.sum_w2).sqrt() / trace_sd;
         let ratio = self.ratio();
         let drop = (expected - ratio) / sigma;
         let ok = [expected, sigma, drop].iter().all(|v| v.is_finite()) && sigma > 0.0;
@@ -168,7 +158,7 @@ impl ObservabilityMonitor {
 
     /// Tr W_AD / Tr W_SD in [0, 1]; 1 before any step.
     pub fn ratio(&self) -> f64 {
-        if self.trace_sd > 0.0 { (self.trace_ad / self.trace_sd).clamp(0.0, 1.0) } else { 1.0 }
+        self.quality.ratio()
     }
 
     /// z_{1−α}, the threshold on the drop.
@@ -178,7 +168,7 @@ impl ObservabilityMonitor {
 
     /// Steps n.
     pub fn steps(&self) -> u64 {
-        self.steps
+        self.quality.steps()
     }
 
     /// Time steps whose `dt` was NaN, infinite or negative.
