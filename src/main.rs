@@ -10,6 +10,7 @@
 mod atomic;
 mod bus;
 mod compare;
+mod compare_defences;
 mod config;
 mod experiment;
 mod netlab;
@@ -60,6 +61,9 @@ enum Command {
     /// Image-level attacks on the learned detector beside detection-level attacks of the same
     /// strength (configs/attacks/): out/attacks/attacks.md and attacks.csv.
     CompareAttacks(compare::CompareArgs),
+    /// Every attack of configs/defences/compare/ against every defence (none, the monitors, the
+    /// sight check, W-MSR, all): out/defences/defences.md and defences.csv.
+    CompareDefences(compare_defences::CompareDefencesArgs),
     /// Join the logs of a run started by hand (across hosts) and write its report.
     Report(run::ReportArgs),
     /// A Zenoh router for deployments across hosts (docs/deploy.md).
@@ -134,6 +138,7 @@ fn main() -> ExitCode {
         Command::Reproduce(args) => reproduce::run(&args).context("reproduce"),
         Command::Predict(args) => predict::run(&args).context("predict"),
         Command::CompareAttacks(args) => compare::run(&args).context("compare-attacks"),
+        Command::CompareDefences(args) => compare_defences::run(&args).context("compare-defences"),
         Command::Router(args) => router::run(&args),
         Command::Report(args) => run::report(&args).context("report"),
         Command::Fly(args) => run::fly::fly(&args).context("fly"),

@@ -230,3 +230,58 @@ fn staggered_drift_y(tracks: &Tracks) -> f64 {
     let end = tracks["r1"].last().unwrap().0;
     centroid(end) - centroid(10.5)
 }
+
+/// `advswarm compare-defences` on two attacks × two defences, one seed: a row each, the
+/// columns the issue names, and the figures the runs above show — the sight defence catches and
+/// holds the biased robot, no defence catches nothing, and nothing cries wolf unattacked.
+#[test]
+fn compare_defences_writes_a_row_per_attack_and_defence() {
+    let out = tempfile::tempdir().unwrap();
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .current_dir(root())
+        .args(["compare-defences", "--only", "none-7,biased", "--defences", "none,sight"])
+        .args(["--seeds", "1", "--out"])
+        .arg(out.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .expect("spawn advswarm compare-defences");
+    assert!(status.success(), "{status}");
+    let (header, rows) = read_csv(&out.path().join("defences.csv"));
+    for column in [
+        "attack",
+        "defence",
+        "runs",
+        "truth_rms_mean",
+        "truth_rms_std",
+        "detected_runs",
+        "detection_delay_ticks_mean",
+        "false_alarms_per_1000_ticks",
+    ] {
+        assert!(header.iter().any(|h| h == column), "{column} missing from {header:?}");
+    }
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let row = |attack: &str, defence: &str| {
+        rows.iter()
+            .find(|r| r[col("attack")] == attack && r[col("defence")] == defence)
+            .unwrap_or_else(|| panic!("no row {attack} × {defence}: {rows:?}"))
+            .clone()
+    };
+    assert_eq!(rows.len(), 4);
+    let f = |r: &[String], c: &str| r[col(c)].parse::<f64>().unwrap();
+    // Unattacked with the sight check on: no false alarm over every robot's ticks.
+    let honest = row("none-7", "sight");
+    assert_eq!(f(&honest, "attacked_runs"), 0.0);
+    assert_eq!(f(&honest, "false_alarms_per_1000_ticks"), 0.0);
+    assert!(f(&honest, "clean_ticks") > 6000.0, "{honest:?}");
+    // No monitors: nothing is detected and the team is dragged away.
+    let open = row("biased", "none");
+    assert_eq!((f(&open, "attacked_runs"), f(&open, "detected_runs")), (1.0, 0.0));
+    assert!(f(&open, "drift_m_mean") > 5.0, "{open:?}");
+    // The sight check with [defence]: detected within 50 ticks, the team stays.
+    let defended = row("biased", "sight");
+    assert_eq!(f(&defended, "detected_runs"), 1.0);
+    assert!(f(&defended, "detection_delay_ticks_mean") <= 50.0, "{defended:?}");
+    assert!(f(&defended, "drift_m_mean") < 1.0, "{defended:?}");
+    assert!(out.path().join("defences.md").is_file());
+}

@@ -322,6 +322,11 @@ lie = { kind = "bias", offset_m = [0.0, 1.0] }   # what it adds to the x-y posit
 window = { start_tick = 300 }                    # from tick 300 (10.5 s) on
 """
 
+def compromised_front(lie):
+    """r2's own agent publishes `lie` (an inline table of attacker/src/compromise.rs) from tick 300."""
+    return COMPROMISED_FRONT.replace('lie = { kind = "bias", offset_m = [0.0, 1.0] }   ', f"lie = {lie}".ljust(48) + " ", 1)
+
+
 DEFENCE = """
 [defence]                  # src/experiment/defence.rs: what an agent does about its monitors' alarms
 isolate = true             # a robot its own sight check accuses, or `quorum` others do, leaves eq. ctrl_pr
@@ -346,6 +351,14 @@ if __name__ == "__main__":
         ("staggered-biased-defended", "Seven drones in two rows, r2 compromised (biased state); the back row's sight check accuses it and [defence] leaves it out", COMPROMISED_FRONT, True),
     ]:
         (defences / f"{name}.toml").write_text(staggered(name, description, attack, defence))
+    # The other forms of the lie, for advswarm compare-defences (configs/defences/compare/).
+    for name, description, lie in [
+        ("staggered-drift", "Seven drones in two rows, r2 compromised: its published state drifts 0.1 m/s toward the landmark from 10.5 s", '{ kind = "drift", rate_m_s = [0.0, 0.1] }'),
+        ("staggered-oscillation", "Seven drones in two rows, r2 compromised: its published state oscillates 0.5 m, period 4 s, from 10.5 s", '{ kind = "oscillation", amplitude_m = [0.0, 0.5], period_s = 4.0 }'),
+        ("staggered-noise", "Seven drones in two rows, r2 compromised: 0.3 m of noise on its published state from 10.5 s", '{ kind = "noise", sigma_m = 0.3 }'),
+        ("staggered-replay", "Seven drones in two rows, r2 compromised: it replays its state of 150 ticks before from 10.5 s", '{ kind = "replay", delay_ticks = 150 }'),
+    ]:
+        (defences / f"{name}.toml").write_text(staggered(name, description, compromised_front(lie)))
     (HERE / "tello-virtual.toml").write_text(tello())
     flights = HERE.parent / "flight"
     flights.mkdir(exist_ok=True)
