@@ -530,6 +530,23 @@ mod tests {
     }
 
     #[test]
+    fn bad_arguments_are_clear_errors() {
+        let args = |seeds, defences: &[&str], configs: &str| CompareDefencesArgs {
+            seeds,
+            only: Vec::new(),
+            defences: defences.iter().map(|d| d.to_string()).collect(),
+            configs: PathBuf::from(configs),
+            out: PathBuf::from("/nonexistent/never-written"),
+        };
+        let e = run(&args(0, &[], "configs/defences/compare")).unwrap_err();
+        assert!(e.to_string().contains("--seeds"), "{e}");
+        let e = run(&args(1, &["wmsr", "moat"], "configs/defences/compare")).unwrap_err();
+        assert!(format!("{e:#}").contains("\"moat\" is none of"), "{e:#}");
+        let e = run(&args(1, &[], "/nonexistent/configs")).unwrap_err();
+        assert!(format!("{e:#}").contains("attacks.csv"), "{e:#}");
+    }
+
+    #[test]
     fn mean_and_sample_std() {
         let (m, s) = mean_std([1.0, 2.0, 3.0].into_iter()).unwrap();
         assert!((m - 2.0).abs() < 1e-12 && (s - 1.0).abs() < 1e-12);

@@ -42,3 +42,21 @@ impl DefenceSection {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::DefenceSection;
+
+    #[test]
+    fn a_bad_hold_or_quorum_is_refused_by_name() {
+        assert!(DefenceSection::default().validate().is_ok());
+        for (d, field) in [
+            (DefenceSection { hold_s: 0.0, ..DefenceSection::default() }, "defence.hold_s"),
+            (DefenceSection { hold_s: f64::NAN, ..DefenceSection::default() }, "defence.hold_s"),
+            (DefenceSection { quorum: 0, ..DefenceSection::default() }, "defence.quorum"),
+        ] {
+            let e = format!("{:#}", d.validate().unwrap_err());
+            assert!(e.contains(field), "{e}");
+        }
+    }
+}

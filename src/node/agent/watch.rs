@@ -94,6 +94,20 @@ struct Heard {
     reported: Option<Reported>,
 }
 
+/// The team indices a state's `accuses` names: unknown names and the sender itself left out,
+/// each robot once — a state that names a robot twice is still one accuser, so one liar cannot
+/// make a quorum alone.
+fn accused_by(names: &[String], from: usize, accuses: &[advswarm_protocol::RobotId]) -> Vec<usize> {
+    let mut out: Vec<usize> = accuses
+        .iter()
+        .filter_map(|r| names.iter().position(|n| n == r.as_str()))
+        .filter(|&j| j != from)
+        .collect();
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
 /// One agent's monitors.
 pub struct Watch {
     monitors: Monitors,
@@ -160,12 +174,7 @@ impl Watch {
                 cov: Matrix3::from_fn(|i, j| c[i * 6 + j]),
             }
         });
-        let accuses = state
-            .accuses
-            .iter()
-            .filter_map(|r| self.names.iter().position(|n| n == r.as_str()))
-            .filter(|&j| j != from)
-            .collect();
+        let accuses = accused_by(&self.names, from, &state.accuses);
         let reported = claim.map(|c| Reported {
             neighbour: from,
             t: state.header.stamp_ns as f64 * 1e-9,
@@ -368,5 +377,20 @@ impl Watch {
             isolated: self.isolated,
             monitors,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::accused_by;
+    use advswarm_protocol::RobotId;
+
+    #[test]
+    fn an_accusation_counts_each_robot_once_and_never_the_sender_or_a_stranger() {
+        let names: Vec<String> = ["r1", "r2", "r3"].map(String::from).to_vec();
+        let ids = |v: &[&str]| v.iter().map(|s| RobotId::new(*s).unwrap()).collect::<Vec<_>>();
+        // r2 names r3 twice, itself, and a robot of no team of ours.
+        assert_eq!(accused_by(&names, 1, &ids(&["r3", "r3", "r2", "r9", "r1"])), [0, 2]);
+        assert!(accused_by(&names, 0, &ids(&["r1"])).is_empty());
     }
 }
