@@ -26,6 +26,9 @@ pub struct SessionSpec {
     pub listen: Vec<String>,
     /// Link lease, ms (None = the file's or Zenoh's 10 s).
     pub lease_ms: Option<u64>,
+    /// Who this session is on a secure bus (`[security]`); None = no credentials. With TLS the
+    /// spec's `tcp/` endpoints are opened as `tls/`.
+    pub identity: Option<crate::security::Identity>,
 }
 
 /// `anyhow::Context` for Zenoh's results: their error is a boxed trait object, which `Context`
@@ -88,11 +91,17 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
     if let Some(mode) = &spec.mode {
         set(&mut cfg, "mode", &format!("{mode:?}"))?;
     }
+    let mode = spec.identity.as_ref().map_or(crate::security::SecurityMode::None, |i| i.mode);
+    let endpoints =
+        |list: &[String]| -> Vec<String> { list.iter().map(|e| mode.endpoint(e)).collect() };
     if !spec.connect.is_empty() {
-        set(&mut cfg, "connect/endpoints", &serde_json::to_string(&spec.connect)?)?;
+        set(&mut cfg, "connect/endpoints", &serde_json::to_string(&endpoints(&spec.connect))?)?;
     }
     if !spec.listen.is_empty() {
-        set(&mut cfg, "listen/endpoints", &serde_json::to_string(&spec.listen)?)?;
+        set(&mut cfg, "listen/endpoints", &serde_json::to_string(&endpoints(&spec.listen))?)?;
+    }
+    if let Some(identity) = &spec.identity {
+        crate::security::zenoh_config::secure(&mut cfg, identity)?;
     }
     if let Some(lease) = spec.lease_ms {
         set(&mut cfg, "transport/link/tx/lease", &lease.to_string())?;
@@ -104,8 +113,19 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
 pub async fn open(spec: &SessionSpec) -> anyhow::Result<Session> {
     let cfg = zenoh_config(spec)?;
     zenoh::open(cfg).await.map_err(|e| {
+        // A router that refuses our credentials looks, from here, like one that cannot be
+        // reached: say who we were, so the refusal can be told from an outage.
+        let who = match &spec.identity {
+            Some(i) => format!(
+                ", as role {} with {} credentials from {} (a refusal by the router looks like this too: see its log)",
+                i.role,
+                i.mode,
+                i.dir.display()
+            ),
+            None => String::new(),
+        };
         anyhow::anyhow!(
-            "cannot open a Zenoh session (mode {}, connect {:?}, listen {:?}{}): {e}",
+            "cannot open a Zenoh session (mode {}, connect {:?}, listen {:?}{}{who}): {e}",
             spec.mode.as_deref().unwrap_or("from the config file"),
             spec.connect,
             spec.listen,
@@ -117,12 +137,18 @@ pub async fn open(spec: &SessionSpec) -> anyhow::Result<Session> {
     })
 }
 
-/// Opens the launcher's session as a Zenoh router listening on `listen`.
-pub async fn open_router(listen: &[String], lease_ms: Option<u64>) -> anyhow::Result<Session> {
+/// Opens the launcher's session as a Zenoh router listening on `listen`, with `identity` (and
+/// so the access-control rules of its credentials) on a secure bus.
+pub async fn open_router(
+    listen: &[String],
+    lease_ms: Option<u64>,
+    identity: Option<crate::security::Identity>,
+) -> anyhow::Result<Session> {
     let spec = SessionSpec {
         mode: Some("router".into()),
         listen: listen.to_vec(),
         lease_ms,
+        identity,
         ..SessionSpec::default()
     };
     open(&spec).await.with_context(|| format!("cannot start the Zenoh router on {listen:?}"))

@@ -25,6 +25,7 @@ mod router;
 mod run;
 mod rundir;
 mod runlog;
+mod security;
 mod stats;
 mod tello;
 #[cfg(test)]
@@ -68,6 +69,9 @@ enum Command {
     Report(run::ReportArgs),
     /// A Zenoh router for deployments across hosts (docs/deploy.md).
     Router(router::RouterArgs),
+    /// Credentials for a secure bus: `init` makes a CA and every role's certificate, key and
+    /// password with the router's access-control rules; `check` tells whether they are valid.
+    Keys(security::cli::KeysArgs),
     /// Fly the formation on real Tellos (`[tello] virtual = false`): agents on the drones'
     /// video, a coordinator for the clock and the graph, the report from the logs.
     Fly(run::fly::FlyArgs),
@@ -123,6 +127,21 @@ fn run_node(
     Ok(ExitCode::SUCCESS)
 }
 
+/// Whether this process will open Zenoh sessions over TLS (`[security] mode = "tls"`), which
+/// needs Zenoh's runtimes on one thread ([`security::TLS_ZENOH_RUNTIME`]).
+fn wants_tls(command: &Command) -> bool {
+    let config = match command {
+        Command::Run(a) => &a.config,
+        Command::Fly(a) => &a.config,
+        Command::Sim(a) | Command::Attacker(a) => &a.config,
+        Command::Agent { node, .. } => &node.config,
+        Command::Coordinator(a) => &a.node.config,
+        Command::Router(a) => return a.security == Some(security::SecurityMode::Tls),
+        _ => return false,
+    };
+    security::file_wants_tls(config)
+}
+
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -131,6 +150,10 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
+    if wants_tls(&cli.command) {
+        // SAFETY: no thread has been started yet (tracing's subscriber and clap start none).
+        unsafe { security::serialize_zenoh_for_tls() };
+    }
     let result = match cli.command {
         Command::Replay(args) => replay::run(&args),
         // The commands that write files name themselves in their errors, as the nodes do.
@@ -140,6 +163,7 @@ fn main() -> ExitCode {
         Command::CompareAttacks(args) => compare::run(&args).context("compare-attacks"),
         Command::CompareDefences(args) => compare_defences::run(&args).context("compare-defences"),
         Command::Router(args) => router::run(&args),
+        Command::Keys(args) => security::cli::run(&args).context("keys"),
         Command::Report(args) => run::report(&args).context("report"),
         Command::Fly(args) => run::fly::fly(&args).context("fly"),
         Command::Sim(args) => run_node(rundir::SIM, node::sim::run(&args)),

@@ -3,6 +3,7 @@
 //! several sites connect to each other (docs/deploy.md).
 
 use crate::bus::{self, SessionSpec};
+use crate::security::{Identity, Role};
 use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -22,6 +23,13 @@ pub struct RouterArgs {
     /// Link lease, ms: how soon a silently lost link is noticed (Zenoh's default 10 000).
     #[arg(long)]
     pub lease_ms: Option<u64>,
+    /// A secure bus: `usrpwd` or `tls` (the router's credentials and access-control rules from
+    /// `--credentials`; with tls, `tcp/` endpoints are opened as `tls/`).
+    #[arg(long, value_enum, requires = "credentials")]
+    pub security: Option<crate::security::SecurityMode>,
+    /// The credentials directory (`advswarm keys init`), whose `router` role this router takes.
+    #[arg(long, requires = "security")]
+    pub credentials: Option<PathBuf>,
 }
 
 /// Runs the router until SIGINT or SIGTERM.
@@ -29,12 +37,20 @@ pub fn run(args: &RouterArgs) -> anyhow::Result<ExitCode> {
     if args.config.is_none() && args.listen.is_empty() {
         anyhow::bail!("advswarm router: give --listen ENDPOINT or --config FILE.json5");
     }
+    let identity = match (&args.security, &args.credentials) {
+        (Some(mode), Some(dir)) if mode.is_secure() => {
+            let swarm = crate::security::credentials::Layout::new(dir).read_manifest()?.swarm;
+            Some(Identity { mode: *mode, dir: dir.clone(), role: Role::Router, swarm })
+        }
+        _ => None,
+    };
     let spec = SessionSpec {
         zenoh_config: args.config.clone(),
         mode: Some("router".into()),
         connect: args.connect.clone(),
         listen: args.listen.clone(),
         lease_ms: args.lease_ms,
+        identity,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

@@ -128,6 +128,12 @@ impl RunDir {
         self.root.join("processes.json")
     }
 
+    /// `credentials/`: the credentials `advswarm run` makes for a run on a secure bus without
+    /// `security.credentials` (src/security/credentials.rs has the layout).
+    pub fn credentials(&self) -> PathBuf {
+        self.root.join("credentials")
+    }
+
     /// `run.json`: the run's identity ([`crate::stats::RunIdentity`]: its nonce and seed),
     /// written before any process starts, for whoever joins the run from outside.
     pub fn run_json(&self) -> PathBuf {

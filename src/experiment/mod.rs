@@ -90,6 +90,10 @@ pub struct ExperimentConfig {
     /// and real, impaired links (needs root); absent = every process on this host's loopback.
     #[serde(default)]
     pub netlab: Option<crate::netlab::LabSpec>,
+    /// `[security]`: authenticated sessions and per-role access control on the bus (absent:
+    /// none, anyone who reaches the router reads and writes every key).
+    #[serde(default)]
+    pub security: crate::security::SecuritySection,
     /// `[tello]`: fly through the Tello SDK over UDP (virtual or real drones) instead of the
     /// simulator's command key; realtime only. Absent = the simulator takes `cmd` over Zenoh.
     #[serde(default)]

@@ -10,7 +10,7 @@
 //! `[attack]`, `[perception.detector]`, `[perception.render]`) and name the field below it; the
 //! section is added here.
 
-use super::{ClockKind, ExperimentConfig, RESERVED_ROBOT_NAMES};
+use super::{ClockKind, ExperimentConfig, NetworkMode, RESERVED_ROBOT_NAMES};
 use crate::topology::Schedule;
 use advswarm_agent::range::{MAX_DURATION_S, Range, count};
 use advswarm_protocol::{RobotId, SwarmName};
@@ -43,6 +43,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     let schedule = c.topology.resolve_schedule(c.robots.len(), e.ticks, c.tick_s())?;
     network(c)?;
     netlab(c)?;
+    security(c)?;
     tello(c)?;
     agent(c)?;
     // Both errors read `estimator.filter.q_pos must be …`, `coordination.gains.alpha …`.
@@ -112,6 +113,30 @@ fn network(c: &ExperimentConfig) -> anyhow::Result<()> {
         // Below 100 ms a busy host loses links it has; beyond a day a lost link is never noticed.
         count("network.lease_ms", l, 100, MAX_LEASE_MS)?;
     }
+    Ok(())
+}
+
+/// `[security]`: a secure bus needs every process to pass the router, whose rules it enforces.
+fn security(c: &ExperimentConfig) -> anyhow::Result<()> {
+    let mode = c.security.mode;
+    if !mode.is_secure() {
+        return Ok(());
+    }
+    ensure!(
+        c.network.mode == NetworkMode::Client
+            && c.network
+                .comm
+                .as_ref()
+                .and_then(|m| m.mode)
+                .is_none_or(|m| m == NetworkMode::Client),
+        "security: mode = {:?} needs network.mode = \"client\": peers link to each other around the router's access control",
+        mode.as_str()
+    );
+    ensure!(
+        c.netlab.is_none(),
+        "security: mode = {:?} with [netlab] is not supported yet (its routers and Unix-socket world link have no credentials)",
+        mode.as_str()
+    );
     Ok(())
 }
 

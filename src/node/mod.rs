@@ -9,6 +9,7 @@ pub mod window;
 
 use crate::bus::SessionSpec;
 use crate::experiment::{Experiment, NetworkMode};
+use crate::security::{Identity, Role};
 use std::path::PathBuf;
 
 /// Arguments shared by the node subcommands.
@@ -48,6 +49,10 @@ pub struct NodeArgs {
     /// Agents: a Zenoh JSON5 file for the communication-network session.
     #[arg(long)]
     pub comm_zenoh_config: Option<PathBuf>,
+    /// With `[security]`: the credentials directory (`advswarm keys init`; `advswarm run` makes
+    /// one per run), overriding `security.credentials`. This process reads its own role's.
+    #[arg(long)]
+    pub credentials: Option<PathBuf>,
     /// With `[tello]`: a robot's Tello address, ROBOT=HOST[:PORT] (repeatable), overriding
     /// `robots[i].tello`; the simulator binds its virtual Tellos there, the agent flies it.
     #[arg(long)]
@@ -55,31 +60,53 @@ pub struct NodeArgs {
 }
 
 impl NodeArgs {
-    /// The main session: flags over `[network]`.
-    pub fn session_spec(&self, exp: &Experiment) -> SessionSpec {
+    /// The main session of a process in `role`: flags over `[network]`, and with `[security]`
+    /// the role's credentials.
+    pub fn session_spec(&self, exp: &Experiment, role: Role) -> anyhow::Result<SessionSpec> {
         let n = &exp.network;
         let file = self.zenoh_config.clone().or_else(|| n.zenoh_config.as_ref().map(PathBuf::from));
         let mode = self.mode.or_else(|| file.is_none().then_some(n.mode));
-        SessionSpec {
+        Ok(SessionSpec {
             connect: if self.connect.is_empty() { n.connect.clone() } else { self.connect.clone() },
             listen: self.listen.clone(),
             lease_ms: n.lease_ms,
             mode: mode.map(|m| m.as_str().to_owned()),
             zenoh_config: file,
-        }
+            identity: self.identity(exp, role)?,
+        })
     }
 
-    /// The robots' communication-network session, when it is a separate one.
-    pub fn comm_spec(&self, exp: &Experiment) -> Option<SessionSpec> {
+    /// Who this process is on a secure bus: `[security] mode` and the credentials directory
+    /// (`--credentials`, else `security.credentials`); None without `[security]`.
+    pub fn identity(&self, exp: &Experiment, role: Role) -> anyhow::Result<Option<Identity>> {
+        let mode = exp.security.mode;
+        if !mode.is_secure() {
+            return Ok(None);
+        }
+        let dir = self
+            .credentials
+            .clone()
+            .or_else(|| exp.security.credentials.as_ref().map(PathBuf::from))
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "[security] mode = {mode:?} and no credentials for role {role}: give --credentials DIR or security.credentials (advswarm keys init makes them)",
+                    mode = mode.as_str()
+                )
+            })?;
+        Ok(Some(Identity { mode, dir, role, swarm: exp.swarm().as_str().to_owned() }))
+    }
+
+    /// The robots' communication-network session of agent `role`, when it is a separate one.
+    pub fn comm_spec(&self, exp: &Experiment, role: Role) -> anyhow::Result<Option<SessionSpec>> {
         let c = exp.network.comm.clone().unwrap_or_default();
         let file =
             self.comm_zenoh_config.clone().or_else(|| c.zenoh_config.as_ref().map(PathBuf::from));
         let connect =
             if self.comm_connect.is_empty() { c.connect } else { self.comm_connect.clone() };
         if exp.network.comm.is_none() && file.is_none() && connect.is_empty() {
-            return None;
+            return Ok(None);
         }
-        Some(SessionSpec {
+        Ok(Some(SessionSpec {
             mode: c
                 .mode
                 .or_else(|| file.is_none().then_some(NetworkMode::Client))
@@ -88,7 +115,8 @@ impl NodeArgs {
             listen: c.listen,
             lease_ms: exp.network.lease_ms,
             zenoh_config: file,
-        })
+            identity: self.identity(exp, role)?,
+        }))
     }
 
     /// Robot i's Tello address: `--tello`, else `robots[i].tello`.

@@ -21,6 +21,7 @@ use crate::outcome::{Cause, Failure, Outcome};
 use crate::report::{self, ReportInput, RobotInfo};
 use crate::rundir::{self, RunDir};
 use crate::runlog::{self, LogRow, TruthRow};
+use crate::security::{self, Identity, Role as SecurityRole};
 use crate::stats::RunStats;
 use anyhow::Context;
 use process::{Child, Role};
@@ -175,7 +176,22 @@ pub async fn execute_as(
     if let Some(l) = &lab {
         endpoints.push(l.world_endpoint());
     }
-    let session = match bus::open_router(&endpoints, exp.network.lease_ms).await {
+    let credentials = match secure_bus(&exp, &run, &listen) {
+        Ok(c) => c,
+        Err(e) => {
+            if let Some(l) = lab.take() {
+                l.stop().await;
+            }
+            return Err(e);
+        }
+    };
+    let router_identity = credentials.as_ref().map(|dir| Identity {
+        mode: exp.security.mode,
+        dir: dir.clone(),
+        role: SecurityRole::Router,
+        swarm: exp.swarm().as_str().to_owned(),
+    });
+    let session = match bus::open_router(&endpoints, exp.network.lease_ms, router_identity).await {
         Ok(s) => s,
         Err(e) => {
             if let Some(l) = lab.take() {
@@ -218,6 +234,7 @@ pub async fn execute_as(
         out: out.clone(),
         connect,
         tello,
+        credentials,
     };
     // Before any process starts: whoever joins the run from outside reads its nonce here.
     let identity = crate::stats::RunIdentity { run_id: common.run_id, seed };
@@ -325,6 +342,48 @@ pub async fn execute_as(
         eprintln!("error: {}: {outcome}", out.display());
     }
     Ok(Executed { completed: outcome.is_completed(), wall_s })
+}
+
+/// The credentials directory of a run on a secure bus (None on an open one): the experiment's
+/// `security.credentials`, checked for every role now so that a bad one stops the run before
+/// anything starts; else new ones in the run directory, valid for the router's `listen` host.
+fn secure_bus(exp: &Experiment, run: &RunDir, listen: &str) -> anyhow::Result<Option<PathBuf>> {
+    let mode = exp.security.mode;
+    if !mode.is_secure() {
+        return Ok(None);
+    }
+    let dir = match &exp.security.credentials {
+        Some(dir) => {
+            let dir = std::path::absolute(dir)
+                .with_context(|| format!("security.credentials {dir:?}"))?;
+            let layout = security::credentials::Layout::new(&dir);
+            for role in SecurityRole::all(exp) {
+                layout.check(exp.swarm().as_str(), &role, mode).with_context(|| {
+                    format!("[security] mode = {:?}: role {role} cannot join", mode.as_str())
+                })?;
+            }
+            dir
+        }
+        None => {
+            let dir = std::path::absolute(run.credentials())
+                .context("the run's credentials directory")?;
+            // The router's certificate must name the address the others connect to.
+            let host = listen
+                .split_once('/')
+                .and_then(|(_, a)| a.rsplit_once(':'))
+                .map(|(h, _)| h.trim_matches(['[', ']']).to_owned())
+                .filter(|h| !h.is_empty());
+            let plan = security::credentials::Plan {
+                days: security::PER_RUN_DAYS,
+                router_hosts: host.into_iter().collect(),
+            };
+            security::credentials::make(exp, &dir, &plan).with_context(|| {
+                format!("cannot make the run's credentials in {}", dir.display())
+            })?;
+            dir
+        }
+    };
+    Ok(Some(dir))
 }
 
 /// Spawns the agents (in their lab namespaces with [netlab]), the attacker and the simulator,

@@ -77,6 +77,8 @@ pub struct CommonArgs {
     /// `ROBOT=HOST:PORT` Tello addresses (`--tello`), for the simulator's virtual Tellos and
     /// the agents that fly them.
     pub tello: Vec<String>,
+    /// The run's credentials directory on a secure bus (`--credentials`).
+    pub credentials: Option<PathBuf>,
 }
 
 /// A spawned child with its log file.
@@ -146,6 +148,9 @@ impl Child {
             .arg(&common.out);
         for endpoint in &common.connect {
             cmd.arg("--connect").arg(endpoint);
+        }
+        if let Some(dir) = &common.credentials {
+            cmd.arg("--credentials").arg(dir);
         }
         if matches!(role, Role::Sim | Role::Coordinator | Role::Agent(_)) {
             for t in &common.tello {

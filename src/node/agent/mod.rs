@@ -163,10 +163,11 @@ impl Parts {
     async fn open(args: &NodeArgs, exp: Experiment, index: usize) -> anyhow::Result<Self> {
         let me = exp.robot_id(index).clone();
         let swarm = exp.swarm().clone();
-        let session = bus::open(&args.session_spec(&exp)).await?;
+        let role = crate::security::Role::Agent(me.clone());
+        let session = bus::open(&args.session_spec(&exp, role.clone())?).await?;
         // Robot-to-robot traffic (states, liveliness) on the communication network when it is a
         // separate one; otherwise on the same session.
-        let comm_spec = args.comm_spec(&exp);
+        let comm_spec = args.comm_spec(&exp, role)?;
         let separate_comm = comm_spec.is_some();
         let comm = match comm_spec {
             Some(spec) => bus::open(&spec).await?,

@@ -96,7 +96,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let swarm = exp.swarm().clone();
     let seed = args.seed(&exp);
     let lockstep = exp.experiment.clock == ClockKind::Lockstep;
-    let session = bus::open(&args.session_spec(&exp)).await?;
+    let session = bus::open(&args.session_spec(&exp, crate::security::Role::Attacker)?).await?;
     let me = RobotId::new(ATTACKER_NAME).map_err(anyhow::Error::from)?;
     let run_dir = RunDir::new(&args.out);
 

@@ -64,7 +64,7 @@ pub async fn run(coordinator: &CoordinatorArgs) -> anyhow::Result<()> {
     let exp = args.experiment()?;
     let swarm = exp.swarm().clone();
     let ids: Vec<RobotId> = exp.robot_ids().to_vec();
-    let session = bus::open(&args.session_spec(&exp)).await?;
+    let session = bus::open(&args.session_spec(&exp, crate::security::Role::Coordinator)?).await?;
     let mut clock = Outlet::declare(&session, Key::clock(swarm.clone()).to_key_expr()).await?;
     let mut topology =
         Outlet::declare(&session, Key::topology(swarm.clone()).to_key_expr()).await?;

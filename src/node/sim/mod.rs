@@ -146,7 +146,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     } else {
         None
     };
-    let session = bus::open(&args.session_spec(&exp)).await?;
+    let session = bus::open(&args.session_spec(&exp, crate::security::Role::Sim)?).await?;
     let key = |robot: &RobotId, topic: Topic| {
         Key::per_robot(swarm.clone(), robot.clone(), topic)
             .map(|k| k.to_key_expr())

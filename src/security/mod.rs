@@ -1,0 +1,196 @@
+//! `[security]`: who may open a session to the run's router, and what each process may say on
+//! the bus once it has (docs/security.md).
+//!
+//! Every process has a [`Role`]. The rights of each role are derived from the experiment
+//! ([`rights`]): robot i's agent puts only on its own keys, the simulator on the world's, the
+//! attacker on the `*_attacked` keys and `attack/**`, an observer on none; each subscribes only
+//! to what it reads. They become Zenoh's own access-control rules (default deny) on the router,
+//! and a role is known by its user name (`mode = "usrpwd"`) or its certificate's common name
+//! (`mode = "tls"`, mutual TLS) — credentials made by [`credentials`] (`advswarm keys init`, or
+//! per run by `advswarm run` and `advswarm fly`). Zenoh enforces all of it; this module only
+//! writes Zenoh's configuration, so a deployment can hand-write the same keys.
+
+pub mod cli;
+pub mod credentials;
+pub mod rights;
+#[cfg(test)]
+mod tests;
+pub mod zenoh_config;
+
+use advswarm_protocol::RobotId;
+use serde::{Deserialize, Serialize};
+
+/// How sessions prove who they are.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum SecurityMode {
+    /// No authentication, no access control: anyone who reaches the router may read and write
+    /// every key (the default, and today's behaviour).
+    #[default]
+    None,
+    /// Zenoh's user/password authentication on every link; the role is the user name.
+    Usrpwd,
+    /// TLS links with client certificates (mTLS) from the run's CA; the role is the certificate's
+    /// common name. Every `tcp/` endpoint becomes `tls/`.
+    Tls,
+}
+
+impl SecurityMode {
+    /// The name used in configs and messages.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SecurityMode::None => "none",
+            SecurityMode::Usrpwd => "usrpwd",
+            SecurityMode::Tls => "tls",
+        }
+    }
+
+    /// Whether sessions authenticate and the router enforces rights.
+    pub fn is_secure(self) -> bool {
+        self != SecurityMode::None
+    }
+
+    /// An endpoint as this mode opens it: `tcp/…` becomes `tls/…` with TLS, so one experiment
+    /// file serves both; other links (Unix sockets) are left as they are.
+    pub fn endpoint(self, endpoint: &str) -> String {
+        match (self, endpoint.strip_prefix("tcp/")) {
+            (SecurityMode::Tls, Some(rest)) => format!("tls/{rest}"),
+            _ => endpoint.to_owned(),
+        }
+    }
+}
+
+impl std::fmt::Display for SecurityMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// `[security]` of an experiment file.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SecuritySection {
+    /// `none` (default), `usrpwd` or `tls`.
+    pub mode: SecurityMode,
+    /// A directory made by `advswarm keys init` for this experiment; a relative path is relative
+    /// to the working directory. Absent: `advswarm run` and `advswarm fly` make credentials for
+    /// the run in its directory (`credentials/`), valid for [`PER_RUN_DAYS`].
+    pub credentials: Option<String>,
+}
+
+/// How long credentials made for one run are valid, days.
+pub const PER_RUN_DAYS: u32 = 2;
+
+/// Who a process is on the bus: its user name and its certificate's common name.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Role {
+    /// The simulator: the world's keys (`camera`, `vio`, `detections` of the oracle, `truth`), and
+    /// the clock and graph in a simulated run.
+    Sim,
+    /// A flight's clock, graph and takeoff word.
+    Coordinator,
+    /// One robot's agent (and, in flights, its Tello link).
+    Agent(RobotId),
+    /// The tamper node: the `*_attacked` keys and `attack/**` of its targets.
+    Attacker,
+    /// Read-only: the report, a recorder, external tools.
+    Observer,
+    /// A Zenoh router: the launcher's, `advswarm router` on another host or in the lab.
+    Router,
+}
+
+impl Role {
+    /// Its name as a user and a certificate's common name: `sim`, `coordinator`, `agent-r1`,
+    /// `attacker`, `observer`, `router`.
+    pub fn name(&self) -> String {
+        match self {
+            Role::Sim => "sim".into(),
+            Role::Coordinator => "coordinator".into(),
+            Role::Agent(robot) => format!("agent-{robot}"),
+            Role::Attacker => "attacker".into(),
+            Role::Observer => "observer".into(),
+            Role::Router => "router".into(),
+        }
+    }
+
+    /// The role of a name made by [`Role::name`].
+    pub fn parse(name: &str) -> anyhow::Result<Role> {
+        Ok(match name {
+            "sim" => Role::Sim,
+            "coordinator" => Role::Coordinator,
+            "attacker" => Role::Attacker,
+            "observer" => Role::Observer,
+            "router" => Role::Router,
+            other => match other.strip_prefix("agent-") {
+                Some(robot) => Role::Agent(
+                    RobotId::new(robot)
+                        .map_err(|e| anyhow::anyhow!("role {other:?}: bad robot name: {e}"))?,
+                ),
+                None => anyhow::bail!(
+                    "unknown role {other:?}: sim, coordinator, agent-<robot>, attacker, observer or router"
+                ),
+            },
+        })
+    }
+
+    /// Every role of an experiment's runs, in a fixed order: each gets credentials.
+    pub fn all(exp: &crate::experiment::Experiment) -> Vec<Role> {
+        let mut roles = vec![Role::Router, Role::Sim, Role::Coordinator];
+        roles.extend(exp.robot_ids().iter().cloned().map(Role::Agent));
+        roles.extend([Role::Attacker, Role::Observer]);
+        roles
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(&self.name())
+    }
+}
+
+/// A process's identity on a secure bus: the mode, the credentials directory, its role.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Identity {
+    /// `usrpwd` or `tls` (never `none`: no identity is needed then).
+    pub mode: SecurityMode,
+    /// The credentials directory (`advswarm keys init`'s layout, [`credentials::Layout`]).
+    pub dir: std::path::PathBuf,
+    /// Who this process is.
+    pub role: Role,
+    /// The swarm it joins (credentials made for another swarm are refused).
+    pub swarm: String,
+}
+
+/// Zenoh's runtimes folded onto one worker thread, for processes on a TLS bus.
+///
+/// zenoh-link-tls 1.10 reads and writes each link's rustls stream from its `rx` and `tx`
+/// threads at once, which rustls does not support (eclipse-zenoh/zenoh#2557): measured here, a
+/// lockstep Exp. 1 over TLS stalled 32 times for the simulator's 1 s resend (37 s instead of
+/// 4 s), records stuck in the stream until the next write. One thread for every Zenoh runtime
+/// keeps a link's reads and writes from overlapping; the same run then takes 4.1 s.
+pub const TLS_ZENOH_RUNTIME: &str = "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))";
+
+/// Whether an experiment file asks for `[security] mode = "tls"`: a light read of one field,
+/// before anything starts (its errors are left for the real load to report).
+pub fn file_wants_tls(path: &std::path::Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(path) else { return false };
+    let Ok(table) = text.parse::<toml::Table>() else { return false };
+    table
+        .get("security")
+        .and_then(|s| s.get("mode"))
+        .and_then(|m| m.as_str())
+        .is_some_and(|m| m == SecurityMode::Tls.as_str())
+}
+
+/// Sets `ZENOH_RUNTIME` to [`TLS_ZENOH_RUNTIME`] for this process and the children it spawns,
+/// unless the user set it.
+///
+/// # Safety
+/// Must be called before any other thread exists (first thing in `main`): it changes the
+/// process environment.
+pub unsafe fn serialize_zenoh_for_tls() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // SAFETY: the caller guarantees that no other thread runs yet.
+        unsafe { std::env::set_var("ZENOH_RUNTIME", TLS_ZENOH_RUNTIME) };
+    }
+}
