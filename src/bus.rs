@@ -124,11 +124,13 @@ pub async fn open(spec: &SessionSpec) -> anyhow::Result<Session> {
             ),
             None => String::new(),
         };
+        let mode = spec.identity.as_ref().map_or(crate::security::SecurityMode::None, |i| i.mode);
+        let opened = |list: &[String]| -> Vec<String> { list.iter().map(|e| mode.endpoint(e)).collect() };
         anyhow::anyhow!(
             "cannot open a Zenoh session (mode {}, connect {:?}, listen {:?}{}{who}): {e}",
             spec.mode.as_deref().unwrap_or("from the config file"),
-            spec.connect,
-            spec.listen,
+            opened(&spec.connect),
+            opened(&spec.listen),
             spec.zenoh_config
                 .as_ref()
                 .map(|p| format!(", file {}", p.display()))

@@ -159,7 +159,7 @@ pub fn run(args: &CompareDefencesArgs) -> anyhow::Result<ExitCode> {
     let entries: Vec<Entry> = read_table(&index)?;
     let chosen: Vec<Entry> = entries
         .into_iter()
-        .filter(|e| args.only.is_empty() || args.only.iter().any(|o| *o == e.name))
+        .filter(|e| args.only.is_empty() || args.only.contains(&e.name))
         .collect();
     anyhow::ensure!(
         !chosen.is_empty(),

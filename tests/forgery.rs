@@ -15,9 +15,7 @@ use advswarm_protocol::{
     decode, encode,
 };
 use common::{Run, exp01_with, field, read_csv, run_id_of, spawn_run, summary};
-use flate2::read::GzDecoder;
 use serde_json::Value;
-use std::io::Read;
 use std::process::Child;
 use std::time::{Duration, Instant};
 
@@ -156,26 +154,7 @@ fn lockstep_forgeries_change_not_one_number() {
     let boxes = &s["run"]["stats"]["agent-r2"]["boxes_rejected"];
     assert!(boxes["other_class"].as_u64().is_some(), "box-level reasons in stats.json: {boxes}");
     // Value for value the recorded Exp. 1 (measured iter_us aside).
-    let mut recorded = String::new();
-    let gz = std::fs::File::open(common::root().join("tests/fixtures/behaviour/exp01.log.csv.gz"))
-        .unwrap();
-    GzDecoder::new(gz).read_to_string(&mut recorded).unwrap();
-    let (header_old, old) = {
-        let mut r = csv::Reader::from_reader(recorded.as_bytes());
-        let h: Vec<String> = r.headers().unwrap().iter().map(str::to_owned).collect();
-        let rows: Vec<Vec<String>> =
-            r.records().map(|x| x.unwrap().iter().map(str::to_owned).collect()).collect();
-        (h, rows)
-    };
-    let (header_new, new) = read_csv(&done.out.join("log.csv"));
-    assert_eq!(header_old, header_new);
-    assert_eq!(old.len(), new.len());
-    let iter_us = header_old.iter().position(|c| c == "iter_us").unwrap();
-    for (row, (a, b)) in old.iter().zip(&new).enumerate() {
-        for c in (0..a.len()).filter(|&c| c != iter_us) {
-            assert_eq!(a[c], b[c], "row {row}, column {}", header_old[c]);
-        }
-    }
+    common::assert_log_is_fixture(&done.out.join("log.csv"), "exp01");
 }
 
 /// Realtime: one detections message with a stamp seconds in the past, one a tick ahead, one at a

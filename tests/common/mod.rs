@@ -464,3 +464,26 @@ impl Drop for TinyTmpfs {
         let _ = Command::new("umount").arg("-l").arg(&self.dir).status();
     }
 }
+
+/// Asserts that a run's log.csv is, value for value, tests/fixtures/behaviour/`name`.log.csv.gz
+/// (the recorded run on an open bus), the measured `iter_us` aside.
+pub fn assert_log_is_fixture(log: &Path, name: &str) {
+    use std::io::Read;
+    let mut recorded = String::new();
+    let path = root().join(format!("tests/fixtures/behaviour/{name}.log.csv.gz"));
+    let gz = std::fs::File::open(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    flate2::read::GzDecoder::new(gz).read_to_string(&mut recorded).unwrap();
+    let mut r = csv::Reader::from_reader(recorded.as_bytes());
+    let header_old: Vec<String> = r.headers().unwrap().iter().map(str::to_owned).collect();
+    let old: Vec<Vec<String>> =
+        r.records().map(|x| x.unwrap().iter().map(str::to_owned).collect()).collect();
+    let (header_new, new) = read_csv(log);
+    assert_eq!(header_old, header_new);
+    assert_eq!(old.len(), new.len(), "{} rows against the fixture's", log.display());
+    let iter_us = header_old.iter().position(|c| c == "iter_us").unwrap();
+    for (row, (a, b)) in old.iter().zip(&new).enumerate() {
+        for c in (0..a.len()).filter(|&c| c != iter_us) {
+            assert_eq!(a[c], b[c], "row {row}, column {}", header_old[c]);
+        }
+    }
+}
