@@ -59,11 +59,17 @@ pub fn run(args: &RouterArgs) -> anyhow::Result<ExitCode> {
         .context("cannot start the async runtime")?;
     runtime.block_on(async {
         let session = bus::open(&spec).await?;
+        let mode = spec.identity.as_ref().map_or(crate::security::SecurityMode::None, |i| i.mode);
+        let opened = |list: &[String]| -> Vec<String> { list.iter().map(|e| mode.endpoint(e)).collect() };
         eprintln!(
-            "advswarm router {} listening on {:?}, connecting to {:?}",
+            "advswarm router {} listening on {:?}, connecting to {:?}{}",
             session.zid(),
-            args.listen,
-            args.connect
+            opened(&args.listen),
+            opened(&args.connect),
+            match &spec.identity {
+                Some(i) => format!(", {} with the access-control rules of {}", i.mode, i.dir.display()),
+                None => String::new(),
+            }
         );
         crate::node::shutdown_signal().await;
         if let Err(e) = session.close().await {

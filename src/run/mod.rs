@@ -217,12 +217,17 @@ pub async fn execute_as(
 
     if verbose {
         eprintln!(
-            "advswarm {} {}: {} robots, {} ticks, {}, seed {seed}, router {listen}, output {}",
+            "advswarm {} {}: {} robots, {} ticks, {}, seed {seed}, router {}{}, output {}",
             if matches!(launch, Launch::Fly { .. }) { "fly" } else { "run" },
             exp.experiment.name,
             exp.robots.len(),
             exp.experiment.ticks,
             exp.experiment.clock.as_str(),
+            exp.security.mode.endpoint(&listen),
+            match &credentials {
+                Some(dir) => format!(" ({} bus, credentials {})", exp.security.mode, dir.display()),
+                None => String::new(),
+            },
             out.display()
         );
     }
