@@ -282,3 +282,109 @@ fn a_refused_process_names_its_role() {
     assert!(e.contains("agent-r1") && e.contains("as role agent-r1 with tls credentials"), "{e}");
     assert!(e.contains(&format!("tls/127.0.0.1:{port}")), "it names the TLS endpoint: {e}");
 }
+
+/// docs/deploy.md's secure two-site deployment on loopback: two routers enforcing the rules
+/// (site B's connecting to site A's over TLS, as the `router` role), the simulator at site A, the
+/// agents at site B, every process started by hand with `--credentials`; `advswarm report`
+/// then gives the open bus's Exp. 1 to the last digit.
+#[test]
+fn a_secure_two_site_deployment_by_hand_flies_exp01() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (common::free_port(), common::free_port());
+    let keys = dir.path().join("keys");
+    let cfg = dir.path().join("exp.toml");
+    std::fs::write(&cfg, secure_config(a, "tls", &keys)).unwrap();
+    keys_init(&cfg, &keys);
+    let out = dir.path().join("out");
+    let logs = dir.path().join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    std::fs::create_dir_all(&out).unwrap();
+    let spawn = |name: &str, args: &[&str]| {
+        let log = std::fs::File::create(logs.join(format!("{name}.log"))).unwrap();
+        Command::new(BIN)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .unwrap()
+    };
+    let keys_arg = keys.to_str().unwrap();
+    let site_a = format!("tcp/127.0.0.1:{a}");
+    let site_b = format!("tcp/127.0.0.1:{b}");
+    let mut routers = vec![
+        spawn(
+            "router-a",
+            &["router", "--security", "tls", "--credentials", keys_arg, "--listen", &site_a],
+        ),
+        spawn(
+            "router-b",
+            &[
+                "router",
+                "--security",
+                "tls",
+                "--credentials",
+                keys_arg,
+                "--listen",
+                &site_b,
+                "--connect",
+                &site_a,
+            ],
+        ),
+    ];
+    let node = |name: &str, role: &[&str], router: &str| {
+        let mut args: Vec<&str> = role.to_vec();
+        args.extend(["--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        args.extend(["--credentials", keys_arg, "--connect", router]);
+        spawn(name, &args)
+    };
+    let mut nodes = vec![
+        node("agent-r1", &["agent", "--robot", "r1"], &site_b),
+        node("agent-r2", &["agent", "--robot", "r2"], &site_b),
+        node("sim", &["sim"], &site_a),
+    ];
+    let started = Instant::now();
+    let mut statuses = Vec::new();
+    for n in &mut nodes {
+        let status = loop {
+            if let Some(s) = n.try_wait().unwrap() {
+                break Some(s);
+            }
+            if started.elapsed() > Duration::from_secs(120) {
+                let _ = n.kill();
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        statuses.push(status);
+    }
+    for r in &mut routers {
+        let _ = r.kill();
+        let _ = r.wait();
+    }
+    let all_logs = || {
+        let mut text = String::new();
+        for e in std::fs::read_dir(&logs).unwrap().flatten() {
+            text += &format!(
+                "--- {}\n{}",
+                e.path().display(),
+                std::fs::read_to_string(e.path()).unwrap_or_default()
+            );
+        }
+        text
+    };
+    assert!(
+        statuses.iter().all(|s| s.is_some_and(|s| s.success())),
+        "{statuses:?}\n{}",
+        all_logs()
+    );
+    let report = Command::new(BIN)
+        .args(["report", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    common::assert_log_is_fixture(&out.join("log.csv"), "exp01");
+}
