@@ -113,6 +113,33 @@ fn three_robot_lockstep_across_hosts_gives_the_one_host_summary() {
     assert_lab_removed(&s);
 }
 
+/// The same three robots across hosts on a TLS bus (issue 18): every lab router takes the run's
+/// credentials and enforces its rules, the agents reach the world over the Unix socket by
+/// password and each other over TLS through the routers, and the summary is the open one-host
+/// run's.
+#[test]
+fn a_secure_lab_run_gives_the_open_one_host_summary() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let one = run_ok(&three_robot_lockstep());
+    let lab = run_ok(&(three_robot_lockstep() + THREE_HOSTS + "\n[security]\nmode = \"tls\"\n"));
+    let strip = |run: &Finished| {
+        let mut s = summary(run);
+        let o = s.as_object_mut().unwrap();
+        o.remove("run");
+        o.remove("config");
+        for r in o["per_robot"].as_array_mut().unwrap() {
+            r.as_object_mut().unwrap().remove("iteration_us");
+        }
+        s
+    };
+    assert_eq!(strip(&one), strip(&lab));
+    // The lab's routers ran with the rules, over TLS.
+    let log = std::fs::read_to_string(lab.out.join("logs/router-site-b.log")).unwrap();
+    assert!(log.contains("tls with the access-control rules of"), "{log}");
+    assert!(lab.out.join("credentials/access-control.json5").is_file());
+    assert_lab_removed(&summary(&lab));
+}
+
 #[test]
 fn a_launcher_killed_outright_takes_the_labs_processes_with_it() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());

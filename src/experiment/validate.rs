@@ -132,11 +132,6 @@ fn security(c: &ExperimentConfig) -> anyhow::Result<()> {
         "security: mode = {:?} needs network.mode = \"client\": peers link to each other around the router's access control",
         mode.as_str()
     );
-    ensure!(
-        c.netlab.is_none(),
-        "security: mode = {:?} with [netlab] is not supported yet (its routers and Unix-socket world link have no credentials)",
-        mode.as_str()
-    );
     Ok(())
 }
 

@@ -295,6 +295,17 @@ impl Lab {
     }
 
     /// The router's address on its link toward `from` (a host or router directly attached).
+    /// Every address a router of `spec` listens on (one per link), known before anything is
+    /// built: the lab's routers' certificate must name them on a TLS bus.
+    pub fn router_addresses(spec: &LabSpec) -> anyhow::Result<Vec<Ipv4Addr>> {
+        let lab = Self::plan(spec, "plan")?;
+        let mut out = Vec::new();
+        for (x, node) in lab.nodes.iter().enumerate().filter(|(_, n)| n.router) {
+            out.extend(node.links.iter().map(|&l| lab.addr(l, x)));
+        }
+        Ok(out)
+    }
+
     pub fn router_ip(&self, router: &str, from: &str) -> Option<Ipv4Addr> {
         let (r, f) = (self.node(router)?, self.node(from)?);
         let l = *self.nodes[r].links.iter().find(|&&l| self.peer(l, r) == f)?;

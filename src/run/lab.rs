@@ -39,6 +39,8 @@ pub struct LabRun {
     exe: PathBuf,
     out: PathBuf,
     lease_ms: Option<u64>,
+    /// A secure bus: its mode and the run's credentials, for every lab router.
+    security: Option<(crate::security::SecurityMode, PathBuf)>,
     /// Router and proxy processes (restarted routers replace their entry).
     pub children: Vec<Child>,
     /// The Unix socket of the launcher's router the agents reach the world through.
@@ -54,7 +56,13 @@ pub struct LabRun {
 
 impl LabRun {
     /// Builds the lab and starts its routers (and proxies, with delay or jitter).
-    pub fn start(spec: &LabSpec, exp: &Experiment, out: &Path) -> anyhow::Result<LabRun> {
+    /// On a secure bus every lab router takes the run's `credentials` and enforces their rules.
+    pub fn start(
+        spec: &LabSpec,
+        exp: &Experiment,
+        out: &Path,
+        credentials: Option<&Path>,
+    ) -> anyhow::Result<LabRun> {
         Lab::preflight()?;
         match crate::netlab::cleanup_stale() {
             Ok(removed) if !removed.is_empty() => {
@@ -76,6 +84,7 @@ impl LabRun {
             exe,
             out: out.to_owned(),
             lease_ms: exp.network.lease_ms,
+            security: credentials.map(|d| (exp.security.mode, d.to_owned())),
             children: Vec::new(),
             applied: None,
             faults,
@@ -117,6 +126,9 @@ impl LabRun {
         }
         if let Some(l) = self.lease_ms {
             cmd.args(["--lease-ms", &l.to_string()]);
+        }
+        if let Some((mode, dir)) = &self.security {
+            cmd.args(["--security", mode.as_str(), "--credentials"]).arg(dir);
         }
         self.children.push(Child::spawn_command(Role::Router(name.to_owned()), cmd, &self.out)?);
         Ok(())

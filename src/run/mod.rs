@@ -168,23 +168,16 @@ pub async fn execute_as(
     let listen = process::resolve_listen(&exp.network.listen)?;
     // With [netlab]: namespaces, veths and the lab's routers first; the agents reach this
     // router over a Unix socket, which crosses namespaces.
+    // Credentials before the lab: its routers take the rules too.
+    let credentials = secure_bus(&exp, &run, &listen)?;
     let mut lab = match &exp.netlab {
-        Some(spec) => Some(lab::LabRun::start(spec, &exp, &out)?),
+        Some(spec) => Some(lab::LabRun::start(spec, &exp, &out, credentials.as_deref())?),
         None => None,
     };
     let mut endpoints = vec![listen.clone()];
     if let Some(l) = &lab {
         endpoints.push(l.world_endpoint());
     }
-    let credentials = match secure_bus(&exp, &run, &listen) {
-        Ok(c) => c,
-        Err(e) => {
-            if let Some(l) = lab.take() {
-                l.stop().await;
-            }
-            return Err(e);
-        }
-    };
     let router_identity = credentials.as_ref().map(|dir| Identity {
         mode: exp.security.mode,
         dir: dir.clone(),
@@ -378,10 +371,12 @@ fn secure_bus(exp: &Experiment, run: &RunDir, listen: &str) -> anyhow::Result<Op
                 .and_then(|(_, a)| a.rsplit_once(':'))
                 .map(|(h, _)| h.trim_matches(['[', ']']).to_owned())
                 .filter(|h| !h.is_empty());
-            let plan = security::credentials::Plan {
-                days: security::PER_RUN_DAYS,
-                router_hosts: host.into_iter().collect(),
-            };
+            let mut router_hosts: Vec<String> = host.into_iter().collect();
+            if let Some(spec) = &exp.netlab {
+                let addresses = crate::netlab::Lab::router_addresses(spec)?;
+                router_hosts.extend(addresses.iter().map(|a| a.to_string()));
+            }
+            let plan = security::credentials::Plan { days: security::PER_RUN_DAYS, router_hosts };
             security::credentials::make(exp, &dir, &plan).with_context(|| {
                 format!("cannot make the run's credentials in {}", dir.display())
             })?;

@@ -132,6 +132,7 @@ impl Layout {
                 self.read_password(role)?;
             }
             SecurityMode::Tls => {
+                self.read_password(role)?;
                 let now = now_unix();
                 let ca = read_cert(&self.ca_cert())?;
                 ca.valid_at(now, &self.ca_cert())?;

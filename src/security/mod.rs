@@ -31,7 +31,8 @@ pub enum SecurityMode {
     /// Zenoh's user/password authentication on every link; the role is the user name.
     Usrpwd,
     /// TLS links with client certificates (mTLS) from the run's CA; the role is the certificate's
-    /// common name. Every `tcp/` endpoint becomes `tls/`.
+    /// common name. Every `tcp/` endpoint becomes `tls/`. Passwords too, on every link: a Unix
+    /// socket (the network lab's world link) carries no certificate.
     Tls,
 }
 

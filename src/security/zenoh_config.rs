@@ -18,22 +18,18 @@ pub fn role_keys(
     let path = |p: std::path::PathBuf| Value::String(p.to_string_lossy().into_owned());
     let router = *role == Role::Router;
     let mut keys = Vec::new();
-    match mode {
-        SecurityMode::None => {}
-        SecurityMode::Usrpwd => {
-            // Its own name and password, for the links it opens (a router to other routers).
-            keys.push(("transport/auth/usrpwd/user".into(), json!(role.name())));
-            keys.push((
-                "transport/auth/usrpwd/password".into(),
-                json!(layout.read_password(role)?),
-            ));
-            if router {
-                keys.push((
-                    "transport/auth/usrpwd/dictionary_file".into(),
-                    path(layout.dictionary()),
-                ));
-            }
+    if mode.is_secure() {
+        // Its name and password on every link it opens; a router checks them on every link it
+        // accepts. With tls too: a Unix-socket link (the network lab's world link) carries no
+        // certificate, and the password is what names its role there.
+        keys.push(("transport/auth/usrpwd/user".into(), json!(role.name())));
+        keys.push(("transport/auth/usrpwd/password".into(), json!(layout.read_password(role)?)));
+        if router {
+            keys.push(("transport/auth/usrpwd/dictionary_file".into(), path(layout.dictionary())));
         }
+    }
+    match mode {
+        SecurityMode::None | SecurityMode::Usrpwd => {}
         SecurityMode::Tls => {
             let tls = "transport/link/tls";
             keys.push((format!("{tls}/root_ca_certificate"), path(layout.ca_cert())));
