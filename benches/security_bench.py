@@ -7,6 +7,7 @@ each of none, usrpwd, tls; the modes interleaved, so a busy moment of the machin
 1. lockstep, 1000 ticks: the simulator's ticks/s (sim.stats.json) and the command's wall time;
 2. realtime, 1500 ticks at 50 Hz: neighbour state latency, publish -> receipt as each agent
    measured it (agent-<robot>.stats.json), p50 and p99, median over agents and runs.
+"none, one thread" is the open bus with Zenoh's runtimes on one thread, as tls runs them.
 Every secure run makes its credentials (CA, certificates, passwords) itself, as `advswarm run`
 does; with tls, Zenoh's runtimes run on one thread (src/security/mod.rs, TLS_ZENOH_RUNTIME).
 
@@ -16,10 +17,14 @@ import argparse, json, os, pathlib, statistics, subprocess, tempfile, time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 EXE = os.environ.get("ADVSWARM_BIN") or ROOT / "target" / "release" / "advswarm"
-MODES = ["none", "usrpwd", "tls"]
+# "none, one thread": the open bus with Zenoh's runtimes on one thread as tls runs them, which
+# tells the cost of TLS itself from that of the thread layout.
+MODES = ["none", "none, one thread", "usrpwd", "tls"]
+ONE_THREAD = "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))"
 
 
 def config(mode, realtime):
+    mode = mode.split(",")[0]
     text = (ROOT / "configs/scenarios/secure-exp01.toml").read_text()
     old = 'mode = "tls"               #'
     assert text.count(old) == 1
@@ -29,12 +34,16 @@ def config(mode, realtime):
     return text
 
 
-def run(text, tmp, name):
+def run(text, tmp, name, one_thread=False):
     cfg = pathlib.Path(tmp) / f"{name}.toml"
     cfg.write_text(text)
     out = pathlib.Path(tmp) / name
+    env = dict(os.environ)
+    env.pop("ZENOH_RUNTIME", None)
+    if one_thread:
+        env["ZENOH_RUNTIME"] = ONE_THREAD
     started = time.monotonic()
-    subprocess.run([str(EXE), "run", str(cfg), "--out", str(out)], check=True, stderr=subprocess.DEVNULL)
+    subprocess.run([str(EXE), "run", str(cfg), "--out", str(out)], check=True, stderr=subprocess.DEVNULL, env=env)
     wall = time.monotonic() - started
     return wall, json.loads((out / "summary.json").read_text())["run"]["stats"]
 
@@ -50,10 +59,12 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeat):
             for m in MODES:
-                wall, stats = run(config(m, False), tmp, f"ls-{m}-{i}")
+                one = m.endswith("one thread")
+                tag = m.replace(", ", "-").replace(" ", "-")
+                wall, stats = run(config(m, False), tmp, f"ls-{tag}-{i}", one)
                 tps[m].append(stats["sim"]["ticks_per_s"])
                 walls[m].append(wall)
-                _, stats = run(config(m, True), tmp, f"rt-{m}-{i}")
+                _, stats = run(config(m, True), tmp, f"rt-{tag}-{i}", one)
                 for r in ("r1", "r2"):
                     lat = stats[f"agent-{r}"]["neighbour_latency_us"]
                     p50[m].append(lat["p50"])

@@ -140,6 +140,144 @@ fn a_secure_lab_run_gives_the_open_one_host_summary() {
     assert_lab_removed(&summary(&lab));
 }
 
+/// What a test client puts on keys that are not its role's; no process of a run sends it.
+const FORGED: &[u8] = b"forged by a test client";
+/// What it puts on a key its role may use: the control that the path works.
+const ALLOWED: &[u8] = b"a test client on its own key";
+
+/// The refusals of tests/security.rs across namespace hosts (issue 18): during a tls lab run, a
+/// client in r3's namespace — r3's own host — tries r3's certificate on r1's and r2's states, and
+/// a client without credentials tries to join r3's router; an observer beside them hears r1's
+/// states across the routers, r3's own put, and nothing forged.
+#[test]
+fn a_compromised_robot_in_its_namespace_cannot_speak_for_another() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let config = three_robot_lockstep().replace("ticks = 500", "ticks = 3000")
+        + THREE_HOSTS
+        + "\n[security]\nmode = \"tls\"\n";
+    let run = Run::new(&config);
+    let mut child = spawn_run(&run);
+    // agent-r3 running in its namespace: where it is, and the router it reaches the others by.
+    let started = std::time::Instant::now();
+    let pid = loop {
+        let listed = std::fs::read_to_string(run.out().join("processes.json")).unwrap_or_default();
+        if listed.contains("agent-r3") {
+            break pid_of(&run, "agent-r3");
+        }
+        assert!(started.elapsed() < std::time::Duration::from_secs(60), "no agent-r3");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let ns = std::process::Command::new("ip")
+        .args(["netns", "identify", &pid.to_string()])
+        .output()
+        .unwrap();
+    let ns = String::from_utf8_lossy(&ns.stdout).trim().to_owned();
+    assert!(ns.ends_with("-r3"), "agent-r3 runs in namespace {ns:?}");
+    let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap();
+    let args: Vec<String> =
+        cmdline.split(|&b| b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
+    let at = args.iter().position(|a| a == "--comm-connect").expect("the agent's router");
+    let endpoint = args[at + 1].replace("tcp/", "tls/");
+    let creds = run.out().join("credentials");
+    let helper = std::process::Command::new("ip")
+        .args(["netns", "exec", &ns])
+        .arg(std::env::current_exe().unwrap())
+        .args(["--exact", "client_in_a_lab_namespace", "--ignored", "--nocapture"])
+        .env("ADVSWARM_LAB_CLIENT", format!("{endpoint} {}", creds.display()))
+        .env("ZENOH_RUNTIME", "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&helper.stdout);
+    let done = run.wait(&mut child);
+    assert!(done.status.success(), "{}", done.stderr);
+    let result: Value = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("RESULT "))
+        .and_then(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| {
+            panic!("the client said: {stdout}\n{}", String::from_utf8_lossy(&helper.stderr))
+        });
+    assert_eq!(result["outsider_refused"], true, "{result}");
+    assert_eq!(result["forged_heard"], 0, "{result}");
+    assert!(result["allowed_heard"].as_u64().unwrap() > 0, "{result}");
+    assert!(result["r1_states_heard"].as_u64().unwrap() > 50, "{result}");
+    assert!(result["puts"].as_u64().unwrap() > 50, "{result}");
+    assert_lab_removed(&summary(&done));
+}
+
+/// The client of the test above, run by it inside r3's namespace (`ip netns exec`); it does
+/// nothing without `ADVSWARM_LAB_CLIENT` = "ENDPOINT CREDENTIALS-DIR".
+#[test]
+#[ignore = "a helper process of a_compromised_robot_in_its_namespace_cannot_speak_for_another"]
+fn client_in_a_lab_namespace() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::time::{Duration, Instant};
+    let Ok(arg) = std::env::var("ADVSWARM_LAB_CLIENT") else { return };
+    let (endpoint, creds) = arg.split_once(' ').unwrap();
+    let config = |role: Option<&str>| {
+        let mut c = match role {
+            Some(r) => zenoh::Config::from_file(format!("{creds}/{r}/zenoh-tls.json5")).unwrap(),
+            None => {
+                let mut c = zenoh::Config::default();
+                c.insert_json5("mode", "\"client\"").unwrap();
+                c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+                c
+            }
+        };
+        c.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]")).unwrap();
+        c.insert_json5("connect/timeout_ms", "3000").unwrap();
+        c
+    };
+    let rt =
+        tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    rt.block_on(async {
+        let outsider_refused = zenoh::open(config(None)).await.is_err();
+        let observer = zenoh::open(config(Some("observer"))).await.unwrap();
+        let (forged, allowed, real) =
+            (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
+        let (f, a, r) = (forged.clone(), allowed.clone(), real.clone());
+        let _sub = observer
+            .declare_subscriber("advswarm/paper/**")
+            .callback(move |s| {
+                let bytes = s.payload().to_bytes();
+                if &bytes[..] == FORGED {
+                    f.fetch_add(1, Ordering::Relaxed);
+                } else if &bytes[..] == ALLOWED {
+                    a.fetch_add(1, Ordering::Relaxed);
+                } else if s.key_expr().as_str() == "advswarm/paper/r1/state" {
+                    r.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+            .await
+            .unwrap();
+        let impostor = zenoh::open(config(Some("agent-r3"))).await.unwrap();
+        let mut puts = 0u64;
+        let started = Instant::now();
+        while started.elapsed() < Duration::from_secs(4) {
+            for key in
+                ["advswarm/paper/r1/state", "advswarm/paper/r2/state", "advswarm/paper/topology"]
+            {
+                impostor.put(key, FORGED).await.unwrap();
+            }
+            impostor.put("advswarm/paper/r3/telemetry", ALLOWED).await.unwrap();
+            puts += 4;
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let result = serde_json::json!({
+            "outsider_refused": outsider_refused,
+            "forged_heard": forged.load(Ordering::Relaxed),
+            "allowed_heard": allowed.load(Ordering::Relaxed),
+            "r1_states_heard": real.load(Ordering::Relaxed),
+            "puts": puts,
+        });
+        println!("RESULT {result}");
+        let _ = impostor.close().await;
+        let _ = observer.close().await;
+    });
+}
+
 #[test]
 fn a_launcher_killed_outright_takes_the_labs_processes_with_it() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
