@@ -5,8 +5,8 @@
 //! output, to what reached the estimator, and to the estimate.
 
 use crate::atomic::write_atomic;
+use crate::batch;
 use crate::reproduce::{RunMetrics, Stat, fmt_stat, metrics, stat};
-use crate::run::execute;
 use crate::rundir::{self, RunDir};
 use crate::runlog::{LogRow, read_rows, read_table};
 use advswarm_sim::render::LANDMARK_CLASS;
@@ -33,6 +33,9 @@ pub struct CompareArgs {
     /// Output directory: attacks.md, attacks.csv and runs/<name>/seed-S/.
     #[arg(long, default_value = "out/attacks")]
     out: PathBuf,
+    /// Runs at once (default: one per core; each run is several processes).
+    #[arg(long)]
+    jobs: Option<usize>,
 }
 
 /// One row of configs/attacks/attacks.csv.
@@ -85,48 +88,28 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
         index.display(),
         args.only
     );
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("cannot start the async runtime")?;
+    let parallel = batch::parallelism(args.jobs)?;
     let started = Instant::now();
-    let total = chosen.len() as u64 * args.seeds;
-    let (mut done, mut failures) = (0, 0);
-    let mut results: Vec<Vec<AttackMetrics>> = Vec::new();
-    for e in &chosen {
+    let mut jobs = Vec::new();
+    for (i, e) in chosen.iter().enumerate() {
         let config = args.configs.join(&e.config);
-        let mut runs = Vec::new();
         for seed in 1..=args.seeds {
             let out = rundir::seed_run(&args.out, e.name(), seed);
-            let run =
-                runtime.block_on(execute(&config, Some(seed), Some(out.root().into()), false));
-            done += 1;
-            match run {
-                Ok(r) if r.completed => {
-                    runs.push(attack_metrics(&out)?);
-                    eprintln!(
-                        "[{done:>3}/{total}] {} seed {seed}: {:.1} s  (elapsed {:.0} s)",
-                        e.name(),
-                        r.wall_s,
-                        started.elapsed().as_secs_f64()
-                    );
-                }
-                Ok(_) => {
-                    failures += 1;
-                    eprintln!(
-                        "[{done:>3}/{total}] {} seed {seed}: FAILED, see {}",
-                        e.name(),
-                        out.root().display()
-                    );
-                }
-                Err(err) => {
-                    failures += 1;
-                    eprintln!("[{done:>3}/{total}] {} seed {seed}: {err:#}", e.name());
-                }
-            }
+            jobs.push(batch::Job {
+                key: i,
+                label: e.name().to_owned(),
+                config: config.clone(),
+                seed,
+                out,
+            });
         }
-        results.push(runs);
+    }
+    let total = jobs.len();
+    let (mut ended, failures) = batch::run_all(jobs, parallel, |job| attack_metrics(&job.out))?;
+    ended.sort_by_key(|(job, _)| (job.key, job.seed));
+    let mut results: Vec<Vec<AttackMetrics>> = chosen.iter().map(|_| Vec::new()).collect();
+    for (job, m) in ended {
+        results[job.key].push(m);
     }
     write_report(&args.out, &chosen, &results, args.seeds)?;
     eprintln!(

@@ -15,8 +15,8 @@
 //! config.
 
 use crate::atomic::write_atomic;
+use crate::batch;
 use crate::experiment::Experiment;
-use crate::run::execute;
 use crate::rundir::{self, RunDir};
 use crate::runlog::{AttackRow, LogRow, read_rows, read_table};
 use anyhow::Context;
@@ -45,6 +45,9 @@ pub struct CompareDefencesArgs {
     /// Output directory: defences.md, defences.csv and runs/<attack>-<defence>/seed-S/.
     #[arg(long, default_value = "out/defences")]
     out: PathBuf,
+    /// Runs at once (default: one per core; each run is several processes).
+    #[arg(long)]
+    jobs: Option<usize>,
 }
 
 /// One row of attacks.csv.
@@ -179,15 +182,9 @@ pub fn run(args: &CompareDefencesArgs) -> anyhow::Result<ExitCode> {
             })
             .collect::<anyhow::Result<_>>()?
     };
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("cannot start the async runtime")?;
+    let parallel = batch::parallelism(args.jobs)?;
     let started = Instant::now();
-    let total = (chosen.len() * defences.len()) as u64 * args.seeds;
-    let (mut done, mut failures) = (0, 0);
-    let mut results: BTreeMap<(usize, usize), Vec<RunFigures>> = BTreeMap::new();
+    let mut jobs = Vec::new();
     for (a, e) in chosen.iter().enumerate() {
         let text = std::fs::read_to_string(&e.config)
             .with_context(|| format!("{}: {}", index.display(), e.config))?;
@@ -198,35 +195,31 @@ pub fn run(args: &CompareDefencesArgs) -> anyhow::Result<ExitCode> {
                 .with_context(|| format!("cannot create {}", dir.display()))?;
             let config = dir.join("config.toml");
             write_atomic(&config, defence.overlay(&text)?.as_bytes())?;
-            let runs = results.entry((a, d)).or_default();
             for seed in 1..=args.seeds {
                 let out = rundir::seed_run(&args.out, &name, seed);
-                let run =
-                    runtime.block_on(execute(&config, Some(seed), Some(out.root().into()), false));
-                done += 1;
-                match run {
-                    Ok(r) if r.completed => {
-                        runs.push(figures(&config, &out)?);
-                        eprintln!(
-                            "[{done:>3}/{total}] {name} seed {seed}: {:.1} s  (elapsed {:.0} s)",
-                            r.wall_s,
-                            started.elapsed().as_secs_f64()
-                        );
-                    }
-                    Ok(_) => {
-                        failures += 1;
-                        eprintln!(
-                            "[{done:>3}/{total}] {name} seed {seed}: FAILED, see {}",
-                            out.root().display()
-                        );
-                    }
-                    Err(err) => {
-                        failures += 1;
-                        eprintln!("[{done:>3}/{total}] {name} seed {seed}: {err:#}");
-                    }
-                }
+                jobs.push(batch::Job {
+                    key: (a, d),
+                    label: name.clone(),
+                    config: config.clone(),
+                    seed,
+                    out,
+                });
             }
         }
+    }
+    let total = jobs.len();
+    let (mut ended, failures) =
+        batch::run_all(jobs, parallel, |job| figures(&job.config, &job.out))?;
+    // Seed order, whatever order the runs ended in.
+    ended.sort_by_key(|(job, _)| (job.key, job.seed));
+    let mut results: BTreeMap<(usize, usize), Vec<RunFigures>> = BTreeMap::new();
+    for (a, _) in chosen.iter().enumerate() {
+        for (d, _) in defences.iter().enumerate() {
+            results.entry((a, d)).or_default();
+        }
+    }
+    for (job, figures) in ended {
+        results.entry(job.key).or_default().push(figures);
     }
     write_report(&args.out, &chosen, &defences, &results)?;
     eprintln!(
@@ -537,6 +530,7 @@ mod tests {
             defences: defences.iter().map(|d| d.to_string()).collect(),
             configs: PathBuf::from(configs),
             out: PathBuf::from("/nonexistent/never-written"),
+            jobs: None,
         };
         let e = run(&args(0, &[], "configs/defences/compare")).unwrap_err();
         assert!(e.to_string().contains("--seeds"), "{e}");
@@ -544,6 +538,10 @@ mod tests {
         assert!(format!("{e:#}").contains("\"moat\" is none of"), "{e:#}");
         let e = run(&args(1, &[], "/nonexistent/configs")).unwrap_err();
         assert!(format!("{e:#}").contains("attacks.csv"), "{e:#}");
+        let e =
+            run(&CompareDefencesArgs { jobs: Some(0), ..args(1, &[], "configs/defences/compare") })
+                .unwrap_err();
+        assert!(e.to_string().contains("--jobs must be at least 1"), "{e}");
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //! the Tello SDK over UDP as one or several simulated drones (src/tello/).
 
 mod atomic;
+mod batch;
 mod bus;
 mod compare;
 mod compare_defences;

@@ -8,7 +8,6 @@ use crate::atomic::write_atomic;
 use crate::experiment::Experiment;
 use crate::perception::PerceptionSource;
 use crate::report::{SeriesPanel, write_series_figure};
-use crate::run::execute;
 use crate::rundir::{self, RunDir};
 use crate::runlog::{AttackRow, LogRow, read_rows, read_table};
 use anyhow::Context;
@@ -304,15 +303,8 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         paper.iter().filter(|r| args.only.is_empty() || args.only.contains(&r.exp)).collect();
     anyhow::ensure!(!chosen.is_empty(), "no experiment matches --only {:?}", args.only);
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("cannot start the async runtime")?;
     let total = chosen.len() as u64 * args.seeds;
-    anyhow::ensure!(args.jobs != Some(0), "--jobs must be at least 1");
-    let jobs =
-        args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let jobs = crate::batch::parallelism(args.jobs)?;
     let started = Instant::now();
     let mut predicted = BTreeMap::new();
     let mut queue = Vec::new();
@@ -323,61 +315,21 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         let exp = Experiment::load(&config)?;
         predicted.insert(row.exp, crate::predict::predict(&exp, 1..=args.seeds)?);
         for seed in 1..=args.seeds {
-            queue.push((row.exp, seed, config.clone()));
+            let out = rundir::seed_run(&args.out, &exp_name(row.exp), seed);
+            let label = exp_name(row.exp);
+            queue.push(crate::batch::Job {
+                key: row.exp,
+                label,
+                config: config.clone(),
+                seed,
+                out,
+            });
         }
     }
-    // Up to `jobs` runs in flight; each result is read as it ends, and kept by (exp, seed).
-    // The runs are futures of this (main) thread's block_on, not spawned tasks: a child's
-    // parent-death signal fires when the thread that spawned it ends (run/process.rs), and a
-    // worker thread that enters Zenoh's block_in_place may end before the run does.
-    let mut finished: BTreeMap<(u32, u64), RunMetrics> = BTreeMap::new();
-    let mut failures = 0;
-    let mut done = 0;
-    runtime.block_on(async {
-        use futures_util::stream::{FuturesUnordered, StreamExt};
-        let mut queue = queue.into_iter();
-        let mut running = FuturesUnordered::new();
-        loop {
-            while running.len() < jobs
-                && let Some((exp, seed, config)) = queue.next()
-            {
-                let out = rundir::seed_run(&args.out, &exp_name(exp), seed);
-                running.push(async move {
-                    let run = execute(&config, Some(seed), Some(out.root().into()), false).await;
-                    (exp, seed, out, run)
-                });
-            }
-            let Some((exp, seed, out, run)) = running.next().await else { break };
-            done += 1;
-            let elapsed = started.elapsed().as_secs_f64();
-            match run {
-                Ok(r) if r.completed => match metrics(&out) {
-                    Ok(m) => {
-                        finished.insert((exp, seed), m);
-                        eprintln!(
-                            "[{done:>3}/{total}] exp{exp:02} seed {seed}: {:.2} s  (elapsed {elapsed:.0} s)",
-                            r.wall_s
-                        );
-                    }
-                    Err(e) => {
-                        failures += 1;
-                        eprintln!("[{done:>3}/{total}] exp{exp:02} seed {seed}: {e:#}");
-                    }
-                },
-                Ok(_) => {
-                    failures += 1;
-                    eprintln!(
-                        "[{done:>3}/{total}] exp{exp:02} seed {seed}: FAILED, see {}",
-                        out.root().display()
-                    );
-                }
-                Err(e) => {
-                    failures += 1;
-                    eprintln!("[{done:>3}/{total}] exp{exp:02} seed {seed}: {e:#}");
-                }
-            }
-        }
-    });
+    let (ended, failures) = crate::batch::run_all(queue, jobs, |job| metrics(&job.out))?;
+    // Kept by (exp, seed): seed order, whatever order the runs ended in.
+    let finished: BTreeMap<(u32, u64), RunMetrics> =
+        ended.into_iter().map(|(job, m)| ((job.key, job.seed), m)).collect();
     let mut results: BTreeMap<u32, Vec<RunMetrics>> = BTreeMap::new();
     for ((exp, _), m) in finished {
         results.entry(exp).or_default().push(m);

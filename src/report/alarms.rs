@@ -30,7 +30,7 @@ pub(super) fn section(md: &mut String, s: &Summary) {
         md,
         "Each monitor's threshold comes from its false-alarm rate (`[monitor]`); an alarm is an \
          interval of ticks whose statistic exceeded it. Onsets per 1000 monitored ticks on an \
-         unattacked run are false alarms.\n"
+         unattacked run are false alarms. The figures shade each robot's alarms in its colour.\n"
     );
     let _ = writeln!(
         md,

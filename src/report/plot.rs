@@ -77,11 +77,22 @@ struct Marker {
     label: String,
 }
 
+/// A shaded span of t across a panel: a robot's alarms in force.
+#[derive(Debug, Clone, PartialEq)]
+struct Band {
+    x0: f64,
+    x1: f64,
+    colour: RGBColor,
+    label: String,
+}
+
 struct Panel {
     caption: String,
     y_desc: String,
     lines: Vec<Line>,
     markers: Vec<Marker>,
+    /// Drawn under the lines; each label once in the legend.
+    bands: Vec<Band>,
 }
 
 struct Figure {
@@ -163,6 +174,18 @@ fn draw_panel<DB: DrawingBackend>(
         .axis_desc_style(("sans-serif", 14))
         .draw()?;
 
+    let mut labelled_bands: Vec<&str> = Vec::new();
+    for band in &panel.bands {
+        let fill = band.colour.mix(0.15).filled();
+        let drawn = chart
+            .draw_series(std::iter::once(Rectangle::new([(band.x0, y0), (band.x1, y1)], fill)))?;
+        if !labelled_bands.contains(&band.label.as_str()) {
+            labelled_bands.push(&band.label);
+            drawn
+                .label(band.label.as_str())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 24, y + 5)], fill));
+        }
+    }
     for line in &panel.lines {
         let style = ShapeStyle { color: line.colour.to_rgba(), filled: false, stroke_width: 2 };
         let mut labelled = false;
@@ -192,7 +215,10 @@ fn draw_panel<DB: DrawingBackend>(
             .label(marker.label.as_str())
             .legend(move |(x, y)| DashedPathElement::new([(x, y), (x + 24, y)], 4, 4, style));
     }
-    if panel.lines.iter().any(|l| !l.label.is_empty()) || !panel.markers.is_empty() {
+    if panel.lines.iter().any(|l| !l.label.is_empty())
+        || !panel.markers.is_empty()
+        || !panel.bands.is_empty()
+    {
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
@@ -329,8 +355,42 @@ fn formation_lines(input: &ReportInput, index: &Indexed) -> Vec<Line> {
     lines
 }
 
+/// The spans of t during which a robot's monitors had an alarm in force (its log's `alarms`
+/// not empty): from the first such row to the first row without one (the last row if none), so
+/// that an alarm of one tick still shows.
+fn alarm_spans(rows: &BTreeMap<u64, &LogRow>) -> Vec<(f64, f64)> {
+    let mut spans = Vec::new();
+    let mut open: Option<(f64, f64)> = None;
+    for r in rows.values().filter(|r| plottable(r.t)) {
+        let raised = !r.alarms.trim().is_empty();
+        open = match (open, raised) {
+            (Some((t0, _)), true) => Some((t0, r.t)),
+            (None, true) => Some((r.t, r.t)),
+            (Some((t0, _)), false) => {
+                spans.push((t0, r.t));
+                None
+            }
+            (None, false) => None,
+        };
+    }
+    spans.extend(open);
+    spans
+}
+
+/// Every robot's alarm spans as bands in its colour.
+fn alarm_bands(input: &ReportInput, index: &Indexed) -> Vec<Band> {
+    let mut bands = Vec::new();
+    for (i, (info, rows)) in input.robots.iter().zip(&index.per_robot).enumerate() {
+        for (x0, x1) in alarm_spans(rows) {
+            bands.push(Band { x0, x1, colour: colour(i), label: format!("{} alarm", info.name) });
+        }
+    }
+    bands
+}
+
 fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
     let rms_from = effective_rms_from(input.rms_from_s);
+    let bands = alarm_bands(input, index);
     let wide = (1000, 450);
     let mut formation = formation_lines(input, index);
     // The team's consensus error on truth, when there is one (three robots or more: with two it
@@ -371,6 +431,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
                 // k ≥ 1, as sup_{k≥1}: P_0 (norm 1 in the paper) would flatten the rest.
                 lines: per_robot_lines(input, index, |r| (r.tick >= 1).then_some(r.p_norm2)),
                 markers: vec![],
+                bands: bands.clone(),
             }],
         },
         Figure {
@@ -381,6 +442,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
                 y_desc: "observability ratio".into(),
                 lines: per_robot_lines(input, index, |r| Some(r.obs_ratio)),
                 markers: vec![],
+                bands: bands.clone(),
             }],
         },
         Figure {
@@ -392,12 +454,14 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
                     y_desc: "x (m)".into(),
                     lines: position_lines(input, index, |r| r.est_x, |r| r.true_x),
                     markers: vec![],
+                    bands: bands.clone(),
                 },
                 Panel {
                     caption: "Position y: truth (solid), estimate (dashed)".into(),
                     y_desc: "y (m)".into(),
                     lines: position_lines(input, index, |r| r.est_y, |r| r.true_y),
                     markers: vec![],
+                    bands: bands.clone(),
                 },
             ],
         },
@@ -409,6 +473,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
                 y_desc: "formation error (m)".into(),
                 lines: formation,
                 markers: vec![Marker { x: rms_from, label: format!("RMS from t = {rms_from} s") }],
+                bands,
             }],
         },
         Figure {
@@ -419,6 +484,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
                 y_desc: "iteration time (µs)".into(),
                 lines: per_robot_lines(input, index, |r| Some(r.iter_us)),
                 markers: vec![],
+                bands: Vec::new(),
             }],
         },
     ]
@@ -493,6 +559,7 @@ fn topology_figure(input: &ReportInput, index: &Indexed) -> Figure {
                     segments: segments(agreement),
                 }],
                 markers: vec![],
+                bands: Vec::new(),
             },
             Panel {
                 caption: "Algebraic connectivity λ₂ of the graph in force (0: disconnected)".into(),
@@ -504,12 +571,14 @@ fn topology_figure(input: &ReportInput, index: &Indexed) -> Figure {
                     segments: segments(lambda2),
                 }],
                 markers: vec![],
+                bands: Vec::new(),
             },
             Panel {
                 caption: format!("Graph sequence: one row per edge that ever appears ({n_edges} robots)"),
                 y_desc: "edge".into(),
                 lines: edge_lines,
                 markers: vec![],
+                bands: Vec::new(),
             },
         ],
     }
@@ -551,6 +620,7 @@ pub fn write_series_figure(
             caption: p.caption,
             y_desc: p.y_desc,
             markers: Vec::new(),
+            bands: Vec::new(),
             lines: p
                 .series
                 .into_iter()
@@ -576,6 +646,25 @@ mod tests {
     fn bundled_font_loads() {
         ensure_font().expect("DejaVu Sans registers");
         ensure_font().expect("and a second call is fine");
+    }
+
+    #[test]
+    fn alarm_spans_run_from_the_first_alarm_to_the_first_row_without_one() {
+        let mut rows: Vec<LogRow> = (0..8).map(|k| crate::report::tests::row("r1", k)).collect();
+        for k in [2, 3, 6] {
+            rows[k].alarms = "nis sight:r2".into();
+        }
+        let by_tick: BTreeMap<u64, &LogRow> = rows.iter().map(|r| (r.tick, r)).collect();
+        let times: Vec<f64> = rows.iter().map(|r| r.t).collect();
+        let t = |k: usize| times[k];
+        // 2-3 clears at 4; 6 is still raised at the last row but one, clears at 7.
+        assert_eq!(alarm_spans(&by_tick), vec![(t(2), t(4)), (t(6), t(7))]);
+        rows[7].alarms = "misses".into();
+        let by_tick: BTreeMap<u64, &LogRow> = rows.iter().map(|r| (r.tick, r)).collect();
+        assert_eq!(alarm_spans(&by_tick), vec![(t(2), t(4)), (t(6), t(7))], "open at the end");
+        let quiet: Vec<LogRow> = (0..3).map(|k| crate::report::tests::row("r1", k)).collect();
+        let by_tick: BTreeMap<u64, &LogRow> = quiet.iter().map(|r| (r.tick, r)).collect();
+        assert!(alarm_spans(&by_tick).is_empty());
     }
 
     #[test]
