@@ -92,17 +92,7 @@ fn the_one_host_deployment_by_hand_matches_advswarm_run() {
     let agent_status: Vec<_> = agents.iter_mut().map(|a| wait(a, "agent")).collect();
     let _ = router.kill();
     let _ = router.wait();
-    let all_logs = || {
-        let mut text = String::new();
-        for e in std::fs::read_dir(&logs).unwrap().flatten() {
-            text += &format!(
-                "--- {}\n{}",
-                e.path().display(),
-                std::fs::read_to_string(e.path()).unwrap_or_default()
-            );
-        }
-        text
-    };
+    let all_logs = || common::logs_in(&logs);
     assert!(sim_status.success() && agent_status.iter().all(|s| s.success()), "{}", all_logs());
 
     let report = Command::new(exe())

@@ -37,6 +37,19 @@ fn steady_two_sites(more: &[(&str, &str)]) -> String {
     scenario_with("two-sites-partition-netlab.toml", &edits)
 }
 
+/// A run's summary without what differs between equal runs (the run's own statistics, the
+/// config's text, measured iteration times).
+fn comparable_summary(run: &Finished) -> Value {
+    let mut s = summary(run);
+    let o = s.as_object_mut().unwrap();
+    o.remove("run");
+    o.remove("config");
+    for r in o["per_robot"].as_array_mut().unwrap() {
+        r.as_object_mut().unwrap().remove("iteration_us");
+    }
+    s
+}
+
 fn run_ok(config: &str) -> Finished {
     let run = Run::new(config).finish();
     assert!(run.status.success(), "{}", run.stderr);
@@ -86,17 +99,7 @@ fn three_robot_lockstep_across_hosts_gives_the_one_host_summary() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let one = run_ok(&three_robot_lockstep());
     let lab = run_ok(&(three_robot_lockstep() + THREE_HOSTS));
-    let strip = |run: &Finished| {
-        let mut s = summary(run);
-        let o = s.as_object_mut().unwrap();
-        o.remove("run");
-        o.remove("config");
-        for r in o["per_robot"].as_array_mut().unwrap() {
-            r.as_object_mut().unwrap().remove("iteration_us");
-        }
-        s
-    };
-    assert_eq!(strip(&one), strip(&lab));
+    assert_eq!(comparable_summary(&one), comparable_summary(&lab));
     // And it really crossed hosts: three agent namespaces, two routers, the site link.
     let s = summary(&lab);
     assert_eq!(
@@ -122,17 +125,7 @@ fn a_secure_lab_run_gives_the_open_one_host_summary() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let one = run_ok(&three_robot_lockstep());
     let lab = run_ok(&(three_robot_lockstep() + THREE_HOSTS + "\n[security]\nmode = \"tls\"\n"));
-    let strip = |run: &Finished| {
-        let mut s = summary(run);
-        let o = s.as_object_mut().unwrap();
-        o.remove("run");
-        o.remove("config");
-        for r in o["per_robot"].as_array_mut().unwrap() {
-            r.as_object_mut().unwrap().remove("iteration_us");
-        }
-        s
-    };
-    assert_eq!(strip(&one), strip(&lab));
+    assert_eq!(comparable_summary(&one), comparable_summary(&lab));
     // The lab's routers ran with the rules, over TLS.
     let log = std::fs::read_to_string(lab.out.join("logs/router-site-b.log")).unwrap();
     assert!(log.contains("tls with the access-control rules of"), "{log}");

@@ -362,17 +362,7 @@ fn a_secure_two_site_deployment_by_hand_flies_exp01() {
         let _ = r.kill();
         let _ = r.wait();
     }
-    let all_logs = || {
-        let mut text = String::new();
-        for e in std::fs::read_dir(&logs).unwrap().flatten() {
-            text += &format!(
-                "--- {}\n{}",
-                e.path().display(),
-                std::fs::read_to_string(e.path()).unwrap_or_default()
-            );
-        }
-        text
-    };
+    let all_logs = || common::logs_in(&logs);
     assert!(
         statuses.iter().all(|s| s.is_some_and(|s| s.success())),
         "{statuses:?}\n{}",

@@ -487,3 +487,14 @@ pub fn assert_log_is_fixture(log: &Path, name: &str) {
         }
     }
 }
+
+/// Every file of `dir`, each after a `--- PATH` line: the processes' logs of a run started by
+/// hand, for a failed assertion's message.
+pub fn logs_in(dir: &Path) -> String {
+    let mut text = String::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let body = std::fs::read_to_string(e.path()).unwrap_or_default();
+        text += &format!("--- {}\n{body}", e.path().display());
+    }
+    text
+}
