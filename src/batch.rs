@@ -27,6 +27,10 @@ pub struct Job<K> {
     pub out: RunDir,
 }
 
+/// What [`run_all`] gives back: each read result with its job, in the order the runs ended,
+/// and how many runs failed.
+pub type Ended<K, R> = (Vec<(Job<K>, R)>, usize);
+
 /// How many runs at once: `--jobs`, else every core.
 pub fn parallelism(jobs: Option<usize>) -> anyhow::Result<usize> {
     anyhow::ensure!(jobs != Some(0), "--jobs must be at least 1");
@@ -41,7 +45,7 @@ pub fn run_all<K: Clone, R>(
     jobs: Vec<Job<K>>,
     parallel: usize,
     mut read: impl FnMut(&Job<K>) -> anyhow::Result<R>,
-) -> anyhow::Result<(Vec<(Job<K>, R)>, usize)> {
+) -> anyhow::Result<Ended<K, R>> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

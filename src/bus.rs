@@ -31,6 +31,14 @@ pub struct SessionSpec {
     pub identity: Option<crate::security::Identity>,
 }
 
+impl SessionSpec {
+    /// Endpoints as this session opens them: `tcp/` as `tls/` on a tls bus.
+    pub fn opened(&self, endpoints: &[String]) -> Vec<String> {
+        let mode = self.identity.as_ref().map_or(crate::security::SecurityMode::None, |i| i.mode);
+        endpoints.iter().map(|e| mode.endpoint(e)).collect()
+    }
+}
+
 /// `anyhow::Context` for Zenoh's results: their error is a boxed trait object, which `Context`
 /// cannot take, so this boxes it into an `anyhow::Error` with its chain kept and adds `what`.
 pub trait BusContext<T> {
@@ -91,14 +99,11 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
     if let Some(mode) = &spec.mode {
         set(&mut cfg, "mode", &format!("{mode:?}"))?;
     }
-    let mode = spec.identity.as_ref().map_or(crate::security::SecurityMode::None, |i| i.mode);
-    let endpoints =
-        |list: &[String]| -> Vec<String> { list.iter().map(|e| mode.endpoint(e)).collect() };
     if !spec.connect.is_empty() {
-        set(&mut cfg, "connect/endpoints", &serde_json::to_string(&endpoints(&spec.connect))?)?;
+        set(&mut cfg, "connect/endpoints", &serde_json::to_string(&spec.opened(&spec.connect))?)?;
     }
     if !spec.listen.is_empty() {
-        set(&mut cfg, "listen/endpoints", &serde_json::to_string(&endpoints(&spec.listen))?)?;
+        set(&mut cfg, "listen/endpoints", &serde_json::to_string(&spec.opened(&spec.listen))?)?;
     }
     if let Some(identity) = &spec.identity {
         crate::security::zenoh_config::secure(&mut cfg, identity)?;
@@ -124,13 +129,11 @@ pub async fn open(spec: &SessionSpec) -> anyhow::Result<Session> {
             ),
             None => String::new(),
         };
-        let mode = spec.identity.as_ref().map_or(crate::security::SecurityMode::None, |i| i.mode);
-        let opened = |list: &[String]| -> Vec<String> { list.iter().map(|e| mode.endpoint(e)).collect() };
         anyhow::anyhow!(
             "cannot open a Zenoh session (mode {}, connect {:?}, listen {:?}{}{who}): {e}",
             spec.mode.as_deref().unwrap_or("from the config file"),
-            opened(&spec.connect),
-            opened(&spec.listen),
+            spec.opened(&spec.connect),
+            spec.opened(&spec.listen),
             spec.zenoh_config
                 .as_ref()
                 .map(|p| format!(", file {}", p.display()))

@@ -334,20 +334,9 @@ fn figures(config: &Path, out: &RunDir) -> anyhow::Result<RunFigures> {
     Ok(f)
 }
 
-/// Mean and sample standard deviation of the values there are.
+/// Mean and sample standard deviation of the (finite) values there are: reproduce's `stat`.
 fn mean_std(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let v: Vec<f64> = values.collect();
-    if v.is_empty() {
-        return None;
-    }
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let var = if v.len() > 1 {
-        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
-    };
-    Some((mean, var.sqrt()))
+    crate::reproduce::stat(values).map(|s| (s.mean, s.std))
 }
 
 fn num(v: Option<f64>, digits: usize) -> String {

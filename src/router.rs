@@ -59,14 +59,11 @@ pub fn run(args: &RouterArgs) -> anyhow::Result<ExitCode> {
         .context("cannot start the async runtime")?;
     runtime.block_on(async {
         let session = bus::open(&spec).await?;
-        let mode = spec.identity.as_ref().map_or(crate::security::SecurityMode::None, |i| i.mode);
-        let opened =
-            |list: &[String]| -> Vec<String> { list.iter().map(|e| mode.endpoint(e)).collect() };
         eprintln!(
             "advswarm router {} listening on {:?}, connecting to {:?}{}",
             session.zid(),
-            opened(&args.listen),
-            opened(&args.connect),
+            spec.opened(&args.listen),
+            spec.opened(&args.connect),
             match &spec.identity {
                 Some(i) =>
                     format!(", {} with the access-control rules of {}", i.mode, i.dir.display()),

@@ -257,6 +257,12 @@ pub fn make(exp: &Experiment, dir: &Path, plan: &Plan) -> anyhow::Result<Manifes
     write_secret(&layout.ca_key(), ca_key.serialize_pem().as_bytes())?;
     let issuer = Issuer::new(ca, ca_key);
 
+    for h in &plan.router_hosts {
+        anyhow::ensure!(
+            is_host(h),
+            "router host {h:?} is neither an IP address nor a host name (letters, digits, '-', '.')"
+        );
+    }
     let mut router_hosts: Vec<String> = ["localhost", "127.0.0.1", "::1"].map(String::from).into();
     for h in &plan.router_hosts {
         if !router_hosts.contains(h) {
@@ -313,6 +319,24 @@ pub fn make(exp: &Experiment, dir: &Path, plan: &Plan) -> anyhow::Result<Manifes
     }
     write_public(&layout.manifest(), serde_json::to_string_pretty(&manifest)?.as_bytes())?;
     Ok(manifest)
+}
+
+/// Whether `h` can name a router in its certificate: an IP address, or a DNS name of labels of
+/// letters, digits and inner hyphens (rcgen would take any string, and a client would then
+/// never match it).
+fn is_host(h: &str) -> bool {
+    if h.parse::<std::net::IpAddr>().is_ok() {
+        return true;
+    }
+    !h.is_empty()
+        && h.len() <= 253
+        && h.split('.').all(|label| {
+            !label.is_empty()
+                && label.len() <= 63
+                && label.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
+                && !label.starts_with('-')
+                && !label.ends_with('-')
+        })
 }
 
 /// 32 hex digits from the thread's CSPRNG (ChaCha, seeded from the OS).

@@ -230,3 +230,44 @@ fn a_secure_bus_refuses_peers_that_would_bypass_the_router() {
     let e = Experiment::from_config(c).unwrap_err().to_string();
     assert!(e.contains("security: mode = \"tls\" needs network.mode = \"client\""), "{e}");
 }
+
+#[test]
+fn broken_credentials_files_are_clear_errors() {
+    let exp = load("configs/paper/exp01.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let bad = |plan: Plan| credentials::make(&exp, dir.path(), &plan).unwrap_err().to_string();
+    assert!(bad(Plan { days: 0, router_hosts: vec![] }).contains("at least a day"));
+    let e = format!(
+        "{:#}",
+        credentials::make(
+            &exp,
+            dir.path(),
+            &Plan { days: 1, router_hosts: vec!["bad host!".into()] }
+        )
+        .unwrap_err()
+    );
+    assert!(e.contains("\"bad host!\" is neither an IP address nor a host name"), "{e}");
+    for good in ["10.0.0.2", "::1", "site-a.example", "router1"] {
+        let plan = Plan { days: 1, router_hosts: vec![good.into()] };
+        credentials::make(&exp, dir.path(), &plan).unwrap_or_else(|e| panic!("{good}: {e:#}"));
+    }
+    credentials::make(&exp, dir.path(), &Plan { days: 1, router_hosts: vec![] }).unwrap();
+    let layout = Layout::new(dir.path());
+    let r1 = Role::parse("agent-r1").unwrap();
+    // An emptied password, a certificate that is not one, a manifest that is not one.
+    std::fs::write(layout.password(&r1), "\n").unwrap();
+    let e = layout.check("paper", &r1, SecurityMode::Usrpwd).unwrap_err().to_string();
+    assert!(e.contains("role agent-r1") && e.contains("is empty"), "{e}");
+    std::fs::write(layout.cert(&Role::Sim), "not a certificate").unwrap();
+    let e = layout.check("paper", &Role::Sim, SecurityMode::Tls).unwrap_err().to_string();
+    assert!(e.contains("not a PEM certificate"), "{e}");
+    std::fs::write(layout.access_control(), "{ not json").unwrap();
+    let e = format!(
+        "{:#}",
+        zenoh_config::role_keys(&layout, &Role::Router, SecurityMode::Tls).unwrap_err()
+    );
+    assert!(e.contains("not an access-control section"), "{e}");
+    std::fs::write(layout.manifest(), "[]").unwrap();
+    let e = format!("{:#}", layout.check("paper", &Role::Sim, SecurityMode::Tls).unwrap_err());
+    assert!(e.contains("is not a manifest"), "{e}");
+}
