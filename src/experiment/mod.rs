@@ -189,6 +189,17 @@ impl Experiment {
         }
     }
 
+    /// How many clock ticks before the stop tick a robot's log may end and still have done its
+    /// part: `frame_ticks` when every tick is logged; when the ticks are camera frames, one
+    /// second of clock ticks (at least `frame_ticks`), because the video path (decode, then
+    /// detect, each on its own thread) holds the frames in flight when the stop comes, and under
+    /// a loaded machine that lag has measured 8 ticks (CI, 2026-12-23), beyond any fixed number
+    /// of frames. An agent that stopped doing its part ends far earlier or exits non-zero.
+    pub fn end_slack_ticks(&self) -> u64 {
+        let frames = self.frame_ticks();
+        if frames == 1 { 1 } else { frames.max(self.experiment.rate_hz.ceil() as u64) }
+    }
+
     /// Reads and validates an experiment file.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
         let config = ExperimentConfig::read(path)?;

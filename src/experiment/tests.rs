@@ -321,3 +321,12 @@ fn the_loop_timing_models_are_lockstep_only_and_bounded() {
     let e = err(&[("overload_s_per_box = 0.0 ", "overload_s_per_box = -1.0 ")]);
     assert!(e.contains("agent.overload_s_per_box"), "{e}");
 }
+
+#[test]
+fn camera_paced_robots_may_end_a_second_short_of_the_stop_and_others_a_tick() {
+    let every_tick = Experiment::load(&config_path("paper/exp01.toml")).expect("loads");
+    assert_eq!((every_tick.frame_ticks(), every_tick.end_slack_ticks()), (1, 1));
+    // 30 fps video on a 50 Hz clock: three frames are 5 ticks, one second is 50.
+    let flight = Experiment::load(&config_path("flight/two-tellos-loopback.toml")).expect("loads");
+    assert_eq!((flight.frame_ticks(), flight.end_slack_ticks()), (5, 50));
+}

@@ -175,7 +175,7 @@ impl Supervisor<'_> {
                 || verdict::reached_end(
                     tick,
                     self.exp.experiment.ticks,
-                    self.exp.frame_ticks(),
+                    self.exp.end_slack_ticks(),
                 ) =>
             {
                 return false;

@@ -90,10 +90,11 @@ pub fn tick_of(run: &RunDir, exp: &Experiment, role: &Role, clock: Option<u64>) 
 }
 
 /// Whether a log whose last tick is `last` reached the end of `ticks` ticks, within one tick
-/// (a realtime agent may see the stop before the last tick's detections) and, when a robot's
-/// ticks are its camera's frames, one frame of `frame_ticks` clock ticks more.
-pub fn reached_end(last: Option<u64>, ticks: u64, frame_ticks: u64) -> bool {
-    last.is_some_and(|k| k.saturating_add(1 + frame_ticks.max(1)) >= ticks)
+/// (a realtime agent may see the stop before the last tick's detections) and `slack` ticks
+/// more (`Experiment::end_slack_ticks`: the frames in flight when a robot's ticks are its
+/// camera's).
+pub fn reached_end(last: Option<u64>, ticks: u64, slack: u64) -> bool {
+    last.is_some_and(|k| k.saturating_add(1 + slack.max(1)) >= ticks)
 }
 
 /// The failures the logs show once every process has exited: an agent whose log stops short
@@ -111,7 +112,7 @@ pub fn from_logs(run: &RunDir, exp: &Experiment) -> Vec<Failure> {
     }
     for r in &exp.robots {
         let last = last_tick(&run.agent_csv(&r.name));
-        if !reached_end(last, ticks, exp.frame_ticks()) {
+        if !reached_end(last, ticks, exp.end_slack_ticks()) {
             out.push(Failure::new(Role::Agent(r.name.clone()).name(), last, stopped.clone()));
         }
     }
@@ -152,8 +153,8 @@ mod tests {
         assert!(reached_end(Some(299), 300, 1) && reached_end(Some(298), 300, 1));
         assert!(!reached_end(Some(297), 300, 1) && !reached_end(None, 300, 1));
         assert!(reached_end(Some(0), 1, 1));
-        // Frames every 2 ticks (30 fps on a 50 Hz clock): the last frame may come 3 short.
-        assert!(reached_end(Some(297), 300, 2) && !reached_end(Some(296), 300, 2));
+        // A slack of 50 ticks (a camera-paced robot on a 50 Hz clock): 51 short is the end.
+        assert!(reached_end(Some(249), 300, 50) && !reached_end(Some(248), 300, 50));
     }
 
     #[test]
