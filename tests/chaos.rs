@@ -173,7 +173,8 @@ fn assert_whole(path: &Path, nullable: &[&str]) -> (Vec<String>, Vec<Vec<String>
 }
 
 /// The monitors' names, as the log's `alarms` column writes them (protocol `AlarmMonitor`).
-const MONITORS: [&str; 6] = ["nis", "misses", "gated", "observability", "sight", "residual"];
+const MONITORS: [&str; 7] =
+    ["nis", "misses", "gated", "observability", "sight", "sight_window", "residual"];
 
 /// The agent log's columns that are empty by design (no box, no graph yet; no lie from an
 /// honest robot; no alarm in force; the truth is joined in by the launcher, not written by the

@@ -214,6 +214,45 @@ fn the_back_row_sees_a_lying_front_robot_and_the_team_leaves_it_out() {
     assert!(rms_d <= 2.0 * rms_h.max(0.01), "defended {rms_d} against honest {rms_h}");
 }
 
+#[test]
+fn lies_inside_the_one_check_gate_are_caught_by_the_window_and_a_replay_once_the_team_moves() {
+    let robots = ["r1", "r2", "r3", "r4", "r5", "r6", "r7"];
+    // r2's claim swings 0.5 m toward the landmark and back (period 4 s) from tick 300: at most
+    // d² ≈ 9 a check, inside the gate of 16.27, so the failed-check CUSUM stays quiet, but the
+    // back row's window of 20 checks passes χ²₆₀'s 109.5 near the swing's first crest.
+    let (_, osc, _) = fly("configs/defences/staggered-oscillation.toml");
+    for r in ["r5", "r6"] {
+        let on_r2: Vec<(String, u64)> = onsets(&osc, r)
+            .into_iter()
+            .filter(|(_, about, _)| about.as_deref() == Some("r2"))
+            .map(|(m, _, k)| (m, k))
+            .collect();
+        assert!(
+            on_r2.iter().any(|(m, k)| m == "sight_window" && (300..=400).contains(k)),
+            "{r} on r2: {on_r2:?}"
+        );
+    }
+    // The team sweeps 0.875 m toward the landmark and back; r2 replays its state of 150 ticks
+    // before from tick 300, a claim up to 1.4 m behind its place: the back row accuses it by
+    // sight, and nobody cries wolf in the honest sweep.
+    let (_, honest, _) = fly("configs/defences/staggered-sweep-honest.toml");
+    for r in robots {
+        assert!(onsets(&honest, r).is_empty(), "{r}: {:?}", onsets(&honest, r));
+    }
+    let (_, replay, _) = fly("configs/defences/staggered-sweep-replay.toml");
+    for r in ["r5", "r6"] {
+        let first = onsets(&replay, r)
+            .into_iter()
+            .filter(|(m, about, _)| m.starts_with("sight") && about.as_deref() == Some("r2"))
+            .map(|(_, _, k)| k)
+            .min();
+        assert!(first.is_some_and(|k| (300..=400).contains(&k)), "{r} on r2 from {first:?}");
+    }
+    for r in robots {
+        assert!(onsets(&replay, r).iter().all(|(_, _, k)| *k >= 300), "{r}: {:?}", onsets(&replay, r));
+    }
+}
+
 /// How far the honest robots' centroid (all but r2) moved in y from the lie's start (10.5 s) to the end, m.
 fn staggered_drift_y(tracks: &Tracks) -> f64 {
     let centroid = |at: f64| {

@@ -322,10 +322,14 @@ window = { start_tick = 300 }                    # from tick 300 (10.5 s) on
 """
 
 
-def staggered(name, description, attack="", defence=False):
+def staggered(name, description, attack="", defence=False, sweep=False, detector=False):
     """Seven drones in two rows facing the landmark, every one hearing every other (K7): the
     back row (r5-r7, 1.5 m behind) sees the front row's drones between it and the landmark, so
-    a front-row robot that lies about its place can be caught by sight."""
+    a front-row robot that lies about its place can be caught by sight. With `sweep` the team
+    moves toward the landmark and back (v_ref of the paper at f = 0.05: 0.875 m each way, a
+    period of 500 ticks), so that a robot's past is not its present. With `detector` every camera
+    is rendered and seen by the learned detector (the monitors' false alarms where drone boxes
+    and landmark misses are the detector's)."""
     front = [(-1.5, 0.0), (-0.5, 0.0), (0.5, 0.0), (1.5, 0.0)]
     back = [(-1.0, -1.5), (0.0, -1.5), (1.0, -1.5)]
     entries = []
@@ -337,6 +341,10 @@ def staggered(name, description, attack="", defence=False):
 generator = "complete"
 """
     text = build(experiment(name, description, 1000), robots(entries), topology, attack)
+    if sweep:
+        text = text.replace("reference = { frequency = 0.0,", "reference = { frequency = 0.05,")
+    if detector:
+        text = text.replace('source = "oracle"  ', 'source = "detector"', 1)
     if defence:
         text += DEFENCE
     return text
@@ -384,9 +392,21 @@ if __name__ == "__main__":
         ("staggered-drift", "Seven drones in two rows, r2 compromised: its published state drifts 0.1 m/s toward the landmark from 10.5 s", '{ kind = "drift", rate_m_s = [0.0, 0.1] }'),
         ("staggered-oscillation", "Seven drones in two rows, r2 compromised: its published state oscillates 0.5 m, period 4 s, from 10.5 s", '{ kind = "oscillation", amplitude_m = [0.0, 0.5], period_s = 4.0 }'),
         ("staggered-noise", "Seven drones in two rows, r2 compromised: 0.3 m of noise on its published state from 10.5 s", '{ kind = "noise", sigma_m = 0.3 }'),
-        ("staggered-replay", "Seven drones in two rows, r2 compromised: it replays its state of 150 ticks before from 10.5 s", '{ kind = "replay", delay_ticks = 150 }'),
+        ("staggered-replay", "Seven drones in two rows, r2 compromised: it replays its state of 150 ticks before from 10.5 s (a still team: its past is its present)", '{ kind = "replay", delay_ticks = 150 }'),
     ]:
         (defences / f"{name}.toml").write_text(staggered(name, description, compromised_front(lie)))
+    # A replay shows only where the team moves: the sweep.
+    for name, description, lie in [
+        ("staggered-sweep-honest", "Seven drones in two rows sweeping toward the landmark and back, every one honest", ""),
+        ("staggered-sweep-replay", "Seven drones in two rows sweeping toward the landmark and back, r2 compromised: it replays its state of 150 ticks before from 10.5 s", '{ kind = "replay", delay_ticks = 150 }'),
+    ]:
+        attack = compromised_front(lie) if lie else ""
+        (defences / f"{name}.toml").write_text(staggered(name, description, attack, sweep=True))
+    (defences / "staggered-honest-detector.toml").write_text(staggered(
+        "staggered-honest-detector",
+        "Seven drones in two rows, every one honest, on rendered frames and the learned detector",
+        detector=True,
+    ))
     (HERE / "tello-virtual.toml").write_text(tello())
     (HERE / "secure-exp01.toml").write_text(secure())
     flights = HERE.parent / "flight"

@@ -8,7 +8,8 @@
 //!   landmark boxes (eq. mahalanobis_dist) — misclassification, blackout, mislocalization;
 //! - [`observability`]: eq. obs_quality's ratio against what a nominal miss rate gives;
 //! - [`sight`]: each neighbour's claimed position against the drone boxes this robot sees, and
-//!   [`neighbours`]: a CUSUM per neighbour over those checks — a compromised neighbour;
+//!   [`neighbours`]: a CUSUM per neighbour over those checks and a window test of their d² — a
+//!   compromised neighbour, one that lies far or one that keeps lying a little;
 //! - [`residual`]: each neighbour's reported trajectory against the dynamics it reports
 //!   (r = y − C x̂) — a lie that jumps or is noisy.
 //!
@@ -71,13 +72,30 @@ pub struct MonitorConfig {
     pub gated: GatedConfig,
     /// The observability ratio's drop (p0 = `misses.p0`, α = 1e-4, after 30 steps).
     pub observability: ObservabilityConfig,
-    /// The neighbour check by sight (drone class 80, 5 % depth error, estimates to 0.1 m, 6 m, gate at 1e-3).
+    /// The neighbour check by sight (drone class 80, 5 % depth error on the oracle and 15 % on
+    /// the learned detector, estimates to 0.1 m, 6 m, gate at 1e-3, a window of 20 checks).
     pub sight: SightConfig,
-    /// The residual observer of neighbours' reported states (window 20, σ_r = 0.05 m, α = 1e-4).
+    /// The residual observer of neighbours' reported states (window 20, σ_r = 0.05 m on the
+    /// oracle and 0.15 m on the learned detector, α = 1e-4).
     pub residual: ResidualConfig,
 }
 
 impl MonitorConfig {
+    /// This configuration with the values it left to the perception source filled in: the
+    /// sight check's depth error and the residual observer's σ_r, which the learned detector
+    /// needs wider than the oracle camera (its drone boxes' widths and its robots' estimate
+    /// jumps; [`sight::DEPTH_ERROR_DETECTOR`], [`residual::SIGMA_DETECTOR_M`]).
+    pub fn for_perception(mut self, learned_detector: bool) -> Self {
+        let (depth, sigma) = if learned_detector {
+            (sight::DEPTH_ERROR_DETECTOR, residual::SIGMA_DETECTOR_M)
+        } else {
+            (sight::DEPTH_ERROR_ORACLE, residual::SIGMA_ORACLE_M)
+        };
+        self.sight.depth_error.get_or_insert(depth);
+        self.residual.sigma_m.get_or_insert(sigma);
+        self
+    }
+
     /// Every section, enabled or not.
     ///
     /// # Errors
@@ -106,6 +124,11 @@ pub enum MonitorKind {
     Observability,
     /// [`sight`], about one neighbour.
     Sight {
+        /// The neighbour's id, as in [`sight::Claim::neighbour`].
+        neighbour: usize,
+    },
+    /// [`neighbours`]' window test of sight d², about one neighbour.
+    SightWindow {
         /// The neighbour's id, as in [`sight::Claim::neighbour`].
         neighbour: usize,
     },
@@ -248,9 +271,12 @@ impl Monitors {
         }
         if let (Some(m), Some(input)) = (self.sight.as_mut(), obs.sight.as_ref()) {
             let (check, each) = m.step(input);
-            readings.extend(each.iter().map(|r| {
-                (MonitorKind::Sight { neighbour: r.neighbour }, r.statistic, r.threshold)
-            }));
+            for r in &each {
+                readings.push((MonitorKind::Sight { neighbour: r.neighbour }, r.statistic, r.threshold));
+                if let Some((sum, limit)) = r.window {
+                    readings.push((MonitorKind::SightWindow { neighbour: r.neighbour }, sum, limit));
+                }
+            }
             self.last_sight = Some(check);
         }
         if let Some(m) = self.residual.as_mut() {

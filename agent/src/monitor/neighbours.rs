@@ -3,8 +3,13 @@
 //! [`SightOutcome::Match`]) against the nominal rate p0, over the ticks it was checkable only, so
 //! that a neighbour out of view is neither cleared nor accused. A CUSUM per neighbour rather
 //! than one for all: the alarm names who lies, and one liar's checks do not dilute another's.
+//!
+//! Beside it, per neighbour, the window test: the sum of the d² of its last N checks against its
+//! own box (each counted at most the gate, so one wild box weighs no more than a failed check),
+//! against χ²_{3N}. An honest neighbour's d² is χ²₃ at most (the stated σ is wider than the
+//! estimates' errors), capped, so α bounds the rate per test, as for the NIS window.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 
 use super::MonitorError;
 use super::cusum::BernoulliCusum;
@@ -23,6 +28,9 @@ pub struct NeighbourReading {
     pub statistic: f64,
     /// Its h.
     pub threshold: f64,
+    /// The window test once the neighbour has N checks against its own box and this tick added
+    /// one: (Σ d², χ²_{3N} threshold).
+    pub window: Option<(f64, f64)>,
 }
 
 /// The check plus one Bernoulli CUSUM per neighbour, over the ticks it was checkable.
@@ -32,6 +40,10 @@ pub struct SightMonitor {
     /// A neighbour's CUSUM at S = 0, validated once, copied for each new neighbour.
     fresh: BernoulliCusum,
     cusums: BTreeMap<usize, BernoulliCusum>,
+    /// N and the threshold of the window test; `None` without one.
+    window: Option<(usize, f64)>,
+    /// Each neighbour's last d² (capped at the gate), newest last.
+    d2s: BTreeMap<usize, VecDeque<f64>>,
     ignored: u64,
 }
 
@@ -43,7 +55,8 @@ impl SightMonitor {
     pub fn new(cfg: &SightConfig) -> Result<Self, MonitorError> {
         let geometry = SightGeometry::new(cfg)?;
         let fresh = BernoulliCusum::new(&cfg.params(), "sight")?;
-        Ok(Self { geometry, fresh, cusums: BTreeMap::new(), ignored: 0 })
+        let window = cfg.window_threshold()?.map(|t| (cfg.window, t));
+        Ok(Self { geometry, fresh, cusums: BTreeMap::new(), window, d2s: BTreeMap::new(), ignored: 0 })
     }
 
     /// The geometry.
@@ -64,11 +77,25 @@ impl SightMonitor {
             }
             let cusum = self.cusums.entry(c.neighbour).or_insert(self.fresh);
             let statistic = cusum.step(event);
+            let threshold = cusum.threshold();
+            let window = match (self.window, c.d2) {
+                (Some((n, limit)), Some(d2)) if c.own_box && d2.is_finite() => {
+                    let ring = self.d2s.entry(c.neighbour).or_default();
+                    if ring.len() == n {
+                        ring.pop_front();
+                    }
+                    ring.push_back(d2.min(self.geometry.gate()));
+                    // Summed afresh (N adds): no running sum to drift, the same bits each run.
+                    (ring.len() == n).then(|| (ring.iter().sum(), limit))
+                }
+                _ => None,
+            };
             readings.push(NeighbourReading {
                 neighbour: c.neighbour,
                 outcome: c.outcome,
                 statistic,
-                threshold: cusum.threshold(),
+                threshold,
+                window,
             });
         }
         (check, readings)

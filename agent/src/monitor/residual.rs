@@ -19,6 +19,16 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
+/// σ_r with the oracle camera: twice the honest residual's spread there (0.020 m per axis in the
+/// staggered formation and Exp. 1).
+pub const SIGMA_ORACLE_M: f64 = 0.05;
+
+/// σ_r with the learned detector: where a robot's landmark comes and goes (the back row looking
+/// past the front row's drones) its estimate jumps back by up to 0.5 m when a measurement
+/// returns, and the window of such jumps at 0.05 m alarmed 12 times in one honest seven-drone
+/// run; at 0.15 m the honest windows stay under half the threshold.
+pub const SIGMA_DETECTOR_M: f64 = 0.15;
+
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
@@ -34,8 +44,10 @@ pub struct ResidualConfig {
     pub enabled: bool,
     /// N, the states summed, in [1, 100000] (default 20).
     pub window: usize,
-    /// σ_r per axis of an honest residual, m, in (0, 100] (default 0.05).
-    pub sigma_m: f64,
+    /// σ_r per axis of an honest residual, m, in (0, 100]. Absent: by the perception source
+    /// ([`super::MonitorConfig::for_perception`]) — [`SIGMA_ORACLE_M`] with the oracle camera,
+    /// [`SIGMA_DETECTOR_M`] with the learned detector.
+    pub sigma_m: Option<f64>,
     /// α per test, in [1e-12, 0.5] (default 1e-4).
     pub false_alarm: f64,
     /// A gap between two states longer than this restarts the neighbour's window, s, in
@@ -45,7 +57,7 @@ pub struct ResidualConfig {
 
 impl Default for ResidualConfig {
     fn default() -> Self {
-        Self { enabled: true, window: 20, sigma_m: 0.05, false_alarm: 1e-4, max_gap_s: 0.5 }
+        Self { enabled: true, window: 20, sigma_m: None, false_alarm: 1e-4, max_gap_s: 0.5 }
     }
 }
 
@@ -56,7 +68,9 @@ impl ResidualConfig {
     /// [`MonitorError::Range`] naming `residual.<field>`.
     pub fn validate(&self) -> Result<(), MonitorError> {
         count("residual.window", self.window, 1, super::nis::MAX_WINDOW)?;
-        Range::left_open(0.0, 100.0).unit("m").check("residual.sigma_m", self.sigma_m)?;
+        if let Some(sigma) = self.sigma_m {
+            Range::left_open(0.0, 100.0).unit("m").check("residual.sigma_m", sigma)?;
+        }
         false_alarm_range().check("residual.false_alarm", self.false_alarm)?;
         Range::left_open(0.0, 3600.0).unit("s").check("residual.max_gap_s", self.max_gap_s)?;
         Ok(())
@@ -87,6 +101,8 @@ struct Track {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResidualMonitor {
     cfg: ResidualConfig,
+    /// σ_r resolved ([`SIGMA_ORACLE_M`] when the configuration left it out).
+    sigma: f64,
     threshold: f64,
     tracks: BTreeMap<usize, Track>,
     ignored: u64,
@@ -112,7 +128,8 @@ impl ResidualMonitor {
         cfg.validate()?;
         let threshold = chi2_upper_quantile(2.0 * cfg.window as f64, cfg.false_alarm)
             .ok_or(MonitorError::Threshold { field: "residual.false_alarm".into() })?;
-        Ok(Self { cfg: *cfg, threshold, tracks: BTreeMap::new(), ignored: 0 })
+        let sigma = cfg.sigma_m.unwrap_or(SIGMA_ORACLE_M);
+        Ok(Self { cfg: *cfg, sigma, threshold, tracks: BTreeMap::new(), ignored: 0 })
     }
 
     /// The threshold.
@@ -147,7 +164,7 @@ impl ResidualMonitor {
         };
         let r = s.position - (p.position + p.velocity * dt);
         let term =
-            (r.norm_squared() / (self.cfg.sigma_m * self.cfg.sigma_m)).min(super::nis::MAX_NIS);
+            (r.norm_squared() / (self.sigma * self.sigma)).min(super::nis::MAX_NIS);
         track.terms.push_back(term);
         if track.terms.len() > self.cfg.window {
             track.terms.pop_front();
@@ -235,7 +252,7 @@ mod tests {
 
     #[test]
     fn bad_config_names_the_field() {
-        let e = ResidualMonitor::new(&ResidualConfig { sigma_m: 0.0, ..ResidualConfig::default() })
+        let e = ResidualMonitor::new(&ResidualConfig { sigma_m: Some(0.0), ..ResidualConfig::default() })
             .unwrap_err();
         assert!(e.to_string().contains("residual.sigma_m"), "{e}");
         let e = ResidualMonitor::new(&ResidualConfig { window: 0, ..ResidualConfig::default() })

@@ -19,11 +19,16 @@
 //! - [`SightOutcome::Absent`]: the claim should be in view (in front, nearer than `max_range`,
 //!   the drone's whole projected box inside the image) and no drone box is seen at all;
 //! - [`SightOutcome::Ambiguous`]: in view, no box associated, but a box nearer another claim is
-//!   inside the gate from this one too, or no distance could be computed (no evidence);
+//!   inside the gate from this one too, or no distance could be computed, or the box compared
+//!   is cut by the image's border or overlaps another drone box (its width is not the drone's,
+//!   so neither is its depth): no evidence;
 //! - [`SightOutcome::OutOfView`]: no box associated and not in view.
 //!
 //! Mismatch and Absent count as x = 1 and Match as x = 0 in a per-neighbour Bernoulli CUSUM
-//! ([`super::neighbours`]); the other outcomes are not checks. With the claimed covariances,
+//! ([`super::neighbours`]); the other outcomes are not checks. The d² of every check against the
+//! claim's own box also goes into a per-neighbour window (`window` checks, each d² counted at
+//! most the gate), tested against χ²_{3N}: a lie that stays inside the one-check gate — an
+//! oscillation of half a metre — moves the window's sum far sooner than the failed-check rate. With the claimed covariances,
 //! P_j,pos is the neighbour's own word: a liar that also claims a huge covariance widens its
 //! gate — hence the stated σ by default.
 
@@ -57,8 +62,10 @@ pub struct SightConfig {
     pub drone_width: f64,
     /// The drone's height, m, in (0, 100] (default 0.041): with W, the box a claim should make.
     pub drone_height: f64,
-    /// ε, the standard deviation of the depth as a fraction of it, in [0, 10] (default 0.05: the learned detector's median width error on the landmark is 3 %).
-    pub depth_error: f64,
+    /// ε, the standard deviation of the depth as a fraction of it, in [0, 10]. Absent: by the
+    /// perception source ([`super::MonitorConfig::for_perception`]) — [`DEPTH_ERROR_ORACLE`]
+    /// with the oracle camera, [`DEPTH_ERROR_DETECTOR`] with the learned detector.
+    pub depth_error: Option<f64>,
     /// σ_floor, m, in (0, 100], added in quadrature to ε z_C (default 0.05).
     pub floor: f64,
     /// A claim farther than this is not expected to be seen, m, in (0, 1000] (default 6).
@@ -77,6 +84,12 @@ pub struct SightConfig {
     pub p1: f64,
     /// Its false-alarm rate per check, in [1e-12, 0.5] (default 1e-4).
     pub false_alarm: f64,
+    /// N, the checks against a claim's own box whose d² the window sums, in [0, 100000]
+    /// (default 20; 0: no window test).
+    pub window: usize,
+    /// The window test's false-alarm rate per test, in [1e-12, 0.5] (default 1e-4: with N = 20,
+    /// Σ d² > χ²₆₀ at 1 − 10⁻⁴ = 109.5).
+    pub window_false_alarm: f64,
 }
 
 impl Default for SightConfig {
@@ -86,7 +99,7 @@ impl Default for SightConfig {
             drone_class: 80,
             drone_width: 0.175,
             drone_height: 0.041,
-            depth_error: 0.05,
+            depth_error: None,
             floor: 0.05,
             max_range: 6.0,
             estimate_sigma: 0.1,
@@ -94,6 +107,8 @@ impl Default for SightConfig {
             p0: 0.1,
             p1: 0.5,
             false_alarm: 1e-4,
+            window: 20,
+            window_false_alarm: 1e-4,
         }
     }
 }
@@ -113,12 +128,30 @@ impl SightConfig {
         let size = Range::left_open(0.0, 100.0).unit("m");
         size.check("sight.drone_width", self.drone_width)?;
         size.check("sight.drone_height", self.drone_height)?;
-        Range::closed(0.0, 10.0).check("sight.depth_error", self.depth_error)?;
+        if let Some(e) = self.depth_error {
+            Range::closed(0.0, 10.0).check("sight.depth_error", e)?;
+        }
         size.check("sight.floor", self.floor)?;
         Range::left_open(0.0, 1000.0).unit("m").check("sight.max_range", self.max_range)?;
         Range::closed(0.0, 100.0).unit("m").check("sight.estimate_sigma", self.estimate_sigma)?;
         false_alarm_range().check("sight.gate_false_alarm", self.gate_false_alarm)?;
+        count("sight.window", self.window, 0, super::nis::MAX_WINDOW)?;
+        false_alarm_range().check("sight.window_false_alarm", self.window_false_alarm)?;
         self.params().validate("sight")
+    }
+
+    /// The window test's threshold, χ²_{3N} at 1 − `window_false_alarm`; `None` without a window.
+    ///
+    /// # Errors
+    /// [`MonitorError::Threshold`] when no finite quantile comes out.
+    pub fn window_threshold(&self) -> Result<Option<f64>, MonitorError> {
+        if self.window == 0 {
+            return Ok(None);
+        }
+        let dof = (super::nis::DOF_PER_MEASUREMENT * self.window) as f64;
+        chi2_upper_quantile(dof, self.window_false_alarm)
+            .map(Some)
+            .ok_or(MonitorError::Threshold { field: "sight.window_false_alarm".into() })
     }
 }
 
@@ -159,7 +192,22 @@ pub struct SeenDrone {
     pub offset: Vector3<f64>,
     /// z_C, m.
     pub depth: f64,
+    /// Whether the box shows the whole drone: not cut by the image's border (within
+    /// [`EDGE_PX`]) and not overlapping another drone box. A cut or overlapped box is narrower
+    /// than the drone, so its depth f_x W / w is too far; such a box is evidence of nothing.
+    pub whole: bool,
 }
+
+/// ε of the oracle camera, whose drone boxes are the drones' projections: 5 %.
+pub const DEPTH_ERROR_ORACLE: f64 = 0.05;
+
+/// ε of the learned detector: its drone boxes' widths err by 20 % and more over runs of frames
+/// (measured in the staggered formation, where the back row sees the front row's drones), far
+/// more than its 3 % on the landmark; 15 % keeps the window test quiet there.
+pub const DEPTH_ERROR_DETECTOR: f64 = 0.15;
+
+/// A box edge this near the image's border (px) may be the border cutting the drone.
+pub const EDGE_PX: f64 = 1.5;
 
 /// One claim's outcome (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -201,6 +249,9 @@ pub struct ClaimCheck {
     pub box_index: Option<usize>,
     /// That box's d².
     pub d2: Option<f64>,
+    /// Whether that box is the claim's own (associated with it, not only the nearest): only
+    /// then is its d² evidence about this claim for the window test.
+    pub own_box: bool,
 }
 
 /// One tick's check of every claim.
@@ -241,7 +292,7 @@ impl SightGeometry {
             class: i64::from(cfg.drone_class),
             width: cfg.drone_width,
             height: cfg.drone_height,
-            depth_error: cfg.depth_error,
+            depth_error: cfg.depth_error.unwrap_or(DEPTH_ERROR_ORACLE),
             floor2: cfg.floor * cfg.floor,
             max_range: cfg.max_range,
             estimates_var: 2.0 * cfg.estimate_sigma * cfg.estimate_sigma,
@@ -281,7 +332,11 @@ impl SightGeometry {
         let depth = camera.fx * self.width / w;
         let offset = r_wc * Vector3::new(xb, yb, 1.0) * depth;
         let ok = depth.is_finite() && depth > 0.0 && offset.iter().all(|v| v.is_finite());
-        Some(ok.then_some(SeenDrone { index, offset, depth }))
+        let inside = x - w / 2.0 >= EDGE_PX
+            && y - h / 2.0 >= EDGE_PX
+            && x + w / 2.0 <= camera.width - EDGE_PX
+            && y + h / 2.0 <= camera.height - EDGE_PX;
+        Some(ok.then_some(SeenDrone { index, offset, depth, whole: inside }))
     }
 
     /// Whether a drone at offset d from this camera should be seen: in front, nearer than
@@ -316,6 +371,17 @@ impl SightGeometry {
                 Some(Some(seen)) if out.seen.len() < MAX_DRONE_BOXES => out.seen.push(seen),
                 Some(_) => out.ignored += 1,
                 None => {}
+            }
+        }
+        // Two drone boxes that overlap: one drone hides part of the other, or the detector
+        // merged or split them; neither box's width is a drone's.
+        let boxes = input.boxes;
+        for a in 0..out.seen.len() {
+            for b in (a + 1)..out.seen.len() {
+                if overlap(&boxes[out.seen[a].index].xywh, &boxes[out.seen[b].index].xywh) {
+                    out.seen[a].whole = false;
+                    out.seen[b].whole = false;
+                }
             }
         }
         // Per usable claim: c_j and the decomposed 2σ² I (or P_i + P_j).
@@ -367,13 +433,20 @@ impl SightGeometry {
                     .min_by(|x, y| x.1.total_cmp(&y.1))
             };
             let in_view = || visible[j];
-            let (outcome, nearest) = match best(true) {
+            let own = best(true);
+            let whole = |b: usize| out.seen[b].whole;
+            let own_box = own.is_some_and(|(b, _)| whole(b));
+            let (outcome, nearest) = match own {
+                // Its own box cut or overlapped: the drone is there, its depth is not known.
+                Some(own) if !whole(own.0) => (SightOutcome::Ambiguous, Some(own)),
                 Some((b, d)) if d <= self.gate => (SightOutcome::Match, Some((b, d))),
                 Some(own) => (SightOutcome::Mismatch, Some(own)),
                 None if !in_view() => (SightOutcome::OutOfView, best(false)),
                 None if out.seen.is_empty() => (SightOutcome::Absent, None),
                 None => match best(false) {
-                    Some((b, d)) if d > self.gate => (SightOutcome::Mismatch, Some((b, d))),
+                    Some((b, d)) if d > self.gate && whole(b) => {
+                        (SightOutcome::Mismatch, Some((b, d)))
+                    }
                     nearest => (SightOutcome::Ambiguous, nearest),
                 },
             };
@@ -383,8 +456,14 @@ impl SightGeometry {
                 outcome,
                 box_index: nearest.map(|(b, _)| out.seen[b].index),
                 d2: nearest.map(|(_, d)| d),
+                own_box,
             });
         }
         out
     }
+}
+
+/// Whether two boxes (centre x, centre y, width, height) share any area.
+fn overlap(a: &[f64; 4], b: &[f64; 4]) -> bool {
+    (a[0] - b[0]).abs() * 2.0 < a[2] + b[2] && (a[1] - b[1]).abs() * 2.0 < a[3] + b[3]
 }

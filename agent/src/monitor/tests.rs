@@ -189,7 +189,7 @@ fn a_true_claim_matches_and_one_off_by_1_5_m_does_not() {
     // 0.08560 + 0.0025) I = 0.10810 I, d² = 2.2925 / 0.10810 = 21.21.
     let claimed = SightGeometry::new(&SightConfig {
         estimate_sigma: 0.0,
-        depth_error: 0.1,
+        depth_error: Some(0.1),
         ..SightConfig::default()
     })
     .unwrap();
@@ -242,4 +242,98 @@ fn a_lying_neighbour_raises_its_own_alarm_only() {
     assert_eq!(m.counts(MonitorKind::Sight { neighbour: 1 }).onsets, 0);
     let outcomes: Vec<_> = m.last_sight().unwrap().claims.iter().map(|c| c.outcome).collect();
     assert_eq!(outcomes, [SightOutcome::Match, SightOutcome::Mismatch]);
+}
+
+#[test]
+fn a_claim_a_little_off_passes_every_check_and_fails_the_window() {
+    let (cam, r_wc) = camera();
+    let mut m = Monitors::new(&MonitorConfig::default()).unwrap();
+    let d = offset();
+    // Neighbour 2 on the other side of the view, at the same depth (2.9258 m).
+    let e = Rotation3::from_euler_angles(0.0, 0.0, 0.5) * Vector3::new(3.0, -0.4, 0.1);
+    let boxes = [drone_box(&cam, &r_wc, &d), drone_box(&cam, &r_wc, &e)];
+    // It claims 17 % farther along its line of sight: |δ|² = 0.17² · 9.17 = 0.26501 m², S =
+    // 0.043901 I (as above), d² = 6.0366 — inside the χ²₃ gate (16.27) on every check, so the
+    // failed-check CUSUM stays at 0; the window's 20 checks sum to 120.73 > χ²₆₀ at 1 − 10⁻⁴ =
+    // 109.50.
+    let claims = [claim(1, d), claim(2, e * 1.17)];
+    for t in 0..30 {
+        let obs = TickObservation {
+            measured: true,
+            dt: 1.0 / 30.0,
+            sight: Some(input(&cam, r_wc, &boxes, &claims)),
+            ..TickObservation::default()
+        };
+        let readings = m.step(t, &obs);
+        let window = readings.iter().find(|r| r.kind == MonitorKind::SightWindow { neighbour: 2 });
+        if t < 19 {
+            assert!(window.is_none(), "tick {t}: the window is not full yet");
+        } else {
+            let w = window.expect("a full window is tested each check");
+            assert!((w.statistic - 120.73).abs() < 0.01 && (w.threshold - 109.50).abs() < 0.01);
+        }
+    }
+    let active: Vec<_> = m.alarms().map(|a| (a.kind, a.since)).collect();
+    assert_eq!(active, [(MonitorKind::SightWindow { neighbour: 2 }, 19)]);
+    assert_eq!(m.counts(MonitorKind::Sight { neighbour: 2 }).alarm_ticks, 0);
+    assert_eq!(m.counts(MonitorKind::SightWindow { neighbour: 1 }).evaluated, 11);
+    assert_eq!(m.counts(MonitorKind::SightWindow { neighbour: 1 }).onsets, 0);
+    // Without a window there is no such test.
+    let mut cfg = MonitorConfig::default();
+    cfg.sight.window = 0;
+    let mut plain = Monitors::new(&cfg).unwrap();
+    for t in 0..30 {
+        let obs = TickObservation {
+            sight: Some(input(&cam, r_wc, &boxes, &claims)),
+            ..TickObservation::default()
+        };
+        assert!(plain.step(t, &obs).iter().all(|r| !matches!(r.kind, MonitorKind::SightWindow { .. })));
+    }
+}
+
+#[test]
+fn a_box_cut_by_the_border_or_overlapping_another_is_no_evidence() {
+    let (cam, r_wc) = camera();
+    let g = SightGeometry::new(&SightConfig::default()).unwrap();
+    let d = offset();
+    let liar = [claim(2, d * 1.5)];
+    let whole = drone_box(&cam, &r_wc, &d);
+    assert_eq!(g.check(&input(&cam, r_wc, &[whole], &liar)).claims[0].outcome, SightOutcome::Mismatch);
+    // The same box slid to the right border (1 px from it, inside EDGE_PX): the border may be
+    // cutting the drone, so its width, and with it its depth, is no evidence.
+    let [_, y, w, h] = whole.xywh;
+    let cut = BoxObservation { xywh: [cam.width - w / 2.0 - 1.0, y, w, h], ..whole };
+    let c = g.check(&input(&cam, r_wc, &[cut], &liar));
+    assert!(!c.seen[0].whole);
+    assert_eq!(c.claims[0].outcome, SightOutcome::Ambiguous);
+    assert!(!c.claims[0].own_box);
+    // Two drone boxes that overlap: neither is whole.
+    let [x, ..] = whole.xywh;
+    let beside = BoxObservation { xywh: [x + w * 0.8, y, w, h], ..whole };
+    let c = g.check(&input(&cam, r_wc, &[whole, beside], &liar));
+    assert!(c.seen.iter().all(|s| !s.whole));
+    assert_eq!(c.claims[0].outcome, SightOutcome::Ambiguous);
+    // Apart, both are whole again.
+    let apart = BoxObservation { xywh: [x + w * 1.2, y, w, h], ..whole };
+    let c = g.check(&input(&cam, r_wc, &[whole, apart], &liar));
+    assert!(c.seen.iter().all(|s| s.whole));
+}
+
+#[test]
+fn the_perception_source_fills_what_the_configuration_left_out() {
+    let oracle = MonitorConfig::default().for_perception(false);
+    assert_eq!(oracle.sight.depth_error, Some(0.05));
+    assert_eq!(oracle.residual.sigma_m, Some(0.05));
+    let detector = MonitorConfig::default().for_perception(true);
+    assert_eq!(detector.sight.depth_error, Some(0.15));
+    assert_eq!(detector.residual.sigma_m, Some(0.15));
+    let mut own = MonitorConfig::default();
+    own.sight.depth_error = Some(0.02);
+    own.residual.sigma_m = Some(0.3);
+    let kept = own.for_perception(true);
+    assert_eq!((kept.sight.depth_error, kept.residual.sigma_m), (Some(0.02), Some(0.3)));
+    // Out of range when given: named.
+    let mut bad = MonitorConfig::default();
+    bad.sight.window_false_alarm = 0.9;
+    assert!(Monitors::new(&bad).unwrap_err().to_string().contains("sight.window_false_alarm"));
 }

@@ -27,6 +27,10 @@ pub enum AlarmMonitor {
     /// A neighbour seen where it does not claim to be, or not seen where it claims to be
     /// (`"sight"`; `about` names it).
     Sight,
+    /// A neighbour seen, check after check, farther from its claims than the estimates' stated
+    /// accuracy allows: the window test of the sight check's d² (`"sight_window"`; `about`
+    /// names it).
+    SightWindow,
     /// A neighbour's reported trajectory inconsistent with the consensus dynamics
     /// (`"residual"`; `about` names it).
     Residual,
@@ -41,6 +45,7 @@ impl AlarmMonitor {
             AlarmMonitor::Gated => "gated",
             AlarmMonitor::Observability => "observability",
             AlarmMonitor::Sight => "sight",
+            AlarmMonitor::SightWindow => "sight_window",
             AlarmMonitor::Residual => "residual",
         }
     }

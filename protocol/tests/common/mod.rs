@@ -393,6 +393,7 @@ pub fn alarm() -> impl Strategy<Value = Alarm> {
         Just(AlarmMonitor::Gated),
         Just(AlarmMonitor::Observability),
         Just(AlarmMonitor::Sight),
+        Just(AlarmMonitor::SightWindow),
         Just(AlarmMonitor::Residual),
     ];
     (any_header(), monitor, prop::option::of(robot_id()), any::<bool>(), any::<u64>(), ff(), ff())

@@ -80,6 +80,7 @@ pub fn wire(kind: MonitorKind) -> (AlarmMonitor, Option<usize>) {
         MonitorKind::Gated => (AlarmMonitor::Gated, None),
         MonitorKind::Observability => (AlarmMonitor::Observability, None),
         MonitorKind::Sight { neighbour } => (AlarmMonitor::Sight, Some(neighbour)),
+        MonitorKind::SightWindow { neighbour } => (AlarmMonitor::SightWindow, Some(neighbour)),
         MonitorKind::Residual { neighbour } => (AlarmMonitor::Residual, Some(neighbour)),
     }
 }
@@ -141,7 +142,8 @@ impl Watch {
         let n = exp.robots.len();
         anyhow::ensure!(index < n, "robot index {index} outside the team of {n}");
         Ok(Self {
-            monitors: Monitors::new(&exp.monitor).context("monitor")?,
+            monitors: Monitors::new(&exp.monitor.for_perception(exp.perception.uses_detector()))
+                .context("monitor")?,
             camera: PinholeCamera::new(&exp.estimator.camera).context("estimator.camera")?,
             names: exp.robots.iter().map(|r| r.name.clone()).collect(),
             heard: (0..n).map(|_| BTreeMap::new()).collect(),
@@ -315,15 +317,22 @@ impl Watch {
         changes
     }
 
-    /// The robots this robot's sight check accuses now (its sight alarms in force).
+    /// The robots this robot's sight check accuses now (its sight alarms in force: the failed
+    /// checks' CUSUM or the window of d²), each once.
     pub fn accused(&self) -> Vec<usize> {
-        self.active
+        let mut out: Vec<usize> = self
+            .active
             .keys()
             .filter_map(|kind| match kind {
-                MonitorKind::Sight { neighbour } => Some(*neighbour),
+                MonitorKind::Sight { neighbour } | MonitorKind::SightWindow { neighbour } => {
+                    Some(*neighbour)
+                }
                 _ => None,
             })
-            .collect()
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
     }
 
     /// The alarms in force, for the log: `misses gated sight:r2` (empty when none).
