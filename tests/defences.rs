@@ -249,7 +249,11 @@ fn lies_inside_the_one_check_gate_are_caught_by_the_window_and_a_replay_once_the
         assert!(first.is_some_and(|k| (300..=400).contains(&k)), "{r} on r2 from {first:?}");
     }
     for r in robots {
-        assert!(onsets(&replay, r).iter().all(|(_, _, k)| *k >= 300), "{r}: {:?}", onsets(&replay, r));
+        assert!(
+            onsets(&replay, r).iter().all(|(_, _, k)| *k >= 300),
+            "{r}: {:?}",
+            onsets(&replay, r)
+        );
     }
 }
 

@@ -272,9 +272,17 @@ impl Monitors {
         if let (Some(m), Some(input)) = (self.sight.as_mut(), obs.sight.as_ref()) {
             let (check, each) = m.step(input);
             for r in &each {
-                readings.push((MonitorKind::Sight { neighbour: r.neighbour }, r.statistic, r.threshold));
+                readings.push((
+                    MonitorKind::Sight { neighbour: r.neighbour },
+                    r.statistic,
+                    r.threshold,
+                ));
                 if let Some((sum, limit)) = r.window {
-                    readings.push((MonitorKind::SightWindow { neighbour: r.neighbour }, sum, limit));
+                    readings.push((
+                        MonitorKind::SightWindow { neighbour: r.neighbour },
+                        sum,
+                        limit,
+                    ));
                 }
             }
             self.last_sight = Some(check);

@@ -56,7 +56,14 @@ impl SightMonitor {
         let geometry = SightGeometry::new(cfg)?;
         let fresh = BernoulliCusum::new(&cfg.params(), "sight")?;
         let window = cfg.window_threshold()?.map(|t| (cfg.window, t));
-        Ok(Self { geometry, fresh, cusums: BTreeMap::new(), window, d2s: BTreeMap::new(), ignored: 0 })
+        Ok(Self {
+            geometry,
+            fresh,
+            cusums: BTreeMap::new(),
+            window,
+            d2s: BTreeMap::new(),
+            ignored: 0,
+        })
     }
 
     /// The geometry.

@@ -163,8 +163,7 @@ impl ResidualMonitor {
             return None;
         };
         let r = s.position - (p.position + p.velocity * dt);
-        let term =
-            (r.norm_squared() / (self.sigma * self.sigma)).min(super::nis::MAX_NIS);
+        let term = (r.norm_squared() / (self.sigma * self.sigma)).min(super::nis::MAX_NIS);
         track.terms.push_back(term);
         if track.terms.len() > self.cfg.window {
             track.terms.pop_front();
@@ -252,8 +251,11 @@ mod tests {
 
     #[test]
     fn bad_config_names_the_field() {
-        let e = ResidualMonitor::new(&ResidualConfig { sigma_m: Some(0.0), ..ResidualConfig::default() })
-            .unwrap_err();
+        let e = ResidualMonitor::new(&ResidualConfig {
+            sigma_m: Some(0.0),
+            ..ResidualConfig::default()
+        })
+        .unwrap_err();
         assert!(e.to_string().contains("residual.sigma_m"), "{e}");
         let e = ResidualMonitor::new(&ResidualConfig { window: 0, ..ResidualConfig::default() })
             .unwrap_err();

@@ -287,7 +287,9 @@ fn a_claim_a_little_off_passes_every_check_and_fails_the_window() {
             sight: Some(input(&cam, r_wc, &boxes, &claims)),
             ..TickObservation::default()
         };
-        assert!(plain.step(t, &obs).iter().all(|r| !matches!(r.kind, MonitorKind::SightWindow { .. })));
+        assert!(
+            plain.step(t, &obs).iter().all(|r| !matches!(r.kind, MonitorKind::SightWindow { .. }))
+        );
     }
 }
 
@@ -298,7 +300,10 @@ fn a_box_cut_by_the_border_or_overlapping_another_is_no_evidence() {
     let d = offset();
     let liar = [claim(2, d * 1.5)];
     let whole = drone_box(&cam, &r_wc, &d);
-    assert_eq!(g.check(&input(&cam, r_wc, &[whole], &liar)).claims[0].outcome, SightOutcome::Mismatch);
+    assert_eq!(
+        g.check(&input(&cam, r_wc, &[whole], &liar)).claims[0].outcome,
+        SightOutcome::Mismatch
+    );
     // The same box slid to the right border (1 px from it, inside EDGE_PX): the border may be
     // cutting the drone, so its width, and with it its depth, is no evidence.
     let [_, y, w, h] = whole.xywh;
