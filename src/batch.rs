@@ -1,11 +1,12 @@
 //! Many runs of `advswarm run`'s launcher at once: the seed loops of `reproduce`,
 //! `compare-attacks` and `compare-defences`, each run in its own directory, up to `--jobs` in
-//! flight, a progress line as each ends.
+//! flight, a progress line as each ends (above a bar of the runs with an ETA on a terminal).
 //!
 //! The runs are futures of the calling thread's `block_on`, not spawned tasks: a child's
 //! parent-death signal fires when the thread that spawned it ends (run/process.rs), and a
 //! worker thread that enters Zenoh's `block_in_place` may end before the run does.
 
+use crate::progress::Progress;
 use crate::run::{Executed, execute};
 use crate::rundir::RunDir;
 use anyhow::Context;
@@ -52,6 +53,7 @@ pub fn run_all<K: Clone, R>(
         .build()
         .context("cannot start the async runtime")?;
     let total = jobs.len();
+    let progress = Progress::new(total as u64, "runs");
     let started = Instant::now();
     let mut results = Vec::new();
     let mut failures = 0;
@@ -73,29 +75,32 @@ pub fn run_all<K: Clone, R>(
             }
             let Some((job, run)) = running.next().await else { break };
             done += 1;
+            progress.inc();
             let elapsed = started.elapsed().as_secs_f64();
             let head = format!("[{done:>3}/{total}] {} seed {}", job.label, job.seed);
             match run {
                 Ok(r) if r.completed => match read(&job) {
                     Ok(result) => {
-                        eprintln!("{head}: {:.1} s  (elapsed {elapsed:.0} s)", r.wall_s);
+                        progress
+                            .line(&format!("{head}: {:.1} s  (elapsed {elapsed:.0} s)", r.wall_s));
                         results.push((job, result));
                     }
                     Err(e) => {
                         failures += 1;
-                        eprintln!("{head}: {e:#}");
+                        progress.line(&format!("{head}: {e:#}"));
                     }
                 },
                 Ok(_) => {
                     failures += 1;
-                    eprintln!("{head}: FAILED, see {}", job.out.root().display());
+                    progress.line(&format!("{head}: FAILED, see {}", job.out.root().display()));
                 }
                 Err(e) => {
                     failures += 1;
-                    eprintln!("{head}: {e:#}");
+                    progress.line(&format!("{head}: {e:#}"));
                 }
             }
         }
     });
+    progress.finish();
     Ok((results, failures))
 }

@@ -19,6 +19,7 @@ mod node;
 mod outcome;
 mod perception;
 mod predict;
+mod progress;
 mod replay;
 mod report;
 mod reproduce;

@@ -249,6 +249,7 @@ pub async fn execute_as(
                 watch: &mut watch,
                 verdict: &mut verdict,
                 verbose,
+                progress: None,
             };
             sup.supervise(&mut children, &mut clock_rx, lab.as_mut()).await
         }

@@ -9,6 +9,7 @@ use super::verdict::{self, Verdict};
 use crate::bus::Inbound;
 use crate::experiment::{ClockKind, Experiment};
 use crate::outcome::{Cause, Failure};
+use crate::progress::Progress;
 use crate::rundir::RunDir;
 use advswarm_protocol::Clock;
 use std::time::{Duration, Instant};
@@ -61,6 +62,8 @@ pub(super) struct Supervisor<'a> {
     pub watch: &'a mut Watch,
     pub verdict: &'a mut Verdict,
     pub verbose: bool,
+    /// The ticks' bar (or plain lines) while supervising, when `verbose`.
+    pub progress: Option<Progress>,
 }
 
 impl Supervisor<'_> {
@@ -75,8 +78,9 @@ impl Supervisor<'_> {
     ) -> anyhow::Result<Ended> {
         let exp = self.exp;
         let ticks = exp.experiment.ticks;
-        let step = (ticks / 10).max(1);
-        let mut next_report = step;
+        if self.verbose {
+            self.progress = Some(Progress::new(ticks, "ticks"));
+        }
         let mut signal = std::pin::pin!(launcher_signal());
         let mut sim_done_at: Option<Instant> = None;
         let lockstep = exp.experiment.clock == ClockKind::Lockstep;
@@ -93,9 +97,10 @@ impl Supervisor<'_> {
                                 super::write_processes(self.run, children, Some(l))?;
                             }
                         }
-                        if c.tick + 1 >= next_report && self.verbose {
-                            eprintln!("  tick {}/{ticks} (t = {:.2} s)", c.tick + 1, c.t_s);
-                            next_report = (c.tick + 1) / step * step + step;
+                        if let Some(p) = self.progress.as_mut()
+                            && let Some(line) = p.set(c.tick + 1, || format!("t = {:.2} s", c.t_s))
+                        {
+                            eprintln!("  tick {}/{ticks} ({line})", c.tick + 1);
                         }
                     }
                 }
@@ -123,7 +128,7 @@ impl Supervisor<'_> {
             if let Some(l) = lab.as_deref_mut()
                 && let Some((role, status, report)) = l.unexpected_death()
             {
-                eprintln!("{report}");
+                self.say(&report);
                 // A lab router that exits at all, even with status 0, was not asked to.
                 let cause = verdict::exit_cause(status)
                     .unwrap_or(Cause::StoppedEarly { expected_ticks: ticks });
@@ -144,10 +149,10 @@ impl Supervisor<'_> {
                     let grace_s = AGENT_EXIT_GRACE.as_secs();
                     for c in running {
                         let tick = verdict::tick_of(self.run, exp, &c.role, self.watch.tick);
-                        eprintln!(
+                        self.say(&format!(
                             "{} did not stop {grace_s} s after the simulator finished",
                             c.role.name()
-                        );
+                        ));
                         self.verdict.add(Failure::new(
                             c.role.name(),
                             tick,
@@ -160,13 +165,21 @@ impl Supervisor<'_> {
         }
     }
 
+    /// Prints a line above the ticks' bar, or on stderr.
+    fn say(&self, text: &str) {
+        match &self.progress {
+            Some(p) => p.line(text),
+            None => eprintln!("{text}"),
+        }
+    }
+
     /// A child other than a finished simulator exited: records a failure if it died (a
     /// signal or a non-zero status) or left before the stop tick; returns whether it failed.
     fn on_exit(&mut self, child: &Child, status: std::process::ExitStatus) -> bool {
         let tick = verdict::tick_of(self.run, self.exp, &child.role, self.watch.tick);
         let cause = match verdict::exit_cause(status) {
             Some(cause) => {
-                eprintln!("{}", child.death_report(status));
+                self.say(&child.death_report(status));
                 cause
             }
             // Status 0 is a failure only before the end: an agent or the attacker leaves on
@@ -181,7 +194,7 @@ impl Supervisor<'_> {
                 return false;
             }
             None => {
-                eprintln!("{} stopped before the stop tick", child.role.name());
+                self.say(&format!("{} stopped before the stop tick", child.role.name()));
                 Cause::StoppedEarly { expected_ticks: self.exp.experiment.ticks }
             }
         };
