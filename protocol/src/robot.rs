@@ -34,6 +34,8 @@ pub const RESERVED_WORDS: &[&str] = &[
     "telemetry",
     "detections_attacked",
     "camera_attacked",
+    "preflight",
+    "alarm",
 ];
 
 /// Checks the character rule shared by robot ids and swarm names.

@@ -194,6 +194,10 @@ fn name_rules() {
         assert!(SwarmName::new(*w).is_ok(), "swarm names may be reserved words");
     }
     assert!(RobotId::new("Clock").is_ok(), "reserved words are case-sensitive, like keys");
+    // Every topic's segment is reserved, so a new topic cannot be forgotten here.
+    for t in Topic::ALL {
+        assert!(RESERVED_WORDS.contains(&t.segment()), "{t:?}'s segment is not reserved");
+    }
     assert!(RobotId::new("sim").is_ok() && RobotId::new("attacker").is_ok());
     assert!(matches!(RobotId::new("é"), Err(NameError::BadChar { ch: 'é', at: 0 })));
     assert_eq!("r-1_A".parse::<RobotId>().unwrap(), "r-1_A");

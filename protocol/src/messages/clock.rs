@@ -18,7 +18,8 @@ pub enum ClockMode {
 /// A clock tick (key `advswarm/<swarm>/clock`), published by `sim` (lockstep) or the launcher.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Clock {
-    /// Common header; `robot` is the publishing process (e.g. `sim`).
+    /// Common header; `robot` is the first robot of the experiment (the simulator and the
+    /// coordinator both write it; a receiver tells who sent a clock by the run, not by this).
     pub header: Header,
     /// Iteration k (same as `header.tick`).
     pub tick: u64,

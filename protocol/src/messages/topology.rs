@@ -29,7 +29,8 @@ pub enum TopologyError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "TopologyWire")]
 pub struct Topology {
-    /// Common header; `robot` is the publishing process.
+    /// Common header; `robot` is the first robot of the experiment (as in the clock) and `tick`
+    /// the first tick of this graph (the one `Clock::topology_tick` names).
     pub header: Header,
     /// The robots, in the order of the adjacency rows and columns.
     pub robots: Vec<RobotId>,
