@@ -34,6 +34,11 @@ fn a_bad_config_names_its_field() {
     assert_eq!(bad("[nis]\nwindow = 0\n"), "nis.window must be in [1, 100000], got 0");
     assert_eq!(bad("[gated]\np0 = 0.6\n"), "gated.p1 must be in (0.6, 1), got 0.5");
     assert!(bad("[sight]\nfloor = 0.0\n").starts_with("sight.floor"));
+    // The values left to the perception source are still checked when given.
+    assert!(bad("[sight]\ndepth_error = 20.0\n").starts_with("sight.depth_error"));
+    assert!(bad("[residual]\nsigma_m = -1.0\n").starts_with("residual.sigma_m"));
+    assert!(bad("[sight]\nwindow = 100001\n").starts_with("sight.window"));
+    assert!(bad("[sight]\nwindow_false_alarm = 0.0\n").starts_with("sight.window_false_alarm"));
     assert!(bad("[observability]\nfalse_alarm = 0.9\n").starts_with("observability.false_alarm"));
     // A disabled monitor's config is still checked.
     assert!(bad("[nis]\nenabled = false\nwindow = 0\n").starts_with("nis.window"));
