@@ -20,6 +20,7 @@ mod outcome;
 mod perception;
 mod predict;
 mod progress;
+mod record;
 mod replay;
 mod report;
 mod reproduce;
@@ -52,6 +53,12 @@ enum Command {
     /// Run localization + gating + Kalman filter + observability over a recorded trace and print
     /// one JSON object per input line (format: README, "Replay a trace").
     Replay(replay::ReplayArgs),
+    /// Record every sample on the swarm's keys into an MCAP file (one channel per key, the CBOR
+    /// payloads verbatim, each message type's CDDL as its schema; docs/recording.md)
+    Record(record::RecordArgs),
+    /// Put a recording back on the bus: timed (--rate, --max) or in lockstep into fresh agents
+    /// (--lockstep; `advswarm run CONFIG --play FILE` launches them)
+    Play(record::play::PlayArgs),
     /// Run an experiment: the simulator and one agent process per robot over Zenoh, then the
     /// report (log.csv, summary.json, report.md, plots/) in the output directory.
     Run(run::RunArgs),
@@ -134,6 +141,10 @@ fn run_node(
 fn wants_tls(command: &Command) -> bool {
     let config = match command {
         Command::Run(a) => &a.config,
+        Command::Record(a) => match &a.config {
+            Some(c) => c,
+            None => return false,
+        },
         Command::Fly(a) => &a.config,
         Command::Sim(a) | Command::Attacker(a) => &a.config,
         Command::Agent { node, .. } => &node.config,
@@ -158,6 +169,8 @@ fn main() -> ExitCode {
     }
     let result = match cli.command {
         Command::Replay(args) => replay::run(&args),
+        Command::Record(args) => run_node("recorder", record::run(&args)),
+        Command::Play(args) => run_node("player", record::play::run(&args)),
         // The commands that write files name themselves in their errors, as the nodes do.
         Command::Run(args) => run::run(&args).context("launcher"),
         Command::Reproduce(args) => reproduce::run(&args).context("reproduce"),

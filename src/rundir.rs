@@ -18,6 +18,7 @@
 //! <run>/image-attack-<robot>.csv      the attacker's camera log of a target
 //! <run>/<process>.stats.json          sim, attacker, agent-<robot>: counters at exit
 //! <run>/log.csv                       the joined log (launcher)
+//! <run>/run.mcap, recorder.stats.json  with `--record`: every sample of the run (launcher)
 //! <run>/summary.json, report.md, plots/   the report
 //! ```
 //!
@@ -138,6 +139,16 @@ impl RunDir {
     /// written before any process starts, for whoever joins the run from outside.
     pub fn run_json(&self) -> PathBuf {
         self.root.join("run.json")
+    }
+
+    /// `run.mcap`: with `run --record`, every sample of the run (`crate::record`).
+    pub fn mcap(&self) -> PathBuf {
+        self.root.join("run.mcap")
+    }
+
+    /// `recorder.stats.json`: what `run.mcap` holds (`crate::record::RecordStats`).
+    pub fn recorder_stats(&self) -> PathBuf {
+        self.stats_file("recorder")
     }
 
     /// `agent-<robot>.csv`: one agent's log rows (`runlog::LogRow`).

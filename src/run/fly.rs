@@ -40,6 +40,11 @@ pub struct FlyArgs {
     /// in view), print what each found, and take nobody off. Exit status 0 when all passed.
     #[arg(long)]
     pub preflight_only: bool,
+    /// Record every sample of the flight (camera frames, detections, states...) into
+    /// `run.mcap` in the output directory: the only way to re-run the estimator and the
+    /// defences on real perception later (`advswarm replay --mcap`; docs/recording.md).
+    #[arg(long)]
+    pub record: bool,
 }
 
 /// Runs `advswarm fly`.
@@ -50,8 +55,14 @@ pub fn fly(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         .build()
         .context("cannot start the async runtime")?;
     let launch = Launch::Fly { truth: args.truth.clone(), preflight_only: args.preflight_only };
-    let done: Executed =
-        runtime.block_on(execute_as(&args.config, args.seed, args.out.clone(), true, launch))?;
+    let done: Executed = runtime.block_on(execute_as(
+        &args.config,
+        args.seed,
+        args.out.clone(),
+        true,
+        launch,
+        args.record,
+    ))?;
     Ok(if done.completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 

@@ -43,6 +43,15 @@ pub struct RunArgs {
     /// Output directory (default: out/<experiment name>). Existing run files in it are replaced.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Record every sample of the run into `run.mcap` in the output directory (the launcher's
+    /// router hears them all; docs/recording.md).
+    #[arg(long)]
+    pub record: bool,
+    /// No simulator: a recording of a lockstep run (`--record`) takes the world's seat, tick by
+    /// tick, for fresh agents (and no attacker: its outputs are recorded). The agents' logs
+    /// are then the recorded run's.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub play: Option<PathBuf>,
 }
 
 /// Arguments of `advswarm report`.
@@ -97,7 +106,18 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         .context("cannot start the async runtime")?;
     // Children are spawned from this thread alone (the future block_on runs here): their
     // parent-death signal is tied to the thread that spawned them (process::die_with_launcher).
-    let done = runtime.block_on(execute(&args.config, args.seed, args.out.clone(), true))?;
+    let launch = match &args.play {
+        Some(file) => Launch::Play { recording: file.clone() },
+        None => Launch::Simulate,
+    };
+    let done = runtime.block_on(execute_as(
+        &args.config,
+        args.seed,
+        args.out.clone(),
+        true,
+        launch,
+        args.record,
+    ))?;
     Ok(if done.completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
@@ -118,7 +138,7 @@ pub async fn execute(
     out: Option<PathBuf>,
     verbose: bool,
 ) -> anyhow::Result<Executed> {
-    execute_as(config_path, seed, out, verbose, Launch::Simulate).await
+    execute_as(config_path, seed, out, verbose, Launch::Simulate, false).await
 }
 
 /// What a launch runs the agents against.
@@ -134,6 +154,12 @@ pub enum Launch {
         /// `--preflight-only`: every drone's checks, and nobody takes off.
         preflight_only: bool,
     },
+    /// `advswarm run --play`: a recorded lockstep run in the world's seat (`advswarm play
+    /// --lockstep`, under the simulator's process name), its run nonce, no attacker.
+    Play {
+        /// The recording.
+        recording: PathBuf,
+    },
 }
 
 /// [`execute`] for either kind of launch.
@@ -143,6 +169,7 @@ pub async fn execute_as(
     out: Option<PathBuf>,
     verbose: bool,
     launch: Launch,
+    record: bool,
 ) -> anyhow::Result<Executed> {
     let started = Instant::now();
     let exp = Experiment::load(config_path)?;
@@ -154,11 +181,44 @@ pub async fn execute_as(
             "{}: [tello] virtual = false flies real drones: use advswarm fly (docs/hardware.md)",
             config_path.display()
         ),
+        Launch::Play { recording } => {
+            anyhow::ensure!(
+                exp.experiment.clock == crate::experiment::ClockKind::Lockstep
+                    && exp.tello.is_none()
+                    && exp.netlab.is_none()
+                    && !exp.security.mode.is_secure(),
+                "{}: --play replays lockstep runs of the simulator on an open bus (no [tello], \
+                 [netlab] or [security])",
+                config_path.display()
+            );
+            anyhow::ensure!(
+                recording.is_file(),
+                "--play {}: no such recording",
+                recording.display()
+            );
+        }
         Launch::Fly { .. } => fly::check(&exp, config_path)?,
     }
     let seed = seed.unwrap_or(exp.experiment.seed);
     let out = out.unwrap_or_else(|| Path::new("out").join(&exp.experiment.name));
     let run = RunDir::new(&out);
+    // A recording's nonce is the run's: its payloads go out verbatim.
+    let run_id = match &launch {
+        Launch::Play { recording } => {
+            let same = |a: &Path, b: &Path| {
+                std::fs::canonicalize(a)
+                    .ok()
+                    .is_some_and(|a| std::fs::canonicalize(b).ok() == Some(a))
+            };
+            anyhow::ensure!(
+                !same(recording, &run.mcap()),
+                "--play {}: that is the output directory's own recording; give another --out",
+                recording.display()
+            );
+            crate::record::play::run_of(recording)?
+        }
+        _ => run_nonce(),
+    };
     prepare_out_dir(&run, &exp)?;
     let config = run.config();
     let text = std::fs::read(config_path)
@@ -198,6 +258,21 @@ pub async fn execute_as(
     } else {
         exp.network.connect.clone()
     };
+    // The launcher's router hears every sample of the run: the recorder subscribes to them all
+    // before any process starts.
+    let recording = if record {
+        let keys = crate::record::default_keys(Some(exp.swarm()));
+        let mut metadata = crate::record::metadata(Some(&exp), Some(config_path), &keys);
+        metadata.insert("seed".into(), seed.to_string());
+        metadata.insert("run_id".into(), run_id.to_string());
+        let options =
+            crate::record::RecorderOptions { metadata, when_idle: true, ..Default::default() };
+        let recorder = crate::record::Recorder::create(&run.mcap(), options)?;
+        let subscriber = crate::record::subscribe(&session, &keys, recorder.sink()).await?;
+        Some((recorder, subscriber))
+    } else {
+        None
+    };
     let (tx, mut clock_rx) = mpsc::unbounded_channel::<Inbound<()>>();
     let swarm = exp.swarm().clone();
     let _clock = bus::subscribe(
@@ -228,7 +303,7 @@ pub async fn execute_as(
     let common = process::CommonArgs {
         config: config.clone(),
         seed,
-        run_id: run_nonce(),
+        run_id,
         out: out.clone(),
         connect,
         tello,
@@ -272,6 +347,16 @@ pub async fn execute_as(
         Some(l) => Some(l.stop().await),
         None => None,
     };
+    if let Some((recorder, subscriber)) = recording {
+        // Every process has exited: what they sent last is at most in flight.
+        recorder.settle(crate::record::SETTLE_QUIET, crate::record::SETTLE_MAX).await;
+        drop(subscriber);
+        let stats = recorder.finish()?;
+        rundir::write_json(&run.recorder_stats(), &stats)?;
+        if verbose {
+            eprintln!("{}", crate::record::summary_line(&stats, started.elapsed()));
+        }
+    }
     if let Err(e) = session.close().await {
         tracing::warn!("closing the router session: {e}");
     }
@@ -412,6 +497,11 @@ fn spawn_children(
             None => Child::spawn(role, common)?,
         });
     }
+    if let Launch::Play { recording } = launch {
+        // The attacker's outputs are in the recording.
+        children.push(Child::spawn_player(common, recording)?);
+        return write_processes(run, children, lab.as_deref());
+    }
     if !exp.attack_targets().is_empty() {
         children.push(Child::spawn(Role::Attacker, common)?);
     }
@@ -459,6 +549,8 @@ fn prepare_out_dir(run: &RunDir, exp: &Experiment) -> anyhow::Result<()> {
         run.attacker_stats(),
         run.coordinator_stats(),
         run.preflight_json(),
+        run.mcap(),
+        run.recorder_stats(),
     ];
     // The temporary files of an earlier run's writers killed mid-write, beside every file that
     // is written whole (the others are replaced anyway).

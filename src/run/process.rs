@@ -111,6 +111,22 @@ impl Child {
         netns: Option<&str>,
         extra: &[String],
     ) -> anyhow::Result<Self> {
+        Self::spawn_as(role, None, common, netns, extra)
+    }
+
+    /// `advswarm play FILE --lockstep` in the world's seat (the simulator's role and process
+    /// name: its truth log, stats file and place in the verdict), for `run --play`.
+    pub fn spawn_player(common: &CommonArgs, recording: &Path) -> anyhow::Result<Self> {
+        Self::spawn_as(Role::Sim, Some(recording), common, None, &["--lockstep".to_owned()])
+    }
+
+    fn spawn_as(
+        role: Role,
+        recording: Option<&Path>,
+        common: &CommonArgs,
+        netns: Option<&str>,
+        extra: &[String],
+    ) -> anyhow::Result<Self> {
         let exe = std::env::current_exe().context("cannot find the advswarm executable")?;
         let mut cmd = match netns {
             Some(ns) => {
@@ -122,6 +138,9 @@ impl Child {
             None => own_executable(&exe),
         };
         match &role {
+            Role::Sim if recording.is_some() => {
+                cmd.arg("play").args(recording);
+            }
             Role::Sim => {
                 cmd.arg("sim");
             }
@@ -152,7 +171,7 @@ impl Child {
         if let Some(dir) = &common.credentials {
             cmd.arg("--credentials").arg(dir);
         }
-        if matches!(role, Role::Sim | Role::Coordinator | Role::Agent(_)) {
+        if matches!(role, Role::Sim | Role::Coordinator | Role::Agent(_)) && recording.is_none() {
             for t in &common.tello {
                 cmd.arg("--tello").arg(t);
             }

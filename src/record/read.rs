@@ -1,0 +1,69 @@
+//! Reading a recording back: its messages in file order, from a finished file or from one whose
+//! recorder was killed (then up to the last complete chunk, and the reason it ends early).
+
+use anyhow::Context;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::Path;
+
+/// One recorded sample.
+#[derive(Debug, Clone)]
+pub struct Recorded {
+    /// Its key (the channel's topic).
+    pub key: String,
+    /// The channel's message encoding (`cbor` for ours).
+    pub encoding: String,
+    /// When the recorder received it, ns since the UNIX epoch.
+    pub log_time: u64,
+    /// The sender's `header.stamp_ns` (the receive time for a payload without our header).
+    pub publish_time: u64,
+    /// The payload, as the bus carried it.
+    pub data: Vec<u8>,
+}
+
+/// The messages of a recording in file order (streamed: memory follows the largest chunk, not
+/// the file).
+pub struct Reading {
+    inner: mcap::io::MessageReader<BufReader<File>>,
+    /// Set when the file ends before its footer (a recorder that was killed) or is damaged:
+    /// the messages before it were read, none after.
+    pub ended_early: Option<String>,
+}
+
+impl Reading {
+    /// Opens `path` for reading.
+    pub fn open(path: &Path) -> anyhow::Result<Self> {
+        let file = File::open(path)
+            .with_context(|| format!("cannot open the recording {}", path.display()))?;
+        let options = mcap::sans_io::LinearReaderOptions::default()
+            .with_validate_chunk_crcs(true)
+            .with_record_length_limit(1 << 31);
+        Ok(Self {
+            inner: mcap::io::MessageReader::new_with_options(
+                BufReader::with_capacity(1 << 20, file),
+                options,
+            ),
+            ended_early: None,
+        })
+    }
+}
+
+impl Iterator for Reading {
+    type Item = Recorded;
+
+    fn next(&mut self) -> Option<Recorded> {
+        match self.inner.next()? {
+            Ok(m) => Some(Recorded {
+                key: m.channel.topic.clone(),
+                encoding: m.channel.message_encoding.clone(),
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+                data: m.data.into_owned(),
+            }),
+            Err(e) => {
+                self.ended_early = Some(e.to_string());
+                None
+            }
+        }
+    }
+}

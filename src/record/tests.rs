@@ -1,0 +1,127 @@
+//! The recorder's file against its reader: what goes in comes out, in order, with its
+//! schema; a file cut short reads up to its last complete chunk.
+
+use super::read::Reading;
+use super::{Recorder, RecorderOptions};
+use advswarm_protocol::{Clock, ClockMode, Header, RobotId, State, SwarmName, encode};
+use std::time::Duration;
+use zenoh::bytes::ZBytes;
+
+fn clock(k: u64) -> Vec<u8> {
+    let swarm = SwarmName::new("lab").unwrap();
+    encode(&Clock {
+        header: Header::new(swarm, RobotId::new("r1").unwrap(), k, k * 35_000_000).in_run(7),
+        tick: k,
+        t_s: k as f64 * 0.035,
+        dt_s: 0.035,
+        mode: ClockMode::Lockstep,
+        stop: false,
+        topology_tick: Some(0),
+    })
+}
+
+fn state(k: u64) -> Vec<u8> {
+    let swarm = SwarmName::new("lab").unwrap();
+    encode(&State {
+        header: Header::new(swarm, RobotId::new("r2").unwrap(), k, k * 35_000_000).in_run(7),
+        position: [k as f64, 0.5, 0.7],
+        velocity: [0.0; 3],
+        covariance: advswarm_protocol::Covariance6::ZERO,
+        position_measured: true,
+        obs_ratio: 1.0,
+        localized: None,
+        accuses: Vec::new(),
+    })
+}
+
+fn record(path: &std::path::Path, ticks: u64, chunk_bytes: u64) {
+    let options = RecorderOptions {
+        chunk_bytes,
+        flush_every: Duration::from_secs(60),
+        ..RecorderOptions::default()
+    };
+    let recorder = Recorder::create(path, options).unwrap();
+    let sink = recorder.sink();
+    for k in 0..ticks {
+        sink.put_raw("advswarm/lab/clock", "zenoh/bytes", ZBytes::from(clock(k)), 1_000 + k);
+        sink.put_raw("advswarm/lab/r2/state", "zenoh/bytes", ZBytes::from(state(k)), 1_001 + k);
+    }
+    sink.put_raw("somebody/else", "text/plain", ZBytes::from(b"hello".to_vec()), 5_000_000);
+    drop(sink);
+    let stats = recorder.finish().unwrap();
+    assert_eq!(stats.messages, 2 * ticks + 1);
+    assert_eq!(stats.channels["advswarm/lab/clock"], ticks);
+    assert_eq!(stats.undecodable, 1, "the foreign key's payload");
+}
+
+#[test]
+fn what_is_recorded_reads_back_in_order_with_receive_and_header_times() {
+    let dir = tempfile::TempDir::new().unwrap();
+    let path = dir.path().join("a.mcap");
+    record(&path, 50, 4 << 20);
+    let mut reading = Reading::open(&path).unwrap();
+    let all: Vec<_> = reading.by_ref().collect();
+    assert_eq!(reading.ended_early, None);
+    assert_eq!(all.len(), 101);
+    for k in 0..50u64 {
+        let (c, s) = (&all[2 * k as usize], &all[2 * k as usize + 1]);
+        assert_eq!((c.key.as_str(), c.encoding.as_str()), ("advswarm/lab/clock", "cbor"));
+        assert_eq!(c.data, clock(k), "the payload verbatim");
+        assert_eq!((c.log_time, c.publish_time), (1_000 + k, k * 35_000_000));
+        assert_eq!(s.key, "advswarm/lab/r2/state");
+        assert_eq!(s.data, state(k));
+    }
+    let foreign = &all[100];
+    assert_eq!((foreign.key.as_str(), foreign.encoding.as_str()), ("somebody/else", "text/plain"));
+    assert_eq!(foreign.publish_time, 5_000_000, "no header: the receive time");
+    // The schemas: one per message type, the type's rule first.
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a finished file has a summary");
+    let mut names: Vec<_> = summary.schemas.values().map(|s| s.name.clone()).collect();
+    names.sort();
+    assert_eq!(names, ["advswarm.Clock", "advswarm.State"]);
+    for s in summary.schemas.values() {
+        assert_eq!(s.encoding, "cddl");
+        let text = std::str::from_utf8(&s.data).unwrap();
+        let rule = if s.name.ends_with("Clock") { "clock" } else { "state" };
+        assert!(text.contains(&format!("\nroot = {rule}\n")), "{}", &text[..200]);
+    }
+    assert_eq!(summary.channels.len(), 3);
+}
+
+#[test]
+fn a_file_cut_anywhere_reads_up_to_its_last_complete_chunk() {
+    let dir = tempfile::TempDir::new().unwrap();
+    let path = dir.path().join("a.mcap");
+    // Small chunks: a few dozen messages each.
+    record(&path, 400, 4096);
+    let whole = std::fs::read(&path).unwrap();
+    let full: Vec<_> = Reading::open(&path).unwrap().collect();
+    let cut = dir.path().join("cut.mcap");
+    let mut last = 0;
+    // Cut inside the data section (after it come the summary and the footer).
+    let data_end = mcap::read::footer(&whole).unwrap().summary_start as f64;
+    for fraction in [0.4, 0.6, 0.8, 0.95] {
+        let n = (data_end * fraction) as usize;
+        std::fs::write(&cut, &whole[..n]).unwrap();
+        let mut reading = Reading::open(&cut).unwrap();
+        let got: Vec<_> = reading.by_ref().collect();
+        assert!(reading.ended_early.is_some(), "cut at {fraction}: the reader says it ended early");
+        assert!(
+            got.len() > last,
+            "cut at {fraction}: more of the file, more messages ({})",
+            got.len()
+        );
+        assert!(
+            got.len() < full.len(),
+            "cut at {fraction} of {} bytes: {} of {}",
+            whole.len(),
+            got.len(),
+            full.len()
+        );
+        for (a, b) in got.iter().zip(&full) {
+            assert_eq!((&a.key, &a.data), (&b.key, &b.data), "a prefix of the whole");
+        }
+        last = got.len();
+    }
+}

@@ -1,0 +1,319 @@
+//! The recorder's file side: samples in, one MCAP file out, on a thread of its own.
+//!
+//! One channel per key (the topic is the whole key, `advswarm/<swarm>/<robot>/state`), the CBOR
+//! payload verbatim (message encoding `cbor`), one schema per message type
+//! ([`super::schema`]). A message's `log_time` is when the recorder received it (ns since the
+//! UNIX epoch), its `publish_time` the sender's `header.stamp_ns` (ns since the run's epoch: the
+//! clock of the run, not of the host). Chunks are zstd-compressed and closed at
+//! [`RecorderOptions::chunk_bytes`] or after [`RecorderOptions::flush_every`], whichever comes
+//! first, and each closed chunk is written through to the file: a recorder killed outright
+//! leaves a file readable up to its last complete chunk ([`super::read`]), so at most about a
+//! second of a run is lost.
+
+use super::schema::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
+use advswarm_protocol::{Key, decode_header};
+use anyhow::Context;
+use serde::Serialize;
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Samples the recorder may hold before the bus waits for it: a bound on its memory (at most
+/// this many camera frames, about 120 MB), and backpressure instead of loss when it falls behind.
+const QUEUE: usize = 128;
+
+/// How the file is written.
+#[derive(Debug, Clone)]
+pub struct RecorderOptions {
+    /// Uncompressed size at which a chunk is closed and written.
+    pub chunk_bytes: u64,
+    /// A chunk is also closed this long after it was opened, so that a crash loses at most
+    /// this much of a quiet stream.
+    pub flush_every: Duration,
+    /// zstd level (1 fastest; 0 = zstd's default, 3).
+    pub zstd_level: u32,
+    /// Written first as the `advswarm` metadata record (the run's nonce, seed, config...).
+    pub metadata: BTreeMap<String, String>,
+    /// Write only on otherwise idle cores (Linux `SCHED_IDLE`): for a recorder beside the
+    /// run's processes on one host (`run --record`).
+    pub when_idle: bool,
+}
+
+impl Default for RecorderOptions {
+    fn default() -> Self {
+        Self {
+            chunk_bytes: 4 << 20,
+            flush_every: Duration::from_secs(1),
+            zstd_level: 1,
+            metadata: BTreeMap::new(),
+            when_idle: false,
+        }
+    }
+}
+
+/// The MCAP metadata record every recording starts with.
+pub const METADATA_NAME: &str = "advswarm";
+
+/// One received sample, as the bus gave it.
+struct Item {
+    key: String,
+    /// Zenoh's encoding of the sample, for keys that are not ours.
+    encoding: String,
+    payload: zenoh::bytes::ZBytes,
+    recv_ns: u64,
+}
+
+/// Where subscriptions put their samples; cheap to clone, one per subscription callback.
+#[derive(Clone)]
+pub struct Sink {
+    tx: SyncSender<Item>,
+    /// Wall time of the last sample, ns since the UNIX epoch (0 = none yet).
+    last_ns: Arc<AtomicU64>,
+    /// Samples that found the queue full (the bus waited for the writer).
+    waits: Arc<AtomicU64>,
+}
+
+impl Sink {
+    /// Hands a sample to the writer; waits while its queue is full (the bus then slows down
+    /// rather than losing it). After [`Recorder::finish`] samples are dropped.
+    pub fn put(&self, sample: &zenoh::sample::Sample) {
+        self.put_raw(
+            sample.key_expr().as_str(),
+            &sample.encoding().to_string(),
+            sample.payload().clone(),
+            crate::node::unix_ns(),
+        );
+    }
+
+    /// [`Self::put`] of a sample's parts: its key, Zenoh encoding, payload and receive time
+    /// (ns since the UNIX epoch).
+    pub fn put_raw(&self, key: &str, encoding: &str, payload: zenoh::bytes::ZBytes, recv_ns: u64) {
+        self.last_ns.store(recv_ns, Ordering::Relaxed);
+        let item = Item { key: key.to_owned(), encoding: encoding.to_owned(), payload, recv_ns };
+        if let Err(TrySendError::Full(item)) = self.tx.try_send(item) {
+            self.waits.fetch_add(1, Ordering::Relaxed);
+            let _ = self.tx.send(item);
+        }
+    }
+
+    /// How long ago the last sample came (since the start when none came).
+    pub fn quiet_for(&self, since_start: Instant) -> Duration {
+        match self.last_ns.load(Ordering::Relaxed) {
+            0 => since_start.elapsed(),
+            last => Duration::from_nanos(crate::node::unix_ns().saturating_sub(last)),
+        }
+    }
+}
+
+/// What a recording holds, written beside it as `<file>.stats.json` by the CLI and in a run's
+/// `recorder.stats.json`.
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
+pub struct RecordStats {
+    /// The file.
+    pub file: PathBuf,
+    /// Messages written.
+    pub messages: u64,
+    /// Their payload bytes.
+    pub payload_bytes: u64,
+    /// The file's size at the end.
+    pub file_bytes: u64,
+    /// Messages per key.
+    pub channels: BTreeMap<String, u64>,
+    /// Samples whose payload was not a message of ours on a key of ours (written all the same,
+    /// without a schema).
+    pub undecodable: u64,
+    /// Time the writer thread spent writing (encoding, compressing, file I/O), s.
+    pub busy_s: f64,
+    /// From the first sample to the last, s.
+    pub span_s: f64,
+    /// Samples that found the writer's queue full: the bus waited for the disk that often.
+    pub queue_full: u64,
+}
+
+/// A recording in progress: a writer thread fed by [`Sink`]s.
+pub struct Recorder {
+    sink: Sink,
+    thread: Option<JoinHandle<anyhow::Result<RecordStats>>>,
+    started: Instant,
+}
+
+impl Recorder {
+    /// Creates (or replaces) `path` and starts the writer thread.
+    pub fn create(path: &Path, options: RecorderOptions) -> anyhow::Result<Self> {
+        let file = File::create(path)
+            .with_context(|| format!("cannot create the recording {}", path.display()))?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(options.zstd_level)
+            // One thread: the run's processes need the cores more than the file does.
+            .compression_threads(0)
+            .chunk_size(Some(options.chunk_bytes))
+            .library(concat!("advswarm ", env!("CARGO_PKG_VERSION")))
+            .profile("")
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .with_context(|| format!("cannot start the recording {}", path.display()))?;
+        writer
+            .write_metadata(&mcap::records::Metadata {
+                name: METADATA_NAME.into(),
+                metadata: options.metadata.clone(),
+            })
+            .with_context(|| format!("{}: cannot write its metadata", path.display()))?;
+        let (tx, rx) = sync_channel(QUEUE);
+        let file = path.to_path_buf();
+        let thread = std::thread::Builder::new()
+            .name("recorder".into())
+            .spawn(move || write_all(writer, rx, file, options))
+            .context("cannot start the recorder thread")?;
+        Ok(Self {
+            sink: Sink {
+                tx,
+                last_ns: Arc::new(AtomicU64::new(0)),
+                waits: Arc::new(AtomicU64::new(0)),
+            },
+            thread: Some(thread),
+            started: Instant::now(),
+        })
+    }
+
+    /// A handle for subscription callbacks.
+    pub fn sink(&self) -> Sink {
+        self.sink.clone()
+    }
+
+    /// Waits until no sample has come for `quiet` (at most `max`): what is still in flight
+    /// on the bus when its publishers have gone gets written too.
+    pub async fn settle(&self, quiet: Duration, max: Duration) {
+        let started = Instant::now();
+        while self.sink.quiet_for(self.started) < quiet && started.elapsed() < max {
+            tokio::time::sleep(quiet / 4).await;
+        }
+    }
+
+    /// Writes every sample received so far, the summary and the footer, and closes the file.
+    /// Subscriptions should be undeclared first; samples they still deliver are dropped.
+    pub fn finish(mut self) -> anyhow::Result<RecordStats> {
+        let thread = self.thread.take().context("the recorder was finished twice")?;
+        // The writer ends when every sender is gone: ours here, the subscriptions' with them.
+        let Self { sink, .. } = self;
+        let waits = sink.waits.load(Ordering::Relaxed);
+        drop(sink);
+        let mut stats =
+            thread.join().map_err(|_| anyhow::anyhow!("the recorder thread panicked"))??;
+        stats.queue_full = waits;
+        Ok(stats)
+    }
+}
+
+/// Puts the calling thread in Linux's `SCHED_IDLE` class: it runs only on a core nothing else
+/// wants. A lockstep run leaves cores idle while it waits on its slowest process; compressing
+/// there costs the run little, where competing for the cores would stretch every tick.
+fn run_when_idle() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: plain syscall on the calling thread (pid 0) with a valid parameter.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+    if rc != 0 {
+        tracing::debug!("recorder: SCHED_IDLE refused ({})", std::io::Error::last_os_error());
+    }
+}
+
+/// The writer thread: until every sink is dropped, each sample into its channel.
+fn write_all(
+    mut writer: mcap::Writer<BufWriter<File>>,
+    rx: Receiver<Item>,
+    file: PathBuf,
+    options: RecorderOptions,
+) -> anyhow::Result<RecordStats> {
+    if options.when_idle {
+        run_when_idle();
+    }
+    let mut stats = RecordStats { file: file.clone(), ..RecordStats::default() };
+    let mut schemas: HashMap<&'static str, u16> = HashMap::new();
+    let mut channels: HashMap<String, (u16, u32)> = HashMap::new();
+    let mut chunk_opened: Option<Instant> = None;
+    let (mut first_ns, mut last_ns) = (0u64, 0u64);
+    let context = || format!("recording {}", file.display());
+    loop {
+        let item = match rx.recv_timeout(options.flush_every) {
+            Ok(item) => item,
+            Err(RecvTimeoutError::Timeout) => {
+                if chunk_opened.take().is_some() {
+                    writer.flush().with_context(context)?;
+                }
+                continue;
+            }
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        let busy = Instant::now();
+        let bytes = item.payload.to_bytes();
+        let header = decode_header(&bytes).ok();
+        let topic = Key::parse(&item.key).ok().map(|k| k.topic());
+        let ours = topic.and_then(schema::message_type);
+        if ours.is_none() || header.is_none() {
+            stats.undecodable += 1;
+        }
+        let channel = match channels.get_mut(&item.key) {
+            Some(c) => c,
+            None => {
+                let schema_id = match ours {
+                    Some((type_name, rule)) => match schemas.get(type_name) {
+                        Some(id) => *id,
+                        None => {
+                            let id = writer
+                                .add_schema(
+                                    &schema::schema_name(type_name),
+                                    SCHEMA_ENCODING,
+                                    schema::schema_data(rule).as_bytes(),
+                                )
+                                .with_context(context)?;
+                            schemas.insert(type_name, id);
+                            id
+                        }
+                    },
+                    None => 0,
+                };
+                let encoding = if ours.is_some() { MESSAGE_ENCODING } else { &item.encoding };
+                let id = writer
+                    .add_channel(schema_id, &item.key, encoding, &BTreeMap::new())
+                    .with_context(context)?;
+                channels.entry(item.key.clone()).or_insert((id, 0))
+            }
+        };
+        let publish_time = header.map_or(item.recv_ns, |h| h.stamp_ns);
+        writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: channel.0,
+                    sequence: channel.1,
+                    log_time: item.recv_ns,
+                    publish_time,
+                },
+                &bytes,
+            )
+            .with_context(context)?;
+        channel.1 = channel.1.wrapping_add(1);
+        *stats.channels.entry(item.key).or_insert(0) += 1;
+        stats.messages += 1;
+        stats.payload_bytes += bytes.len() as u64;
+        if first_ns == 0 {
+            first_ns = item.recv_ns;
+        }
+        last_ns = item.recv_ns;
+        let opened = *chunk_opened.get_or_insert(busy);
+        if opened.elapsed() >= options.flush_every {
+            writer.flush().with_context(context)?;
+            chunk_opened = None;
+        }
+        stats.busy_s += busy.elapsed().as_secs_f64();
+    }
+    writer.finish().with_context(context)?;
+    drop(writer);
+    stats.file_bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+    stats.span_s = last_ns.saturating_sub(first_ns) as f64 * 1e-9;
+    Ok(stats)
+}

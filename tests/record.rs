@@ -1,0 +1,208 @@
+//! The flight recorder, end to end with the real binaries: `advswarm run --record` writes
+//! `run.mcap`, which the `mcap` Python package (examples/python/read_mcap.py) reads as one
+//! channel per key with every tick and every payload decoded by cbor2; `advswarm run --play`
+//! puts it back into fresh agents, whose logs are the recorded run's byte for byte (but
+//! `iter_us`); and a recorder killed with SIGKILL leaves a file readable up to its last chunk.
+//! Needs the `.venv` (scripts/python-env: mcap, cbor2).
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn python() -> PathBuf {
+    let py = root().join(".venv/bin/python");
+    assert!(py.exists(), "{} missing: run scripts/python-env", py.display());
+    py
+}
+
+/// examples/python/read_mcap.py's JSON about a recording.
+fn read_mcap(file: &Path) -> Value {
+    let out = Command::new(python())
+        .arg(root().join("examples/python/read_mcap.py"))
+        .arg(file)
+        .output()
+        .expect("run read_mcap.py");
+    assert!(out.status.success(), "read_mcap.py: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("read_mcap.py prints JSON")
+}
+
+/// The rows of a CSV without the `iter_us` column (the one a replay may not repeat).
+fn rows_but_iter_us(path: &Path) -> Vec<Vec<String>> {
+    let (header, rows) = read_csv(path);
+    let skip = header.iter().position(|h| h == "iter_us");
+    std::iter::once(header)
+        .chain(rows)
+        .map(|r| {
+            r.into_iter().enumerate().filter(|(i, _)| Some(*i) != skip).map(|(_, c)| c).collect()
+        })
+        .collect()
+}
+
+const TICKS: u64 = 120;
+
+fn short(config: &str) -> String {
+    assert_eq!(config.matches("ticks = 1000 ").count(), 1);
+    config.replace("ticks = 1000 ", &format!("ticks = {TICKS} "))
+}
+
+#[test]
+fn a_recorded_run_has_one_channel_per_key_with_every_tick_and_plays_back_into_fresh_agents() {
+    // Exp. 5 (the misclassification attack on r2): the attacker's outputs are recorded too,
+    // and the played-back r2 must read them as the recorded r2 did.
+    let text = std::fs::read_to_string(root().join("configs/paper/exp05.toml")).unwrap();
+    let config = short(&text.replace(DETECTOR, ORACLE)).replace("n = 1000\n", "n = 120\n");
+    let recorded = Run::new(&config).args(&["--record"]).finish();
+    assert!(recorded.status.success(), "{}", recorded.stderr);
+    let mcap = recorded.out.join("run.mcap");
+    let seen = read_mcap(&mcap);
+    assert_eq!(seen["ended_early"], Value::Null, "{seen}");
+    let meta = &seen["metadata"]["advswarm"];
+    assert_eq!(meta["ticks"], TICKS.to_string());
+    assert_eq!(meta["robots"], "r1,r2");
+    let channels = seen["channels"].as_object().unwrap();
+    let mut want: Vec<String> = vec!["clock".into(), "topology".into(), "attack/r2/log".into()];
+    for r in ["r1", "r2"] {
+        for t in ["detections", "vio", "truth", "state", "cmd", "telemetry"] {
+            want.push(format!("{r}/{t}"));
+        }
+    }
+    want.push("r2/detections_attacked".into());
+    for k in &want {
+        assert!(channels.contains_key(&format!("advswarm/paper/{k}")), "no channel {k}: {seen}");
+    }
+    // Besides those, only the monitors' alarms (raised and cleared, not every tick).
+    let alarms = |k: &String| k.ends_with("/alarm");
+    assert_eq!(channels.keys().filter(|k| !alarms(k)).count(), want.len(), "{seen}");
+    for (key, c) in channels {
+        assert_eq!(c["message_encoding"], "cbor", "{key}");
+        assert_eq!(c["schema_encoding"], "cddl", "{key}");
+        assert!(c["schema"].as_str().unwrap().starts_with("advswarm."), "{key}: {c}");
+        assert_eq!(c["decoded"], c["messages"], "{key}: every payload decodes with cbor2");
+        if key.ends_with("/topology") || key.ends_with("/alarm") {
+            continue;
+        }
+        // Every tick 0..K-1 (the clock also has its stop tick K).
+        assert_eq!(c["first_tick"], 0, "{key}: {c}");
+        assert_eq!(c["missing_ticks"], 0, "{key}: {c}");
+        let last = if key.ends_with("/clock") { TICKS } else { TICKS - 1 };
+        assert_eq!(c["last_tick"], last, "{key}: {c}");
+    }
+    assert_eq!(channels["advswarm/paper/r1/state"]["schema"], "advswarm.State");
+    assert_eq!(channels["advswarm/paper/r2/detections_attacked"]["schema"], "advswarm.Detections");
+    let stats: Value = serde_json::from_str(
+        &std::fs::read_to_string(recorded.out.join("recorder.stats.json")).unwrap(),
+    )
+    .unwrap();
+    let total: u64 = channels.values().map(|c| c["messages"].as_u64().unwrap()).sum();
+    assert_eq!(stats["messages"], total);
+    assert_eq!(stats["undecodable"], 0);
+
+    // Fresh agents, no simulator, no attacker: the recording in the world's seat.
+    let played = Run::new(&config).args(&["--play", mcap.to_str().unwrap()]).finish();
+    assert!(played.status.success(), "{}", played.stderr);
+    for r in ["r1", "r2"] {
+        let a = rows_but_iter_us(&recorded.out.join(format!("agent-{r}.csv")));
+        let b = rows_but_iter_us(&played.out.join(format!("agent-{r}.csv")));
+        assert_eq!(a.len() as u64, TICKS + 1, "{r}");
+        assert!(a == b, "{r}: the played-back agent's log differs from the recorded one");
+    }
+    assert_eq!(
+        rows_but_iter_us(&recorded.out.join("log.csv")),
+        rows_but_iter_us(&played.out.join("log.csv"))
+    );
+    assert_eq!(
+        std::fs::read(recorded.out.join("truth.csv")).unwrap(),
+        std::fs::read(played.out.join("truth.csv")).unwrap()
+    );
+    let processes = std::fs::read_to_string(played.out.join("processes.json")).unwrap();
+    assert!(!processes.contains("attacker"), "{processes}");
+    assert!(logs_in(&played.out.join("logs")).contains("played"), "the player ran");
+}
+
+#[test]
+fn camera_frames_are_recorded_verbatim_with_their_schema() {
+    let config = exp01_detector_with(&[("ticks = 1000 ", "ticks = 30 ")]);
+    let run = Run::new(&config).args(&["--record"]).finish();
+    assert!(run.status.success(), "{}", run.stderr);
+    let seen = read_mcap(&run.out.join("run.mcap"));
+    for r in ["r1", "r2"] {
+        let c = &seen["channels"][format!("advswarm/paper/{r}/camera")];
+        assert_eq!(c["schema"], "advswarm.CameraFrame", "{seen}");
+        assert_eq!(c["messages"], 30);
+        assert_eq!(c["decoded"], 30);
+        assert_eq!(c["missing_ticks"], 0);
+    }
+    // 640 × 480 × 3 bytes a frame, two cameras, 30 ticks: the payloads are the frames.
+    let stats: Value = serde_json::from_str(
+        &std::fs::read_to_string(run.out.join("recorder.stats.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(stats["payload_bytes"].as_u64().unwrap() > 60 * 921_600, "{stats}");
+}
+
+#[test]
+fn a_recorder_killed_outright_leaves_a_file_readable_up_to_its_last_chunk() {
+    // A recording to play: the oracle's Exp. 1 (lockstep, about a second of receive times).
+    let source = Run::new(&exp01_with(&[])).args(&["--record"]).finish();
+    assert!(source.status.success(), "{}", source.stderr);
+    let source_mcap = source.out.join("run.mcap");
+    let dir = tempfile::TempDir::new().unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let spawn = |args: &[&str], log: &str| {
+        Command::new(env!("CARGO_BIN_EXE_advswarm"))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.path().join(log)).unwrap())
+            .spawn()
+            .unwrap()
+    };
+    let mut router = spawn(&["router", "--listen", &endpoint], "router.log");
+    let killed = dir.path().join("killed.mcap");
+    let mut recorder = spawn(
+        &["record", "--connect", &endpoint, "--out", killed.to_str().unwrap()],
+        "recorder.log",
+    );
+    let started = Instant::now();
+    while !std::fs::read_to_string(dir.path().join("recorder.log"))
+        .unwrap_or_default()
+        .contains("recording")
+    {
+        assert!(started.elapsed() < Duration::from_secs(30), "the recorder did not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // A fifth of the recorded speed: about five seconds of samples. The recorder closes a chunk
+    // every second; it is killed once its file has grown past its first 100 kB (a chunk or
+    // two of the oracle's messages) while the player is still playing.
+    let mut player = spawn(
+        &["play", source_mcap.to_str().unwrap(), "--connect", &endpoint, "--rate", "0.2"],
+        "player.log",
+    );
+    let started = Instant::now();
+    while std::fs::metadata(&killed).map_or(0, |m| m.len()) < 100_000 {
+        assert!(started.elapsed() < Duration::from_secs(60), "the recording does not grow");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(player.try_wait().unwrap().is_none(), "the player is still playing");
+    recorder.kill().unwrap();
+    recorder.wait().unwrap();
+    let _ = player.kill();
+    let _ = player.wait();
+    let _ = router.kill();
+    let _ = router.wait();
+
+    let seen = read_mcap(&killed);
+    assert_ne!(seen["ended_early"], Value::Null, "no footer after SIGKILL: {seen}");
+    let clock = &seen["channels"]["advswarm/paper/clock"];
+    let got = clock["messages"].as_u64().unwrap_or(0);
+    assert!(got >= 20 && got < 1000, "a prefix of the run: {got} clock messages: {seen}");
+    assert_eq!(clock["decoded"], clock["messages"]);
+    assert_eq!(clock["missing_ticks"], 0, "what was written is whole: {clock}");
+    for (key, c) in seen["channels"].as_object().unwrap() {
+        assert_eq!(c["decoded"], c["messages"], "{key}");
+    }
+}
