@@ -12,6 +12,10 @@
 //! A line may also carry `"p_true": [3]`, the true robot-minus-landmark position (motion capture,
 //! a simulator): it does not reach the estimator, but the summary then reports the RMS position
 //! error over those lines.
+//!
+//! `--mcap FILE --robot R` reads the same lines from a recording instead (`crate::record::trace`:
+//! the boxes R's agent read, its VIO, the recorded truth), with the experiment's `[estimator]`:
+//! a real flight's perception through the estimator again, with other settings.
 
 use crate::config::load_toml;
 use advswarm_agent::estimator::{Estimator, EstimatorConfig, StepOutput};
@@ -29,10 +33,19 @@ use std::process::ExitCode;
 #[derive(Debug, clap::Args)]
 pub struct ReplayArgs {
     /// Trace file, JSON lines (`-` reads standard input).
-    #[arg(long)]
-    trace: PathBuf,
-    /// Estimator configuration (TOML: [camera], [localization], [filter], [gate]); the paper's
-    /// defaults when absent. See configs/replay/paper.toml.
+    #[arg(long, required_unless_present = "mcap", conflicts_with = "mcap")]
+    trace: Option<PathBuf>,
+    /// A recording (`advswarm record`, `run --record`, `fly --record`) instead of a trace: the
+    /// ticks of `--robot`.
+    #[arg(long, requires = "robot")]
+    mcap: Option<PathBuf>,
+    /// With --mcap: the robot whose estimator to run again.
+    #[arg(long, requires = "mcap")]
+    robot: Option<String>,
+    /// With --trace: the estimator configuration (TOML: [camera], [localization], [filter],
+    /// [gate]); the paper's defaults when absent (configs/replay/paper.toml). With --mcap: the
+    /// experiment file, whose `[estimator]`, `[coordination] reference` and attack targets
+    /// apply (default: `config.toml` beside the recording, as a run directory has it).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Write the output lines to this file instead of standard output.
@@ -130,21 +143,58 @@ impl TruthError {
     }
 }
 
+/// Where the replayed steps go, and what is counted over them.
+struct Replayer {
+    estimator: Estimator,
+    sink: BufWriter<Box<dyn Write>>,
+    sink_name: String,
+    extended: bool,
+    stats: CovarianceStats,
+    truth: TruthError,
+}
+
+impl Replayer {
+    /// One step: its output line, the statistics.
+    fn step(&mut self, line: &TraceLine, r_wc: Rotation3<f64>) -> anyhow::Result<()> {
+        let out = self.estimator.step(&line.step_input(r_wc))?;
+        self.stats.push(out.k, out.p_norm2);
+        if let Some(p) = line.p_true {
+            self.truth.push(&out.state.x.fixed_rows::<3>(0).into_owned(), &Vector3::from(p));
+        }
+        let name = &self.sink_name;
+        serde_json::to_writer(&mut self.sink, &output_line(&out, self.extended))
+            .with_context(|| format!("cannot write {name}"))?;
+        self.sink.write_all(b"\n").with_context(|| format!("cannot write {name}"))
+    }
+
+    /// Flushes the output and prints the summary line(s).
+    fn finish(mut self, malformed: usize) -> anyhow::Result<()> {
+        let name = self.sink_name.clone();
+        self.sink.flush().with_context(|| format!("cannot write {name}"))?;
+        let rejected = self.estimator.total_rejections();
+        eprintln!(
+            "replayed {} steps: {} missed measurements, {} boxes rejected ({} gated out), \
+             sup_(k>=1) ||P_k||_2 = {:.4}, sum_(k>=1) ||P_k||_2 = {:.3}, {} malformed lines",
+            self.estimator.steps(),
+            self.estimator.missed_measurements(),
+            rejected.total(),
+            rejected.gated_out,
+            self.stats.sup().unwrap_or(f64::NAN),
+            self.stats.sum(),
+            malformed
+        );
+        if let Some(rms) = self.truth.rms() {
+            eprintln!(
+                "position error against p_true: RMS {rms:.4} m over {} lines",
+                self.truth.lines
+            );
+        }
+        Ok(())
+    }
+}
+
 /// Runs `advswarm replay`.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
-    let cfg: EstimatorConfig = match &args.config {
-        Some(path) => load_toml(path)?,
-        None => EstimatorConfig::default(),
-    };
-    let mut estimator = Estimator::new(&cfg).context("invalid estimator configuration")?;
-    let name = args.trace.display().to_string();
-    let input: Box<dyn BufRead> = if name == "-" {
-        Box::new(BufReader::new(std::io::stdin().lock()))
-    } else {
-        let file = std::fs::File::open(&args.trace)
-            .with_context(|| format!("cannot open trace {name}"))?;
-        Box::new(BufReader::new(file))
-    };
     let sink: Box<dyn Write> = match &args.out {
         Some(path) => Box::new(
             std::fs::File::create(path)
@@ -152,13 +202,58 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         ),
         None => Box::new(std::io::stdout().lock()),
     };
-    let mut sink = BufWriter::new(sink);
     // A streamed output (one line per step, as a pipe expects): its errors name it.
     let sink_name = args.out.as_ref().map_or("stdout".into(), |p| p.display().to_string());
-    let cannot_write = || format!("cannot write {sink_name}");
-
-    let mut stats = CovarianceStats::new();
-    let mut truth = TruthError::default();
+    let replayer = |cfg: &EstimatorConfig| -> anyhow::Result<Replayer> {
+        Ok(Replayer {
+            estimator: Estimator::new(cfg).context("invalid estimator configuration")?,
+            sink: BufWriter::new(sink),
+            sink_name,
+            extended: args.extended,
+            stats: CovarianceStats::new(),
+            truth: TruthError::default(),
+        })
+    };
+    if let (Some(file), Some(robot)) = (&args.mcap, &args.robot) {
+        let config = match &args.config {
+            Some(c) => c.clone(),
+            None => file.with_file_name("config.toml"),
+        };
+        let exp = crate::experiment::Experiment::load(&config).with_context(|| {
+            format!("--mcap {}: the experiment it recorded (--config)", file.display())
+        })?;
+        let trace = crate::record::trace::robot_trace(file, &exp, robot)?;
+        eprintln!(
+            "{}: {} ticks of {robot} (boxes from {}; {} ticks without boxes or VIO, {} payloads \
+             that did not decode)",
+            file.display(),
+            trace.ticks.len(),
+            trace.boxes_key,
+            trace.incomplete,
+            trace.undecodable
+        );
+        let mut r = replayer(&exp.estimator)?;
+        for tick in &trace.ticks {
+            r.step(&tick.line, tick.r_wc)
+                .with_context(|| format!("{} tick {}", file.display(), tick.k))?;
+        }
+        r.finish(0)?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let Some(trace) = &args.trace else { anyhow::bail!("give --trace FILE or --mcap FILE") };
+    let cfg: EstimatorConfig = match &args.config {
+        Some(path) => load_toml(path)?,
+        None => EstimatorConfig::default(),
+    };
+    let mut r = replayer(&cfg)?;
+    let name = trace.display().to_string();
+    let input: Box<dyn BufRead> = if name == "-" {
+        Box::new(BufReader::new(std::io::stdin().lock()))
+    } else {
+        let file =
+            std::fs::File::open(trace).with_context(|| format!("cannot open trace {name}"))?;
+        Box::new(BufReader::new(file))
+    };
     let mut bad_lines = 0usize;
     for (index, text) in input.lines().enumerate() {
         let number = index + 1;
@@ -166,44 +261,18 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         if text.trim().is_empty() {
             continue;
         }
-        let step = parse_line(&text)
-            .and_then(|(line, r_wc)| Ok((estimator.step(&line.step_input(r_wc))?, line.p_true)));
-        match step {
-            Ok((out, p_true)) => {
-                stats.push(out.k, out.p_norm2);
-                if let Some(p) = p_true {
-                    truth.push(&out.state.x.fixed_rows::<3>(0).into_owned(), &Vector3::from(p));
-                }
-                serde_json::to_writer(&mut sink, &output_line(&out, args.extended))
-                    .with_context(cannot_write)?;
-                sink.write_all(b"\n").with_context(cannot_write)?;
-            }
+        match parse_line(&text).and_then(|(line, r_wc)| r.step(&line, r_wc)) {
+            Ok(()) => {}
             Err(err) if args.keep_going => {
                 bad_lines += 1;
                 eprintln!("error: {name}:{number}: {err:#}");
             }
             Err(err) => {
-                sink.flush().with_context(cannot_write)?;
+                let _ = r.sink.flush();
                 return Err(err.context(format!("{name}:{number}")));
             }
         }
     }
-    sink.flush().with_context(cannot_write)?;
-
-    let rejected = estimator.total_rejections();
-    eprintln!(
-        "replayed {} steps: {} missed measurements, {} boxes rejected ({} gated out), \
-         sup_(k>=1) ||P_k||_2 = {:.4}, sum_(k>=1) ||P_k||_2 = {:.3}, {} malformed lines",
-        estimator.steps(),
-        estimator.missed_measurements(),
-        rejected.total(),
-        rejected.gated_out,
-        stats.sup().unwrap_or(f64::NAN),
-        stats.sum(),
-        bad_lines
-    );
-    if let Some(rms) = truth.rms() {
-        eprintln!("position error against p_true: RMS {rms:.4} m over {} lines", truth.lines);
-    }
+    r.finish(bad_lines)?;
     Ok(if bad_lines == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }

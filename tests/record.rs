@@ -101,6 +101,31 @@ fn a_recorded_run_has_one_channel_per_key_with_every_tick_and_plays_back_into_fr
     assert_eq!(stats["messages"], total);
     assert_eq!(stats["undecodable"], 0);
 
+    // The estimator again, offline, on what r2's agent read (the attacker's boxes: r2 is the
+    // target): the same positions and ‖P‖₂, bit for bit.
+    let replayed = recorded.out.join("replay-r2.jsonl");
+    let status = Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .args(["replay", "--mcap", mcap.to_str().unwrap(), "--robot", "r2", "--out"])
+        .arg(&replayed)
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (header, rows) = read_csv(&recorded.out.join("agent-r2.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let lines: Vec<Value> = std::fs::read_to_string(&replayed)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), rows.len());
+    for (row, line) in rows.iter().zip(&lines) {
+        for (i, c) in ["est_x", "est_y", "est_z"].iter().enumerate() {
+            assert_eq!(row[col(c)].parse::<f64>().unwrap(), line["x"][i].as_f64().unwrap(), "{c}");
+        }
+        assert_eq!(row[col("p_norm2")].parse::<f64>().unwrap(), line["P_norm2"].as_f64().unwrap());
+    }
+
     // Fresh agents, no simulator, no attacker: the recording in the world's seat.
     let played = Run::new(&config).args(&["--play", mcap.to_str().unwrap()]).finish();
     assert!(played.status.success(), "{}", played.stderr);

@@ -9,6 +9,7 @@
 pub mod play;
 pub mod read;
 pub mod schema;
+pub mod trace;
 #[cfg(test)]
 mod tests;
 pub mod writer;

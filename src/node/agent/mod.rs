@@ -91,7 +91,7 @@ struct Agent<D: Drive> {
 
 /// The factors that take a box from an `image`'s pixels (0 × 0: already the calibration's)
 /// into the `calibration`'s; `None` when the two differ in aspect ratio by more than a pixel.
-fn to_calibration(image: (u32, u32), calibration: (u32, u32)) -> Option<[f64; 2]> {
+pub(crate) fn to_calibration(image: (u32, u32), calibration: (u32, u32)) -> Option<[f64; 2]> {
     if image.0 == 0 || image.1 == 0 || image == calibration {
         return Some([1.0, 1.0]);
     }
