@@ -9,9 +9,9 @@
 pub mod play;
 pub mod read;
 pub mod schema;
-pub mod trace;
 #[cfg(test)]
 mod tests;
+pub mod trace;
 pub mod writer;
 
 pub use writer::{RecordStats, Recorder, RecorderOptions, Sink};

@@ -50,7 +50,8 @@ pub fn robot_trace(file: &Path, exp: &Experiment, robot: &str) -> anyhow::Result
     })?;
     let id = RobotId::new(robot).context("--robot")?;
     let boxes_topic = exp.detections_topic(index);
-    let key_of = |topic| Key::per_robot(exp.swarm().clone(), id.clone(), topic).map(|k| k.to_string());
+    let key_of =
+        |topic| Key::per_robot(exp.swarm().clone(), id.clone(), topic).map(|k| k.to_string());
     let (boxes_key, vio_key, truth_key) =
         (key_of(boxes_topic)?, key_of(Topic::Vio)?, key_of(Topic::Truth)?);
     let camera = PinholeCamera::new(&exp.estimator.camera).context("[estimator.camera]")?;
@@ -99,7 +100,10 @@ pub fn robot_trace(file: &Path, exp: &Experiment, robot: &str) -> anyhow::Result
         };
         // As the agent: boxes in the calibrated camera's pixels, v − v_ref(k), the tick's
         // time from its boxes' stamp.
-        let boxes = match crate::node::agent::to_calibration((d.image_width, d.image_height), calibration) {
+        let boxes = match crate::node::agent::to_calibration(
+            (d.image_width, d.image_height),
+            calibration,
+        ) {
             Some([sx, sy]) => d
                 .boxes
                 .iter()
