@@ -56,6 +56,9 @@ enum Command {
     /// Record every sample on the swarm's keys into an MCAP file (one channel per key, the CBOR
     /// payloads verbatim, each message type's CDDL as its schema; docs/recording.md)
     Record(record::RecordArgs),
+    /// Serve a live run to the Foxglove app over its WebSocket protocol: images, boxes, the 3D
+    /// scene and the filter's series (docs/recording.md)
+    View(record::view::ViewArgs),
     /// Put a recording back on the bus: timed (--rate, --max) or in lockstep into fresh agents
     /// (--lockstep; `advswarm run CONFIG --play FILE` launches them)
     Play(record::play::PlayArgs),
@@ -141,7 +144,7 @@ fn run_node(
 fn wants_tls(command: &Command) -> bool {
     let config = match command {
         Command::Run(a) => &a.config,
-        Command::Record(a) => match &a.config {
+        Command::Record(a) => match &a.bus.config {
             Some(c) => c,
             None => return false,
         },
@@ -171,6 +174,7 @@ fn main() -> ExitCode {
         Command::Replay(args) => replay::run(&args),
         Command::Record(args) => run_node("recorder", record::run(&args)),
         Command::Play(args) => run_node("player", record::play::run(&args)),
+        Command::View(args) => run_node("viewer", record::view::run(&args)),
         // The commands that write files name themselves in their errors, as the nodes do.
         Command::Run(args) => run::run(&args).context("launcher"),
         Command::Reproduce(args) => reproduce::run(&args).context("reproduce"),

@@ -74,9 +74,32 @@ fn a_recorded_run_has_one_channel_per_key_with_every_tick_and_plays_back_into_fr
     for k in &want {
         assert!(channels.contains_key(&format!("advswarm/paper/{k}")), "no channel {k}: {seen}");
     }
-    // Besides those, only the monitors' alarms (raised and cleared, not every tick).
-    let alarms = |k: &String| k.ends_with("/alarm");
-    assert_eq!(channels.keys().filter(|k| !alarms(k)).count(), want.len(), "{seen}");
+    // Besides those, only the monitors' alarms (raised and cleared, not every tick), and
+    // Foxglove's channels (topics from "/").
+    let ours = |k: &&String| k.starts_with("advswarm/") && !k.ends_with("/alarm");
+    assert_eq!(channels.keys().filter(ours).count(), want.len(), "{seen}");
+    for (topic, schema, encoding) in [
+        ("/scene", "foxglove.SceneUpdate", "protobuf"),
+        ("/r1/boxes", "foxglove.ImageAnnotations", "protobuf"),
+        ("/r2/boxes_attacked", "foxglove.ImageAnnotations", "protobuf"),
+        ("/r2/filter", "advswarm.Filter", "json"),
+        ("/r2/observability", "advswarm.Observability", "json"),
+        ("/r2/attack", "advswarm.Attack", "json"),
+    ] {
+        let c = &channels[topic];
+        assert_eq!(
+            (c["schema"].as_str(), c["message_encoding"].as_str()),
+            (Some(schema), Some(encoding)),
+            "{topic}"
+        );
+    }
+    assert_eq!(channels["/r2/filter"]["messages"], TICKS, "a series point a tick");
+    let channels: serde_json::Map<String, Value> = channels
+        .iter()
+        .filter(|(k, _)| k.starts_with("advswarm/"))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    let channels = &channels;
     for (key, c) in channels {
         assert_eq!(c["message_encoding"], "cbor", "{key}");
         assert_eq!(c["schema_encoding"], "cddl", "{key}");
@@ -160,6 +183,10 @@ fn camera_frames_are_recorded_verbatim_with_their_schema() {
         assert_eq!(c["messages"], 30);
         assert_eq!(c["decoded"], 30);
         assert_eq!(c["missing_ticks"], 0);
+        // Beside them, one frame in ten as a Foxglove image: ticks 0, 10, 20.
+        let image = &seen["channels"][format!("/{r}/image")];
+        assert_eq!(image["schema"], "foxglove.RawImage", "{seen}");
+        assert_eq!(image["messages"], 3);
     }
     // 640 × 480 × 3 bytes a frame, two cameras, 30 ticks: the payloads are the frames.
     let stats: Value = serde_json::from_str(
@@ -228,6 +255,94 @@ fn a_recorder_killed_outright_leaves_a_file_readable_up_to_its_last_chunk() {
     assert_eq!(clock["decoded"], clock["messages"]);
     assert_eq!(clock["missing_ticks"], 0, "what was written is whole: {clock}");
     for (key, c) in seen["channels"].as_object().unwrap() {
-        assert_eq!(c["decoded"], c["messages"], "{key}");
+        if key.starts_with("advswarm/") {
+            assert_eq!(c["decoded"], c["messages"], "{key}");
+        }
+    }
+}
+
+#[test]
+fn advswarm_view_serves_the_foxglove_channels_of_a_live_stream() {
+    use tungstenite::client::IntoClientRequest;
+    let source = Run::new(&short(&exp01_with(&[]))).args(&["--record"]).finish();
+    assert!(source.status.success(), "{}", source.stderr);
+    let dir = tempfile::TempDir::new().unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let port = free_port();
+    let spawn = |args: &[&str], log: &str| {
+        Command::new(env!("CARGO_BIN_EXE_advswarm"))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.path().join(log)).unwrap())
+            .spawn()
+            .unwrap()
+    };
+    let mut router = spawn(&["router", "--listen", &endpoint], "router.log");
+    let port_s = port.to_string();
+    let mut viewer = spawn(&["view", "--connect", &endpoint, "--port", &port_s], "view.log");
+    let started = Instant::now();
+    while !std::fs::read_to_string(dir.path().join("view.log"))
+        .unwrap_or_default()
+        .contains("ws://")
+    {
+        assert!(started.elapsed() < Duration::from_secs(30), "the viewer did not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut request = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
+    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tungstenite::connect(request).expect("a Foxglove WebSocket server");
+    if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_ref() {
+        s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    }
+    let mcap = source.out.join("run.mcap");
+    let mut player = spawn(
+        &["play", mcap.to_str().unwrap(), "--connect", &endpoint, "--rate", "0.3"],
+        "play.log",
+    );
+    // Channels are advertised as they first carry a message; subscribe to r1's filter series.
+    let mut topics: std::collections::BTreeMap<String, u64> = Default::default();
+    let mut subscribed = false;
+    let mut series = Vec::new();
+    let started = Instant::now();
+    while series.len() < 5 && started.elapsed() < Duration::from_secs(60) {
+        let Ok(msg) = ws.read() else { continue };
+        match msg {
+            tungstenite::Message::Text(text) => {
+                let v: Value = serde_json::from_str(&text).unwrap();
+                if v["op"] == "advertise" {
+                    for c in v["channels"].as_array().unwrap() {
+                        topics.insert(
+                            c["topic"].as_str().unwrap().to_owned(),
+                            c["id"].as_u64().unwrap(),
+                        );
+                    }
+                }
+            }
+            tungstenite::Message::Binary(data) if data.first() == Some(&1) => {
+                // opcode 1, subscription id (u32), log time (u64), then the message: JSON here.
+                series.push(serde_json::from_slice::<Value>(&data[13..]).unwrap());
+            }
+            _ => {}
+        }
+        if !subscribed && let Some(id) = topics.get("/r1/filter") {
+            let sub = serde_json::json!({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": id}]});
+            ws.send(tungstenite::Message::Text(sub.to_string().into())).unwrap();
+            subscribed = true;
+        }
+    }
+    let _ = player.kill();
+    let _ = player.wait();
+    let _ = viewer.kill();
+    let _ = viewer.wait();
+    let _ = router.kill();
+    let _ = router.wait();
+    for t in ["/scene", "/r1/filter", "/r2/filter", "/r1/boxes", "/r1/observability"] {
+        assert!(topics.contains_key(t), "{t} not advertised: {topics:?}");
+    }
+    assert!(series.len() >= 5, "r1's filter series: {series:?}");
+    for s in &series {
+        let p = s["p_norm2"].as_f64().expect("‖P‖₂ a number");
+        assert!(p > 0.0 && p < 10.0, "{s}");
     }
 }

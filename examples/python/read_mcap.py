@@ -3,7 +3,8 @@
 
 Prints, as JSON: per channel (one per key) its schema, how many messages it holds, how many of
 them cbor2 decoded into a message of our wire schema, and which ticks it covers, with the ticks
-missing between its first and last; then the file's `advswarm` metadata. A recording whose
+missing between its first and last; then the file's `advswarm` metadata. The Foxglove channels
+beside ours (topics starting with "/": images, boxes, the scene, series) are only counted. A recording whose
 recorder was killed is read up to its last complete chunk ("ended_early" says why it stops).
 
     pip install mcap cbor2          # scripts/python-env installs them into .venv
@@ -49,6 +50,9 @@ def main():
                     },
                 )
                 c["messages"] += 1
+                if channel.message_encoding != "cbor":
+                    # Foxglove's channels beside ours (protobuf, JSON): counted, not decoded.
+                    continue
                 try:
                     msg = cbor2.loads(message.data)
                 except Exception:  # not CBOR: counted as not decoded

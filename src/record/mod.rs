@@ -6,12 +6,14 @@
 //! queue), `read.rs` reads a file back, `schema.rs` names each key's message type and its
 //! CDDL, `play.rs` puts a recording back on the bus. docs/recording.md is the user's page.
 
+pub mod foxglove;
 pub mod play;
 pub mod read;
 pub mod schema;
 #[cfg(test)]
 mod tests;
 pub mod trace;
+pub mod view;
 pub mod writer;
 
 pub use writer::{RecordStats, Recorder, RecorderOptions, Sink};
@@ -26,13 +28,10 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use zenoh::key_expr::KeyExpr;
 
-/// Arguments of `advswarm record`.
+/// How a recorder or viewer joins the bus (`advswarm record`, `advswarm view`).
 #[derive(Debug, Clone, clap::Args)]
-pub struct RecordArgs {
-    /// The MCAP file to write (replaced if it exists).
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Key expression of what to record (default: `advswarm/<swarm>/**` with --config, else
+pub struct BusArgs {
+    /// Key expression of what to take (default: `advswarm/<swarm>/**` with --config, else
     /// `advswarm/**`).
     #[arg(long)]
     pub keys: Option<String>,
@@ -49,6 +48,43 @@ pub struct RecordArgs {
     /// With `[security]`: the credentials directory, overriding `security.credentials`.
     #[arg(long)]
     pub credentials: Option<PathBuf>,
+}
+
+impl BusArgs {
+    /// The experiment of `--config`, if given.
+    pub fn experiment(&self) -> anyhow::Result<Option<Experiment>> {
+        self.config.as_deref().map(Experiment::load).transpose()
+    }
+
+    /// `--keys`, or every key of the experiment's swarm (of every swarm without one).
+    pub fn keys(&self, exp: Option<&Experiment>) -> String {
+        self.keys.clone().unwrap_or_else(|| default_keys(exp.map(|e| e.swarm())))
+    }
+
+    /// Opens the session (an error when it has nowhere to connect).
+    pub async fn open(&self, exp: Option<&Experiment>) -> anyhow::Result<zenoh::Session> {
+        let spec = session_spec(self, exp)?;
+        if spec.connect.is_empty() && spec.zenoh_config.is_none() {
+            anyhow::bail!("nowhere to connect: give --connect ENDPOINT or --config");
+        }
+        bus::open(&spec).await
+    }
+}
+
+/// Arguments of `advswarm record`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RecordArgs {
+    /// The MCAP file to write (replaced if it exists).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub bus: BusArgs,
+    /// One camera frame in N also as a Foxglove image (`foxglove.RawImage`; 0: none).
+    #[arg(long, default_value_t = writer::DEFAULT_IMAGE_EVERY)]
+    pub foxglove_image_every: u64,
+    /// No Foxglove channels, only the verbatim ones.
+    #[arg(long)]
+    pub no_foxglove: bool,
     /// End once a run's stop tick has been heard (and the samples after it have settled),
     /// rather than at SIGINT or SIGTERM.
     #[arg(long)]
@@ -125,15 +161,12 @@ pub fn stats_path(file: &Path) -> PathBuf {
 
 /// Runs `advswarm record` until a signal, the stop tick (`--until-stop`) or `--duration-s`.
 pub async fn run(args: &RecordArgs) -> anyhow::Result<()> {
-    let exp = args.config.as_deref().map(Experiment::load).transpose()?;
-    let keys = args.keys.clone().unwrap_or_else(|| default_keys(exp.as_ref().map(|e| e.swarm())));
-    let spec = session_spec(args, exp.as_ref())?;
-    if spec.connect.is_empty() && spec.zenoh_config.is_none() {
-        anyhow::bail!("record: nowhere to connect: give --connect ENDPOINT or --config");
-    }
-    let session = bus::open(&spec).await?;
+    let exp = args.bus.experiment()?;
+    let keys = args.bus.keys(exp.as_ref());
+    let session = args.bus.open(exp.as_ref()).await?;
     let options = RecorderOptions {
-        metadata: metadata(exp.as_ref(), args.config.as_deref(), &keys),
+        metadata: metadata(exp.as_ref(), args.bus.config.as_deref(), &keys),
+        foxglove_image_every: (!args.no_foxglove).then_some(args.foxglove_image_every),
         ..RecorderOptions::default()
     };
     let recorder = Recorder::create(&args.out, options)?;
@@ -202,7 +235,7 @@ pub fn summary_line(stats: &RecordStats, wall: Duration) -> String {
 
 /// The recorder's session: flags over the config's `[network]`, the observer's credentials on
 /// a secure bus.
-fn session_spec(args: &RecordArgs, exp: Option<&Experiment>) -> anyhow::Result<SessionSpec> {
+fn session_spec(args: &BusArgs, exp: Option<&Experiment>) -> anyhow::Result<SessionSpec> {
     let network = exp.map(|e| &e.network);
     let zenoh_config = network.and_then(|n| n.zenoh_config.as_ref().map(PathBuf::from));
     let mode = args.mode.or_else(|| {

@@ -171,7 +171,14 @@ impl Player<'_> {
         let mut reading = Reading::open(file)?;
         let started = Instant::now();
         let mut first: Option<u64> = None;
+        let mut derived = 0u64;
         for m in reading.by_ref() {
+            // Foxglove's channels ("/scene", "/r1/image"...) are views of the samples, not
+            // samples: never put on the bus.
+            if KeyExpr::try_from(m.key.as_str()).is_err() {
+                derived += 1;
+                continue;
+            }
             if !selected(&m.key, filter) {
                 continue;
             }
@@ -187,7 +194,11 @@ impl Player<'_> {
         if let Some(why) = &reading.ended_early {
             eprintln!("play: {} ends early ({why}): played what came before", file.display());
         }
-        eprintln!("played {} messages in {:.2} s", self.sent, started.elapsed().as_secs_f64());
+        eprintln!(
+            "played {} messages in {:.2} s ({derived} on Foxglove's channels left out)",
+            self.sent,
+            started.elapsed().as_secs_f64()
+        );
         Ok(())
     }
 

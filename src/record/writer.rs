@@ -43,6 +43,9 @@ pub struct RecorderOptions {
     /// Write only on otherwise idle cores (Linux `SCHED_IDLE`): for a recorder beside the
     /// run's processes on one host (`run --record`).
     pub when_idle: bool,
+    /// Beside the verbatim channels, Foxglove's ([`super::foxglove`]), with one camera frame in
+    /// this many as an image (0: no images); `None`: no Foxglove channels.
+    pub foxglove_image_every: Option<u64>,
 }
 
 impl Default for RecorderOptions {
@@ -53,9 +56,14 @@ impl Default for RecorderOptions {
             zstd_level: 1,
             metadata: BTreeMap::new(),
             when_idle: false,
+            foxglove_image_every: Some(DEFAULT_IMAGE_EVERY),
         }
     }
 }
+
+/// One camera frame in this many goes into a recording's Foxglove image channels by default: a
+/// few frames a second to scrub through, for a tenth of the frames' bytes again.
+pub const DEFAULT_IMAGE_EVERY: u64 = 10;
 
 /// The MCAP metadata record every recording starts with.
 pub const METADATA_NAME: &str = "advswarm";
@@ -134,6 +142,8 @@ pub struct RecordStats {
     pub span_s: f64,
     /// Samples that found the writer's queue full: the bus waited for the disk that often.
     pub queue_full: u64,
+    /// Messages written on the Foxglove channels.
+    pub foxglove_messages: u64,
 }
 
 /// A recording in progress: a writer thread fed by [`Sink`]s.
@@ -236,6 +246,8 @@ fn write_all(
     let mut schemas: HashMap<&'static str, u16> = HashMap::new();
     let mut channels: HashMap<String, (u16, u32)> = HashMap::new();
     let mut chunk_opened: Option<Instant> = None;
+    let mut translator = options.foxglove_image_every.map(super::foxglove::Translator::new);
+    let mut foxglove_schemas: HashMap<String, u16> = HashMap::new();
     let (mut first_ns, mut last_ns) = (0u64, 0u64);
     let context = || format!("recording {}", file.display());
     loop {
@@ -297,6 +309,40 @@ fn write_all(
             )
             .with_context(context)?;
         channel.1 = channel.1.wrapping_add(1);
+        for out in translator.as_mut().map(|t| t.translate(&item.key, &bytes)).unwrap_or_default() {
+            let schema_id = match foxglove_schemas.get(&out.schema.name) {
+                Some(id) => *id,
+                None => {
+                    let s = &out.schema;
+                    let id =
+                        writer.add_schema(&s.name, &s.encoding, &s.data).with_context(context)?;
+                    foxglove_schemas.insert(s.name.clone(), id);
+                    id
+                }
+            };
+            let channel = match channels.get_mut(&out.topic) {
+                Some(c) => c,
+                None => {
+                    let id = writer
+                        .add_channel(schema_id, &out.topic, &out.encoding, &BTreeMap::new())
+                        .with_context(context)?;
+                    channels.entry(out.topic.clone()).or_insert((id, 0))
+                }
+            };
+            writer
+                .write_to_known_channel(
+                    &mcap::records::MessageHeader {
+                        channel_id: channel.0,
+                        sequence: channel.1,
+                        log_time: item.recv_ns,
+                        publish_time,
+                    },
+                    &out.data,
+                )
+                .with_context(context)?;
+            channel.1 = channel.1.wrapping_add(1);
+            stats.foxglove_messages += 1;
+        }
         *stats.channels.entry(item.key).or_insert(0) += 1;
         stats.messages += 1;
         stats.payload_bytes += bytes.len() as u64;
