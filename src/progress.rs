@@ -45,6 +45,7 @@ impl Progress {
     }
 
     /// Whether a bar is drawn (else plain lines).
+    #[cfg(test)]
     pub fn is_bar(&self) -> bool {
         self.bar.is_some()
     }

@@ -16,7 +16,7 @@
 
 use advswarm_protocol::{
     AttackLog, CameraFrame, Clock, Detections, ImageEncoding, Key, State, Telemetry, Topic,
-    Topology, Truth, decode,
+    Topology, Truth, decode, decode_header,
 };
 use foxglove::Encode;
 use foxglove::messages::{
@@ -128,9 +128,11 @@ impl Translator {
         match parsed.topic() {
             t @ (Topic::Camera | Topic::CameraAttacked) => {
                 let suffix = if t == Topic::Camera { "image" } else { "image_attacked" };
-                if let Ok(frame) = decode::<CameraFrame>(data)
-                    && self.image_every > 0
-                    && frame.header.tick % self.image_every == 0
+                // The header first: nine frames in ten are not shown, and a frame's decoding
+                // copies its 0.9 MB.
+                let shown = |tick: u64| self.image_every > 0 && tick % self.image_every == 0;
+                if decode_header(data).is_ok_and(|h| shown(h.tick))
+                    && let Ok(frame) = decode::<CameraFrame>(data)
                     && let Some(image) =
                         frame.image.as_ref().filter(|i| i.encoding == ImageEncoding::Rgb8)
                 {

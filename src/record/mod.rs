@@ -98,6 +98,10 @@ pub struct RecordArgs {
 /// waiting may take.
 pub const SETTLE_QUIET: Duration = Duration::from_millis(200);
 pub const SETTLE_MAX: Duration = Duration::from_secs(3);
+/// The same quiet for `run --record`, whose publishers have all exited when it waits: what they
+/// sent is in the router's sockets, which it reads within milliseconds, so a short quiet is
+/// enough (the 200 ms above was a fifth of an oracle run's wall time).
+pub const RUN_SETTLE_QUIET: Duration = Duration::from_millis(40);
 
 /// The default key expression: everything of one swarm, or of every swarm.
 pub fn default_keys(swarm: Option<&SwarmName>) -> String {

@@ -11,11 +11,13 @@ use std::path::Path;
 pub struct Recorded {
     /// Its key (the channel's topic).
     pub key: String,
-    /// The channel's message encoding (`cbor` for ours).
+    /// The channel's message encoding (`cbor` for ours; Zenoh's for a foreign key's).
+    #[cfg_attr(not(test), allow(dead_code, reason = "read by the recorder's tests only, so far"))]
     pub encoding: String,
     /// When the recorder received it, ns since the UNIX epoch.
     pub log_time: u64,
     /// The sender's `header.stamp_ns` (the receive time for a payload without our header).
+    #[cfg_attr(not(test), allow(dead_code, reason = "read by the recorder's tests only, so far"))]
     pub publish_time: u64,
     /// The payload, as the bus carried it.
     pub data: Vec<u8>,

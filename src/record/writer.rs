@@ -19,14 +19,25 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{
+    Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError, sync_channel,
+};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-/// Samples the recorder may hold before the bus waits for it: a bound on its memory (at most
-/// this many camera frames, about 120 MB), and backpressure instead of loss when it falls behind.
-const QUEUE: usize = 128;
+/// Samples the recorder may hold before the bus waits for it, and the payload bytes: bounds on
+/// its memory (256 MiB is some 280 camera frames), and backpressure instead of loss when it
+/// falls behind.
+const QUEUE: usize = 8192;
+const QUEUE_BYTES: u64 = 256 << 20;
+
+/// After the writer has emptied its queue it naps this long before it waits on the queue again:
+/// a sender wakes a waiting thread with a system call and a context switch, several microseconds
+/// of the bus's time a message, where a napping writer is woken by nobody and takes what came
+/// meanwhile in one go (oracle Exp. 1 publishes some 30 messages a millisecond). A recording
+/// lags the bus by at most this much.
+const NAP: Duration = Duration::from_millis(5);
 
 /// How the file is written.
 #[derive(Debug, Clone)]
@@ -70,9 +81,9 @@ pub const METADATA_NAME: &str = "advswarm";
 
 /// One received sample, as the bus gave it.
 struct Item {
-    key: String,
+    key: zenoh::key_expr::KeyExpr<'static>,
     /// Zenoh's encoding of the sample, for keys that are not ours.
-    encoding: String,
+    encoding: zenoh::bytes::Encoding,
     payload: zenoh::bytes::ZBytes,
     recv_ns: u64,
 }
@@ -85,15 +96,20 @@ pub struct Sink {
     last_ns: Arc<AtomicU64>,
     /// Samples that found the queue full (the bus waited for the writer).
     waits: Arc<AtomicU64>,
+    /// Payload bytes queued and not yet written.
+    queued: Arc<AtomicU64>,
+    /// Cleared when the writer thread has ended (its queue takes nothing more).
+    writing: Arc<AtomicBool>,
 }
 
 impl Sink {
     /// Hands a sample to the writer; waits while its queue is full (the bus then slows down
     /// rather than losing it). After [`Recorder::finish`] samples are dropped.
     pub fn put(&self, sample: &zenoh::sample::Sample) {
+        // Clones of reference-counted parts: this runs on the bus's receiving thread.
         self.put_raw(
-            sample.key_expr().as_str(),
-            &sample.encoding().to_string(),
+            sample.key_expr().clone().into_owned(),
+            sample.encoding().clone(),
             sample.payload().clone(),
             crate::node::unix_ns(),
         );
@@ -101,12 +117,37 @@ impl Sink {
 
     /// [`Self::put`] of a sample's parts: its key, Zenoh encoding, payload and receive time
     /// (ns since the UNIX epoch).
-    pub fn put_raw(&self, key: &str, encoding: &str, payload: zenoh::bytes::ZBytes, recv_ns: u64) {
+    pub fn put_raw(
+        &self,
+        key: zenoh::key_expr::KeyExpr<'static>,
+        encoding: zenoh::bytes::Encoding,
+        payload: zenoh::bytes::ZBytes,
+        recv_ns: u64,
+    ) {
         self.last_ns.store(recv_ns, Ordering::Relaxed);
-        let item = Item { key: key.to_owned(), encoding: encoding.to_owned(), payload, recv_ns };
-        if let Err(TrySendError::Full(item)) = self.tx.try_send(item) {
+        let len = payload.len() as u64;
+        let item = Item { key, encoding, payload, recv_ns };
+        if self.queued.load(Ordering::Relaxed) > QUEUE_BYTES {
             self.waits.fetch_add(1, Ordering::Relaxed);
-            let _ = self.tx.send(item);
+            // Bounded by the writer: it takes a frame in a few milliseconds, or has ended.
+            while self.queued.load(Ordering::Relaxed) > QUEUE_BYTES
+                && self.writing.load(Ordering::Relaxed)
+            {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+        self.queued.fetch_add(len, Ordering::Relaxed);
+        match self.tx.try_send(item) {
+            Ok(()) => {}
+            Err(TrySendError::Full(item)) => {
+                self.waits.fetch_add(1, Ordering::Relaxed);
+                if self.tx.send(item).is_err() {
+                    self.queued.fetch_sub(len, Ordering::Relaxed);
+                }
+            }
+            Err(TrySendError::Disconnected(_)) => {
+                self.queued.fetch_sub(len, Ordering::Relaxed);
+            }
         }
     }
 
@@ -136,8 +177,12 @@ pub struct RecordStats {
     /// Samples whose payload was not a message of ours on a key of ours (written all the same,
     /// without a schema).
     pub undecodable: u64,
-    /// Time the writer thread spent writing (encoding, compressing, file I/O), s.
+    /// Wall time the writer thread spent on samples (encoding, compressing, file I/O), s: on a
+    /// busy machine this includes the times it was preempted (`cpu_s` does not).
     pub busy_s: f64,
+    /// CPU time of the writer thread, s (its throughput is messages and bytes over this).
+    #[serde(default)]
+    pub cpu_s: f64,
     /// From the first sample to the last, s.
     pub span_s: f64,
     /// Samples that found the writer's queue full: the bus waited for the disk that often.
@@ -176,15 +221,24 @@ impl Recorder {
             .with_context(|| format!("{}: cannot write its metadata", path.display()))?;
         let (tx, rx) = sync_channel(QUEUE);
         let file = path.to_path_buf();
+        let queued = Arc::new(AtomicU64::new(0));
+        let writing = Arc::new(AtomicBool::new(true));
+        let (q, w) = (queued.clone(), writing.clone());
         let thread = std::thread::Builder::new()
             .name("recorder".into())
-            .spawn(move || write_all(writer, rx, file, options))
+            .spawn(move || {
+                let result = write_all(writer, rx, &q, file, options);
+                w.store(false, Ordering::Relaxed);
+                result
+            })
             .context("cannot start the recorder thread")?;
         Ok(Self {
             sink: Sink {
                 tx,
                 last_ns: Arc::new(AtomicU64::new(0)),
                 waits: Arc::new(AtomicU64::new(0)),
+                queued,
+                writing,
             },
             thread: Some(thread),
             started: Instant::now(),
@@ -220,6 +274,17 @@ impl Recorder {
     }
 }
 
+/// CPU time the calling thread has used, s (0 if the clock is unavailable).
+fn thread_cpu_s() -> f64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: plain syscall writing into a valid timespec of ours.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    if rc != 0 {
+        return 0.0;
+    }
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+}
+
 /// Puts the calling thread in Linux's `SCHED_IDLE` class: it runs only on a core nothing else
 /// wants. A lockstep run leaves cores idle while it waits on its slowest process; compressing
 /// there costs the run little, where competing for the cores would stretch every tick.
@@ -236,6 +301,7 @@ fn run_when_idle() {
 fn write_all(
     mut writer: mcap::Writer<BufWriter<File>>,
     rx: Receiver<Item>,
+    queued: &AtomicU64,
     file: PathBuf,
     options: RecorderOptions,
 ) -> anyhow::Result<RecordStats> {
@@ -250,26 +316,40 @@ fn write_all(
     let mut foxglove_schemas: HashMap<String, u16> = HashMap::new();
     let (mut first_ns, mut last_ns) = (0u64, 0u64);
     let context = || format!("recording {}", file.display());
+    // Whether the queue was emptied with no nap since: the next empty queue is waited on.
+    let mut napped = false;
     loop {
-        let item = match rx.recv_timeout(options.flush_every) {
+        let item = match rx.try_recv() {
             Ok(item) => item,
-            Err(RecvTimeoutError::Timeout) => {
-                if chunk_opened.take().is_some() {
-                    writer.flush().with_context(context)?;
-                }
+            Err(TryRecvError::Disconnected) => break,
+            Err(TryRecvError::Empty) if !napped => {
+                napped = true;
+                std::thread::sleep(NAP);
                 continue;
             }
-            Err(RecvTimeoutError::Disconnected) => break,
+            Err(TryRecvError::Empty) => match rx.recv_timeout(options.flush_every) {
+                Ok(item) => item,
+                Err(RecvTimeoutError::Timeout) => {
+                    if chunk_opened.take().is_some() {
+                        writer.flush().with_context(context)?;
+                    }
+                    continue;
+                }
+                Err(RecvTimeoutError::Disconnected) => break,
+            },
         };
+        napped = false;
+        queued.fetch_sub(item.payload.len() as u64, Ordering::Relaxed);
         let busy = Instant::now();
         let bytes = item.payload.to_bytes();
         let header = decode_header(&bytes).ok();
-        let topic = Key::parse(&item.key).ok().map(|k| k.topic());
+        let key = item.key.as_str();
+        let topic = Key::parse(key).ok().map(|k| k.topic());
         let ours = topic.and_then(schema::message_type);
         if ours.is_none() || header.is_none() {
             stats.undecodable += 1;
         }
-        let channel = match channels.get_mut(&item.key) {
+        let channel = match channels.get_mut(key) {
             Some(c) => c,
             None => {
                 let schema_id = match ours {
@@ -289,11 +369,12 @@ fn write_all(
                     },
                     None => 0,
                 };
-                let encoding = if ours.is_some() { MESSAGE_ENCODING } else { &item.encoding };
+                let theirs = item.encoding.to_string();
+                let encoding = if ours.is_some() { MESSAGE_ENCODING } else { &theirs };
                 let id = writer
-                    .add_channel(schema_id, &item.key, encoding, &BTreeMap::new())
+                    .add_channel(schema_id, key, encoding, &BTreeMap::new())
                     .with_context(context)?;
-                channels.entry(item.key.clone()).or_insert((id, 0))
+                channels.entry(key.to_owned()).or_insert((id, 0))
             }
         };
         let publish_time = header.map_or(item.recv_ns, |h| h.stamp_ns);
@@ -309,7 +390,7 @@ fn write_all(
             )
             .with_context(context)?;
         channel.1 = channel.1.wrapping_add(1);
-        for out in translator.as_mut().map(|t| t.translate(&item.key, &bytes)).unwrap_or_default() {
+        for out in translator.as_mut().map(|t| t.translate(key, &bytes)).unwrap_or_default() {
             let schema_id = match foxglove_schemas.get(&out.schema.name) {
                 Some(id) => *id,
                 None => {
@@ -343,7 +424,12 @@ fn write_all(
             channel.1 = channel.1.wrapping_add(1);
             stats.foxglove_messages += 1;
         }
-        *stats.channels.entry(item.key).or_insert(0) += 1;
+        match stats.channels.get_mut(key) {
+            Some(n) => *n += 1,
+            None => {
+                stats.channels.insert(key.to_owned(), 1);
+            }
+        }
         stats.messages += 1;
         stats.payload_bytes += bytes.len() as u64;
         if first_ns == 0 {
@@ -359,6 +445,7 @@ fn write_all(
     }
     writer.finish().with_context(context)?;
     drop(writer);
+    stats.cpu_s = thread_cpu_s();
     stats.file_bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
     stats.span_s = last_ns.saturating_sub(first_ns) as f64 * 1e-9;
     Ok(stats)

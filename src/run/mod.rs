@@ -349,7 +349,7 @@ pub async fn execute_as(
     };
     if let Some((recorder, subscriber)) = recording {
         // Every process has exited: what they sent last is at most in flight.
-        recorder.settle(crate::record::SETTLE_QUIET, crate::record::SETTLE_MAX).await;
+        recorder.settle(crate::record::RUN_SETTLE_QUIET, crate::record::SETTLE_MAX).await;
         drop(subscriber);
         let stats = recorder.finish()?;
         rundir::write_json(&run.recorder_stats(), &stats)?;
