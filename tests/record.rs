@@ -42,6 +42,51 @@ fn rows_but_iter_us(path: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
+/// What docs/foxglove-layout.json shows: (topic, field) for every image, annotation, scene and
+/// plotted path its panels name (field `None` for whole messages).
+fn layout_refs() -> Vec<(String, Option<String>)> {
+    let text = std::fs::read_to_string(root().join("docs/foxglove-layout.json")).unwrap();
+    let layout: Value = serde_json::from_str(&text).expect("the layout is JSON");
+    let mut refs = Vec::new();
+    for panel in layout["configById"].as_object().expect("configById").values() {
+        if let Some(topic) = panel["imageMode"]["imageTopic"].as_str() {
+            refs.push((topic.to_owned(), None));
+        }
+        for key in ["annotations"] {
+            for topic in panel["imageMode"][key].as_object().into_iter().flat_map(|m| m.keys()) {
+                refs.push((topic.clone(), None));
+            }
+        }
+        for topic in panel["topics"].as_object().into_iter().flat_map(|m| m.keys()) {
+            refs.push((topic.clone(), None));
+        }
+        for path in panel["paths"].as_array().into_iter().flatten() {
+            let value = path["value"].as_str().expect("a plot path");
+            let (topic, field) = value.split_once('.').expect("topic.field");
+            refs.push((topic.to_owned(), Some(field.to_owned())));
+        }
+    }
+    assert!(refs.len() >= 8, "{refs:?}");
+    refs
+}
+
+/// The fields of the first message of each JSON channel of a recording (Foxglove's series).
+fn json_fields(file: &Path) -> Value {
+    let script = r#"
+import json, sys
+from mcap.reader import NonSeekingReader
+seen = {}
+with open(sys.argv[1], "rb") as f:
+    for _, c, m in NonSeekingReader(f).iter_messages(log_time_order=False):
+        if c.message_encoding == "json" and c.topic not in seen:
+            seen[c.topic] = sorted(json.loads(m.data))
+print(json.dumps(seen))
+"#;
+    let out = Command::new(python()).arg("-c").arg(script).arg(file).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 const TICKS: u64 = 120;
 
 fn short(config: &str) -> String {
@@ -94,6 +139,19 @@ fn a_recorded_run_has_one_channel_per_key_with_every_tick_and_plays_back_into_fr
         );
     }
     assert_eq!(channels["/r2/filter"]["messages"], TICKS, "a series point a tick");
+    // The shipped Foxglove layout names only what a recording has (its images: the camera
+    // test below), down to the plotted fields.
+    let fields = json_fields(&mcap);
+    for (topic, field) in layout_refs() {
+        if topic.contains("/image") {
+            continue;
+        }
+        assert!(channels.contains_key(&topic), "the layout's {topic} is not in a recording");
+        if let Some(field) = field {
+            let have = fields[&topic].as_array().unwrap_or_else(|| panic!("{topic}: {fields}"));
+            assert!(have.contains(&Value::from(field.clone())), "{topic}.{field}: {have:?}");
+        }
+    }
     let channels: serde_json::Map<String, Value> = channels
         .iter()
         .filter(|(k, _)| k.starts_with("advswarm/"))
@@ -187,6 +245,9 @@ fn camera_frames_are_recorded_verbatim_with_their_schema() {
         let image = &seen["channels"][format!("/{r}/image")];
         assert_eq!(image["schema"], "foxglove.RawImage", "{seen}");
         assert_eq!(image["messages"], 3);
+    }
+    for (topic, _) in layout_refs().into_iter().filter(|(t, _)| t.ends_with("/image")) {
+        assert!(seen["channels"].get(&topic).is_some(), "the layout's {topic} is not recorded");
     }
     // 640 × 480 × 3 bytes a frame, two cameras, 30 ticks: the payloads are the frames.
     let stats: Value = serde_json::from_str(

@@ -124,6 +124,8 @@ fn what_publish_py_builds_from_the_cddl_decodes_as_our_messages() {
         match m.channel.topic.as_str() {
             "advswarm/lab/ext1/state" => states.push(decode::<State>(&m.data).expect("a State")),
             "advswarm/lab/ext1/alarm" => alarms.push(decode::<Alarm>(&m.data).expect("an Alarm")),
+            // Foxglove's views of them (the scene, the observability series).
+            foxglove if foxglove.starts_with('/') => {}
             other => panic!("unexpected key {other}"),
         }
     }

@@ -5,7 +5,16 @@ use super::read::Reading;
 use super::{Recorder, RecorderOptions};
 use advswarm_protocol::{Clock, ClockMode, Header, RobotId, State, SwarmName, encode};
 use std::time::Duration;
-use zenoh::bytes::ZBytes;
+use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::key_expr::KeyExpr;
+
+fn key(k: &'static str) -> KeyExpr<'static> {
+    KeyExpr::new(k).unwrap()
+}
+
+fn bytes() -> Encoding {
+    Encoding::ZENOH_BYTES
+}
 
 fn clock(k: u64) -> Vec<u8> {
     let swarm = SwarmName::new("lab").unwrap();
@@ -35,21 +44,32 @@ fn state(k: u64) -> Vec<u8> {
 }
 
 fn record(path: &std::path::Path, ticks: u64, chunk_bytes: u64) {
+    record_with(path, ticks, chunk_bytes, None);
+}
+
+/// Records `ticks` ticks of a clock and r2's state, and a foreign sample, with Foxglove's
+/// channels when `foxglove` says one frame in how many.
+fn record_with(path: &std::path::Path, ticks: u64, chunk_bytes: u64, foxglove: Option<u64>) {
     let options = RecorderOptions {
         chunk_bytes,
         flush_every: Duration::from_secs(60),
+        foxglove_image_every: foxglove,
         ..RecorderOptions::default()
     };
     let recorder = Recorder::create(path, options).unwrap();
     let sink = recorder.sink();
     for k in 0..ticks {
-        sink.put_raw("advswarm/lab/clock", "zenoh/bytes", ZBytes::from(clock(k)), 1_000 + k);
-        sink.put_raw("advswarm/lab/r2/state", "zenoh/bytes", ZBytes::from(state(k)), 1_001 + k);
+        sink.put_raw(key("advswarm/lab/clock"), bytes(), ZBytes::from(clock(k)), 1_000 + k);
+        sink.put_raw(key("advswarm/lab/r2/state"), bytes(), ZBytes::from(state(k)), 1_001 + k);
     }
-    sink.put_raw("somebody/else", "text/plain", ZBytes::from(b"hello".to_vec()), 5_000_000);
+    let text = Encoding::TEXT_PLAIN;
+    sink.put_raw(key("somebody/else"), text, ZBytes::from(b"hello".to_vec()), 5_000_000);
     drop(sink);
     let stats = recorder.finish().unwrap();
     assert_eq!(stats.messages, 2 * ticks + 1);
+    // Per state: the scene's estimate and the observability series (a scene's graph needs a
+    // topology first).
+    assert_eq!(stats.foxglove_messages, if foxglove.is_some() { 2 * ticks } else { 0 });
     assert_eq!(stats.channels["advswarm/lab/clock"], ticks);
     assert_eq!(stats.undecodable, 1, "the foreign key's payload");
 }
@@ -124,4 +144,18 @@ fn a_file_cut_anywhere_reads_up_to_its_last_complete_chunk() {
         }
         last = got.len();
     }
+}
+
+#[test]
+fn foxglove_channels_sit_beside_the_verbatim_ones() {
+    let dir = tempfile::TempDir::new().unwrap();
+    let path = dir.path().join("f.mcap");
+    record_with(&path, 20, 4 << 20, Some(10));
+    let all: Vec<_> = Reading::open(&path).unwrap().collect();
+    let on = |key: &str| all.iter().filter(|m| m.key == key).count();
+    assert_eq!((on("advswarm/lab/r2/state"), on("/scene"), on("/r2/observability")), (20, 20, 20));
+    let series = all.iter().find(|m| m.key == "/r2/observability").unwrap();
+    assert_eq!(series.encoding, "json");
+    let v: serde_json::Value = serde_json::from_slice(&series.data).unwrap();
+    assert_eq!((v["obs_ratio"].as_f64(), v["stamp_ns"].as_u64()), (Some(1.0), Some(0)));
 }
