@@ -87,6 +87,17 @@ print(json.dumps(seen))
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+/// The advswarm binary with `args`, its standard error into `dir/log`.
+fn spawn_logged(dir: &Path, args: &[&str], log: &str) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.join(log)).unwrap())
+        .spawn()
+        .unwrap()
+}
+
 const TICKS: u64 = 120;
 
 fn short(config: &str) -> String {
@@ -265,15 +276,7 @@ fn a_recorder_killed_outright_leaves_a_file_readable_up_to_its_last_chunk() {
     let source_mcap = source.out.join("run.mcap");
     let dir = tempfile::TempDir::new().unwrap();
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let spawn = |args: &[&str], log: &str| {
-        Command::new(env!("CARGO_BIN_EXE_advswarm"))
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(dir.path().join(log)).unwrap())
-            .spawn()
-            .unwrap()
-    };
+    let spawn = |args: &[&str], log: &str| spawn_logged(dir.path(), args, log);
     let mut router = spawn(&["router", "--listen", &endpoint], "router.log");
     let killed = dir.path().join("killed.mcap");
     let mut recorder = spawn(
@@ -330,15 +333,7 @@ fn advswarm_view_serves_the_foxglove_channels_of_a_live_stream() {
     let dir = tempfile::TempDir::new().unwrap();
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let port = free_port();
-    let spawn = |args: &[&str], log: &str| {
-        Command::new(env!("CARGO_BIN_EXE_advswarm"))
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(dir.path().join(log)).unwrap())
-            .spawn()
-            .unwrap()
-    };
+    let spawn = |args: &[&str], log: &str| spawn_logged(dir.path(), args, log);
     let mut router = spawn(&["router", "--listen", &endpoint], "router.log");
     let port_s = port.to_string();
     let mut viewer = spawn(&["view", "--connect", &endpoint, "--port", &port_s], "view.log");

@@ -274,6 +274,26 @@ impl Recorder {
     }
 }
 
+/// One message on a known channel, given as (id, next sequence number), whose sequence it
+/// advances.
+fn write_on(
+    writer: &mut mcap::Writer<BufWriter<File>>,
+    channel: &mut (u16, u32),
+    log_time: u64,
+    publish_time: u64,
+    data: &[u8],
+) -> mcap::McapResult<()> {
+    let header = mcap::records::MessageHeader {
+        channel_id: channel.0,
+        sequence: channel.1,
+        log_time,
+        publish_time,
+    };
+    writer.write_to_known_channel(&header, data)?;
+    channel.1 = channel.1.wrapping_add(1);
+    Ok(())
+}
+
 /// CPU time the calling thread has used, s (0 if the clock is unavailable).
 fn thread_cpu_s() -> f64 {
     let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
@@ -378,18 +398,7 @@ fn write_all(
             }
         };
         let publish_time = header.map_or(item.recv_ns, |h| h.stamp_ns);
-        writer
-            .write_to_known_channel(
-                &mcap::records::MessageHeader {
-                    channel_id: channel.0,
-                    sequence: channel.1,
-                    log_time: item.recv_ns,
-                    publish_time,
-                },
-                &bytes,
-            )
-            .with_context(context)?;
-        channel.1 = channel.1.wrapping_add(1);
+        write_on(&mut writer, channel, item.recv_ns, publish_time, &bytes).with_context(context)?;
         for out in translator.as_mut().map(|t| t.translate(key, &bytes)).unwrap_or_default() {
             let schema_id = match foxglove_schemas.get(&out.schema.name) {
                 Some(id) => *id,
@@ -410,18 +419,8 @@ fn write_all(
                     channels.entry(out.topic.clone()).or_insert((id, 0))
                 }
             };
-            writer
-                .write_to_known_channel(
-                    &mcap::records::MessageHeader {
-                        channel_id: channel.0,
-                        sequence: channel.1,
-                        log_time: item.recv_ns,
-                        publish_time,
-                    },
-                    &out.data,
-                )
+            write_on(&mut writer, channel, item.recv_ns, publish_time, &out.data)
                 .with_context(context)?;
-            channel.1 = channel.1.wrapping_add(1);
             stats.foxglove_messages += 1;
         }
         match stats.channels.get_mut(key) {
