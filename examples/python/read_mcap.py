@@ -35,7 +35,7 @@ def main():
         # The non-seeking reader goes in file order and needs no summary, so it reads a killed
         # recorder's file too, up to the chunk it was writing (make_reader would first scan the
         # whole file for a summary and give nothing).
-        reader = NonSeekingReader(f)
+        reader = NonSeekingReader(f, validate_crcs=True)
         try:
             for schema, channel, message in reader.iter_messages(log_time_order=False):
                 c = channels.setdefault(

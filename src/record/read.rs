@@ -2,6 +2,7 @@
 //! recorder was killed (then up to the last complete chunk, and the reason it ends early).
 
 use anyhow::Context;
+use std::collections::HashMap;
 use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
@@ -30,6 +31,10 @@ pub struct Reading {
     /// Set when the file ends before its footer (a recorder that was killed) or is damaged:
     /// the messages before it were read, none after.
     pub ended_early: Option<String>,
+    /// Each channel's last sequence number. Ours count from 0 per channel, so a gap is a
+    /// record the reader skipped: a damaged opcode reads as a record of an unknown kind, which
+    /// MCAP readers pass over, chunk and all. (A skipped last chunk leaves no gap after it.)
+    sequences: HashMap<u16, u32>,
 }
 
 impl Reading {
@@ -37,8 +42,13 @@ impl Reading {
     pub fn open(path: &Path) -> anyhow::Result<Self> {
         let file = File::open(path)
             .with_context(|| format!("cannot open the recording {}", path.display()))?;
+        // A chunk's CRC is checked before any of its messages is given out: checked only at
+        // the chunk's end (the crate's default), a damaged chunk's messages would come out
+        // before the error (tests.rs flips bytes to see). It costs holding one decompressed
+        // chunk, some 4 MiB.
         let options = mcap::sans_io::LinearReaderOptions::default()
             .with_validate_chunk_crcs(true)
+            .with_prevalidate_chunk_crcs(true)
             .with_record_length_limit(1 << 31);
         Ok(Self {
             inner: mcap::io::MessageReader::new_with_options(
@@ -46,6 +56,7 @@ impl Reading {
                 options,
             ),
             ended_early: None,
+            sequences: HashMap::new(),
         })
     }
 }
@@ -54,14 +65,33 @@ impl Iterator for Reading {
     type Item = Recorded;
 
     fn next(&mut self) -> Option<Recorded> {
+        if self.ended_early.is_some() {
+            return None;
+        }
         match self.inner.next()? {
-            Ok(m) => Some(Recorded {
-                key: m.channel.topic.clone(),
-                encoding: m.channel.message_encoding.clone(),
-                log_time: m.log_time,
-                publish_time: m.publish_time,
-                data: m.data.into_owned(),
-            }),
+            Ok(m) => {
+                let last = self.sequences.insert(m.channel.id, m.sequence);
+                // Writers that number nothing write 0 throughout.
+                let unnumbered = m.sequence == 0 && last == Some(0);
+                if let Some(last) = last
+                    && !unnumbered
+                    && m.sequence != last.wrapping_add(1)
+                {
+                    self.ended_early = Some(format!(
+                        "{}: message {} follows {last}, those between are missing (a damaged \
+                         record)",
+                        m.channel.topic, m.sequence
+                    ));
+                    return None;
+                }
+                Some(Recorded {
+                    key: m.channel.topic.clone(),
+                    encoding: m.channel.message_encoding.clone(),
+                    log_time: m.log_time,
+                    publish_time: m.publish_time,
+                    data: m.data.into_owned(),
+                })
+            }
             Err(e) => {
                 self.ended_early = Some(e.to_string());
                 None

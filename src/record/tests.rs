@@ -159,3 +159,34 @@ fn foxglove_channels_sit_beside_the_verbatim_ones() {
     let v: serde_json::Value = serde_json::from_slice(&series.data).unwrap();
     assert_eq!((v["obs_ratio"].as_f64(), v["stamp_ns"].as_u64()), (Some(1.0), Some(0)));
 }
+
+#[test]
+fn a_damaged_file_reads_up_to_the_damage_and_never_panics() {
+    let dir = tempfile::TempDir::new().unwrap();
+    let path = dir.path().join("a.mcap");
+    record(&path, 200, 4096);
+    let whole = std::fs::read(&path).unwrap();
+    let full: Vec<_> = Reading::open(&path).unwrap().collect();
+    let damaged = dir.path().join("damaged.mcap");
+    // A byte flipped at 300 places spread over the whole file (seeded, so the same each run):
+    // in record headers, lengths, chunk payloads, CRCs, the summary, the footer. A chunk's CRC
+    // is checked before its messages come out, and a chunk skipped whole (its opcode damaged)
+    // leaves a gap in the channels' sequence numbers: whatever is read is a prefix. (The last
+    // chunk skipped whole leaves no gap behind it: that one loss goes unsaid.)
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    for _ in 0..300 {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let at = (state % whole.len() as u64) as usize;
+        let mut bytes = whole.clone();
+        bytes[at] ^= 1 << (state >> 61);
+        std::fs::write(&damaged, &bytes).unwrap();
+        let Ok(reading) = Reading::open(&damaged) else { continue };
+        let got: Vec<_> = reading.collect();
+        assert!(got.len() <= full.len(), "byte {at}: {} messages of {}", got.len(), full.len());
+        for (a, b) in got.iter().zip(&full) {
+            assert_eq!((&a.key, &a.data), (&b.key, &b.data), "byte {at}: a prefix of the whole");
+        }
+    }
+}
