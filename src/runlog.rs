@@ -147,6 +147,14 @@ pub struct TruthRow {
     pub vz: f64,
 }
 
+impl TruthRow {
+    /// Robot `robot`'s row of tick k at time `t`, from its true position and velocity.
+    pub fn new(robot: &str, tick: u64, t: f64, position: [f64; 3], velocity: [f64; 3]) -> Self {
+        let ([x, y, z], [vx, vy, vz]) = (position, velocity);
+        Self { robot: robot.to_owned(), tick, t, x, y, z, vx, vy, vz }
+    }
+}
+
 /// Appends rows to a CSV file (a per-tick log: it cannot be renamed into place each tick, as the
 /// whole-file outputs of [`crate::atomic`] are).
 ///

@@ -11,14 +11,14 @@
 //! recording's `--run-id` (`run --play` reads it from the file).
 
 use super::read::{Reading, Recorded};
-use crate::bus::{self, DropCounts, DropReason, Inbound, Outlet, SessionSpec, decode_counted};
+use crate::bus::{self, DropCounts, DropReason, Inbound, Outlet, SessionSpec};
 use crate::experiment::{Experiment, NetworkMode};
+use crate::node::sim::command::accept_command;
 use crate::rundir::{self, RunDir};
 use crate::runlog::{RowWriter, TruthRow};
 use crate::stats::SimStats;
 use advswarm_protocol::{
-    Clock, Command, Key, RobotId, Selector, SwarmName, Topic, Topology, Truth, decode,
-    decode_header,
+    Clock, Key, RobotId, Selector, SwarmName, Topic, Topology, Truth, decode, decode_header,
 };
 use anyhow::Context;
 use std::collections::HashMap;
@@ -84,7 +84,7 @@ pub struct PlayArgs {
     pub seed: Option<u64>,
 }
 
-/// The run nonce a recording's messages carry (the first header's), and its first topology.
+/// The run nonce a recording's messages carry (the first header's).
 pub fn run_of(file: &Path) -> anyhow::Result<u64> {
     let mut reading = Reading::open(file)?;
     reading
@@ -94,6 +94,11 @@ pub fn run_of(file: &Path) -> anyhow::Result<u64> {
 
 /// Runs `advswarm play`.
 pub async fn run(args: &PlayArgs) -> anyhow::Result<()> {
+    // The arguments and the file before the bus: a refusal should not wait on a router.
+    if let Some(r) = args.rate {
+        anyhow::ensure!(r.is_finite() && r > 0.0, "--rate must be a positive number, not {r}");
+    }
+    drop(Reading::open(&args.file)?);
     let exp = args.config.as_deref().map(Experiment::load).transpose()?;
     let spec = session_spec(args, exp.as_ref());
     let session = bus::open(&spec).await?;
@@ -165,9 +170,6 @@ impl Player<'_> {
         pace: Option<f64>,
         filter: Option<&KeyExpr<'static>>,
     ) -> anyhow::Result<()> {
-        if let Some(r) = pace {
-            anyhow::ensure!(r.is_finite() && r > 0.0, "--rate must be a positive number, not {r}");
-        }
         let mut reading = Reading::open(file)?;
         let started = Instant::now();
         let mut first: Option<u64> = None;
@@ -236,6 +238,8 @@ impl Player<'_> {
             Some(out) => Some(RowWriter::create(&RunDir::new(out).truth_csv())?),
             None => None,
         };
+        // The agents answer with the recording's nonce, which the world's messages carry.
+        let run = run_of(&args.file)?;
         let mut reading = Reading::open(&args.file)?;
         let mut drops = DropCounts::default();
         let (mut resends, mut ticks) = (0u64, 0u64);
@@ -281,17 +285,14 @@ impl Player<'_> {
                 if let (Some(log), true) = (truth.as_mut(), m.key.ends_with("/truth"))
                     && let Ok(t) = decode::<Truth>(&m.data)
                 {
-                    log.append(&TruthRow {
-                        robot: t.header.robot.as_str().to_owned(),
-                        tick: t.header.tick,
-                        t: t_of_tick,
-                        x: t.position[0],
-                        y: t.position[1],
-                        z: t.position[2],
-                        vx: t.velocity[0],
-                        vy: t.velocity[1],
-                        vz: t.velocity[2],
-                    })?;
+                    let robot = t.header.robot.as_str();
+                    log.append(&TruthRow::new(
+                        robot,
+                        t.header.tick,
+                        t_of_tick,
+                        t.position,
+                        t.velocity,
+                    ))?;
                 }
                 self.send(&m).await?;
                 batch.push(m);
@@ -306,20 +307,16 @@ impl Player<'_> {
             let waiting_since = Instant::now();
             while got.iter().any(|g| !g) {
                 match tokio::time::timeout(RESEND_AFTER, rx.recv()).await {
-                    Ok(Some(inbound)) => {
-                        let Some(cmd) = decode_counted::<Command>(
-                            &inbound.payload.to_bytes(),
-                            &inbound.key,
-                            &mut drops,
-                        ) else {
-                            continue;
-                        };
-                        match robots.iter().position(|r| *r == cmd.header.robot) {
-                            Some(i) if cmd.header.tick == k => got[i] = true,
-                            Some(_) => drops.count(DropReason::StaleTick, &inbound.key),
-                            None => drops.count(DropReason::UnknownRobot, &inbound.key),
+                    Ok(Some(inbound)) => match accept_command(&inbound, run, &robots, &mut drops) {
+                        Some((i, cmd)) if cmd.header.tick == k => {
+                            if got[i] {
+                                drops.count(DropReason::DuplicateTick, &inbound.key);
+                            }
+                            got[i] = true;
                         }
-                    }
+                        Some(_) => drops.count(DropReason::StaleTick, &inbound.key),
+                        None => {}
+                    },
                     Ok(None) => anyhow::bail!("command channel closed"),
                     Err(_) => {
                         if waiting_since.elapsed() > stall {

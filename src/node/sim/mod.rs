@@ -16,12 +16,13 @@
 //! [`publish`] sends a tick's data (and resends it); [`lockstep`] and [`realtime`] are the two
 //! schedules.
 
+pub mod command;
 mod lockstep;
 mod publish;
 mod realtime;
 
 use super::{NodeArgs, shutdown_signal};
-use crate::bus::{self, DropCounts, DropReason, Inbound, Outlet, decode_counted};
+use crate::bus::{self, DropCounts, Inbound, Outlet};
 use crate::experiment::{ClockKind, Experiment};
 use crate::perception::camera_out::SimCameras;
 use crate::rundir::{self, RunDir};
@@ -29,9 +30,7 @@ use crate::runlog::RowWriter;
 use crate::stats::{Percentiles, SimStats, VirtualTelloStats};
 use crate::tello::fleet::VirtualFleet;
 use crate::tello::video_out::Look;
-use advswarm_protocol::{
-    Clock, ClockMode, Command, Header, Key, RobotId, Selector, SwarmName, Topic,
-};
+use advswarm_protocol::{Clock, ClockMode, Header, Key, RobotId, Selector, SwarmName, Topic};
 use advswarm_sim::tello::VirtualTelloConfig;
 use advswarm_sim::{DroneSpec, World};
 use anyhow::Context;
@@ -299,23 +298,10 @@ impl Sim {
         self.exp.experiment.clock == ClockKind::Lockstep
     }
 
-    /// Decodes and checks a command (this run's, from a robot of ours, on that robot's own key);
-    /// returns (robot index, tick, rc).
+    /// Decodes and checks a command ([`command::accept_command`]); returns (robot index,
+    /// tick, rc).
     fn parse_cmd(&mut self, inbound: &Inbound<()>) -> Option<(usize, u64, [i8; 4])> {
-        let cmd =
-            decode_counted::<Command>(&inbound.payload.to_bytes(), &inbound.key, &mut self.drops)?;
-        crate::bus::same_run(&cmd.header, self.run, &inbound.key, &mut self.drops)?;
-        let Some(i) = self.ids.iter().position(|id| *id == cmd.header.robot) else {
-            self.drops.count(DropReason::UnknownRobot, &inbound.key);
-            return None;
-        };
-        // One robot may not command another.
-        if Key::parse(&inbound.key).ok().and_then(|k| k.robot().cloned()).as_ref()
-            != Some(&cmd.header.robot)
-        {
-            self.drops.count(DropReason::KeyMismatch, &inbound.key);
-            return None;
-        }
-        Some((i, cmd.header.tick, cmd.rc))
+        command::accept_command(inbound, self.run, &self.ids, &mut self.drops)
+            .map(|(i, cmd)| (i, cmd.header.tick, cmd.rc))
     }
 }

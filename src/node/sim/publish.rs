@@ -75,17 +75,8 @@ impl Sim {
                     attitude: truth.attitude,
                 })
                 .await?;
-            self.truth_log.append(&TruthRow {
-                robot: self.ids[i].as_str().to_owned(),
-                tick: k,
-                t,
-                x: truth.position[0],
-                y: truth.position[1],
-                z: truth.position[2],
-                vx: truth.velocity[0],
-                vy: truth.velocity[1],
-                vz: truth.velocity[2],
-            })?;
+            let row = TruthRow::new(self.ids[i].as_str(), k, t, truth.position, truth.velocity);
+            self.truth_log.append(&row)?;
         }
         if let Some(fleet) = &mut self.fleet {
             fleet.sent(self.world.time(), due);
