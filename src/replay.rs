@@ -215,6 +215,8 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         })
     };
     if let (Some(file), Some(robot)) = (&args.mcap, &args.robot) {
+        // The recording before the experiment beside it: a wrong path names the file.
+        drop(crate::record::read::Reading::open(file)?);
         let config = match &args.config {
             Some(c) => c.clone(),
             None => file.with_file_name("config.toml"),
@@ -225,12 +227,19 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         let trace = crate::record::trace::robot_trace(file, &exp, robot)?;
         eprintln!(
             "{}: {} ticks of {robot} (boxes from {}; {} ticks without boxes or VIO, {} payloads \
-             that did not decode)",
+             that did not decode, {} of another run or naming another robot)",
             file.display(),
             trace.ticks.len(),
             trace.boxes_key,
             trace.incomplete,
-            trace.undecodable
+            trace.undecodable,
+            trace.refused
+        );
+        anyhow::ensure!(
+            !trace.ticks.is_empty(),
+            "{}: no tick of {robot} with both its boxes ({}) and its VIO: nothing to replay",
+            file.display(),
+            trace.boxes_key
         );
         let mut r = replayer(&exp.estimator)?;
         for tick in &trace.ticks {

@@ -402,3 +402,24 @@ fn advswarm_view_serves_the_foxglove_channels_of_a_live_stream() {
         assert!(p > 0.0 && p < 10.0, "{s}");
     }
 }
+
+#[test]
+fn what_is_not_a_recording_or_a_pace_is_refused_before_the_bus() {
+    let dir = tempfile::TempDir::new().unwrap();
+    let text = dir.path().join("notes.mcap");
+    std::fs::write(&text, "not a recording\n").unwrap();
+    let file = text.to_str().unwrap();
+    let port = format!("tcp/127.0.0.1:{}", free_port()); // nobody listens: no wait for it
+    for (args, says) in [
+        (vec!["replay", "--mcap", file, "--robot", "r1"], "not an MCAP file"),
+        (vec!["play", file, "--connect", &port], "not an MCAP file"),
+        (vec!["play", file, "--rate", "0", "--connect", &port], "--rate must be a positive"),
+    ] {
+        let started = Instant::now();
+        let out = Command::new(env!("CARGO_BIN_EXE_advswarm")).args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        assert!(started.elapsed() < Duration::from_secs(10), "{args:?}: refused without a router");
+    }
+}

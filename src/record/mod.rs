@@ -85,8 +85,8 @@ pub struct RecordArgs {
     /// No Foxglove channels, only the verbatim ones.
     #[arg(long)]
     pub no_foxglove: bool,
-    /// End once a run's stop tick has been heard (and the samples after it have settled),
-    /// rather than at SIGINT or SIGTERM.
+    /// End at the stop tick of the run whose clock was heard first (once the samples after it
+    /// have settled), rather than at SIGINT or SIGTERM.
     #[arg(long)]
     pub until_stop: bool,
     /// End after this many seconds.
@@ -163,6 +163,21 @@ pub fn stats_path(file: &Path) -> PathBuf {
     file.with_file_name(name)
 }
 
+/// `--until-stop`'s watch on the clock: the stop tick of the run whose clock was heard first.
+/// Another run's stop (a stray process, a second run on the same router) ends nothing.
+#[derive(Debug, Default)]
+pub struct StopTick {
+    run: Option<u64>,
+}
+
+impl StopTick {
+    /// Whether this clock sample is the followed run's stop tick.
+    pub fn heard(&mut self, payload: &[u8]) -> bool {
+        let Ok(clock) = decode::<Clock>(payload) else { return false };
+        *self.run.get_or_insert(clock.header.run) == clock.header.run && clock.stop
+    }
+}
+
 /// Runs `advswarm record` until a signal, the stop tick (`--until-stop`) or `--duration-s`.
 pub async fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let exp = args.bus.experiment()?;
@@ -184,13 +199,12 @@ pub async fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let _clock = bus::subscribe(&session, clock_keys, (), tx).await?;
     eprintln!("recording {keys} to {}", args.out.display());
     let started = Instant::now();
+    let mut stop_tick = StopTick::default();
     let stopped = async {
         loop {
             match clock_rx.recv().await {
                 Some(m) => {
-                    if args.until_stop
-                        && decode::<Clock>(&m.payload.to_bytes()).is_ok_and(|c| c.stop)
-                    {
+                    if args.until_stop && stop_tick.heard(&m.payload.to_bytes()) {
                         return;
                     }
                 }

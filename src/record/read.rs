@@ -4,7 +4,7 @@
 use anyhow::Context;
 use std::collections::HashMap;
 use std::fs::File;
-use std::io::BufReader;
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::Path;
 
 /// One recorded sample.
@@ -40,8 +40,18 @@ pub struct Reading {
 impl Reading {
     /// Opens `path` for reading.
     pub fn open(path: &Path) -> anyhow::Result<Self> {
-        let file = File::open(path)
+        let mut file = File::open(path)
             .with_context(|| format!("cannot open the recording {}", path.display()))?;
+        // What is not MCAP at all is refused here, not read as a recording that ends at once.
+        let mut magic = [0u8; 8];
+        let is_mcap = file.read_exact(&mut magic).is_ok() && magic[..] == *mcap::MAGIC;
+        anyhow::ensure!(
+            is_mcap,
+            "{} is not an MCAP file (no MCAP magic at its start)",
+            path.display()
+        );
+        file.seek(SeekFrom::Start(0))
+            .with_context(|| format!("cannot read the recording {}", path.display()))?;
         // A chunk's CRC is checked before any of its messages is given out: checked only at
         // the chunk's end (the crate's default), a damaged chunk's messages would come out
         // before the error (tests.rs flips bytes to see). It costs holding one decompressed

@@ -190,3 +190,87 @@ fn a_damaged_file_reads_up_to_the_damage_and_never_panics() {
         }
     }
 }
+
+#[test]
+fn a_file_that_is_not_mcap_is_refused_by_name() {
+    let dir = tempfile::TempDir::new().unwrap();
+    for (name, bytes) in [("empty.mcap", &b""[..]), ("text.mcap", b"advswarm/lab/clock 1 2 3\n")] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let err = format!("{:#}", Reading::open(&path).err().expect("refused"));
+        assert!(err.contains(name) && err.contains("not an MCAP file"), "{err}");
+    }
+}
+
+#[test]
+fn a_trace_takes_only_its_runs_messages_that_name_its_robot() {
+    use advswarm_protocol::{Detection, Detections, Vio};
+    let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper/exp01.toml");
+    let exp = crate::experiment::Experiment::load(&config).unwrap();
+    let swarm = exp.swarm().clone();
+    let header = |robot: &str, k: u64, run: u64| {
+        Header::new(swarm.clone(), RobotId::new(robot).unwrap(), k, k * 35_000_000).in_run(run)
+    };
+    let boxes = |robot: &str, k: u64, run: u64, conf: f64| {
+        encode(&Detections {
+            header: header(robot, k, run),
+            image_width: 640,
+            image_height: 480,
+            boxes: vec![Detection { class: 81, conf, xywh: [320.0, 240.0, 60.0, 40.0] }],
+        })
+    };
+    let vio = |k: u64, run: u64| {
+        encode(&Vio {
+            header: header("r1", k, run),
+            velocity: [0.0; 3],
+            attitude: [1.0, 0.0, 0.0, 0.0],
+            velocity_var: None,
+            height: None,
+        })
+    };
+    let dir = tempfile::TempDir::new().unwrap();
+    let path = dir.path().join("two-runs.mcap");
+    let recorder = Recorder::create(&path, RecorderOptions::default()).unwrap();
+    let sink = recorder.sink();
+    let put = |k: &'static str, data: Vec<u8>| sink.put_raw(key(k), bytes(), ZBytes::from(data), 1);
+    let (det, v) = ("advswarm/paper/r1/detections", "advswarm/paper/r1/vio");
+    for k in 0..5 {
+        // Before run 7's own: another run's boxes of the same tick (a recorder on a shared
+        // router), and r2's boxes on r1's key.
+        if k > 0 {
+            put(det, boxes("r1", k, 9, 0.11));
+            put(det, boxes("r2", k, 7, 0.22));
+        }
+        put(det, boxes("r1", k, 7, 0.9));
+        put(v, vio(k, 7));
+    }
+    drop(sink);
+    recorder.finish().unwrap();
+    let trace = super::trace::robot_trace(&path, &exp, "r1").unwrap();
+    assert_eq!((trace.ticks.len(), trace.refused, trace.undecodable), (5, 8, 0));
+    for t in &trace.ticks {
+        assert_eq!(t.line.boxes.len(), 1);
+        assert_eq!(t.line.boxes[0].conf, 0.9, "tick {}: run 7's own boxes", t.k);
+    }
+}
+
+#[test]
+fn until_stop_follows_the_run_heard_first() {
+    let mut watch = super::StopTick::default();
+    let clock_of = |run: u64, k: u64, stop: bool| {
+        let swarm = SwarmName::new("lab").unwrap();
+        encode(&Clock {
+            header: Header::new(swarm, RobotId::new("r1").unwrap(), k, k).in_run(run),
+            tick: k,
+            t_s: 0.0,
+            dt_s: 0.035,
+            mode: ClockMode::Lockstep,
+            stop,
+            topology_tick: None,
+        })
+    };
+    assert!(!watch.heard(&clock_of(7, 0, false)));
+    assert!(!watch.heard(&clock_of(9, 5, true)), "another run's stop");
+    assert!(!watch.heard(b"garbage"));
+    assert!(watch.heard(&clock_of(7, 6, true)));
+}

@@ -11,7 +11,7 @@ use advswarm_agent::camera::PinholeCamera;
 use advswarm_agent::localization::BoxObservation;
 use advswarm_agent::pipeline::attitude_from_wxyz;
 use advswarm_agent::trace::TraceLine;
-use advswarm_protocol::{Detections, Key, RobotId, Topic, Truth, Vio, decode};
+use advswarm_protocol::{Detections, Key, RobotId, Topic, Truth, Vio, decode, decode_header};
 use anyhow::Context;
 use nalgebra::{Rotation3, Vector3};
 use std::collections::BTreeMap;
@@ -31,6 +31,8 @@ pub struct RobotTrace {
     pub incomplete: u64,
     /// Payloads on the robot's keys that did not decode.
     pub undecodable: u64,
+    /// Messages on its keys of another run, or naming another robot: left out.
+    pub refused: u64,
     /// The key the boxes came from.
     pub boxes_key: String,
 }
@@ -58,34 +60,41 @@ pub fn robot_trace(file: &Path, exp: &Experiment, robot: &str) -> anyhow::Result
     let calibration = (exp.estimator.camera.width, exp.estimator.camera.height);
     let reference = exp.coordination.reference;
 
+    // The run of the recording's first message (a recorder on a shared router may have heard
+    // others), and only what names this robot: as its agent refused the rest.
+    let run = super::play::run_of(file)?;
     let mut by_tick: BTreeMap<u64, Parts> = BTreeMap::new();
-    let mut undecodable = 0;
+    let (mut undecodable, mut refused) = (0, 0);
     let mut reading = Reading::open(file)?;
     for m in reading.by_ref() {
-        if m.key == boxes_key {
-            match decode::<Detections>(&m.data) {
-                Ok(d) => {
-                    let k = d.header.tick;
-                    // The first of a tick, as the agent takes it (a resent tick's copy is dropped).
-                    by_tick.entry(k).or_default().detections.get_or_insert(d);
-                }
-                Err(_) => undecodable += 1,
-            }
+        if m.key != boxes_key && m.key != vio_key && m.key != truth_key {
+            continue;
+        }
+        let Ok(header) = decode_header(&m.data) else {
+            undecodable += 1;
+            continue;
+        };
+        if header.run != run || header.robot != id {
+            refused += 1;
+            continue;
+        }
+        // The first of a tick, as the agent takes it (a resent tick's copy is dropped).
+        let k = header.tick;
+        let decoded = if m.key == boxes_key {
+            decode::<Detections>(&m.data).map(|d| {
+                by_tick.entry(k).or_default().detections.get_or_insert(d);
+            })
         } else if m.key == vio_key {
-            match decode::<Vio>(&m.data) {
-                Ok(v) => {
-                    let k = v.header.tick;
-                    by_tick.entry(k).or_default().vio.get_or_insert(v);
-                }
-                Err(_) => undecodable += 1,
-            }
-        } else if m.key == truth_key {
-            match decode::<Truth>(&m.data) {
-                Ok(t) => {
-                    by_tick.entry(t.header.tick).or_default().truth.get_or_insert(t.position);
-                }
-                Err(_) => undecodable += 1,
-            }
+            decode::<Vio>(&m.data).map(|v| {
+                by_tick.entry(k).or_default().vio.get_or_insert(v);
+            })
+        } else {
+            decode::<Truth>(&m.data).map(|t| {
+                by_tick.entry(k).or_default().truth.get_or_insert(t.position);
+            })
+        };
+        if decoded.is_err() {
+            undecodable += 1;
         }
     }
     if let Some(why) = &reading.ended_early {
@@ -131,5 +140,5 @@ pub fn robot_trace(file: &Path, exp: &Experiment, robot: &str) -> anyhow::Result
         };
         ticks.push(Tick { k, line, r_wc });
     }
-    Ok(RobotTrace { ticks, incomplete, undecodable, boxes_key })
+    Ok(RobotTrace { ticks, incomplete, undecodable, refused, boxes_key })
 }

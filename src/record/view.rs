@@ -10,7 +10,6 @@
 
 use super::BusArgs;
 use super::foxglove::Translator;
-use advswarm_protocol::{Clock, decode};
 use anyhow::Context;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -35,7 +34,7 @@ pub struct ViewArgs {
     /// a second per drone are more than most links to a laptop carry.
     #[arg(long, default_value_t = 3)]
     pub image_every: u64,
-    /// End once a run's stop tick has been heard, rather than at SIGINT or SIGTERM.
+    /// End at the stop tick of the run whose clock was heard first, rather than at SIGINT or SIGTERM.
     #[arg(long)]
     pub until_stop: bool,
 }
@@ -78,6 +77,7 @@ pub async fn run(args: &ViewArgs) -> anyhow::Result<()> {
         server.port()
     );
     let mut translator = Translator::new(args.image_every);
+    let mut stop_tick = super::StopTick::default();
     let mut channels: HashMap<String, Arc<foxglove::RawChannel>> = HashMap::new();
     let mut sent = 0u64;
     let mut signal = std::pin::pin!(crate::node::shutdown_signal());
@@ -107,10 +107,7 @@ pub async fn run(args: &ViewArgs) -> anyhow::Result<()> {
             channel.log_with_meta(&out.data, foxglove::PartialMetadata { log_time: Some(recv_ns) });
             sent += 1;
         }
-        if args.until_stop
-            && key.ends_with("/clock")
-            && decode::<Clock>(&bytes).is_ok_and(|c| c.stop)
-        {
+        if args.until_stop && key.ends_with("/clock") && stop_tick.heard(&bytes) {
             break;
         }
     }
