@@ -351,9 +351,12 @@ fn advswarm_view_serves_the_foxglove_channels_of_a_live_stream() {
     if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_ref() {
         s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
     }
+    // 120 lockstep ticks take some 0.06 s of receive times: played at 1/200 of that pace they
+    // last about 12 s, time enough to see a channel advertised and subscribe while it still
+    // carries messages, even on a loaded machine (the loop ends at the fifth message).
     let mcap = source.out.join("run.mcap");
     let mut player = spawn(
-        &["play", mcap.to_str().unwrap(), "--connect", &endpoint, "--rate", "0.3"],
+        &["play", mcap.to_str().unwrap(), "--connect", &endpoint, "--rate", "0.005"],
         "play.log",
     );
     // Channels are advertised as they first carry a message; subscribe to r1's filter series.
