@@ -24,6 +24,16 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("{name}/exp1_view_640x480"), |b| {
             b.iter(|| black_box(r.render(&view, &other, None, 3, &mut img)))
         });
+        // The ends of Exp. 1's sweep (y from about -2.1 to -5.5 m): near, the landmark's
+        // rectangle is four times the pixels it is at 3 m.
+        for (range, y) in [("near_2.1m", -2.1), ("far_5.5m", -5.5)] {
+            let view = View { position: Vector3::new(0.3, y, 0.7), r_wc: view.r_wc };
+            let other =
+                [DronePose { position: Vector3::new(-0.6, y - 0.05, 0.7), attitude: att }];
+            g.bench_function(format!("{name}/exp1_{range}_640x480"), |b| {
+                b.iter(|| black_box(r.render(&view, &other, None, 3, &mut img)))
+            });
+        }
         let blurred = Style { blur_px: 2, ..Style::default() };
         g.bench_function(format!("{name}/exp1_view_640x480_blur2"), |b| {
             b.iter(|| black_box(r.render(&view, &other, Some(&blurred), 3, &mut img)))
