@@ -61,6 +61,11 @@ fn set(cfg: &mut zenoh::Config, key: &str, value: &str) -> anyhow::Result<()> {
     cfg.insert_json5(key, value).bus_context(|| format!("zenoh config {key} = {value}"))
 }
 
+/// Batches queued per link for data-priority messages in the sessions we configure (Zenoh's
+/// default is 4, its most 16): a whole camera frame, so that publishing one does not wait on
+/// the socket. The deployment files in configs/deploy/ set the same.
+pub const TX_QUEUE_DATA: usize = 16;
+
 /// The Zenoh configuration of a spec. Without a file: multicast scouting off (processes find
 /// each other only through explicit endpoints, which works in sandboxes, CI and across hosts
 /// alike, DESIGN.md), and gossip over the existing links on for routers and peers, so that peers
@@ -73,6 +78,12 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
             let mut cfg = zenoh::Config::default();
             let mode = spec.mode.as_deref().unwrap_or("client");
             set(&mut cfg, "scouting/multicast/enabled", "false")?;
+            // A camera frame (921 KB raw) is 15 batches of 64 KB. With Zenoh's default of 4
+            // batches queued per link, `put` waits on the socket for most of them: 0.5 ms of
+            // the simulator's tick per frame, frames to different robots one after another.
+            // With 16 (Zenoh's most) a frame is queued whole and the links drain side by side
+            // (Exp. 1 on the detector: 7.5 -> 6.8 s of tick loop; BENCHMARKS.md).
+            set(&mut cfg, "transport/link/tx/queue/size/data", &TX_QUEUE_DATA.to_string())?;
             set(
                 &mut cfg,
                 "scouting/gossip/enabled",
@@ -400,6 +411,24 @@ pub fn decode_counted<M: Message>(bytes: &[u8], key: &str, drops: &mut DropCount
         Err(e) => {
             drops.count_decode(&e, key);
             None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every session we configure without a file queues a whole camera frame per link.
+    #[test]
+    fn our_sessions_queue_a_whole_frame() {
+        for mode in ["client", "peer", "router"] {
+            let spec = SessionSpec { mode: Some(mode.into()), ..SessionSpec::default() };
+            let cfg = zenoh_config(&spec).unwrap();
+            let queue = cfg.get_json("transport/link/tx/queue/size/data").unwrap();
+            assert_eq!(queue, TX_QUEUE_DATA.to_string(), "{mode}");
+            // 16 batches of Zenoh's 64 KB hold a raw 640x480 frame.
+            assert!(TX_QUEUE_DATA * 65_535 > 640 * 480 * 3);
         }
     }
 }

@@ -16,7 +16,11 @@ fn every_deploy_file_is_a_zenoh_config() {
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "json5") {
-            zenoh::Config::from_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let cfg = zenoh::Config::from_file(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            // A camera frame queued whole (src/bus.rs, TX_QUEUE_DATA), as in our own configs.
+            let queue = cfg.get_json("transport/link/tx/queue/size/data").unwrap();
+            assert_eq!(queue, "16", "{}", path.display());
             n += 1;
         }
     }
