@@ -2,7 +2,7 @@
 //! publishing messages, and funnelling every subscription into one channel so that a node's
 //! loop handles its inputs one at a time, in arrival order.
 
-use advswarm_protocol::{DecodeError, Message, decode, encode_into};
+use advswarm_protocol::{DecodeError, Message, decode, decode_shared, encode_into};
 use anyhow::Context;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -65,6 +65,8 @@ fn set(cfg: &mut zenoh::Config, key: &str, value: &str) -> anyhow::Result<()> {
 /// default is 4, its most 16): a whole camera frame, so that publishing one does not wait on
 /// the socket. The deployment files in configs/deploy/ set the same.
 pub const TX_QUEUE_DATA: usize = 16;
+// 16 batches of Zenoh's 64 KB hold a raw 640x480 frame.
+const _: () = assert!(TX_QUEUE_DATA * 65_535 > 640 * 480 * 3);
 
 /// The Zenoh configuration of a spec. Without a file: multicast scouting off (processes find
 /// each other only through explicit endpoints, which works in sandboxes, CI and across hosts
@@ -173,6 +175,24 @@ pub async fn open_router(
 /// An encoded message as Zenoh holds it: reference-counted, so a clone kept for a resend
 /// (lockstep) or handed to the publisher is not a copy — a camera frame is a megabyte.
 pub use zenoh::bytes::ZBytes as Payload;
+
+/// A payload as one shared buffer: Zenoh's own, reference-counted, when it is one slice (a
+/// message within one batch), else copied once into a contiguous one (a camera frame arrives
+/// as its 64 KB fragments).
+pub fn shared(payload: &Payload) -> bytes::Bytes {
+    /// A one-slice payload, seen as its slice.
+    struct OneSlice(Payload);
+    impl AsRef<[u8]> for OneSlice {
+        fn as_ref(&self) -> &[u8] {
+            self.0.slices().next().unwrap_or_default()
+        }
+    }
+    let mut slices = payload.slices();
+    match (slices.next(), slices.next()) {
+        (Some(_), None) => bytes::Bytes::from_owner(OneSlice(payload.clone())),
+        _ => bytes::Bytes::from(payload.to_bytes().into_owned()),
+    }
+}
 
 /// A publisher that encodes messages with the protocol's CBOR codec, keeping the last one.
 pub struct Outlet {
@@ -404,6 +424,22 @@ pub fn same_run(
     }
 }
 
+/// Decodes a payload as `M` with its byte strings (a camera frame's pixels) left in the
+/// payload's buffer ([`shared`], [`decode_shared`]), counting a failure.
+pub fn decode_counted_shared<M: Message>(
+    payload: &Payload,
+    key: &str,
+    drops: &mut DropCounts,
+) -> Option<M> {
+    match decode_shared::<M>(&shared(payload)) {
+        Ok(m) => Some(m),
+        Err(e) => {
+            drops.count_decode(&e, key);
+            None
+        }
+    }
+}
+
 /// Decodes a payload as `M`, counting a failure.
 pub fn decode_counted<M: Message>(bytes: &[u8], key: &str, drops: &mut DropCounts) -> Option<M> {
     match decode::<M>(bytes) {
@@ -418,6 +454,85 @@ pub fn decode_counted<M: Message>(bytes: &[u8], key: &str, drops: &mut DropCount
 #[cfg(test)]
 mod tests {
     use super::*;
+    use advswarm_protocol::{CameraFrame, Header, Image, ImageEncoding, RobotId, SwarmName};
+
+    /// A one-slice payload is shared as it is, not copied.
+    #[test]
+    fn one_slice_is_shared_in_place() {
+        let payload = Payload::from(vec![7u8; 4096]);
+        let at = payload.slices().next().unwrap().as_ptr();
+        let buffer = shared(&payload);
+        assert_eq!(buffer.as_ptr(), at);
+        assert_eq!(buffer.len(), 4096);
+        assert!(shared(&Payload::default()).is_empty());
+    }
+
+    /// A raw 640x480 frame published over a loopback link arrives as Zenoh's fragments, is
+    /// joined into one buffer, and its pixels are decoded as a slice of that: one copy on the
+    /// receiving side (decode used to make a second).
+    #[test]
+    fn a_frame_crosses_a_link_and_is_copied_once() {
+        let rt = tokio::runtime::Runtime::new().unwrap();
+        rt.block_on(async {
+            let port =
+                std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+            let endpoint = format!("tcp/127.0.0.1:{port}");
+            let listen = SessionSpec {
+                mode: Some("peer".into()),
+                listen: vec![endpoint.clone()],
+                ..SessionSpec::default()
+            };
+            let connect = SessionSpec {
+                mode: Some("peer".into()),
+                connect: vec![endpoint],
+                ..SessionSpec::default()
+            };
+            let a = open(&listen).await.unwrap();
+            let b = open(&connect).await.unwrap();
+            let key: KeyExpr<'static> = KeyExpr::new("advswarm/test/r1/camera").unwrap();
+            let (tx, mut rx) = mpsc::unbounded_channel();
+            let _sub = subscribe(&b, key.clone(), (), tx).await.unwrap();
+            let mut out = Outlet::declare(&a, key).await.unwrap();
+            let pixels: Vec<u8> = (0..640 * 480 * 3).map(|i| (i % 251) as u8).collect();
+            let frame = CameraFrame {
+                header: Header::new(
+                    SwarmName::new("test").unwrap(),
+                    RobotId::new("r1").unwrap(),
+                    7,
+                    0,
+                ),
+                width: 640,
+                height: 480,
+                image: Some(Image { encoding: ImageEncoding::Rgb8, data: pixels.into() }),
+                oracle_boxes: Vec::new(),
+            };
+            // Until the link is up (bounded): a put before it is lost.
+            let mut tries = 0;
+            let inbound = loop {
+                tries += 1;
+                assert!(tries <= 50, "no frame through the link in 10 s");
+                out.send(&frame).await.unwrap();
+                match tokio::time::timeout(std::time::Duration::from_millis(200), rx.recv()).await {
+                    Ok(Some(inbound)) => break inbound,
+                    Ok(None) => panic!("subscriber gone"),
+                    Err(_) => {}
+                }
+            };
+            // Zenoh hands a fragmented message over as its fragments (no copy): `shared` joins
+            // them once, and the decoded pixels are a slice of that one buffer.
+            assert!(inbound.payload.slices().count() > 1, "a frame is more than one batch");
+            let joined = shared(&inbound.payload);
+            let got: CameraFrame = decode_shared(&joined).unwrap();
+            assert_eq!(got, frame);
+            let data = &got.image.as_ref().unwrap().data;
+            assert!(joined.as_ptr_range().contains(&data.as_ptr()), "the pixels were copied again");
+            let mut drops = DropCounts::default();
+            let counted: CameraFrame =
+                decode_counted_shared(&inbound.payload, &inbound.key, &mut drops).unwrap();
+            assert_eq!(counted, frame);
+            drop((a, b));
+        });
+    }
 
     /// Every session we configure without a file queues a whole camera frame per link.
     #[test]
@@ -427,8 +542,6 @@ mod tests {
             let cfg = zenoh_config(&spec).unwrap();
             let queue = cfg.get_json("transport/link/tx/queue/size/data").unwrap();
             assert_eq!(queue, TX_QUEUE_DATA.to_string(), "{mode}");
-            // 16 batches of Zenoh's 64 KB hold a raw 640x480 frame.
-            assert!(TX_QUEUE_DATA * 65_535 > 640 * 480 * 3);
         }
     }
 }

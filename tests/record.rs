@@ -315,7 +315,7 @@ fn a_recorder_killed_outright_leaves_a_file_readable_up_to_its_last_chunk() {
     assert_ne!(seen["ended_early"], Value::Null, "no footer after SIGKILL: {seen}");
     let clock = &seen["channels"]["advswarm/paper/clock"];
     let got = clock["messages"].as_u64().unwrap_or(0);
-    assert!(got >= 20 && got < 1000, "a prefix of the run: {got} clock messages: {seen}");
+    assert!((20..1000).contains(&got), "a prefix of the run: {got} clock messages: {seen}");
     assert_eq!(clock["decoded"], clock["messages"]);
     assert_eq!(clock["missing_ticks"], 0, "what was written is whole: {clock}");
     for (key, c) in seen["channels"].as_object().unwrap() {

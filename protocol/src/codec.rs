@@ -75,6 +75,12 @@ pub fn decode<M: Message>(bytes: &[u8]) -> Result<M, DecodeError> {
     }
 }
 
+/// [`decode`] of a shared buffer: the message's byte strings (a camera frame's pixels) come
+/// out as slices of `bytes` — reference counts, not copies.
+pub fn decode_shared<M: Message>(bytes: &bytes::Bytes) -> Result<M, DecodeError> {
+    crate::messages::shared_bytes::with_owner(bytes, || decode(bytes))
+}
+
 /// Decodes only the header of any message (other fields are skipped, not checked), e.g. to
 /// drop a payload from an unknown sender before decoding it whole. Checks the schema version.
 pub fn decode_header(bytes: &[u8]) -> Result<Header, DecodeError> {

@@ -29,7 +29,7 @@ pub mod keys;
 pub mod messages;
 pub mod robot;
 
-pub use codec::{decode, decode_header, encode, encode_into};
+pub use codec::{decode, decode_header, decode_shared, encode, encode_into};
 pub use error::{DecodeError, KeyError, NameError};
 pub use header::Header;
 pub use keys::{Key, PREFIX, Selector, Topic};

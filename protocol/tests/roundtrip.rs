@@ -32,6 +32,23 @@ proptest! {
     #[test] fn attack_roundtrip(m in attack()) { roundtrip(&m)?; }
     #[test] fn alarm_roundtrip(m in alarm()) { roundtrip(&m)?; }
 
+    /// decode_shared is decode, and a frame's pixels come out as a slice of the payload's own
+    /// buffer (no copy); decode's are a buffer of their own.
+    #[test]
+    fn camera_decodes_shared(m in camera()) {
+        let bytes = bytes::Bytes::from(encode(&m));
+        let shared: CameraFrame = decode_shared(&bytes).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+        prop_assert_eq!(&shared, &m);
+        let copied: CameraFrame = decode(&bytes).unwrap();
+        let range = bytes.as_ptr_range();
+        if let (Some(s), Some(c)) = (&shared.image, &copied.image)
+            && !s.data.is_empty()
+        {
+            prop_assert!(range.contains(&s.data.as_ptr()), "shared pixels outside the payload");
+            prop_assert!(!range.contains(&c.data.as_ptr()), "decode's pixels inside the payload");
+        }
+    }
+
     /// Any f64 bit pattern, NaNs with any payload included, survives our own encoder bit for bit.
     #[test]
     fn any_float_bits_survive(bits in any::<[u64; 6]>()) {

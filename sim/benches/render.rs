@@ -28,8 +28,7 @@ fn bench(c: &mut Criterion) {
         // rectangle is four times the pixels it is at 3 m.
         for (range, y) in [("near_2.1m", -2.1), ("far_5.5m", -5.5)] {
             let view = View { position: Vector3::new(0.3, y, 0.7), r_wc: view.r_wc };
-            let other =
-                [DronePose { position: Vector3::new(-0.6, y - 0.05, 0.7), attitude: att }];
+            let other = [DronePose { position: Vector3::new(-0.6, y - 0.05, 0.7), attitude: att }];
             g.bench_function(format!("{name}/exp1_{range}_640x480"), |b| {
                 b.iter(|| black_box(r.render(&view, &other, None, 3, &mut img)))
             });

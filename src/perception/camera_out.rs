@@ -76,7 +76,13 @@ impl Painter {
         let image = frames::encode(rgb, w, h, self.encoding, self.quality)?;
         let oracle_boxes =
             labels.iter().map(|l| Detection { class: l.class, conf: 1.0, xywh: l.xywh }).collect();
-        Ok(CameraFrame { header: job.header, width: w, height: h, image: Some(image), oracle_boxes })
+        Ok(CameraFrame {
+            header: job.header,
+            width: w,
+            height: h,
+            image: Some(image),
+            oracle_boxes,
+        })
     }
 
     fn paint_all(&self, jobs: Vec<Job>) -> Vec<Result<CameraFrame, FrameError>> {
@@ -114,8 +120,11 @@ impl SimCameras {
             o.drone_size,
         )
         .map_err(anyhow::Error::from)?;
-        let painter =
-            Arc::new(Painter { renderer, encoding: section.encoding, quality: section.jpeg_quality });
+        let painter = Arc::new(Painter {
+            renderer,
+            encoding: section.encoding,
+            quality: section.jpeg_quality,
+        });
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 4);
         let helpers = threads.min(world.len().max(1)) - 1;
         let workers = (0..helpers)

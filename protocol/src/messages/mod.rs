@@ -89,10 +89,47 @@ pub(crate) use impl_message;
 /// serde helpers for byte strings: a shared `Bytes` as a CBOR byte string (major type 2), not an
 /// array of integers. Decoding also accepts an array of integers 0..=255 from encoders that
 /// write one.
+///
+/// Decoded inside [`with_owner`] (what [`crate::codec::decode_shared`] does), a byte string
+/// that lies in the owner's buffer becomes a slice of it — a reference count, not a copy of a
+/// frame's megabyte; anywhere else it is copied into a buffer of its own.
 pub(crate) mod shared_bytes {
+    use std::cell::RefCell;
     use std::fmt;
 
     use bytes::Bytes;
+
+    thread_local! {
+        /// The buffer being decoded by [`with_owner`] on this thread, if any.
+        static OWNER: RefCell<Option<Bytes>> = const { RefCell::new(None) };
+    }
+
+    /// Runs `f` (a decode of `owner`'s bytes) with `owner` as the buffer that byte strings may
+    /// share; the previous owner, if any, is restored after (also when `f` panics).
+    pub(crate) fn with_owner<R>(owner: &Bytes, f: impl FnOnce() -> R) -> R {
+        struct Restore(Option<Bytes>);
+        impl Drop for Restore {
+            fn drop(&mut self) {
+                let previous = self.0.take();
+                OWNER.with(|o| *o.borrow_mut() = previous);
+            }
+        }
+        let _restore = Restore(OWNER.with(|o| o.replace(Some(owner.clone()))));
+        f()
+    }
+
+    /// `v` as a slice of the owner's buffer when it lies inside it, else a copy.
+    fn share(v: &[u8]) -> Bytes {
+        OWNER.with(|o| match &*o.borrow() {
+            Some(owner) if inside(owner, v) => owner.slice_ref(v),
+            _ => Bytes::copy_from_slice(v),
+        })
+    }
+
+    fn inside(owner: &[u8], v: &[u8]) -> bool {
+        let (start, p) = (owner.as_ptr() as usize, v.as_ptr() as usize);
+        p >= start && p + v.len() <= start + owner.len()
+    }
     use serde::de::{Error, SeqAccess, Visitor};
     use serde::{Deserializer, Serializer};
 
@@ -101,8 +138,8 @@ pub(crate) mod shared_bytes {
         s.serialize_bytes(v)
     }
 
-    /// Deserializes a byte string (or an array of small integers) into one new buffer: the
-    /// only copy a frame's pixels take on their way out of a message.
+    /// Deserializes a byte string (or an array of small integers): a slice of the buffer being
+    /// decoded under [`with_owner`], otherwise one new buffer.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Bytes, D::Error> {
         struct BytesVisitor;
         impl<'de> Visitor<'de> for BytesVisitor {
@@ -112,6 +149,9 @@ pub(crate) mod shared_bytes {
             }
             fn visit_bytes<E: Error>(self, v: &[u8]) -> Result<Bytes, E> {
                 Ok(Bytes::copy_from_slice(v))
+            }
+            fn visit_borrowed_bytes<E: Error>(self, v: &'de [u8]) -> Result<Bytes, E> {
+                Ok(share(v))
             }
             fn visit_byte_buf<E: Error>(self, v: Vec<u8>) -> Result<Bytes, E> {
                 Ok(Bytes::from(v))

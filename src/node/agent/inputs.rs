@@ -19,7 +19,7 @@
 //! - neighbours' states in realtime: a stamp (their publish time, UNIX) within [`STAMP_WINDOW`]
 //!   of this host's clock; their ticks are bounded by the links (`links.rs`).
 
-use crate::bus::{DropCounts, DropReason, Inbound, same_run};
+use crate::bus::{self, DropCounts, DropReason, Inbound, same_run};
 use crate::experiment::Experiment;
 use advswarm_protocol::{
     CameraFrame, Clock, Detections, Header, Key, Message, RobotId, State, Topology, Vio, decode,
@@ -125,9 +125,10 @@ impl Inputs {
     /// Decodes and checks one sample; `next` is the schedulers' next tick. `None`: dropped
     /// (and counted), or of no use (our own state echoed, a token of no robot of ours).
     pub fn judge(&mut self, inbound: Inbound<Tag>, exp: &Experiment, next: u64) -> Option<Judged> {
-        let Inbound { tag, key, kind, payload } = inbound;
-        // Borrowed from Zenoh's buffer when it is one slice (a frame off one link is).
-        let payload = payload.to_bytes();
+        let Inbound { tag, key, kind, payload: zenoh_payload } = inbound;
+        // Borrowed from Zenoh's buffer when it is one slice (a small message); a camera frame
+        // arrives as its fragments, which the camera's shared decode joins once.
+        let payload = zenoh_payload.to_bytes();
         let input = match tag {
             Tag::Detections => {
                 let d: Detections = self.decode(&payload, &key)?;
@@ -135,7 +136,10 @@ impl Inputs {
                 AgentInput::Detections(d)
             }
             Tag::Camera => {
-                let f: CameraFrame = self.decode(&payload, &key)?;
+                // The frame's fragments joined once, the pixels a slice of that (not copied
+                // again by the decoder).
+                let f: CameraFrame =
+                    bus::decode_counted_shared(&zenoh_payload, &key, &mut self.drops)?;
                 self.own_stream(&f.header, Stream::Camera, exp, next, &key)?;
                 AgentInput::Camera(f)
             }

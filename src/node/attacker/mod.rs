@@ -174,7 +174,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
                 let Some(Inbound { tag: (slot, input), key, payload, .. }) = msg else { break Ok(()) };
                 let started = std::time::Instant::now();
                 if input == Input::Camera {
-                    let Some(f) = decode_counted::<CameraFrame>(&payload.to_bytes(), &key, &mut drops) else { continue };
+                    let Some(f) = bus::decode_counted_shared::<CameraFrame>(&payload, &key, &mut drops) else { continue };
                     if bus::same_run(&f.header, args.run_id, &key, &mut drops).is_none() {
                         continue;
                     }
