@@ -130,7 +130,8 @@ impl Translator {
                 let suffix = if t == Topic::Camera { "image" } else { "image_attacked" };
                 // The header first: nine frames in ten are not shown, and a frame's decoding
                 // copies its 0.9 MB.
-                let shown = |tick: u64| self.image_every > 0 && tick.is_multiple_of(self.image_every);
+                let shown =
+                    |tick: u64| self.image_every > 0 && tick.is_multiple_of(self.image_every);
                 if decode_header(data).is_ok_and(|h| shown(h.tick))
                     && let Ok(frame) = decode::<CameraFrame>(data)
                     && let Some(image) =

@@ -192,6 +192,9 @@ fn views() -> Vec<([f64; 3], f64, Vec<DronePose>)> {
         // A drone at the camera (the camera inside its box), one just beside the lens.
         ([0.0, -3.0, 0.7], ahead, vec![drone([0.0, -3.0, 0.7])]),
         ([0.0, -3.0, 0.7], ahead, vec![drone([0.1, -3.0, 0.72])]),
+        // A drone past the +x wall (outside the room, hidden by it) and one inside in front:
+        // the trace's room-first path.
+        ([6.0, 0.0, 0.7], 0.0, vec![drone([7.4, 0.0, 0.7]), drone([6.6, 0.1, 0.7])]),
     ]
 }
 
