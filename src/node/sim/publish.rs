@@ -22,6 +22,7 @@ impl Sim {
         }
         let due = self.fleet.as_ref().map(|f| f.due(self.world.time())).unwrap_or_default();
         // The cameras see the world as it is at the start of the tick, before sensing draws.
+        let cameras = self.cameras.is_some();
         let mut frames = match &self.cameras {
             Some(cams) => {
                 let started = Instant::now();
@@ -32,6 +33,19 @@ impl Sim {
             }
             None => Vec::new(),
         };
+        if self.is_lockstep() {
+            // Every frame before the rest of the tick: the detectors, a tick's longest stage,
+            // start while VIO and truth go out (about a millisecond sooner for the last robot's
+            // on two cores). In lockstep the order is immaterial: an agent runs tick k once all
+            // of its inputs of k are in. In realtime VIO stays first (see below).
+            for (i, frame) in frames.iter_mut().enumerate() {
+                if let Some(frame) = frame.take() {
+                    let out = &mut self.robots[i];
+                    out.camera.send(&frame).await?;
+                    self.sent.push((Slot::Camera(i), out.camera.last()));
+                }
+            }
+        }
         for i in 0..self.ids.len() {
             let sensed = self.world.sense(i).context("sense: robot index")?;
             // Virtual Tellos: each agent's driver gets its VIO from its drone's state strings.
@@ -63,7 +77,7 @@ impl Sim {
             if let Some(frame) = frames.get_mut(i).and_then(Option::take) {
                 out.camera.send(&frame).await?;
                 self.sent.push((Slot::Camera(i), out.camera.last()));
-            } else {
+            } else if !cameras {
                 out.detections.send(&detections).await?;
                 self.sent.push((Slot::Detections(i), out.detections.last()));
             }
