@@ -28,7 +28,7 @@ struct Painter {
     quality: u8,
 }
 
-/// One robot's frame to render: its index, header, shot and noise seed.
+/// One robot's frame to render: its header, shot and noise seed.
 struct Job {
     header: Header,
     view: View,
@@ -96,6 +96,12 @@ fn pose(world: &World, j: usize) -> Option<(Vector3<f64>, UnitQuaternion<f64>)> 
     Some((Vector3::from(t.position), UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))))
 }
 
+/// The sensor noise's seed of robot i's frame of tick k in a run of seed `seed`: one noise
+/// stream per (run, robot, tick), so the same frame whenever tick k is rendered.
+pub(crate) fn noise_seed(seed: u64, i: usize, tick: u64) -> u64 {
+    seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ tick.wrapping_mul(0xD1B5_4A32_D192_ED03)
+}
+
 /// What robot i's camera (`camera`, for its `R_BC`) sees of the world now: its pose and the
 /// other robots' (the renderer draws those; its own drone it does not). `None`: no robot i.
 pub fn shot(world: &World, camera: &PinholeCamera, i: usize) -> Option<(View, Vec<DronePose>)> {
@@ -139,10 +145,7 @@ impl SimCameras {
         let Some((view, others)) = shot(world, self.painter.renderer.camera(), i) else {
             return Err(FrameError::NoImage);
         };
-        // One noise stream per (run, robot, tick): the same frame whenever tick k is rendered.
-        let noise = self.seed
-            ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ header.tick.wrapping_mul(0xD1B5_4A32_D192_ED03);
+        let noise = noise_seed(self.seed, i, header.tick);
         Ok(Job { header, view, others, noise })
     }
 

@@ -101,3 +101,54 @@ fn the_shipped_model_sees_exp1_from_near_and_far_and_nothing_when_looking_away()
         out.detections
     );
 }
+
+/// The simulator's cameras split a tick's frames between the caller and the render threads:
+/// however they split, each robot's frame comes back in robot order, the one a direct render
+/// of its shot with its noise seed gives, and the same when the tick is rendered again.
+#[test]
+fn sim_cameras_give_each_robot_its_own_frame_in_order() {
+    use super::camera_out::{SimCameras, noise_seed, shot};
+    use advswarm_protocol::{Header, RobotId, SwarmName};
+    use advswarm_sim::{DroneSpec, World, WorldConfig};
+    let spec = |name: &str, x: f64| DroneSpec {
+        name: name.into(),
+        position: [x, -3.0, 0.7],
+        yaw: std::f64::consts::FRAC_PI_2,
+    };
+    let drones = [spec("r1", 0.45), spec("r2", -0.45), spec("r3", -1.35)];
+    let world = World::new(&WorldConfig::default(), &drones, 1).expect("world");
+    let section = PerceptionSection::default();
+    let cameras = SimCameras::new(&section, &world, 9).expect("cameras");
+    let headers = |tick: u64| -> Vec<Header> {
+        drones
+            .iter()
+            .map(|d| {
+                let robot = RobotId::new(d.name.clone()).unwrap();
+                Header::new(SwarmName::new("test").unwrap(), robot, tick, 0)
+            })
+            .collect()
+    };
+    let frames = cameras.frames(&world, headers(4)).expect("frames");
+    assert_eq!(frames.len(), 3);
+    let renderer = Renderer::new(
+        world.camera().clone(),
+        section.render.clone(),
+        world.config().oracle.landmark_size,
+        world.config().oracle.drone_size,
+    )
+    .expect("renderer");
+    for (i, frame) in frames.iter().enumerate() {
+        assert_eq!(frame.header.robot.as_str(), drones[i].name);
+        let (view, others) = shot(&world, renderer.camera(), i).expect("shot");
+        let mut rgb = Vec::new();
+        renderer.render(&view, &others, None, noise_seed(9, i, 4), &mut rgb);
+        assert_eq!(
+            frame.image.as_ref().expect("an image").data.as_ref(),
+            rgb.as_slice(),
+            "robot {i}"
+        );
+    }
+    assert_ne!(frames[0].image, frames[1].image, "each robot its own view");
+    let again = cameras.frames(&world, headers(4)).expect("frames again");
+    assert_eq!(again, frames);
+}
