@@ -456,6 +456,31 @@ mod tests {
     use super::*;
     use advswarm_protocol::{CameraFrame, Header, Image, ImageEncoding, RobotId, SwarmName};
 
+    /// A payload that is not one camera frame (garbage, a truncated frame, a frame with bytes
+    /// after it) is a counted drop, not a panic.
+    #[test]
+    fn a_bad_frame_payload_is_a_counted_drop() {
+        use advswarm_protocol::encode;
+        let header =
+            Header::new(SwarmName::new("test").unwrap(), RobotId::new("r1").unwrap(), 3, 0);
+        let frame = encode(&CameraFrame {
+            header,
+            width: 2,
+            height: 1,
+            image: Some(Image { encoding: ImageEncoding::Rgb8, data: vec![1u8; 6].into() }),
+            oracle_boxes: Vec::new(),
+        });
+        let mut trailing = frame.clone();
+        trailing.push(0);
+        let mut drops = DropCounts::default();
+        for bad in [vec![0xffu8; 40], frame[..frame.len() - 3].to_vec(), trailing] {
+            let got: Option<CameraFrame> =
+                decode_counted_shared(&Payload::from(bad), "advswarm/test/r1/camera", &mut drops);
+            assert!(got.is_none());
+        }
+        assert_eq!(drops.total(), 3);
+    }
+
     /// A one-slice payload is shared as it is, not copied.
     #[test]
     fn one_slice_is_shared_in_place() {

@@ -1,7 +1,7 @@
 //! The recorder's file against its reader: what goes in comes out, in order, with its
 //! schema; a file cut short reads up to its last complete chunk.
 
-use super::read::Reading;
+use super::read::{Reading, Recorded};
 use super::{Recorder, RecorderOptions};
 use advswarm_protocol::{Clock, ClockMode, Header, RobotId, State, SwarmName, encode};
 use std::time::Duration;
@@ -45,6 +45,21 @@ fn state(k: u64) -> Vec<u8> {
 
 fn record(path: &std::path::Path, ticks: u64, chunk_bytes: u64) {
     record_with(path, ticks, chunk_bytes, None);
+}
+
+/// A recording of `ticks` ticks in chunks of `chunk_bytes` at `path`: its bytes, and every
+/// message it holds read whole.
+fn recorded(path: &std::path::Path, ticks: u64, chunk_bytes: u64) -> (Vec<u8>, Vec<Recorded>) {
+    record(path, ticks, chunk_bytes);
+    let whole = std::fs::read(path).unwrap();
+    (whole, Reading::open(path).unwrap().collect())
+}
+
+/// That `got` is the first messages of `full`, key and bytes.
+fn assert_prefix(got: &[Recorded], full: &[Recorded], what: &str) {
+    for (a, b) in got.iter().zip(full) {
+        assert_eq!((&a.key, &a.data), (&b.key, &b.data), "{what}: a prefix of the whole");
+    }
 }
 
 /// Records `ticks` ticks of a clock and r2's state, and a foreign sample, with Foxglove's
@@ -114,9 +129,7 @@ fn a_file_cut_anywhere_reads_up_to_its_last_complete_chunk() {
     let dir = tempfile::TempDir::new().unwrap();
     let path = dir.path().join("a.mcap");
     // Small chunks: a few dozen messages each.
-    record(&path, 400, 4096);
-    let whole = std::fs::read(&path).unwrap();
-    let full: Vec<_> = Reading::open(&path).unwrap().collect();
+    let (whole, full) = recorded(&path, 400, 4096);
     let cut = dir.path().join("cut.mcap");
     let mut last = 0;
     // Cut inside the data section (after it come the summary and the footer).
@@ -139,9 +152,7 @@ fn a_file_cut_anywhere_reads_up_to_its_last_complete_chunk() {
             got.len(),
             full.len()
         );
-        for (a, b) in got.iter().zip(&full) {
-            assert_eq!((&a.key, &a.data), (&b.key, &b.data), "a prefix of the whole");
-        }
+        assert_prefix(&got, &full, &format!("cut at {fraction}"));
         last = got.len();
     }
 }
@@ -164,9 +175,7 @@ fn foxglove_channels_sit_beside_the_verbatim_ones() {
 fn a_damaged_file_reads_up_to_the_damage_and_never_panics() {
     let dir = tempfile::TempDir::new().unwrap();
     let path = dir.path().join("a.mcap");
-    record(&path, 200, 4096);
-    let whole = std::fs::read(&path).unwrap();
-    let full: Vec<_> = Reading::open(&path).unwrap().collect();
+    let (whole, full) = recorded(&path, 200, 4096);
     let damaged = dir.path().join("damaged.mcap");
     // A byte flipped at 300 places spread over the whole file (seeded, so the same each run):
     // in record headers, lengths, chunk payloads, CRCs, the summary, the footer. A chunk's CRC
@@ -185,9 +194,7 @@ fn a_damaged_file_reads_up_to_the_damage_and_never_panics() {
         let Ok(reading) = Reading::open(&damaged) else { continue };
         let got: Vec<_> = reading.collect();
         assert!(got.len() <= full.len(), "byte {at}: {} messages of {}", got.len(), full.len());
-        for (a, b) in got.iter().zip(&full) {
-            assert_eq!((&a.key, &a.data), (&b.key, &b.data), "byte {at}: a prefix of the whole");
-        }
+        assert_prefix(&got, &full, &format!("byte {at}"));
     }
 }
 

@@ -3,7 +3,7 @@
 
 use super::{Sim, Slot, TOPOLOGY_REPEAT};
 use crate::runlog::TruthRow;
-use advswarm_protocol::{Detections, Topology, Truth, Vio};
+use advswarm_protocol::{CameraFrame, Detections, Topology, Truth, Vio};
 use anyhow::Context;
 use std::time::Instant;
 
@@ -40,9 +40,7 @@ impl Sim {
             // of its inputs of k are in. In realtime VIO stays first (see below).
             for (i, frame) in frames.iter_mut().enumerate() {
                 if let Some(frame) = frame.take() {
-                    let out = &mut self.robots[i];
-                    out.camera.send(&frame).await?;
-                    self.sent.push((Slot::Camera(i), out.camera.last()));
+                    self.send_frame(i, &frame).await?;
                 }
             }
         }
@@ -62,8 +60,8 @@ impl Sim {
             };
             // VIO first: in realtime the detections trigger the agent's tick, which then has
             // this tick's VIO already.
-            let out = &mut self.robots[i];
             if self.fleet.is_none() {
+                let out = &mut self.robots[i];
                 let vio = Vio {
                     header: header.clone(),
                     velocity: sensed.velocity,
@@ -75,13 +73,14 @@ impl Sim {
                 self.sent.push((Slot::Vio(i), out.vio.last()));
             }
             if let Some(frame) = frames.get_mut(i).and_then(Option::take) {
-                out.camera.send(&frame).await?;
-                self.sent.push((Slot::Camera(i), out.camera.last()));
+                self.send_frame(i, &frame).await?;
             } else if !cameras {
+                let out = &mut self.robots[i];
                 out.detections.send(&detections).await?;
                 self.sent.push((Slot::Detections(i), out.detections.last()));
             }
-            out.truth
+            self.robots[i]
+                .truth
                 .send(&Truth {
                     header,
                     position: truth.position,
@@ -95,6 +94,14 @@ impl Sim {
         if let Some(fleet) = &mut self.fleet {
             fleet.sent(self.world.time(), due);
         }
+        Ok(())
+    }
+
+    /// Publishes robot i's camera frame, kept for a resend.
+    async fn send_frame(&mut self, i: usize, frame: &CameraFrame) -> anyhow::Result<()> {
+        let out = &mut self.robots[i];
+        out.camera.send(frame).await?;
+        self.sent.push((Slot::Camera(i), out.camera.last()));
         Ok(())
     }
 
