@@ -6,12 +6,13 @@ use advswarm_protocol::{DecodeError, Message, decode, decode_shared, encode_into
 use anyhow::Context;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::Arc;
 use tokio::sync::mpsc;
-use zenoh::Session;
 use zenoh::key_expr::KeyExpr;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
+use zenoh::{Session, Wait};
 
 /// How to open one Zenoh session: a Zenoh JSON5 file, or our defaults, with overrides.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -196,8 +197,32 @@ pub fn shared(payload: &Payload) -> bytes::Bytes {
 
 /// A publisher that encodes messages with the protocol's CBOR codec, keeping the last one.
 pub struct Outlet {
-    publisher: Publisher<'static>,
+    publisher: Arc<Publisher<'static>>,
     last: Payload,
+}
+
+/// An [`Outlet`]'s publisher for another thread: the simulator's render threads publish each
+/// camera frame as soon as it is painted, side by side, instead of handing it back to be
+/// published one after another (in lockstep the frames are a tick's critical path).
+#[derive(Clone)]
+pub struct OutletHandle {
+    publisher: Arc<Publisher<'static>>,
+}
+
+impl OutletHandle {
+    /// Encodes and publishes one message from a plain thread, blocking until Zenoh has queued
+    /// it (Zenoh's `put` does not need a runtime); the encoded payload, for
+    /// [`Outlet::keep_last`]. `size_hint`: the encoding's expected length.
+    pub fn send_blocking<M: Message>(&self, msg: &M, size_hint: usize) -> anyhow::Result<Payload> {
+        let mut buf = Vec::with_capacity(size_hint);
+        encode_into(msg, &mut buf);
+        let payload = Payload::from(buf);
+        self.publisher
+            .put(payload.clone())
+            .wait()
+            .bus_context(|| format!("publish on {}", self.publisher.key_expr()))?;
+        Ok(payload)
+    }
 }
 
 impl Outlet {
@@ -209,7 +234,17 @@ impl Outlet {
             .congestion_control(CongestionControl::Block)
             .await
             .bus_context(|| format!("cannot declare a publisher on {key}"))?;
-        Ok(Self { publisher, last: Payload::default() })
+        Ok(Self { publisher: Arc::new(publisher), last: Payload::default() })
+    }
+
+    /// The publisher for another thread ([`OutletHandle`]).
+    pub fn handle(&self) -> OutletHandle {
+        OutletHandle { publisher: Arc::clone(&self.publisher) }
+    }
+
+    /// Keeps a message published through [`Self::handle`] as the last one (for resending).
+    pub fn keep_last(&mut self, payload: Payload) {
+        self.last = payload;
     }
 
     /// Encodes and publishes one message: encoded once, into a buffer of the last one's size,
@@ -452,7 +487,7 @@ pub fn decode_counted<M: Message>(bytes: &[u8], key: &str, drops: &mut DropCount
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use advswarm_protocol::{CameraFrame, Header, Image, ImageEncoding, RobotId, SwarmName};
 
@@ -499,21 +534,7 @@ mod tests {
     fn a_frame_crosses_a_link_and_is_copied_once() {
         let rt = tokio::runtime::Runtime::new().unwrap();
         rt.block_on(async {
-            let port =
-                std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-            let endpoint = format!("tcp/127.0.0.1:{port}");
-            let listen = SessionSpec {
-                mode: Some("peer".into()),
-                listen: vec![endpoint.clone()],
-                ..SessionSpec::default()
-            };
-            let connect = SessionSpec {
-                mode: Some("peer".into()),
-                connect: vec![endpoint],
-                ..SessionSpec::default()
-            };
-            let a = open(&listen).await.unwrap();
-            let b = open(&connect).await.unwrap();
+            let (a, b) = loopback_pair().await;
             let key: KeyExpr<'static> = KeyExpr::new("advswarm/test/r1/camera").unwrap();
             let (tx, mut rx) = mpsc::unbounded_channel();
             let _sub = subscribe(&b, key.clone(), (), tx).await.unwrap();
@@ -557,6 +578,72 @@ mod tests {
             assert_eq!(counted, frame);
             drop((a, b));
         });
+    }
+
+    /// An outlet's handle publishes from a plain thread (a render thread is one): what arrives is
+    /// the payload it returns, which the outlet then keeps for a resend.
+    #[test]
+    fn a_handle_publishes_from_a_plain_thread() {
+        let rt = tokio::runtime::Runtime::new().unwrap();
+        rt.block_on(async {
+            let (a, b) = loopback_pair().await;
+            let key: KeyExpr<'static> = KeyExpr::new("advswarm/test/r2/camera").unwrap();
+            let (tx, mut rx) = mpsc::unbounded_channel();
+            let _sub = subscribe(&b, key.clone(), (), tx).await.unwrap();
+            let mut out = Outlet::declare(&a, key).await.unwrap();
+            let pixels: Vec<u8> = (0..320 * 240 * 3).map(|i| (i % 241) as u8).collect();
+            let frame = CameraFrame {
+                header: Header::new(
+                    SwarmName::new("test").unwrap(),
+                    RobotId::new("r2").unwrap(),
+                    3,
+                    0,
+                ),
+                width: 320,
+                height: 240,
+                image: Some(Image { encoding: ImageEncoding::Rgb8, data: pixels.into() }),
+                oracle_boxes: Vec::new(),
+            };
+            let mut tries = 0;
+            let (inbound, sent) = loop {
+                tries += 1;
+                assert!(tries <= 50, "no frame through the link in 10 s");
+                let handle = out.handle();
+                let message = frame.clone();
+                let sent = std::thread::spawn(move || handle.send_blocking(&message, 1024))
+                    .join()
+                    .expect("the publishing thread")
+                    .expect("published");
+                match tokio::time::timeout(std::time::Duration::from_millis(200), rx.recv()).await {
+                    Ok(Some(inbound)) => break (inbound, sent),
+                    Ok(None) => panic!("subscriber gone"),
+                    Err(_) => {}
+                }
+            };
+            assert_eq!(inbound.payload.to_bytes(), sent.to_bytes());
+            let got: CameraFrame = decode(&sent.to_bytes()).unwrap();
+            assert_eq!(got, frame);
+            out.keep_last(sent.clone());
+            assert_eq!(out.last().to_bytes(), sent.to_bytes());
+            drop((a, b));
+        });
+    }
+
+    /// Two peer sessions linked over loopback: one listening on a free port, one connected to it.
+    pub(crate) async fn loopback_pair() -> (Session, Session) {
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let listen = SessionSpec {
+            mode: Some("peer".into()),
+            listen: vec![endpoint.clone()],
+            ..SessionSpec::default()
+        };
+        let connect = SessionSpec {
+            mode: Some("peer".into()),
+            connect: vec![endpoint],
+            ..SessionSpec::default()
+        };
+        (open(&listen).await.unwrap(), open(&connect).await.unwrap())
     }
 
     /// Every session we configure without a file queues a whole camera frame per link.

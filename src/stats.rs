@@ -215,7 +215,8 @@ pub struct SimStats {
     pub late_ticks_reanchored: u64,
     /// The perception the run used, `detector` or `oracle`.
     pub perception: String,
-    /// Time spent rendering camera frames, s.
+    /// Time the tick loop spent in the cameras, s: rendering the frames (and, in lockstep, where
+    /// each render thread publishes its frame as soon as it is painted, handing them to Zenoh).
     pub render_s: f64,
     /// With `[tello] virtual = true`: the virtual fleet; `null` without.
     pub virtual_tellos: Option<VirtualTelloStats>,

@@ -4,6 +4,7 @@
 
 use super::frames::{self, FrameError};
 use super::{FrameEncoding, PerceptionSection};
+use crate::bus::{OutletHandle, Payload};
 use advswarm_agent::camera::PinholeCamera;
 use advswarm_protocol::{CameraFrame, Detection, Header};
 use advswarm_sim::World;
@@ -28,18 +29,28 @@ struct Painter {
     quality: u8,
 }
 
-/// One robot's frame to render: its header, shot and noise seed.
+/// One robot's frame to render: its header, shot and noise seed, and where the painting thread
+/// publishes it (`None`: handed back).
 struct Job {
     header: Header,
     view: View,
     others: Vec<DronePose>,
     noise: u64,
+    outlet: Option<OutletHandle>,
+}
+
+/// What became of a job's frame.
+enum Painted {
+    /// Handed back to the caller.
+    Frame(CameraFrame),
+    /// Published by the thread that painted it: its encoding, kept for resends.
+    Sent(Payload),
 }
 
 /// A render thread: jobs in, frames out in the order given.
 struct Worker {
     jobs: Option<mpsc::Sender<Vec<Job>>>,
-    frames: mpsc::Receiver<Vec<Result<CameraFrame, FrameError>>>,
+    frames: mpsc::Receiver<Vec<anyhow::Result<Painted>>>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -69,7 +80,7 @@ impl Drop for Worker {
 }
 
 impl Painter {
-    fn paint(&self, job: Job) -> Result<CameraFrame, FrameError> {
+    fn paint(&self, job: &Job) -> Result<CameraFrame, FrameError> {
         let (w, h) = self.renderer.size();
         let mut rgb = Vec::new();
         let labels = self.renderer.render(&job.view, &job.others, None, job.noise, &mut rgb);
@@ -77,7 +88,7 @@ impl Painter {
         let oracle_boxes =
             labels.iter().map(|l| Detection { class: l.class, conf: 1.0, xywh: l.xywh }).collect();
         Ok(CameraFrame {
-            header: job.header,
+            header: job.header.clone(),
             width: w,
             height: h,
             image: Some(image),
@@ -85,8 +96,22 @@ impl Painter {
         })
     }
 
-    fn paint_all(&self, jobs: Vec<Job>) -> Vec<Result<CameraFrame, FrameError>> {
-        jobs.into_iter().map(|j| self.paint(j)).collect()
+    /// Paints a job's frame and hands it back, or publishes it from this thread.
+    fn deliver(&self, job: Job) -> anyhow::Result<Painted> {
+        let frame = self.paint(&job).context("render")?;
+        match &job.outlet {
+            None => Ok(Painted::Frame(frame)),
+            Some(outlet) => {
+                // The pixels and a little CBOR around them (header, boxes).
+                let size = frame.image.as_ref().map_or(0, |i| i.data.len()) + 1024;
+                let x = outlet.send_blocking(&frame, size)?;
+                Ok(Painted::Sent(x))
+            }
+        }
+    }
+
+    fn paint_all(&self, jobs: Vec<Job>) -> Vec<anyhow::Result<Painted>> {
+        jobs.into_iter().map(|j| self.deliver(j)).collect()
     }
 }
 
@@ -141,22 +166,67 @@ impl SimCameras {
     }
 
     /// Robot i's job of tick k (header given): its shot and its noise seed.
-    fn job(&self, world: &World, i: usize, header: Header) -> Result<Job, FrameError> {
+    fn job(
+        &self,
+        world: &World,
+        i: usize,
+        header: Header,
+        outlet: Option<OutletHandle>,
+    ) -> Result<Job, FrameError> {
         let Some((view, others)) = shot(world, self.painter.renderer.camera(), i) else {
             return Err(FrameError::NoImage);
         };
         let noise = noise_seed(self.seed, i, header.tick);
-        Ok(Job { header, view, others, noise })
+        Ok(Job { header, view, others, noise, outlet })
     }
 
     /// Every robot's frame of one tick, in robot order, rendered on the caller's thread and
     /// the workers (frames are independent, each a pure function of its job).
     pub fn frames(&self, world: &World, headers: Vec<Header>) -> anyhow::Result<Vec<CameraFrame>> {
+        let outlets = vec![None; headers.len()];
+        self.run(world, headers, outlets)?
+            .into_iter()
+            .map(|p| match p {
+                Painted::Frame(f) => Ok(f),
+                Painted::Sent(_) => Err(anyhow::anyhow!("a frame to hand back was published")),
+            })
+            .collect()
+    }
+
+    /// Every robot's frame of one tick rendered as [`Self::frames`] does, each published on
+    /// `outlets[i]` by the thread that painted it as soon as it is painted: the frames leave
+    /// side by side, and the first robot's detector need not wait for the last robot's frame
+    /// (in lockstep a tick's critical path; BENCHMARKS.md). Their encodings in robot order,
+    /// for resends.
+    pub fn publish(
+        &self,
+        world: &World,
+        headers: Vec<Header>,
+        outlets: &[OutletHandle],
+    ) -> anyhow::Result<Vec<Payload>> {
+        anyhow::ensure!(outlets.len() == headers.len(), "one outlet a frame");
+        let outlets = outlets.iter().cloned().map(Some).collect();
+        self.run(world, headers, outlets)?
+            .into_iter()
+            .map(|p| match p {
+                Painted::Sent(bytes) => Ok(bytes),
+                Painted::Frame(_) => Err(anyhow::anyhow!("a frame to publish was handed back")),
+            })
+            .collect()
+    }
+
+    fn run(
+        &self,
+        world: &World,
+        headers: Vec<Header>,
+        outlets: Vec<Option<OutletHandle>>,
+    ) -> anyhow::Result<Vec<Painted>> {
         let n = headers.len();
         let jobs = headers
             .into_iter()
+            .zip(outlets)
             .enumerate()
-            .map(|(i, h)| self.job(world, i, h))
+            .map(|(i, (h, o))| self.job(world, i, h, o))
             .collect::<Result<Vec<_>, _>>()
             .context("render")?;
         // Contiguous batches, the first for this thread, the rest one a worker.
@@ -179,6 +249,6 @@ impl SimCameras {
             results.extend(worker.frames.recv().context("a render thread has stopped")?);
         }
         anyhow::ensure!(results.len() == n, "a render thread lost frames");
-        results.into_iter().map(|r| r.context("render")).collect()
+        results.into_iter().collect()
     }
 }

@@ -151,4 +151,42 @@ fn sim_cameras_give_each_robot_its_own_frame_in_order() {
     assert_ne!(frames[0].image, frames[1].image, "each robot its own view");
     let again = cameras.frames(&world, headers(4)).expect("frames again");
     assert_eq!(again, frames);
+
+    // Published by the threads that painted them (lockstep's path): each robot's frame on its
+    // own key, the bytes each thread returns being the ones that arrive and the encoding of
+    // the frame handed back above.
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    rt.block_on(async {
+        use crate::bus::{self, Outlet};
+        use zenoh::key_expr::KeyExpr;
+        let (a, b) = bus::tests::loopback_pair().await;
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+        let mut subs = Vec::new();
+        let mut outlets = Vec::new();
+        for (i, d) in drones.iter().enumerate() {
+            let key = KeyExpr::new(format!("advswarm/test/{}/camera", d.name)).expect("key");
+            subs.push(bus::subscribe(&b, key.clone(), i, tx.clone()).await.expect("subscribe"));
+            outlets.push(Outlet::declare(&a, key).await.expect("outlet"));
+        }
+        let handles: Vec<_> = outlets.iter().map(Outlet::handle).collect();
+        // Until the links are up (bounded): a put before it is lost.
+        let mut got = vec![None; drones.len()];
+        for _ in 0..50 {
+            let sent = cameras.publish(&world, headers(4), &handles).expect("publish");
+            assert_eq!(sent.len(), drones.len());
+            let until = tokio::time::Instant::now() + std::time::Duration::from_millis(200);
+            while let Ok(Some(inbound)) = tokio::time::timeout_at(until, rx.recv()).await {
+                got[inbound.tag] = Some((inbound.payload.to_bytes().into_owned(), sent.clone()));
+            }
+            if got.iter().all(Option::is_some) {
+                break;
+            }
+        }
+        for (i, slot) in got.iter().enumerate() {
+            let (bytes, sent) = slot.as_ref().expect("every robot's frame arrived");
+            assert_eq!(bytes.as_slice(), &*sent[i].to_bytes(), "robot {i}: what was sent");
+            assert_eq!(bytes, &advswarm_protocol::encode(&frames[i]), "robot {i}: its frame");
+        }
+        drop((subs, outlets, a, b));
+    });
 }

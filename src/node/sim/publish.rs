@@ -2,6 +2,7 @@
 //! truth logged), and the whole tick said again byte for byte when a command is late.
 
 use super::{Sim, Slot, TOPOLOGY_REPEAT};
+use crate::bus::OutletHandle;
 use crate::runlog::TruthRow;
 use advswarm_protocol::{CameraFrame, Detections, Topology, Truth, Vio};
 use anyhow::Context;
@@ -23,26 +24,26 @@ impl Sim {
         let due = self.fleet.as_ref().map(|f| f.due(self.world.time())).unwrap_or_default();
         // The cameras see the world as it is at the start of the tick, before sensing draws.
         let cameras = self.cameras.is_some();
-        let mut frames = match &self.cameras {
-            Some(cams) => {
-                let started = Instant::now();
-                let headers = (0..self.ids.len()).map(|i| self.header(i, k, t)).collect();
-                let frames = cams.frames(&self.world, headers)?;
-                self.render_s += started.elapsed().as_secs_f64();
-                frames.into_iter().map(Some).collect()
-            }
-            None => Vec::new(),
-        };
-        if self.is_lockstep() {
-            // Every frame before the rest of the tick: the detectors, a tick's longest stage,
-            // start while VIO and truth go out (about a millisecond sooner for the last robot's
-            // on two cores). In lockstep the order is immaterial: an agent runs tick k once all
-            // of its inputs of k are in. In realtime VIO stays first (see below).
-            for (i, frame) in frames.iter_mut().enumerate() {
-                if let Some(frame) = frame.take() {
-                    self.send_frame(i, &frame).await?;
+        let mut frames: Vec<Option<CameraFrame>> = Vec::new();
+        if let Some(cams) = &self.cameras {
+            let started = Instant::now();
+            let headers = (0..self.ids.len()).map(|i| self.header(i, k, t)).collect();
+            if self.is_lockstep() {
+                // Every frame before the rest of the tick, each published by the thread that
+                // painted it: the detectors, a tick's longest stage, start while VIO and truth
+                // go out, side by side. In lockstep the order is immaterial: an agent runs tick
+                // k once all of its inputs of k are in. In realtime VIO goes first (below).
+                let outlets: Vec<OutletHandle> =
+                    self.robots.iter().map(|r| r.camera.handle()).collect();
+                let sent = cams.publish(&self.world, headers, &outlets)?;
+                for (i, (robot, bytes)) in self.robots.iter_mut().zip(sent).enumerate() {
+                    robot.camera.keep_last(bytes);
+                    self.sent.push((Slot::Camera(i), robot.camera.last()));
                 }
+            } else {
+                frames = cams.frames(&self.world, headers)?.into_iter().map(Some).collect();
             }
+            self.render_s += started.elapsed().as_secs_f64();
         }
         for i in 0..self.ids.len() {
             let sensed = self.world.sense(i).context("sense: robot index")?;
