@@ -15,6 +15,7 @@
 //! header that does not match its key, a stale or duplicate tick — is dropped and counted, never
 //! fatal; the counts go to `agent-<robot>.stats.json` at exit.
 
+mod detector_thread;
 mod drive;
 mod inputs;
 pub mod links;

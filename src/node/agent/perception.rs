@@ -16,6 +16,7 @@
 //! run again — the stored detections of that tick go out once more, so that the attacker and
 //! the agent see the same bytes.
 
+use super::detector_thread::{DetectorThread, Priority};
 use super::inputs::Tag;
 use crate::bus::{self, Inbound, Outlet};
 use crate::experiment::Experiment;
@@ -112,13 +113,27 @@ impl DetectorStage {
     }
 }
 
+impl DetectorStage {
+    /// Whether the model finds `class` in a decoded frame of the drone's video (preflight: not
+    /// published, not counted in the run's detector stats).
+    pub fn sees(&mut self, frame: &advswarm_agent::tello::video::Frame, class: u32) -> bool {
+        match self.detector.detect(frame.rgb.as_ref(), frame.width, frame.height) {
+            Ok(out) => out.detections.iter().any(|d| u32::from(d.class) == class),
+            Err(e) => {
+                tracing::warn!("preflight: the detector failed on a frame: {e:#}");
+                false
+            }
+        }
+    }
+}
+
 fn saturating_us(d: Duration) -> u32 {
     u32::try_from(d.as_micros()).unwrap_or(u32::MAX)
 }
 
 /// The detector stage of one agent, on the bus.
 pub(super) struct Perception {
-    stage: DetectorStage,
+    stage: DetectorThread,
     /// `<robot>/detections`: this robot's detector output.
     raw_out: Outlet,
     /// Whether the agent takes its detections straight into its tick (not an attack target).
@@ -142,14 +157,16 @@ impl Perception {
         }
         // The model loads before anything subscribes: a missing model or ONNX Runtime fails the
         // agent at once, with the message that says what to do.
-        let stage = DetectorStage::load(&exp.perception.detector)?;
+        let lockstep = exp.experiment.clock == crate::experiment::ClockKind::Lockstep;
+        let priority = if lockstep { Priority::Idle } else { Priority::Normal };
+        let stage =
+            DetectorThread::spawn(DetectorStage::load(&exp.perception.detector)?, priority)?;
         let (swarm, me) = (exp.swarm().clone(), exp.robot_id(index).clone());
         let raw = Key::per_robot(swarm.clone(), me.clone(), Topic::Detections)?;
         let raw_out = Outlet::declare(session, raw.to_key_expr()).await?;
         let camera = Key::per_robot(swarm, me, exp.camera_topic(index))?;
         let sub = bus::subscribe(session, camera.to_key_expr(), Tag::Camera, tx.clone()).await?;
         let direct = !exp.attack_targets().contains(&index);
-        let lockstep = exp.experiment.clock == crate::experiment::ClockKind::Lockstep;
         Ok(Some(Self { stage, raw_out, direct, last: None, lockstep, _sub: sub }))
     }
 
@@ -166,7 +183,7 @@ impl Perception {
         let detections = match seen {
             Some(d) => d,
             None => {
-                let d = self.stage.detect(frame);
+                let d = self.stage.detect(frame).await?;
                 self.last = Some(d.clone());
                 d
             }
@@ -178,14 +195,7 @@ impl Perception {
     /// Preflight: whether the detector finds the landmark (`class`) in a decoded frame of the
     /// drone's video, on the ground. Not published, not counted in the run's detector stats.
     pub fn sees(&mut self, frame: &advswarm_agent::tello::video::Frame, class: u32) -> bool {
-        let rgb = frame.rgb.as_ref();
-        match self.stage.detector.detect(rgb, frame.width, frame.height) {
-            Ok(out) => out.detections.iter().any(|d| u32::from(d.class) == class),
-            Err(e) => {
-                tracing::warn!("preflight: the detector failed on a frame: {e:#}");
-                false
-            }
-        }
+        self.stage.sees(frame, class)
     }
 
     /// The stage's counters for the agent's stats file.
