@@ -8,10 +8,12 @@
 #
 # Names: raster-client, raster-peer, raycast-client, oracle-client, oracle-peer. Needs a release
 # build (cargo build --release) and the project's .venv (scripts/python-env) for the detector.
+# ADVSWARM_BIN=/path/to/advswarm runs another build (an older commit's, to compare in one window).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=target/release/advswarm
 [ -n "${CARGO_TARGET_DIR:-}" ] && bin="$CARGO_TARGET_DIR/release/advswarm"
+bin="${ADVSWARM_BIN:-$bin}"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 base=configs/paper/exp01.toml

@@ -104,8 +104,7 @@ impl Painter {
             Some(outlet) => {
                 // The pixels and a little CBOR around them (header, boxes).
                 let size = frame.image.as_ref().map_or(0, |i| i.data.len()) + 1024;
-                let x = outlet.send_blocking(&frame, size)?;
-                Ok(Painted::Sent(x))
+                outlet.send_blocking(&frame, size).map(Painted::Sent)
             }
         }
     }
