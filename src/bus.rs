@@ -539,31 +539,9 @@ pub(crate) mod tests {
             let (tx, mut rx) = mpsc::unbounded_channel();
             let _sub = subscribe(&b, key.clone(), (), tx).await.unwrap();
             let mut out = Outlet::declare(&a, key).await.unwrap();
-            let pixels: Vec<u8> = (0..640 * 480 * 3).map(|i| (i % 251) as u8).collect();
-            let frame = CameraFrame {
-                header: Header::new(
-                    SwarmName::new("test").unwrap(),
-                    RobotId::new("r1").unwrap(),
-                    7,
-                    0,
-                ),
-                width: 640,
-                height: 480,
-                image: Some(Image { encoding: ImageEncoding::Rgb8, data: pixels.into() }),
-                oracle_boxes: Vec::new(),
-            };
-            // Until the link is up (bounded): a put before it is lost.
-            let mut tries = 0;
-            let inbound = loop {
-                tries += 1;
-                assert!(tries <= 50, "no frame through the link in 10 s");
-                out.send(&frame).await.unwrap();
-                match tokio::time::timeout(std::time::Duration::from_millis(200), rx.recv()).await {
-                    Ok(Some(inbound)) => break inbound,
-                    Ok(None) => panic!("subscriber gone"),
-                    Err(_) => {}
-                }
-            };
+            let frame = test_frame("r1", 7, (640, 480));
+            let (inbound, ()) =
+                until_received(&mut rx, async || out.send(&frame).await.unwrap()).await;
             // Zenoh hands a fragmented message over as its fragments (no copy): `shared` joins
             // them once, and the decoded pixels are a slice of that one buffer.
             assert!(inbound.payload.slices().count() > 1, "a frame is more than one batch");
@@ -591,35 +569,15 @@ pub(crate) mod tests {
             let (tx, mut rx) = mpsc::unbounded_channel();
             let _sub = subscribe(&b, key.clone(), (), tx).await.unwrap();
             let mut out = Outlet::declare(&a, key).await.unwrap();
-            let pixels: Vec<u8> = (0..320 * 240 * 3).map(|i| (i % 241) as u8).collect();
-            let frame = CameraFrame {
-                header: Header::new(
-                    SwarmName::new("test").unwrap(),
-                    RobotId::new("r2").unwrap(),
-                    3,
-                    0,
-                ),
-                width: 320,
-                height: 240,
-                image: Some(Image { encoding: ImageEncoding::Rgb8, data: pixels.into() }),
-                oracle_boxes: Vec::new(),
-            };
-            let mut tries = 0;
-            let (inbound, sent) = loop {
-                tries += 1;
-                assert!(tries <= 50, "no frame through the link in 10 s");
-                let handle = out.handle();
-                let message = frame.clone();
-                let sent = std::thread::spawn(move || handle.send_blocking(&message, 1024))
+            let frame = test_frame("r2", 3, (320, 240));
+            let (inbound, sent) = until_received(&mut rx, async || {
+                let (handle, message) = (out.handle(), frame.clone());
+                std::thread::spawn(move || handle.send_blocking(&message, 1024))
                     .join()
                     .expect("the publishing thread")
-                    .expect("published");
-                match tokio::time::timeout(std::time::Duration::from_millis(200), rx.recv()).await {
-                    Ok(Some(inbound)) => break (inbound, sent),
-                    Ok(None) => panic!("subscriber gone"),
-                    Err(_) => {}
-                }
-            };
+                    .expect("published")
+            })
+            .await;
             assert_eq!(inbound.payload.to_bytes(), sent.to_bytes());
             let got: CameraFrame = decode(&sent.to_bytes()).unwrap();
             assert_eq!(got, frame);
@@ -627,6 +585,37 @@ pub(crate) mod tests {
             assert_eq!(out.last().to_bytes(), sent.to_bytes());
             drop((a, b));
         });
+    }
+
+    /// A raw frame of `robot` at `tick` with patterned pixels.
+    fn test_frame(robot: &str, tick: u64, (width, height): (u32, u32)) -> CameraFrame {
+        let pixels: Vec<u8> = (0..width * height * 3).map(|i| (i % 251) as u8).collect();
+        let header =
+            Header::new(SwarmName::new("test").unwrap(), RobotId::new(robot).unwrap(), tick, 0);
+        CameraFrame {
+            header,
+            width,
+            height,
+            image: Some(Image { encoding: ImageEncoding::Rgb8, data: pixels.into() }),
+            oracle_boxes: Vec::new(),
+        }
+    }
+
+    /// Sends with `send` until a sample arrives on `rx` (a put before the link is up is lost),
+    /// 50 tries of 200 ms at most; the sample and what the last send returned.
+    async fn until_received<T, R>(
+        rx: &mut mpsc::UnboundedReceiver<Inbound<T>>,
+        mut send: impl AsyncFnMut() -> R,
+    ) -> (Inbound<T>, R) {
+        for _ in 0..50 {
+            let sent = send().await;
+            match tokio::time::timeout(std::time::Duration::from_millis(200), rx.recv()).await {
+                Ok(Some(inbound)) => return (inbound, sent),
+                Ok(None) => panic!("subscriber gone"),
+                Err(_) => {}
+            }
+        }
+        panic!("nothing through the link in 10 s");
     }
 
     /// Two peer sessions linked over loopback: one listening on a free port, one connected to it.

@@ -47,6 +47,18 @@ enum Painted {
     Sent(Payload),
 }
 
+impl Painted {
+    fn frame(self) -> anyhow::Result<CameraFrame> {
+        let Painted::Frame(frame) = self else { anyhow::bail!("a frame to hand back was sent") };
+        Ok(frame)
+    }
+
+    fn sent(self) -> anyhow::Result<Payload> {
+        let Painted::Sent(bytes) = self else { anyhow::bail!("a frame to send was handed back") };
+        Ok(bytes)
+    }
+}
+
 /// A render thread: jobs in, frames out in the order given.
 struct Worker {
     jobs: Option<mpsc::Sender<Vec<Job>>>,
@@ -183,13 +195,7 @@ impl SimCameras {
     /// the workers (frames are independent, each a pure function of its job).
     pub fn frames(&self, world: &World, headers: Vec<Header>) -> anyhow::Result<Vec<CameraFrame>> {
         let outlets = vec![None; headers.len()];
-        self.run(world, headers, outlets)?
-            .into_iter()
-            .map(|p| match p {
-                Painted::Frame(f) => Ok(f),
-                Painted::Sent(_) => Err(anyhow::anyhow!("a frame to hand back was published")),
-            })
-            .collect()
+        self.run(world, headers, outlets)?.into_iter().map(Painted::frame).collect()
     }
 
     /// Every robot's frame of one tick rendered as [`Self::frames`] does, each published on
@@ -205,13 +211,7 @@ impl SimCameras {
     ) -> anyhow::Result<Vec<Payload>> {
         anyhow::ensure!(outlets.len() == headers.len(), "one outlet a frame");
         let outlets = outlets.iter().cloned().map(Some).collect();
-        self.run(world, headers, outlets)?
-            .into_iter()
-            .map(|p| match p {
-                Painted::Sent(bytes) => Ok(bytes),
-                Painted::Frame(_) => Err(anyhow::anyhow!("a frame to publish was handed back")),
-            })
-            .collect()
+        self.run(world, headers, outlets)?.into_iter().map(Painted::sent).collect()
     }
 
     fn run(
