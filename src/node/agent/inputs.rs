@@ -309,3 +309,59 @@ impl Inputs {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node::window::FUTURE_WINDOW;
+    use advswarm_protocol::{Image, ImageEncoding, encode};
+
+    /// Well-formed camera frames that are not this robot's frame of a tick it can run — another
+    /// robot's, another run's, a tick past the window, a stamp not the tick's — are counted
+    /// drops before any reaches the detector; this robot's own frame of the tick passes.
+    #[test]
+    fn a_well_formed_but_wrong_camera_frame_is_a_counted_drop() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper/exp01.toml");
+        let exp = Experiment::load(&path).expect("exp01 loads");
+        let (run, next) = (77, 10);
+        let me = exp.robot_id(0).clone();
+        let mut inputs = Inputs::new(&exp, 0, me.clone(), run, false);
+        let key = format!("advswarm/{}/{}/camera", exp.swarm().as_str(), me.as_str());
+        let frame = |robot: &RobotId, tick: u64, stamp_ns: u64, run_id: u64| {
+            let mut header = Header::new(exp.swarm().clone(), robot.clone(), tick, stamp_ns);
+            header.run = run_id;
+            let image = Image { encoding: ImageEncoding::Rgb8, data: vec![7u8; 4 * 3 * 3].into() };
+            CameraFrame { header, width: 4, height: 3, image: Some(image), oracle_boxes: vec![] }
+        };
+        let stamp = |k: u64| exp.lockstep_stamp_ns(k);
+        let mut judge = |f: &CameraFrame| {
+            let inbound = Inbound {
+                tag: Tag::Camera,
+                key: key.clone(),
+                kind: SampleKind::Put,
+                payload: bus::Payload::from(encode(f)),
+            };
+            inputs.judge(inbound, &exp, next).map(|j| j.input)
+        };
+        let other = exp.robot_id(1);
+        let far = next + FUTURE_WINDOW + 1;
+        let wrong = [
+            (frame(other, next, stamp(next), run), DropReason::WrongRobot),
+            (frame(&me, next, stamp(next), run + 1), DropReason::OtherRun),
+            (frame(&me, far, stamp(far), run), DropReason::FutureTick),
+            (frame(&me, next, stamp(next) + 1, run), DropReason::BadStamp),
+        ];
+        let mut expected = DropCounts::default();
+        for (f, reason) in &wrong {
+            assert!(judge(f).is_none(), "{reason:?} passed");
+            expected.count(*reason, &key);
+        }
+        let own = frame(&me, next, stamp(next), run);
+        match judge(&own) {
+            Some(AgentInput::Camera(got)) => assert_eq!(got, own),
+            _ => panic!("this robot's frame of the tick was refused"),
+        }
+        assert_eq!(inputs.drops, expected);
+    }
+}
