@@ -201,6 +201,13 @@ pub struct Outlet {
     last: Payload,
 }
 
+/// A message's CBOR encoding as a payload, encoded once into a buffer of `size_hint` bytes.
+fn encoded<M: Message>(msg: &M, size_hint: usize) -> Payload {
+    let mut buf = Vec::with_capacity(size_hint);
+    encode_into(msg, &mut buf);
+    Payload::from(buf)
+}
+
 /// An [`Outlet`]'s publisher for another thread: the simulator's render threads publish each
 /// camera frame as soon as it is painted, side by side, instead of handing it back to be
 /// published one after another (in lockstep the frames are a tick's critical path).
@@ -214,9 +221,7 @@ impl OutletHandle {
     /// it (Zenoh's `put` does not need a runtime); the encoded payload, for
     /// [`Outlet::keep_last`]. `size_hint`: the encoding's expected length.
     pub fn send_blocking<M: Message>(&self, msg: &M, size_hint: usize) -> anyhow::Result<Payload> {
-        let mut buf = Vec::with_capacity(size_hint);
-        encode_into(msg, &mut buf);
-        let payload = Payload::from(buf);
+        let payload = encoded(msg, size_hint);
         self.publisher
             .put(payload.clone())
             .wait()
@@ -250,9 +255,7 @@ impl Outlet {
     /// Encodes and publishes one message: encoded once, into a buffer of the last one's size,
     /// then shared by the publisher and [`Self::last`].
     pub async fn send<M: Message>(&mut self, msg: &M) -> anyhow::Result<()> {
-        let mut buf = Vec::with_capacity(self.last.len());
-        encode_into(msg, &mut buf);
-        self.last = Payload::from(buf);
+        self.last = encoded(msg, self.last.len());
         self.send_bytes(self.last.clone()).await
     }
 

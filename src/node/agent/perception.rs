@@ -68,6 +68,18 @@ impl DetectorStage {
         }
     }
 
+    /// Whether the model finds `class` in a decoded frame of the drone's video (preflight: not
+    /// published, not counted in the run's detector stats).
+    pub fn sees(&mut self, frame: &advswarm_agent::tello::video::Frame, class: u32) -> bool {
+        match self.detector.detect(frame.rgb.as_ref(), frame.width, frame.height) {
+            Ok(out) => out.detections.iter().any(|d| u32::from(d.class) == class),
+            Err(e) => {
+                tracing::warn!("preflight: the detector failed on a frame: {e:#}");
+                false
+            }
+        }
+    }
+
     /// Runs the model on one frame; the result carries the frame's header.
     pub fn detect(&mut self, frame: &CameraFrame) -> Detections {
         let boxes = match frames::rgb8(frame, &mut self.scratch) {
@@ -109,20 +121,6 @@ impl DetectorStage {
             image_width: frame.width,
             image_height: frame.height,
             boxes,
-        }
-    }
-}
-
-impl DetectorStage {
-    /// Whether the model finds `class` in a decoded frame of the drone's video (preflight: not
-    /// published, not counted in the run's detector stats).
-    pub fn sees(&mut self, frame: &advswarm_agent::tello::video::Frame, class: u32) -> bool {
-        match self.detector.detect(frame.rgb.as_ref(), frame.width, frame.height) {
-            Ok(out) => out.detections.iter().any(|d| u32::from(d.class) == class),
-            Err(e) => {
-                tracing::warn!("preflight: the detector failed on a frame: {e:#}");
-                false
-            }
         }
     }
 }
