@@ -6,7 +6,9 @@
 #
 #   benches/exp1_engines.sh raster-client raster-peer raycast-client oracle-client oracle-client
 #
-# Names: raster-client, raster-peer, raycast-client, oracle-client, oracle-peer. Needs a release
+# Names: raster-client, raster-peer, raycast-client, oracle-client, oracle-peer, and
+# raster-client-socket, raster-peer-socket (`[network] shared_memory = false`: frames through the
+# socket, as before shared memory). Needs a release
 # build (cargo build --release) and the project's .venv (scripts/python-env) for the detector.
 # ADVSWARM_BIN=/path/to/advswarm runs another build (an older commit's, to compare in one window).
 set -euo pipefail
@@ -20,11 +22,14 @@ base=configs/paper/exp01.toml
 peer='s/^mode = "client" /mode = "peer"   /'
 raycast='s/^engine = "raster"  /engine = "raycast" /'
 oracle='s/^source = "detector"  /source = "oracle"    /'
+socket='s/^# shared_memory = false /shared_memory = false   /'
 i=0
 for name in "$@"; do
     case "$name" in
         raster-client) edits=() ;;
         raster-peer) edits=(-e "$peer") ;;
+        raster-client-socket) edits=(-e "$socket") ;;
+        raster-peer-socket) edits=(-e "$peer" -e "$socket") ;;
         raycast-client) edits=(-e "$raycast") ;;
         oracle-client) edits=(-e "$oracle") ;;
         oracle-peer) edits=(-e "$oracle" -e "$peer") ;;

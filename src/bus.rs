@@ -30,6 +30,9 @@ pub struct SessionSpec {
     /// Who this session is on a secure bus (`[security]`); None = no credentials. With TLS the
     /// spec's `tcp/` endpoints are opened as `tls/`.
     pub identity: Option<crate::security::Identity>,
+    /// Whether large messages (camera frames) may go through shared memory to sessions on the
+    /// same host (`[network] shared_memory`); None = the file's, or on.
+    pub shared_memory: Option<bool>,
 }
 
 impl SessionSpec {
@@ -121,6 +124,9 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
     }
     if let Some(identity) = &spec.identity {
         crate::security::zenoh_config::secure(&mut cfg, identity)?;
+    }
+    if let Some(on) = spec.shared_memory {
+        set(&mut cfg, "transport/shared_memory/enabled", if on { "true" } else { "false" })?;
     }
     if let Some(lease) = spec.lease_ms {
         set(&mut cfg, "transport/link/tx/lease", &lease.to_string())?;
@@ -530,33 +536,61 @@ pub(crate) mod tests {
         assert!(shared(&Payload::default()).is_empty());
     }
 
-    /// A raw 640x480 frame published over a loopback link arrives as Zenoh's fragments, is
-    /// joined into one buffer, and its pixels are decoded as a slice of that: one copy on the
-    /// receiving side (decode used to make a second).
+    /// Publishes one raw 640x480 frame from `a` to `b` and checks it arrives whole: the payload
+    /// as Zenoh handed it over.
+    async fn frame_across(a: &Session, b: &Session) -> Payload {
+        let key: KeyExpr<'static> = KeyExpr::new("advswarm/test/r1/camera").unwrap();
+        let (tx, mut rx) = mpsc::unbounded_channel();
+        let _sub = subscribe(b, key.clone(), (), tx).await.unwrap();
+        let mut out = Outlet::declare(a, key).await.unwrap();
+        let frame = test_frame("r1", 7, (640, 480));
+        let (inbound, ()) = until_received(&mut rx, async || out.send(&frame).await.unwrap()).await;
+        let joined = shared(&inbound.payload);
+        let got: CameraFrame = decode_shared(&joined).unwrap();
+        assert_eq!(got, frame);
+        // The decoded pixels are a slice of the joined buffer, never a copy of their own.
+        let data = &got.image.as_ref().unwrap().data;
+        assert!(joined.as_ptr_range().contains(&data.as_ptr()), "the pixels were copied again");
+        let mut drops = DropCounts::default();
+        let counted: CameraFrame =
+            decode_counted_shared(&inbound.payload, &inbound.key, &mut drops).unwrap();
+        assert_eq!(counted, frame);
+        inbound.payload
+    }
+
+    /// Without shared memory a raw 640x480 frame crosses a loopback link as Zenoh's fragments,
+    /// which `shared` joins once: one copy on the receiving side (decode used to make a second).
     #[test]
     fn a_frame_crosses_a_link_and_is_copied_once() {
         let rt = tokio::runtime::Runtime::new().unwrap();
         rt.block_on(async {
-            let (a, b) = loopback_pair().await;
-            let key: KeyExpr<'static> = KeyExpr::new("advswarm/test/r1/camera").unwrap();
-            let (tx, mut rx) = mpsc::unbounded_channel();
-            let _sub = subscribe(&b, key.clone(), (), tx).await.unwrap();
-            let mut out = Outlet::declare(&a, key).await.unwrap();
-            let frame = test_frame("r1", 7, (640, 480));
-            let (inbound, ()) =
-                until_received(&mut rx, async || out.send(&frame).await.unwrap()).await;
-            // Zenoh hands a fragmented message over as its fragments (no copy): `shared` joins
-            // them once, and the decoded pixels are a slice of that one buffer.
-            assert!(inbound.payload.slices().count() > 1, "a frame is more than one batch");
-            let joined = shared(&inbound.payload);
-            let got: CameraFrame = decode_shared(&joined).unwrap();
-            assert_eq!(got, frame);
-            let data = &got.image.as_ref().unwrap().data;
-            assert!(joined.as_ptr_range().contains(&data.as_ptr()), "the pixels were copied again");
-            let mut drops = DropCounts::default();
-            let counted: CameraFrame =
-                decode_counted_shared(&inbound.payload, &inbound.key, &mut drops).unwrap();
-            assert_eq!(counted, frame);
+            let (a, b) = loopback_pair_with(Some(false)).await;
+            let payload = frame_across(&a, &b).await;
+            assert!(payload.slices().count() > 1, "a frame is more than one batch");
+            drop((a, b));
+        });
+    }
+
+    /// With shared memory (the default) the same frame arrives as one slice — the publisher's
+    /// shared-memory chunk, not 15 fragments through the socket — so the receiver copies nothing:
+    /// `shared` takes the slice in place and the pixels are decoded as a part of it.
+    #[test]
+    fn a_frame_to_a_session_on_this_host_goes_through_shared_memory() {
+        let rt = tokio::runtime::Runtime::new().unwrap();
+        rt.block_on(async {
+            let (a, b) = loopback_pair_with(None).await;
+            // The first large message may go over the link while the lazily made pool starts.
+            let mut payload = frame_across(&a, &b).await;
+            for _ in 0..50 {
+                if payload.slices().count() == 1 {
+                    break;
+                }
+                tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+                payload = frame_across(&a, &b).await;
+            }
+            assert_eq!(payload.slices().count(), 1, "the frame came through the socket");
+            let at = payload.slices().next().unwrap().as_ptr();
+            assert_eq!(shared(&payload).as_ptr(), at, "the shared-memory slice was copied");
             drop((a, b));
         });
     }
@@ -623,16 +657,23 @@ pub(crate) mod tests {
 
     /// Two peer sessions linked over loopback: one listening on a free port, one connected to it.
     pub(crate) async fn loopback_pair() -> (Session, Session) {
+        loopback_pair_with(None).await
+    }
+
+    /// [`loopback_pair`] with `shared_memory` as [`SessionSpec::shared_memory`].
+    async fn loopback_pair_with(shared_memory: Option<bool>) -> (Session, Session) {
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let listen = SessionSpec {
             mode: Some("peer".into()),
             listen: vec![endpoint.clone()],
+            shared_memory,
             ..SessionSpec::default()
         };
         let connect = SessionSpec {
             mode: Some("peer".into()),
             connect: vec![endpoint],
+            shared_memory,
             ..SessionSpec::default()
         };
         (open(&listen).await.unwrap(), open(&connect).await.unwrap())
@@ -647,5 +688,22 @@ pub(crate) mod tests {
             let queue = cfg.get_json("transport/link/tx/queue/size/data").unwrap();
             assert_eq!(queue, TX_QUEUE_DATA.to_string(), "{mode}");
         }
+    }
+
+    /// `[network] shared_memory` reaches Zenoh's configuration; unset, Zenoh's default (on).
+    #[test]
+    fn shared_memory_is_configured_as_asked() {
+        let enabled = |shared_memory| {
+            let spec =
+                SessionSpec { mode: Some("peer".into()), shared_memory, ..SessionSpec::default() };
+            zenoh_config(&spec).unwrap().get_json("transport/shared_memory/enabled").unwrap()
+        };
+        assert_eq!(enabled(Some(false)), "false");
+        assert_eq!(enabled(Some(true)), "true");
+        assert_eq!(enabled(None), "true");
+        let exp: crate::experiment::NetworkSection =
+            toml::from_str("shared_memory = false").unwrap();
+        assert!(!exp.shared_memory);
+        assert!(crate::experiment::NetworkSection::default().shared_memory);
     }
 }

@@ -51,6 +51,7 @@ pub fn run(args: &RouterArgs) -> anyhow::Result<ExitCode> {
         listen: args.listen.clone(),
         lease_ms: args.lease_ms,
         identity,
+        shared_memory: None,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

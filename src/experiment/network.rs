@@ -49,6 +49,13 @@ pub struct NetworkSection {
     /// Zenoh link lease, ms: how soon a silently lost link (and with it a neighbour's liveliness
     /// token) is noticed, 100 to 86 400 000 (a day). Zenoh's default is 10 000.
     pub lease_ms: Option<u64>,
+    /// Whether messages of 3 KB and more — camera frames — go through shared memory to a
+    /// session on the same host instead of its socket (Zenoh's transport optimisation: one copy
+    /// into a POSIX shared-memory pool of 16 MB a session, a descriptor on the link, the
+    /// receiver reading the pixels in place). Sessions on other hosts, or a pool that is full,
+    /// get the bytes over the link as before. Default true; false where /dev/shm is small (a
+    /// container's 64 MB) or to measure the difference (BENCHMARKS.md).
+    pub shared_memory: bool,
     /// The robots' communication network, when it is not the one above: the agents publish
     /// and receive `state` and liveliness there, while sensor data, commands and the clock stay
     /// on the main session (they stand in for a robot's onboard links).
@@ -63,6 +70,7 @@ impl Default for NetworkSection {
             mode: NetworkMode::Client,
             zenoh_config: None,
             lease_ms: None,
+            shared_memory: true,
             comm: None,
         }
     }

@@ -73,6 +73,7 @@ impl NodeArgs {
             mode: mode.map(|m| m.as_str().to_owned()),
             zenoh_config: file,
             identity: self.identity(exp, role)?,
+            shared_memory: Some(n.shared_memory),
         })
     }
 
@@ -116,6 +117,7 @@ impl NodeArgs {
             lease_ms: exp.network.lease_ms,
             zenoh_config: file,
             identity: self.identity(exp, role)?,
+            shared_memory: Some(exp.network.shared_memory),
         }))
     }
 

@@ -286,5 +286,6 @@ fn session_spec(args: &BusArgs, exp: Option<&Experiment>) -> anyhow::Result<Sess
         mode: mode.map(|m| m.as_str().to_owned()),
         zenoh_config,
         identity,
+        shared_memory: network.map(|n| n.shared_memory),
     })
 }

@@ -139,6 +139,7 @@ fn session_spec(args: &PlayArgs, exp: Option<&Experiment>) -> SessionSpec {
         mode: mode.map(|m| m.as_str().to_owned()),
         zenoh_config,
         identity: None,
+        shared_memory: network.map(|n| n.shared_memory),
     }
 }
 
