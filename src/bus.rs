@@ -14,6 +14,8 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
 
+mod shared_memory;
+
 /// How to open one Zenoh session: a Zenoh JSON5 file, or our defaults, with overrides.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SessionSpec {
@@ -127,6 +129,13 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
     }
     if let Some(on) = spec.shared_memory {
         set(&mut cfg, "transport/shared_memory/enabled", if on { "true" } else { "false" })?;
+    }
+    if cfg.get_json("transport/shared_memory/enabled").is_ok_and(|on| on == "true")
+        && let Some(why) = shared_memory::refusal()
+    {
+        static SAID: std::sync::Once = std::sync::Once::new();
+        SAID.call_once(|| tracing::info!("{why}"));
+        set(&mut cfg, "transport/shared_memory/enabled", "false")?;
     }
     if let Some(lease) = spec.lease_ms {
         set(&mut cfg, "transport/link/tx/lease", &lease.to_string())?;
@@ -577,6 +586,10 @@ pub(crate) mod tests {
     #[test]
     fn a_frame_to_a_session_on_this_host_goes_through_shared_memory() {
         let rt = tokio::runtime::Runtime::new().unwrap();
+        if let Some(why) = shared_memory::refusal() {
+            eprintln!("skipped: {why}");
+            return;
+        }
         rt.block_on(async {
             let (a, b) = loopback_pair_with(None).await;
             // The first large message may go over the link while the lazily made pool starts.
@@ -698,9 +711,11 @@ pub(crate) mod tests {
                 SessionSpec { mode: Some("peer".into()), shared_memory, ..SessionSpec::default() };
             zenoh_config(&spec).unwrap().get_json("transport/shared_memory/enabled").unwrap()
         };
+        // On where the memlock limit allows (root here and in CI), else off with the reason.
+        let here = if shared_memory::refusal().is_none() { "true" } else { "false" };
         assert_eq!(enabled(Some(false)), "false");
-        assert_eq!(enabled(Some(true)), "true");
-        assert_eq!(enabled(None), "true");
+        assert_eq!(enabled(Some(true)), here);
+        assert_eq!(enabled(None), here);
         let exp: crate::experiment::NetworkSection =
             toml::from_str("shared_memory = false").unwrap();
         assert!(!exp.shared_memory);
