@@ -585,11 +585,11 @@ pub(crate) mod tests {
     /// `shared` takes the slice in place and the pixels are decoded as a part of it.
     #[test]
     fn a_frame_to_a_session_on_this_host_goes_through_shared_memory() {
-        let rt = tokio::runtime::Runtime::new().unwrap();
         if let Some(why) = shared_memory::refusal() {
             eprintln!("skipped: {why}");
             return;
         }
+        let rt = tokio::runtime::Runtime::new().unwrap();
         rt.block_on(async {
             let (a, b) = loopback_pair_with(None).await;
             // The first large message may go over the link while the lazily made pool starts.
@@ -720,5 +720,8 @@ pub(crate) mod tests {
             toml::from_str("shared_memory = false").unwrap();
         assert!(!exp.shared_memory);
         assert!(crate::experiment::NetworkSection::default().shared_memory);
+        // Not a bool: an error that names the field, not a silent default.
+        let bad = toml::from_str::<crate::experiment::NetworkSection>("shared_memory = \"yes\"");
+        assert!(bad.unwrap_err().to_string().contains("shared_memory"));
     }
 }
