@@ -1,14 +1,8 @@
 //! Behaviour pinned across refactors: the lockstep `log.csv` (every column but the measured
 //! `iter_us`) and the attack CSVs of Exp. 1, 8 and 16 on the oracle camera and of the
 //! five-drone switching scenario must equal, value for value, the files that
-//! scripts/record-behaviour recorded at the commit named in tests/fixtures/behaviour/RECORDED_AT
-//! (the commit before issue 13's re-layering). A change that means to alter behaviour
-//! re-records them and says why. A column added since is inserted into the recorded files with
-//! the value every row of those runs has (`busy` = false: issue 16's overload model is off;
-//! `neighbours_trimmed` = 0 and `lie_x`, `lie_y` empty: issue 19's W-MSR and compromised robot
-//! are off), so the recorded values of the other columns stay the ones recorded. The monitors'
-//! `alarms` column was inserted empty and is not compared: it observes the run (no `[defence]`
-//! acts on it in these configs), and what it says is pinned by tests/defences.rs.
+//! scripts/record-behaviour recorded at the commit named in tests/fixtures/behaviour/RECORDED_AT.
+//! A change that means to alter behaviour re-records them and says why in its commit.
 
 mod common;
 
@@ -17,9 +11,8 @@ use flate2::read::GzDecoder;
 use std::io::Read;
 use std::path::Path;
 
-/// Columns not compared: `iter_us` is measured, not computed (it differs from run to run);
-/// `alarms` came after the recording (see the module docs).
-const MEASURED: &[&str] = &["iter_us", "alarms"];
+/// Columns not compared: `iter_us` is measured, not computed (it differs from run to run).
+const MEASURED: &[&str] = &["iter_us"];
 
 fn fixture(name: &str) -> Vec<u8> {
     let path = root().join("tests/fixtures/behaviour").join(name);
