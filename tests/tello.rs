@@ -267,8 +267,7 @@ fn state_goes_to_the_controller_and_follows_port() {
     let mut buf = [0u8; 1024];
     let (n, from) = state.recv_from(&mut buf).expect("state at the new port");
     assert_eq!(from, drone, "state comes from the drone's address");
-    let (parsed, unknown) =
-        advswarm_agent::tello::TelloState::parse(&buf[..n]).expect("a state string");
+    let (parsed, unknown) = advswarm_tello::TelloState::parse(&buf[..n]).expect("a state string");
     assert!(unknown.is_empty());
     assert_eq!(parsed.bat, 100.0);
     assert_eq!(parsed.h, 0.0, "on the ground");

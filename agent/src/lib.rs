@@ -1,8 +1,8 @@
 //! advswarm agent core: the paper's perception geometry, estimation and coordination (Sections
-//! II–III) and one robot's per-tick pipeline, as a library without network I/O; the Tello SDK
-//! driver, its H.264 video and ONNX Runtime are behind the cargo features `driver`, `video` and
-//! `onnx` (all on by default; the simulator uses none). The node runtime that wires the pipeline
-//! to Zenoh is the root crate's `src/node/agent/`.
+//! II–III) and one robot's per-tick pipeline, as a library without network I/O; ONNX Runtime is
+//! behind the cargo feature `onnx` (on by default; the simulator does without it). The Tello SDK
+//! is the `advswarm-tello` crate; the process that wires the pipeline to Zenoh is
+//! `advswarm-nodes`' agent.
 //!
 //! Layers, one role each (Stone Soup style):
 //! - [`camera`]: pinhole model and frames; [`localization`]: box → relative position and R_pos
@@ -17,8 +17,6 @@
 //! - [`coordination`]: consensus law (eq. ctrl_pr), reference velocity, tilt and Tello rc mapping, altitude loop;
 //! - [`perception`]: the learned detector (paper Fig. 2): letterbox, YOLO decoders, NMS and class
 //!   map, and (feature `onnx`) the ONNX model run by ONNX Runtime through `ort`, loaded at run time;
-//! - [`tello`]: the Tello SDK codec (commands, replies, state strings) and, behind features, the
-//!   driver over tokio UDP (`driver`) and the H.264 video receiver (`video`);
 //! - [`monitor`]: attack monitors (NIS χ², CUSUMs on misses and gated boxes, observability drop,
 //!   neighbours checked by sight), each with its threshold from a stated false-alarm rate;
 //! - [`metrics`]: run metrics of the paper's Tables I–III; [`linalg`]: shared small matrix helpers;
@@ -40,5 +38,4 @@ pub mod perception;
 pub mod pipeline;
 pub mod range;
 pub mod rejection;
-pub mod tello;
 pub mod trace;

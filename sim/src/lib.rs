@@ -15,7 +15,6 @@
 //! - `vio`: velocity, attitude and height readings; `noise`: the seeded random streams;
 //! - [`render`]: RGB camera frames (landmark, drones, room, lighting, blur, noise) with
 //!   their nominal boxes as labels;
-//! - [`tello`]: a virtual Tello EDU, the SDK answered as a state machine over the world;
 //! - `world`: [`World`] itself; `error`: [`WorldError`].
 //!
 //! Frames and units (DESIGN.md "Conventions"): W is FLU with z up and the landmark at the
@@ -35,7 +34,6 @@ mod noise;
 pub mod oracle;
 pub mod rc;
 pub mod render;
-pub mod tello;
 mod vio;
 mod world;
 

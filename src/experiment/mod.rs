@@ -177,8 +177,8 @@ impl Experiment {
     pub fn frame_ticks(&self) -> u64 {
         use crate::tello::config::VideoFps;
         match &self.tello {
-            Some(t) if t.video && self.perception.uses_detector() => {
-                let fps = match t.video_fps {
+            Some(t) if t.video.enabled && self.perception.uses_detector() => {
+                let fps = match t.video.fps {
                     VideoFps::High => 30.0,
                     VideoFps::Middle => 15.0,
                     VideoFps::Low => 5.0,

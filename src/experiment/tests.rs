@@ -225,18 +225,18 @@ fn every_section_refuses_out_of_range_values_naming_the_field() {
         (
             "huge duration",
             |c| {
-                c.tello = Some(crate::tello::config::TelloSection {
-                    state_timeout_s: 1e300,
-                    ..Default::default()
-                })
+                let mut t = crate::tello::config::TelloSection::default();
+                t.safety.state_timeout_s = 1e300;
+                c.tello = Some(t)
             },
             &["tello.state_timeout_s"],
         ),
         (
             "zero rate",
             |c| {
-                c.tello =
-                    Some(crate::tello::config::TelloSection { rc_hz: 0.0, ..Default::default() })
+                let mut t = crate::tello::config::TelloSection::default();
+                t.link.rc_hz = 0.0;
+                c.tello = Some(t)
             },
             &["tello.rc_hz"],
         ),

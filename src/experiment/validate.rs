@@ -167,7 +167,7 @@ fn tello(c: &ExperimentConfig) -> anyhow::Result<()> {
     ensure!(c.netlab.is_none(), "netlab: [tello] with [netlab] is not supported yet");
     // Through the SDK a detector sees what the drones stream: their H.264 video.
     ensure!(
-        t.video || !c.perception.uses_detector(),
+        t.video.enabled || !c.perception.uses_detector(),
         "tello.video: the detector needs the drones' video: set [tello] video = true (or [perception] source = \"oracle\")"
     );
     let mut seen: Vec<(std::net::SocketAddr, Option<&str>, &str)> = Vec::new();
@@ -178,7 +178,7 @@ fn tello(c: &ExperimentConfig) -> anyhow::Result<()> {
                 "robots[{i}].interface: the simulator's virtual drones are on loopback; an \
                  interface is for real drones ([tello] virtual = false)"
             );
-            let max = advswarm_agent::tello::socket::MAX_INTERFACE_LEN;
+            let max = advswarm_tello::socket::MAX_INTERFACE_LEN;
             ensure!(
                 !name.is_empty() && name.len() <= max && !name.contains(['/', ' ', '\0']),
                 "robots[{i}].interface: {name:?} is no network interface name (1 to {max} \

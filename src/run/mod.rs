@@ -340,7 +340,7 @@ pub async fn execute_as(
     });
     // Drones in the air get a landing's time; a second signal meanwhile cuts their motors.
     let grace = exp.tello.as_ref().map_or(process::STOP_GRACE, |t| {
-        Duration::try_from_secs_f64(t.manoeuvre_timeout_s + 5.0).unwrap_or(process::STOP_GRACE)
+        Duration::try_from_secs_f64(t.link.manoeuvre_timeout_s + 5.0).unwrap_or(process::STOP_GRACE)
     });
     process::stop_all_within(&mut children, grace, supervise::launcher_signal()).await;
     let netlab = match lab {

@@ -8,8 +8,8 @@ use super::config::parse_address;
 use super::fleet::VirtualFleet;
 use super::video_out::Look;
 use advswarm_sim::render::RenderConfig;
-use advswarm_sim::tello::VirtualTelloConfig;
 use advswarm_sim::{DroneSpec, World, WorldConfig};
+use advswarm_tello::virtual_drone::VirtualTelloConfig;
 use anyhow::Context;
 use std::io::Write;
 use std::time::{Duration, Instant};
@@ -268,7 +268,7 @@ pub struct TelloArgs {
 
 /// Runs `advswarm tello`.
 pub fn tello(args: &TelloArgs) -> anyhow::Result<std::process::ExitCode> {
-    use advswarm_agent::tello::Command as Sdk;
+    use advswarm_tello::Command as Sdk;
     let drone = parse_address(&args.drone)?;
     let commands = args
         .commands
@@ -284,8 +284,8 @@ pub fn tello(args: &TelloArgs) -> anyhow::Result<std::process::ExitCode> {
         .build()
         .context("cannot start the async runtime")?;
     runtime.block_on(async {
-        use advswarm_agent::tello::driver::{DriverConfig, Tello};
-        use advswarm_agent::tello::listener::StateListener;
+        use advswarm_tello::driver::{DriverConfig, Tello};
+        use advswarm_tello::listener::StateListener;
         let mut cfg = DriverConfig::new(drone);
         cfg.reply_timeout = timeout;
         let listener = if args.state > 0 {

@@ -8,8 +8,8 @@
 
 use super::video_out::{Look, Picture, VideoOut};
 use crate::perception::camera_out::shot;
-use advswarm_sim::tello::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
 use advswarm_sim::{Sensed, World};
+use advswarm_tello::virtual_drone::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
 use anyhow::Context;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -196,7 +196,9 @@ impl VirtualFleet {
 
     /// Whether every drone is on the ground with its motors off.
     pub fn all_grounded(&self) -> bool {
-        self.tellos.iter().all(|t| matches!(t.phase(), advswarm_sim::tello::Phase::Grounded))
+        self.tellos
+            .iter()
+            .all(|t| matches!(t.phase(), advswarm_tello::virtual_drone::Phase::Grounded))
     }
 
     fn send(&mut self, drone: usize, text: &str, to: SocketAddr) {

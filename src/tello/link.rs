@@ -13,13 +13,13 @@
 //!   with the reason; warnings first at `battery_warn_pct` and `temperature_warn_c`.
 
 use super::TelloSection;
-use super::watchdog::{Health, Verdict, Watchdog};
 use crate::bus::Outlet;
-use advswarm_agent::tello::Command;
-use advswarm_agent::tello::driver::{DriverConfig, Tello};
-use advswarm_agent::tello::listener::{StateListener, StateSample};
-use advswarm_agent::tello::video::{self, VideoReceiver};
 use advswarm_protocol::{CameraFrame, Header, Image, ImageEncoding, RobotId, SwarmName, Vio};
+use advswarm_tello::Command;
+use advswarm_tello::driver::{DriverConfig, Tello};
+use advswarm_tello::listener::{StateListener, StateSample};
+use advswarm_tello::video::{self, VideoReceiver};
+use advswarm_tello::watchdog::{Health, Verdict, Watchdog};
 use anyhow::Context;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -178,21 +178,21 @@ impl TelloLink {
         driver.interface = at.interface.clone();
         driver.reply_timeout = cfg.reply_timeout()?;
         driver.manoeuvre_timeout = cfg.manoeuvre_timeout()?;
-        driver.retries = cfg.retries;
-        driver.rc_interval = crate::config::period("tello.rc_hz", cfg.rc_hz)?;
+        driver.retries = cfg.link.retries;
+        driver.rc_interval = crate::config::period("tello.rc_hz", cfg.link.rc_hz)?;
         let tello =
             Tello::connect(driver).await.with_context(|| format!("{robot}: Tello at {drone}"))?;
         // The drone's state stream is told apart by its source address.
         let state = listener.register(drone.ip(), at.start_yaw);
         // One video port per drone, so that several streams can reach one host; virtual drones
         // get a free one, like their state port.
-        let video_socket = if cfg.video {
+        let video_socket = if cfg.video.enabled {
             let port = if cfg.virtual_drones {
                 0
             } else {
-                cfg.video_port.saturating_add(u16::try_from(index).unwrap_or(u16::MAX))
+                cfg.video.port.saturating_add(u16::try_from(index).unwrap_or(u16::MAX))
             };
-            let socket = advswarm_agent::tello::socket::bind_udp(
+            let socket = advswarm_tello::socket::bind_udp(
                 SocketAddr::new([0, 0, 0, 0].into(), port),
                 interface,
             )
@@ -206,7 +206,7 @@ impl TelloLink {
             Some(s) => s.local_addr()?.port(),
             None => SDK_VIDEO_PORT,
         };
-        if state_port != SDK_STATE_PORT || (cfg.video && video_port != SDK_VIDEO_PORT) {
+        if state_port != SDK_STATE_PORT || (cfg.video.enabled && video_port != SDK_VIDEO_PORT) {
             tello
                 .send(Command::Port(state_port, video_port))
                 .await
@@ -222,7 +222,7 @@ impl TelloLink {
             vio: Some((outlets.vio, header.clone())),
             tasks: Vec::new(),
             landed: true,
-            watchdog: Watchdog::new(cfg, Instant::now()),
+            watchdog: Watchdog::new(&cfg.safety, Instant::now()),
             last_control: Instant::now(),
             hovering: false,
             last_std_m: f64::NAN,
@@ -267,7 +267,7 @@ impl TelloLink {
         self.took_off_unix_ns = Some(crate::node::unix_ns());
         self.tello.send(Command::Takeoff).await.with_context(|| format!("{drone}: takeoff"))?;
         // The first state after takeoff, so the first tick has VIO.
-        let wait = crate::config::duration("tello.state_timeout_s", cfg.state_timeout_s)?;
+        let wait = crate::config::duration("tello.state_timeout_s", cfg.safety.state_timeout_s)?;
         let mut first = self.state.clone();
         tokio::time::timeout(wait, first.wait_for(Option::is_some))
             .await

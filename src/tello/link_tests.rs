@@ -6,8 +6,8 @@ use crate::bus::{self, SessionSpec};
 use crate::tello::fleet::VirtualFleet;
 use crate::tello::video_out::Look;
 use advswarm_sim::render::RenderConfig;
-use advswarm_sim::tello::{Phase, VirtualTelloConfig};
 use advswarm_sim::{DroneSpec, World, WorldConfig};
+use advswarm_tello::virtual_drone::{Phase, VirtualTelloConfig};
 use std::sync::{Arc, Mutex};
 
 /// One virtual Tello flying in a calm world stepped at 50 Hz by a task of its own.
@@ -169,8 +169,9 @@ async fn a_run_clock_that_falls_silent_lands_the_drone() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lost_estimate_between_ticks_lands() {
-    let (_sky, _session, mut link) =
-        airborne(TelloSection { lost_land_s: 0.5, ..Default::default() }).await;
+    let mut cfg = TelloSection::default();
+    cfg.safety.lost_land_s = 0.5;
+    let (_sky, _session, mut link) = airborne(cfg).await;
     // Before any tick, idling is not a lost estimate.
     for _ in 0..30 {
         assert_eq!(link.idle(), None);

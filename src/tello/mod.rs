@@ -1,7 +1,7 @@
 //! Flying through the Tello SDK: the `[tello]` section, the virtual Tellos' UDP side (in the
 //! simulator and as `advswarm virtual-tello`), and the agent's link to its drone (driver, state,
-//! VIO, watchdog). The SDK codec and driver are `advswarm_agent::tello`; the virtual drone's
-//! behaviour is `advswarm_sim::tello`.
+//! VIO, watchdog). The SDK codec and driver are `advswarm_tello`; the virtual drone's
+//! behaviour is `advswarm_tello::virtual_drone`.
 
 pub mod cli;
 pub mod config;
@@ -9,6 +9,5 @@ pub mod fleet;
 pub mod link;
 pub mod preflight;
 pub mod video_out;
-pub mod watchdog;
 
 pub use config::TelloSection;

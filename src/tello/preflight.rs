@@ -1,14 +1,14 @@
 //! A drone's preflight, on the ground before any takeoff (docs/hardware.md, "Preflight"): it
-//! answers as a Tello EDU (`sdk?`), its battery is above `tello.battery_takeoff_pct`, its state
+//! answers as a Tello EDU (`sdk?`), its battery is above `tello.preflight.battery_takeoff_pct`, its state
 //! datagrams flow, and with `video = true` its H.264 stream decodes and the detector finds the
 //! landmark in most of the first frames. Each check says what it found and, when it failed,
 //! what to do; the coordinator lets the team take off only when every drone passed them all.
 
 use super::TelloSection;
 use super::link::TelloLink;
-use advswarm_agent::tello::Query;
-use advswarm_agent::tello::video::Frame;
 use advswarm_protocol::PreflightCheck;
+use advswarm_tello::Query;
+use advswarm_tello::video::Frame;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -46,9 +46,9 @@ pub async fn check(
     let mut out = vec![passed("link", format!("{} answers `command`", link.tello().drone()))];
     out.push(sdk(link).await);
     out.push(battery(link, cfg).await);
-    let wait = Duration::try_from_secs_f64(cfg.preflight_timeout_s).unwrap_or(Duration::ZERO);
+    let wait = Duration::try_from_secs_f64(cfg.preflight.timeout_s).unwrap_or(Duration::ZERO);
     out.push(state(link, cfg, wait).await);
-    if cfg.video {
+    if cfg.video.enabled {
         let (video, frames) = video(link, cfg, wait).await;
         out.push(video);
         if let Some(sees) = landmark {
@@ -73,11 +73,11 @@ async fn sdk(link: &TelloLink) -> PreflightCheck {
 }
 
 async fn battery(link: &TelloLink, cfg: &TelloSection) -> PreflightCheck {
-    let need = cfg.battery_takeoff_pct;
+    let need = cfg.preflight.battery_takeoff_pct;
     let remedy = format!(
         "Charge or swap the battery: takeoff needs more than {need} % ([tello] \
          battery_takeoff_pct); the drone lands by itself at {} %.",
-        cfg.battery_land_pct
+        cfg.safety.battery_land_pct
     );
     match link.tello().query(Query::Battery).await {
         Ok(reply) => match reply.trim().parse::<f64>() {
@@ -120,10 +120,13 @@ async fn state(link: &TelloLink, cfg: &TelloSection, wait: Duration) -> Prefligh
             let span = first_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
             let hz = (seen - 1) as f64 / span.max(1e-3);
             let temp = s.si.temperature_c[1];
-            if temp >= cfg.temperature_warn_c {
+            if temp >= cfg.safety.temperature_warn_c {
                 return failed(
                     "state",
-                    format!("{hz:.1} Hz, but {temp} °C (warning at {} °C)", cfg.temperature_warn_c),
+                    format!(
+                        "{hz:.1} Hz, but {temp} °C (warning at {} °C)",
+                        cfg.safety.temperature_warn_c
+                    ),
                     "Let the drone cool down, motors off, before the flight.".into(),
                 );
             }
@@ -157,7 +160,7 @@ async fn video(
     let Some(mut rx) = link.video_frames() else {
         return (failed("video", "the video receiver is not running".into(), remedy), Vec::new());
     };
-    let want = cfg.preflight_frames as usize;
+    let want = cfg.preflight.frames as usize;
     let started = Instant::now();
     rx.borrow_and_update(); // a frame from before the check is not counted
     let mut frames: Vec<Arc<Frame>> = Vec::with_capacity(want);
@@ -215,9 +218,9 @@ fn landmark_check(
     let detail = format!(
         "found in {found} of {} frames (needs more than {:.0} %)",
         frames.len(),
-        cfg.preflight_landmark_fraction * 100.0
+        cfg.preflight.landmark_fraction * 100.0
     );
-    if found as f64 > cfg.preflight_landmark_fraction * frames.len() as f64 {
+    if found as f64 > cfg.preflight.landmark_fraction * frames.len() as f64 {
         passed("landmark", detail)
     } else {
         failed("landmark", detail, remedy)

@@ -193,7 +193,7 @@ fn encoder(bitrate_mbit_s: u8) -> anyhow::Result<Encoder> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use advswarm_agent::tello::video::{AnnexBAssembler, VideoDecoder};
+    use advswarm_tello::video::{AnnexBAssembler, VideoDecoder};
     use nalgebra::{UnitQuaternion, Vector3};
 
     fn look() -> Look {

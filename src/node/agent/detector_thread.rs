@@ -16,8 +16,8 @@
 
 use super::perception::DetectorStage;
 use crate::stats::DetectorStats;
-use advswarm_agent::tello::video::Frame;
 use advswarm_protocol::{CameraFrame, Detections};
+use advswarm_tello::video::Frame;
 use anyhow::Context;
 use std::sync::mpsc;
 use tokio::sync::oneshot;

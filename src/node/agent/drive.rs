@@ -16,8 +16,8 @@ use crate::experiment::Experiment;
 use crate::node::NodeArgs;
 use crate::run::process::Role;
 use crate::tello::link::{DroneAt, LinkOutlets, TelloLink};
-use advswarm_agent::tello::video::Frame;
 use advswarm_protocol::{Command, Key, State, Topic};
+use advswarm_tello::video::Frame;
 use anyhow::Context;
 use std::time::Duration;
 

@@ -70,7 +70,7 @@ impl DetectorStage {
 
     /// Whether the model finds `class` in a decoded frame of the drone's video (preflight: not
     /// published, not counted in the run's detector stats).
-    pub fn sees(&mut self, frame: &advswarm_agent::tello::video::Frame, class: u32) -> bool {
+    pub fn sees(&mut self, frame: &advswarm_tello::video::Frame, class: u32) -> bool {
         match self.detector.detect(frame.rgb.as_ref(), frame.width, frame.height) {
             Ok(out) => out.detections.iter().any(|d| u32::from(d.class) == class),
             Err(e) => {
@@ -192,7 +192,7 @@ impl Perception {
 
     /// Preflight: whether the detector finds the landmark (`class`) in a decoded frame of the
     /// drone's video, on the ground. Not published, not counted in the run's detector stats.
-    pub fn sees(&mut self, frame: &advswarm_agent::tello::video::Frame, class: u32) -> bool {
+    pub fn sees(&mut self, frame: &advswarm_tello::video::Frame, class: u32) -> bool {
         self.stage.sees(frame, class)
     }
 

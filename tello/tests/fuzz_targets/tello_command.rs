@@ -9,9 +9,9 @@
 //! `Reply::parse` accepts, of the kind the command expects, and every state string the drone
 //! sends parses as the state listener reads it.
 
-use advswarm_agent::tello::{Answer, Command, Reply, TelloState};
-use advswarm_sim::tello::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
 use advswarm_sim::{DroneSpec, World, WorldConfig};
+use advswarm_tello::virtual_drone::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
+use advswarm_tello::{Answer, Command, Reply, TelloState};
 
 /// World step, s.
 const DT: f64 = 0.05;

@@ -8,7 +8,7 @@
 //! and every byte is accounted for (in a NAL unit, counted as garbage, or still buffered); a
 //! small bound on the NAL size exercises the oversized path.
 
-use advswarm_agent::tello::video::AnnexBAssembler;
+use advswarm_tello::video::AnnexBAssembler;
 
 /// Datagram sizes from `seed`: 1..=64 bytes, or 1..=1460 (a Tello's largest) when bit 7 is set.
 fn cuts(seed: u8, len: usize) -> Vec<usize> {
@@ -33,7 +33,7 @@ fn assemble(
     stream: &[u8],
     sizes: &[usize],
     max_nal: usize,
-) -> (Vec<Vec<u8>>, advswarm_agent::tello::video::AssemblerStats) {
+) -> (Vec<Vec<u8>>, advswarm_tello::video::AssemblerStats) {
     let mut a = AnnexBAssembler::with_max_nal_size(max_nal);
     let mut nals = Vec::new();
     let mut at = 0;

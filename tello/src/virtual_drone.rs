@@ -17,8 +17,8 @@
 //! - while flying, 15 s without any command makes it land by itself;
 //! - a command it cannot parse gets `error <why>`, one it does not know `unknown command: …`.
 
+use crate::{Command, CommandError, Fps, Query, SiState, TelloState};
 use advswarm_agent::coordination::{TelloRcConfig, tilt_from_acceleration};
-use advswarm_agent::tello::{Command, CommandError, Fps, Query, SiState, TelloState};
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
 /// The virtual drone's parameters.
@@ -111,7 +111,7 @@ pub enum Handled {
 pub struct Control {
     /// Motors on.
     pub motors: bool,
-    /// rc percent `[roll, pitch, throttle, yaw]` for [`crate::World::step`].
+    /// rc percent `[roll, pitch, throttle, yaw]` for `advswarm_sim::World::step`.
     pub rc: [i8; 4],
     /// A manoeuvre finished: this reply is owed to the controller.
     pub reply: Option<String>,
@@ -491,7 +491,7 @@ impl VirtualTello {
 
 /// A manoeuvre command's offset in the body's FLU axes (m) and its yaw change (rad, FLU).
 fn manoeuvre_offset(c: &Command) -> (Vector3<f64>, f64) {
-    use advswarm_agent::tello::command::Direction as D;
+    use crate::command::Direction as D;
     match c {
         Command::Move(d, cm) => {
             let m = f64::from(*cm) * 0.01;
@@ -523,5 +523,5 @@ fn wrap(a: f64) -> f64 {
 }
 
 #[cfg(test)]
-#[path = "tello_tests.rs"]
+#[path = "virtual_drone_tests.rs"]
 mod tests;

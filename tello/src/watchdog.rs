@@ -1,8 +1,43 @@
 //! What ends a Tello flight besides the run: a pure state machine, fed once per tick, so every
 //! rule is tested with made-up times (the link acts on its verdicts).
 
-use super::TelloSection;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
+
+/// The limits that end a flight (docs/hardware.md, "Safety behaviour"): in an experiment file,
+/// the `[tello]` section's battery, temperature, lost-estimate and state-timeout fields.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SafetyLimits {
+    /// Warn at this battery level, percent.
+    pub battery_warn_pct: f64,
+    /// Land at this battery level, percent.
+    pub battery_land_pct: f64,
+    /// Warn at this temperature (the state's `temph`), °C.
+    pub temperature_warn_c: f64,
+    /// Land at this temperature, °C.
+    pub temperature_land_c: f64,
+    /// Land when the estimate has been lost (no position measurement accepted and position
+    /// standard deviation above `lost_std_m`) for this long, s.
+    pub lost_land_s: f64,
+    /// Position standard deviation that counts as lost, m.
+    pub lost_std_m: f64,
+    /// Land when no state datagram came for this long, s.
+    pub state_timeout_s: f64,
+}
+
+impl Default for SafetyLimits {
+    fn default() -> Self {
+        Self {
+            battery_warn_pct: 20.0,
+            battery_land_pct: 10.0,
+            temperature_warn_c: 85.0,
+            temperature_land_c: 90.0,
+            lost_land_s: 5.0,
+            lost_std_m: 1.0,
+            state_timeout_s: 2.0,
+        }
+    }
+}
 
 /// The drone's latest state, as the watchdog needs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,10 +61,10 @@ pub enum Verdict {
     Land(String),
 }
 
-/// The rules of docs/hardware.md, "Safety behaviour", with their limits from `[tello]`.
+/// The rules of docs/hardware.md, "Safety behaviour", with their [`SafetyLimits`].
 #[derive(Debug, Clone)]
 pub struct Watchdog {
-    cfg: TelloSection,
+    cfg: SafetyLimits,
     started: Instant,
     battery_warned: bool,
     temperature_warned: bool,
@@ -38,9 +73,9 @@ pub struct Watchdog {
 
 impl Watchdog {
     /// A watchdog whose state timeout counts from `started` until the first state.
-    pub fn new(cfg: &TelloSection, started: Instant) -> Self {
+    pub fn new(limits: &SafetyLimits, started: Instant) -> Self {
         Self {
-            cfg: cfg.clone(),
+            cfg: *limits,
             started,
             battery_warned: false,
             temperature_warned: false,
@@ -112,7 +147,7 @@ mod tests {
     #[test]
     fn state_silence_lands_after_the_timeout() {
         let t0 = Instant::now();
-        let cfg = TelloSection::default(); // state_timeout_s = 2
+        let cfg = SafetyLimits::default(); // state_timeout_s = 2
         let mut w = Watchdog::new(&cfg, t0);
         assert_eq!(
             w.check(at(t0, 1.9), None, 0.1, true),
@@ -129,7 +164,7 @@ mod tests {
     #[test]
     fn a_lost_estimate_lands_only_when_it_stays_lost() {
         let t0 = Instant::now();
-        let cfg = TelloSection {
+        let cfg = SafetyLimits {
             lost_land_s: 1.0,
             lost_std_m: 0.5,
             state_timeout_s: 100.0,
@@ -154,7 +189,7 @@ mod tests {
     #[test]
     fn battery_and_temperature_warn_once_then_land() {
         let t0 = Instant::now();
-        let cfg = TelloSection { state_timeout_s: 100.0, ..Default::default() }; // 20/10 %, 85/90 °C
+        let cfg = SafetyLimits { state_timeout_s: 100.0, ..Default::default() }; // 20/10 %, 85/90 °C
         let mut w = Watchdog::new(&cfg, t0);
         let mut h = healthy(t0);
         h.battery_pct = 19.0;

@@ -51,9 +51,13 @@ pub enum VideoError {
     /// openh264's decoding state bit mask and error.
     #[error("H.264 decode failed on a type-{nal_type} NAL unit of {len} bytes (state {code:#x})")]
     Decode {
+        /// The NAL unit's `nal_unit_type`.
         nal_type: u8,
+        /// Its length in bytes, start code included.
         len: usize,
+        /// openh264's decoding state bit mask.
         code: i64,
+        /// openh264's error.
         #[source]
         source: openh264::Error,
     },

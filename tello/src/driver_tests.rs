@@ -1,7 +1,7 @@
 //! Tests of [`super`] (driver.rs).
 
 use super::*;
-use crate::tello::command::Direction;
+use crate::command::Direction;
 use tokio::time::timeout;
 
 const WAIT: Duration = Duration::from_secs(3);

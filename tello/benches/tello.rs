@@ -14,8 +14,8 @@
 //! `cargo bench -p advswarm-agent --bench tello`; figures in BENCHMARKS.md. In test mode
 //! (`cargo test --benches`) each benchmark runs once, with its sanity checks.
 
-use advswarm_agent::tello::video::{AnnexBAssembler, TELLO_MAX_DATAGRAM, VideoDecoder};
-use advswarm_agent::tello::{Command, TelloState};
+use advswarm_tello::video::{AnnexBAssembler, TELLO_MAX_DATAGRAM, VideoDecoder};
+use advswarm_tello::{Command, TelloState};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use openh264::OpenH264API;
 use openh264::decoder::Decoder;

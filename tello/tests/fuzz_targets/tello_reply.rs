@@ -5,8 +5,8 @@
 //! Beyond "never panics": a parsed reply prints as text that parses to the same reply (when
 //! that text still fits a reply datagram).
 
-use advswarm_agent::tello::command::MAX_REPLY_LEN;
-use advswarm_agent::tello::{Answer, Reply};
+use advswarm_tello::command::MAX_REPLY_LEN;
+use advswarm_tello::{Answer, Reply};
 
 /// The entry: never panics, whatever `data` is.
 pub fn run(data: &[u8]) {

@@ -1,7 +1,7 @@
-//! The virtual Tello flown in a real [`crate::World`]: SDK answers, phases and timing.
+//! The virtual Tello flown in a real `advswarm_sim::World`: SDK answers, phases and timing.
 
 use super::*;
-use crate::{DroneSpec, World, WorldConfig};
+use advswarm_sim::{DroneSpec, World, WorldConfig};
 
 /// A world with one drone on the ground at (1, 2, 0) facing `yaw`, and its virtual Tello.
 struct Rig {
@@ -181,8 +181,7 @@ fn state_string_reads_back_as_the_drone() {
     let view = r.view();
     let s = r.world.state(0).expect("drone");
     let text = r.tello.state_string(&view, Vector3::new(0.31, -0.12, 0.0), s.attitude());
-    let (state, unknown) =
-        advswarm_agent::tello::TelloState::parse(text.as_bytes()).expect("parses");
+    let (state, unknown) = crate::TelloState::parse(text.as_bytes()).expect("parses");
     assert!(unknown.is_empty());
     let si = state.to_si(0.3);
     assert!((si.velocity - Vector3::new(0.31, -0.12, 0.0)).norm() < 0.08);

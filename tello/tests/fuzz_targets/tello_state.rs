@@ -6,8 +6,8 @@
 //! become the agent's odometry), and the SDK text it prints, when no longer than a datagram may
 //! be, parses again.
 
-use advswarm_agent::tello::TelloState;
-use advswarm_agent::tello::state::MAX_STATE_LEN;
+use advswarm_tello::TelloState;
+use advswarm_tello::state::MAX_STATE_LEN;
 
 /// The entry: never panics, whatever `data` is.
 pub fn run(data: &[u8]) {
