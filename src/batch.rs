@@ -8,7 +8,7 @@
 
 use crate::progress::Progress;
 use crate::run::{Executed, execute};
-use crate::rundir::RunDir;
+use advswarm_experiment::rundir::RunDir;
 use anyhow::Context;
 use std::path::PathBuf;
 use std::time::Instant;

@@ -4,11 +4,11 @@
 //! run` each) and writes `attacks.md` and `attacks.csv`: what the attack did to the detector's
 //! output, to what reached the estimator, and to the estimate.
 
-use crate::atomic::write_atomic;
 use crate::batch;
 use crate::reproduce::{RunMetrics, Stat, fmt_stat, metrics, stat};
-use crate::rundir::{self, RunDir};
-use crate::runlog::{LogRow, read_rows, read_table};
+use advswarm_experiment::atomic::write_atomic;
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::runlog::{LogRow, read_rows, read_table};
 use advswarm_sim::render::LANDMARK_CLASS;
 use anyhow::Context;
 use serde::Deserialize;
@@ -150,7 +150,7 @@ fn attack_metrics(out: &RunDir) -> anyhow::Result<AttackMetrics> {
         let rows: Vec<crate::node::attacker::ImageAttackRow> = read_rows(&image_log)?;
         let attacked = rows
             .iter()
-            .filter(|r| r.status == crate::node::attacker::ImageAttackStatus::Attacked)
+            .filter(|r| r.status == advswarm_experiment::stats::ImageAttackStatus::Attacked)
             .count();
         m.frames_attacked = Some(attacked as f64 / rows.len().max(1) as f64);
         m.linf = rows.iter().map(|r| r.linf).max();

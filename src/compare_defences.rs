@@ -14,11 +14,11 @@
 //! (the attacker's rows, the image attacker's rows, the liar's `lie_x`, `lie_y`), not from the
 //! config.
 
-use crate::atomic::write_atomic;
 use crate::batch;
-use crate::experiment::Experiment;
-use crate::rundir::{self, RunDir};
-use crate::runlog::{AttackRow, LogRow, read_rows, read_table};
+use advswarm_experiment::Experiment;
+use advswarm_experiment::atomic::write_atomic;
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::runlog::{AttackRow, LogRow, read_rows, read_table};
 use anyhow::Context;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -254,7 +254,7 @@ fn attack_start(out: &RunDir, exp: &Experiment, rows: &[LogRow]) -> anyhow::Resu
             let frames: Vec<crate::node::attacker::ImageAttackRow> = read_rows(&image)?;
             if let Some(f) = frames
                 .iter()
-                .find(|f| f.status == crate::node::attacker::ImageAttackStatus::Attacked)
+                .find(|f| f.status == advswarm_experiment::stats::ImageAttackStatus::Attacked)
             {
                 seen(f.tick);
             }

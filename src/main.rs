@@ -7,16 +7,12 @@
 //! `netlab` and `delay-proxy` build network-namespace labs (src/netlab/); `virtual-tello` answers
 //! the Tello SDK over UDP as one or several simulated drones (src/tello/).
 
-mod atomic;
 mod batch;
 mod bus;
 mod compare;
 mod compare_defences;
-mod config;
-mod experiment;
 mod netlab;
 mod node;
-mod outcome;
 mod perception;
 mod predict;
 mod progress;
@@ -26,14 +22,8 @@ mod report;
 mod reproduce;
 mod router;
 mod run;
-mod rundir;
-mod runlog;
 mod security;
-mod stats;
 mod tello;
-#[cfg(test)]
-mod testfs;
-mod topology;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -152,7 +142,9 @@ fn wants_tls(command: &Command) -> bool {
         Command::Sim(a) | Command::Attacker(a) => &a.config,
         Command::Agent { node, .. } => &node.config,
         Command::Coordinator(a) => &a.node.config,
-        Command::Router(a) => return a.security == Some(security::SecurityMode::Tls),
+        Command::Router(a) => {
+            return a.security == Some(advswarm_experiment::security::SecurityMode::Tls);
+        }
         _ => return false,
     };
     security::file_wants_tls(config)
@@ -185,12 +177,17 @@ fn main() -> ExitCode {
         Command::Keys(args) => security::cli::run(&args).context("keys"),
         Command::Report(args) => run::report(&args).context("report"),
         Command::Fly(args) => run::fly::fly(&args).context("fly"),
-        Command::Sim(args) => run_node(rundir::SIM, node::sim::run(&args)),
-        Command::Coordinator(args) => run_node(rundir::COORDINATOR, node::coordinator::run(&args)),
-        Command::Attacker(args) => run_node(rundir::ATTACKER, node::attacker::run(&args)),
-        Command::Agent { robot, node } => {
-            run_node(&rundir::agent_process(&robot), node::agent::run(&node, &robot))
+        Command::Sim(args) => run_node(advswarm_experiment::rundir::SIM, node::sim::run(&args)),
+        Command::Coordinator(args) => {
+            run_node(advswarm_experiment::rundir::COORDINATOR, node::coordinator::run(&args))
         }
+        Command::Attacker(args) => {
+            run_node(advswarm_experiment::rundir::ATTACKER, node::attacker::run(&args))
+        }
+        Command::Agent { robot, node } => run_node(
+            &advswarm_experiment::rundir::agent_process(&robot),
+            node::agent::run(&node, &robot),
+        ),
         Command::DelayProxy(args) => netlab::cli::delay_proxy(&args),
         Command::Netlab(args) => netlab::cli::netlab(&args),
         Command::VirtualTello(args) => tello::cli::run(&args),

@@ -14,7 +14,6 @@
 //! Not modelled: spurious boxes (they change which box is taken and its R, rarely whether one
 //! is), latency, occlusion by the other drones and the consensus motion.
 
-use crate::experiment::{Experiment, LockstepClock};
 use crate::reproduce::{Stat, fmt_stat, stat, table_robot};
 use advswarm_agent::estimator::Estimator;
 use advswarm_agent::filter::{ConstantVelocity, Measurements, Predictor};
@@ -23,6 +22,7 @@ use advswarm_agent::initiation::{self, TrackInit};
 use advswarm_agent::linalg::spectral_norm_sym6;
 use advswarm_agent::localization::{Candidate, Localizer};
 use advswarm_attacker::Tamper;
+use advswarm_experiment::{Experiment, LockstepClock};
 use anyhow::Context;
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
@@ -93,7 +93,7 @@ struct Model {
     tau: f64,
     dt: f64,
     /// `[experiment] dt_jitter`: each seed's ticks drawn as its run's are.
-    jitter: Option<crate::experiment::TickJitter>,
+    jitter: Option<advswarm_experiment::TickJitter>,
     ticks: u64,
     start: Vector3<f64>,
     hold_until_fix: bool,

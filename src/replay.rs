@@ -17,11 +17,11 @@
 //! the boxes R's agent read, its VIO, the recorded truth), with the experiment's `[estimator]`:
 //! a real flight's perception through the estimator again, with other settings.
 
-use crate::config::load_toml;
 use advswarm_agent::estimator::{Estimator, EstimatorConfig, StepOutput};
 use advswarm_agent::metrics::CovarianceStats;
 use advswarm_agent::rejection::Rejections;
 use advswarm_agent::trace::{TraceLine, rotation};
+use advswarm_experiment::config::load_toml;
 use anyhow::Context;
 use nalgebra::{Rotation3, Vector3};
 use serde::Serialize;
@@ -221,7 +221,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
             Some(c) => c.clone(),
             None => file.with_file_name("config.toml"),
         };
-        let exp = crate::experiment::Experiment::load(&config).with_context(|| {
+        let exp = advswarm_experiment::Experiment::load(&config).with_context(|| {
             format!("--mcap {}: the experiment it recorded (--config)", file.display())
         })?;
         let trace = crate::record::trace::robot_trace(file, &exp, robot)?;

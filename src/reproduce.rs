@@ -4,12 +4,12 @@
 //! what only a simulator can add (the same RMS on ground truth, the attack as done against the
 //! attack as seen), and a Fig. 5a/5b-style figure for Exp. 1, 3 and 8.
 
-use crate::atomic::write_atomic;
-use crate::experiment::Experiment;
 use crate::perception::PerceptionSource;
 use crate::report::{SeriesPanel, write_series_figure};
-use crate::rundir::{self, RunDir};
-use crate::runlog::{AttackRow, LogRow, read_rows, read_table};
+use advswarm_experiment::Experiment;
+use advswarm_experiment::atomic::write_atomic;
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::runlog::{AttackRow, LogRow, read_rows, read_table};
 use anyhow::Context;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -42,7 +42,7 @@ pub struct ReproduceArgs {
     /// launcher's router, about a fifth less time and CPU a detector run) or `client`. A
     /// lockstep run's logs are the same bit for bit in either (tests/run.rs).
     #[arg(long, value_enum, default_value = "peer")]
-    network_mode: crate::experiment::NetworkMode,
+    network_mode: advswarm_experiment::NetworkMode,
     /// Where expNN.toml and paper-tables.csv are.
     #[arg(long, default_value = "configs/paper")]
     configs: PathBuf,
@@ -97,8 +97,12 @@ pub(crate) enum Variant {
 }
 
 /// The paper's loop times (Sec. IV: "35 ms on average (+74/−15 ms)"): the `loop_jitter` law.
-pub(crate) const PAPER_LOOP: crate::experiment::TickJitter =
-    crate::experiment::TickJitter::ShiftedExponential { min_s: 0.020, mean_s: 0.035, max_s: 0.109 };
+pub(crate) const PAPER_LOOP: advswarm_experiment::TickJitter =
+    advswarm_experiment::TickJitter::ShiftedExponential {
+        min_s: 0.020,
+        mean_s: 0.035,
+        max_s: 0.109,
+    };
 
 /// The paper's overload cost per box: (41 − 35) ms over 10 spurious boxes.
 pub(crate) const PAPER_S_PER_BOX: f64 = (0.041 - 0.035) / 10.0;
@@ -178,7 +182,7 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
         .get("network")
         .and_then(|n| n.get("mode"))
         .and_then(toml::Value::as_str)
-        .unwrap_or(crate::experiment::NetworkMode::default().as_str())
+        .unwrap_or(advswarm_experiment::NetworkMode::default().as_str())
         .to_owned();
     let mode = args.network_mode.as_str();
     if source.is_none() && edits.is_empty() && configured == mode {

@@ -26,7 +26,7 @@ pub struct RouterArgs {
     /// A secure bus: `usrpwd` or `tls` (the router's credentials and access-control rules from
     /// `--credentials`; with tls, `tcp/` endpoints are opened as `tls/`).
     #[arg(long, value_enum, requires = "credentials")]
-    pub security: Option<crate::security::SecurityMode>,
+    pub security: Option<advswarm_experiment::security::SecurityMode>,
     /// The credentials directory (`advswarm keys init`), whose `router` role this router takes.
     #[arg(long, requires = "security")]
     pub credentials: Option<PathBuf>,

@@ -16,11 +16,10 @@
 pub mod cli;
 pub mod ns;
 pub mod proxy;
-pub mod spec;
 #[cfg(test)]
 mod tests;
 
-pub use spec::{FaultSpec, LabSpec};
+pub use advswarm_experiment::netlab::LabSpec;
 
 use anyhow::{Context, bail};
 use std::net::Ipv4Addr;

@@ -1,8 +1,8 @@
 //! The lab's tests. Those that build namespaces need root and iproute2: without them they fail
 //! with the preflight message rather than skip. Each uses its own tag, so they run in parallel.
 
-use super::spec::{HostSpec, RouterSpec};
 use super::*;
+use advswarm_experiment::netlab::{HostSpec, RouterSpec};
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -463,7 +463,7 @@ async fn proxy_survives_a_dead_upstream() {
 fn an_experiment_file_takes_a_netlab_section() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper/exp01.toml");
     let base = std::fs::read_to_string(&path).expect("exp01.toml");
-    let exp: crate::experiment::ExperimentConfig = toml::from_str(&base).expect("parses");
+    let exp: advswarm_experiment::ExperimentConfig = toml::from_str(&base).expect("parses");
     let hosts: Vec<String> = exp
         .robots
         .iter()
@@ -472,8 +472,8 @@ fn an_experiment_file_takes_a_netlab_section() {
     let with = |hosts: &str| {
         let text =
             format!("{base}\n[netlab]\nrouters = [{{ name = \"hub\" }}]\nhosts = [{hosts}]\n");
-        let exp: crate::experiment::ExperimentConfig = toml::from_str(&text).expect("parses");
-        crate::experiment::Experiment::from_config(exp)
+        let exp: advswarm_experiment::ExperimentConfig = toml::from_str(&text).expect("parses");
+        advswarm_experiment::Experiment::from_config(exp)
     };
     let exp = with(&hosts.join(", ")).expect("valid");
     assert_eq!(exp.netlab.as_ref().map(|l| l.hosts.len()), Some(hosts.len()));

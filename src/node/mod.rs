@@ -8,8 +8,8 @@ pub mod sim;
 pub mod window;
 
 use crate::bus::SessionSpec;
-use crate::experiment::{Experiment, NetworkMode};
 use crate::security::{Identity, Role};
+use advswarm_experiment::{Experiment, NetworkMode};
 use std::path::PathBuf;
 
 /// Arguments shared by the node subcommands.
@@ -128,12 +128,12 @@ impl NodeArgs {
         i: usize,
     ) -> anyhow::Result<std::net::SocketAddr> {
         let name = &exp.robots[i].name;
-        let flags = crate::tello::config::parse_assignments(&self.tello)?;
+        let flags = advswarm_experiment::tello::parse_assignments(&self.tello)?;
         if let Some((_, a)) = flags.iter().find(|(n, _)| n == name) {
             return Ok(*a);
         }
         match &exp.robots[i].tello {
-            Some(a) => crate::tello::config::parse_address(a),
+            Some(a) => advswarm_experiment::tello::parse_address(a),
             None => anyhow::bail!(
                 "robot {name:?} has no Tello address: give --tello {name}=HOST[:PORT] or robots[{i}].tello (advswarm run assigns virtual ones)"
             ),
@@ -217,16 +217,6 @@ pub fn unix_ns() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-}
-
-/// p50 and p99 of samples (sorted in place), or None when empty.
-pub fn percentiles(samples: &mut [f64]) -> Option<(f64, f64)> {
-    if samples.is_empty() {
-        return None;
-    }
-    samples.sort_by(f64::total_cmp);
-    let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
-    Some((at(0.5), at(0.99)))
 }
 
 /// A node's result once it has tried to write its stats file: the loop's own error comes first

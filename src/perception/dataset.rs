@@ -10,8 +10,8 @@
 //!
 //! Image i is a function of (seed, i) alone, so a set can be rendered in parts or again.
 
-use crate::atomic::{write_atomic, write_atomic_with};
 use advswarm_agent::camera::PinholeCamera;
+use advswarm_experiment::atomic::{write_atomic, write_atomic_with};
 use advswarm_sim::render::{DRONE_CLASS, LANDMARK_CLASS, Label, RenderConfig, Renderer, dataset};
 use anyhow::Context;
 use rand::SeedableRng;

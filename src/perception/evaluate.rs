@@ -235,7 +235,10 @@ pub fn run(args: &EvaluateDetectorArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(path) = &args.json {
         let doc = serde_json::json!({ "seed": args.seed, "views": args.views, "scores": all });
-        crate::atomic::write_atomic(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
+        advswarm_experiment::atomic::write_atomic(
+            path,
+            serde_json::to_string_pretty(&doc)?.as_bytes(),
+        )?;
     }
     Ok(ExitCode::SUCCESS)
 }

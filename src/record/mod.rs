@@ -19,8 +19,8 @@ pub mod writer;
 pub use writer::{RecordStats, Recorder, RecorderOptions, Sink};
 
 use crate::bus::{self, BusContext, SessionSpec};
-use crate::experiment::{Experiment, NetworkMode};
 use crate::security::{Identity, Role};
+use advswarm_experiment::{Experiment, NetworkMode};
 use advswarm_protocol::{Clock, Key, Selector, SwarmName, decode};
 use anyhow::Context;
 use std::collections::BTreeMap;
@@ -230,7 +230,7 @@ pub async fn run(args: &RecordArgs) -> anyhow::Result<()> {
     }
     drop(subscriber);
     let stats = recorder.finish()?;
-    crate::rundir::write_json(&stats_path(&args.out), &stats)?;
+    advswarm_experiment::rundir::write_json(&stats_path(&args.out), &stats)?;
     eprintln!("{}", summary_line(&stats, started.elapsed()));
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");

@@ -11,12 +11,14 @@
 //! recording's `--run-id` (`run --play` reads it from the file).
 
 use super::read::{Reading, Recorded};
-use crate::bus::{self, DropCounts, DropReason, Inbound, Outlet, SessionSpec};
-use crate::experiment::{Experiment, NetworkMode};
+use crate::bus::{self, Inbound, Outlet, SessionSpec};
 use crate::node::sim::command::accept_command;
-use crate::rundir::{self, RunDir};
-use crate::runlog::{RowWriter, TruthRow};
-use crate::stats::SimStats;
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::runlog::{RowWriter, TruthRow};
+use advswarm_experiment::stats::DropCounts;
+use advswarm_experiment::stats::DropReason;
+use advswarm_experiment::stats::SimStats;
+use advswarm_experiment::{Experiment, NetworkMode};
 use advswarm_protocol::{
     Clock, Key, RobotId, Selector, SwarmName, Topic, Topology, Truth, decode, decode_header,
 };
@@ -217,7 +219,10 @@ impl Player<'_> {
             None => recorded_team(&args.file)?,
         };
         let stall = match exp {
-            Some(e) => crate::config::duration("agent.stall_timeout_s", e.agent.stall_timeout_s)?,
+            Some(e) => advswarm_experiment::config::duration(
+                "agent.stall_timeout_s",
+                e.agent.stall_timeout_s,
+            )?,
             None => Duration::from_secs(20),
         };
         let world = |key: &str| {

@@ -213,7 +213,7 @@ fn a_file_that_is_not_mcap_is_refused_by_name() {
 fn a_trace_takes_only_its_runs_messages_that_name_its_robot() {
     use advswarm_protocol::{Detection, Detections, Vio};
     let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper/exp01.toml");
-    let exp = crate::experiment::Experiment::load(&config).unwrap();
+    let exp = advswarm_experiment::Experiment::load(&config).unwrap();
     let swarm = exp.swarm().clone();
     let header = |robot: &str, k: u64, run: u64| {
         Header::new(swarm.clone(), RobotId::new(robot).unwrap(), k, k * 35_000_000).in_run(run)

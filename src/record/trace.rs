@@ -6,11 +6,11 @@
 //! (`advswarm replay --mcap`).
 
 use super::read::Reading;
-use crate::experiment::Experiment;
 use advswarm_agent::camera::PinholeCamera;
 use advswarm_agent::localization::BoxObservation;
 use advswarm_agent::pipeline::attitude_from_wxyz;
 use advswarm_agent::trace::TraceLine;
+use advswarm_experiment::Experiment;
 use advswarm_protocol::{Detections, Key, RobotId, Topic, Truth, Vio, decode, decode_header};
 use anyhow::Context;
 use nalgebra::{Rotation3, Vector3};

@@ -1,7 +1,7 @@
 //! The report's "Monitors" section: per robot, every monitor that ran, how often it alarmed and
 //! when (`agent-<robot>.stats.json` → `monitors`, written by `node::agent::watch`).
 
-use super::summary::Summary;
+use advswarm_experiment::summary::Summary;
 use std::fmt::Write;
 
 /// Alarm intervals listed per monitor before "…".

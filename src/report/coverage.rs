@@ -10,9 +10,9 @@
 
 use super::RobotInfo;
 use super::summary::{Indexed, truth_xy};
-use crate::runlog::TruthRow;
+use advswarm_experiment::runlog::TruthRow;
+use advswarm_experiment::summary::{MissingLog, MissingTicks};
 use nalgebra::Vector2;
-use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 
 /// At most this many ranges per entry of [`MissingTicks::ranges`].
@@ -60,30 +60,6 @@ impl TruthIndex {
         }
         Self { per_robot }
     }
-}
-
-/// Which log lacks ticks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum MissingLog {
-    /// The robot's agent log (`agent-<robot>.csv`): no estimate at those ticks.
-    Agent,
-    /// The simulator's truth (`truth.csv`): no ground truth at those ticks.
-    Truth,
-}
-
-/// Ticks of the experiment missing from one robot's log (`summary.json` → `missing`).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct MissingTicks {
-    /// The log.
-    pub log: MissingLog,
-    /// The robot.
-    pub robot: String,
-    /// How many ticks are missing.
-    pub count: u64,
-    /// The missing ticks as inclusive [first, last] ranges in order; at most the first 16
-    /// (`count` counts them all).
-    pub ranges: Vec<[u64; 2]>,
 }
 
 /// The ticks of `0..expected` not in `have`, as ranges, leaving out runs shorter than
@@ -145,8 +121,8 @@ pub(super) fn missing(
 mod tests {
     use super::super::{ReportInput, summarize, tests::row};
     use super::*;
-    use crate::runlog::{self, LogRow};
-    use crate::stats::RunStats;
+    use advswarm_experiment::runlog::{self, LogRow};
+    use advswarm_experiment::stats::RunStats;
 
     const DT: f64 = 0.035;
 
@@ -185,7 +161,10 @@ mod tests {
             frame_ticks: 1,
             rms_from_s: 10.0,
             schedule: None,
-            run: RunStats { outcome: crate::outcome::Outcome::Completed, ..RunStats::default() },
+            run: RunStats {
+                outcome: advswarm_experiment::outcome::Outcome::Completed,
+                ..RunStats::default()
+            },
         }
     }
 
@@ -241,7 +220,8 @@ mod tests {
 
         // Complete logs, but the run failed: the numbers are not the run's whole result.
         let mut failed = input(&robots, &rows, &truth);
-        failed.run.outcome = crate::outcome::Outcome::Interrupted { signal: "SIGINT".into() };
+        failed.run.outcome =
+            advswarm_experiment::outcome::Outcome::Interrupted { signal: "SIGINT".into() };
         assert!(summarize(&failed).partial);
 
         // A hole in the truth is named too.

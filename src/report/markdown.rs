@@ -2,9 +2,11 @@
 //! per-robot diagnostics, the figures and the run statistics.
 
 use super::ReportInput;
-use super::coverage::MissingLog;
-use super::summary::{RobotSummary, Summary, pair_key};
-use crate::node::agent::links::LinkStats;
+use advswarm_experiment::stats::LinkStats;
+use advswarm_experiment::summary::MissingLog;
+use advswarm_experiment::summary::RobotSummary;
+use advswarm_experiment::summary::Summary;
+use advswarm_experiment::summary::pair_key;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 

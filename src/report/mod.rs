@@ -36,21 +36,13 @@ mod topology;
 
 // Re-exported for the launcher (unused until it calls the report).
 #[allow(unused_imports)]
-pub use coverage::{MissingLog, MissingTicks};
-#[allow(unused_imports)]
 pub use plot::{FIGURES, SeriesPanel, write_series_figure};
-#[allow(unused_imports)]
-pub use summary::{
-    ConsensusSummary, DataQuality, FormationReport, IterationSummary, PNormSummary, PairSummary,
-    PositionError, RobotSummary, Summary, pair_key,
-};
-#[allow(unused_imports)]
-pub use topology::{FollowSummary, SegmentSummary, TopologySummary};
 
-use crate::atomic::write_atomic;
-use crate::rundir::RunDir;
-use crate::runlog::{LogRow, TruthRow};
-use crate::stats::RunStats;
+use advswarm_experiment::atomic::write_atomic;
+use advswarm_experiment::rundir::RunDir;
+use advswarm_experiment::runlog::{LogRow, TruthRow};
+use advswarm_experiment::stats::RunStats;
+use advswarm_experiment::summary::Summary;
 use anyhow::Context;
 use std::path::Path;
 
@@ -96,7 +88,7 @@ pub struct ReportInput<'a> {
     /// of initial conditions". A non-finite value is taken as 0 (all samples count).
     pub rms_from_s: f64,
     /// σ(t) of the run, when known (the topology figure and summary section need it).
-    pub schedule: Option<&'a crate::topology::Schedule>,
+    pub schedule: Option<&'a advswarm_experiment::topology::Schedule>,
     /// Run statistics from the launcher (wall time, the processes' stats files, per-process
     /// exit status …), copied into `summary.json` under "run".
     pub run: RunStats,
@@ -120,7 +112,7 @@ pub fn write_report(out_dir: &Path, input: &ReportInput) -> anyhow::Result<Summa
     std::fs::create_dir_all(&plots)
         .with_context(|| format!("cannot create {}", plots.display()))?;
 
-    crate::rundir::write_json(&run.summary_json(), &summary)?;
+    advswarm_experiment::rundir::write_json(&run.summary_json(), &summary)?;
     plot::write_all(&plots, input)?;
     write_atomic(&run.report_md(), markdown::render(input, &summary).as_bytes())?;
     Ok(summary)

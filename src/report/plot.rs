@@ -10,8 +10,8 @@
 
 use super::ReportInput;
 use super::summary::{Indexed, consensus_errors, effective_rms_from, pair_samples};
-use crate::atomic::{write_atomic, write_atomic_with};
-use crate::runlog::LogRow;
+use advswarm_experiment::atomic::{write_atomic, write_atomic_with};
+use advswarm_experiment::runlog::LogRow;
 use anyhow::{Context, anyhow, bail};
 use nalgebra::Vector2;
 use plotters::chart::SeriesAnno;

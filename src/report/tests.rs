@@ -2,6 +2,7 @@
 
 use super::summary::non_finite_values;
 use super::*;
+use advswarm_experiment::summary::Summary;
 use serde_json::{Value, json};
 
 const DT: f64 = 0.035;
@@ -136,7 +137,7 @@ fn input<'a>(robots: &'a [RobotInfo], rows: &'a [LogRow]) -> ReportInput<'a> {
         schedule: None,
         run: RunStats {
             wall_s: Some(12.5),
-            outcome: crate::outcome::Outcome::Completed,
+            outcome: advswarm_experiment::outcome::Outcome::Completed,
             netlab: Some(None),
             ..RunStats::default()
         },
@@ -613,17 +614,19 @@ fn markdown_lists_every_figure() {
     ));
 
     // The graph section takes each agent's links from its stats; an agent without shows zeros.
-    let schedule = crate::topology::Schedule::new(vec![crate::topology::Segment {
-        from_tick: 0,
-        graph: crate::topology::Graph::complete(2),
-    }])
+    let schedule = advswarm_experiment::topology::Schedule::new(vec![
+        advswarm_experiment::topology::Segment {
+            from_tick: 0,
+            graph: advswarm_experiment::topology::Graph::complete(2),
+        },
+    ])
     .expect("one graph from tick 0");
     let mut inp = ReportInput { schedule: Some(&schedule), ..inp };
     let links = &mut inp.run.stats.agents.entry("r2".into()).or_default().links;
     (links.slow, links.gone) = (3, 1);
     links.left.insert("r1".into(), 2);
     let gap =
-        crate::node::agent::links::Gap { robot: "r1".into(), resumed_at_s: 4.0, duration_s: 0.75 };
+        advswarm_experiment::stats::Gap { robot: "r1".into(), resumed_at_s: 4.0, duration_s: 0.75 };
     links.gaps.push(gap);
     let md = markdown::render(&inp, &summarize(&inp));
     let row = |r: &str, tail: &str| md.lines().any(|l| l.starts_with(r) && l.ends_with(tail));

@@ -4,54 +4,10 @@
 
 use super::RobotInfo;
 use super::summary::{Indexed, consensus_errors};
-use crate::runlog::LogRow;
-use crate::topology::Schedule;
+use advswarm_experiment::runlog::LogRow;
+use advswarm_experiment::summary::{FollowSummary, SegmentSummary, TopologySummary};
+use advswarm_experiment::topology::Schedule;
 use nalgebra::Vector2;
-use serde::{Deserialize, Serialize};
-
-/// One segment of σ(t) in `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SegmentSummary {
-    /// First tick of the graph.
-    pub from_tick: u64,
-    /// Run time of that tick (robot 1's row), s.
-    pub from_t_s: Option<f64>,
-    /// Undirected edges.
-    pub edges: usize,
-    /// Connected components.
-    pub components: usize,
-    /// Algebraic connectivity of (A + Aᵀ)/2.
-    pub lambda2: f64,
-    /// At the segment's last tick: RMS over robots of the truth consensus error measured inside
-    /// each robot's component (‖(p_i − p*_i) − mean over its component‖), m.
-    pub component_consensus_end_m: Option<f64>,
-}
-
-/// Whether one agent used the graph σ(t) gave it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FollowSummary {
-    /// Robot name.
-    pub name: String,
-    /// Ticks run on the graph in force.
-    pub on_schedule: u64,
-    /// Ticks run on another graph (realtime: a switch not received yet).
-    pub off_schedule: u64,
-    /// Ticks run with no graph at all (nothing published or received yet).
-    pub without_graph: u64,
-    /// Over the switches: the most ticks between a switch and this agent's first tick on it.
-    pub max_switch_lag_ticks: Option<u64>,
-}
-
-/// `summary.json` → `topology`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TopologySummary {
-    /// σ(t), segment by segment.
-    pub segments: Vec<SegmentSummary>,
-    /// Smallest λ₂ over the segments.
-    pub min_lambda2: f64,
-    /// Per robot, in config order.
-    pub per_robot: Vec<FollowSummary>,
-}
 
 /// Run time of each tick, from robot 1's rows.
 fn tick_time(index: &Indexed, k: u64) -> Option<f64> {
@@ -60,7 +16,7 @@ fn tick_time(index: &Indexed, k: u64) -> Option<f64> {
 }
 
 /// RMS over robots of the truth consensus error inside each component (`labels`, as from
-/// [`crate::topology::Graph::components`]) at one tick; None where a truth is missing.
+/// [`advswarm_experiment::topology::Graph::components`]) at one tick; None where a truth is missing.
 pub(super) fn component_consensus(
     labels: &[usize],
     robots: &[RobotInfo],

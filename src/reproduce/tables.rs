@@ -4,8 +4,8 @@
 
 use super::fidelity::{self, Score};
 use super::{PaperRow, RunMetrics, Stat, fmt_stat, perceptions, stat};
-use crate::atomic::write_atomic;
 use crate::predict::Prediction;
+use advswarm_experiment::atomic::write_atomic;
 use anyhow::Context;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;

@@ -6,7 +6,7 @@ fn args(out: &Path, variant: Variant, perception: Option<PerceptionSource>) -> R
         only: Vec::new(),
         out: out.into(),
         jobs: Some(1),
-        network_mode: crate::experiment::NetworkMode::Client,
+        network_mode: advswarm_experiment::NetworkMode::Client,
         configs: "configs/paper".into(),
         perception,
         variant: vec![variant],

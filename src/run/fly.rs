@@ -10,11 +10,11 @@
 //! writes), mapped onto the run's ticks by the coordinator's clock.
 
 use super::{Executed, Launch, execute_as};
-use crate::experiment::Experiment;
 use crate::node::coordinator::CoordinatorStats;
-use crate::rundir::RunDir;
-use crate::runlog::{self, TruthRow};
 use crate::tello::cli::PoseRow;
+use advswarm_experiment::Experiment;
+use advswarm_experiment::rundir::RunDir;
+use advswarm_experiment::runlog::{self, TruthRow};
 use anyhow::Context;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -92,12 +92,13 @@ pub(super) fn check(exp: &Experiment, path: &Path) -> anyhow::Result<()> {
 /// and returns whether it is a success — every drone ready, for a preflight only. `None`: the
 /// team took off (or the coordinator left no stats), and the flight's report follows.
 pub(super) fn grounded(run: &RunDir, exp: &Experiment) -> Option<bool> {
-    let stats: CoordinatorStats = crate::rundir::read_json(&run.coordinator_stats()).ok()?;
+    let stats: CoordinatorStats =
+        advswarm_experiment::rundir::read_json(&run.coordinator_stats()).ok()?;
     if stats.took_off {
         return None;
     }
     let preflights: Vec<advswarm_protocol::Preflight> =
-        crate::rundir::read_json(&run.preflight_json()).unwrap_or_default();
+        advswarm_experiment::rundir::read_json(&run.preflight_json()).unwrap_or_default();
     eprintln!("preflight of {} ({} drones):", exp.experiment.name, exp.robots.len());
     for p in &preflights {
         eprint!(
@@ -125,7 +126,7 @@ pub(super) fn grounded(run: &RunDir, exp: &Experiment) -> Option<bool> {
 /// [`MAX_POSE_GAP_S`] on either side has none. Rows of robots not in the experiment, and rows
 /// with non-finite numbers, are left out.
 pub(super) fn truth_from(path: &Path, run: &RunDir, exp: &Experiment) -> anyhow::Result<()> {
-    let stats: CoordinatorStats = crate::rundir::read_json(&run.coordinator_stats())
+    let stats: CoordinatorStats = advswarm_experiment::rundir::read_json(&run.coordinator_stats())
         .context("the coordinator's clock origin (coordinator.stats.json)")?;
     anyhow::ensure!(stats.start_unix_ns > 0, "the run's clock never started");
     let poses: Vec<PoseRow> = runlog::read_rows(path)?;
@@ -135,7 +136,7 @@ pub(super) fn truth_from(path: &Path, run: &RunDir, exp: &Experiment) -> anyhow:
         "no pose of a robot of {} during the run",
         exp.experiment.name
     );
-    crate::atomic::write_atomic_with(&run.truth_csv(), |w| {
+    advswarm_experiment::atomic::write_atomic_with(&run.truth_csv(), |w| {
         let mut out = csv::Writer::from_writer(w);
         for row in &rows {
             out.serialize(row)?;

@@ -12,10 +12,10 @@
 //! link between them, and healing the graph brings it back.
 
 use super::process::{Child, Role};
-use crate::experiment::Experiment;
 use crate::netlab::{Lab, LabSpec};
-use crate::stats::NetlabStats;
-use crate::topology::Graph;
+use advswarm_experiment::Experiment;
+use advswarm_experiment::stats::NetlabStats;
+use advswarm_experiment::topology::Graph;
 use anyhow::Context;
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
@@ -40,7 +40,7 @@ pub struct LabRun {
     out: PathBuf,
     lease_ms: Option<u64>,
     /// A secure bus: its mode and the run's credentials, for every lab router.
-    security: Option<(crate::security::SecurityMode, PathBuf)>,
+    security: Option<(advswarm_experiment::security::SecurityMode, PathBuf)>,
     /// Router and proxy processes (restarted routers replace their entry).
     pub children: Vec<Child>,
     /// The Unix socket of the launcher's router the agents reach the world through.
@@ -48,7 +48,7 @@ pub struct LabRun {
     /// First tick of the graph the links were last set for.
     applied: Option<u64>,
     /// Faults not yet injected (sorted by time) and outages in progress.
-    faults: Vec<crate::netlab::FaultSpec>,
+    faults: Vec<advswarm_experiment::netlab::FaultSpec>,
     outages: Vec<Outage>,
     /// What happened, for the run statistics.
     pub events: Vec<serde_json::Value>,
@@ -250,7 +250,7 @@ impl LabRun {
             }
             self.outages.push(Outage {
                 router: f.router.clone(),
-                restart_at: Instant::now() + crate::config::clamped(f.down_s),
+                restart_at: Instant::now() + advswarm_experiment::config::clamped(f.down_s),
             });
         }
         let due: Vec<String> = self

@@ -14,15 +14,17 @@ mod supervise;
 mod tee;
 mod verdict;
 
-use crate::atomic::{self, write_atomic, write_atomic_with};
 use crate::bus::{self, Inbound};
-use crate::experiment::Experiment;
-use crate::outcome::{Cause, Failure, Outcome};
 use crate::report::{self, ReportInput, RobotInfo};
-use crate::rundir::{self, RunDir};
-use crate::runlog::{self, LogRow, TruthRow};
 use crate::security::{self, Identity, Role as SecurityRole};
-use crate::stats::RunStats;
+use advswarm_experiment::Experiment;
+use advswarm_experiment::atomic::{self, write_atomic, write_atomic_with};
+use advswarm_experiment::outcome::{Cause, Failure, Outcome};
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::runlog::{self, LogRow, TruthRow};
+use advswarm_experiment::stats::RunStats;
+use advswarm_experiment::summary::MissingLog;
+use advswarm_experiment::summary::Summary;
 use anyhow::Context;
 use process::{Child, Role};
 use std::path::{Path, PathBuf};
@@ -183,7 +185,7 @@ pub async fn execute_as(
         ),
         Launch::Play { recording } => {
             anyhow::ensure!(
-                exp.experiment.clock == crate::experiment::ClockKind::Lockstep
+                exp.experiment.clock == advswarm_experiment::ClockKind::Lockstep
                     && exp.tello.is_none()
                     && exp.netlab.is_none()
                     && !exp.security.mode.is_secure(),
@@ -310,7 +312,7 @@ pub async fn execute_as(
         credentials,
     };
     // Before any process starts: whoever joins the run from outside reads its nonce here.
-    let identity = crate::stats::RunIdentity { run_id: common.run_id, seed };
+    let identity = advswarm_experiment::stats::RunIdentity { run_id: common.run_id, seed };
     rundir::write_json(&run.run_json(), &identity)?;
     let mut children = Vec::new();
     let mut watch = Watch { run: common.run_id, ..Watch::default() };
@@ -637,7 +639,7 @@ fn gather_and_report(
 }
 
 /// A few lines for the terminal: per robot the paper's table columns, per pair the formation RMS.
-fn headline(summary: &report::Summary) -> String {
+fn headline(summary: &Summary) -> String {
     let num = |x: Option<f64>| x.map_or("-".to_owned(), |f| format!("{f:.4}"));
     let mut lines = Vec::new();
     for r in &summary.per_robot {
@@ -665,8 +667,8 @@ fn headline(summary: &report::Summary) -> String {
             .iter()
             .map(|m| {
                 let log = match m.log {
-                    report::MissingLog::Agent => "agent log",
-                    report::MissingLog::Truth => "truth",
+                    MissingLog::Agent => "agent log",
+                    MissingLog::Truth => "truth",
                 };
                 format!("{} {log} lacks {} ticks", m.robot, m.count)
             })

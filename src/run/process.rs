@@ -8,9 +8,9 @@
 //! still running (an error or a panic between spawn and stop).
 
 use super::tee::Tee;
-use crate::experiment::Experiment;
-use crate::rundir::{self, RunDir};
-use crate::stats::{ProcessStats, ProcessStatus};
+use advswarm_experiment::Experiment;
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::stats::{ProcessStats, ProcessStatus};
 use anyhow::Context;
 use nix::sys::signal::{Signal, killpg};
 use nix::unistd::Pid;
@@ -408,7 +408,9 @@ pub fn resolve_listen(listen: &str) -> anyhow::Result<String> {
 /// Loopback addresses for the virtual Tellos: a free UDP port on 127.0.0.1 for every robot, as
 /// `ROBOT=127.0.0.1:PORT` (they override `robots[i].tello`, which names the real drones, so
 /// one config flies virtual first and real after).
-pub fn virtual_tello_addresses(exp: &crate::experiment::Experiment) -> anyhow::Result<Vec<String>> {
+pub fn virtual_tello_addresses(
+    exp: &advswarm_experiment::Experiment,
+) -> anyhow::Result<Vec<String>> {
     if !exp.tello.as_ref().is_some_and(|t| t.virtual_drones) {
         return Ok(Vec::new());
     }

@@ -7,9 +7,9 @@
 //! through, not where the run's clock was when the launcher noticed.
 
 use super::process::Role;
-use crate::experiment::Experiment;
-use crate::outcome::{Cause, Failure, Outcome};
-use crate::rundir::RunDir;
+use advswarm_experiment::Experiment;
+use advswarm_experiment::outcome::{Cause, Failure, Outcome};
+use advswarm_experiment::rundir::RunDir;
 use std::os::unix::process::ExitStatusExt;
 use std::path::Path;
 use std::process::ExitStatus;

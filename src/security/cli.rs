@@ -1,8 +1,9 @@
 //! `advswarm keys`: make and check a credentials directory for an experiment.
 
+use super::Role;
 use super::credentials::{self, Layout, Plan};
-use super::{Role, SecurityMode};
-use crate::experiment::Experiment;
+use advswarm_experiment::Experiment;
+use advswarm_experiment::security::SecurityMode;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

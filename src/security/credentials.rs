@@ -7,8 +7,9 @@
 //! that missing, foreign or expired credentials stop a process with a message naming its role
 //! instead of a refused link.
 
-use super::{Role, SecurityMode, rights};
-use crate::experiment::Experiment;
+use super::{Role, rights};
+use advswarm_experiment::Experiment;
+use advswarm_experiment::security::SecurityMode;
 use anyhow::Context;
 use rcgen::{
     BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
@@ -346,7 +347,7 @@ fn random_password() -> String {
 }
 
 fn write_public(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    crate::atomic::write_atomic(path, bytes)
+    advswarm_experiment::atomic::write_atomic(path, bytes)
 }
 
 /// Writes a file only its owner may read (0600), replacing any old one.

@@ -5,7 +5,7 @@
 //! router drops, which the secure-run test (tests/security.rs) catches as a changed log.
 
 use super::Role;
-use crate::experiment::Experiment;
+use advswarm_experiment::Experiment;
 use advswarm_protocol::{Key, RobotId, Selector, Topic};
 use serde_json::{Value, json};
 
@@ -108,7 +108,8 @@ pub fn rights(exp: &Experiment, role: &Role) -> anyhow::Result<Rights> {
                 }
             }
             r.subscribe.push(clock);
-            let me = RobotId::new(crate::experiment::ATTACKER_NAME).map_err(anyhow::Error::from)?;
+            let me =
+                RobotId::new(advswarm_experiment::ATTACKER_NAME).map_err(anyhow::Error::from)?;
             r.token.push(Key::alive(swarm, me).to_string());
         }
         Role::Observer => r.subscribe.push(everything(exp)),

@@ -1,7 +1,8 @@
 use super::credentials::{self, Layout, Plan};
 use super::rights::{access_control, rights};
 use super::*;
-use crate::experiment::Experiment;
+use advswarm_experiment::Experiment;
+use advswarm_experiment::security::SecurityMode;
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 
@@ -223,10 +224,10 @@ fn the_tls_switch_reads_only_the_security_mode() {
 #[test]
 fn a_secure_bus_refuses_peers_that_would_bypass_the_router() {
     let mut c =
-        crate::experiment::ExperimentConfig::read(Path::new("configs/paper/exp01.toml")).unwrap();
+        advswarm_experiment::ExperimentConfig::read(Path::new("configs/paper/exp01.toml")).unwrap();
     c.security.mode = SecurityMode::Tls;
     assert!(Experiment::from_config(c.clone()).is_ok());
-    c.network.mode = crate::experiment::NetworkMode::Peer;
+    c.network.mode = advswarm_experiment::NetworkMode::Peer;
     let e = Experiment::from_config(c).unwrap_err().to_string();
     assert!(e.contains("security: mode = \"tls\" needs network.mode = \"client\""), "{e}");
 }

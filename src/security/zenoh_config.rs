@@ -3,8 +3,9 @@
 //! hand-started process can use as they are (`--zenoh-config DIR/<role>/zenoh-<mode>.json5`).
 
 use super::credentials::Layout;
-use super::{Identity, Role, SecurityMode};
+use super::{Identity, Role};
 use crate::bus::BusContext;
+use advswarm_experiment::security::SecurityMode;
 use anyhow::Context;
 use serde_json::{Value, json};
 

@@ -4,9 +4,9 @@
 //! camera look), so a flight of that experiment against these drones sees what it would see in
 //! the lab; `--truth` writes where every drone was, for scoring the flight.
 
-use super::config::parse_address;
 use super::fleet::VirtualFleet;
 use super::video_out::Look;
+use advswarm_experiment::tello::parse_address;
 use advswarm_sim::render::RenderConfig;
 use advswarm_sim::{DroneSpec, World, WorldConfig};
 use advswarm_tello::virtual_drone::VirtualTelloConfig;
@@ -114,7 +114,7 @@ pub fn run(args: &VirtualTelloArgs) -> anyhow::Result<std::process::ExitCode> {
 
 async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> anyhow::Result<()> {
     let exp = match &args.config {
-        Some(path) => Some(crate::experiment::Experiment::load(path)?),
+        Some(path) => Some(advswarm_experiment::Experiment::load(path)?),
         None => None,
     };
     let mut cfg = exp.as_ref().map_or_else(WorldConfig::default, |e| e.world.clone());
@@ -190,7 +190,7 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
         fleet.break_camera(drone_index(name)?);
     }
     let mut truth = match &args.truth {
-        Some(path) => Some(crate::runlog::RowWriter::create(path)?),
+        Some(path) => Some(advswarm_experiment::runlog::RowWriter::create(path)?),
         None => None,
     };
     {
@@ -200,7 +200,7 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
         }
         out.flush()?;
     }
-    let period = crate::config::period("--rate-hz", args.rate_hz)?;
+    let period = advswarm_experiment::config::period("--rate-hz", args.rate_hz)?;
     let started = Instant::now();
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);

@@ -8,11 +8,11 @@
 
 use super::video_out::{Look, Picture, VideoOut};
 use crate::perception::camera_out::shot;
+use advswarm_experiment::stats::FleetStats;
 use advswarm_sim::{Sensed, World};
 use advswarm_tello::virtual_drone::{DroneView, Handled, VirtualTello, VirtualTelloConfig};
 use anyhow::Context;
 use nalgebra::{UnitQuaternion, Vector3};
-use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
 use std::sync::Arc;
 use tokio::net::UdpSocket;
@@ -20,28 +20,6 @@ use tokio::sync::mpsc;
 
 /// The longest datagram read; a longer one is cut by the kernel and refused.
 const MAX_DATAGRAM: usize = 2048;
-
-/// Counters of one fleet, written to the simulator's stats.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)] // a counter added later reads as 0 from an earlier run
-pub struct FleetStats {
-    /// Datagrams received.
-    pub datagrams: u64,
-    /// Of those, refused with an `error` or `unknown command` reply.
-    pub refused: u64,
-    /// Longer than the longest command.
-    pub oversized: u64,
-    /// Replies sent.
-    pub replies: u64,
-    /// State datagrams sent.
-    pub states: u64,
-    /// Sends that failed (buffer full, no route).
-    pub send_errors: u64,
-    /// Landings the drones made by themselves (15 s without a command, battery).
-    pub auto_landings: u64,
-    /// Video frames queued to the encoders (after `streamon`).
-    pub video_frames: u64,
-}
 
 struct Datagram {
     drone: usize,
@@ -361,12 +339,12 @@ impl VirtualFleet {
     }
 
     /// Per drone: video frames encoded, dropped (encoder busy) and datagrams sent.
-    pub fn video_stats(&self) -> Vec<Option<crate::stats::VideoOutCounts>> {
+    pub fn video_stats(&self) -> Vec<Option<advswarm_experiment::stats::VideoOutCounts>> {
         use std::sync::atomic::Ordering::Relaxed;
         self.videos
             .iter()
             .map(|v| {
-                v.as_ref().map(|v| crate::stats::VideoOutCounts {
+                v.as_ref().map(|v| advswarm_experiment::stats::VideoOutCounts {
                     frames: v.stats.frames.load(Relaxed),
                     dropped: v.stats.dropped.load(Relaxed),
                     datagrams: v.stats.datagrams.load(Relaxed),

@@ -179,7 +179,7 @@ impl TelloLink {
         driver.reply_timeout = cfg.reply_timeout()?;
         driver.manoeuvre_timeout = cfg.manoeuvre_timeout()?;
         driver.retries = cfg.link.retries;
-        driver.rc_interval = crate::config::period("tello.rc_hz", cfg.link.rc_hz)?;
+        driver.rc_interval = advswarm_experiment::config::period("tello.rc_hz", cfg.link.rc_hz)?;
         let tello =
             Tello::connect(driver).await.with_context(|| format!("{robot}: Tello at {drone}"))?;
         // The drone's state stream is told apart by its source address.
@@ -267,7 +267,10 @@ impl TelloLink {
         self.took_off_unix_ns = Some(crate::node::unix_ns());
         self.tello.send(Command::Takeoff).await.with_context(|| format!("{drone}: takeoff"))?;
         // The first state after takeoff, so the first tick has VIO.
-        let wait = crate::config::duration("tello.state_timeout_s", cfg.safety.state_timeout_s)?;
+        let wait = advswarm_experiment::config::duration(
+            "tello.state_timeout_s",
+            cfg.safety.state_timeout_s,
+        )?;
         let mut first = self.state.clone();
         tokio::time::timeout(wait, first.wait_for(Option::is_some))
             .await
@@ -419,20 +422,22 @@ impl TelloLink {
     }
 
     /// Driver, state and video counters and the events, for the agent's stats file.
-    pub fn stats(&self) -> crate::stats::TelloStats {
+    pub fn stats(&self) -> advswarm_experiment::stats::TelloStats {
         // The agent crate's counters only serialize: they go into the file as JSON (an error,
         // which plain counters cannot give, as its text).
         fn json(v: impl serde::Serialize) -> serde_json::Value {
             serde_json::to_value(v).unwrap_or_else(|e| e.to_string().into())
         }
-        crate::stats::TelloStats {
+        advswarm_experiment::stats::TelloStats {
             drone: self.tello.drone().to_string(),
             driver: json(self.tello.stats()),
             state: json(self.listener.stats()),
             video: self.video.as_ref().map(|v| json(v.stats())),
             camera_frames: self.frames.published.load(Relaxed),
             camera_frames_unticked: self.frames.unticked.load(Relaxed),
-            frame_to_rc_us: crate::stats::Percentiles::of(&mut self.frame_to_rc_us.clone()),
+            frame_to_rc_us: advswarm_experiment::stats::Percentiles::of(
+                &mut self.frame_to_rc_us.clone(),
+            ),
             events: self.events.clone(),
             landed: self.landed,
             took_off_unix_ns: self.took_off_unix_ns,

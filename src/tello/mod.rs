@@ -4,10 +4,9 @@
 //! behaviour is `advswarm_tello::virtual_drone`.
 
 pub mod cli;
-pub mod config;
 pub mod fleet;
 pub mod link;
 pub mod preflight;
 pub mod video_out;
 
-pub use config::TelloSection;
+pub use advswarm_experiment::tello::TelloSection;

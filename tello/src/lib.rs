@@ -34,5 +34,9 @@ pub mod video;
 pub mod virtual_drone;
 pub mod watchdog;
 
+/// The longest interface name Linux takes (IFNAMSIZ less its terminating zero): a direct-mode
+/// drone's Wi-Fi adapter, which `[[robots]] interface` names.
+pub const MAX_INTERFACE_LEN: usize = 15;
+
 pub use command::{Answer, Command, CommandError, Fps, Query, Reply};
 pub use state::{SiState, StateError, TelloState};

@@ -5,8 +5,7 @@
 use std::io;
 use std::net::SocketAddr;
 
-/// The longest interface name Linux takes (IFNAMSIZ less its terminating zero).
-pub const MAX_INTERFACE_LEN: usize = 15;
+pub use crate::MAX_INTERFACE_LEN;
 
 /// A non-blocking UDP socket bound to `addr`, and with `interface` to that network interface
 /// only: what it sends leaves through the interface, and it receives only what came in on it.

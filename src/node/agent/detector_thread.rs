@@ -15,7 +15,7 @@
 //! In realtime the thread keeps the normal policy: there a late detection is a missed tick.
 
 use super::perception::DetectorStage;
-use crate::stats::DetectorStats;
+use advswarm_experiment::stats::DetectorStats;
 use advswarm_protocol::{CameraFrame, Detections};
 use advswarm_tello::video::Frame;
 use anyhow::Context;

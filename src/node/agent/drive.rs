@@ -12,10 +12,10 @@
 use super::perception::Perception;
 use super::preflight;
 use crate::bus::Outlet;
-use crate::experiment::Experiment;
 use crate::node::NodeArgs;
 use crate::run::process::Role;
 use crate::tello::link::{DroneAt, LinkOutlets, TelloLink};
+use advswarm_experiment::Experiment;
 use advswarm_protocol::{Command, Key, State, Topic};
 use advswarm_tello::video::Frame;
 use anyhow::Context;
@@ -49,7 +49,7 @@ pub(super) trait Drive {
     async fn finish(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>);
 
     /// The drive's counters for the agent's stats file (`None`: nothing beyond the bus).
-    fn stats(&self) -> Option<crate::stats::TelloStats>;
+    fn stats(&self) -> Option<advswarm_experiment::stats::TelloStats>;
 }
 
 /// The simulator takes the command from `<robot>/cmd`.
@@ -93,7 +93,7 @@ impl Drive for BusDrive {
 
     async fn finish(&mut self, _why: &str, _interrupt: impl std::future::Future<Output = ()>) {}
 
-    fn stats(&self) -> Option<crate::stats::TelloStats> {
+    fn stats(&self) -> Option<advswarm_experiment::stats::TelloStats> {
         None
     }
 }
@@ -122,7 +122,7 @@ impl TelloDrive {
         session: &zenoh::Session,
         exp: &Experiment,
         index: usize,
-        cfg: &crate::tello::TelloSection,
+        cfg: &advswarm_experiment::tello::TelloSection,
         perception: Option<&mut Perception>,
     ) -> anyhow::Result<Option<Self>> {
         let (swarm, me) = (exp.swarm().clone(), exp.robot_id(index).clone());
@@ -189,7 +189,8 @@ impl TelloDrive {
             tello.land_now();
             default_hook(info);
         }));
-        let tick_period = crate::config::period("experiment.rate_hz", exp.experiment.rate_hz)?;
+        let tick_period =
+            advswarm_experiment::config::period("experiment.rate_hz", exp.experiment.rate_hz)?;
         Ok(Some(Self { bus, link, tick_period }))
     }
 }
@@ -228,7 +229,7 @@ impl Drive for TelloDrive {
         self.link.land(why, interrupt).await;
     }
 
-    fn stats(&self) -> Option<crate::stats::TelloStats> {
+    fn stats(&self) -> Option<advswarm_experiment::stats::TelloStats> {
         Some(self.link.stats())
     }
 }

@@ -19,8 +19,10 @@
 //! - neighbours' states in realtime: a stamp (their publish time, UNIX) within [`STAMP_WINDOW`]
 //!   of this host's clock; their ticks are bounded by the links (`links.rs`).
 
-use crate::bus::{self, DropCounts, DropReason, Inbound, same_run};
-use crate::experiment::Experiment;
+use crate::bus::{self, Inbound, same_run};
+use advswarm_experiment::Experiment;
+use advswarm_experiment::stats::DropCounts;
+use advswarm_experiment::stats::DropReason;
 use advswarm_protocol::{
     CameraFrame, Clock, Detections, Header, Key, Message, RobotId, State, Topology, Vio, decode,
 };
@@ -109,7 +111,7 @@ impl Inputs {
     /// The judge of robot `index` of `exp` in run `run`; `paced` when a Tello paces the
     /// odometry (its frames, and the detections made of them, are on the run's clock).
     pub fn new(exp: &Experiment, index: usize, me: RobotId, run: u64, paced: bool) -> Self {
-        let lockstep = exp.experiment.clock == crate::experiment::ClockKind::Lockstep;
+        let lockstep = exp.experiment.clock == advswarm_experiment::ClockKind::Lockstep;
         Self {
             me,
             index,

@@ -11,47 +11,15 @@
 //!   longer than the Zenoh lease); a neighbour whose data come back is used again, and the
 //!   silence is recorded as a gap.
 
-use crate::bus::DropReason;
-use crate::experiment::Experiment;
-use crate::topology::Graph;
 use advswarm_agent::pipeline::NeighbourState;
+use advswarm_experiment::Experiment;
+use advswarm_experiment::stats::DropReason;
+use advswarm_experiment::stats::Gap;
+use advswarm_experiment::stats::LinkStats;
+use advswarm_experiment::topology::Graph;
 use advswarm_protocol::Topology;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
-
-/// A silence in one neighbour's states longer than the timeout.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Gap {
-    /// The neighbour.
-    pub robot: String,
-    /// Run time of the tick at which its data came back, s.
-    pub resumed_at_s: f64,
-    /// How long no state arrived, s.
-    pub duration_s: f64,
-}
-
-/// What the links did over the run (in `agent-<robot>.stats.json`).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)] // a counter added later reads as 0 from an earlier run
-pub struct LinkStats {
-    /// Realtime: neighbour-ticks with a_ij > 0 whose data were too old (slow or cut link).
-    pub slow: u64,
-    /// Realtime: neighbour-ticks with a_ij > 0 whose liveliness token was gone.
-    pub gone: u64,
-    /// Neighbour-ticks with a_ij > 0 left out because the neighbour was not localized yet.
-    pub unlocalized: u64,
-    /// Realtime: ticks run before any topology arrived (no neighbours used).
-    pub ticks_without_topology: u64,
-    /// Graphs received (distinct first ticks).
-    pub graphs_received: u64,
-    /// Per neighbour: how often its token disappeared.
-    pub left: BTreeMap<String, u64>,
-    /// Per neighbour: how often its token came back after disappearing.
-    pub returned: BTreeMap<String, u64>,
-    /// Silences longer than the timeout, in order.
-    pub gaps: Vec<Gap>,
-}
 
 #[derive(Default)]
 struct Neighbour {
@@ -93,8 +61,10 @@ impl Links {
     /// When `agent.neighbour_timeout_s` is no duration (validation refuses that at load).
     pub fn new(exp: &Experiment, me: usize) -> anyhow::Result<Links> {
         let n = exp.robots.len();
-        let timeout =
-            crate::config::duration("agent.neighbour_timeout_s", exp.agent.neighbour_timeout_s)?;
+        let timeout = advswarm_experiment::config::duration(
+            "agent.neighbour_timeout_s",
+            exp.agent.neighbour_timeout_s,
+        )?;
         Ok(Links {
             me,
             names: exp.robots.iter().map(|r| r.name.clone()).collect(),
@@ -343,7 +313,12 @@ mod tests {
     }
 
     fn ring5() -> Vec<f64> {
-        let g = crate::topology::Graph::generate(crate::topology::Generator::Ring, 5, 0, 1.0);
+        let g = advswarm_experiment::topology::Graph::generate(
+            advswarm_experiment::topology::Generator::Ring,
+            5,
+            0,
+            1.0,
+        );
         g.unwrap().flat().to_vec()
     }
 
@@ -448,8 +423,13 @@ mod tests {
         assert_eq!(links.on_state(1, 9, p, true, 10), Err(DropReason::DuplicateTick));
         // Not localized: present (the tick need not wait) but not used.
         assert_eq!(links.on_state(4, 9, None, true, 10), Ok(()));
-        let ring =
-            crate::topology::Graph::generate(crate::topology::Generator::Ring, 5, 0, 1.0).unwrap();
+        let ring = advswarm_experiment::topology::Graph::generate(
+            advswarm_experiment::topology::Generator::Ring,
+            5,
+            0,
+            1.0,
+        )
+        .unwrap();
         let (states, unlocalized) = links.lockstep_states(10, &ring).unwrap();
         assert_eq!(states.len(), 1);
         assert_eq!((states[0].index, states[0].position), (1, [1.0, 2.0]));

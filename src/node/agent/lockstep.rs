@@ -6,7 +6,7 @@
 
 use super::drive::Drive;
 use super::{Agent, Schedule};
-use crate::bus::DropReason;
+use advswarm_experiment::stats::DropReason;
 use advswarm_protocol::{Clock, Detections, Vio};
 use std::collections::BTreeMap;
 

@@ -29,14 +29,15 @@ pub mod watch;
 
 use super::{NodeArgs, shutdown_signal};
 use crate::bus::BusContext;
-use crate::bus::{self, DropReason, Inbound};
-use crate::config;
-use crate::experiment::{ClockKind, Experiment};
-use crate::rundir::RunDir;
+use crate::bus::{self, Inbound};
 use advswarm_agent::localization::BoxObservation;
 use advswarm_agent::pipeline::{
     NeighbourState, Odometry, Pipeline, PipelineConfig, TickInput, attitude_from_wxyz,
 };
+use advswarm_experiment::config;
+use advswarm_experiment::rundir::RunDir;
+use advswarm_experiment::stats::DropReason;
+use advswarm_experiment::{ClockKind, Experiment};
 use advswarm_protocol::{Detections, Key, RobotId, Selector, Topic, Vio};
 use anyhow::Context;
 use drive::{BusDrive, Drive, TelloDrive};
@@ -85,7 +86,7 @@ struct Agent<D: Drive> {
     /// The last tick's report, held through the ticks an overloaded loop spends catching up.
     last_report: Option<advswarm_agent::pipeline::TickReport>,
     /// With `[coordination] resilient`: W-MSR's accounting.
-    resilient: Option<crate::stats::ResilientStats>,
+    resilient: Option<advswarm_experiment::stats::ResilientStats>,
     /// The attack monitors and, with `[defence]`, the neighbours they accuse.
     watch: watch::Watch,
 }
@@ -253,7 +254,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         resilient: exp
             .coordination
             .resilient
-            .map(|r| crate::stats::ResilientStats::plan(&exp, r.f())),
+            .map(|r| advswarm_experiment::stats::ResilientStats::plan(&exp, r.f())),
         watch: watch::Watch::new(&exp, index)?,
         index,
         me: me.clone(),
@@ -312,7 +313,8 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         (r, _) => r,
     };
     let written = agent.write_stats(&args.out);
-    let result = super::and_stats(&crate::rundir::agent_process(me.as_str()), result, written);
+    let result =
+        super::and_stats(&advswarm_experiment::rundir::agent_process(me.as_str()), result, written);
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }
@@ -485,7 +487,9 @@ impl<D: Drive> Agent<D> {
                 // Behind the stamp checks this cannot happen; if it does, the input is what is
                 // refused, not the process: the filter keeps its state and the next tick runs.
                 tracing::warn!("{}: tick {k} refused: {e:#}", self.me);
-                self.inputs.drops.count(crate::bus::DropReason::EstimatorTime, "tick");
+                self.inputs
+                    .drops
+                    .count(advswarm_experiment::stats::DropReason::EstimatorTime, "tick");
                 return Ok(());
             }
         };
@@ -563,13 +567,14 @@ impl<D: Drive> Agent<D> {
         let (latency, boxless) = match &mut self.schedule {
             Schedule::Realtime(r) => {
                 let samples = r.latency_us.len();
-                let p = crate::stats::Percentiles::of(&mut r.latency_us)
-                    .map(|p| crate::stats::Percentiles { samples: Some(samples), ..p });
+                let p = advswarm_experiment::stats::Percentiles::of(&mut r.latency_us).map(|p| {
+                    advswarm_experiment::stats::Percentiles { samples: Some(samples), ..p }
+                });
                 (p, r.boxless_ticks)
             }
             Schedule::Lockstep(_) => (None, 0),
         };
-        let stats = crate::stats::AgentStats {
+        let stats = advswarm_experiment::stats::AgentStats {
             peak_rss_mib: super::peak_rss_mib(),
             neighbour_latency_us: latency,
             robot: self.me.as_str().to_owned(),
@@ -587,7 +592,10 @@ impl<D: Drive> Agent<D> {
             perception: self.perception.as_ref().map(Perception::stats),
             monitors: Some(self.watch.stats()),
         };
-        crate::rundir::write_json(&RunDir::new(out).agent_stats(self.me.as_str()), &stats)
+        advswarm_experiment::rundir::write_json(
+            &RunDir::new(out).agent_stats(self.me.as_str()),
+            &stats,
+        )
     }
 }
 

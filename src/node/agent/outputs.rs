@@ -4,8 +4,8 @@
 
 use super::drive::Drive;
 use crate::bus::Outlet;
-use crate::runlog::{LogRow, RowWriter};
 use advswarm_agent::pipeline::TickReport;
+use advswarm_experiment::runlog::{LogRow, RowWriter};
 use advswarm_protocol::{
     Alarm, Command, Covariance6, Header, RejectCounts, RobotId, State, SwarmName, Telemetry,
     Timings,

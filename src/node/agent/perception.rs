@@ -19,10 +19,10 @@
 use super::detector_thread::{DetectorThread, Priority};
 use super::inputs::Tag;
 use crate::bus::{self, Inbound, Outlet};
-use crate::experiment::Experiment;
 use crate::perception::frames::{self, FrameError};
-use crate::stats::DetectorStats;
 use advswarm_agent::perception::{Detector, DetectorConfig};
+use advswarm_experiment::Experiment;
+use advswarm_experiment::stats::DetectorStats;
 use advswarm_protocol::{CameraFrame, Detection, Detections, Key, Topic};
 use anyhow::Context;
 use std::collections::BTreeSet;
@@ -155,7 +155,7 @@ impl Perception {
         }
         // The model loads before anything subscribes: a missing model or ONNX Runtime fails the
         // agent at once, with the message that says what to do.
-        let lockstep = exp.experiment.clock == crate::experiment::ClockKind::Lockstep;
+        let lockstep = exp.experiment.clock == advswarm_experiment::ClockKind::Lockstep;
         let priority = if lockstep { Priority::Idle } else { Priority::Normal };
         let stage =
             DetectorThread::spawn(DetectorStage::load(&exp.perception.detector)?, priority)?;

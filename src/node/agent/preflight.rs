@@ -3,7 +3,7 @@
 //! no-go, and none does.
 
 use crate::bus::{self, Outlet};
-use crate::experiment::Experiment;
+use advswarm_experiment::Experiment;
 use advswarm_protocol::{Header, Key, Preflight, Takeoff, Topic};
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;

@@ -7,7 +7,7 @@
 
 use super::drive::Drive;
 use super::{Agent, Schedule};
-use crate::bus::DropReason;
+use advswarm_experiment::stats::DropReason;
 use advswarm_protocol::{Detections, Vio};
 use std::time::{Duration, Instant};
 

@@ -9,53 +9,18 @@
 //! `init = "first_detection"`) there is nothing to test, and the ticks before count as neither
 //! misses nor checks.
 
-use crate::experiment::Experiment;
 use advswarm_agent::camera::PinholeCamera;
 use advswarm_agent::localization::BoxObservation;
 use advswarm_agent::monitor::residual::Reported;
 use advswarm_agent::monitor::sight::{Claim, SightInput};
 use advswarm_agent::monitor::{MonitorKind, Monitors, TickObservation};
 use advswarm_agent::pipeline::{NeighbourState, TickReport};
+use advswarm_experiment::Experiment;
+use advswarm_experiment::stats::{MonitorRecord, MonitorStats};
 use advswarm_protocol::{AlarmMonitor, State};
 use anyhow::Context;
 use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-
-/// One monitor's alarms over the run (`agent-<robot>.stats.json` → `monitors.monitors[]`).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct MonitorRecord {
-    /// The monitor's wire name (`nis`, `misses`, `gated`, `observability`, `sight`, `residual`).
-    pub monitor: String,
-    /// The neighbour it is about (sight, residual), by name.
-    pub about: Option<String>,
-    /// Ticks it was evaluated.
-    pub evaluated: u64,
-    /// Of those, ticks in alarm.
-    pub alarm_ticks: u64,
-    /// Its threshold (the last one used).
-    pub threshold: Option<f64>,
-    /// Its alarms, `[onset tick, clearing tick]`; an alarm still raised at the end has the last
-    /// monitored tick + 1 as its end.
-    pub intervals: Vec<[u64; 2]>,
-}
-
-/// An agent's monitors over the run (`agent-<robot>.stats.json` → `monitors`).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct MonitorStats {
-    /// Ticks monitored (from the track's first fix on).
-    pub ticks: u64,
-    /// The first monitored tick.
-    pub first_tick: Option<u64>,
-    /// Inputs the monitors ignored as non-finite or unusable.
-    pub ignored: u64,
-    /// Neighbour-ticks left out of eq. ctrl_pr under `[defence]` (an accused neighbour).
-    pub isolated: u64,
-    /// Every monitor that was evaluated, in the order of the bank.
-    pub monitors: Vec<MonitorRecord>,
-}
 
 /// An alarm raised or cleared at a tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -148,7 +113,7 @@ impl Watch {
             names: exp.robots.iter().map(|r| r.name.clone()).collect(),
             heard: (0..n).map(|_| BTreeMap::new()).collect(),
             fed: vec![None; n],
-            lockstep: exp.experiment.clock == crate::experiment::ClockKind::Lockstep,
+            lockstep: exp.experiment.clock == advswarm_experiment::ClockKind::Lockstep,
             last_t: None,
             active: BTreeMap::new(),
             intervals: BTreeMap::new(),

@@ -2,11 +2,14 @@
 //! models onto `<robot>/camera_attacked`, one [`ImageAttackRow`] per frame in
 //! `image-attack-<robot>.csv`, under the detections path's lockstep rules.
 
-use crate::bus::{DropCounts, DropReason, Outlet, Payload};
+use crate::bus::{Outlet, Payload};
 use crate::node::window::Answer;
-use crate::runlog::RowWriter;
 use advswarm_attacker::image::{RgbFrame, decode_rgb, encode_rgb};
 use advswarm_attacker::{ImageOutcome, ImageTamper};
+use advswarm_experiment::runlog::RowWriter;
+use advswarm_experiment::stats::DropCounts;
+use advswarm_experiment::stats::DropReason;
+use advswarm_experiment::stats::ImageAttackStatus;
 use advswarm_protocol::{CameraFrame, RobotId, encode};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -52,20 +55,6 @@ pub struct ImageAttackRow {
     pub no_target: bool,
     /// Why the image was rejected (empty otherwise).
     pub reason: String,
-}
-
-/// What the image models did with one frame (the `status` column of `image-attack-<robot>.csv`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ImageAttackStatus {
-    /// Pixels changed, the image re-encoded.
-    Attacked,
-    /// No model changed a pixel: none active, or no target for occlusion or paste.
-    Unchanged,
-    /// The frame carried no image.
-    NoImage,
-    /// The image could not be decoded or re-encoded (see the row's `reason`).
-    Rejected,
 }
 
 impl ImageAttackRow {

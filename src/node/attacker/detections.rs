@@ -2,10 +2,12 @@
 //! models onto `<robot>/detections_attacked`, with the decisions on `attack/<robot>/log` and in
 //! `attack-<robot>.csv`, under the lockstep and realtime rules of the module above.
 
-use crate::bus::{DropCounts, DropReason, Outlet};
+use crate::bus::Outlet;
 use crate::node::window::Answer;
-use crate::runlog::{AttackRow, RowWriter};
 use advswarm_attacker::Tamper;
+use advswarm_experiment::runlog::{AttackRow, RowWriter};
+use advswarm_experiment::stats::DropCounts;
+use advswarm_experiment::stats::DropReason;
 use advswarm_protocol::{Detections, Header, RobotId, encode};
 use zenoh::key_expr::KeyExpr;
 
@@ -77,7 +79,7 @@ pub(super) async fn tamper_one(
         if o.delay_s > 0.0 {
             let session = session.clone();
             let key = t.out_key.clone();
-            let delay = crate::config::clamped(o.delay_s);
+            let delay = advswarm_experiment::config::clamped(o.delay_s);
             tokio::spawn(async move {
                 tokio::time::sleep(delay).await;
                 if let Err(e) = session.put(key, bytes).await {

@@ -32,16 +32,18 @@
 mod camera;
 mod detections;
 
-pub use camera::{ImageAttackRow, ImageAttackStatus};
+pub use camera::ImageAttackRow;
 
 use super::{NodeArgs, shutdown_signal};
-use crate::bus::{self, BusContext, DropCounts, DropReason, Inbound, Outlet, decode_counted};
-use crate::experiment::{ATTACKER_NAME, ClockKind, Experiment};
+use crate::bus::{self, BusContext, Inbound, Outlet, decode_counted};
 use crate::node::window::ClockAnchor;
-use crate::rundir::{self, RunDir};
-use crate::runlog::RowWriter;
-use crate::stats::{AttackerCameraStats, AttackerStats, Percentiles};
 use advswarm_attacker::{ImageTamper, Tamper};
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::runlog::RowWriter;
+use advswarm_experiment::stats::DropCounts;
+use advswarm_experiment::stats::DropReason;
+use advswarm_experiment::stats::{AttackerCameraStats, AttackerStats, Percentiles};
+use advswarm_experiment::{ATTACKER_NAME, ClockKind, Experiment};
 use advswarm_protocol::{CameraFrame, Detections, Key, RobotId, Topic};
 use anyhow::Context;
 use camera::{CameraPath, CameraStats, camera_one};

@@ -13,10 +13,10 @@
 pub mod preflight;
 
 use crate::bus::{self, Outlet};
-use crate::experiment::Experiment;
-use crate::rundir::{self, RunDir};
-use crate::stats::Percentiles;
-use crate::tello::config::TeamRule;
+use advswarm_experiment::Experiment;
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::stats::Percentiles;
+use advswarm_experiment::tello::TeamRule;
 use advswarm_protocol::{Clock, ClockMode, Header, Key, RobotId, Selector, Topic, Topology};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -70,7 +70,7 @@ pub async fn run(coordinator: &CoordinatorArgs) -> anyhow::Result<()> {
         Outlet::declare(&session, Key::topology(swarm.clone()).to_key_expr()).await?;
     let mut waiting: Vec<String> = ids.iter().map(|id| id.as_str().to_owned()).collect();
     if !exp.attack_targets().is_empty() {
-        waiting.push(crate::experiment::ATTACKER_NAME.to_owned());
+        waiting.push(advswarm_experiment::ATTACKER_NAME.to_owned());
     }
     let mut stats = CoordinatorStats::default();
     let mut signal = std::pin::pin!(super::shutdown_signal());
@@ -210,7 +210,7 @@ async fn ticks(
     mut lost: tokio::sync::mpsc::UnboundedReceiver<bus::Inbound<()>>,
     team: Team<'_>,
 ) -> anyhow::Result<()> {
-    let period = crate::config::period("experiment.rate_hz", exp.experiment.rate_hz)?;
+    let period = advswarm_experiment::config::period("experiment.rate_hz", exp.experiment.rate_hz)?;
     let mut start = Instant::now();
     stats.start_unix_ns = super::unix_ns();
     let mut lateness = Vec::new();
@@ -221,7 +221,7 @@ async fn ticks(
             () = tokio::time::sleep_until(due.into()) => {}
             Some(m) = lost.recv() => {
                 if let Some(robot) = team.members.lost(&m.key, m.kind) {
-                    let agent = robot != crate::experiment::ATTACKER_NAME;
+                    let agent = robot != advswarm_experiment::ATTACKER_NAME;
                     if agent && !stats.lost.contains(&robot) {
                         stats.lost.push(robot.clone());
                     }

@@ -4,8 +4,8 @@
 //! the whole team takes off at once or nobody does.
 
 use crate::bus::{self, Outlet};
-use crate::experiment::Experiment;
-use crate::rundir;
+use advswarm_experiment::Experiment;
+use advswarm_experiment::rundir;
 use advswarm_protocol::{Header, Key, Preflight, PreflightCheck, Selector, Takeoff, Topic};
 use std::collections::BTreeMap;
 use std::path::Path;

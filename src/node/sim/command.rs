@@ -2,7 +2,9 @@
 //! --lockstep`'s in its place (`crate::record::play`). A command counts only if it is this
 //! run's, from a robot of the team, on that robot's own key; anything else is a counted drop.
 
-use crate::bus::{self, DropCounts, DropReason, Inbound, decode_counted};
+use crate::bus::{self, Inbound, decode_counted};
+use advswarm_experiment::stats::DropCounts;
+use advswarm_experiment::stats::DropReason;
 use advswarm_protocol::{Command, Key, RobotId};
 
 /// Decodes and checks a command heard on `inbound`: of run `run`, from one of `ids`, on its own

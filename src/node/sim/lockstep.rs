@@ -3,7 +3,8 @@
 //! tick go out again.
 
 use super::{RESEND_AFTER, Sim};
-use crate::bus::{DropReason, Inbound};
+use crate::bus::Inbound;
+use advswarm_experiment::stats::DropReason;
 use anyhow::Context;
 use std::time::Instant;
 use tokio::sync::mpsc;
@@ -15,8 +16,10 @@ impl Sim {
     ) -> anyhow::Result<()> {
         let clock = self.exp.lockstep_clock().clone();
         let n = self.ids.len();
-        let stall =
-            crate::config::duration("agent.stall_timeout_s", self.exp.agent.stall_timeout_s)?;
+        let stall = advswarm_experiment::config::duration(
+            "agent.stall_timeout_s",
+            self.exp.agent.stall_timeout_s,
+        )?;
         let mut rc = vec![[0i8; 4]; n];
         for k in 0..self.exp.experiment.ticks {
             // T_s_k: `dt_s`, or the jittered clock's draw; tick k is stamped with t_k.

@@ -22,14 +22,15 @@ mod publish;
 mod realtime;
 
 use super::{NodeArgs, shutdown_signal};
-use crate::bus::{self, DropCounts, Inbound, Outlet};
-use crate::experiment::{ClockKind, Experiment};
+use crate::bus::{self, Inbound, Outlet};
 use crate::perception::camera_out::SimCameras;
-use crate::rundir::{self, RunDir};
-use crate::runlog::RowWriter;
-use crate::stats::{Percentiles, SimStats, VirtualTelloStats};
 use crate::tello::fleet::VirtualFleet;
 use crate::tello::video_out::Look;
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::runlog::RowWriter;
+use advswarm_experiment::stats::DropCounts;
+use advswarm_experiment::stats::{Percentiles, SimStats, VirtualTelloStats};
+use advswarm_experiment::{ClockKind, Experiment};
 use advswarm_protocol::{Clock, ClockMode, Header, Key, RobotId, Selector, SwarmName, Topic};
 use advswarm_sim::{DroneSpec, World};
 use advswarm_tello::virtual_drone::VirtualTelloConfig;
@@ -196,7 +197,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
             // Every agent (and the attacker) declares its token once it can hear tick 0.
             let mut waiting: Vec<String> = sim.ids.iter().map(|id| id.as_str().to_owned()).collect();
             if !sim.exp.attack_targets().is_empty() {
-                waiting.push(crate::experiment::ATTACKER_NAME.to_owned());
+                waiting.push(advswarm_experiment::ATTACKER_NAME.to_owned());
             }
             // Agents flying virtual Tellos take off before they declare their tokens: the world
             // must fly meanwhile.

@@ -3,7 +3,7 @@
 
 use super::{Sim, Slot, TOPOLOGY_REPEAT};
 use crate::bus::OutletHandle;
-use crate::runlog::TruthRow;
+use advswarm_experiment::runlog::TruthRow;
 use advswarm_protocol::{CameraFrame, Detections, Topology, Truth, Vio};
 use anyhow::Context;
 use std::time::Instant;

@@ -3,7 +3,8 @@
 //! Tellos, the world flying outside the ticks while the drones take off and land.
 
 use super::{COMMAND_TIMEOUT, SPIN_MARGIN, Sim};
-use crate::bus::{DropReason, Inbound};
+use crate::bus::Inbound;
+use advswarm_experiment::stats::DropReason;
 use anyhow::Context;
 use std::time::Instant;
 use tokio::sync::mpsc;
@@ -13,7 +14,8 @@ impl Sim {
         &mut self,
         rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
     ) -> anyhow::Result<()> {
-        let period = crate::config::period("experiment.rate_hz", self.exp.experiment.rate_hz)?;
+        let period =
+            advswarm_experiment::config::period("experiment.rate_hz", self.exp.experiment.rate_hz)?;
         let n = self.ids.len();
         let mut latest: Vec<Option<([i8; 4], u64, Instant)>> = vec![None; n];
         let mut start = Instant::now();
@@ -75,7 +77,8 @@ impl Sim {
     /// (before the agents are up, and while they land): commands answered, state sent, nothing
     /// published on Zenoh.
     pub(super) async fn fly_step(&mut self) -> anyhow::Result<()> {
-        let period = crate::config::period("experiment.rate_hz", self.exp.experiment.rate_hz)?;
+        let period =
+            advswarm_experiment::config::period("experiment.rate_hz", self.exp.experiment.rate_hz)?;
         tokio::time::sleep(period).await;
         let Some(fleet) = &mut self.fleet else { return Ok(()) };
         let rc = fleet.control(&mut self.world);

@@ -5,7 +5,7 @@ use super::*;
 use std::path::PathBuf;
 
 fn config_path(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(rel)
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("configs").join(rel)
 }
 
 /// Every experiment file we ship loads and validates, and its σ(t) resolves.
@@ -225,7 +225,7 @@ fn every_section_refuses_out_of_range_values_naming_the_field() {
         (
             "huge duration",
             |c| {
-                let mut t = crate::tello::config::TelloSection::default();
+                let mut t = crate::tello::TelloSection::default();
                 t.safety.state_timeout_s = 1e300;
                 c.tello = Some(t)
             },
@@ -234,7 +234,7 @@ fn every_section_refuses_out_of_range_values_naming_the_field() {
         (
             "zero rate",
             |c| {
-                let mut t = crate::tello::config::TelloSection::default();
+                let mut t = crate::tello::TelloSection::default();
                 t.link.rc_hz = 0.0;
                 c.tello = Some(t)
             },

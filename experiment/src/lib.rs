@@ -1,4 +1,6 @@
-//! The experiment: one TOML file read by the launcher, the simulator and every agent, so that
+//! `advswarm-experiment`: the experiment and what a run leaves behind.
+//!
+//! The experiment is one TOML file read by the launcher, the simulator and every agent, so that
 //! all processes of a run agree on robots, topology, clock and parameters.
 //!
 //! [`ExperimentConfig`] is the file as parsed (one type per section, in this module's files;
@@ -7,13 +9,28 @@
 //! with what validation resolved (the swarm name, the robot ids, σ(t)), so that nothing is
 //! re-checked, or can fail, later in the run.
 
+#![warn(missing_docs)]
+
 pub mod agent;
+pub mod atomic;
 pub mod clock;
+pub mod config;
 pub mod coordination;
 pub mod defence;
 pub mod header;
+pub mod netlab;
 pub mod network;
+pub mod outcome;
+pub mod perception;
 pub mod robots;
+pub mod rundir;
+pub mod runlog;
+pub mod security;
+pub mod stats;
+pub mod summary;
+pub mod tello;
+#[cfg(test)]
+mod testfs;
 #[cfg(test)]
 mod tests;
 pub mod topology;
@@ -175,7 +192,7 @@ impl Experiment {
     /// between frames), the clock ticks of three frame intervals — a frame or two lost in a
     /// burst are the camera's, counted in its stats, not a gap in the run.
     pub fn frame_ticks(&self) -> u64 {
-        use crate::tello::config::VideoFps;
+        use crate::tello::VideoFps;
         match &self.tello {
             Some(t) if t.video.enabled && self.perception.uses_detector() => {
                 let fps = match t.video.fps {

@@ -7,6 +7,10 @@
 //! and the algebraic connectivity λ₂ of its Laplacian, which is 0 exactly when the graph is
 //! disconnected and bounds how fast consensus converges.
 
+mod section;
+
+pub use section::TopologySection;
+
 use anyhow::{bail, ensure};
 use nalgebra::DMatrix;
 use rand::seq::SliceRandom;

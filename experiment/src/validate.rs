@@ -178,7 +178,7 @@ fn tello(c: &ExperimentConfig) -> anyhow::Result<()> {
                 "robots[{i}].interface: the simulator's virtual drones are on loopback; an \
                  interface is for real drones ([tello] virtual = false)"
             );
-            let max = advswarm_tello::socket::MAX_INTERFACE_LEN;
+            let max = advswarm_tello::MAX_INTERFACE_LEN;
             ensure!(
                 !name.is_empty() && name.len() <= max && !name.contains(['/', ' ', '\0']),
                 "robots[{i}].interface: {name:?} is no network interface name (1 to {max} \
@@ -187,8 +187,8 @@ fn tello(c: &ExperimentConfig) -> anyhow::Result<()> {
         }
         match &r.tello {
             Some(a) => {
-                let at = crate::tello::config::parse_address(a)
-                    .with_context(|| format!("robots[{i}].tello"))?;
+                let at =
+                    crate::tello::parse_address(a).with_context(|| format!("robots[{i}].tello"))?;
                 // Direct mode: every drone is 192.168.10.1, told apart by its interface only.
                 let interface = r.interface.as_deref();
                 if let Some((_, _, other)) = seen.iter().find(|(b, f, _)| {

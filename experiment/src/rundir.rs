@@ -5,7 +5,7 @@
 //! write their own CSV and stats file into it, `advswarm report` gathers what hosts copied into
 //! it, and `reproduce` and `compare-attacks` read finished runs back. Each of them asks a
 //! [`RunDir`] for a path instead of spelling the name, so a name changes here or nowhere; the
-//! readers of the typed files ([`crate::stats`], [`crate::report::Summary`]) are here too, so
+//! readers of the typed files ([`crate::stats`], [`crate::summary::Summary`]) are here too, so
 //! that every error names the file it came from.
 //!
 //! ```text
@@ -28,10 +28,10 @@
 //! Every file above but the per-tick CSVs (`runlog::RowWriter`) and the process logs is written
 //! whole and atomically ([`crate::atomic`]), so a reader never finds half a stats file.
 
+use crate::Experiment;
 use crate::atomic::write_atomic;
-use crate::experiment::Experiment;
-use crate::report::Summary;
 use crate::stats::{AgentStats, AttackerStats, SimStats};
+use crate::summary::Summary;
 use anyhow::Context;
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};

@@ -1,7 +1,7 @@
 //! `[topology]`: the communication graph a_ij^σ(t) as configured, and its resolution into the
 //! [`Schedule`] the simulator publishes and the agents follow.
 
-use super::header::default_seed;
+use crate::header::default_seed;
 use crate::topology::{Generator, Graph, Schedule, Segment};
 use anyhow::{Context, bail, ensure};
 use serde::{Deserialize, Serialize};

@@ -13,11 +13,18 @@
 //! ([`TelloStats`]): their types live in the agent crate and only serialize; nothing here reads
 //! them back.
 
-use crate::bus::DropCounts;
-use crate::node::agent::links::LinkStats;
+mod drops;
+mod fleet;
+mod links;
+mod monitors;
+
+pub use drops::{DropCounts, DropReason};
+pub use fleet::{FleetStats, ImageAttackStatus, percentiles};
+pub use links::{Gap, LinkStats};
+pub use monitors::{MonitorRecord, MonitorStats};
+
 use crate::outcome::{Failure, Outcome};
 use crate::rundir::{self, ATTACKER, SIM};
-use crate::tello::fleet::FleetStats;
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::collections::BTreeMap;
@@ -37,7 +44,7 @@ pub struct Percentiles {
 impl Percentiles {
     /// p50 and p99 of `samples` (sorted in place); `None` without one.
     pub fn of(samples: &mut [f64]) -> Option<Self> {
-        crate::node::percentiles(samples).map(|(p50, p99)| Self { p50, p99, samples: None })
+        crate::stats::percentiles(samples).map(|(p50, p99)| Self { p50, p99, samples: None })
     }
 }
 
@@ -80,7 +87,7 @@ pub struct AgentStats {
     pub perception: Option<DetectorStats>,
     /// The attack monitors' alarms (`null` in a run from before them).
     #[serde(default)]
-    pub monitors: Option<crate::node::agent::watch::MonitorStats>,
+    pub monitors: Option<crate::stats::MonitorStats>,
 }
 
 /// An agent's detector stage (`agent-<robot>.stats.json` → `perception`).
@@ -161,7 +168,7 @@ pub struct GraphGuarantee {
 
 impl ResilientStats {
     /// Before the run: f, and the guarantee on every graph of `exp`'s σ(t).
-    pub fn plan(exp: &crate::experiment::Experiment, f: usize) -> Self {
+    pub fn plan(exp: &crate::Experiment, f: usize) -> Self {
         use advswarm_agent::coordination::Robustness;
         let name = |ids: &[usize]| ids.iter().map(|&i| exp.robots[i].name.clone()).collect();
         let graphs = exp
@@ -278,7 +285,7 @@ pub struct AttackerStats {
 #[serde(default)]
 pub struct AttackerCameraStats {
     /// Frames answered (resends excluded), by `ImageAttackRow::status`.
-    pub frames: BTreeMap<crate::node::attacker::ImageAttackStatus, u64>,
+    pub frames: BTreeMap<crate::stats::ImageAttackStatus, u64>,
     /// Rejected images, by reason kind.
     pub rejected: BTreeMap<String, u64>,
     /// Frames where occlusion or paste found no target.
@@ -421,7 +428,7 @@ impl TryFrom<BTreeMap<String, serde_json::Value>> for ProcessStats {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::node::agent::links::Gap;
+    use crate::stats::Gap;
     use serde_json::json;
 
     fn round_trip<T>(value: &T) -> T
@@ -434,7 +441,7 @@ mod tests {
 
     fn agent() -> AgentStats {
         let mut dropped = DropCounts::default();
-        dropped.count(crate::bus::DropReason::StaleTick, "advswarm/s/r1/state");
+        dropped.count(crate::stats::DropReason::StaleTick, "advswarm/s/r1/state");
         let mut links = LinkStats { slow: 3, gone: 1, ..LinkStats::default() };
         links.left.insert("r1".into(), 2);
         links.gaps.push(Gap { robot: "r1".into(), resumed_at_s: 4.5, duration_s: 0.75 });
@@ -464,12 +471,12 @@ mod tests {
             busy_ticks: 3,
             neighbour_latency_us: Some(Percentiles { p50: 120.0, p99: 900.0, samples: Some(599) }),
             peak_rss_mib: Some(41.5),
-            monitors: Some(crate::node::agent::watch::MonitorStats {
+            monitors: Some(crate::stats::MonitorStats {
                 ticks: 590,
                 first_tick: Some(10),
                 ignored: 0,
                 isolated: 4,
-                monitors: vec![crate::node::agent::watch::MonitorRecord {
+                monitors: vec![crate::stats::MonitorRecord {
                     monitor: "sight".into(),
                     about: Some("r1".into()),
                     evaluated: 300,
@@ -542,7 +549,7 @@ mod tests {
         assert!(serde_json::to_value(&attacker).unwrap().get("camera").is_none());
         assert_eq!(round_trip(&attacker), attacker);
         attacker.camera = Some(AttackerCameraStats {
-            frames: [(crate::node::attacker::ImageAttackStatus::Attacked, 590)].into(),
+            frames: [(crate::stats::ImageAttackStatus::Attacked, 590)].into(),
             no_target: 3,
             ..AttackerCameraStats::default()
         });
@@ -618,8 +625,8 @@ mod tests {
     #[test]
     fn wmsr_s_guarantee_is_planned_per_graph_of_sigma() {
         let load = |rel: &str| {
-            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(rel);
-            crate::experiment::Experiment::load(&path).expect("config")
+            let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("configs").join(rel);
+            crate::Experiment::load(&path).expect("config")
         };
         // The paper's two robots: f = 1 trims the only neighbour, no guarantee.
         let two = ResilientStats::plan(&load("paper/exp01.toml"), 1);
