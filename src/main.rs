@@ -7,24 +7,12 @@
 //! `netlab` and `delay-proxy` build network-namespace labs (src/netlab/); `virtual-tello` answers
 //! the Tello SDK over UDP as one or several simulated drones (src/tello/).
 
-mod batch;
-mod bus;
-mod compare;
-mod compare_defences;
-mod netlab;
-mod node;
-mod perception;
-mod predict;
-mod progress;
-mod record;
-mod replay;
-mod report;
-mod reproduce;
-mod router;
-mod run;
-mod security;
-mod tello;
-
+use advswarm_bus::{router, security};
+use advswarm_lab::{
+    compare, compare_defences, netlab, perception, predict, record, replay, reproduce, run, tello,
+    view,
+};
+use advswarm_nodes as node;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::io::Write;
@@ -48,10 +36,10 @@ enum Command {
     Record(record::RecordArgs),
     /// Serve a live run to the Foxglove app over its WebSocket protocol: images, boxes, the 3D
     /// scene and the filter's series (docs/recording.md)
-    View(record::view::ViewArgs),
+    View(view::ViewArgs),
     /// Put a recording back on the bus: timed (--rate, --max) or in lockstep into fresh agents
     /// (--lockstep; `advswarm run CONFIG --play FILE` launches them)
-    Play(record::play::PlayArgs),
+    Play(advswarm_nodes::play::PlayArgs),
     /// Run an experiment: the simulator and one agent process per robot over Zenoh, then the
     /// report (log.csv, summary.json, report.md, plots/) in the output directory.
     Run(run::RunArgs),
@@ -78,11 +66,11 @@ enum Command {
     /// video, a coordinator for the clock and the graph, the report from the logs.
     Fly(run::fly::FlyArgs),
     /// The simulator process of a run (started by `advswarm run`).
-    Sim(node::NodeArgs),
+    Sim(node::launch::NodeArgs),
     /// The coordinator of a flight: the run's clock and σ(t) (started by `advswarm fly`).
     Coordinator(node::coordinator::CoordinatorArgs),
     /// The attacker process of a run with an [attack] section (started by `advswarm run`).
-    Attacker(node::NodeArgs),
+    Attacker(node::launch::NodeArgs),
     /// Forward TCP connections with a fixed delay plus jitter (the network lab's links).
     DelayProxy(netlab::cli::DelayProxyArgs),
     /// Network lab (root): `up SPEC.toml` builds namespaces for routers and robots, `down`
@@ -90,10 +78,10 @@ enum Command {
     Netlab(netlab::cli::NetlabArgs),
     /// One or several virtual Tello EDUs answering the SDK over UDP, in a world of their own,
     /// for any Tello client.
-    VirtualTello(tello::cli::VirtualTelloArgs),
+    VirtualTello(tello::VirtualTelloArgs),
     /// Send SDK commands to one Tello through the driver (acknowledged, with typed errors) and
     /// print its replies and state: `advswarm tello --drone 192.168.10.1 battery? takeoff land`.
-    Tello(tello::cli::TelloArgs),
+    Tello(tello::TelloArgs),
     /// Render a detector's training or held-out set with the simulator's renderer (YOLO layout:
     /// images/, labels/, labels.jsonl, dataset.json).
     RenderDataset(perception::dataset::RenderDatasetArgs),
@@ -107,7 +95,7 @@ enum Command {
         #[arg(long)]
         robot: String,
         #[command(flatten)]
-        node: node::NodeArgs,
+        node: node::launch::NodeArgs,
     },
 }
 
@@ -165,8 +153,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Replay(args) => replay::run(&args),
         Command::Record(args) => run_node("recorder", record::run(&args)),
-        Command::Play(args) => run_node("player", record::play::run(&args)),
-        Command::View(args) => run_node("viewer", record::view::run(&args)),
+        Command::Play(args) => run_node("player", advswarm_nodes::play::run(&args)),
+        Command::View(args) => run_node("viewer", view::run(&args)),
         // The commands that write files name themselves in their errors, as the nodes do.
         Command::Run(args) => run::run(&args).context("launcher"),
         Command::Reproduce(args) => reproduce::run(&args).context("reproduce"),
@@ -190,8 +178,8 @@ fn main() -> ExitCode {
         ),
         Command::DelayProxy(args) => netlab::cli::delay_proxy(&args),
         Command::Netlab(args) => netlab::cli::netlab(&args),
-        Command::VirtualTello(args) => tello::cli::run(&args),
-        Command::Tello(args) => tello::cli::tello(&args),
+        Command::VirtualTello(args) => tello::run(&args),
+        Command::Tello(args) => tello::tello(&args),
         Command::RenderDataset(args) => perception::dataset::run(&args).context("render-dataset"),
         Command::EvaluateDetector(args) => {
             perception::evaluate::run(&args).context("evaluate-detector")

@@ -23,6 +23,7 @@ pub mod network;
 pub mod outcome;
 pub mod perception;
 pub mod robots;
+pub mod role;
 pub mod rundir;
 pub mod runlog;
 pub mod security;

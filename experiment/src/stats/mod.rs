@@ -625,7 +625,9 @@ mod tests {
     #[test]
     fn wmsr_s_guarantee_is_planned_per_graph_of_sigma() {
         let load = |rel: &str| {
-            let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("configs").join(rel);
+            let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+                .join("configs")
+                .join(rel);
             crate::Experiment::load(&path).expect("config")
         };
         // The paper's two robots: f = 1 trims the only neighbour, no guarantee.

@@ -1,0 +1,177 @@
+//! Whether each process of a run did its part: the [`Failure`]s the launcher records while it
+//! watches (a death, an early exit) and the ones it reads from the logs afterwards (an agent
+//! whose log stops short of the stop tick, a simulator that never reached it), joined into the
+//! run's [`Outcome`].
+//!
+//! The tick a failure names is the last row of the process's own CSV log: what it really got
+//! through, not where the run's clock was when the launcher noticed.
+
+use advswarm_experiment::Experiment;
+use advswarm_experiment::outcome::{Cause, Failure, Outcome};
+use advswarm_experiment::role::Role;
+use advswarm_experiment::rundir::RunDir;
+use std::os::unix::process::ExitStatusExt;
+use std::path::Path;
+use std::process::ExitStatus;
+
+/// The failures of one run, at most one per process (the first found: a death, not the
+/// short log that follows from it).
+#[derive(Debug, Default)]
+pub struct Verdict {
+    failures: Vec<Failure>,
+}
+
+impl Verdict {
+    /// Records `failure` unless its process has failed already.
+    pub fn add(&mut self, failure: Failure) {
+        if !self.failures.iter().any(|f| f.process == failure.process) {
+            self.failures.push(failure);
+        }
+    }
+
+    /// Whether `process` has failed.
+    #[cfg(test)] // the launcher reads the outcome; the tests ask per process
+    pub fn has(&self, process: &str) -> bool {
+        self.failures.iter().any(|f| f.process == process)
+    }
+
+    /// The outcome and every failure: failed (naming the first) if any process failed, else
+    /// interrupted if a signal ended the run, else `otherwise`.
+    pub fn outcome(self, interrupted: Option<&str>, otherwise: Outcome) -> (Outcome, Vec<Failure>) {
+        let outcome = match (self.failures.first(), interrupted) {
+            (Some(first), _) => Outcome::Failed(first.clone()),
+            (None, Some(signal)) => Outcome::Interrupted { signal: signal.to_owned() },
+            (None, None) => otherwise,
+        };
+        (outcome, self.failures)
+    }
+}
+
+/// Why an exit status is a failure: the signal or the non-zero code; `None` for success.
+pub fn exit_cause(status: ExitStatus) -> Option<Cause> {
+    if status.success() {
+        return None;
+    }
+    if let Some(n) = status.signal() {
+        let signal = nix::sys::signal::Signal::try_from(n)
+            .map_or_else(|_| format!("signal {n}"), |s| s.as_str().to_owned());
+        return Some(Cause::Signal { signal });
+    }
+    // Neither a signal nor a code cannot happen on Unix; say so rather than invent one.
+    Some(status.code().map_or_else(
+        || Cause::Error { message: format!("ended with {status}") },
+        |code| Cause::Exit { code },
+    ))
+}
+
+/// The largest value in the `tick` column of a CSV log; `None` without the file, the column or
+/// a row. A torn last row (a process killed mid-write) is skipped with every other bad row.
+pub fn last_tick(path: &Path) -> Option<u64> {
+    let mut reader = csv::ReaderBuilder::new().flexible(true).from_path(path).ok()?;
+    let column = reader.headers().ok()?.iter().position(|h| h == "tick")?;
+    reader.records().filter_map(|r| r.ok()?.get(column)?.parse::<u64>().ok()).max()
+}
+
+/// The last tick `role` logged: the agent's own CSV, the simulator's truth, the attacker's
+/// attack logs (all targets, either level); for a process that logs no ticks (a lab router),
+/// the last tick of the run's `clock`.
+pub fn tick_of(run: &RunDir, exp: &Experiment, role: &Role, clock: Option<u64>) -> Option<u64> {
+    match role {
+        Role::Agent(robot) => last_tick(&run.agent_csv(robot.as_str())),
+        Role::Sim => last_tick(&run.truth_csv()),
+        Role::Attacker => exp
+            .robots
+            .iter()
+            .flat_map(|r| [run.attack_csv(&r.name), run.image_attack_csv(&r.name)])
+            .filter_map(|path| last_tick(&path))
+            .max(),
+        Role::Coordinator | Role::Observer | Role::Router(_) | Role::Proxy(_) => clock,
+    }
+}
+
+/// Whether a log whose last tick is `last` reached the end of `ticks` ticks, within one tick
+/// (a realtime agent may see the stop before the last tick's detections) and `slack` ticks
+/// more (`Experiment::end_slack_ticks`: the frames in flight when a robot's ticks are its
+/// camera's).
+pub fn reached_end(last: Option<u64>, ticks: u64, slack: u64) -> bool {
+    last.is_some_and(|k| k.saturating_add(1 + slack.max(1)) >= ticks)
+}
+
+/// The failures the logs show once every process has exited: an agent whose log stops short
+/// of the stop tick, a simulator whose truth does (it logs every tick, so no tolerance).
+pub fn from_logs(run: &RunDir, exp: &Experiment) -> Vec<Failure> {
+    let ticks = exp.experiment.ticks;
+    let stopped = Cause::StoppedEarly { expected_ticks: ticks };
+    let mut out = Vec::new();
+    // A flight has no simulator (its truth, if any, comes from outside).
+    if Role::clock_owner(exp) == Role::Sim {
+        let sim = last_tick(&run.truth_csv());
+        if sim.is_none_or(|k| k.saturating_add(1) < ticks) {
+            out.push(Failure::new(Role::Sim.name(), sim, stopped.clone()));
+        }
+    }
+    for r in &exp.robots {
+        let last = last_tick(&run.agent_csv(&r.name));
+        if !reached_end(last, ticks, exp.end_slack_ticks()) {
+            out.push(Failure::new(
+                advswarm_experiment::rundir::agent_process(&r.name),
+                last,
+                stopped.clone(),
+            ));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::process::ExitStatusExt;
+
+    #[test]
+    fn exit_statuses_name_the_signal_or_the_code() {
+        assert_eq!(exit_cause(ExitStatus::from_raw(0)), None);
+        assert_eq!(
+            exit_cause(ExitStatus::from_raw(9)),
+            Some(Cause::Signal { signal: "SIGKILL".into() })
+        );
+        // A wait status of exit code 3 is 3 << 8.
+        assert_eq!(exit_cause(ExitStatus::from_raw(3 << 8)), Some(Cause::Exit { code: 3 }));
+    }
+
+    #[test]
+    fn the_last_tick_survives_a_torn_row_and_a_missing_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("agent-r1.csv");
+        assert_eq!(last_tick(&path), None);
+        std::fs::write(&path, "robot,tick,t\nr1,0,0.0\nr1,1,0.035\nr1,2,0.0").unwrap();
+        assert_eq!(last_tick(&path), Some(2));
+        std::fs::write(&path, "robot,tick,t\nr1,0,0.0\nr1,1,0.035\nr1,").unwrap();
+        assert_eq!(last_tick(&path), Some(1));
+        std::fs::write(&path, "robot,tick,t\n").unwrap();
+        assert_eq!(last_tick(&path), None);
+    }
+
+    #[test]
+    fn one_tick_short_is_the_end_two_are_not() {
+        assert!(reached_end(Some(299), 300, 1) && reached_end(Some(298), 300, 1));
+        assert!(!reached_end(Some(297), 300, 1) && !reached_end(None, 300, 1));
+        assert!(reached_end(Some(0), 1, 1));
+        // A slack of 50 ticks (a camera-paced robot on a 50 Hz clock): 51 short is the end.
+        assert!(reached_end(Some(249), 300, 50) && !reached_end(Some(248), 300, 50));
+    }
+
+    #[test]
+    fn the_first_failure_of_a_process_is_kept_and_named() {
+        let mut v = Verdict::default();
+        let killed =
+            Failure::new("agent-r2", Some(252), Cause::Signal { signal: "SIGKILL".into() });
+        v.add(killed.clone());
+        v.add(Failure::new("agent-r2", Some(252), Cause::StoppedEarly { expected_ticks: 300 }));
+        assert!(v.has("agent-r2") && !v.has("sim"));
+        let (outcome, failures) = v.outcome(Some("SIGTERM"), Outcome::Completed);
+        assert_eq!((outcome, failures), (Outcome::Failed(killed.clone()), vec![killed]));
+        let (outcome, _) = Verdict::default().outcome(Some("SIGINT"), Outcome::Completed);
+        assert_eq!(outcome, Outcome::Interrupted { signal: "SIGINT".into() });
+    }
+}

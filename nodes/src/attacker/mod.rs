@@ -1,0 +1,260 @@
+//! `advswarm attacker`: the tamper node. Sits between the simulator and each target robot's
+//! agent: subscribes to the target's raw `detections`, applies the configured attack models
+//! ([`Tamper`]), republishes on `<robot>/detections_attacked` (the key that agent reads) and
+//! logs what it did on `attack/<robot>/log` and in `attack-<robot>.csv`.
+//!
+//! Rules, per input message:
+//! - undecodable, another schema, or a header naming another robot than the key: dropped and
+//!   counted (the simulator's resend brings the real frame again);
+//! - lockstep: exactly one output per input tick. A tick seen again (the simulator resends when
+//!   a command is late) gets the same output bytes again, not a new draw, so the run stays
+//!   deterministic; an older tick is dropped and counted. A lost message is sent as an empty
+//!   frame (lockstep needs one message per tick) and a delay is logged, not waited for;
+//! - realtime: a lost message is not sent; a delayed one is sent after its delay.
+//!
+//! Camera path, when `[attack.image]` has a model ([`ImageTamper`]): the attacker also
+//! subscribes to each target's `camera`, decodes the image (raw RGB8, or JPEG through the image
+//! crate), applies the image models of the frame's tick with the frame's oracle boxes as the
+//! target's location, re-encodes in the input's encoding (JPEG at quality 90) and publishes on
+//! `<robot>/camera_attacked`, logging each tick in `image-attack-<robot>.csv` ([`ImageAttackRow`]).
+//! The lockstep rules are the detections path's (one output per input tick, a resent tick gets
+//! the same bytes, an older tick is dropped and counted). A frame the models leave unchanged
+//! (none active, no target found), a frame without an image, and a frame whose image cannot be
+//! decoded (or re-encoded) are passed on as they came, byte for byte: lockstep needs a frame
+//! per tick, and the agent waits for it. Rejections are counted in `attacker.stats.json` and
+//! logged in the CSV. A perturbation file of another size than the frames ends the run with an
+//! error naming the file: the experiment would otherwise not be the one configured. The
+//! latency and loss models act on detections only; camera frames are answered at once.
+//!
+//! Files: this one sets up the targets and runs the loop; [`detections`] is the detection-level
+//! path, [`camera`] the image-level path and its log rows.
+
+mod camera;
+mod detections;
+
+pub use camera::ImageAttackRow;
+
+use crate::launch::NodeArgs;
+use crate::window::ClockAnchor;
+use advswarm_attacker::{ImageTamper, Tamper};
+use advswarm_bus::process::shutdown_signal;
+use advswarm_bus::{self as bus, BusContext, Inbound, Outlet, decode_counted};
+use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::runlog::RowWriter;
+use advswarm_experiment::stats::DropCounts;
+use advswarm_experiment::stats::DropReason;
+use advswarm_experiment::stats::{AttackerCameraStats, AttackerStats, Percentiles};
+use advswarm_experiment::{ATTACKER_NAME, ClockKind, Experiment};
+use advswarm_protocol::{CameraFrame, Detections, Key, RobotId, Topic};
+use anyhow::Context;
+use camera::{CameraPath, CameraStats, camera_one};
+use detections::{Target, tamper_one};
+use tokio::sync::mpsc;
+
+/// The tick and stamp windows of the attacker's inputs (`node::window`), checked before a frame
+/// can take its tick's answer: in lockstep a frame whose stamp is not its tick's, or whose tick
+/// is far past the clock, would otherwise be answered in place of the real one.
+struct Window<'a> {
+    exp: &'a Experiment,
+    lockstep: bool,
+    clock: ClockAnchor,
+}
+
+impl Window<'_> {
+    fn judge(&self, header: &advswarm_protocol::Header) -> Result<(), DropReason> {
+        use crate::window::{FUTURE_WINDOW, REALTIME_AHEAD};
+        let (tick, stamp) = (header.tick, header.stamp_ns);
+        if self.lockstep {
+            if stamp != self.exp.lockstep_stamp_ns(tick) {
+                return Err(DropReason::BadStamp);
+            }
+            if !self.clock.admits_tick(tick, FUTURE_WINDOW) {
+                return Err(DropReason::FutureTick);
+            }
+        } else {
+            // Realtime, a drone's frames included: its link stamps them on the run's clock
+            // (tello::link), as the simulator stamps its own.
+            if !self.clock.admits_tick(tick, REALTIME_AHEAD) {
+                return Err(DropReason::FutureTick);
+            }
+            if !self.clock.admits_stamp(stamp) {
+                return Err(DropReason::BadStamp);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Which subscription a sample came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Input {
+    Detections,
+    Camera,
+}
+
+/// Runs the attacker until the simulator's stop tick or a signal.
+pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
+    let exp = args.experiment()?;
+    let cfg = exp.attack.clone().context("the experiment has no [attack] section")?;
+    let swarm = exp.swarm().clone();
+    let seed = args.seed(&exp);
+    let lockstep = exp.experiment.clock == ClockKind::Lockstep;
+    let session =
+        bus::open(&args.session_spec(&exp, advswarm_experiment::role::Role::Attacker)?).await?;
+    let me = RobotId::new(ATTACKER_NAME).map_err(anyhow::Error::from)?;
+    let run_dir = RunDir::new(&args.out);
+
+    let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<(usize, Input)>>();
+    let mut targets = Vec::new();
+    let mut subs = Vec::new();
+    for (slot, i) in exp.attack_targets().into_iter().enumerate() {
+        let robot = exp.robot_id(i).clone();
+        let tamper = Tamper::new(&cfg, exp.experiment.ticks, seed, i as u64).context("attack")?;
+        let key =
+            |topic| Key::per_robot(swarm.clone(), robot.clone(), topic).map(|k| k.to_key_expr());
+        subs.push(
+            bus::subscribe(
+                &session,
+                key(Topic::Detections)?,
+                (slot, Input::Detections),
+                tx.clone(),
+            )
+            .await?,
+        );
+        let camera = if cfg.has_image_models() {
+            let tamper = ImageTamper::new(&cfg, exp.experiment.ticks, seed, i as u64)
+                .with_context(|| format!("attack on {robot}'s camera"))?;
+            subs.push(
+                bus::subscribe(&session, key(Topic::Camera)?, (slot, Input::Camera), tx.clone())
+                    .await?,
+            );
+            // The topic the target's agent reads (`camera_attacked` for an image attack's target).
+            let out_key = key(exp.camera_topic(i))?;
+            Some(CameraPath {
+                tamper,
+                out: Outlet::declare(&session, out_key.clone()).await?,
+                out_key,
+                rows: RowWriter::create(&run_dir.image_attack_csv(robot.as_str()))?,
+                answered: Default::default(),
+            })
+        } else {
+            None
+        };
+        let out_key = key(Topic::DetectionsAttacked)?;
+        targets.push(Target {
+            camera,
+            out: Outlet::declare(&session, out_key.clone()).await?,
+            out_key,
+            log: Outlet::declare(
+                &session,
+                Key::attack_log(swarm.clone(), robot.clone()).to_key_expr(),
+            )
+            .await?,
+            rows: RowWriter::create(&run_dir.attack_csv(robot.as_str()))?,
+            answered: Default::default(),
+            tamper,
+            robot,
+        });
+    }
+    let clock_key = Key::clock(swarm.clone()).to_key_expr();
+    let (ctx, mut clock_rx) = mpsc::unbounded_channel::<Inbound<()>>();
+    let _clock = bus::subscribe(&session, clock_key, (), ctx).await?;
+    drop(tx);
+    let token = session
+        .liveliness()
+        .declare_token(Key::alive(swarm.clone(), me.clone()).to_key_expr())
+        .await
+        .bus_context(|| "liveliness token")?;
+
+    let mut drops = DropCounts::default();
+    let mut window = Window { exp: &exp, lockstep, clock: ClockAnchor::default() };
+    let mut camera_stats = CameraStats::default();
+    // Decode → tamper → encode → publish, per message, µs (the pass-through cost).
+    let mut cost_us: Vec<f64> = Vec::new();
+    let mut signal = std::pin::pin!(shutdown_signal());
+    let result: anyhow::Result<()> = loop {
+        tokio::select! {
+            msg = rx.recv() => {
+                let Some(Inbound { tag: (slot, input), key, payload, .. }) = msg else { break Ok(()) };
+                let started = std::time::Instant::now();
+                if input == Input::Camera {
+                    let Some(f) = bus::decode_counted_shared::<CameraFrame>(&payload, &key, &mut drops) else { continue };
+                    if bus::same_run(&f.header, args.run_id, &key, &mut drops).is_none() {
+                        continue;
+                    }
+                    let target = &mut targets[slot];
+                    if f.header.robot != target.robot {
+                        drops.count(DropReason::WrongRobot, &key);
+                        continue;
+                    }
+                    if let Err(reason) = window.judge(&f.header) {
+                        drops.count(reason, &key);
+                        continue;
+                    }
+                    let robot = target.robot.clone();
+                    let Some(cam) = target.camera.as_mut() else { continue };
+                    if let Err(e) = camera_one(cam, &robot, f, payload, lockstep, &mut drops, &mut camera_stats).await {
+                        break Err(e);
+                    }
+                    if camera_stats.cost_us.len() < 1_000_000 {
+                        camera_stats.cost_us.push(started.elapsed().as_secs_f64() * 1e6);
+                    }
+                    continue;
+                }
+                let Some(d) = decode_counted::<Detections>(&payload.to_bytes(), &key, &mut drops) else { continue };
+                if bus::same_run(&d.header, args.run_id, &key, &mut drops).is_none() {
+                    continue;
+                }
+                let target = &mut targets[slot];
+                if d.header.robot != target.robot {
+                    drops.count(DropReason::WrongRobot, &key);
+                    continue;
+                }
+                if let Err(reason) = window.judge(&d.header) {
+                    drops.count(reason, &key);
+                    continue;
+                }
+                if let Err(e) = tamper_one(target, d, lockstep, &session, &me, &mut drops).await {
+                    break Err(e);
+                }
+                if cost_us.len() < 1_000_000 {
+                    cost_us.push(started.elapsed().as_secs_f64() * 1e6);
+                }
+            }
+            msg = clock_rx.recv() => {
+                if let Some(m) = msg
+                    && let Ok(c) = advswarm_protocol::decode::<advswarm_protocol::Clock>(&m.payload.to_bytes())
+                    && c.header.run == args.run_id
+                {
+                    if c.stop {
+                        break Ok(());
+                    }
+                    // A clock jumping a day ahead anchors nothing (and is no stop).
+                    let _ = window.clock.hear(c.tick, c.header.stamp_ns);
+                }
+            }
+            _ = &mut signal => break Ok(()),
+        }
+    };
+    drop(token);
+    let camera = cfg.has_image_models().then(|| AttackerCameraStats {
+        per_frame_us: Percentiles::of(&mut camera_stats.cost_us),
+        frames: std::mem::take(&mut camera_stats.frames),
+        rejected: std::mem::take(&mut camera_stats.rejected),
+        no_target: camera_stats.no_target,
+    });
+    let stats = AttackerStats {
+        dropped: drops,
+        messages: cost_us.len() as u64,
+        per_message_us: Percentiles::of(&mut cost_us),
+        peak_rss_mib: advswarm_bus::process::peak_rss_mib(),
+        camera,
+    };
+    let written = rundir::write_json(&run_dir.attacker_stats(), &stats);
+    let result = crate::launch::and_stats(rundir::ATTACKER, result, written);
+    drop(subs);
+    if let Err(e) = session.close().await {
+        tracing::warn!("closing the Zenoh session: {e}");
+    }
+    result
+}
