@@ -7,6 +7,10 @@
 //! `netlab` and `delay-proxy` build network-namespace labs (src/netlab/); `virtual-tello` answers
 //! the Tello SDK over UDP as one or several simulated drones (src/tello/).
 
+// The doc comments here are the command line's help, not documentation: `[attack]` and
+// `<robot>` are what a user types.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
+
 use advswarm_bus::{router, security};
 use advswarm_lab::{
     compare, compare_defences, netlab, perception, predict, record, replay, reproduce, run, tello,
@@ -105,7 +109,7 @@ enum Command {
 /// know which process failed: `agent-r2: cannot write out/agent-r2.csv: No space left …`.
 fn run_node(
     process: &str,
-    fut: impl std::future::Future<Output = anyhow::Result<()>>,
+    fut: impl Future<Output = anyhow::Result<()>>,
 ) -> anyhow::Result<ExitCode> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
@@ -165,15 +169,15 @@ fn main() -> ExitCode {
         Command::Keys(args) => security::cli::run(&args).context("keys"),
         Command::Report(args) => run::report(&args).context("report"),
         Command::Fly(args) => run::fly::fly(&args).context("fly"),
-        Command::Sim(args) => run_node(advswarm_experiment::rundir::SIM, node::sim::run(&args)),
+        Command::Sim(args) => run_node(advswarm_experiment::role::SIM, node::sim::run(&args)),
         Command::Coordinator(args) => {
-            run_node(advswarm_experiment::rundir::COORDINATOR, node::coordinator::run(&args))
+            run_node(advswarm_experiment::role::COORDINATOR, node::coordinator::run(&args))
         }
         Command::Attacker(args) => {
-            run_node(advswarm_experiment::rundir::ATTACKER, node::attacker::run(&args))
+            run_node(advswarm_experiment::role::ATTACKER, node::attacker::run(&args))
         }
         Command::Agent { robot, node } => run_node(
-            &advswarm_experiment::rundir::agent_process(&robot),
+            &advswarm_experiment::role::agent_process(&robot),
             node::agent::run(&node, &robot),
         ),
         Command::DelayProxy(args) => netlab::cli::delay_proxy(&args),

@@ -96,7 +96,7 @@ fn the_one_host_deployment_by_hand_matches_advswarm_run() {
     let agent_status: Vec<_> = agents.iter_mut().map(|a| wait(a, "agent")).collect();
     let _ = router.kill();
     let _ = router.wait();
-    let all_logs = || common::logs_in(&logs);
+    let all_logs = || logs_in(&logs);
     assert!(sim_status.success() && agent_status.iter().all(|s| s.success()), "{}", all_logs());
 
     let report = Command::new(exe())

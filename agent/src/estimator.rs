@@ -119,7 +119,7 @@ pub struct StepOutput {
     pub accepted: Option<usize>,
     /// Normalised innovation squared of the accepted position.
     pub nis: Option<f64>,
-    /// Tr(W_AD[n]) / Tr(W_SD[n]) after this step.
+    /// Tr(W_AD\[n\]) / Tr(W_SD\[n\]) after this step.
     pub obs_ratio: f64,
     /// Whether P_k is positive definite.
     pub positive_definite: bool,

@@ -20,7 +20,6 @@
 //! localized yet, so that its neighbours leave it out. Under [`TrackStart::Prior`] the track is
 //! confirmed from the first tick (the paper's text, which flies on x̂₀ from k = 0).
 
-use crate::estimator::StepOutput;
 use crate::filter::GaussianState;
 use crate::localization::Candidate;
 use nalgebra::{Matrix3, Vector3};
@@ -89,9 +88,10 @@ impl Initiator {
         Self { rule, fixed: false }
     }
 
-    /// Takes one estimator step into account (a fix confirms a held track for good).
-    pub fn observe(&mut self, step: &StepOutput) {
-        self.fixed |= step.accepted.is_some();
+    /// Takes one estimator step into account: whether it associated a box (a fix confirms a
+    /// held track for good).
+    pub fn observe(&mut self, associated: bool) {
+        self.fixed |= associated;
     }
 
     /// Whether the estimate may steer the robot (eq. ctrl_pr) at this tick.
@@ -115,27 +115,16 @@ impl Initiator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::estimator::{Estimator, EstimatorConfig, StepInput};
-    use nalgebra::Rotation3;
-
-    fn step(accepted: bool) -> StepOutput {
-        let mut est = Estimator::new(&EstimatorConfig::default()).expect("defaults are valid");
-        let mut out = est
-            .step(&StepInput { t: 0.0, r_wc: Rotation3::identity(), velocity: None, boxes: &[] })
-            .expect("first step");
-        out.accepted = accepted.then_some(0);
-        out
-    }
 
     #[test]
     fn a_held_track_is_confirmed_by_its_first_fix_and_stays_so() {
         let mut i = Initiator::new(TrackStart::HoldUntilFix);
         assert!(!i.confirmed());
         assert_eq!(i.claim(), Some(false));
-        i.observe(&step(false));
+        i.observe(false);
         assert!(!i.confirmed(), "a missed measurement does not start the track");
-        i.observe(&step(true));
-        i.observe(&step(false));
+        i.observe(true);
+        i.observe(false);
         assert!(i.confirmed(), "a later miss does not undo the fix");
         assert_eq!(i.claim(), Some(true));
     }
@@ -144,7 +133,7 @@ mod tests {
     fn a_prior_track_steers_from_the_start_and_claims_nothing() {
         let mut i = Initiator::new(TrackStart::Prior);
         assert!(i.confirmed());
-        i.observe(&step(false));
+        i.observe(false);
         assert!(i.confirmed());
         assert_eq!(i.claim(), None);
     }

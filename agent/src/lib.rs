@@ -23,6 +23,8 @@
 //! - [`range`]: the range checks every config is validated with; [`trace`]: a recorded trace's
 //!   line (`advswarm replay`'s input) and its rotation check.
 
+#![warn(missing_docs)]
+
 pub mod camera;
 pub mod coordination;
 pub mod estimator;

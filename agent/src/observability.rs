@@ -3,10 +3,10 @@
 //! Per axis the filter is the 2-state system F_k = [[1, T_s], [0, 1]], C_k = diag(β̄_k, 1).
 //! With Φ(k, 0) = [[1, τ_k], [0, 1]], τ_k = Σ_{j<k} T_s,j the elapsed time,
 //! Φᵀ C_kᵀ C_k Φ = [[β̄_k, β̄_k τ_k], [β̄_k τ_k, β̄_k τ_k² + 1]], whose trace is β̄_k (1 + τ_k²) + 1.
-//! So Tr W_AD[n] = Σ_{k<n} (β̄_k (1 + τ_k²) + 1) and Tr W_SD[n] = Σ_{k<n} (2 + τ_k²), updated in
+//! So Tr W_AD\[n\] = Σ_{k<n} (β̄_k (1 + τ_k²) + 1) and Tr W_SD\[n\] = Σ_{k<n} (2 + τ_k²), updated in
 //! O(1) per step from the actual T_s of every step.
 
-/// Online ratio Tr(W_AD[n]) / Tr(W_SD[n]) of eq. obs_quality.
+/// Online ratio Tr(W_AD\[n\]) / Tr(W_SD\[n\]) of eq. obs_quality.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ObservabilityQuality {
     trace_ad: f64,
@@ -50,7 +50,7 @@ impl ObservabilityQuality {
         self.elapsed
     }
 
-    /// Tr W_SD[n].
+    /// Tr W_SD\[n\].
     pub fn trace_sd(&self) -> f64 {
         self.trace_sd
     }

@@ -311,7 +311,7 @@ impl Pipeline {
             .collect();
         let rate = self.reference.rate(k, if dt > 0.0 { dt } else { self.nominal_dt });
         let own_offset = self.offsets[self.index];
-        self.initiator.observe(&step);
+        self.initiator.observe(step.accepted.is_some());
         let mut trimmed = [0, 0];
         let u = if !self.initiator.confirmed() {
             // x̂ is still x̂_0 = 0, metres from the truth: flying on it would throw the whole

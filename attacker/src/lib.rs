@@ -25,6 +25,8 @@
 //! per-tick draws are addressed by the tick (ChaCha stream = tick), so outcomes do not depend
 //! on the messages nor on the order of earlier calls.
 
+#![warn(missing_docs)]
+
 pub mod compromise;
 pub mod config;
 mod error;

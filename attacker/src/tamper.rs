@@ -111,6 +111,104 @@ struct Latency {
     rng: ChaCha8Rng,
 }
 
+impl Bias {
+    /// Adds `dxywh` to the nominal box `nom`, unless one of its numbers is not finite.
+    #[inline]
+    fn apply(&self, nom: &mut Detection, outcome: &mut Outcome) {
+        if nom.xywh.iter().all(|v| v.is_finite()) {
+            for (v, d) in nom.xywh.iter_mut().zip(self.dxywh) {
+                *v += d;
+            }
+            outcome.bias_xywh = Some(self.dxywh);
+        }
+    }
+}
+
+impl Spurious {
+    /// Appends the `b` boxes of tick `tick` to `out`: the nominal box `nom`'s corners each
+    /// moved by up to q of its scale, clamped to the image of `(width, height)` pixels, with
+    /// a little more than its confidence. None (the skip noted) when `nom` is not finite.
+    #[inline]
+    fn add(
+        &mut self,
+        tick: u64,
+        nom: Detection,
+        class: u16,
+        (image_width, image_height): (u32, u32),
+        out: &mut Vec<Detection>,
+        outcome: &mut Outcome,
+    ) {
+        let [xc, yc, w, h] = nom.xywh;
+        let corners = [xc - w / 2.0, yc - h / 2.0, xc + w / 2.0, yc + h / 2.0];
+        if nom.conf.is_finite() && corners.iter().all(|c| c.is_finite()) {
+            let (wf, hf) = (f64::from(image_width), f64::from(image_height));
+            let bounds = [wf, hf, wf, hf];
+            let conf = (1.1 * nom.conf).min(0.99);
+            let scales = match self.noise_scale {
+                NoiseScale::Coordinate => corners,
+                NoiseScale::BoxSize => [w, h, w, h],
+            };
+            seek_tick(&mut self.rng, tick);
+            for _ in 0..self.b {
+                let mut k = [0.0f64; 4];
+                for (((k, c), s), hi) in k.iter_mut().zip(corners).zip(scales).zip(bounds) {
+                    let u: f64 = self.rng.random();
+                    *k = (c + self.q * s * (2.0 * u - 1.0)).clamp(0.0, hi);
+                }
+                out.push(Detection {
+                    class,
+                    conf,
+                    xywh: [(k[0] + k[2]) / 2.0, (k[1] + k[3]) / 2.0, k[2] - k[0], k[3] - k[1]],
+                });
+            }
+            outcome.spurious_added = self.b;
+        } else if self.b > 0 {
+            outcome.spurious_skipped_nonfinite = true;
+        }
+    }
+}
+
+impl Misclassification {
+    /// Relabels every box of `class` in `out` to `relabel_to`, or removes them without one.
+    #[inline]
+    fn apply(&self, class: u16, out: &mut Vec<Detection>, outcome: &mut Outcome) {
+        match self.relabel_to {
+            Some(to) => {
+                for d in out.iter_mut().filter(|d| d.class == class) {
+                    d.class = to;
+                    outcome.relabelled = outcome.relabelled.saturating_add(1);
+                }
+            }
+            None => {
+                let before = out.len();
+                out.retain(|d| d.class != class);
+                outcome.removed = u32::try_from(before - out.len()).unwrap_or(u32::MAX);
+            }
+        }
+    }
+}
+
+impl Latency {
+    /// Tick `tick`'s delay and loss decision, from its two uniforms (both drawn whatever the
+    /// models, so each tick's draws stay the same).
+    #[inline]
+    fn draw(&mut self, tick: u64, outcome: &mut Outcome) {
+        seek_tick(&mut self.rng, tick);
+        let u_delay: f64 = self.rng.random();
+        let u_drop: f64 = self.rng.random();
+        outcome.delay_s = match self.delay {
+            None => 0.0,
+            Some(DelayModel::Fixed { s }) => s,
+            Some(DelayModel::Uniform { min_s, max_s }) => {
+                (min_s + (max_s - min_s) * u_delay).clamp(min_s, max_s)
+            }
+            // ln(1 / (1 − u)) ≥ 0 and finite: 1 − u ≥ 2^-53.
+            Some(DelayModel::Exponential { mean_s }) => mean_s * (1.0 / (1.0 - u_delay)).ln(),
+        };
+        outcome.lost = u_drop < self.drop_p;
+    }
+}
+
 fn active(sched: &Option<Schedule>, window: &Option<Window>, tick: u64) -> bool {
     in_window(window, tick) && sched.as_ref().is_none_or(|s| s.is_active(tick))
 }
@@ -251,82 +349,26 @@ impl Tamper {
         let nominal = out.iter().position(|d| d.class == class);
 
         // 1. Bias on the nominal box.
-        if bias_on
-            && let (Some(i), Some(bias)) = (nominal, self.bias.as_ref())
-            && out[i].xywh.iter().all(|v| v.is_finite())
-        {
-            for (v, d) in out[i].xywh.iter_mut().zip(bias.dxywh) {
-                *v += d;
-            }
-            outcome.bias_xywh = Some(bias.dxywh);
+        if bias_on && let (Some(i), Some(bias)) = (nominal, self.bias.as_ref()) {
+            bias.apply(&mut out[i], &mut outcome);
         }
 
         // 2. Spurious boxes from the (biased) nominal box.
         if spurious_on && let (Some(i), Some(sp)) = (nominal, self.spurious.as_mut()) {
             let nom = out[i];
-            let [xc, yc, w, h] = nom.xywh;
-            let corners = [xc - w / 2.0, yc - h / 2.0, xc + w / 2.0, yc + h / 2.0];
-            if nom.conf.is_finite() && corners.iter().all(|c| c.is_finite()) {
-                let (wf, hf) = (f64::from(image_width), f64::from(image_height));
-                let bounds = [wf, hf, wf, hf];
-                let conf = (1.1 * nom.conf).min(0.99);
-                let scales = match sp.noise_scale {
-                    NoiseScale::Coordinate => corners,
-                    NoiseScale::BoxSize => [w, h, w, h],
-                };
-                seek_tick(&mut sp.rng, tick);
-                for _ in 0..sp.b {
-                    let mut k = [0.0f64; 4];
-                    for (((k, c), s), hi) in k.iter_mut().zip(corners).zip(scales).zip(bounds) {
-                        let u: f64 = sp.rng.random();
-                        *k = (c + sp.q * s * (2.0 * u - 1.0)).clamp(0.0, hi);
-                    }
-                    out.push(Detection {
-                        class,
-                        conf,
-                        xywh: [(k[0] + k[2]) / 2.0, (k[1] + k[3]) / 2.0, k[2] - k[0], k[3] - k[1]],
-                    });
-                }
-                outcome.spurious_added = sp.b;
-            } else if sp.b > 0 {
-                outcome.spurious_skipped_nonfinite = true;
-            }
+            sp.add(tick, nom, class, (image_width, image_height), &mut out, &mut outcome);
         }
 
         // 3. Misclassification on every target-class box.
         if misclass_on && let Some(m) = self.misclassification.as_ref() {
-            match m.relabel_to {
-                Some(to) => {
-                    for d in out.iter_mut().filter(|d| d.class == class) {
-                        d.class = to;
-                        outcome.relabelled = outcome.relabelled.saturating_add(1);
-                    }
-                }
-                None => {
-                    let before = out.len();
-                    out.retain(|d| d.class != class);
-                    outcome.removed = u32::try_from(before - out.len()).unwrap_or(u32::MAX);
-                }
-            }
+            m.apply(class, &mut out, &mut outcome);
         }
 
         // 4. Latency and loss: two uniforms per tick, always.
         if let Some(l) = self.latency.as_mut()
             && in_window(&l.window, tick)
         {
-            seek_tick(&mut l.rng, tick);
-            let u_delay: f64 = l.rng.random();
-            let u_drop: f64 = l.rng.random();
-            outcome.delay_s = match l.delay {
-                None => 0.0,
-                Some(DelayModel::Fixed { s }) => s,
-                Some(DelayModel::Uniform { min_s, max_s }) => {
-                    (min_s + (max_s - min_s) * u_delay).clamp(min_s, max_s)
-                }
-                // ln(1 / (1 − u)) ≥ 0 and finite: 1 − u ≥ 2^-53.
-                Some(DelayModel::Exponential { mean_s }) => mean_s * (1.0 / (1.0 - u_delay)).ln(),
-            };
-            outcome.lost = u_drop < l.drop_p;
+            l.draw(tick, &mut outcome);
         }
 
         outcome.boxes = out;

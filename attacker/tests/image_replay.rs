@@ -141,10 +141,14 @@ fn wrong_size_is_an_error_naming_the_file_and_leaves_the_frame() {
     assert_eq!(data, before);
 }
 
-fn tamper_with(file: &Path) -> Result<ImageTamper, ImageAttackError> {
+/// The config of a replay of `file`, valid TOML whatever the file holds.
+fn replay_of(file: &Path) -> AttackConfig {
     let text = format!("[image.perturbation]\nfile = {:?}\n", file.display().to_string());
-    let cfg: AttackConfig = toml::from_str(&text).unwrap();
-    ImageTamper::new(&cfg, 100, 1, 0)
+    toml::from_str(&text).expect("a valid [image] table")
+}
+
+fn tamper_with(file: &Path) -> Result<ImageTamper, ImageAttackError> {
+    ImageTamper::new(&replay_of(file), 100, 1, 0)
 }
 
 #[test]

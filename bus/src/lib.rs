@@ -42,7 +42,7 @@ pub struct SessionSpec {
     pub lease_ms: Option<u64>,
     /// Who this session is on a secure bus (`[security]`); None = no credentials. With TLS the
     /// spec's `tcp/` endpoints are opened as `tls/`.
-    pub identity: Option<crate::security::Identity>,
+    pub identity: Option<security::Identity>,
     /// Whether large messages (camera frames) may go through shared memory to sessions on the
     /// same host (`[network] shared_memory`); None = the file's, or on.
     pub shared_memory: Option<bool>,
@@ -139,7 +139,7 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
         set(&mut cfg, "listen/endpoints", &serde_json::to_string(&spec.opened(&spec.listen))?)?;
     }
     if let Some(identity) = &spec.identity {
-        crate::security::zenoh_config::secure(&mut cfg, identity)?;
+        security::zenoh_config::secure(&mut cfg, identity)?;
     }
     if let Some(on) = spec.shared_memory {
         set(&mut cfg, "transport/shared_memory/enabled", if on { "true" } else { "false" })?;
@@ -190,7 +190,7 @@ pub async fn open(spec: &SessionSpec) -> anyhow::Result<Session> {
 pub async fn open_router(
     listen: &[String],
     lease_ms: Option<u64>,
-    identity: Option<crate::security::Identity>,
+    identity: Option<security::Identity>,
 ) -> anyhow::Result<Session> {
     let spec = SessionSpec {
         mode: Some("router".into()),

@@ -10,6 +10,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Arguments of `advswarm router`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct RouterArgs {
     /// A Zenoh JSON5 configuration file (Zenoh's own format; `mode` is forced to router).
@@ -40,7 +42,7 @@ pub fn run(args: &RouterArgs) -> anyhow::Result<ExitCode> {
     }
     let identity = match (&args.security, &args.credentials) {
         (Some(mode), Some(dir)) if mode.is_secure() => {
-            let swarm = crate::security::credentials::Layout::new(dir).read_manifest()?.swarm;
+            let swarm = crate::security::layout::Layout::new(dir).read_manifest()?.swarm;
             Some(Identity { mode: *mode, dir: dir.clone(), role: Role::Router(None), swarm })
         }
         _ => None,

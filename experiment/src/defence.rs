@@ -1,5 +1,5 @@
 //! `[monitor]` and `[defence]`: the agents' attack monitors (the agent crate's
-//! [`MonitorConfig`], read as it is: every monitor on at its default false-alarm rate when the
+//! `MonitorConfig`, read as it is: every monitor on at its default false-alarm rate when the
 //! section is absent) and what an agent does about their alarms.
 
 pub use advswarm_agent::monitor::MonitorConfig as MonitorSection;

@@ -100,29 +100,29 @@ pub struct ExperimentConfig {
     pub world: WorldConfig,
     /// `[perception]`: rendered frames + the ONNX detector (default) or the oracle's boxes.
     #[serde(default)]
-    pub perception: crate::perception::PerceptionSection,
+    pub perception: perception::PerceptionSection,
     /// `[attack]`: the attacker process on the targets' perception; absent = no attacker.
     #[serde(default)]
     pub attack: Option<AttackConfig>,
     /// `[netlab]`: run each robot's agent in its own network namespace, with the lab's routers
     /// and real, impaired links (needs root); absent = every process on this host's loopback.
     #[serde(default)]
-    pub netlab: Option<crate::netlab::LabSpec>,
+    pub netlab: Option<netlab::LabSpec>,
     /// `[security]`: authenticated sessions and per-role access control on the bus (absent:
     /// none, anyone who reaches the router reads and writes every key).
     #[serde(default)]
-    pub security: crate::security::SecuritySection,
+    pub security: security::SecuritySection,
     /// `[tello]`: fly through the Tello SDK over UDP (virtual or real drones) instead of the
     /// simulator's command key; realtime only. Absent = the simulator takes `cmd` over Zenoh.
     #[serde(default)]
-    pub tello: Option<crate::tello::TelloSection>,
+    pub tello: Option<tello::TelloSection>,
 }
 
 impl ExperimentConfig {
     /// Reads an experiment file without validating it, to change it before
     /// [`Experiment::from_config`]; a parse error names the file and the field.
     pub fn read(path: &Path) -> anyhow::Result<Self> {
-        crate::config::load_toml(path)
+        config::load_toml(path)
     }
 
     /// Index of a robot by name.

@@ -16,7 +16,7 @@ pub struct RobotSection {
     pub yaw: f64,
     /// Formation offset p*_i, world x-y, m.
     pub offset: [f64; 2],
-    /// With `[tello] virtual = false`: the drone's address, HOST[:PORT] (port 8889 when left
+    /// With `[tello] virtual = false`: the drone's address, `HOST[:PORT]` (port 8889 when left
     /// out), e.g. "192.168.10.11" on an access point (docs/hardware.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tello: Option<String>,

@@ -2,8 +2,27 @@
 //! file stem) and for the bus (its user name and its certificate's common name).
 
 use crate::Experiment;
-use crate::rundir;
 use advswarm_protocol::RobotId;
+
+/// The simulator's process name (its log and stats file stem).
+pub const SIM: &str = "sim";
+/// The coordinator's process name (a flight's clock and graph: `advswarm fly`).
+pub const COORDINATOR: &str = "coordinator";
+/// The attacker's process name (its log and stats file stem).
+pub const ATTACKER: &str = "attacker";
+/// The prefix of an agent's process name, `agent-<robot>`.
+const AGENT_PREFIX: &str = "agent-";
+
+/// The process name of robot `robot`'s agent, `agent-<robot>`: the stem of its log, its CSV and
+/// its stats file, and its key in `summary.json`'s `run.stats`.
+pub fn agent_process(robot: &str) -> String {
+    format!("{AGENT_PREFIX}{robot}")
+}
+
+/// The robot of an agent's process name (`agent-r2` → `r2`); `None` for another process.
+pub fn agent_robot(process: &str) -> Option<&str> {
+    process.strip_prefix(AGENT_PREFIX)
+}
 
 /// A process of a run.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -41,10 +60,10 @@ impl Role {
     /// `proxy-r0-r1`.
     pub fn name(&self) -> String {
         match self {
-            Role::Sim => rundir::SIM.into(),
-            Role::Coordinator => rundir::COORDINATOR.into(),
-            Role::Agent(robot) => rundir::agent_process(robot.as_str()),
-            Role::Attacker => rundir::ATTACKER.into(),
+            Role::Sim => SIM.into(),
+            Role::Coordinator => COORDINATOR.into(),
+            Role::Agent(robot) => agent_process(robot.as_str()),
+            Role::Attacker => ATTACKER.into(),
             Role::Observer => "observer".into(),
             Role::Router(None) => "router".into(),
             Role::Router(Some(name)) => format!("router-{name}"),

@@ -30,31 +30,12 @@
 
 use crate::Experiment;
 use crate::atomic::write_atomic;
+use crate::role::{ATTACKER, COORDINATOR, SIM, agent_process};
 use crate::stats::{AgentStats, AttackerStats, SimStats};
 use crate::summary::Summary;
 use anyhow::Context;
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
-
-/// The simulator's process name (its log and stats file stem).
-pub const SIM: &str = "sim";
-/// The coordinator's process name (a flight's clock and graph: `advswarm fly`).
-pub const COORDINATOR: &str = "coordinator";
-/// The attacker's process name (its log and stats file stem).
-pub const ATTACKER: &str = "attacker";
-/// The prefix of an agent's process name, `agent-<robot>`.
-const AGENT_PREFIX: &str = "agent-";
-
-/// The process name of robot `robot`'s agent, `agent-<robot>`: the stem of its log, its CSV and
-/// its stats file, and its key in `summary.json`'s `run.stats`.
-pub fn agent_process(robot: &str) -> String {
-    format!("{AGENT_PREFIX}{robot}")
-}
-
-/// The robot of an agent's process name (`agent-r2` → `r2`); `None` for another process.
-pub fn agent_robot(process: &str) -> Option<&str> {
-    process.strip_prefix(AGENT_PREFIX)
-}
 
 /// `<out>/runs/<name>`: the runs of one config in a batch (`reproduce`, `compare-attacks`).
 pub fn runs_of(out: &Path, name: &str) -> PathBuf {
@@ -277,8 +258,8 @@ mod tests {
             assert_eq!(name(&path), expected);
         }
         assert_eq!(run.process_log("agent-r2"), dir.path().join("logs/agent-r2.log"));
-        assert_eq!(agent_robot(&agent_process("r2")), Some("r2"));
-        assert_eq!(agent_robot(SIM), None);
+        assert_eq!(crate::role::agent_robot(&agent_process("r2")), Some("r2"));
+        assert_eq!(crate::role::agent_robot(SIM), None);
         let batch = seed_run(Path::new("out/reproduce"), "exp03", 2);
         assert_eq!(batch.root(), Path::new("out/reproduce/runs/exp03/seed-2"));
     }

@@ -57,6 +57,6 @@ pub struct SecuritySection {
     pub mode: SecurityMode,
     /// A directory made by `advswarm keys init` for this experiment; a relative path is relative
     /// to the working directory. Absent: `advswarm run` and `advswarm fly` make credentials for
-    /// the run in its directory (`credentials/`), valid for [`PER_RUN_DAYS`].
+    /// the run in its directory (`credentials/`), valid for `PER_RUN_DAYS`.
     pub credentials: Option<String>,
 }

@@ -118,7 +118,7 @@ pub struct RobotSummary {
 }
 
 /// sup and Σ of ‖P_k‖₂ over ticks k ≥ 1 (k = 0, the initial P_0, is excluded), from
-/// [`CovarianceStats`].
+/// `CovarianceStats`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PNormSummary {
     /// sup_{k≥1} ‖P_k‖₂; `null` when no tick k ≥ 1 had a valid norm.
@@ -131,7 +131,7 @@ pub struct PNormSummary {
     pub invalid: usize,
 }
 
-/// Iteration-time statistics, µs (linear-interpolation quantiles, from [`IterationTimes`]).
+/// Iteration-time statistics, µs (linear-interpolation quantiles, from `IterationTimes`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IterationSummary {
     /// Number of valid times.
@@ -168,9 +168,9 @@ pub struct PositionError {
 /// Formation metrics.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FormationReport {
-    /// Name of the reference robot (robots[0], "robot 1"); `null` without robots.
+    /// Name of the reference robot (`robots[0]`, "robot 1"); `null` without robots.
     pub reference: Option<String>,
-    /// One entry per robot i ≠ reference, keyed [`pair_key`] "<robot i>-<reference>" (e.g.
+    /// One entry per robot i ≠ reference, keyed [`pair_key`] `"<robot i>-<reference>"` (e.g.
     /// "r2-r1").
     pub pairs: BTreeMap<String, PairSummary>,
     /// The team's consensus error; `null` with fewer than two robots.

@@ -96,15 +96,13 @@ fn a_bad_network_mode_names_its_field() {
     let text = std::fs::read_to_string(config_path("paper/exp01.toml")).expect("exp01.toml");
     assert!(text.contains("mode = \"client\""), "exp01 sets network.mode");
     let bad = text.replacen("mode = \"client\"", "mode = \"router\"", 1);
-    let err =
-        format!("{:#}", crate::config::parse_toml::<ExperimentConfig>(&bad).expect_err("bad"));
+    let err = format!("{:#}", config::parse_toml::<ExperimentConfig>(&bad).expect_err("bad"));
     assert!(err.contains("network.mode") && err.contains("router"), "{err}");
     let comm = format!("{text}\n[network.comm]\nmode = \"router\"\n");
     // exp01 has no [network.comm] yet, so appending one is a valid table.
-    let err =
-        format!("{:#}", crate::config::parse_toml::<ExperimentConfig>(&comm).expect_err("bad"));
+    let err = format!("{:#}", config::parse_toml::<ExperimentConfig>(&comm).expect_err("bad"));
     assert!(err.contains("network.comm.mode"), "{err}");
-    let good = crate::config::parse_toml::<ExperimentConfig>(&text).expect("parses");
+    let good = config::parse_toml::<ExperimentConfig>(&text).expect("parses");
     assert_eq!(good.network.mode, NetworkMode::Client);
 }
 
@@ -194,7 +192,7 @@ fn every_section_refuses_out_of_range_values_naming_the_field() {
         (
             "probability of 7",
             |c| {
-                c.attack = Some(advswarm_attacker::AttackConfig {
+                c.attack = Some(AttackConfig {
                     targets: vec!["r2".into()],
                     latency: Some(advswarm_attacker::LatencyConfig {
                         delay: None,
@@ -209,7 +207,7 @@ fn every_section_refuses_out_of_range_values_naming_the_field() {
         (
             "huge delay",
             |c| {
-                c.attack = Some(advswarm_attacker::AttackConfig {
+                c.attack = Some(AttackConfig {
                     targets: vec!["r2".into()],
                     latency: Some(advswarm_attacker::LatencyConfig {
                         delay: Some(advswarm_attacker::DelayModel::Fixed { s: 1e300 }),
@@ -225,7 +223,7 @@ fn every_section_refuses_out_of_range_values_naming_the_field() {
         (
             "huge duration",
             |c| {
-                let mut t = crate::tello::TelloSection::default();
+                let mut t = tello::TelloSection::default();
                 t.safety.state_timeout_s = 1e300;
                 c.tello = Some(t)
             },
@@ -234,7 +232,7 @@ fn every_section_refuses_out_of_range_values_naming_the_field() {
         (
             "zero rate",
             |c| {
-                let mut t = crate::tello::TelloSection::default();
+                let mut t = tello::TelloSection::default();
                 t.link.rc_hz = 0.0;
                 c.tello = Some(t)
             },
@@ -247,7 +245,7 @@ fn every_section_refuses_out_of_range_values_naming_the_field() {
                 let lab = "[netlab]\nrouters = [{ name = \"a\" }]\n\
                     hosts = [{ name = \"r1\", router = \"a\" }, { name = \"r2\", router = \"a\" }]\n\
                     faults = [{ at_s = 1.0, router = \"a\", down_s = 1e300 }]\n";
-                c.netlab = Some(crate::netlab::LabSpec::from_toml(lab).expect("a lab"));
+                c.netlab = Some(netlab::LabSpec::from_toml(lab).expect("a lab"));
             },
             &["netlab.faults[0].down_s"],
         ),
@@ -279,8 +277,7 @@ fn a_bad_initiation_association_or_noise_scale_names_its_field() {
     ] {
         assert!(text.contains(from), "exp16 sets {field}");
         let bad = text.replacen(from, to, 1);
-        let err =
-            format!("{:#}", crate::config::parse_toml::<ExperimentConfig>(&bad).expect_err("bad"));
+        let err = format!("{:#}", config::parse_toml::<ExperimentConfig>(&bad).expect_err("bad"));
         assert!(err.contains(field), "{field}: {err}");
     }
 }
@@ -295,7 +292,7 @@ fn the_loop_timing_models_are_lockstep_only_and_bounded() {
             assert!(t.contains(from), "{from}");
             t = t.replacen(from, to, 1);
         }
-        Experiment::from_config(crate::config::parse_toml::<ExperimentConfig>(&t)?)
+        Experiment::from_config(config::parse_toml::<ExperimentConfig>(&t)?)
     };
     let err = |edits: &[(&str, &str)]| format!("{:#}", with(edits).expect_err("refused"));
     let dt = "dt_s = 0.035 ";

@@ -5,7 +5,8 @@
 //! output, to what reached the estimator, and to the estimate.
 
 use crate::batch;
-use crate::reproduce::{RunMetrics, Stat, fmt_stat, metrics, stat};
+use crate::paper::{Stat, fmt_stat, stat};
+use crate::reproduce::{RunMetrics, metrics};
 use advswarm_experiment::atomic::write_atomic;
 use advswarm_experiment::rundir::{self, RunDir};
 use advswarm_experiment::runlog::{LogRow, read_rows, read_table};
@@ -19,6 +20,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 /// Arguments of `advswarm compare-attacks`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct CompareArgs {
     /// Seeds per attack (1, 2, …, S).
@@ -121,7 +124,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// Reads one run's summary, the attacked robot's log, its detector stats and the image-attack
-/// log (the robot: [`crate::reproduce::table_robot`], robot 2 in these configs).
+/// log (the robot: [`crate::paper::table_robot`], robot 2 in these configs).
 fn attack_metrics(out: &RunDir) -> anyhow::Result<AttackMetrics> {
     let run = metrics(out)?;
     let robot = run.robot.clone();
@@ -162,6 +165,29 @@ fn pct(s: Option<Stat>) -> String {
     s.map_or("–".into(), |s| format!("{:.0} %", 100.0 * s.mean))
 }
 
+/// The columns of attacks.csv, in order; [`csv_row`] fills one row of them.
+const CSV_HEADER: [&str; 18] = [
+    "config",
+    "pair",
+    "level",
+    "strength",
+    "runs",
+    "landmark_frames",
+    "landmark_boxes_per_frame",
+    "frames_attacked",
+    "max_linf",
+    "boxes_in_per_tick",
+    "fixes",
+    "missed",
+    "induced",
+    "rms_p21_mean",
+    "rms_p21_std",
+    "rms_p21_truth_mean",
+    "sup_P_mean",
+    "sum_P_mean",
+];
+
+/// Writes attacks.md and attacks.csv into `out`: one row per chosen config, its runs' means.
 fn write_report(
     out: &Path,
     chosen: &[Entry],
@@ -172,27 +198,21 @@ fn write_report(
     // In memory, then each file written whole (atomically): a full disk leaves an earlier
     // comparison's report or none, never half of one.
     let mut csv = csv::Writer::from_writer(Vec::new());
-    csv.write_record([
-        "config",
-        "pair",
-        "level",
-        "strength",
-        "runs",
-        "landmark_frames",
-        "landmark_boxes_per_frame",
-        "frames_attacked",
-        "max_linf",
-        "boxes_in_per_tick",
-        "fixes",
-        "missed",
-        "induced",
-        "rms_p21_mean",
-        "rms_p21_std",
-        "rms_p21_truth_mean",
-        "sup_P_mean",
-        "sum_P_mean",
-    ])?;
+    csv.write_record(CSV_HEADER)?;
     let mut md = String::new();
+    write_preamble(&mut md, seeds)?;
+    for (e, runs) in chosen.iter().zip(results) {
+        let stats = AttackStats::of(runs);
+        write_md_row(&mut md, e, &stats)?;
+        csv.write_record(csv_row(e, runs.len(), &stats))?;
+    }
+    let csv = csv.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))?;
+    write_atomic(&out.join("attacks.csv"), &csv)?;
+    write_atomic(&out.join("attacks.md"), md.as_bytes())
+}
+
+/// The title of attacks.md, what was run, the legend of the columns, and the table header.
+fn write_preamble(md: &mut String, seeds: u64) -> anyhow::Result<()> {
     writeln!(md, "# Image-level against detection-level attacks, on the learned detector\n")?;
     writeln!(
         md,
@@ -209,67 +229,97 @@ fn write_report(
         "| pair | level | attack | strength | detector: landmark frames | boxes / frame | pixels: frames changed, max L∞ | estimator: boxes / tick | fixes | missed / induced | RMS p21 (m) | truth RMS (m) | sup ‖P‖₂ | Σ ‖P‖₂ |"
     )?;
     writeln!(md, "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
-    for (e, runs) in chosen.iter().zip(results) {
+    Ok(())
+}
+
+/// Mean ± std over one config's runs of every figure the report shows.
+struct AttackStats {
+    landmark: Option<Stat>,
+    boxes: Option<Stat>,
+    attacked: Option<Stat>,
+    /// The largest L∞ change over the runs.
+    linf: Option<u8>,
+    boxes_in: Option<Stat>,
+    fixes: Option<Stat>,
+    missed: Option<Stat>,
+    induced: Option<Stat>,
+    rms: Option<Stat>,
+    truth: Option<Stat>,
+    sup: Option<Stat>,
+    sum: Option<Stat>,
+}
+
+impl AttackStats {
+    /// The statistics of `runs` (one per seed).
+    fn of(runs: &[AttackMetrics]) -> Self {
         let f = |g: &dyn Fn(&AttackMetrics) -> Option<f64>| stat(runs.iter().filter_map(g));
-        let landmark = f(&|m| m.landmark_frames);
-        let boxes = f(&|m| m.landmark_boxes);
-        let attacked = f(&|m| m.frames_attacked);
-        let linf = runs.iter().filter_map(|m| m.linf).max();
-        let boxes_in = f(&|m| Some(m.boxes_in));
-        let fixes = f(&|m| Some(m.fixes));
-        let missed = f(&|m| Some(m.run.missed as f64));
-        let induced = f(&|m| Some(m.run.induced as f64));
-        let rms = f(&|m| m.run.rms_p21);
-        let truth = f(&|m| m.run.rms_p21_truth);
-        let sup = f(&|m| m.run.sup_p);
-        let sum = f(&|m| m.run.sum_p);
-        let mean =
-            |s: Option<Stat>, d: usize| s.map_or("–".into(), |s| format!("{:.*}", d, s.mean));
-        let pixels = match (attacked, linf) {
-            (Some(a), Some(l)) => format!("{:.0} %, {l}", 100.0 * a.mean),
-            _ => "–".into(),
-        };
-        writeln!(
-            md,
-            "| {} | {} | {} | {} | {} | {} | {pixels} | {} | {} | {} / {} | {} | {} | {} | {} |",
-            e.pair,
-            e.level,
-            e.attack,
-            e.strength,
-            pct(landmark),
-            mean(boxes, 2),
-            mean(boxes_in, 2),
-            pct(fixes),
-            mean(missed, 0),
-            mean(induced, 0),
-            fmt_stat(rms, 3),
-            fmt_stat(truth, 3),
-            mean(sup, 2),
-            mean(sum, 1),
-        )?;
-        let num = |s: Option<Stat>| s.map_or(String::new(), |s| s.mean.to_string());
-        csv.write_record([
-            e.name().to_owned(),
-            e.pair.clone(),
-            e.level.clone(),
-            e.strength.clone(),
-            runs.len().to_string(),
-            num(landmark),
-            num(boxes),
-            num(attacked),
-            linf.map_or(String::new(), |l| l.to_string()),
-            num(boxes_in),
-            num(fixes),
-            num(missed),
-            num(induced),
-            num(rms),
-            rms.map_or(String::new(), |s| s.std.to_string()),
-            num(truth),
-            num(sup),
-            num(sum),
-        ])?;
+        AttackStats {
+            landmark: f(&|m| m.landmark_frames),
+            boxes: f(&|m| m.landmark_boxes),
+            attacked: f(&|m| m.frames_attacked),
+            linf: runs.iter().filter_map(|m| m.linf).max(),
+            boxes_in: f(&|m| Some(m.boxes_in)),
+            fixes: f(&|m| Some(m.fixes)),
+            missed: f(&|m| Some(m.run.missed as f64)),
+            induced: f(&|m| Some(m.run.induced as f64)),
+            rms: f(&|m| m.run.rms_p21),
+            truth: f(&|m| m.run.rms_p21_truth),
+            sup: f(&|m| m.run.sup_p),
+            sum: f(&|m| m.run.sum_p),
+        }
     }
-    let csv = csv.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))?;
-    write_atomic(&out.join("attacks.csv"), &csv)?;
-    write_atomic(&out.join("attacks.md"), md.as_bytes())
+}
+
+/// One config's line of the Markdown table.
+fn write_md_row(md: &mut String, e: &Entry, s: &AttackStats) -> anyhow::Result<()> {
+    let mean = |s: Option<Stat>, d: usize| s.map_or("–".into(), |s| format!("{:.*}", d, s.mean));
+    let pixels = match (s.attacked, s.linf) {
+        (Some(a), Some(l)) => format!("{:.0} %, {l}", 100.0 * a.mean),
+        _ => "–".into(),
+    };
+    writeln!(
+        md,
+        "| {} | {} | {} | {} | {} | {} | {pixels} | {} | {} | {} / {} | {} | {} | {} | {} |",
+        e.pair,
+        e.level,
+        e.attack,
+        e.strength,
+        pct(s.landmark),
+        mean(s.boxes, 2),
+        mean(s.boxes_in, 2),
+        pct(s.fixes),
+        mean(s.missed, 0),
+        mean(s.induced, 0),
+        fmt_stat(s.rms, 3),
+        fmt_stat(s.truth, 3),
+        mean(s.sup, 2),
+        mean(s.sum, 1),
+    )?;
+    Ok(())
+}
+
+/// One config's row of attacks.csv over its `runs` runs, in the order of [`CSV_HEADER`]; a
+/// figure without runs is an empty cell.
+fn csv_row(e: &Entry, runs: usize, s: &AttackStats) -> [String; 18] {
+    let num = |s: Option<Stat>| s.map_or(String::new(), |s| s.mean.to_string());
+    [
+        e.name().to_owned(),
+        e.pair.clone(),
+        e.level.clone(),
+        e.strength.clone(),
+        runs.to_string(),
+        num(s.landmark),
+        num(s.boxes),
+        num(s.attacked),
+        s.linf.map_or(String::new(), |l| l.to_string()),
+        num(s.boxes_in),
+        num(s.fixes),
+        num(s.missed),
+        num(s.induced),
+        num(s.rms),
+        s.rms.map_or(String::new(), |s| s.std.to_string()),
+        num(s.truth),
+        num(s.sup),
+        num(s.sum),
+    ]
 }

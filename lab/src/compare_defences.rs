@@ -28,6 +28,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 /// Arguments of `advswarm compare-defences`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct CompareDefencesArgs {
     /// Seeds per attack and defence (1, 2, …, S).
@@ -336,7 +338,7 @@ fn figures(config: &Path, out: &RunDir) -> anyhow::Result<RunFigures> {
 
 /// Mean and sample standard deviation of the (finite) values there are: reproduce's `stat`.
 fn mean_std(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    crate::reproduce::stat(values).map(|s| (s.mean, s.std))
+    crate::paper::stat(values).map(|s| (s.mean, s.std))
 }
 
 fn num(v: Option<f64>, digits: usize) -> String {

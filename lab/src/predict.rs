@@ -14,7 +14,7 @@
 //! Not modelled: spurious boxes (they change which box is taken and its R, rarely whether one
 //! is), latency, occlusion by the other drones and the consensus motion.
 
-use crate::reproduce::{Stat, fmt_stat, stat, table_robot};
+use crate::paper::{Stat, fmt_stat, stat, table_robot};
 use advswarm_agent::estimator::Estimator;
 use advswarm_agent::filter::{ConstantVelocity, Measurements, Predictor};
 use advswarm_agent::gating::{Gate, MahalanobisGate};
@@ -36,6 +36,8 @@ use std::time::Instant;
 const MAX_SAMPLES: u64 = 1_000_000;
 
 /// Arguments of `advswarm predict`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct PredictArgs {
     /// The experiment file (e.g. configs/paper/exp08.toml).

@@ -4,6 +4,7 @@
 //! what only a simulator can add (the same RMS on ground truth, the attack as done against the
 //! attack as seen), and a Fig. 5a/5b-style figure for Exp. 1, 3 and 8.
 
+use crate::paper::{Stat, fmt_stat, stat, table_robot};
 use crate::report::{SeriesPanel, write_series_figure};
 use advswarm_experiment::Experiment;
 use advswarm_experiment::atomic::write_atomic;
@@ -21,6 +22,8 @@ mod fidelity;
 mod tables;
 
 /// Arguments of `advswarm reproduce`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct ReproduceArgs {
     /// Seeds per experiment (1, 2, …, S).
@@ -268,38 +271,6 @@ pub(crate) struct RunMetrics {
     pub(crate) perception: String,
 }
 
-/// Mean and sample standard deviation.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub(crate) struct Stat {
-    pub(crate) mean: f64,
-    pub(crate) std: f64,
-    pub(crate) n: usize,
-}
-
-pub(crate) fn stat(values: impl IntoIterator<Item = f64>) -> Option<Stat> {
-    let v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return None;
-    }
-    let n = v.len();
-    let mean = v.iter().sum::<f64>() / n as f64;
-    let var = if n > 1 {
-        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
-    } else {
-        0.0
-    };
-    Some(Stat { mean, std: var.sqrt(), n })
-}
-
-pub(crate) fn fmt_stat(s: Option<Stat>, digits: usize) -> String {
-    match s {
-        // One run has no spread to show.
-        Some(s) if s.n < 2 => format!("{:.*}", digits, s.mean),
-        Some(s) => format!("{:.*} ± {:.*}", digits, s.mean, digits, s.std),
-        None => "–".into(),
-    }
-}
-
 /// Runs `advswarm reproduce`.
 pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     let paper: Vec<PaperRow> = read_table(&args.configs.join("paper-tables.csv"))?;
@@ -355,16 +326,6 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         started.elapsed().as_secs_f64()
     );
     Ok(if failures == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
-}
-
-/// The robot the paper's tables are about in experiment `exp`: the attack's (first) target,
-/// and without an attack the paper's robot 2, `robots[1]`.
-pub(crate) fn table_robot(exp: &Experiment) -> anyhow::Result<String> {
-    let index = exp.attack_targets().first().copied().unwrap_or(1);
-    let robot = exp.robots.get(index).with_context(|| {
-        format!("experiment {} has no robot 2 for the paper's tables", exp.experiment.name)
-    })?;
-    Ok(robot.name.clone())
 }
 
 /// Reads one run's summary, log and attack log, for the robot of [`table_robot`] (from the

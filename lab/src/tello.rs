@@ -15,6 +15,8 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 /// Arguments of `advswarm virtual-tello`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct VirtualTelloArgs {
     /// A drone's command address, HOST[:PORT] (port 8889 when left out; port 0 picks a free
@@ -112,6 +114,7 @@ pub fn run(args: &VirtualTelloArgs) -> anyhow::Result<std::process::ExitCode> {
     Ok(std::process::ExitCode::SUCCESS)
 }
 
+/// Flies the virtual Tellos on `addresses` in their world until `--duration-s`, or a signal.
 async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> anyhow::Result<()> {
     let exp = match &args.config {
         Some(path) => Some(advswarm_experiment::Experiment::load(path)?),
@@ -121,33 +124,7 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     if args.calm {
         cfg = cfg.calm();
     }
-    let drones: Vec<DroneSpec> = match &exp {
-        Some(e) => {
-            anyhow::ensure!(
-                e.robots.len() == addresses.len(),
-                "{} has {} robots: give one --drone each, not {}",
-                args.config.as_deref().map_or_else(String::new, |p| p.display().to_string()),
-                e.robots.len(),
-                addresses.len()
-            );
-            // On the ground below the robots' start positions, as before a flight.
-            e.robots
-                .iter()
-                .map(|r| DroneSpec {
-                    name: r.name.clone(),
-                    position: [r.position[0], r.position[1], 0.0],
-                    yaw: r.yaw,
-                })
-                .collect()
-        }
-        None => (0..addresses.len())
-            .map(|i| DroneSpec {
-                name: format!("tello{i}"),
-                position: [i as f64, 0.0, 0.0],
-                yaw: 0.0,
-            })
-            .collect(),
-    };
+    let drones = drone_specs(args, exp.as_ref(), addresses.len())?;
     let seed = args.seed.or(exp.as_ref().map(|e| e.experiment.seed)).unwrap_or(1);
     let mut world = World::new(&cfg, &drones, seed).context("world")?;
     for i in 0..drones.len() {
@@ -158,37 +135,18 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
     let yaws: Vec<f64> = drones.iter().map(|d| d.yaw).collect();
     let render = exp.as_ref().map_or_else(RenderConfig::default, |e| e.perception.render.clone());
     let look = Look::of(&world, render);
-    let drone_index = |name: &str| {
-        drones
-            .iter()
-            .position(|d| d.name == name)
-            .or_else(|| name.parse::<usize>().ok().filter(|&i| i < drones.len()))
-            .with_context(|| format!("{name:?} is none of the drones ({})", names(&drones)))
-    };
     let mut netns: Vec<Option<String>> = vec![None; drones.len()];
     for spec in &args.netns {
         let (name, ns) = spec
             .split_once('=')
             .filter(|(_, ns)| !ns.is_empty())
             .with_context(|| format!("--netns {spec:?}: expected ROBOT=NAMESPACE"))?;
-        netns[drone_index(name)?] = Some(ns.to_owned());
+        netns[drone_index(&drones, name)?] = Some(ns.to_owned());
     }
     let mut fleet =
         VirtualFleet::bind_in(addresses, &netns, &yaws, &tello_cfg, args.state_hz, look, seed)
             .await?;
-    for spec in &args.battery_of {
-        let (name, pct) = spec
-            .split_once('=')
-            .with_context(|| format!("--battery-of {spec:?}: expected ROBOT=PERCENT"))?;
-        let pct: f64 =
-            pct.parse().ok().filter(|p: &f64| (0.0..=100.0).contains(p)).with_context(|| {
-                format!("--battery-of {spec:?}: the percentage must be in 0..=100")
-            })?;
-        fleet.set_battery(drone_index(name)?, pct);
-    }
-    for name in &args.broken_camera {
-        fleet.break_camera(drone_index(name)?);
-    }
+    set_faults(args, &mut fleet, &drones)?;
     let mut truth = match &args.truth {
         Some(path) => Some(advswarm_experiment::runlog::RowWriter::create(path)?),
         None => None,
@@ -217,26 +175,103 @@ async fn fly(args: &VirtualTelloArgs, addresses: &[std::net::SocketAddr]) -> any
         world.step(period.as_secs_f64(), &rc).context("world step")?;
         fleet.send_states_sensed(&mut world);
         if let Some(w) = &mut truth {
-            let unix_s = advswarm_bus::process::unix_ns() as f64 * 1e-9;
-            for (i, d) in drones.iter().enumerate() {
-                let Some(t) = world.truth(i) else { continue };
-                let [qw, qx, qy, qz] = t.attitude;
-                let [x, y, z] = t.position;
-                w.append(&PoseRow {
-                    unix_s,
-                    robot: d.name.clone(),
-                    x,
-                    y,
-                    z,
-                    qw: Some(qw),
-                    qx: Some(qx),
-                    qy: Some(qy),
-                    qz: Some(qz),
-                })?;
-            }
+            write_truth(w, &world, &drones)?;
         }
     }
     eprintln!("virtual-tello: {}", serde_json::to_string(&fleet.stats)?);
+    Ok(())
+}
+
+/// The drones to fly, one per address: the experiment's robots on the ground below their start
+/// poses, or without `--config` drones `tello0`, `tello1`… a metre apart.
+fn drone_specs(
+    args: &VirtualTelloArgs,
+    exp: Option<&advswarm_experiment::Experiment>,
+    count: usize,
+) -> anyhow::Result<Vec<DroneSpec>> {
+    Ok(match exp {
+        Some(e) => {
+            anyhow::ensure!(
+                e.robots.len() == count,
+                "{} has {} robots: give one --drone each, not {}",
+                args.config.as_deref().map_or_else(String::new, |p| p.display().to_string()),
+                e.robots.len(),
+                count
+            );
+            // On the ground below the robots' start positions, as before a flight.
+            e.robots
+                .iter()
+                .map(|r| DroneSpec {
+                    name: r.name.clone(),
+                    position: [r.position[0], r.position[1], 0.0],
+                    yaw: r.yaw,
+                })
+                .collect()
+        }
+        None => (0..count)
+            .map(|i| DroneSpec {
+                name: format!("tello{i}"),
+                position: [i as f64, 0.0, 0.0],
+                yaw: 0.0,
+            })
+            .collect(),
+    })
+}
+
+/// The index of the drone a command-line option names, by its name or its index.
+fn drone_index(drones: &[DroneSpec], name: &str) -> anyhow::Result<usize> {
+    drones
+        .iter()
+        .position(|d| d.name == name)
+        .or_else(|| name.parse::<usize>().ok().filter(|&i| i < drones.len()))
+        .with_context(|| format!("{name:?} is none of the drones ({})", names(drones)))
+}
+
+/// The faults the command line asks for: `--battery-of` levels, then `--broken-camera`s.
+fn set_faults(
+    args: &VirtualTelloArgs,
+    fleet: &mut VirtualFleet,
+    drones: &[DroneSpec],
+) -> anyhow::Result<()> {
+    for spec in &args.battery_of {
+        let (name, pct) = spec
+            .split_once('=')
+            .with_context(|| format!("--battery-of {spec:?}: expected ROBOT=PERCENT"))?;
+        let pct: f64 =
+            pct.parse().ok().filter(|p: &f64| (0.0..=100.0).contains(p)).with_context(|| {
+                format!("--battery-of {spec:?}: the percentage must be in 0..=100")
+            })?;
+        fleet.set_battery(drone_index(drones, name)?, pct);
+    }
+    for name in &args.broken_camera {
+        fleet.break_camera(drone_index(drones, name)?);
+    }
+    Ok(())
+}
+
+/// One `--truth` row per drone: where the world has it now, stamped with the wall clock.
+fn write_truth(
+    w: &mut advswarm_experiment::runlog::RowWriter,
+    world: &World,
+    drones: &[DroneSpec],
+) -> anyhow::Result<()> {
+    let unix_s = advswarm_bus::process::unix_ns() as f64 * 1e-9;
+    for (i, d) in drones.iter().enumerate() {
+        let Some(t) = world.truth(i) else { continue };
+        let [qw, qx, qy, qz] = t.attitude;
+        let [x, y, z] = t.position;
+        w.append(&PoseRow {
+            unix_s,
+            robot: d.name.clone(),
+            x,
+            y,
+            z,
+            qw: Some(qw),
+            qx: Some(qx),
+            qy: Some(qy),
+            qz: Some(qz),
+        })?;
+    }
     Ok(())
 }
 
@@ -246,6 +281,8 @@ fn names(drones: &[DroneSpec]) -> String {
 }
 
 /// Arguments of `advswarm tello`: talk to one drone, real or virtual, through the driver.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct TelloArgs {
     /// The drone's address, HOST[:PORT] (the SDK's 192.168.10.1:8889 in its own Wi-Fi).

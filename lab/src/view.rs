@@ -20,6 +20,8 @@ use tokio::sync::mpsc;
 const QUEUE: usize = 256;
 
 /// Arguments of `advswarm view`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct ViewArgs {
     /// How to join the bus.

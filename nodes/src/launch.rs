@@ -8,6 +8,8 @@ use advswarm_experiment::{Experiment, NetworkMode};
 use std::path::PathBuf;
 
 /// Arguments shared by the node subcommands.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct NodeArgs {
     /// Experiment file (TOML), the same one every process of the run reads.

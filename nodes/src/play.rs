@@ -48,6 +48,8 @@ pub const WORLD_TOPICS: [Topic; 9] = [
 ];
 
 /// Arguments of `advswarm play`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct PlayArgs {
     /// The recording (`advswarm record`, `run --record`).
@@ -225,9 +227,6 @@ impl Player<'_> {
             )?,
             None => Duration::from_secs(20),
         };
-        let world = |key: &str| {
-            Key::parse(key).is_ok_and(|k| k.swarm() == &swarm && WORLD_TOPICS.contains(&k.topic()))
-        };
         let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<()>>();
         let _cmds = bus::subscribe(
             self.session,
@@ -240,116 +239,50 @@ impl Player<'_> {
         advswarm_bus::process::wait_for_tokens(self.session, &swarm, &names, STARTUP_TIMEOUT)
             .await
             .map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
-        let mut truth = match &args.out {
+        let truth = match &args.out {
             Some(out) => Some(RowWriter::create(&RunDir::new(out).truth_csv())?),
             None => None,
         };
         // The agents answer with the recording's nonce, which the world's messages carry.
         let run = run_of(&args.file)?;
-        let mut reading = Reading::open(&args.file)?;
-        let mut drops = DropCounts::default();
-        let (mut resends, mut ticks) = (0u64, 0u64);
-        let mut pending: Option<(u64, Recorded)> = None;
-        let mut t_of_tick = 0.0;
+        let mut cursor = TickCursor {
+            reading: Reading::open(&args.file)?,
+            pending: None,
+            done: false,
+            t_of_tick: 0.0,
+            truth,
+            swarm: &swarm,
+            filter,
+        };
+        let mut wait = CommandWait {
+            rx: &mut rx,
+            run,
+            robots: &robots,
+            stall,
+            drops: DropCounts::default(),
+            resends: 0,
+        };
+        let mut ticks = 0u64;
         let started = Instant::now();
-        let mut done = false;
-        while !done {
-            // Tick k: every message up to the first of a later tick.
-            let mut batch: Vec<Recorded> = Vec::new();
-            let mut k: Option<u64> = None;
-            let mut stop = false;
-            loop {
-                let (tick, m) = match pending.take() {
-                    Some(p) => p,
-                    None => match reading.next() {
-                        Some(m) => {
-                            if !world(&m.key) || !selected(&m.key, filter) {
-                                continue;
-                            }
-                            (decode_header(&m.data).map_or(k.unwrap_or(0), |h| h.tick), m)
-                        }
-                        None => {
-                            done = true;
-                            break;
-                        }
-                    },
-                };
-                match k {
-                    Some(current) if tick > current => {
-                        pending = Some((tick, m));
-                        break;
-                    }
-                    None => k = Some(tick),
-                    Some(_) => {}
-                }
-                if let Some(c) =
-                    m.key.ends_with("/clock").then(|| decode::<Clock>(&m.data).ok()).flatten()
-                {
-                    t_of_tick = c.t_s;
-                    stop |= c.stop;
-                }
-                if let (Some(log), true) = (truth.as_mut(), m.key.ends_with("/truth"))
-                    && let Ok(t) = decode::<Truth>(&m.data)
-                {
-                    let robot = t.header.robot.as_str();
-                    log.append(&TruthRow::new(
-                        robot,
-                        t.header.tick,
-                        t_of_tick,
-                        t.position,
-                        t.velocity,
-                    ))?;
-                }
-                self.send(&m).await?;
-                batch.push(m);
-            }
-            let Some(k) = k else { break };
-            if stop {
+        while !cursor.done {
+            let tick = self.play_tick(&mut cursor).await?;
+            let Some(k) = tick.k else { break };
+            if tick.stop {
                 break;
             }
             ticks += 1;
-            // Every robot's command of tick k before tick k + 1.
-            let mut got = vec![false; robots.len()];
-            let waiting_since = Instant::now();
-            while got.iter().any(|g| !g) {
-                match tokio::time::timeout(RESEND_AFTER, rx.recv()).await {
-                    Ok(Some(inbound)) => match accept_command(&inbound, run, &robots, &mut drops) {
-                        Some((i, cmd)) if cmd.header.tick == k => {
-                            if got[i] {
-                                drops.count(DropReason::DuplicateTick, &inbound.key);
-                            }
-                            got[i] = true;
-                        }
-                        Some(_) => drops.count(DropReason::StaleTick, &inbound.key),
-                        None => {}
-                    },
-                    Ok(None) => anyhow::bail!("command channel closed"),
-                    Err(_) => {
-                        if waiting_since.elapsed() > stall {
-                            let missing: Vec<&str> = (0..robots.len())
-                                .filter(|i| !got[*i])
-                                .map(|i| robots[i].as_str())
-                                .collect();
-                            anyhow::bail!("tick {k}: no command from {missing:?} for {stall:?}");
-                        }
-                        resends += 1;
-                        for m in &batch {
-                            self.send(m).await?;
-                        }
-                    }
-                }
-            }
+            self.await_commands(&mut wait, k, &tick.batch).await?;
         }
         // The stop tick, and whatever came after it, went out with the last batch; say it
         // twice more as the simulator does (duplicates are harmless).
         let loop_s = started.elapsed().as_secs_f64();
-        if let Some(why) = &reading.ended_early {
+        if let Some(why) = &cursor.reading.ended_early {
             eprintln!("play: {} ends early ({why}): played what came before", args.file.display());
         }
         if let Some(out) = &args.out {
             let stats = SimStats {
-                dropped: drops,
-                resends,
+                dropped: wait.drops,
+                resends: wait.resends,
                 loop_s,
                 ticks_per_s: if loop_s > 0.0 { ticks as f64 / loop_s } else { 0.0 },
                 perception: "recording".into(),
@@ -361,6 +294,145 @@ impl Player<'_> {
         eprintln!("played {ticks} ticks ({} messages) in lockstep in {loop_s:.2} s", self.sent);
         Ok(())
     }
+
+    /// Plays tick k: every selected world message up to the first of a later tick (kept in
+    /// `cursor.pending` for the next call), each sent as it was and its truth logged.
+    async fn play_tick(&mut self, cursor: &mut TickCursor<'_>) -> anyhow::Result<Tick> {
+        let mut tick = Tick { batch: Vec::new(), k: None, stop: false };
+        loop {
+            let (k, m) = match cursor.pending.take() {
+                Some(p) => p,
+                None => match cursor.reading.next() {
+                    Some(m) => {
+                        if !cursor.world(&m.key) || !selected(&m.key, cursor.filter) {
+                            continue;
+                        }
+                        (decode_header(&m.data).map_or(tick.k.unwrap_or(0), |h| h.tick), m)
+                    }
+                    None => {
+                        cursor.done = true;
+                        break;
+                    }
+                },
+            };
+            match tick.k {
+                Some(current) if k > current => {
+                    cursor.pending = Some((k, m));
+                    break;
+                }
+                None => tick.k = Some(k),
+                Some(_) => {}
+            }
+            if let Some(c) =
+                m.key.ends_with("/clock").then(|| decode::<Clock>(&m.data).ok()).flatten()
+            {
+                cursor.t_of_tick = c.t_s;
+                tick.stop |= c.stop;
+            }
+            if let (Some(log), true) = (cursor.truth.as_mut(), m.key.ends_with("/truth"))
+                && let Ok(t) = decode::<Truth>(&m.data)
+            {
+                let robot = t.header.robot.as_str();
+                log.append(&TruthRow::new(
+                    robot,
+                    t.header.tick,
+                    cursor.t_of_tick,
+                    t.position,
+                    t.velocity,
+                ))?;
+            }
+            self.send(&m).await?;
+            tick.batch.push(m);
+        }
+        Ok(tick)
+    }
+
+    /// Waits for every robot's command of tick `k` before tick k + 1, saying the tick's
+    /// `batch` again each [`RESEND_AFTER`] without one; a robot silent past the stall timeout
+    /// ends the play.
+    async fn await_commands(
+        &mut self,
+        wait: &mut CommandWait<'_>,
+        k: u64,
+        batch: &[Recorded],
+    ) -> anyhow::Result<()> {
+        let robots = wait.robots;
+        let mut got = vec![false; robots.len()];
+        let waiting_since = Instant::now();
+        while got.iter().any(|g| !g) {
+            match tokio::time::timeout(RESEND_AFTER, wait.rx.recv()).await {
+                Ok(Some(inbound)) => {
+                    match accept_command(&inbound, wait.run, robots, &mut wait.drops) {
+                        Some((i, cmd)) if cmd.header.tick == k => {
+                            if got[i] {
+                                wait.drops.count(DropReason::DuplicateTick, &inbound.key);
+                            }
+                            got[i] = true;
+                        }
+                        Some(_) => wait.drops.count(DropReason::StaleTick, &inbound.key),
+                        None => {}
+                    }
+                }
+                Ok(None) => anyhow::bail!("command channel closed"),
+                Err(_) => {
+                    if waiting_since.elapsed() > wait.stall {
+                        let missing: Vec<&str> = (0..robots.len())
+                            .filter(|i| !got[*i])
+                            .map(|i| robots[i].as_str())
+                            .collect();
+                        let stall = wait.stall;
+                        anyhow::bail!("tick {k}: no command from {missing:?} for {stall:?}");
+                    }
+                    wait.resends += 1;
+                    for m in batch {
+                        self.send(m).await?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A lockstep play's place in the recording: the message read ahead of its tick, whether the
+/// file is done, the time of the tick being played, and the truth log written on the way.
+struct TickCursor<'a> {
+    reading: Reading,
+    /// The first message of the next tick, read while looking for the end of this one.
+    pending: Option<(u64, Recorded)>,
+    done: bool,
+    /// The recorded clock's t of the tick being played, s (the truth rows' time).
+    t_of_tick: f64,
+    truth: Option<RowWriter>,
+    swarm: &'a SwarmName,
+    filter: Option<&'a KeyExpr<'static>>,
+}
+
+impl TickCursor<'_> {
+    /// Whether a recorded key is one the world or the attacker published in this swarm.
+    fn world(&self, key: &str) -> bool {
+        Key::parse(key).is_ok_and(|k| k.swarm() == self.swarm && WORLD_TOPICS.contains(&k.topic()))
+    }
+}
+
+/// One tick of a lockstep play: its messages as sent (for resending), its number (None: the
+/// recording had no more), and whether its clock said stop.
+struct Tick {
+    batch: Vec<Recorded>,
+    k: Option<u64>,
+    stop: bool,
+}
+
+/// What waiting for the agents' commands needs from tick to tick, and what it counts for
+/// `sim.stats.json`.
+struct CommandWait<'a> {
+    rx: &'a mut mpsc::UnboundedReceiver<Inbound<()>>,
+    /// The recording's run nonce, which the agents' commands carry.
+    run: u64,
+    robots: &'a [RobotId],
+    stall: Duration,
+    drops: DropCounts,
+    resends: u64,
 }
 
 /// Whether a recorded key is among those to play.

@@ -15,7 +15,8 @@ fn roundtrip<M: Message + PartialEq + std::fmt::Debug>(msg: &M) -> Result<(), Te
     let mut buf = vec![1, 2, 3];
     encode_into(msg, &mut buf);
     prop_assert_eq!(&buf, &bytes);
-    prop_assert_eq!(decode_header(&bytes).unwrap(), msg.header().clone());
+    let header = decode_header(&bytes).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+    prop_assert_eq!(header, msg.header().clone());
     Ok(())
 }
 

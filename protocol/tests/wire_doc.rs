@@ -66,7 +66,8 @@ fn the_page_refuses_a_message_for_another() {
     assert!(check("no_such_rule", &sample_clock()).is_err());
     // A clock without its tick, or with a tick that is text, is no clock.
     let clock: ciborium::Value = ciborium::from_reader(&encode(&sample_clock())[..]).unwrap();
-    let edited = |f: &dyn Fn(&mut Vec<(ciborium::Value, ciborium::Value)>)| {
+    type Entries = Vec<(ciborium::Value, ciborium::Value)>;
+    let edited = |f: &dyn Fn(&mut Entries)| {
         let mut v = clock.clone();
         f(v.as_map_mut().expect("a clock is a map"));
         let mut bytes = Vec::new();

@@ -379,41 +379,86 @@ impl FromStr for Command {
     fn from_str(text: &str) -> Result<Self, CommandError> {
         let mut words = text.split_whitespace();
         let word = words.next().ok_or(CommandError::Empty)?;
-        let args: Vec<&str> = words.collect();
-        let arity = |n: usize| {
-            if args.len() == n {
-                Ok(())
-            } else {
-                Err(CommandError::Arity { command: word.to_owned(), expected: n, got: args.len() })
-            }
+        let w = Words { word, args: words.collect() };
+        let cmd = if let Some(c) = w.plain()? {
+            c
+        } else if let Some(c) = w.motion()? {
+            c
+        } else if let Some(c) = w.setting()? {
+            c
+        } else {
+            w.read_or_move()?
         };
-        let int = |i: usize, what| number::<i64>(word, what, args[i], "an integer");
-        let small = |v: i64, what, range| {
-            u16::try_from(v).map_err(|_| CommandError::Argument {
-                command: word.to_owned(),
-                what,
-                value: v.to_string(),
-                range,
+        cmd.validate()?;
+        Ok(cmd)
+    }
+}
+
+/// One line of SDK text split into its command word and arguments, with the argument checks
+/// every command shares (count, integers, ranges), each failing with the error a Tello gives.
+struct Words<'a> {
+    word: &'a str,
+    args: Vec<&'a str>,
+}
+
+impl Words<'_> {
+    /// The command takes exactly `n` arguments.
+    fn arity(&self, n: usize) -> Result<(), CommandError> {
+        if self.args.len() == n {
+            Ok(())
+        } else {
+            Err(CommandError::Arity {
+                command: self.word.to_owned(),
+                expected: n,
+                got: self.args.len(),
             })
+        }
+    }
+
+    /// Argument `i` as an integer (`what` names it in the error).
+    fn int(&self, i: usize, what: &'static str) -> Result<i64, CommandError> {
+        number::<i64>(self.word, what, self.args[i], "an integer")
+    }
+
+    /// The error for argument `what`, given as `value`, outside `range`.
+    fn out_of_range(&self, what: &'static str, value: String, range: &'static str) -> CommandError {
+        CommandError::Argument { command: self.word.to_owned(), what, value, range }
+    }
+
+    /// An integer argument that must fit a `u16` (`range` is what the error says it should be).
+    fn small(&self, v: i64, what: &'static str, range: &'static str) -> Result<u16, CommandError> {
+        u16::try_from(v).map_err(|_| self.out_of_range(what, v.to_string(), range))
+    }
+
+    /// The commands without arguments; None for another word.
+    fn plain(&self) -> Result<Option<Command>, CommandError> {
+        let c = match self.word {
+            "command" => Command::Sdk,
+            "takeoff" => Command::Takeoff,
+            "land" => Command::Land,
+            "emergency" => Command::Emergency,
+            "stop" => Command::Stop,
+            "streamon" => Command::StreamOn,
+            "streamoff" => Command::StreamOff,
+            "motoron" => Command::MotorOn,
+            "motoroff" => Command::MotorOff,
+            _ => return Ok(None),
         };
-        let plain = |c: Command| arity(0).map(|()| c);
+        self.arity(0)?;
+        Ok(Some(c))
+    }
+
+    /// The flying commands with arguments (rotate, flip, go, speed, rc); None for another word.
+    fn motion(&self) -> Result<Option<Command>, CommandError> {
+        let (word, args) = (self.word, &self.args);
         let cmd = match word {
-            "command" => plain(Command::Sdk)?,
-            "takeoff" => plain(Command::Takeoff)?,
-            "land" => plain(Command::Land)?,
-            "emergency" => plain(Command::Emergency)?,
-            "stop" => plain(Command::Stop)?,
-            "streamon" => plain(Command::StreamOn)?,
-            "streamoff" => plain(Command::StreamOff)?,
-            "motoron" => plain(Command::MotorOn)?,
-            "motoroff" => plain(Command::MotorOff)?,
             "cw" | "ccw" => {
-                arity(1)?;
-                let degrees = small(int(0, "angle")?, "angle", "1..=360 degrees")?;
+                self.arity(1)?;
+                let degrees = self.small(self.int(0, "angle")?, "angle", "1..=360 degrees")?;
                 Command::Rotate { clockwise: word == "cw", degrees }
             }
             "flip" => {
-                arity(1)?;
+                self.arity(1)?;
                 let mut chars = args[0].chars();
                 match (chars.next(), chars.next()) {
                     (Some(c), None) => Command::Flip(c),
@@ -421,101 +466,108 @@ impl FromStr for Command {
                 }
             }
             "go" => {
-                arity(4)?;
+                self.arity(4)?;
                 let c = |i| {
-                    let v = int(i, "coordinate")?;
-                    i16::try_from(v).map_err(|_| CommandError::Argument {
-                        command: word.to_owned(),
-                        what: "coordinate",
-                        value: v.to_string(),
-                        range: "-500..=500 cm",
+                    let v = self.int(i, "coordinate")?;
+                    i16::try_from(v).map_err(|_| {
+                        self.out_of_range("coordinate", v.to_string(), "-500..=500 cm")
                     })
                 };
-                let speed = small(int(3, "speed")?, "speed", "10..=100 cm/s")?;
+                let speed = self.small(self.int(3, "speed")?, "speed", "10..=100 cm/s")?;
                 Command::Go([c(0)?, c(1)?, c(2)?], u8::try_from(speed).unwrap_or(u8::MAX))
             }
             "speed" => {
-                arity(1)?;
-                let s = small(int(0, "speed")?, "speed", "10..=100 cm/s")?;
+                self.arity(1)?;
+                let s = self.small(self.int(0, "speed")?, "speed", "10..=100 cm/s")?;
                 Command::Speed(u8::try_from(s).unwrap_or(u8::MAX))
             }
             "rc" => {
-                arity(4)?;
+                self.arity(4)?;
                 let mut rc = [0i8; 4];
                 for (i, c) in rc.iter_mut().enumerate() {
-                    let v = int(i, "channel")?;
+                    let v = self.int(i, "channel")?;
                     *c = i8::try_from(v.clamp(-128, 127)).unwrap_or(0);
                     if !(-100..=100).contains(&v) {
-                        return Err(CommandError::Argument {
-                            command: word.to_owned(),
-                            what: "channel",
-                            value: v.to_string(),
-                            range: "-100..=100 percent",
-                        });
+                        return Err(self.out_of_range(
+                            "channel",
+                            v.to_string(),
+                            "-100..=100 percent",
+                        ));
                     }
                 }
                 Command::Rc(rc)
             }
+            _ => return Ok(None),
+        };
+        Ok(Some(cmd))
+    }
+
+    /// The network and video settings (wifi, ap, port, setfps, setbitrate, setresolution);
+    /// None for another word.
+    fn setting(&self) -> Result<Option<Command>, CommandError> {
+        let (word, args) = (self.word, &self.args);
+        let cmd = match word {
             "wifi" | "ap" => {
-                arity(2)?;
+                self.arity(2)?;
                 let (s, p) = (args[0].to_owned(), args[1].to_owned());
                 if word == "ap" { Command::Ap(s, p) } else { Command::Wifi(s, p) }
             }
             "port" => {
-                arity(2)?;
-                let p = |i| small(int(i, "port")?, "port", "1..=65535");
+                self.arity(2)?;
+                let p = |i| self.small(self.int(i, "port")?, "port", "1..=65535");
                 Command::Port(p(0)?, p(1)?)
             }
             "setfps" => {
-                arity(1)?;
+                self.arity(1)?;
                 Command::SetFps(match args[0] {
                     "low" => Fps::Low,
                     "middle" => Fps::Middle,
                     "high" => Fps::High,
                     other => {
-                        return Err(CommandError::Argument {
-                            command: word.to_owned(),
-                            what: "rate",
-                            value: other.to_owned(),
-                            range: "low, middle or high",
-                        });
+                        return Err(self.out_of_range(
+                            "rate",
+                            other.to_owned(),
+                            "low, middle or high",
+                        ));
                     }
                 })
             }
             "setbitrate" => {
-                arity(1)?;
-                let b = small(int(0, "bitrate")?, "bitrate", "0..=5")?;
+                self.arity(1)?;
+                let b = self.small(self.int(0, "bitrate")?, "bitrate", "0..=5")?;
                 Command::SetBitrate(u8::try_from(b).unwrap_or(u8::MAX))
             }
             "setresolution" => {
-                arity(1)?;
+                self.arity(1)?;
                 match args[0] {
                     "low" => Command::SetResolution { high: false },
                     "high" => Command::SetResolution { high: true },
                     other => {
-                        return Err(CommandError::Argument {
-                            command: word.to_owned(),
-                            what: "resolution",
-                            value: other.to_owned(),
-                            range: "low or high",
-                        });
+                        return Err(self.out_of_range(
+                            "resolution",
+                            other.to_owned(),
+                            "low or high",
+                        ));
                     }
                 }
             }
-            _ => {
-                if let Some((q, _)) = QUERIES.iter().find(|(_, w)| *w == word) {
-                    arity(0)?;
-                    Command::Read(*q)
-                } else if let Some((d, _)) = DIRECTIONS.iter().find(|(_, w)| *w == word) {
-                    arity(1)?;
-                    Command::Move(*d, small(int(0, "distance")?, "distance", "20..=500 cm")?)
-                } else {
-                    return Err(CommandError::Unknown(word.to_owned()));
-                }
-            }
+            _ => return Ok(None),
         };
-        cmd.validate()?;
-        Ok(cmd)
+        Ok(Some(cmd))
+    }
+
+    /// A read command (`battery?`, …) or a move in one direction; any other word is unknown.
+    fn read_or_move(&self) -> Result<Command, CommandError> {
+        let word = self.word;
+        if let Some((q, _)) = QUERIES.iter().find(|(_, w)| *w == word) {
+            self.arity(0)?;
+            Ok(Command::Read(*q))
+        } else if let Some((d, _)) = DIRECTIONS.iter().find(|(_, w)| *w == word) {
+            self.arity(1)?;
+            Ok(Command::Move(*d, self.small(self.int(0, "distance")?, "distance", "20..=500 cm")?))
+        } else {
+            Err(CommandError::Unknown(word.to_owned()))
+        }
     }
 }
 

@@ -77,7 +77,7 @@ pub struct Frame {
     pub index: u64,
     /// When the datagram that completed the picture arrived (the receiver's; `None` from a bare
     /// [`VideoDecoder`]): the start of the glass-to-rc latency.
-    pub arrived: Option<std::time::Instant>,
+    pub arrived: Option<Instant>,
 }
 
 impl Frame {

@@ -106,6 +106,29 @@ pub enum Handled {
     Silent,
 }
 
+/// The SDK's `ok`.
+fn ok() -> Handled {
+    Handled::Reply("ok".into())
+}
+
+/// An `error <why>` reply.
+fn error(why: &str) -> Handled {
+    Handled::Reply(format!("error {why}"))
+}
+
+/// A datagram's command, or the reply a Tello gives to one it cannot take: not text, empty,
+/// unknown, or out of range.
+fn parse_datagram(datagram: &[u8]) -> Result<Command, Handled> {
+    let Ok(text) = std::str::from_utf8(datagram) else {
+        return Err(Handled::Reply("error Not text".into()));
+    };
+    text.parse::<Command>().map_err(|e| match e {
+        CommandError::Unknown(w) => Handled::Reply(format!("unknown command: {w}")),
+        CommandError::Empty => Handled::Reply("error Empty command".into()),
+        e => Handled::Reply(format!("error {e}")),
+    })
+}
+
 /// What one world step applies to the drone.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Control {
@@ -225,33 +248,19 @@ impl VirtualTello {
 
     /// Handles one datagram received at `now` (s).
     pub fn handle(&mut self, datagram: &[u8], now: f64, drone: &DroneView) -> Handled {
-        let Ok(text) = std::str::from_utf8(datagram) else {
-            return Handled::Reply("error Not text".into());
-        };
-        let command = match text.parse::<Command>() {
+        let command = match parse_datagram(datagram) {
             Ok(c) => c,
-            Err(CommandError::Unknown(w)) => {
-                return Handled::Reply(format!("unknown command: {w}"));
-            }
-            Err(CommandError::Empty) => return Handled::Reply("error Empty command".into()),
-            Err(e) => return Handled::Reply(format!("error {e}")),
+            Err(reply) => return reply,
         };
         if command == Command::Sdk {
             self.sdk_mode = true;
             self.last_command_at = now;
-            return Handled::Reply("ok".into());
+            return ok();
         }
         if !self.sdk_mode {
             return Handled::Reply("error Not in SDK mode".into());
         }
         self.last_command_at = now;
-        let ok = || Handled::Reply("ok".into());
-        let err = |why: &str| Handled::Reply(format!("error {why}"));
-        let flying = matches!(self.phase, Phase::Flying);
-        let busy = matches!(
-            self.phase,
-            Phase::TakingOff { .. } | Phase::Manoeuvre { .. } | Phase::Landing
-        );
         match command {
             Command::Sdk => ok(),
             Command::Rc(rc) => {
@@ -264,47 +273,16 @@ impl VirtualTello {
                 self.rc = [0; 4];
                 ok()
             }
-            Command::Land => match self.phase {
-                Phase::Grounded => err("Not flying"),
-                Phase::Landing => Handled::Later,
-                _ => {
-                    self.phase = Phase::Landing;
-                    Handled::Later
-                }
-            },
-            Command::Stop => {
-                self.rc = [0; 4];
-                if busy && !matches!(self.phase, Phase::Landing | Phase::TakingOff { .. }) {
-                    self.phase = Phase::Flying;
-                }
-                ok()
-            }
-            Command::Takeoff => match self.phase {
-                Phase::Grounded if self.battery < 10.0 => err("No valid battery"),
-                Phase::Grounded => {
-                    self.phase = Phase::TakingOff { since: now };
-                    self.takeoff_z = drone.position.z;
-                    Handled::Later
-                }
-                _ => err("Already flying"),
-            },
+            Command::Land => self.land(),
+            Command::Stop => self.stop(),
+            Command::Takeoff => self.take_off(now, drone),
             Command::MotorOn | Command::MotorOff => ok(),
             Command::StreamOn | Command::StreamOff => {
                 self.streaming = command == Command::StreamOn;
                 ok()
             }
             Command::Move(..) | Command::Rotate { .. } | Command::Go(..) | Command::Flip(_) => {
-                if !flying {
-                    return err(if busy { "Not joystick" } else { "Not flying" });
-                }
-                let (offset, dyaw) = manoeuvre_offset(&command);
-                let body = UnitQuaternion::from_euler_angles(0.0, 0.0, drone.yaw);
-                self.phase = Phase::Manoeuvre {
-                    target: drone.position + body * offset,
-                    yaw: drone.yaw + dyaw,
-                    since: now,
-                };
-                Handled::Later
+                self.manoeuvre(&command, now, drone)
             }
             Command::Speed(s) => {
                 self.speed_cm_s = s;
@@ -338,6 +316,61 @@ impl VirtualTello {
             Command::Wifi(..) => ok(),
             Command::Read(q) => Handled::Reply(self.read(q, drone)),
         }
+    }
+
+    /// Whether the drone is between manoeuvres: taking off, moving or landing.
+    fn busy(&self) -> bool {
+        matches!(self.phase, Phase::TakingOff { .. } | Phase::Manoeuvre { .. } | Phase::Landing)
+    }
+
+    /// `land`: answered when down; an error on the ground.
+    fn land(&mut self) -> Handled {
+        match self.phase {
+            Phase::Grounded => error("Not flying"),
+            Phase::Landing => Handled::Later,
+            _ => {
+                self.phase = Phase::Landing;
+                Handled::Later
+            }
+        }
+    }
+
+    /// `stop`: hovers, ending a manoeuvre (not a takeoff or a landing).
+    fn stop(&mut self) -> Handled {
+        self.rc = [0; 4];
+        if self.busy() && !matches!(self.phase, Phase::Landing | Phase::TakingOff { .. }) {
+            self.phase = Phase::Flying;
+        }
+        ok()
+    }
+
+    /// `takeoff` at `now`: answered when up; refused in the air or on a battery under 10 %.
+    fn take_off(&mut self, now: f64, drone: &DroneView) -> Handled {
+        match self.phase {
+            Phase::Grounded if self.battery < 10.0 => error("No valid battery"),
+            Phase::Grounded => {
+                self.phase = Phase::TakingOff { since: now };
+                self.takeoff_z = drone.position.z;
+                Handled::Later
+            }
+            _ => error("Already flying"),
+        }
+    }
+
+    /// A move, rotation, `go` or flip from where the drone is at `now`: answered when there;
+    /// refused unless it is hovering.
+    fn manoeuvre(&mut self, command: &Command, now: f64, drone: &DroneView) -> Handled {
+        if !matches!(self.phase, Phase::Flying) {
+            return error(if self.busy() { "Not joystick" } else { "Not flying" });
+        }
+        let (offset, dyaw) = manoeuvre_offset(command);
+        let body = UnitQuaternion::from_euler_angles(0.0, 0.0, drone.yaw);
+        self.phase = Phase::Manoeuvre {
+            target: drone.position + body * offset,
+            yaw: drone.yaw + dyaw,
+            since: now,
+        };
+        Handled::Later
     }
 
     /// A read command's value, in the SDK's units and forms (integers where the SDK guide gives

@@ -181,7 +181,7 @@ fn state_string_reads_back_as_the_drone() {
     let view = r.view();
     let s = r.world.state(0).expect("drone");
     let text = r.tello.state_string(&view, Vector3::new(0.31, -0.12, 0.0), s.attitude());
-    let (state, unknown) = crate::TelloState::parse(text.as_bytes()).expect("parses");
+    let (state, unknown) = TelloState::parse(text.as_bytes()).expect("parses");
     assert!(unknown.is_empty());
     let si = state.to_si(0.3);
     assert!((si.velocity - Vector3::new(0.31, -0.12, 0.0)).norm() < 0.08);

@@ -3,15 +3,49 @@
 #![allow(dead_code)]
 
 use advswarm_protocol::{Clock, Detections, Header, RobotId, State, SwarmName, Topology, encode};
-use nix::sys::signal::{Signal, kill};
-use nix::unistd::Pid;
+use nix::sys::signal::Signal;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use tempfile::TempDir;
+
+// Each test binary uses only some of them.
+#[allow(unused_imports)]
+pub use advswarm_testkit::faults::{CpuHog, TinyTmpfs};
+#[allow(unused_imports)]
+pub use advswarm_testkit::logs::wait_rows;
+#[allow(unused_imports)]
+pub use advswarm_testkit::processes::{Leftovers, alive, ours_alive, wait_all_dead};
+
+/// Header and rows of a CSV file (split on commas; our logs have no quoted fields).
+pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    advswarm_testkit::logs::read_csv(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// The pid of one of the run's processes ("sim", "agent-r1", …) from processes.json.
+pub fn pid_of(run: &Run, process: &str) -> u32 {
+    let dir = advswarm_experiment::rundir::RunDir::new(run.out());
+    advswarm_testkit::processes::pid_of(&dir, process, Duration::from_secs(10))
+        .unwrap_or_else(|e| panic!("{e:#}"))
+}
+
+/// Every pid in the run's processes.json (the launcher's children, the lab's too).
+pub fn all_pids(run: &Run) -> Vec<u32> {
+    let dir = advswarm_experiment::rundir::RunDir::new(run.out());
+    let list = advswarm_testkit::processes::of_run(&dir).unwrap_or_else(|e| panic!("{e:#}"));
+    list.iter().map(|p| p.pid).collect()
+}
+
+/// Sends `signal` to `pid`.
+pub fn kill_pid(pid: u32, signal: Signal) {
+    advswarm_testkit::processes::signal(pid, signal).unwrap_or_else(|e| panic!("{e:#}"));
+}
+
+/// A free TCP port on loopback.
+pub fn free_port() -> u16 {
+    advswarm_testkit::free_port().expect("a free port")
+}
 
 /// Longest any single run may take in these tests (debug build, busy CI machine).
 const RUN_TIMEOUT: Duration = Duration::from_secs(240);
@@ -180,126 +214,6 @@ pub fn field<'a>(v: &'a Value, path: &str) -> &'a Value {
     path.split('.').fold(v, |v, k| &v[k])
 }
 
-/// Header and rows of a CSV file (split on commas; our logs have no quoted fields).
-pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header = lines.next().unwrap_or_default().split(',').map(str::to_owned).collect();
-    let rows = lines.map(|l| l.split(',').map(str::to_owned).collect()).collect();
-    (header, rows)
-}
-
-/// Waits until a CSV log has at least `rows` data rows.
-pub fn wait_rows(path: &Path, rows: usize, timeout: Duration) -> bool {
-    let started = Instant::now();
-    while started.elapsed() < timeout {
-        if let Ok(text) = std::fs::read_to_string(path)
-            && text.lines().count() > rows
-        {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    false
-}
-
-/// The pid of one of the run's processes ("sim", "agent-r1", …) from processes.json.
-pub fn pid_of(run: &Run, process: &str) -> u32 {
-    let path = run.out().join("processes.json");
-    let procs: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    procs.as_array().unwrap().iter().find(|p| p["process"] == process).unwrap()["pid"]
-        .as_u64()
-        .unwrap() as u32
-}
-
-/// Every pid in the run's processes.json (the launcher's children, the lab's too).
-pub fn all_pids(run: &Run) -> Vec<u32> {
-    let path = run.out().join("processes.json");
-    let procs: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    procs.as_array().unwrap().iter().filter_map(|p| p["pid"].as_u64()).map(|p| p as u32).collect()
-}
-
-/// Pids killed with SIGKILL on drop if still alive, so that a failing test leaves no process
-/// of its run flying into the next test's.
-pub struct Leftovers(pub Vec<u32>);
-
-impl Drop for Leftovers {
-    fn drop(&mut self) {
-        // Only pids still ours: on a busy machine a pid that died early (a lab's router, a
-        // killed agent) may belong to someone else's process by now.
-        for &pid in self.0.iter().filter(|&&p| ours_alive(p)) {
-            let _ = kill(Pid::from_raw(pid as i32), Signal::SIGKILL);
-        }
-    }
-}
-
-/// Whether `pid` is alive and one of ours (an advswarm process or `ip netns exec` of one).
-pub fn ours_alive(pid: u32) -> bool {
-    alive(pid)
-        && std::fs::read(format!("/proc/{pid}/cmdline"))
-            .is_ok_and(|c| String::from_utf8_lossy(&c).contains("advswarm"))
-}
-
-/// Waits (at most `timeout`) until none of `pids` is alive; returns those still alive.
-pub fn wait_all_dead(pids: &[u32], timeout: Duration) -> Vec<u32> {
-    let deadline = Instant::now() + timeout;
-    while pids.iter().any(|&p| alive(p)) && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    pids.iter().copied().filter(|&p| alive(p)).collect()
-}
-
-pub fn kill_pid(pid: u32, signal: Signal) {
-    kill(Pid::from_raw(pid as i32), signal).unwrap();
-}
-
-/// Whether a process exists (and is not a zombie of ours).
-pub fn alive(pid: u32) -> bool {
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(stat) => stat.split(' ').nth(2).is_none_or(|state| state != "Z"),
-        Err(_) => false,
-    }
-}
-
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
-
-/// Busy threads, stopped on drop.
-pub struct CpuHog {
-    stop: Arc<AtomicBool>,
-    threads: Vec<std::thread::JoinHandle<()>>,
-}
-
-impl CpuHog {
-    pub fn start(n: usize) -> Self {
-        let stop = Arc::new(AtomicBool::new(false));
-        let threads = (0..n)
-            .map(|_| {
-                let stop = stop.clone();
-                std::thread::spawn(move || {
-                    let mut x = 0u64;
-                    while !stop.load(Ordering::Relaxed) {
-                        x = std::hint::black_box(
-                            x.wrapping_mul(6364136223846793005).wrapping_add(1),
-                        );
-                    }
-                })
-            })
-            .collect();
-        CpuHog { stop, threads }
-    }
-}
-
-impl Drop for CpuHog {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        for t in self.threads.drain(..) {
-            let _ = t.join();
-        }
-    }
-}
-
 /// Publishes garbage on every key robot r1's agent reads until the run exits; returns how many
 /// messages went out. Undecodable bytes, another schema version, another robot's detections, a
 /// state from a robot the config does not know, a state whose header names another robot than
@@ -424,44 +338,6 @@ pub fn run_id_of(run: &Run) -> u64 {
         }
         assert!(started.elapsed() < Duration::from_secs(60), "no {} after 60 s", path.display());
         std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-/// A tmpfs of `size` (mount's `size=` option, e.g. "64k") mounted on `dir` (created), for the
-/// tests of what a full disk does; unmounted when dropped, so a failing test cleans up too.
-/// Declare it after the [`Run`] whose directory holds `dir`, so it is dropped first.
-pub struct TinyTmpfs {
-    dir: PathBuf,
-}
-
-impl TinyTmpfs {
-    /// `None`, saying why, where this process cannot mount (not root, or no CAP_SYS_ADMIN in a
-    /// container): the caller skips its test.
-    pub fn mount(dir: &Path, size: &str) -> Option<Self> {
-        // SAFETY: geteuid has no preconditions.
-        if unsafe { libc::geteuid() } != 0 {
-            eprintln!("skipped: mounting a tmpfs to fill up needs root");
-            return None;
-        }
-        std::fs::create_dir_all(dir).unwrap();
-        let mounted = Command::new("mount")
-            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
-            .arg(dir)
-            .status();
-        match mounted {
-            Ok(s) if s.success() => Some(Self { dir: dir.to_owned() }),
-            other => {
-                eprintln!("skipped: cannot mount a tmpfs on {}: {other:?}", dir.display());
-                None
-            }
-        }
-    }
-}
-
-impl Drop for TinyTmpfs {
-    fn drop(&mut self) {
-        // Lazy, so that a process a failed test left behind cannot keep it mounted.
-        let _ = Command::new("umount").arg("-l").arg(&self.dir).status();
     }
 }
 

@@ -1,7 +1,7 @@
 //! Multi-robot consensus-based coordination (paper Sec. II-E, label `sec:coordination`).
 //!
 //! The chain for one robot and one tick k:
-//! 1. [`reference`]: the shared reference velocity v_ref(k) and its rate v̇_ref (paper Sec. IV).
+//! 1. [`reference`](mod@reference): the shared reference velocity v_ref(k) and its rate v̇_ref (paper Sec. IV).
 //! 2. [`consensus`]: the distributed protocol of eq. ctrl_pr, u_i = −α Σ_j a_ij (p̃_i − p̃_j) − γ ṽ_i + v̇_ref,
 //!    in the x-y plane of the world frame W (FLU).
 //! 3. [`tilt`]: the desired pitch/roll deviations [Δθ, Δφ] = (1/g) R(ψ)⁻¹ u (eq. ol_sys__), with the

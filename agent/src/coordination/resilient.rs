@@ -8,7 +8,7 @@
 //! lie, are then either trimmed or bracketed by honest values, so that they cannot pull robot i
 //! outside its honest neighbours' range. The guarantee (the honest robots reach consensus with
 //! up to f faulty robots anywhere, the F-total model) needs the graph in force to be
-//! (f+1, f+1)-robust ([`super::robustness`]); on a graph that is not, W-MSR still trims, and may
+//! (f+1, f+1)-robust ([`super::robustness`](mod@super::robustness)); on a graph that is not, W-MSR still trims, and may
 //! cut a robot off from the formation (two robots and f = 1: each trims the other).
 
 use std::borrow::Borrow;

@@ -1,11 +1,11 @@
 //! The drop of eq. obs_quality's ratio below what a nominal miss rate would give.
 //!
 //! [`crate::observability`] accumulates, per step k of n, with τ_k the elapsed time and
-//! w_k = 1 + τ_k²: Tr W_AD[n] = Σ_k (β̄_k w_k + 1) and Tr W_SD[n] = Σ_k (w_k + 1) = Σ_k (2 + τ_k²).
+//! w_k = 1 + τ_k²: Tr W_AD\[n\] = Σ_k (β̄_k w_k + 1) and Tr W_SD\[n\] = Σ_k (w_k + 1) = Σ_k (2 + τ_k²).
 //! Tr W_SD is fixed by the time stamps alone; only the β̄_k are random. If every frame is
 //! measured independently with probability 1 − p0 (β̄_k ~ Bernoulli(1 − p0)), then
 //!
-//! - E[Tr W_AD] = (1 − p0) Σ w_k + n, so E = E[ratio] = ((1 − p0) Σ w_k + n) / Σ (2 + τ_k²);
+//! - E[Tr W_AD] = (1 − p0) Σ w_k + n, so E = E\[ratio\] = ((1 − p0) Σ w_k + n) / Σ (2 + τ_k²);
 //! - Var[Tr W_AD] = p0 (1 − p0) Σ w_k², so σ = √(p0 (1 − p0) Σ w_k²) / Σ (2 + τ_k²).
 //!
 //! The monitor alarms when ratio < E − z_{1−α} σ, i.e. when the standardised drop

@@ -361,11 +361,19 @@ impl SightGeometry {
     /// Checks every claim against the frame's drone boxes (see the module doc).
     pub fn check(&self, input: &SightInput<'_>) -> SightCheck {
         let mut out = SightCheck::default();
-        let finite3 = |m: &Matrix3<f64>| m.iter().all(|v| v.is_finite());
         if !(input.own_position.iter().all(|v| v.is_finite()) && finite3(&input.own_cov)) {
             out.ignored += 1;
             return out;
         }
+        self.see_drones(input, &mut out);
+        let claims = self.usable_claims(input, &mut out);
+        self.judge_claims(input, &claims, &mut out);
+        out
+    }
+
+    /// Localizes the frame's drone boxes into `out.seen` (at most [`MAX_DRONE_BOXES`], the
+    /// unusable ones counted as ignored), and marks those that overlap as not whole.
+    fn see_drones(&self, input: &SightInput<'_>, out: &mut SightCheck) {
         for (index, b) in input.boxes.iter().enumerate() {
             match self.localize(input.camera, &input.r_wc, index, b) {
                 Some(Some(seen)) if out.seen.len() < MAX_DRONE_BOXES => out.seen.push(seen),
@@ -384,8 +392,13 @@ impl SightGeometry {
                 }
             }
         }
-        // Per usable claim: c_j and the decomposed 2σ² I (or P_i + P_j).
-        let mut claims: Vec<(usize, Vector3<f64>, ShiftedQuadratic)> = Vec::new();
+    }
+
+    /// Per usable claim: its neighbour, c_j and the decomposed 2σ² I (or P_i + P_j); a
+    /// repeated, non-finite or degenerate claim, or one past [`MAX_NEIGHBOURS`], is counted
+    /// as ignored in `out`.
+    fn usable_claims(&self, input: &SightInput<'_>, out: &mut SightCheck) -> Vec<UsableClaim> {
+        let mut claims: Vec<UsableClaim> = Vec::new();
         for c in input.claims {
             let repeated =
                 claims.len() >= MAX_NEIGHBOURS || claims.iter().any(|(n, _, _)| *n == c.neighbour);
@@ -403,6 +416,11 @@ impl SightGeometry {
             }
             claims.push((c.neighbour, c.position - input.own_position, quad));
         }
+        claims
+    }
+
+    /// Judges each usable claim against the drones seen in `out`, into `out.claims`.
+    fn judge_claims(&self, input: &SightInput<'_>, claims: &[UsableClaim], out: &mut SightCheck) {
         // d2[j][b], None where it cannot be computed.
         let d2: Vec<Vec<Option<f64>>> = claims
             .iter()
@@ -450,17 +468,26 @@ impl SightGeometry {
                     nearest => (SightOutcome::Ambiguous, nearest),
                 },
             };
-            out.claims.push(ClaimCheck {
+            let check = ClaimCheck {
                 neighbour: *neighbour,
                 claimed: *claimed,
                 outcome,
                 box_index: nearest.map(|(b, _)| out.seen[b].index),
                 d2: nearest.map(|(_, d)| d),
                 own_box,
-            });
+            };
+            out.claims.push(check);
         }
-        out
     }
+}
+
+/// A usable claim: the neighbour, c_j (its claimed position less ours), and the decomposed
+/// covariance of their difference.
+type UsableClaim = (usize, Vector3<f64>, ShiftedQuadratic);
+
+/// Whether every entry of a 3 × 3 matrix is finite.
+fn finite3(m: &Matrix3<f64>) -> bool {
+    m.iter().all(|v| v.is_finite())
 }
 
 /// Whether two boxes (centre x, centre y, width, height) share any area.

@@ -132,26 +132,7 @@ impl Translator {
         match parsed.topic() {
             t @ (Topic::Camera | Topic::CameraAttacked) => {
                 let suffix = if t == Topic::Camera { "image" } else { "image_attacked" };
-                // The header first: nine frames in ten are not shown, and a frame's decoding
-                // copies its 0.9 MB.
-                let shown =
-                    |tick: u64| self.image_every > 0 && tick.is_multiple_of(self.image_every);
-                if decode_header(data).is_ok_and(|h| shown(h.tick))
-                    && let Ok(frame) = decode::<CameraFrame>(data)
-                    && let Some(image) =
-                        frame.image.as_ref().filter(|i| i.encoding == ImageEncoding::Rgb8)
-                {
-                    let msg = RawImage {
-                        timestamp: timestamp(frame.header.stamp_ns),
-                        frame_id: format!("{robot}/camera"),
-                        width: frame.width,
-                        height: frame.height,
-                        encoding: "rgb8".into(),
-                        step: frame.width * 3,
-                        data: image.data.clone(),
-                    };
-                    out.extend(encoded(format!("/{robot}/{suffix}"), &msg));
-                }
+                out.extend(self.image(&robot, suffix, data));
             }
             t @ (Topic::Detections | Topic::DetectionsAttacked) => {
                 let suffix = if t == Topic::Detections { "boxes" } else { "boxes_attacked" };
@@ -159,29 +140,7 @@ impl Translator {
                     out.extend(encoded(format!("/{robot}/{suffix}"), &annotations(&d)));
                 }
             }
-            Topic::State => {
-                if let Ok(s) = decode::<State>(data) {
-                    self.estimates.insert(robot.clone(), s.position);
-                    let stamp = s.header.stamp_ns;
-                    let c = color(0.2, 0.45, 1.0, 0.9);
-                    let e = entity(
-                        format!("{robot}/estimate"),
-                        stamp,
-                        vec![cube(s.position, DRONE, c)],
-                        vec![],
-                    );
-                    out.extend(self.scene(vec![e], stamp));
-                    out.push(json(
-                        format!("/{robot}/observability"),
-                        "advswarm.Observability",
-                        &[
-                            ("obs_ratio", Some(s.obs_ratio)),
-                            ("position_measured", Some(f64::from(u8::from(s.position_measured)))),
-                        ],
-                        stamp,
-                    ));
-                }
-            }
+            Topic::State => self.state(&robot, data, &mut out),
             Topic::Truth => {
                 if let Ok(t) = decode::<Truth>(data) {
                     let stamp = t.header.stamp_ns;
@@ -207,40 +166,61 @@ impl Translator {
                     out.extend(self.scene(vec![e], c.header.stamp_ns));
                 }
             }
-            Topic::Telemetry => {
-                if let Ok(t) = decode::<Telemetry>(data) {
-                    out.push(json(
-                        format!("/{robot}/filter"),
-                        "advswarm.Filter",
-                        &[
-                            ("p_norm2", Some(t.p_norm2)),
-                            ("nis", t.nis),
-                            ("candidates", Some(f64::from(t.candidates))),
-                            ("accepted", t.accepted.map(f64::from)),
-                        ],
-                        t.header.stamp_ns,
-                    ));
-                }
-            }
-            Topic::AttackLog => {
-                if let Ok(a) = decode::<AttackLog>(data) {
-                    out.push(json(
-                        format!("/{robot}/attack"),
-                        "advswarm.Attack",
-                        &[
-                            ("active", Some(f64::from(u8::from(a.misclassification_active)))),
-                            ("relabelled", Some(f64::from(a.relabelled))),
-                            ("dropped", Some(f64::from(a.dropped))),
-                            ("spurious_added", Some(f64::from(a.spurious_added))),
-                            ("delay_s", Some(a.delay_s)),
-                        ],
-                        a.header.stamp_ns,
-                    ));
-                }
-            }
+            Topic::Telemetry => out.extend(filter_json(&robot, data)),
+            Topic::AttackLog => out.extend(attack_json(&robot, data)),
             _ => {}
         }
         out
+    }
+
+    /// A camera frame of `robot` as a raw image on `/<robot>/<suffix>`: only one frame in
+    /// `image_every`, and only an RGB8 one.
+    fn image(&self, robot: &str, suffix: &str, data: &[u8]) -> Option<Translated> {
+        // The header first: nine frames in ten are not shown, and a frame's decoding
+        // copies its 0.9 MB.
+        let shown = |tick: u64| self.image_every > 0 && tick.is_multiple_of(self.image_every);
+        if decode_header(data).is_ok_and(|h| shown(h.tick))
+            && let Ok(frame) = decode::<CameraFrame>(data)
+            && let Some(image) = frame.image.as_ref().filter(|i| i.encoding == ImageEncoding::Rgb8)
+        {
+            let msg = RawImage {
+                timestamp: timestamp(frame.header.stamp_ns),
+                frame_id: format!("{robot}/camera"),
+                width: frame.width,
+                height: frame.height,
+                encoding: "rgb8".into(),
+                step: frame.width * 3,
+                data: image.data.clone(),
+            };
+            return encoded(format!("/{robot}/{suffix}"), &msg);
+        }
+        None
+    }
+
+    /// A state of `robot`: remembered for the graph's edges, drawn in the scene, and its
+    /// observability on `/<robot>/observability`.
+    fn state(&mut self, robot: &str, data: &[u8], out: &mut Vec<Translated>) {
+        if let Ok(s) = decode::<State>(data) {
+            self.estimates.insert(robot.to_owned(), s.position);
+            let stamp = s.header.stamp_ns;
+            let c = color(0.2, 0.45, 1.0, 0.9);
+            let e = entity(
+                format!("{robot}/estimate"),
+                stamp,
+                vec![cube(s.position, DRONE, c)],
+                vec![],
+            );
+            out.extend(self.scene(vec![e], stamp));
+            out.push(json(
+                format!("/{robot}/observability"),
+                "advswarm.Observability",
+                &[
+                    ("obs_ratio", Some(s.obs_ratio)),
+                    ("position_measured", Some(f64::from(u8::from(s.position_measured)))),
+                ],
+                stamp,
+            ));
+        }
     }
 
     /// A scene update with `entities`, and the landmark the first time.
@@ -288,6 +268,39 @@ impl Translator {
         };
         Some(entity("graph".into(), clock.header.stamp_ns, vec![], vec![line]))
     }
+}
+
+/// A telemetry message of `robot` as the filter's numbers on `/<robot>/filter`.
+fn filter_json(robot: &str, data: &[u8]) -> Option<Translated> {
+    let t = decode::<Telemetry>(data).ok()?;
+    Some(json(
+        format!("/{robot}/filter"),
+        "advswarm.Filter",
+        &[
+            ("p_norm2", Some(t.p_norm2)),
+            ("nis", t.nis),
+            ("candidates", Some(f64::from(t.candidates))),
+            ("accepted", t.accepted.map(f64::from)),
+        ],
+        t.header.stamp_ns,
+    ))
+}
+
+/// An attack log on `robot` as what the attacker did on `/<robot>/attack`.
+fn attack_json(robot: &str, data: &[u8]) -> Option<Translated> {
+    let a = decode::<AttackLog>(data).ok()?;
+    Some(json(
+        format!("/{robot}/attack"),
+        "advswarm.Attack",
+        &[
+            ("active", Some(f64::from(u8::from(a.misclassification_active)))),
+            ("relabelled", Some(f64::from(a.relabelled))),
+            ("dropped", Some(f64::from(a.dropped))),
+            ("spurious_added", Some(f64::from(a.spurious_added))),
+            ("delay_s", Some(a.delay_s)),
+        ],
+        a.header.stamp_ns,
+    ))
 }
 
 /// A detections message as image annotations: one outline a box (the landmark class yellow,

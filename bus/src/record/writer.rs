@@ -319,7 +319,7 @@ fn run_when_idle() {
 
 /// The writer thread: until every sink is dropped, each sample into its channel.
 fn write_all(
-    mut writer: mcap::Writer<BufWriter<File>>,
+    writer: mcap::Writer<BufWriter<File>>,
     rx: Receiver<Item>,
     queued: &AtomicU64,
     file: PathBuf,
@@ -328,38 +328,87 @@ fn write_all(
     if options.when_idle {
         run_when_idle();
     }
-    let mut stats = RecordStats { file: file.clone(), ..RecordStats::default() };
-    let mut schemas: HashMap<&'static str, u16> = HashMap::new();
-    let mut channels: HashMap<String, (u16, u32)> = HashMap::new();
-    let mut chunk_opened: Option<Instant> = None;
-    let mut translator = options.foxglove_image_every.map(super::foxglove::Translator::new);
-    let mut foxglove_schemas: HashMap<String, u16> = HashMap::new();
-    let (mut first_ns, mut last_ns) = (0u64, 0u64);
-    let context = || format!("recording {}", file.display());
-    // Whether the queue was emptied with no nap since: the next empty queue is waited on.
-    let mut napped = false;
-    loop {
-        let item = match rx.try_recv() {
-            Ok(item) => item,
-            Err(TryRecvError::Disconnected) => break,
-            Err(TryRecvError::Empty) if !napped => {
-                napped = true;
-                std::thread::sleep(NAP);
-                continue;
-            }
-            Err(TryRecvError::Empty) => match rx.recv_timeout(options.flush_every) {
+    let mut out = McapFile {
+        writer,
+        stats: RecordStats { file: file.clone(), ..RecordStats::default() },
+        schemas: HashMap::new(),
+        channels: HashMap::new(),
+        chunk_opened: None,
+        translator: options.foxglove_image_every.map(super::foxglove::Translator::new),
+        foxglove_schemas: HashMap::new(),
+        first_ns: 0,
+        last_ns: 0,
+        napped: false,
+        flush_every: options.flush_every,
+        file,
+    };
+    while let Some(item) = out.receive(&rx)? {
+        queued.fetch_sub(item.payload.len() as u64, Ordering::Relaxed);
+        out.write(&item)?;
+    }
+    out.finish()
+}
+
+/// The error context of everything the writer thread does to `file`.
+fn context(file: &Path) -> String {
+    format!("recording {}", file.display())
+}
+
+/// The writer thread's file: the MCAP writer, the schemas and channels declared in it, the
+/// chunk being filled, and what it counts for [`RecordStats`].
+struct McapFile {
+    writer: mcap::Writer<BufWriter<File>>,
+    file: PathBuf,
+    stats: RecordStats,
+    /// Our message types' schema ids, by type name.
+    schemas: HashMap<&'static str, u16>,
+    /// Every channel's (id, next sequence number), by topic: the verbatim keys and Foxglove's.
+    channels: HashMap<String, (u16, u32)>,
+    /// When the chunk being filled took its first message (None: it is empty).
+    chunk_opened: Option<Instant>,
+    translator: Option<super::foxglove::Translator>,
+    /// Foxglove's schema ids, by schema name.
+    foxglove_schemas: HashMap<String, u16>,
+    /// Receive times of the first and the last sample, ns since the UNIX epoch (0: none yet).
+    first_ns: u64,
+    last_ns: u64,
+    /// Whether the queue was emptied with no nap since: the next empty queue is waited on.
+    napped: bool,
+    flush_every: Duration,
+}
+
+impl McapFile {
+    /// The next sample, napping once on an empty queue and then waiting on it, and writing
+    /// the open chunk through when none comes for `flush_every`; None when every sink is gone.
+    fn receive(&mut self, rx: &Receiver<Item>) -> anyhow::Result<Option<Item>> {
+        loop {
+            let item = match rx.try_recv() {
                 Ok(item) => item,
-                Err(RecvTimeoutError::Timeout) => {
-                    if chunk_opened.take().is_some() {
-                        writer.flush().with_context(context)?;
-                    }
+                Err(TryRecvError::Disconnected) => return Ok(None),
+                Err(TryRecvError::Empty) if !self.napped => {
+                    self.napped = true;
+                    std::thread::sleep(NAP);
                     continue;
                 }
-                Err(RecvTimeoutError::Disconnected) => break,
-            },
-        };
-        napped = false;
-        queued.fetch_sub(item.payload.len() as u64, Ordering::Relaxed);
+                Err(TryRecvError::Empty) => match rx.recv_timeout(self.flush_every) {
+                    Ok(item) => item,
+                    Err(RecvTimeoutError::Timeout) => {
+                        if self.chunk_opened.take().is_some() {
+                            self.writer.flush().with_context(|| context(&self.file))?;
+                        }
+                        continue;
+                    }
+                    Err(RecvTimeoutError::Disconnected) => return Ok(None),
+                },
+            };
+            self.napped = false;
+            return Ok(Some(item));
+        }
+    }
+
+    /// Writes one sample on its key's channel (declared on its first message), and its
+    /// Foxglove translations; counts it and closes the chunk when it is due.
+    fn write(&mut self, item: &Item) -> anyhow::Result<()> {
         let busy = Instant::now();
         let bytes = item.payload.to_bytes();
         let header = decode_header(&bytes).ok();
@@ -367,85 +416,126 @@ fn write_all(
         let topic = Key::parse(key).ok().map(|k| k.topic());
         let ours = topic.and_then(schema::message_type);
         if ours.is_none() || header.is_none() {
-            stats.undecodable += 1;
+            self.stats.undecodable += 1;
         }
-        let channel = match channels.get_mut(key) {
+        let channel = match self.channels.get_mut(key) {
             Some(c) => c,
             None => {
-                let schema_id = match ours {
-                    Some((type_name, rule)) => match schemas.get(type_name) {
-                        Some(id) => *id,
-                        None => {
-                            let id = writer
-                                .add_schema(
-                                    &schema::schema_name(type_name),
-                                    SCHEMA_ENCODING,
-                                    schema::schema_data(rule).as_bytes(),
-                                )
-                                .with_context(context)?;
-                            schemas.insert(type_name, id);
-                            id
-                        }
-                    },
-                    None => 0,
-                };
-                let theirs = item.encoding.to_string();
-                let encoding = if ours.is_some() { MESSAGE_ENCODING } else { &theirs };
-                let id = writer
-                    .add_channel(schema_id, key, encoding, &BTreeMap::new())
-                    .with_context(context)?;
-                channels.entry(key.to_owned()).or_insert((id, 0))
+                let id = add_verbatim_channel(
+                    &mut self.writer,
+                    &mut self.schemas,
+                    key,
+                    ours,
+                    &item.encoding,
+                )
+                .with_context(|| context(&self.file))?;
+                self.channels.entry(key.to_owned()).or_insert((id, 0))
             }
         };
         let publish_time = header.map_or(item.recv_ns, |h| h.stamp_ns);
-        write_on(&mut writer, channel, item.recv_ns, publish_time, &bytes).with_context(context)?;
-        for out in translator.as_mut().map(|t| t.translate(key, &bytes)).unwrap_or_default() {
-            let schema_id = match foxglove_schemas.get(&out.schema.name) {
+        write_on(&mut self.writer, channel, item.recv_ns, publish_time, &bytes)
+            .with_context(|| context(&self.file))?;
+        self.write_foxglove(key, &bytes, item.recv_ns, publish_time)?;
+        match self.stats.channels.get_mut(key) {
+            Some(n) => *n += 1,
+            None => {
+                self.stats.channels.insert(key.to_owned(), 1);
+            }
+        }
+        self.stats.messages += 1;
+        self.stats.payload_bytes += bytes.len() as u64;
+        if self.first_ns == 0 {
+            self.first_ns = item.recv_ns;
+        }
+        self.last_ns = item.recv_ns;
+        let opened = *self.chunk_opened.get_or_insert(busy);
+        if opened.elapsed() >= self.flush_every {
+            self.writer.flush().with_context(|| context(&self.file))?;
+            self.chunk_opened = None;
+        }
+        self.stats.busy_s += busy.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Writes the Foxglove messages a sample on `key` translates into, each on its channel
+    /// (declared, with its schema, on its first message), at the sample's times.
+    fn write_foxglove(
+        &mut self,
+        key: &str,
+        bytes: &[u8],
+        log_time: u64,
+        publish_time: u64,
+    ) -> anyhow::Result<()> {
+        let translated = self.translator.as_mut().map(|t| t.translate(key, bytes));
+        for out in translated.unwrap_or_default() {
+            let schema_id = match self.foxglove_schemas.get(&out.schema.name) {
                 Some(id) => *id,
                 None => {
                     let s = &out.schema;
-                    let id =
-                        writer.add_schema(&s.name, &s.encoding, &s.data).with_context(context)?;
-                    foxglove_schemas.insert(s.name.clone(), id);
+                    let id = self
+                        .writer
+                        .add_schema(&s.name, &s.encoding, &s.data)
+                        .with_context(|| context(&self.file))?;
+                    self.foxglove_schemas.insert(s.name.clone(), id);
                     id
                 }
             };
-            let channel = match channels.get_mut(&out.topic) {
+            let channel = match self.channels.get_mut(&out.topic) {
                 Some(c) => c,
                 None => {
-                    let id = writer
+                    let id = self
+                        .writer
                         .add_channel(schema_id, &out.topic, &out.encoding, &BTreeMap::new())
-                        .with_context(context)?;
-                    channels.entry(out.topic.clone()).or_insert((id, 0))
+                        .with_context(|| context(&self.file))?;
+                    self.channels.entry(out.topic.clone()).or_insert((id, 0))
                 }
             };
-            write_on(&mut writer, channel, item.recv_ns, publish_time, &out.data)
-                .with_context(context)?;
-            stats.foxglove_messages += 1;
+            write_on(&mut self.writer, channel, log_time, publish_time, &out.data)
+                .with_context(|| context(&self.file))?;
+            self.stats.foxglove_messages += 1;
         }
-        match stats.channels.get_mut(key) {
-            Some(n) => *n += 1,
-            None => {
-                stats.channels.insert(key.to_owned(), 1);
-            }
-        }
-        stats.messages += 1;
-        stats.payload_bytes += bytes.len() as u64;
-        if first_ns == 0 {
-            first_ns = item.recv_ns;
-        }
-        last_ns = item.recv_ns;
-        let opened = *chunk_opened.get_or_insert(busy);
-        if opened.elapsed() >= options.flush_every {
-            writer.flush().with_context(context)?;
-            chunk_opened = None;
-        }
-        stats.busy_s += busy.elapsed().as_secs_f64();
+        Ok(())
     }
-    writer.finish().with_context(context)?;
-    drop(writer);
-    stats.cpu_s = thread_cpu_s();
-    stats.file_bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
-    stats.span_s = last_ns.saturating_sub(first_ns) as f64 * 1e-9;
-    Ok(stats)
+
+    /// Writes the summary and the footer, closes the file, and returns the stats with the
+    /// thread's CPU time, the file's size and the span of the samples.
+    fn finish(self) -> anyhow::Result<RecordStats> {
+        let McapFile { mut writer, file, mut stats, first_ns, last_ns, .. } = self;
+        writer.finish().with_context(|| context(&file))?;
+        drop(writer);
+        stats.cpu_s = thread_cpu_s();
+        stats.file_bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+        stats.span_s = last_ns.saturating_sub(first_ns) as f64 * 1e-9;
+        Ok(stats)
+    }
+}
+
+/// Declares the channel of a verbatim key on its first message: our message encoding and the
+/// schema of its type (added on the type's first channel) for a key of ours, else the sample's
+/// own Zenoh encoding without a schema. Returns the channel's id.
+fn add_verbatim_channel(
+    writer: &mut mcap::Writer<BufWriter<File>>,
+    schemas: &mut HashMap<&'static str, u16>,
+    key: &str,
+    ours: Option<(&'static str, &'static str)>,
+    encoding: &zenoh::bytes::Encoding,
+) -> mcap::McapResult<u16> {
+    let schema_id = match ours {
+        Some((type_name, rule)) => match schemas.get(type_name) {
+            Some(id) => *id,
+            None => {
+                let id = writer.add_schema(
+                    &schema::schema_name(type_name),
+                    SCHEMA_ENCODING,
+                    schema::schema_data(rule).as_bytes(),
+                )?;
+                schemas.insert(type_name, id);
+                id
+            }
+        },
+        None => 0,
+    };
+    let theirs = encoding.to_string();
+    let encoding = if ours.is_some() { MESSAGE_ENCODING } else { &theirs };
+    writer.add_channel(schema_id, key, encoding, &BTreeMap::new())
 }

@@ -1,13 +1,16 @@
 //! `advswarm keys`: make and check a credentials directory for an experiment.
 
 use super::Role;
-use super::credentials::{self, Layout, Plan};
+use super::credentials::{self, Plan};
+use super::layout::{self, Layout};
 use advswarm_experiment::Experiment;
 use advswarm_experiment::security::SecurityMode;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// `advswarm keys …`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct KeysArgs {
     /// What to do with the keys.
@@ -16,6 +19,8 @@ pub struct KeysArgs {
 }
 
 /// What to do with credentials.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Subcommand)]
 pub enum KeysCommand {
     /// A new CA and, for every role of the experiment, a certificate, a key and a password;
@@ -28,6 +33,8 @@ pub enum KeysCommand {
 }
 
 /// `advswarm keys init`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct InitArgs {
     /// The experiment whose roles and rights the credentials are for.
@@ -46,6 +53,8 @@ pub struct InitArgs {
 }
 
 /// `advswarm keys check`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct CheckArgs {
     /// The experiment the credentials must be for.
@@ -92,11 +101,11 @@ pub fn run(args: &KeysArgs) -> anyhow::Result<ExitCode> {
             };
             let mut bad = 0;
             for role in roles {
-                let expiry = credentials::read_cert(&layout.cert(&role))
+                let expiry = layout::read_cert(&layout.cert(&role))
                     .map(|c| {
                         format!(
                             "expires in {:.1} days",
-                            (c.not_after - credentials::now_unix()) as f64 / 86_400.0
+                            (c.not_after - layout::now_unix()) as f64 / 86_400.0
                         )
                     })
                     .unwrap_or_else(|_| "no certificate".into());

@@ -12,6 +12,7 @@
 
 pub mod cli;
 pub mod credentials;
+pub mod layout;
 pub mod rights;
 #[cfg(test)]
 mod tests;
@@ -28,7 +29,7 @@ pub const PER_RUN_DAYS: u32 = 2;
 pub struct Identity {
     /// `usrpwd` or `tls` (never `none`: no identity is needed then).
     pub mode: SecurityMode,
-    /// The credentials directory (`advswarm keys init`'s layout, [`credentials::Layout`]).
+    /// The credentials directory (`advswarm keys init`'s layout, [`layout::Layout`]).
     pub dir: std::path::PathBuf,
     /// Who this process is.
     pub role: Role,

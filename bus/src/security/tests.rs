@@ -1,4 +1,5 @@
-use super::credentials::{self, Layout, Plan};
+use super::credentials::{self, Plan};
+use super::layout::{self, Layout};
 use super::rights::{access_control, rights};
 use super::*;
 use advswarm_experiment::Experiment;
@@ -139,7 +140,7 @@ fn made_credentials_pass_their_checks_and_keep_secrets_private() {
             layout.check("paper", &role, mode).unwrap();
             assert!(layout.zenoh_config(&role, mode).is_file());
         }
-        let cert = credentials::read_cert(&layout.cert(&role)).unwrap();
+        let cert = layout::read_cert(&layout.cert(&role)).unwrap();
         assert_eq!(cert.common_name, role.user());
         for secret in [layout.key(&role), layout.password(&role)] {
             let mode = std::fs::metadata(&secret).unwrap().permissions().mode() & 0o777;
@@ -171,7 +172,7 @@ fn made_credentials_pass_their_checks_and_keep_secrets_private() {
 #[test]
 fn an_expired_or_future_certificate_is_refused_with_its_name() {
     let facts =
-        credentials::CertFacts { common_name: "agent-r2".into(), not_before: 100, not_after: 200 };
+        layout::CertFacts { common_name: "agent-r2".into(), not_before: 100, not_after: 200 };
     let p = Path::new("keys/agent-r2/cert.pem");
     assert!(facts.valid_at(150, p).is_ok());
     let e = facts.valid_at(260, p).unwrap_err().to_string();

@@ -2,7 +2,7 @@
 //! into a session's configuration ([`secure`]) or written into the per-role JSON5 files that a
 //! hand-started process can use as they are (`--zenoh-config DIR/<role>/zenoh-<mode>.json5`).
 
-use super::credentials::Layout;
+use super::layout::Layout;
 use super::{Identity, Role};
 use crate::BusContext;
 use advswarm_experiment::security::SecurityMode;

@@ -24,7 +24,7 @@ pub use links::{Gap, LinkStats};
 pub use monitors::{MonitorRecord, MonitorStats};
 
 use crate::outcome::{Failure, Outcome};
-use crate::rundir::{self, ATTACKER, SIM};
+use crate::role::{self, ATTACKER, SIM};
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::collections::BTreeMap;
@@ -44,7 +44,7 @@ pub struct Percentiles {
 impl Percentiles {
     /// p50 and p99 of `samples` (sorted in place); `None` without one.
     pub fn of(samples: &mut [f64]) -> Option<Self> {
-        crate::stats::percentiles(samples).map(|(p50, p99)| Self { p50, p99, samples: None })
+        percentiles(samples).map(|(p50, p99)| Self { p50, p99, samples: None })
     }
 }
 
@@ -87,7 +87,7 @@ pub struct AgentStats {
     pub perception: Option<DetectorStats>,
     /// The attack monitors' alarms (`null` in a run from before them).
     #[serde(default)]
-    pub monitors: Option<crate::stats::MonitorStats>,
+    pub monitors: Option<MonitorStats>,
 }
 
 /// An agent's detector stage (`agent-<robot>.stats.json` → `perception`).
@@ -285,7 +285,7 @@ pub struct AttackerStats {
 #[serde(default)]
 pub struct AttackerCameraStats {
     /// Frames answered (resends excluded), by `ImageAttackRow::status`.
-    pub frames: BTreeMap<crate::stats::ImageAttackStatus, u64>,
+    pub frames: BTreeMap<ImageAttackStatus, u64>,
     /// Rejected images, by reason kind.
     pub rejected: BTreeMap<String, u64>,
     /// Frames where occlusion or paste found no target.
@@ -387,7 +387,7 @@ impl Serialize for ProcessStats {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let mut map = s.serialize_map(None)?;
         for (robot, a) in &self.agents {
-            map.serialize_entry(&rundir::agent_process(robot), a)?;
+            map.serialize_entry(&role::agent_process(robot), a)?;
         }
         if let Some(a) = &self.attacker {
             map.serialize_entry(ATTACKER, a)?;
@@ -415,7 +415,7 @@ impl TryFrom<BTreeMap<String, serde_json::Value>> for ProcessStats {
                 out.sim = Some(parse(&name, value)?);
             } else if name == ATTACKER {
                 out.attacker = Some(parse(&name, value)?);
-            } else if let Some(robot) = rundir::agent_robot(&name) {
+            } else if let Some(robot) = role::agent_robot(&name) {
                 out.agents.insert(robot.to_owned(), parse(&name, value)?);
             } else {
                 return Err(format!("stats of an unknown process {name:?}"));
@@ -441,7 +441,7 @@ mod tests {
 
     fn agent() -> AgentStats {
         let mut dropped = DropCounts::default();
-        dropped.count(crate::stats::DropReason::StaleTick, "advswarm/s/r1/state");
+        dropped.count(DropReason::StaleTick, "advswarm/s/r1/state");
         let mut links = LinkStats { slow: 3, gone: 1, ..LinkStats::default() };
         links.left.insert("r1".into(), 2);
         links.gaps.push(Gap { robot: "r1".into(), resumed_at_s: 4.5, duration_s: 0.75 });
@@ -471,12 +471,12 @@ mod tests {
             busy_ticks: 3,
             neighbour_latency_us: Some(Percentiles { p50: 120.0, p99: 900.0, samples: Some(599) }),
             peak_rss_mib: Some(41.5),
-            monitors: Some(crate::stats::MonitorStats {
+            monitors: Some(MonitorStats {
                 ticks: 590,
                 first_tick: Some(10),
                 ignored: 0,
                 isolated: 4,
-                monitors: vec![crate::stats::MonitorRecord {
+                monitors: vec![MonitorRecord {
                     monitor: "sight".into(),
                     about: Some("r1".into()),
                     evaluated: 300,
@@ -549,7 +549,7 @@ mod tests {
         assert!(serde_json::to_value(&attacker).unwrap().get("camera").is_none());
         assert_eq!(round_trip(&attacker), attacker);
         attacker.camera = Some(AttackerCameraStats {
-            frames: [(crate::stats::ImageAttackStatus::Attacked, 590)].into(),
+            frames: [(ImageAttackStatus::Attacked, 590)].into(),
             no_target: 3,
             ..AttackerCameraStats::default()
         });

@@ -122,6 +122,11 @@ impl Graph {
         self.n
     }
 
+    /// Whether the graph has no robot.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
     /// a_ij (0 outside the graph).
     pub fn weight(&self, i: usize, j: usize) -> f64 {
         if i < self.n && j < self.n { self.a[i * self.n + j] } else { 0.0 }

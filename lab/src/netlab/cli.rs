@@ -28,6 +28,8 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 /// `advswarm delay-proxy`: forwards TCP with a fixed delay plus jitter until SIGINT/SIGTERM.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct DelayProxyArgs {
     /// Address to accept connections on.
@@ -48,12 +50,16 @@ pub struct DelayProxyArgs {
 }
 
 /// `advswarm netlab …`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct NetlabArgs {
     #[command(subcommand)]
     command: NetlabCommand,
 }
 
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Subcommand)]
 enum NetlabCommand {
     /// Build a lab from the `[netlab]` table of a TOML file, print it as JSON and leave it up

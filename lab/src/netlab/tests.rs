@@ -134,8 +134,8 @@ fn echo_server(ns: &str, addr: SocketAddr, stop: Arc<AtomicBool>) -> std::thread
         .expect("bind the echo server");
     listener.set_nonblocking(true).expect("nonblocking");
     std::thread::spawn(move || {
-        let deadline = std::time::Instant::now() + Duration::from_secs(60);
-        while !stop.load(Ordering::Relaxed) && std::time::Instant::now() < deadline {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !stop.load(Ordering::Relaxed) && Instant::now() < deadline {
             match listener.accept() {
                 Ok((mut s, _)) => {
                     let _ = s.set_nonblocking(false);
@@ -272,12 +272,12 @@ fn teardown_and_drop_remove_every_namespace() {
     need_root();
     let tag = Lab::new_tag();
     let hosts = [("h1", "r1"), ("h2", "r1"), ("h3", "r2"), ("h4", "r2"), ("h5", "r2")];
-    let started = std::time::Instant::now();
+    let started = Instant::now();
     let lab = Lab::build(&spec(&[("r1", &["r2"]), ("r2", &[])], &hosts), &tag).expect("build");
     let built = started.elapsed();
     assert_eq!(lab_namespaces(&tag).len(), 7);
     assert!(ns::marker_path(&tag).exists());
-    let started = std::time::Instant::now();
+    let started = Instant::now();
     lab.teardown().expect("teardown");
     eprintln!("2 routers + 5 hosts: build {built:?}, teardown {:?}", started.elapsed());
     assert!(lab_namespaces(&tag).is_empty());
@@ -313,7 +313,7 @@ fn a_failed_build_removes_what_it_made() {
 fn cleanup_stale_removes_labs_of_dead_owners_only() {
     need_root();
     let dead = {
-        let mut child = std::process::Command::new("true").spawn().expect("spawn");
+        let mut child = Command::new("true").spawn().expect("spawn");
         let pid = child.id();
         child.wait().expect("wait");
         pid
@@ -444,7 +444,7 @@ async fn proxy_keeps_byte_order_under_jitter() {
 #[tokio::test]
 async fn proxy_survives_a_dead_upstream() {
     // Nothing listens on the upstream: the client's connection closes, the proxy goes on.
-    let dead = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let dead = TcpListener::bind("127.0.0.1:0").expect("bind");
     let upstream = dead.local_addr().expect("addr");
     drop(dead);
     let (addr, stats, stop) = start_proxy(upstream, 1, 0).await;

@@ -9,7 +9,7 @@
 //! in (a report made from a `log.csv` alone).
 
 use super::RobotInfo;
-use super::summary::{Indexed, truth_xy};
+use super::rows::{Indexed, truth_xy};
 use advswarm_experiment::runlog::TruthRow;
 use advswarm_experiment::summary::{MissingLog, MissingTicks};
 use nalgebra::Vector2;

@@ -170,9 +170,29 @@ fn resilient_section(md: &mut String, s: &Summary) {
 /// Renders the report. Writing to a `String` cannot fail, hence the ignored results.
 pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
     let mut md = String::new();
-    let from = s.rms_from_s;
-    let reference = s.formation.reference.as_deref().unwrap_or("—");
+    overview_section(&mut md, input, s);
+    headline_section(&mut md, s);
+    team_section(&mut md, s);
+    diagnostics_section(&mut md, s);
+    topology_section(&mut md, s);
+    resilient_section(&mut md, s);
+    super::alarms::section(&mut md, s);
+    figures_section(&mut md);
+    let _ = writeln!(md, "## Run statistics\n");
+    let run = serde_json::to_string_pretty(&s.run).unwrap_or_else(|e| format!("\"{e}\""));
+    let _ = writeln!(md, "```json\n{run}\n```");
+    md
+}
 
+/// The reference robot's name as the tables show it ("—" without one).
+fn reference_name(s: &Summary) -> &str {
+    s.formation.reference.as_deref().unwrap_or("—")
+}
+
+/// The title and the table of what was run: config, seed, clock, robots and their offsets,
+/// ticks, outcome, data coverage and the RMS window.
+fn overview_section(md: &mut String, input: &ReportInput, s: &Summary) {
+    let from = s.rms_from_s;
     let _ = writeln!(md, "# {}: {}\n", cell(&s.experiment), cell(&s.description));
     let _ = writeln!(md, "| | |\n|---|---|");
     let _ = writeln!(md, "| Config | `{}` |", cell(&s.config));
@@ -199,7 +219,13 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
         "The exact command line is not recorded here; the run is reproduced from the config \
          and seed above.\n"
     );
+}
 
+/// The headline metrics per robot in the style of the paper's Tables I–III, and how they are
+/// defined.
+fn headline_section(md: &mut String, s: &Summary) {
+    let from = s.rms_from_s;
+    let reference = reference_name(s);
     let _ = writeln!(md, "## Headline metrics (cf. Tables I–III)\n");
     let _ = writeln!(
         md,
@@ -241,7 +267,12 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
          on). \"—\": no data.\n",
         cell(reference)
     );
+}
 
+/// The team's consensus error, and each robot's pair with the reference robot.
+fn team_section(md: &mut String, s: &Summary) {
+    let from = s.rms_from_s;
+    let reference = reference_name(s);
     let _ = writeln!(md, "## Team\n");
     match &s.formation.consensus {
         Some(c) => {
@@ -279,7 +310,10 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
             );
         }
     }
+}
 
+/// The per-robot filter and timing diagnostics, and what the summary skipped of the logs.
+fn diagnostics_section(md: &mut String, s: &Summary) {
     let _ = writeln!(md, "\n## Per-robot diagnostics\n");
     let _ = writeln!(
         md,
@@ -312,20 +346,14 @@ pub(super) fn render(input: &ReportInput, s: &Summary) -> String {
          non-finite values.\n",
         d.rows, d.unknown_robot_rows, d.duplicate_rows, d.non_finite_values
     );
+}
 
-    topology_section(&mut md, s);
-    resilient_section(&mut md, s);
-    super::alarms::section(&mut md, s);
-
+/// The figures, each as its PNG with a link to its SVG.
+fn figures_section(md: &mut String) {
     let _ = writeln!(md, "## Figures\n");
     for (name, title) in FIGURE_TITLES {
         let _ = writeln!(md, "### {title}\n");
         let _ = writeln!(md, "![{title}](plots/{name}.png)\n");
         let _ = writeln!(md, "[SVG](plots/{name}.svg)\n");
     }
-
-    let _ = writeln!(md, "## Run statistics\n");
-    let run = serde_json::to_string_pretty(&s.run).unwrap_or_else(|e| format!("\"{e}\""));
-    let _ = writeln!(md, "```json\n{run}\n```");
-    md
 }

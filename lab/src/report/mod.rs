@@ -27,8 +27,10 @@
 
 mod alarms;
 mod coverage;
+mod draw;
 mod markdown;
 mod plot;
+mod rows;
 mod summary;
 #[cfg(test)]
 mod tests;

@@ -1,6 +1,6 @@
 //! Tests of the run report: hand-built rows with known metrics, edge cases, and the files.
 
-use super::summary::non_finite_values;
+use super::rows::non_finite_values;
 use super::*;
 use advswarm_experiment::summary::Summary;
 use serde_json::{Value, json};
@@ -471,7 +471,7 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
 }
 
 #[track_caller]
-fn assert_figures(dir: &std::path::Path) {
+fn assert_figures(dir: &Path) {
     for name in FIGURES {
         let png = std::fs::read(dir.join(format!("plots/{name}.png"))).expect(name);
         let (w, h) = png_size(&png);

@@ -3,7 +3,7 @@
 //! connected component — the measure that matters when the graph splits.
 
 use super::RobotInfo;
-use super::summary::{Indexed, consensus_errors};
+use super::rows::{Indexed, consensus_errors};
 use advswarm_experiment::runlog::LogRow;
 use advswarm_experiment::summary::{FollowSummary, SegmentSummary, TopologySummary};
 use advswarm_experiment::topology::Schedule;

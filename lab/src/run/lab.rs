@@ -76,7 +76,7 @@ impl LabRun {
         }
         let tag = Lab::new_tag();
         let lab = Lab::build(spec, &tag).context("building the network lab")?;
-        let exe = std::env::current_exe().context("cannot find the advswarm executable")?;
+        let exe = super::binary::child_executable()?.path().to_owned();
         let mut faults = spec.faults.clone();
         faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
         let mut run = LabRun {

@@ -7,6 +7,7 @@
 //! tick or outstays it fails the run (exit status non-zero, `run.outcome` naming the process,
 //! its tick and the signal; `verdict.rs`), whether the others flew on (realtime) or not.
 
+mod binary;
 pub mod fly;
 mod lab;
 pub(crate) mod process;
@@ -28,6 +29,7 @@ use advswarm_experiment::stats::RunStats;
 use advswarm_experiment::summary::MissingLog;
 use advswarm_experiment::summary::Summary;
 use anyhow::Context;
+pub use binary::{ChildExecutable, child_executable, set_child_executable};
 use process::Child;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -37,6 +39,8 @@ use tokio::sync::mpsc;
 use verdict::Verdict;
 
 /// Arguments of `advswarm run`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     /// Experiment file (TOML), e.g. configs/paper/exp01.toml.
@@ -59,6 +63,8 @@ pub struct RunArgs {
 }
 
 /// Arguments of `advswarm report`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct ReportArgs {
     /// The experiment file the processes ran with.
@@ -449,7 +455,7 @@ fn secure_bus(exp: &Experiment, run: &RunDir, listen: &str) -> anyhow::Result<Op
         Some(dir) => {
             let dir = std::path::absolute(dir)
                 .with_context(|| format!("security.credentials {dir:?}"))?;
-            let layout = security::credentials::Layout::new(&dir);
+            let layout = security::layout::Layout::new(&dir);
             for role in SecurityRole::all(exp) {
                 layout.check(exp.swarm().as_str(), &role, mode).with_context(|| {
                     format!("[security] mode = {:?}: role {role} cannot join", mode.as_str())

@@ -88,15 +88,15 @@ impl Child {
         netns: Option<&str>,
         extra: &[String],
     ) -> anyhow::Result<Self> {
-        let exe = std::env::current_exe().context("cannot find the advswarm executable")?;
+        let exe = super::binary::child_executable()?;
         let mut cmd = match netns {
             Some(ns) => {
                 // `ip netns exec` execs the program: the pid we hold is the agent's own.
                 let mut c = Command::new("ip");
-                c.args(["netns", "exec", ns]).arg(exe);
+                c.args(["netns", "exec", ns]).arg(exe.path());
                 c
             }
-            None => own_executable(&exe),
+            None => exe.command(),
         };
         match &role {
             Role::Sim if recording.is_some() => {
@@ -267,22 +267,6 @@ impl Drop for Child {
 /// across `ip netns exec` (not set-uid): the lab's processes get it too. Its own process group
 /// lets the launcher signal the child and anything it starts as one ([`stop_all`]), and keeps
 /// a terminal's Ctrl-C on the launcher alone, which then stops the children in order.
-/// A command that runs this very binary: `/proc/self/exe` (in the forked child, the same inode
-/// as ours) with `exe` as its argv[0], so a `cargo build` that replaces target/release/advswarm
-/// during a long `reproduce` does not make every later run fail to start its children (the
-/// path would name the new binary, or nothing while the linker writes it). Elsewhere than
-/// Linux, the path itself.
-fn own_executable(exe: &Path) -> Command {
-    let proc_exe = Path::new("/proc/self/exe");
-    if proc_exe.exists() {
-        let mut c = Command::new(proc_exe);
-        c.arg0(exe);
-        c
-    } else {
-        Command::new(exe)
-    }
-}
-
 fn die_with_launcher(cmd: &mut Command) {
     let launcher = std::process::id();
     cmd.process_group(0);
@@ -320,7 +304,7 @@ pub const STOP_GRACE: Duration = Duration::from_secs(3);
 pub async fn stop_all_within(
     children: &mut [Child],
     grace: Duration,
-    again: impl std::future::Future<Output = &'static str>,
+    again: impl Future<Output = &'static str>,
 ) {
     let term = |children: &mut [Child]| {
         for c in children.iter_mut() {
@@ -369,9 +353,7 @@ pub fn resolve_listen(listen: &str) -> anyhow::Result<String> {
 /// Loopback addresses for the virtual Tellos: a free UDP port on 127.0.0.1 for every robot, as
 /// `ROBOT=127.0.0.1:PORT` (they override `robots[i].tello`, which names the real drones, so
 /// one config flies virtual first and real after).
-pub fn virtual_tello_addresses(
-    exp: &advswarm_experiment::Experiment,
-) -> anyhow::Result<Vec<String>> {
+pub fn virtual_tello_addresses(exp: &Experiment) -> anyhow::Result<Vec<String>> {
     if !exp.tello.as_ref().is_some_and(|t| t.virtual_drones) {
         return Ok(Vec::new());
     }

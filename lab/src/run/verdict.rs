@@ -114,7 +114,7 @@ pub fn from_logs(run: &RunDir, exp: &Experiment) -> Vec<Failure> {
         let last = last_tick(&run.agent_csv(&r.name));
         if !reached_end(last, ticks, exp.end_slack_ticks()) {
             out.push(Failure::new(
-                advswarm_experiment::rundir::agent_process(&r.name),
+                advswarm_experiment::role::agent_process(&r.name),
                 last,
                 stopped.clone(),
             ));

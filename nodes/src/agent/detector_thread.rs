@@ -14,7 +14,7 @@
 //! inference that yields to everything else costs no correctness, only (under other load) time.
 //! In realtime the thread keeps the normal policy: there a late detection is a missed tick.
 
-use super::perception::DetectorStage;
+use super::detector_stage::DetectorStage;
 use advswarm_experiment::stats::DetectorStats;
 use advswarm_protocol::{CameraFrame, Detections};
 use advswarm_tello::video::Frame;

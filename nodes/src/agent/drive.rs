@@ -46,7 +46,7 @@ pub(super) trait Drive {
 
     /// The run is over (for `why`): bring the robot down. `interrupt` resolving meanwhile (a
     /// second signal) cuts the motors.
-    async fn finish(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>);
+    async fn finish(&mut self, why: &str, interrupt: impl Future<Output = ()>);
 
     /// The drive's counters for the agent's stats file (`None`: nothing beyond the bus).
     fn stats(&self) -> Option<advswarm_experiment::stats::TelloStats>;
@@ -91,7 +91,7 @@ impl Drive for BusDrive {
         None
     }
 
-    async fn finish(&mut self, _why: &str, _interrupt: impl std::future::Future<Output = ()>) {}
+    async fn finish(&mut self, _why: &str, _interrupt: impl Future<Output = ()>) {}
 
     fn stats(&self) -> Option<advswarm_experiment::stats::TelloStats> {
         None
@@ -225,7 +225,7 @@ impl Drive for TelloDrive {
         self.link.clock(tick, stamp_ns, self.tick_period);
     }
 
-    async fn finish(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>) {
+    async fn finish(&mut self, why: &str, interrupt: impl Future<Output = ()>) {
         self.link.land(why, interrupt).await;
     }
 

@@ -311,12 +311,7 @@ mod tests {
     }
 
     fn ring5() -> Vec<f64> {
-        let g = advswarm_experiment::topology::Graph::generate(
-            advswarm_experiment::topology::Generator::Ring,
-            5,
-            0,
-            1.0,
-        );
+        let g = Graph::generate(advswarm_experiment::topology::Generator::Ring, 5, 0, 1.0);
         g.unwrap().flat().to_vec()
     }
 
@@ -421,13 +416,8 @@ mod tests {
         assert_eq!(links.on_state(1, 9, p, true, 10), Err(DropReason::DuplicateTick));
         // Not localized: present (the tick need not wait) but not used.
         assert_eq!(links.on_state(4, 9, None, true, 10), Ok(()));
-        let ring = advswarm_experiment::topology::Graph::generate(
-            advswarm_experiment::topology::Generator::Ring,
-            5,
-            0,
-            1.0,
-        )
-        .unwrap();
+        let ring =
+            Graph::generate(advswarm_experiment::topology::Generator::Ring, 5, 0, 1.0).unwrap();
         let (states, unlocalized) = links.lockstep_states(10, &ring).unwrap();
         assert_eq!(states.len(), 1);
         assert_eq!((states[0].index, states[0].position), (1, [1.0, 2.0]));

@@ -4,17 +4,18 @@
 //! per tick. The same process flies a Tello.
 //!
 //! Split by role (as mini-redis splits connection / frame / command):
-//! - [`inputs`]: each sample decoded once into an [`inputs::AgentInput`], with its checks;
-//! - [`lockstep`] and [`realtime`]: the two schedules, deciding *when* a tick runs and with
+//! - `inputs`: each sample decoded once into an `inputs::AgentInput`, with its checks;
+//! - `lockstep` and `realtime`: the two schedules, deciding *when* a tick runs and with
 //!   which neighbour states ([`links`]: the graph in force, neighbours' states, liveliness);
-//! - [`perception`]: the detector on this robot's camera frames;
-//! - [`outputs`]: a tick's report into messages and a row, published, resent on request;
-//! - [`drive`]: where the command goes, the simulator over the bus or a Tello over the SDK.
+//! - `perception`: the detector on this robot's camera frames;
+//! - `outputs`: a tick's report into messages and a row, published, resent on request;
+//! - `drive`: where the command goes, the simulator over the bus or a Tello over the SDK.
 //!
 //! Every input that cannot be used — undecodable, another schema version, an unknown robot, a
 //! header that does not match its key, a stale or duplicate tick — is dropped and counted, never
 //! fatal; the counts go to `agent-<robot>.stats.json` at exit.
 
+mod detector_stage;
 mod detector_thread;
 mod drive;
 mod inputs;
@@ -229,13 +230,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         outputs,
     } = parts;
     let swarm = exp.swarm().clone();
-    let schedule = match exp.experiment.clock {
-        ClockKind::Lockstep => Schedule::Lockstep(Lockstep::default()),
-        ClockKind::Realtime => {
-            let grace = config::duration("agent.detections_grace_s", exp.agent.detections_grace_s)?;
-            Schedule::Realtime(Realtime::new(grace))
-        }
-    };
+    let schedule = schedule_of(&exp)?;
     let mut agent = Agent {
         pipeline: Pipeline::new(&pipeline_config(&exp, index)).context("agent pipeline")?,
         boxes: Vec::new(),
@@ -276,28 +271,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     // are set up, and only then does the main token tell the simulator to start — otherwise
     // tick 0's states could cross two routers before the subscriptions did and be lost.
     let comm_token = if separate_comm {
-        let token = comm
-            .liveliness()
-            .declare_token(alive.clone())
-            .await
-            .bus_context(|| "liveliness token (comm)")?;
-        let neighbours: Vec<String> = agent
-            .exp
-            .ever_neighbours(index)
-            .into_iter()
-            .map(|j| agent.exp.robots[j].name.clone())
-            .collect();
-        if let Err(missing) = advswarm_bus::process::wait_for_tokens(
-            &comm,
-            &swarm,
-            &neighbours,
-            Duration::from_secs(30),
-        )
-        .await
-        {
-            tracing::warn!("neighbours not visible on the communication network: {missing:?}");
-        }
-        Some(token)
+        Some(agent.declare_comm_token(&comm, &alive, &swarm).await?)
     } else {
         None
     };
@@ -307,20 +281,10 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     let result = agent.run_loop(&mut rx).await;
     drop(token);
     drop(comm_token);
-    let why = match (&agent.landed_because, &result) {
-        (Some(w), _) => w.clone(),
-        (None, Ok(())) => "the run is over".to_owned(),
-        (None, Err(e)) => format!("{e:#}"),
-    };
-    // A second signal while landing cuts the motors.
-    agent.drive.finish(&why, shutdown_signal()).await;
-    let result = match (result, agent.landed_because.clone()) {
-        (Ok(()), Some(why)) => Err(anyhow::anyhow!("landed by the watchdog: {why}")),
-        (r, _) => r,
-    };
+    let result = agent.land(result).await;
     let written = agent.write_stats(&args.out);
     let result = crate::launch::and_stats(
-        &advswarm_experiment::rundir::agent_process(me.as_str()),
+        &advswarm_experiment::role::agent_process(me.as_str()),
         result,
         written,
     );
@@ -333,7 +297,61 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     result
 }
 
+/// The schedule of the experiment's clock (realtime's with its detections grace).
+fn schedule_of(exp: &Experiment) -> anyhow::Result<Schedule> {
+    Ok(match exp.experiment.clock {
+        ClockKind::Lockstep => Schedule::Lockstep(Lockstep::default()),
+        ClockKind::Realtime => {
+            let grace = config::duration("agent.detections_grace_s", exp.agent.detections_grace_s)?;
+            Schedule::Realtime(Realtime::new(grace))
+        }
+    })
+}
+
 impl<D: Drive> Agent<D> {
+    /// On a separate communication network: declares the `alive` token there, then waits (30 s
+    /// at most, a warning past it) until every robot σ(t) ever makes a neighbour shows its own.
+    async fn declare_comm_token(
+        &self,
+        comm: &zenoh::Session,
+        alive: &zenoh::key_expr::KeyExpr<'static>,
+        swarm: &advswarm_protocol::SwarmName,
+    ) -> anyhow::Result<zenoh::liveliness::LivelinessToken> {
+        let token = comm
+            .liveliness()
+            .declare_token(alive.clone())
+            .await
+            .bus_context(|| "liveliness token (comm)")?;
+        let neighbours: Vec<String> = self
+            .exp
+            .ever_neighbours(self.index)
+            .into_iter()
+            .map(|j| self.exp.robots[j].name.clone())
+            .collect();
+        let wait = Duration::from_secs(30);
+        if let Err(missing) =
+            advswarm_bus::process::wait_for_tokens(comm, swarm, &neighbours, wait).await
+        {
+            tracing::warn!("neighbours not visible on the communication network: {missing:?}");
+        }
+        Ok(token)
+    }
+
+    /// Lands after the loop ended with `result` (a second signal while landing cuts the
+    /// motors); a run the watchdog landed is an error naming why.
+    async fn land(&mut self, result: anyhow::Result<()>) -> anyhow::Result<()> {
+        let why = match (&self.landed_because, &result) {
+            (Some(w), _) => w.clone(),
+            (None, Ok(())) => "the run is over".to_owned(),
+            (None, Err(e)) => format!("{e:#}"),
+        };
+        self.drive.finish(&why, shutdown_signal()).await;
+        match (result, self.landed_because.clone()) {
+            (Ok(()), Some(why)) => Err(anyhow::anyhow!("landed by the watchdog: {why}")),
+            (r, _) => r,
+        }
+    }
+
     /// The schedule's next tick.
     fn next(&self) -> u64 {
         match &self.schedule {
@@ -496,9 +514,7 @@ impl<D: Drive> Agent<D> {
                 // Behind the stamp checks this cannot happen; if it does, the input is what is
                 // refused, not the process: the filter keeps its state and the next tick runs.
                 tracing::warn!("{}: tick {k} refused: {e:#}", self.me);
-                self.inputs
-                    .drops
-                    .count(advswarm_experiment::stats::DropReason::EstimatorTime, "tick");
+                self.inputs.drops.count(DropReason::EstimatorTime, "tick");
                 return Ok(());
             }
         };

@@ -4,6 +4,7 @@
 
 use super::drive::Drive;
 use advswarm_agent::pipeline::TickReport;
+use advswarm_agent::rejection::Rejections;
 use advswarm_bus::Outlet;
 use advswarm_experiment::runlog::{LogRow, RowWriter};
 use advswarm_protocol::{
@@ -177,6 +178,44 @@ impl Outputs {
         let step = &report.step;
         let header = Header::new(self.swarm.clone(), self.me.clone(), report.k, context.stamp_ns)
             .in_run(self.run);
+        let accepted = report.accepted();
+        let rejected = reject_counts(&step.rejections);
+        let row = self.row(report, context, accepted, &rejected);
+        let (tilt, rc) = (report.tilt, report.rc);
+        let t = report.timings;
+        TickMessages {
+            state: self.state_of(header.clone(), report, accepted),
+            command: Command {
+                header: header.clone(),
+                tilt: [tilt.pitch, tilt.roll],
+                vertical_speed: report.vertical_speed,
+                yaw_rate: 0.0,
+                rc: [rc.roll, rc.pitch, rc.throttle, rc.yaw],
+            },
+            telemetry: Telemetry {
+                header,
+                candidates: row.candidates,
+                accepted: row.accepted_box,
+                rejected,
+                nis: step.nis,
+                p_norm2: step.p_norm2,
+                positive_definite: step.positive_definite,
+                // Localization, gating and filtering are one estimator step (the detector runs
+                // upstream, its time is in the agent's stats), so all of it is estimation.
+                timings_us: Timings {
+                    perception: 0.0,
+                    estimation: micros(t.estimation),
+                    coordination: micros(t.coordination),
+                    total: micros(t.total),
+                },
+            },
+            row,
+        }
+    }
+
+    /// The tick's `state`: the estimate with its full covariance, and the accusations in force.
+    fn state_of(&self, header: Header, report: &TickReport, accepted: bool) -> State {
+        let step = &report.step;
         let (x, p) = (step.state.x, step.state.p);
         let mut cov = [0.0; 36];
         for i in 0..6 {
@@ -184,22 +223,32 @@ impl Outputs {
                 cov[i * 6 + j] = p[(i, j)];
             }
         }
-        let accepted = report.accepted();
-        let r = &step.rejections;
-        let rejected = RejectCounts {
-            non_finite: sat(r.non_finite),
-            non_positive_size: sat(r.non_positive_size),
-            confidence_out_of_range: sat(r.confidence_out_of_range),
-            centre_outside_image: sat(r.centre_outside_image),
-            unknown_class: sat(r.unknown_class),
-            other_class: sat(r.other_class),
-            gated_out: sat(r.gated_out),
-            over_capacity: sat(r.over_capacity),
-        };
-        let us = |d: std::time::Duration| d.as_secs_f64() * 1e6;
+        let v = report.velocity;
+        State {
+            header,
+            position: [x[0], x[1], x[2]],
+            velocity: [v.x, v.y, v.z],
+            covariance: Covariance6(cov),
+            position_measured: accepted,
+            obs_ratio: step.obs_ratio,
+            localized: report.localized,
+            accuses: self.accuses.clone(),
+        }
+    }
+
+    /// The tick's log row (truth columns and the lie empty), with the alarms in force.
+    fn row(
+        &self,
+        report: &TickReport,
+        context: TickContext,
+        accepted: bool,
+        rejected: &RejectCounts,
+    ) -> LogRow {
+        let step = &report.step;
+        let (x, p) = (step.state.x, step.state.p);
         let v = report.velocity;
         let (tilt, rc) = (report.tilt, report.rc);
-        let row = LogRow {
+        LogRow {
             robot: self.me.as_str().to_owned(),
             tick: report.k,
             t: report.t,
@@ -234,7 +283,7 @@ impl Outputs {
             neighbours_stale: context.stale,
             neighbours_trimmed: sat((report.trimmed[0] + report.trimmed[1]) as u64),
             topology_tick: context.topology_tick,
-            iter_us: us(report.timings.total),
+            iter_us: micros(report.timings.total),
             busy: context.busy,
             lie_x: None,
             lie_y: None,
@@ -245,46 +294,27 @@ impl Outputs {
             true_vx: None,
             true_vy: None,
             true_vz: None,
-        };
-        let t = report.timings;
-        TickMessages {
-            state: State {
-                header: header.clone(),
-                position: [x[0], x[1], x[2]],
-                velocity: [v.x, v.y, v.z],
-                covariance: Covariance6(cov),
-                position_measured: accepted,
-                obs_ratio: step.obs_ratio,
-                localized: report.localized,
-                accuses: self.accuses.clone(),
-            },
-            command: Command {
-                header: header.clone(),
-                tilt: [tilt.pitch, tilt.roll],
-                vertical_speed: report.vertical_speed,
-                yaw_rate: 0.0,
-                rc: [rc.roll, rc.pitch, rc.throttle, rc.yaw],
-            },
-            telemetry: Telemetry {
-                header,
-                candidates: row.candidates,
-                accepted: row.accepted_box,
-                rejected,
-                nis: step.nis,
-                p_norm2: step.p_norm2,
-                positive_definite: step.positive_definite,
-                // Localization, gating and filtering are one estimator step (the detector runs
-                // upstream, its time is in the agent's stats), so all of it is estimation.
-                timings_us: Timings {
-                    perception: 0.0,
-                    estimation: us(t.estimation),
-                    coordination: us(t.coordination),
-                    total: us(t.total),
-                },
-            },
-            row,
         }
     }
+}
+
+/// The estimator's rejections of a tick by reason, as the wire counts them.
+fn reject_counts(r: &Rejections) -> RejectCounts {
+    RejectCounts {
+        non_finite: sat(r.non_finite),
+        non_positive_size: sat(r.non_positive_size),
+        confidence_out_of_range: sat(r.confidence_out_of_range),
+        centre_outside_image: sat(r.centre_outside_image),
+        unknown_class: sat(r.unknown_class),
+        other_class: sat(r.other_class),
+        gated_out: sat(r.gated_out),
+        over_capacity: sat(r.over_capacity),
+    }
+}
+
+/// A duration in µs.
+fn micros(d: std::time::Duration) -> f64 {
+    d.as_secs_f64() * 1e6
 }
 
 fn sat(v: u64) -> u32 {

@@ -13,7 +13,7 @@ use advswarm_agent::camera::PinholeCamera;
 use advswarm_agent::localization::BoxObservation;
 use advswarm_agent::monitor::residual::Reported;
 use advswarm_agent::monitor::sight::{Claim, SightInput};
-use advswarm_agent::monitor::{MonitorKind, Monitors, TickObservation};
+use advswarm_agent::monitor::{MonitorKind, Monitors, Reading, TickObservation};
 use advswarm_agent::pipeline::{NeighbourState, TickReport};
 use advswarm_experiment::Experiment;
 use advswarm_experiment::stats::{MonitorRecord, MonitorStats};
@@ -72,6 +72,14 @@ fn accused_by(names: &[String], from: usize, accuses: &[advswarm_protocol::Robot
     out.sort_unstable();
     out.dedup();
     out
+}
+
+/// The neighbours' states a tick's monitors use: their claims, how many of them accuse each
+/// robot (by index), and the states new to the residual observer.
+struct Neighbours {
+    claims: Vec<Claim>,
+    accusers: Vec<usize>,
+    reported: Vec<Reported>,
 }
 
 /// One agent's monitors.
@@ -189,30 +197,7 @@ impl Watch {
         }
         let dt = self.last_t.map_or(0.0, |t0| (report.t - t0).max(0.0));
         self.last_t = Some(report.t);
-        // States of the tick before (lockstep) or the newest (realtime); older ones pruned.
-        let n = self.heard.len();
-        let (mut claims, mut accusers, mut reported) = (Vec::new(), vec![0usize; n], Vec::new());
-        for (j, by_tick) in self.heard.iter_mut().enumerate() {
-            let wanted = if self.lockstep {
-                k.checked_sub(1).and_then(|prev| by_tick.get_key_value(&prev))
-            } else {
-                by_tick.iter().next_back()
-            };
-            if let Some((&tick, h)) = wanted {
-                claims.extend(h.claim);
-                for &a in &h.accuses {
-                    accusers[a] += 1;
-                }
-                // Each state once: realtime holds the newest over several ticks.
-                if self.fed[j].is_none_or(|last| tick > last) {
-                    self.fed[j] = Some(tick);
-                    reported.extend(h.reported);
-                }
-            }
-            if self.lockstep {
-                *by_tick = by_tick.split_off(&k.saturating_sub(1));
-            }
-        }
+        let Neighbours { claims, accusers, reported } = self.neighbours_for(k);
         let state = &report.step.state;
         let sight = SightInput {
             camera: &self.camera,
@@ -241,8 +226,55 @@ impl Watch {
         self.first_tick.get_or_insert(k);
         self.last_tick = Some(k);
         self.ticks += 1;
+        let changes = self.alarm_changes(k, &readings);
+        if let Some((hold, quorum)) = self.defence {
+            // Accused by this robot's own sight, or by `quorum` others: with at most quorum − 1
+            // liars, at least one accuser is honest.
+            let own = self.accused();
+            for (j, until) in self.isolated_until.iter_mut().enumerate() {
+                if j != self.me && (own.contains(&j) || accusers[j] >= quorum) {
+                    *until = Some(report.t + hold);
+                }
+            }
+        }
+        changes
+    }
+
+    /// What the neighbours' states for tick k say: the states of the tick before (lockstep)
+    /// or the newest (realtime), older ones pruned; each state goes to the residual observer
+    /// once.
+    fn neighbours_for(&mut self, k: u64) -> Neighbours {
+        let n = self.heard.len();
+        let (mut claims, mut accusers, mut reported) = (Vec::new(), vec![0usize; n], Vec::new());
+        for (j, by_tick) in self.heard.iter_mut().enumerate() {
+            let wanted = if self.lockstep {
+                k.checked_sub(1).and_then(|prev| by_tick.get_key_value(&prev))
+            } else {
+                by_tick.iter().next_back()
+            };
+            if let Some((&tick, h)) = wanted {
+                claims.extend(h.claim);
+                for &a in &h.accuses {
+                    accusers[a] += 1;
+                }
+                // Each state once: realtime holds the newest over several ticks.
+                if self.fed[j].is_none_or(|last| tick > last) {
+                    self.fed[j] = Some(tick);
+                    reported.extend(h.reported);
+                }
+            }
+            if self.lockstep {
+                *by_tick = by_tick.split_off(&k.saturating_sub(1));
+            }
+        }
+        Neighbours { claims, accusers, reported }
+    }
+
+    /// Tick k's readings against the alarms in force: each alarm raised or cleared (a cleared
+    /// one's interval kept for the stats), with every monitor's threshold noted.
+    fn alarm_changes(&mut self, k: u64, readings: &[Reading]) -> Vec<Change> {
         let mut changes = Vec::new();
-        for r in &readings {
+        for r in readings {
             self.thresholds.insert(r.kind, r.threshold);
             match (r.alarm, self.active.get(&r.kind).copied()) {
                 (true, None) => {
@@ -267,16 +299,6 @@ impl Watch {
                     });
                 }
                 _ => {}
-            }
-        }
-        if let Some((hold, quorum)) = self.defence {
-            // Accused by this robot's own sight, or by `quorum` others: with at most quorum − 1
-            // liars, at least one accuser is honest.
-            let own = self.accused();
-            for (j, until) in self.isolated_until.iter_mut().enumerate() {
-                if j != self.me && (own.contains(&j) || accusers[j] >= quorum) {
-                    *until = Some(report.t + hold);
-                }
             }
         }
         changes

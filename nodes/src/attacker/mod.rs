@@ -26,8 +26,8 @@
 //! error naming the file: the experiment would otherwise not be the one configured. The
 //! latency and loss models act on detections only; camera frames are answered at once.
 //!
-//! Files: this one sets up the targets and runs the loop; [`detections`] is the detection-level
-//! path, [`camera`] the image-level path and its log rows.
+//! Files: this one sets up the targets and runs the loop; `detections` is the detection-level
+//! path, `camera` the image-level path and its log rows.
 
 mod camera;
 mod detections;
@@ -36,7 +36,7 @@ pub use camera::ImageAttackRow;
 
 use crate::launch::NodeArgs;
 use crate::window::ClockAnchor;
-use advswarm_attacker::{ImageTamper, Tamper};
+use advswarm_attacker::{AttackConfig, ImageTamper, Tamper};
 use advswarm_bus::process::shutdown_signal;
 use advswarm_bus::{self as bus, BusContext, Inbound, Outlet, decode_counted};
 use advswarm_experiment::rundir::{self, RunDir};
@@ -107,54 +107,9 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<(usize, Input)>>();
     let mut targets = Vec::new();
     let mut subs = Vec::new();
+    let setup = TargetSetup { session: &session, exp: &exp, cfg: &cfg, seed, run_dir: &run_dir };
     for (slot, i) in exp.attack_targets().into_iter().enumerate() {
-        let robot = exp.robot_id(i).clone();
-        let tamper = Tamper::new(&cfg, exp.experiment.ticks, seed, i as u64).context("attack")?;
-        let key =
-            |topic| Key::per_robot(swarm.clone(), robot.clone(), topic).map(|k| k.to_key_expr());
-        subs.push(
-            bus::subscribe(
-                &session,
-                key(Topic::Detections)?,
-                (slot, Input::Detections),
-                tx.clone(),
-            )
-            .await?,
-        );
-        let camera = if cfg.has_image_models() {
-            let tamper = ImageTamper::new(&cfg, exp.experiment.ticks, seed, i as u64)
-                .with_context(|| format!("attack on {robot}'s camera"))?;
-            subs.push(
-                bus::subscribe(&session, key(Topic::Camera)?, (slot, Input::Camera), tx.clone())
-                    .await?,
-            );
-            // The topic the target's agent reads (`camera_attacked` for an image attack's target).
-            let out_key = key(exp.camera_topic(i))?;
-            Some(CameraPath {
-                tamper,
-                out: Outlet::declare(&session, out_key.clone()).await?,
-                out_key,
-                rows: RowWriter::create(&run_dir.image_attack_csv(robot.as_str()))?,
-                answered: Default::default(),
-            })
-        } else {
-            None
-        };
-        let out_key = key(Topic::DetectionsAttacked)?;
-        targets.push(Target {
-            camera,
-            out: Outlet::declare(&session, out_key.clone()).await?,
-            out_key,
-            log: Outlet::declare(
-                &session,
-                Key::attack_log(swarm.clone(), robot.clone()).to_key_expr(),
-            )
-            .await?,
-            rows: RowWriter::create(&run_dir.attack_csv(robot.as_str()))?,
-            answered: Default::default(),
-            tamper,
-            robot,
-        });
+        targets.push(setup.declare(slot, i, &tx, &mut subs).await?);
     }
     let clock_key = Key::clock(swarm.clone()).to_key_expr();
     let (ctx, mut clock_rx) = mpsc::unbounded_channel::<Inbound<()>>();
@@ -166,77 +121,36 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         .await
         .bus_context(|| "liveliness token")?;
 
-    let mut drops = DropCounts::default();
-    let mut window = Window { exp: &exp, lockstep, clock: ClockAnchor::default() };
-    let mut camera_stats = CameraStats::default();
-    // Decode → tamper → encode → publish, per message, µs (the pass-through cost).
-    let mut cost_us: Vec<f64> = Vec::new();
+    let mut attacker = Attacker {
+        args,
+        session: &session,
+        me: &me,
+        lockstep,
+        targets,
+        drops: DropCounts::default(),
+        window: Window { exp: &exp, lockstep, clock: ClockAnchor::default() },
+        camera_stats: CameraStats::default(),
+        cost_us: Vec::new(),
+    };
     let mut signal = std::pin::pin!(shutdown_signal());
     let result: anyhow::Result<()> = loop {
         tokio::select! {
             msg = rx.recv() => {
-                let Some(Inbound { tag: (slot, input), key, payload, .. }) = msg else { break Ok(()) };
-                let started = std::time::Instant::now();
-                if input == Input::Camera {
-                    let Some(f) = bus::decode_counted_shared::<CameraFrame>(&payload, &key, &mut drops) else { continue };
-                    if bus::same_run(&f.header, args.run_id, &key, &mut drops).is_none() {
-                        continue;
-                    }
-                    let target = &mut targets[slot];
-                    if f.header.robot != target.robot {
-                        drops.count(DropReason::WrongRobot, &key);
-                        continue;
-                    }
-                    if let Err(reason) = window.judge(&f.header) {
-                        drops.count(reason, &key);
-                        continue;
-                    }
-                    let robot = target.robot.clone();
-                    let Some(cam) = target.camera.as_mut() else { continue };
-                    if let Err(e) = camera_one(cam, &robot, f, payload, lockstep, &mut drops, &mut camera_stats).await {
-                        break Err(e);
-                    }
-                    if camera_stats.cost_us.len() < 1_000_000 {
-                        camera_stats.cost_us.push(started.elapsed().as_secs_f64() * 1e6);
-                    }
-                    continue;
-                }
-                let Some(d) = decode_counted::<Detections>(&payload.to_bytes(), &key, &mut drops) else { continue };
-                if bus::same_run(&d.header, args.run_id, &key, &mut drops).is_none() {
-                    continue;
-                }
-                let target = &mut targets[slot];
-                if d.header.robot != target.robot {
-                    drops.count(DropReason::WrongRobot, &key);
-                    continue;
-                }
-                if let Err(reason) = window.judge(&d.header) {
-                    drops.count(reason, &key);
-                    continue;
-                }
-                if let Err(e) = tamper_one(target, d, lockstep, &session, &me, &mut drops).await {
+                let Some(msg) = msg else { break Ok(()) };
+                if let Err(e) = attacker.on_message(msg).await {
                     break Err(e);
-                }
-                if cost_us.len() < 1_000_000 {
-                    cost_us.push(started.elapsed().as_secs_f64() * 1e6);
                 }
             }
             msg = clock_rx.recv() => {
-                if let Some(m) = msg
-                    && let Ok(c) = advswarm_protocol::decode::<advswarm_protocol::Clock>(&m.payload.to_bytes())
-                    && c.header.run == args.run_id
-                {
-                    if c.stop {
-                        break Ok(());
-                    }
-                    // A clock jumping a day ahead anchors nothing (and is no stop).
-                    let _ = window.clock.hear(c.tick, c.header.stamp_ns);
+                if attacker.hears_stop(msg) {
+                    break Ok(());
                 }
             }
             _ = &mut signal => break Ok(()),
         }
     };
     drop(token);
+    let Attacker { drops, mut camera_stats, mut cost_us, .. } = attacker;
     let camera = cfg.has_image_models().then(|| AttackerCameraStats {
         per_frame_us: Percentiles::of(&mut camera_stats.cost_us),
         frames: std::mem::take(&mut camera_stats.frames),
@@ -251,10 +165,178 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         camera,
     };
     let written = rundir::write_json(&run_dir.attacker_stats(), &stats);
-    let result = crate::launch::and_stats(rundir::ATTACKER, result, written);
+    let result = crate::launch::and_stats(advswarm_experiment::role::ATTACKER, result, written);
     drop(subs);
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }
     result
+}
+
+/// What declaring one target needs: the session, the experiment and its attack, the seed and
+/// the run directory its CSV logs go into.
+struct TargetSetup<'a> {
+    session: &'a zenoh::Session,
+    exp: &'a Experiment,
+    cfg: &'a AttackConfig,
+    seed: u64,
+    run_dir: &'a RunDir,
+}
+
+impl TargetSetup<'_> {
+    /// Declares the attack on robot `i` (the `slot`-th target): its tamper models, the
+    /// subscriptions (tagged with `slot`, pushed onto `subs`) feeding `tx`, its publishers and
+    /// its CSV logs, and the camera path when the attack has image models.
+    async fn declare(
+        &self,
+        slot: usize,
+        i: usize,
+        tx: &mpsc::UnboundedSender<Inbound<(usize, Input)>>,
+        subs: &mut Vec<zenoh::pubsub::Subscriber<()>>,
+    ) -> anyhow::Result<Target> {
+        let TargetSetup { session, exp, cfg, seed, run_dir } = *self;
+        let swarm = exp.swarm();
+        let robot = exp.robot_id(i).clone();
+        let tamper = Tamper::new(cfg, exp.experiment.ticks, seed, i as u64).context("attack")?;
+        let key =
+            |topic| Key::per_robot(swarm.clone(), robot.clone(), topic).map(|k| k.to_key_expr());
+        subs.push(
+            bus::subscribe(session, key(Topic::Detections)?, (slot, Input::Detections), tx.clone())
+                .await?,
+        );
+        let camera = if cfg.has_image_models() {
+            let tamper = ImageTamper::new(cfg, exp.experiment.ticks, seed, i as u64)
+                .with_context(|| format!("attack on {robot}'s camera"))?;
+            subs.push(
+                bus::subscribe(session, key(Topic::Camera)?, (slot, Input::Camera), tx.clone())
+                    .await?,
+            );
+            // The topic the target's agent reads (`camera_attacked` for an image attack's target).
+            let out_key = key(exp.camera_topic(i))?;
+            Some(CameraPath {
+                tamper,
+                out: Outlet::declare(session, out_key.clone()).await?,
+                out_key,
+                rows: RowWriter::create(&run_dir.image_attack_csv(robot.as_str()))?,
+                answered: Default::default(),
+            })
+        } else {
+            None
+        };
+        let out_key = key(Topic::DetectionsAttacked)?;
+        Ok(Target {
+            camera,
+            out: Outlet::declare(session, out_key.clone()).await?,
+            out_key,
+            log: Outlet::declare(
+                session,
+                Key::attack_log(swarm.clone(), robot.clone()).to_key_expr(),
+            )
+            .await?,
+            rows: RowWriter::create(&run_dir.attack_csv(robot.as_str()))?,
+            answered: Default::default(),
+            tamper,
+            robot,
+        })
+    }
+}
+
+/// The receive loop's state: the targets, the input windows, and what it counts for
+/// `attacker.stats.json`.
+struct Attacker<'a> {
+    args: &'a NodeArgs,
+    session: &'a zenoh::Session,
+    me: &'a RobotId,
+    lockstep: bool,
+    targets: Vec<Target>,
+    drops: DropCounts,
+    window: Window<'a>,
+    camera_stats: CameraStats,
+    /// Decode → tamper → encode → publish, per message, µs (the pass-through cost).
+    cost_us: Vec<f64>,
+}
+
+impl Attacker<'_> {
+    /// Handles one input message, a target's camera frame or its detections; an error ends
+    /// the run.
+    async fn on_message(&mut self, msg: Inbound<(usize, Input)>) -> anyhow::Result<()> {
+        let Inbound { tag: (slot, input), key, payload, .. } = msg;
+        let started = std::time::Instant::now();
+        if input == Input::Camera {
+            return self.on_camera(slot, &key, payload, started).await;
+        }
+        let drops = &mut self.drops;
+        let Some(d) = decode_counted::<Detections>(&payload.to_bytes(), &key, drops) else {
+            return Ok(());
+        };
+        if bus::same_run(&d.header, self.args.run_id, &key, drops).is_none() {
+            return Ok(());
+        }
+        let target = &mut self.targets[slot];
+        if d.header.robot != target.robot {
+            drops.count(DropReason::WrongRobot, &key);
+            return Ok(());
+        }
+        if let Err(reason) = self.window.judge(&d.header) {
+            drops.count(reason, &key);
+            return Ok(());
+        }
+        tamper_one(target, d, self.lockstep, self.session, self.me, drops).await?;
+        if self.cost_us.len() < 1_000_000 {
+            self.cost_us.push(started.elapsed().as_secs_f64() * 1e6);
+        }
+        Ok(())
+    }
+
+    /// Handles one camera frame of the `slot`-th target (received at `started`), under the
+    /// same checks as its detections.
+    async fn on_camera(
+        &mut self,
+        slot: usize,
+        key: &str,
+        payload: bus::Payload,
+        started: std::time::Instant,
+    ) -> anyhow::Result<()> {
+        let drops = &mut self.drops;
+        let Some(f) = bus::decode_counted_shared::<CameraFrame>(&payload, key, drops) else {
+            return Ok(());
+        };
+        if bus::same_run(&f.header, self.args.run_id, key, drops).is_none() {
+            return Ok(());
+        }
+        let target = &mut self.targets[slot];
+        if f.header.robot != target.robot {
+            drops.count(DropReason::WrongRobot, key);
+            return Ok(());
+        }
+        if let Err(reason) = self.window.judge(&f.header) {
+            drops.count(reason, key);
+            return Ok(());
+        }
+        let robot = target.robot.clone();
+        let Some(cam) = target.camera.as_mut() else { return Ok(()) };
+        let stats = &mut self.camera_stats;
+        camera_one(cam, &robot, f, payload, self.lockstep, drops, stats).await?;
+        if stats.cost_us.len() < 1_000_000 {
+            stats.cost_us.push(started.elapsed().as_secs_f64() * 1e6);
+        }
+        Ok(())
+    }
+
+    /// Hears one message of the run's clock: true at the stop tick, else the clock anchors
+    /// the input windows.
+    fn hears_stop(&mut self, msg: Option<Inbound<()>>) -> bool {
+        if let Some(m) = msg
+            && let Ok(c) =
+                advswarm_protocol::decode::<advswarm_protocol::Clock>(&m.payload.to_bytes())
+            && c.header.run == self.args.run_id
+        {
+            if c.stop {
+                return true;
+            }
+            // A clock jumping a day ahead anchors nothing (and is no stop).
+            let _ = self.window.clock.hear(c.tick, c.header.stamp_ns);
+        }
+        false
+    }
 }

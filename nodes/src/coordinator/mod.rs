@@ -37,7 +37,7 @@ pub struct CoordinatorStats {
     pub ticks: u64,
     /// How late each tick went out, µs.
     pub tick_lateness_us: Option<Percentiles>,
-    /// Why the run ended: "ticks" (all of them), "signal", "agent lost: <robot>", or
+    /// Why the run ended: "ticks" (all of them), "signal", `"agent lost: <robot>"`, or
     /// "preflight failed: …" / "preflight only" (nobody took off).
     pub ended_by: String,
     /// Whether the word on `takeoff` was go.
@@ -47,6 +47,8 @@ pub struct CoordinatorStats {
 }
 
 /// Arguments of `advswarm coordinator`.
+// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct CoordinatorArgs {
     /// The node arguments every process of a run takes.
@@ -154,7 +156,7 @@ pub async fn run(coordinator: &CoordinatorArgs) -> anyhow::Result<()> {
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }
-    crate::launch::and_stats(rundir::COORDINATOR, result, written)
+    crate::launch::and_stats(advswarm_experiment::role::COORDINATOR, result, written)
 }
 
 /// The word is said this often until every drone is in the air.

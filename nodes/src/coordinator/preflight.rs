@@ -110,7 +110,7 @@ impl Word {
     ) -> anyhow::Result<Self> {
         let outlet =
             Outlet::declare(session, Key::takeoff(exp.swarm().clone()).to_key_expr()).await?;
-        let me = advswarm_protocol::RobotId::new(rundir::COORDINATOR)?;
+        let me = advswarm_protocol::RobotId::new(advswarm_experiment::role::COORDINATOR)?;
         let header = Header::new(exp.swarm().clone(), me, 0, advswarm_bus::process::unix_ns())
             .in_run(run_id);
         let msg = Takeoff { header, go: reason.is_none(), reason: reason.unwrap_or_default() };

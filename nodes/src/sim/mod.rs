@@ -13,7 +13,7 @@
 //! and after the last (they land).
 //!
 //! Files: this one sets the world up, waits for the agents, stops the run and writes the stats;
-//! [`publish`] sends a tick's data (and resends it); [`lockstep`] and [`realtime`] are the two
+//! `publish` sends a tick's data (and resends it); `lockstep` and `realtime` are the two
 //! schedules.
 
 pub mod command;
@@ -110,36 +110,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     let exp = args.experiment()?;
     let swarm = exp.swarm().clone();
     let ids: Vec<RobotId> = exp.robot_ids().to_vec();
-    let virtual_tellos = exp.tello.as_ref().filter(|t| t.virtual_drones).cloned();
-    // Virtual Tellos start on the ground with their motors off, as real ones do.
-    let ground = |mut p: [f64; 3]| {
-        if virtual_tellos.is_some() {
-            p[2] = 0.0;
-        }
-        p
-    };
-    let drones: Vec<DroneSpec> = exp
-        .robots
-        .iter()
-        .map(|r| DroneSpec { name: r.name.clone(), position: ground(r.position), yaw: r.yaw })
-        .collect();
-    let mut world = World::new(&exp.world, &drones, args.seed(&exp)).context("world")?;
-    let fleet = match &virtual_tellos {
-        Some(t) => {
-            let addresses = (0..exp.robots.len())
-                .map(|i| args.tello_address(&exp, i))
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            for i in 0..drones.len() {
-                world.set_motors(i, false);
-            }
-            let cfg = VirtualTelloConfig { rc: exp.world.dynamics.rc, ..Default::default() };
-            let yaws: Vec<f64> = exp.robots.iter().map(|r| r.yaw).collect();
-            let look = Look::of(&world, exp.perception.render.clone());
-            let seed = args.seed(&exp);
-            Some(VirtualFleet::bind(&addresses, &yaws, &cfg, t.state_hz, look, seed).await?)
-        }
-        None => None,
-    };
+    let (world, fleet) = build_world(args, &exp).await?;
     // Drones flown over the SDK stream their own video (virtual ones render it in the fleet);
     // only without them does the simulator publish frames on `<robot>/camera` itself.
     let cameras = if exp.perception.uses_detector() && exp.tello.is_none() {
@@ -149,20 +120,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     };
     let session =
         bus::open(&args.session_spec(&exp, advswarm_experiment::role::Role::Sim)?).await?;
-    let key = |robot: &RobotId, topic: Topic| {
-        Key::per_robot(swarm.clone(), robot.clone(), topic)
-            .map(|k| k.to_key_expr())
-            .map_err(anyhow::Error::from)
-    };
-    let mut robots = Vec::new();
-    for id in &ids {
-        robots.push(RobotOutlets {
-            detections: Outlet::declare(&session, key(id, Topic::Detections)?).await?,
-            camera: Outlet::declare(&session, key(id, Topic::Camera)?).await?,
-            vio: Outlet::declare(&session, key(id, Topic::Vio)?).await?,
-            truth: Outlet::declare(&session, key(id, Topic::Truth)?).await?,
-        });
-    }
+    let robots = declare_robot_outlets(&session, &swarm, &ids).await?;
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound<()>>();
     let _cmds = bus::subscribe(
         &session,
@@ -195,79 +153,164 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
 
     let mut signal = std::pin::pin!(shutdown_signal());
     let result = tokio::select! {
-        r = async {
-            // Every agent (and the attacker) declares its token once it can hear tick 0.
-            let mut waiting: Vec<String> = sim.ids.iter().map(|id| id.as_str().to_owned()).collect();
-            if !sim.exp.attack_targets().is_empty() {
-                waiting.push(advswarm_experiment::ATTACKER_NAME.to_owned());
-            }
-            // Agents flying virtual Tellos take off before they declare their tokens: the world
-            // must fly meanwhile.
-            let swarm = sim.swarm.clone();
-            let waited = tokio::select! {
-                r = advswarm_bus::process::wait_for_tokens(&session, &swarm, &waiting, STARTUP_TIMEOUT) => r,
-                r = sim.fly_untimed() => r.map(|()| Ok(()))?,
-            };
-            waited.map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
-            let started = Instant::now();
-            let r = match sim.exp.experiment.clock {
-                ClockKind::Lockstep => sim.lockstep(&mut rx).await,
-                ClockKind::Realtime => sim.realtime(&mut rx).await,
-            };
-            sim.loop_s = started.elapsed().as_secs_f64();
-            r
-        } => r,
+        r = sim.wait_and_run(&session, &mut rx) => r,
         _ = &mut signal => { tracing::info!("sim: signal, stopping"); Ok(()) }
     };
-    // Tell the agents to stop, whatever happened; a few times, duplicates are harmless.
-    let k = sim.exp.experiment.ticks;
-    for _ in 0..3 {
-        let stop = sim.clock_msg(k, sim.world.time(), true);
-        if let Err(e) = sim.clock.send(&stop).await {
-            tracing::warn!("sim: cannot publish the stop tick: {e}");
-        }
-        tokio::time::sleep(Duration::from_millis(30)).await;
-    }
-    // The agents land their drones on the stop tick: keep the world flying until they are down.
-    if sim.fleet.is_some() {
-        let landing = async {
-            while !sim.fleet.as_ref().is_none_or(VirtualFleet::all_grounded) {
-                if let Err(e) = sim.fly_step().await {
-                    tracing::warn!("sim: while landing: {e}");
-                    return;
-                }
-            }
-        };
-        if tokio::time::timeout(LANDING_GRACE, landing).await.is_err() {
-            tracing::warn!("sim: drones still flying {LANDING_GRACE:?} after the stop tick");
-        }
-    }
-    let ticks = sim.exp.experiment.ticks as f64;
-    let stats = SimStats {
-        dropped: sim.drops.clone(),
-        resends: sim.resends,
-        loop_s: sim.loop_s,
-        ticks_per_s: if sim.loop_s > 0.0 { ticks / sim.loop_s } else { 0.0 },
-        tick_lateness_us: Percentiles::of(&mut sim.lateness_us),
-        late_ticks_reanchored: sim.skipped_ticks,
-        perception: sim.exp.perception.source.as_str().to_owned(),
-        render_s: sim.render_s,
-        virtual_tellos: sim.fleet.as_ref().map(|f| VirtualTelloStats {
-            stats: f.stats.clone(),
-            addresses: f.addresses().iter().map(ToString::to_string).collect(),
-            grounded_at_exit: f.all_grounded(),
-            phases_at_exit: f.tellos().iter().map(|t| format!("{:?}", t.phase())).collect(),
-            battery_at_exit: f.tellos().iter().map(|t| t.battery()).collect(),
-            video: f.video_stats(),
-        }),
-        peak_rss_mib: advswarm_bus::process::peak_rss_mib(),
-    };
+    sim.stop().await;
+    let stats = sim.stats();
     let written = rundir::write_json(&RunDir::new(&args.out).sim_stats(), &stats);
-    let result = crate::launch::and_stats(rundir::SIM, result, written);
+    let result = crate::launch::and_stats(advswarm_experiment::role::SIM, result, written);
     if let Err(e) = session.close().await {
         tracing::warn!("closing the Zenoh session: {e}");
     }
     result
+}
+
+/// The world with the experiment's drones, and with `[tello] virtual = true` the virtual
+/// Tellos flying them (bound to their SDK addresses, the drones on the ground, motors off).
+async fn build_world(
+    args: &NodeArgs,
+    exp: &Experiment,
+) -> anyhow::Result<(World, Option<VirtualFleet>)> {
+    let virtual_tellos = exp.tello.as_ref().filter(|t| t.virtual_drones).cloned();
+    // Virtual Tellos start on the ground with their motors off, as real ones do.
+    let ground = |mut p: [f64; 3]| {
+        if virtual_tellos.is_some() {
+            p[2] = 0.0;
+        }
+        p
+    };
+    let drones: Vec<DroneSpec> = exp
+        .robots
+        .iter()
+        .map(|r| DroneSpec { name: r.name.clone(), position: ground(r.position), yaw: r.yaw })
+        .collect();
+    let mut world = World::new(&exp.world, &drones, args.seed(exp)).context("world")?;
+    let fleet = match &virtual_tellos {
+        Some(t) => {
+            let addresses = (0..exp.robots.len())
+                .map(|i| args.tello_address(exp, i))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            for i in 0..drones.len() {
+                world.set_motors(i, false);
+            }
+            let cfg = VirtualTelloConfig { rc: exp.world.dynamics.rc, ..Default::default() };
+            let yaws: Vec<f64> = exp.robots.iter().map(|r| r.yaw).collect();
+            let look = Look::of(&world, exp.perception.render.clone());
+            let seed = args.seed(exp);
+            Some(VirtualFleet::bind(&addresses, &yaws, &cfg, t.state_hz, look, seed).await?)
+        }
+        None => None,
+    };
+    Ok((world, fleet))
+}
+
+/// Declares every robot's outlets (detections, camera, VIO, truth), in the order of `ids`.
+async fn declare_robot_outlets(
+    session: &zenoh::Session,
+    swarm: &SwarmName,
+    ids: &[RobotId],
+) -> anyhow::Result<Vec<RobotOutlets>> {
+    let key = |robot: &RobotId, topic: Topic| {
+        Key::per_robot(swarm.clone(), robot.clone(), topic)
+            .map(|k| k.to_key_expr())
+            .map_err(anyhow::Error::from)
+    };
+    let mut robots = Vec::new();
+    for id in ids {
+        robots.push(RobotOutlets {
+            detections: Outlet::declare(session, key(id, Topic::Detections)?).await?,
+            camera: Outlet::declare(session, key(id, Topic::Camera)?).await?,
+            vio: Outlet::declare(session, key(id, Topic::Vio)?).await?,
+            truth: Outlet::declare(session, key(id, Topic::Truth)?).await?,
+        });
+    }
+    Ok(robots)
+}
+
+impl Sim {
+    /// Waits for every agent (and the attacker) to come up, flying the world meanwhile, then
+    /// runs the tick loop of the experiment's clock, timing it into `loop_s`.
+    async fn wait_and_run(
+        &mut self,
+        session: &zenoh::Session,
+        rx: &mut mpsc::UnboundedReceiver<Inbound<()>>,
+    ) -> anyhow::Result<()> {
+        // Every agent (and the attacker) declares its token once it can hear tick 0.
+        let mut waiting: Vec<String> = self.ids.iter().map(|id| id.as_str().to_owned()).collect();
+        if !self.exp.attack_targets().is_empty() {
+            waiting.push(advswarm_experiment::ATTACKER_NAME.to_owned());
+        }
+        // Agents flying virtual Tellos take off before they declare their tokens: the world
+        // must fly meanwhile.
+        let swarm = self.swarm.clone();
+        let waited = tokio::select! {
+            r = advswarm_bus::process::wait_for_tokens(session, &swarm, &waiting, STARTUP_TIMEOUT) => r,
+            r = self.fly_untimed() => r.map(|()| Ok(()))?,
+        };
+        waited.map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
+        let started = Instant::now();
+        let r = match self.exp.experiment.clock {
+            ClockKind::Lockstep => self.lockstep(rx).await,
+            ClockKind::Realtime => self.realtime(rx).await,
+        };
+        self.loop_s = started.elapsed().as_secs_f64();
+        r
+    }
+
+    /// Tells the agents to stop, whatever ended the run, and with virtual Tellos keeps the
+    /// world flying until they have landed (at most [`LANDING_GRACE`]).
+    async fn stop(&mut self) {
+        // Tell the agents to stop, whatever happened; a few times, duplicates are harmless.
+        let k = self.exp.experiment.ticks;
+        for _ in 0..3 {
+            let stop = self.clock_msg(k, self.world.time(), true);
+            if let Err(e) = self.clock.send(&stop).await {
+                tracing::warn!("sim: cannot publish the stop tick: {e}");
+            }
+            tokio::time::sleep(Duration::from_millis(30)).await;
+        }
+        // The agents land their drones on the stop tick: keep the world flying until they are
+        // down.
+        if self.fleet.is_some() {
+            let landing = async {
+                while !self.fleet.as_ref().is_none_or(VirtualFleet::all_grounded) {
+                    if let Err(e) = self.fly_step().await {
+                        tracing::warn!("sim: while landing: {e}");
+                        return;
+                    }
+                }
+            };
+            if tokio::time::timeout(LANDING_GRACE, landing).await.is_err() {
+                tracing::warn!("sim: drones still flying {LANDING_GRACE:?} after the stop tick");
+            }
+        }
+    }
+
+    /// The run's `sim.stats.json`: drops, resends, the loop's speed and lateness, and the
+    /// virtual Tellos' state at exit.
+    fn stats(&mut self) -> SimStats {
+        let ticks = self.exp.experiment.ticks as f64;
+        SimStats {
+            dropped: self.drops.clone(),
+            resends: self.resends,
+            loop_s: self.loop_s,
+            ticks_per_s: if self.loop_s > 0.0 { ticks / self.loop_s } else { 0.0 },
+            tick_lateness_us: Percentiles::of(&mut self.lateness_us),
+            late_ticks_reanchored: self.skipped_ticks,
+            perception: self.exp.perception.source.as_str().to_owned(),
+            render_s: self.render_s,
+            virtual_tellos: self.fleet.as_ref().map(|f| VirtualTelloStats {
+                stats: f.stats.clone(),
+                addresses: f.addresses().iter().map(ToString::to_string).collect(),
+                grounded_at_exit: f.all_grounded(),
+                phases_at_exit: f.tellos().iter().map(|t| format!("{:?}", t.phase())).collect(),
+                battery_at_exit: f.tellos().iter().map(|t| t.battery()).collect(),
+                video: f.video_stats(),
+            }),
+            peak_rss_mib: advswarm_bus::process::peak_rss_mib(),
+        }
+    }
 }
 
 impl Sim {

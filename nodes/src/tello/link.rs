@@ -2,7 +2,7 @@
 //! `<robot>/vio` (and, with `video = true`, the H.264 stream into `<robot>/camera`), flies the
 //! rc the controller computes, and watches for what must end the flight.
 //!
-//! The rules (docs/hardware.md, "Safety behaviour"; the per-tick ones in [`super::watchdog`]):
+//! The rules (docs/hardware.md, "Safety behaviour"; the per-tick ones in `super::watchdog`):
 //! - the agent ends (stop tick, error, first SIGINT/SIGTERM): `land`, acknowledged;
 //! - a second SIGINT/SIGTERM while landing: `emergency` (motors off at once);
 //! - a panic anywhere in the process, or the link dropped without landing: `land` sent
@@ -385,7 +385,7 @@ impl TelloLink {
 
     /// Lands, acknowledged; `emergency` instead if `interrupt` resolves first (a second
     /// signal). Records why.
-    pub async fn land(&mut self, why: &str, interrupt: impl std::future::Future<Output = ()>) {
+    pub async fn land(&mut self, why: &str, interrupt: impl Future<Output = ()>) {
         if self.landed {
             return;
         }

@@ -142,14 +142,14 @@ async fn takes_off_flies_hovers_when_control_stops_and_lands() {
 async fn a_run_clock_that_falls_silent_lands_the_drone() {
     let (sky, _session, mut link) = airborne(TelloSection::default()).await;
     // Ticks on a clock, then the clock (the coordinator) is gone and the ticks with it.
-    let started = std::time::Instant::now();
+    let started = Instant::now();
     for k in 0..25 {
         link.clock(k, k * 20_000_000, Duration::from_millis(20));
         link.set_rc([0; 4]);
         assert_eq!(link.check(0.1, true), None);
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    let silent_from = std::time::Instant::now();
+    let silent_from = Instant::now();
     let mut why = None;
     for _ in 0..200 {
         why = link.idle();

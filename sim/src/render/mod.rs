@@ -16,6 +16,7 @@
 //! object, size f·W/z), with how many pixels of each are visible: the training set's ground
 //! truth, and what the localization (eq. rel_localization) inverts.
 
+mod cell;
 pub mod dataset;
 mod develop;
 mod geometry;

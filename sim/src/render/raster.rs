@@ -17,6 +17,7 @@
 //! (with blur, after a blurred f32 frame). A frame is still a pure function of (scene, style,
 //! noise seed), whichever lanes the CPU has.
 
+use super::cell::{CELL, Cell};
 use super::develop::{Developer, LANES};
 use super::geometry::Ray;
 use super::room_lanes::{Bytes, FrameSink, Linear, RoomLanes, Sink};
@@ -39,7 +40,7 @@ fn code(id: ObjectId) -> Code {
 
 impl Renderer {
     /// [`Renderer::render`] by the raster engine.
-    #[allow(clippy::needless_range_loop, reason = "u, v are pixel coordinates, not just indices")]
+    #[allow(clippy::needless_range_loop, reason = "ch is a colour channel, not just an index")]
     pub(super) fn render_raster(
         &self,
         scene: &Scene,
@@ -75,83 +76,16 @@ impl Renderer {
         let mut linear = if blurred { vec![[0f32; 3]; w * h] } else { Vec::new() };
         out.clear();
         out.resize(w * h * 3, 0);
-        // Cells wholly on one face with no object near — most of a frame — go to the lanes;
-        // the rest pixel by pixel.
-        let meets = |r: &[f64; 4], (u0, v0, u1, v1): (usize, usize, usize, usize)| {
-            r[0] <= u1 as f64 && r[2] >= u0 as f64 && r[1] <= v1 as f64 && r[3] >= v0 as f64
-        };
-        let bounds = |gx: usize, gy: usize| {
-            let (u0, v0) = (gx * CELL, gy * CELL);
-            (u0, v0, (u0 + CELL).min(w), (v0 + CELL).min(h))
-        };
-        let (mut uniform, mut rest) = (Vec::new(), Vec::new());
-        for gy in 0..h.div_ceil(CELL) {
-            for gx in 0..w.div_ceil(CELL) {
-                match grid.cell(gx, gy) {
-                    Some(cell) if !rects.iter().any(|r| meets(r, bounds(gx, gy))) => {
-                        uniform.push((gx, gy, cell))
-                    }
-                    cell => rest.push((gx, gy, cell)),
-                }
-            }
-        }
+        let (uniform, rest) = partition_cells(&grid, &rects, w, h);
         let mut sink = if blurred {
             FrameSink::Linear(Linear(&mut linear))
         } else {
             FrameSink::Bytes(Bytes { out: out.as_mut_slice(), develop: &develop })
         };
         RoomLanes::new(scene, style, view, c, (w, h)).paint(&uniform, &mut sink);
-        // d(u, v) = R_WC (x_u, y_v, 1) = row(v) + x_u · R_WC e_x.
-        let along_u = view.r_wc * Vector3::x();
-        let xs: Vec<f64> = (0..w).map(|u| (u as f64 + 0.5 - c.cx) / c.fx).collect();
-        let rows: Vec<Vector3<f64>> = (0..h)
-            .map(|v| view.r_wc * Vector3::new(0.0, (v as f64 + 0.5 - c.cy) / c.fy, 1.0))
-            .collect();
         let all_rects: Vec<Option<[f64; 4]>> = rects.iter().copied().map(Some).collect();
-        let mut near: Vec<[f64; 4]> = Vec::with_capacity(rects.len());
-        for (gx, gy, cell) in rest {
-            let (u0, v0, u1, v1) = bounds(gx, gy);
-            // The rectangles this cell meets.
-            near.clear();
-            near.extend(rects.iter().copied().filter(|r| meets(r, (u0, v0, u1, v1))));
-            for v in v0..v1 {
-                let y = v as f64 + 0.5;
-                let fy = (v - v0) as f64 / CELL as f64;
-                let mut rgb = [[0f32; LANES]; 3];
-                for u in u0..u1 {
-                    let x = u as f64 + 0.5;
-                    // The ray caster's own test, on the pixel centre.
-                    let colour =
-                        if near.iter().any(|r| x >= r[0] && x <= r[2] && y >= r[1] && y <= r[3]) {
-                            let (colour, id) = self.shade(scene, view, &all_rects, x, y);
-                            if let Some(k) = window.index(u, v) {
-                                ids[k] = code(id);
-                            }
-                            colour
-                        } else {
-                            let d = rows[v] + along_u * xs[u];
-                            match &cell {
-                                Some(cell) => {
-                                    let p = room.on_face(&d, cell.face);
-                                    let fx = (u - u0) as f64 / CELL as f64;
-                                    scene.room_colour(&p, cell.face, cell.fields(fx, fy))
-                                }
-                                None => match room.hit(&d) {
-                                    Some((p, face)) => {
-                                        scene.room_colour(&p, face, scene.room_fields(&p, face))
-                                    }
-                                    None => Vector3::zeros(),
-                                },
-                            }
-                        };
-                    for ch in 0..3 {
-                        rgb[ch][u - u0] = colour[ch] as f32;
-                    }
-                }
-                // Developed a cell row at a time, as the lanes do.
-                sink.put(v * w + u0, u1 - u0, &rgb);
-            }
-        }
+        let pixels = PixelPass::new(self, &room, view, &rects, &all_rects, &window, (w, h));
+        pixels.paint(rest, &mut ids, &mut sink);
         // The ray caster's four-ray silhouettes: only where ids differ, all inside the window.
         if self.cfg.antialias {
             for (u, v) in window.edges(&ids) {
@@ -169,6 +103,168 @@ impl Renderer {
             develop.frame(&linear, out);
         }
         labels
+    }
+}
+
+/// A grid cell's pixels (u0, v0, u1, v1), end exclusive: CELL × CELL, clipped to the image.
+type Bounds = (usize, usize, usize, usize);
+
+/// Pixels of cell (gx, gy) of a `w` × `h` image.
+#[inline(always)]
+fn cell_bounds(gx: usize, gy: usize, w: usize, h: usize) -> Bounds {
+    let (u0, v0) = (gx * CELL, gy * CELL);
+    (u0, v0, (u0 + CELL).min(w), (v0 + CELL).min(h))
+}
+
+/// Whether object rectangle `r` meets the pixels `(u0, v0, u1, v1)`.
+#[inline(always)]
+fn meets(r: &[f64; 4], (u0, v0, u1, v1): Bounds) -> bool {
+    r[0] <= u1 as f64 && r[2] >= u0 as f64 && r[1] <= v1 as f64 && r[3] >= v0 as f64
+}
+
+/// A grid cell by its column and row, with its face when its corners are on one.
+type GridCell = (usize, usize, Option<Cell>);
+
+/// The frame's cells split for painting: those wholly on one face with no object rectangle
+/// near — most of a frame — for the lanes, and the rest for the pixel by pixel pass.
+fn partition_cells(
+    grid: &Grid,
+    rects: &[[f64; 4]],
+    w: usize,
+    h: usize,
+) -> (Vec<(usize, usize, Cell)>, Vec<GridCell>) {
+    let (mut uniform, mut rest) = (Vec::new(), Vec::new());
+    for gy in 0..h.div_ceil(CELL) {
+        for gx in 0..w.div_ceil(CELL) {
+            match grid.cell(gx, gy) {
+                Some(cell) if !rects.iter().any(|r| meets(r, cell_bounds(gx, gy, w, h))) => {
+                    uniform.push((gx, gy, cell))
+                }
+                cell => rest.push((gx, gy, cell)),
+            }
+        }
+    }
+    (uniform, rest)
+}
+
+/// The pixel by pixel pass over the cells the lanes leave: the ray caster's trace and shading
+/// inside the object rectangles, the room's face (interpolated over a one-face cell) elsewhere.
+struct PixelPass<'a> {
+    renderer: &'a Renderer,
+    room: &'a RoomView<'a>,
+    view: &'a View,
+    rects: &'a [[f64; 4]],
+    /// `rects` as the ray caster's trace takes them.
+    all_rects: &'a [Option<[f64; 4]>],
+    window: &'a Window,
+    /// d(u, v) = R_WC (x_u, y_v, 1) = row(v) + x_u · R_WC e_x.
+    along_u: Vector3<f64>,
+    /// x_u of every column.
+    xs: Vec<f64>,
+    /// row(v) of every row.
+    rows: Vec<Vector3<f64>>,
+    /// The image's width (the sink's row stride).
+    w: usize,
+}
+
+impl<'a> PixelPass<'a> {
+    /// The pass for one frame of a `w` × `h` image seen from `view`, with its rays.
+    fn new(
+        renderer: &'a Renderer,
+        room: &'a RoomView<'a>,
+        view: &'a View,
+        rects: &'a [[f64; 4]],
+        all_rects: &'a [Option<[f64; 4]>],
+        window: &'a Window,
+        (w, h): (usize, usize),
+    ) -> Self {
+        let c = &renderer.camera;
+        let along_u = view.r_wc * Vector3::x();
+        let xs: Vec<f64> = (0..w).map(|u| (u as f64 + 0.5 - c.cx) / c.fx).collect();
+        let rows: Vec<Vector3<f64>> = (0..h)
+            .map(|v| view.r_wc * Vector3::new(0.0, (v as f64 + 0.5 - c.cy) / c.fy, 1.0))
+            .collect();
+        Self { renderer, room, view, rects, all_rects, window, along_u, xs, rows, w }
+    }
+
+    /// Paints every cell of `rest` into `sink`, a cell row at a time, and writes the object
+    /// each traced pixel shows into `ids`.
+    fn paint(&self, rest: Vec<GridCell>, ids: &mut [Code], sink: &mut impl Sink) {
+        let h = self.rows.len();
+        let mut near: Vec<[f64; 4]> = Vec::with_capacity(self.rects.len());
+        for (gx, gy, cell) in rest {
+            let bounds = cell_bounds(gx, gy, self.w, h);
+            // The rectangles this cell meets.
+            near.clear();
+            near.extend(self.rects.iter().copied().filter(|r| meets(r, bounds)));
+            self.paint_cell(bounds, &cell, &near, ids, sink);
+        }
+    }
+
+    /// Paints the pixels `bounds` of one cell, `near` the object rectangles it meets.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop, reason = "u, v are pixel coordinates, not just indices")]
+    fn paint_cell(
+        &self,
+        (u0, v0, u1, v1): Bounds,
+        cell: &Option<Cell>,
+        near: &[[f64; 4]],
+        ids: &mut [Code],
+        sink: &mut impl Sink,
+    ) {
+        for v in v0..v1 {
+            let y = v as f64 + 0.5;
+            let fy = (v - v0) as f64 / CELL as f64;
+            let mut rgb = [[0f32; LANES]; 3];
+            for u in u0..u1 {
+                let x = u as f64 + 0.5;
+                // The ray caster's own test, on the pixel centre.
+                let colour =
+                    if near.iter().any(|r| x >= r[0] && x <= r[2] && y >= r[1] && y <= r[3]) {
+                        let scene = self.room.scene;
+                        let (colour, id) =
+                            self.renderer.shade(scene, self.view, self.all_rects, x, y);
+                        if let Some(k) = self.window.index(u, v) {
+                            ids[k] = code(id);
+                        }
+                        colour
+                    } else {
+                        self.room_pixel(u, v, u0, fy, cell)
+                    };
+                for ch in 0..3 {
+                    rgb[ch][u - u0] = colour[ch] as f32;
+                }
+            }
+            // Developed a cell row at a time, as the lanes do.
+            sink.put(v * self.w + u0, u1 - u0, &rgb);
+        }
+    }
+
+    /// The room's colour at pixel (u, v) of a cell starting at column `u0`, `fy` down it: on
+    /// the cell's face with its smooth parts interpolated, or, off a one-face cell, wherever
+    /// its ray leaves the room.
+    #[inline(always)]
+    fn room_pixel(
+        &self,
+        u: usize,
+        v: usize,
+        u0: usize,
+        fy: f64,
+        cell: &Option<Cell>,
+    ) -> Vector3<f64> {
+        let (room, scene) = (self.room, self.room.scene);
+        let d = self.rows[v] + self.along_u * self.xs[u];
+        match cell {
+            Some(cell) => {
+                let p = room.on_face(&d, cell.face);
+                let fx = (u - u0) as f64 / CELL as f64;
+                scene.room_colour(&p, cell.face, cell.fields(fx, fy))
+            }
+            None => match room.hit(&d) {
+                Some((p, face)) => scene.room_colour(&p, face, scene.room_fields(&p, face)),
+                None => Vector3::zeros(),
+            },
+        }
     }
 }
 
@@ -307,11 +403,6 @@ impl RoomView<'_> {
     }
 }
 
-/// Pixels between two samples of the texture's smooth parts, each way: one cell.
-pub(super) const CELL: usize = 8;
-// A cell row is one set of lanes.
-const _: () = assert!(CELL == LANES);
-
 /// The room texture's smooth parts ([`Scene::room_fields`]) sampled at every cell's corners:
 /// value noise varies over tens of pixels, so a cell whose four corners lie on one face —
 /// then all of it does, a face's pixels being the convex projection of a rectangle — takes that
@@ -326,29 +417,6 @@ struct Grid {
 
 /// No face: a corner whose ray leaves the room nowhere (never for a camera inside it).
 const NO_FACE: u8 = u8::MAX;
-
-/// A cell on one face: the face and the smooth parts at its corners (top left, top right,
-/// bottom left, bottom right).
-pub(super) struct Cell {
-    pub(super) face: u8,
-    pub(super) corners: [[f64; 2]; 4],
-    /// The corners' W points: the cell's part of its face lies in their convex hull.
-    pub(super) points: [Vector3<f64>; 4],
-}
-
-impl Cell {
-    /// The smooth parts at (fx, fy) of the cell, bilinear.
-    #[inline(always)]
-    fn fields(&self, fx: f64, fy: f64) -> [f64; 2] {
-        let [a, b, c, d] = self.corners;
-        let mix = |n: usize| {
-            let top = a[n] + (b[n] - a[n]) * fx;
-            let bottom = c[n] + (d[n] - c[n]) * fx;
-            top + (bottom - top) * fy
-        };
-        [mix(0), mix(1)]
-    }
-}
 
 impl Grid {
     fn sample(room: &RoomView, view: &View, c: &PinholeCamera, w: usize, h: usize) -> Self {

@@ -9,8 +9,8 @@
 //! What a room pixel is, term for term, is [`Scene::room_colour`]'s (in f32 here; the
 //! difference is a pixel flipping across a tile or band edge now and then).
 
+use super::cell::{CELL, Cell};
 use super::develop::{Developer, LANES, floor_f32, parity};
-use super::raster::{CELL, Cell};
 use super::scene::Scene;
 use super::{Style, View};
 use advswarm_agent::camera::PinholeCamera;

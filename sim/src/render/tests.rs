@@ -269,9 +269,9 @@ fn portable_lanes_paint_the_bits_the_widest_lanes_paint() {
         for style in [Style::default(), Style { blur_px: 2, ..Style::default() }] {
             let (mut widest, mut portable) = (Vec::new(), Vec::new());
             let labels = r.render(&v, &drones, Some(&style), 11, &mut widest);
-            super::room_lanes::PORTABLE_ONLY.set(true);
+            room_lanes::PORTABLE_ONLY.set(true);
             let portable_labels = r.render(&v, &drones, Some(&style), 11, &mut portable);
-            super::room_lanes::PORTABLE_ONLY.set(false);
+            room_lanes::PORTABLE_ONLY.set(false);
             assert_eq!(labels, portable_labels, "view {i}");
             assert!(widest == portable, "view {i}: frames differ (blur {})", style.blur_px);
         }
