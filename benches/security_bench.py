@@ -9,7 +9,7 @@ each of none, usrpwd, tls; the modes interleaved, so a busy moment of the machin
    measured it (agent-<robot>.stats.json), p50 and p99, median over agents and runs.
 "none, one thread" is the open bus with Zenoh's runtimes on one thread, as tls runs them.
 Every secure run makes its credentials (CA, certificates, passwords) itself, as `advswarm run`
-does; with tls, Zenoh's runtimes run on one thread (src/security/mod.rs, TLS_ZENOH_RUNTIME).
+does; with tls, Zenoh's runtimes run on one thread (bus/src/security/mod.rs, TLS_ZENOH_RUNTIME).
 
 Usage: benches/security_bench.py [--repeat 5]
 """

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Tello SDK driver against djitellopy (issue 6): the state parser, and the command round trip
+"""Tello SDK driver against djitellopy: the state parser, and the command round trip
 through a virtual Tello (`advswarm virtual-tello`).
 
     cargo build --release && cargo bench -p advswarm-agent --bench tello

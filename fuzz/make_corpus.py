@@ -4,7 +4,7 @@ deletes): the protocol's golden bytes and cbor2 fixtures, the Tello SDK's state 
 and replies of the reference and the tests, a short H.264 stream (fuzz/seeds/stream-32x32.h264:
 four 32x32 frames from openh264's encoder, SPS, PPS, IDR, P), lines of examples/traces, and every
 configs/**/*.toml. `cargo fuzz cmin` then keeps the inputs that add coverage (BENCHMARKS.md,
-"Fuzzing (issue 14)")."""
+"Fuzzing")."""
 
 import hashlib
 import pathlib

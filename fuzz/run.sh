@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs one fuzz target as BENCHMARKS.md "Fuzzing (issue 14)" records it: one process (the machine
+# Runs one fuzz target as BENCHMARKS.md "Fuzzing" records it: one process (the machine
 # is shared), 10^7 executions or an hour, whichever comes first, the target's input bound, a
 # 10 s timeout and a 2 GiB memory limit per input. New inputs go to fuzz/corpus/<target>/,
 # failures to fuzz/artifacts/<target>/, libFuzzer's log to fuzz/logs/<target>.log (one file per

@@ -4,8 +4,8 @@
 //! expected cost to the estimator from the Riccati recursion alone; `run` runs an experiment end to end (launcher + Zenoh router, simulator and one
 //! agent process per robot); `sim` and `agent` are those processes; `replay` runs the estimator
 //! over a recorded trace (JSON lines); `router` is a Zenoh router for deployments across hosts;
-//! `netlab` and `delay-proxy` build network-namespace labs (src/netlab/); `virtual-tello` answers
-//! the Tello SDK over UDP as one or several simulated drones (src/tello/).
+//! `netlab` and `delay-proxy` build network-namespace labs (`advswarm_lab::netlab`); `virtual-tello` answers
+//! the Tello SDK over UDP as one or several simulated drones (`advswarm_lab::tello`).
 
 // The doc comments here are the command line's help, not documentation: `[attack]` and
 // `<robot>` are what a user types.

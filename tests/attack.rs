@@ -126,7 +126,7 @@ fn reproduce_shows_table_one_trends() {
         assert!(sum(n200) >= sum(n1000), "exp {n200} vs {n1000}");
     }
     // The Riccati prediction over the same seed's schedules lands within 10 % of the simulated
-    // Σ‖P_k‖₂, row by row (issue 16: at the same T_s, without a simulation).
+    // Σ‖P_k‖₂, row by row (at the same T_s, without a simulation).
     for exp in ["2", "3", "4", "7", "8", "9"] {
         let row = rows.iter().find(|r| r[0] == exp).unwrap();
         let predicted: f64 = row[col("sum_P_predicted_mean")].parse().unwrap();

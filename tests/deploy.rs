@@ -18,7 +18,7 @@ fn every_deploy_file_is_a_zenoh_config() {
         if path.extension().is_some_and(|e| e == "json5") {
             let cfg = zenoh::Config::from_file(&path)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            // A camera frame queued whole (src/bus.rs, TX_QUEUE_DATA), as in our own configs.
+            // A camera frame queued whole (bus/src/lib.rs, TX_QUEUE_DATA), as in our own configs.
             let queue = cfg.get_json("transport/link/tx/queue/size/data").unwrap();
             assert_eq!(queue, "16", "{}", path.display());
             n += 1;

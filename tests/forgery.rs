@@ -1,6 +1,6 @@
 //! Single well-formed messages from an outside client (a second Zenoh session on the run's
 //! router, speaking with the run's own nonce from run.json) cannot end, freeze or steer a run:
-//! each is judged against the tick and stamp windows before it counts (issue 14, item 1).
+//! each is judged against the tick and stamp windows before it counts.
 //!
 //! Before the windows, each of these broke a run: a detections message with a stamp in the past
 //! made the agent exit ("time went backwards"); one at a tick near 2⁶⁴ froze its robot for the

@@ -116,7 +116,7 @@ fn three_robot_lockstep_across_hosts_gives_the_one_host_summary() {
     assert_lab_removed(&s);
 }
 
-/// The same three robots across hosts on a TLS bus (issue 18): every lab router takes the run's
+/// The same three robots across hosts on a TLS bus: every lab router takes the run's
 /// credentials and enforces its rules, the agents reach the world over the Unix socket by
 /// password and each other over TLS through the routers, and the summary is the open one-host
 /// run's.
@@ -138,7 +138,7 @@ const FORGED: &[u8] = b"forged by a test client";
 /// What it puts on a key its role may use: the control that the path works.
 const ALLOWED: &[u8] = b"a test client on its own key";
 
-/// The refusals of tests/security.rs across namespace hosts (issue 18): during a tls lab run, a
+/// The refusals of tests/security.rs across namespace hosts: during a tls lab run, a
 /// client in r3's namespace — r3's own host — tries r3's certificate on r1's and r2's states, and
 /// a client without credentials tries to join r3's router; an observer beside them hears r1's
 /// states across the routers, r3's own put, and nothing forged.

@@ -1,4 +1,4 @@
-//! A secure bus (issue 18): outsiders cannot join, no robot speaks as another, the attacker is
+//! A secure bus: outsiders cannot join, no robot speaks as another, the attacker is
 //! confined to its keys, and a secure run flies exactly as an open one. Every refusal is seen
 //! from outside: clients of our own (Zenoh sessions with one role's credentials, read from the
 //! per-role configs `advswarm keys init` writes) try, during a live run, what a role must not.

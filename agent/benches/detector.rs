@@ -1,4 +1,4 @@
-//! The learned detector (issue 7) on a 640 × 480 RGB frame, one ONNX Runtime thread:
+//! The learned detector on a 640 × 480 RGB frame, one ONNX Runtime thread:
 //! `detect` (letterbox into the reused input, `Session::run`, decode, NMS, back to frame pixels)
 //! and, apart, `letterbox` (the preprocessing alone, the same for any 640 × 640 model).
 //!

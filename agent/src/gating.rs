@@ -22,7 +22,7 @@ pub struct GateConfig {
     pub max_candidates: usize,
     /// Which admitted candidate is associated: `"nearest"` (the smallest d², the paper's
     /// "take the minimum") or `"most_confident"` (the highest detector confidence inside the
-    /// gate, the other reading of the reference code's loop; issue 16 measures both).
+    /// gate, the other reading of the reference code's loop; `advswarm reproduce --variant` measures both).
     pub association: Association,
 }
 

@@ -7,7 +7,7 @@
 //! k = 0; the reference code does the same with P₀ = diag(I, 0.05 I). That is
 //! [`TrackInit::Prior`], the default. A robot that starts metres from the landmark then sees its
 //! first boxes fall outside the gate of that prior, and P grows for about ten ticks before the
-//! first fix (issue 16 measures what this does to the paper's sup ‖P‖₂). Under
+//! first fix (`advswarm reproduce --variant` measures what this does to the paper's sup ‖P‖₂). Under
 //! [`TrackInit::FirstDetection`] the filter does not run until a landmark box passes the
 //! localizer's validity checks (no gate: there is no belief to gate against yet); that box sets
 //! the position, with the box's own R_pos(pr) as its covariance, the velocity keeps the prior's,

@@ -1,4 +1,4 @@
-//! Track initiation (`[estimator] init`, issue 16): under `first_detection` the filter waits for
+//! Track initiation (`[estimator] init`): under `first_detection` the filter waits for
 //! the first valid landmark box and starts from it; under `prior` (the paper's text and the
 //! reference code) it runs from x̂₀, P₀ at k = 0. A hand-made trace: a robot 3 m from the
 //! landmark, first blind, then seeing it.

@@ -158,7 +158,7 @@ pub struct SpuriousConfig {
 /// What the spurious boxes' corner noise q is relative to. The paper writes
 /// c + U(−q c, q c) for each corner coordinate c in pixels, which makes the noise grow with the
 /// box's distance from the image's top-left corner; relative to the box size is the other
-/// reading (issue 16 measures both: `advswarm reproduce --variant spurious_box_size`).
+/// reading (`advswarm reproduce --variant spurious_box_size` measures both).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum NoiseScale {

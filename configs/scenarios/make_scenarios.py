@@ -364,7 +364,7 @@ def compromised_front(lie):
 
 
 DEFENCE = """
-[defence]                  # src/experiment/defence.rs: what an agent does about its monitors' alarms
+[defence]                  # experiment/src/defence.rs: what an agent does about its monitors' alarms
 isolate = true             # a robot its own sight check accuses, or `quorum` others do, leaves eq. ctrl_pr
 hold_s = 2.0               # ... until this long after the accusation ends, s
 quorum = 2                 # f + 1 for one liar: at least one accuser is honest

@@ -1,4 +1,4 @@
-//! Progress you can see (issue 20, item 5): on a terminal a bar with the count, the time so far
+//! Progress you can see: on a terminal a bar with the count, the time so far
 //! and an ETA (indicatif); anywhere else — CI logs, pipes, the tests' captured stderr — the plain lines
 //! the launcher always printed, so nothing a script reads changes.
 //!

@@ -74,7 +74,7 @@ pub(crate) fn variants_name(variants: &[Variant]) -> String {
     if names.is_empty() { "paper".into() } else { names.join("+") }
 }
 
-/// The readings of the paper that `reproduce --variant` can run (issue 16, item 4): each
+/// The readings of the paper that `reproduce --variant` can run: each
 /// changes one thing, named by its config field, and nothing else.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "snake_case")]

@@ -1,6 +1,6 @@
 //! The fuzz targets `protocol_decode` and `protocol_key` on stable: their entries (the same code
 //! libFuzzer runs, `tests/fuzz_targets/`) over the committed corpus and every input that once
-//! failed (`tests/fixtures/fuzz/<target>/`). See BENCHMARKS.md, "Fuzzing (issue 14)".
+//! failed (`tests/fixtures/fuzz/<target>/`). See BENCHMARKS.md, "Fuzzing".
 
 #[path = "../../fuzz/regressions.rs"]
 mod regressions;

@@ -1,4 +1,4 @@
-//! The camera renderer (issues 7 and 15): one 640×480 frame of Exp. 1's view (robot 1 at 3 m,
+//! The camera renderer: one 640×480 frame of Exp. 1's view (robot 1 at 3 m,
 //! robot 2 beside it), with the default style (antialiased silhouettes, sensor noise) and with
 //! blur, by both engines in one run (the ray caster, then the raster).
 //!

@@ -1,6 +1,6 @@
-//! The streaming budget of a virtual Tello that sends its rendered camera as a real one does
-//! (issue 15, item 5): render a frame (raster engine, default look) and encode it to H.264 with
-//! openh264 as `src/tello/video_out.rs` configures it (constant QP 24–32, an IDR every 15
+//! The streaming budget of a virtual Tello that sends its rendered camera as a real one does:
+//! render a frame (raster engine, default look) and encode it to H.264 with openh264 as
+//! `nodes/src/tello/video_out.rs` configures it (constant QP 24–32, an IDR every 15
 //! frames), at 640×480 and at the Tello's 960×720, on a 30-frame flight along Exp. 1's path so
 //! that P frames see real motion; and the bus's JPEG option (quality 90, as the camera output
 //! and the attacker write it) against raw RGB8, for time and size.

@@ -1,4 +1,4 @@
-//! The Tello SDK boundary (issue 6): the state string a Tello sends at ~10 Hz, the text of a
+//! The Tello SDK boundary: the state string a Tello sends at ~10 Hz, the text of a
 //! command both ways, and the H.264 video path (datagrams → [`AnnexBAssembler`] → NAL units →
 //! [`VideoDecoder`] → RGB frame) at the Tello's 960x720 and at 640x480.
 //!

@@ -1,4 +1,4 @@
-//! Attack monitors, one bank per agent (issue 19): each turns one symptom of an attack on the
+//! Attack monitors, one bank per agent: each turns one symptom of an attack on the
 //! perception into a statistic and compares it with a threshold derived from a stated
 //! false-alarm rate, so that "how often does this cry wolf" is a config value, not a tuning.
 //!

@@ -1,4 +1,4 @@
-//! The residual observer of neighbours' reported states (issue 19, item 3; the reference's
+//! The residual observer of neighbours' reported states (the reference's
 //! Observers.py: r = y − C x̂): does each neighbour's reported trajectory follow the dynamics it
 //! reports?
 //!

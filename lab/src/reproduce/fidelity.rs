@@ -1,4 +1,4 @@
-//! The fidelity score of `advswarm reproduce` (issue 16): for each metric of each row of the
+//! The fidelity score of `advswarm reproduce`: for each metric of each row of the
 //! paper's tables, whether the paper's value is what our runs give — inside our mean ± 2σ over
 //! the seeds, or within ±25 % of our mean — and how many of the 48 (16 rows × RMS, sup, Σ) do.
 //!

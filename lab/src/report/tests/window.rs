@@ -1,4 +1,4 @@
-//! The second window of the P metrics (issue 16): sup and Σ of ‖P_k‖₂ from the robot's first
+//! The second window of the P metrics: sup and Σ of ‖P_k‖₂ from the robot's first
 //! associated position on, beside the paper's k ≥ 1.
 
 use super::*;
