@@ -1,11 +1,11 @@
 //! Which program the launcher runs its children from: the simulator, the agents, the attacker,
 //! the lab's routers are all subcommands of the `advswarm` executable.
 //!
-//! Inside `advswarm` itself that is the running binary. A program of a user's own that links
-//! this crate (an example, an integration test) is not `advswarm`, so the launcher looks for
-//! one, in this order: the path given to [`set_child_executable`], the `ADVSWARM_BIN`
-//! environment variable, the running binary if it is named `advswarm`, and an `advswarm` beside
-//! the running binary or one directory up (cargo puts examples in `target/<profile>/examples/`
+//! Inside `advswarm` itself that is the running binary ([`running_as_advswarm`]). A program of a
+//! user's own that links this crate (an example, an integration test) is not `advswarm`, so the
+//! launcher looks for one, in this order: the path given to [`set_child_executable`], the
+//! `ADVSWARM_BIN` environment variable, the running binary if it is named `advswarm`, and an
+//! `advswarm` beside the running binary or one directory up (cargo puts examples in `target/<profile>/examples/`
 //! and tests in `target/<profile>/deps/`, the binary in `target/<profile>/`).
 
 use anyhow::Context;
@@ -18,6 +18,15 @@ use std::sync::OnceLock;
 pub const EXECUTABLE: &str = "advswarm";
 
 static CHOSEN: OnceLock<PathBuf> = OnceLock::new();
+
+/// Set by the `advswarm` executable itself, whatever its file is named: its children are it.
+static IS_ADVSWARM: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Says that the running program is the `advswarm` executable (its `main` calls this first):
+/// every launch then runs its children from this very binary, whatever its file is named.
+pub fn running_as_advswarm() {
+    IS_ADVSWARM.store(true, std::sync::atomic::Ordering::Relaxed);
+}
 
 /// Makes `path` the executable every later launch in this process runs its children from.
 ///
@@ -79,13 +88,22 @@ pub fn child_executable() -> anyhow::Result<ChildExecutable> {
     if let Some(path) = CHOSEN.get() {
         return Ok(ChildExecutable::Other(path.clone()));
     }
+    let me = std::env::current_exe().context("cannot find the running executable")?;
+    // Linux names a running binary whose file was replaced or removed `<path> (deleted)`: it
+    // is still this binary, run through /proc/self/exe.
+    let me = match me.to_str().and_then(|p| p.strip_suffix(" (deleted)")) {
+        Some(path) => PathBuf::from(path),
+        None => me,
+    };
+    if IS_ADVSWARM.load(std::sync::atomic::Ordering::Relaxed) {
+        return Ok(ChildExecutable::Own(me));
+    }
     if let Some(path) = std::env::var_os("ADVSWARM_BIN") {
         let path = PathBuf::from(path);
         anyhow::ensure!(path.is_file(), "ADVSWARM_BIN={}: no such file", path.display());
         return Ok(ChildExecutable::Other(path));
     }
-    let me = std::env::current_exe().context("cannot find the running executable")?;
-    if me.file_stem().is_some_and(|s| s == EXECUTABLE) {
+    if me.file_name().is_some_and(|s| s == EXECUTABLE) {
         return Ok(ChildExecutable::Own(me));
     }
     let beside = me.parent().into_iter().flat_map(|dir| [Some(dir), dir.parent()]).flatten();

@@ -29,7 +29,7 @@ use advswarm_experiment::stats::RunStats;
 use advswarm_experiment::summary::MissingLog;
 use advswarm_experiment::summary::Summary;
 use anyhow::Context;
-pub use binary::{ChildExecutable, child_executable, set_child_executable};
+pub use binary::{ChildExecutable, child_executable, running_as_advswarm, set_child_executable};
 use process::Child;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
