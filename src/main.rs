@@ -144,7 +144,7 @@ fn wants_tls(command: &Command) -> bool {
 
 fn main() -> ExitCode {
     // The launcher's children are this very binary, whatever its file is named.
-    advswarm_lab::run::running_as_advswarm();
+    run::running_as_advswarm();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),

@@ -28,7 +28,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 /// Arguments of `advswarm compare-defences`.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct CompareDefencesArgs {
@@ -519,7 +519,7 @@ mod tests {
             seeds,
             only: Vec::new(),
             defences: defences.iter().map(|d| d.to_string()).collect(),
-            configs: PathBuf::from(configs),
+            configs: Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(configs),
             out: PathBuf::from("/nonexistent/never-written"),
             jobs: None,
         };

@@ -36,7 +36,7 @@ use std::time::Instant;
 const MAX_SAMPLES: u64 = 1_000_000;
 
 /// Arguments of `advswarm predict`.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct PredictArgs {

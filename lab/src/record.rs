@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use zenoh::key_expr::KeyExpr;
 
 /// Arguments of `advswarm record`.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct RecordArgs {

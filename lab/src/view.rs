@@ -20,7 +20,7 @@ use tokio::sync::mpsc;
 const QUEUE: usize = 256;
 
 /// Arguments of `advswarm view`.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct ViewArgs {

@@ -8,7 +8,7 @@ use advswarm_experiment::{Experiment, NetworkMode};
 use std::path::PathBuf;
 
 /// Arguments shared by the node subcommands.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct NodeArgs {

@@ -48,7 +48,7 @@ pub const WORLD_TOPICS: [Topic; 9] = [
 ];
 
 /// Arguments of `advswarm play`.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct PlayArgs {

@@ -28,7 +28,7 @@ use std::time::Duration;
 use zenoh::key_expr::KeyExpr;
 
 /// How a recorder or viewer joins the bus (`advswarm record`, `advswarm view`).
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct BusArgs {

@@ -8,7 +8,8 @@ use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 
 fn load(path: &str) -> Experiment {
-    Experiment::load(Path::new(path)).expect("a shipped config loads")
+    Experiment::load(&Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(path))
+        .expect("a shipped config loads")
 }
 
 /// The configs whose roles differ: no attack, a detection attack, an image attack, real-time
@@ -225,8 +226,10 @@ fn the_tls_switch_reads_only_the_security_mode() {
 
 #[test]
 fn a_secure_bus_refuses_peers_that_would_bypass_the_router() {
-    let mut c =
-        advswarm_experiment::ExperimentConfig::read(Path::new("configs/paper/exp01.toml")).unwrap();
+    let mut c = advswarm_experiment::ExperimentConfig::read(
+        &Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("configs/paper/exp01.toml"),
+    )
+    .unwrap();
     c.security.mode = SecurityMode::Tls;
     assert!(Experiment::from_config(c.clone()).is_ok());
     c.network.mode = advswarm_experiment::NetworkMode::Peer;

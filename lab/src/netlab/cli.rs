@@ -28,7 +28,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 /// `advswarm delay-proxy`: forwards TCP with a fixed delay plus jitter until SIGINT/SIGTERM.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct DelayProxyArgs {
@@ -50,7 +50,7 @@ pub struct DelayProxyArgs {
 }
 
 /// `advswarm netlab …`.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct NetlabArgs {
@@ -58,7 +58,7 @@ pub struct NetlabArgs {
     command: NetlabCommand,
 }
 
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Subcommand)]
 enum NetlabCommand {

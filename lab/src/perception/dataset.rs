@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 pub const CLASSES: [(&str, u16); 2] = [("drone", DRONE_CLASS), ("jackal-UGV", LANDMARK_CLASS)];
 
 /// Arguments of `advswarm render-dataset`.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct RenderDatasetArgs {

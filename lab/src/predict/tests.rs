@@ -1,11 +1,13 @@
 use super::*;
+use std::path::Path;
 
 /// configs/paper/expNN.toml with textual replacements, loaded as an experiment.
 fn paper(exp: u32, edits: &[(&str, &str)]) -> Experiment {
-    let path = format!("configs/paper/exp{exp:02}.toml");
+    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .join(format!("configs/paper/exp{exp:02}.toml"));
     let mut text = std::fs::read_to_string(&path).unwrap();
     for (from, to) in edits {
-        assert!(text.contains(from), "{path} has no {from:?}");
+        assert!(text.contains(from), "{} has no {from:?}", path.display());
         text = text.replacen(from, to, 1);
     }
     let dir = tempfile::TempDir::new().unwrap();
@@ -82,7 +84,7 @@ fn a_sample_draws_what_the_run_of_its_seed_draws() {
 #[test]
 fn bad_arguments_are_clear_errors() {
     let args = |config: &str, samples, first_seed| PredictArgs {
-        config: config.into(),
+        config: Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(config),
         samples,
         first_seed,
         json: false,

@@ -7,7 +7,7 @@ fn args(out: &Path, variant: Variant, perception: Option<PerceptionSource>) -> R
         out: out.into(),
         jobs: Some(1),
         network_mode: advswarm_experiment::NetworkMode::Client,
-        configs: "configs/paper".into(),
+        configs: Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("configs/paper"),
         perception,
         variant: vec![variant],
     }

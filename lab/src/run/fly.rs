@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Arguments of `advswarm fly`.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct FlyArgs {

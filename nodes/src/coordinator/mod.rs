@@ -47,7 +47,7 @@ pub struct CoordinatorStats {
 }
 
 /// Arguments of `advswarm coordinator`.
-// The doc comments are the command line\'s help: `HOST[:PORT]` and `<name>` are what a user types.
+// The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.
 #[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(Debug, Clone, clap::Args)]
 pub struct CoordinatorArgs {
