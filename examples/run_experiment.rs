@@ -49,7 +49,10 @@ fn main() -> anyhow::Result<()> {
         );
     }
     let last = finished.log_of("r2")?.pop().context("no row of r2")?;
-    println!("r2 at tick {}: estimate ({:.2}, {:.2}) m", last.tick, last.est_x, last.est_y);
+    println!(
+        "r2 at tick {}: estimate ({:.2}, {:.2}) m",
+        last.tick, last.estimate.x, last.estimate.y
+    );
     std::fs::remove_dir_all(&out).with_context(|| format!("cannot remove {}", out.display()))?;
     Ok(())
 }

@@ -42,7 +42,7 @@ pub use config::{
 };
 pub use error::AttackError;
 pub use image::{ImageAttackError, ImageOutcome, ImageTamper};
-pub use schedule::Schedule;
+pub use schedule::AttackSchedule;
 pub use tamper::{Outcome, Tamper};
 
 /// Re-exported so users need not name the protocol crate for the box type.

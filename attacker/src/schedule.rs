@@ -36,17 +36,17 @@ pub(crate) fn seek_tick(rng: &mut ChaCha8Rng, tick: u64) {
 /// n Bernoulli(p) trials spread over a run of K ticks: trial j covers the ticks k with
 /// ⌊k·n/K⌋ = j; ticks ≥ K use the last trial. All trials are drawn when the schedule is made.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Schedule {
+pub struct AttackSchedule {
     trials: Vec<bool>,
     ticks: u64,
 }
 
-impl Schedule {
+impl AttackSchedule {
     /// Draws `n` trials (1 ≤ n ≤ `ticks`, checked by the caller) with one uniform each from
     /// `rng`: trial active iff u < p.
-    pub(crate) fn draw(n: u64, p: f64, ticks: u64, rng: &mut ChaCha8Rng) -> Schedule {
+    pub(crate) fn draw(n: u64, p: f64, ticks: u64, rng: &mut ChaCha8Rng) -> AttackSchedule {
         let trials = (0..n).map(|_| rng.random::<f64>() < p).collect();
-        Schedule { trials, ticks }
+        AttackSchedule { trials, ticks }
     }
 
     /// Index of the trial that covers `tick`.

@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::AttackError;
 use crate::config::{AttackConfig, DelayModel, NoiseScale, ScheduleConfig, Window};
-use crate::schedule::{Schedule, model_id, model_rng, seek_tick};
+use crate::schedule::{AttackSchedule, model_id, model_rng, seek_tick};
 
 /// What to do with one frame's message.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,13 +75,13 @@ fn make_schedule(
     seed: u64,
     stream: u64,
     model: u64,
-) -> Option<Schedule> {
-    cfg.as_ref().map(|s| Schedule::draw(s.n, s.p, ticks, &mut model_rng(seed, stream, model)))
+) -> Option<AttackSchedule> {
+    cfg.as_ref().map(|s| AttackSchedule::draw(s.n, s.p, ticks, &mut model_rng(seed, stream, model)))
 }
 
 #[derive(Debug, Clone)]
 struct Misclassification {
-    schedule: Schedule,
+    schedule: AttackSchedule,
     relabel_to: Option<u16>,
     window: Option<Window>,
 }
@@ -91,7 +91,7 @@ struct Spurious {
     b: u32,
     q: f64,
     noise_scale: NoiseScale,
-    schedule: Option<Schedule>,
+    schedule: Option<AttackSchedule>,
     window: Option<Window>,
     rng: ChaCha8Rng,
 }
@@ -99,7 +99,7 @@ struct Spurious {
 #[derive(Debug, Clone)]
 struct Bias {
     dxywh: [f64; 4],
-    schedule: Option<Schedule>,
+    schedule: Option<AttackSchedule>,
     window: Option<Window>,
 }
 
@@ -209,7 +209,7 @@ impl Latency {
     }
 }
 
-fn active(sched: &Option<Schedule>, window: &Option<Window>, tick: u64) -> bool {
+fn active(sched: &Option<AttackSchedule>, window: &Option<Window>, tick: u64) -> bool {
     in_window(window, tick) && sched.as_ref().is_none_or(|s| s.is_active(tick))
 }
 
@@ -252,7 +252,7 @@ impl Tamper {
             let n = m.n.unwrap_or(ticks);
             let mut rng = model_rng(seed, stream, model_id::MISCLASSIFICATION_SCHEDULE);
             Misclassification {
-                schedule: Schedule::draw(n, m.p, ticks, &mut rng),
+                schedule: AttackSchedule::draw(n, m.p, ticks, &mut rng),
                 relabel_to: m.relabel_to,
                 window: m.window,
             }
@@ -317,7 +317,7 @@ impl Tamper {
     }
 
     /// The misclassification schedule, if that model is configured.
-    pub fn misclassification_schedule(&self) -> Option<&Schedule> {
+    pub fn misclassification_schedule(&self) -> Option<&AttackSchedule> {
         self.misclassification.as_ref().map(|m| &m.schedule)
     }
 

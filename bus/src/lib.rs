@@ -27,13 +27,45 @@ pub mod router;
 pub mod security;
 mod shared_memory;
 
+/// A Zenoh session's mode: a run's processes are clients or peers (`[network] mode`), its
+/// routers routers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SessionMode {
+    /// Every message through a router.
+    Client,
+    /// Direct links to other peers, found by gossip through the router.
+    Peer,
+    /// A router.
+    Router,
+}
+
+impl SessionMode {
+    /// Its name in Zenoh's configuration.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SessionMode::Client => "client",
+            SessionMode::Peer => "peer",
+            SessionMode::Router => "router",
+        }
+    }
+}
+
+impl From<advswarm_experiment::NetworkMode> for SessionMode {
+    fn from(mode: advswarm_experiment::NetworkMode) -> Self {
+        match mode {
+            advswarm_experiment::NetworkMode::Client => SessionMode::Client,
+            advswarm_experiment::NetworkMode::Peer => SessionMode::Peer,
+        }
+    }
+}
+
 /// How to open one Zenoh session: a Zenoh JSON5 file, or our defaults, with overrides.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SessionSpec {
     /// A Zenoh JSON5 configuration file (Zenoh's own format); None = our defaults.
     pub zenoh_config: Option<PathBuf>,
-    /// `client`, `peer` or `router`; None = the file's (or `client`).
-    pub mode: Option<String>,
+    /// The session's Zenoh mode; None = the file's (or client).
+    pub mode: Option<SessionMode>,
     /// Endpoints to connect to; empty = the file's.
     pub connect: Vec<String>,
     /// Endpoints to listen on; empty = the file's (or, for a peer, an ephemeral loopback port).
@@ -98,7 +130,7 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
             .bus_context(|| format!("cannot read the Zenoh config {}", path.display()))?,
         None => {
             let mut cfg = zenoh::Config::default();
-            let mode = spec.mode.as_deref().unwrap_or("client");
+            let mode = spec.mode.unwrap_or(SessionMode::Client);
             set(&mut cfg, "scouting/multicast/enabled", "false")?;
             // A camera frame (921 KB raw) is 15 batches of 64 KB. With Zenoh's default of 4
             // batches queued per link, `put` waits on the socket for most of them: 0.5 ms of
@@ -109,9 +141,9 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
             set(
                 &mut cfg,
                 "scouting/gossip/enabled",
-                if mode == "client" { "false" } else { "true" },
+                if mode == SessionMode::Client { "false" } else { "true" },
             )?;
-            if mode == "client" {
+            if mode == SessionMode::Client {
                 // Wait up to 30 s for the router instead of failing at once (Zenoh's client
                 // default), so processes started by hand or on other hosts need no order.
                 set(&mut cfg, "connect/timeout_ms", "30000")?;
@@ -121,7 +153,7 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
                     "{ period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2 }",
                 )?;
             }
-            if mode == "peer" && spec.listen.is_empty() {
+            if mode == SessionMode::Peer && spec.listen.is_empty() {
                 // Peers talk to each other directly: each listens on an ephemeral loopback port
                 // (not the default any-address).
                 set(&mut cfg, "listen/endpoints", "[\"tcp/127.0.0.1:0\"]")?;
@@ -129,8 +161,8 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
             cfg
         }
     };
-    if let Some(mode) = &spec.mode {
-        set(&mut cfg, "mode", &format!("{mode:?}"))?;
+    if let Some(mode) = spec.mode {
+        set(&mut cfg, "mode", &format!("{:?}", mode.as_str()))?;
     }
     if !spec.connect.is_empty() {
         set(&mut cfg, "connect/endpoints", &serde_json::to_string(&spec.opened(&spec.connect))?)?;
@@ -174,7 +206,7 @@ pub async fn open(spec: &SessionSpec) -> anyhow::Result<Session> {
         };
         anyhow::anyhow!(
             "cannot open a Zenoh session (mode {}, connect {:?}, listen {:?}{}{who}): {e}",
-            spec.mode.as_deref().unwrap_or("from the config file"),
+            spec.mode.map_or("from the config file", SessionMode::as_str),
             spec.opened(&spec.connect),
             spec.opened(&spec.listen),
             spec.zenoh_config
@@ -193,7 +225,7 @@ pub async fn open_router(
     identity: Option<security::Identity>,
 ) -> anyhow::Result<Session> {
     let spec = SessionSpec {
-        mode: Some("router".into()),
+        mode: Some(SessionMode::Router),
         listen: listen.to_vec(),
         lease_ms,
         identity,
@@ -417,13 +449,13 @@ pub async fn loopback_pair(shared_memory: Option<bool>) -> anyhow::Result<(Sessi
         .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let listen = SessionSpec {
-        mode: Some("peer".into()),
+        mode: Some(SessionMode::Peer),
         listen: vec![endpoint.clone()],
         shared_memory,
         ..SessionSpec::default()
     };
     let connect = SessionSpec {
-        mode: Some("peer".into()),
+        mode: Some(SessionMode::Peer),
         connect: vec![endpoint],
         shared_memory,
         ..SessionSpec::default()
@@ -432,199 +464,4 @@ pub async fn loopback_pair(shared_memory: Option<bool>) -> anyhow::Result<(Sessi
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use advswarm_protocol::{CameraFrame, Header, Image, ImageEncoding, RobotId, SwarmName};
-
-    /// A payload that is not one camera frame (garbage, a truncated frame, a frame with bytes
-    /// after it) is a counted drop, not a panic.
-    #[test]
-    fn a_bad_frame_payload_is_a_counted_drop() {
-        use advswarm_protocol::encode;
-        let header =
-            Header::new(SwarmName::new("test").unwrap(), RobotId::new("r1").unwrap(), 3, 0);
-        let frame = encode(&CameraFrame {
-            header,
-            width: 2,
-            height: 1,
-            image: Some(Image { encoding: ImageEncoding::Rgb8, data: vec![1u8; 6].into() }),
-            oracle_boxes: Vec::new(),
-        });
-        let mut trailing = frame.clone();
-        trailing.push(0);
-        let mut drops = DropCounts::default();
-        for bad in [vec![0xffu8; 40], frame[..frame.len() - 3].to_vec(), trailing] {
-            let got: Option<CameraFrame> =
-                decode_counted_shared(&Payload::from(bad), "advswarm/test/r1/camera", &mut drops);
-            assert!(got.is_none());
-        }
-        assert_eq!(drops.total(), 3);
-    }
-
-    /// A one-slice payload is shared as it is, not copied.
-    #[test]
-    fn one_slice_is_shared_in_place() {
-        let payload = Payload::from(vec![7u8; 4096]);
-        let at = payload.slices().next().unwrap().as_ptr();
-        let buffer = shared(&payload);
-        assert_eq!(buffer.as_ptr(), at);
-        assert_eq!(buffer.len(), 4096);
-        assert!(shared(&Payload::default()).is_empty());
-    }
-
-    /// Publishes one raw 640x480 frame from `a` to `b` and checks it arrives whole: the payload
-    /// as Zenoh handed it over.
-    async fn frame_across(a: &Session, b: &Session) -> Payload {
-        let key: KeyExpr<'static> = KeyExpr::new("advswarm/test/r1/camera").unwrap();
-        let (tx, mut rx) = mpsc::unbounded_channel();
-        let _sub = subscribe(b, key.clone(), (), tx).await.unwrap();
-        let mut out = Outlet::declare(a, key).await.unwrap();
-        let frame = test_frame("r1", 7, (640, 480));
-        let (inbound, ()) = until_received(&mut rx, async || out.send(&frame).await.unwrap()).await;
-        let joined = shared(&inbound.payload);
-        let got: CameraFrame = decode_shared(&joined).unwrap();
-        assert_eq!(got, frame);
-        // The decoded pixels are a slice of the joined buffer, never a copy of their own.
-        let data = &got.image.as_ref().unwrap().data;
-        assert!(joined.as_ptr_range().contains(&data.as_ptr()), "the pixels were copied again");
-        let mut drops = DropCounts::default();
-        let counted: CameraFrame =
-            decode_counted_shared(&inbound.payload, &inbound.key, &mut drops).unwrap();
-        assert_eq!(counted, frame);
-        inbound.payload
-    }
-
-    /// Without shared memory a raw 640x480 frame crosses a loopback link as Zenoh's fragments,
-    /// which `shared` joins once: one copy on the receiving side (decode used to make a second).
-    #[test]
-    fn a_frame_crosses_a_link_and_is_copied_once() {
-        let rt = tokio::runtime::Runtime::new().unwrap();
-        rt.block_on(async {
-            let (a, b) = loopback_pair(Some(false)).await.unwrap();
-            let payload = frame_across(&a, &b).await;
-            assert!(payload.slices().count() > 1, "a frame is more than one batch");
-            drop((a, b));
-        });
-    }
-
-    /// With shared memory (the default) the same frame arrives as one slice — the publisher's
-    /// shared-memory chunk, not 15 fragments through the socket — so the receiver copies nothing:
-    /// `shared` takes the slice in place and the pixels are decoded as a part of it.
-    #[test]
-    fn a_frame_to_a_session_on_this_host_goes_through_shared_memory() {
-        if let Some(why) = shared_memory::refusal() {
-            eprintln!("skipped: {why}");
-            return;
-        }
-        let rt = tokio::runtime::Runtime::new().unwrap();
-        rt.block_on(async {
-            let (a, b) = loopback_pair(None).await.unwrap();
-            // The first large message may go over the link while the lazily made pool starts.
-            let mut payload = frame_across(&a, &b).await;
-            for _ in 0..50 {
-                if payload.slices().count() == 1 {
-                    break;
-                }
-                tokio::time::sleep(std::time::Duration::from_millis(20)).await;
-                payload = frame_across(&a, &b).await;
-            }
-            assert_eq!(payload.slices().count(), 1, "the frame came through the socket");
-            let at = payload.slices().next().unwrap().as_ptr();
-            assert_eq!(shared(&payload).as_ptr(), at, "the shared-memory slice was copied");
-            drop((a, b));
-        });
-    }
-
-    /// An outlet's handle publishes from a plain thread (a render thread is one): what arrives is
-    /// the payload it returns, which the outlet then keeps for a resend.
-    #[test]
-    fn a_handle_publishes_from_a_plain_thread() {
-        let rt = tokio::runtime::Runtime::new().unwrap();
-        rt.block_on(async {
-            let (a, b) = loopback_pair(None).await.unwrap();
-            let key: KeyExpr<'static> = KeyExpr::new("advswarm/test/r2/camera").unwrap();
-            let (tx, mut rx) = mpsc::unbounded_channel();
-            let _sub = subscribe(&b, key.clone(), (), tx).await.unwrap();
-            let mut out = Outlet::declare(&a, key).await.unwrap();
-            let frame = test_frame("r2", 3, (320, 240));
-            let (inbound, sent) = until_received(&mut rx, async || {
-                let (handle, message) = (out.handle(), frame.clone());
-                std::thread::spawn(move || handle.send_blocking(&message, 1024))
-                    .join()
-                    .expect("the publishing thread")
-                    .expect("published")
-            })
-            .await;
-            assert_eq!(inbound.payload.to_bytes(), sent.to_bytes());
-            let got: CameraFrame = decode(&sent.to_bytes()).unwrap();
-            assert_eq!(got, frame);
-            out.keep_last(sent.clone());
-            assert_eq!(out.last().to_bytes(), sent.to_bytes());
-            drop((a, b));
-        });
-    }
-
-    /// A raw frame of `robot` at `tick` with patterned pixels.
-    fn test_frame(robot: &str, tick: u64, (width, height): (u32, u32)) -> CameraFrame {
-        let pixels: Vec<u8> = (0..width * height * 3).map(|i| (i % 251) as u8).collect();
-        let header =
-            Header::new(SwarmName::new("test").unwrap(), RobotId::new(robot).unwrap(), tick, 0);
-        CameraFrame {
-            header,
-            width,
-            height,
-            image: Some(Image { encoding: ImageEncoding::Rgb8, data: pixels.into() }),
-            oracle_boxes: Vec::new(),
-        }
-    }
-
-    /// Sends with `send` until a sample arrives on `rx` (a put before the link is up is lost),
-    /// 50 tries of 200 ms at most; the sample and what the last send returned.
-    async fn until_received<T, R>(
-        rx: &mut mpsc::UnboundedReceiver<Inbound<T>>,
-        mut send: impl AsyncFnMut() -> R,
-    ) -> (Inbound<T>, R) {
-        for _ in 0..50 {
-            let sent = send().await;
-            match tokio::time::timeout(std::time::Duration::from_millis(200), rx.recv()).await {
-                Ok(Some(inbound)) => return (inbound, sent),
-                Ok(None) => panic!("subscriber gone"),
-                Err(_) => {}
-            }
-        }
-        panic!("nothing through the link in 10 s");
-    }
-
-    /// Every session we configure without a file queues a whole camera frame per link.
-    #[test]
-    fn our_sessions_queue_a_whole_frame() {
-        for mode in ["client", "peer", "router"] {
-            let spec = SessionSpec { mode: Some(mode.into()), ..SessionSpec::default() };
-            let cfg = zenoh_config(&spec).unwrap();
-            let queue = cfg.get_json("transport/link/tx/queue/size/data").unwrap();
-            assert_eq!(queue, TX_QUEUE_DATA.to_string(), "{mode}");
-        }
-    }
-
-    /// `[network] shared_memory` reaches Zenoh's configuration; unset, Zenoh's default (on).
-    #[test]
-    fn shared_memory_is_configured_as_asked() {
-        let enabled = |shared_memory| {
-            let spec =
-                SessionSpec { mode: Some("peer".into()), shared_memory, ..SessionSpec::default() };
-            zenoh_config(&spec).unwrap().get_json("transport/shared_memory/enabled").unwrap()
-        };
-        // On where the memlock limit allows (root here and in CI), else off with the reason.
-        let here = if shared_memory::refusal().is_none() { "true" } else { "false" };
-        assert_eq!(enabled(Some(false)), "false");
-        assert_eq!(enabled(Some(true)), here);
-        assert_eq!(enabled(None), here);
-        let exp: advswarm_experiment::NetworkSection =
-            toml::from_str("shared_memory = false").unwrap();
-        assert!(!exp.shared_memory);
-        assert!(advswarm_experiment::NetworkSection::default().shared_memory);
-        // Not a bool: an error that names the field, not a silent default.
-        let bad = toml::from_str::<advswarm_experiment::NetworkSection>("shared_memory = \"yes\"");
-        assert!(bad.unwrap_err().to_string().contains("shared_memory"));
-    }
-}
+mod tests;

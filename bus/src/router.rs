@@ -49,7 +49,7 @@ pub fn run(args: &RouterArgs) -> anyhow::Result<ExitCode> {
     };
     let spec = SessionSpec {
         zenoh_config: args.config.clone(),
-        mode: Some("router".into()),
+        mode: Some(crate::SessionMode::Router),
         connect: args.connect.clone(),
         listen: args.listen.clone(),
         lease_ms: args.lease_ms,

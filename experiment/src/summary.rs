@@ -72,49 +72,89 @@ pub struct RobotSummary {
     pub name: String,
     /// Formation offset p*_i, world x-y, m; `null` if the config gave a non-finite one.
     pub offset_m: Option<[f64; 2]>,
+    /// Which ticks its log holds.
+    #[serde(flatten)]
+    pub log: LogCoverage,
+    /// What its boxes gave the filter.
+    #[serde(flatten)]
+    pub measurements: Measurements,
+    /// P_k over the run (the paper's Table columns) and its health.
+    #[serde(flatten)]
+    pub covariance: CovarianceReport,
+    /// Observability ratio Tr(W_AD)/Tr(W_SD) (eq. obs_quality).
+    #[serde(flatten)]
+    pub observability: ObservabilityReport,
+    /// The agent's computation time per tick.
+    #[serde(flatten)]
+    pub timing: TimingReport,
+    /// Neighbours that the topology gave but whose data was missing or too old, all ticks.
+    pub neighbours_stale_total: u64,
+    /// Error of the position estimate against ground truth, t ≥ `rms_from_s`.
+    pub position_error: PositionError,
+}
+
+/// Which ticks a robot's log holds (`summary.json` → `per_robot[]`, flat).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogCoverage {
     /// Ticks with a row of this robot.
     pub ticks_logged: usize,
-    /// First and last logged tick; `null` without rows.
+    /// First logged tick; `null` without rows.
     pub first_tick: Option<u64>,
-    /// See `first_tick`.
+    /// Last logged tick; `null` without rows.
     pub last_tick: Option<u64>,
+    /// Non-finite numbers in this robot's rows (skipped).
+    pub non_finite_values: usize,
+}
+
+/// What a robot's boxes gave its filter (`per_robot[]`, flat).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Measurements {
     /// Missed measurements: rows with `accepted` = false (β̄_k = 0).
     pub missed: usize,
     /// `missed / ticks_logged`; `null` without rows.
     pub missed_rate: Option<f64>,
+    /// The first tick with an associated position; `null` without one.
+    #[serde(default)]
+    pub first_fix_tick: Option<u64>,
+    /// Mean normalised innovation squared over accepted rows with a finite NIS.
+    pub nis_mean: Option<f64>,
+    /// Number of NIS values in `nis_mean`.
+    pub nis_samples: usize,
+    /// Boxes received, all ticks together.
+    pub candidates_total: u64,
+    /// Boxes rejected, all ticks together.
+    pub rejected_total: u64,
+}
+
+/// ‖P_k‖₂ over a run, and whether P_k stayed positive definite (`per_robot[]`, flat).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CovarianceReport {
     /// sup_{k≥1} ‖P_k‖₂ and Σ_{k≥1} ‖P_k‖₂ over the tick index k (the paper's Table columns).
     pub p_norm: PNormSummary,
     /// The same from the first fix on (k ≥ 1 and k ≥ `first_fix_tick`): the window that leaves
     /// out the ticks before the filter locked on; empty without a fix.
     #[serde(default)]
     pub p_norm_from_fix: PNormSummary,
-    /// The first tick with an associated position; `null` without one.
-    #[serde(default)]
-    pub first_fix_tick: Option<u64>,
-    /// Observability ratio Tr(W_AD)/Tr(W_SD) at the last tick with a finite value.
-    pub obs_ratio_final: Option<f64>,
-    /// Smallest finite observability ratio.
-    pub obs_ratio_min: Option<f64>,
-    /// Mean normalised innovation squared over accepted rows with a finite NIS.
-    pub nis_mean: Option<f64>,
-    /// Number of NIS values in `nis_mean`.
-    pub nis_samples: usize,
     /// Rows (ticks) at which P_k was not positive definite.
     pub positive_definite_losses: usize,
-    /// Statistics of the agent's computation time per tick, µs; `null` without a valid value.
+}
+
+/// The observability ratio over a run (`per_robot[]`, flat).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObservabilityReport {
+    /// At the last tick with a finite value.
+    pub obs_ratio_final: Option<f64>,
+    /// The smallest finite value.
+    pub obs_ratio_min: Option<f64>,
+}
+
+/// The agent's computation time per tick (`per_robot[]`, flat).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TimingReport {
+    /// Statistics of it, µs; `null` without a valid value.
     pub iteration_us: Option<IterationSummary>,
     /// Iteration times skipped as NaN, infinite or negative.
     pub iteration_invalid: usize,
-    /// Boxes received, all ticks together.
-    pub candidates_total: u64,
-    /// Boxes rejected, all ticks together.
-    pub rejected_total: u64,
-    /// Neighbours that the topology gave but whose data was missing or too old, all ticks.
-    pub neighbours_stale_total: u64,
-    /// Error of the position estimate against ground truth, t ≥ `rms_from_s`.
-    pub position_error: PositionError,
-    /// Non-finite numbers in this robot's rows (skipped).
-    pub non_finite_values: usize,
 }
 
 /// sup and Σ of ‖P_k‖₂ over ticks k ≥ 1 (k = 0, the initial P_0, is excluded), from

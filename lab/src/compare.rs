@@ -6,7 +6,7 @@
 
 use crate::batch;
 use crate::paper::{Stat, fmt_stat, stat};
-use crate::reproduce::{RunMetrics, metrics};
+use crate::reproduce::{TableMetrics, metrics};
 use advswarm_experiment::atomic::write_atomic;
 use advswarm_experiment::rundir::{self, RunDir};
 use advswarm_experiment::runlog::{LogRow, read_rows, read_table};
@@ -60,7 +60,7 @@ impl Entry {
 /// One run's figures for robot 2.
 #[derive(Debug, Clone, Default)]
 struct AttackMetrics {
-    run: RunMetrics,
+    run: TableMetrics,
     /// Fraction of frames in which the detector returned a landmark box (after image attacks,
     /// before detection-level ones).
     landmark_frames: Option<f64>,
@@ -131,8 +131,8 @@ fn attack_metrics(out: &RunDir) -> anyhow::Result<AttackMetrics> {
     let log: Vec<LogRow> = read_rows(&out.agent_csv(&robot))?;
     let n = log.len().max(1) as f64;
     let mut m = AttackMetrics {
-        boxes_in: log.iter().map(|r| f64::from(r.candidates)).sum::<f64>() / n,
-        fixes: log.iter().filter(|r| r.accepted).count() as f64 / n,
+        boxes_in: log.iter().map(|r| f64::from(r.association.candidates)).sum::<f64>() / n,
+        fixes: log.iter().filter(|r| r.association.accepted).count() as f64 / n,
         run,
         ..AttackMetrics::default()
     };

@@ -262,7 +262,7 @@ fn attack_start(out: &RunDir, exp: &Experiment, rows: &[LogRow]) -> anyhow::Resu
             }
         }
     }
-    let lied = |r: &&LogRow| r.lie_x.is_some_and(|v| v != 0.0) || r.lie_y.is_some_and(|v| v != 0.0);
+    let lied = |r: &&LogRow| r.lie.x.is_some_and(|v| v != 0.0) || r.lie.y.is_some_and(|v| v != 0.0);
     if let Some(r) = rows.iter().filter(lied).min_by_key(|r| r.tick) {
         seen(r.tick);
     }
@@ -285,7 +285,7 @@ fn figures(config: &Path, out: &RunDir) -> anyhow::Result<RunFigures> {
     // Truth per (robot, tick).
     let truth: BTreeMap<(&str, u64), (f64, f64, f64)> = rows
         .iter()
-        .filter_map(|r| Some(((r.robot.as_str(), r.tick), (r.t, r.true_x?, r.true_y?))))
+        .filter_map(|r| Some(((r.robot.as_str(), r.tick), (r.t, r.truth.x?, r.truth.y?))))
         .collect();
     if let Some((reference, ref_offset)) = honest.first() {
         let (mut sum, mut n) = (0.0, 0u64);

@@ -251,7 +251,7 @@ fn exp_name(exp: u32) -> String {
 /// What one run gave, for the robot of the paper's tables (robot 2, the target) and its pair
 /// against robot 1.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct RunMetrics {
+pub(crate) struct TableMetrics {
     /// The robot the numbers are of ([`table_robot`]).
     pub(crate) robot: String,
     pub(crate) rms_p21: Option<f64>,
@@ -303,9 +303,9 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     }
     let (ended, failures) = crate::batch::run_all(queue, jobs, |job| metrics(&job.out))?;
     // Kept by (exp, seed): seed order, whatever order the runs ended in.
-    let finished: BTreeMap<(u32, u64), RunMetrics> =
+    let finished: BTreeMap<(u32, u64), TableMetrics> =
         ended.into_iter().map(|(job, m)| ((job.key, job.seed), m)).collect();
-    let mut results: BTreeMap<u32, Vec<RunMetrics>> = BTreeMap::new();
+    let mut results: BTreeMap<u32, Vec<TableMetrics>> = BTreeMap::new();
     for ((exp, _), m) in finished {
         results.entry(exp).or_default().push(m);
     }
@@ -330,24 +330,24 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
 
 /// Reads one run's summary, log and attack log, for the robot of [`table_robot`] (from the
 /// run's own config.toml).
-pub(crate) fn metrics(run: &RunDir) -> anyhow::Result<RunMetrics> {
+pub(crate) fn metrics(run: &RunDir) -> anyhow::Result<TableMetrics> {
     let robot = table_robot(&run.experiment()?)?;
     let s = run.read_summary()?;
     let summary = run.summary_json();
     let r =
         s.robot(&robot).with_context(|| format!("{} has no robot {robot}", summary.display()))?;
     let pair = s.formation.pair_of(&robot);
-    let mut m = RunMetrics {
+    let mut m = TableMetrics {
         rms_p21: pair.and_then(|p| p.estimate.rms_m),
         rms_p21_truth: pair.and_then(|p| p.truth.and_then(|t| t.rms_m)),
-        sup_p: r.p_norm.sup,
-        sum_p: r.p_norm.sum,
-        sup_p_fix: r.p_norm_from_fix.sup,
-        sum_p_fix: r.p_norm_from_fix.sum,
-        missed: r.missed as u64,
-        ticks: r.ticks_logged as u64,
+        sup_p: r.covariance.p_norm.sup,
+        sum_p: r.covariance.p_norm.sum,
+        sup_p_fix: r.covariance.p_norm_from_fix.sup,
+        sum_p_fix: r.covariance.p_norm_from_fix.sum,
+        missed: r.measurements.missed as u64,
+        ticks: r.log.ticks_logged as u64,
         perception: perception_of(run),
-        ..RunMetrics::default()
+        ..TableMetrics::default()
     };
     // No attack log: the run had no attack on this robot, so nothing was induced or sent.
     let attack = run.attack_csv(&robot);
@@ -360,7 +360,7 @@ pub(crate) fn metrics(run: &RunDir) -> anyhow::Result<RunMetrics> {
         // Spurious boxes are appended after the real ones: an accepted index past those is one.
         m.spurious_accepted = log
             .iter()
-            .filter(|l| match (l.accepted_box, by_tick.get(&l.tick)) {
+            .filter(|l| match (l.association.accepted_box, by_tick.get(&l.tick)) {
                 (Some(i), Some(a)) => {
                     a.spurious_added > 0
                         && !a.lost
@@ -387,7 +387,7 @@ fn perception_of(run: &RunDir) -> String {
 }
 
 /// The distinct perceptions of a set of runs, e.g. "detector" or "detector, oracle".
-pub(crate) fn perceptions<'a>(runs: impl IntoIterator<Item = &'a RunMetrics>) -> String {
+pub(crate) fn perceptions<'a>(runs: impl IntoIterator<Item = &'a TableMetrics>) -> String {
     let set: std::collections::BTreeSet<&str> =
         runs.into_iter().map(|m| m.perception.as_str()).collect();
     if set.is_empty() { "–".into() } else { set.into_iter().collect::<Vec<_>>().join(", ") }
@@ -405,9 +405,14 @@ fn figure(out: &Path, chosen: &[&PaperRow]) -> anyhow::Result<()> {
         let run = rundir::seed_run(out, &exp_name(exp), 1);
         let Ok(robot) = run.experiment().and_then(|e| table_robot(&e)) else { continue };
         let Ok(rows) = read_rows::<LogRow>(&run.agent_csv(&robot)) else { continue };
-        p_norm
-            .push((format!("Exp. {exp}"), rows.iter().skip(1).map(|r| (r.t, r.p_norm2)).collect()));
-        obs.push((format!("Exp. {exp}"), rows.iter().map(|r| (r.t, r.obs_ratio)).collect()));
+        p_norm.push((
+            format!("Exp. {exp}"),
+            rows.iter().skip(1).map(|r| (r.t, r.uncertainty.norm2)).collect(),
+        ));
+        obs.push((
+            format!("Exp. {exp}"),
+            rows.iter().map(|r| (r.t, r.uncertainty.obs_ratio)).collect(),
+        ));
     }
     if p_norm.is_empty() {
         return Ok(());

@@ -67,7 +67,7 @@ impl NodeArgs {
             connect: if self.connect.is_empty() { n.connect.clone() } else { self.connect.clone() },
             listen: self.listen.clone(),
             lease_ms: n.lease_ms,
-            mode: mode.map(|m| m.as_str().to_owned()),
+            mode: mode.map(Into::into),
             zenoh_config: file,
             identity: self.identity(exp, role)?,
             shared_memory: Some(n.shared_memory),
@@ -105,10 +105,7 @@ impl NodeArgs {
             return Ok(None);
         }
         Ok(Some(SessionSpec {
-            mode: c
-                .mode
-                .or_else(|| file.is_none().then_some(NetworkMode::Client))
-                .map(|m| m.as_str().to_owned()),
+            mode: c.mode.or_else(|| file.is_none().then_some(NetworkMode::Client)).map(Into::into),
             connect,
             listen: c.listen,
             lease_ms: exp.network.lease_ms,

@@ -12,7 +12,7 @@ use super::paste::{PasteReport, paste};
 use super::perturbation::Perturbation;
 use super::{ImageAttackError, apply_noise};
 use crate::config::{AttackConfig, NoiseKind, OcclusionConfig, ScheduleConfig, Window};
-use crate::schedule::{Schedule, model_rng, seek_tick};
+use crate::schedule::{AttackSchedule, model_rng, seek_tick};
 
 /// Which image models act at one tick (schedule and windows).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -78,7 +78,7 @@ impl ImageOutcome {
 
 #[derive(Debug, Clone)]
 struct Gate {
-    schedule: Option<Schedule>,
+    schedule: Option<AttackSchedule>,
     window: Option<Window>,
 }
 
@@ -93,7 +93,7 @@ impl Gate {
     ) -> Gate {
         let schedule = schedule
             .as_ref()
-            .map(|s| Schedule::draw(s.n, s.p, ticks, &mut model_rng(seed, stream, model)));
+            .map(|s| AttackSchedule::draw(s.n, s.p, ticks, &mut model_rng(seed, stream, model)));
         Gate { schedule, window }
     }
 

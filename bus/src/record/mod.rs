@@ -201,7 +201,7 @@ fn session_spec(args: &BusArgs, exp: Option<&Experiment>) -> anyhow::Result<Sess
         },
         listen: Vec::new(),
         lease_ms: network.and_then(|n| n.lease_ms),
-        mode: mode.map(|m| m.as_str().to_owned()),
+        mode: mode.map(Into::into),
         zenoh_config,
         identity,
         shared_memory: network.map(|n| n.shared_memory),

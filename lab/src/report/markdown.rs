@@ -2,6 +2,7 @@
 //! per-robot diagnostics, the figures and the run statistics.
 
 use super::ReportInput;
+use advswarm_experiment::stats::Guarantee;
 use advswarm_experiment::stats::LinkStats;
 use advswarm_experiment::summary::MissingLog;
 use advswarm_experiment::summary::RobotSummary;
@@ -25,14 +26,17 @@ fn offset(v: Option<[f64; 2]>) -> String {
 }
 
 fn missed(r: &RobotSummary) -> String {
-    match r.missed_rate {
-        Some(rate) => format!("{} / {} ({:.1} %)", r.missed, r.ticks_logged, 100.0 * rate),
+    match r.measurements.missed_rate {
+        Some(rate) => {
+            format!("{} / {} ({:.1} %)", r.measurements.missed, r.log.ticks_logged, 100.0 * rate)
+        }
         None => "—".to_owned(),
     }
 }
 
 fn iteration(r: &RobotSummary) -> String {
-    r.iteration_us
+    r.timing
+        .iteration_us
         .map_or_else(|| "—".to_owned(), |s| format!("{:.1} ({:.1}–{:.1})", s.mean, s.min, s.max))
 }
 
@@ -150,10 +154,10 @@ fn resilient_section(md: &mut String, s: &Summary) {
             || "—".to_owned(),
             |[a, b]| format!("{{{}}} and {{{}}}", a.join(", "), b.join(", ")),
         );
-        let verdict = match g.robust.as_str() {
-            "holds" => "yes: the honest robots reach consensus whatever f robots send",
-            "fails" => "**no**: W-MSR trims, without the guarantee",
-            _ => "not checked (too many robots for the exhaustive check)",
+        let verdict = match g.robust {
+            Guarantee::Holds => "yes: the honest robots reach consensus whatever f robots send",
+            Guarantee::Fails => "**no**: W-MSR trims, without the guarantee",
+            Guarantee::Unchecked => "not checked (too many robots for the exhaustive check)",
         };
         let _ = writeln!(md, "| {} | {verdict} | {} |", g.from_tick, cell(&witness));
     }
@@ -250,10 +254,10 @@ fn headline_section(md: &mut String, s: &Summary) {
             "| {} | {} | {} | {} | {} | {} | {est} | {truth} | {} |",
             cell(&r.name),
             missed(r),
-            num(r.p_norm.sup, 3),
-            num(r.p_norm.sum, 2),
-            num(r.p_norm_from_fix.sup, 3),
-            num(r.p_norm_from_fix.sum, 2),
+            num(r.covariance.p_norm.sup, 3),
+            num(r.covariance.p_norm.sum, 2),
+            num(r.covariance.p_norm_from_fix.sup, 3),
+            num(r.covariance.p_norm_from_fix.sum, 2),
             iteration(r),
         );
     }
@@ -327,16 +331,18 @@ fn diagnostics_section(md: &mut String, s: &Summary) {
             md,
             "| {} | {} | {} | {} ({}) | {} | {} | {} | {} / {} | {} |",
             cell(&r.name),
-            r.ticks_logged,
-            num(r.nis_mean, 2),
-            num(r.obs_ratio_final, 3),
-            num(r.obs_ratio_min, 3),
-            r.positive_definite_losses,
+            r.log.ticks_logged,
+            num(r.measurements.nis_mean, 2),
+            num(r.observability.obs_ratio_final, 3),
+            num(r.observability.obs_ratio_min, 3),
+            r.covariance.positive_definite_losses,
             r.neighbours_stale_total,
-            r.iteration_us.map_or_else(|| "—".into(), |t| format!("{:.1} / {:.1}", t.p50, t.p99)),
+            r.timing
+                .iteration_us
+                .map_or_else(|| "—".into(), |t| format!("{:.1} / {:.1}", t.p50, t.p99)),
             num(r.position_error.rms_xyz_m, 3),
             num(r.position_error.rms_xy_m, 3),
-            r.non_finite_values,
+            r.log.non_finite_values,
         );
     }
     let d = &s.data;

@@ -107,7 +107,7 @@ fn alarm_spans(rows: &BTreeMap<u64, &LogRow>) -> Vec<(f64, f64)> {
     let mut spans = Vec::new();
     let mut open: Option<(f64, f64)> = None;
     for r in rows.values().filter(|r| plottable(r.t)) {
-        let raised = !r.alarms.trim().is_empty();
+        let raised = !r.alarms.is_empty();
         open = match (open, raised) {
             (Some((t0, _)), true) => Some((t0, r.t)),
             (None, true) => Some((r.t, r.t)),
@@ -153,7 +153,9 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
                     .into(),
                 y_desc: "‖P_k‖₂".into(),
                 // k ≥ 1, as sup_{k≥1}: P_0 (norm 1 in the paper) would flatten the rest.
-                lines: per_robot_lines(input, index, |r| (r.tick >= 1).then_some(r.p_norm2)),
+                lines: per_robot_lines(input, index, |r| {
+                    (r.tick >= 1).then_some(r.uncertainty.norm2)
+                }),
                 markers: vec![],
                 bands: bands.clone(),
             }],
@@ -164,7 +166,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
             panels: vec![Panel {
                 caption: "Observability degradation: Tr(W_AD)/Tr(W_SD)".into(),
                 y_desc: "observability ratio".into(),
-                lines: per_robot_lines(input, index, |r| Some(r.obs_ratio)),
+                lines: per_robot_lines(input, index, |r| Some(r.uncertainty.obs_ratio)),
                 markers: vec![],
                 bands: bands.clone(),
             }],
@@ -176,14 +178,14 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
                 Panel {
                     caption: "Position x: truth (solid), estimate (dashed)".into(),
                     y_desc: "x (m)".into(),
-                    lines: position_lines(input, index, |r| r.est_x, |r| r.true_x),
+                    lines: position_lines(input, index, |r| r.estimate.x, |r| r.truth.x),
                     markers: vec![],
                     bands: bands.clone(),
                 },
                 Panel {
                     caption: "Position y: truth (solid), estimate (dashed)".into(),
                     y_desc: "y (m)".into(),
-                    lines: position_lines(input, index, |r| r.est_y, |r| r.true_y),
+                    lines: position_lines(input, index, |r| r.estimate.y, |r| r.truth.y),
                     markers: vec![],
                     bands: bands.clone(),
                 },
@@ -224,7 +226,7 @@ fn team_consensus_line(input: &ReportInput, index: &Indexed) -> Option<Line> {
             index.per_robot.iter().map(|m| m.get(tick).copied()).collect();
         let Some(rows) = rows else { continue };
         let truth: Option<Vec<Vector2<f64>>> =
-            rows.iter().map(|r| Some(Vector2::new(r.true_x?, r.true_y?))).collect();
+            rows.iter().map(|r| Some(Vector2::new(r.truth.x?, r.truth.y?))).collect();
         let value = truth.map(|p| {
             let e = consensus_errors(&p, input.robots);
             (e.iter().map(|e| e.norm_squared()).sum::<f64>() / e.len() as f64).sqrt()
@@ -396,14 +398,14 @@ mod tests {
     fn alarm_spans_run_from_the_first_alarm_to_the_first_row_without_one() {
         let mut rows: Vec<LogRow> = (0..8).map(|k| crate::report::tests::row("r1", k)).collect();
         for k in [2, 3, 6] {
-            rows[k].alarms = "nis sight:r2".into();
+            rows[k].alarms = vec!["nis".into(), "sight:r2".into()];
         }
         let by_tick: BTreeMap<u64, &LogRow> = rows.iter().map(|r| (r.tick, r)).collect();
         let times: Vec<f64> = rows.iter().map(|r| r.t).collect();
         let t = |k: usize| times[k];
         // 2-3 clears at 4; 6 is still raised at the last row but one, clears at 7.
         assert_eq!(alarm_spans(&by_tick), vec![(t(2), t(4)), (t(6), t(7))]);
-        rows[7].alarms = "misses".into();
+        rows[7].alarms = vec!["misses".into()];
         let by_tick: BTreeMap<u64, &LogRow> = rows.iter().map(|r| (r.tick, r)).collect();
         assert_eq!(alarm_spans(&by_tick), vec![(t(2), t(4)), (t(6), t(7))], "open at the end");
         let quiet: Vec<LogRow> = (0..3).map(|k| crate::report::tests::row("r1", k)).collect();

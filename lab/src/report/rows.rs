@@ -43,12 +43,12 @@ impl<'a> Indexed<'a> {
 
 /// x-y of the estimate.
 pub(super) fn est_xy(row: &LogRow) -> Vector2<f64> {
-    Vector2::new(row.est_x, row.est_y)
+    Vector2::new(row.estimate.x, row.estimate.y)
 }
 
 /// x-y of the truth, when both are present.
 pub(super) fn truth_xy(row: &LogRow) -> Option<Vector2<f64>> {
-    Some(Vector2::new(row.true_x?, row.true_y?))
+    Some(Vector2::new(row.truth.x?, row.truth.y?))
 }
 
 /// One tick of a pair (robot i, reference).
@@ -89,27 +89,34 @@ pub(super) fn pair_samples(
 pub(super) fn non_finite_values(row: &LogRow) -> usize {
     let always = [
         row.t,
-        row.est_x,
-        row.est_y,
-        row.est_z,
-        row.est_vx,
-        row.est_vy,
-        row.est_vz,
-        row.p_x,
-        row.p_y,
-        row.p_z,
-        row.p_vx,
-        row.p_vy,
-        row.p_vz,
-        row.p_norm2,
-        row.obs_ratio,
-        row.tilt_pitch,
-        row.tilt_roll,
-        row.vertical_speed,
+        row.estimate.x,
+        row.estimate.y,
+        row.estimate.z,
+        row.estimate.vx,
+        row.estimate.vy,
+        row.estimate.vz,
+        row.uncertainty.x,
+        row.uncertainty.y,
+        row.uncertainty.z,
+        row.uncertainty.vx,
+        row.uncertainty.vy,
+        row.uncertainty.vz,
+        row.uncertainty.norm2,
+        row.uncertainty.obs_ratio,
+        row.command.tilt_pitch,
+        row.command.tilt_roll,
+        row.command.vertical_speed,
         row.iter_us,
     ];
-    let optional =
-        [row.nis, row.true_x, row.true_y, row.true_z, row.true_vx, row.true_vy, row.true_vz];
+    let optional = [
+        row.association.nis,
+        row.truth.x,
+        row.truth.y,
+        row.truth.z,
+        row.truth.vx,
+        row.truth.vy,
+        row.truth.vz,
+    ];
     always.iter().chain(optional.iter().flatten()).filter(|v| !v.is_finite()).count()
 }
 

@@ -15,8 +15,9 @@ use super::{ReportInput, RobotInfo};
 use advswarm_agent::metrics::{CovarianceStats, FormationRms, FormationRmsConfig, IterationTimes};
 use advswarm_experiment::runlog::LogRow;
 use advswarm_experiment::summary::{
-    ConsensusSummary, DataQuality, FormationReport, IterationSummary, PNormSummary, PairSummary,
-    PositionError, RobotSummary, Summary, pair_key,
+    ConsensusSummary, CovarianceReport, DataQuality, FormationReport, IterationSummary,
+    LogCoverage, Measurements, ObservabilityReport, PNormSummary, PairSummary, PositionError,
+    RobotSummary, Summary, TimingReport, pair_key,
 };
 use nalgebra::Vector2;
 use std::collections::{BTreeMap, BTreeSet};
@@ -46,7 +47,7 @@ fn rms_config(t_start_s: f64) -> FormationRmsConfig {
 fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64) -> RobotSummary {
     let mut covariance = CovarianceStats::new();
     // The second window of the P metrics: from the first associated position on.
-    let first_fix = rows.iter().find(|(_, r)| r.accepted).map(|(&tick, _)| tick);
+    let first_fix = rows.iter().find(|(_, r)| r.association.accepted).map(|(&tick, _)| tick);
     let mut from_fix = CovarianceStats::new();
     let mut times = IterationTimes::new();
     // Errors are formed here (p̂ − p), so the accumulators' own p* is zero.
@@ -59,34 +60,36 @@ fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64
     let (mut obs_final, mut obs_min) = (None, None::<f64>);
     for (&tick, row) in rows {
         non_finite += non_finite_values(row);
-        missed += usize::from(!row.accepted);
-        pd_losses += usize::from(!row.positive_definite);
-        candidates += u64::from(row.candidates);
-        rejected += u64::from(row.rejected);
-        stale += u64::from(row.neighbours_stale);
-        covariance.push(tick, row.p_norm2);
+        missed += usize::from(!row.association.accepted);
+        pd_losses += usize::from(!row.uncertainty.positive_definite);
+        candidates += u64::from(row.association.candidates);
+        rejected += u64::from(row.association.rejected);
+        stale += u64::from(row.links.stale);
+        covariance.push(tick, row.uncertainty.norm2);
         if first_fix.is_some_and(|f| tick >= f) {
-            from_fix.push(tick, row.p_norm2);
+            from_fix.push(tick, row.uncertainty.norm2);
         }
         // µs go in as they are: the accumulator's statistics do not depend on the unit.
         times.push(row.iter_us);
-        if row.accepted
-            && let Some(nis) = row.nis.filter(|v| v.is_finite())
+        if row.association.accepted
+            && let Some(nis) = row.association.nis.filter(|v| v.is_finite())
         {
             nis_sum += nis;
             nis_samples += 1;
         }
-        if row.obs_ratio.is_finite() {
-            obs_final = Some(row.obs_ratio);
-            obs_min = Some(obs_min.map_or(row.obs_ratio, |m| m.min(row.obs_ratio)));
+        if row.uncertainty.obs_ratio.is_finite() {
+            obs_final = Some(row.uncertainty.obs_ratio);
+            obs_min = Some(
+                obs_min.map_or(row.uncertainty.obs_ratio, |m| m.min(row.uncertainty.obs_ratio)),
+            );
         }
         match truth_xy(row) {
             None => truth_missing += 1,
             Some(p) => {
                 let e = est_xy(row) - p;
                 err_xy.push_error(row.t, &e);
-                if let Some(z) = row.true_z {
-                    let ez = row.est_z - z;
+                if let Some(z) = row.truth.z {
+                    let ez = row.estimate.z - z;
                     err_xyz.push_error(row.t, &Vector2::new(e.x, e.y.hypot(ez)));
                 }
             }
@@ -96,33 +99,41 @@ fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64
     RobotSummary {
         name: info.name.clone(),
         offset_m: finite_pair(info.offset),
-        ticks_logged: n,
-        first_tick: rows.keys().next().copied(),
-        last_tick: rows.keys().next_back().copied(),
-        missed,
-        missed_rate: (n > 0).then(|| missed as f64 / n as f64),
-        p_norm: p_norm_summary(&covariance),
-        p_norm_from_fix: p_norm_summary(&from_fix),
-        first_fix_tick: first_fix,
-        obs_ratio_final: obs_final,
-        obs_ratio_min: obs_min,
-        nis_mean: (nis_samples > 0).then(|| nis_sum / nis_samples as f64).and_then(finite),
-        nis_samples,
-        positive_definite_losses: pd_losses,
-        iteration_us: times
-            .summary()
-            .map(|s| IterationSummary {
-                count: s.count,
-                mean: s.mean_s,
-                min: s.min_s,
-                max: s.max_s,
-                p50: s.median_s,
-                p99: s.p99_s,
-            })
-            .filter(|s| [s.mean, s.min, s.max, s.p50, s.p99].iter().all(|v| v.is_finite())),
-        iteration_invalid: times.invalid(),
-        candidates_total: candidates,
-        rejected_total: rejected,
+        log: LogCoverage {
+            ticks_logged: n,
+            first_tick: rows.keys().next().copied(),
+            last_tick: rows.keys().next_back().copied(),
+            non_finite_values: non_finite,
+        },
+        measurements: Measurements {
+            missed,
+            missed_rate: (n > 0).then(|| missed as f64 / n as f64),
+            first_fix_tick: first_fix,
+            nis_mean: (nis_samples > 0).then(|| nis_sum / nis_samples as f64).and_then(finite),
+            nis_samples,
+            candidates_total: candidates,
+            rejected_total: rejected,
+        },
+        covariance: CovarianceReport {
+            p_norm: p_norm_summary(&covariance),
+            p_norm_from_fix: p_norm_summary(&from_fix),
+            positive_definite_losses: pd_losses,
+        },
+        observability: ObservabilityReport { obs_ratio_final: obs_final, obs_ratio_min: obs_min },
+        timing: TimingReport {
+            iteration_us: times
+                .summary()
+                .map(|s| IterationSummary {
+                    count: s.count,
+                    mean: s.mean_s,
+                    min: s.min_s,
+                    max: s.max_s,
+                    p50: s.median_s,
+                    p99: s.p99_s,
+                })
+                .filter(|s| [s.mean, s.min, s.max, s.p50, s.p99].iter().all(|v| v.is_finite())),
+            iteration_invalid: times.invalid(),
+        },
         neighbours_stale_total: stale,
         position_error: PositionError {
             rms_xyz_m: err_xyz.rms(),
@@ -132,7 +143,6 @@ fn robot_summary(info: &RobotInfo, rows: &BTreeMap<u64, &LogRow>, t_start_s: f64
             truth_missing,
             invalid: err_xy.invalid(),
         },
-        non_finite_values: non_finite,
     }
 }
 
@@ -265,7 +275,7 @@ pub(super) fn summarize(input: &ReportInput) -> Summary {
             rows: input.rows.len(),
             unknown_robot_rows: index.unknown_robot_rows,
             duplicate_rows: index.duplicate_rows,
-            non_finite_values: per_robot.iter().map(|r| r.non_finite_values).sum(),
+            non_finite_values: per_robot.iter().map(|r| r.log.non_finite_values).sum(),
         },
         partial: !missing.is_empty() || input.run.outcome.is_failure(),
         missing,

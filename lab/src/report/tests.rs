@@ -2,6 +2,9 @@
 
 use super::rows::non_finite_values;
 use super::*;
+use advswarm_experiment::runlog::{
+    Association, Control, Estimate, Lie, LinkUse, Truth, Uncertainty,
+};
 use advswarm_experiment::summary::Summary;
 use serde_json::{Value, json};
 
@@ -16,48 +19,32 @@ pub(super) fn row(robot: &str, tick: u64) -> LogRow {
         robot: robot.to_owned(),
         tick,
         t: tick as f64 * DT,
-        est_x: 0.0,
-        est_y: 0.0,
-        est_z: 1.0,
-        est_vx: 0.0,
-        est_vy: 0.0,
-        est_vz: 0.0,
-        p_x: 0.01,
-        p_y: 0.01,
-        p_z: 0.01,
-        p_vx: 0.01,
-        p_vy: 0.01,
-        p_vz: 0.01,
-        p_norm2: 0.01,
-        accepted: true,
-        accepted_box: Some(0),
-        candidates: 1,
-        rejected: 0,
-        nis: Some(1.0),
-        obs_ratio: 1.0,
-        positive_definite: true,
-        tilt_pitch: 0.0,
-        tilt_roll: 0.0,
-        vertical_speed: 0.0,
-        rc_roll: 0,
-        rc_pitch: 0,
-        rc_throttle: 0,
-        rc_yaw: 0,
-        neighbours_used: 1,
-        neighbours_stale: 0,
-        neighbours_trimmed: 0,
-        topology_tick: None,
+        estimate: Estimate { z: 1.0, ..Estimate::default() },
+        uncertainty: Uncertainty {
+            x: 0.01,
+            y: 0.01,
+            z: 0.01,
+            vx: 0.01,
+            vy: 0.01,
+            vz: 0.01,
+            norm2: 0.01,
+            positive_definite: true,
+            obs_ratio: 1.0,
+        },
+        association: Association {
+            accepted: true,
+            accepted_box: Some(0),
+            candidates: 1,
+            rejected: 0,
+            nis: Some(1.0),
+        },
+        command: Control::default(),
+        links: LinkUse { used: 1, ..LinkUse::default() },
         busy: false,
-        lie_x: None,
-        lie_y: None,
-        alarms: String::new(),
+        lie: Lie::default(),
+        alarms: Vec::new(),
         iter_us: 20.0,
-        true_x: None,
-        true_y: None,
-        true_z: None,
-        true_vx: None,
-        true_vy: None,
-        true_vz: None,
+        truth: Truth::default(),
     }
 }
 
@@ -69,12 +56,12 @@ fn robots() -> Vec<RobotInfo> {
 }
 
 fn set_truth(r: &mut LogRow, p: [f64; 3]) {
-    r.true_x = Some(p[0]);
-    r.true_y = Some(p[1]);
-    r.true_z = Some(p[2]);
-    r.true_vx = Some(0.0);
-    r.true_vy = Some(0.0);
-    r.true_vz = Some(0.0);
+    r.truth.x = Some(p[0]);
+    r.truth.y = Some(p[1]);
+    r.truth.z = Some(p[2]);
+    r.truth.vx = Some(0.0);
+    r.truth.vy = Some(0.0);
+    r.truth.vz = Some(0.0);
 }
 
 /// Two robots over 600 ticks of 0.035 s. For t ≥ 10 s:
@@ -95,26 +82,27 @@ fn known_rows() -> Vec<LogRow> {
         let p1 = [(0.3 * t).sin(), (0.3 * t).cos(), 1.0];
 
         let mut r1 = row("r1", k);
-        (r1.est_x, r1.est_y, r1.est_z) = (p1[0], p1[1], p1[2]);
+        (r1.estimate.x, r1.estimate.y, r1.estimate.z) = (p1[0], p1[1], p1[2]);
         set_truth(&mut r1, [p1[0] + 0.01, p1[1], p1[2]]);
-        r1.p_norm2 = if k == 0 { 1.0 } else { 0.09 };
-        r1.nis = Some(if k % 2 == 0 { 1.0 } else { 3.0 });
+        r1.uncertainty.norm2 = if k == 0 { 1.0 } else { 0.09 };
+        r1.association.nis = Some(if k % 2 == 0 { 1.0 } else { 3.0 });
         r1.iter_us = 35.0;
 
         let mut r2 = row("r2", k);
         let shift = if early { 5.0 } else { 0.0 };
-        (r2.est_x, r2.est_y, r2.est_z) = (p1[0] - 0.9 + 0.03 + shift, p1[1] - 0.04, p1[2]);
+        (r2.estimate.x, r2.estimate.y, r2.estimate.z) =
+            (p1[0] - 0.9 + 0.03 + shift, p1[1] - 0.04, p1[2]);
         let tshift = if early { 3.0 } else { 0.0 };
         set_truth(&mut r2, [p1[0] + 0.01 - 0.9 + tshift, p1[1] + 0.02, p1[2] + 0.03]);
-        r2.p_norm2 = if k == 0 { 7.0 } else { 0.1 + 0.001 * (k % 50) as f64 };
-        r2.accepted = k % 5 != 0;
-        r2.nis = Some(if r2.accepted { 2.0 } else { 1000.0 });
-        r2.candidates = 2;
-        r2.rejected = u32::from(!r2.accepted);
+        r2.uncertainty.norm2 = if k == 0 { 7.0 } else { 0.1 + 0.001 * (k % 50) as f64 };
+        r2.association.accepted = k % 5 != 0;
+        r2.association.nis = Some(if r2.association.accepted { 2.0 } else { 1000.0 });
+        r2.association.candidates = 2;
+        r2.association.rejected = u32::from(!r2.association.accepted);
         r2.iter_us = 10.0 + (k % 100) as f64;
-        r2.obs_ratio = 1.0 - k as f64 / 1000.0;
-        r2.neighbours_stale = u32::from(k % 10 == 0);
-        r2.positive_definite = k != 100;
+        r2.uncertainty.obs_ratio = 1.0 - k as f64 / 1000.0;
+        r2.links.stale = u32::from(k % 10 == 0);
+        r2.uncertainty.positive_definite = k != 100;
         rows.push(r1);
         rows.push(r2);
     }
@@ -196,39 +184,42 @@ fn headline_numbers_of_a_known_two_robot_run() {
     );
 
     let [r1, r2] = &s.per_robot[..] else { panic!("two robots") };
-    assert_eq!((r1.ticks_logged, r2.ticks_logged), (600, 600));
-    assert_eq!((r1.first_tick, r1.last_tick), (Some(0), Some(599)));
+    assert_eq!((r1.log.ticks_logged, r2.log.ticks_logged), (600, 600));
+    assert_eq!((r1.log.first_tick, r1.log.last_tick), (Some(0), Some(599)));
     assert_eq!(r1.offset_m, Some([0.0, 0.0]));
     assert_eq!(r2.offset_m, Some([-0.9, 0.0]));
 
     // Missed measurements.
-    assert_eq!((r1.missed, r2.missed), (0, 120));
-    assert_close(r1.missed_rate, 0.0);
-    assert_close(r2.missed_rate, 0.2);
+    assert_eq!((r1.measurements.missed, r2.measurements.missed), (0, 120));
+    assert_close(r1.measurements.missed_rate, 0.0);
+    assert_close(r2.measurements.missed_rate, 0.2);
 
     // ‖P_k‖₂, k ≥ 1: r1 599·0.09; r2 599·0.1 + 0.001·Σ_{k=1}^{599}(k mod 50) = 59.9 + 14.7.
-    assert_close(r1.p_norm.sup, 0.09);
-    assert_close(r1.p_norm.sum, 53.91);
-    assert_close(r2.p_norm.sup, 0.149);
-    assert_close(r2.p_norm.sum, 74.6);
-    assert_eq!((r2.p_norm.count, r2.p_norm.invalid), (599, 0));
+    assert_close(r1.covariance.p_norm.sup, 0.09);
+    assert_close(r1.covariance.p_norm.sum, 53.91);
+    assert_close(r2.covariance.p_norm.sup, 0.149);
+    assert_close(r2.covariance.p_norm.sum, 74.6);
+    assert_eq!((r2.covariance.p_norm.count, r2.covariance.p_norm.invalid), (599, 0));
 
     // NIS over accepted rows only, observability, PD losses, stale neighbours, boxes.
-    assert_close(r1.nis_mean, 2.0);
-    assert_eq!(r1.nis_samples, 600);
-    assert_close(r2.nis_mean, 2.0);
-    assert_eq!(r2.nis_samples, 480);
-    assert_close(r1.obs_ratio_final, 1.0);
-    assert_close(r2.obs_ratio_final, 0.401);
-    assert_close(r2.obs_ratio_min, 0.401);
-    assert_eq!((r1.positive_definite_losses, r2.positive_definite_losses), (0, 1));
+    assert_close(r1.measurements.nis_mean, 2.0);
+    assert_eq!(r1.measurements.nis_samples, 600);
+    assert_close(r2.measurements.nis_mean, 2.0);
+    assert_eq!(r2.measurements.nis_samples, 480);
+    assert_close(r1.observability.obs_ratio_final, 1.0);
+    assert_close(r2.observability.obs_ratio_final, 0.401);
+    assert_close(r2.observability.obs_ratio_min, 0.401);
+    assert_eq!(
+        (r1.covariance.positive_definite_losses, r2.covariance.positive_definite_losses),
+        (0, 1)
+    );
     assert_eq!((r1.neighbours_stale_total, r2.neighbours_stale_total), (0, 60));
-    assert_eq!((r2.candidates_total, r2.rejected_total), (1200, 120));
+    assert_eq!((r2.measurements.candidates_total, r2.measurements.rejected_total), (1200, 120));
 
     // Iteration times: r2 is 10..=109 µs, each value six times.
-    let it1 = r1.iteration_us.expect("r1 times");
+    let it1 = r1.timing.iteration_us.expect("r1 times");
     assert_eq!((it1.count, it1.mean, it1.min, it1.max), (600, 35.0, 35.0, 35.0));
-    let it = r2.iteration_us.expect("r2 times");
+    let it = r2.timing.iteration_us.expect("r2 times");
     assert_eq!(it.count, 600);
     assert_close(Some(it.mean), 59.5);
     assert_eq!((it.min, it.max), (10.0, 109.0));
@@ -324,7 +315,7 @@ fn rows_are_matched_by_tick_not_by_position() {
     let c = s.formation.consensus.as_ref().unwrap();
     assert_eq!((c.complete_ticks, c.incomplete_ticks), (589, 11));
     assert_close(c.estimate.rms_m, 0.025);
-    assert_eq!(s.per_robot[1].ticks_logged, 590);
+    assert_eq!(s.per_robot[1].log.ticks_logged, 590);
 }
 
 #[test]
@@ -332,8 +323,8 @@ fn missing_truth_is_null_in_json() {
     let robots = robots();
     let mut rows = known_rows();
     for r in &mut rows {
-        (r.true_x, r.true_y, r.true_z) = (None, None, None);
-        (r.true_vx, r.true_vy, r.true_vz) = (None, None, None);
+        (r.truth.x, r.truth.y, r.truth.z) = (None, None, None);
+        (r.truth.vx, r.truth.vy, r.truth.vz) = (None, None, None);
     }
     let s = summarize(&input(&robots, &rows));
     let v = serde_json::to_value(&s).unwrap();
@@ -351,7 +342,7 @@ fn missing_truth_is_null_in_json() {
     // Truth only for robot 1: still no pair truth.
     let mut half = known_rows();
     for r in half.iter_mut().filter(|r| r.robot == "r2") {
-        (r.true_x, r.true_y, r.true_z) = (None, None, None);
+        (r.truth.x, r.truth.y, r.truth.z) = (None, None, None);
     }
     let s = summarize(&input(&robots, &half));
     assert!(s.formation.pairs["r2-r1"].truth.is_none());
@@ -367,38 +358,41 @@ fn non_finite_values_are_skipped_and_counted() {
         rows.iter().position(|r| r.robot == robot && r.tick == tick).unwrap()
     };
     let i = at(&mut rows, "r2", 400);
-    rows[i].est_x = f64::NAN;
+    rows[i].estimate.x = f64::NAN;
     let i = at(&mut rows, "r2", 401);
-    rows[i].p_norm2 = f64::INFINITY;
+    rows[i].uncertainty.norm2 = f64::INFINITY;
     let i = at(&mut rows, "r2", 402);
     rows[i].iter_us = f64::NAN;
     let i = at(&mut rows, "r2", 403);
     rows[i].t = f64::NAN;
     let i = at(&mut rows, "r2", 404);
-    assert!(rows[i].accepted);
-    rows[i].nis = Some(f64::NAN);
+    assert!(rows[i].association.accepted);
+    rows[i].association.nis = Some(f64::NAN);
     let i = at(&mut rows, "r2", 599);
-    rows[i].obs_ratio = f64::NAN;
+    rows[i].uncertainty.obs_ratio = f64::NAN;
     let i = at(&mut rows, "r2", 598);
-    rows[i].true_z = Some(f64::NEG_INFINITY);
+    rows[i].truth.z = Some(f64::NEG_INFINITY);
     // An all-NaN column: r1's observability ratio.
     for r in rows.iter_mut().filter(|r| r.robot == "r1") {
-        r.obs_ratio = f64::NAN;
+        r.uncertainty.obs_ratio = f64::NAN;
     }
 
     let s = summarize(&input(&robots, &rows));
     let r2 = &s.per_robot[1];
-    assert_eq!(r2.non_finite_values, 7);
-    assert_eq!(s.per_robot[0].non_finite_values, 600);
+    assert_eq!(r2.log.non_finite_values, 7);
+    assert_eq!(s.per_robot[0].log.non_finite_values, 600);
     assert_eq!(s.data.non_finite_values, 607);
-    assert_eq!((r2.p_norm.count, r2.p_norm.invalid), (598, 1));
-    assert_close(r2.p_norm.sup, 0.149);
-    assert_close(r2.p_norm.sum, 74.6 - (0.1 + 0.001 * 1.0));
-    assert_eq!((r2.iteration_us.unwrap().count, r2.iteration_invalid), (599, 1));
-    assert_eq!(r2.nis_samples, 479);
-    assert_close(r2.nis_mean, 2.0);
-    assert_close(r2.obs_ratio_final, 1.0 - 0.598);
-    assert!(s.per_robot[0].obs_ratio_final.is_none() && s.per_robot[0].obs_ratio_min.is_none());
+    assert_eq!((r2.covariance.p_norm.count, r2.covariance.p_norm.invalid), (598, 1));
+    assert_close(r2.covariance.p_norm.sup, 0.149);
+    assert_close(r2.covariance.p_norm.sum, 74.6 - (0.1 + 0.001 * 1.0));
+    assert_eq!((r2.timing.iteration_us.unwrap().count, r2.timing.iteration_invalid), (599, 1));
+    assert_eq!(r2.measurements.nis_samples, 479);
+    assert_close(r2.measurements.nis_mean, 2.0);
+    assert_close(r2.observability.obs_ratio_final, 1.0 - 0.598);
+    assert!(
+        s.per_robot[0].observability.obs_ratio_final.is_none()
+            && s.per_robot[0].observability.obs_ratio_min.is_none()
+    );
     // Position error: est NaN at 400 and t NaN at 403 are invalid; -inf z at 598 only spoils 3-D.
     assert_eq!(r2.position_error.invalid, 2);
     assert_close(r2.position_error.rms_xy_m, 0.004f64.sqrt());
@@ -421,27 +415,30 @@ fn non_finite_values_are_skipped_and_counted() {
     let mut bad = known_rows();
     for r in &mut bad {
         r.t = f64::NAN;
-        r.p_norm2 = f64::NAN;
+        r.uncertainty.norm2 = f64::NAN;
         r.iter_us = f64::NAN;
-        r.est_x = f64::NAN;
+        r.estimate.x = f64::NAN;
     }
     let s = summarize(&input(&robots, &bad));
     assert!(s.duration_s.is_none());
-    assert!(s.per_robot[0].p_norm.sup.is_none() && s.per_robot[0].p_norm.sum.is_none());
-    assert!(s.per_robot[0].iteration_us.is_none());
+    assert!(
+        s.per_robot[0].covariance.p_norm.sup.is_none()
+            && s.per_robot[0].covariance.p_norm.sum.is_none()
+    );
+    assert!(s.per_robot[0].timing.iteration_us.is_none());
     assert!(s.formation.pairs["r2-r1"].estimate.rms_m.is_none());
     let back: Summary = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
-    assert_eq!(back.per_robot[1].non_finite_values, s.per_robot[1].non_finite_values);
+    assert_eq!(back.per_robot[1].log.non_finite_values, s.per_robot[1].log.non_finite_values);
 }
 
 #[test]
 fn non_finite_values_counts_each_column_once() {
     let mut r = row("r1", 3);
     assert_eq!(non_finite_values(&r), 0);
-    r.p_vz = f64::NAN;
-    r.nis = Some(f64::INFINITY);
-    r.true_vy = Some(f64::NAN);
-    r.tilt_roll = f64::NEG_INFINITY;
+    r.uncertainty.vz = f64::NAN;
+    r.association.nis = Some(f64::INFINITY);
+    r.truth.vy = Some(f64::NAN);
+    r.command.tilt_roll = f64::NEG_INFINITY;
     assert_eq!(non_finite_values(&r), 4);
 }
 
@@ -453,11 +450,11 @@ fn unknown_and_duplicate_rows_are_counted() {
     rows.push(row("intruder", 6));
     // A second row for (r2, 450), with a huge error: the first one is kept.
     let mut dup = rows.iter().find(|r| r.robot == "r2" && r.tick == 450).unwrap().clone();
-    dup.est_x += 100.0;
+    dup.estimate.x += 100.0;
     rows.push(dup);
     let s = summarize(&input(&robots, &rows));
     assert_eq!((s.data.rows, s.data.unknown_robot_rows, s.data.duplicate_rows), (1203, 2, 1));
-    assert_eq!(s.per_robot[1].ticks_logged, 600);
+    assert_eq!(s.per_robot[1].log.ticks_logged, 600);
     assert_close(s.formation.pairs["r2-r1"].estimate.rms_m, 0.05);
     assert_eq!(s.ticks, N);
 }
@@ -543,15 +540,16 @@ fn degenerate_inputs_give_ok_with_nulls() {
         ("all NaN", &robots, {
             let mut rows = known_rows();
             for r in &mut rows {
-                (r.t, r.est_x, r.est_y, r.p_norm2) = (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
-                (r.obs_ratio, r.iter_us) = (f64::NAN, f64::INFINITY);
+                (r.t, r.estimate.x, r.estimate.y, r.uncertainty.norm2) =
+                    (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
+                (r.uncertainty.obs_ratio, r.iter_us) = (f64::NAN, f64::INFINITY);
             }
             rows
         }),
         ("huge values", &robots, {
             let mut rows = known_rows();
-            rows[7].est_x = 1e300;
-            rows[8].p_norm2 = f64::MAX;
+            rows[7].estimate.x = 1e300;
+            rows[8].uncertainty.norm2 = f64::MAX;
             rows[9].t = -1e200;
             rows
         }),
@@ -567,9 +565,9 @@ fn degenerate_inputs_give_ok_with_nulls() {
             "zero rows" => {
                 assert_eq!(s.ticks, 0);
                 assert!(s.duration_s.is_none());
-                assert!(s.per_robot.iter().all(|r| r.p_norm.sup.is_none()
-                    && r.missed_rate.is_none()
-                    && r.iteration_us.is_none()));
+                assert!(s.per_robot.iter().all(|r| r.covariance.p_norm.sup.is_none()
+                    && r.measurements.missed_rate.is_none()
+                    && r.timing.iteration_us.is_none()));
                 assert!(s.formation.pairs["r2-r1"].estimate.rms_m.is_none());
                 let svg = std::fs::read_to_string(dir.path().join("plots/p_norm.svg")).unwrap();
                 assert!(svg.contains("no data"), "empty panels say so");
@@ -582,17 +580,17 @@ fn degenerate_inputs_give_ok_with_nulls() {
             "one robot" => {
                 assert!(s.formation.pairs.is_empty() && s.formation.consensus.is_none());
                 assert_eq!(s.data.unknown_robot_rows, 600);
-                assert_close(s.per_robot[0].p_norm.sup, 0.09);
+                assert_close(s.per_robot[0].covariance.p_norm.sup, 0.09);
             }
             "one row" => {
                 assert_eq!(s.ticks, 1);
                 assert_close(s.duration_s, 0.0);
                 // k = 0 is P_0: excluded from sup and Σ.
-                assert!(s.per_robot[0].p_norm.sup.is_none());
+                assert!(s.per_robot[0].covariance.p_norm.sup.is_none());
                 assert_eq!(s.formation.pairs["r2-r1"].unpaired_ticks, 1);
             }
             "one row at k = 1" => {
-                assert_close(s.per_robot[1].p_norm.sup, 0.01);
+                assert_close(s.per_robot[1].covariance.p_norm.sup, 0.01);
                 assert_eq!(s.ticks, 2);
             }
             _ => {}

@@ -23,7 +23,7 @@ pub(super) fn component_consensus(
     rows: &[&LogRow],
 ) -> Option<f64> {
     let truth: Option<Vec<Vector2<f64>>> =
-        rows.iter().map(|r| Some(Vector2::new(r.true_x?, r.true_y?))).collect();
+        rows.iter().map(|r| Some(Vector2::new(r.truth.x?, r.truth.y?))).collect();
     let truth = truth?;
     let mut sum = 0.0;
     for c in 0..=labels.iter().copied().max()? {
@@ -74,7 +74,7 @@ pub(super) fn summarize(
         .map(|(info, rows)| {
             let (mut on, mut off, mut none) = (0, 0, 0);
             for (k, row) in rows {
-                match (row.topology_tick, schedule.at(*k)) {
+                match (row.links.topology_tick, schedule.at(*k)) {
                     (None, _) => none += 1,
                     (Some(t), Some(seg)) if t == seg.from_tick => on += 1,
                     _ => off += 1,
@@ -85,7 +85,7 @@ pub(super) fn summarize(
                 .skip(1)
                 .filter_map(|seg| {
                     rows.range(seg.from_tick..)
-                        .find(|(_, r)| r.topology_tick.is_some_and(|t| t >= seg.from_tick))
+                        .find(|(_, r)| r.links.topology_tick.is_some_and(|t| t >= seg.from_tick))
                         .map(|(k, _)| k - seg.from_tick)
                 })
                 .max();

@@ -3,7 +3,7 @@
 //! ([`fidelity`](super::fidelity)), and the score's summary line.
 
 use super::fidelity::{self, Score};
-use super::{PaperRow, RunMetrics, Stat, fmt_stat, perceptions, stat};
+use super::{PaperRow, Stat, TableMetrics, fmt_stat, perceptions, stat};
 use crate::predict::Prediction;
 use advswarm_experiment::atomic::write_atomic;
 use anyhow::Context;
@@ -57,7 +57,7 @@ const CSV_HEADER: [&str; 38] = [
 pub(super) fn write_tables(
     out: &Path,
     chosen: &[&PaperRow],
-    results: &BTreeMap<u32, Vec<RunMetrics>>,
+    results: &BTreeMap<u32, Vec<TableMetrics>>,
     predicted: &BTreeMap<u32, Prediction>,
     seeds: u64,
     variant: &str,
@@ -103,7 +103,7 @@ pub(super) fn write_tables(
 /// columns, so the tables read on their own.
 fn write_preamble(
     md: &mut String,
-    results: &BTreeMap<u32, Vec<RunMetrics>>,
+    results: &BTreeMap<u32, Vec<TableMetrics>>,
     seeds: u64,
     variant: &str,
 ) -> anyhow::Result<()> {
@@ -169,8 +169,8 @@ struct RowStats {
 
 impl RowStats {
     /// Mean ± std of every metric over `runs` (one per seed), with the `prediction`'s sup and Σ.
-    fn of(runs: &[RunMetrics], prediction: Option<&Prediction>) -> Self {
-        let f = |g: fn(&RunMetrics) -> Option<f64>| stat(runs.iter().filter_map(g));
+    fn of(runs: &[TableMetrics], prediction: Option<&Prediction>) -> Self {
+        let f = |g: fn(&TableMetrics) -> Option<f64>| stat(runs.iter().filter_map(g));
         RowStats {
             rms: f(|m| m.rms_p21),
             sup: f(|m| m.sup_p),
@@ -271,7 +271,7 @@ fn write_md_row(md: &mut String, r: &PaperRow, s: &RowStats, v: &Verdicts) -> an
 
 /// One experiment's row of tables.csv, in the order of [`CSV_HEADER`]; a metric without runs
 /// is an empty cell.
-fn csv_row(r: &PaperRow, runs: &[RunMetrics], s: &RowStats, v: &Verdicts) -> [String; 38] {
+fn csv_row(r: &PaperRow, runs: &[TableMetrics], s: &RowStats, v: &Verdicts) -> [String; 38] {
     let num = |s: Option<Stat>, std: bool| {
         s.map_or(String::new(), |s| format!("{}", if std { s.std } else { s.mean }))
     };

@@ -1,5 +1,5 @@
 //! The launcher's watch over a running experiment: what it hears of the simulator's clock
-//! ([`Watch`], this run's only), progress on the terminal, and how supervision ends ([`Ended`]):
+//! ([`RunWatch`], this run's only), progress on the terminal, and how supervision ends ([`Ended`]):
 //! the stop tick, a failed process (lockstep ends at once; realtime records it and flies on), or
 //! a signal to the launcher.
 
@@ -21,7 +21,7 @@ pub(super) const AGENT_EXIT_GRACE: Duration = Duration::from_secs(10);
 
 /// What the launcher heard of the simulator's clock.
 #[derive(Debug, Default)]
-pub(super) struct Watch {
+pub(super) struct RunWatch {
     /// This run's nonce: another run's clock on the same router is not this run's.
     pub run: u64,
     /// The last tick published (not the stop tick).
@@ -30,7 +30,7 @@ pub(super) struct Watch {
     pub stopped: bool,
 }
 
-impl Watch {
+impl RunWatch {
     /// Takes in one clock sample; returns it unless it is the stop or does not decode.
     pub fn hear(&mut self, payload: &[u8]) -> Option<Clock> {
         let c = advswarm_protocol::decode::<Clock>(payload).ok()?;
@@ -60,7 +60,7 @@ pub(super) enum Ended {
 pub(super) struct Supervisor<'a> {
     pub exp: &'a Experiment,
     pub run: &'a RunDir,
-    pub watch: &'a mut Watch,
+    pub watch: &'a mut RunWatch,
     pub verdict: &'a mut Verdict,
     pub verbose: bool,
     /// The ticks' bar (or plain lines) while supervising, when `verbose`.
@@ -95,7 +95,7 @@ impl Supervisor<'_> {
                             // The real links follow σ(t); faults are injected on the run's clock.
                             l.follow(exp, c.tick, c.t_s)?;
                             if l.faults(c.t_s)? {
-                                super::write_processes(self.run, children, Some(l))?;
+                                write_processes(self.run, children, Some(l))?;
                             }
                         }
                         if let Some(p) = self.progress.as_mut()
@@ -221,4 +221,19 @@ pub(super) async fn launcher_signal() -> &'static str {
         // (their parent-death signal); the run still ends on its own.
         _ => std::future::pending().await,
     }
+}
+
+/// Writes `processes.json`: every process running for the run, the lab's too. Written once the
+/// children are spawned, and again when the lab restarts a router, so that whoever watches the
+/// run (or makes sure none of it is left) knows the new router's pid rather than the dead one's.
+pub(super) fn write_processes(
+    run: &RunDir,
+    children: &[Child],
+    lab: Option<&lab::LabRun>,
+) -> anyhow::Result<()> {
+    let mut pids: Vec<_> = children.iter().map(Child::status).collect();
+    if let Some(l) = lab {
+        pids.extend(l.children.iter().map(Child::status));
+    }
+    advswarm_experiment::rundir::write_json(&run.processes_json(), &pids)
 }

@@ -5,7 +5,7 @@
 //! done mean the simulator repeated it, and the tick's outputs go out again.
 
 use super::drive::Drive;
-use super::{Agent, Schedule};
+use super::{Agent, Pacing};
 use advswarm_experiment::stats::DropReason;
 use advswarm_protocol::{Clock, Detections, Vio};
 use std::collections::BTreeMap;
@@ -22,8 +22,8 @@ pub(super) struct Lockstep {
 impl<D: Drive> Agent<D> {
     fn lockstep_mut(&mut self) -> &mut Lockstep {
         match &mut self.schedule {
-            Schedule::Lockstep(l) => l,
-            Schedule::Realtime(_) => {
+            Pacing::Lockstep(l) => l,
+            Pacing::Realtime(_) => {
                 unreachable!("lockstep input handled under the realtime schedule")
             }
         }
@@ -95,7 +95,7 @@ impl<D: Drive> Agent<D> {
 
     /// What tick `next` still waits for, for the stall error.
     pub(super) fn waiting_for(&self) -> String {
-        let Schedule::Lockstep(l) = &self.schedule else { return "realtime".into() };
+        let Pacing::Lockstep(l) = &self.schedule else { return "realtime".into() };
         let k = l.next;
         let mut missing = Vec::new();
         if !l.detections.contains_key(&k) {

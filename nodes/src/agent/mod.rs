@@ -56,7 +56,7 @@ use tokio::sync::mpsc;
 
 /// The schedule in force (one per process: the variants' sizes do not matter).
 #[allow(clippy::large_enum_variant)]
-enum Schedule {
+enum Pacing {
     Lockstep(Lockstep),
     Realtime(Realtime),
 }
@@ -71,7 +71,7 @@ struct Agent<D: Drive> {
     boxes: Vec<BoxObservation>,
     inputs: Inputs,
     links: Links,
-    schedule: Schedule,
+    schedule: Pacing,
     outputs: Outputs,
     drive: D,
     /// `[perception] source = "detector"`: the ONNX detector on this robot's camera frames.
@@ -298,12 +298,12 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
 }
 
 /// The schedule of the experiment's clock (realtime's with its detections grace).
-fn schedule_of(exp: &Experiment) -> anyhow::Result<Schedule> {
+fn schedule_of(exp: &Experiment) -> anyhow::Result<Pacing> {
     Ok(match exp.experiment.clock {
-        ClockKind::Lockstep => Schedule::Lockstep(Lockstep::default()),
+        ClockKind::Lockstep => Pacing::Lockstep(Lockstep::default()),
         ClockKind::Realtime => {
             let grace = config::duration("agent.detections_grace_s", exp.agent.detections_grace_s)?;
-            Schedule::Realtime(Realtime::new(grace))
+            Pacing::Realtime(Realtime::new(grace))
         }
     })
 }
@@ -355,13 +355,13 @@ impl<D: Drive> Agent<D> {
     /// The schedule's next tick.
     fn next(&self) -> u64 {
         match &self.schedule {
-            Schedule::Lockstep(l) => l.next,
-            Schedule::Realtime(r) => r.next,
+            Pacing::Lockstep(l) => l.next,
+            Pacing::Realtime(r) => r.next,
         }
     }
 
     fn lockstep(&self) -> bool {
-        matches!(self.schedule, Schedule::Lockstep(_))
+        matches!(self.schedule, Pacing::Lockstep(_))
     }
 
     /// Handles inputs until the stop tick, a signal, the drive's end, a stall or an error.
@@ -421,8 +421,8 @@ impl<D: Drive> Agent<D> {
                 }
             }
             AgentInput::Vio(v) => match self.schedule {
-                Schedule::Lockstep(_) => self.lockstep_vio(v, &key).await,
-                Schedule::Realtime(_) => self.realtime_vio(v, &key).await,
+                Pacing::Lockstep(_) => self.lockstep_vio(v, &key).await,
+                Pacing::Realtime(_) => self.realtime_vio(v, &key).await,
             },
             AgentInput::State { from, state } => {
                 self.watch.on_state(from, &state);
@@ -433,7 +433,7 @@ impl<D: Drive> Agent<D> {
                 match self.links.on_state(from, state.header.tick, usable, lockstep, next) {
                     Err(reason) => self.inputs.drops.count(reason, &key),
                     Ok(()) => {
-                        if let Schedule::Realtime(r) = &mut self.schedule {
+                        if let Pacing::Realtime(r) = &mut self.schedule {
                             r.observe_latency(state.header.stamp_ns);
                         }
                     }
@@ -468,8 +468,8 @@ impl<D: Drive> Agent<D> {
     /// One frame's boxes, from the bus or from this agent's own detector.
     async fn on_detections(&mut self, d: Detections, key: &str) -> anyhow::Result<()> {
         match self.schedule {
-            Schedule::Lockstep(_) => self.lockstep_detections(d, key).await,
-            Schedule::Realtime(_) => self.realtime_detections(d, key).await,
+            Pacing::Lockstep(_) => self.lockstep_detections(d, key).await,
+            Pacing::Realtime(_) => self.realtime_detections(d, key).await,
         }
     }
 
@@ -568,8 +568,8 @@ impl<D: Drive> Agent<D> {
         }
         let next = report.k + 1;
         match &mut self.schedule {
-            Schedule::Lockstep(l) => l.next = next,
-            Schedule::Realtime(r) => r.next = next,
+            Pacing::Lockstep(l) => l.next = next,
+            Pacing::Realtime(r) => r.next = next,
         }
         Ok(())
     }
@@ -590,14 +590,14 @@ impl<D: Drive> Agent<D> {
 
     fn write_stats(&mut self, out: &std::path::Path) -> anyhow::Result<()> {
         let (latency, boxless) = match &mut self.schedule {
-            Schedule::Realtime(r) => {
+            Pacing::Realtime(r) => {
                 let samples = r.latency_us.len();
                 let p = advswarm_experiment::stats::Percentiles::of(&mut r.latency_us).map(|p| {
                     advswarm_experiment::stats::Percentiles { samples: Some(samples), ..p }
                 });
                 (p, r.boxless_ticks)
             }
-            Schedule::Lockstep(_) => (None, 0),
+            Pacing::Lockstep(_) => (None, 0),
         };
         let stats = advswarm_experiment::stats::AgentStats {
             peak_rss_mib: advswarm_bus::process::peak_rss_mib(),

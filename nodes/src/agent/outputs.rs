@@ -6,7 +6,9 @@ use super::drive::Drive;
 use advswarm_agent::pipeline::TickReport;
 use advswarm_agent::rejection::Rejections;
 use advswarm_bus::Outlet;
-use advswarm_experiment::runlog::{LogRow, RowWriter};
+use advswarm_experiment::runlog::{
+    Association, Control, Estimate, Lie, LinkUse, LogRow, RowWriter, Truth, Uncertainty,
+};
 use advswarm_protocol::{
     Alarm, Command, Covariance6, Header, RejectCounts, RobotId, State, SwarmName, Telemetry,
     Timings,
@@ -60,8 +62,8 @@ pub(super) struct Outputs {
     pub compromise: Option<advswarm_attacker::Compromise>,
     /// `<robot>/alarm`.
     alarm: Outlet,
-    /// The monitors' alarms in force, for the rows from here on (`Watch::label`).
-    pub alarms: String,
+    /// The monitors' alarms in force, for the rows from here on (`Watch::labels`).
+    pub alarms: Vec<String>,
     /// The neighbours the sight check accuses now, for the states from here on.
     pub accuses: Vec<RobotId>,
 }
@@ -84,7 +86,7 @@ impl Outputs {
             state: Outlet::declare(comm, key(Topic::State)?).await?,
             telemetry: Outlet::declare(session, key(Topic::Telemetry)?).await?,
             alarm: Outlet::declare(session, key(Topic::Alarm)?).await?,
-            alarms: String::new(),
+            alarms: Vec::new(),
             accuses: Vec::new(),
             log: RowWriter::create(log)?,
             swarm,
@@ -112,7 +114,7 @@ impl Outputs {
             // Taken over: the neighbours hear the lie, the robot flies on its estimate.
             let p = &mut out.state.position;
             let claim = c.claim(report.k, report.t, [p[0], p[1]]);
-            (out.row.lie_x, out.row.lie_y) = (Some(claim[0] - p[0]), Some(claim[1] - p[1]));
+            (out.row.lie.x, out.row.lie.y) = (Some(claim[0] - p[0]), Some(claim[1] - p[1]));
             (p[0], p[1]) = (claim[0], claim[1]);
         }
         if self.stamp_on_publish {
@@ -154,7 +156,7 @@ impl Outputs {
                 })
                 .await?;
         }
-        self.alarms = watch.label();
+        self.alarms = watch.labels();
         self.accuses = watch.accused().into_iter().filter_map(|j| ids.get(j).cloned()).collect();
         Ok(())
     }
@@ -194,8 +196,8 @@ impl Outputs {
             },
             telemetry: Telemetry {
                 header,
-                candidates: row.candidates,
-                accepted: row.accepted_box,
+                candidates: row.association.candidates,
+                accepted: row.association.accepted_box,
                 rejected,
                 nis: step.nis,
                 p_norm2: step.p_norm2,
@@ -252,48 +254,45 @@ impl Outputs {
             robot: self.me.as_str().to_owned(),
             tick: report.k,
             t: report.t,
-            est_x: x[0],
-            est_y: x[1],
-            est_z: x[2],
-            est_vx: v.x,
-            est_vy: v.y,
-            est_vz: v.z,
-            p_x: p[(0, 0)],
-            p_y: p[(1, 1)],
-            p_z: p[(2, 2)],
-            p_vx: p[(3, 3)],
-            p_vy: p[(4, 4)],
-            p_vz: p[(5, 5)],
-            p_norm2: step.p_norm2,
-            accepted,
-            accepted_box: step.accepted.map(|a| sat(a as u64)),
-            candidates: sat(report.candidates as u64),
-            rejected: rejected.total(),
-            nis: step.nis,
-            obs_ratio: step.obs_ratio,
-            positive_definite: step.positive_definite,
-            tilt_pitch: tilt.pitch,
-            tilt_roll: tilt.roll,
-            vertical_speed: report.vertical_speed,
-            rc_roll: rc.roll,
-            rc_pitch: rc.pitch,
-            rc_throttle: rc.throttle,
-            rc_yaw: rc.yaw,
-            neighbours_used: sat(report.neighbours_used as u64),
-            neighbours_stale: context.stale,
-            neighbours_trimmed: sat((report.trimmed[0] + report.trimmed[1]) as u64),
-            topology_tick: context.topology_tick,
+            estimate: Estimate { x: x[0], y: x[1], z: x[2], vx: v.x, vy: v.y, vz: v.z },
+            uncertainty: Uncertainty {
+                x: p[(0, 0)],
+                y: p[(1, 1)],
+                z: p[(2, 2)],
+                vx: p[(3, 3)],
+                vy: p[(4, 4)],
+                vz: p[(5, 5)],
+                norm2: step.p_norm2,
+                positive_definite: step.positive_definite,
+                obs_ratio: step.obs_ratio,
+            },
+            association: Association {
+                accepted,
+                accepted_box: step.accepted.map(|a| sat(a as u64)),
+                candidates: sat(report.candidates as u64),
+                rejected: rejected.total(),
+                nis: step.nis,
+            },
+            command: Control {
+                tilt_pitch: tilt.pitch,
+                tilt_roll: tilt.roll,
+                vertical_speed: report.vertical_speed,
+                rc_roll: rc.roll,
+                rc_pitch: rc.pitch,
+                rc_throttle: rc.throttle,
+                rc_yaw: rc.yaw,
+            },
+            links: LinkUse {
+                used: sat(report.neighbours_used as u64),
+                stale: context.stale,
+                trimmed: sat((report.trimmed[0] + report.trimmed[1]) as u64),
+                topology_tick: context.topology_tick,
+            },
             iter_us: micros(report.timings.total),
             busy: context.busy,
-            lie_x: None,
-            lie_y: None,
+            lie: Lie::default(),
             alarms: self.alarms.clone(),
-            true_x: None,
-            true_y: None,
-            true_z: None,
-            true_vx: None,
-            true_vy: None,
-            true_vz: None,
+            truth: Truth::default(),
         }
     }
 }

@@ -6,7 +6,7 @@
 //! odometry itself (a Tello's state strings), when VIO is only the latest odometry.
 
 use super::drive::Drive;
-use super::{Agent, Schedule};
+use super::{Agent, Pacing};
 use advswarm_experiment::stats::DropReason;
 use advswarm_protocol::{Detections, Vio};
 use std::time::{Duration, Instant};
@@ -54,8 +54,8 @@ impl Realtime {
 impl<D: Drive> Agent<D> {
     fn realtime_mut(&mut self) -> &mut Realtime {
         match &mut self.schedule {
-            Schedule::Realtime(r) => r,
-            Schedule::Lockstep(_) => {
+            Pacing::Realtime(r) => r,
+            Pacing::Lockstep(_) => {
                 unreachable!("realtime input handled under the lockstep schedule")
             }
         }
@@ -101,7 +101,7 @@ impl<D: Drive> Agent<D> {
     pub(super) fn wake_in(&self) -> Duration {
         let idle = self.drive.idle_wake();
         match &self.schedule {
-            Schedule::Realtime(Realtime { vio_arrived: Some(at), grace, .. }) => {
+            Pacing::Realtime(Realtime { vio_arrived: Some(at), grace, .. }) => {
                 (*at + *grace).saturating_duration_since(Instant::now()).min(idle)
             }
             _ => idle,
@@ -110,7 +110,7 @@ impl<D: Drive> Agent<D> {
 
     /// Runs the pending VIO tick without boxes if its detections are overdue.
     pub(super) async fn run_overdue_tick(&mut self) -> anyhow::Result<()> {
-        if let Schedule::Realtime(r) = &self.schedule
+        if let Pacing::Realtime(r) = &self.schedule
             && r.vio_arrived.is_some_and(|at| at.elapsed() >= r.grace)
         {
             self.run_overdue_tick_now().await?;

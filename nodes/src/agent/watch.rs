@@ -322,21 +322,21 @@ impl Watch {
         out
     }
 
-    /// The alarms in force, for the log: `misses gated sight:r2` (empty when none).
-    pub fn label(&self) -> String {
-        let mut out = String::new();
-        for kind in self.active.keys() {
-            if !out.is_empty() {
-                out.push(' ');
-            }
-            let (monitor, about) = wire(*kind);
-            out.push_str(monitor.name());
-            if let Some(j) = about {
-                out.push(':');
-                out.push_str(self.names.get(j).map_or("?", String::as_str));
-            }
-        }
-        out
+    /// The alarms in force, for the log: `misses`, `gated`, `sight:r2`, … (empty when none).
+    pub fn labels(&self) -> Vec<String> {
+        self.active
+            .keys()
+            .map(|kind| {
+                let (monitor, about) = wire(*kind);
+                match about {
+                    Some(j) => {
+                        let name = self.names.get(j).map_or("?", String::as_str);
+                        format!("{}:{name}", monitor.name())
+                    }
+                    None => monitor.name().to_owned(),
+                }
+            })
+            .collect()
     }
 
     /// The name of robot `j` (for an alarm's `about`).

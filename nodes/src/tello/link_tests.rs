@@ -69,7 +69,7 @@ impl Drop for Sky {
 }
 
 async fn outlets() -> (zenoh::Session, LinkOutlets) {
-    let spec = SessionSpec { mode: Some("peer".into()), ..Default::default() };
+    let spec = SessionSpec { mode: Some(advswarm_bus::SessionMode::Peer), ..Default::default() };
     let session = bus::open(&spec).await.unwrap();
     let key = |topic| {
         let (swarm, robot) = (SwarmName::new("t").unwrap(), RobotId::new("r1").unwrap());

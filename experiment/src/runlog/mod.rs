@@ -9,6 +9,10 @@
 //! writes `log.csv` (whole, atomically), one [`LogRow`] per robot per tick. All files are CSV with a header line; an
 //! empty cell is a missing value (no truth for that tick, no NIS on a missed measurement).
 
+mod log_row;
+
+pub use log_row::{Association, Control, Estimate, Lie, LinkUse, LogRow, Truth, Uncertainty};
+
 use anyhow::Context;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -16,113 +20,6 @@ use std::collections::HashMap;
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-
-/// One robot at one tick: what its agent knew at the end of tick k, and the truth beside it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LogRow {
-    /// Robot name.
-    pub robot: String,
-    /// Tick k.
-    pub tick: u64,
-    /// Simulation (lockstep) or wall (realtime) time of the tick, s.
-    pub t: f64,
-    /// Estimated position, robot minus landmark, world frame, m.
-    pub est_x: f64,
-    /// See `est_x`.
-    pub est_y: f64,
-    /// See `est_x`.
-    pub est_z: f64,
-    /// Estimated velocity in W (the filter's v − v_ref plus v_ref), m/s.
-    pub est_vx: f64,
-    /// See `est_vx`.
-    pub est_vy: f64,
-    /// See `est_vx`.
-    pub est_vz: f64,
-    /// Diagonal of P_k: position variances, m².
-    pub p_x: f64,
-    /// See `p_x`.
-    pub p_y: f64,
-    /// See `p_x`.
-    pub p_z: f64,
-    /// Diagonal of P_k: velocity variances, (m/s)².
-    pub p_vx: f64,
-    /// See `p_vx`.
-    pub p_vy: f64,
-    /// See `p_vx`.
-    pub p_vz: f64,
-    /// ‖P_k‖₂.
-    pub p_norm2: f64,
-    /// Whether a position was associated this tick (β̄_k = 1).
-    pub accepted: bool,
-    /// Index in the frame's boxes of the associated one (the attacker appends its spurious
-    /// boxes after the real ones, so an index past them means a spurious box got through).
-    pub accepted_box: Option<u32>,
-    /// Boxes received this tick.
-    pub candidates: u32,
-    /// Boxes rejected this tick, all reasons together.
-    pub rejected: u32,
-    /// Normalised innovation squared of the accepted position.
-    pub nis: Option<f64>,
-    /// Observability ratio Tr(W_AD)/Tr(W_SD) so far (eq. obs_quality).
-    pub obs_ratio: f64,
-    /// Whether P_k is positive definite.
-    pub positive_definite: bool,
-    /// Commanded tilt, pitch, rad.
-    pub tilt_pitch: f64,
-    /// Commanded tilt, roll, rad.
-    pub tilt_roll: f64,
-    /// Commanded vertical speed, m/s.
-    pub vertical_speed: f64,
-    /// Tello rc roll, percent.
-    pub rc_roll: i8,
-    /// Tello rc pitch, percent.
-    pub rc_pitch: i8,
-    /// Tello rc throttle, percent.
-    pub rc_throttle: i8,
-    /// Tello rc yaw, percent.
-    pub rc_yaw: i8,
-    /// Neighbours whose state entered the consensus law this tick.
-    pub neighbours_used: u32,
-    /// Neighbours the topology gave but whose data was missing or too old (a_ij set to 0).
-    pub neighbours_stale: u32,
-    /// With `[coordination] resilient`: neighbour values W-MSR trimmed, x and y together.
-    #[serde(default)]
-    pub neighbours_trimmed: u32,
-    /// First tick of the graph of σ(t) this tick used (the `topology` message's tick); empty
-    /// when none was published.
-    #[serde(default)]
-    pub topology_tick: Option<u64>,
-    /// Time of the agent's computation for this tick (estimation and coordination), µs.
-    pub iter_us: f64,
-    /// Lockstep under `[agent] overload_s_per_box`: the loop was still busy with an earlier
-    /// frame, so this tick holds that tick's estimate and command (no frame processed).
-    #[serde(default)]
-    pub busy: bool,
-    /// `[attack.compromised]` on this robot: what it added to the x position it published
-    /// (the lie its neighbours heard), m; empty for an honest robot.
-    #[serde(default)]
-    pub lie_x: Option<f64>,
-    /// See `lie_x`.
-    #[serde(default)]
-    pub lie_y: Option<f64>,
-    /// The monitors' alarms in force after this tick, space-separated (`misses gated
-    /// sight:r2`); empty when none (`[monitor]`, `node::agent::watch`).
-    #[serde(default)]
-    pub alarms: String,
-    /// True position, robot minus landmark, W, m: filled in by the launcher from `truth.csv`,
-    /// empty in the agent's own file and where the simulator logged no truth for the tick.
-    pub true_x: Option<f64>,
-    /// See `true_x`.
-    pub true_y: Option<f64>,
-    /// See `true_x`.
-    pub true_z: Option<f64>,
-    /// True velocity, W, m/s (as `true_x`).
-    pub true_vx: Option<f64>,
-    /// See `true_vx`.
-    pub true_vy: Option<f64>,
-    /// See `true_vx`.
-    pub true_vz: Option<f64>,
-}
 
 /// The simulator's ground truth of one robot at tick k (metrics only; no agent reads it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -269,12 +166,12 @@ pub fn fill_truth(rows: &mut [LogRow], truth: &[TruthRow]) {
         truth.iter().map(|t| ((t.robot.as_str(), t.tick), t)).collect();
     for row in rows {
         let t = index.get(&(row.robot.as_str(), row.tick)).copied();
-        row.true_x = t.map(|t| t.x);
-        row.true_y = t.map(|t| t.y);
-        row.true_z = t.map(|t| t.z);
-        row.true_vx = t.map(|t| t.vx);
-        row.true_vy = t.map(|t| t.vy);
-        row.true_vz = t.map(|t| t.vz);
+        row.truth.x = t.map(|t| t.x);
+        row.truth.y = t.map(|t| t.y);
+        row.truth.z = t.map(|t| t.z);
+        row.truth.vx = t.map(|t| t.vx);
+        row.truth.vy = t.map(|t| t.vy);
+        row.truth.vz = t.map(|t| t.vz);
     }
 }
 
