@@ -5,7 +5,7 @@
 //! agent process per robot); `sim` and `agent` are those processes; `replay` runs the estimator
 //! over a recorded trace (JSON lines); `router` is a Zenoh router for deployments across hosts;
 //! `netlab` and `delay-proxy` build network-namespace labs (`advswarm_lab::netlab`); `virtual-tello` answers
-//! the Tello SDK over UDP as one or several simulated drones (`advswarm_lab::tello`).
+//! the Tello SDK over UDP as one or several simulated drones (`advswarm_nodes::tello::cli`).
 
 // The doc comments here are the command line's help, not documentation: `[attack]` and
 // `<robot>` are what a user types.
@@ -13,10 +13,10 @@
 
 use advswarm_bus::{router, security};
 use advswarm_lab::{
-    compare, compare_defences, netlab, perception, predict, record, replay, reproduce, run, tello,
-    view,
+    compare, compare_defences, netlab, perception, predict, record, replay, reproduce, run, view,
 };
 use advswarm_nodes as node;
+use advswarm_nodes::tello::cli as tello;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::io::Write;

@@ -167,6 +167,18 @@ impl PinholeCamera {
     }
 }
 
+/// The factors that take a box from an `image`'s pixels (0 × 0: already the calibration's)
+/// into the `calibration`'s; `None` when the two differ in aspect ratio by more than a pixel.
+pub fn to_calibration(image: (u32, u32), calibration: (u32, u32)) -> Option<[f64; 2]> {
+    if image.0 == 0 || image.1 == 0 || image == calibration {
+        return Some([1.0, 1.0]);
+    }
+    let sx = f64::from(calibration.0) / f64::from(image.0);
+    let sy = f64::from(calibration.1) / f64::from(image.1);
+    let tolerance = 1.0 / f64::from(calibration.0.min(calibration.1).max(1));
+    ((sx / sy - 1.0).abs() <= tolerance).then_some([sx, sy])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

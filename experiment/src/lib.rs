@@ -22,6 +22,7 @@ pub mod netlab;
 pub mod network;
 pub mod outcome;
 pub mod perception;
+pub mod preflight;
 pub mod robots;
 pub mod role;
 pub mod rundir;

@@ -150,7 +150,7 @@ fn attack_metrics(out: &RunDir) -> anyhow::Result<AttackMetrics> {
     // No camera log: no image models in this config.
     let image_log = out.image_attack_csv(&robot);
     if image_log.exists() {
-        let rows: Vec<advswarm_nodes::attacker::ImageAttackRow> = read_rows(&image_log)?;
+        let rows: Vec<advswarm_experiment::runlog::ImageAttackRow> = read_rows(&image_log)?;
         let attacked = rows
             .iter()
             .filter(|r| r.status == advswarm_experiment::stats::ImageAttackStatus::Attacked)

@@ -253,7 +253,7 @@ fn attack_start(out: &RunDir, exp: &Experiment, rows: &[LogRow]) -> anyhow::Resu
         }
         let image = out.image_attack_csv(&r.name);
         if image.exists() {
-            let frames: Vec<advswarm_nodes::attacker::ImageAttackRow> = read_rows(&image)?;
+            let frames: Vec<advswarm_experiment::runlog::ImageAttackRow> = read_rows(&image)?;
             if let Some(f) = frames
                 .iter()
                 .find(|f| f.status == advswarm_experiment::stats::ImageAttackStatus::Attacked)

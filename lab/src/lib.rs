@@ -3,8 +3,7 @@
 //! [`compare`], [`compare_defences`]), the network-namespace lab ([`netlab`]), the report
 //! ([`report`]), the Riccati prediction ([`predict`]), replaying a trace through the estimator
 //! ([`replay`], [`trace`]), the recorder and viewer commands ([`record`], [`view`]), the
-//! renderer's dataset and the detector's evaluation ([`perception`]), and the Tello command
-//! line ([`tello`]).
+//! renderer's dataset and the detector's evaluation ([`perception`]).
 
 #![warn(missing_docs)]
 
@@ -22,6 +21,5 @@ pub mod report;
 pub mod reproduce;
 pub mod run;
 pub mod runner;
-pub mod tello;
 pub mod trace;
 pub mod view;

@@ -66,7 +66,7 @@ pub fn robot_trace(file: &Path, exp: &Experiment, robot: &str) -> anyhow::Result
 
     // The run of the recording's first message (a recorder on a shared router may have heard
     // others), and only what names this robot: as its agent refused the rest.
-    let run = advswarm_nodes::play::run_of(file)?;
+    let run = advswarm_bus::record::read::run_of(file)?;
     let mut by_tick: BTreeMap<u64, Parts> = BTreeMap::new();
     let (mut undecodable, mut refused) = (0, 0);
     let mut reading = Reading::open(file)?;
@@ -113,7 +113,7 @@ pub fn robot_trace(file: &Path, exp: &Experiment, robot: &str) -> anyhow::Result
         };
         // As the agent: boxes in the calibrated camera's pixels, v − v_ref(k), the tick's
         // time from its boxes' stamp.
-        let boxes = match advswarm_nodes::agent::to_calibration(
+        let boxes = match advswarm_agent::camera::to_calibration(
             (d.image_width, d.image_height),
             calibration,
         ) {

@@ -11,6 +11,7 @@
 //! recording's `--run-id` (`run --play` reads it from the file).
 
 use crate::sim::command::accept_command;
+use advswarm_bus::record::read::run_of;
 use advswarm_bus::record::read::{Reading, Recorded};
 use advswarm_bus::{self as bus, Inbound, Outlet, SessionSpec};
 use advswarm_experiment::rundir::{self, RunDir};
@@ -86,14 +87,6 @@ pub struct PlayArgs {
     /// Accepted for the launcher's sake (a recording has no random draws left).
     #[arg(long, hide = true)]
     pub seed: Option<u64>,
-}
-
-/// The run nonce a recording's messages carry (the first header's).
-pub fn run_of(file: &Path) -> anyhow::Result<u64> {
-    let mut reading = Reading::open(file)?;
-    reading
-        .find_map(|m| decode_header(&m.data).ok().map(|h| h.run))
-        .with_context(|| format!("{}: no message of ours in it", file.display()))
 }
 
 /// Runs `advswarm play`.

@@ -109,3 +109,11 @@ impl Iterator for Reading {
         }
     }
 }
+
+/// The run nonce a recording's messages carry (the first header's).
+pub fn run_of(file: &Path) -> anyhow::Result<u64> {
+    let mut reading = Reading::open(file)?;
+    reading
+        .find_map(|m| advswarm_protocol::decode_header(&m.data).ok().map(|h| h.run))
+        .with_context(|| format!("{}: no message of ours in it", file.display()))
+}

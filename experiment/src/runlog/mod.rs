@@ -13,6 +13,9 @@ mod log_row;
 
 pub use log_row::{Association, Control, Estimate, Lie, LinkUse, LogRow, Truth, Uncertainty};
 
+use crate::stats::ImageAttackStatus;
+use advswarm_attacker::ImageOutcome;
+use advswarm_protocol::RobotId;
 use anyhow::Context;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -198,6 +201,94 @@ pub struct AttackRow {
     pub lost: bool,
     /// Delay drawn for the message, s (realtime: applied; lockstep: logged only).
     pub delay_s: f64,
+}
+
+/// What the image models did to one target's camera frame at one tick
+/// (`image-attack-<robot>.csv`, one row per frame answered, resends excluded).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ImageAttackRow {
+    /// The attacked robot.
+    pub robot: String,
+    /// Tick k of the frame.
+    pub tick: u64,
+    /// What became of the frame (all but `attacked` pass it on byte for byte).
+    pub status: ImageAttackStatus,
+    /// The image models active this tick, in application order, joined by `+`
+    /// (`perturbation+paste+occlusion+noise`); empty when none.
+    pub models: String,
+    /// Pixels with at least one channel changed, input to output (before re-encoding).
+    pub pixels_changed: u64,
+    /// L∞ of the change, 0–255 units.
+    pub linf: u8,
+    /// L2 of the change over every channel of every pixel, 0–255 units.
+    pub l2: f64,
+    /// Copies of the target pasted.
+    pub pasted: u32,
+    /// Pasted copies skipped as degenerate.
+    pub paste_skipped: u32,
+    /// Fraction of the target's box the occlusion covered (0 when none).
+    pub occluded_fraction: f64,
+    /// Occlusion or paste was active but the oracle boxes had no usable target box.
+    pub no_target: bool,
+    /// Why the image was rejected (empty otherwise).
+    pub reason: String,
+}
+
+impl ImageAttackRow {
+    /// A row of `robot`'s frame at tick k with `status` and nothing changed yet.
+    pub fn new(robot: &RobotId, tick: u64, status: ImageAttackStatus) -> Self {
+        Self {
+            robot: robot.as_str().to_owned(),
+            tick,
+            status,
+            models: String::new(),
+            pixels_changed: 0,
+            linf: 0,
+            l2: 0.0,
+            pasted: 0,
+            paste_skipped: 0,
+            occluded_fraction: 0.0,
+            no_target: false,
+            reason: String::new(),
+        }
+    }
+
+    /// The row with what the image models did (`o`) filled in.
+    pub fn with_outcome(mut self, o: &ImageOutcome) -> Self {
+        self.models = o.active.names();
+        self.pixels_changed = o.total.pixels_changed;
+        self.linf = o.total.linf;
+        self.l2 = o.total.l2();
+        self.pasted = o.pasted();
+        self.paste_skipped = o.paste.as_ref().map_or(0, |p| p.skipped);
+        self.occluded_fraction = o.occlusion.as_ref().map_or(0.0, |r| r.covered_fraction);
+        self.no_target = o.no_target();
+        self
+    }
+}
+
+/// One drone's true pose at one instant (`virtual-tello --truth`, and the ground-truth file
+/// `advswarm fly --truth` reads: motion capture gives the same columns).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PoseRow {
+    /// UNIX time, s.
+    pub unix_s: f64,
+    /// The robot's name (the config's).
+    pub robot: String,
+    /// Position, robot minus landmark, world frame (FLU, landmark at the origin), m.
+    pub x: f64,
+    /// See `x`.
+    pub y: f64,
+    /// See `x`.
+    pub z: f64,
+    /// Attitude quaternion W←B, w first (empty when the source has none).
+    pub qw: Option<f64>,
+    /// See `qw`.
+    pub qx: Option<f64>,
+    /// See `qw`.
+    pub qy: Option<f64>,
+    /// See `qw`.
+    pub qz: Option<f64>,
 }
 
 #[cfg(test)]

@@ -441,5 +441,24 @@ impl TryFrom<BTreeMap<String, serde_json::Value>> for ProcessStats {
     }
 }
 
+/// `coordinator.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CoordinatorStats {
+    /// UNIX time of tick 0 (t = 0 on the run's clock), ns.
+    pub start_unix_ns: u64,
+    /// Ticks published (the stop not counted).
+    pub ticks: u64,
+    /// How late each tick went out, µs.
+    pub tick_lateness_us: Option<Percentiles>,
+    /// Why the run ended: "ticks" (all of them), "signal", `"agent lost: <robot>"`, or
+    /// "preflight failed: …" / "preflight only" (nobody took off).
+    pub ended_by: String,
+    /// Whether the word on `takeoff` was go.
+    pub took_off: bool,
+    /// Agents lost mid-flight while the others flew on (`on_agent_lost = "fly_on"`), in order.
+    pub lost: Vec<String>,
+}
+
 #[cfg(test)]
 mod tests;

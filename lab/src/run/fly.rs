@@ -10,11 +10,11 @@
 //! writes), mapped onto the run's ticks by the coordinator's clock.
 
 use super::{Executed, Launch, execute_as};
-use crate::tello::PoseRow;
 use advswarm_experiment::Experiment;
 use advswarm_experiment::rundir::RunDir;
+use advswarm_experiment::runlog::PoseRow;
 use advswarm_experiment::runlog::{self, TruthRow};
-use advswarm_nodes::coordinator::CoordinatorStats;
+use advswarm_experiment::stats::CoordinatorStats;
 use anyhow::Context;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -105,11 +105,7 @@ pub(super) fn grounded(run: &RunDir, exp: &Experiment) -> Option<bool> {
     for p in &preflights {
         eprint!(
             "{}",
-            advswarm_nodes::tello::preflight::describe(
-                p.header.robot.as_str(),
-                &p.drone,
-                &p.checks
-            )
+            advswarm_experiment::preflight::describe(p.header.robot.as_str(), &p.drone, &p.checks)
         );
     }
     let all_ready =

@@ -196,7 +196,7 @@ fn run_id_of(launch: &Launch, run: &RunDir) -> anyhow::Result<u64> {
         "--play {}: that is the output directory's own recording; give another --out",
         recording.display()
     );
-    advswarm_nodes::play::run_of(recording)
+    advswarm_bus::record::read::run_of(recording)
 }
 
 /// The bus of a run: the launcher's router session, the network lab's routers and links when

@@ -148,7 +148,7 @@ pub enum Launch {
     /// `advswarm fly`: real drones at `robots[i].tello`, a coordinator for the clock and σ(t),
     /// and the ground truth from a motion-capture file, if one is given.
     Fly {
-        /// `--truth`: poses by UNIX time ([`crate::tello::PoseRow`]).
+        /// `--truth`: poses by UNIX time ([`advswarm_experiment::runlog::PoseRow`]).
         truth: Option<PathBuf>,
         /// `--preflight-only`: every drone's checks, and nobody takes off.
         preflight_only: bool,

@@ -167,7 +167,7 @@ impl TelloDrive {
         let report = say(checks);
         tracing::info!(
             "{}",
-            crate::tello::preflight::describe(me.as_str(), &report.drone, &report.checks)
+            advswarm_experiment::preflight::describe(me.as_str(), &report.drone, &report.checks)
         );
         if coordinated {
             let word = preflight::await_word(session, exp, index, args.run_id, report).await?;
@@ -179,7 +179,11 @@ impl TelloDrive {
             anyhow::ensure!(
                 report.passed(),
                 "preflight failed, not taking off:\n{}",
-                crate::tello::preflight::describe(me.as_str(), &report.drone, &report.checks)
+                advswarm_experiment::preflight::describe(
+                    me.as_str(),
+                    &report.drone,
+                    &report.checks
+                )
             );
         }
         link.takeoff(cfg).await.with_context(|| format!("{me}: takeoff"))?;

@@ -93,18 +93,6 @@ struct Agent<D: Drive> {
     watch: watch::Watch,
 }
 
-/// The factors that take a box from an `image`'s pixels (0 × 0: already the calibration's)
-/// into the `calibration`'s; `None` when the two differ in aspect ratio by more than a pixel.
-pub fn to_calibration(image: (u32, u32), calibration: (u32, u32)) -> Option<[f64; 2]> {
-    if image.0 == 0 || image.1 == 0 || image == calibration {
-        return Some([1.0, 1.0]);
-    }
-    let sx = f64::from(calibration.0) / f64::from(image.0);
-    let sy = f64::from(calibration.1) / f64::from(image.1);
-    let tolerance = 1.0 / f64::from(calibration.0.min(calibration.1).max(1));
-    ((sx / sy - 1.0).abs() <= tolerance).then_some([sx, sy])
-}
-
 /// The pipeline's configuration for robot `index` of `exp`.
 fn pipeline_config(exp: &Experiment, index: usize) -> PipelineConfig {
     PipelineConfig {
@@ -488,7 +476,7 @@ impl<D: Drive> Agent<D> {
         // Boxes in the calibrated camera's pixels: a Tello streams 960×720, the paper
         // calibrated at 640×480 (the same sensor read out smaller).
         let calibration = (self.exp.estimator.camera.width, self.exp.estimator.camera.height);
-        match to_calibration((d.image_width, d.image_height), calibration) {
+        match advswarm_agent::camera::to_calibration((d.image_width, d.image_height), calibration) {
             Some([sx, sy]) => self.boxes.extend(d.boxes.iter().map(|b| BoxObservation {
                 class: i64::from(b.class),
                 conf: b.conf,
@@ -626,7 +614,7 @@ impl<D: Drive> Agent<D> {
 
 #[cfg(test)]
 mod tests {
-    use super::to_calibration;
+    use advswarm_agent::camera::to_calibration;
 
     #[test]
     fn boxes_of_a_tello_stream_are_scaled_to_the_calibration_and_crops_refused() {

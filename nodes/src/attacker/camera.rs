@@ -3,16 +3,16 @@
 //! `image-attack-<robot>.csv`, under the detections path's lockstep rules.
 
 use crate::window::Answer;
+use advswarm_attacker::ImageTamper;
 use advswarm_attacker::image::{RgbFrame, decode_rgb, encode_rgb};
-use advswarm_attacker::{ImageOutcome, ImageTamper};
 use advswarm_bus::{Outlet, Payload};
+use advswarm_experiment::runlog::ImageAttackRow;
 use advswarm_experiment::runlog::RowWriter;
 use advswarm_experiment::stats::DropCounts;
 use advswarm_experiment::stats::DropReason;
 use advswarm_experiment::stats::ImageAttackStatus;
 use advswarm_protocol::{CameraFrame, RobotId, encode};
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use zenoh::key_expr::KeyExpr;
 
@@ -24,68 +24,6 @@ pub(super) struct CameraPath {
     pub rows: RowWriter,
     /// Lockstep: the ticks answered and their output bytes.
     pub answered: crate::window::Answered,
-}
-
-/// What the image models did to one target's camera frame at one tick
-/// (`image-attack-<robot>.csv`, one row per frame answered, resends excluded).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ImageAttackRow {
-    /// The attacked robot.
-    pub robot: String,
-    /// Tick k of the frame.
-    pub tick: u64,
-    /// What became of the frame (all but `attacked` pass it on byte for byte).
-    pub status: ImageAttackStatus,
-    /// The image models active this tick, in application order, joined by `+`
-    /// (`perturbation+paste+occlusion+noise`); empty when none.
-    pub models: String,
-    /// Pixels with at least one channel changed, input to output (before re-encoding).
-    pub pixels_changed: u64,
-    /// L∞ of the change, 0–255 units.
-    pub linf: u8,
-    /// L2 of the change over every channel of every pixel, 0–255 units.
-    pub l2: f64,
-    /// Copies of the target pasted.
-    pub pasted: u32,
-    /// Pasted copies skipped as degenerate.
-    pub paste_skipped: u32,
-    /// Fraction of the target's box the occlusion covered (0 when none).
-    pub occluded_fraction: f64,
-    /// Occlusion or paste was active but the oracle boxes had no usable target box.
-    pub no_target: bool,
-    /// Why the image was rejected (empty otherwise).
-    pub reason: String,
-}
-
-impl ImageAttackRow {
-    fn new(robot: &RobotId, tick: u64, status: ImageAttackStatus) -> Self {
-        Self {
-            robot: robot.as_str().to_owned(),
-            tick,
-            status,
-            models: String::new(),
-            pixels_changed: 0,
-            linf: 0,
-            l2: 0.0,
-            pasted: 0,
-            paste_skipped: 0,
-            occluded_fraction: 0.0,
-            no_target: false,
-            reason: String::new(),
-        }
-    }
-
-    fn with_outcome(mut self, o: &ImageOutcome) -> Self {
-        self.models = o.active.names();
-        self.pixels_changed = o.total.pixels_changed;
-        self.linf = o.total.linf;
-        self.l2 = o.total.l2();
-        self.pasted = o.pasted();
-        self.paste_skipped = o.paste.as_ref().map_or(0, |p| p.skipped);
-        self.occluded_fraction = o.occlusion.as_ref().map_or(0.0, |r| r.covered_fraction);
-        self.no_target = o.no_target();
-        self
-    }
 }
 
 /// Counts of the camera path, for `attacker.stats.json` ([`AttackerCameraStats`]).

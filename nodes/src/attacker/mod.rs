@@ -32,7 +32,7 @@
 mod camera;
 mod detections;
 
-pub use camera::ImageAttackRow;
+pub use advswarm_experiment::runlog::ImageAttackRow;
 
 use crate::launch::NodeArgs;
 use crate::window::ClockAnchor;

@@ -15,36 +15,17 @@ pub mod preflight;
 use advswarm_bus::{self as bus, Outlet};
 use advswarm_experiment::Experiment;
 use advswarm_experiment::rundir::{self, RunDir};
+use advswarm_experiment::stats::CoordinatorStats;
 use advswarm_experiment::stats::Percentiles;
 use advswarm_experiment::tello::TeamRule;
 use advswarm_protocol::{Clock, ClockMode, Header, Key, RobotId, Selector, Topic, Topology};
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 
 /// How long the agents may take to connect, pass preflight and take off.
 const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
 /// The graph is said again this often (a process that joins late learns it).
 const TOPOLOGY_REPEAT: Duration = Duration::from_secs(1);
-
-/// `coordinator.stats.json`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct CoordinatorStats {
-    /// UNIX time of tick 0 (t = 0 on the run's clock), ns.
-    pub start_unix_ns: u64,
-    /// Ticks published (the stop not counted).
-    pub ticks: u64,
-    /// How late each tick went out, µs.
-    pub tick_lateness_us: Option<Percentiles>,
-    /// Why the run ended: "ticks" (all of them), "signal", `"agent lost: <robot>"`, or
-    /// "preflight failed: …" / "preflight only" (nobody took off).
-    pub ended_by: String,
-    /// Whether the word on `takeoff` was go.
-    pub took_off: bool,
-    /// Agents lost mid-flight while the others flew on (`on_agent_lost = "fly_on"`), in order.
-    pub lost: Vec<String>,
-}
 
 /// Arguments of `advswarm coordinator`.
 // The doc comments are the command line's help: `HOST[:PORT]` and `<name>` are what a user types.

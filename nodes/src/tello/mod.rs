@@ -3,6 +3,7 @@
 //! the pre-flight checks. `[tello]` is `advswarm_experiment::tello`. The SDK codec and driver are `advswarm_tello`; the virtual drone's
 //! behaviour is `advswarm_tello::virtual_drone`.
 
+pub mod cli;
 pub mod fleet;
 pub mod link;
 pub mod preflight;

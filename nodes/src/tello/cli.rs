@@ -4,9 +4,10 @@
 //! camera look), so a flight of that experiment against these drones sees what it would see in
 //! the lab; `--truth` writes where every drone was, for scoring the flight.
 
+use crate::tello::fleet::VirtualFleet;
+use crate::tello::video_out::Look;
+use advswarm_experiment::runlog::PoseRow;
 use advswarm_experiment::tello::parse_address;
-use advswarm_nodes::tello::fleet::VirtualFleet;
-use advswarm_nodes::tello::video_out::Look;
 use advswarm_sim::render::RenderConfig;
 use advswarm_sim::{DroneSpec, World, WorldConfig};
 use advswarm_tello::virtual_drone::VirtualTelloConfig;
@@ -64,30 +65,6 @@ pub struct VirtualTelloArgs {
     /// robot minus landmark, attitude quaternion): what motion capture would record.
     #[arg(long)]
     pub truth: Option<std::path::PathBuf>,
-}
-
-/// One drone's true pose at one instant (`virtual-tello --truth`, and the ground-truth file
-/// `advswarm fly --truth` reads: motion capture gives the same columns).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct PoseRow {
-    /// UNIX time, s.
-    pub unix_s: f64,
-    /// The robot's name (the config's).
-    pub robot: String,
-    /// Position, robot minus landmark, world frame (FLU, landmark at the origin), m.
-    pub x: f64,
-    /// See `x`.
-    pub y: f64,
-    /// See `x`.
-    pub z: f64,
-    /// Attitude quaternion W←B, w first (empty when the source has none).
-    pub qw: Option<f64>,
-    /// See `qw`.
-    pub qx: Option<f64>,
-    /// See `qw`.
-    pub qy: Option<f64>,
-    /// See `qw`.
-    pub qz: Option<f64>,
 }
 
 /// Runs `advswarm virtual-tello` to the end.
