@@ -343,6 +343,16 @@ pub enum MissingLog {
     Truth,
 }
 
+impl MissingLog {
+    /// What the report calls it: `agent log` or `truth`.
+    pub fn name(self) -> &'static str {
+        match self {
+            MissingLog::Agent => "agent log",
+            MissingLog::Truth => "truth",
+        }
+    }
+}
+
 /// Ticks of the experiment missing from one robot's log (`summary.json` → `missing`).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct MissingTicks {

@@ -4,7 +4,6 @@
 use super::ReportInput;
 use advswarm_experiment::stats::Guarantee;
 use advswarm_experiment::stats::LinkStats;
-use advswarm_experiment::summary::MissingLog;
 use advswarm_experiment::summary::RobotSummary;
 use advswarm_experiment::summary::Summary;
 use advswarm_experiment::summary::pair_key;
@@ -49,10 +48,7 @@ fn coverage(s: &Summary) -> String {
         .missing
         .iter()
         .map(|m| {
-            let log = match m.log {
-                MissingLog::Agent => "agent log",
-                MissingLog::Truth => "truth",
-            };
+            let log = m.log.name();
             let ranges: Vec<String> = m
                 .ranges
                 .iter()

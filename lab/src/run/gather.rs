@@ -7,7 +7,7 @@ use advswarm_experiment::atomic::write_atomic_with;
 use advswarm_experiment::rundir::RunDir;
 use advswarm_experiment::runlog::{self, LogRow, TruthRow};
 use advswarm_experiment::stats::RunStats;
-use advswarm_experiment::summary::{MissingLog, Summary};
+use advswarm_experiment::summary::Summary;
 use std::path::Path;
 
 /// Joins the logs into `log.csv` and writes the report; returns a one-paragraph summary.
@@ -95,10 +95,7 @@ fn headline(summary: &Summary) -> String {
             .missing
             .iter()
             .map(|m| {
-                let log = match m.log {
-                    MissingLog::Agent => "agent log",
-                    MissingLog::Truth => "truth",
-                };
+                let log = m.log.name();
                 format!("{} {log} lacks {} ticks", m.robot, m.count)
             })
             .collect();
