@@ -334,6 +334,10 @@ mod tests {
         let err = exp01().set("experiment.ticks.x", 1).unwrap_err();
         assert!(err.to_string().contains("not a table"), "{err}");
         assert!(exp01().set("robots.9.position", 1).is_err());
+        let err = Runner::from_toml("ticks = ", "broken.toml").unwrap_err();
+        assert!(format!("{err:#}").contains("broken.toml"), "{err:#}");
+        assert!(Runner::from_file("/nonexistent/exp.toml").is_err());
+        assert!(exp01().set("", 1).is_err() && exp01().set("experiment..ticks", 1).is_err());
         let third: toml::Table =
             toml::from_str("name = \"r3\"\nposition = [1.3, -3.2, 0.7]").unwrap();
         let three = exp01()
