@@ -18,6 +18,7 @@ pub mod config;
 pub mod coordination;
 pub mod defence;
 pub mod header;
+pub mod links;
 pub mod netlab;
 pub mod network;
 pub mod outcome;
@@ -185,6 +186,7 @@ pub struct Experiment {
     robot_ids: Vec<RobotId>,
     schedule: Schedule,
     clock: LockstepClock,
+    links: Option<links::LinkPlan>,
 }
 
 impl Experiment {
@@ -227,9 +229,10 @@ impl Experiment {
 
     /// Validates a config (every error naming its field) and resolves its names and σ(t).
     pub fn from_config(config: ExperimentConfig) -> anyhow::Result<Self> {
-        let validate::Resolved { swarm, robot_ids, schedule } = validate::validate(&config)?;
+        let validate::Resolved { swarm, robot_ids, schedule, links } =
+            validate::validate(&config)?;
         let clock = config.lockstep_clock_for(config.experiment.seed);
-        Ok(Self { config, swarm, robot_ids, schedule, clock })
+        Ok(Self { config, swarm, robot_ids, schedule, clock, links })
     }
 
     /// The plan of a run with another seed (`--seed`): the seed is part of the plan, since a
@@ -289,6 +292,12 @@ impl Experiment {
     /// random switching as its graph sequence.
     pub fn schedule(&self) -> &Schedule {
         &self.schedule
+    }
+
+    /// `[network.links]` resolved: the medium between robots; None = a perfect one (every
+    /// message arrives, at once).
+    pub fn link_plan(&self) -> Option<&links::LinkPlan> {
+        self.links.as_ref()
     }
 
     /// Robots j that are robot i's neighbours (a_ij > 0) at some tick of the run.

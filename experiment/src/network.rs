@@ -60,6 +60,10 @@ pub struct NetworkSection {
     /// and receive `state` and liveliness there, while sensor data, commands and the clock stay
     /// on the main session (they stand in for a robot's onboard links).
     pub comm: Option<CommSection>,
+    /// `[network.links]`: the medium between robots (loss, delay, rate limit, range of each
+    /// directed link, on a schedule); absent = every message arrives at once.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub links: Option<crate::links::LinksSection>,
 }
 
 impl Default for NetworkSection {
@@ -72,6 +76,7 @@ impl Default for NetworkSection {
             lease_ms: None,
             shared_memory: true,
             comm: None,
+            links: None,
         }
     }
 }

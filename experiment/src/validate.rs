@@ -31,6 +31,7 @@ pub(super) struct Resolved {
     pub(super) swarm: SwarmName,
     pub(super) robot_ids: Vec<RobotId>,
     pub(super) schedule: Schedule,
+    pub(super) links: Option<crate::links::LinkPlan>,
 }
 
 /// Checks the whole config, section by section; the first error wins.
@@ -42,6 +43,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     let e = &c.experiment;
     let schedule = c.topology.resolve_schedule(c.robots.len(), e.ticks, c.tick_s())?;
     network(c)?;
+    let links = links(c)?;
     netlab(c)?;
     security(c)?;
     tello(c)?;
@@ -56,7 +58,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
         d.validate()?;
     }
     attack(c)?;
-    Ok(Resolved { swarm, robot_ids, schedule })
+    Ok(Resolved { swarm, robot_ids, schedule, links })
 }
 
 /// `[experiment]`.
@@ -114,6 +116,20 @@ fn network(c: &ExperimentConfig) -> anyhow::Result<()> {
         count("network.lease_ms", l, 100, MAX_LEASE_MS)?;
     }
     Ok(())
+}
+
+/// `[network.links]`: resolved against the robots and the clock; a range law needs the
+/// simulator's true positions, which a flight through the Tello SDK does not have.
+fn links(c: &ExperimentConfig) -> anyhow::Result<Option<crate::links::LinkPlan>> {
+    let Some(section) = &c.network.links else { return Ok(None) };
+    let names: Vec<String> = c.robots.iter().map(|r| r.name.clone()).collect();
+    let plan = crate::links::LinkPlan::resolve(section, &names, c.tick_s())?;
+    ensure!(
+        !(plan.needs_positions() && c.tello.is_some()),
+        "network.links.range: a range law is evaluated on the simulator's true positions, which \
+         a flight through the Tello SDK ([tello]) does not have"
+    );
+    Ok(Some(plan))
 }
 
 /// `[security]`: a secure bus needs every process to pass the router, whose rules it enforces.

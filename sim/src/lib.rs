@@ -13,6 +13,8 @@
 //! - [`oracle`]: projected landmark and drone boxes (eq. camera_model_pinhole_2), noise,
 //!   field of view, misses and occlusion;
 //! - `vio`: velocity, attitude and height readings; `noise`: the seeded random streams;
+//! - [`medium`]: the radio between robots: loss, delay, rate limit and range of each
+//!   directed link, seeded per link and tick;
 //! - [`render`]: RGB camera frames (landmark, drones, room, lighting, blur, noise) with
 //!   their nominal boxes as labels;
 //! - `world`: [`World`] itself; `error`: [`WorldError`].
@@ -30,6 +32,7 @@ mod check;
 pub mod config;
 pub mod dynamics;
 mod error;
+pub mod medium;
 mod noise;
 pub mod oracle;
 pub mod rc;
