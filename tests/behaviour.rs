@@ -38,20 +38,30 @@ fn table(bytes: &[u8], what: &str) -> (Vec<String>, Vec<Vec<String>>) {
 }
 
 /// Asserts that `now` has the recorded table's columns and values, measured columns aside.
+/// Columns added since the recording are new information, not changed behaviour: they are
+/// not compared, and a recorded column that is gone fails.
 fn assert_same_table(recorded: &[u8], now: &Path, what: &str) {
     let now_bytes = std::fs::read(now).unwrap_or_else(|e| panic!("{}: {e}", now.display()));
     let (header, old) = table(recorded, what);
     let (new_header, new) = table(&now_bytes, what);
-    assert_eq!(header, new_header, "{what}: columns changed");
+    let column_now: Vec<usize> = header
+        .iter()
+        .map(|h| {
+            new_header
+                .iter()
+                .position(|n| n == h)
+                .unwrap_or_else(|| panic!("{what}: recorded column {h} is gone"))
+        })
+        .collect();
     assert_eq!(old.len(), new.len(), "{what}: {} rows recorded, {} now", old.len(), new.len());
     let compared: Vec<usize> =
         (0..header.len()).filter(|&c| !MEASURED.contains(&header[c].as_str())).collect();
     for (row, (a, b)) in old.iter().zip(&new).enumerate() {
         for &c in &compared {
             assert_eq!(
-                a[c], b[c],
+                a[c], b[column_now[c]],
                 "{what}: row {row} (robot {}, tick {}), column {}: recorded {}, now {}",
-                a[0], a[1], header[c], a[c], b[c]
+                a[0], a[1], header[c], a[c], b[column_now[c]]
             );
         }
     }

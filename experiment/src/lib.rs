@@ -229,8 +229,7 @@ impl Experiment {
 
     /// Validates a config (every error naming its field) and resolves its names and σ(t).
     pub fn from_config(config: ExperimentConfig) -> anyhow::Result<Self> {
-        let validate::Resolved { swarm, robot_ids, schedule, links } =
-            validate::validate(&config)?;
+        let validate::Resolved { swarm, robot_ids, schedule, links } = validate::validate(&config)?;
         let clock = config.lockstep_clock_for(config.experiment.seed);
         Ok(Self { config, swarm, robot_ids, schedule, clock, links })
     }

@@ -74,6 +74,12 @@ impl RunDir {
         self.root.join("log.csv")
     }
 
+    /// `graph.csv`: per tick, the graph of σ(t) and the graph that delivered, with their
+    /// measures (`runlog::GraphRow`).
+    pub fn graph_csv(&self) -> PathBuf {
+        self.root.join("graph.csv")
+    }
+
     /// `truth.csv`: the simulator's ground truth, one row per robot per tick.
     pub fn truth_csv(&self) -> PathBuf {
         self.root.join("truth.csv")

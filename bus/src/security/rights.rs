@@ -93,6 +93,11 @@ pub fn rights(exp: &Experiment, role: &Role) -> anyhow::Result<Rights> {
             for other in exp.robot_ids().iter().filter(|id| *id != me) {
                 r.subscribe.push(per_robot(exp, other, Topic::State)?);
             }
+            // A range law of the medium between robots is evaluated on the true positions;
+            // the agent reads them for that alone.
+            if exp.link_plan().is_some_and(|p| p.needs_positions()) {
+                r.subscribe.push(every_robot(exp, Topic::Truth)?);
+            }
             r.token.push(Key::alive(swarm, me.clone()).to_string());
         }
         Role::Attacker => {

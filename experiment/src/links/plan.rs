@@ -110,7 +110,10 @@ impl LinkPlan {
             let from_tick = match (sw.from_tick, sw.from_s) {
                 (Some(k), None) => k,
                 (None, Some(t)) => {
-                    ensure!(t.is_finite() && t >= 0.0, "{at}.from_s = {t}: must be finite and >= 0");
+                    ensure!(
+                        t.is_finite() && t >= 0.0,
+                        "{at}.from_s = {t}: must be finite and >= 0"
+                    );
                     (t / tick_s).round() as u64
                 }
                 _ => bail!("{at}: give exactly one of from_tick and from_s"),
@@ -161,7 +164,9 @@ impl LinkPlan {
     fn all_params(&self, n: usize) -> impl Iterator<Item = LinkParams> + '_ {
         self.segments.iter().flat_map(move |s| {
             (0..n).flat_map(move |from| {
-                (0..n).filter(move |&to| to != from).map(move |to| self.params(s.from_tick, from, to))
+                (0..n)
+                    .filter(move |&to| to != from)
+                    .map(move |to| self.params(s.from_tick, from, to))
             })
         })
     }
@@ -186,7 +191,10 @@ fn check(settings: &LinkSettings, at: &str) -> anyhow::Result<()> {
 }
 
 /// The groups as sorted robot indices, every name checked.
-fn resolve_groups(s: &LinksSection, robots: &[String]) -> anyhow::Result<Vec<(String, Vec<usize>)>> {
+fn resolve_groups(
+    s: &LinksSection,
+    robots: &[String],
+) -> anyhow::Result<Vec<(String, Vec<usize>)>> {
     let mut out = Vec::new();
     for (name, members) in &s.groups {
         let field = format!("network.links.groups.{name}");

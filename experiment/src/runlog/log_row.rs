@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// One robot at one tick: what its agent knew at the end of tick k, and the truth beside it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(from = "Record", into = "Record")]
+#[serde(try_from = "Record", into = "Record")]
 pub struct LogRow {
     /// Robot name.
     pub robot: String,
@@ -115,7 +115,7 @@ pub struct Control {
 }
 
 /// The neighbours of eq. ctrl_pr this tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct LinkUse {
     /// Neighbours whose state entered the consensus law.
     pub used: u32,
@@ -126,6 +126,43 @@ pub struct LinkUse {
     /// First tick of the graph of σ(t) used (the `topology` message's tick); None when none
     /// was published.
     pub topology_tick: Option<u64>,
+    /// The neighbours whose state this tick received (the links that delivered: the effective
+    /// a_ij > 0, before any defence left one out), each with its age.
+    pub heard: Vec<Heard>,
+}
+
+/// A neighbour's state that reached this robot for a tick.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Heard {
+    /// The neighbour.
+    pub robot: String,
+    /// How many ticks older than the tick before it the state was (0: the state of k − 1;
+    /// a message delayed by d is ⌈d / T_s⌉ old in lockstep).
+    pub age_ticks: u64,
+}
+
+impl Heard {
+    /// The log's `heard` column: `r2:0 r5:3`.
+    pub fn column(heard: &[Heard]) -> String {
+        let parts: Vec<String> =
+            heard.iter().map(|h| format!("{}:{}", h.robot, h.age_ticks)).collect();
+        parts.join(" ")
+    }
+
+    /// The `heard` column read back; an entry that is not `name:age` is an error naming it.
+    pub fn parse_column(text: &str) -> Result<Vec<Heard>, String> {
+        text.split_whitespace()
+            .map(|part| {
+                let (robot, age) = part
+                    .rsplit_once(':')
+                    .ok_or_else(|| format!("heard: {part:?} is not name:age"))?;
+                let age_ticks = age
+                    .parse()
+                    .map_err(|_| format!("heard: {part:?}: the age is no tick count"))?;
+                Ok(Heard { robot: robot.to_owned(), age_ticks })
+            })
+            .collect()
+    }
 }
 
 /// `[attack.compromised]`: what a compromised robot added to the position it published (the
@@ -238,6 +275,9 @@ struct Record {
     /// when none was published.
     #[serde(default)]
     topology_tick: Option<u64>,
+    /// The neighbours whose state this tick received, `name:age_ticks` separated by spaces.
+    #[serde(default)]
+    heard: String,
     /// Time of the agent's computation for this tick (estimation and coordination), µs.
     iter_us: f64,
     /// Lockstep under `[agent] overload_s_per_box`: the loop was still busy with an earlier
@@ -270,9 +310,12 @@ struct Record {
     true_vz: Option<f64>,
 }
 
-impl From<Record> for LogRow {
-    fn from(r: Record) -> Self {
-        LogRow {
+impl TryFrom<Record> for LogRow {
+    type Error = String;
+
+    fn try_from(r: Record) -> Result<Self, String> {
+        let heard = Heard::parse_column(&r.heard)?;
+        Ok(LogRow {
             robot: r.robot,
             tick: r.tick,
             t: r.t,
@@ -316,6 +359,7 @@ impl From<Record> for LogRow {
                 stale: r.neighbours_stale,
                 trimmed: r.neighbours_trimmed,
                 topology_tick: r.topology_tick,
+                heard,
             },
             iter_us: r.iter_us,
             busy: r.busy,
@@ -329,7 +373,7 @@ impl From<Record> for LogRow {
                 vy: r.true_vy,
                 vz: r.true_vz,
             },
-        }
+        })
     }
 }
 
@@ -375,6 +419,7 @@ impl From<LogRow> for Record {
             neighbours_stale: l.stale,
             neighbours_trimmed: l.trimmed,
             topology_tick: l.topology_tick,
+            heard: Heard::column(&l.heard),
             iter_us: row.iter_us,
             busy: row.busy,
             lie_x: lie.x,

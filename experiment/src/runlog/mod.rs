@@ -9,9 +9,13 @@
 //! writes `log.csv` (whole, atomically), one [`LogRow`] per robot per tick. All files are CSV with a header line; an
 //! empty cell is a missing value (no truth for that tick, no NIS on a missed measurement).
 
+mod graph;
 mod log_row;
 
-pub use log_row::{Association, Control, Estimate, Lie, LinkUse, LogRow, Truth, Uncertainty};
+pub use graph::{GraphRow, graph_rows};
+pub use log_row::{
+    Association, Control, Estimate, Heard, Lie, LinkUse, LogRow, Truth, Uncertainty,
+};
 
 use crate::stats::ImageAttackStatus;
 use advswarm_attacker::ImageOutcome;

@@ -34,4 +34,47 @@ pub struct LinkStats {
     pub returned: BTreeMap<String, u64>,
     /// Silences longer than the timeout, in order.
     pub gaps: Vec<Gap>,
+    /// With `[network.links]`: what the medium did to the neighbours' messages to this robot.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub medium: Option<MediumStats>,
+}
+
+/// What the medium between robots (`[network.links]`) did to the messages one robot received,
+/// per sending neighbour and in total.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MediumStats {
+    /// Every neighbour together.
+    pub total: MediumCounts,
+    /// Per sending neighbour (by name).
+    pub from: BTreeMap<String, MediumCounts>,
+}
+
+/// Messages over one or more links, by fate.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MediumCounts {
+    /// Messages the medium judged.
+    pub offered: u64,
+    /// Delivered (some later than they were sent).
+    pub delivered: u64,
+    /// Delivered with a delay of at least one tick.
+    pub delayed: u64,
+    /// Lost by the loss law.
+    pub lost: u64,
+    /// Dropped by the rate limit.
+    pub rate_limited: u64,
+    /// Dropped by the range law.
+    pub out_of_range: u64,
+    /// Delivered behind a newer message of the same neighbour (reordered by jitter), so never
+    /// used.
+    pub overtaken: u64,
+}
+
+impl MediumStats {
+    /// Counts one message from `robot` with `f`.
+    pub fn count(&mut self, robot: &str, f: impl Fn(&mut MediumCounts)) {
+        f(&mut self.total);
+        f(self.from.entry(robot.to_owned()).or_default());
+    }
 }

@@ -20,7 +20,7 @@ mod monitors;
 
 pub use drops::{DropCounts, DropReason};
 pub use fleet::{FleetStats, ImageAttackStatus, percentiles};
-pub use links::{Gap, LinkStats};
+pub use links::{Gap, LinkStats, MediumCounts, MediumStats};
 pub use monitors::{MonitorRecord, MonitorStats};
 
 use crate::outcome::{Failure, Outcome};

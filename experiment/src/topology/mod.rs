@@ -150,6 +150,13 @@ impl Graph {
         e
     }
 
+    /// The graph with only the links `keep(i, j)` says to keep (their weights unchanged).
+    pub fn keep(&self, keep: impl Fn(usize, usize) -> bool) -> Graph {
+        let n = self.n;
+        let a = self.a.iter().enumerate().map(|(x, &w)| if keep(x / n, x % n) { w } else { 0.0 });
+        Graph { n, a: a.collect() }
+    }
+
     /// Component label of every robot (weak connectivity), labels 0.. in order of first robot.
     pub fn components(&self) -> Vec<usize> {
         let mut label = vec![usize::MAX; self.n];

@@ -46,6 +46,7 @@ pub(super) fn gather_and_report(
         }
         Ok(log.flush()?)
     })?;
+    let graph = write_graph(exp, out, &rows)?;
     let robots: Vec<RobotInfo> =
         exp.robots.iter().map(|r| RobotInfo { name: r.name.clone(), offset: r.offset }).collect();
     let input = ReportInput {
@@ -64,7 +65,59 @@ pub(super) fn gather_and_report(
         run,
     };
     let summary = report::write_report(out.root(), &input)?;
-    Ok(headline(&summary))
+    Ok(format!("{}\n{graph}", headline(&summary)))
+}
+
+/// Ticks of the joint-connectivity window: one second of the run's ticks.
+fn joint_window_ticks(exp: &Experiment) -> u64 {
+    (1.0 / exp.tick_s()).round().max(1.0) as u64
+}
+
+/// `graph.csv` and `plots/graph.png`: the graph of σ(t) and the one that delivered, per tick;
+/// returns a line for the terminal.
+fn write_graph(exp: &Experiment, out: &RunDir, rows: &[LogRow]) -> anyhow::Result<String> {
+    let graph = runlog::graph_rows(exp, rows, joint_window_ticks(exp));
+    write_atomic_with(&out.graph_csv(), |w| {
+        let mut csv = csv::Writer::from_writer(w);
+        for row in &graph {
+            csv.serialize(row)?;
+        }
+        Ok(csv.flush()?)
+    })?;
+    let series = |f: &dyn Fn(&runlog::GraphRow) -> Option<f64>| -> Vec<(f64, f64)> {
+        graph.iter().filter_map(|g| f(g).map(|y| (g.t, y))).collect()
+    };
+    report::write_series_figure(
+        &out.plots(),
+        "graph",
+        vec![
+            report::SeriesPanel {
+                caption: "algebraic connectivity of the communication graph".into(),
+                y_desc: "λ₂".into(),
+                series: vec![
+                    ("σ(t) as configured".into(), series(&|g| Some(g.lambda2_configured))),
+                    ("as delivered".into(), series(&|g| Some(g.lambda2_delivered))),
+                ],
+            },
+            report::SeriesPanel {
+                caption: "formation disagreement on ground truth".into(),
+                y_desc: "Σ ‖(x_i − p*_i) − (x_j − p*_j)‖², m²".into(),
+                series: vec![("disagreement".into(), series(&|g| g.disagreement_m2))],
+            },
+        ],
+    )?;
+    let n = graph.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&runlog::GraphRow) -> f64| graph.iter().map(f).sum::<f64>() / n;
+    let split = graph.iter().filter(|g| g.components > 1).count() as f64 / n;
+    let links = mean(&|g| f64::from(g.delivered_links))
+        / mean(&|g| f64::from(g.configured_links)).max(1e-12);
+    Ok(format!(
+        "  delivered graph: {:.1} % of the configured links a tick, λ₂ mean {:.3} (configured {:.3}), split {:.1} % of ticks",
+        100.0 * links,
+        mean(&|g| g.lambda2_delivered),
+        mean(&|g| g.lambda2_configured),
+        100.0 * split,
+    ))
 }
 
 /// A few lines for the terminal: per robot the paper's table columns, per pair the formation RMS.

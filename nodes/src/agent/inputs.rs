@@ -24,7 +24,8 @@ use advswarm_experiment::Experiment;
 use advswarm_experiment::stats::DropCounts;
 use advswarm_experiment::stats::DropReason;
 use advswarm_protocol::{
-    CameraFrame, Clock, Detections, Header, Key, Message, RobotId, State, Topology, Vio, decode,
+    CameraFrame, Clock, Detections, Header, Key, Message, RobotId, State, Topology, Truth, Vio,
+    decode,
 };
 use zenoh::sample::SampleKind;
 
@@ -48,6 +49,8 @@ pub(super) enum Tag {
     Topology,
     /// A liveliness token of the swarm.
     Alive,
+    /// A robot's true position, for the medium's range law only.
+    Truth,
 }
 
 /// This robot's own streams, for the paced tick windows.
@@ -78,6 +81,8 @@ pub(super) enum AgentInput {
     Topology(Topology),
     /// Robot `robot`'s liveliness token appeared (`up`) or went.
     Alive { robot: usize, up: bool },
+    /// Robot `robot`'s true position at `tick` (the simulator's `truth`), for the medium.
+    Truth { robot: usize, tick: u64, position: [f64; 3] },
 }
 
 /// A judged input and the key it came on (for the drop log).
@@ -201,6 +206,28 @@ impl Inputs {
                 self.window(t.header.tick, next, &key)?;
                 self.ahead_of_clock(t.header.tick, &key)?;
                 AgentInput::Topology(t)
+            }
+            Tag::Truth => {
+                let t: Truth = self.decode(&payload, &key)?;
+                same_run(&t.header, self.run, &key, &mut self.drops)?;
+                let Some(robot) = exp.robot_index(t.header.robot.as_str()) else {
+                    return self.drop(DropReason::UnknownRobot, &key);
+                };
+                if Key::parse(&key).ok().and_then(|k| k.robot().cloned()).as_ref()
+                    != Some(&t.header.robot)
+                {
+                    return self.drop(DropReason::KeyMismatch, &key);
+                }
+                if !t.position.iter().all(|v| v.is_finite()) {
+                    return self.drop(DropReason::NonFinite, &key);
+                }
+                self.window(t.header.tick, next, &key)?;
+                if self.lockstep {
+                    self.stamp_is(t.header.stamp_ns, exp.lockstep_stamp_ns(t.header.tick), &key)?;
+                } else {
+                    self.ahead_of_clock(t.header.tick, &key)?;
+                }
+                AgentInput::Truth { robot, tick: t.header.tick, position: t.position }
             }
             Tag::Alive => {
                 let robot = Key::parse(&key).ok().and_then(|k| k.robot().cloned())?;

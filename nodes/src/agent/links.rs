@@ -9,8 +9,11 @@
 //!   timeout is treated as a_ij = 0 and counted as *slow*; one whose liveliness token is gone is
 //!   a_ij = 0 at once and counted as *gone* (it left, or the network between us failed for
 //!   longer than the Zenoh lease); a neighbour whose data come back is used again, and the
-//!   silence is recorded as a gap.
+//!   silence is recorded as a gap;
+//! - with `[network.links]`, each message first passes the medium (`super::medium`): lost, or
+//!   delivered some ticks later, so that tick k may fuse a neighbour's older state.
 
+use super::medium::Medium;
 use advswarm_agent::pipeline::NeighbourState;
 use advswarm_experiment::Experiment;
 use advswarm_experiment::stats::DropReason;
@@ -48,10 +51,28 @@ pub struct Links {
     clock_topology: BTreeMap<u64, Option<u64>>,
     neighbours: Vec<Neighbour>,
     timeout: Duration,
+    /// The run's tick length, s.
+    tick_s: f64,
     /// Whether each robot's state is subscribed to.
     pub subscribed: Vec<bool>,
     /// What happened, for the stats file.
     pub stats: LinkStats,
+    /// `[network.links]`: the medium the neighbours' messages pass first.
+    pub medium: Option<Medium>,
+    /// The neighbours whose state the last tick got, each with its age in ticks (0: the state
+    /// of the tick before, as without a medium).
+    pub heard: Vec<(usize, u64)>,
+}
+
+/// Lockstep: what one tick gets from its neighbours.
+#[derive(Debug, Default)]
+pub struct TickStates {
+    /// The usable states.
+    pub states: Vec<NeighbourState>,
+    /// Neighbours left out as not localized.
+    pub unlocalized: u64,
+    /// Neighbours the graph gives whose messages the medium did not deliver in time.
+    pub cut: u32,
 }
 
 impl Links {
@@ -72,8 +93,11 @@ impl Links {
             clock_topology: BTreeMap::new(),
             neighbours: (0..n).map(|_| Neighbour::default()).collect(),
             timeout,
+            tick_s: exp.tick_s(),
             subscribed: vec![false; n],
             stats: LinkStats::default(),
+            medium: Medium::new(exp, me),
+            heard: Vec::new(),
         })
     }
 
@@ -184,10 +208,25 @@ impl Links {
                 return Err(DropReason::FutureTick);
             }
         }
+        match &mut self.medium {
+            // Held for its delay (or lost): the links see it when `realtime_states` releases it.
+            Some(m) => {
+                m.send_realtime(j, k, position, self.tick_s, Instant::now());
+                Ok(())
+            }
+            None => {
+                self.accept_realtime(j, k, position, Instant::now());
+                Ok(())
+            }
+        }
+    }
+
+    /// Realtime: j's state of tick k is the newest, arrived `at`.
+    fn accept_realtime(&mut self, j: usize, k: u64, position: Option<[f64; 2]>, at: Instant) {
+        let n = &mut self.neighbours[j];
         n.rejoined = false;
-        let now = Instant::now();
-        if let Some((_, _, at)) = n.latest {
-            let silence = now - at;
+        if let Some((_, _, before)) = n.latest {
+            let silence = at.saturating_duration_since(before);
             if silence > self.timeout {
                 self.stats.gaps.push(Gap {
                     robot: self.names[j].clone(),
@@ -196,40 +235,85 @@ impl Links {
                 });
             }
         }
-        n.latest = Some((k, position, now));
-        Ok(())
+        n.latest = Some((k, position, at));
     }
 
-    /// Lockstep: the neighbour states tick k needs under `graph`, or the first neighbour missing.
-    /// Also returns how many were left out as not localized.
-    pub fn lockstep_states(
-        &self,
-        k: u64,
-        graph: &Graph,
-    ) -> Result<(Vec<NeighbourState>, u64), usize> {
-        let mut states = Vec::new();
-        let mut unlocalized = 0;
+    /// Lockstep: the first neighbour whose input tick k still lacks under `graph` (its state of
+    /// k − 1, or with a range law the true positions of k − 1).
+    pub fn lockstep_missing(&self, k: u64, graph: &Graph) -> Option<usize> {
         if k == 0 {
-            return Ok((states, 0));
+            return None;
+        }
+        (0..self.names.len()).find(|&j| {
+            graph.weight(self.me, j) > 0.0
+                && (!self.neighbours[j].by_tick.contains_key(&(k - 1))
+                    || self.medium.as_ref().is_some_and(|m| !m.ready(j, k - 1)))
+        })
+    }
+
+    /// Lockstep: the neighbour states tick k gets under `graph`, or the first neighbour whose
+    /// input is missing. Call it once per tick: the medium judges the messages of k − 1 here.
+    /// `Err(None)`: the clock of k, or the graph it names, has not come.
+    pub fn lockstep_states(
+        &mut self,
+        k: u64,
+        exp: &Experiment,
+    ) -> Result<TickStates, Option<usize>> {
+        self.heard.clear();
+        let graph = match self.clock_topology.get(&k).ok_or(None)? {
+            Some(from) => self.graphs.get(from).ok_or(None)?,
+            None => &exp.schedule().at(k).ok_or(None)?.graph,
+        };
+        if let Some(j) = self.lockstep_missing(k, graph) {
+            return Err(Some(j));
+        }
+        let mut out = TickStates::default();
+        if k == 0 {
+            return Ok(out);
         }
         for j in 0..self.names.len() {
             let w = graph.weight(self.me, j);
             if w <= 0.0 {
                 continue;
             }
-            match self.neighbours[j].by_tick.get(&(k - 1)) {
-                Some(Some(p)) => states.push(NeighbourState { index: j, weight: w, position: *p }),
-                Some(None) => unlocalized += 1,
-                None => return Err(j),
+            let sent = self.neighbours[j].by_tick.get(&(k - 1)).copied().flatten();
+            let (position, age) = match &mut self.medium {
+                None => (sent, 0),
+                Some(m) => {
+                    m.send_lockstep(j, k - 1, sent, exp);
+                    match m.heard_lockstep(j, k, exp) {
+                        Some(a) => (a.position, k - 1 - a.sent),
+                        None => {
+                            out.cut += 1;
+                            continue;
+                        }
+                    }
+                }
+            };
+            self.heard.push((j, age));
+            match position {
+                Some(p) => out.states.push(NeighbourState { index: j, weight: w, position: p }),
+                None => out.unlocalized += 1,
             }
         }
-        Ok((states, unlocalized))
+        Ok(out)
     }
 
     /// Realtime: under the newest graph received, the first tick of that graph, the usable
     /// neighbour states and how many neighbours were not usable (slow + gone); `t` is the
     /// tick's run time, which dates the gaps that just ended. Older graphs are forgotten.
-    pub fn realtime_states(&mut self, t: f64) -> (Option<u64>, Vec<NeighbourState>, u32) {
+    pub fn realtime_states(&mut self, k: u64, t: f64) -> (Option<u64>, Vec<NeighbourState>, u32) {
+        self.heard.clear();
+        if let Some(m) = &mut self.medium {
+            for (j, a) in m.released(Instant::now()) {
+                let newer = self.neighbours[j].latest.is_none_or(|(t, _, _)| a.sent > t);
+                if newer || self.neighbours[j].rejoined {
+                    self.accept_realtime(j, a.sent, a.position, a.arrival);
+                } else if let Some(m) = &mut self.medium {
+                    m.stats.count(&self.names[j], |c| c.overtaken += 1);
+                }
+            }
+        }
         for g in self.stats.gaps.iter_mut().rev().take_while(|g| g.resumed_at_s.is_nan()) {
             g.resumed_at_s = t;
         }
@@ -254,7 +338,8 @@ impl Links {
                 continue;
             }
             match n.latest {
-                Some((_, Some(p), at)) if at.elapsed() <= self.timeout => {
+                Some((sent, Some(p), at)) if at.elapsed() <= self.timeout => {
+                    self.heard.push((j, k.saturating_sub(sent + 1)));
                     states.push(NeighbourState { index: j, weight: w, position: p })
                 }
                 Some((_, None, at)) if at.elapsed() <= self.timeout => self.stats.unlocalized += 1,
@@ -269,6 +354,9 @@ impl Links {
 
     /// Lockstep: forgets what tick k no longer needs.
     pub fn prune(&mut self, k: u64) {
+        if let Some(m) = &mut self.medium {
+            m.prune(k);
+        }
         for n in &mut self.neighbours {
             n.by_tick = n.by_tick.split_off(&k);
         }
@@ -396,9 +484,9 @@ mod tests {
         assert!(links.lockstep_graph(3, &exp).is_none(), "the graph of tick 0 has not come");
         assert_eq!(links.describe_missing(3).as_deref(), Some("topology of tick 0"));
         links.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], ring5(), 0)).unwrap();
-        let (_, graph) = links.lockstep_graph(3, &exp).unwrap();
         // Ring neighbours of r1: r2 and r5. Their states of tick 2 are needed.
-        assert_eq!(links.lockstep_states(3, graph).unwrap_err(), 1);
+        assert_eq!(links.lockstep_states(3, &exp).unwrap_err(), Some(1));
+        assert_eq!(links.lockstep_states(5, &exp).unwrap_err(), None, "no clock of tick 5");
         // A clock without topology_tick: the configured σ(t) (L1: r1 listens to r3, r4, r5).
         links.on_clock(4, None);
         let (from, graph) = links.lockstep_graph(4, &exp).unwrap();
@@ -416,19 +504,21 @@ mod tests {
         assert_eq!(links.on_state(1, 9, p, true, 10), Err(DropReason::DuplicateTick));
         // Not localized: present (the tick need not wait) but not used.
         assert_eq!(links.on_state(4, 9, None, true, 10), Ok(()));
-        let ring =
-            Graph::generate(advswarm_experiment::topology::Generator::Ring, 5, 0, 1.0).unwrap();
-        let (states, unlocalized) = links.lockstep_states(10, &ring).unwrap();
-        assert_eq!(states.len(), 1);
-        assert_eq!((states[0].index, states[0].position), (1, [1.0, 2.0]));
-        assert_eq!(unlocalized, 1);
+        links.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], ring5(), 0)).unwrap();
+        links.on_clock(10, Some(0));
+        let got = links.lockstep_states(10, &exp).unwrap();
+        assert_eq!(got.states.len(), 1);
+        assert_eq!((got.states[0].index, got.states[0].position), (1, [1.0, 2.0]));
+        assert_eq!((got.unlocalized, got.cut), (1, 0));
+        // Without a medium every state heard is the tick before's.
+        assert_eq!(links.heard, vec![(1, 0), (4, 0)]);
     }
 
     #[test]
     fn realtime_tells_gone_from_slow_and_records_the_gap_when_data_resume() {
         let exp = five(); // neighbour_timeout_s = 0.2
         let mut links = Links::new(&exp, 0).expect("links");
-        let (_, states, unusable) = links.realtime_states(0.0);
+        let (_, states, unusable) = links.realtime_states(0, 0.0);
         assert!(states.is_empty() && unusable == 0);
         assert_eq!(links.stats.ticks_without_topology, 1);
         links.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], ring5(), 0)).unwrap();
@@ -444,14 +534,14 @@ mod tests {
         links.on_state(1, 1, Some([0.5, 0.5]), false, 0).unwrap();
         links.on_state(4, 1, Some([0.1, 0.1]), false, 0).unwrap();
         assert_eq!(links.on_state(4, 1, Some([0.1, 0.1]), false, 0), Err(DropReason::StaleTick));
-        let (from, states, unusable) = links.realtime_states(1.0);
+        let (from, states, unusable) = links.realtime_states(1, 1.0);
         assert_eq!(from, Some(40), "the newest graph holds");
         assert_eq!((states.len(), unusable), (2, 0));
         assert_eq!(states[0].weight, 2.0);
         // r5's token goes: gone at once; r2 goes silent: slow after the timeout.
         links.on_alive(4, false);
         std::thread::sleep(Duration::from_millis(250));
-        let (_, states, unusable) = links.realtime_states(1.3);
+        let (_, states, unusable) = links.realtime_states(2, 1.3);
         assert_eq!((states.len(), unusable), (0, 2));
         assert_eq!((links.stats.gone, links.stats.slow), (1, 1));
         assert_eq!(links.stats.left.get("r5"), Some(&1));
@@ -459,7 +549,7 @@ mod tests {
         links.on_alive(4, true);
         links.on_state(1, 20, Some([0.5, 0.5]), false, 0).unwrap();
         links.on_state(4, 20, Some([0.1, 0.1]), false, 0).unwrap();
-        let (_, states, _) = links.realtime_states(1.5);
+        let (_, states, _) = links.realtime_states(21, 1.5);
         assert_eq!(states.len(), 2);
         assert_eq!(links.stats.returned.get("r5"), Some(&1));
         assert_eq!(links.stats.gaps.len(), 2);

@@ -73,13 +73,13 @@ impl<D: Drive> Agent<D> {
             if !l.detections.contains_key(&k) || !l.vio.contains_key(&k) {
                 return Ok(());
             }
-            let Some((topology_tick, graph)) = self.links.lockstep_graph(k, &self.exp) else {
+            let Some((topology_tick, _)) = self.links.lockstep_graph(k, &self.exp) else {
                 return Ok(());
             };
-            let Ok((states, unlocalized)) = self.links.lockstep_states(k, graph) else {
+            let Ok(got) = self.links.lockstep_states(k, &self.exp) else {
                 return Ok(());
             };
-            self.links.stats.unlocalized += unlocalized;
+            self.links.stats.unlocalized += got.unlocalized;
             let l = self.lockstep_mut();
             let (Some(d), Some(v)) = (l.detections.remove(&k), l.vio.remove(&k)) else {
                 return Ok(());
@@ -87,7 +87,7 @@ impl<D: Drive> Agent<D> {
             if self.overload.busy(self.exp.lockstep_clock().dt_s(k)) {
                 self.run_busy_tick(&d, topology_tick).await?;
             } else {
-                self.run_tick(&d, &v, &states, 0, topology_tick).await?;
+                self.run_tick(&d, &v, &got.states, got.cut, topology_tick).await?;
             }
             self.links.prune(k);
         }
@@ -108,9 +108,12 @@ impl<D: Drive> Agent<D> {
         if let Some(m) = self.links.describe_missing(k) {
             missing.push(m);
         } else if let Some((_, graph)) = self.links.lockstep_graph(k, &self.exp)
-            && let Err(j) = self.links.lockstep_states(k, graph)
+            && let Some(j) = self.links.lockstep_missing(k, graph)
         {
-            missing.push(format!("state of {} for tick {}", self.exp.robots[j].name, k - 1));
+            let medium = self.links.medium.as_ref().and_then(|m| m.missing(j, k - 1));
+            missing.push(medium.unwrap_or_else(|| {
+                format!("state of {} for tick {}", self.exp.robots[j].name, k - 1)
+            }));
         }
         if missing.is_empty() { "nothing missing".into() } else { missing.join(", ") }
     }

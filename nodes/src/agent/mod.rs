@@ -21,6 +21,7 @@ mod drive;
 mod inputs;
 pub mod links;
 mod lockstep;
+mod medium;
 mod outputs;
 mod overload;
 mod perception;
@@ -78,6 +79,8 @@ struct Agent<D: Drive> {
     perception: Option<Perception>,
     /// For subscribing to a neighbour's state when a published graph first names it.
     comm: zenoh::Session,
+    /// The main session, for the simulator's `truth` when the medium needs it.
+    session: zenoh::Session,
     tx: mpsc::UnboundedSender<Inbound<Tag>>,
     state_subs: Vec<zenoh::pubsub::Subscriber<()>>,
     stop: bool,
@@ -229,6 +232,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         drive,
         perception,
         comm: comm.clone(),
+        session: session.clone(),
         tx,
         state_subs: Vec::new(),
         stop: false,
@@ -249,6 +253,9 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     // names another robot subscribes to it then (lockstep recovers through the resend).
     for j in agent.exp.ever_neighbours(index) {
         agent.subscribe_state(j).await?;
+    }
+    if agent.links.medium.as_ref().is_some_and(|m| m.needs_positions()) {
+        agent.subscribe_truth(index).await?;
     }
     // The token goes up after the subscriptions, so the simulator starts only when this agent
     // can hear tick 0.
@@ -450,6 +457,13 @@ impl<D: Drive> Agent<D> {
                 self.links.on_alive(robot, up);
                 Ok(())
             }
+            AgentInput::Truth { robot, tick, position } => {
+                let lockstep = self.lockstep();
+                if let Some(m) = &mut self.links.medium {
+                    m.on_truth(robot, tick, position, lockstep);
+                }
+                if lockstep { self.run_ready_ticks().await } else { Ok(()) }
+            }
         }
     }
 
@@ -514,8 +528,13 @@ impl<D: Drive> Agent<D> {
         self.outputs
             .say_alarms(k, d.header.stamp_ns, &changes, &self.watch, self.exp.robot_ids())
             .await?;
-        let context =
-            TickContext { stamp_ns: d.header.stamp_ns, stale, topology_tick, busy: false };
+        let context = TickContext {
+            stamp_ns: d.header.stamp_ns,
+            stale,
+            topology_tick,
+            busy: false,
+            heard: self.heard(),
+        };
         self.publish_tick(&report, context).await?;
         self.last_report = Some(report);
         Ok(())
@@ -538,8 +557,13 @@ impl<D: Drive> Agent<D> {
         report.step.nis = None;
         report.step.rejections = Default::default();
         report.timings = Default::default();
-        let context =
-            TickContext { stamp_ns: d.header.stamp_ns, stale: 0, topology_tick, busy: true };
+        let context = TickContext {
+            stamp_ns: d.header.stamp_ns,
+            stale: 0,
+            topology_tick,
+            busy: true,
+            heard: self.heard(),
+        };
         self.publish_tick(&report, context).await
     }
 
@@ -562,6 +586,15 @@ impl<D: Drive> Agent<D> {
         Ok(())
     }
 
+    /// The neighbours whose state the tick received, by name, for the log.
+    fn heard(&self) -> Vec<advswarm_experiment::runlog::Heard> {
+        let name = |j: usize| self.exp.robots[j].name.clone();
+        let heard = self.links.heard.iter();
+        heard
+            .map(|&(j, age_ticks)| advswarm_experiment::runlog::Heard { robot: name(j), age_ticks })
+            .collect()
+    }
+
     /// Subscribes to robot j's state (once).
     async fn subscribe_state(&mut self, j: usize) -> anyhow::Result<()> {
         if j == self.index || self.links.subscribed[j] {
@@ -573,6 +606,19 @@ impl<D: Drive> Agent<D> {
             bus::subscribe(&self.comm, key.to_key_expr(), Tag::State, self.tx.clone()).await?;
         self.state_subs.push(sub);
         self.links.subscribed[j] = true;
+        if self.links.medium.as_ref().is_some_and(|m| m.needs_positions()) {
+            self.subscribe_truth(j).await?;
+        }
+        Ok(())
+    }
+
+    /// The medium's range law: robot j's true positions (the simulator's `truth`).
+    async fn subscribe_truth(&mut self, j: usize) -> anyhow::Result<()> {
+        let robot = self.exp.robot_id(j).clone();
+        let key = Key::per_robot(self.exp.swarm().clone(), robot, Topic::Truth)?;
+        let sub =
+            bus::subscribe(&self.session, key.to_key_expr(), Tag::Truth, self.tx.clone()).await?;
+        self.state_subs.push(sub);
         Ok(())
     }
 
@@ -597,7 +643,10 @@ impl<D: Drive> Agent<D> {
             boxes_rejected: *self.pipeline.estimator().total_rejections(),
             neighbours_stale: self.links.stats.slow + self.links.stats.gone,
             resilient: self.resilient.clone(),
-            links: self.links.stats.clone(),
+            links: advswarm_experiment::stats::LinkStats {
+                medium: self.links.medium.as_ref().map(|m| m.stats.clone()),
+                ..self.links.stats.clone()
+            },
             ticks_without_detections: boxless,
             busy_ticks: self.overload.busy_ticks,
             tello: self.drive.stats(),

@@ -7,7 +7,7 @@ use advswarm_agent::pipeline::TickReport;
 use advswarm_agent::rejection::Rejections;
 use advswarm_bus::Outlet;
 use advswarm_experiment::runlog::{
-    Association, Control, Estimate, Lie, LinkUse, LogRow, RowWriter, Truth, Uncertainty,
+    Association, Control, Estimate, Heard, Lie, LinkUse, LogRow, RowWriter, Truth, Uncertainty,
 };
 use advswarm_protocol::{
     Alarm, Command, Covariance6, Header, RejectCounts, RobotId, State, SwarmName, Telemetry,
@@ -16,7 +16,7 @@ use advswarm_protocol::{
 use std::path::Path;
 
 /// What the runtime adds to a tick's report: where its data came from and how its links were.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub(super) struct TickContext {
     /// The detections' stamp, ns (the messages' header stamp).
     pub stamp_ns: u64,
@@ -27,6 +27,8 @@ pub(super) struct TickContext {
     /// The loop was busy with an earlier frame: the report is that tick's, held
     /// ([`super::overload`]).
     pub busy: bool,
+    /// The neighbours whose state the tick received, with their ages in ticks.
+    pub heard: Vec<Heard>,
 }
 
 /// One tick's messages and row.
@@ -287,6 +289,7 @@ impl Outputs {
                 stale: context.stale,
                 trimmed: sat((report.trimmed[0] + report.trimmed[1]) as u64),
                 topology_tick: context.topology_tick,
+                heard: context.heard,
             },
             iter_us: micros(report.timings.total),
             busy: context.busy,

@@ -148,7 +148,7 @@ impl<D: Drive> Agent<D> {
         }
         r.last_stamp = Some(d.header.stamp_ns);
         let t = d.header.stamp_ns as f64 * 1e-9;
-        let (topology_tick, states, unusable) = self.links.realtime_states(t);
+        let (topology_tick, states, unusable) = self.links.realtime_states(d.header.tick, t);
         self.run_tick(&d, &v, &states, unusable, topology_tick).await
     }
 }

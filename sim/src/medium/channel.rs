@@ -104,7 +104,8 @@ impl Channel {
             Some(Loss::Bernoulli(p)) => u_loss < p,
             Some(Loss::GilbertElliott(ge)) => {
                 let p = if self.bad { ge.loss_bad } else { ge.loss_good };
-                self.bad = if self.bad { u_chain >= ge.bad_to_good } else { u_chain < ge.good_to_bad };
+                self.bad =
+                    if self.bad { u_chain >= ge.bad_to_good } else { u_chain < ge.good_to_bad };
                 u_loss < p
             }
         };

@@ -85,10 +85,7 @@ fn the_disc_cuts_exactly_the_links_longer_than_r() {
         assert_eq!(fate == Fate::Dropped(DropCause::Range), d > 2.5, "d = {d}");
     }
     // An unknown distance is out of range.
-    assert_eq!(
-        ch.send(2000, (0, 0), &|_| params, None),
-        Some(Fate::Dropped(DropCause::Range))
-    );
+    assert_eq!(ch.send(2000, (0, 0), &|_| params, None), Some(Fate::Dropped(DropCause::Range)));
 }
 
 #[test]
@@ -117,7 +114,9 @@ fn the_logistic_range_delivers_half_at_d50_and_falls_with_distance() {
 #[test]
 fn delays_are_the_fixed_part_plus_a_bounded_jitter() {
     let fixed = LinkParams { delay_s: 0.07, ..LinkParams::default() };
-    assert!(fates(fixed, 0..100).iter().all(|(_, f)| *f == Fate::Delivered { delay_ns: 70_000_000 }));
+    assert!(
+        fates(fixed, 0..100).iter().all(|(_, f)| *f == Fate::Delivered { delay_ns: 70_000_000 })
+    );
     for jitter in [
         Jitter::Uniform { scale_s: 0.01 },
         Jitter::Normal { scale_s: 0.01 },
@@ -170,12 +169,18 @@ fn validation_names_the_field() {
     };
     bad(LinkParams { loss: Some(Loss::Bernoulli(1.5)), ..LinkParams::default() }, "loss");
     let ge = GilbertElliott { good_to_bad: -0.1, bad_to_good: 0.5, loss_good: 0.0, loss_bad: 1.0 };
-    bad(LinkParams { loss: Some(Loss::GilbertElliott(ge)), ..LinkParams::default() }, "loss.good_to_bad");
+    bad(
+        LinkParams { loss: Some(Loss::GilbertElliott(ge)), ..LinkParams::default() },
+        "loss.good_to_bad",
+    );
     bad(LinkParams { delay_s: -0.01, ..LinkParams::default() }, "delay_s");
     bad(LinkParams { delay_s: f64::NAN, ..LinkParams::default() }, "delay_s");
     bad(LinkParams { rate_hz: Some(0.0), ..LinkParams::default() }, "rate_hz");
     bad(
-        LinkParams { range: Some(Range::Logistic { d50_m: 1.0, width_m: 0.0 }), ..LinkParams::default() },
+        LinkParams {
+            range: Some(Range::Logistic { d50_m: 1.0, width_m: 0.0 }),
+            ..LinkParams::default()
+        },
         "range.width_m",
     );
     assert!(LinkParams::default().validate().is_ok() && LinkParams::default().is_perfect());

@@ -1,0 +1,127 @@
+//! `graph.csv`: per tick, the communication graph as configured (σ(t)) and as it delivered —
+//! a_ij^eff = a_ij^σ(t) where robot i's log says it heard robot j that tick, 0 where the link
+//! lost, delayed past use, or cut the message — with the measures consensus depends on: λ₂ of
+//! each, the delivered graph's components, whether the union of the delivered graphs over the
+//! last window has a spanning tree (joint connectivity, which switching-graph consensus needs),
+//! and the formation disagreement on ground truth.
+
+use super::LogRow;
+use crate::Experiment;
+use crate::topology::Graph;
+use serde::{Deserialize, Serialize};
+
+/// One tick of `graph.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraphRow {
+    /// Tick k.
+    pub tick: u64,
+    /// Time of the tick, s.
+    pub t: f64,
+    /// Directed links the graph of σ(t) gives (a_ij > 0, i ≠ j).
+    pub configured_links: u32,
+    /// Directed links that delivered: robot i heard robot j, a_ij > 0.
+    pub delivered_links: u32,
+    /// λ₂ of the graph of σ(t) (of (A + Aᵀ)/2).
+    pub lambda2_configured: f64,
+    /// λ₂ of the delivered graph; 0 exactly when it is disconnected.
+    pub lambda2_delivered: f64,
+    /// Connected components of the delivered graph.
+    pub components: u32,
+    /// The union of the delivered graphs over the last window (ticks k − W + 1 … k) is
+    /// connected: it has a spanning tree.
+    pub jointly_connected: bool,
+    /// Σ over robot pairs of ‖(x_i − p*_i) − (x_j − p*_j)‖² on the true x-y positions, m²;
+    /// empty when some robot has no truth this tick.
+    pub disagreement_m2: Option<f64>,
+}
+
+/// The rows of `graph.csv` from the joined log (sorted by tick, as `log.csv` is), with a joint
+/// connectivity window of `window_ticks` (≥ 1).
+pub fn graph_rows(exp: &Experiment, rows: &[LogRow], window_ticks: u64) -> Vec<GraphRow> {
+    let n = exp.robots.len();
+    let window = window_ticks.max(1) as usize;
+    let mut out = Vec::new();
+    // Ticks delivered per directed link over the window, and the window's graphs.
+    let mut in_window = vec![0u32; n * n];
+    let mut recent: std::collections::VecDeque<Vec<bool>> = std::collections::VecDeque::new();
+    // λ₂ is an eigenproblem of size n: computed again only when σ(t)'s segment or the delivered
+    // links change, which on most ticks they do not.
+    let mut cache: Option<(u64, Vec<bool>, f64, f64)> = None;
+    let mut start = 0;
+    while start < rows.len() {
+        let k = rows[start].tick;
+        let end = start + rows[start..].iter().take_while(|r| r.tick == k).count();
+        let tick_rows = &rows[start..end];
+        start = end;
+        let Some(segment) = exp.schedule().at(k) else { continue };
+        let configured = &segment.graph;
+        let mut delivered = vec![false; n * n];
+        for row in tick_rows {
+            let Some(i) = exp.robot_index(&row.robot) else { continue };
+            for h in &row.links.heard {
+                if let Some(j) = exp.robot_index(&h.robot)
+                    && configured.weight(i, j) > 0.0
+                {
+                    delivered[i * n + j] = true;
+                }
+            }
+        }
+        let kept = configured.keep(|i, j| delivered[i * n + j]);
+        let (l2, l2_configured) = match &cache {
+            Some((from, d, l2, l2c)) if *from == segment.from_tick && *d == delivered => {
+                (*l2, *l2c)
+            }
+            Some((from, _, _, l2c)) if *from == segment.from_tick => (kept.lambda2(), *l2c),
+            _ => (kept.lambda2(), configured.lambda2()),
+        };
+        cache = Some((segment.from_tick, delivered.clone(), l2, l2_configured));
+        for (c, &d) in in_window.iter_mut().zip(&delivered) {
+            *c += u32::from(d);
+        }
+        recent.push_back(delivered.clone());
+        if recent.len() > window
+            && let Some(old) = recent.pop_front()
+        {
+            for (c, &d) in in_window.iter_mut().zip(&old) {
+                *c -= u32::from(d);
+            }
+        }
+        let union = Graph::complete(n).keep(|i, j| in_window[i * n + j] > 0);
+        let t = tick_rows[0].t;
+        out.push(GraphRow {
+            tick: k,
+            t,
+            configured_links: count(configured.flat().iter().map(|w| *w > 0.0)),
+            delivered_links: count(delivered.iter().copied()),
+            lambda2_configured: l2_configured,
+            lambda2_delivered: l2,
+            components: u32::try_from(kept.component_count()).unwrap_or(u32::MAX),
+            jointly_connected: n < 2 || union.component_count() == 1,
+            disagreement_m2: disagreement(exp, tick_rows),
+        });
+    }
+    out
+}
+
+fn count(it: impl Iterator<Item = bool>) -> u32 {
+    u32::try_from(it.filter(|b| *b).count()).unwrap_or(u32::MAX)
+}
+
+/// Σ_{i<j} ‖(x_i − p*_i) − (x_j − p*_j)‖² on truth, when every robot has it.
+fn disagreement(exp: &Experiment, tick_rows: &[LogRow]) -> Option<f64> {
+    let n = exp.robots.len();
+    let mut e = vec![None; n];
+    for row in tick_rows {
+        let i = exp.robot_index(&row.robot)?;
+        let p = exp.robots[i].offset;
+        e[i] = Some([row.truth.x? - p[0], row.truth.y? - p[1]]);
+    }
+    let e: Vec<[f64; 2]> = e.into_iter().collect::<Option<_>>()?;
+    let mut sum = 0.0;
+    for i in 0..n {
+        for j in i + 1..n {
+            sum += (e[i][0] - e[j][0]).powi(2) + (e[i][1] - e[j][1]).powi(2);
+        }
+    }
+    Some(sum)
+}

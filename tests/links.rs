@@ -1,0 +1,186 @@
+//! The medium between robots (`[network.links]`) end to end, in lockstep: a delay becomes
+//! exactly ⌈d / T_s⌉ ticks of staleness, a disc cuts exactly the links longer than R, a
+//! partition between two groups takes λ₂ of the delivered graph to 0 for its window and the
+//! team reconverges after it, and every model is byte-identical for a seed.
+
+mod common;
+
+use common::{Run, exp01_with, five_robot_config, read_csv};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// A config with `[network.links]` (and what follows it) appended, `ticks` long.
+fn with_links(base: &str, ticks: u64, links: &str) -> String {
+    let text = base.replacen("ticks = 1000 ", &format!("ticks = {ticks} "), 1);
+    assert_ne!(text, base, "the tick count is set");
+    format!("{text}\n[network.links]\n{links}\n")
+}
+
+fn column<'a>(header: &[String], row: &'a [String], name: &str) -> &'a str {
+    let c = header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
+    &row[c]
+}
+
+fn run_ok(config: &str) -> common::Finished {
+    let done = Run::new(config).finish();
+    assert!(done.status.success(), "run failed: {}", done.stderr);
+    done
+}
+
+/// (robot, tick) → true (x, y, z), from truth.csv.
+fn truth(out: &Path) -> HashMap<(String, u64), [f64; 3]> {
+    let (h, rows) = read_csv(&out.join("truth.csv"));
+    rows.iter()
+        .map(|r| {
+            let f = |c: &str| column(&h, r, c).parse::<f64>().unwrap();
+            let key = (column(&h, r, "robot").to_owned(), column(&h, r, "tick").parse().unwrap());
+            (key, [f("x"), f("y"), f("z")])
+        })
+        .collect()
+}
+
+#[test]
+fn a_delay_of_d_is_exactly_ceil_d_over_ts_ticks_of_staleness() {
+    // T_s = 35 ms: 50 ms is 2 ticks (1.43 rounded up), 70 ms exactly 2, 71 ms 3.
+    for (delay, ticks_old) in [("0.05", 2u64), ("0.07", 2), ("0.071", 3)] {
+        let done = run_ok(&with_links(&exp01_with(&[]), 120, &format!("delay_s = {delay}")));
+        let (h, rows) = read_csv(&done.out.join("log.csv"));
+        for row in &rows {
+            let k: u64 = column(&h, row, "tick").parse().unwrap();
+            let other = if column(&h, row, "robot") == "r1" { "r2" } else { "r1" };
+            let heard = column(&h, row, "heard");
+            // The message of tick m arrives at m + 1 + s: none has before tick s + 1.
+            if k > ticks_old {
+                assert_eq!(heard, format!("{other}:{ticks_old}"), "delay {delay}, tick {k}");
+                assert_eq!(column(&h, row, "neighbours_stale"), "0");
+            } else {
+                assert_eq!(heard, "", "delay {delay}, tick {k}: nothing can have arrived");
+            }
+        }
+        let stats: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(done.out.join("agent-r1.stats.json")).unwrap(),
+        )
+        .unwrap();
+        let medium = &stats["links"]["medium"]["total"];
+        assert_eq!(medium["lost"], 0);
+        assert!(medium["delayed"].as_u64().unwrap() >= 115, "{medium}");
+    }
+}
+
+#[test]
+fn the_disc_cuts_exactly_the_links_longer_than_r() {
+    let r = 1.2;
+    let done =
+        run_ok(&with_links(&five_robot_config(), 150, &format!("range = {{ disc_m = {r} }}")));
+    let truth = truth(&done.out);
+    let (h, rows) = read_csv(&done.out.join("log.csv"));
+    let (mut kept, mut cut) = (0, 0);
+    let neighbours: HashMap<&str, Vec<&str>> = HashMap::from([
+        ("r1", vec!["r3", "r4", "r5"]),
+        ("r2", vec!["r3", "r5"]),
+        ("r3", vec!["r1", "r2", "r5"]),
+        ("r4", vec!["r1", "r5"]),
+        ("r5", vec!["r1", "r2", "r3", "r4"]),
+    ]);
+    for row in &rows {
+        let k: u64 = column(&h, row, "tick").parse().unwrap();
+        if k == 0 {
+            continue;
+        }
+        let me = column(&h, row, "robot");
+        let fresh: Vec<&str> = column(&h, row, "heard")
+            .split_whitespace()
+            .filter_map(|e| e.strip_suffix(":0"))
+            .collect();
+        for j in &neighbours[me] {
+            let (a, b) = (truth[&(me.to_owned(), k - 1)], truth[&(j.to_string(), k - 1)]);
+            let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+            // The message of k − 1 arrives at k exactly when the two were within R at k − 1.
+            assert_eq!(fresh.contains(j), d <= r, "{me} <- {j} at tick {k}: d = {d}");
+            if d <= r { kept += 1 } else { cut += 1 }
+        }
+    }
+    assert!(kept > 100 && cut > 100, "both sides of R exercised: {kept} kept, {cut} cut");
+}
+
+#[test]
+fn a_partition_takes_lambda2_to_zero_for_its_window_and_the_team_reconverges() {
+    let links = r#"
+groups = { left = ["r1", "r2"], right = ["r3", "r4", "r5"] }
+[[network.links.schedule]]
+from_s = 8.0
+[[network.links.schedule.link]]
+between = "left<->right"
+loss = 1.0
+[[network.links.schedule]]
+from_s = 16.0
+"#;
+    let done = run_ok(&with_links(&five_robot_config(), 800, links));
+    let (h, rows) = read_csv(&done.out.join("graph.csv"));
+    let at = |row: &[String], c: &str| column(&h, row, c).parse::<f64>().unwrap();
+    let mut end_disagreement = Vec::new();
+    for row in &rows {
+        let t = at(row, "t");
+        let l2 = at(row, "lambda2_delivered");
+        // The hold time (agent.neighbour_timeout_s = 0.2 s) keeps the last states a moment.
+        if (8.25..16.0).contains(&t) {
+            assert_eq!(l2, 0.0, "t = {t}: the partition's graph is split");
+            // r1 and r2 are no neighbours in L1: the left side is two components itself.
+            assert_eq!(column(&h, row, "components"), "3", "t = {t}");
+        } else if t > 0.1 && !(8.0..16.05).contains(&t) {
+            assert!(l2 > 0.1, "t = {t}: λ₂ = {l2} outside the partition");
+            assert!((l2 - at(row, "lambda2_configured")).abs() < 1e-9, "t = {t}: all delivered");
+        }
+        if t > 26.0 {
+            end_disagreement.push(at(row, "disagreement_m2"));
+        }
+    }
+    assert!(!end_disagreement.is_empty());
+    let mean = end_disagreement.iter().sum::<f64>() / end_disagreement.len() as f64;
+    assert!(mean < 0.05, "the team reconverged: mean disagreement {mean} m² over the last 2 s");
+}
+
+#[test]
+fn every_model_is_byte_identical_for_a_seed() {
+    let links = r#"
+loss = { good_to_bad = 0.05, bad_to_good = 0.3, loss_good = 0.02 }
+delay_s = 0.03
+jitter = { law = "normal", scale_s = 0.02 }
+rate_hz = 20.0
+range = { d50_m = 1.5, width_m = 0.3 }
+"#;
+    let config = with_links(&five_robot_config(), 200, links);
+    let a = run_ok(&config);
+    let b = run_ok(&config);
+    let other = run_ok(&config.replacen("seed = 1", "seed = 2", 1));
+    let drop_measured = |path: &Path| {
+        let (h, rows) = read_csv(path);
+        let iter = h.iter().position(|c| c == "iter_us").unwrap();
+        let rows: Vec<Vec<String>> = rows
+            .into_iter()
+            .map(|mut r| {
+                r.remove(iter);
+                r
+            })
+            .collect();
+        rows
+    };
+    assert_eq!(drop_measured(&a.out.join("log.csv")), drop_measured(&b.out.join("log.csv")));
+    assert_eq!(
+        std::fs::read(a.out.join("graph.csv")).unwrap(),
+        std::fs::read(b.out.join("graph.csv")).unwrap()
+    );
+    let heard = |path: &Path| {
+        let (h, rows) = read_csv(path);
+        rows.iter().map(|r| column(&h, r, "heard").to_owned()).collect::<Vec<_>>()
+    };
+    assert_ne!(heard(&a.out.join("log.csv")), heard(&other.out.join("log.csv")));
+    // Every law acted: some messages were lost, limited, out of range and delayed.
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.out.join("agent-r5.stats.json")).unwrap())
+            .unwrap();
+    let total = &stats["links"]["medium"]["total"];
+    for field in ["lost", "rate_limited", "out_of_range", "delayed", "delivered"] {
+        assert!(total[field].as_u64().unwrap() > 0, "{field}: {total}");
+    }
+}
