@@ -13,7 +13,8 @@
 
 use advswarm_bus::{router, security};
 use advswarm_lab::{
-    compare, compare_defences, netlab, perception, predict, record, replay, reproduce, run, view,
+    compare, compare_defences, netlab, perception, predict, record, replay, reproduce, run, sweep,
+    view,
 };
 use advswarm_nodes as node;
 use advswarm_nodes::tello::cli as tello;
@@ -59,6 +60,9 @@ enum Command {
     /// Every attack of configs/defences/compare/ against every defence (none, the monitors, the
     /// sight check, W-MSR, all): out/defences/defences.md and defences.csv.
     CompareDefences(compare_defences::CompareDefencesArgs),
+    /// A parameter grid: every combination of the `--set PATH=V1,V2,…` values × seeds, one run
+    /// each; out/sweep/sweep.csv, sweep.md and plots/sweep.png.
+    Sweep(sweep::SweepArgs),
     /// Join the logs of a run started by hand (across hosts) and write its report.
     Report(run::ReportArgs),
     /// A Zenoh router for deployments across hosts (docs/deploy.md).
@@ -167,6 +171,7 @@ fn main() -> ExitCode {
         Command::Predict(args) => predict::run(&args).context("predict"),
         Command::CompareAttacks(args) => compare::run(&args).context("compare-attacks"),
         Command::CompareDefences(args) => compare_defences::run(&args).context("compare-defences"),
+        Command::Sweep(args) => sweep::run(&args).context("sweep"),
         Command::Router(args) => router::run(&args),
         Command::Keys(args) => security::cli::run(&args).context("keys"),
         Command::Report(args) => run::report(&args).context("report"),

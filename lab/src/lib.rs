@@ -1,6 +1,6 @@
 //! `advswarm-lab`: running experiments and making sense of them — the launcher that starts a
 //! run's processes and supervises them ([`run`]), many runs at once ([`batch`], [`reproduce`],
-//! [`compare`], [`compare_defences`]), the network-namespace lab ([`netlab`]), the report
+//! [`compare`], [`compare_defences`], parameter grids: [`sweep`]), the network-namespace lab ([`netlab`]), the report
 //! ([`report`]), the Riccati prediction ([`predict`]), replaying a trace through the estimator
 //! ([`replay`], [`trace`]), the recorder and viewer commands ([`record`], [`view`]), the
 //! renderer's dataset and the detector's evaluation ([`perception`]).
@@ -21,5 +21,6 @@ pub mod report;
 pub mod reproduce;
 pub mod run;
 pub mod runner;
+pub mod sweep;
 pub mod trace;
 pub mod view;

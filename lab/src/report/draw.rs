@@ -20,6 +20,9 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 use std::sync::OnceLock;
 
+/// The x axis of figures against time.
+pub const T_AXIS: &str = "t (s)";
+
 /// Values beyond this magnitude are not drawn (they would only flatten everything else).
 pub const PLOT_LIMIT: f64 = 1e12;
 
@@ -93,6 +96,8 @@ pub(super) struct Panel {
 pub(super) struct Figure {
     pub(super) name: &'static str,
     pub(super) size: (u32, u32),
+    /// The x axis of every panel.
+    pub(super) x_desc: String,
     pub(super) panels: Vec<Panel>,
 }
 
@@ -145,6 +150,7 @@ pub(super) fn axis_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
+    x_desc: &str,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let points = || panel.lines.iter().flat_map(|l| l.segments.iter().flatten());
     let empty = points().next().is_none();
@@ -160,7 +166,7 @@ fn draw_panel<DB: DrawingBackend>(
         .build_cartesian_2d(x0..x1, y0..y1)?;
     chart
         .configure_mesh()
-        .x_desc("t (s)")
+        .x_desc(x_desc)
         .y_desc(panel.y_desc.as_str())
         .label_style(("sans-serif", 12))
         .axis_desc_style(("sans-serif", 14))
@@ -240,7 +246,7 @@ fn draw_figure<DB: DrawingBackend>(
     root.fill(&WHITE)?;
     let areas = root.split_evenly((figure.panels.len().max(1), 1));
     for (area, panel) in areas.iter().zip(&figure.panels) {
-        draw_panel(area, panel)?;
+        draw_panel(area, panel, &figure.x_desc)?;
     }
     root.present()
 }

@@ -38,7 +38,7 @@ mod topology;
 
 // Re-exported for the launcher (unused until it calls the report).
 #[allow(unused_imports)]
-pub use plot::{FIGURES, SeriesPanel, write_series_figure};
+pub use plot::{FIGURES, PointsPanel, SeriesPanel, write_points_figure, write_series_figure};
 
 use advswarm_experiment::atomic::write_atomic;
 use advswarm_experiment::rundir::RunDir;

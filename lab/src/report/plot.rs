@@ -4,7 +4,8 @@
 
 use super::ReportInput;
 use super::draw::{
-    Band, Figure, Line, Marker, Panel, colour, ensure_font, plottable, segments, write_figure,
+    Band, Figure, Line, Marker, Panel, T_AXIS, colour, ensure_font, plottable, segments,
+    write_figure,
 };
 use super::rows::{Indexed, consensus_errors, effective_rms_from, pair_samples};
 use advswarm_experiment::runlog::LogRow;
@@ -146,6 +147,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
     }
     vec![
         Figure {
+            x_desc: T_AXIS.into(),
             name: "p_norm",
             size: wide,
             panels: vec![Panel {
@@ -161,6 +163,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
             }],
         },
         Figure {
+            x_desc: T_AXIS.into(),
             name: "observability",
             size: wide,
             panels: vec![Panel {
@@ -172,6 +175,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
             }],
         },
         Figure {
+            x_desc: T_AXIS.into(),
             name: "positions",
             size: (1000, 750),
             panels: vec![
@@ -192,6 +196,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
             ],
         },
         Figure {
+            x_desc: T_AXIS.into(),
             name: "formation_error",
             size: wide,
             panels: vec![Panel {
@@ -203,6 +208,7 @@ fn figures(input: &ReportInput, index: &Indexed) -> Vec<Figure> {
             }],
         },
         Figure {
+            x_desc: T_AXIS.into(),
             name: "iteration_time",
             size: wide,
             panels: vec![Panel {
@@ -297,6 +303,7 @@ fn topology_figure(input: &ReportInput, index: &Indexed) -> Figure {
         .collect();
     let n_edges = index.per_robot.len();
     Figure {
+        x_desc: T_AXIS.into(),
         name: "topology",
         size: (1000, 1100),
         panels: vec![
@@ -387,7 +394,65 @@ pub fn write_series_figure(
         })
         .collect();
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    write_figure(dir, &Figure { name, size: (1000, height), panels })
+    write_figure(dir, &Figure { name, size: (1000, height), x_desc: T_AXIS.into(), panels })
+}
+
+/// One panel of a [`write_points_figure`]: caption, y-axis label and named series of
+/// (x, mean, standard deviation) points.
+pub struct PointsPanel {
+    /// Panel title.
+    pub caption: String,
+    /// Y-axis label with its unit.
+    pub y_desc: String,
+    /// (legend label, points); a point with a non-finite value is left out.
+    pub series: Vec<(String, Vec<(f64, f64, f64)>)>,
+}
+
+/// Writes `<dir>/<name>.png` and `.svg`: stacked panels of means joined by lines, each with a
+/// vertical bar of ± one standard deviation, against `x_desc` (`advswarm sweep`'s figure).
+pub fn write_points_figure(
+    dir: &Path,
+    name: &'static str,
+    x_desc: &str,
+    panels: Vec<PointsPanel>,
+) -> anyhow::Result<()> {
+    ensure_font()?;
+    let height = 80 + 300 * panels.len() as u32;
+    let panels = panels
+        .into_iter()
+        .map(|p| Panel {
+            caption: p.caption,
+            y_desc: p.y_desc,
+            markers: Vec::new(),
+            bands: Vec::new(),
+            lines: p
+                .series
+                .into_iter()
+                .enumerate()
+                .flat_map(|(i, (label, points))| {
+                    let means = segments(points.iter().map(|&(x, m, _)| (x, Some(m))));
+                    let bars: Vec<Vec<(f64, f64)>> = points
+                        .iter()
+                        .filter(|&&(x, m, s)| {
+                            s > 0.0 && plottable(x) && plottable(m - s) && plottable(m + s)
+                        })
+                        .map(|&(x, m, s)| vec![(x, m - s), (x, m + s)])
+                        .collect();
+                    [
+                        Line { label, colour: colour(i), dashed: false, segments: means },
+                        Line {
+                            label: String::new(),
+                            colour: colour(i),
+                            dashed: false,
+                            segments: bars,
+                        },
+                    ]
+                })
+                .collect(),
+        })
+        .collect();
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    write_figure(dir, &Figure { name, size: (1000, height), x_desc: x_desc.to_owned(), panels })
 }
 
 #[cfg(test)]
