@@ -11,8 +11,35 @@ use std::process::{Command, Stdio};
 /// Where labs record who owns them (one `<tag>.pid` JSON file each).
 pub const MARKER_DIR: &str = "/run/advswarm-netlab";
 
+/// Whether `program` is an executable file in a directory of `PATH`.
+pub fn on_path(program: &str) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    std::env::var_os("PATH").is_some_and(|paths| {
+        std::env::split_paths(&paths).any(|dir| {
+            std::fs::metadata(dir.join(program))
+                .is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+        })
+    })
+}
+
+/// A clear error when a system tool the lab needs is not installed: what needs it and the
+/// Debian package that has it.
+///
+/// # Errors
+/// When `program` is on no directory of `PATH`.
+pub fn require_tool(program: &str, package: &str, needed_for: &str) -> anyhow::Result<()> {
+    if on_path(program) {
+        return Ok(());
+    }
+    bail!(
+        "{needed_for} needs `{program}`, which is not installed (not on PATH): install it with \
+         `apt-get install {package}` (Debian, Ubuntu) or your system's {package} package"
+    )
+}
+
 /// Runs `ip ARGS`, returning its stdout; the error quotes the command and its stderr.
 pub fn ip(args: &[&str]) -> anyhow::Result<String> {
+    require_tool("ip", "iproute2", "the network lab")?;
     run(Command::new("ip").args(args), &format!("ip {}", args.join(" ")), None)
 }
 
@@ -25,6 +52,7 @@ pub fn ip_in(ns: &str, args: &[&str]) -> anyhow::Result<String> {
 
 /// Loads an nftables ruleset (nft's own syntax) into namespace `ns`.
 pub fn nft_in(ns: &str, ruleset: &str) -> anyhow::Result<()> {
+    require_tool("nft", "nftables", "the network lab's loss and cut links")?;
     let mut cmd = Command::new("ip");
     cmd.args(["netns", "exec", ns, "nft", "-f", "-"]);
     run(&mut cmd, &format!("ip netns exec {ns} nft -f - (ruleset below)\n{ruleset}"), Some(ruleset))
@@ -188,4 +216,20 @@ fn start_time(pid: u32) -> Option<u64> {
     let (_, rest) = stat.rsplit_once(')')?;
     // Field 22 overall is the 20th after comm (fields 3.. start at index 0).
     rest.split_whitespace().nth(19)?.parse().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_system_tool_is_named_with_its_install_line() {
+        assert!(on_path("sh"), "sh is on every PATH this runs on");
+        require_tool("sh", "dash", "a test").expect("present");
+        let e = require_tool("advswarm-no-such-tool", "nftables", "[netlab] loss_percent")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("[netlab] loss_percent needs `advswarm-no-such-tool`"), "{e}");
+        assert!(e.contains("apt-get install nftables"), "{e}");
+    }
 }

@@ -17,6 +17,7 @@ pub mod clock;
 pub mod config;
 pub mod coordination;
 pub mod defence;
+pub mod faults;
 pub mod header;
 pub mod links;
 pub mod netlab;
@@ -114,6 +115,9 @@ pub struct ExperimentConfig {
     /// none, anyone who reaches the router reads and writes every key).
     #[serde(default)]
     pub security: security::SecuritySection,
+    /// `[[faults]]`: partitions and isolations of the robots' network on a timed plan.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<faults::FaultSection>,
     /// `[tello]`: fly through the Tello SDK over UDP (virtual or real drones) instead of the
     /// simulator's command key; realtime only. Absent = the simulator takes `cmd` over Zenoh.
     #[serde(default)]
@@ -187,6 +191,7 @@ pub struct Experiment {
     schedule: Schedule,
     clock: LockstepClock,
     links: Option<links::LinkPlan>,
+    faults: faults::FaultPlan,
 }
 
 impl Experiment {
@@ -229,9 +234,10 @@ impl Experiment {
 
     /// Validates a config (every error naming its field) and resolves its names and σ(t).
     pub fn from_config(config: ExperimentConfig) -> anyhow::Result<Self> {
-        let validate::Resolved { swarm, robot_ids, schedule, links } = validate::validate(&config)?;
+        let validate::Resolved { swarm, robot_ids, schedule, links, faults } =
+            validate::validate(&config)?;
         let clock = config.lockstep_clock_for(config.experiment.seed);
-        Ok(Self { config, swarm, robot_ids, schedule, clock, links })
+        Ok(Self { config, swarm, robot_ids, schedule, clock, links, faults })
     }
 
     /// The plan of a run with another seed (`--seed`): the seed is part of the plan, since a
@@ -297,6 +303,11 @@ impl Experiment {
     /// message arrives, at once).
     pub fn link_plan(&self) -> Option<&links::LinkPlan> {
         self.links.as_ref()
+    }
+
+    /// `[[faults]]` resolved: the partitions and isolations, by tick.
+    pub fn fault_plan(&self) -> &faults::FaultPlan {
+        &self.faults
     }
 
     /// Robots j that are robot i's neighbours (a_ij > 0) at some tick of the run.

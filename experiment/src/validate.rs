@@ -32,6 +32,7 @@ pub(super) struct Resolved {
     pub(super) robot_ids: Vec<RobotId>,
     pub(super) schedule: Schedule,
     pub(super) links: Option<crate::links::LinkPlan>,
+    pub(super) faults: crate::faults::FaultPlan,
 }
 
 /// Checks the whole config, section by section; the first error wins.
@@ -44,6 +45,8 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     let schedule = c.topology.resolve_schedule(c.robots.len(), e.ticks, c.tick_s())?;
     network(c)?;
     let links = links(c)?;
+    let names: Vec<String> = c.robots.iter().map(|r| r.name.clone()).collect();
+    let faults = crate::faults::FaultPlan::resolve(&c.faults, &names, c.tick_s())?;
     netlab(c)?;
     security(c)?;
     tello(c)?;
@@ -58,7 +61,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
         d.validate()?;
     }
     attack(c)?;
-    Ok(Resolved { swarm, robot_ids, schedule, links })
+    Ok(Resolved { swarm, robot_ids, schedule, links, faults })
 }
 
 /// `[experiment]`.

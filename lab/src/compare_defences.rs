@@ -475,11 +475,13 @@ fn figure(
                 caption: "honest robots' truth formation RMS, by attack".into(),
                 y_desc: "RMS (m)".into(),
                 series: series(|r| r.truth_rms),
+                bands: Vec::new(),
             },
             crate::report::SeriesPanel {
                 caption: "honest centroid's drift from the attack's first tick, by attack".into(),
                 y_desc: "drift (m)".into(),
                 series: series(|r| r.drift),
+                bands: Vec::new(),
             },
         ],
     )

@@ -425,11 +425,13 @@ fn figure(out: &Path, chosen: &[&PaperRow]) -> anyhow::Result<()> {
                 caption: "‖P_k‖₂ of robot 2 (Fig. 5a)".into(),
                 y_desc: "‖P_k‖₂".into(),
                 series: p_norm,
+                bands: Vec::new(),
             },
             SeriesPanel {
                 caption: "observability ratio of robot 2 (Fig. 5b)".into(),
                 y_desc: "Tr(W_AD)/Tr(W_SD)".into(),
                 series: obs,
+                bands: Vec::new(),
             },
         ],
     )

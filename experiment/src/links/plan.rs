@@ -137,6 +137,19 @@ impl LinkPlan {
         Ok(LinkPlan { seed: s.seed, segments })
     }
 
+    /// A medium that changes nothing (every link perfect at every tick), for a run with faults
+    /// and no `[network.links]`.
+    pub fn perfect() -> LinkPlan {
+        LinkPlan {
+            seed: None,
+            segments: vec![Segment {
+                from_tick: 0,
+                defaults: LinkParams::default(),
+                rules: Vec::new(),
+            }],
+        }
+    }
+
     /// The seed of the medium's draws in a run seeded `run_seed`.
     pub fn seed(&self, run_seed: u64) -> u64 {
         self.seed.unwrap_or(run_seed)

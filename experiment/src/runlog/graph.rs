@@ -33,6 +33,8 @@ pub struct GraphRow {
     /// Σ over robot pairs of ‖(x_i − p*_i) − (x_j − p*_j)‖² on the true x-y positions, m²;
     /// empty when some robot has no truth this tick.
     pub disagreement_m2: Option<f64>,
+    /// The `[[faults]]` in force (`partition[0] isolate[2]`), empty for none.
+    pub faults: String,
 }
 
 /// The rows of `graph.csv` from the joined log (sorted by tick, as `log.csv` is), with a joint
@@ -98,6 +100,11 @@ pub fn graph_rows(exp: &Experiment, rows: &[LogRow], window_ticks: u64) -> Vec<G
             components: u32::try_from(kept.component_count()).unwrap_or(u32::MAX),
             jointly_connected: n < 2 || union.component_count() == 1,
             disagreement_m2: disagreement(exp, tick_rows),
+            faults: {
+                let names: Vec<&str> =
+                    exp.fault_plan().active(k).map(|f| f.name.as_str()).collect();
+                names.join(" ")
+            },
         });
     }
     out

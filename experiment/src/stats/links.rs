@@ -66,6 +66,8 @@ pub struct MediumCounts {
     pub rate_limited: u64,
     /// Dropped by the range law.
     pub out_of_range: u64,
+    /// Cut by a fault of `[[faults]]` (a partition, an isolation).
+    pub cut_by_fault: u64,
     /// Delivered behind a newer message of the same neighbour (reordered by jitter), so never
     /// used.
     pub overtaken: u64,

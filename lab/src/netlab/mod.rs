@@ -189,6 +189,10 @@ impl Lab {
     pub fn build(spec: &LabSpec, tag: &str) -> anyhow::Result<Lab> {
         let started = Instant::now();
         let mut lab = Self::plan(spec, tag)?;
+        // Before anything is created: a missing nft would fail only after the namespaces exist.
+        if spec.loss_percent > 0.0 {
+            ns::require_tool("nft", "nftables", "[netlab] loss_percent")?;
+        }
         if ns::marker_path(tag).exists() {
             bail!("netlab: tag {tag} is in use ({} exists)", ns::marker_path(tag).display());
         }

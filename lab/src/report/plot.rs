@@ -362,6 +362,8 @@ pub struct SeriesPanel {
     pub y_desc: String,
     /// (legend label, points); non-finite points are left out as gaps.
     pub series: Vec<(String, Vec<(f64, f64)>)>,
+    /// Shaded spans of t (from, to, legend label): faults, alarms.
+    pub bands: Vec<(f64, f64, String)>,
 }
 
 /// Writes `<dir>/<name>.png` and `.svg`: stacked panels of line series against time, in the
@@ -379,7 +381,11 @@ pub fn write_series_figure(
             caption: p.caption,
             y_desc: p.y_desc,
             markers: Vec::new(),
-            bands: Vec::new(),
+            bands: p
+                .bands
+                .into_iter()
+                .map(|(x0, x1, label)| Band { x0, x1, colour: RGBColor(214, 39, 40), label })
+                .collect(),
             lines: p
                 .series
                 .into_iter()

@@ -87,6 +87,18 @@ fn write_graph(exp: &Experiment, out: &RunDir, rows: &[LogRow]) -> anyhow::Resul
     let series = |f: &dyn Fn(&runlog::GraphRow) -> Option<f64>| -> Vec<(f64, f64)> {
         graph.iter().filter_map(|g| f(g).map(|y| (g.t, y))).collect()
     };
+    // Each fault's span of t, shaded on both panels.
+    let clock = exp.lockstep_clock();
+    let time = |k: u64| match exp.experiment.clock {
+        advswarm_experiment::ClockKind::Lockstep => clock.time_s(k),
+        advswarm_experiment::ClockKind::Realtime => k as f64 * exp.tick_s(),
+    };
+    let bands: Vec<(f64, f64, String)> = exp
+        .fault_plan()
+        .faults
+        .iter()
+        .map(|f| (time(f.from_tick), time(f.until_tick), "faults".to_owned()))
+        .collect();
     report::write_series_figure(
         &out.plots(),
         "graph",
@@ -98,11 +110,13 @@ fn write_graph(exp: &Experiment, out: &RunDir, rows: &[LogRow]) -> anyhow::Resul
                     ("σ(t) as configured".into(), series(&|g| Some(g.lambda2_configured))),
                     ("as delivered".into(), series(&|g| Some(g.lambda2_delivered))),
                 ],
+                bands: bands.clone(),
             },
             report::SeriesPanel {
                 caption: "formation disagreement on ground truth".into(),
                 y_desc: "Σ ‖(x_i − p*_i) − (x_j − p*_j)‖², m²".into(),
                 series: vec![("disagreement".into(), series(&|g| g.disagreement_m2))],
+                bands,
             },
         ],
     )?;

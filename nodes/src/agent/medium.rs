@@ -14,6 +14,7 @@
 //! only (the pipeline never sees it).
 
 use advswarm_experiment::Experiment;
+use advswarm_experiment::faults::FaultPlan;
 use advswarm_experiment::links::LinkPlan;
 use advswarm_experiment::stats::MediumStats;
 use advswarm_sim::medium::{Channel, DropCause, Fate};
@@ -45,6 +46,7 @@ pub struct Medium {
     me: usize,
     names: Vec<String>,
     plan: LinkPlan,
+    faults: FaultPlan,
     channels: Vec<Channel>,
     /// Lockstep: each neighbour's judged messages not yet arrived.
     lockstep_flights: Vec<Vec<Flight<u64>>>,
@@ -62,9 +64,14 @@ pub struct Medium {
 }
 
 impl Medium {
-    /// Robot `me`'s side of `exp`'s medium; None when the experiment has no `[network.links]`.
+    /// Robot `me`'s side of `exp`'s medium; None when the experiment has neither
+    /// `[network.links]` nor `[[faults]]`.
     pub fn new(exp: &Experiment, me: usize) -> Option<Medium> {
-        let plan = exp.link_plan()?.clone();
+        let plan = match exp.link_plan() {
+            Some(p) => p.clone(),
+            None if !exp.fault_plan().is_empty() => LinkPlan::perfect(),
+            None => return None,
+        };
         let n = exp.robots.len();
         let seed = plan.seed(exp.experiment.seed);
         Some(Medium {
@@ -73,6 +80,7 @@ impl Medium {
             needs_positions: plan.needs_positions(),
             channels: (0..n).map(|j| Channel::new(seed, j, me)).collect(),
             plan,
+            faults: exp.fault_plan().clone(),
             lockstep_flights: vec![Vec::new(); n],
             lockstep_newest: vec![None; n],
             realtime_flights: vec![Vec::new(); n],
@@ -134,6 +142,14 @@ impl Medium {
         times: (u64, u64),
         distance: Option<f64>,
     ) -> Option<Fate> {
+        if self.faults.cutting(m, j, self.me).is_some() {
+            // Cut before the air: the channel steps over this tick when it next judges one.
+            self.stats.count(&self.names[j], |c| {
+                c.offered += 1;
+                c.cut_by_fault += 1;
+            });
+            return Some(Fate::Dropped(DropCause::Cut));
+        }
         let plan = &self.plan;
         let me = self.me;
         let fate = self.channels[j].send(m, times, &|k| plan.params(k, j, me), distance)?;
@@ -145,6 +161,7 @@ impl Medium {
                 Fate::Dropped(DropCause::Loss) => c.lost += 1,
                 Fate::Dropped(DropCause::RateLimit) => c.rate_limited += 1,
                 Fate::Dropped(DropCause::Range) => c.out_of_range += 1,
+                Fate::Dropped(DropCause::Cut) => c.cut_by_fault += 1,
             }
         });
         Some(fate)

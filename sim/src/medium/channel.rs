@@ -14,6 +14,9 @@ pub enum DropCause {
     RateLimit,
     /// The range law: too far (disc), or the logistic draw failed.
     Range,
+    /// Cut outright, as a fault (a partition, an isolation) cuts a link; never a channel's own
+    /// verdict.
+    Cut,
 }
 
 impl DropCause {
@@ -23,6 +26,7 @@ impl DropCause {
             DropCause::Loss => "loss",
             DropCause::RateLimit => "rate_limit",
             DropCause::Range => "range",
+            DropCause::Cut => "cut",
         }
     }
 }

@@ -1,0 +1,287 @@
+//! `[[faults]]`: faults of the robots' network on a timed plan, as Jepsen's nemesis schedules
+//! them: a partition into groups, or one robot isolated, from a tick (or time) for a number of
+//! ticks (or seconds). A fault cuts the links it names in the medium between robots, on the tick
+//! the message was sent, so a run stays deterministic in lockstep; `graph.csv` names the faults
+//! in force each tick and `plots/graph.png` shades them. Router restarts are `[[netlab.faults]]`.
+//!
+//! ```toml
+//! [[faults]]
+//! kind = "partition"
+//! groups = [["r1", "r2"], ["r3", "r4", "r5"]]   # robots in no group form one more
+//! from_s = 8.0
+//! for_s = 8.0
+//!
+//! [[faults]]
+//! kind = "isolate"
+//! robot = "r3"
+//! from_tick = 600
+//! for_ticks = 100
+//! ```
+
+use anyhow::{Context, bail, ensure};
+use serde::{Deserialize, Serialize};
+
+/// One `[[faults]]` entry, as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FaultSection {
+    /// The robots split into groups that hear nothing of each other.
+    Partition {
+        /// The groups (robot names); the robots named in none form one more group.
+        groups: Vec<Vec<String>>,
+        /// First tick of the fault.
+        from_tick: Option<u64>,
+        /// First time of the fault, s (rounded to the nearest tick; exclusive with `from_tick`).
+        from_s: Option<f64>,
+        /// How many ticks it lasts.
+        for_ticks: Option<u64>,
+        /// How long it lasts, s (exclusive with `for_ticks`).
+        for_s: Option<f64>,
+    },
+    /// One robot hears nobody and nobody hears it.
+    Isolate {
+        /// The robot.
+        robot: String,
+        /// First tick of the fault.
+        from_tick: Option<u64>,
+        /// First time of the fault, s (exclusive with `from_tick`).
+        from_s: Option<f64>,
+        /// How many ticks it lasts.
+        for_ticks: Option<u64>,
+        /// How long it lasts, s (exclusive with `for_ticks`).
+        for_s: Option<f64>,
+    },
+}
+
+/// What a fault cuts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cut {
+    /// The group of each robot (config order).
+    Partition(Vec<usize>),
+    /// This robot from every other.
+    Isolate(usize),
+}
+
+/// A fault resolved: what it cuts over ticks [from_tick, until_tick).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fault {
+    /// Its name in logs: `partition[0]`, `isolate[1]` (its index in `[[faults]]`).
+    pub name: String,
+    /// What it cuts.
+    pub cut: Cut,
+    /// First tick.
+    pub from_tick: u64,
+    /// First tick after it.
+    pub until_tick: u64,
+}
+
+impl Fault {
+    /// Whether the fault cuts the message robot `from` sent to robot `to` at tick k.
+    pub fn cuts(&self, k: u64, from: usize, to: usize) -> bool {
+        (self.from_tick..self.until_tick).contains(&k)
+            && match &self.cut {
+                Cut::Partition(group) => group[from] != group[to],
+                Cut::Isolate(r) => from == *r || to == *r,
+            }
+    }
+}
+
+/// Every fault of the run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FaultPlan {
+    /// In `[[faults]]` order.
+    pub faults: Vec<Fault>,
+}
+
+impl FaultPlan {
+    /// Resolves the entries against the robots (names, config order) and the tick length.
+    ///
+    /// # Errors
+    /// An unknown robot, a robot in two groups, fewer than two groups, a window that is not
+    /// exactly one start and one length, an empty window, or faults that contradict: two
+    /// partitions at once, one robot isolated twice at once. Each names `faults[i]`.
+    pub fn resolve(
+        entries: &[FaultSection],
+        robots: &[String],
+        tick_s: f64,
+    ) -> anyhow::Result<Self> {
+        let index = |name: &str, at: &str| {
+            robots
+                .iter()
+                .position(|r| r == name)
+                .with_context(|| format!("{at}: {name:?} is no robot of the experiment"))
+        };
+        let mut faults: Vec<Fault> = Vec::new();
+        for (i, entry) in entries.iter().enumerate() {
+            let at = format!("faults[{i}]");
+            let (kind, cut, window) = match entry {
+                FaultSection::Partition { groups, from_tick, from_s, for_ticks, for_s } => {
+                    let mut group = vec![usize::MAX; robots.len()];
+                    for (g, members) in groups.iter().enumerate() {
+                        ensure!(!members.is_empty(), "{at}.groups[{g}]: an empty group");
+                        for m in members {
+                            let r = index(m, &format!("{at}.groups[{g}]"))?;
+                            ensure!(group[r] == usize::MAX, "{at}.groups: {m} is in two groups");
+                            group[r] = g;
+                        }
+                    }
+                    // The robots named in no group are a group of their own.
+                    let rest = groups.len();
+                    let unnamed = group.iter().filter(|g| **g == usize::MAX).count();
+                    group.iter_mut().filter(|g| **g == usize::MAX).for_each(|g| *g = rest);
+                    let count = groups.len() + usize::from(unnamed > 0);
+                    ensure!(count >= 2, "{at}.groups: a partition needs at least two groups");
+                    ("partition", Cut::Partition(group), (*from_tick, *from_s, *for_ticks, *for_s))
+                }
+                FaultSection::Isolate { robot, from_tick, from_s, for_ticks, for_s } => {
+                    let r = index(robot, &format!("{at}.robot"))?;
+                    ("isolate", Cut::Isolate(r), (*from_tick, *from_s, *for_ticks, *for_s))
+                }
+            };
+            let (from_tick, until_tick) = window_ticks(window, tick_s, &at)?;
+            let fault = Fault { name: format!("{kind}[{i}]"), cut, from_tick, until_tick };
+            for other in &faults {
+                let overlap =
+                    fault.from_tick < other.until_tick && other.from_tick < fault.until_tick;
+                let contradicts = match (&fault.cut, &other.cut) {
+                    (Cut::Partition(_), Cut::Partition(_)) => true,
+                    (Cut::Isolate(a), Cut::Isolate(b)) => a == b,
+                    _ => false,
+                };
+                if overlap && contradicts {
+                    bail!(
+                        "{at}: overlaps {} (ticks {}..{} and {}..{}) and contradicts it: one \
+                         partition at a time, one isolation of a robot at a time",
+                        other.name,
+                        fault.from_tick,
+                        fault.until_tick,
+                        other.from_tick,
+                        other.until_tick
+                    );
+                }
+            }
+            faults.push(fault);
+        }
+        Ok(FaultPlan { faults })
+    }
+
+    /// The first fault that cuts the message `from` sent to `to` at tick k.
+    pub fn cutting(&self, k: u64, from: usize, to: usize) -> Option<&Fault> {
+        self.faults.iter().find(|f| f.cuts(k, from, to))
+    }
+
+    /// The faults in force at tick k.
+    pub fn active(&self, k: u64) -> impl Iterator<Item = &Fault> {
+        self.faults.iter().filter(move |f| (f.from_tick..f.until_tick).contains(&k))
+    }
+
+    /// Whether there is no fault.
+    pub fn is_empty(&self) -> bool {
+        self.faults.is_empty()
+    }
+}
+
+/// A window's first tick and the first tick after it.
+fn window_ticks(
+    (from_tick, from_s, for_ticks, for_s): (Option<u64>, Option<f64>, Option<u64>, Option<f64>),
+    tick_s: f64,
+    at: &str,
+) -> anyhow::Result<(u64, u64)> {
+    let ticks = |s: f64, field: &str| -> anyhow::Result<u64> {
+        ensure!(s.is_finite() && s >= 0.0, "{at}.{field} = {s}: must be finite and >= 0");
+        Ok((s / tick_s).round() as u64)
+    };
+    let from = match (from_tick, from_s) {
+        (Some(k), None) => k,
+        (None, Some(s)) => ticks(s, "from_s")?,
+        _ => bail!("{at}: give exactly one of from_tick and from_s"),
+    };
+    let length = match (for_ticks, for_s) {
+        (Some(k), None) => k,
+        (None, Some(s)) => ticks(s, "for_s")?,
+        _ => bail!("{at}: give exactly one of for_ticks and for_s"),
+    };
+    ensure!(length > 0, "{at}: the fault lasts no tick");
+    Ok((from, from.saturating_add(length)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn robots() -> Vec<String> {
+        (1..=5).map(|i| format!("r{i}")).collect()
+    }
+
+    fn plan(text: &str) -> anyhow::Result<FaultPlan> {
+        #[derive(Deserialize)]
+        struct F {
+            faults: Vec<FaultSection>,
+        }
+        let f: F = toml::from_str(text).expect("parses");
+        FaultPlan::resolve(&f.faults, &robots(), 0.02)
+    }
+
+    #[test]
+    fn partitions_and_isolations_cut_what_they_name_in_their_window() {
+        let p = plan(
+            "[[faults]]\nkind = \"partition\"\ngroups = [[\"r1\", \"r2\"], [\"r3\"]]\nfrom_s = 1.0\nfor_s = 1.0\n\
+             [[faults]]\nkind = \"isolate\"\nrobot = \"r5\"\nfrom_tick = 75\nfor_ticks = 50\n",
+        )
+        .unwrap();
+        assert_eq!((p.faults[0].from_tick, p.faults[0].until_tick), (50, 100));
+        // r4 and r5, in no group, are a third group.
+        assert!(p.cutting(60, 0, 2).is_some() && p.cutting(60, 2, 3).is_some());
+        assert!(p.cutting(60, 0, 1).is_none() && p.cutting(60, 3, 4).is_none());
+        assert!(p.cutting(49, 0, 2).is_none() && p.cutting(100, 0, 2).is_none(), "window ends");
+        assert_eq!(p.cutting(80, 3, 4).map(|f| f.name.as_str()), Some("isolate[1]"));
+        let names: Vec<&str> = p.active(80).map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["partition[0]", "isolate[1]"]);
+    }
+
+    #[test]
+    fn bad_and_contradicting_faults_are_refused_naming_the_entry() {
+        let refused = |text: &str, what: &str| {
+            let e = format!("{:#}", plan(text).unwrap_err());
+            assert!(e.contains(what), "{what} not in {e}");
+        };
+        refused(
+            "[[faults]]\nkind = \"isolate\"\nrobot = \"r9\"\nfrom_tick = 1\nfor_ticks = 1",
+            "faults[0].robot",
+        );
+        refused(
+            "[[faults]]\nkind = \"partition\"\ngroups = [[\"r1\"], [\"r1\", \"r2\"]]\nfrom_tick = 1\nfor_ticks = 1",
+            "r1 is in two groups",
+        );
+        refused(
+            "[[faults]]\nkind = \"partition\"\ngroups = [[\"r1\", \"r2\", \"r3\", \"r4\", \"r5\"]]\nfrom_tick = 1\nfor_ticks = 1",
+            "at least two groups",
+        );
+        refused(
+            "[[faults]]\nkind = \"isolate\"\nrobot = \"r1\"\nfrom_tick = 1\nfrom_s = 1.0\nfor_ticks = 1",
+            "faults[0]: give exactly one of from_tick",
+        );
+        refused(
+            "[[faults]]\nkind = \"isolate\"\nrobot = \"r1\"\nfrom_tick = 1\nfor_ticks = 0",
+            "lasts no tick",
+        );
+        refused(
+            "[[faults]]\nkind = \"partition\"\ngroups = [[\"r1\"]]\nfrom_tick = 10\nfor_ticks = 20\n\
+             [[faults]]\nkind = \"partition\"\ngroups = [[\"r2\"]]\nfrom_tick = 25\nfor_ticks = 20\n",
+            "faults[1]: overlaps partition[0]",
+        );
+        // An isolation inside a partition is no contradiction.
+        assert!(plan(
+            "[[faults]]\nkind = \"partition\"\ngroups = [[\"r1\"]]\nfrom_tick = 10\nfor_ticks = 20\n\
+             [[faults]]\nkind = \"isolate\"\nrobot = \"r2\"\nfrom_tick = 15\nfor_ticks = 20\n"
+        )
+        .is_ok());
+        let unknown = "[[faults]]\nkind = \"crash_the_moon\"\nfrom_tick = 1\nfor_ticks = 1";
+        #[derive(Deserialize)]
+        #[allow(dead_code)]
+        struct F {
+            faults: Vec<FaultSection>,
+        }
+        assert!(toml::from_str::<F>(unknown).is_err());
+    }
+}
