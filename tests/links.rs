@@ -105,30 +105,51 @@ fn the_disc_cuts_exactly_the_links_longer_than_r() {
 
 #[test]
 fn a_partition_takes_lambda2_to_zero_for_its_window_and_the_team_reconverges() {
-    let links = r#"
-groups = { left = ["r1", "r2"], right = ["r3", "r4", "r5"] }
-[[network.links.schedule]]
+    // A partition fault from 8 s to 16 s, then r5 isolated from 20 s to 22 s.
+    let faults = r#"
+[[faults]]
+kind = "partition"
+groups = [["r1", "r2"], ["r3", "r4", "r5"]]
 from_s = 8.0
-[[network.links.schedule.link]]
-between = "left<->right"
-loss = 1.0
-[[network.links.schedule]]
-from_s = 16.0
+for_s = 8.0
+
+[[faults]]
+kind = "isolate"
+robot = "r5"
+from_s = 20.0
+for_s = 2.0
 "#;
-    let done = run_ok(&with_links(&five_robot_config(), 800, links));
+    let base = five_robot_config().replacen("ticks = 1000 ", "ticks = 800 ", 1);
+    let done = run_ok(&format!("{base}\n{faults}"));
     let (h, rows) = read_csv(&done.out.join("graph.csv"));
     let at = |row: &[String], c: &str| column(&h, row, c).parse::<f64>().unwrap();
     let mut end_disagreement = Vec::new();
+    // The hold time (agent.neighbour_timeout_s = 0.2 s) keeps the last states a moment.
+    let (partition, isolation) = (8.0..16.0, 20.0..22.0);
     for row in &rows {
         let t = at(row, "t");
         let l2 = at(row, "lambda2_delivered");
-        // The hold time (agent.neighbour_timeout_s = 0.2 s) keeps the last states a moment.
+        let faults = column(&h, row, "faults");
+        let expected = match (partition.contains(&t), isolation.contains(&t)) {
+            (true, _) => "partition[0]",
+            (_, true) => "isolate[1]",
+            _ => "",
+        };
+        // Ticks are 35 ms: a fault's first and last tick may round to either side of a time.
+        if (t - 8.0).abs() > 0.04 && (t - 16.0).abs() > 0.04 && (t - 20.0).abs() > 0.04 {
+            if (t - 22.0).abs() > 0.04 {
+                assert_eq!(faults, expected, "t = {t}");
+            }
+        }
         if (8.25..16.0).contains(&t) {
             assert_eq!(l2, 0.0, "t = {t}: the partition's graph is split");
             // r1 and r2 are no neighbours in L1: the left side is two components itself.
             assert_eq!(column(&h, row, "components"), "3", "t = {t}");
-        } else if t > 0.1 && !(8.0..16.05).contains(&t) {
-            assert!(l2 > 0.1, "t = {t}: λ₂ = {l2} outside the partition");
+        } else if (20.25..22.0).contains(&t) {
+            assert_eq!(l2, 0.0, "t = {t}: r5 alone");
+            assert_eq!(column(&h, row, "components"), "2", "t = {t}");
+        } else if t > 0.1 && !(8.0..16.05).contains(&t) && !(20.0..22.05).contains(&t) {
+            assert!(l2 > 0.1, "t = {t}: λ₂ = {l2} outside the faults");
             assert!((l2 - at(row, "lambda2_configured")).abs() < 1e-9, "t = {t}: all delivered");
         }
         if t > 26.0 {
@@ -138,6 +159,30 @@ from_s = 16.0
     assert!(!end_disagreement.is_empty());
     let mean = end_disagreement.iter().sum::<f64>() / end_disagreement.len() as f64;
     assert!(mean < 0.05, "the team reconverged: mean disagreement {mean} m² over the last 2 s");
+    let stats: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(done.out.join("agent-r5.stats.json")).unwrap(),
+    )
+    .unwrap();
+    // r5 hears r1, r2 (cut 8 s) and r3, r4 (cut 2 s): 2·229 + 4·57 ticks, give or take rounding.
+    let cut = stats["links"]["medium"]["total"]["cut_by_fault"].as_u64().unwrap();
+    assert!((680..=700).contains(&cut), "r5's messages cut by faults: {cut}");
+}
+
+#[test]
+fn a_link_schedule_switches_the_whole_model_at_its_tick() {
+    let links = r#"
+loss = 1.0
+[[network.links.schedule]]
+from_tick = 40
+"#;
+    let done = run_ok(&with_links(&exp01_with(&[]), 100, links));
+    let (h, rows) = read_csv(&done.out.join("log.csv"));
+    for row in &rows {
+        let k: u64 = column(&h, row, "tick").parse().unwrap();
+        let heard = !column(&h, row, "heard").is_empty();
+        // Messages sent from tick 40 on arrive from tick 41 on.
+        assert_eq!(heard, k > 40, "tick {k}");
+    }
 }
 
 #[test]

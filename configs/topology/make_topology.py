@@ -21,7 +21,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "scenarios"))
 import make_scenarios as ms  # noqa: E402
 
-SPACING = 0.5  # m between grid places
+SPACING = 0.4  # m between grid places: the widest row stays within the cameras' view
 
 
 def grid(n):
@@ -33,7 +33,7 @@ def grid(n):
         r, c = divmod(i, cols)
         off = ((c - (cols - 1) / 2) * SPACING, -r * SPACING)
         d = (rng.uniform(-0.25, 0.25), rng.uniform(-0.25, 0.25))
-        entries.append((f"r{i + 1}", (off[0] + d[0], off[1] - 3.0 + d[1]), off))
+        entries.append((f"r{i + 1}", (off[0] + d[0], off[1] - 4.0 + d[1]), off))
     return entries
 
 
@@ -45,7 +45,7 @@ def scattered(n, seed):
     for i in range(n):
         off = (rng.uniform(-side / 2, side / 2), -rng.uniform(0, side))
         d = (rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1))
-        entries.append((f"r{i + 1}", (off[0] + d[0], off[1] - 3.0 + d[1]), off))
+        entries.append((f"r{i + 1}", (off[0] + d[0], off[1] - 4.0 + d[1]), off))
     return entries
 
 
