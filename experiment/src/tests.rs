@@ -13,7 +13,7 @@ fn config_path(rel: &str) -> PathBuf {
 fn every_shipped_experiment_loads() {
     let root = config_path("");
     let mut n = 0;
-    for dir in ["paper", "scenarios", "bench"] {
+    for dir in ["paper", "scenarios", "bench", "topology"] {
         for entry in std::fs::read_dir(root.join(dir)).expect("configs dir") {
             let path = entry.expect("entry").path();
             if path.extension().is_some_and(|e| e == "toml") {
@@ -24,7 +24,22 @@ fn every_shipped_experiment_loads() {
             }
         }
     }
-    assert!(n >= 16 + 4 + 6, "{n} files");
+    assert!(n >= 16 + 4 + 6 + 9, "{n} files");
+}
+
+/// The topology lab's geometric scenarios cut links by distance; the others have no medium.
+#[test]
+fn the_topology_scenarios_have_the_medium_they_say() {
+    for n in [10, 50, 100] {
+        let geometric = Experiment::load(&config_path(&format!("topology/geometric{n}.toml")))
+            .expect("loads");
+        assert_eq!(geometric.robots.len(), n);
+        let plan = geometric.link_plan().expect("a range law");
+        assert!(plan.needs_positions());
+        let ring = Experiment::load(&config_path(&format!("topology/ring{n}.toml"))).expect("loads");
+        assert!(ring.link_plan().is_none());
+        assert!(ring.schedule().segments()[0].graph.lambda2() > 0.0, "ring{n} is connected");
+    }
 }
 
 #[test]
