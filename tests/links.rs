@@ -166,6 +166,14 @@ for_s = 2.0
     // r5 hears r1, r2 (cut 8 s) and r3, r4 (cut 2 s): 2·229 + 4·57 ticks, give or take rounding.
     let cut = stats["links"]["medium"]["total"]["cut_by_fault"].as_u64().unwrap();
     assert!((680..=700).contains(&cut), "r5's messages cut by faults: {cut}");
+    // Each fault's end is an event of reconvergence.csv, answered within the run.
+    let (h, rows) = read_csv(&done.out.join("reconvergence.csv"));
+    let events: Vec<&str> = rows.iter().map(|r| column(&h, r, "event")).collect();
+    assert_eq!(events, ["partition[0] healed", "isolate[1] healed"]);
+    for row in &rows {
+        let took: f64 = column(&h, row, "took_s").parse().expect("it reconverged");
+        assert!((0.0..5.0).contains(&took), "{row:?}");
+    }
 }
 
 #[test]
@@ -228,4 +236,40 @@ range = { d50_m = 1.5, width_m = 0.3 }
     for field in ["lost", "rate_limited", "out_of_range", "delayed", "delivered"] {
         assert!(total[field].as_u64().unwrap() > 0, "{field}: {total}");
     }
+}
+
+#[test]
+fn realtime_delays_and_drops_for_real_on_the_receiving_side() {
+    // 50 Hz: a 100 ms delay is five ticks; a neighbour's state is fused until 0.2 s old.
+    let base = exp01_with(&[("clock = \"lockstep\" ", "clock = \"realtime\" ")]);
+    let links = "loss = 0.3\ndelay_s = 0.1\n";
+    let done = run_ok(&with_links(&base, 250, links));
+    let (h, rows) = read_csv(&done.out.join("log.csv"));
+    let mut ages = Vec::new();
+    for row in rows.iter().filter(|r| column(&h, r, "robot") == "r1") {
+        let k: u64 = column(&h, row, "tick").parse().unwrap();
+        if k < 50 {
+            continue; // the start: the first states are still on their way
+        }
+        for heard in column(&h, row, "heard").split_whitespace() {
+            ages.push(heard.rsplit_once(':').unwrap().1.parse::<u64>().unwrap());
+        }
+    }
+    ages.sort_unstable();
+    assert!(ages.len() > 150, "r1 heard r2 on most ticks: {}", ages.len());
+    // The newest state that arrived is about five ticks old (more when the next ones were
+    // lost); never fresher than the delay allows, whatever the scheduling.
+    let median = ages[ages.len() / 2];
+    assert!((4..=7).contains(&median), "median age {median} ticks");
+    assert!(ages[0] >= 3, "a state younger than the delay: {} ticks", ages[0]);
+    let stats: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(done.out.join("agent-r1.stats.json")).unwrap(),
+    )
+    .unwrap();
+    let total = &stats["links"]["medium"]["total"];
+    let (offered, lost) = (total["offered"].as_u64().unwrap(), total["lost"].as_u64().unwrap());
+    let p = lost as f64 / offered as f64;
+    // 99 % binomial interval around 0.3 (offered ≥ 200 here).
+    let half = 2.576 * (0.3f64 * 0.7 / offered as f64).sqrt();
+    assert!(offered >= 200 && (p - 0.3).abs() <= half, "lost {lost} of {offered}");
 }

@@ -80,6 +80,12 @@ impl RunDir {
         self.root.join("graph.csv")
     }
 
+    /// `reconvergence.csv`: how long the formation took to converge after each switch and
+    /// fault (`runlog::Reconvergence`).
+    pub fn reconvergence_csv(&self) -> PathBuf {
+        self.root.join("reconvergence.csv")
+    }
+
     /// `truth.csv`: the simulator's ground truth, one row per robot per tick.
     pub fn truth_csv(&self) -> PathBuf {
         self.root.join("truth.csv")

@@ -31,12 +31,13 @@ fn every_shipped_experiment_loads() {
 #[test]
 fn the_topology_scenarios_have_the_medium_they_say() {
     for n in [10, 50, 100] {
-        let geometric = Experiment::load(&config_path(&format!("topology/geometric{n}.toml")))
-            .expect("loads");
+        let geometric =
+            Experiment::load(&config_path(&format!("topology/geometric{n}.toml"))).expect("loads");
         assert_eq!(geometric.robots.len(), n);
         let plan = geometric.link_plan().expect("a range law");
         assert!(plan.needs_positions());
-        let ring = Experiment::load(&config_path(&format!("topology/ring{n}.toml"))).expect("loads");
+        let ring =
+            Experiment::load(&config_path(&format!("topology/ring{n}.toml"))).expect("loads");
         assert!(ring.link_plan().is_none());
         assert!(ring.schedule().segments()[0].graph.lambda2() > 0.0, "ring{n} is connected");
     }

@@ -132,3 +132,60 @@ fn disagreement(exp: &Experiment, tick_rows: &[LogRow]) -> Option<f64> {
     }
     Some(sum)
 }
+
+/// How long the formation took to converge again after one event.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Reconvergence {
+    /// What happened: `topology switch`, `links switch`, `partition[0] healed`.
+    pub event: String,
+    /// Its tick.
+    pub tick: u64,
+    /// Its time, s.
+    pub t: f64,
+    /// When the per-pair RMS disagreement was first at most `[topology] converged_m` again, s;
+    /// empty when it never was before the run ended (or the next event).
+    pub converged_at_s: Option<f64>,
+    /// `converged_at_s − t`, s.
+    pub took_s: Option<f64>,
+}
+
+/// After each switch of σ(t), each switch of `[network.links]`'s schedule and each fault's end,
+/// the time until the RMS over robot pairs of the formation disagreement is at most
+/// `converged_m` again (0 when it never left).
+pub fn reconvergence(exp: &Experiment, graph: &[GraphRow]) -> Vec<Reconvergence> {
+    let n = exp.robots.len();
+    let pairs = (n * n.saturating_sub(1) / 2).max(1) as f64;
+    let eps = exp.topology.converged_m;
+    let mut events: Vec<(u64, String)> = Vec::new();
+    for s in exp.schedule().segments().iter().skip(1) {
+        events.push((s.from_tick, "topology switch".to_owned()));
+    }
+    if let Some(plan) = exp.link_plan() {
+        for k in plan.switch_ticks().into_iter().skip(1) {
+            events.push((k, "links switch".to_owned()));
+        }
+    }
+    for f in &exp.fault_plan().faults {
+        events.push((f.until_tick, format!("{} healed", f.name)));
+    }
+    events.sort();
+    let mut out = Vec::new();
+    for (i, (tick, event)) in events.iter().enumerate() {
+        let Some(start) = graph.iter().position(|g| g.tick >= *tick) else { continue };
+        // Up to the next event: a later switch is that event's to answer for.
+        let end = events.get(i + 1).map_or(u64::MAX, |(k, _)| *k);
+        let converged = graph[start..]
+            .iter()
+            .take_while(|g| g.tick < end)
+            .find(|g| g.disagreement_m2.is_some_and(|d| (d / pairs).sqrt() <= eps));
+        let t = graph[start].t;
+        out.push(Reconvergence {
+            event: event.clone(),
+            tick: *tick,
+            t,
+            converged_at_s: converged.map(|g| g.t),
+            took_s: converged.map(|g| g.t - t),
+        });
+    }
+    out
+}

@@ -12,7 +12,7 @@
 mod graph;
 mod log_row;
 
-pub use graph::{GraphRow, graph_rows};
+pub use graph::{GraphRow, Reconvergence, graph_rows, reconvergence};
 pub use log_row::{
     Association, Control, Estimate, Heard, Lie, LinkUse, LogRow, Truth, Uncertainty,
 };

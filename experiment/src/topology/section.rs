@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 /// `[topology]`: the communication graph a_ij^σ(t) — one graph from tick 0 (`adjacency` or a
 /// `generator`; neither = complete), then either a `schedule` of switches or `random` switching.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TopologySection {
     /// Adjacency from tick 0 (row i gives a_ij; the diagonal is ignored).
@@ -29,10 +29,34 @@ pub struct TopologySection {
     /// Random connected switching instead of a schedule.
     #[serde(default)]
     pub random: Option<RandomSwitching>,
+    /// The formation counts as converged when the RMS over robot pairs of
+    /// ‖(x_i − p*_i) − (x_j − p*_j)‖ on truth is at most this, m (default 0.1): the time to get
+    /// there after each switch of σ(t) or of the links, and after each fault heals, is in
+    /// `reconvergence.csv`.
+    #[serde(default = "default_converged_m")]
+    pub converged_m: f64,
+}
+
+fn default_converged_m() -> f64 {
+    0.1
 }
 
 fn default_weight() -> f64 {
     1.0
+}
+
+impl Default for TopologySection {
+    fn default() -> Self {
+        Self {
+            adjacency: Vec::new(),
+            generator: None,
+            hub: 0,
+            weight: default_weight(),
+            schedule: Vec::new(),
+            random: None,
+            converged_m: default_converged_m(),
+        }
+    }
 }
 
 /// One entry of the topology schedule σ(t).
@@ -93,6 +117,11 @@ impl TopologySection {
         ticks: u64,
         tick_s: f64,
     ) -> anyhow::Result<Schedule> {
+        ensure!(
+            self.converged_m.is_finite() && self.converged_m > 0.0,
+            "topology.converged_m = {}: must be finite and > 0 m",
+            self.converged_m
+        );
         let n = robots;
         let graph = |adjacency: &Vec<Vec<f64>>, generator: Option<Generator>, hub, weight| match (
             adjacency.is_empty(),

@@ -120,18 +120,40 @@ fn write_graph(exp: &Experiment, out: &RunDir, rows: &[LogRow]) -> anyhow::Resul
             },
         ],
     )?;
+    let events = runlog::reconvergence(exp, &graph);
+    write_atomic_with(&out.reconvergence_csv(), |w| {
+        let mut csv = csv::Writer::from_writer(w);
+        for row in &events {
+            csv.serialize(row)?;
+        }
+        Ok(csv.flush()?)
+    })?;
     let n = graph.len().max(1) as f64;
     let mean = |f: &dyn Fn(&runlog::GraphRow) -> f64| graph.iter().map(f).sum::<f64>() / n;
     let split = graph.iter().filter(|g| g.components > 1).count() as f64 / n;
     let links = mean(&|g| f64::from(g.delivered_links))
         / mean(&|g| f64::from(g.configured_links)).max(1e-12);
+    let took: Vec<f64> = events.iter().filter_map(|e| e.took_s).collect();
+    let converged = if events.is_empty() {
+        String::new()
+    } else {
+        let worst = took.iter().copied().fold(0.0, f64::max);
+        let never = events.len() - took.len();
+        format!(
+            "\n  reconverged (per-pair RMS ≤ {} m) after {} of {} switches and faults, the slowest in {worst:.2} s{}",
+            exp.topology.converged_m,
+            took.len(),
+            events.len(),
+            if never > 0 { format!("; {never} never did") } else { String::new() }
+        )
+    };
     Ok(format!(
         "  delivered graph: {:.1} % of the configured links a tick, λ₂ mean {:.3} (configured {:.3}), split {:.1} % of ticks",
         100.0 * links,
         mean(&|g| g.lambda2_delivered),
         mean(&|g| g.lambda2_configured),
         100.0 * split,
-    ))
+    ) + &converged)
 }
 
 /// A few lines for the terminal: per robot the paper's table columns, per pair the formation RMS.

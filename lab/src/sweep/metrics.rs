@@ -4,14 +4,14 @@
 use super::{Axis, SweepArgs};
 use advswarm_experiment::atomic::write_atomic_with;
 use advswarm_experiment::rundir::RunDir;
-use advswarm_experiment::runlog::{GraphRow, read_rows};
+use advswarm_experiment::runlog::{GraphRow, Reconvergence, read_rows};
 use advswarm_experiment::summary::Summary;
 use anyhow::Context;
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// The metrics of a sweep, in the order of [`RunMetrics::values`]: (column, what it is).
-pub const METRICS: [(&str, &str); 6] = [
+pub const METRICS: [(&str, &str); 7] = [
     ("formation_rms_m", "team formation RMS on ground truth from rms_from_s, m"),
     ("disagreement_m2", "mean Σ‖(x_i − p*_i) − (x_j − p*_j)‖² on truth from rms_from_s, m²"),
     ("lambda2_delivered", "mean λ₂ of the graph that delivered"),
@@ -21,13 +21,17 @@ pub const METRICS: [(&str, &str); 6] = [
         "jointly_connected_fraction",
         "fraction of ticks whose last 1 s of delivered graphs is connected",
     ),
+    (
+        "reconverge_s",
+        "mean time to converge again after a switch or a fault's end (those that did), s",
+    ),
 ];
 
 /// One completed run's metrics (None where the run had nothing to measure).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunMetrics {
     /// One per [`METRICS`] entry.
-    pub values: [Option<f64>; 6],
+    pub values: [Option<f64>; 7],
 }
 
 impl RunMetrics {
@@ -42,17 +46,23 @@ impl RunMetrics {
         let summary: Summary = serde_json::from_str(&text)
             .with_context(|| format!("{} is no run summary", path.display()))?;
         let graph: Vec<GraphRow> = read_rows(&out.graph_csv())?;
+        let events: Vec<Reconvergence> = read_rows(&out.reconvergence_csv())?;
         let formation = summary
             .formation
             .consensus
             .as_ref()
             .and_then(|c| c.truth.as_ref())
             .and_then(|t| t.rms_m);
-        Ok(Self::of(formation, summary.rms_from_s, &graph))
+        let mut metrics = Self::of(formation, summary.rms_from_s, &graph);
+        let took: Vec<f64> = events.iter().filter_map(|e| e.took_s).collect();
+        metrics.values[6] =
+            (!took.is_empty()).then(|| took.iter().sum::<f64>() / took.len() as f64);
+        Ok(metrics)
     }
 
     /// The metrics of a run: its team formation RMS on truth, and its graph rows (the
-    /// disagreement from `rms_from_s` on, like every RMS of the summary).
+    /// disagreement from `rms_from_s` on, like every RMS of the summary); the time to
+    /// reconverge is read beside them, from `reconvergence.csv`.
     pub fn of(formation_rms_m: Option<f64>, rms_from_s: f64, graph: &[GraphRow]) -> RunMetrics {
         let late: Vec<f64> =
             graph.iter().filter(|g| g.t >= rms_from_s).filter_map(|g| g.disagreement_m2).collect();
@@ -72,6 +82,7 @@ impl RunMetrics {
                 (configured > 0).then(|| delivered as f64 / configured as f64),
                 fraction(&|g| g.components > 1),
                 fraction(&|g| g.jointly_connected),
+                None,
             ],
         }
     }
