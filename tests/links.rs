@@ -136,10 +136,8 @@ for_s = 2.0
             _ => "",
         };
         // Ticks are 35 ms: a fault's first and last tick may round to either side of a time.
-        if (t - 8.0).abs() > 0.04 && (t - 16.0).abs() > 0.04 && (t - 20.0).abs() > 0.04 {
-            if (t - 22.0).abs() > 0.04 {
-                assert_eq!(faults, expected, "t = {t}");
-            }
+        if [8.0, 16.0, 20.0, 22.0].iter().all(|edge| (t - edge).abs() > 0.04) {
+            assert_eq!(faults, expected, "t = {t}");
         }
         if (8.25..16.0).contains(&t) {
             assert_eq!(l2, 0.0, "t = {t}: the partition's graph is split");

@@ -218,7 +218,7 @@ mod tests {
         struct F {
             faults: Vec<FaultSection>,
         }
-        let f: F = toml::from_str(text).expect("parses");
+        let f: F = toml::from_str(text)?;
         FaultPlan::resolve(&f.faults, &robots(), 0.02)
     }
 

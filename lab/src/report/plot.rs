@@ -403,6 +403,9 @@ pub fn write_series_figure(
     write_figure(dir, &Figure { name, size: (1000, height), x_desc: T_AXIS.into(), panels })
 }
 
+/// A point of a [`write_points_figure`]: x, the mean, its standard deviation.
+pub type MeanPoint = (f64, f64, f64);
+
 /// One panel of a [`write_points_figure`]: caption, y-axis label and named series of
 /// (x, mean, standard deviation) points.
 pub struct PointsPanel {
@@ -411,7 +414,7 @@ pub struct PointsPanel {
     /// Y-axis label with its unit.
     pub y_desc: String,
     /// (legend label, points); a point with a non-finite value is left out.
-    pub series: Vec<(String, Vec<(f64, f64, f64)>)>,
+    pub series: Vec<(String, Vec<MeanPoint>)>,
 }
 
 /// Writes `<dir>/<name>.png` and `.svg`: stacked panels of means joined by lines, each with a
