@@ -158,6 +158,12 @@ fn assert_whole(path: &Path, nullable: &[&str]) -> (Vec<String>, Vec<Vec<String>
             let ok = match column.as_str() {
                 "robot" => value.starts_with('r'),
                 // The alarms in force: monitor names, a neighbour's after a colon.
+                // The neighbours heard this tick, `name:age` each (none at tick 0).
+                "heard" => value.split_whitespace().all(|heard| {
+                    heard
+                        .rsplit_once(':')
+                        .is_some_and(|(r, age)| r.starts_with('r') && age.parse::<u64>().is_ok())
+                }),
                 "alarms" if !value.is_empty() => value.split(' ').all(|alarm| {
                     let (monitor, about) = alarm.split_once(':').unwrap_or((alarm, "r"));
                     MONITORS.contains(&monitor) && about.starts_with('r')

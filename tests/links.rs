@@ -168,6 +168,14 @@ for_s = 2.0
     let (h, rows) = read_csv(&done.out.join("reconvergence.csv"));
     let events: Vec<&str> = rows.iter().map(|r| column(&h, r, "event")).collect();
     assert_eq!(events, ["partition[0] healed", "isolate[1] healed"]);
+    let report = std::fs::read_to_string(done.out.join("report.md")).unwrap();
+    assert!(report.contains("## The graph that delivered"), "{report}");
+    assert!(
+        report.contains(
+            "Faults: partition[0] (ticks 229 ≤ k < 458), isolate[1] (ticks 571 ≤ k < 628)."
+        )
+    );
+    assert!(report.contains("| partition[0] healed | "), "{report}");
     for row in &rows {
         let took: f64 = column(&h, row, "took_s").parse().expect("it reconverged");
         assert!((0.0..5.0).contains(&took), "{row:?}");

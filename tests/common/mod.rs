@@ -342,7 +342,8 @@ pub fn run_id_of(run: &Run) -> u64 {
 }
 
 /// Asserts that a run's log.csv is, value for value, tests/fixtures/behaviour/`name`.log.csv.gz
-/// (the recorded run on an open bus), the measured `iter_us` aside.
+/// (the recorded run on an open bus), the measured `iter_us` aside. Columns added since the
+/// recording are not compared (tests/behaviour.rs says why); a recorded column that is gone fails.
 pub fn assert_log_is_fixture(log: &Path, name: &str) {
     use std::io::Read;
     let mut recorded = String::new();
@@ -354,12 +355,17 @@ pub fn assert_log_is_fixture(log: &Path, name: &str) {
     let old: Vec<Vec<String>> =
         r.records().map(|x| x.unwrap().iter().map(str::to_owned).collect()).collect();
     let (header_new, new) = read_csv(log);
-    assert_eq!(header_old, header_new);
+    let now_at: Vec<usize> = header_old
+        .iter()
+        .map(|h| {
+            let gone = || panic!("{}: recorded column {h} is gone", log.display());
+            header_new.iter().position(|n| n == h).unwrap_or_else(gone)
+        })
+        .collect();
     assert_eq!(old.len(), new.len(), "{} rows against the fixture's", log.display());
-    let iter_us = header_old.iter().position(|c| c == "iter_us").unwrap();
     for (row, (a, b)) in old.iter().zip(&new).enumerate() {
-        for c in (0..a.len()).filter(|&c| c != iter_us) {
-            assert_eq!(a[c], b[c], "row {row}, column {}", header_old[c]);
+        for (c, column) in header_old.iter().enumerate().filter(|(_, h)| *h != "iter_us") {
+            assert_eq!(a[c], b[now_at[c]], "row {row}, column {column}");
         }
     }
 }

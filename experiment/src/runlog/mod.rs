@@ -123,6 +123,18 @@ pub fn read_rows<T: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
     read_csv(path, true)
 }
 
+/// Writes `rows` as a whole CSV file with a header line, atomically (a full disk leaves no
+/// half file for a later reader).
+pub fn write_rows<T: Serialize>(path: &Path, rows: &[T]) -> anyhow::Result<()> {
+    crate::atomic::write_atomic_with(path, |w| {
+        let mut csv = csv::Writer::from_writer(w);
+        for row in rows {
+            csv.serialize(row)?;
+        }
+        Ok(csv.flush()?)
+    })
+}
+
 /// Reads every row of a hand-written CSV table (a config such as `paper-tables.csv`): the last
 /// line needs no line end, and every bad row is an error naming its line.
 pub fn read_table<T: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {

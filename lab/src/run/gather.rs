@@ -3,11 +3,11 @@
 
 use crate::report::{self, ReportInput, RobotInfo};
 use advswarm_experiment::Experiment;
-use advswarm_experiment::atomic::write_atomic_with;
 use advswarm_experiment::rundir::RunDir;
 use advswarm_experiment::runlog::{self, LogRow, TruthRow};
 use advswarm_experiment::stats::RunStats;
 use advswarm_experiment::summary::Summary;
+use anyhow::Context;
 use std::path::Path;
 
 /// Joins the logs into `log.csv` and writes the report; returns a one-paragraph summary.
@@ -39,14 +39,8 @@ pub(super) fn gather_and_report(
         })
     });
     // Whole and atomic: a full disk leaves no half log.csv for a later `advswarm report`.
-    write_atomic_with(&out.log_csv(), |w| {
-        let mut log = csv::Writer::from_writer(w);
-        for row in &rows {
-            log.serialize(row)?;
-        }
-        Ok(log.flush()?)
-    })?;
-    let graph = write_graph(exp, out, &rows)?;
+    runlog::write_rows(&out.log_csv(), &rows)?;
+    let delivered = super::delivered::write(exp, out, &rows)?;
     let robots: Vec<RobotInfo> =
         exp.robots.iter().map(|r| RobotInfo { name: r.name.clone(), offset: r.offset }).collect();
     let input = ReportInput {
@@ -65,95 +59,12 @@ pub(super) fn gather_and_report(
         run,
     };
     let summary = report::write_report(out.root(), &input)?;
-    Ok(format!("{}\n{graph}", headline(&summary)))
-}
-
-/// Ticks of the joint-connectivity window: one second of the run's ticks.
-fn joint_window_ticks(exp: &Experiment) -> u64 {
-    (1.0 / exp.tick_s()).round().max(1.0) as u64
-}
-
-/// `graph.csv` and `plots/graph.png`: the graph of σ(t) and the one that delivered, per tick;
-/// returns a line for the terminal.
-fn write_graph(exp: &Experiment, out: &RunDir, rows: &[LogRow]) -> anyhow::Result<String> {
-    let graph = runlog::graph_rows(exp, rows, joint_window_ticks(exp));
-    write_atomic_with(&out.graph_csv(), |w| {
-        let mut csv = csv::Writer::from_writer(w);
-        for row in &graph {
-            csv.serialize(row)?;
-        }
-        Ok(csv.flush()?)
-    })?;
-    let series = |f: &dyn Fn(&runlog::GraphRow) -> Option<f64>| -> Vec<(f64, f64)> {
-        graph.iter().filter_map(|g| f(g).map(|y| (g.t, y))).collect()
-    };
-    // Each fault's span of t, shaded on both panels.
-    let clock = exp.lockstep_clock();
-    let time = |k: u64| match exp.experiment.clock {
-        advswarm_experiment::ClockKind::Lockstep => clock.time_s(k),
-        advswarm_experiment::ClockKind::Realtime => k as f64 * exp.tick_s(),
-    };
-    let bands: Vec<(f64, f64, String)> = exp
-        .fault_plan()
-        .faults
-        .iter()
-        .map(|f| (time(f.from_tick), time(f.until_tick), "faults".to_owned()))
-        .collect();
-    report::write_series_figure(
-        &out.plots(),
-        "graph",
-        vec![
-            report::SeriesPanel {
-                caption: "algebraic connectivity of the communication graph".into(),
-                y_desc: "λ₂".into(),
-                series: vec![
-                    ("σ(t) as configured".into(), series(&|g| Some(g.lambda2_configured))),
-                    ("as delivered".into(), series(&|g| Some(g.lambda2_delivered))),
-                ],
-                bands: bands.clone(),
-            },
-            report::SeriesPanel {
-                caption: "formation disagreement on ground truth".into(),
-                y_desc: "Σ ‖(x_i − p*_i) − (x_j − p*_j)‖², m²".into(),
-                series: vec![("disagreement".into(), series(&|g| g.disagreement_m2))],
-                bands,
-            },
-        ],
-    )?;
-    let events = runlog::reconvergence(exp, &graph);
-    write_atomic_with(&out.reconvergence_csv(), |w| {
-        let mut csv = csv::Writer::from_writer(w);
-        for row in &events {
-            csv.serialize(row)?;
-        }
-        Ok(csv.flush()?)
-    })?;
-    let n = graph.len().max(1) as f64;
-    let mean = |f: &dyn Fn(&runlog::GraphRow) -> f64| graph.iter().map(f).sum::<f64>() / n;
-    let split = graph.iter().filter(|g| g.components > 1).count() as f64 / n;
-    let links = mean(&|g| f64::from(g.delivered_links))
-        / mean(&|g| f64::from(g.configured_links)).max(1e-12);
-    let took: Vec<f64> = events.iter().filter_map(|e| e.took_s).collect();
-    let converged = if events.is_empty() {
-        String::new()
-    } else {
-        let worst = took.iter().copied().fold(0.0, f64::max);
-        let never = events.len() - took.len();
-        format!(
-            "\n  reconverged (per-pair RMS ≤ {} m) after {} of {} switches and faults, the slowest in {worst:.2} s{}",
-            exp.topology.converged_m,
-            took.len(),
-            events.len(),
-            if never > 0 { format!("; {never} never did") } else { String::new() }
-        )
-    };
-    Ok(format!(
-        "  delivered graph: {:.1} % of the configured links a tick, λ₂ mean {:.3} (configured {:.3}), split {:.1} % of ticks",
-        100.0 * links,
-        mean(&|g| g.lambda2_delivered),
-        mean(&|g| g.lambda2_configured),
-        100.0 * split,
-    ) + &converged)
+    // The report's last section: the graph that delivered (its files are written already).
+    let mut md = std::fs::read_to_string(out.report_md())
+        .with_context(|| format!("cannot read {}", out.report_md().display()))?;
+    md.push_str(&delivered.markdown);
+    advswarm_experiment::atomic::write_atomic(&out.report_md(), md.as_bytes())?;
+    Ok(format!("{}\n{}", headline(&summary), delivered.terminal))
 }
 
 /// A few lines for the terminal: per robot the paper's table columns, per pair the formation RMS.

@@ -8,6 +8,7 @@
 //! its tick and the signal; `verdict.rs`), whether the others flew on (realtime) or not.
 
 mod binary;
+mod delivered;
 pub mod fly;
 mod gather;
 mod lab;
