@@ -434,3 +434,21 @@ impl From<LogRow> for Record {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Heard;
+
+    #[test]
+    fn the_heard_column_reads_back_and_a_bad_entry_is_an_error_naming_it() {
+        let heard = vec![
+            Heard { robot: "r2".into(), age_ticks: 0 },
+            Heard { robot: "r10".into(), age_ticks: 3 },
+        ];
+        assert_eq!(Heard::column(&heard), "r2:0 r10:3");
+        assert_eq!(Heard::parse_column("r2:0 r10:3"), Ok(heard));
+        assert_eq!(Heard::parse_column(""), Ok(Vec::new()));
+        assert!(Heard::parse_column("r2").unwrap_err().contains("\"r2\" is not name:age"));
+        assert!(Heard::parse_column("r2:-1").unwrap_err().contains("no tick count"));
+    }
+}

@@ -393,4 +393,60 @@ mod tests {
         }
         assert_eq!(inputs.drops, expected);
     }
+
+    /// The simulator's truth, read for the medium's range law: another run's, one whose header
+    /// names another robot than its key, a non-finite position, a far tick and a stamp not the
+    /// tick's are counted drops; a neighbour's truth of the tick passes.
+    #[test]
+    fn a_well_formed_but_wrong_truth_is_a_counted_drop() {
+        use advswarm_protocol::Truth;
+        let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+            .join("configs/paper/exp01.toml");
+        let exp = Experiment::load(&path).expect("exp01 loads");
+        let (run, next) = (77, 10);
+        let me = exp.robot_id(0).clone();
+        let other = exp.robot_id(1).clone();
+        let mut inputs = Inputs::new(&exp, 0, me.clone(), run, false);
+        let key = format!("advswarm/{}/{}/truth", exp.swarm().as_str(), other.as_str());
+        let truth = |robot: &RobotId, tick: u64, stamp_ns: u64, run_id: u64, x: f64| {
+            let mut header = Header::new(exp.swarm().clone(), robot.clone(), tick, stamp_ns);
+            header.run = run_id;
+            Truth {
+                header,
+                position: [x, -3.0, 0.7],
+                velocity: [0.0; 3],
+                attitude: [1.0, 0.0, 0.0, 0.0],
+            }
+        };
+        let stamp = |k: u64| exp.lockstep_stamp_ns(k);
+        let far = next + FUTURE_WINDOW + 1;
+        let wrong = [
+            (truth(&other, next, stamp(next), run + 1, 0.5), DropReason::OtherRun),
+            (truth(&me, next, stamp(next), run, 0.5), DropReason::KeyMismatch),
+            (truth(&other, next, stamp(next), run, f64::NAN), DropReason::NonFinite),
+            (truth(&other, far, stamp(far), run, 0.5), DropReason::FutureTick),
+            (truth(&other, next, stamp(next) + 1, run, 0.5), DropReason::BadStamp),
+        ];
+        let mut judge = |t: &Truth| {
+            let inbound = Inbound {
+                tag: Tag::Truth,
+                key: key.clone(),
+                kind: SampleKind::Put,
+                payload: bus::Payload::from(encode(t)),
+            };
+            inputs.judge(inbound, &exp, next).map(|j| j.input)
+        };
+        let mut expected = DropCounts::default();
+        for (t, reason) in &wrong {
+            assert!(judge(t).is_none(), "{reason:?} passed");
+            expected.count(*reason, &key);
+        }
+        match judge(&truth(&other, next, stamp(next), run, 0.5)) {
+            Some(AgentInput::Truth { robot: 1, tick, position }) => {
+                assert_eq!((tick, position), (next, [0.5, -3.0, 0.7]));
+            }
+            _ => panic!("the neighbour's truth of the tick was refused"),
+        }
+        assert_eq!(inputs.drops, expected);
+    }
 }
