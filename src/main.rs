@@ -97,11 +97,13 @@ enum Command {
     /// and the jackal's width error, as training/evaluate.py does, through the agent's own
     /// detector.
     EvaluateDetector(perception::evaluate::EvaluateDetectorArgs),
-    /// One robot's agent process of a run (started by `advswarm run`).
+    /// One robot's agent process of a run (started by `advswarm run`), or several robots'
+    /// (`[agent] robots_per_process`).
     Agent {
-        /// The robot this agent flies (a name from the experiment's [[robots]]).
-        #[arg(long)]
-        robot: String,
+        /// The robot this agent flies (a name from the experiment's [[robots]]); repeated, the
+        /// process hosts each robot's agent.
+        #[arg(long, required = true)]
+        robot: Vec<String>,
         #[command(flatten)]
         node: node::launch::NodeArgs,
     },
@@ -183,10 +185,19 @@ fn main() -> ExitCode {
         Command::Attacker(args) => {
             run_node(advswarm_experiment::role::ATTACKER, node::attacker::run(&args))
         }
-        Command::Agent { robot, node } => run_node(
-            &advswarm_experiment::role::agent_process(&robot),
-            node::agent::run(&node, &robot),
-        ),
+        Command::Agent { robot, node } => match robot.as_slice() {
+            [one] => run_node(
+                &advswarm_experiment::role::agent_process(one),
+                node::agent::run(&node, one),
+            ),
+            several => {
+                let names: Vec<&str> = several.iter().map(String::as_str).collect();
+                run_node(
+                    &advswarm_experiment::role::host_process(&names),
+                    node::agent::host::run(&node, several),
+                )
+            }
+        },
         Command::DelayProxy(args) => netlab::cli::delay_proxy(&args),
         Command::Netlab(args) => netlab::cli::netlab(&args),
         Command::VirtualTello(args) => tello::run(&args),

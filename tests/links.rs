@@ -1,7 +1,8 @@
 //! The medium between robots (`[network.links]`) end to end, in lockstep: a delay becomes
 //! exactly ⌈d / T_s⌉ ticks of staleness, a disc cuts exactly the links longer than R, a
 //! partition between two groups takes λ₂ of the delivered graph to 0 for its window and the
-//! team reconverges after it, and every model is byte-identical for a seed.
+//! team reconverges after it, and every model is byte-identical for a seed, whether each robot
+//! has a process of its own or several share one (`[agent] robots_per_process`).
 
 mod common;
 
@@ -212,6 +213,18 @@ range = { d50_m = 1.5, width_m = 0.3 }
     let a = run_ok(&config);
     let b = run_ok(&config);
     let other = run_ok(&config.replacen("seed = 1", "seed = 2", 1));
+    // Robots hosted two to a process hear exactly what they hear in processes of their own.
+    let hosted_config = config.replacen("robots_per_process = 1 ", "robots_per_process = 2 ", 1);
+    assert_ne!(hosted_config, config, "the config hosts robots");
+    let hosted = run_ok(&hosted_config);
+    let processes: Vec<String> = serde_json::from_str::<Vec<serde_json::Value>>(
+        &std::fs::read_to_string(hosted.out.join("processes.json")).unwrap(),
+    )
+    .unwrap()
+    .iter()
+    .map(|p| p["process"].as_str().unwrap().to_owned())
+    .collect();
+    assert_eq!(processes, ["agents-r1-r2", "agents-r3-r4", "agent-r5", "sim"]);
     let drop_measured = |path: &Path| {
         let (h, rows) = read_csv(path);
         let iter = h.iter().position(|c| c == "iter_us").unwrap();
@@ -225,6 +238,7 @@ range = { d50_m = 1.5, width_m = 0.3 }
         rows
     };
     assert_eq!(drop_measured(&a.out.join("log.csv")), drop_measured(&b.out.join("log.csv")));
+    assert_eq!(drop_measured(&a.out.join("log.csv")), drop_measured(&hosted.out.join("log.csv")));
     assert_eq!(
         std::fs::read(a.out.join("graph.csv")).unwrap(),
         std::fs::read(b.out.join("graph.csv")).unwrap()

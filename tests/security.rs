@@ -83,11 +83,13 @@ async fn kept_out(cfg: zenoh::Config, what: &str) {
 
 /// One secure lockstep run of Exp. 1 with the clients at work; returns what the observer heard
 /// (`key` or `key forged|allowed` → samples).
-fn attacked_secure_run(mode: &str) -> BTreeMap<String, u32> {
+fn attacked_secure_run(mode: &str, robots_per_process: usize) -> BTreeMap<String, u32> {
     let port = common::free_port();
     let holder = tempfile::tempdir().unwrap();
     let keys = holder.path().join("keys");
-    let run = Run::new(&secure_config(port, mode, &keys));
+    let per = format!("robots_per_process = {robots_per_process} ");
+    let config = secure_config(port, mode, &keys).replacen("robots_per_process = 1 ", &per, 1);
+    let run = Run::new(&config);
     keys_init(&run.config, &keys);
     // Credentials of the same roles from another CA, and so other passwords too.
     let foreign = holder.path().join("foreign");
@@ -179,14 +181,16 @@ fn assert_confined(mode: &str, heard: &BTreeMap<String, u32>) {
 /// the run is the open bus's to the last digit.
 #[test]
 fn tls_keeps_outsiders_out_and_every_role_on_its_keys() {
-    let heard = attacked_secure_run("tls");
+    let heard = attacked_secure_run("tls", 1);
     assert_confined("tls", &heard);
 }
 
-/// User/password: the same refusals with Zenoh's authentication on plain TCP.
+/// User/password: the same refusals with Zenoh's authentication on plain TCP, both robots'
+/// agents in one process (`[agent] robots_per_process = 2`): each holds its own credentials
+/// (with one robot's, the other's states and commands would be refused and the run would stall).
 #[test]
 fn usrpwd_keeps_outsiders_out_and_every_role_on_its_keys() {
-    let heard = attacked_secure_run("usrpwd");
+    let heard = attacked_secure_run("usrpwd", 2);
     assert_confined("usrpwd", &heard);
 }
 

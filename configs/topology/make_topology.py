@@ -74,6 +74,11 @@ def disc_graph(entries, radius):
 
 def lab_text(header, entries, topology, extra=""):
     text = ms.build(header, ms.robots(entries), topology, extra)
+    if len(entries) >= 50:
+        # Two agent processes, one a core, instead of one per drone (BENCHMARKS.md, "The
+        # topology lab").
+        per = f"robots_per_process = {len(entries) // 2}"
+        text = text.replace("robots_per_process = 1 ", per.ljust(len("robots_per_process = 1 ")), 1)
     text = text.replace("detect_drones = true ", "detect_drones = false")
     text = text.replace("occlusion = true ", "occlusion = false")
     return text.replace("make_scenarios.py", "make_topology.py (through make_scenarios.py)", 1)

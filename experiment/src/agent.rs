@@ -29,6 +29,13 @@ pub struct AgentSection {
     /// (`node::agent::overload`). The paper measured 35 ms a loop, 41 ms under a 10-box
     /// overload: 0.0006 s a box.
     pub overload_s_per_box: f64,
+    /// How many robots' agents one process hosts (default 1: a process per robot). With more,
+    /// `advswarm run` starts ⌈N / k⌉ processes, robots in `[[robots]]` order, each robot still
+    /// its own agent on the bus (its own keys, its own liveliness token; on a secure bus its
+    /// own session with its own credentials; on an open bus the robots of a process share its
+    /// session, so their messages to each other stay inside it). Fewer processes on few cores
+    /// run large teams faster; a process that dies takes all its robots down with it.
+    pub robots_per_process: usize,
 }
 
 impl Default for AgentSection {
@@ -40,6 +47,7 @@ impl Default for AgentSection {
             hold_until_fix: true,
             detections_grace_s: 0.015,
             overload_s_per_box: 0.0,
+            robots_per_process: 1,
         }
     }
 }

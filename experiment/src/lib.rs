@@ -310,6 +310,14 @@ impl Experiment {
         &self.faults
     }
 
+    /// The agent processes of a run: robot indices in `[[robots]]` order, `[agent]
+    /// robots_per_process` to a process (the last one may host fewer).
+    pub fn agent_processes(&self) -> Vec<Vec<usize>> {
+        let per = self.agent.robots_per_process.max(1);
+        let all: Vec<usize> = (0..self.robots.len()).collect();
+        all.chunks(per).map(<[usize]>::to_vec).collect()
+    }
+
     /// Robots j that are robot i's neighbours (a_ij > 0) at some tick of the run.
     pub fn ever_neighbours(&self, i: usize) -> Vec<usize> {
         let n = self.robots.len();

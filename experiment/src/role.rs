@@ -19,6 +19,16 @@ pub fn agent_process(robot: &str) -> String {
     format!("{AGENT_PREFIX}{robot}")
 }
 
+/// The process name of an agent process hosting several robots (`[agent] robots_per_process`):
+/// `agents-<first>-<last>` of the robots it hosts; one robot's process is `agent-<robot>`.
+pub fn host_process(robots: &[&str]) -> String {
+    match robots {
+        [] => "agents".into(),
+        [one] => agent_process(one),
+        [first, .., last] => format!("agents-{first}-{last}"),
+    }
+}
+
 /// The robot of an agent's process name (`agent-r2` → `r2`); `None` for another process.
 pub fn agent_robot(process: &str) -> Option<&str> {
     process.strip_prefix(AGENT_PREFIX)

@@ -343,3 +343,27 @@ fn camera_paced_robots_may_end_a_second_short_of_the_stop_and_others_a_tick() {
     let flight = Experiment::load(&config_path("flight/two-tellos-loopback.toml")).expect("loads");
     assert_eq!((flight.frame_ticks(), flight.end_slack_ticks()), (5, 50));
 }
+
+#[test]
+fn robots_share_a_process_only_where_no_robot_needs_its_own() {
+    let load = |rel: &str, per: &str| {
+        let text = std::fs::read_to_string(config_path(rel)).expect("a shipped config");
+        let edited =
+            text.replacen("robots_per_process = 1 ", &format!("robots_per_process = {per} "), 1);
+        assert!(text.contains("robots_per_process = 1 "), "{rel} sets robots_per_process");
+        config::parse_toml::<ExperimentConfig>(&edited).and_then(Experiment::from_config)
+    };
+    let exp = load("topology/ring10.toml", "4").expect("ring10, 4 robots a process");
+    assert_eq!(exp.agent_processes(), [vec![0, 1, 2, 3], vec![4, 5, 6, 7], vec![8, 9]]);
+    let exp = load("topology/ring10.toml", "1").expect("one a process");
+    assert_eq!(exp.agent_processes().len(), 10);
+    for (rel, per, field) in [
+        ("topology/ring10.toml", "0", "agent.robots_per_process = 0"),
+        ("topology/ring10.toml", "1001", "agent.robots_per_process = 1001"),
+        ("scenarios/tello-virtual.toml", "2", "with [tello]"),
+        ("scenarios/two-sites-partition-netlab.toml", "2", "with [netlab]"),
+    ] {
+        let e = format!("{:#}", load(rel, per).expect_err("refused"));
+        assert!(e.contains(field), "{rel}: {e}");
+    }
+}

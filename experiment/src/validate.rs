@@ -233,6 +233,9 @@ fn tello(c: &ExperimentConfig) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The most robots one agent process may host.
+pub const MAX_ROBOTS_PER_PROCESS: usize = 1000;
+
 /// `[agent]`: timeouts that are durations, (0, a day] s (the topic is one of two by its type).
 fn agent(c: &ExperimentConfig) -> anyhow::Result<()> {
     let a = &c.agent;
@@ -249,6 +252,27 @@ fn agent(c: &ExperimentConfig) -> anyhow::Result<()> {
         a.overload_s_per_box == 0.0 || c.experiment.clock == ClockKind::Lockstep,
         "agent.overload_s_per_box: lockstep only (in realtime the boxes cost what they cost)"
     );
+    ensure!(
+        (1..=MAX_ROBOTS_PER_PROCESS).contains(&a.robots_per_process),
+        "agent.robots_per_process = {}: must be in 1..={MAX_ROBOTS_PER_PROCESS}",
+        a.robots_per_process
+    );
+    if a.robots_per_process > 1 {
+        // A drone's link (its UDP ports, its video) and a lab namespace belong to one robot's
+        // process.
+        ensure!(
+            c.tello.is_none(),
+            "agent.robots_per_process = {}: with [tello] every robot flies its own drone from \
+             its own process (set it to 1)",
+            a.robots_per_process
+        );
+        ensure!(
+            c.netlab.is_none(),
+            "agent.robots_per_process = {}: with [netlab] every robot's agent sits in its own \
+             network namespace (set it to 1)",
+            a.robots_per_process
+        );
+    }
     Ok(())
 }
 

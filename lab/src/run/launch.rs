@@ -404,7 +404,16 @@ fn spawn_children(
     if let Some(l) = lab.as_deref_mut() {
         l.follow(exp, 0, 0.0)?; // the links of the graph at tick 0
     }
+    if exp.agent.robots_per_process > 1 {
+        for robots in exp.agent_processes() {
+            let ids: Vec<_> = robots.iter().map(|&i| exp.robot_id(i).clone()).collect();
+            children.push(Child::spawn_host(&ids, common)?);
+        }
+    }
     for (i, robot) in exp.robots.iter().enumerate() {
+        if exp.agent.robots_per_process > 1 {
+            break;
+        }
         let role = Role::Agent(exp.robot_id(i).clone());
         children.push(match lab.as_deref() {
             Some(l) => {

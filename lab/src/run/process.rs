@@ -42,10 +42,20 @@ pub struct CommonArgs {
     pub credentials: Option<PathBuf>,
 }
 
+/// An agent process hosting several robots: its name and robots.
+struct Host<'a> {
+    name: String,
+    robots: &'a [advswarm_protocol::RobotId],
+}
+
 /// A spawned child with its log file.
 pub struct Child {
-    /// What it is.
+    /// What it is (a host of several robots' agents: the first robot's agent).
     pub role: Role,
+    /// Its process name: the role's, or a host's `agents-<first>-<last>`.
+    pub name: String,
+    /// The robots whose agents it runs (none for a process that is not an agent).
+    pub robots: Vec<advswarm_protocol::RobotId>,
     child: std::process::Child,
     log: PathBuf,
     /// Its stdout and stderr, on their way to `log`.
@@ -72,13 +82,27 @@ impl Child {
         netns: Option<&str>,
         extra: &[String],
     ) -> anyhow::Result<Self> {
-        Self::spawn_as(role, None, common, netns, extra)
+        Self::spawn_as(role, None, common, netns, extra, None)
     }
 
     /// `advswarm play FILE --lockstep` in the world's seat (the simulator's role and process
     /// name: its truth log, stats file and place in the verdict), for `run --play`.
     pub fn spawn_player(common: &CommonArgs, recording: &Path) -> anyhow::Result<Self> {
-        Self::spawn_as(Role::Sim, Some(recording), common, None, &["--lockstep".to_owned()])
+        Self::spawn_as(Role::Sim, Some(recording), common, None, &["--lockstep".to_owned()], None)
+    }
+
+    /// `advswarm agent --robot R1 --robot R2 …`: one process hosting the agents of `robots`
+    /// (`[agent] robots_per_process`), named `agents-<first>-<last>`.
+    pub fn spawn_host(
+        robots: &[advswarm_protocol::RobotId],
+        common: &CommonArgs,
+    ) -> anyhow::Result<Self> {
+        let (first, rest) = robots.split_first().context("an agent host with no robot")?;
+        let extra: Vec<String> =
+            rest.iter().flat_map(|r| ["--robot".to_owned(), r.as_str().to_owned()]).collect();
+        let names: Vec<&str> = robots.iter().map(|r| r.as_str()).collect();
+        let host = Host { name: advswarm_experiment::role::host_process(&names), robots };
+        Self::spawn_as(Role::Agent(first.clone()), None, common, None, &extra, Some(host))
     }
 
     fn spawn_as(
@@ -87,6 +111,7 @@ impl Child {
         common: &CommonArgs,
         netns: Option<&str>,
         extra: &[String],
+        host: Option<Host>,
     ) -> anyhow::Result<Self> {
         let exe = super::binary::child_executable()?;
         let mut cmd = match netns {
@@ -138,13 +163,30 @@ impl Child {
             }
         }
         cmd.args(extra);
-        Self::spawn_command(role, cmd, &common.out)
+        match host {
+            Some(h) => Self::spawn_named(role, h.name, h.robots.to_vec(), cmd, &common.out),
+            None => Self::spawn_command(role, cmd, &common.out),
+        }
     }
 
     /// Spawns a prepared command as `role`, stdout and stderr through the launcher ([`Tee`])
     /// to `<out>/logs/<name>.log`.
-    pub fn spawn_command(role: Role, mut cmd: Command, out: &Path) -> anyhow::Result<Self> {
-        let log = RunDir::new(out).process_log(&role.name());
+    pub fn spawn_command(role: Role, cmd: Command, out: &Path) -> anyhow::Result<Self> {
+        let robots = match &role {
+            Role::Agent(robot) => vec![robot.clone()],
+            _ => Vec::new(),
+        };
+        Self::spawn_named(role.clone(), role.name(), robots, cmd, out)
+    }
+
+    fn spawn_named(
+        role: Role,
+        name: String,
+        robots: Vec<advswarm_protocol::RobotId>,
+        mut cmd: Command,
+        out: &Path,
+    ) -> anyhow::Result<Self> {
+        let log = RunDir::new(out).process_log(&name);
         let file = File::options()
             .create(true)
             .append(true)
@@ -156,21 +198,29 @@ impl Child {
             cmd.env("RUST_LOG", "warn");
         }
         die_with_launcher(&mut cmd);
-        let child = cmd.spawn().with_context(|| format!("cannot start {}", role.name()))?;
+        let child = cmd.spawn().with_context(|| format!("cannot start {name}"))?;
         // The command holds our copies of the pipe's writing end: without dropping them the
         // log would never see the end of the child's output.
         drop(cmd);
         let output = Tee::start(reader, file, log.clone())?;
-        Ok(Self { role, child, log, output, status: None, reported: false, killed: false })
+        Ok(Self {
+            role,
+            name,
+            robots,
+            child,
+            log,
+            output,
+            status: None,
+            reported: false,
+            killed: false,
+        })
     }
 
     /// The exit status once the child has exited (non-blocking).
     pub fn poll(&mut self) -> anyhow::Result<Option<ExitStatus>> {
         if self.status.is_none() {
-            self.status = self
-                .child
-                .try_wait()
-                .with_context(|| format!("waiting for {}", self.role.name()))?;
+            self.status =
+                self.child.try_wait().with_context(|| format!("waiting for {}", self.name))?;
         }
         Ok(self.status)
     }
@@ -227,7 +277,7 @@ impl Child {
         }
         format!(
             "{} died ({status}); last lines of {}:\n{}",
-            self.role.name(),
+            self.name,
             self.log.display(),
             lines.join("\n")
         )
@@ -236,7 +286,7 @@ impl Child {
     /// Name, pid and exit status, for processes.json and summary.json.
     pub fn status(&self) -> ProcessStatus {
         ProcessStatus {
-            process: self.role.name(),
+            process: self.name.clone(),
             pid: self.child.id(),
             exit: self.status.map(|s| s.to_string()),
             success: self.status.map(|s| s.success()),
@@ -249,10 +299,7 @@ impl Drop for Child {
     /// [`stop_all`]) is killed with its group: no path out of the launcher leaves one behind.
     fn drop(&mut self) {
         if matches!(self.poll(), Ok(None)) {
-            tracing::warn!(
-                "{} still running as the launcher lets go of it: killing it",
-                self.role.name()
-            );
+            tracing::warn!("{} still running as the launcher lets go of it: killing it", self.name);
             self.kill_and_reap();
         }
     }
@@ -334,7 +381,7 @@ pub async fn stop_all_within(
     }
     for c in children.iter_mut() {
         if c.poll().ok().flatten().is_none() {
-            tracing::warn!("{} ignored SIGTERM; killing it", c.role.name());
+            tracing::warn!("{} ignored SIGTERM; killing it", c.name);
             c.kill_and_reap();
         }
     }

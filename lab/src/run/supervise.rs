@@ -149,13 +149,13 @@ impl Supervisor<'_> {
                 if at.elapsed() > AGENT_EXIT_GRACE {
                     let grace_s = AGENT_EXIT_GRACE.as_secs();
                     for c in running {
-                        let tick = verdict::tick_of(self.run, exp, &c.role, self.watch.tick);
+                        let tick = child_tick(self.run, exp, c, self.watch.tick);
                         self.say(&format!(
                             "{} did not stop {grace_s} s after the simulator finished",
-                            c.role.name()
+                            c.name
                         ));
                         self.verdict.add(Failure::new(
-                            c.role.name(),
+                            c.name.clone(),
                             tick,
                             Cause::DidNotStop { grace_s },
                         ));
@@ -177,7 +177,7 @@ impl Supervisor<'_> {
     /// A child other than a finished simulator exited: records a failure if it died (a
     /// signal or a non-zero status) or left before the stop tick; returns whether it failed.
     fn on_exit(&mut self, child: &Child, status: std::process::ExitStatus) -> bool {
-        let tick = verdict::tick_of(self.run, self.exp, &child.role, self.watch.tick);
+        let tick = child_tick(self.run, self.exp, child, self.watch.tick);
         let cause = match verdict::exit_cause(status) {
             Some(cause) => {
                 self.say(&child.death_report(status));
@@ -195,12 +195,27 @@ impl Supervisor<'_> {
                 return false;
             }
             None => {
-                self.say(&format!("{} stopped before the stop tick", child.role.name()));
+                self.say(&format!("{} stopped before the stop tick", child.name));
                 Cause::StoppedEarly { expected_ticks: self.exp.experiment.ticks }
             }
         };
-        self.verdict.add(Failure::new(child.role.name(), tick, cause));
+        self.verdict.add(Failure::new(child.name.clone(), tick, cause));
         true
+    }
+}
+
+/// The last tick a child logged: for a host of several agents the least of its robots' (the
+/// one furthest behind).
+fn child_tick(run: &RunDir, exp: &Experiment, child: &Child, clock: Option<u64>) -> Option<u64> {
+    match child.robots.as_slice() {
+        [_, _, ..] => child
+            .robots
+            .iter()
+            .map(|r| verdict::last_tick(&run.agent_csv(r.as_str())))
+            .collect::<Option<Vec<u64>>>()?
+            .into_iter()
+            .min(),
+        _ => verdict::tick_of(run, exp, &child.role, clock),
     }
 }
 

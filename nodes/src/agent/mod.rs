@@ -18,6 +18,7 @@
 mod detector_stage;
 mod detector_thread;
 mod drive;
+pub mod host;
 mod inputs;
 pub mod links;
 mod lockstep;
@@ -125,15 +126,27 @@ struct Parts {
     subs: Vec<zenoh::pubsub::Subscriber<()>>,
     perception: Option<Perception>,
     outputs: Outputs,
+    /// Whether the sessions are this agent's own, to close at its end (a host's shared ones
+    /// are closed by the host).
+    own_sessions: bool,
 }
 
 /// Runs the agent process until the simulator's stop tick, a signal, or an error.
 pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
+    run_on(args, robot, None).await
+}
+
+/// Runs robot `robot`'s agent on its own sessions, or on a host's `shared` ones.
+async fn run_on(
+    args: &NodeArgs,
+    robot: &str,
+    shared: Option<&host::SharedSessions>,
+) -> anyhow::Result<()> {
     let exp = args.experiment()?;
     let index = exp
         .robot_index(robot)
         .with_context(|| format!("robot {robot:?} is not in {}", args.config.display()))?;
-    let mut parts = Parts::open(args, exp, index).await?;
+    let mut parts = Parts::open(args, exp, index, shared).await?;
     match parts.exp.tello.clone() {
         Some(cfg) => {
             let perception = parts.perception.as_mut();
@@ -154,19 +167,28 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
 }
 
 impl Parts {
-    /// Opens the sessions, subscribes to every input and declares the outputs.
-    async fn open(args: &NodeArgs, exp: Experiment, index: usize) -> anyhow::Result<Self> {
+    /// Opens the sessions (or takes a host's), subscribes to every input and declares the
+    /// outputs.
+    async fn open(
+        args: &NodeArgs,
+        exp: Experiment,
+        index: usize,
+        shared: Option<&host::SharedSessions>,
+    ) -> anyhow::Result<Self> {
         let me = exp.robot_id(index).clone();
         let swarm = exp.swarm().clone();
         let role = advswarm_experiment::role::Role::Agent(me.clone());
-        let session = bus::open(&args.session_spec(&exp, role.clone())?).await?;
-        // Robot-to-robot traffic (states, liveliness) on the communication network when it is a
-        // separate one; otherwise on the same session.
-        let comm_spec = args.comm_spec(&exp, role)?;
-        let separate_comm = comm_spec.is_some();
-        let comm = match comm_spec {
-            Some(spec) => bus::open(&spec).await?,
-            None => session.clone(),
+        let (session, comm, separate_comm) = match shared {
+            Some(s) => (s.main.clone(), s.comm().clone(), s.comm.is_some()),
+            None => {
+                let session = bus::open(&args.session_spec(&exp, role.clone())?).await?;
+                // Robot-to-robot traffic (states, liveliness) on the communication network when
+                // it is a separate one; otherwise on the same session.
+                match args.comm_spec(&exp, role)? {
+                    Some(spec) => (session, bus::open(&spec).await?, true),
+                    None => (session.clone(), session, false),
+                }
+            }
         };
         let (tx, rx) = mpsc::unbounded_channel::<Inbound<Tag>>();
         // With the detector, the agent makes its own detections from the camera; it reads them
@@ -201,7 +223,20 @@ impl Parts {
             );
             tracing::warn!("{me} is compromised: its published state lies ({:?})", c.lie);
         }
-        Ok(Self { exp, index, me, session, comm, separate_comm, rx, tx, subs, perception, outputs })
+        Ok(Self {
+            exp,
+            index,
+            me,
+            session,
+            comm,
+            separate_comm,
+            rx,
+            tx,
+            subs,
+            perception,
+            outputs,
+            own_sessions: shared.is_none(),
+        })
     }
 }
 
@@ -219,6 +254,7 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         subs: _subs,
         perception,
         outputs,
+        own_sessions,
     } = parts;
     let swarm = exp.swarm().clone();
     let schedule = schedule_of(&exp)?;
@@ -283,11 +319,13 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         result,
         written,
     );
-    if let Err(e) = session.close().await {
-        tracing::warn!("closing the Zenoh session: {e}");
-    }
-    if separate_comm && let Err(e) = comm.close().await {
-        tracing::warn!("closing the communication-network session: {e}");
+    if own_sessions {
+        if let Err(e) = session.close().await {
+            tracing::warn!("closing the Zenoh session: {e}");
+        }
+        if separate_comm && let Err(e) = comm.close().await {
+            tracing::warn!("closing the communication-network session: {e}");
+        }
     }
     result
 }
