@@ -293,3 +293,114 @@ fn realtime_delays_and_drops_for_real_on_the_receiving_side() {
     let half = 2.576 * (0.3f64 * 0.7 / offered as f64).sqrt();
     assert!(offered >= 200 && (p - 0.3).abs() <= half, "lost {lost} of {offered}");
 }
+
+/// Every tick each robot logged, from log.csv.
+fn logged_ticks(out: &Path) -> HashMap<String, Vec<u64>> {
+    let (h, rows) = read_csv(&out.join("log.csv"));
+    let mut ticks: HashMap<String, Vec<u64>> = HashMap::new();
+    for row in &rows {
+        let k = column(&h, row, "tick").parse().unwrap();
+        ticks.entry(column(&h, row, "robot").to_owned()).or_default().push(k);
+    }
+    ticks
+}
+
+#[test]
+fn a_crashed_agent_leaves_at_its_tick_and_a_paused_one_skips_its_window_deterministically() {
+    let faults = "[[faults]]\nkind = \"crash\"\nrobot = \"r3\"\nfrom_tick = 150\n\n\
+                  [[faults]]\nkind = \"pause\"\nrobot = \"r5\"\nfrom_tick = 100\nfor_ticks = 40\n";
+    let base = five_robot_config().replacen("ticks = 1000 ", "ticks = 300 ", 1);
+    let config = format!("{base}\n{faults}");
+    let a = run_ok(&config);
+    let b = run_ok(&config);
+    let without_timing = |out: &Path| {
+        let (h, rows) = read_csv(&out.join("log.csv"));
+        let iter = h.iter().position(|c| c == "iter_us").unwrap();
+        rows.into_iter()
+            .map(|mut r| {
+                r.remove(iter);
+                r
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(without_timing(&a.out), without_timing(&b.out), "byte-identical under faults");
+    let ticks = logged_ticks(&a.out);
+    assert_eq!(ticks["r3"], (0..150).collect::<Vec<u64>>(), "r3 runs no tick from its crash");
+    let r5: Vec<u64> = (0..300).filter(|k| !(100..140).contains(k)).collect();
+    assert_eq!(ticks["r5"], r5, "r5 skips exactly its pause");
+    for r in ["r1", "r2", "r4"] {
+        assert_eq!(ticks[r].len(), 300, "{r} flies every tick");
+    }
+    // The world flies r3 to the end (its drone on the neutral rc after half a second).
+    let truth = truth(&a.out);
+    assert!((150..300).all(|k| truth.contains_key(&("r3".to_owned(), k))));
+    // Nobody waits for, or hears, a silent robot past the hold time (0.2 s: 5 ticks).
+    let (h, rows) = read_csv(&a.out.join("log.csv"));
+    let heard = |robot: &str, k: u64| {
+        rows.iter().filter(|r| column(&h, r, "tick") == k.to_string()).any(|r| {
+            column(&h, r, "heard").split_whitespace().any(|e| e.starts_with(&format!("{robot}:")))
+        })
+    };
+    assert!(heard("r3", 149) && heard("r5", 99), "both are heard before their faults");
+    assert!((157..300).all(|k| !heard("r3", k)), "r3 heard after its crash");
+    assert!((107..140).all(|k| !heard("r5", k)), "r5 heard while paused");
+    assert!(heard("r5", 142), "r5 heard again after its pause");
+    // The plan is in graph.csv; the disagreement is over the robots whose agents run.
+    let (h, rows) = read_csv(&a.out.join("graph.csv"));
+    let at = |k: u64, c: &str| {
+        let row = rows.iter().find(|r| column(&h, r, "tick") == k.to_string()).unwrap();
+        column(&h, row, c).to_owned()
+    };
+    assert_eq!((at(50, "faults"), at(50, "disagreement_robots")), ("".into(), "5".into()));
+    assert_eq!(
+        (at(120, "faults"), at(120, "disagreement_robots")),
+        ("pause[1]".into(), "4".into())
+    );
+    assert_eq!(
+        (at(200, "faults"), at(200, "disagreement_robots")),
+        ("crash[0]".into(), "4".into())
+    );
+    let (h, rows) = read_csv(&a.out.join("reconvergence.csv"));
+    let events: Vec<&str> = rows.iter().map(|r| column(&h, r, "event")).collect();
+    assert_eq!(events, ["pause[1] healed", "crash[0]"]);
+    // Planned absences make no run partial, and the silent ticks are counted.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.out.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["partial"], false, "{}", summary["missing"]);
+    let silent: u64 = ["r1", "r2", "r4"]
+        .iter()
+        .map(|r| {
+            let s: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(a.out.join(format!("agent-{r}.stats.json"))).unwrap(),
+            )
+            .unwrap();
+            s["links"]["medium"]["total"]["silent"].as_u64().unwrap()
+        })
+        .sum();
+    assert!(silent > 150, "ticks a neighbour was silent: {silent}");
+}
+
+#[test]
+fn in_realtime_a_crash_kills_the_agent_and_a_pause_stops_and_continues_it() {
+    let faults = "[[faults]]\nkind = \"crash\"\nrobot = \"r3\"\nfrom_tick = 100\n\n\
+                  [[faults]]\nkind = \"pause\"\nrobot = \"r5\"\nfrom_tick = 60\nfor_ticks = 50\n";
+    let base = five_robot_config().replacen("ticks = 1000 ", "ticks = 250 ", 1).replacen(
+        "clock = \"lockstep\" ",
+        "clock = \"realtime\" ",
+        1,
+    );
+    let done = run_ok(&format!("{base}\n{faults}"));
+    for line in [
+        "crash[0]: killed agent-r3 (a planned crash)",
+        "pause[1]: stopped agent-r5 (SIGSTOP)",
+        "pause[1]: continued agent-r5 (SIGCONT)",
+    ] {
+        assert!(done.stderr.contains(line), "{line:?} in {}", done.stderr);
+    }
+    let ticks = logged_ticks(&done.out);
+    let last = *ticks["r3"].iter().max().unwrap();
+    assert!((90..=115).contains(&last), "r3 killed about tick 100: its last tick {last}");
+    assert!(!done.out.join("agent-r3.stats.json").exists(), "a killed agent writes no stats");
+    assert!(ticks["r5"].iter().max().unwrap() + 2 >= 250, "r5 flew on after its pause");
+}

@@ -362,6 +362,13 @@ fn a_partition_splits_the_team_into_two_agreeing_halves_and_heals() {
         assert_eq!(l["returned"][across], 1, "{robot}: {l}");
         let gap = l["gaps"].as_array().unwrap().iter().find(|g| g["robot"] == across).expect("gap");
         assert!(gap["duration_s"].as_f64().unwrap() > 10.0, "{gap}");
+        // The routers re-dial each other within their 1 s retry once the link is up (Zenoh's
+        // default backoff to 4 s made it 4.1 s).
+        let heard_again = gap["resumed_at_s"].as_f64().unwrap() - link[1].0;
+        assert!(
+            (0.0..2.0).contains(&heard_again),
+            "{robot} heard {across} again {heard_again} s after the heal"
+        );
     }
     // At the end both ring neighbours are used again.
     let (header, rows) = read_csv(&run.out.join("log.csv"));
@@ -375,10 +382,9 @@ fn a_partition_splits_the_team_into_two_agreeing_halves_and_heals() {
 #[test]
 fn agents_reconnect_after_a_router_restart_and_the_gap_is_reported() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let config = steady_two_sites(&[(
-        "follow_topology = true",
-        "follow_topology = true\nfaults = [{ at_s = 5.0, router = \"site-a\", down_s = 2.0 }]",
-    )]);
+    // The restart from the run's fault plan (the same as a `[[netlab.faults]]` entry).
+    let config = steady_two_sites(&[])
+        + "\n[[faults]]\nkind = \"restart_router\"\nrouter = \"site-a\"\nfrom_s = 5.0\nfor_s = 2.0\n";
     let run = run_ok(&config);
     let s = summary(&run);
     let events = field(&s, "run.netlab.events").as_array().unwrap();

@@ -147,12 +147,16 @@ pub fn zenoh_config(spec: &SessionSpec) -> anyhow::Result<zenoh::Config> {
                 // Wait up to 30 s for the router instead of failing at once (Zenoh's client
                 // default), so processes started by hand or on other hosts need no order.
                 set(&mut cfg, "connect/timeout_ms", "30000")?;
-                set(
-                    &mut cfg,
-                    "connect/retry",
-                    "{ period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2 }",
-                )?;
             }
+            // Dial a lost endpoint again every 0.2 s, backing off to 1 s. Zenoh's default backs
+            // off to 4 s: a router whose link to another site came back after a partition took
+            // 4.1 s to re-dial it (two-sites-partition-netlab: the states flowed again 4.1 s
+            // after the link was up; with this, ~1 s; docs/topology.md).
+            set(
+                &mut cfg,
+                "connect/retry",
+                "{ period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2 }",
+            )?;
             if mode == SessionMode::Peer && spec.listen.is_empty() {
                 // Peers talk to each other directly: each listens on an ephemeral loopback port
                 // (not the default any-address).

@@ -75,9 +75,10 @@ def disc_graph(entries, radius):
 def lab_text(header, entries, topology, extra=""):
     text = ms.build(header, ms.robots(entries), topology, extra)
     if len(entries) >= 50:
-        # Two agent processes, one a core, instead of one per drone (BENCHMARKS.md, "The
+        # Three agent processes instead of one per drone: on 2 cores three hosts beside the
+        # simulator and the router ran N = 100 at 106 ticks/s, two at 97 (BENCHMARKS.md, "The
         # topology lab").
-        per = f"robots_per_process = {len(entries) // 2}"
+        per = f"robots_per_process = {-(-len(entries) // 3)}"
         text = text.replace("robots_per_process = 1 ", per.ljust(len("robots_per_process = 1 ")), 1)
     text = text.replace("detect_drones = true ", "detect_drones = false")
     text = text.replace("occlusion = true ", "occlusion = false")

@@ -1,8 +1,22 @@
-//! `[[faults]]`: faults of the robots' network on a timed plan, as Jepsen's nemesis schedules
-//! them: a partition into groups, or one robot isolated, from a tick (or time) for a number of
-//! ticks (or seconds). A fault cuts the links it names in the medium between robots, on the tick
-//! the message was sent, so a run stays deterministic in lockstep; `graph.csv` names the faults
-//! in force each tick and `plots/graph.png` shades them. Router restarts are `[[netlab.faults]]`.
+//! `[[faults]]`: faults of the robots and their network on a timed plan, as Jepsen's nemesis
+//! schedules them, each from a tick (or time) for a number of ticks (or seconds):
+//!
+//! - `partition`: the robots split into groups that hear nothing of each other;
+//! - `isolate`: one robot hears nobody and nobody hears it;
+//! - `crash`: a robot's agent stops for good (no `for_*`): in lockstep it leaves at its tick,
+//!   in realtime the launcher kills its process; its drone gets no more commands (the world
+//!   holds the last for half a second, then flies the neutral rc, as it treats a silent agent
+//!   in realtime);
+//! - `pause`: a robot's agent stalls, then resumes: in lockstep it skips the window's ticks
+//!   (nothing read, nothing published; its filter predicts across the gap on resuming), in
+//!   realtime the launcher stops its process (SIGSTOP) and continues it (SIGCONT);
+//! - `restart_router`: with `[netlab]`, a lab router is killed and started again `for_s` later
+//!   (the same as a `[[netlab.faults]]` entry).
+//!
+//! Partitions and isolations cut links in the medium between robots, on the tick the message
+//! was sent; a crashed or paused robot sends nothing, and its neighbours, which know the plan,
+//! do not wait for it in lockstep. So a run stays deterministic in lockstep. `graph.csv` names
+//! the faults in force each tick and `plots/graph.png` shades them.
 //!
 //! ```toml
 //! [[faults]]
@@ -16,6 +30,11 @@
 //! robot = "r3"
 //! from_tick = 600
 //! for_ticks = 100
+//!
+//! [[faults]]
+//! kind = "crash"
+//! robot = "r4"
+//! from_s = 20.0
 //! ```
 
 use anyhow::{Context, bail, ensure};
@@ -51,15 +70,56 @@ pub enum FaultSection {
         /// How long it lasts, s (exclusive with `for_ticks`).
         for_s: Option<f64>,
     },
+    /// A robot's agent stops for good at the fault's first tick.
+    Crash {
+        /// The robot.
+        robot: String,
+        /// The first tick it does not run.
+        from_tick: Option<u64>,
+        /// The time of the crash, s (exclusive with `from_tick`).
+        from_s: Option<f64>,
+    },
+    /// A robot's agent stalls for the window, then resumes.
+    Pause {
+        /// The robot.
+        robot: String,
+        /// First tick of the stall.
+        from_tick: Option<u64>,
+        /// First time of the stall, s (exclusive with `from_tick`).
+        from_s: Option<f64>,
+        /// How many ticks it lasts.
+        for_ticks: Option<u64>,
+        /// How long it lasts, s (exclusive with `for_ticks`).
+        for_s: Option<f64>,
+    },
+    /// With `[netlab]`: a lab router killed at the window's start and started again at its end.
+    RestartRouter {
+        /// The router (a `[netlab] routers` name).
+        router: String,
+        /// Tick of the kill.
+        from_tick: Option<u64>,
+        /// Time of the kill, s (exclusive with `from_tick`).
+        from_s: Option<f64>,
+        /// How many ticks it stays down.
+        for_ticks: Option<u64>,
+        /// How long it stays down, s (exclusive with `for_ticks`).
+        for_s: Option<f64>,
+    },
 }
 
-/// What a fault cuts.
+/// What a fault does.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Cut {
-    /// The group of each robot (config order).
+    /// Cuts the links between groups: the group of each robot (config order).
     Partition(Vec<usize>),
-    /// This robot from every other.
+    /// Cuts this robot from every other.
     Isolate(usize),
+    /// This robot's agent is gone (to the end of the run).
+    Crash(usize),
+    /// This robot's agent stalls.
+    Pause(usize),
+    /// This lab router is down.
+    RestartRouter(String),
 }
 
 /// A fault resolved: what it cuts over ticks [from_tick, until_tick).
@@ -82,7 +142,22 @@ impl Fault {
             && match &self.cut {
                 Cut::Partition(group) => group[from] != group[to],
                 Cut::Isolate(r) => from == *r || to == *r,
+                Cut::Crash(_) | Cut::Pause(_) | Cut::RestartRouter(_) => false,
             }
+    }
+
+    /// Whether it is in force at tick k.
+    pub fn active_at(&self, k: u64) -> bool {
+        (self.from_tick..self.until_tick).contains(&k)
+    }
+
+    /// Its window in run time, s: (start, end); the end of a crash is infinite.
+    pub fn window_s(&self, tick_s: f64) -> (f64, f64) {
+        let end = match self.until_tick {
+            u64::MAX => f64::INFINITY,
+            k => k as f64 * tick_s,
+        };
+        (self.from_tick as f64 * tick_s, end)
     }
 }
 
@@ -137,6 +212,20 @@ impl FaultPlan {
                     let r = index(robot, &format!("{at}.robot"))?;
                     ("isolate", Cut::Isolate(r), (*from_tick, *from_s, *for_ticks, *for_s))
                 }
+                FaultSection::Crash { robot, from_tick, from_s } => {
+                    let r = index(robot, &format!("{at}.robot"))?;
+                    // Open-ended: a crashed agent does not come back (a pause does).
+                    ("crash", Cut::Crash(r), (*from_tick, *from_s, Some(u64::MAX), None))
+                }
+                FaultSection::Pause { robot, from_tick, from_s, for_ticks, for_s } => {
+                    let r = index(robot, &format!("{at}.robot"))?;
+                    ("pause", Cut::Pause(r), (*from_tick, *from_s, *for_ticks, *for_s))
+                }
+                FaultSection::RestartRouter { router, from_tick, from_s, for_ticks, for_s } => (
+                    "restart_router",
+                    Cut::RestartRouter(router.clone()),
+                    (*from_tick, *from_s, *for_ticks, *for_s),
+                ),
             };
             let (from_tick, until_tick) = window_ticks(window, tick_s, &at)?;
             let fault = Fault { name: format!("{kind}[{i}]"), cut, from_tick, until_tick };
@@ -146,12 +235,16 @@ impl FaultPlan {
                 let contradicts = match (&fault.cut, &other.cut) {
                     (Cut::Partition(_), Cut::Partition(_)) => true,
                     (Cut::Isolate(a), Cut::Isolate(b)) => a == b,
+                    // An agent is crashed or paused once at a time.
+                    (Cut::Crash(a) | Cut::Pause(a), Cut::Crash(b) | Cut::Pause(b)) => a == b,
+                    (Cut::RestartRouter(a), Cut::RestartRouter(b)) => a == b,
                     _ => false,
                 };
                 if overlap && contradicts {
                     bail!(
                         "{at}: overlaps {} (ticks {}..{} and {}..{}) and contradicts it: one \
-                         partition at a time, one isolation of a robot at a time",
+                         partition at a time, one isolation, crash or pause of a robot at a \
+                         time, one restart of a router",
                         other.name,
                         fault.from_tick,
                         fault.until_tick,
@@ -172,7 +265,31 @@ impl FaultPlan {
 
     /// The faults in force at tick k.
     pub fn active(&self, k: u64) -> impl Iterator<Item = &Fault> {
-        self.faults.iter().filter(move |f| (f.from_tick..f.until_tick).contains(&k))
+        self.faults.iter().filter(move |f| f.active_at(k))
+    }
+
+    /// Whether robot r's agent sends nothing at tick k: crashed (at or after its crash tick)
+    /// or paused.
+    pub fn silent(&self, k: u64, r: usize) -> bool {
+        self.faults
+            .iter()
+            .any(|f| f.active_at(k) && matches!(f.cut, Cut::Crash(c) | Cut::Pause(c) if c == r))
+    }
+
+    /// The tick robot r's agent crashes at, if it does.
+    pub fn crash_tick(&self, r: usize) -> Option<u64> {
+        self.faults.iter().find_map(|f| match f.cut {
+            Cut::Crash(c) if c == r => Some(f.from_tick),
+            _ => None,
+        })
+    }
+
+    /// The faults that act on an agent's process (crash, pause), for the launcher.
+    pub fn on_agents(&self) -> impl Iterator<Item = (&Fault, usize)> {
+        self.faults.iter().filter_map(|f| match f.cut {
+            Cut::Crash(r) | Cut::Pause(r) => Some((f, r)),
+            _ => None,
+        })
     }
 
     /// Whether there is no fault.
@@ -240,6 +357,32 @@ mod tests {
     }
 
     #[test]
+    fn a_crash_silences_its_robot_to_the_end_and_a_pause_for_its_window() {
+        let p = plan(
+            "[[faults]]\nkind = \"crash\"\nrobot = \"r2\"\nfrom_s = 2.0\n\
+             [[faults]]\nkind = \"pause\"\nrobot = \"r4\"\nfrom_tick = 10\nfor_ticks = 5\n\
+             [[faults]]\nkind = \"restart_router\"\nrouter = \"a\"\nfrom_s = 1.0\nfor_s = 0.5\n",
+        )
+        .unwrap();
+        assert_eq!(p.crash_tick(1), Some(100));
+        assert_eq!(p.crash_tick(3), None);
+        assert!(!p.silent(99, 1) && p.silent(100, 1) && p.silent(u64::MAX - 1, 1));
+        assert!(!p.silent(9, 3) && p.silent(10, 3) && p.silent(14, 3) && !p.silent(15, 3));
+        // None of them cuts a link: a silent robot sends nothing to be cut.
+        assert!((0..200).all(|k| p.cutting(k, 1, 0).is_none() && p.cutting(k, 3, 0).is_none()));
+        let on_agents: Vec<(&str, usize)> =
+            p.on_agents().map(|(f, r)| (f.name.as_str(), r)).collect();
+        assert_eq!(on_agents, [("crash[0]", 1), ("pause[1]", 3)]);
+        assert_eq!(p.faults[2].window_s(0.02), (1.0, 1.5));
+        assert_eq!(p.faults[0].window_s(0.02).1, f64::INFINITY);
+        // A crash takes no length: it does not end.
+        assert!(
+            plan("[[faults]]\nkind = \"crash\"\nrobot = \"r2\"\nfrom_s = 2.0\nfor_s = 1.0\n")
+                .is_err()
+        );
+    }
+
+    #[test]
     fn bad_and_contradicting_faults_are_refused_naming_the_entry() {
         let refused = |text: &str, what: &str| {
             let e = format!("{:#}", plan(text).unwrap_err());
@@ -269,6 +412,11 @@ mod tests {
             "[[faults]]\nkind = \"partition\"\ngroups = [[\"r1\"]]\nfrom_tick = 10\nfor_ticks = 20\n\
              [[faults]]\nkind = \"partition\"\ngroups = [[\"r2\"]]\nfrom_tick = 25\nfor_ticks = 20\n",
             "faults[1]: overlaps partition[0]",
+        );
+        refused(
+            "[[faults]]\nkind = \"crash\"\nrobot = \"r3\"\nfrom_tick = 50\n\
+             [[faults]]\nkind = \"pause\"\nrobot = \"r3\"\nfrom_tick = 60\nfor_ticks = 5\n",
+            "faults[1]: overlaps crash[0]",
         );
         // An isolation inside a partition is no contradiction.
         assert!(plan(

@@ -305,6 +305,21 @@ impl Experiment {
         self.links.as_ref()
     }
 
+    /// The lab's router faults: `[[netlab.faults]]` and `[[faults]] kind = "restart_router"`,
+    /// by time.
+    pub fn router_faults(&self) -> Vec<netlab::FaultSpec> {
+        let mut all = self.netlab.as_ref().map(|l| l.faults.clone()).unwrap_or_default();
+        let tick_s = self.tick_s();
+        for f in &self.faults.faults {
+            if let faults::Cut::RestartRouter(router) = &f.cut {
+                let (at_s, end_s) = f.window_s(tick_s);
+                all.push(netlab::FaultSpec { at_s, router: router.clone(), down_s: end_s - at_s });
+            }
+        }
+        all.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        all
+    }
+
     /// `[[faults]]` resolved: the partitions and isolations, by tick.
     pub fn fault_plan(&self) -> &faults::FaultPlan {
         &self.faults

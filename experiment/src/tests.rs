@@ -367,3 +367,29 @@ fn robots_share_a_process_only_where_no_robot_needs_its_own() {
         assert!(e.contains(field), "{rel}: {e}");
     }
 }
+
+#[test]
+fn faults_that_need_what_the_run_lacks_are_refused_naming_the_entry() {
+    let text = std::fs::read_to_string(config_path("topology/ring10.toml")).expect("ring10");
+    let load = |more: &str| {
+        let t = format!("{text}\n{more}");
+        config::parse_toml::<ExperimentConfig>(&t).and_then(Experiment::from_config)
+    };
+    let restart =
+        "[[faults]]\nkind = \"restart_router\"\nrouter = \"a\"\nfrom_s = 1.0\nfor_s = 1.0\n";
+    let e = format!("{:#}", load(restart).expect_err("no lab"));
+    assert!(e.contains("faults[0].router") && e.contains("no [netlab] router"), "{e}");
+    let crash = "[[faults]]\nkind = \"crash\"\nrobot = \"r2\"\nfrom_s = 1.0\n";
+    load(crash).expect("a lockstep crash");
+    let hosted_realtime = text
+        .replacen("robots_per_process = 1 ", "robots_per_process = 2 ", 1)
+        .replacen("clock = \"lockstep\"", "clock = \"realtime\"", 1);
+    let t = format!("{hosted_realtime}\n{crash}");
+    let e = format!(
+        "{:#}",
+        config::parse_toml::<ExperimentConfig>(&t)
+            .and_then(Experiment::from_config)
+            .expect_err("a realtime crash of a shared process")
+    );
+    assert!(e.contains("faults[0]: crash[0] in realtime"), "{e}");
+}

@@ -47,6 +47,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     let links = links(c)?;
     let names: Vec<String> = c.robots.iter().map(|r| r.name.clone()).collect();
     let faults = crate::faults::FaultPlan::resolve(&c.faults, &names, c.tick_s())?;
+    fault_kinds(c, &faults)?;
     netlab(c)?;
     security(c)?;
     tello(c)?;
@@ -172,6 +173,40 @@ fn netlab(c: &ExperimentConfig) -> anyhow::Result<()> {
         c.network.comm.is_none(),
         "network.comm: with [netlab], leave out [network.comm]: the lab wires it"
     );
+    Ok(())
+}
+
+/// `[[faults]]` against the rest of the config: a router restart needs the lab's router, and
+/// in realtime a crash or pause signals the robot's own process.
+fn fault_kinds(c: &ExperimentConfig, plan: &crate::faults::FaultPlan) -> anyhow::Result<()> {
+    use crate::faults::Cut;
+    for (i, f) in plan.faults.iter().enumerate() {
+        match &f.cut {
+            Cut::RestartRouter(router) => {
+                let routers = c.netlab.as_ref().map(|l| &l.routers);
+                ensure!(
+                    routers.is_some_and(|rs| rs.iter().any(|r| &r.name == router)),
+                    "faults[{i}].router: {router:?} is no [netlab] router (restart_router \
+                     restarts one of the network lab's routers)"
+                );
+            }
+            Cut::Crash(_) | Cut::Pause(_) => {
+                ensure!(
+                    c.tello.is_none(),
+                    "faults[{i}]: {} with [tello]: a drone in the air is not crashed on purpose",
+                    f.name
+                );
+                ensure!(
+                    c.experiment.clock == ClockKind::Lockstep || c.agent.robots_per_process == 1,
+                    "faults[{i}]: {} in realtime signals the robot's process, which it shares \
+                     with others under agent.robots_per_process = {} (set it to 1)",
+                    f.name,
+                    c.agent.robots_per_process
+                );
+            }
+            Cut::Partition(_) | Cut::Isolate(_) => {}
+        }
+    }
     Ok(())
 }
 

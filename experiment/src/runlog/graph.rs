@@ -21,7 +21,9 @@ pub struct GraphRow {
     pub configured_links: u32,
     /// Directed links that delivered: robot i heard robot j, a_ij > 0.
     pub delivered_links: u32,
-    /// λ₂ of the graph of σ(t) (of (A + Aᵀ)/2).
+    /// λ₂ of the graph of σ(t) (of (A + Aᵀ)/2). After a `[[faults]]` crash, this, λ₂ of the
+    /// delivered graph and its components are the surviving robots' (the crashed one is no
+    /// vertex any more); the link counts keep every robot.
     pub lambda2_configured: f64,
     /// λ₂ of the delivered graph; 0 exactly when it is disconnected.
     pub lambda2_delivered: f64,
@@ -30,12 +32,19 @@ pub struct GraphRow {
     /// The union of the delivered graphs over the last window (ticks k − W + 1 … k) is
     /// connected: it has a spanning tree.
     pub jointly_connected: bool,
-    /// Σ over robot pairs of ‖(x_i − p*_i) − (x_j − p*_j)‖² on the true x-y positions, m²;
-    /// empty when some robot has no truth this tick.
+    /// Σ over robot pairs of ‖(x_i − p*_i) − (x_j − p*_j)‖² on the true x-y positions, m²,
+    /// over the robots whose agents run this tick (a crashed or paused one of `[[faults]]` is
+    /// left out); empty when one of those has no truth this tick.
     pub disagreement_m2: Option<f64>,
+    /// How many robots `disagreement_m2` is over.
+    pub disagreement_robots: u32,
     /// The `[[faults]]` in force (`partition[0] isolate[2]`), empty for none.
     pub faults: String,
 }
+
+/// λ₂ of both graphs as last computed: for the members (crashed robots, σ(t)'s segment) and
+/// the delivered links they were computed for.
+type Lambda2Cache = ((usize, u64), Vec<bool>, f64, f64);
 
 /// The rows of `graph.csv` from the joined log (sorted by tick, as `log.csv` is), with a joint
 /// connectivity window of `window_ticks` (≥ 1).
@@ -48,7 +57,7 @@ pub fn graph_rows(exp: &Experiment, rows: &[LogRow], window_ticks: u64) -> Vec<G
     let mut recent: std::collections::VecDeque<Vec<bool>> = std::collections::VecDeque::new();
     // λ₂ is an eigenproblem of size n: computed again only when σ(t)'s segment or the delivered
     // links change, which on most ticks they do not.
-    let mut cache: Option<(u64, Vec<bool>, f64, f64)> = None;
+    let mut cache: Option<Lambda2Cache> = None;
     let mut start = 0;
     while start < rows.len() {
         let k = rows[start].tick;
@@ -68,15 +77,17 @@ pub fn graph_rows(exp: &Experiment, rows: &[LogRow], window_ticks: u64) -> Vec<G
                 }
             }
         }
-        let kept = configured.keep(|i, j| delivered[i * n + j]);
+        // A crashed robot is no member any more: both graphs are the survivors'.
+        let crashed: Vec<bool> =
+            (0..n).map(|i| exp.fault_plan().crash_tick(i).is_some_and(|c| k >= c)).collect();
+        let members = (crashed.iter().filter(|c| **c).count(), segment.from_tick);
+        let kept = configured.keep(|i, j| delivered[i * n + j]).without(&crashed);
         let (l2, l2_configured) = match &cache {
-            Some((from, d, l2, l2c)) if *from == segment.from_tick && *d == delivered => {
-                (*l2, *l2c)
-            }
-            Some((from, _, _, l2c)) if *from == segment.from_tick => (kept.lambda2(), *l2c),
-            _ => (kept.lambda2(), configured.lambda2()),
+            Some((from, d, l2, l2c)) if *from == members && *d == delivered => (*l2, *l2c),
+            Some((from, _, _, l2c)) if *from == members => (kept.lambda2(), *l2c),
+            _ => (kept.lambda2(), configured.without(&crashed).lambda2()),
         };
-        cache = Some((segment.from_tick, delivered.clone(), l2, l2_configured));
+        cache = Some((members, delivered.clone(), l2, l2_configured));
         for (c, &d) in in_window.iter_mut().zip(&delivered) {
             *c += u32::from(d);
         }
@@ -99,7 +110,8 @@ pub fn graph_rows(exp: &Experiment, rows: &[LogRow], window_ticks: u64) -> Vec<G
             lambda2_delivered: l2,
             components: u32::try_from(kept.component_count()).unwrap_or(u32::MAX),
             jointly_connected: n < 2 || union.component_count() == 1,
-            disagreement_m2: disagreement(exp, tick_rows),
+            disagreement_m2: disagreement(exp, k, tick_rows),
+            disagreement_robots: count((0..n).map(|i| !exp.fault_plan().silent(k, i))),
             faults: {
                 let names: Vec<&str> =
                     exp.fault_plan().active(k).map(|f| f.name.as_str()).collect();
@@ -114,8 +126,9 @@ fn count(it: impl Iterator<Item = bool>) -> u32 {
     u32::try_from(it.filter(|b| *b).count()).unwrap_or(u32::MAX)
 }
 
-/// Σ_{i<j} ‖(x_i − p*_i) − (x_j − p*_j)‖² on truth, when every robot has it.
-fn disagreement(exp: &Experiment, tick_rows: &[LogRow]) -> Option<f64> {
+/// Σ_{i<j} ‖(x_i − p*_i) − (x_j − p*_j)‖² on truth over the robots whose agents run at tick
+/// k, when every one of them has it.
+fn disagreement(exp: &Experiment, k: u64, tick_rows: &[LogRow]) -> Option<f64> {
     let n = exp.robots.len();
     let mut e = vec![None; n];
     for row in tick_rows {
@@ -123,7 +136,13 @@ fn disagreement(exp: &Experiment, tick_rows: &[LogRow]) -> Option<f64> {
         let p = exp.robots[i].offset;
         e[i] = Some([row.truth.x? - p[0], row.truth.y? - p[1]]);
     }
-    let e: Vec<[f64; 2]> = e.into_iter().collect::<Option<_>>()?;
+    let e: Vec<[f64; 2]> = e
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| !exp.fault_plan().silent(k, *i))
+        .map(|(_, e)| e)
+        .collect::<Option<_>>()?;
+    let n = e.len();
     let mut sum = 0.0;
     for i in 0..n {
         for j in i + 1..n {
@@ -153,8 +172,10 @@ pub struct Reconvergence {
 /// the time until the RMS over robot pairs of the formation disagreement is at most
 /// `converged_m` again (0 when it never left).
 pub fn reconvergence(exp: &Experiment, graph: &[GraphRow]) -> Vec<Reconvergence> {
-    let n = exp.robots.len();
-    let pairs = (n * n.saturating_sub(1) / 2).max(1) as f64;
+    let pairs = |g: &GraphRow| {
+        let r = g.disagreement_robots as f64;
+        (r * (r - 1.0) / 2.0).max(1.0)
+    };
     let eps = exp.topology.converged_m;
     let mut events: Vec<(u64, String)> = Vec::new();
     for s in exp.schedule().segments().iter().skip(1) {
@@ -166,7 +187,11 @@ pub fn reconvergence(exp: &Experiment, graph: &[GraphRow]) -> Vec<Reconvergence>
         }
     }
     for f in &exp.fault_plan().faults {
-        events.push((f.until_tick, format!("{} healed", f.name)));
+        match f.cut {
+            // A crash never heals: what the survivors do after it is the event.
+            crate::faults::Cut::Crash(_) => events.push((f.from_tick, f.name.clone())),
+            _ => events.push((f.until_tick, format!("{} healed", f.name))),
+        }
     }
     events.sort();
     let mut out = Vec::new();
@@ -177,7 +202,7 @@ pub fn reconvergence(exp: &Experiment, graph: &[GraphRow]) -> Vec<Reconvergence>
         let converged = graph[start..]
             .iter()
             .take_while(|g| g.tick < end)
-            .find(|g| g.disagreement_m2.is_some_and(|d| (d / pairs).sqrt() <= eps));
+            .find(|g| g.disagreement_m2.is_some_and(|d| (d / pairs(g)).sqrt() <= eps));
         let t = graph[start].t;
         out.push(Reconvergence {
             event: event.clone(),

@@ -71,6 +71,8 @@ pub struct MediumCounts {
     /// Delivered behind a newer message of the same neighbour (reordered by jitter), so never
     /// used.
     pub overtaken: u64,
+    /// Lockstep: ticks the neighbour's agent sent nothing, crashed or paused by `[[faults]]`.
+    pub silent: u64,
 }
 
 impl MediumStats {

@@ -150,6 +150,14 @@ impl Graph {
         e
     }
 
+    /// The graph on the vertices not `gone` (re-indexed in order), with their links.
+    pub fn without(&self, gone: &[bool]) -> Graph {
+        let kept: Vec<usize> =
+            (0..self.n).filter(|&i| !gone.get(i).copied().unwrap_or(false)).collect();
+        let a = kept.iter().flat_map(|&i| kept.iter().map(move |&j| self.weight(i, j)));
+        Graph { n: kept.len(), a: a.collect() }
+    }
+
     /// The graph with only the links `keep(i, j)` says to keep (their weights unchanged).
     pub fn keep(&self, keep: impl Fn(usize, usize) -> bool) -> Graph {
         let n = self.n;

@@ -105,7 +105,19 @@ pub(super) fn missing(
         ranges,
     };
     for (robot, rows) in robots.iter().zip(&index.per_robot) {
-        if let Some(g) = gaps(rows, expected.saturating_sub(frame_ticks.max(1)), frame_ticks) {
+        let end = expected.saturating_sub(frame_ticks.max(1));
+        let g = match robot.absent.as_slice() {
+            [] => gaps(rows, end, frame_ticks),
+            // The planned absences count as logged.
+            absent => {
+                let mut have: BTreeMap<u64, ()> = rows.keys().map(|&k| (k, ())).collect();
+                for &[from, until] in absent {
+                    have.extend((from..until.min(end)).map(|k| (k, ())));
+                }
+                gaps(&have, end, frame_ticks)
+            }
+        };
+        if let Some(g) = g {
             out.push(entry(MissingLog::Agent, robot, g));
         }
     }
@@ -170,8 +182,8 @@ mod tests {
 
     fn robots() -> Vec<RobotInfo> {
         vec![
-            RobotInfo { name: "r1".into(), offset: [0.0, 0.0] },
-            RobotInfo { name: "r2".into(), offset: [-0.9, 0.0] },
+            RobotInfo { name: "r1".into(), offset: [0.0, 0.0], absent: Vec::new() },
+            RobotInfo { name: "r2".into(), offset: [-0.9, 0.0], absent: Vec::new() },
         ]
     }
 

@@ -55,6 +55,9 @@ pub struct RobotInfo {
     pub name: String,
     /// Formation offset p*_i in world x-y, m.
     pub offset: [f64; 2],
+    /// Ticks [from, until) the run planned its agent away (`[[faults]]` crash or pause): its
+    /// log lacks them on purpose, which makes no run partial.
+    pub absent: Vec<[u64; 2]>,
 }
 
 /// Everything the report is made from.

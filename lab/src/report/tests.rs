@@ -50,8 +50,8 @@ pub(super) fn row(robot: &str, tick: u64) -> LogRow {
 
 fn robots() -> Vec<RobotInfo> {
     vec![
-        RobotInfo { name: "r1".into(), offset: [0.0, 0.0] },
-        RobotInfo { name: "r2".into(), offset: [-0.9, 0.0] },
+        RobotInfo { name: "r1".into(), offset: [0.0, 0.0], absent: Vec::new() },
+        RobotInfo { name: "r2".into(), offset: [-0.9, 0.0], absent: Vec::new() },
     ]
 }
 

@@ -40,7 +40,11 @@ pub(super) fn write(exp: &Experiment, out: &RunDir, rows: &[LogRow]) -> anyhow::
         .fault_plan()
         .faults
         .iter()
-        .map(|f| (time(f.from_tick), time(f.until_tick), "faults".to_owned()))
+        // A crash lasts to the end of the run.
+        .map(|f| {
+            let until = f.until_tick.min(exp.experiment.ticks);
+            (time(f.from_tick), time(until), "faults".to_owned())
+        })
         .collect();
     report::write_series_figure(
         &out.plots(),
@@ -107,7 +111,10 @@ pub(super) fn write(exp: &Experiment, out: &RunDir, rows: &[LogRow]) -> anyhow::
             .fault_plan()
             .faults
             .iter()
-            .map(|f| format!("{} (ticks {} ≤ k < {})", f.name, f.from_tick, f.until_tick))
+            .map(|f| match f.until_tick {
+                u64::MAX => format!("{} (ticks k ≥ {})", f.name, f.from_tick),
+                until => format!("{} (ticks {} ≤ k < {until})", f.name, f.from_tick),
+            })
             .collect();
         let _ = writeln!(markdown, "\nFaults: {}.", names.join(", "));
     }

@@ -42,7 +42,7 @@ pub(super) fn gather_and_report(
     runlog::write_rows(&out.log_csv(), &rows)?;
     let delivered = super::delivered::write(exp, out, &rows)?;
     let robots: Vec<RobotInfo> =
-        exp.robots.iter().map(|r| RobotInfo { name: r.name.clone(), offset: r.offset }).collect();
+        exp.robots.iter().enumerate().map(|(i, r)| robot_info(exp, i, r)).collect();
     let input = ReportInput {
         experiment: &exp.experiment.name,
         description: &exp.experiment.description,
@@ -103,4 +103,20 @@ fn headline(summary: &Summary) -> String {
         lines.push(format!("  partial: {} ({what})", summary.run.outcome));
     }
     lines.join("\n")
+}
+
+/// Robot i as the report knows it: its name, its offset, the ticks `[[faults]]` takes its agent
+/// away.
+fn robot_info(
+    exp: &Experiment,
+    i: usize,
+    r: &advswarm_experiment::robots::RobotSection,
+) -> RobotInfo {
+    let absent = exp
+        .fault_plan()
+        .on_agents()
+        .filter(|(_, robot)| *robot == i)
+        .map(|(f, _)| [f.from_tick, f.until_tick])
+        .collect();
+    RobotInfo { name: r.name.clone(), offset: r.offset, absent }
 }

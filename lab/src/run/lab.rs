@@ -77,8 +77,7 @@ impl LabRun {
         let tag = Lab::new_tag();
         let lab = Lab::build(spec, &tag).context("building the network lab")?;
         let exe = super::binary::child_executable()?.path().to_owned();
-        let mut faults = spec.faults.clone();
-        faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        let faults = exp.router_faults();
         let mut run = LabRun {
             world_socket: std::env::temp_dir().join(format!("advswarm-{tag}.sock")),
             lab,

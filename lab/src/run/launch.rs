@@ -81,6 +81,7 @@ pub async fn execute_as(
                 verdict: &mut verdict,
                 verbose,
                 progress: None,
+                agent_faults: Vec::new(),
             };
             sup.supervise(&mut children, &mut clock_rx, bus.lab.as_mut()).await
         }

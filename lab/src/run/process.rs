@@ -254,6 +254,11 @@ impl Child {
         }
     }
 
+    /// SIGSTOP (`stop`) or SIGCONT to its process group (an injected pause).
+    pub fn pause(&mut self, stop: bool) {
+        self.signal_group(if stop { Signal::SIGSTOP } else { Signal::SIGCONT });
+    }
+
     /// Whether [`Child::kill_now`] ended it.
     pub fn killed_on_purpose(&self) -> bool {
         self.killed

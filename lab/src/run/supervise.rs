@@ -65,6 +65,8 @@ pub(super) struct Supervisor<'a> {
     pub verbose: bool,
     /// The ticks' bar (or plain lines) while supervising, when `verbose`.
     pub progress: Option<Progress>,
+    /// Realtime: how far each crash or pause of `[[faults]]` has gone (begun, ended).
+    pub agent_faults: Vec<(bool, bool)>,
 }
 
 impl Supervisor<'_> {
@@ -91,6 +93,9 @@ impl Supervisor<'_> {
                     if let Some(m) = msg
                         && let Some(c) = self.watch.hear(&m.payload.to_bytes())
                     {
+                        if !lockstep {
+                            self.agent_faults(children, c.tick);
+                        }
                         if let Some(l) = lab.as_deref_mut() {
                             // The real links follow σ(t); faults are injected on the run's clock.
                             l.follow(exp, c.tick, c.t_s)?;
@@ -166,6 +171,41 @@ impl Supervisor<'_> {
         }
     }
 
+    /// Realtime `[[faults]]` on agents' processes, on the run's clock (tick `tick` heard): a
+    /// crash is SIGKILL, a pause SIGSTOP at its start and SIGCONT at its end.
+    fn agent_faults(&mut self, children: &mut [Child], tick: u64) {
+        use advswarm_experiment::faults::Cut;
+        let plan = self.exp.fault_plan();
+        self.agent_faults.resize(plan.faults.len(), (false, false));
+        for (i, (f, r)) in plan.on_agents().enumerate() {
+            let robot = self.exp.robot_id(r);
+            let Some(child) = children.iter_mut().find(|c| c.robots.contains(robot)) else {
+                continue;
+            };
+            let (begun, ended) = self.agent_faults[i];
+            let line = if !begun && tick >= f.from_tick {
+                self.agent_faults[i].0 = true;
+                match f.cut {
+                    Cut::Crash(_) => {
+                        child.kill_now();
+                        format!("tick {tick}: {}: killed {} (a planned crash)", f.name, child.name)
+                    }
+                    _ => {
+                        child.pause(true);
+                        format!("tick {tick}: {}: stopped {} (SIGSTOP)", f.name, child.name)
+                    }
+                }
+            } else if begun && !ended && tick >= f.until_tick && matches!(f.cut, Cut::Pause(_)) {
+                self.agent_faults[i].1 = true;
+                child.pause(false);
+                format!("tick {tick}: {}: continued {} (SIGCONT)", f.name, child.name)
+            } else {
+                continue;
+            };
+            self.say(&line);
+        }
+    }
+
     /// Prints a line above the ticks' bar, or on stderr.
     fn say(&self, text: &str) {
         match &self.progress {
@@ -178,6 +218,23 @@ impl Supervisor<'_> {
     /// signal or a non-zero status) or left before the stop tick; returns whether it failed.
     fn on_exit(&mut self, child: &Child, status: std::process::ExitStatus) -> bool {
         let tick = child_tick(self.run, self.exp, child, self.watch.tick);
+        // A planned crash (`[[faults]]`): killed by the launcher in realtime, gone at its tick
+        // of its own accord in lockstep.
+        let crashed = |r: &advswarm_protocol::RobotId| {
+            self.exp.robot_index(r.as_str()).and_then(|i| self.exp.fault_plan().crash_tick(i))
+        };
+        if child.killed_on_purpose() {
+            return false;
+        }
+        if status.success()
+            && !child.robots.is_empty()
+            && child
+                .robots
+                .iter()
+                .all(|r| crashed(r).is_some_and(|c| tick.map_or(0, |t| t + 1) >= c))
+        {
+            return false;
+        }
         let cause = match verdict::exit_cause(status) {
             Some(cause) => {
                 self.say(&child.death_report(status));

@@ -110,9 +110,11 @@ pub fn from_logs(run: &RunDir, exp: &Experiment) -> Vec<Failure> {
             out.push(Failure::new(Role::Sim.name(), sim, stopped.clone()));
         }
     }
-    for r in &exp.robots {
+    for (i, r) in exp.robots.iter().enumerate() {
         let last = last_tick(&run.agent_csv(&r.name));
-        if !reached_end(last, ticks, exp.end_slack_ticks()) {
+        // A planned crash (`[[faults]]`) ends the robot's log at its tick.
+        let end = exp.fault_plan().crash_tick(i).map_or(ticks, |c| c.min(ticks));
+        if end > 0 && !reached_end(last, end, exp.end_slack_ticks()) {
             out.push(Failure::new(
                 advswarm_experiment::role::agent_process(&r.name),
                 last,

@@ -50,6 +50,7 @@ fn graph_row(t: f64, configured: u32, delivered: u32, components: u32, d: f64) -
         components,
         jointly_connected: components == 1,
         disagreement_m2: Some(d),
+        disagreement_robots: 5,
         faults: String::new(),
     }
 }

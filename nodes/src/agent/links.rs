@@ -238,14 +238,21 @@ impl Links {
         n.latest = Some((k, position, at));
     }
 
+    /// Whether robot j's agent sent nothing at tick m (`[[faults]]` crash or pause; only with
+    /// faults is there a medium).
+    fn silent(&self, j: usize, m: u64) -> bool {
+        self.medium.as_ref().is_some_and(|md| md.faults().silent(m, j))
+    }
+
     /// Lockstep: the first neighbour whose input tick k still lacks under `graph` (its state of
-    /// k − 1, or with a range law the true positions of k − 1).
+    /// k − 1, or with a range law the true positions of k − 1); a silent one lacks nothing.
     pub fn lockstep_missing(&self, k: u64, graph: &Graph) -> Option<usize> {
         if k == 0 {
             return None;
         }
         (0..self.names.len()).find(|&j| {
             graph.weight(self.me, j) > 0.0
+                && !self.silent(j, k - 1)
                 && (!self.neighbours[j].by_tick.contains_key(&(k - 1))
                     || self.medium.as_ref().is_some_and(|m| !m.ready(j, k - 1)))
         })
@@ -276,11 +283,17 @@ impl Links {
             if w <= 0.0 {
                 continue;
             }
+            let silent = self.silent(j, k - 1);
             let sent = self.neighbours[j].by_tick.get(&(k - 1)).copied().flatten();
             let (position, age) = match &mut self.medium {
                 None => (sent, 0),
                 Some(m) => {
-                    m.send_lockstep(j, k - 1, sent, exp);
+                    if silent {
+                        // Nothing went out; an older message may still arrive or be held.
+                        m.stats.count(&self.names[j], |c| c.silent += 1);
+                    } else {
+                        m.send_lockstep(j, k - 1, sent, exp);
+                    }
                     match m.heard_lockstep(j, k, exp) {
                         Some(a) => (a.position, k - 1 - a.sent),
                         None => {

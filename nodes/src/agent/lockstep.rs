@@ -2,7 +2,9 @@
 //! detections and VIO of k, the clock of k (naming the graph in force) and, from every neighbour
 //! that graph gives, its state of k − 1 have arrived — so the result does not depend on arrival
 //! order or scheduling. Inputs of ticks already done are duplicates; detections of the tick just
-//! done mean the simulator repeated it, and the tick's outputs go out again.
+//! done mean the simulator repeated it, and the tick's outputs go out again. Under `[[faults]]`
+//! a paused agent lets its ticks go by unanswered and a crashed one leaves at its tick; its
+//! neighbours, which know the plan, do not wait for its states meanwhile.
 
 use super::drive::Drive;
 use super::{Agent, Pacing};
@@ -68,10 +70,25 @@ impl<D: Drive> Agent<D> {
     /// Runs every tick whose inputs are complete, in order.
     pub(super) async fn run_ready_ticks(&mut self) -> anyhow::Result<()> {
         loop {
+            let k = self.lockstep_mut().next;
+            if self.exp.fault_plan().crash_tick(self.index) == Some(k) {
+                // `[[faults]] crash`: this agent runs no tick from k on; it leaves as if stopped.
+                tracing::warn!("{}: crashed at tick {k} ([[faults]])", self.me);
+                self.stop = true;
+                return Ok(());
+            }
+            let paused = self.exp.fault_plan().silent(k, self.index);
             let l = self.lockstep_mut();
-            let k = l.next;
             if !l.detections.contains_key(&k) || !l.vio.contains_key(&k) {
                 return Ok(());
+            }
+            if paused {
+                // `[[faults]] pause`: the tick goes by unread and unanswered.
+                l.detections.remove(&k);
+                l.vio.remove(&k);
+                l.next = k + 1;
+                self.links.prune(k);
+                continue;
             }
             let Some((topology_tick, _)) = self.links.lockstep_graph(k, &self.exp) else {
                 return Ok(());

@@ -90,6 +90,11 @@ impl Medium {
         })
     }
 
+    /// The run's fault plan.
+    pub fn faults(&self) -> &FaultPlan {
+        &self.faults
+    }
+
     /// Whether a range law needs the robots' true positions (`truth` subscriptions).
     pub fn needs_positions(&self) -> bool {
         self.needs_positions
