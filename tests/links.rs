@@ -404,3 +404,51 @@ fn in_realtime_a_crash_kills_the_agent_and_a_pause_stops_and_continues_it() {
     assert!(!done.out.join("agent-r3.stats.json").exists(), "a killed agent writes no stats");
     assert!(ticks["r5"].iter().max().unwrap() + 2 >= 250, "r5 flew on after its pause");
 }
+
+#[test]
+fn in_realtime_a_skew_past_the_stamp_window_cuts_a_robot_off_and_one_within_it_does_not() {
+    // For 2 s, r2's clock is 8 s ahead (past the 5 s stamp window) and r4's 1 s behind.
+    let faults = "[[faults]]\nkind = \"skew\"\nrobot = \"r2\"\noffset_s = 8.0\nfrom_tick = 60\nfor_ticks = 100\n\n\
+                  [[faults]]\nkind = \"skew\"\nrobot = \"r4\"\noffset_s = -1.0\nfrom_tick = 60\nfor_ticks = 100\n";
+    let base = five_robot_config().replacen("ticks = 1000 ", "ticks = 250 ", 1).replacen(
+        "clock = \"lockstep\" ",
+        "clock = \"realtime\" ",
+        1,
+    );
+    let done = run_ok(&format!("{base}\n{faults}"));
+    let (h, rows) = read_csv(&done.out.join("log.csv"));
+    // Per tick window, the share of logged rows in which `who` heard `whom` (or anybody).
+    let share = |who: Option<&str>, whom: Option<&str>, ticks: std::ops::Range<u64>| {
+        let picked: Vec<&Vec<String>> = rows
+            .iter()
+            .filter(|r| ticks.contains(&column(&h, r, "tick").parse::<u64>().unwrap()))
+            .filter(|r| who.is_none_or(|w| column(&h, r, "robot") == w))
+            .filter(|r| whom.is_none_or(|w| column(&h, r, "robot") != w))
+            .collect();
+        let hits = picked
+            .iter()
+            .filter(|r| {
+                column(&h, r, "heard")
+                    .split_whitespace()
+                    .any(|e| whom.is_none_or(|w| e.starts_with(&format!("{w}:"))))
+            })
+            .count();
+        hits as f64 / picked.len().max(1) as f64
+    };
+    // Past the window (and the hold time after its start) r2 is cut off both ways...
+    assert_eq!(share(None, Some("r2"), 80..155), 0.0, "r2's states were accepted while skewed");
+    assert_eq!(share(Some("r2"), None, 80..155), 0.0, "r2 accepted states while skewed");
+    // (On L1, r3 hears r2 and r1 hears r4.)
+    assert!(share(Some("r3"), Some("r2"), 185..245) > 0.9, "r2 heard again after its skew");
+    // ...and 1 s within it changes nothing.
+    assert!(share(Some("r1"), Some("r4"), 80..155) > 0.9, "r4's states refused at a 1 s skew");
+    let bad_stamps = |robot: &str| {
+        let s: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(done.out.join(format!("agent-{robot}.stats.json"))).unwrap(),
+        )
+        .unwrap();
+        s["dropped"]["counts"]["bad_stamp"].as_u64().unwrap_or(0)
+    };
+    assert!(bad_stamps("r2") > 50, "r2 refused its neighbours' stamps: {}", bad_stamps("r2"));
+    assert!(bad_stamps("r3") > 50, "r3 refused r2's stamps: {}", bad_stamps("r3"));
+}

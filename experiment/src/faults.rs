@@ -10,6 +10,9 @@
 //! - `pause`: a robot's agent stalls, then resumes: in lockstep it skips the window's ticks
 //!   (nothing read, nothing published; its filter predicts across the gap on resuming), in
 //!   realtime the launcher stops its process (SIGSTOP) and continues it (SIGCONT);
+//! - `skew` (realtime): a robot's agent's clock is `offset_s` off: it stamps its states with
+//!   it and judges everyone's stamps by it, so beyond the 5 s stamp window it and its
+//!   neighbours refuse each other's states (counted `bad_stamp`);
 //! - `restart_router`: with `[netlab]`, a lab router is killed and started again `for_s` later
 //!   (the same as a `[[netlab.faults]]` entry).
 //!
@@ -92,6 +95,21 @@ pub enum FaultSection {
         /// How long it lasts, s (exclusive with `for_ticks`).
         for_s: Option<f64>,
     },
+    /// Realtime: a robot's agent's clock runs `offset_s` off the others' for the window.
+    Skew {
+        /// The robot.
+        robot: String,
+        /// The offset, s (positive: ahead); non-zero, at most a day either way.
+        offset_s: f64,
+        /// First tick of the skew.
+        from_tick: Option<u64>,
+        /// First time of the skew, s (exclusive with `from_tick`).
+        from_s: Option<f64>,
+        /// How many ticks it lasts.
+        for_ticks: Option<u64>,
+        /// How long it lasts, s (exclusive with `for_ticks`).
+        for_s: Option<f64>,
+    },
     /// With `[netlab]`: a lab router killed at the window's start and started again at its end.
     RestartRouter {
         /// The router (a `[netlab] routers` name).
@@ -118,6 +136,8 @@ pub enum Cut {
     Crash(usize),
     /// This robot's agent stalls.
     Pause(usize),
+    /// This robot's agent's clock is off by this many ns.
+    Skew(usize, i64),
     /// This lab router is down.
     RestartRouter(String),
 }
@@ -142,7 +162,7 @@ impl Fault {
             && match &self.cut {
                 Cut::Partition(group) => group[from] != group[to],
                 Cut::Isolate(r) => from == *r || to == *r,
-                Cut::Crash(_) | Cut::Pause(_) | Cut::RestartRouter(_) => false,
+                Cut::Crash(_) | Cut::Pause(_) | Cut::Skew(..) | Cut::RestartRouter(_) => false,
             }
     }
 
@@ -221,6 +241,15 @@ impl FaultPlan {
                     let r = index(robot, &format!("{at}.robot"))?;
                     ("pause", Cut::Pause(r), (*from_tick, *from_s, *for_ticks, *for_s))
                 }
+                FaultSection::Skew { robot, offset_s, from_tick, from_s, for_ticks, for_s } => {
+                    let r = index(robot, &format!("{at}.robot"))?;
+                    ensure!(
+                        offset_s.is_finite() && *offset_s != 0.0 && offset_s.abs() <= 86_400.0,
+                        "{at}.offset_s = {offset_s}: must be non-zero, at most a day either way"
+                    );
+                    let offset = (offset_s * 1e9).round() as i64;
+                    ("skew", Cut::Skew(r, offset), (*from_tick, *from_s, *for_ticks, *for_s))
+                }
                 FaultSection::RestartRouter { router, from_tick, from_s, for_ticks, for_s } => (
                     "restart_router",
                     Cut::RestartRouter(router.clone()),
@@ -238,13 +267,14 @@ impl FaultPlan {
                     // An agent is crashed or paused once at a time.
                     (Cut::Crash(a) | Cut::Pause(a), Cut::Crash(b) | Cut::Pause(b)) => a == b,
                     (Cut::RestartRouter(a), Cut::RestartRouter(b)) => a == b,
+                    (Cut::Skew(a, _), Cut::Skew(b, _)) => a == b,
                     _ => false,
                 };
                 if overlap && contradicts {
                     bail!(
                         "{at}: overlaps {} (ticks {}..{} and {}..{}) and contradicts it: one \
-                         partition at a time, one isolation, crash or pause of a robot at a \
-                         time, one restart of a router",
+                         partition at a time, one isolation, crash, pause or skew of a robot \
+                         at a time, one restart of a router",
                         other.name,
                         fault.from_tick,
                         fault.until_tick,
@@ -274,6 +304,18 @@ impl FaultPlan {
         self.faults
             .iter()
             .any(|f| f.active_at(k) && matches!(f.cut, Cut::Crash(c) | Cut::Pause(c) if c == r))
+    }
+
+    /// How far robot r's agent's clock is off at tick k, ns (0 without a skew).
+    pub fn skew_ns(&self, k: u64, r: usize) -> i64 {
+        self.faults
+            .iter()
+            .filter(|f| f.active_at(k))
+            .find_map(|f| match f.cut {
+                Cut::Skew(s, offset) if s == r => Some(offset),
+                _ => None,
+            })
+            .unwrap_or(0)
     }
 
     /// The tick robot r's agent crashes at, if it does.
@@ -375,6 +417,23 @@ mod tests {
         assert_eq!(on_agents, [("crash[0]", 1), ("pause[1]", 3)]);
         assert_eq!(p.faults[2].window_s(0.02), (1.0, 1.5));
         assert_eq!(p.faults[0].window_s(0.02).1, f64::INFINITY);
+        let skew = plan(
+            "[[faults]]\nkind = \"skew\"\nrobot = \"r1\"\noffset_s = -1.5\nfrom_tick = 5\nfor_ticks = 5\n",
+        )
+        .unwrap();
+        assert_eq!(
+            (skew.skew_ns(4, 0), skew.skew_ns(5, 0), skew.skew_ns(10, 0)),
+            (0, -1_500_000_000, 0)
+        );
+        assert_eq!(skew.skew_ns(5, 1), 0);
+        assert!(!skew.silent(5, 0), "a skewed agent still runs");
+        for bad in ["0.0", "1e6", "nan"] {
+            let text = format!(
+                "[[faults]]\nkind = \"skew\"\nrobot = \"r1\"\noffset_s = {bad}\nfrom_tick = 5\nfor_ticks = 5\n"
+            );
+            let e = format!("{:#}", plan(&text).unwrap_err());
+            assert!(e.contains("faults[0].offset_s"), "{bad}: {e}");
+        }
         // A crash takes no length: it does not end.
         assert!(
             plan("[[faults]]\nkind = \"crash\"\nrobot = \"r2\"\nfrom_s = 2.0\nfor_s = 1.0\n")

@@ -381,6 +381,10 @@ fn faults_that_need_what_the_run_lacks_are_refused_naming_the_entry() {
     assert!(e.contains("faults[0].router") && e.contains("no [netlab] router"), "{e}");
     let crash = "[[faults]]\nkind = \"crash\"\nrobot = \"r2\"\nfrom_s = 1.0\n";
     load(crash).expect("a lockstep crash");
+    let skew =
+        "[[faults]]\nkind = \"skew\"\nrobot = \"r2\"\noffset_s = 6.0\nfrom_s = 1.0\nfor_s = 1.0\n";
+    let e = format!("{:#}", load(skew).expect_err("a lockstep skew"));
+    assert!(e.contains("faults[0]: skew[0] is for simulated realtime runs"), "{e}");
     let hosted_realtime = text
         .replacen("robots_per_process = 1 ", "robots_per_process = 2 ", 1)
         .replacen("clock = \"lockstep\"", "clock = \"realtime\"", 1);

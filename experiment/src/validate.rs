@@ -204,6 +204,15 @@ fn fault_kinds(c: &ExperimentConfig, plan: &crate::faults::FaultPlan) -> anyhow:
                     c.agent.robots_per_process
                 );
             }
+            Cut::Skew(..) => {
+                // Lockstep stamps are the ticks' own: there is no clock to be off.
+                ensure!(
+                    c.experiment.clock == ClockKind::Realtime && c.tello.is_none(),
+                    "faults[{i}]: {} is for simulated realtime runs (in lockstep every stamp is \
+                     its tick's; with [tello] it would blind a drone in the air)",
+                    f.name
+                );
+            }
             Cut::Partition(_) | Cut::Isolate(_) => {}
         }
     }

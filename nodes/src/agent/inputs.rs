@@ -178,7 +178,7 @@ impl Inputs {
                 if self.lockstep {
                     self.stamp_is(s.header.stamp_ns, exp.lockstep_stamp_ns(s.header.tick), &key)?;
                 } else {
-                    self.stamp_near(s.header.stamp_ns, advswarm_bus::process::unix_ns(), &key)?;
+                    self.stamp_near(s.header.stamp_ns, self.now_ns(exp, next), &key)?;
                     // Every robot's ticks are the run clock's (a drone's frames are stamped
                     // with it too).
                     self.ahead_of_clock(s.header.tick, &key)?;
@@ -274,7 +274,7 @@ impl Inputs {
         if self.lockstep {
             self.stamp_is(header.stamp_ns, exp.lockstep_stamp_ns(header.tick), key)
         } else if self.paced[stream as usize] {
-            self.stamp_near(header.stamp_ns, advswarm_bus::process::unix_ns(), key)?;
+            self.stamp_near(header.stamp_ns, self.now_ns(exp, next), key)?;
             let last = &mut self.paced_ticks[stream as usize];
             if last.is_some_and(|l| header.tick > l.saturating_add(CLOCK_JUMP)) {
                 return self.drop(DropReason::FutureTick, key);
@@ -319,6 +319,11 @@ impl Inputs {
         if stamp == expected { Some(()) } else { self.drop(DropReason::BadStamp, key) }
     }
 
+    /// Realtime: this robot's clock, UNIX ns, off by a `[[faults]] skew` in force at `tick`.
+    fn now_ns(&self, exp: &Experiment, tick: u64) -> u64 {
+        skewed(advswarm_bus::process::unix_ns(), exp.fault_plan().skew_ns(tick, self.index))
+    }
+
     /// Realtime: the stamp must be within [`STAMP_WINDOW`] of `reference`.
     fn stamp_near(&mut self, stamp: u64, reference: u64, key: &str) -> Option<()> {
         if stamp.abs_diff(reference) <= STAMP_WINDOW {
@@ -337,6 +342,11 @@ impl Inputs {
             Some(())
         }
     }
+}
+
+/// `ns` moved by `by` ns, saturating at the ends of `u64`.
+pub(super) fn skewed(ns: u64, by: i64) -> u64 {
+    ns.saturating_add_signed(by)
 }
 
 #[cfg(test)]

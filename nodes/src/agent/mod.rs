@@ -572,6 +572,7 @@ impl<D: Drive> Agent<D> {
             topology_tick,
             busy: false,
             heard: self.heard(),
+            skew_ns: self.exp.fault_plan().skew_ns(k, self.index),
         };
         self.publish_tick(&report, context).await?;
         self.last_report = Some(report);
@@ -601,6 +602,7 @@ impl<D: Drive> Agent<D> {
             topology_tick,
             busy: true,
             heard: self.heard(),
+            skew_ns: self.exp.fault_plan().skew_ns(d.header.tick, self.index),
         };
         self.publish_tick(&report, context).await
     }

@@ -29,6 +29,8 @@ pub(super) struct TickContext {
     pub busy: bool,
     /// The neighbours whose state the tick received, with their ages in ticks.
     pub heard: Vec<Heard>,
+    /// Realtime: how far this robot's clock is off (`[[faults]] skew`), ns.
+    pub skew_ns: i64,
 }
 
 /// One tick's messages and row.
@@ -111,6 +113,7 @@ impl Outputs {
         report: &TickReport,
         context: TickContext,
     ) -> anyhow::Result<Option<String>> {
+        let skew_ns = context.skew_ns;
         let mut out = self.messages(report, context);
         if let Some(c) = &mut self.compromise {
             // Taken over: the neighbours hear the lie, the robot flies on its estimate.
@@ -120,7 +123,8 @@ impl Outputs {
             (p[0], p[1]) = (claim[0], claim[1]);
         }
         if self.stamp_on_publish {
-            out.state.header.stamp_ns = advswarm_bus::process::unix_ns();
+            out.state.header.stamp_ns =
+                super::inputs::skewed(advswarm_bus::process::unix_ns(), skew_ns);
         }
         self.state.send(&out.state).await?;
         self.telemetry.send(&out.telemetry).await?;
