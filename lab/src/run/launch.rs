@@ -405,16 +405,12 @@ fn spawn_children(
     if let Some(l) = lab.as_deref_mut() {
         l.follow(exp, 0, 0.0)?; // the links of the graph at tick 0
     }
-    if exp.agent.robots_per_process > 1 {
-        for robots in exp.agent_processes() {
-            let ids: Vec<_> = robots.iter().map(|&i| exp.robot_id(i).clone()).collect();
-            children.push(Child::spawn_host(&ids, common)?);
-        }
+    let hosts = exp.agent.robots_per_process > 1; // refused with [netlab]
+    for robots in exp.agent_processes().into_iter().filter(|_| hosts) {
+        let ids: Vec<_> = robots.iter().map(|&i| exp.robot_id(i).clone()).collect();
+        children.push(Child::spawn_host(&ids, common)?);
     }
-    for (i, robot) in exp.robots.iter().enumerate() {
-        if exp.agent.robots_per_process > 1 {
-            break;
-        }
+    for (i, robot) in exp.robots.iter().enumerate().filter(|_| !hosts) {
         let role = Role::Agent(exp.robot_id(i).clone());
         children.push(match lab.as_deref() {
             Some(l) => {

@@ -21,13 +21,13 @@ use std::rc::Rc;
 use tokio::task::JoinSet;
 
 /// The sessions of a hosted robot: its own on a secure bus, the host's on an open one.
-pub(super) struct SharedSessions {
+pub(super) struct RobotSessions {
     pub main: zenoh::Session,
     /// The communication network's, when it is a separate one.
     pub comm: Option<zenoh::Session>,
 }
 
-impl SharedSessions {
+impl RobotSessions {
     /// Robot `robot`'s sessions: with its credentials on a secure bus.
     async fn open(args: &NodeArgs, exp: &Experiment, robot: &str) -> anyhow::Result<Self> {
         let role = Role::Agent(advswarm_protocol::RobotId::new(robot)?);
@@ -70,17 +70,17 @@ pub async fn run(args: &NodeArgs, robots: &[String]) -> anyhow::Result<()> {
     }
     // Every session opens here, before the robots' tasks start: a secure session's handshake
     // blocks in place, which a task of one thread may not.
-    let sessions: Vec<Rc<SharedSessions>> = match exp.security.mode.is_secure() {
+    let sessions: Vec<Rc<RobotSessions>> = match exp.security.mode.is_secure() {
         true => {
             let mut each = Vec::new();
             for robot in robots {
-                each.push(Rc::new(SharedSessions::open(args, &exp, robot).await?));
+                each.push(Rc::new(RobotSessions::open(args, &exp, robot).await?));
             }
             each
         }
         false => {
             // No identity on an open bus: the role only names the session in errors.
-            let one = Rc::new(SharedSessions::open(args, &exp, exp.robot_id(0).as_str()).await?);
+            let one = Rc::new(RobotSessions::open(args, &exp, exp.robot_id(0).as_str()).await?);
             robots.iter().map(|_| Rc::clone(&one)).collect()
         }
     };

@@ -140,7 +140,7 @@ pub async fn run(args: &NodeArgs, robot: &str) -> anyhow::Result<()> {
 async fn run_on(
     args: &NodeArgs,
     robot: &str,
-    shared: Option<&host::SharedSessions>,
+    shared: Option<&host::RobotSessions>,
 ) -> anyhow::Result<()> {
     let exp = args.experiment()?;
     let index = exp
@@ -173,7 +173,7 @@ impl Parts {
         args: &NodeArgs,
         exp: Experiment,
         index: usize,
-        shared: Option<&host::SharedSessions>,
+        shared: Option<&host::RobotSessions>,
     ) -> anyhow::Result<Self> {
         let me = exp.robot_id(index).clone();
         let swarm = exp.swarm().clone();

@@ -45,7 +45,10 @@ impl Sim {
                     Ok(Some(inbound)) => match self.parse_cmd(&inbound) {
                         Some((i, tick, command)) if tick == k => {
                             if got[i] {
+                                // A second command of k, or one of a robot the plan silences
+                                // (crashed or paused): the tick is settled without it.
                                 self.drops.count(DropReason::DuplicateTick, &inbound.key);
+                                continue;
                             }
                             got[i] = true;
                             rc[i] = command;
