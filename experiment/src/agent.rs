@@ -36,6 +36,10 @@ pub struct AgentSection {
     /// session, so their messages to each other stay inside it). Fewer processes on few cores
     /// run large teams faster; a process that dies takes all its robots down with it.
     pub robots_per_process: usize,
+    /// How long the launcher waits for the agents of `[[robots]] agent = "external"` to join
+    /// (their liveliness tokens) before it fails the run, s. The simulator starts after they
+    /// have.
+    pub external_wait_s: f64,
 }
 
 impl Default for AgentSection {
@@ -48,6 +52,7 @@ impl Default for AgentSection {
             detections_grace_s: 0.015,
             overload_s_per_box: 0.0,
             robots_per_process: 1,
+            external_wait_s: 60.0,
         }
     }
 }

@@ -325,12 +325,23 @@ impl Experiment {
         &self.faults
     }
 
-    /// The agent processes of a run: robot indices in `[[robots]]` order, `[agent]
-    /// robots_per_process` to a process (the last one may host fewer).
+    /// The built-in agent processes of a run: the indices of the robots whose agent is built
+    /// in, in `[[robots]]` order, `[agent] robots_per_process` to a process (the last one may
+    /// host fewer). A robot whose agent is another program is in none.
     pub fn agent_processes(&self) -> Vec<Vec<usize>> {
         let per = self.agent.robots_per_process.max(1);
-        let all: Vec<usize> = (0..self.robots.len()).collect();
-        all.chunks(per).map(<[usize]>::to_vec).collect()
+        let builtin: Vec<usize> =
+            (0..self.robots.len()).filter(|&i| self.robots[i].agent.is_builtin()).collect();
+        builtin.chunks(per).map(<[usize]>::to_vec).collect()
+    }
+
+    /// The robots whose agent is not built in, with the program each one's is.
+    pub fn outside_agents(&self) -> impl Iterator<Item = (usize, &robots::AgentProgram)> {
+        self.robots
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| !r.agent.is_builtin())
+            .map(|(i, r)| (i, &r.agent))
     }
 
     /// Robots j that are robot i's neighbours (a_ij > 0) at some tick of the run.

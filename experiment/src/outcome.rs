@@ -142,6 +142,17 @@ pub enum Cause {
         /// The grace it was given, s.
         grace_s: u64,
     },
+    /// An agent of `[[robots]] agent = "external"` whose liveliness token did not appear in
+    /// time (`[agent] external_wait_s`).
+    NeverJoined {
+        /// The token waited for, `advswarm/<swarm>/<robot>/alive`.
+        key: String,
+        /// How long, ms.
+        waited_ms: u64,
+    },
+    /// An agent that no process of the launcher runs (`agent = "external"`) whose liveliness
+    /// token went away before the stop tick: it died or closed its session.
+    Left,
     /// The launcher could not go on (spawning, the lab, the bus).
     Error {
         /// The error and its chain, on one line.
@@ -164,6 +175,13 @@ impl fmt::Display for Cause {
             Cause::DidNotStop { grace_s } => {
                 write!(f, "did not stop within {grace_s} s of the simulator's end")
             }
+            Cause::NeverJoined { key, waited_ms } => write!(
+                f,
+                "never joined: no liveliness token on {key} within {}.{:03} s",
+                waited_ms / 1000,
+                waited_ms % 1000
+            ),
+            Cause::Left => f.write_str("left the run: its liveliness token went away"),
             // One line: the outcome is a line of text, and parses back only as one.
             Cause::Error { message } => write!(f, "error ({})", message.replace(['\r', '\n'], " ")),
         }
@@ -189,6 +207,15 @@ impl Cause {
         if let Some(rest) = text.strip_prefix("did not stop within ") {
             let n = rest.strip_suffix(" s of the simulator's end")?;
             return n.parse().ok().map(|grace_s| Cause::DidNotStop { grace_s });
+        }
+        if let Some(rest) = text.strip_prefix("never joined: no liveliness token on ") {
+            let (key, waited) = rest.rsplit_once(" within ")?;
+            let seconds: f64 = waited.strip_suffix(" s")?.parse().ok()?;
+            let waited_ms = (seconds * 1000.0).round() as u64;
+            return Some(Cause::NeverJoined { key: key.to_owned(), waited_ms });
+        }
+        if text == "left the run: its liveliness token went away" {
+            return Some(Cause::Left);
         }
         let message = text.strip_prefix("error (")?.strip_suffix(')')?;
         Some(Cause::Error { message: message.to_owned() })
@@ -243,6 +270,8 @@ mod tests {
             Cause::StoppedEarly { expected_ticks: 300 },
             Cause::NoStopTick,
             Cause::DidNotStop { grace_s: 10 },
+            Cause::NeverJoined { key: "advswarm/lab/r2/alive".into(), waited_ms: 2500 },
+            Cause::Left,
             Cause::Error { message: "setting link a–b: at tick 3 (no such device)".into() },
         ];
         for cause in causes {

@@ -1,6 +1,7 @@
-//! `[[robots]]`: each robot's name, where it starts and its place in the formation.
+//! `[[robots]]`: each robot's name, where it starts, its place in the formation, and which
+//! program is its agent.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 /// One `[[robots]]` entry.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -26,4 +27,84 @@ pub struct RobotSection {
     /// are flown as the drones they are. Needs root (CAP_NET_RAW).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interface: Option<String>,
+    /// Which program is this robot's agent (docs/wire.md, "Writing an agent").
+    #[serde(default, skip_serializing_if = "AgentProgram::is_builtin")]
+    pub agent: AgentProgram,
+}
+
+/// `[[robots]] agent`: the program that is a robot's brain. Whatever it is, it meets the same
+/// contract on the bus, and the simulator and the other agents cannot tell one from another.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum AgentProgram {
+    /// `"builtin"`: `advswarm agent`, started by the launcher (the default).
+    #[default]
+    Builtin,
+    /// `{ command = ["path", "arg", …] }`: a program the launcher starts with the arguments a
+    /// built-in agent gets after `command`'s own (`--robot R --config FILE --seed S --run-id N
+    /// --out DIR --connect EP… [--credentials DIR]`), supervised like a built-in agent. A
+    /// relative program path is taken from the directory the launcher runs in; a bare name is
+    /// looked up on `PATH`.
+    Command(Vec<String>),
+    /// `"external"`: started by someone else; the launcher prints and writes to `run.json`
+    /// what it needs to join, then waits `[agent] external_wait_s` for its liveliness token.
+    External,
+}
+
+impl AgentProgram {
+    /// Whether this is the built-in agent.
+    pub fn is_builtin(&self) -> bool {
+        matches!(self, AgentProgram::Builtin)
+    }
+
+    /// How the config names it: `builtin`, `external`, or the command line.
+    pub fn describe(&self) -> String {
+        match self {
+            AgentProgram::Builtin => "builtin".into(),
+            AgentProgram::External => "external".into(),
+            AgentProgram::Command(argv) => format!("command {argv:?}"),
+        }
+    }
+}
+
+/// What the TOML may hold: a name or a table with the command.
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum Written {
+    Name(String),
+    Table(CommandTable),
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CommandTable {
+    command: Vec<String>,
+}
+
+impl Serialize for AgentProgram {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            AgentProgram::Builtin => Written::Name("builtin".into()),
+            AgentProgram::External => Written::Name("external".into()),
+            AgentProgram::Command(command) => {
+                Written::Table(CommandTable { command: command.clone() })
+            }
+        }
+        .serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for AgentProgram {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let expected = "\"builtin\", \"external\" or { command = [\"program\", \"arg\", …] }";
+        let written = Written::deserialize(d)
+            .map_err(|_| serde::de::Error::custom(format!("agent: expected {expected}")))?;
+        match written {
+            Written::Name(n) if n == "builtin" => Ok(AgentProgram::Builtin),
+            Written::Name(n) if n == "external" => Ok(AgentProgram::External),
+            Written::Name(n) => {
+                Err(serde::de::Error::custom(format!("agent = {n:?}: expected {expected}")))
+            }
+            Written::Table(t) => Ok(AgentProgram::Command(t.command)),
+        }
+    }
 }

@@ -154,6 +154,19 @@ impl RunDir {
         self.stats_file(&agent_process(robot))
     }
 
+    /// `bus-<robot>.csv`: the rows the launcher logged of a robot whose agent is another
+    /// program, from what it published (`runlog::LogRow`); it becomes `agent-<robot>.csv` when
+    /// the program left none of its own.
+    pub fn bus_csv(&self, robot: &str) -> PathBuf {
+        self.root.join(format!("bus-{robot}.csv"))
+    }
+
+    /// `bus-<robot>.stats.json`: what the launcher saw of such an agent's messages
+    /// ([`crate::stats::ContractStats`]).
+    pub fn bus_stats(&self, robot: &str) -> PathBuf {
+        self.root.join(format!("bus-{robot}.stats.json"))
+    }
+
     /// `sim.stats.json`: the simulator's [`SimStats`].
     pub fn sim_stats(&self) -> PathBuf {
         self.stats_file(SIM)

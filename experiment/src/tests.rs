@@ -397,3 +397,49 @@ fn faults_that_need_what_the_run_lacks_are_refused_naming_the_entry() {
     );
     assert!(e.contains("faults[0]: crash[0] in realtime"), "{e}");
 }
+
+#[test]
+fn a_robots_agent_is_builtin_a_command_or_external_and_refused_where_only_ours_will_do() {
+    use crate::robots::AgentProgram;
+    let with_r2 = |rel: &str, line: &str, more: &str| {
+        let text = std::fs::read_to_string(config_path(rel)).expect("a shipped config");
+        let r2 = format!("offset = [-0.9, 0.0]\n{line}\n");
+        assert_eq!(text.matches("offset = [-0.9, 0.0]\n").count(), 1, "{rel}");
+        let t = format!("{}\n{more}", text.replacen("offset = [-0.9, 0.0]\n", &r2, 1));
+        config::parse_toml::<ExperimentConfig>(&t).and_then(Experiment::from_config)
+    };
+    let exp = Experiment::load(&config_path("agents/exp01-python-agent.toml")).expect("loads");
+    let program =
+        AgentProgram::Command(vec![".venv/bin/python".into(), "examples/python/agent.py".into()]);
+    assert_eq!(exp.robots[1].agent, program);
+    assert!(exp.robots[0].agent.is_builtin());
+    // The robot of another program is in no built-in process.
+    assert_eq!(exp.agent_processes(), [vec![0]]);
+    assert_eq!(exp.outside_agents().map(|(i, _)| i).collect::<Vec<_>>(), [1]);
+    let exp = with_r2("paper/exp01.toml", "agent = \"external\"", "").expect("external");
+    assert_eq!(exp.robots[1].agent, AgentProgram::External);
+    let exp = with_r2("paper/exp01.toml", "agent = \"builtin\"", "").expect("builtin");
+    assert_eq!(exp.agent_processes(), [vec![0], vec![1]]);
+    for (line, more, says) in [
+        ("agent = \"python\"", "", "agent = \"python\": expected \"builtin\", \"external\""),
+        ("agent = { command = [] }", "", "robots[1].agent: the command is empty"),
+        ("agent = { command = [\"a\"], env = 1 }", "", "agent: expected \"builtin\""),
+        ("agent = 3", "", "agent: expected"),
+        (
+            "agent = \"external\"",
+            "[[faults]]\nkind = \"crash\"\nrobot = \"r1\"\nfrom_s = 1.0\n",
+            "robots[1].agent = external: [[faults]] are carried out by the built-in agents",
+        ),
+        (
+            "agent = { command = [\"x\"] }",
+            "[attack]\ntargets = []\n[attack.compromised]\nrobot = \"r2\"\nlie = { kind = \"bias\", offset_m = [1.5, 0.0] }\n",
+            "[attack.compromised] makes r2 lie",
+        ),
+    ] {
+        let e = format!("{:#}", with_r2("paper/exp01.toml", line, more).expect_err(line));
+        assert!(e.contains(says), "{line}: {e}");
+    }
+    let e = with_r2("flight/two-tellos-loopback.toml", "agent = \"external\"", "")
+        .expect_err("a flight");
+    assert!(format!("{e:#}").contains("with [tello]"), "{e:#}");
+}

@@ -52,6 +52,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     security(c)?;
     tello(c)?;
     agent(c)?;
+    agent_programs(c)?;
     // Both errors read `estimator.filter.q_pos must be …`, `coordination.gains.alpha …`.
     advswarm_agent::estimator::Estimator::new(&c.estimator)
         .map_err(advswarm_agent::pipeline::ConfigError::from)?;
@@ -287,6 +288,7 @@ fn agent(c: &ExperimentConfig) -> anyhow::Result<()> {
         ("neighbour_timeout_s", a.neighbour_timeout_s),
         ("detections_grace_s", a.detections_grace_s),
         ("stall_timeout_s", a.stall_timeout_s),
+        ("external_wait_s", a.external_wait_s),
     ] {
         Range::duration().check(format!("agent.{field}"), v)?;
     }
@@ -315,6 +317,61 @@ fn agent(c: &ExperimentConfig) -> anyhow::Result<()> {
             "agent.robots_per_process = {}: with [netlab] every robot's agent sits in its own \
              network namespace (set it to 1)",
             a.robots_per_process
+        );
+    }
+    Ok(())
+}
+
+/// `[[robots]] agent`: a command names a program, and a robot whose agent is not built in is
+/// refused where the launcher cannot stand in for what only the built-in agent does.
+fn agent_programs(c: &ExperimentConfig) -> anyhow::Result<()> {
+    use crate::robots::AgentProgram;
+    for (i, r) in c.robots.iter().enumerate() {
+        let field = format!("robots[{i}].agent");
+        if let AgentProgram::Command(argv) = &r.agent {
+            ensure!(
+                argv.first().is_some_and(|p| !p.trim().is_empty()),
+                "{field}: the command is empty (give the program first: \
+                 {{ command = [\"path/to/agent\", \"arg\"] }})"
+            );
+            ensure!(
+                argv.iter().all(|a| !a.contains('\0')),
+                "{field}: an argument holds a NUL byte"
+            );
+        }
+        if r.agent.is_builtin() {
+            continue;
+        }
+        let what = r.agent.describe();
+        // A drone's link is the built-in agent's Tello driver; a lab namespace is given to the
+        // processes the launcher starts with the lab's own arguments.
+        ensure!(
+            c.tello.is_none(),
+            "{field} = {what}: with [tello] every robot's agent is the built-in one, which \
+             flies its drone"
+        );
+        ensure!(
+            c.netlab.is_none(),
+            "{field} = {what}: with [netlab] every robot's agent is the built-in one, started \
+             in its namespace"
+        );
+        // The medium of [network.links] and the faults' cuts act where a built-in agent
+        // receives its neighbours' states; another program would hear what was sent.
+        ensure!(
+            c.network.links.is_none(),
+            "{field} = {what}: [network.links] is applied by each receiving built-in agent"
+        );
+        ensure!(
+            c.faults.is_empty(),
+            "{field} = {what}: [[faults]] are carried out by the built-in agents"
+        );
+        // A compromised robot's lie is added by the built-in agent's outputs.
+        let compromised = c.attack.as_ref().and_then(|a| a.compromised.as_ref());
+        ensure!(
+            compromised.is_none_or(|m| m.robot != r.name),
+            "{field} = {what}: [attack.compromised] makes {} lie, which only the built-in \
+             agent can do",
+            r.name
         );
     }
     Ok(())

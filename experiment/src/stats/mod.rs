@@ -341,6 +341,32 @@ pub struct RunStats {
     pub netlab: Option<Option<NetlabStats>>,
 }
 
+/// `bus-<robot>.stats.json`: what the launcher saw of the messages of a robot whose agent is
+/// another program, judged by the agent contract (docs/wire.md, "Writing an agent").
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ContractStats {
+    /// The robot.
+    pub robot: String,
+    /// Ticks logged: a state and then a command of the same tick.
+    pub ticks: u64,
+    /// Messages refused as every receiver refuses them, by reason (another run, another
+    /// schema, a header naming another robot than the key, bytes that are no such message).
+    pub refused: DropCounts,
+    /// Breaches of the contract by what was heard: a command with no state of its tick before
+    /// it, a state or command of a tick already logged that differs from the first, a
+    /// non-finite estimate, a covariance that is not finite, symmetric and with a non-negative
+    /// diagonal, a lockstep stamp that is not its tick's.
+    pub breaches: BTreeMap<String, u64>,
+}
+
+impl ContractStats {
+    /// All breaches together.
+    pub fn breaches_total(&self) -> u64 {
+        self.breaches.values().sum()
+    }
+}
+
 /// `run.json`: who the run is, for a process or tool that joins it from outside (its messages
 /// must carry `run_id` to be heard).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -349,6 +375,52 @@ pub struct RunIdentity {
     pub run_id: u64,
     /// The run's seed.
     pub seed: u64,
+    /// What an agent that the launcher does not build in needs to take its robot's place
+    /// (`[[robots]] agent`); absent when every agent is built in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub join: Option<JoinInfo>,
+}
+
+/// `run.json` → `join`: the run as an agent of another program sees it (docs/wire.md,
+/// "Writing an agent").
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JoinInfo {
+    /// The `<swarm>` key segment.
+    pub swarm: String,
+    /// The router endpoints to connect to (client mode, scouting off).
+    pub connect: Vec<String>,
+    /// `lockstep` or `realtime`.
+    pub clock: String,
+    /// The tick length T_s (lockstep `dt_s`, realtime 1 / `rate_hz`), s.
+    pub tick_s: f64,
+    /// The run's ticks (the stop clock's tick).
+    pub ticks: u64,
+    /// The run's copy of the experiment file.
+    pub config: String,
+    /// The run's output directory.
+    pub out: String,
+    /// The bus: `none`, `usrpwd` or `tls`.
+    pub security: String,
+    /// Every robot whose agent is another program.
+    pub agents: Vec<JoinAgent>,
+}
+
+/// One robot of [`JoinInfo::agents`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JoinAgent {
+    /// The robot.
+    pub robot: String,
+    /// `external`, or the command the launcher started.
+    pub program: String,
+    /// Its liveliness token, `advswarm/<swarm>/<robot>/alive`, which it declares once it can
+    /// hear tick 0.
+    pub token: String,
+    /// On a secure bus: its role's credentials directory (`agent-<robot>/`, with a whole Zenoh
+    /// configuration per mode); absent on an open bus.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub credentials: Option<String>,
+    /// The arguments a built-in agent of this robot gets (`--robot R --config …`).
+    pub args: Vec<String>,
 }
 
 /// A field that is there is `Some`, even when it is `null` (serde alone reads `null` as `None`);
