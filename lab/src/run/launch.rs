@@ -3,9 +3,10 @@
 //! supervision, the verdict on every process, and the report.
 
 use super::process::{self, Child};
+use super::scribe::Scribe;
 use super::supervise::{self, Ended, RunWatch, Supervisor};
 use super::verdict::{self, Verdict};
-use super::{Executed, Launch, fly, gather, lab};
+use super::{Executed, Launch, fly, gather, lab, outside};
 use crate::report;
 use advswarm_bus::record::{Recorder, RecorderOptions};
 use advswarm_bus::security::{self, Identity};
@@ -65,26 +66,51 @@ pub async fn execute_as(
         tello: process::virtual_tello_addresses(&exp)?,
         credentials: bus.credentials.clone(),
     };
-    // Before any process starts: whoever joins the run from outside reads its nonce here.
-    let identity = advswarm_experiment::stats::RunIdentity { run_id: common.run_id, seed };
+    // Before any process starts: whoever joins the run from outside reads its nonce here, and
+    // an agent of another program everything else it needs.
+    let join = outside::join_info(&exp, &common);
+    let scribe = Scribe::start(&exp, &run, &bus.session, run_id).await?;
+    let mut outsiders = outside::Outsiders::watch(&exp, &bus.session).await?;
+    let identity =
+        advswarm_experiment::stats::RunIdentity { run_id: common.run_id, seed, join: join.clone() };
     rundir::write_json(&run.run_json(), &identity)?;
+    if let Some(j) = &join {
+        let lines = outside::join_lines(j, &exp, &run.run_json());
+        if !lines.is_empty() {
+            eprintln!("{lines}");
+        }
+    }
     let mut children = Vec::new();
     let mut watch = RunWatch { run: common.run_id, ..RunWatch::default() };
     let mut verdict = Verdict::default();
-    let spawned = spawn_children(&exp, &common, bus.lab.as_mut(), &mut children, &run, &launch);
+    let spawned = spawn_agents(&exp, &common, bus.lab.as_mut(), &mut children, &launch);
     let ended = match spawned {
-        Ok(()) => {
-            let mut sup = Supervisor {
-                exp: &exp,
-                run: &run,
-                watch: &mut watch,
-                verdict: &mut verdict,
-                verbose,
-                progress: None,
-                agent_faults: Vec::new(),
-            };
-            sup.supervise(&mut children, &mut clock_rx, bus.lab.as_mut()).await
-        }
+        Ok(()) => match outsiders.wait(&exp, &mut children).await {
+            Ok(None) => {
+                match spawn_world(&exp, &common, bus.lab.as_ref(), &mut children, &run, &launch) {
+                    Ok(()) => {
+                        let mut sup = Supervisor {
+                            exp: &exp,
+                            run: &run,
+                            watch: &mut watch,
+                            verdict: &mut verdict,
+                            verbose,
+                            progress: None,
+                            agent_faults: Vec::new(),
+                            outsiders: &mut outsiders,
+                        };
+                        sup.supervise(&mut children, &mut clock_rx, bus.lab.as_mut()).await
+                    }
+                    Err(e) => Err(e),
+                }
+            }
+            Ok(Some(failure)) => {
+                eprintln!("{failure}");
+                verdict.add(failure);
+                Ok(Ended::Failed)
+            }
+            Err(signal) => Ok(Ended::Interrupted(signal)),
+        },
         Err(e) => Err(e),
     };
     let ended = ended.unwrap_or_else(|e| {
@@ -100,6 +126,12 @@ pub async fn execute_as(
         Duration::try_from_secs_f64(t.link.manoeuvre_timeout_s + 5.0).unwrap_or(process::STOP_GRACE)
     });
     process::stop_all_within(&mut children, grace, supervise::launcher_signal()).await;
+    if let Some(scribe) = scribe {
+        // Before the verdict: an outside agent's log is the scribe's unless it kept its own.
+        for line in scribe.finish(&run).await? {
+            eprintln!("{line}");
+        }
+    }
     let netlab = bus.close(recording, &run, verbose.then_some(started)).await?;
     // Every process has exited: their logs are final. An interrupted run stopped them on
     // purpose, so its short logs are no one's failure.
@@ -392,16 +424,16 @@ fn secure_bus(exp: &Experiment, run: &RunDir, listen: &str) -> anyhow::Result<Op
     Ok(Some(dir))
 }
 
-/// Spawns the agents (in their lab namespaces with [netlab]), the attacker and the simulator,
-/// and writes `processes.json` (which pid is which, for whoever watches the run).
-fn spawn_children(
+/// Spawns the agents (in their lab namespaces with [netlab]; a robot's own program where
+/// `[[robots]] agent` names one, none for an external one) and the attacker.
+fn spawn_agents(
     exp: &Experiment,
     common: &process::CommonArgs,
     mut lab: Option<&mut lab::LabRun>,
     children: &mut Vec<Child>,
-    run: &RunDir,
     launch: &Launch,
 ) -> anyhow::Result<()> {
+    use advswarm_experiment::robots::AgentProgram;
     if let Some(l) = lab.as_deref_mut() {
         l.follow(exp, 0, 0.0)?; // the links of the graph at tick 0
     }
@@ -410,32 +442,53 @@ fn spawn_children(
         let ids: Vec<_> = robots.iter().map(|&i| exp.robot_id(i).clone()).collect();
         children.push(Child::spawn_host(&ids, common)?);
     }
-    for (i, robot) in exp.robots.iter().enumerate().filter(|_| !hosts) {
-        let role = Role::Agent(exp.robot_id(i).clone());
-        children.push(match lab.as_deref() {
-            Some(l) => {
-                let ns = l.netns(&robot.name);
-                let common =
-                    process::CommonArgs { connect: vec![l.world_endpoint()], ..common.clone() };
-                Child::spawn_in(role, &common, ns.as_deref(), &l.agent_args(&robot.name)?)?
-            }
-            None => Child::spawn(role, common)?,
-        });
+    for (i, robot) in exp.robots.iter().enumerate() {
+        let id = exp.robot_id(i);
+        let role = Role::Agent(id.clone());
+        match &robot.agent {
+            AgentProgram::Builtin if hosts => {}
+            AgentProgram::Builtin => children.push(match lab.as_deref() {
+                Some(l) => {
+                    let ns = l.netns(&robot.name);
+                    let common =
+                        process::CommonArgs { connect: vec![l.world_endpoint()], ..common.clone() };
+                    Child::spawn_in(role, &common, ns.as_deref(), &l.agent_args(&robot.name)?)?
+                }
+                None => Child::spawn(role, common)?,
+            }),
+            AgentProgram::Command(argv) => children.push(Child::spawn_program(id, argv, common)?),
+            AgentProgram::External => {}
+        }
     }
-    if let Launch::Play { recording } = launch {
-        // The attacker's outputs are in the recording.
-        children.push(Child::spawn_player(common, recording)?);
-        return supervise::write_processes(run, children, lab.as_deref());
-    }
-    if !exp.attack_targets().is_empty() {
+    if !matches!(launch, Launch::Play { .. }) && !exp.attack_targets().is_empty() {
         children.push(Child::spawn(Role::Attacker, common)?);
     }
-    let extra = match launch {
-        Launch::Fly { preflight_only: true, .. } => vec!["--preflight-only".to_owned()],
-        _ => Vec::new(),
-    };
-    children.push(Child::spawn_in(Role::clock_owner(exp), common, None, &extra)?);
-    supervise::write_processes(run, children, lab.as_deref())
+    Ok(())
+}
+
+/// Once every agent is there: the world's process (the simulator, a recording's player, or a
+/// flight's coordinator), then `processes.json` (which pid is which, for whoever watches the
+/// run).
+fn spawn_world(
+    exp: &Experiment,
+    common: &process::CommonArgs,
+    lab: Option<&lab::LabRun>,
+    children: &mut Vec<Child>,
+    run: &RunDir,
+    launch: &Launch,
+) -> anyhow::Result<()> {
+    match launch {
+        // The attacker's outputs are in the recording.
+        Launch::Play { recording } => children.push(Child::spawn_player(common, recording)?),
+        _ => {
+            let extra = match launch {
+                Launch::Fly { preflight_only: true, .. } => vec!["--preflight-only".to_owned()],
+                _ => Vec::new(),
+            };
+            children.push(Child::spawn_in(Role::clock_owner(exp), common, None, &extra)?);
+        }
+    }
+    supervise::write_processes(run, children, lab)
 }
 
 /// Removes the files an earlier run left in `run` (only ours), so no stale log is merged.
@@ -475,6 +528,8 @@ fn prepare_out_dir(run: &RunDir, exp: &Experiment) -> anyhow::Result<()> {
         atomic::remove_stale_temps(&run.agent_stats(&r.name))?;
         stale.push(run.agent_csv(&r.name));
         stale.push(run.agent_stats(&r.name));
+        stale.push(run.bus_csv(&r.name));
+        stale.push(run.bus_stats(&r.name));
         stale.push(run.attack_csv(&r.name));
         // A run without image models must not leave an earlier one's camera log to be read
         // as its own (compare-attacks reads it whenever it exists).

@@ -42,6 +42,37 @@ pub struct CommonArgs {
     pub credentials: Option<PathBuf>,
 }
 
+impl CommonArgs {
+    /// `--config FILE --seed S --run-id N --out DIR --connect EP… [--credentials DIR]`: what
+    /// every child is told, and what an agent that is another program gets after `--robot R`.
+    pub fn args(&self) -> Vec<std::ffi::OsString> {
+        let mut out: Vec<std::ffi::OsString> = vec![
+            "--config".into(),
+            self.config.clone().into(),
+            "--seed".into(),
+            self.seed.to_string().into(),
+            "--run-id".into(),
+            self.run_id.to_string().into(),
+            "--out".into(),
+            self.out.clone().into(),
+        ];
+        for endpoint in &self.connect {
+            out.extend(["--connect".into(), endpoint.into()]);
+        }
+        if let Some(dir) = &self.credentials {
+            out.extend(["--credentials".into(), dir.clone().into()]);
+        }
+        out
+    }
+
+    /// What an agent of `robot` is started with: `--robot R` and [`CommonArgs::args`].
+    pub fn agent_args(&self, robot: &advswarm_protocol::RobotId) -> Vec<std::ffi::OsString> {
+        let mut out: Vec<std::ffi::OsString> = vec!["--robot".into(), robot.as_str().into()];
+        out.extend(self.args());
+        out
+    }
+}
+
 /// An agent process hosting several robots: its name and robots.
 struct Host<'a> {
     name: String,
@@ -143,20 +174,7 @@ impl Child {
                 anyhow::bail!("use Child::spawn_command for {}", role.name())
             }
         }
-        cmd.arg("--config")
-            .arg(&common.config)
-            .arg("--seed")
-            .arg(common.seed.to_string())
-            .arg("--run-id")
-            .arg(common.run_id.to_string())
-            .arg("--out")
-            .arg(&common.out);
-        for endpoint in &common.connect {
-            cmd.arg("--connect").arg(endpoint);
-        }
-        if let Some(dir) = &common.credentials {
-            cmd.arg("--credentials").arg(dir);
-        }
+        cmd.args(common.args());
         if matches!(role, Role::Sim | Role::Coordinator | Role::Agent(_)) && recording.is_none() {
             for t in &common.tello {
                 cmd.arg("--tello").arg(t);
@@ -167,6 +185,20 @@ impl Child {
             Some(h) => Self::spawn_named(role, h.name, h.robots.to_vec(), cmd, &common.out),
             None => Self::spawn_command(role, cmd, &common.out),
         }
+    }
+
+    /// `[[robots]] agent = { command = [...] }`: the program `argv` for `robot`, with
+    /// [`CommonArgs::agent_args`] after its own arguments, as process `agent-<robot>`.
+    pub fn spawn_program(
+        robot: &advswarm_protocol::RobotId,
+        argv: &[String],
+        common: &CommonArgs,
+    ) -> anyhow::Result<Self> {
+        let (program, own) = argv.split_first().context("an agent command with no program")?;
+        let mut cmd = Command::new(program);
+        cmd.args(own).args(common.agent_args(robot));
+        Self::spawn_command(Role::Agent(robot.clone()), cmd, &common.out)
+            .with_context(|| format!("{}'s agent is {argv:?}", robot.as_str()))
     }
 
     /// Spawns a prepared command as `role`, stdout and stderr through the launcher ([`Tee`])

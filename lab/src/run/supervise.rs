@@ -67,6 +67,8 @@ pub(super) struct Supervisor<'a> {
     pub progress: Option<Progress>,
     /// Realtime: how far each crash or pause of `[[faults]]` has gone (begun, ended).
     pub agent_faults: Vec<(bool, bool)>,
+    /// The tokens of the agents the launcher does not build in.
+    pub outsiders: &'a mut super::outside::Outsiders,
 }
 
 impl Supervisor<'_> {
@@ -128,6 +130,24 @@ impl Supervisor<'_> {
                 if owner && status.success() {
                     sim_done_at = Some(Instant::now());
                 } else if self.on_exit(child, status) && (lockstep || owner) {
+                    return Ok(Ended::Failed);
+                }
+            }
+            let departed = self.outsiders.departed();
+            if !departed.is_empty() {
+                // The stop tick goes out before an agent leaves on it.
+                while let Ok(m) = clock_rx.try_recv() {
+                    self.watch.hear(&m.payload.to_bytes());
+                }
+            }
+            for i in departed.into_iter().filter(|_| !self.watch.stopped) {
+                let robot = exp.robot_id(i).as_str();
+                let name = advswarm_experiment::role::agent_process(robot);
+                let tick =
+                    verdict::tick_of(self.run, exp, &Role::Agent(exp.robot_id(i).clone()), None);
+                self.say(&format!("{robot}'s external agent left the run (its token went away)"));
+                self.verdict.add(Failure::new(name, tick, Cause::Left));
+                if lockstep {
                     return Ok(Ended::Failed);
                 }
             }

@@ -77,7 +77,9 @@ pub fn last_tick(path: &Path) -> Option<u64> {
 /// the last tick of the run's `clock`.
 pub fn tick_of(run: &RunDir, exp: &Experiment, role: &Role, clock: Option<u64>) -> Option<u64> {
     match role {
-        Role::Agent(robot) => last_tick(&run.agent_csv(robot.as_str())),
+        // An agent of another program: the launcher's log of it while the run goes on.
+        Role::Agent(robot) => last_tick(&run.agent_csv(robot.as_str()))
+            .or_else(|| last_tick(&run.bus_csv(robot.as_str()))),
         Role::Sim => last_tick(&run.truth_csv()),
         Role::Attacker => exp
             .robots
