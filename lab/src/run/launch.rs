@@ -85,7 +85,7 @@ pub async fn execute_as(
     let mut verdict = Verdict::default();
     let spawned = spawn_agents(&exp, &common, bus.lab.as_mut(), &mut children, &launch);
     let ended = match spawned {
-        Ok(()) => match outsiders.wait(&exp, &mut children).await {
+        Ok(()) => match outsiders.wait(&exp, &mut children, supervise::launcher_signal()).await {
             Ok(None) => {
                 match spawn_world(&exp, &common, bus.lab.as_ref(), &mut children, &run, &launch) {
                     Ok(()) => {

@@ -120,16 +120,17 @@ impl Outsiders {
 
     /// Waits until every one's token is up, at most `[agent] external_wait_s`: `Ok(None)` when
     /// they all came, `Ok(Some(failure))` naming the first missing one (or a command agent that
-    /// exited meanwhile), `Err(signal)` when the launcher is told to stop.
+    /// exited meanwhile), `Err(signal)` when `signal` (the launcher's) resolves first.
     pub async fn wait(
         &mut self,
         exp: &Experiment,
         children: &mut [Child],
+        signal: impl Future<Output = &'static str>,
     ) -> Result<Option<Failure>, &'static str> {
         // Validated at load: in (0, 86400] s.
         let wait = Duration::try_from_secs_f64(exp.agent.external_wait_s).unwrap_or(Duration::MAX);
         let started = Instant::now();
-        let mut signal = std::pin::pin!(super::supervise::launcher_signal());
+        let mut signal = std::pin::pin!(signal);
         loop {
             while let Ok(m) = self.rx.try_recv() {
                 self.take(m);

@@ -36,6 +36,9 @@ pub(super) struct Scribe {
     task: tokio::task::JoinHandle<anyhow::Result<Vec<Book>>>,
 }
 
+/// σ(t) and the team's names in order: whom each robot's lockstep ticks wait for.
+type HeardPlan = (advswarm_experiment::topology::Schedule, Vec<String>);
+
 /// One robot's rows and counts.
 struct Book {
     robot: String,
@@ -49,8 +52,7 @@ struct Book {
     /// Lockstep: the robot's index and the neighbours σ(t) gives it, by segment. A lockstep
     /// tick runs only once every neighbour's state of k − 1 is in (and the medium and faults,
     /// which could hold one back, are the built-in agents' alone), so these are what it heard.
-    heard_plan:
-        Option<(usize, std::sync::Arc<(advswarm_experiment::topology::Schedule, Vec<String>)>)>,
+    heard_plan: Option<(usize, std::sync::Arc<HeardPlan>)>,
 }
 
 impl Scribe {
