@@ -487,7 +487,7 @@ async fn run(args: Args) -> anyhow::Result<()> {
         subs.push(bus::subscribe(&session, key.to_key_expr(), tag, tx.clone()).await?);
     }
     let mut agent = Agent::new(exp, me, args.run_id, &session).await?;
-    let alive = Key::alive(swarm, id).to_key_expr();
+    let alive = Key::alive(swarm, id, args.run_id).to_key_expr();
     let token = session.liveliness().declare_token(alive).await.bus_context(|| "liveliness")?;
 
     let result = agent.run(&mut rx).await;

@@ -63,7 +63,7 @@ def protocol():
     for key in [
         "advswarm/lab/clock", "advswarm/lab/topology", "advswarm/lab/r1/state",
         "advswarm/lab/tello1/detections_attacked", "advswarm/lab/r2/camera_attacked",
-        "advswarm/paper/r1/cmd", "advswarm/lab/r1/alive", "advswarm/lab/attack/r2/log",
+        "advswarm/paper/r1/cmd", "advswarm/lab/r1/alive/7", "advswarm/lab/attack/r2/log",
         "advswarm/lab/*/state", "advswarm/**", "advswarm/lab/clock/extra", "r1", "lab",
     ]:
         put("protocol_key", key)

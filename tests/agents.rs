@@ -153,7 +153,8 @@ fn an_external_python_agent_started_by_the_test_joins_and_forgeries_beside_it_ar
     let join = join_of(&run.out());
     assert_eq!(join["clock"], "lockstep");
     assert_eq!(join["tick_s"], 0.035);
-    assert_eq!(join["agents"][0]["token"], "advswarm/paper/r2/alive");
+    let token = format!("advswarm/paper/r2/alive/{}", run_id_of(&run));
+    assert_eq!(join["agents"][0]["token"], token.as_str(), "scoped to the run");
     let log = run.dir.path().join("python-r2.log");
     let mut agent = start_python_agent(&join, "r2", &[], &log);
     // Beside it, an outsider puts r2's state naming r1 in its header, and r2's state and
@@ -250,11 +251,13 @@ fn an_external_agent_that_never_comes_fails_the_run_saying_what_was_waited_for()
     let done = Run::new(&config).finish();
     assert!(!done.status.success(), "{}", done.stderr);
     assert!(started.elapsed() >= Duration::from_secs(2));
-    let said =
-        "agent-r2 never joined: no liveliness token on advswarm/paper/r2/alive within 2.000 s";
-    assert!(done.stderr.contains(said), "{}", done.stderr);
+    let run = field(&summary(&done), "run.run_id").as_u64().unwrap();
+    let said = format!(
+        "agent-r2 never joined: no liveliness token on advswarm/paper/r2/alive/{run} within 2.000 s"
+    );
+    assert!(done.stderr.contains(&said), "{}", done.stderr);
     let outcome = field(&summary(&done), "run.outcome").as_str().unwrap().to_owned();
-    assert!(outcome.contains(said), "{outcome}");
+    assert!(outcome.contains(&said), "{outcome}");
 }
 
 #[test]
@@ -322,7 +325,7 @@ fn on_a_secure_bus_an_external_agent_joins_with_its_credentials_and_with_another
     assert!(!done.status.success(), "{}", done.stderr);
     assert!(
         done.stderr
-            .contains("agent-r2 never joined: no liveliness token on advswarm/paper/r2/alive"),
+            .contains("agent-r2 never joined: no liveliness token on advswarm/paper/r2/alive/"),
         "{}",
         done.stderr
     );

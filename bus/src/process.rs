@@ -16,19 +16,18 @@ pub async fn shutdown_signal() {
     }
 }
 
-/// Waits (at most `timeout`) until the liveliness tokens of every robot (or process) named in
-/// `names` are visible on `session`; on timeout, the names still missing.
+/// Waits (at most `timeout`) until the liveliness tokens of run `run` of every robot (or
+/// process) named in `names` are visible on `session`; on timeout, the names still missing. A
+/// token of another run (a stray process of an older one) is not one of them.
 pub async fn wait_for_tokens(
     session: &zenoh::Session,
     swarm: &advswarm_protocol::SwarmName,
+    run: u64,
     names: &[String],
     timeout: std::time::Duration,
 ) -> Result<(), Vec<String>> {
     let started = std::time::Instant::now();
-    let selector =
-        advswarm_protocol::Selector::every_robot(swarm.clone(), advswarm_protocol::Topic::Alive)
-            .map_err(|_| names.to_vec())?
-            .to_key_expr();
+    let selector = advswarm_protocol::Selector::alive_in_run(swarm.clone(), run).to_key_expr();
     loop {
         let mut seen = Vec::new();
         if let Ok(replies) = session.liveliness().get(selector.clone()).await {

@@ -701,7 +701,8 @@ def main():
     pub_state = session.declare_publisher(f"{prefix}/{robot}/state", congestion_control=block)
     pub_cmd = session.declare_publisher(f"{prefix}/{robot}/cmd", congestion_control=block)
     # Declared after the subscriptions: the simulator starts tick 0 once every token is up.
-    token = session.liveliness().declare_token(f"{prefix}/{robot}/alive")
+    # Scoped to this run: a token of another run satisfies no wait of this one.
+    token = session.liveliness().declare_token(f"{prefix}/{robot}/alive/{args.run_id}")
 
     def drop(reason):
         drops[reason] = drops.get(reason, 0) + 1

@@ -59,7 +59,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The name the attacker process uses on the bus: its own messages and its liveliness token
-/// (`advswarm/<swarm>/attacker/alive`).
+/// (`advswarm/<swarm>/attacker/alive/<run>`).
 pub const ATTACKER_NAME: &str = "attacker";
 
 /// Names of processes that declare themselves on the bus as a robot would, which a robot may

@@ -145,7 +145,7 @@ pub enum Cause {
     /// An agent of `[[robots]] agent = "external"` whose liveliness token did not appear in
     /// time (`[agent] external_wait_s`).
     NeverJoined {
-        /// The token waited for, `advswarm/<swarm>/<robot>/alive`.
+        /// The token waited for, `advswarm/<swarm>/<robot>/alive/<run>`.
         key: String,
         /// How long, ms.
         waited_ms: u64,
@@ -270,7 +270,7 @@ mod tests {
             Cause::StoppedEarly { expected_ticks: 300 },
             Cause::NoStopTick,
             Cause::DidNotStop { grace_s: 10 },
-            Cause::NeverJoined { key: "advswarm/lab/r2/alive".into(), waited_ms: 2500 },
+            Cause::NeverJoined { key: "advswarm/lab/r2/alive/77".into(), waited_ms: 2500 },
             Cause::Left,
             Cause::Error { message: "setting link a–b: at tick 3 (no such device)".into() },
         ];

@@ -228,16 +228,17 @@ impl Player<'_> {
             tx,
         )
         .await?;
+        // The agents answer with the recording's nonce, which the world's messages carry, and
+        // declare their tokens in its run.
+        let run = run_of(&args.file)?;
         let names: Vec<String> = robots.iter().map(|r| r.as_str().to_owned()).collect();
-        advswarm_bus::process::wait_for_tokens(self.session, &swarm, &names, STARTUP_TIMEOUT)
+        advswarm_bus::process::wait_for_tokens(self.session, &swarm, run, &names, STARTUP_TIMEOUT)
             .await
             .map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
         let truth = match &args.out {
             Some(out) => Some(RowWriter::create(&RunDir::new(out).truth_csv())?),
             None => None,
         };
-        // The agents answer with the recording's nonce, which the world's messages carry.
-        let run = run_of(&args.file)?;
         let mut cursor = TickCursor {
             reading: Reading::open(&args.file)?,
             pending: None,

@@ -12,7 +12,7 @@
 //! | [`Topic::DetectionsAttacked`], [`Topic::CameraAttacked`] | `advswarm/<swarm>/<robot>/{detections_attacked,camera_attacked}` (the attacker's output, read by its target's agent) |
 //! | [`Topic::Preflight`] | `advswarm/<swarm>/<robot>/preflight` |
 //! | [`Topic::Alarm`] | `advswarm/<swarm>/<robot>/alarm` |
-//! | [`Topic::Alive`] (liveliness token) | `advswarm/<swarm>/<robot>/alive` |
+//! | [`Topic::Alive`] (liveliness token) | `advswarm/<swarm>/<robot>/alive/<run>` (the run's nonce in decimal: a token of another run, or of no run, satisfies no wait of this one) |
 //! | [`Topic::AttackLog`] | `advswarm/<swarm>/attack/<robot>/log` |
 //!
 //! Swarm names and robot ids are validated (see [`RobotId`]), robot ids may not be reserved
@@ -54,7 +54,7 @@ pub enum Topic {
     /// `<robot>/camera_attacked`: [`CameraFrame`](crate::CameraFrame)s with attacked pixels; the
     /// attacked robot's detector reads them instead of `camera`.
     CameraAttacked,
-    /// `<robot>/alive`: liveliness token, no payload.
+    /// `<robot>/alive/<run>`: liveliness token, no payload, scoped to one run.
     Alive,
     /// `takeoff`, swarm-wide: [`Takeoff`](crate::Takeoff), the coordinator's go or no-go.
     Takeoff,
@@ -116,9 +116,11 @@ impl Topic {
 
     /// The topic of a `<robot>/<segment>` key, if `segment` is one.
     fn from_robot_segment(segment: &str) -> Option<Topic> {
-        Topic::ALL
-            .into_iter()
-            .find(|t| t.is_per_robot() && *t != Topic::AttackLog && t.segment() == segment)
+        Topic::ALL.into_iter().find(|t| {
+            t.is_per_robot()
+                && !matches!(t, Topic::AttackLog | Topic::Alive)
+                && t.segment() == segment
+        })
     }
 }
 
@@ -128,44 +130,49 @@ impl fmt::Display for Topic {
         match self {
             Topic::Clock | Topic::Topology | Topic::Takeoff => f.write_str(self.segment()),
             Topic::AttackLog => f.write_str("attack/<robot>/log"),
+            Topic::Alive => f.write_str("<robot>/alive/<run>"),
             _ => write!(f, "<robot>/{}", self.segment()),
         }
     }
 }
 
-/// A concrete key: swarm, topic and (for per-robot topics) robot. The robot is present exactly
-/// when [`Topic::is_per_robot`]; the constructors enforce it.
+/// A concrete key: swarm, topic, (for per-robot topics) robot and (for a liveliness token) the
+/// run. The robot is present exactly when [`Topic::is_per_robot`], the run only for
+/// [`Topic::Alive`]; the constructors enforce it.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Key {
     swarm: SwarmName,
     topic: Topic,
     robot: Option<RobotId>,
+    /// The run of a liveliness token (0 for every other topic).
+    run: u64,
 }
 
 impl Key {
     /// `advswarm/<swarm>/clock`.
     pub fn clock(swarm: SwarmName) -> Key {
-        Key { swarm, topic: Topic::Clock, robot: None }
+        Key { swarm, topic: Topic::Clock, robot: None, run: 0 }
     }
 
     /// `advswarm/<swarm>/topology`.
     pub fn topology(swarm: SwarmName) -> Key {
-        Key { swarm, topic: Topic::Topology, robot: None }
+        Key { swarm, topic: Topic::Topology, robot: None, run: 0 }
     }
 
     /// `advswarm/<swarm>/takeoff`.
     pub fn takeoff(swarm: SwarmName) -> Key {
-        Key { swarm, topic: Topic::Takeoff, robot: None }
+        Key { swarm, topic: Topic::Takeoff, robot: None, run: 0 }
     }
 
     /// `advswarm/<swarm>/attack/<target>/log`.
     pub fn attack_log(swarm: SwarmName, target: RobotId) -> Key {
-        Key { swarm, topic: Topic::AttackLog, robot: Some(target) }
+        Key { swarm, topic: Topic::AttackLog, robot: Some(target), run: 0 }
     }
 
-    /// `advswarm/<swarm>/<robot>/alive`, the liveliness token of a robot (or process).
-    pub fn alive(swarm: SwarmName, robot: RobotId) -> Key {
-        Key { swarm, topic: Topic::Alive, robot: Some(robot) }
+    /// `advswarm/<swarm>/<robot>/alive/<run>`, the liveliness token of a robot (or process) in
+    /// run `run` (its nonce; 0 for processes started by hand without one).
+    pub fn alive(swarm: SwarmName, robot: RobotId, run: u64) -> Key {
+        Key { swarm, topic: Topic::Alive, robot: Some(robot), run }
     }
 
     /// The key of a swarm-wide topic; [`KeyError::WrongScope`] for a per-robot one.
@@ -173,29 +180,30 @@ impl Key {
         if topic.is_per_robot() {
             return Err(KeyError::WrongScope { topic, per_robot: true });
         }
-        Ok(Key { swarm, topic, robot: None })
+        Ok(Key { swarm, topic, robot: None, run: 0 })
     }
 
-    /// The key of a per-robot topic (including [`Topic::AttackLog`] and [`Topic::Alive`]);
-    /// [`KeyError::WrongScope`] for a swarm-wide one.
+    /// The key of a per-robot topic (including [`Topic::AttackLog`]; for [`Topic::Alive`], the
+    /// token of run 0: [`Key::alive`] names the run); [`KeyError::WrongScope`] for a
+    /// swarm-wide one.
     pub fn per_robot(swarm: SwarmName, robot: RobotId, topic: Topic) -> Result<Key, KeyError> {
         if !topic.is_per_robot() {
             return Err(KeyError::WrongScope { topic, per_robot: false });
         }
-        Ok(Key { swarm, topic, robot: Some(robot) })
+        Ok(Key { swarm, topic, robot: Some(robot), run: 0 })
     }
 
     /// The key of message type `M` for `robot` (ignored for swarm-wide topics).
     pub fn of<M: Message>(swarm: SwarmName, robot: RobotId) -> Key {
         let robot = M::TOPIC.is_per_robot().then_some(robot);
-        Key { swarm, topic: M::TOPIC, robot }
+        Key { swarm, topic: M::TOPIC, robot, run: 0 }
     }
 
     /// The key a message is published on: its header's swarm, its topic and its
     /// [`Message::key_robot`].
     pub fn for_message<M: Message>(msg: &M) -> Key {
         let robot = M::TOPIC.is_per_robot().then(|| msg.key_robot().clone());
-        Key { swarm: msg.header().swarm.clone(), topic: M::TOPIC, robot }
+        Key { swarm: msg.header().swarm.clone(), topic: M::TOPIC, robot, run: 0 }
     }
 
     /// The swarm segment.
@@ -211,6 +219,11 @@ impl Key {
     /// The robot segment, for per-robot topics.
     pub fn robot(&self) -> Option<&RobotId> {
         self.robot.as_ref()
+    }
+
+    /// The run of a liveliness token; `None` for every other topic.
+    pub fn run(&self) -> Option<u64> {
+        (self.topic == Topic::Alive).then_some(self.run)
     }
 
     /// Parses one of our concrete keys. Anything else is a typed [`KeyError`]: another prefix,
@@ -234,10 +247,18 @@ impl Key {
             ["topology"] => Ok(Key::topology(swarm)),
             ["takeoff"] => Ok(Key::takeoff(swarm)),
             ["attack", r, "log"] => Ok(Key::attack_log(swarm, robot(r)?)),
+            // Decimal digits only: one run has one key.
+            [r, "alive", run]
+                if run.bytes().all(|b| b.is_ascii_digit())
+                    && (*run == "0" || !run.starts_with('0')) =>
+            {
+                let run = run.parse().map_err(|_| KeyError::UnknownTopic(s.to_owned()))?;
+                Ok(Key::alive(swarm, robot(r)?, run))
+            }
             [r, t] => {
                 let topic = Topic::from_robot_segment(t)
                     .ok_or_else(|| KeyError::UnknownTopic(s.to_owned()))?;
-                Ok(Key { swarm, topic, robot: Some(robot(r)?) })
+                Ok(Key { swarm, topic, robot: Some(robot(r)?), run: 0 })
             }
             _ => Err(KeyError::UnknownTopic(s.to_owned())),
         }
@@ -248,6 +269,7 @@ impl fmt::Display for Key {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match (&self.topic, &self.robot) {
             (Topic::AttackLog, Some(r)) => write!(f, "{PREFIX}/{}/attack/{r}/log", self.swarm),
+            (Topic::Alive, Some(r)) => write!(f, "{PREFIX}/{}/{r}/alive/{}", self.swarm, self.run),
             (t, Some(r)) => write!(f, "{PREFIX}/{}/{r}/{}", self.swarm, t.segment()),
             (t, None) => write!(f, "{PREFIX}/{}/{}", self.swarm, t.segment()),
         }
@@ -266,9 +288,13 @@ impl FromStr for Key {
 enum Selection {
     /// One concrete key.
     Exact(Key),
-    /// One per-robot topic of every robot of a swarm.
+    /// One per-robot topic of every robot of a swarm (every run's tokens for `Alive`).
     EveryRobot { swarm: SwarmName, topic: Topic },
-    /// Every `<robot>/<topic>` key of one robot (not its attack log).
+    /// Every robot's liveliness token of one run.
+    AliveInRun { swarm: SwarmName, run: u64 },
+    /// One robot's liveliness tokens of every run.
+    AliveOf { swarm: SwarmName, robot: RobotId },
+    /// Every `<robot>/<topic>` key of one robot (not its attack log, nor its tokens).
     Robot { swarm: SwarmName, robot: RobotId },
     /// Every key of a swarm.
     Swarm(SwarmName),
@@ -289,8 +315,9 @@ impl Selector {
     }
 
     /// One per-robot topic of every robot: `advswarm/<swarm>/*/<topic>`, or
-    /// `advswarm/<swarm>/attack/*/log` for [`Topic::AttackLog`]. A swarm-wide topic has a single
-    /// key: [`KeyError::WrongScope`] (use [`Selector::key`]).
+    /// `advswarm/<swarm>/attack/*/log` for [`Topic::AttackLog`], or every run's tokens
+    /// `advswarm/<swarm>/*/alive/*` for [`Topic::Alive`]. A swarm-wide topic has a single key:
+    /// [`KeyError::WrongScope`] (use [`Selector::key`]).
     pub fn every_robot(swarm: SwarmName, topic: Topic) -> Result<Selector, KeyError> {
         if !topic.is_per_robot() {
             return Err(KeyError::WrongScope { topic, per_robot: false });
@@ -299,9 +326,22 @@ impl Selector {
     }
 
     /// Every `<robot>/<topic>` key of one robot: `advswarm/<swarm>/<robot>/*` (camera to
-    /// telemetry and alive; not `attack/<robot>/log`).
+    /// telemetry; not `attack/<robot>/log`, nor its tokens `<robot>/alive/<run>`).
     pub fn robot(swarm: SwarmName, robot: RobotId) -> Selector {
         Selector(Selection::Robot { swarm, robot })
+    }
+
+    /// Every robot's (and process's) liveliness token of run `run`:
+    /// `advswarm/<swarm>/*/alive/<run>`. What a run waits for and watches: a token of another
+    /// run is none of its own.
+    pub fn alive_in_run(swarm: SwarmName, run: u64) -> Selector {
+        Selector(Selection::AliveInRun { swarm, run })
+    }
+
+    /// One robot's liveliness tokens of every run: `advswarm/<swarm>/<robot>/alive/*` (a role's
+    /// right to declare its own).
+    pub fn alive_of(swarm: SwarmName, robot: RobotId) -> Selector {
+        Selector(Selection::AliveOf { swarm, robot })
     }
 
     /// Every key of a swarm: `advswarm/<swarm>/**`.
@@ -319,9 +359,17 @@ impl Selector {
         match &self.0 {
             Selection::Exact(k) => k == key,
             Selection::EveryRobot { swarm, topic } => key.swarm == *swarm && key.topic == *topic,
+            Selection::AliveInRun { swarm, run } => {
+                key.swarm == *swarm && key.topic == Topic::Alive && key.run == *run
+            }
+            Selection::AliveOf { swarm, robot } => {
+                key.swarm == *swarm
+                    && key.topic == Topic::Alive
+                    && key.robot.as_ref() == Some(robot)
+            }
             Selection::Robot { swarm, robot } => {
                 key.swarm == *swarm
-                    && key.topic != Topic::AttackLog
+                    && !matches!(key.topic, Topic::AttackLog | Topic::Alive)
                     && key.robot.as_ref() == Some(robot)
             }
             Selection::Swarm(swarm) => key.swarm == *swarm,
@@ -337,9 +385,14 @@ impl fmt::Display for Selector {
             Selection::EveryRobot { swarm, topic: Topic::AttackLog } => {
                 write!(f, "{PREFIX}/{swarm}/attack/*/log")
             }
+            Selection::EveryRobot { swarm, topic: Topic::Alive } => {
+                write!(f, "{PREFIX}/{swarm}/*/alive/*")
+            }
             Selection::EveryRobot { swarm, topic } => {
                 write!(f, "{PREFIX}/{swarm}/*/{}", topic.segment())
             }
+            Selection::AliveInRun { swarm, run } => write!(f, "{PREFIX}/{swarm}/*/alive/{run}"),
+            Selection::AliveOf { swarm, robot } => write!(f, "{PREFIX}/{swarm}/{robot}/alive/*"),
             Selection::Robot { swarm, robot } => write!(f, "{PREFIX}/{swarm}/{robot}/*"),
             Selection::Swarm(swarm) => write!(f, "{PREFIX}/{swarm}/**"),
             Selection::Everything => write!(f, "{PREFIX}/**"),

@@ -8,13 +8,17 @@ use proptest::prelude::*;
 
 /// Any of our concrete keys.
 pub fn any_key() -> impl Strategy<Value = Key> {
-    (swarm_name(), robot_id(), prop::sample::select(Topic::ALL.to_vec())).prop_map(|(s, r, t)| {
-        if t.is_per_robot() {
-            Key::per_robot(s, r, t).unwrap()
-        } else {
-            Key::swarm_wide(s, t).unwrap()
-        }
-    })
+    (swarm_name(), robot_id(), prop::sample::select(Topic::ALL.to_vec()), any::<u64>()).prop_map(
+        |(s, r, t, run)| {
+            if t == Topic::Alive {
+                Key::alive(s, r, run)
+            } else if t.is_per_robot() {
+                Key::per_robot(s, r, t).unwrap()
+            } else {
+                Key::swarm_wide(s, t).unwrap()
+            }
+        },
+    )
 }
 
 proptest! {
@@ -60,7 +64,16 @@ proptest! {
         prop_assert!(Selector::everything().matches(&k));
         prop_assert!(Selector::key(k.clone()).matches(&k));
         if let Some(r) = k.robot() {
-            prop_assert_eq!(Selector::robot(swarm, r.clone()).matches(&k), k.topic() != Topic::AttackLog);
+            let tokens = matches!(k.topic(), Topic::AttackLog | Topic::Alive);
+            prop_assert_eq!(Selector::robot(swarm.clone(), r.clone()).matches(&k), !tokens);
+            prop_assert_eq!(
+                Selector::alive_of(swarm.clone(), r.clone()).matches(&k),
+                k.topic() == Topic::Alive
+            );
+        }
+        if let Some(run) = k.run() {
+            prop_assert!(Selector::alive_in_run(swarm.clone(), run).matches(&k));
+            prop_assert!(!Selector::alive_in_run(swarm, run ^ 1).matches(&k));
         }
     }
 }
@@ -73,7 +86,8 @@ fn exact_key_strings() {
         (Key::clock(s.clone()), "advswarm/lab/clock"),
         (Key::topology(s.clone()), "advswarm/lab/topology"),
         (Key::attack_log(s.clone(), r.clone()), "advswarm/lab/attack/tello-2/log"),
-        (Key::alive(s.clone(), r.clone()), "advswarm/lab/tello-2/alive"),
+        (Key::alive(s.clone(), r.clone(), 42), "advswarm/lab/tello-2/alive/42"),
+        (Key::alive(s.clone(), r.clone(), 0), "advswarm/lab/tello-2/alive/0"),
         (
             Key::per_robot(s.clone(), r.clone(), Topic::Camera).unwrap(),
             "advswarm/lab/tello-2/camera",
@@ -100,6 +114,18 @@ fn exact_key_strings() {
     assert_eq!(k.robot().map(RobotId::as_str), Some("tello-2"));
     assert_eq!(k.topic(), Topic::State);
     assert_eq!(Key::parse("advswarm/lab/clock").unwrap().robot(), None);
+    // A token names its run, in decimal, once: the old unscoped key is no key of ours.
+    assert_eq!(Key::parse("advswarm/lab/r1/alive/7").unwrap().run(), Some(7));
+    assert_eq!(Key::parse("advswarm/lab/r1/state").unwrap().run(), None);
+    for bad in [
+        "advswarm/lab/r1/alive",
+        "advswarm/lab/r1/alive/07",
+        "advswarm/lab/r1/alive/x",
+        "advswarm/lab/r1/alive/18446744073709551616",
+        "advswarm/lab/r1/alive/1/2",
+    ] {
+        assert!(Key::parse(bad).is_err(), "{bad}");
+    }
 }
 
 #[test]
@@ -111,8 +137,10 @@ fn selector_strings() {
     );
     assert_eq!(
         Selector::every_robot(s.clone(), Topic::Alive).unwrap().to_string(),
-        "advswarm/lab/*/alive"
+        "advswarm/lab/*/alive/*"
     );
+    assert_eq!(Selector::alive_in_run(s.clone(), 9).to_string(), "advswarm/lab/*/alive/9");
+    assert_eq!(Selector::alive_of(s.clone(), rid("r1")).to_string(), "advswarm/lab/r1/alive/*");
     assert_eq!(
         Selector::every_robot(s.clone(), Topic::AttackLog).unwrap().to_string(),
         "advswarm/lab/attack/*/log"

@@ -11,13 +11,17 @@ use proptest::prelude::*;
 use zenoh::key_expr::KeyExpr;
 
 fn any_key() -> impl Strategy<Value = Key> {
-    (swarm_name(), robot_id(), prop::sample::select(Topic::ALL.to_vec())).prop_map(|(s, r, t)| {
-        if t.is_per_robot() {
-            Key::per_robot(s, r, t).unwrap()
-        } else {
-            Key::swarm_wide(s, t).unwrap()
-        }
-    })
+    (swarm_name(), robot_id(), prop::sample::select(Topic::ALL.to_vec()), any::<u64>()).prop_map(
+        |(s, r, t, run)| {
+            if t == Topic::Alive {
+                Key::alive(s, r, run)
+            } else if t.is_per_robot() {
+                Key::per_robot(s, r, t).unwrap()
+            } else {
+                Key::swarm_wide(s, t).unwrap()
+            }
+        },
+    )
 }
 
 /// Every key of two swarms and three robots (one of them named like a topic, in other case).
@@ -28,7 +32,13 @@ fn universe() -> Vec<Key> {
         for t in Topic::ALL {
             if t.is_per_robot() {
                 for r in ["r1", "r2", "State"] {
-                    keys.push(Key::per_robot(s.clone(), rid(r), t).unwrap());
+                    match t {
+                        // Two runs' tokens of each robot.
+                        Topic::Alive => {
+                            keys.extend([7, 8].map(|run| Key::alive(s.clone(), rid(r), run)))
+                        }
+                        _ => keys.push(Key::per_robot(s.clone(), rid(r), t).unwrap()),
+                    }
                 }
             } else {
                 keys.push(Key::swarm_wide(s.clone(), t).unwrap());
@@ -46,6 +56,9 @@ fn selectors() -> Vec<Selector> {
         sels.push(Selector::robot(s.clone(), rid("r1")));
         sels.push(Selector::key(Key::clock(s.clone())));
         sels.push(Selector::key(Key::attack_log(s.clone(), rid("r2"))));
+        sels.push(Selector::key(Key::alive(s.clone(), rid("r2"), 8)));
+        sels.push(Selector::alive_in_run(s.clone(), 7));
+        sels.push(Selector::alive_of(s.clone(), rid("State")));
         for t in Topic::ALL.into_iter().filter(|t| t.is_per_robot()) {
             sels.push(Selector::every_robot(s.clone(), t).unwrap());
         }

@@ -98,7 +98,7 @@ pub fn rights(exp: &Experiment, role: &Role) -> anyhow::Result<Rights> {
             if exp.link_plan().is_some_and(|p| p.needs_positions()) {
                 r.subscribe.push(every_robot(exp, Topic::Truth)?);
             }
-            r.token.push(Key::alive(swarm, me.clone()).to_string());
+            r.token.push(Selector::alive_of(swarm, me.clone()).to_string());
         }
         Role::Attacker => {
             let image = exp.attack.as_ref().is_some_and(|a| a.has_image_models());
@@ -115,7 +115,7 @@ pub fn rights(exp: &Experiment, role: &Role) -> anyhow::Result<Rights> {
             r.subscribe.push(clock);
             let me =
                 RobotId::new(advswarm_experiment::ATTACKER_NAME).map_err(anyhow::Error::from)?;
-            r.token.push(Key::alive(swarm, me).to_string());
+            r.token.push(Selector::alive_of(swarm, me).to_string());
         }
         Role::Observer => r.subscribe.push(everything(exp)),
         // A delaying proxy relays bytes; it never opens a session of its own.

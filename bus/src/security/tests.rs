@@ -45,10 +45,12 @@ fn a_robot_puts_only_on_its_own_keys_and_nobody_else_on_them() {
                 r.put.iter().any(|k| k.ends_with("/state")),
                 "{path}: {robot} publishes its state"
             );
-            for key in r.put.iter().chain(&r.token) {
+            for key in &r.put {
                 assert!(key.starts_with(&mine), "{path}: {robot} may put on {key}");
                 assert!(!key.contains('*'), "{path}: {robot}'s put {key} is a wildcard");
             }
+            // Its own token in any run (credentials serve many runs), and no other.
+            assert_eq!(r.token, [format!("{mine}alive/*")], "{path}: {robot}'s tokens");
             for other in Role::all(&exp).into_iter().filter(|o| *o != Role::Agent(robot.clone())) {
                 for key in rights(&exp, &other).unwrap().put {
                     if other == Role::Router(None) {

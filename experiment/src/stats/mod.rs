@@ -412,7 +412,7 @@ pub struct JoinAgent {
     pub robot: String,
     /// `external`, or the command the launcher started.
     pub program: String,
-    /// Its liveliness token, `advswarm/<swarm>/<robot>/alive`, which it declares once it can
+    /// Its liveliness token, `advswarm/<swarm>/<robot>/alive/<run>`, which it declares once it can
     /// hear tick 0.
     pub token: String,
     /// On a secure bus: its role's credentials directory (`agent-<robot>/`, with a whole Zenoh

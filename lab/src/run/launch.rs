@@ -70,7 +70,7 @@ pub async fn execute_as(
     // an agent of another program everything else it needs.
     let join = outside::join_info(&exp, &common);
     let scribe = Scribe::start(&exp, &run, &bus.session, run_id).await?;
-    let mut outsiders = outside::Outsiders::watch(&exp, &bus.session).await?;
+    let mut outsiders = outside::Outsiders::watch(&exp, &bus.session, run_id).await?;
     let identity =
         advswarm_experiment::stats::RunIdentity { run_id: common.run_id, seed, join: join.clone() };
     rundir::write_json(&run.run_json(), &identity)?;

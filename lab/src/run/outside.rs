@@ -38,7 +38,7 @@ pub(super) fn join_info(exp: &Experiment, common: &CommonArgs) -> Option<JoinInf
             JoinAgent {
                 robot: robot.as_str().to_owned(),
                 program: program.describe(),
-                token: Key::alive(exp.swarm().clone(), robot.clone()).to_string(),
+                token: Key::alive(exp.swarm().clone(), robot.clone(), common.run_id).to_string(),
                 credentials,
                 args: common.agent_args(robot).iter().map(text).collect(),
             }
@@ -87,17 +87,23 @@ pub(super) struct Outsiders {
     /// Whether each one ever joined (so that its token going is a departure).
     joined: Vec<bool>,
     rx: mpsc::UnboundedReceiver<Inbound<usize>>,
+    /// The run whose tokens these are.
+    run: u64,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
 impl Outsiders {
     /// Subscribes to their tokens (history: those already declared come first).
-    pub async fn watch(exp: &Experiment, session: &zenoh::Session) -> anyhow::Result<Self> {
+    pub async fn watch(
+        exp: &Experiment,
+        session: &zenoh::Session,
+        run: u64,
+    ) -> anyhow::Result<Self> {
         let (tx, rx) = mpsc::unbounded_channel();
         let mut robots = Vec::new();
         let mut subscribers = Vec::new();
         for (n, (i, program)) in exp.outside_agents().enumerate() {
-            let key = Key::alive(exp.swarm().clone(), exp.robot_id(i).clone()).to_key_expr();
+            let key = Key::alive(exp.swarm().clone(), exp.robot_id(i).clone(), run).to_key_expr();
             subscribers
                 .push(advswarm_bus::subscribe_liveliness(session, key, n, tx.clone()).await?);
             robots.push((i, matches!(program, AgentProgram::External)));
@@ -108,6 +114,7 @@ impl Outsiders {
             up: vec![false; n],
             joined: vec![false; n],
             rx,
+            run,
             _subscribers: subscribers,
         })
     }
@@ -153,7 +160,7 @@ impl Outsiders {
             if started.elapsed() >= wait {
                 let (i, _) = self.robots[first];
                 let robot = exp.robot_id(i);
-                let key = Key::alive(exp.swarm().clone(), robot.clone()).to_string();
+                let key = Key::alive(exp.swarm().clone(), robot.clone(), self.run).to_string();
                 let waited_ms = u64::try_from(wait.as_millis()).unwrap_or(u64::MAX);
                 return Ok(Some(Failure::new(
                     agent_process(robot.as_str()),

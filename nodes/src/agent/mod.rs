@@ -206,7 +206,7 @@ impl Parts {
         subs.push(bus::subscribe(&session, clock, Tag::Clock, tx.clone()).await?);
         let topology = Key::topology(swarm.clone()).to_key_expr();
         subs.push(bus::subscribe(&session, topology, Tag::Topology, tx.clone()).await?);
-        let alive = Selector::every_robot(swarm.clone(), Topic::Alive)?.to_key_expr();
+        let alive = Selector::alive_in_run(swarm.clone(), args.run_id).to_key_expr();
         subs.push(bus::subscribe_liveliness(&comm, alive, Tag::Alive, tx.clone()).await?);
         let realtime = exp.experiment.clock == ClockKind::Realtime;
         let log = RunDir::new(&args.out).agent_csv(me.as_str());
@@ -295,14 +295,14 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
     }
     // The token goes up after the subscriptions, so the simulator starts only when this agent
     // can hear tick 0.
-    let alive = Key::alive(swarm.clone(), me.clone()).to_key_expr();
+    let alive = Key::alive(swarm.clone(), me.clone(), args.run_id).to_key_expr();
     // On a separate communication network the neighbours watch the token there. Our state
     // subscriptions went out before it, so a neighbour that sees it has them too (Zenoh keeps
     // declarations in order along a route); once we see every neighbour's, the paths both ways
     // are set up, and only then does the main token tell the simulator to start — otherwise
     // tick 0's states could cross two routers before the subscriptions did and be lost.
     let comm_token = if separate_comm {
-        Some(agent.declare_comm_token(&comm, &alive, &swarm).await?)
+        Some(agent.declare_comm_token(&comm, &alive, &swarm, args.run_id).await?)
     } else {
         None
     };
@@ -349,6 +349,7 @@ impl<D: Drive> Agent<D> {
         comm: &zenoh::Session,
         alive: &zenoh::key_expr::KeyExpr<'static>,
         swarm: &advswarm_protocol::SwarmName,
+        run: u64,
     ) -> anyhow::Result<zenoh::liveliness::LivelinessToken> {
         let token = comm
             .liveliness()
@@ -363,7 +364,7 @@ impl<D: Drive> Agent<D> {
             .collect();
         let wait = Duration::from_secs(30);
         if let Err(missing) =
-            advswarm_bus::process::wait_for_tokens(comm, swarm, &neighbours, wait).await
+            advswarm_bus::process::wait_for_tokens(comm, swarm, run, &neighbours, wait).await
         {
             tracing::warn!("neighbours not visible on the communication network: {missing:?}");
         }

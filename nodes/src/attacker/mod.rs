@@ -117,7 +117,7 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     drop(tx);
     let token = session
         .liveliness()
-        .declare_token(Key::alive(swarm.clone(), me.clone()).to_key_expr())
+        .declare_token(Key::alive(swarm.clone(), me.clone(), args.run_id).to_key_expr())
         .await
         .bus_context(|| "liveliness token")?;
 

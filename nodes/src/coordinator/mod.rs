@@ -18,7 +18,7 @@ use advswarm_experiment::rundir::{self, RunDir};
 use advswarm_experiment::stats::CoordinatorStats;
 use advswarm_experiment::stats::Percentiles;
 use advswarm_experiment::tello::TeamRule;
-use advswarm_protocol::{Clock, ClockMode, Header, Key, RobotId, Selector, Topic, Topology};
+use advswarm_protocol::{Clock, ClockMode, Header, Key, RobotId, Selector, Topology};
 use anyhow::Context;
 use std::time::{Duration, Instant};
 
@@ -84,7 +84,7 @@ pub async fn run(coordinator: &CoordinatorArgs) -> anyhow::Result<()> {
             let mut word = preflight::Word::declare(&session, &exp, args.run_id, None).await?;
             stats.took_off = true;
             // Said until every drone is in the air (an agent that missed it hears the next).
-            let up = advswarm_bus::process::wait_for_tokens(&session, &swarm, &waiting, STARTUP_TIMEOUT);
+            let up = advswarm_bus::process::wait_for_tokens(&session, &swarm, args.run_id, &waiting, STARTUP_TIMEOUT);
             let mut up = std::pin::pin!(up);
             loop {
                 tokio::select! {
@@ -96,7 +96,7 @@ pub async fn run(coordinator: &CoordinatorArgs) -> anyhow::Result<()> {
                 }
             }
             // Held for the run: the subscriber feeds `lost` while it lives.
-            let (_tokens, lost) = watch_tokens(&session, &exp).await?;
+            let (_tokens, lost) = watch_tokens(&session, &exp, args.run_id).await?;
             let members = Members(&waiting);
             let team = Team { members, rule, robots: ids.len() };
             ticks(&exp, &mut clock, &mut topology, &clock_msg, &header, &mut stats, lost, team)
@@ -155,12 +155,13 @@ struct Team<'a> {
 async fn watch_tokens(
     session: &zenoh::Session,
     exp: &Experiment,
+    run: u64,
 ) -> anyhow::Result<(
     zenoh::pubsub::Subscriber<()>,
     tokio::sync::mpsc::UnboundedReceiver<bus::Inbound<()>>,
 )> {
     let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
-    let key = Selector::every_robot(exp.swarm().clone(), Topic::Alive)?.to_key_expr();
+    let key = Selector::alive_in_run(exp.swarm().clone(), run).to_key_expr();
     let sub = bus::subscribe_liveliness(session, key, (), tx).await?;
     Ok((sub, rx))
 }
@@ -258,14 +259,14 @@ mod tests {
     fn only_a_member_whose_token_goes_is_lost() {
         let names = ["r1".to_owned(), "r2".to_owned(), "attacker".to_owned()];
         let members = Members(&names);
-        assert_eq!(members.lost("advswarm/tello/r2/alive", Delete).as_deref(), Some("r2"));
+        assert_eq!(members.lost("advswarm/tello/r2/alive/5", Delete).as_deref(), Some("r2"));
         assert_eq!(
-            members.lost("advswarm/tello/attacker/alive", Delete).as_deref(),
+            members.lost("advswarm/tello/attacker/alive/5", Delete).as_deref(),
             Some("attacker")
         );
         // A token that appears, one of a robot the run does not have, a key that is no token.
-        assert_eq!(members.lost("advswarm/tello/r2/alive", Put), None);
-        assert_eq!(members.lost("advswarm/tello/r9/alive", Delete), None);
+        assert_eq!(members.lost("advswarm/tello/r2/alive/5", Put), None);
+        assert_eq!(members.lost("advswarm/tello/r9/alive/5", Delete), None);
         assert_eq!(members.lost("not/a/key", Delete), None);
     }
 }

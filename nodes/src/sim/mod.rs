@@ -245,7 +245,7 @@ impl Sim {
         // must fly meanwhile.
         let swarm = self.swarm.clone();
         let waited = tokio::select! {
-            r = advswarm_bus::process::wait_for_tokens(session, &swarm, &waiting, STARTUP_TIMEOUT) => r,
+            r = advswarm_bus::process::wait_for_tokens(session, &swarm, self.run, &waiting, STARTUP_TIMEOUT) => r,
             r = self.fly_untimed() => r.map(|()| Ok(()))?,
         };
         waited.map_err(|missing| anyhow::anyhow!("agents never came up: {missing:?}"))?;
