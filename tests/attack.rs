@@ -344,3 +344,68 @@ fn the_papers_loop_timing_is_seeded_and_the_overloaded_robot_falls_behind() {
             .unwrap();
     assert_eq!(stats["busy_ticks"].as_u64(), Some(n_busy as u64));
 }
+
+#[test]
+fn one_sigint_stops_a_reproduce_batch_within_five_seconds_and_leaves_no_process() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::TempDir::new().unwrap();
+    let out = dir.path().join("repro");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .args(["reproduce", "--seeds", "3", "--only", "2,3,4", "--perception", "oracle"])
+        .args(["--jobs", "1", "--out"])
+        .arg(&out)
+        .arg("--configs")
+        .arg(common::root().join("configs/paper"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once the first run's processes are up: every pid of it, then one SIGINT to the batch.
+    let started = Instant::now();
+    let processes = loop {
+        let found = walk(&out).into_iter().find(|p| p.ends_with("processes.json"));
+        if let Some(path) = found
+            && let Ok(text) = std::fs::read_to_string(&path)
+            && let Ok(list) = serde_json::from_str::<Vec<serde_json::Value>>(&text)
+        {
+            break list;
+        }
+        assert!(started.elapsed() < Duration::from_secs(60), "no run started");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let pids: Vec<u32> =
+        processes.iter().filter_map(|p| p["pid"].as_u64()).map(|p| p as u32).collect();
+    kill_pid(child.id(), Signal::SIGINT);
+    let signalled = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if signalled.elapsed() > Duration::from_secs(5) {
+            let _ = child.kill();
+            panic!("reproduce still running 5 s after one SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut log = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut log).unwrap();
+    assert!(!status.success(), "an interrupted batch is no success: {log}");
+    assert!(log.contains("SIGINT: stopping the 1 runs in flight"), "{log}");
+    assert!(log.contains("of 9 runs not started"), "{log}");
+    let left = advswarm_testkit::processes::wait_all_dead(&pids, Duration::from_secs(1));
+    assert!(left.is_empty(), "processes of the interrupted run left: {left:?}");
+}
+
+/// Every file under `dir`.
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}

@@ -5,9 +5,14 @@
 //! The runs are futures of the calling thread's `block_on`, not spawned tasks: a child's
 //! parent-death signal fires when the thread that spawned it ends (run/process.rs), and a
 //! worker thread that enters Zenoh's `block_in_place` may end before the run does.
+//!
+//! One SIGINT, SIGTERM or SIGHUP stops the batch: every run in flight hears it too and stops
+//! its processes (within their 3 s grace), none more is started, and the runs not made count as
+//! failed, so the tables say they are incomplete. A second signal ends the batch at once (its
+//! children die with it: their parent-death signal).
 
 use crate::progress::Progress;
-use crate::run::{Executed, execute};
+use crate::run::{Executed, execute, launcher_signal};
 use advswarm_experiment::rundir::RunDir;
 use anyhow::Context;
 use std::path::PathBuf;
@@ -62,8 +67,11 @@ pub fn run_all<K: Clone, R>(
         use futures_util::stream::{FuturesUnordered, StreamExt};
         let mut queue = jobs.into_iter();
         let mut running = FuturesUnordered::new();
+        let mut signal = std::pin::pin!(launcher_signal());
+        let mut stopping: Option<&'static str> = None;
         loop {
-            while running.len() < parallel.max(1)
+            while stopping.is_none()
+                && running.len() < parallel.max(1)
                 && let Some(job) = queue.next()
             {
                 running.push(async move {
@@ -73,7 +81,24 @@ pub fn run_all<K: Clone, R>(
                     (job, run)
                 });
             }
-            let Some((job, run)) = running.next().await else { break };
+            let next = tokio::select! {
+                next = running.next() => next,
+                name = &mut signal => {
+                    if stopping.is_some() {
+                        progress.line(&format!("{name} again: stopping now"));
+                        std::process::exit(130);
+                    }
+                    stopping = Some(name);
+                    progress.line(&format!(
+                        "{name}: stopping the {} runs in flight and starting no more (again to \
+                         stop at once)",
+                        running.len()
+                    ));
+                    signal.set(launcher_signal());
+                    continue;
+                }
+            };
+            let Some((job, run)) = next else { break };
             done += 1;
             progress.inc();
             let elapsed = started.elapsed().as_secs_f64();
@@ -99,6 +124,14 @@ pub fn run_all<K: Clone, R>(
                     progress.line(&format!("{head}: {e:#}"));
                 }
             }
+        }
+        if let Some(name) = stopping {
+            let left = queue.count();
+            failures += left;
+            progress.line(&format!(
+                "{name}: {left} of {total} runs not started; what finished is in the tables, \
+                 which are incomplete"
+            ));
         }
     });
     progress.finish();

@@ -15,6 +15,7 @@ mod lab;
 mod launch;
 mod outside;
 pub(crate) mod process;
+mod resources;
 mod scribe;
 mod supervise;
 mod tee;
@@ -28,6 +29,7 @@ use anyhow::Context;
 pub use binary::{ChildExecutable, child_executable, running_as_advswarm, set_child_executable};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+pub(crate) use supervise::launcher_signal;
 use verdict::Verdict;
 
 /// Arguments of `advswarm run`.

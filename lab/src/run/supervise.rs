@@ -297,7 +297,7 @@ fn child_tick(run: &RunDir, exp: &Experiment, child: &Child, clock: Option<u64>)
 }
 
 /// Resolves on SIGINT, SIGTERM or SIGHUP to the launcher, with the signal's name.
-pub(super) async fn launcher_signal() -> &'static str {
+pub(crate) async fn launcher_signal() -> &'static str {
     use tokio::signal::unix::{SignalKind, signal};
     match (
         signal(SignalKind::interrupt()),
