@@ -217,6 +217,26 @@ fn a_recorded_run_has_one_channel_per_key_with_every_tick_and_plays_back_into_fr
         }
         assert_eq!(row[col("p_norm2")].parse::<f64>().unwrap(), line["P_norm2"].as_f64().unwrap());
     }
+    // Cut short, the recording replays as far as it goes and says it is damaged: no success.
+    let bytes = std::fs::read(&mcap).unwrap();
+    let cut = recorded.out.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 5]).unwrap();
+    let partial = recorded.out.join("replay-cut.jsonl");
+    let output = Command::new(env!("CARGO_BIN_EXE_advswarm"))
+        .args(["replay", "--mcap", cut.to_str().unwrap(), "--robot", "r2", "--out"])
+        .arg(&partial)
+        .arg("--config")
+        .arg(recorded.out.join("config.toml"))
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "a damaged recording replayed as a success: {said}");
+    assert!(
+        said.contains("cut.mcap is damaged") && said.contains("ticks of r2 before it"),
+        "{said}"
+    );
+    let replayed_ticks = std::fs::read_to_string(&partial).unwrap().lines().count();
+    assert!((1..=lines.len()).contains(&replayed_ticks), "{replayed_ticks} of {}", lines.len());
 
     // Fresh agents, no simulator, no attacker: the recording in the world's seat.
     let played = Run::new(&config).args(&["--play", mcap.to_str().unwrap()]).finish();

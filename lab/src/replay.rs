@@ -249,6 +249,14 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
                 .with_context(|| format!("{} tick {}", file.display(), tick.k))?;
         }
         r.finish(0)?;
+        // Replayed as far as it goes; a damaged recording is no success.
+        if let Some(why) = &trace.ended_early {
+            anyhow::bail!(
+                "{} is damaged ({why}): replayed the {} ticks of {robot} before it",
+                file.display(),
+                trace.ticks.len()
+            );
+        }
         return Ok(ExitCode::SUCCESS);
     }
     let Some(trace) = &args.trace else { anyhow::bail!("give --trace FILE or --mcap FILE") };

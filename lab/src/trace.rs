@@ -39,6 +39,9 @@ pub struct RobotTrace {
     pub refused: u64,
     /// The key the boxes came from.
     pub boxes_key: String,
+    /// Why the recording ended before its end (damaged: cut, or a chunk that does not read),
+    /// when it did; what came before is in `ticks`.
+    pub ended_early: Option<String>,
 }
 
 #[derive(Default)]
@@ -101,9 +104,7 @@ pub fn robot_trace(file: &Path, exp: &Experiment, robot: &str) -> anyhow::Result
             undecodable += 1;
         }
     }
-    if let Some(why) = &reading.ended_early {
-        eprintln!("replay: {} ends early ({why}): replaying what came before", file.display());
-    }
+    let ended_early = reading.ended_early.clone();
     let mut ticks = Vec::new();
     let mut incomplete = 0;
     for (k, parts) in by_tick {
@@ -144,7 +145,7 @@ pub fn robot_trace(file: &Path, exp: &Experiment, robot: &str) -> anyhow::Result
         };
         ticks.push(Tick { k, line, r_wc });
     }
-    Ok(RobotTrace { ticks, incomplete, undecodable, refused, boxes_key })
+    Ok(RobotTrace { ticks, incomplete, undecodable, refused, boxes_key, ended_early })
 }
 
 #[cfg(test)]

@@ -191,15 +191,20 @@ impl Player<'_> {
             }
             self.send(&m).await?;
         }
-        if let Some(why) = &reading.ended_early {
-            eprintln!("play: {} ends early ({why}): played what came before", file.display());
-        }
         eprintln!(
             "played {} messages in {:.2} s ({derived} on Foxglove's channels left out)",
             self.sent,
             started.elapsed().as_secs_f64()
         );
-        Ok(())
+        // A damaged recording is played as far as it goes, and said to be damaged.
+        match &reading.ended_early {
+            Some(why) => anyhow::bail!(
+                "{} is damaged ({why}): played the {} messages before it",
+                file.display(),
+                self.sent
+            ),
+            None => Ok(()),
+        }
     }
 
     /// The simulator's lockstep with the recording for a world.
@@ -270,9 +275,6 @@ impl Player<'_> {
         // The stop tick, and whatever came after it, went out with the last batch; say it
         // twice more as the simulator does (duplicates are harmless).
         let loop_s = started.elapsed().as_secs_f64();
-        if let Some(why) = &cursor.reading.ended_early {
-            eprintln!("play: {} ends early ({why}): played what came before", args.file.display());
-        }
         if let Some(out) = &args.out {
             let stats = SimStats {
                 dropped: wait.drops,
@@ -286,7 +288,13 @@ impl Player<'_> {
             rundir::write_json(&RunDir::new(out).sim_stats(), &stats)?;
         }
         eprintln!("played {ticks} ticks ({} messages) in lockstep in {loop_s:.2} s", self.sent);
-        Ok(())
+        match &cursor.reading.ended_early {
+            Some(why) => anyhow::bail!(
+                "{} is damaged ({why}): played the {ticks} ticks before it",
+                args.file.display()
+            ),
+            None => Ok(()),
+        }
     }
 
     /// Plays tick k: every selected world message up to the first of a later tick (kept in
