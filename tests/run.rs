@@ -375,3 +375,36 @@ fn a_full_disk_fails_the_run_naming_the_file_and_the_process_and_leaves_no_empty
     eprintln!("whole after the full disk: {checked:?}");
     drop(fs);
 }
+
+#[test]
+fn a_team_more_processes_than_the_host_can_run_is_refused_with_the_numbers() {
+    // One robot more than 64 agent processes a core, one process each.
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let n = 64 * cores + 1;
+    let ring =
+        std::fs::read_to_string(common::root().join("configs/topology/ring100.toml")).unwrap();
+    let (head, rest) = ring.split_at(ring.find("[[robots]]").unwrap());
+    let tail = &rest[rest.find("[topology]").unwrap()..];
+    let robots: String = (1..=n)
+        .map(|i| {
+            let x = i as f64 * 0.3;
+            format!(
+                "[[robots]]\nname = \"r{i}\"\nposition = [{x}, -4.0, 0.7]\noffset = [{x}, 0.0]\n\n"
+            )
+        })
+        .collect();
+    let text = format!("{head}{robots}{tail}").replacen(
+        "robots_per_process = 34 ",
+        "robots_per_process = 1 ",
+        1,
+    );
+    let started = std::time::Instant::now();
+    let run = Run::new(&text).finish();
+    assert!(!run.status.success(), "{}", run.stderr);
+    let said =
+        format!("{n} robots, 1 a process: {n} agent processes, more than this host's {cores}");
+    assert!(run.stderr.contains(&said), "{}", run.stderr);
+    assert!(run.stderr.contains("set [agent] robots_per_process = 2 or more"), "{}", run.stderr);
+    assert!(started.elapsed() < Duration::from_secs(60));
+    assert!(!run.out.join("logs/sim.log").exists(), "nothing was spawned");
+}

@@ -189,6 +189,7 @@ pub async fn execute_as(
 /// drones only, a recording in the world's seat of a lockstep run on an open bus, a flight's
 /// own checks.
 fn check_launch(exp: &Experiment, config_path: &Path, launch: &Launch) -> anyhow::Result<()> {
+    super::resources::check(exp).with_context(|| format!("{}", config_path.display()))?;
     let real = exp.tello.as_ref().is_some_and(|t| !t.virtual_drones);
     match launch {
         // The simulator's world is not the room a real drone flies in.
