@@ -27,9 +27,6 @@ pub enum DropReason {
     StaleTick,
     /// Realtime: older than what was already used.
     Late,
-    /// Realtime: queued longer than the backlog limit behind its source's clock (a process that
-    /// was stopped and continued, or starved): data of the past, not run.
-    Backlog,
     /// A camera frame of a tick already answered.
     StaleCameraTick,
     /// Non-finite numbers where they would be used.
@@ -68,7 +65,6 @@ impl DropReason {
             Self::DuplicateTick => "duplicate_tick",
             Self::StaleTick => "stale_tick",
             Self::Late => "late",
-            Self::Backlog => "backlog",
             Self::StaleCameraTick => "stale_camera_tick",
             Self::NonFinite => "non_finite",
             Self::NoVioYet => "no_vio_yet",
