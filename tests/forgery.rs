@@ -11,8 +11,8 @@
 mod common;
 
 use advswarm_protocol::{
-    Clock, Command, Covariance6, Detection, Detections, Header, RobotId, State, SwarmName, Vio,
-    decode, encode,
+    Clock, ClockMode, Command, Covariance6, Detection, Detections, Header, RobotId, State,
+    SwarmName, Topology, Vio, decode, encode,
 };
 use common::{Run, exp01_with, field, read_csv, run_id_of, spawn_run, summary};
 use serde_json::Value;
@@ -214,7 +214,7 @@ fn realtime_single_forgeries_end_nothing_and_freeze_nothing() {
     let d = drops(&s, "agent-r2");
     assert!(count(&d, "future_tick") >= 1, "the far tick is refused: {d}");
     assert!(
-        count(&d, "stale_stamp") + count(&d, "late") >= 1,
+        count(&d, "bad_stamp") + count(&d, "stale_stamp") + count(&d, "late") >= 1,
         "the stamp in the past costs nothing: {d}"
     );
     assert!(
@@ -238,6 +238,82 @@ fn realtime_single_forgeries_end_nothing_and_freeze_nothing() {
     }
     let truth = s["formation"]["pairs"]["r2-r1"]["truth"]["rms_m"].as_f64().unwrap_or(f64::NAN);
     assert!(truth <= 0.2, "the formation holds on truth: {truth} m");
+}
+
+/// The realtime Exp. 1 of these tests: 400 ticks at 50 Hz, the RMS from 4 s.
+const REALTIME: [(&str, &str); 3] = [
+    ("clock = \"lockstep\"", "clock = \"realtime\""),
+    ("ticks = 1000", "ticks = 400"),
+    ("rms_from_s = 10.0", "rms_from_s = 4.0"),
+];
+
+fn truth_rms(s: &Value) -> f64 {
+    s["formation"]["pairs"]["r2-r1"]["truth"]["rms_m"].as_f64().unwrap_or(f64::NAN)
+}
+
+/// Realtime, open bus, once each at tick 100: a graph from the next tick with weights 1 000, a
+/// stop, a clock 2²² ticks ahead and one 30 ticks ahead (each stamped at its own tick's time),
+/// and r2's detections of the next tick stamped 4.9 s ahead (inside the old 5 s window). Each
+/// is judged against the plan and this host's clock, never against the last message heard:
+/// refused and counted, every robot flies every tick to the end, and the formation on ground
+/// truth is within 0.1 m of the unforged run's.
+#[test]
+fn realtime_forged_graph_stop_clocks_and_a_future_stamp_leave_the_formation_as_it_was() {
+    let clean = Run::new(&config_on(common::free_port(), &REALTIME)).finish();
+    assert!(clean.status.success(), "{}", clean.stderr);
+    let unforged = truth_rms(&summary(&clean));
+    let port = common::free_port();
+    let run = Run::new(&config_on(port, &REALTIME));
+    let mut child = spawn_run(&run);
+    let id = run_id_of(&run);
+    let tick_ns = 20_000_000; // 50 Hz
+    let sent = forge_along(port, id, &mut child, |k, stamp| {
+        if k != 100 {
+            return Vec::new();
+        }
+        let clock = |tick: u64, stamp: u64, stop: bool| Clock {
+            header: header("r1", tick, stamp, id),
+            tick,
+            t_s: stamp as f64 * 1e-9,
+            dt_s: 0.02,
+            mode: ClockMode::Realtime,
+            stop,
+            topology_tick: Some(0),
+        };
+        let robots = vec![RobotId::new("r1").unwrap(), RobotId::new("r2").unwrap()];
+        let graph = Topology::new(header("r1", k + 1, stamp, id), robots, vec![0.0, 1e3, 1e3, 0.0])
+            .unwrap();
+        let far = k + (1 << 22);
+        vec![
+            ("advswarm/paper/topology".into(), encode(&graph)),
+            ("advswarm/paper/clock".into(), encode(&clock(k, stamp, true))),
+            ("advswarm/paper/clock".into(), encode(&clock(far, far * tick_ns, false))),
+            ("advswarm/paper/clock".into(), encode(&clock(k + 30, (k + 30) * tick_ns, false))),
+            (
+                "advswarm/paper/r2/detections".into(),
+                encode(&lure(header("r2", k + 1, stamp + 4_900_000_000, id))),
+            ),
+        ]
+    });
+    assert_eq!(sent, 5, "the forger sent its five messages");
+    let done = run.wait(&mut child);
+    assert!(done.status.success(), "{}", done.stderr);
+    let s = summary(&done);
+    assert_eq!(field(&s, "run.outcome"), &Value::from("completed"));
+    for robot in ["r1", "r2"] {
+        let d = drops(&s, &format!("agent-{robot}"));
+        for reason in ["off_plan", "early_stop", "future_tick"] {
+            assert!(count(&d, reason) >= 1, "{robot}: {reason} not counted: {d}");
+        }
+        let (_, rows) = read_csv(&done.out.join(format!("agent-{robot}.csv")));
+        assert!(rows.len() >= 390, "{robot} logged {} of 400 ticks", rows.len());
+    }
+    assert!(count(&drops(&s, "agent-r2"), "bad_stamp") >= 1, "the 4.9 s stamp is refused");
+    let forged = truth_rms(&s);
+    assert!(
+        (forged - unforged).abs() <= 0.1,
+        "truth formation RMS {forged:.3} m forged, {unforged:.3} m not"
+    );
 }
 
 /// Lockstep under `dt_jitter`: a frame or state of the coming tick stamped with the nominal

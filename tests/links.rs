@@ -452,3 +452,86 @@ fn in_realtime_a_skew_past_the_stamp_window_cuts_a_robot_off_and_one_within_it_d
     assert!(bad_stamps("r2") > 50, "r2 refused its neighbours' stamps: {}", bad_stamps("r2"));
     assert!(bad_stamps("r3") > 50, "r3 refused r2's stamps: {}", bad_stamps("r3"));
 }
+
+/// Realtime, open bus: r2's agent stopped for 8 s (SIGSTOP) once the team has converged. On
+/// waking it refuses the inputs queued meanwhile and goes on at the clock's tick, instead of
+/// flying its backlog of stale states and commands out in a burst; its stats record the gap.
+/// While it stood still its drone flew on uncommanded (nothing bounds that), but 8 s after it
+/// woke the formation on ground truth is within 0.1 m of the unpaused run's.
+#[test]
+fn in_realtime_an_agent_stopped_for_8_s_drops_its_backlog_and_goes_on_at_the_clocks_tick() {
+    let realtime = [
+        ("clock = \"lockstep\"", "clock = \"realtime\""),
+        ("ticks = 1000", "ticks = 1100"),
+        ("rms_from_s = 10.0", "rms_from_s = 18.0"),
+    ];
+    let clean = run_ok(&exp01_with(&realtime));
+    let pause = "[[faults]]\nkind = \"pause\"\nrobot = \"r2\"\nfrom_tick = 100\nfor_ticks = 400\n";
+    let done = run_ok(&format!("{}\n{pause}", exp01_with(&realtime)));
+    assert!(done.stderr.contains("pause[0]: stopped agent-r2 (SIGSTOP)"), "{}", done.stderr);
+    let stats: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(done.out.join("agent-r2.stats.json")).unwrap(),
+    )
+    .unwrap();
+    let gaps = stats["stood_still"].as_array().unwrap();
+    assert_eq!(gaps.len(), 1, "one gap: {gaps:?}");
+    let (at, resumed) =
+        (gaps[0]["at_tick"].as_u64().unwrap(), gaps[0]["resumed_at_tick"].as_u64().unwrap());
+    assert!(gaps[0]["for_s"].as_f64().unwrap() > 7.0, "{gaps:?}");
+    assert!((90..=115).contains(&at) && (480..=520).contains(&resumed), "{gaps:?}");
+    assert!(
+        stats["dropped"]["counts"]["backlog"].as_u64().unwrap_or(0) > 100,
+        "the queue is refused: {}",
+        stats["dropped"]
+    );
+    // No tick of the backlog was run: r2's log jumps from the pause to the clock's tick.
+    let ticks = logged_ticks(&done.out);
+    assert!(!ticks["r2"].iter().any(|k| (at + 2..resumed).contains(k)), "a backlog tick ran");
+    assert!(ticks["r2"].iter().filter(|&&k| k >= resumed).count() > 200, "r2 flew on");
+    let rms = |d: &common::Finished| {
+        let s = common::summary(d);
+        s["formation"]["pairs"]["r2-r1"]["truth"]["rms_m"].as_f64().unwrap()
+    };
+    let (paused, unpaused) = (rms(&done), rms(&clean));
+    assert!(
+        (paused - unpaused).abs() <= 0.1,
+        "truth formation RMS {paused:.3} m paused, {unpaused:.3} m not"
+    );
+}
+
+/// Realtime: the same stop, but of nobody's planning (a SIGSTOP from outside, 3 s): the run
+/// completes, is reported "degraded" with r2's missed ticks, and exits 3, not 0.
+#[test]
+fn in_realtime_an_unplanned_stop_of_an_agent_makes_the_run_degraded_with_its_own_exit_code() {
+    use nix::sys::signal::Signal;
+    use std::time::Duration;
+    let config = exp01_with(&[
+        ("clock = \"lockstep\"", "clock = \"realtime\""),
+        ("ticks = 1000", "ticks = 600"),
+        ("rms_from_s = 10.0", "rms_from_s = 4.0"),
+    ]);
+    let run = Run::new(&config);
+    let mut child = common::spawn_run(&run);
+    assert!(
+        common::wait_rows(&run.out().join("agent-r2.csv"), 100, Duration::from_secs(60)),
+        "r2 flies"
+    );
+    let pid = common::pid_of(&run, "agent-r2");
+    common::kill_pid(pid, Signal::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(3));
+    common::kill_pid(pid, Signal::SIGCONT);
+    let done = run.wait(&mut child);
+    let stats = std::fs::read_to_string(done.out.join("agent-r2.stats.json")).unwrap_or_default();
+    assert_eq!(done.status.code(), Some(3), "degraded: {}\n{stats}", done.stderr);
+    let s = common::summary(&done);
+    let outcome = s["run"]["outcome"].as_str().unwrap().to_owned();
+    assert!(outcome.starts_with("degraded: r2 missed "), "{outcome}");
+    assert!(outcome.contains("max_missed_fraction = 0.01"), "{outcome}");
+    assert!(done.stderr.contains(&format!("warning: {}: {outcome}", done.out.display())));
+    let missed: u64 = outcome["degraded: r2 missed ".len()..]
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert!((130..=170).contains(&missed), "3 s at 50 Hz: {outcome}");
+}

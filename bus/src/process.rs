@@ -51,6 +51,22 @@ pub async fn wait_for_tokens(
     }
 }
 
+/// Declares the run's clock source (the simulator, a flight's coordinator) on `session`: its
+/// liveliness token `advswarm/<swarm>/timekeeper/alive/<run>`, held while it keeps the clock.
+/// The agents obey a stop before the plan's last tick only once this token is gone, so drop it
+/// right after saying an early stop.
+pub async fn declare_timekeeper(
+    session: &zenoh::Session,
+    swarm: &advswarm_protocol::SwarmName,
+    run: u64,
+) -> anyhow::Result<zenoh::liveliness::LivelinessToken> {
+    use crate::BusContext;
+    let me = advswarm_protocol::RobotId::new(advswarm_experiment::TIMEKEEPER_NAME)
+        .map_err(anyhow::Error::from)?;
+    let key = advswarm_protocol::Key::alive(swarm.clone(), me, run).to_key_expr();
+    session.liveliness().declare_token(key).await.bus_context(|| "the timekeeper's token")
+}
+
 /// Peak resident set size of this process so far, MiB (getrusage; Linux reports KiB).
 pub fn peak_rss_mib() -> Option<f64> {
     use nix::sys::resource::{UsageWho, getrusage};

@@ -56,6 +56,10 @@ pub struct ExperimentSection {
     /// Formation RMS only over t ≥ this, s, in [0, a year] (the paper: 10 s).
     #[serde(default = "default_rms_from")]
     pub rms_from_s: f64,
+    /// The most of the plan's ticks a robot may miss (not log) before the run is "degraded",
+    /// in [0, 1] (default 0.01). Ticks a `[[faults]]` entry silences are the plan's, not missed.
+    #[serde(default = "default_max_missed")]
+    pub max_missed_fraction: f64,
 }
 
 impl ExperimentSection {
@@ -86,4 +90,7 @@ fn default_rate() -> f64 {
 }
 fn default_rms_from() -> f64 {
     10.0
+}
+fn default_max_missed() -> f64 {
+    0.01
 }

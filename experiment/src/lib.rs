@@ -62,10 +62,15 @@ use std::path::Path;
 /// (`advswarm/<swarm>/attacker/alive/<run>`).
 pub const ATTACKER_NAME: &str = "attacker";
 
+/// The name the run's clock source (the simulator, or a flight's coordinator) declares its
+/// liveliness token under (`advswarm/<swarm>/timekeeper/alive/<run>`): the agents obey a stop
+/// before the plan's last tick only once that token has gone.
+pub const TIMEKEEPER_NAME: &str = "timekeeper";
+
 /// Names of processes that declare themselves on the bus as a robot would, which a robot may
 /// therefore not take: the simulator waits for their liveliness tokens among the robots'. (The
 /// protocol's own key words, such as `clock`, are refused by [`RobotId`] already.)
-pub const RESERVED_ROBOT_NAMES: &[&str] = &[ATTACKER_NAME];
+pub const RESERVED_ROBOT_NAMES: &[&str] = &[ATTACKER_NAME, TIMEKEEPER_NAME];
 
 /// The whole experiment file, as parsed and not yet validated; [`Experiment::from_config`]
 /// makes a plan of it.

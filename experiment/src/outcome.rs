@@ -16,6 +16,12 @@ use std::fmt;
 pub enum Outcome {
     /// Every process did its part up to the stop tick.
     Completed,
+    /// Every process did its part, but some robot missed more of the plan's ticks than
+    /// `[experiment] max_missed_fraction` allows (the numbers after it are of fewer ticks).
+    Degraded {
+        /// Which robots missed how many ticks, against what limit.
+        reason: String,
+    },
     /// Some process did not; the first failure found (`RunStats::failures` lists them all).
     Failed(Failure),
     /// The launcher was stopped by a signal before the run's end.
@@ -43,6 +49,11 @@ impl Outcome {
         matches!(self, Outcome::Completed)
     }
 
+    /// Whether the run completed with robots missing too many ticks.
+    pub fn is_degraded(&self) -> bool {
+        matches!(self, Outcome::Degraded { .. })
+    }
+
     /// Whether the run is known to have gone wrong (failed, interrupted, or an earlier
     /// version's error text); `false` for a completed run and for processes started by hand.
     pub fn is_failure(&self) -> bool {
@@ -54,11 +65,13 @@ const COMPLETED: &str = "completed";
 const BY_HAND: &str = "processes started by hand (advswarm report)";
 const INTERRUPTED_BY: &str = "interrupted by ";
 const FAILED: &str = "failed: ";
+const DEGRADED: &str = "degraded: ";
 
 impl fmt::Display for Outcome {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Outcome::Completed => f.write_str(COMPLETED),
+            Outcome::Degraded { reason } => write!(f, "{DEGRADED}{reason}"),
             Outcome::Failed(failure) => write!(f, "{FAILED}{failure}"),
             Outcome::Interrupted { signal } => write!(f, "{INTERRUPTED_BY}{signal}"),
             Outcome::ByHand => f.write_str(BY_HAND),
@@ -81,6 +94,9 @@ impl From<&str> for Outcome {
             && !signal.contains(char::is_whitespace)
         {
             return Outcome::Interrupted { signal: signal.to_owned() };
+        }
+        if let Some(reason) = text.strip_prefix(DEGRADED).filter(|r| !r.is_empty()) {
+            return Outcome::Degraded { reason: reason.to_owned() };
         }
         if let Some(failure) = text.strip_prefix(FAILED).and_then(Failure::parse) {
             return Outcome::Failed(failure);
@@ -284,6 +300,7 @@ mod tests {
             Outcome::Completed,
             Outcome::ByHand,
             Outcome::Interrupted { signal: "SIGINT".into() },
+            Outcome::Degraded { reason: "r2 missed 400 of 1097 ticks (36.5 %)".into() },
             Outcome::Other("agent-r2 died (signal: 9 (SIGKILL)); last lines: …".into()),
         ] {
             assert_eq!(round_trip(&o), o, "{o}");

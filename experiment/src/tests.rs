@@ -13,7 +13,8 @@ fn config_path(rel: &str) -> PathBuf {
 fn every_shipped_experiment_loads() {
     let root = config_path("");
     let mut n = 0;
-    for dir in ["paper", "scenarios", "bench", "topology"] {
+    for dir in ["paper", "scenarios", "bench", "topology", "defences", "defences/compare", "agents"]
+    {
         for entry in std::fs::read_dir(root.join(dir)).expect("configs dir") {
             let path = entry.expect("entry").path();
             if path.extension().is_some_and(|e| e == "toml") {
@@ -25,6 +26,28 @@ fn every_shipped_experiment_loads() {
         }
     }
     assert!(n >= 16 + 4 + 6 + 9, "{n} files");
+}
+
+/// W-MSR with f = 1 on the paper's two robots would trim the only neighbour each has: refused
+/// at load, naming the graph and the sets that show it, unless asked for without the guarantee.
+#[test]
+fn wmsr_is_refused_where_the_graph_cannot_carry_it() {
+    let text = std::fs::read_to_string(config_path("paper/exp01.toml")).expect("exp01");
+    let with = |resilient: &str| {
+        let mut c: ExperimentConfig = toml::from_str(&text).expect("exp01 parses");
+        c.coordination.resilient = Some(
+            toml::from_str::<toml::Table>(resilient)
+                .map(|t| t["r"].clone().try_into().expect("a resilient config"))
+                .expect("toml"),
+        );
+        Experiment::from_config(c)
+    };
+    let e = with("r = { method = \"wmsr\", f = 1 }").expect_err("refused");
+    let said = format!("{e:#}");
+    assert!(said.contains("coordination.resilient: W-MSR with f = 1 holds only on (2, 2)-robust graphs, and the graph from tick 0 is not"), "{said}");
+    assert!(said.contains("{r1}") && said.contains("{r2}"), "{said}");
+    assert!(with("r = { method = \"wmsr\", f = 1, unguaranteed = true }").is_ok());
+    assert!(with("r = { method = \"wmsr\", f = 0 }").is_ok(), "f = 0 needs (1, 1)");
 }
 
 /// The topology lab's geometric scenarios cut links by distance; the others have no medium.

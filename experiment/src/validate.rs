@@ -57,6 +57,7 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     advswarm_agent::estimator::Estimator::new(&c.estimator)
         .map_err(advswarm_agent::pipeline::ConfigError::from)?;
     c.coordination.validate()?;
+    resilient(c, &schedule)?;
     // Reads `monitor: misses.p0 must be in (0, 1), got 0`.
     c.monitor.validate().context("monitor")?;
     if let Some(d) = &c.defence {
@@ -64,6 +65,20 @@ pub(super) fn validate(c: &ExperimentConfig) -> anyhow::Result<Resolved> {
     }
     attack(c)?;
     Ok(Resolved { swarm, robot_ids, schedule, links, faults })
+}
+
+/// `[coordination] resilient`: W-MSR only where σ(t) gives it its guarantee, unless the config
+/// asks for it without (`unguaranteed = true`).
+fn resilient(c: &ExperimentConfig, schedule: &Schedule) -> anyhow::Result<()> {
+    let Some(r) = c.coordination.resilient.filter(|r| !r.unguaranteed()) else { return Ok(()) };
+    let names: Vec<String> = c.robots.iter().map(|r| r.name.clone()).collect();
+    match schedule.wmsr_unsupported(r.f(), &names) {
+        None => Ok(()),
+        Some(why) => bail!(
+            "coordination.resilient: {why}. Lower f, add links, or set unguaranteed = true to \
+             run it without the guarantee"
+        ),
+    }
 }
 
 /// `[experiment]`.
@@ -87,6 +102,7 @@ fn experiment(c: &ExperimentConfig) -> anyhow::Result<SwarmName> {
     Range::closed(0.0, 365.0 * MAX_DURATION_S)
         .unit("s")
         .check("experiment.rms_from_s", e.rms_from_s)?;
+    Range::closed(0.0, 1.0).check("experiment.max_missed_fraction", e.max_missed_fraction)?;
     Ok(swarm)
 }
 

@@ -106,8 +106,13 @@ pub fn run_all<K: Clone, R>(
             match run {
                 Ok(r) if r.completed => match read(&job) {
                     Ok(result) => {
-                        progress
-                            .line(&format!("{head}: {:.1} s  (elapsed {elapsed:.0} s)", r.wall_s));
+                        // A degraded run's numbers count, and its line says so (its summary
+                        // says which robot missed how many ticks).
+                        let degraded = if r.degraded { "  DEGRADED" } else { "" };
+                        progress.line(&format!(
+                            "{head}: {:.1} s{degraded}  (elapsed {elapsed:.0} s)",
+                            r.wall_s
+                        ));
                         results.push((job, result));
                     }
                     Err(e) => {

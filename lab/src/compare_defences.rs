@@ -108,8 +108,9 @@ impl Defence {
         ]
     }
 
-    /// `text` (an experiment file) with this defence's `[monitor]`, `[defence]` and W-MSR.
-    fn overlay(self, text: &str) -> anyhow::Result<String> {
+    /// `text` (an experiment file) with this defence's `[monitor]`, `[defence]` and W-MSR (left
+    /// out unless `wmsr`: where σ(t) cannot carry it).
+    fn overlay(self, text: &str, wmsr: bool) -> anyhow::Result<String> {
         let mut doc: toml::Table = text.parse().context("the attack's config is no TOML table")?;
         let mut monitor = toml::Table::new();
         for (name, on) in self.monitors() {
@@ -132,7 +133,7 @@ impl Defence {
             .as_table_mut()
             .context("[coordination] is no table")?;
         coordination.remove("resilient");
-        if matches!(self, Defence::Wmsr | Defence::All) {
+        if wmsr && matches!(self, Defence::Wmsr | Defence::All) {
             let mut r = toml::Table::new();
             r.insert("method".into(), toml::Value::String("wmsr".into()));
             r.insert("f".into(), toml::Value::Integer(1));
@@ -140,6 +141,16 @@ impl Defence {
         }
         Ok(toml::to_string(&doc)?)
     }
+}
+
+/// Why W-MSR (f = 1) has no guarantee on the σ(t) of the attack file `text`, if it has none.
+fn wmsr_unsupported(text: &str) -> anyhow::Result<Option<String>> {
+    let plain = Defence::None.overlay(text, false)?;
+    let config: advswarm_experiment::ExperimentConfig =
+        toml::from_str(&plain).context("not an experiment file")?;
+    let exp = Experiment::from_config(config)?;
+    let names: Vec<String> = exp.robots.iter().map(|r| r.name.clone()).collect();
+    Ok(exp.schedule().wmsr_unsupported(1, &names))
 }
 
 /// One run's figures.
@@ -187,16 +198,28 @@ pub fn run(args: &CompareDefencesArgs) -> anyhow::Result<ExitCode> {
     let parallel = batch::parallelism(args.jobs)?;
     let started = Instant::now();
     let mut jobs = Vec::new();
+    let mut left_out = Vec::new();
     for (a, e) in chosen.iter().enumerate() {
         let text = std::fs::read_to_string(&e.config)
             .with_context(|| format!("{}: {}", index.display(), e.config))?;
+        let wmsr = match wmsr_unsupported(&text).with_context(|| e.config.clone())? {
+            None => true,
+            Some(why) => {
+                eprintln!(
+                    "compare-defences: {}: W-MSR left out of its wmsr and all rows: {why}",
+                    e.name
+                );
+                left_out.push((e.name.clone(), why));
+                false
+            }
+        };
         for (d, defence) in defences.iter().enumerate() {
             let name = format!("{}-{}", e.name, defence.name());
             let dir = rundir::runs_of(&args.out, &name);
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
             let config = dir.join("config.toml");
-            write_atomic(&config, defence.overlay(&text)?.as_bytes())?;
+            write_atomic(&config, defence.overlay(&text, wmsr)?.as_bytes())?;
             for seed in 1..=args.seeds {
                 let out = rundir::seed_run(&args.out, &name, seed);
                 jobs.push(batch::Job {
@@ -223,7 +246,7 @@ pub fn run(args: &CompareDefencesArgs) -> anyhow::Result<ExitCode> {
     for (job, figures) in ended {
         results.entry(job.key).or_default().push(figures);
     }
-    write_report(&args.out, &chosen, &defences, &results)?;
+    write_report(&args.out, &chosen, &defences, &results, &left_out)?;
     eprintln!(
         "wrote {}/defences.md and defences.csv ({total} runs in {:.0} s, {failures} failed)",
         args.out.display(),
@@ -350,6 +373,7 @@ fn write_report(
     chosen: &[Entry],
     defences: &[Defence],
     results: &BTreeMap<(usize, usize), Vec<RunFigures>>,
+    left_out: &[(String, String)],
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut csv = csv::Writer::from_writer(Vec::new());
@@ -426,6 +450,9 @@ fn write_report(
             );
         }
     }
+    for (name, why) in left_out {
+        let _ = writeln!(md, "\n**{name}: W-MSR left out** of its wmsr and all rows: {why}.");
+    }
     let _ = writeln!(
         md,
         "\n![truth RMS and drift per attack, a line per defence](plots/defences.png)\n\n\
@@ -492,10 +519,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn wmsr_is_left_out_where_the_graph_cannot_carry_it() {
+        let config = |rel: &str| {
+            let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+            std::fs::read_to_string(root.join(rel)).unwrap()
+        };
+        let why = wmsr_unsupported(&config("paper/exp01.toml")).unwrap();
+        assert!(why.is_some_and(|w| w.contains("(2, 2)-robust")), "two robots cannot carry f = 1");
+        assert_eq!(wmsr_unsupported(&config("defences/seven-honest.toml")).unwrap(), None);
+        let without: toml::Table =
+            Defence::All.overlay(&config("paper/exp01.toml"), false).unwrap().parse().unwrap();
+        assert!(without["coordination"].get("resilient").is_none());
+        assert!(without.get("defence").is_some(), "the rest of `all` stays");
+    }
+
+    #[test]
     fn each_defence_lays_its_sections_over_the_attack() {
         let base = "[experiment]\nname = \"x\"\n[coordination]\nresilient = { method = \"wmsr\", f = 2 }\n\
                     [defence]\nquorum = 5\n";
-        let parse = |d: Defence| -> toml::Table { d.overlay(base).unwrap().parse().unwrap() };
+        let parse = |d: Defence| -> toml::Table { d.overlay(base, true).unwrap().parse().unwrap() };
         let none = parse(Defence::None);
         assert!(none.get("defence").is_none() && none["coordination"].get("resilient").is_none());
         assert_eq!(none["monitor"]["sight"]["enabled"].as_bool(), Some(false));

@@ -13,9 +13,9 @@ pub const FUTURE_WINDOW: u64 = 64;
 /// genuine input is never ahead; two ticks of slack for reordering between keys).
 pub const REALTIME_AHEAD: u64 = 2;
 
-/// Realtime: the most a clock (or a stream paced by a drone) may jump ahead of its previous
-/// tick (a stalled machine re-anchors the schedule, skipping ticks; a day of ticks at 50 Hz is
-/// about 4.3 M).
+/// Realtime, a stream paced by a drone (a Tello's state strings): the most its tick may jump
+/// ahead of its previous one (a day of ticks at 50 Hz is about 4.3 M). The run's clock itself
+/// is held to this host's extrapolation instead ([`ClockAnchor`]).
 pub const CLOCK_JUMP: u64 = 1 << 22;
 
 /// Realtime: how far a stamp may be from its reference (the clock's stamp, or this host's UNIX
@@ -69,37 +69,143 @@ impl Answered {
     }
 }
 
-/// The newest clock a node has heard: the anchor of its realtime windows.
-#[derive(Debug, Clone, Copy, Default)]
+/// Realtime, on the simulator's (or a flight coordinator's) clock: how far a tick's stamp may
+/// lie past the planned time k · T_s, ns. The clock source stamps tick k with its run time,
+/// which is never before k · T_s and past it only by the tick's lateness (at most T_s before
+/// it re-anchors its schedule) and a deschedule of the source; two ticks of slack on top.
+pub const STAMP_LAG: u64 = 250_000_000;
+
+/// Realtime: how far before the planned time k · T_s a tick's stamp may lie, in ticks (a
+/// drone's frame takes the tick after the one its link's clock says, and its stamp stays on
+/// that clock).
+const STAMP_EARLY_TICKS: u64 = 2;
+
+/// The run's clock as a node expects it: the newest clock it admitted, and when that came, so
+/// that every later input is judged against the tick the node's own monotonic clock
+/// extrapolates from it and against the plan (tick k is stamped at k · T_s), never against
+/// whatever message came last. So a single forged clock moves the expectation by at most
+/// [`REALTIME_AHEAD`] ticks, and a forged stamp can never become the reference.
+#[derive(Debug, Clone, Copy)]
 pub struct ClockAnchor {
-    /// The newest clock's tick and stamp, once one came.
+    /// The newest admitted clock's tick and stamp, once one came.
     pub newest: Option<(u64, u64)>,
+    /// When the newest admitted clock arrived (this host's monotonic clock).
+    heard_at: Option<std::time::Instant>,
+    /// T_s, ns (at least 1).
+    tick_ns: u64,
+    /// The plan's number of ticks: no clock of a tick at or past it is genuine.
+    ticks: u64,
+}
+
+/// Why a clock was not admitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClockRefusal {
+    /// Its tick is ahead of what this node's clock extrapolates (or past the plan's ticks).
+    FutureTick,
+    /// Its stamp is not its tick's planned time.
+    BadStamp,
 }
 
 impl ClockAnchor {
-    /// Takes in a clock of this run. `false`: it jumps more than [`CLOCK_JUMP`] ahead (refuse
-    /// it); an older clock is no anchor but passes.
-    pub fn hear(&mut self, tick: u64, stamp_ns: u64) -> bool {
-        match self.newest {
-            Some((k, _)) if tick > k.saturating_add(CLOCK_JUMP) => false,
-            Some((k, _)) if tick <= k => true,
-            _ => {
-                self.newest = Some((tick, stamp_ns));
-                true
-            }
+    /// The expectation of a run of `ticks` ticks of `tick_s` seconds, before any clock.
+    pub fn new(tick_s: f64, ticks: u64) -> Self {
+        let tick_ns = if tick_s.is_finite() && tick_s > 0.0 { (tick_s * 1e9) as u64 } else { 1 };
+        Self { newest: None, heard_at: None, tick_ns: tick_ns.max(1), ticks }
+    }
+
+    /// The tick the run's clock should be at now: the newest admitted one, moved on by the
+    /// time since it came (at least one tick, the next clock's). `None` before the first.
+    pub fn expected(&self, now: std::time::Instant) -> Option<u64> {
+        let (tick, _) = self.newest?;
+        let since = self.heard_at.map_or(0, |at| now.saturating_duration_since(at).as_nanos());
+        let ticks = u64::try_from(since / u128::from(self.tick_ns)).unwrap_or(u64::MAX);
+        Some(tick.saturating_add(ticks.max(1)))
+    }
+
+    /// Takes in a clock of this run heard at `now`. Refused: a tick more than
+    /// [`REALTIME_AHEAD`] past [`Self::expected`] (or at or past the plan's last), or a stamp
+    /// that is not the tick's ([`Self::admits_stamp`]). An older clock is no anchor but passes.
+    pub fn hear(
+        &mut self,
+        tick: u64,
+        stamp_ns: u64,
+        now: std::time::Instant,
+    ) -> Result<(), ClockRefusal> {
+        if tick >= self.ticks || !self.admits_tick_at(tick, REALTIME_AHEAD, now) {
+            return Err(ClockRefusal::FutureTick);
+        }
+        if !self.admits_stamp(tick, stamp_ns) {
+            return Err(ClockRefusal::BadStamp);
+        }
+        if self.newest.is_none_or(|(k, _)| tick > k) {
+            self.newest = Some((tick, stamp_ns));
+            self.heard_at = Some(now);
+        }
+        Ok(())
+    }
+
+    /// Lockstep: a clock whose tick and stamp were checked against the plan by the caller.
+    pub fn advance(&mut self, tick: u64, stamp_ns: u64) {
+        if self.newest.is_none_or(|(k, _)| tick > k) {
+            self.newest = Some((tick, stamp_ns));
+            self.heard_at = Some(std::time::Instant::now());
         }
     }
 
-    /// Whether `tick` is at most `ahead` ticks past the newest clock (before the first clock,
-    /// past tick 0).
+    /// Whether `tick` is at most `ahead` ticks past the tick expected at `now` (before the
+    /// first clock, past tick 0).
+    pub fn admits_tick_at(&self, tick: u64, ahead: u64, now: std::time::Instant) -> bool {
+        tick <= self.expected(now).unwrap_or(0).saturating_add(ahead)
+    }
+
+    /// Whether `tick` is at most `ahead` ticks past the newest admitted clock (before the first
+    /// clock, past tick 0): inputs follow their tick's clock, so a genuine one is never ahead.
     pub fn admits_tick(&self, tick: u64, ahead: u64) -> bool {
         tick <= self.newest.map_or(0, |(k, _)| k).saturating_add(ahead)
     }
 
-    /// Whether `stamp_ns` is within [`STAMP_WINDOW`] of the newest clock's stamp (any stamp
-    /// before the first clock).
-    pub fn admits_stamp(&self, stamp_ns: u64) -> bool {
-        self.newest.is_none_or(|(_, s)| stamp_ns.abs_diff(s) <= STAMP_WINDOW)
+    /// Whether `stamp_ns` can be tick `tick`'s on the run's clock: within
+    /// [`STAMP_EARLY_TICKS`] ticks before its planned time k · T_s and [`STAMP_LAG`] plus two
+    /// ticks after it.
+    pub fn admits_stamp(&self, tick: u64, stamp_ns: u64) -> bool {
+        let planned = tick.saturating_mul(self.tick_ns);
+        let earliest = planned.saturating_sub(STAMP_EARLY_TICKS * self.tick_ns);
+        let latest = planned.saturating_add(STAMP_LAG + 2 * self.tick_ns);
+        (earliest..=latest).contains(&stamp_ns)
+    }
+}
+
+/// When a node honours the clock's stop: at the plan's stop (its clock, or its own ticks, have
+/// reached the last planned tick), or once the clock's source has also left (its liveliness
+/// token is gone: the simulator or coordinator stopped early and exited). A stop before that is
+/// held, not obeyed, so that one forged message cannot end a run.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StopRule {
+    /// A stop was heard.
+    pub requested: bool,
+    /// The clock source's token went after it had been seen.
+    pub source_gone: bool,
+    /// Stops heard before the plan's stop while the clock's source was still there.
+    pub held: u64,
+}
+
+impl StopRule {
+    /// A stop heard when this node's progress is `reached` (the newest tick it has heard or
+    /// run) of a plan of `ticks` ticks: whether to stop now.
+    pub fn on_stop(&mut self, reached: Option<u64>, ticks: u64) -> bool {
+        self.requested = true;
+        let honour = self.source_gone || reached.is_some_and(|k| k.saturating_add(1) >= ticks);
+        if !honour {
+            self.held += 1;
+        }
+        honour
+    }
+
+    /// The clock source's token changed: whether to stop now (a stop was heard and the source
+    /// is gone).
+    pub fn on_source(&mut self, up: bool) -> bool {
+        self.source_gone = !up;
+        self.requested && self.source_gone
     }
 }
 
@@ -128,18 +234,52 @@ mod tests {
     }
 
     #[test]
-    fn the_clock_anchor_moves_forward_only_and_refuses_wild_jumps() {
-        let mut a = ClockAnchor::default();
-        assert!(a.admits_tick(2, REALTIME_AHEAD) && !a.admits_tick(3, REALTIME_AHEAD));
-        assert!(a.admits_stamp(u64::MAX), "no anchor yet: any stamp");
-        assert!(a.hear(100, 2_000_000_000));
-        assert!(a.hear(90, 1_800_000_000), "an older clock passes");
-        assert_eq!(a.newest, Some((100, 2_000_000_000)), "but is no anchor");
-        assert!(!a.hear(100 + CLOCK_JUMP + 1, 0), "a jump past a day of ticks is refused");
-        assert_eq!(a.newest, Some((100, 2_000_000_000)));
-        assert!(a.admits_tick(102, REALTIME_AHEAD) && !a.admits_tick(103, REALTIME_AHEAD));
+    fn the_clock_anchor_follows_its_own_clock_and_the_plan() {
+        use std::time::{Duration, Instant};
+        let tick_ns = 20_000_000; // 50 Hz
+        let mut a = ClockAnchor::new(0.02, 1000);
+        let t0 = Instant::now();
+        assert!(
+            a.admits_tick_at(2, REALTIME_AHEAD, t0) && !a.admits_tick_at(3, REALTIME_AHEAD, t0)
+        );
+        assert_eq!(a.hear(0, 0, t0), Ok(()));
+        // The stamp must be the tick's planned time: 4.9 s ahead is no stamp of tick 1.
+        assert_eq!(a.hear(1, 4_900_000_000, t0), Err(ClockRefusal::BadStamp));
+        assert!(a.admits_stamp(100, 100 * tick_ns + STAMP_LAG));
+        assert!(!a.admits_stamp(100, 100 * tick_ns + STAMP_LAG + 2 * tick_ns + 1));
+        assert!(!a.admits_stamp(100, 97 * tick_ns) && a.admits_stamp(100, 98 * tick_ns));
+        // A second later the clock is at tick 50: 52 passes, 53 (or 2²² ahead) does not.
+        let t1 = t0 + Duration::from_secs(1);
+        assert_eq!(a.hear(53, 53 * tick_ns, t1), Err(ClockRefusal::FutureTick));
+        assert_eq!(a.hear(1 << 22, (1 << 22) * tick_ns, t1), Err(ClockRefusal::FutureTick));
+        assert_eq!(
+            a.hear(1000, 1000 * tick_ns, t1 + Duration::from_secs(60)),
+            Err(ClockRefusal::FutureTick),
+            "past the plan"
+        );
+        assert_eq!(a.hear(40, 40 * tick_ns + 3_000_000, t1), Ok(()));
+        assert_eq!(a.newest, Some((40, 40 * tick_ns + 3_000_000)));
+        assert_eq!(a.hear(30, 30 * tick_ns, t1), Ok(()), "an older clock passes");
+        assert_eq!(a.newest.map(|n| n.0), Some(40), "but is no anchor");
+        // Consecutive clocks always pass, however late they come.
+        assert_eq!(a.hear(41, 41 * tick_ns, t1), Ok(()));
+        assert_eq!(a.hear(44, 44 * tick_ns, t1), Ok(()));
+        assert!(a.admits_tick(46, REALTIME_AHEAD) && !a.admits_tick(47, REALTIME_AHEAD));
         assert!(!a.admits_tick(u64::MAX, REALTIME_AHEAD));
-        assert!(a.admits_stamp(2_000_000_000 + STAMP_WINDOW));
-        assert!(!a.admits_stamp(2_000_000_000 + STAMP_WINDOW + 1));
+        // A node stopped for 8 s expects the clock 400 ticks on.
+        assert_eq!(a.expected(t1 + Duration::from_secs(8)), Some(444));
+    }
+
+    #[test]
+    fn a_stop_is_obeyed_at_the_planned_end_or_once_the_source_left() {
+        let mut s = StopRule::default();
+        assert!(!s.on_stop(Some(500), 1000), "a stop at tick 500 of 1000 is held");
+        assert!(!s.on_stop(None, 1000));
+        assert_eq!(s.held, 2);
+        assert!(s.on_source(false), "the source left after its stop");
+        let mut s = StopRule::default();
+        assert!(!s.on_source(false), "a source gone without a stop (a partition) stops nothing");
+        assert!(!s.on_source(true));
+        assert!(s.on_stop(Some(999), 1000), "the planned stop");
     }
 }

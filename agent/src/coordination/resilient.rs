@@ -32,6 +32,11 @@ pub enum ResilientConfig {
     Wmsr {
         /// How many lying neighbours to withstand.
         f: usize,
+        /// Run it even where a graph of σ(t) is not (f + 1, f + 1)-robust, where W-MSR has no
+        /// guarantee and may trim neighbours the formation needs (the run's report names the
+        /// graphs that fail). Without it such a config is refused at load.
+        #[serde(default)]
+        unguaranteed: bool,
     },
 }
 
@@ -39,7 +44,14 @@ impl ResilientConfig {
     /// The f of the method.
     pub fn f(&self) -> usize {
         match self {
-            ResilientConfig::Wmsr { f } => *f,
+            ResilientConfig::Wmsr { f, .. } => *f,
+        }
+    }
+
+    /// Whether the config asks to run without the robustness guarantee.
+    pub fn unguaranteed(&self) -> bool {
+        match self {
+            ResilientConfig::Wmsr { unguaranteed, .. } => *unguaranteed,
         }
     }
 
@@ -177,7 +189,7 @@ mod tests {
         let t = trimmed_term(&Vector2::zeros(), &Vector2::zeros(), ns, 0).unwrap();
         assert_eq!((t.skipped, t.contributing), (2, 1));
         assert!(trimmed_term(&Vector2::new(f64::NAN, 0.0), &Vector2::zeros(), ns, 1).is_err());
-        assert!(ResilientConfig::Wmsr { f: MAX_F + 1 }.validate().is_err());
-        assert!(ResilientConfig::Wmsr { f: 1 }.validate().is_ok());
+        assert!(ResilientConfig::Wmsr { f: MAX_F + 1, unguaranteed: false }.validate().is_err());
+        assert!(ResilientConfig::Wmsr { f: 1, unguaranteed: false }.validate().is_ok());
     }
 }

@@ -35,6 +35,12 @@ fn every_robot(exp: &Experiment, topic: Topic) -> anyhow::Result<String> {
     Ok(Selector::every_robot(exp.swarm().clone(), topic)?.to_string())
 }
 
+/// The clock source's liveliness tokens, of any run.
+fn timekeeper(exp: &Experiment) -> anyhow::Result<String> {
+    let me = RobotId::new(advswarm_experiment::TIMEKEEPER_NAME).map_err(anyhow::Error::from)?;
+    Ok(Selector::alive_of(exp.swarm().clone(), me).to_string())
+}
+
 /// The rights of `role` in runs of `exp`.
 pub fn rights(exp: &Experiment, role: &Role) -> anyhow::Result<Rights> {
     let swarm = exp.swarm().clone();
@@ -49,6 +55,7 @@ pub fn rights(exp: &Experiment, role: &Role) -> anyhow::Result<Rights> {
         Role::Sim => {
             if !real {
                 r.put.extend([clock, topology]);
+                r.token.push(timekeeper(exp)?);
             }
             for robot in exp.robot_ids() {
                 for topic in [Topic::Camera, Topic::Vio, Topic::Detections, Topic::Truth] {
@@ -59,6 +66,7 @@ pub fn rights(exp: &Experiment, role: &Role) -> anyhow::Result<Rights> {
         }
         Role::Coordinator => {
             r.put.extend([clock, topology, takeoff]);
+            r.token.push(timekeeper(exp)?);
             r.subscribe.push(every_robot(exp, Topic::Preflight)?);
         }
         Role::Agent(me) => {

@@ -50,6 +50,15 @@ pub enum DropReason {
     /// Boxes of an image whose aspect ratio is not the calibrated camera's (a crop cannot be
     /// rescaled into its pixels): the tick runs without them.
     ImageSize,
+    /// A control input the experiment's plan contradicts: a graph σ(t) does not have at its
+    /// tick, a clock naming another graph.
+    OffPlan,
+    /// Realtime: an input queued while the process stood still (stopped, or its host stalled
+    /// for over a second), older than the tick the clock has reached since.
+    Backlog,
+    /// A stop before the plan's last tick while the clock's source is still there: held, not
+    /// obeyed (obeyed once the source leaves).
+    EarlyStop,
 }
 
 impl DropReason {
@@ -75,6 +84,9 @@ impl DropReason {
             Self::StaleStamp => "stale_stamp",
             Self::EstimatorTime => "estimator_time",
             Self::ImageSize => "image_size",
+            Self::OffPlan => "off_plan",
+            Self::Backlog => "backlog",
+            Self::EarlyStop => "early_stop",
         }
     }
 }

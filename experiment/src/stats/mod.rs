@@ -88,6 +88,23 @@ pub struct AgentStats {
     /// The attack monitors' alarms (`null` in a run from before them).
     #[serde(default)]
     pub monitors: Option<MonitorStats>,
+    /// Realtime: each time the process stood still (stopped, or its host stalled) for over a
+    /// second, and what it dropped of the queue it found on waking.
+    pub stood_still: Vec<StoodStill>,
+}
+
+/// Realtime: one time an agent stood still (its own loop overslept by more than a second: a
+/// SIGSTOP, a stalled host). On waking it refuses the inputs queued meanwhile (`backlog` in
+/// `dropped`) and goes on at the tick its clock has reached.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StoodStill {
+    /// The schedule's next tick when it stopped.
+    pub at_tick: u64,
+    /// How long it stood still beyond its planned wake, s.
+    pub for_s: f64,
+    /// The tick its clock had reached on waking: inputs of earlier ticks were refused.
+    pub resumed_at_tick: u64,
 }
 
 /// An agent's detector stage (`agent-<robot>.stats.json` → `perception`).

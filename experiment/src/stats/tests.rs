@@ -42,6 +42,7 @@ fn agent() -> AgentStats {
         busy_ticks: 3,
         neighbour_latency_us: Some(Percentiles { p50: 120.0, p99: 900.0, samples: Some(599) }),
         peak_rss_mib: Some(41.5),
+        stood_still: vec![StoodStill { at_tick: 300, for_s: 8.0, resumed_at_tick: 700 }],
         monitors: Some(MonitorStats {
             ticks: 590,
             first_tick: Some(10),

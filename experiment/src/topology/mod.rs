@@ -254,6 +254,34 @@ impl Schedule {
         idx.checked_sub(1).map(|i| &self.segments[i])
     }
 
+    /// Why W-MSR with `f` has no guarantee on this σ(t): the first graph that is not
+    /// (f + 1, f + 1)-robust, with the two sets that show it (robots named by `names`); `None`
+    /// when every graph is robust enough (or too large to check).
+    pub fn wmsr_unsupported(&self, f: usize, names: &[String]) -> Option<String> {
+        use advswarm_agent::coordination::{Robustness, robustness};
+        let name = |ids: &[usize]| {
+            ids.iter()
+                .map(|&i| names.get(i).map_or("?", String::as_str))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        self.segments.iter().find_map(|seg| {
+            let g = &seg.graph;
+            match robustness(g.len(), |i, j| g.weight(i, j), f + 1, f + 1) {
+                Robustness::Fails { s1, s2 } => Some(format!(
+                    "W-MSR with f = {f} holds only on ({r}, {r})-robust graphs, and the graph from \
+                     tick {} is not: in {{{}}} and {{{}}} no robot has {r} neighbours outside \
+                     its set, so W-MSR would trim neighbours the formation needs",
+                    seg.from_tick,
+                    name(&s1),
+                    name(&s2),
+                    r = f + 1,
+                )),
+                _ => None,
+            }
+        })
+    }
+
     /// Whether a new graph starts exactly at tick k.
     pub fn switches_at(&self, k: u64) -> bool {
         self.segments.binary_search_by_key(&k, |s| s.from_tick).is_ok()

@@ -65,7 +65,7 @@ pub fn fly(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         launch,
         args.record,
     ))?;
-    Ok(if done.completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(done.exit_code())
 }
 
 /// What a flight needs of its config beyond what every run is checked for.

@@ -154,7 +154,7 @@ pub async fn execute_as(
     if let Launch::Fly { .. } = &launch
         && let Some(grounded) = fly::grounded(&run, &exp)
     {
-        return Ok(Executed { completed: grounded, wall_s });
+        return Ok(Executed { completed: grounded, degraded: false, wall_s });
     }
     if let Launch::Fly { truth: Some(path), .. } = &launch
         && let Err(e) = fly::truth_from(path, &run, &exp)
@@ -179,10 +179,12 @@ pub async fn execute_as(
             out.display()
         );
     }
-    if !outcome.is_completed() {
+    if outcome.is_degraded() {
+        eprintln!("warning: {}: {outcome}", out.display());
+    } else if !outcome.is_completed() {
         eprintln!("error: {}: {outcome}", out.display());
     }
-    Ok(Executed { completed: outcome.is_completed(), wall_s })
+    Ok(Executed::of(&outcome, wall_s))
 }
 
 /// What the launch asks is possible with this experiment: the simulator's world for virtual
@@ -378,7 +380,11 @@ fn judge(
             None
         }
     };
-    verdict.outcome(interrupted, Outcome::Completed)
+    let (outcome, failures) = verdict.outcome(interrupted, Outcome::Completed);
+    match verdict::degraded(run, exp) {
+        Some(reason) if outcome.is_completed() => (Outcome::Degraded { reason }, failures),
+        _ => (outcome, failures),
+    }
 }
 
 /// The credentials directory of a run on a secure bus (None on an open one): the experiment's

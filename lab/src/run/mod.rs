@@ -122,16 +122,39 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         launch,
         args.record,
     ))?;
-    Ok(if done.completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(done.exit_code())
 }
+
+/// The exit code of a run that completed with robots missing too many ticks (`degraded`):
+/// not 0, so a script notices, and not 1, so it can tell it from a failure.
+pub const DEGRADED_EXIT: u8 = 3;
 
 /// How a run ended.
 pub struct Executed {
     /// Whether every process did its part (false: a failure or an interrupt, reported; the
     /// summary's `run.outcome` says which).
     pub completed: bool,
+    /// Whether, though it completed, some robot missed more ticks than the plan allows.
+    pub degraded: bool,
     /// Wall time of the whole run, s.
     pub wall_s: f64,
+}
+
+impl Executed {
+    /// A run that ended with `outcome` after `wall_s` seconds.
+    pub fn of(outcome: &Outcome, wall_s: f64) -> Self {
+        let degraded = outcome.is_degraded();
+        Executed { completed: outcome.is_completed() || degraded, degraded, wall_s }
+    }
+
+    /// 0 completed, [`DEGRADED_EXIT`] degraded, 1 otherwise.
+    pub fn exit_code(&self) -> ExitCode {
+        match (self.completed, self.degraded) {
+            (true, false) => ExitCode::SUCCESS,
+            (true, true) => ExitCode::from(DEGRADED_EXIT),
+            (false, _) => ExitCode::FAILURE,
+        }
+    }
 }
 
 /// Runs one experiment: the launcher's whole job. `verbose` prints the banner, progress and

@@ -72,6 +72,47 @@ pub fn last_tick(path: &Path) -> Option<u64> {
     reader.records().filter_map(|r| r.ok()?.get(column)?.parse::<u64>().ok()).max()
 }
 
+/// Every value of the `tick` column of a CSV log (empty without the file or the column).
+fn logged_ticks(path: &Path) -> std::collections::BTreeSet<u64> {
+    let Ok(mut reader) = csv::ReaderBuilder::new().flexible(true).from_path(path) else {
+        return Default::default();
+    };
+    let Some(column) = reader.headers().ok().and_then(|h| h.iter().position(|h| h == "tick"))
+    else {
+        return Default::default();
+    };
+    reader.records().filter_map(|r| r.ok()?.get(column)?.parse::<u64>().ok()).collect()
+}
+
+/// Of a run whose processes all did their part: the robots that missed (did not log) more of
+/// the plan's ticks than `[experiment] max_missed_fraction` allows, in one line; `None` when
+/// none did. The ticks a `[[faults]]` entry silences are the plan's, not missed; nor are the
+/// last ticks the stop may overtake ([`reached_end`]'s slack).
+pub fn degraded(run: &RunDir, exp: &Experiment) -> Option<String> {
+    let ticks = exp.experiment.ticks;
+    let limit = exp.experiment.max_missed_fraction;
+    let plan = exp.fault_plan();
+    let slack = 1 + exp.end_slack_ticks().max(1);
+    let mut over = Vec::new();
+    for (i, r) in exp.robots.iter().enumerate() {
+        let end = plan.crash_tick(i).map_or(ticks, |c| c.min(ticks)).saturating_sub(slack);
+        let logged = logged_ticks(&run.agent_csv(&r.name));
+        let due = (0..end).filter(|&k| !plan.silent(k, i)).count() as u64;
+        let kept = logged.range(..end).filter(|&&k| !plan.silent(k, i)).count() as u64;
+        let missed = due.saturating_sub(kept);
+        if due > 0 && missed as f64 > limit * due as f64 {
+            over.push(format!(
+                "{} missed {missed} of {due} ticks ({:.1} %)",
+                r.name,
+                100.0 * missed as f64 / due as f64
+            ));
+        }
+    }
+    (!over.is_empty()).then(|| {
+        format!("{}, more than [experiment] max_missed_fraction = {limit} allows", over.join(", "))
+    })
+}
+
 /// The last tick `role` logged: the agent's own CSV, the simulator's truth, the attacker's
 /// attack logs (all targets, either level); for a process that logs no ticks (a lab router),
 /// the last tick of the run's `clock`.

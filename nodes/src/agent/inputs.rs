@@ -10,8 +10,10 @@
 //!   tick's own (k · T_s, [`Experiment::lockstep_stamp_ns`]) on every message the simulator
 //!   stamps (camera, detections, VIO, clock) and on the neighbours' states;
 //! - realtime, simulated (the clock drives the ticks): a tick at most [`REALTIME_AHEAD`] ahead of
-//!   the newest clock, and a stamp within [`STAMP_WINDOW`] of the clock's (the simulator's run
-//!   time); a clock itself at most [`CLOCK_JUMP`] ahead of the previous one;
+//!   the newest clock, and a stamp that can be the tick's on the run's clock (k · T_s, late by
+//!   at most [`STAMP_LAG`](crate::window::STAMP_LAG)); a clock itself at most [`REALTIME_AHEAD`] ahead of the tick this
+//!   host's own clock extrapolates from the last one ([`ClockAnchor`]), below the plan's last
+//!   tick, and naming the graph σ(t) has at its tick;
 //! - realtime, paced by the drive (a Tello's state strings): a stamp within [`STAMP_WINDOW`] of
 //!   this host's UNIX time, and a tick at most [`CLOCK_JUMP`] ahead of the stream's previous one
 //!   (a Tello's camera frames are not paced: its link stamps them with the run clock's tick and
@@ -30,6 +32,7 @@ use advswarm_protocol::{
 use zenoh::sample::SampleKind;
 
 use crate::window::ClockAnchor;
+use crate::window::ClockRefusal;
 pub(super) use crate::window::{CLOCK_JUMP, FUTURE_WINDOW, REALTIME_AHEAD, STAMP_WINDOW};
 
 /// Which subscription a sample came from.
@@ -81,6 +84,8 @@ pub(super) enum AgentInput {
     Topology(Topology),
     /// Robot `robot`'s liveliness token appeared (`up`) or went.
     Alive { robot: usize, up: bool },
+    /// The clock source's liveliness token appeared (`up`) or went.
+    Timekeeper { up: bool },
     /// Robot `robot`'s true position at `tick` (the simulator's `truth`), for the medium.
     Truth { robot: usize, tick: u64, position: [f64; 3] },
 }
@@ -105,7 +110,10 @@ pub(super) struct Inputs {
     /// and stamps are the drone's, not the clock's.
     paced: [bool; 3],
     /// Realtime: the newest clock, the anchor of the windows.
-    clock: ClockAnchor,
+    pub clock: ClockAnchor,
+    /// Realtime: inputs of ticks below this were queued while this process stood still (a
+    /// SIGSTOP, a stalled host): they are refused as [`DropReason::Backlog`].
+    pub backlog_below: u64,
     /// Realtime, paced: the newest tick of each of this robot's streams (detections, camera, VIO).
     paced_ticks: [Option<u64>; 3],
     /// Every input that was not used, by reason.
@@ -123,7 +131,8 @@ impl Inputs {
             lockstep,
             run,
             paced: [false, false, paced],
-            clock: ClockAnchor::default(),
+            clock: ClockAnchor::new(exp.tick_s(), exp.experiment.ticks),
+            backlog_below: 0,
             paced_ticks: [None; 3],
             drops: DropCounts::default(),
         }
@@ -182,19 +191,25 @@ impl Inputs {
                     // Every robot's ticks are the run clock's (a drone's frames are stamped
                     // with it too).
                     self.ahead_of_clock(s.header.tick, &key)?;
+                    self.not_backlog(s.header.tick, &key)?;
                 }
                 AgentInput::State { from, state: s }
             }
             Tag::Clock => {
                 let c: Clock = self.decode(&payload, &key)?;
                 same_run(&c.header, self.run, &key, &mut self.drops)?;
-                // The stop is never outside the window: a run cut short stops every agent.
+                // The stop is never outside the window: whether it is obeyed is the agent's
+                // `StopRule` (at the plan's stop, or once the clock's source has left).
                 if !c.stop {
                     self.window(c.tick, next, &key)?;
                     if self.lockstep {
                         self.stamp_is(c.header.stamp_ns, exp.lockstep_stamp_ns(c.tick), &key)?;
                     } else {
                         self.realtime_clock(&c, &key)?;
+                    }
+                    // The graph a clock names is σ(t)'s at its tick, or it is no clock of ours.
+                    if c.topology_tick != exp.schedule().at(c.tick).map(|s| s.from_tick) {
+                        return self.drop(DropReason::OffPlan, &key);
                     }
                 }
                 AgentInput::Clock(c)
@@ -231,6 +246,12 @@ impl Inputs {
             }
             Tag::Alive => {
                 let robot = Key::parse(&key).ok().and_then(|k| k.robot().cloned())?;
+                if robot.as_str() == advswarm_experiment::TIMEKEEPER_NAME {
+                    return Some(Judged {
+                        input: AgentInput::Timekeeper { up: kind == SampleKind::Put },
+                        key,
+                    });
+                }
                 let robot = exp.robot_index(robot.as_str())?;
                 AgentInput::Alive { robot, up: kind == SampleKind::Put }
             }
@@ -283,12 +304,18 @@ impl Inputs {
             Some(())
         } else {
             self.ahead_of_clock(header.tick, key)?;
-            if self.clock.admits_stamp(header.stamp_ns) {
+            self.not_backlog(header.tick, key)?;
+            if self.clock.admits_stamp(header.tick, header.stamp_ns) {
                 Some(())
             } else {
                 self.drop(DropReason::BadStamp, key)
             }
         }
+    }
+
+    /// Realtime: a tick not queued while this process stood still ([`Self::backlog_below`]).
+    fn not_backlog(&mut self, tick: u64, key: &str) -> Option<()> {
+        if tick < self.backlog_below { self.drop(DropReason::Backlog, key) } else { Some(()) }
     }
 
     /// Realtime, simulated: a tick at most [`REALTIME_AHEAD`] ahead of the newest clock (before
@@ -304,13 +331,14 @@ impl Inputs {
         }
     }
 
-    /// Realtime: a clock that does not jump too far ahead; an older one is no anchor (it still
-    /// passes, the schedules ignore it), a newer one becomes the anchor.
+    /// Realtime: a clock no further ahead than this host's clock expects and stamped at its
+    /// tick's time; an older one is no anchor (it still passes, the schedules ignore it), a
+    /// newer one becomes the anchor.
     fn realtime_clock(&mut self, c: &Clock, key: &str) -> Option<()> {
-        if self.clock.hear(c.tick, c.header.stamp_ns) {
-            Some(())
-        } else {
-            self.drop(DropReason::FutureTick, key)
+        match self.clock.hear(c.tick, c.header.stamp_ns, std::time::Instant::now()) {
+            Ok(()) => Some(()),
+            Err(ClockRefusal::FutureTick) => self.drop(DropReason::FutureTick, key),
+            Err(ClockRefusal::BadStamp) => self.drop(DropReason::BadStamp, key),
         }
     }
 

@@ -1,5 +1,6 @@
 //! An agent's view of its communication links: the graph of σ(t) in force (as published on
-//! `topology`), its neighbours' states, and their liveliness.
+//! `topology`, and only as the experiment's plan has it), its neighbours' states, and their
+//! liveliness.
 //!
 //! Link semantics (eq. ctrl_pr's a_ij^σ(t)):
 //! - a neighbour the graph in force does not give (a_ij = 0) is ignored, whatever arrives from it;
@@ -46,6 +47,9 @@ pub struct Links {
     names: Vec<String>,
     /// Graphs received on `topology`, in config robot order, by first tick.
     graphs: BTreeMap<u64, Graph>,
+    /// The experiment's σ(t): a graph it does not have at its first tick is refused (`None`
+    /// only in tests that feed graphs of their own).
+    plan: Option<advswarm_experiment::topology::Schedule>,
     /// Lockstep: per tick, the first tick of the graph in force (None: no topology published,
     /// the configured σ(t) applies).
     clock_topology: BTreeMap<u64, Option<u64>>,
@@ -90,6 +94,7 @@ impl Links {
             me,
             names: exp.robots.iter().map(|r| r.name.clone()).collect(),
             graphs: BTreeMap::new(),
+            plan: Some(exp.schedule().clone()),
             clock_topology: BTreeMap::new(),
             neighbours: (0..n).map(|_| Neighbour::default()).collect(),
             timeout,
@@ -125,6 +130,13 @@ impl Links {
         }
         let graph = Graph::from_rows(&rows).map_err(|_| DropReason::BadWeights)?;
         let from = msg.header.tick;
+        // The plan is the authority: on an open bus anyone may publish a graph, and one that
+        // σ(t) does not have at that tick would otherwise hold until the next genuine switch.
+        if let Some(plan) = &self.plan
+            && plan.at(from).is_none_or(|s| s.from_tick != from || s.graph != graph)
+        {
+            return Err(DropReason::OffPlan);
+        }
         if self.graphs.get(&from) == Some(&graph) {
             return Ok(Vec::new()); // the periodic repeat of a graph we have
         }
@@ -419,6 +431,7 @@ mod tests {
     #[test]
     fn a_robot_counts_its_neighbours_leaving_and_returning_but_not_itself() {
         let mut links = Links::new(&five(), 0).expect("links");
+        links.plan = None; // graphs of the test's own
         for up in [true, false, true] {
             links.on_alive(0, up); // its own token, as its session sees it with a lost router
             links.on_alive(1, up);
@@ -428,9 +441,27 @@ mod tests {
     }
 
     #[test]
+    fn a_graph_the_plan_does_not_have_at_its_tick_is_refused() {
+        let exp = five();
+        let mut links = Links::new(&exp, 0).expect("links");
+        let names = ["r1", "r2", "r3", "r4", "r5"];
+        let planned = exp.schedule().at(0).unwrap().graph.flat().to_vec();
+        let heavy: Vec<f64> = planned.iter().map(|w| w * 1000.0).collect();
+        assert_eq!(links.on_topology(&topology(&names, heavy, 0)), Err(DropReason::OffPlan));
+        assert_eq!(
+            links.on_topology(&topology(&names, planned.clone(), 1)),
+            Err(DropReason::OffPlan),
+            "not from its tick"
+        );
+        assert!(links.on_topology(&topology(&names, planned, 0)).is_ok());
+        assert_eq!(links.stats.graphs_received, 1);
+    }
+
+    #[test]
     fn topologies_that_do_not_fit_the_experiment_are_rejected() {
         let exp = five();
         let mut links = Links::new(&exp, 0).expect("links");
+        links.plan = None; // graphs of the test's own
         // Four robots for five; a robot the experiment does not know; a negative weight.
         assert_eq!(
             links.on_topology(&topology(&["r1", "r2", "r3", "r4"], vec![0.0; 16], 0)),
@@ -453,6 +484,7 @@ mod tests {
     fn a_topology_in_another_robot_order_is_mapped_to_the_config_order() {
         let exp = five();
         let mut links = Links::new(&exp, 0).expect("links");
+        links.plan = None; // graphs of the test's own
         links.subscribed = vec![true; 5];
         // Listed r5…r1: row 0 of the message is r5. Give r5 → r1 weight 2 only.
         let mut a = vec![0.0; 25];
@@ -481,6 +513,7 @@ mod tests {
         );
         assert_eq!(links.stats.graphs_received, 1);
         let mut fresh = Links::new(&exp, 0).expect("links");
+        fresh.plan = None; // graphs of the test's own
         assert_eq!(
             fresh.on_topology(&topology(&["r1", "r2", "r3", "r4", "r5"], ring5(), 0)),
             Ok(vec![1, 4])
@@ -491,6 +524,7 @@ mod tests {
     fn lockstep_waits_for_the_clock_and_the_graph_it_names() {
         let exp = five();
         let mut links = Links::new(&exp, 0).expect("links");
+        links.plan = None; // graphs of the test's own
         assert!(links.lockstep_graph(3, &exp).is_none(), "no clock of tick 3 yet");
         assert_eq!(links.describe_missing(3).as_deref(), Some("clock of tick 3"));
         links.on_clock(3, Some(0));
@@ -511,6 +545,7 @@ mod tests {
     fn lockstep_states_reject_stale_and_duplicate_ticks() {
         let exp = five();
         let mut links = Links::new(&exp, 0).expect("links");
+        links.plan = None; // graphs of the test's own
         let p = Some([1.0, 2.0]);
         assert_eq!(links.on_state(1, 5, p, true, 10), Err(DropReason::StaleTick));
         assert_eq!(links.on_state(1, 9, p, true, 10), Ok(()));
@@ -531,6 +566,7 @@ mod tests {
     fn realtime_tells_gone_from_slow_and_records_the_gap_when_data_resume() {
         let exp = five(); // neighbour_timeout_s = 0.2
         let mut links = Links::new(&exp, 0).expect("links");
+        links.plan = None; // graphs of the test's own
         let (_, states, unusable) = links.realtime_states(0, 0.0);
         assert!(states.is_empty() && unusable == 0);
         assert_eq!(links.stats.ticks_without_topology, 1);

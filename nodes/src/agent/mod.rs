@@ -18,6 +18,7 @@
 mod detector_stage;
 mod detector_thread;
 mod drive;
+mod heartbeat;
 pub mod host;
 mod inputs;
 pub mod links;
@@ -28,9 +29,11 @@ mod overload;
 mod perception;
 mod preflight;
 mod realtime;
+mod stop;
 pub mod watch;
 
 use crate::launch::NodeArgs;
+use crate::window::StopRule;
 use advswarm_agent::localization::BoxObservation;
 use advswarm_agent::pipeline::{
     NeighbourState, Odometry, Pipeline, PipelineConfig, TickInput, attitude_from_wxyz,
@@ -85,6 +88,10 @@ struct Agent<D: Drive> {
     tx: mpsc::UnboundedSender<Inbound<Tag>>,
     state_subs: Vec<zenoh::pubsub::Subscriber<()>>,
     stop: bool,
+    /// When a stop of the clock is obeyed.
+    stop_rule: StopRule,
+    /// Realtime: whether the process stood still.
+    heartbeat: Option<heartbeat::Heartbeat>,
     /// Why the drive ended the flight, if it did.
     landed_because: Option<String>,
     /// Lockstep: how far the loop is behind the world (`[agent] overload_s_per_box`).
@@ -208,6 +215,13 @@ impl Parts {
         subs.push(bus::subscribe(&session, topology, Tag::Topology, tx.clone()).await?);
         let alive = Selector::alive_in_run(swarm.clone(), args.run_id).to_key_expr();
         subs.push(bus::subscribe_liveliness(&comm, alive, Tag::Alive, tx.clone()).await?);
+        if separate_comm {
+            // The clock's source is on the main network only.
+            let keeper =
+                RobotId::new(advswarm_experiment::TIMEKEEPER_NAME).map_err(anyhow::Error::from)?;
+            let key = Key::alive(swarm.clone(), keeper, args.run_id).to_key_expr();
+            subs.push(bus::subscribe_liveliness(&session, key, Tag::Alive, tx.clone()).await?);
+        }
         let realtime = exp.experiment.clock == ClockKind::Realtime;
         let log = RunDir::new(&args.out).agent_csv(me.as_str());
         let mut outputs =
@@ -272,6 +286,11 @@ async fn fly<D: Drive>(args: &NodeArgs, parts: Parts, drive: D) -> anyhow::Resul
         tx,
         state_subs: Vec::new(),
         stop: false,
+        stop_rule: StopRule::default(),
+        heartbeat: match exp.experiment.clock {
+            ClockKind::Realtime => Some(heartbeat::Heartbeat::start().context("heartbeat thread")?),
+            ClockKind::Lockstep => None,
+        },
         landed_because: None,
         overload: Overload::new(exp.agent.overload_s_per_box),
         last_report: None,
@@ -412,6 +431,7 @@ impl<D: Drive> Agent<D> {
                 _ = &mut signal => { tracing::info!("{}: signal, stopping", self.me); return Ok(()); }
                 _ = tokio::time::sleep(self.wake_in()) => None,
             };
+            self.after_standstill();
             self.run_overdue_tick().await?;
             if let Some(inbound) = inbound {
                 let before = self.outputs.ticks_done;
@@ -474,12 +494,17 @@ impl<D: Drive> Agent<D> {
                 }
                 if lockstep { self.run_ready_ticks().await } else { Ok(()) }
             }
+            AgentInput::Clock(c) if c.stop => {
+                self.on_stop(&key);
+                Ok(())
+            }
             AgentInput::Clock(c) => {
-                self.stop |= c.stop;
-                if !c.stop {
-                    self.drive.clock(c.tick, c.header.stamp_ns);
-                }
+                self.drive.clock(c.tick, c.header.stamp_ns);
                 if self.lockstep() { self.lockstep_clock(&c).await } else { Ok(()) }
+            }
+            AgentInput::Timekeeper { up } => {
+                self.on_timekeeper(up);
+                Ok(())
             }
             AgentInput::Topology(t) => {
                 match self.links.on_topology(&t) {
@@ -694,6 +719,10 @@ impl<D: Drive> Agent<D> {
             landed_because: self.landed_because.clone(),
             perception: self.perception.as_ref().map(Perception::stats),
             monitors: Some(self.watch.stats()),
+            stood_still: match &self.schedule {
+                Pacing::Realtime(r) => r.stood_still.clone(),
+                Pacing::Lockstep(_) => Vec::new(),
+            },
         };
         advswarm_experiment::rundir::write_json(
             &RunDir::new(out).agent_stats(self.me.as_str()),

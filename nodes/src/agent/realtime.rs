@@ -3,11 +3,15 @@
 //! broken link (a_ij = 0) and counted. A VIO tick whose detections do not come within
 //! `agent.detections_grace_s` runs without boxes (a missed measurement), so that a robot whose
 //! detector or attacker went silent keeps estimating on VIO alone — unless the drive paces the
-//! odometry itself (a Tello's state strings), when VIO is only the latest odometry.
+//! odometry itself (a Tello's state strings), when VIO is only the latest odometry. A process
+//! that stood still (its heartbeat overslept by [`STOOD_STILL`](super::heartbeat::STOOD_STILL))
+//! refuses the backlog it wakes to and goes on at the clock's tick.
 
 use super::drive::Drive;
+use super::heartbeat::Heartbeat;
+use super::inputs::REALTIME_AHEAD;
 use super::{Agent, Pacing};
-use advswarm_experiment::stats::DropReason;
+use advswarm_experiment::stats::{DropReason, StoodStill};
 use advswarm_protocol::{Detections, Vio};
 use std::time::{Duration, Instant};
 
@@ -26,6 +30,8 @@ pub(super) struct Realtime {
     pub latency_us: Vec<f64>,
     /// The stamp of the last tick run: the filter's time may not go backwards.
     last_stamp: Option<u64>,
+    /// Each time the process stood still, for the stats.
+    pub stood_still: Vec<StoodStill>,
 }
 
 impl Realtime {
@@ -39,6 +45,7 @@ impl Realtime {
             boxless_ticks: 0,
             latency_us: Vec::new(),
             last_stamp: None,
+            stood_still: Vec::new(),
         }
     }
 
@@ -59,6 +66,37 @@ impl<D: Drive> Agent<D> {
                 unreachable!("realtime input handled under the lockstep schedule")
             }
         }
+    }
+
+    /// If the process stood still since the last input (the heartbeat says so), the inputs
+    /// queued meanwhile are refused (they would fly the robot on a world of seconds ago, in a
+    /// burst of stale commands), and the schedule goes on at the tick the clock has reached, as
+    /// this host's clock extrapolates it.
+    pub(super) fn after_standstill(&mut self) {
+        let Some(overslept) = self.heartbeat.as_ref().and_then(Heartbeat::stood_still) else {
+            return;
+        };
+        let Some(expected) = self.inputs.clock.expected(Instant::now()) else { return };
+        let resume = expected.saturating_sub(REALTIME_AHEAD);
+        let me = self.me.clone();
+        let r = self.realtime_mut();
+        let at_tick = r.next;
+        if resume <= at_tick {
+            return;
+        }
+        r.next = resume;
+        r.vio_arrived = None; // the pending tick is one of the backlog
+        r.stood_still.push(StoodStill {
+            at_tick,
+            for_s: overslept.as_secs_f64(),
+            resumed_at_tick: resume,
+        });
+        self.inputs.backlog_below = self.inputs.backlog_below.max(resume);
+        tracing::warn!(
+            "{me}: stood still for {:.1} s at tick {at_tick}: the inputs queued meanwhile are \
+             refused, going on at tick {resume}",
+            overslept.as_secs_f64()
+        );
     }
 
     /// One frame's detections: its tick runs now.
@@ -136,7 +174,13 @@ impl<D: Drive> Agent<D> {
     }
 
     /// One tick on these detections with the latest VIO and the neighbours' latest states.
-    async fn run_realtime_tick(&mut self, d: Detections) -> anyhow::Result<()> {
+    async fn run_realtime_tick(&mut self, mut d: Detections) -> anyhow::Result<()> {
+        // The filter's time of tick k is its stamp, but never past the tick's planned end
+        // (k + 1) · T_s: a stamp forged ahead (within the window) would otherwise become the
+        // time every genuine tick after it is refused against.
+        let tick_ns = (self.exp.tick_s() * 1e9) as u64;
+        d.header.stamp_ns =
+            d.header.stamp_ns.min(d.header.tick.saturating_add(1).saturating_mul(tick_ns));
         let Some(v) = self.realtime_mut().latest_vio.clone() else {
             self.inputs.drops.count(DropReason::NoVioYet, "vio");
             return Ok(());

@@ -35,7 +35,7 @@ mod detections;
 pub use advswarm_experiment::runlog::ImageAttackRow;
 
 use crate::launch::NodeArgs;
-use crate::window::ClockAnchor;
+use crate::window::{ClockAnchor, ClockRefusal, StopRule};
 use advswarm_attacker::{AttackConfig, ImageTamper, Tamper};
 use advswarm_bus::process::shutdown_signal;
 use advswarm_bus::{self as bus, BusContext, Inbound, Outlet, decode_counted};
@@ -77,7 +77,7 @@ impl Window<'_> {
             if !self.clock.admits_tick(tick, REALTIME_AHEAD) {
                 return Err(DropReason::FutureTick);
             }
-            if !self.clock.admits_stamp(stamp) {
+            if !self.clock.admits_stamp(tick, stamp) {
                 return Err(DropReason::BadStamp);
             }
         }
@@ -113,7 +113,11 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
     }
     let clock_key = Key::clock(swarm.clone()).to_key_expr();
     let (ctx, mut clock_rx) = mpsc::unbounded_channel::<Inbound<()>>();
-    let _clock = bus::subscribe(&session, clock_key, (), ctx).await?;
+    let _clock = bus::subscribe(&session, clock_key, (), ctx.clone()).await?;
+    // The clock's source: a stop before the plan's last tick is obeyed once it has gone.
+    let keeper = RobotId::new(advswarm_experiment::TIMEKEEPER_NAME).map_err(anyhow::Error::from)?;
+    let keeper = Key::alive(swarm.clone(), keeper, args.run_id).to_key_expr();
+    let _keeper = bus::subscribe_liveliness(&session, keeper, (), ctx).await?;
     drop(tx);
     let token = session
         .liveliness()
@@ -128,7 +132,12 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         lockstep,
         targets,
         drops: DropCounts::default(),
-        window: Window { exp: &exp, lockstep, clock: ClockAnchor::default() },
+        window: Window {
+            exp: &exp,
+            lockstep,
+            clock: ClockAnchor::new(exp.tick_s(), exp.experiment.ticks),
+        },
+        stop_rule: StopRule::default(),
         camera_stats: CameraStats::default(),
         cost_us: Vec::new(),
     };
@@ -251,6 +260,8 @@ struct Attacker<'a> {
     targets: Vec<Target>,
     drops: DropCounts,
     window: Window<'a>,
+    /// When the clock's stop is obeyed.
+    stop_rule: StopRule,
     camera_stats: CameraStats,
     /// Decode → tamper → encode → publish, per message, µs (the pass-through cost).
     cost_us: Vec<f64>,
@@ -323,19 +334,47 @@ impl Attacker<'_> {
         Ok(())
     }
 
-    /// Hears one message of the run's clock: true at the stop tick, else the clock anchors
-    /// the input windows.
+    /// Hears one message of the run's clock, or a change of its source's token: true when a
+    /// stop is to be obeyed (at the plan's last tick, or once the source has gone); else the
+    /// clock anchors the input windows.
     fn hears_stop(&mut self, msg: Option<Inbound<()>>) -> bool {
-        if let Some(m) = msg
-            && let Ok(c) =
-                advswarm_protocol::decode::<advswarm_protocol::Clock>(&m.payload.to_bytes())
-            && c.header.run == self.args.run_id
-        {
-            if c.stop {
+        let Some(m) = msg else { return false };
+        if Key::parse(&m.key).is_ok_and(|k| k.robot().is_some()) {
+            // Only the timekeeper's token comes on this channel besides the clock.
+            return self.stop_rule.on_source(m.kind == zenoh::sample::SampleKind::Put);
+        }
+        let Ok(c) = advswarm_protocol::decode::<advswarm_protocol::Clock>(&m.payload.to_bytes())
+        else {
+            self.drops.count(DropReason::Undecodable, &m.key);
+            return false;
+        };
+        if c.header.run != self.args.run_id {
+            self.drops.count(DropReason::OtherRun, &m.key);
+            return false;
+        }
+        let ticks = self.window.exp.experiment.ticks;
+        if c.stop {
+            let reached = self.window.clock.newest.map(|(k, _)| k);
+            if self.stop_rule.on_stop(reached, ticks) {
                 return true;
             }
-            // A clock jumping a day ahead anchors nothing (and is no stop).
-            let _ = self.window.clock.hear(c.tick, c.header.stamp_ns);
+            self.drops.count(DropReason::EarlyStop, &m.key);
+            return false;
+        }
+        let heard = if self.lockstep {
+            if c.tick >= ticks || c.header.stamp_ns != self.window.exp.lockstep_stamp_ns(c.tick) {
+                Err(ClockRefusal::BadStamp)
+            } else {
+                self.window.clock.advance(c.tick, c.header.stamp_ns);
+                Ok(())
+            }
+        } else {
+            self.window.clock.hear(c.tick, c.header.stamp_ns, std::time::Instant::now())
+        };
+        match heard {
+            Ok(()) => {}
+            Err(ClockRefusal::FutureTick) => self.drops.count(DropReason::FutureTick, &m.key),
+            Err(ClockRefusal::BadStamp) => self.drops.count(DropReason::BadStamp, &m.key),
         }
         false
     }

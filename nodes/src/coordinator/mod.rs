@@ -50,6 +50,8 @@ pub async fn run(coordinator: &CoordinatorArgs) -> anyhow::Result<()> {
     let session =
         bus::open(&args.session_spec(&exp, advswarm_experiment::role::Role::Coordinator)?).await?;
     let mut clock = Outlet::declare(&session, Key::clock(swarm.clone()).to_key_expr()).await?;
+    let timekeeper =
+        advswarm_bus::process::declare_timekeeper(&session, &swarm, args.run_id).await?;
     let mut topology =
         Outlet::declare(&session, Key::topology(swarm.clone()).to_key_expr()).await?;
     let mut waiting: Vec<String> = ids.iter().map(|id| id.as_str().to_owned()).collect();
@@ -116,6 +118,8 @@ pub async fn run(coordinator: &CoordinatorArgs) -> anyhow::Result<()> {
         }
         tokio::time::sleep(Duration::from_millis(30)).await;
     }
+    // An agent obeys a stop before the plan's last tick once the clock's source is gone.
+    drop(timekeeper);
     // Agents still on the ground wait for the word: no-go, after the stop, so that whoever
     // watches the clock knows the run is over before they leave.
     if !stats.took_off {

@@ -151,12 +151,14 @@ pub async fn run(args: &NodeArgs) -> anyhow::Result<()> {
         exp,
     };
 
+    let timekeeper =
+        advswarm_bus::process::declare_timekeeper(&session, &swarm, args.run_id).await?;
     let mut signal = std::pin::pin!(shutdown_signal());
     let result = tokio::select! {
         r = sim.wait_and_run(&session, &mut rx) => r,
         _ = &mut signal => { tracing::info!("sim: signal, stopping"); Ok(()) }
     };
-    sim.stop().await;
+    sim.stop(timekeeper).await;
     let stats = sim.stats();
     let written = rundir::write_json(&RunDir::new(&args.out).sim_stats(), &stats);
     let result = crate::launch::and_stats(advswarm_experiment::role::SIM, result, written);
@@ -260,7 +262,7 @@ impl Sim {
 
     /// Tells the agents to stop, whatever ended the run, and with virtual Tellos keeps the
     /// world flying until they have landed (at most [`LANDING_GRACE`]).
-    async fn stop(&mut self) {
+    async fn stop(&mut self, timekeeper: zenoh::liveliness::LivelinessToken) {
         // Tell the agents to stop, whatever happened; a few times, duplicates are harmless.
         let k = self.exp.experiment.ticks;
         for _ in 0..3 {
@@ -270,6 +272,8 @@ impl Sim {
             }
             tokio::time::sleep(Duration::from_millis(30)).await;
         }
+        // An agent obeys a stop before the plan's last tick once the clock's source is gone.
+        drop(timekeeper);
         // The agents land their drones on the stop tick: keep the world flying until they are
         // down.
         if self.fleet.is_some() {
