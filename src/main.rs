@@ -143,6 +143,11 @@ fn wants_tls(command: &Command) -> bool {
         Command::Router(a) => {
             return a.security == Some(advswarm_experiment::security::SecurityMode::Tls);
         }
+        // The batches launch their runs in this process: each run's router session with them.
+        Command::Reproduce(a) => return a.wants_tls(),
+        Command::CompareAttacks(a) => return a.wants_tls(),
+        Command::CompareDefences(a) => return a.wants_tls(),
+        Command::Sweep(a) => &a.config,
         _ => return false,
     };
     security::file_wants_tls(config)

@@ -148,7 +148,8 @@ fn start_python_agent(join: &Value, robot: &str, extra: &[String], log: &Path) -
 
 #[test]
 fn an_external_python_agent_started_by_the_test_joins_and_forgeries_beside_it_are_refused() {
-    let run = Run::new(&exp01_r2("agent = \"external\"", &[]));
+    // An open bus: the forger is an outsider without credentials.
+    let run = Run::new(&exp01_r2("agent = \"external\"", &[OPEN_BUS]));
     let mut launcher = spawn_run(&run);
     let join = join_of(&run.out());
     assert_eq!(join["clock"], "lockstep");
@@ -288,7 +289,8 @@ fn on_a_secure_bus_an_external_agent_joins_with_its_credentials_and_with_another
  {
     let secure = [
         ("external_wait_s = 60.0", "external_wait_s = 10.0"),
-        ("[topology]", "[security]\nmode = \"usrpwd\"\n\n[topology]"),
+        // The default bus (exp01 says so explicitly).
+        ("mode = \"usrpwd\" ", "mode = \"usrpwd\" "),
     ];
     // With r2's own credentials (run.json names the directory): as the open bus.
     let run = Run::new(&exp01_r2("agent = \"external\"", &secure));

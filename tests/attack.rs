@@ -67,8 +67,8 @@ fn the_same_seed_gives_the_same_attack_and_the_same_flight() {
 #[test]
 fn reproduce_in_parallel_and_over_peer_links_gives_the_tables_of_one_run_after_another() {
     // Lockstep runs are a function of (config, seed): running three at once, each its own
-    // router on a free port, and over direct peer links instead of the router, must not change
-    // a digit (and every run must finish).
+    // router on a free port, and asked for peer links (which the authenticated bus turns into
+    // client links), must not change a digit (and every run must finish).
     let dir = tempfile::TempDir::new().unwrap();
     let tables = |jobs: &str, mode: &str| {
         let out = dir.path().join(format!("jobs-{jobs}"));
@@ -83,6 +83,10 @@ fn reproduce_in_parallel_and_over_peer_links_gives_the_tables_of_one_run_after_a
         let log = String::from_utf8_lossy(&output.stderr).into_owned();
         assert!(output.status.success(), "--jobs {jobs}: {log}");
         assert!(log.contains("(4 runs in") && log.contains("0 failed"), "--jobs {jobs}: {log}");
+        // The paper's configs are on an authenticated bus, which refuses peer links: the
+        // batch goes through the router instead, and says so once.
+        let said = "an authenticated bus refuses peer links: its runs go through the router";
+        assert_eq!(log.matches(said).count(), usize::from(mode == "peer"), "{log}");
         std::fs::read_to_string(out.join("tables.csv")).unwrap()
     };
     assert_eq!(tables("1", "client"), tables("3", "peer"));
@@ -232,7 +236,8 @@ fn a_killed_attacker_leaves_the_target_on_missed_measurements() {
 fn garbage_on_the_attackers_input_is_counted_and_never_fatal() {
     let port = common::free_port();
     let config = paper(16)
-        .replace("listen = \"tcp/127.0.0.1:0\"", &format!("listen = \"tcp/127.0.0.1:{port}\""));
+        .replace("listen = \"tcp/127.0.0.1:0\"", &format!("listen = \"tcp/127.0.0.1:{port}\""))
+        .replace(common::OPEN_BUS.0, common::OPEN_BUS.1);
     let run = Run::new(&config);
     let mut child = spawn_run(&run);
     let sent = common::spam_garbage(&run, port, &mut child);

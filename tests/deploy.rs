@@ -48,6 +48,8 @@ fn wait(child: &mut std::process::Child, what: &str) -> std::process::ExitStatus
 
 #[test]
 fn the_one_host_deployment_by_hand_matches_advswarm_run() {
+    // The authenticated default, as docs/deploy.md gives it: every role's credentials made once
+    // by `keys init`, the router and each process started with them.
     let config_text = exp01_with(&[("ticks = 1000", "ticks = 300")]);
     let reference = Run::new(&config_text).finish();
     assert!(reference.status.success(), "{}", reference.stderr);
@@ -55,6 +57,15 @@ fn the_one_host_deployment_by_hand_matches_advswarm_run() {
     let dir = tempfile::TempDir::new().unwrap();
     let config = dir.path().join("exp.toml");
     std::fs::write(&config, &config_text).unwrap();
+    let keys = dir.path().join("keys");
+    let init = Command::new(exe())
+        .args(["keys", "init", "--days", "1", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&keys)
+        .output()
+        .unwrap();
+    assert!(init.status.success(), "{}", String::from_utf8_lossy(&init.stderr));
     let out = dir.path().join("out");
     std::fs::create_dir_all(&out).unwrap();
     let port = free_port();
@@ -73,6 +84,8 @@ fn the_one_host_deployment_by_hand_matches_advswarm_run() {
             .arg("--zenoh-config")
             .arg(deploy.join("one-host-client.json5"))
             .args(["--connect", &endpoint])
+            .arg("--credentials")
+            .arg(&keys)
             .stdout(Stdio::null())
             .stderr(log)
             .spawn()
@@ -87,7 +100,8 @@ fn the_one_host_deployment_by_hand_matches_advswarm_run() {
     let mut router = Command::new(exe())
         .args(["router", "--config"])
         .arg(deploy.join("one-host.json5"))
-        .args(["--listen", &endpoint])
+        .args(["--listen", &endpoint, "--security", "usrpwd", "--credentials"])
+        .arg(&keys)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -145,7 +159,7 @@ fn bad_zenoh_files_and_flags_are_clear_errors() {
     }
     // A node with a broken file names it too.
     let config = dir.path().join("exp.toml");
-    std::fs::write(&config, exp01_with(&[])).unwrap();
+    std::fs::write(&config, exp01_with(&[OPEN_BUS])).unwrap();
     let err = run(&[
         &os("sim"),
         &os("--config"),

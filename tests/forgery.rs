@@ -37,10 +37,11 @@ async fn client(port: u16) -> zenoh::Session {
     }
 }
 
-/// A config of exp01 (oracle) whose launcher listens on a port of our choosing.
+/// A config of exp01 (oracle, open bus) whose launcher listens on a port of our choosing.
 fn config_on(port: u16, extra: &[(&str, &str)]) -> String {
     let listen = format!("listen = \"tcp/127.0.0.1:{port}\"");
-    let mut all = vec![("listen = \"tcp/127.0.0.1:0\"", listen.as_str())];
+    // An open bus: the forger is an outsider without credentials.
+    let mut all = vec![("listen = \"tcp/127.0.0.1:0\"", listen.as_str()), common::OPEN_BUS];
     all.extend_from_slice(extra);
     exp01_with(&all)
 }
@@ -140,6 +141,16 @@ fn lockstep_forgeries_change_not_one_number() {
                 encode(&lure(header("r2", u64::MAX - 3, 0, id))),
             ),
             ("advswarm/paper/r1/state".into(), encode(&state(header("r1", k, wrong, id)))),
+            (
+                "advswarm/paper/r2/cmd".into(),
+                encode(&Command {
+                    header: header("r2", k + 1000, stamp, id),
+                    tilt: [0.3, 0.3],
+                    vertical_speed: 1.0,
+                    yaw_rate: 0.0,
+                    rc: [100, 100, 100, 0],
+                }),
+            ),
         ]
     });
     assert!(sent > 100, "the forger got {sent} messages out");
@@ -150,6 +161,8 @@ fn lockstep_forgeries_change_not_one_number() {
     for reason in ["bad_stamp", "other_run", "future_tick"] {
         assert!(count(&d, reason) > 0, "{reason} not counted: {d}");
     }
+    let sim = drops(&s, "sim");
+    assert!(count(&sim, "future_tick") > 100, "the far-tick commands are counted: {sim}");
     // Box-level reasons are in the stats too: the oracle's other boxes (drones) are other_class.
     let boxes = &s["run"]["stats"]["agent-r2"]["boxes_rejected"];
     assert!(boxes["other_class"].as_u64().is_some(), "box-level reasons in stats.json: {boxes}");
@@ -363,4 +376,44 @@ fn under_a_jittered_clock_a_nominal_stamp_is_refused() {
             .collect()
     };
     assert_eq!(strip(forged), strip(unforged));
+}
+
+/// The default bus is authenticated: on `advswarm run` of Exp. 1 as shipped (its `[security]`
+/// untouched), a client without credentials opens no session on the run's router, so it reads
+/// nothing of the run, and the run's summary says which bus it had.
+#[test]
+fn a_credential_less_client_reads_nothing_of_a_default_run() {
+    let port = common::free_port();
+    let listen = format!("listen = \"tcp/127.0.0.1:{port}\"");
+    let run = Run::new(&exp01_with(&[
+        ("listen = \"tcp/127.0.0.1:0\"", listen.as_str()),
+        ("ticks = 1000", "ticks = 3000"), // about 10 s: longer than the outsider tries
+    ]));
+    let mut child = spawn_run(&run);
+    run_id_of(&run); // the run is up
+    let rt =
+        tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    let heard = rt.block_on(async {
+        let mut cfg = zenoh::Config::default();
+        cfg.insert_json5("mode", "\"client\"").unwrap();
+        cfg.insert_json5("scouting/multicast/enabled", "false").unwrap();
+        cfg.insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]")).unwrap();
+        cfg.insert_json5("connect/timeout_ms", "3000").unwrap();
+        let Ok(session) = zenoh::open(cfg).await else { return 0 };
+        let sub = session.declare_subscriber("advswarm/**").await.unwrap();
+        let mut heard = 0;
+        let until = Instant::now() + Duration::from_secs(3);
+        while let Ok(Ok(_)) =
+            tokio::time::timeout(until.saturating_duration_since(Instant::now()), sub.recv_async())
+                .await
+        {
+            heard += 1;
+        }
+        let _ = session.close().await;
+        heard
+    });
+    let done = run.wait(&mut child);
+    assert!(done.status.success(), "{}", done.stderr);
+    assert_eq!(heard, 0, "an outsider read {heard} samples of the run");
+    assert_eq!(field(&summary(&done), "bus"), &Value::from("usrpwd"));
 }

@@ -21,7 +21,9 @@ fn scenario_with(name: &str, replacements: &[(&str, &str)]) -> String {
         assert_eq!(text.matches(from).count(), 1, "{from:?} must occur once in {name}");
         text = text.replace(from, to);
     }
-    text
+    // These labs have two routers, which usrpwd cannot carry: an open bus where the scenario
+    // is on the authenticated default.
+    text.replace(OPEN_BUS.0, OPEN_BUS.1)
 }
 
 /// The two-site scenario without its partition (a steady ring) for 15 s, with more edits.
@@ -44,6 +46,7 @@ fn comparable_summary(run: &Finished) -> Value {
     let o = s.as_object_mut().unwrap();
     o.remove("run");
     o.remove("config");
+    o.remove("bus");
     for r in o["per_robot"].as_array_mut().unwrap() {
         r.as_object_mut().unwrap().remove("iteration_us");
     }
@@ -79,6 +82,8 @@ const THREE_ROBOTS: &str = "[[robots]]\nname = \"r3\"\nposition = [1.3, -3.2, 0.
 /// Three robots, complete graph, then a path from 10 s: exp01 with one more robot.
 fn three_robot_lockstep() -> String {
     exp01_with(&[
+        // Two lab routers: an open bus, or tls (usrpwd cannot carry them).
+        OPEN_BUS,
         ("ticks = 1000", "ticks = 500"),
         ("[topology]", THREE_ROBOTS),
         (
@@ -124,7 +129,8 @@ fn three_robot_lockstep_across_hosts_gives_the_one_host_summary() {
 fn a_secure_lab_run_gives_the_open_one_host_summary() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let one = run_ok(&three_robot_lockstep());
-    let lab = run_ok(&(three_robot_lockstep() + THREE_HOSTS + "\n[security]\nmode = \"tls\"\n"));
+    let tls = three_robot_lockstep().replace(OPEN_BUS.1, "mode = \"tls\"    ");
+    let lab = run_ok(&(tls + THREE_HOSTS));
     assert_eq!(comparable_summary(&one), comparable_summary(&lab));
     // The lab's routers ran with the rules, over TLS.
     let log = std::fs::read_to_string(lab.out.join("logs/router-site-b.log")).unwrap();
@@ -145,9 +151,10 @@ const ALLOWED: &[u8] = b"a test client on its own key";
 #[test]
 fn a_compromised_robot_in_its_namespace_cannot_speak_for_another() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let config = three_robot_lockstep().replace("ticks = 500", "ticks = 3000")
-        + THREE_HOSTS
-        + "\n[security]\nmode = \"tls\"\n";
+    let config = three_robot_lockstep()
+        .replace("ticks = 500", "ticks = 3000")
+        .replace(OPEN_BUS.1, "mode = \"tls\"    ")
+        + THREE_HOSTS;
     let run = Run::new(&config);
     let mut child = spawn_run(&run);
     // agent-r3 running in its namespace: where it is, and the router it reaches the others by.
@@ -445,4 +452,40 @@ fn ten_percent_loss_and_twenty_ms_delay_on_every_link_keep_the_formation_bounded
     let md = std::fs::read_to_string(run.out.join("report.md")).unwrap();
     assert!(md.contains("Communication graph"));
     assert_lab_removed(&s);
+}
+
+/// One SIGINT to a launcher with a lab: within 5 s every process of the run has ended, the
+/// lab's namespaces are gone (the teardown ran), and the run is reported interrupted.
+#[test]
+fn one_sigint_stops_a_run_in_the_lab_within_5_s_and_tears_the_lab_down() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let config = three_robot_lockstep().replace("ticks = 500", "ticks = 1000000") + THREE_HOSTS;
+    let run = Run::new(&config);
+    let mut child = spawn_run(&run);
+    let _launcher = Leftovers(vec![child.id()]);
+    let r3_log = run.out().join("agent-r3.csv");
+    assert!(wait_rows(&r3_log, 50, std::time::Duration::from_secs(60)), "r3 never logged");
+    let pids = all_pids(&run);
+    let _children = Leftovers(pids.clone());
+    kill_pid(child.id(), nix::sys::signal::Signal::SIGINT);
+    let started = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(5),
+            "still running 5 s after SIGINT"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(wait_all_dead(&pids, std::time::Duration::from_millis(200)).is_empty());
+    let s = summary(&run);
+    assert_eq!(field(&s, "run.outcome"), "interrupted by SIGINT");
+    assert_eq!(field(&s, "run.netlab.teardown_error"), &Value::Null);
+    let namespaces = std::process::Command::new("ip").args(["netns", "list"]).output().unwrap();
+    let listed = String::from_utf8_lossy(&namespaces.stdout);
+    let hosts = field(&s, "run.netlab.lab.hosts").as_array().unwrap();
+    assert_eq!(hosts.len(), 3, "{hosts:?}");
+    for host in hosts {
+        let ns = host["netns"].as_str().unwrap();
+        assert!(!listed.lines().any(|l| l.split_whitespace().next() == Some(ns)), "{ns} remains");
+    }
 }

@@ -98,6 +98,22 @@ fn spawn_logged(dir: &Path, args: &[&str], log: &str) -> std::process::Child {
         .unwrap()
 }
 
+/// Sends one SIGINT to `child` and waits for it to exit: at most `within`, or the test fails
+/// (and kills it).
+fn interrupt_within(child: &mut std::process::Child, name: &str, within: Duration) {
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(child.id()).unwrap());
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT).unwrap();
+    let started = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if started.elapsed() > within {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{name} still running {within:?} after one SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 const TICKS: u64 = 120;
 
 fn short(config: &str) -> String {
@@ -241,6 +257,14 @@ fn a_recorded_run_has_one_channel_per_key_with_every_tick_and_plays_back_into_fr
     // Fresh agents, no simulator, no attacker: the recording in the world's seat.
     let played = Run::new(&config).args(&["--play", mcap.to_str().unwrap()]).finish();
     assert!(played.status.success(), "{}", played.stderr);
+    // The recorded run was on the authenticated default; its replay puts every key itself.
+    assert!(
+        played.stderr.contains("this replay runs on an open bus on this host"),
+        "{}",
+        played.stderr
+    );
+    let ran = std::fs::read_to_string(played.out.join("config.toml")).unwrap();
+    assert!(ran.contains("mode = \"none\""), "the run directory's config is what ran: {ran}");
     for r in ["r1", "r2"] {
         let a = rows_but_iter_us(&recorded.out.join(format!("agent-{r}.csv")));
         let b = rows_but_iter_us(&played.out.join(format!("agent-{r}.csv")));
@@ -289,7 +313,8 @@ fn camera_frames_are_recorded_verbatim_with_their_schema() {
 }
 
 #[test]
-fn a_recorder_killed_outright_leaves_a_file_readable_up_to_its_last_chunk() {
+fn a_recorder_killed_outright_leaves_a_file_readable_and_one_sigint_stops_record_view_play_and_the_router()
+ {
     // A recording to play: the oracle's Exp. 1 (lockstep, about a second of receive times).
     let source = Run::new(&exp01_with(&[])).args(&["--record"]).finish();
     assert!(source.status.success(), "{}", source.stderr);
@@ -326,10 +351,31 @@ fn a_recorder_killed_outright_leaves_a_file_readable_up_to_its_last_chunk() {
     assert!(player.try_wait().unwrap().is_none(), "the player is still playing");
     recorder.kill().unwrap();
     recorder.wait().unwrap();
-    let _ = player.kill();
-    let _ = player.wait();
-    let _ = router.kill();
-    let _ = router.wait();
+    // One SIGINT each stops the player, a second recorder, a viewer and the router within 5 s;
+    // the recorder interrupted so finishes its file (footer and all).
+    let interrupted = dir.path().join("interrupted.mcap");
+    let mut second = spawn(
+        &["record", "--connect", &endpoint, "--out", interrupted.to_str().unwrap()],
+        "second.log",
+    );
+    let port = free_port().to_string();
+    let mut viewer = spawn(&["view", "--connect", &endpoint, "--port", &port], "viewer.log");
+    let started = Instant::now();
+    while std::fs::metadata(&interrupted).map_or(0, |m| m.len()) < 10_000 {
+        assert!(started.elapsed() < Duration::from_secs(60), "the second recording does not grow");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for (name, child) in [
+        ("play", &mut player),
+        ("record", &mut second),
+        ("view", &mut viewer),
+        ("router", &mut router),
+    ] {
+        assert!(child.try_wait().unwrap().is_none(), "{name} still runs before its SIGINT");
+        interrupt_within(child, name, Duration::from_secs(5));
+    }
+    let whole = read_mcap(&interrupted);
+    assert_eq!(whole["ended_early"], Value::Null, "SIGINT lets the recorder finish: {whole}");
 
     let seen = read_mcap(&killed);
     assert_ne!(seen["ended_early"], Value::Null, "no footer after SIGKILL: {seen}");

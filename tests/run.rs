@@ -177,10 +177,11 @@ fn sigterm_to_the_launcher_stops_every_process_and_keeps_the_logs() {
 #[test]
 fn garbage_on_every_input_key_is_counted_and_ignored() {
     let port = common::free_port();
-    let config = exp01_with(&[(
-        "listen = \"tcp/127.0.0.1:0\"",
-        &format!("listen = \"tcp/127.0.0.1:{port}\""),
-    )]);
+    let config = exp01_with(&[
+        ("listen = \"tcp/127.0.0.1:0\"", &format!("listen = \"tcp/127.0.0.1:{port}\"")),
+        // The garbage comes from an outsider without credentials.
+        common::OPEN_BUS,
+    ]);
     let run = Run::new(&config);
     let mut child = spawn_run(&run);
     let sent = common::spam_garbage(&run, port, &mut child);
@@ -317,15 +318,30 @@ fn a_huge_duration_is_refused_before_any_process_starts() {
 
 #[test]
 fn peer_mode_flies_the_same_lockstep_run_as_client_mode() {
+    // The authenticated default and an open bus over peer links (peers would go around the
+    // router's rules, so an authenticated bus refuses them, naming the way out).
     let client = Run::new(&exp01_with(&[("ticks = 1000", "ticks = 300")])).finish();
-    let peer = Run::new(&exp01_with(&[
-        ("ticks = 1000", "ticks = 300"),
-        ("mode = \"client\" ", "mode = \"peer\" "),
-    ]))
-    .finish();
+    let peer_config = |open: bool| {
+        let mut all =
+            vec![("ticks = 1000", "ticks = 300"), ("mode = \"client\" ", "mode = \"peer\" ")];
+        if open {
+            all.push(common::OPEN_BUS);
+        }
+        exp01_with(&all)
+    };
+    let refused = Run::new(&peer_config(false)).finish();
+    assert!(!refused.status.success());
+    assert!(
+        refused.stderr.contains("security: mode = \"usrpwd\" needs network.mode = \"client\"")
+            && refused.stderr.contains("[security] mode = \"none\""),
+        "{}",
+        refused.stderr
+    );
+    let peer = Run::new(&peer_config(true)).finish();
     assert!(client.status.success(), "{}", client.stderr);
     assert!(peer.status.success(), "{}", peer.stderr);
-    // Direct peer links instead of the router: other paths, the same ticks, bit for bit.
+    // Direct peer links on an open bus instead of the router on an authenticated one: other
+    // paths, the same ticks, bit for bit.
     assert_eq!(deterministic_log(&client), deterministic_log(&peer));
 }
 
@@ -334,7 +350,8 @@ const PROCESSES: [&str; 5] = ["launcher", "sim", "attacker", "agent-r1", "agent-
 
 #[test]
 fn a_full_disk_fails_the_run_naming_the_file_and_the_process_and_leaves_no_empty_json() {
-    let run = Run::new(&exp01_with(&[("ticks = 1000", "ticks = 300")]));
+    // An open bus: the run's credentials would fill the disk before any log does.
+    let run = Run::new(&exp01_with(&[("ticks = 1000", "ticks = 300"), common::OPEN_BUS]));
     // 64 KiB: the config, processes.json and the first ticks of every log fit, 300 ticks of
     // two agents' rows and the truth do not.
     let Some(fs) = common::TinyTmpfs::mount(&run.out(), "64k") else { return };

@@ -32,8 +32,11 @@ fn keys_init(config: &Path, out: &Path) {
 /// Exp. 1 on the oracle camera, its router on `port`, on a `mode` bus with credentials in `keys`.
 fn secure_config(port: u16, mode: &str, keys: &Path) -> String {
     let listen = format!("listen = \"tcp/127.0.0.1:{port}\"");
-    exp01_with(&[("listen = \"tcp/127.0.0.1:0\"", listen.as_str())])
-        + &format!("\n[security]\nmode = \"{mode}\"\ncredentials = \"{}\"\n", keys.display())
+    let security = format!("mode = \"{mode}\"\ncredentials = \"{}\"\n", keys.display());
+    exp01_with(&[
+        ("listen = \"tcp/127.0.0.1:0\"", listen.as_str()),
+        (common::OPEN_BUS.0, security.as_str()),
+    ])
 }
 
 /// A client config: one role's JSON5 from a credentials directory (None: no credentials at all),

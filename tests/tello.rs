@@ -159,8 +159,10 @@ fn a_drone_that_never_answers_is_a_clear_error() {
         .unwrap();
     let dir = tempfile::TempDir::new().unwrap();
     let config = dir.path().join("exp.toml");
-    std::fs::write(&config, tello_config(&[("reply_timeout_s = 1.0 ", "reply_timeout_s = 0.2 ")]))
-        .unwrap();
+    // An agent started by hand beside an open router: an open bus.
+    let open =
+        tello_config(&[("reply_timeout_s = 1.0 ", "reply_timeout_s = 0.2 "), common::OPEN_BUS]);
+    std::fs::write(&config, open).unwrap();
     let agent = Command::new(env!("CARGO_BIN_EXE_advswarm"))
         .args(["agent", "--robot", "r1", "--config"])
         .arg(&config)

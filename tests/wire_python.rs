@@ -41,6 +41,8 @@ fn listen_py_hears_and_decodes_every_key_of_a_live_run() {
         ("clock = \"lockstep\"", "clock = \"realtime\""),
         ("ticks = 1000 ", &format!("ticks = {ticks} ")),
         ("listen = \"tcp/127.0.0.1:0\"", &format!("listen = \"tcp/127.0.0.1:{port}\"")),
+        // listen.py joins without credentials: an open bus.
+        OPEN_BUS,
     ]);
     let run = Run::new(&config);
     let summary = run.dir.path().join("listen.json");

@@ -82,6 +82,12 @@ def lab_text(header, entries, topology, extra=""):
         text = text.replace("robots_per_process = 1 ", per.ljust(len("robots_per_process = 1 ")), 1)
     text = text.replace("detect_drones = true ", "detect_drones = false")
     text = text.replace("occlusion = true ", "occlusion = false")
+    # An open bus: the lab's figures (ticks/s at N = 100, BENCHMARKS.md) are of the graph and the
+    # hosting, measured without authentication; a run of them on an authenticated bus says
+    # [security] mode = "usrpwd" (each robot then opens sessions of its own).
+    old = 'mode = "usrpwd"            # "usrpwd" (the default)'
+    assert text.count(old) == 1, old
+    text = text.replace(old, 'mode = "none"              # "usrpwd" (the default)', 1)
     return text.replace("make_scenarios.py", "make_topology.py (through make_scenarios.py)", 1)
 
 

@@ -7,10 +7,11 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "lowercase")]
 pub enum SecurityMode {
     /// No authentication, no access control: anyone who reaches the router may read and write
-    /// every key (the default, and today's behaviour).
-    #[default]
+    /// every key (what a config must ask for, with `mode = "none"`).
     None,
-    /// Zenoh's user/password authentication on every link; the role is the user name.
+    /// Zenoh's user/password authentication on every link; the role is the user name (the
+    /// default: `advswarm run` makes the credentials for each run).
+    #[default]
     Usrpwd,
     /// TLS links with client certificates (mTLS) from the run's CA; the role is the certificate's
     /// common name. Every `tcp/` endpoint becomes `tls/`. Passwords too, on every link: a Unix
@@ -53,7 +54,7 @@ impl std::fmt::Display for SecurityMode {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SecuritySection {
-    /// `none` (default), `usrpwd` or `tls`.
+    /// `usrpwd` (default), `tls` or `none`.
     pub mode: SecurityMode,
     /// A directory made by `advswarm keys init` for this experiment; a relative path is relative
     /// to the working directory. Absent: `advswarm run` and `advswarm fly` make credentials for

@@ -21,6 +21,10 @@ pub struct Summary {
     pub seed: u64,
     /// Clock mode, "lockstep" or "realtime".
     pub clock: String,
+    /// The bus's `[security] mode`: "usrpwd", "tls", or "none" for an open bus (empty in a
+    /// summary from before it was recorded).
+    #[serde(default)]
+    pub bus: String,
     /// Robot names in config order; the first is the reference ("robot 1") of the pair metrics.
     pub robots: Vec<String>,
     /// Largest tick of any (kept) row + 1; 0 when there is no row.

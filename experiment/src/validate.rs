@@ -11,6 +11,7 @@
 //! section is added here.
 
 use super::{ClockKind, ExperimentConfig, NetworkMode, RESERVED_ROBOT_NAMES};
+use crate::security::SecurityMode;
 use crate::topology::Schedule;
 use advswarm_agent::range::{MAX_DURATION_S, Range, count};
 use advswarm_protocol::{RobotId, SwarmName};
@@ -166,8 +167,14 @@ fn security(c: &ExperimentConfig) -> anyhow::Result<()> {
                 .as_ref()
                 .and_then(|m| m.mode)
                 .is_none_or(|m| m == NetworkMode::Client),
-        "security: mode = {:?} needs network.mode = \"client\": peers link to each other around the router's access control",
+        "security: mode = {:?} needs network.mode = \"client\": peers link to each other around the router's access control (the bus is authenticated unless [security] mode = \"none\")",
         mode.as_str()
+    );
+    ensure!(
+        !(mode == SecurityMode::Usrpwd && c.netlab.as_ref().is_some_and(|l| l.routers.len() > 1)),
+        "security: mode = \"usrpwd\" cannot carry a lab of several routers: a user name names only \
+         the side that connects, so the router that was connected to cannot tell which rules apply \
+         to the link and denies it; use mode = \"tls\" (certificates name both sides) or \"none\""
     );
     Ok(())
 }

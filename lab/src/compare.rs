@@ -41,6 +41,13 @@ pub struct CompareArgs {
     jobs: Option<usize>,
 }
 
+impl CompareArgs {
+    /// Whether a config it runs asks for TLS (the process then needs Zenoh on one thread).
+    pub fn wants_tls(&self) -> bool {
+        advswarm_bus::security::dir_wants_tls(&self.configs)
+    }
+}
+
 /// One row of configs/attacks/attacks.csv.
 #[derive(Debug, Clone, Deserialize)]
 struct Entry {

@@ -52,6 +52,13 @@ pub struct CompareDefencesArgs {
     jobs: Option<usize>,
 }
 
+impl CompareDefencesArgs {
+    /// Whether a config it runs asks for TLS (the process then needs Zenoh on one thread).
+    pub fn wants_tls(&self) -> bool {
+        advswarm_bus::security::dir_wants_tls(&self.configs)
+    }
+}
+
 /// One row of attacks.csv.
 #[derive(Debug, Clone, Deserialize)]
 struct Entry {

@@ -66,6 +66,13 @@ pub struct ReproduceArgs {
     variant: Vec<Variant>,
 }
 
+impl ReproduceArgs {
+    /// Whether a config it runs asks for TLS (the process then needs Zenoh on one thread).
+    pub fn wants_tls(&self) -> bool {
+        advswarm_bus::security::dir_wants_tls(&self.configs)
+    }
+}
+
 /// The name of a combination of variants, as tables.md and fidelity.json give it:
 /// `first_detection+most_confident`, `paper` for none.
 pub(crate) fn variants_name(variants: &[Variant]) -> String {
@@ -187,7 +194,25 @@ fn config_for(args: &ReproduceArgs, exp: u32) -> anyhow::Result<PathBuf> {
         .and_then(toml::Value::as_str)
         .unwrap_or(advswarm_experiment::NetworkMode::default().as_str())
         .to_owned();
-    let mode = args.network_mode.as_str();
+    let secure = table
+        .get("security")
+        .and_then(|s| s.get("mode"))
+        .and_then(toml::Value::as_str)
+        .unwrap_or(advswarm_experiment::security::SecurityMode::default().as_str())
+        != advswarm_experiment::security::SecurityMode::None.as_str();
+    let mut mode = args.network_mode.as_str();
+    if secure && args.network_mode == advswarm_experiment::NetworkMode::Peer {
+        // An authenticated bus refuses peer links (they would go around the router's rules):
+        // the batch runs through the router rather than fail every run.
+        static SAID: std::sync::Once = std::sync::Once::new();
+        SAID.call_once(|| {
+            eprintln!(
+                "reproduce: an authenticated bus refuses peer links: its runs go through the \
+                 router (client mode); [security] mode = \"none\" in a config for peer links"
+            );
+        });
+        mode = configured.as_str();
+    }
     if source.is_none() && edits.is_empty() && configured == mode {
         return Ok(path);
     }

@@ -60,6 +60,11 @@ pub const DETECTOR: &str = "source = \"detector\"";
 /// networks, attacks at the detection level): they run at the oracle's speed.
 pub const ORACLE: &str = "source = \"oracle\"";
 
+/// The replacement that opens the bus (`[security] mode = "none"`): for the tests whose own
+/// client, credential-less, reads or forges on the run's router, and for peer links.
+#[allow(dead_code)]
+pub const OPEN_BUS: (&str, &str) = ("mode = \"usrpwd\" ", "mode = \"none\"   ");
+
 /// configs/paper/exp01.toml with textual replacements (each must match exactly once), on the
 /// oracle camera.
 pub fn exp01_with(replacements: &[(&str, &str)]) -> String {

@@ -58,6 +58,16 @@ pub fn file_wants_tls(path: &std::path::Path) -> bool {
         .is_some_and(|m| m == SecurityMode::Tls.as_str())
 }
 
+/// Whether any experiment file in `dir` (not its subdirectories) asks for TLS: a batch that
+/// runs them in-process needs the workaround as much as a single run does.
+pub fn dir_wants_tls(dir: &std::path::Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(dir) else { return false };
+    entries
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .any(|p| p.extension().is_some_and(|e| e == "toml") && file_wants_tls(&p))
+}
+
 /// Sets `ZENOH_RUNTIME` to [`TLS_ZENOH_RUNTIME`] for this process and the children it spawns,
 /// unless the user set it.
 ///

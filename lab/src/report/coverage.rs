@@ -166,6 +166,7 @@ mod tests {
             config_path: "",
             seed: 1,
             clock: "realtime",
+            bus: "usrpwd",
             robots,
             rows,
             truth,

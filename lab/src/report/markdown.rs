@@ -198,6 +198,16 @@ fn overview_section(md: &mut String, input: &ReportInput, s: &Summary) {
     let _ = writeln!(md, "| Config | `{}` |", cell(&s.config));
     let _ = writeln!(md, "| Seed | {} |", s.seed);
     let _ = writeln!(md, "| Clock | {} |", cell(&s.clock));
+    let bus = match s.bus.as_str() {
+        "none" => {
+            "**open** (`[security] mode = \"none\"`): anyone who reached the router could read \
+                   and write every key"
+                .to_owned()
+        }
+        "" => "not recorded".to_owned(),
+        mode => format!("authenticated (`{mode}`): each role put and read only its own keys"),
+    };
+    let _ = writeln!(md, "| Bus | {bus} |");
     let robots: Vec<String> = input
         .robots
         .iter()

@@ -73,6 +73,8 @@ pub struct ReportInput<'a> {
     pub seed: u64,
     /// "lockstep" or "realtime".
     pub clock: &'a str,
+    /// The bus's `[security] mode`: "usrpwd", "tls" or "none" (an open bus).
+    pub bus: &'a str,
     /// The robots in config order; `robots[0]` is "robot 1" of the paper, the reference of the
     /// pair metrics.
     pub robots: &'a [RobotInfo],

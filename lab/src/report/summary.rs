@@ -267,6 +267,7 @@ pub(super) fn summarize(input: &ReportInput) -> Summary {
         config: input.config_path.to_owned(),
         seed: input.seed,
         clock: input.clock.to_owned(),
+        bus: input.bus.to_owned(),
         robots: input.robots.iter().map(|r| r.name.clone()).collect(),
         ticks,
         duration_s,

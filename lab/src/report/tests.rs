@@ -116,6 +116,7 @@ fn input<'a>(robots: &'a [RobotInfo], rows: &'a [LogRow]) -> ReportInput<'a> {
         config_path: "configs/paper/exp01.toml",
         seed: 7,
         clock: "lockstep",
+        bus: "none",
         robots,
         rows,
         truth: &[],

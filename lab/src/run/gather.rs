@@ -49,6 +49,7 @@ pub(super) fn gather_and_report(
         config_path: &config.display().to_string(),
         seed,
         clock: exp.experiment.clock.as_str(),
+        bus: exp.security.mode.as_str(),
         robots: &robots,
         rows: &rows,
         truth: &truth,

@@ -32,7 +32,22 @@ pub async fn execute_as(
     record: bool,
 ) -> anyhow::Result<Executed> {
     let started = Instant::now();
-    let exp = Experiment::load(config_path)?;
+    let mut exp = Experiment::load(config_path)?;
+    let mut text = std::fs::read(config_path)
+        .with_context(|| format!("cannot read {}", config_path.display()))?;
+    if matches!(launch, Launch::Play { .. }) && exp.security.mode.is_secure() {
+        // The player takes the world's seat and the attacker's: it puts every recorded key,
+        // which no one role of an authenticated bus may.
+        eprintln!(
+            "--play: the player puts every recorded key, which no role of an authenticated bus \
+             may: this replay runs on an open bus on this host ([security] mode = \"none\" in \
+             the run's config.toml)"
+        );
+        let mut config = exp.into_config();
+        config.security.mode = advswarm_experiment::security::SecurityMode::None;
+        text = toml::to_string(&config).context("the replay's config")?.into_bytes();
+        exp = Experiment::from_config(config)?;
+    }
     check_launch(&exp, config_path, &launch)?;
     let seed = seed.unwrap_or(exp.experiment.seed);
     let out = out.unwrap_or_else(|| Path::new("out").join(&exp.experiment.name));
@@ -40,8 +55,6 @@ pub async fn execute_as(
     let run_id = run_id_of(&launch, &run)?;
     prepare_out_dir(&run, &exp)?;
     let config = run.config();
-    let text = std::fs::read(config_path)
-        .with_context(|| format!("cannot read {}", config_path.display()))?;
     write_atomic(&config, &text)?;
 
     let mut bus = RunBus::open(&exp, &run, &out).await?;

@@ -87,19 +87,29 @@ fn logged_ticks(path: &Path) -> std::collections::BTreeSet<u64> {
 /// Of a run whose processes all did their part: the robots that missed (did not log) more of
 /// the plan's ticks than `[experiment] max_missed_fraction` allows, in one line; `None` when
 /// none did. The ticks a `[[faults]]` entry silences are the plan's, not missed; nor are the
-/// last ticks the stop may overtake ([`reached_end`]'s slack).
+/// last ticks the stop may overtake ([`reached_end`]'s slack). When a robot's ticks are its
+/// camera's frames (`Experiment::frame_ticks` > 1), the ticks between two frames are not
+/// missed: only the ticks of a gap beyond that spacing are.
 pub fn degraded(run: &RunDir, exp: &Experiment) -> Option<String> {
     let ticks = exp.experiment.ticks;
     let limit = exp.experiment.max_missed_fraction;
     let plan = exp.fault_plan();
     let slack = 1 + exp.end_slack_ticks().max(1);
+    let allowed_gap = exp.frame_ticks().saturating_sub(1);
     let mut over = Vec::new();
     for (i, r) in exp.robots.iter().enumerate() {
         let end = plan.crash_tick(i).map_or(ticks, |c| c.min(ticks)).saturating_sub(slack);
-        let logged = logged_ticks(&run.agent_csv(&r.name));
-        let due = (0..end).filter(|&k| !plan.silent(k, i)).count() as u64;
-        let kept = logged.range(..end).filter(|&&k| !plan.silent(k, i)).count() as u64;
-        let missed = due.saturating_sub(kept);
+        // The ticks accounted for: logged, or silenced by the plan.
+        let mut seen = logged_ticks(&run.agent_csv(&r.name));
+        let silent: Vec<u64> = (0..end).filter(|&k| plan.silent(k, i)).collect();
+        seen.extend(&silent);
+        let due = end - silent.len() as u64;
+        let mut missed = 0;
+        let mut next = 0; // the first tick not yet accounted for
+        for &k in seen.range(..end).chain(std::iter::once(&end)) {
+            missed += (k - next).saturating_sub(allowed_gap);
+            next = k + 1;
+        }
         if due > 0 && missed as f64 > limit * due as f64 {
             over.push(format!(
                 "{} missed {missed} of {due} ticks ({:.1} %)",
@@ -171,6 +181,42 @@ pub fn from_logs(run: &RunDir, exp: &Experiment) -> Vec<Failure> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_robot_missing_more_than_the_fraction_of_its_ticks_degrades_the_run() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/paper/exp01.toml");
+        let mut config = advswarm_experiment::ExperimentConfig::read(&root).unwrap();
+        config.experiment.ticks = 200;
+        let exp = Experiment::from_config(config.clone()).unwrap();
+        let dir = tempfile::TempDir::new().unwrap();
+        let run = RunDir::new(dir.path());
+        let log = |robot: &str, ticks: &mut dyn Iterator<Item = u64>| {
+            let rows: String = ticks.map(|k| format!("{robot},{k}\n")).collect();
+            std::fs::write(run.agent_csv(robot), format!("robot,tick\n{rows}")).unwrap();
+        };
+        log("r1", &mut (0..200));
+        log("r2", &mut (0..50).chain(60..200));
+        // The stop may overtake the last two ticks: 198 are due; r2 lacks 10 of them.
+        let said = degraded(&run, &exp).expect("degraded");
+        assert_eq!(
+            said,
+            "r2 missed 10 of 198 ticks (5.1 %), more than [experiment] max_missed_fraction = 0.01 \
+             allows"
+        );
+        // One tick short is within 1 %; ticks a planned pause silences are not missed.
+        log("r2", &mut (0..200).filter(|&k| k != 7));
+        assert_eq!(degraded(&run, &exp), None);
+        let mut paused = config;
+        paused.faults = toml::from_str::<toml::Table>(
+            "f = [{ kind = \"pause\", robot = \"r2\", from_tick = 50, for_ticks = 10 }]",
+        )
+        .unwrap()["f"]
+            .clone()
+            .try_into()
+            .unwrap();
+        log("r2", &mut (0..50).chain(60..200));
+        assert_eq!(degraded(&run, &Experiment::from_config(paused).unwrap()), None);
+    }
     use std::os::unix::process::ExitStatusExt;
 
     #[test]

@@ -54,6 +54,10 @@ impl Sim {
                             rc[i] = command;
                             commanded[i] = k;
                         }
+                        // No agent can have answered a tick not yet published.
+                        Some((_, tick, _)) if tick > k => {
+                            self.drops.count(DropReason::FutureTick, &inbound.key)
+                        }
                         Some(_) => self.drops.count(DropReason::StaleTick, &inbound.key),
                         None => {}
                     },
