@@ -165,7 +165,7 @@ impl ClockAnchor {
     }
 
     /// Whether `stamp_ns` can be tick `tick`'s on the run's clock: within
-    /// [`STAMP_EARLY_TICKS`] ticks before its planned time k · T_s and [`STAMP_LAG`] plus two
+    /// two ticks before its planned time k · T_s and [`STAMP_LAG`] plus two
     /// ticks after it.
     pub fn admits_stamp(&self, tick: u64, stamp_ns: u64) -> bool {
         let planned = tick.saturating_mul(self.tick_ns);
